@@ -1,0 +1,1 @@
+//! Benchmarks live in `hot_loop.rs`; this library is empty.

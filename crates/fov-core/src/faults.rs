@@ -1,0 +1,284 @@
+//! Additive faults and attacks (paper §V, math.md §6.2).
+//!
+//! * Sensor faults corrupt the measured position: p̂_i = p_i + δ^p_i(t).
+//! * Actuator faults corrupt the applied velocity: ṗ_i = u_i + δ^u_i(t).
+//!
+//! Each fault is a signal on one robot and one or both planar axes, active on the window
+//! `start_s ≤ t < end_s`. Signals are pure functions of time (noise included: it is a
+//! counter-based hash of the seed, the robot, the axis and the sample index), so a run is
+//! reproducible bit for bit and evaluating a fault never allocates.
+
+use crate::error::{ConfigError, finite, non_negative, positive};
+use nalgebra::Vector2;
+
+/// Where a fault enters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultTarget {
+    /// Additive on the measured position p̂ = p + δ^p.
+    Sensor,
+    /// Additive on the applied planar velocity ṗ = u + δ^u.
+    Actuator,
+}
+
+/// Which planar axes a fault acts on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Axes {
+    /// x only.
+    X,
+    /// y only.
+    Y,
+    /// Both x and y (the same signal on each; noise is drawn independently per axis).
+    Both,
+}
+
+/// A scalar fault signal; τ = t − start_s is the time since the window opened.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Signal {
+    /// δ = slope · τ (the paper's sensor attack 0.2·t with start 0).
+    Ramp {
+        /// Rate, units per second.
+        slope_per_s: f64,
+    },
+    /// δ = amplitude · sin(2π f τ + φ) (the paper's actuator fault 1.5·sin(2πt)).
+    Sine {
+        /// Amplitude.
+        amplitude: f64,
+        /// Frequency f in Hz.
+        frequency_hz: f64,
+        /// Phase φ.
+        phase_rad: f64,
+    },
+    /// δ = value from the window start on (a jump).
+    Step {
+        /// Height of the step.
+        value: f64,
+    },
+    /// δ = value over the whole window (a constant bias).
+    Constant {
+        /// The bias.
+        value: f64,
+    },
+    /// Zero-mean Gaussian noise, held constant over each sample period (zero-order hold).
+    Noise {
+        /// Standard deviation.
+        std_dev: f64,
+        /// Seed of the noise stream.
+        seed: u64,
+        /// Sample period of the hold.
+        period_s: f64,
+    },
+}
+
+/// One fault: a signal on one robot, some axes, a target and a time window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fault {
+    /// Sensor or actuator.
+    pub target: FaultTarget,
+    /// Robot (0-based).
+    pub robot: usize,
+    /// Axes.
+    pub axes: Axes,
+    /// The signal.
+    pub signal: Signal,
+    /// Window start (s).
+    pub start_s: f64,
+    /// Window end (s), exclusive; `f64::INFINITY` for an open window.
+    pub end_s: f64,
+}
+
+impl Fault {
+    /// Checks the fault against a swarm of `robots` robots.
+    pub fn validate(&self, robots: usize) -> Result<(), ConfigError> {
+        if self.robot >= robots {
+            return Err(ConfigError::new(
+                "robot",
+                format!("a robot number between 1 and {robots}"),
+                self.robot + 1,
+            ));
+        }
+        non_negative("start_s", self.start_s)?;
+        if self.end_s.is_nan() || self.end_s <= self.start_s {
+            return Err(ConfigError::new(
+                "end_s",
+                format!("a window end after start_s = {}", self.start_s),
+                self.end_s,
+            ));
+        }
+        match self.signal {
+            Signal::Ramp { slope_per_s } => {
+                finite("slope_per_s", slope_per_s)?;
+            }
+            Signal::Sine {
+                amplitude,
+                frequency_hz,
+                phase_rad,
+            } => {
+                finite("amplitude", amplitude)?;
+                non_negative("frequency_hz", frequency_hz)?;
+                finite("phase_rad", phase_rad)?;
+            }
+            Signal::Step { value } | Signal::Constant { value } => {
+                finite("value", value)?;
+            }
+            Signal::Noise {
+                std_dev, period_s, ..
+            } => {
+                non_negative("std_dev", std_dev)?;
+                positive("period_s", period_s)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Value of the fault at time `t_s` on axis `axis` (0 = x, 1 = y); 0 outside the window.
+    #[inline]
+    pub fn value_on_axis(&self, t_s: f64, axis: usize) -> f64 {
+        let on_axis = match self.axes {
+            Axes::X => axis == 0,
+            Axes::Y => axis == 1,
+            Axes::Both => true,
+        };
+        if !on_axis || t_s < self.start_s || t_s >= self.end_s {
+            return 0.0;
+        }
+        let tau = t_s - self.start_s;
+        match self.signal {
+            Signal::Ramp { slope_per_s } => slope_per_s * tau,
+            Signal::Sine {
+                amplitude,
+                frequency_hz,
+                phase_rad,
+            } => amplitude * (2.0 * std::f64::consts::PI * frequency_hz * tau + phase_rad).sin(),
+            Signal::Step { value } | Signal::Constant { value } => value,
+            Signal::Noise {
+                std_dev,
+                seed,
+                period_s,
+            } => {
+                // A tiny guard so that t = k·period lands in sample k despite rounding.
+                let sample = ((tau / period_s) + 1e-9).floor() as u64;
+                std_dev * gaussian(seed, self.robot as u64, axis as u64, sample)
+            }
+        }
+    }
+
+    /// Planar value at `t_s`.
+    #[inline]
+    pub fn value(&self, t_s: f64) -> Vector2<f64> {
+        Vector2::new(self.value_on_axis(t_s, 0), self.value_on_axis(t_s, 1))
+    }
+}
+
+/// Sum of the faults of `target` on `robot` at `t_s`.
+#[inline]
+pub fn total(faults: &[Fault], target: FaultTarget, robot: usize, t_s: f64) -> Vector2<f64> {
+    let mut v = Vector2::zeros();
+    for f in faults {
+        if f.target == target && f.robot == robot {
+            v += f.value(t_s);
+        }
+    }
+    v
+}
+
+/// SplitMix64 finaliser: a bijective 64-bit mixer.
+#[inline]
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Uniform in (0, 1) from 53 random bits.
+#[inline]
+fn unit(bits: u64) -> f64 {
+    ((bits >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64)
+}
+
+/// A standard normal draw that depends only on (seed, robot, axis, sample): Box–Muller on two
+/// hashed uniforms.
+#[inline]
+pub fn gaussian(seed: u64, robot: u64, axis: u64, sample: u64) -> f64 {
+    let key = mix(mix(mix(seed) ^ robot) ^ (axis << 32)) ^ sample;
+    let a = mix(key);
+    let b = mix(a ^ 0xD6E8_FEB8_6659_FD93);
+    let (u1, u2) = (unit(a), unit(b));
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fault(signal: Signal) -> Fault {
+        Fault {
+            target: FaultTarget::Sensor,
+            robot: 0,
+            axes: Axes::Both,
+            signal,
+            start_s: 1.0,
+            end_s: 3.0,
+        }
+    }
+
+    #[test]
+    fn signals_follow_their_formulas_inside_the_window_only() {
+        let r = fault(Signal::Ramp { slope_per_s: 0.2 });
+        assert_eq!(r.value_on_axis(0.5, 0), 0.0);
+        assert!((r.value_on_axis(2.0, 1) - 0.2).abs() < 1e-15);
+        assert_eq!(r.value_on_axis(3.0, 0), 0.0);
+        let s = fault(Signal::Sine {
+            amplitude: 1.5,
+            frequency_hz: 1.0,
+            phase_rad: 0.0,
+        });
+        assert!((s.value_on_axis(1.25, 0) - 1.5).abs() < 1e-12);
+        let x_only = Fault {
+            axes: Axes::X,
+            ..fault(Signal::Step { value: 2.0 })
+        };
+        assert_eq!(x_only.value(2.0), Vector2::new(2.0, 0.0));
+    }
+
+    #[test]
+    fn noise_is_reproducible_zero_mean_unit_variance_and_held() {
+        let n = 20_000u64;
+        let (mut s, mut s2) = (0.0, 0.0);
+        for k in 0..n {
+            let g = gaussian(7, 2, 0, k);
+            s += g;
+            s2 += g * g;
+        }
+        let mean = s / n as f64;
+        let var = s2 / n as f64 - mean * mean;
+        assert!(mean.abs() < 0.03, "{mean}");
+        assert!((var - 1.0).abs() < 0.05, "{var}");
+        assert_eq!(gaussian(7, 2, 0, 5), gaussian(7, 2, 0, 5));
+        assert_ne!(gaussian(7, 2, 0, 5), gaussian(8, 2, 0, 5));
+        assert_ne!(gaussian(7, 2, 0, 5), gaussian(7, 2, 1, 5));
+        let f = fault(Signal::Noise {
+            std_dev: 1.0,
+            seed: 3,
+            period_s: 0.1,
+        });
+        assert_eq!(f.value_on_axis(1.21, 0), f.value_on_axis(1.29, 0));
+        assert_ne!(f.value_on_axis(1.21, 0), f.value_on_axis(1.31, 0));
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let mut f = fault(Signal::Noise {
+            std_dev: -1.0,
+            seed: 0,
+            period_s: 0.01,
+        });
+        assert_eq!(f.validate(3).unwrap_err().field, "std_dev");
+        f.signal = Signal::Constant { value: 1.0 };
+        f.end_s = 0.5;
+        assert_eq!(f.validate(3).unwrap_err().field, "end_s");
+        f.end_s = 4.0;
+        f.robot = 5;
+        assert_eq!(f.validate(3).unwrap_err().field, "robot");
+    }
+}

@@ -1,0 +1,358 @@
+//! Directed interaction graphs and their algebra (math.md §4.3).
+//!
+//! An edge e = (i, j) means robot i sees robot j (p_j ∈ T_i) and acts to keep it in view.
+//! Edges are sorted lexicographically by (tail, head), the paper's bijection g.
+//!
+//! * Incidence B ∈ ℝ^{n×|E|}: B_{v,e} = +1 if v is the tail of e, −1 if v is its head.
+//! * B₊ = max(B, 0); the directed edge Laplacian is L_E^d = Bᵀ B₊.
+//! * The paper's stability matrix L̄ = blkdiag(Bᵀ B₊ ⊗ I₂, B₊ᵀ B₊); Theorem 1 asks for its
+//!   symmetric part to be positive semi-definite.
+//!
+//! Robots are 0-based here; the user-facing layers print them 1-based.
+
+use crate::error::ConfigError;
+use nalgebra::DMatrix;
+
+/// A directed edge (tail, head), 0-based robot indices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Edge {
+    /// The robot that sees and acts (i).
+    pub tail: usize,
+    /// The robot that is seen (j).
+    pub head: usize,
+}
+
+/// A validated directed graph with sorted edges.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DiGraph {
+    robots: usize,
+    edges: Vec<Edge>,
+}
+
+impl DiGraph {
+    /// Builds the graph on `robots` vertices from 0-based `(tail, head)` pairs.
+    ///
+    /// Refuses zero robots, out-of-range indices, self-loops and duplicate edges.
+    pub fn new(robots: usize, edges: &[(usize, usize)]) -> Result<Self, ConfigError> {
+        if robots == 0 {
+            return Err(ConfigError::new("robots", "at least 1 robot", 0));
+        }
+        let mut sorted = Vec::with_capacity(edges.len());
+        for (k, &(tail, head)) in edges.iter().enumerate() {
+            let field = format!("edges[{k}]");
+            for v in [tail, head] {
+                if v >= robots {
+                    return Err(ConfigError::new(
+                        field,
+                        format!("robot numbers between 1 and {robots}"),
+                        format!("{}-{} (robot {} does not exist)", tail + 1, head + 1, v + 1),
+                    ));
+                }
+            }
+            if tail == head {
+                return Err(ConfigError::new(
+                    field,
+                    "an edge between two different robots",
+                    format!("the self-loop {}-{}", tail + 1, head + 1),
+                ));
+            }
+            sorted.push(Edge { tail, head });
+        }
+        sorted.sort();
+        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            return Err(ConfigError::new(
+                "edges",
+                "each edge at most once",
+                format!("{}-{} twice", w[0].tail + 1, w[0].head + 1),
+            ));
+        }
+        Ok(Self {
+            robots,
+            edges: sorted,
+        })
+    }
+
+    /// Parses a 1-based edge list such as `"1-2,2-3, 5-1"`.
+    pub fn parse(robots: usize, text: &str) -> Result<Self, ConfigError> {
+        let mut pairs = Vec::new();
+        for (k, item) in text.split(',').enumerate() {
+            let item = item.trim();
+            if item.is_empty() {
+                if text.trim().is_empty() {
+                    break;
+                }
+                return Err(ConfigError::new(
+                    "edges",
+                    "a comma-separated list of edges i-j such as 1-2,2-3",
+                    format!("an empty item at position {}", k + 1),
+                ));
+            }
+            let parsed = item.split_once('-').and_then(|(a, b)| {
+                Some((
+                    a.trim().parse::<usize>().ok()?,
+                    b.trim().parse::<usize>().ok()?,
+                ))
+            });
+            match parsed {
+                Some((a, b)) if a >= 1 && b >= 1 => pairs.push((a - 1, b - 1)),
+                Some((a, b)) => {
+                    return Err(ConfigError::new(
+                        format!("edges[{k}]"),
+                        format!("robot numbers between 1 and {robots}"),
+                        format!("{a}-{b}"),
+                    ));
+                }
+                None => {
+                    return Err(ConfigError::new(
+                        format!("edges[{k}]"),
+                        "an edge written i-j with robot numbers, such as 1-2",
+                        format!("`{item}`"),
+                    ));
+                }
+            }
+        }
+        Self::new(robots, &pairs)
+    }
+
+    /// Number of robots n.
+    pub fn robots(&self) -> usize {
+        self.robots
+    }
+
+    /// The sorted edges.
+    pub fn edges(&self) -> &[Edge] {
+        &self.edges
+    }
+
+    /// Number of edges |E|.
+    pub fn edge_count(&self) -> usize {
+        self.edges.len()
+    }
+
+    /// Index of edge (tail, head) in the sorted order, if present.
+    pub fn edge_index(&self, tail: usize, head: usize) -> Option<usize> {
+        self.edges.binary_search(&Edge { tail, head }).ok()
+    }
+
+    /// Out-neighbours N_v⁺ = {j : (v, j) ∈ E}, ascending.
+    pub fn out_neighbors(&self, v: usize) -> impl Iterator<Item = usize> + '_ {
+        self.edges
+            .iter()
+            .filter(move |e| e.tail == v)
+            .map(|e| e.head)
+    }
+
+    /// In-neighbours N_v⁻ = {j : (j, v) ∈ E}, ascending.
+    pub fn in_neighbors(&self, v: usize) -> impl Iterator<Item = usize> + '_ {
+        self.edges
+            .iter()
+            .filter(move |e| e.head == v)
+            .map(|e| e.tail)
+    }
+
+    /// |N_v⁺| + |N_v⁻|.
+    pub fn degree(&self, v: usize) -> usize {
+        self.edges
+            .iter()
+            .filter(|e| e.tail == v || e.head == v)
+            .count()
+    }
+
+    /// Incidence matrix B (n × |E|).
+    pub fn incidence(&self) -> DMatrix<f64> {
+        let mut b = DMatrix::zeros(self.robots, self.edges.len());
+        for (k, e) in self.edges.iter().enumerate() {
+            b[(e.tail, k)] = 1.0;
+            b[(e.head, k)] = -1.0;
+        }
+        b
+    }
+
+    /// B₊ = max(B, 0): the tail part of the incidence matrix.
+    pub fn incidence_plus(&self) -> DMatrix<f64> {
+        self.incidence().map(|x| x.max(0.0))
+    }
+
+    /// Directed edge Laplacian L_E^d = Bᵀ B₊ (|E| × |E|).
+    pub fn edge_laplacian(&self) -> DMatrix<f64> {
+        self.incidence().transpose() * self.incidence_plus()
+    }
+
+    /// The paper's L̄ = blkdiag(Bᵀ B₊ ⊗ I₂, B₊ᵀ B₊) (3|E| × 3|E|), with ξ_xy interleaved per edge.
+    pub fn stability_matrix(&self) -> DMatrix<f64> {
+        let m = self.edges.len();
+        let le = self.edge_laplacian();
+        let bp = self.incidence_plus();
+        let lt = bp.transpose() * &bp;
+        let mut out = DMatrix::zeros(3 * m, 3 * m);
+        for r in 0..m {
+            for c in 0..m {
+                out[(2 * r, 2 * c)] = le[(r, c)];
+                out[(2 * r + 1, 2 * c + 1)] = le[(r, c)];
+                out[(2 * m + r, 2 * m + c)] = lt[(r, c)];
+            }
+        }
+        out
+    }
+
+    /// Smallest eigenvalue of sym(L̄) = (L̄ + L̄ᵀ)/2; 0 for a graph without edges.
+    pub fn lambda_min(&self) -> f64 {
+        if self.edges.is_empty() {
+            return 0.0;
+        }
+        let l = self.stability_matrix();
+        let sym = (&l + l.transpose()) * 0.5;
+        sym.symmetric_eigenvalues().min()
+    }
+
+    /// Theorem 1 condition: sym(L̄) ⪰ 0, tested as `lambda_min ≥ −1e-9`.
+    pub fn theorem1(&self) -> bool {
+        self.lambda_min() >= -1e-9
+    }
+
+    /// Assumption 1: the robot reached from every other robot by following edges i→j, if any.
+    ///
+    /// Returns the smallest such robot (0-based). For a connected leader-follower graph this is
+    /// the leader, the root of the spanning tree of the reversed graph.
+    pub fn spanning_tree_root(&self) -> Option<usize> {
+        (0..self.robots).find(|&root| {
+            // Reverse search from root: who can reach root?
+            let mut reached = vec![false; self.robots];
+            reached[root] = true;
+            let mut stack = vec![root];
+            while let Some(v) = stack.pop() {
+                for e in self.edges.iter().filter(|e| e.head == v) {
+                    if !reached[e.tail] {
+                        reached[e.tail] = true;
+                        stack.push(e.tail);
+                    }
+                }
+            }
+            reached.iter().all(|&r| r)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn path(n: usize) -> DiGraph {
+        let e: Vec<_> = (0..n - 1).map(|i| (i, i + 1)).collect();
+        DiGraph::new(n, &e).unwrap()
+    }
+
+    #[test]
+    fn columns_of_incidence_sum_to_zero() {
+        let g = DiGraph::parse(6, "1-2,2-3,3-4,5-1,6-5").unwrap();
+        let b = g.incidence();
+        for c in 0..b.ncols() {
+            assert_eq!(b.column(c).sum(), 0.0);
+        }
+        assert_eq!(
+            g.edges()[3],
+            Edge { tail: 4, head: 0 },
+            "sorted by (tail, head)"
+        );
+    }
+
+    #[test]
+    fn edge_and_node_laplacians_share_nonzero_spectrum() {
+        // Bᵀ B₊ (|E|×|E|) and B₊ Bᵀ (n×n, the out-degree Laplacian) are AB and BA.
+        let g = DiGraph::parse(6, "1-2,2-3,3-4,5-1,6-5,1-3,6-1").unwrap();
+        let b = g.incidence();
+        let bp = g.incidence_plus();
+        let node = &bp * b.transpose();
+        // Out-degree Laplacian D_out − A.
+        for v in 0..6 {
+            let out: f64 = g.out_neighbors(v).count() as f64;
+            assert_eq!(node[(v, v)], out);
+            for w in g.out_neighbors(v) {
+                assert_eq!(node[(v, w)], -1.0);
+            }
+        }
+        let mut a: Vec<_> = g
+            .edge_laplacian()
+            .complex_eigenvalues()
+            .iter()
+            .filter(|z| z.norm() > 1e-9)
+            .map(|z| (z.re, z.im.abs()))
+            .collect();
+        let mut b2: Vec<_> = node
+            .complex_eigenvalues()
+            .iter()
+            .filter(|z| z.norm() > 1e-9)
+            .map(|z| (z.re, z.im.abs()))
+            .collect();
+        a.sort_by(|x, y| x.partial_cmp(y).unwrap());
+        b2.sort_by(|x, y| x.partial_cmp(y).unwrap());
+        assert_eq!(a.len(), b2.len());
+        // Repeated eigenvalues of non-normal matrices are only accurate to ~√ε.
+        for (x, y) in a.iter().zip(&b2) {
+            assert!((x.0 - y.0).abs() < 1e-6 && (x.1 - y.1).abs() < 1e-6, "{x:?} vs {y:?}");
+        }
+        // Exact form of the same statement: tr((BᵀB₊)^k) = tr((B₊Bᵀ)^k) for every k.
+        let le = g.edge_laplacian();
+        let (mut pe, mut pn) = (le.clone(), node.clone());
+        for _ in 0..8 {
+            assert!((pe.trace() - pn.trace()).abs() < 1e-9 * (1.0 + pe.trace().abs()));
+            pe = &pe * &le;
+            pn = &pn * &node;
+        }
+    }
+
+    #[test]
+    fn directed_path_lambda_min_closed_form() {
+        let g = path(4);
+        let want = 1.0 - (std::f64::consts::PI / 4.0).cos();
+        assert!((g.lambda_min() - want).abs() < 1e-12, "{}", g.lambda_min());
+        assert!(g.theorem1());
+        assert_eq!(g.spanning_tree_root(), Some(3));
+    }
+
+    #[test]
+    fn five_way_in_star_into_a_relay_violates_theorem1() {
+        // Five robots see robot 6, which sees robot 7: sym(BᵀB₊) = [[I₅, −½𝟙],[−½𝟙ᵀ, 1]],
+        // λ_min = 1 − √5/2 < 0.
+        let g = DiGraph::parse(7, "1-6,2-6,3-6,4-6,5-6,6-7").unwrap();
+        assert!((g.lambda_min() - (1.0 - 5f64.sqrt() / 2.0)).abs() < 1e-12);
+        assert!(!g.theorem1());
+    }
+
+    #[test]
+    fn stars_have_closed_form_edge_laplacians() {
+        let out = DiGraph::parse(4, "1-2,1-3,1-4").unwrap();
+        assert_eq!(out.edge_laplacian(), DMatrix::from_element(3, 3, 1.0));
+        let inn = DiGraph::parse(4, "2-1,3-1,4-1").unwrap();
+        assert_eq!(inn.edge_laplacian(), DMatrix::identity(3, 3));
+    }
+
+    #[test]
+    fn spanning_tree_detection() {
+        assert_eq!(
+            DiGraph::parse(6, "1-2,2-3,3-4,5-1,6-5")
+                .unwrap()
+                .spanning_tree_root(),
+            Some(3)
+        );
+        assert_eq!(
+            DiGraph::parse(4, "1-2,3-4").unwrap().spanning_tree_root(),
+            None
+        );
+    }
+
+    #[test]
+    fn bad_edge_lists_are_refused_with_the_reason() {
+        let e = DiGraph::parse(3, "1-2,2-4").unwrap_err();
+        assert!(e.to_string().contains("robot 4 does not exist"), "{e}");
+        let e = DiGraph::parse(3, "1-1").unwrap_err();
+        assert!(e.to_string().contains("self-loop"), "{e}");
+        let e = DiGraph::parse(3, "1-2,1-2").unwrap_err();
+        assert!(e.to_string().contains("twice"), "{e}");
+        let e = DiGraph::parse(3, "1-2,x").unwrap_err();
+        assert!(e.to_string().contains("`x`"), "{e}");
+        let e = DiGraph::parse(3, "0-2").unwrap_err();
+        assert!(e.field.contains("edges[0]"), "{e}");
+        assert!(DiGraph::parse(0, "").is_err());
+    }
+}

@@ -1,0 +1,302 @@
+//! The pairwise potential V̄_ij = Φ_ij + Ψ_ij of an edge (i, j) (math.md §2, §3).
+//!
+//! * Side barrier (§2.1): Φ_ij = Σ_k δ_k⁻², with δ_k the signed side distances of p_j in T_i.
+//! * Quality map (§3.1): Ψ_ij = 1 − exp(−‖q‖² / (2σ²)), q = p_i + L_d h(θ_i) − p_j.
+//!
+//! Both depend on s_i = (p_i, θ_i) and p_j only through r = p_j − p_i and θ_i, so
+//! ∇_{p_j} V̄ = −∇_{p_i} V̄ and ∂V̄/∂θ_j = 0.
+
+use crate::error::{ConfigError, positive};
+use crate::geometry::{Fov, heading, perp};
+use nalgebra::{Matrix2, Vector2};
+
+/// Parameters of V̄_ij.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PotentialParams {
+    /// The FOV triangle.
+    pub fov: Fov,
+    /// Distance L_d of the Gaussian's centre along the FOV axis.
+    pub lookahead_m: f64,
+    /// Isotropic variance σ² of the Gaussian.
+    pub sigma_sq_m2: f64,
+    /// MATLAB compatibility: the far-side barrier's *translation* gradient carries a factor ½
+    /// (math.md §2.2, flag). With it, the translation and rotation gradients are not those of a
+    /// single potential. Off by default.
+    pub matlab_far_side_half: bool,
+}
+
+impl Default for PotentialParams {
+    /// R = 10 m, α = 45°, L_d = 5 m, σ² = 5 m², exact gradients.
+    fn default() -> Self {
+        Self {
+            fov: Fov::default(),
+            lookahead_m: 5.0,
+            sigma_sq_m2: 5.0,
+            matlab_far_side_half: false,
+        }
+    }
+}
+
+impl PotentialParams {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        positive("lookahead_m", self.lookahead_m)?;
+        positive("sigma_sq_m2", self.sigma_sq_m2)?;
+        Ok(())
+    }
+}
+
+/// Values and first derivatives of V̄_ij with respect to the tail's state s_i = (p_i, θ_i).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeGradient {
+    /// Signed side distances δ1..δ3 (m).
+    pub delta_m: [f64; 3],
+    /// Φ_ij = Σ δ_k⁻².
+    pub phi: f64,
+    /// Ψ_ij = 1 − G.
+    pub psi: f64,
+    /// ∇_{p_i}Φ_ij = Σ 2 δ_k⁻³ n_k (far-side term halved under the MATLAB switch).
+    pub grad_p_phi: Vector2<f64>,
+    /// ∂Φ_ij/∂θ_i = −Σ 2 δ_k⁻³ (J n_k)·r.
+    pub dtheta_phi: f64,
+    /// ∇_{p_i}Ψ_ij = (G/σ²) q.
+    pub grad_p_psi: Vector2<f64>,
+    /// ∂Ψ_ij/∂θ_i = (G/σ²) L_d (J h)·q.
+    pub dtheta_psi: f64,
+}
+
+impl EdgeGradient {
+    /// V̄_ij = Φ_ij + Ψ_ij.
+    #[inline]
+    pub fn value(&self) -> f64 {
+        self.phi + self.psi
+    }
+    /// ∇_{p_i} V̄_ij.
+    #[inline]
+    pub fn grad_p(&self) -> Vector2<f64> {
+        self.grad_p_phi + self.grad_p_psi
+    }
+    /// ∂V̄_ij/∂θ_i.
+    #[inline]
+    pub fn dtheta(&self) -> f64 {
+        self.dtheta_phi + self.dtheta_psi
+    }
+    /// Smallest side distance min_k δ_k.
+    #[inline]
+    pub fn min_delta_m(&self) -> f64 {
+        self.delta_m[0].min(self.delta_m[1]).min(self.delta_m[2])
+    }
+}
+
+/// Second-derivative blocks of V̄_ij in s_i (math.md §2.3, §3.2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeHessian {
+    /// ∇²_{p_i p_i} V̄ = Σ 6 δ_k⁻⁴ n_k n_kᵀ + (G/σ²)(I − q qᵀ/σ²).
+    pub hess_pp: Matrix2<f64>,
+    /// ∂/∂θ_i ∇_{p_i} V̄ = Σ [−6 δ_k⁻⁴ ((J n_k)·r) n_k + 2 δ_k⁻³ J n_k]
+    ///                    + (G/σ²)(L_d J h − q L_d ((J h)·q)/σ²).
+    pub hess_ptheta: Vector2<f64>,
+    /// ∂²V̄/∂θ_i² = Σ [6 δ_k⁻⁴ ((J n_k)·r)² + 2 δ_k⁻³ n_k·r]
+    ///             + (G L_d/σ²)(L_d − h·q − L_d ((J h)·q)²/σ²).
+    pub hess_thetatheta: f64,
+}
+
+impl PotentialParams {
+    /// Values and gradients of V̄_ij at tail state (p_i, θ_i) and head position p_j.
+    #[inline]
+    pub fn gradient(
+        &self,
+        p_i: &Vector2<f64>,
+        theta_i_rad: f64,
+        p_j: &Vector2<f64>,
+    ) -> EdgeGradient {
+        self.evaluate(p_i, theta_i_rad, p_j).0
+    }
+
+    /// Values, gradients and second-derivative blocks of V̄_ij.
+    ///
+    /// With the MATLAB far-side switch on, the far side's translation gradient and its
+    /// translation Hessian blocks are halved consistently; rotation terms are exact.
+    pub fn evaluate(
+        &self,
+        p_i: &Vector2<f64>,
+        theta_i_rad: f64,
+        p_j: &Vector2<f64>,
+    ) -> (EdgeGradient, EdgeHessian) {
+        let r = p_j - p_i;
+        let n = self.fov.normals(theta_i_rad);
+        let c = self.fov.offsets();
+        let mut delta = [0.0; 3];
+        let mut phi = 0.0;
+        let mut grad_p_phi = Vector2::zeros();
+        let mut dtheta_phi = 0.0;
+        let mut hess_pp = Matrix2::zeros();
+        let mut hess_ptheta = Vector2::zeros();
+        let mut hess_tt = 0.0;
+        for k in 0..3 {
+            let d = n[k].dot(&r) + c[k];
+            delta[k] = d;
+            let inv = 1.0 / d;
+            let inv2 = inv * inv;
+            let inv3 = inv2 * inv;
+            let inv4 = inv2 * inv2;
+            let jn = perp(n[k]);
+            let dd_dtheta = jn.dot(&r);
+            // Translation weight: the far side carries ½ under the MATLAB switch.
+            let wp = if k == 2 && self.matlab_far_side_half {
+                0.5
+            } else {
+                1.0
+            };
+            phi += inv2;
+            grad_p_phi += n[k] * (2.0 * inv3 * wp);
+            dtheta_phi -= 2.0 * inv3 * dd_dtheta;
+            hess_pp += n[k] * n[k].transpose() * (6.0 * inv4 * wp);
+            hess_ptheta += (n[k] * (-6.0 * inv4 * dd_dtheta) + jn * (2.0 * inv3)) * wp;
+            // ∂²δ/∂θ² = (J J n)·r = −n·r.
+            hess_tt += 6.0 * inv4 * dd_dtheta * dd_dtheta + 2.0 * inv3 * n[k].dot(&r);
+        }
+
+        let h = heading(theta_i_rad);
+        let jh = perp(h);
+        let ld = self.lookahead_m;
+        let s2 = self.sigma_sq_m2;
+        let q = -r + h * ld;
+        let g = (-q.norm_squared() / (2.0 * s2)).exp();
+        let gs = g / s2;
+        let jh_q = jh.dot(&q);
+        let grad_p_psi = q * gs;
+        let dtheta_psi = gs * ld * jh_q;
+        hess_pp += (Matrix2::identity() - q * q.transpose() / s2) * gs;
+        hess_ptheta += (jh * ld - q * (ld * jh_q / s2)) * gs;
+        hess_tt += gs * ld * (ld - h.dot(&q) - ld * jh_q * jh_q / s2);
+
+        (
+            EdgeGradient {
+                delta_m: delta,
+                phi,
+                psi: 1.0 - g,
+                grad_p_phi,
+                dtheta_phi,
+                grad_p_psi,
+                dtheta_psi,
+            },
+            EdgeHessian {
+                hess_pp,
+                hess_ptheta,
+                hess_thetatheta: hess_tt,
+            },
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A random tail pose and a head strictly inside its FOV (margin 0.3 m).
+    fn in_fov_config() -> impl Strategy<Value = (Vector2<f64>, f64, Vector2<f64>)> {
+        (
+            -20.0..20.0f64,
+            -20.0..20.0f64,
+            -3.1..3.1f64,
+            0.05..0.95f64,
+            -0.95..0.95f64,
+        )
+            .prop_filter_map("head not inside with margin", |(x, y, th, fa, fb)| {
+                let fov = Fov::default();
+                let a = fa * fov.depth_m();
+                let b = fb * a * fov.half_aperture_rad().tan();
+                let p_i = Vector2::new(x, y);
+                let p_j = p_i + nalgebra::Rotation2::new(th) * Vector2::new(a, b);
+                fov.contains(&p_i, th, &p_j, 0.3).then_some((p_i, th, p_j))
+            })
+    }
+
+    fn value(pp: &PotentialParams, p_i: Vector2<f64>, th: f64, p_j: Vector2<f64>) -> f64 {
+        pp.gradient(&p_i, th, &p_j).value()
+    }
+
+    fn rel(a: f64, b: f64) -> f64 {
+        (a - b).abs() / (1.0 + a.abs().max(b.abs()))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+        #[test]
+        fn gradients_match_central_differences((p_i, th, p_j) in in_fov_config()) {
+            let pp = PotentialParams::default();
+            let (g, hs) = pp.evaluate(&p_i, th, &p_j);
+            let h = 1e-6;
+            for ax in 0..2 {
+                let mut e = Vector2::zeros();
+                e[ax] = h;
+                let fd = (value(&pp, p_i + e, th, p_j) - value(&pp, p_i - e, th, p_j)) / (2.0 * h);
+                prop_assert!(rel(fd, g.grad_p()[ax]) < 1e-6, "d/dp_i[{}]: fd {} vs {}", ax, fd, g.grad_p()[ax]);
+                let fdj = (value(&pp, p_i, th, p_j + e) - value(&pp, p_i, th, p_j - e)) / (2.0 * h);
+                prop_assert!(rel(fdj, -g.grad_p()[ax]) < 1e-6);
+                // Hessian columns from differences of the analytic gradient.
+                let gp = pp.gradient(&(p_i + e), th, &p_j).grad_p();
+                let gm = pp.gradient(&(p_i - e), th, &p_j).grad_p();
+                for row in 0..2 {
+                    let fdh = (gp[row] - gm[row]) / (2.0 * h);
+                    prop_assert!(rel(fdh, hs.hess_pp[(row, ax)]) < 1e-5, "H[{},{}]: {} vs {}", row, ax, fdh, hs.hess_pp[(row, ax)]);
+                }
+            }
+            let fdt = (value(&pp, p_i, th + h, p_j) - value(&pp, p_i, th - h, p_j)) / (2.0 * h);
+            prop_assert!(rel(fdt, g.dtheta()) < 1e-6, "d/dθ: {} vs {}", fdt, g.dtheta());
+            let gp = pp.gradient(&p_i, th + h, &p_j);
+            let gm = pp.gradient(&p_i, th - h, &p_j);
+            for row in 0..2 {
+                let fd = (gp.grad_p()[row] - gm.grad_p()[row]) / (2.0 * h);
+                prop_assert!(rel(fd, hs.hess_ptheta[row]) < 1e-5, "∂θ∇p[{}]: {} vs {}", row, fd, hs.hess_ptheta[row]);
+            }
+            let fdtt = (gp.dtheta() - gm.dtheta()) / (2.0 * h);
+            prop_assert!(rel(fdtt, hs.hess_thetatheta) < 1e-5, "∂²θ: {} vs {}", fdtt, hs.hess_thetatheta);
+            // Components separately: Φ and Ψ each have their own exact gradient.
+            let phi = |a: Vector2<f64>, t: f64| pp.gradient(&a, t, &p_j).phi;
+            let e0 = Vector2::new(h, 0.0);
+            let fdphi = (phi(p_i + e0, th) - phi(p_i - e0, th)) / (2.0 * h);
+            prop_assert!(rel(fdphi, g.grad_p_phi.x) < 1e-6);
+        }
+
+        #[test]
+        fn psi_is_bounded_and_phi_positive((p_i, th, p_j) in in_fov_config()) {
+            let g = PotentialParams::default().gradient(&p_i, th, &p_j);
+            prop_assert!(g.phi > 0.0 && g.psi >= 0.0 && g.psi < 1.0);
+        }
+    }
+
+    #[test]
+    fn matlab_far_side_half_only_changes_far_translation_term() {
+        let exact = PotentialParams::default();
+        let quirk = PotentialParams {
+            matlab_far_side_half: true,
+            ..exact
+        };
+        let p_i = Vector2::new(0.3, -0.2);
+        let p_j = Vector2::new(5.0, 1.0);
+        let (a, b) = (
+            exact.gradient(&p_i, 0.2, &p_j),
+            quirk.gradient(&p_i, 0.2, &p_j),
+        );
+        let n3 = exact.fov.normals(0.2)[2];
+        let far = n3 * (2.0 / a.delta_m[2].powi(3));
+        assert!((a.grad_p_phi - b.grad_p_phi - far * 0.5).norm() < 1e-12);
+        assert_eq!(a.dtheta_phi, b.dtheta_phi);
+        assert_eq!(a.phi, b.phi);
+    }
+
+    #[test]
+    fn gaussian_is_centred_lookahead_ahead() {
+        // With p_j at c_i = p_i + L_d h(θ_i), Ψ = 0 and its gradient vanishes.
+        let pp = PotentialParams::default();
+        let p_i = Vector2::new(1.0, 2.0);
+        let th = 0.4;
+        let p_j = p_i + heading(th) * 5.0;
+        let g = pp.gradient(&p_i, th, &p_j);
+        assert!(g.psi.abs() < 1e-15 && g.grad_p_psi.norm() < 1e-15 && g.dtheta_psi.abs() < 1e-15);
+    }
+}

@@ -1,0 +1,1 @@
+//! fov simulation library.
