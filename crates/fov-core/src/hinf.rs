@@ -52,6 +52,9 @@ const SINGULAR_RTOL: f64 = 1e-9;
 /// Relative tolerance of the symmetry and definiteness checks on Q̄ and R̄.
 const MATRIX_RTOL: f64 = 1e-10;
 
+/// Relative stability margin of the Hurwitz tests (see `is_hurwitz_eigs`).
+const HURWITZ_RTOL: f64 = 1e-10;
+
 /// Iteration cap handed to nalgebra's Schur, SVD and symmetric eigen decompositions.
 const MAX_DECOMP_ITERS: usize = 10_000;
 
@@ -382,9 +385,15 @@ fn block2(
     m
 }
 
-fn symmetric_eigen(m: &DMatrix<f64>, what: &str) -> Result<SymmetricEigen<f64, nalgebra::Dyn>, HinfError> {
-    SymmetricEigen::try_new(m.clone(), f64::EPSILON, MAX_DECOMP_ITERS)
-        .ok_or_else(|| HinfError::Numerical(format!("symmetric eigendecomposition of {what} did not converge")))
+fn symmetric_eigen(
+    m: &DMatrix<f64>,
+    what: &str,
+) -> Result<SymmetricEigen<f64, nalgebra::Dyn>, HinfError> {
+    SymmetricEigen::try_new(m.clone(), f64::EPSILON, MAX_DECOMP_ITERS).ok_or_else(|| {
+        HinfError::Numerical(format!(
+            "symmetric eigendecomposition of {what} did not converge"
+        ))
+    })
 }
 
 fn min_eigenvalue_sym(m: &DMatrix<f64>, what: &str) -> Result<f64, HinfError> {
@@ -408,7 +417,9 @@ fn singular_values(m: &DMatrix<f64>, what: &str) -> Result<DVector<f64>, HinfErr
 /// Eigenvalues of a real square matrix through nalgebra's real Schur form.
 fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, HinfError> {
     if !all_finite(m) {
-        return Err(HinfError::InvalidInput("matrix has non-finite entries".into()));
+        return Err(HinfError::InvalidInput(
+            "matrix has non-finite entries".into(),
+        ));
     }
     let iters = MAX_DECOMP_ITERS.saturating_mul(m.nrows().max(1));
     let schur = Schur::try_new(m.clone(), f64::EPSILON, iters)
@@ -418,6 +429,16 @@ fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, HinfError> {
 
 fn max_real_part(eigs: &[Complex<f64>]) -> f64 {
     eigs.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Hurwitz test with a rounding margin: max Re λ(M) < −HURWITZ_RTOL·‖M‖_F, so an eigenvalue that is 0 in
+/// exact arithmetic (e.g. A = 0) is never accepted because rounding made it −1e-17.
+fn is_hurwitz_eigs(eigs: &[Complex<f64>], m: &DMatrix<f64>) -> bool {
+    max_real_part(eigs) < -HURWITZ_RTOL * m.norm()
+}
+
+fn is_hurwitz(m: &DMatrix<f64>) -> Result<bool, HinfError> {
+    Ok(is_hurwitz_eigs(&eigenvalues(m)?, m))
 }
 
 fn check_symmetric(m: &DMatrix<f64>, what: &'static str) -> Result<(), HinfError> {
@@ -449,7 +470,9 @@ fn validate_spec(spec: &HinfSpec) -> Result<usize, HinfError> {
     }
     for (m, name) in [(&spec.a, "A"), (&spec.q, "Q̄"), (&spec.r, "R̄")] {
         if !all_finite(m) {
-            return Err(HinfError::InvalidInput(format!("{name} has non-finite entries")));
+            return Err(HinfError::InvalidInput(format!(
+                "{name} has non-finite entries"
+            )));
         }
     }
     if !(spec.gamma.is_finite() && spec.gamma > 0.0) {
@@ -463,7 +486,9 @@ fn validate_spec(spec: &HinfSpec) -> Result<usize, HinfError> {
     if min_eigenvalue_sym(&spec.q, "Q̄")? < -MATRIX_RTOL * (1.0 + spec.q.amax()) {
         return Err(HinfError::QNotPsd);
     }
-    if min_eigenvalue_sym(&spec.r, "R̄")? <= MATRIX_RTOL * spec.r.amax() || spec.r.clone().cholesky().is_none() {
+    if min_eigenvalue_sym(&spec.r, "R̄")? <= MATRIX_RTOL * spec.r.amax()
+        || spec.r.clone().cholesky().is_none()
+    {
         return Err(HinfError::RNotPd);
     }
     Ok(n)
@@ -511,7 +536,12 @@ pub fn closed_loop(a: &DMatrix<f64>, gains: &ObserverGains) -> Result<DMatrix<f6
             a.shape()
         )));
     }
-    Ok(block2(&(a - &gains.f2), &(-a), &gains.f1, &DMatrix::zeros(n, n)))
+    Ok(block2(
+        &(a - &gains.f2),
+        &(-a),
+        &gains.f1,
+        &DMatrix::zeros(n, n),
+    ))
 }
 
 /// Lower bound of §11: γ ≥ σmax(Q̄₂₂^{1/2}A⁻¹), with Q̄₂₂ the lower-right n×n block of Q̄.
@@ -542,7 +572,12 @@ pub fn gamma_lower_bound(spec: &HinfSpec) -> Result<f64, HinfError> {
 // ---------------------------------------------------------------------------------------------------------
 
 /// σmax(C (jωI − A)⁻¹ B).
-fn sigma_max_at(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, omega: f64) -> Result<f64, HinfError> {
+fn sigma_max_at(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    omega: f64,
+) -> Result<f64, HinfError> {
     let n = a.nrows();
     let resolvent = DMatrix::from_fn(n, n, |i, j| {
         let diag = if i == j { omega } else { 0.0 };
@@ -590,7 +625,12 @@ fn imaginary_axis_frequencies(
 ///
 /// Returns g, with ‖G‖∞ ≤ g ≤ (1 + 2·rtol)‖G‖∞ (up to rounding). Errors: `NotHurwitz` if A is not
 /// Hurwitz, `Dimension`/`InvalidInput` for bad data.
-pub fn hinf_norm(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, rtol: f64) -> Result<f64, HinfError> {
+pub fn hinf_norm(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    rtol: f64,
+) -> Result<f64, HinfError> {
     let n = a.nrows();
     if n == 0 || a.ncols() != n || b.nrows() != n || c.ncols() != n {
         return Err(HinfError::Dimension(format!(
@@ -601,14 +641,18 @@ pub fn hinf_norm(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, rtol: f64
         )));
     }
     if !(all_finite(a) && all_finite(b) && all_finite(c)) {
-        return Err(HinfError::InvalidInput("non-finite entries in (A, B, C)".into()));
+        return Err(HinfError::InvalidInput(
+            "non-finite entries in (A, B, C)".into(),
+        ));
     }
     if !(rtol.is_finite() && rtol > 0.0 && rtol < 0.1) {
-        return Err(HinfError::InvalidInput(format!("rtol must be in (0, 0.1), got {rtol}")));
+        return Err(HinfError::InvalidInput(format!(
+            "rtol must be in (0, 0.1), got {rtol}"
+        )));
     }
     let rtol = rtol.max(1e-14);
     let eigs = eigenvalues(a)?;
-    if max_real_part(&eigs) >= 0.0 {
+    if !is_hurwitz_eigs(&eigs, a) {
         return Err(HinfError::NotHurwitz);
     }
     if b.ncols() == 0 || c.nrows() == 0 || b.amax() == 0.0 || c.amax() == 0.0 {
@@ -655,7 +699,9 @@ pub fn hinf_norm(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, rtol: f64
         }
         lb = best;
     }
-    Err(HinfError::Numerical("H∞ norm iteration did not converge".into()))
+    Err(HinfError::Numerical(
+        "H∞ norm iteration did not converge".into(),
+    ))
 }
 
 // ---------------------------------------------------------------------------------------------------------
@@ -667,17 +713,23 @@ pub fn hinf_norm(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, rtol: f64
 /// Z ← (cZ + (cZ)⁻¹)/2 (determinant scaling c = |det Z|^{−1/dim H} while far from convergence; Roberts 1971).
 /// With S = sign(H) = [S11, S12; S21, S22], the stable subspace is ker(S + I), so X solves the
 /// least-squares system [S12; S22 + I] X = −[S11 + I; S21].
-fn stabilizing_riccati(a: &DMatrix<f64>, r: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>, HinfError> {
+fn stabilizing_riccati(
+    a: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+) -> Result<DMatrix<f64>, HinfError> {
     let n = a.nrows();
     let dim = 2 * n;
     let h = block2(a, r, &(-q), &(-a.transpose()));
     let mut z = h;
     let mut converged = false;
+    let mut previous_step = f64::INFINITY;
     for _ in 0..100 {
-        let z_inv = z
-            .clone()
-            .try_inverse()
-            .ok_or_else(|| HinfError::Riccati("Hamiltonian iterate is singular (eigenvalue on the imaginary axis)".into()))?;
+        let z_inv = z.clone().try_inverse().ok_or_else(|| {
+            HinfError::Riccati(
+                "Hamiltonian iterate is singular (eigenvalue on the imaginary axis)".into(),
+            )
+        })?;
         let det = z.determinant().abs();
         let far = (&z - &z_inv).norm() > 1e-2 * z.norm();
         let c = if far && det.is_finite() && det > 0.0 {
@@ -692,13 +744,20 @@ fn stabilizing_riccati(a: &DMatrix<f64>, r: &DMatrix<f64>, q: &DMatrix<f64>) -> 
         if !scale.is_finite() {
             return Err(HinfError::Riccati("matrix-sign iteration diverged".into()));
         }
-        if step <= 1e-13 * scale {
+        // Converged, or stagnating at the rounding floor (the sign of a Hamiltonian with eigenvalues near
+        // the imaginary axis is ill-conditioned; the Newton refinement below restores full accuracy).
+        if step <= 1e-13 * scale
+            || (c == 1.0 && step <= 1e-6 * scale && step >= 0.5 * previous_step)
+        {
             converged = true;
             break;
         }
+        previous_step = step;
     }
     if !converged {
-        return Err(HinfError::Riccati("matrix-sign iteration did not converge".into()));
+        return Err(HinfError::Riccati(
+            "matrix-sign iteration did not converge".into(),
+        ));
     }
     let identity = DMatrix::<f64>::identity(n, n);
     let s11 = z.view((0, 0), (n, n)).into_owned();
@@ -709,21 +768,59 @@ fn stabilizing_riccati(a: &DMatrix<f64>, r: &DMatrix<f64>, q: &DMatrix<f64>) -> 
     lhs.view_mut((0, 0), (n, n)).copy_from(&s12);
     lhs.view_mut((n, 0), (n, n)).copy_from(&(s22 + &identity));
     let mut rhs = DMatrix::zeros(dim, n);
-    rhs.view_mut((0, 0), (n, n)).copy_from(&(-(s11 + &identity)));
+    rhs.view_mut((0, 0), (n, n))
+        .copy_from(&(-(s11 + &identity)));
     rhs.view_mut((n, 0), (n, n)).copy_from(&(-s21));
-    let svd = SVD::try_new(lhs, true, true, f64::EPSILON, MAX_DECOMP_ITERS)
-        .ok_or_else(|| HinfError::Riccati("SVD of the sign-function block did not converge".into()))?;
+    let svd = SVD::try_new(lhs, true, true, f64::EPSILON, MAX_DECOMP_ITERS).ok_or_else(|| {
+        HinfError::Riccati("SVD of the sign-function block did not converge".into())
+    })?;
     if svd.singular_values.min() <= 1e-12 * svd.singular_values.max() {
-        return Err(HinfError::Riccati("stable invariant subspace is not a graph [I; X]".into()));
+        return Err(HinfError::Riccati(
+            "stable invariant subspace is not a graph [I; X]".into(),
+        ));
     }
     let x = svd
         .solve(&rhs, 0.0)
         .map_err(|e| HinfError::Riccati(e.to_string()))?;
-    let x = (&x + x.transpose()) * 0.5;
-    if max_real_part(&eigenvalues(&(a + r * &x))?) >= 0.0 {
-        return Err(HinfError::Riccati("Riccati solution is not stabilising".into()));
+    let mut x = (&x + x.transpose()) * 0.5;
+
+    // Newton (Kleinman) refinement: (A + RX)ᵀΔ + Δ(A + RX) = −F(X), F(X) = AᵀX + XA + XRX + Q.
+    let residual = |x: &DMatrix<f64>| a.transpose() * x + x * a + x * r * x + q;
+    let mut res_norm = residual(&x).norm();
+    for _ in 0..4 {
+        let a_k = a + r * &x;
+        let Ok(delta) = solve_lyapunov(&a_k, &(-residual(&x))) else {
+            break;
+        };
+        let candidate = &x + (&delta + delta.transpose()) * 0.5;
+        let candidate_norm = residual(&candidate).norm();
+        if candidate_norm.is_nan() || candidate_norm >= res_norm {
+            break;
+        }
+        x = candidate;
+        res_norm = candidate_norm;
+    }
+    if !is_hurwitz(&(a + r * &x))? {
+        return Err(HinfError::Riccati(
+            "Riccati solution is not stabilising".into(),
+        ));
     }
     Ok(x)
+}
+
+/// Solves the Lyapunov equation AᵀX + XA = C through its Kronecker form (I ⊗ Aᵀ + Aᵀ ⊗ I)·vec X = vec C
+/// (dimension N², fine for the small per-agent designs here).
+fn solve_lyapunov(a: &DMatrix<f64>, c: &DMatrix<f64>) -> Result<DMatrix<f64>, HinfError> {
+    let n = a.nrows();
+    let eye = DMatrix::<f64>::identity(n, n);
+    let at = a.transpose();
+    let kron = eye.kronecker(&at) + at.kronecker(&eye);
+    let rhs = DVector::from_column_slice(c.as_slice());
+    let vec_x = kron
+        .lu()
+        .solve(&rhs)
+        .ok_or_else(|| HinfError::Riccati("singular Lyapunov operator".into()))?;
+    Ok(DMatrix::from_column_slice(n, n, vec_x.as_slice()))
 }
 
 /// Certifies observer gains against a specification, in pure nalgebra (math.md §12.4):
@@ -747,13 +844,15 @@ pub fn certify(spec: &HinfSpec, gains: &ObserverGains) -> Result<Certificate, Hi
         )));
     }
     if !(all_finite(&gains.f1) && all_finite(&gains.f2)) {
-        return Err(HinfError::InvalidInput("gains have non-finite entries".into()));
+        return Err(HinfError::InvalidInput(
+            "gains have non-finite entries".into(),
+        ));
     }
     let big_n = 2 * n;
     let (a_bar, c_bar) = augmented_plant(&spec.a)?;
     let a_cl = closed_loop(&spec.a, gains)?;
     let eigs = eigenvalues(&a_cl)?;
-    if max_real_part(&eigs) >= 0.0 {
+    if !is_hurwitz_eigs(&eigs, &a_cl) {
         return Err(HinfError::NotHurwitz);
     }
 
@@ -762,12 +861,15 @@ pub fn certify(spec: &HinfSpec, gains: &ObserverGains) -> Result<Certificate, Hi
     let r_half = sqrt_psd(&spec.r, "R̄")?;
     let mut c_z = DMatrix::zeros(2 * big_n, big_n);
     c_z.view_mut((0, 0), (big_n, big_n)).copy_from(&q_half);
-    c_z.view_mut((big_n, 0), (big_n, big_n)).copy_from(&(-(&r_half * &kc)));
+    c_z.view_mut((big_n, 0), (big_n, big_n))
+        .copy_from(&(-(&r_half * &kc)));
     let b = DMatrix::identity(big_n, big_n);
     let gamma_full = hinf_norm(&a_cl, &b, &c_z, NORM_RTOL)?;
     let gamma_no_r = hinf_norm(&a_cl, &b, &q_half, NORM_RTOL)?;
-    if !(gamma_full > 0.0) {
-        return Err(HinfError::InvalidInput("the performance output is identically zero".into()));
+    if gamma_full.is_nan() || gamma_full <= 0.0 {
+        return Err(HinfError::InvalidInput(
+            "the performance output is identically zero".into(),
+        ));
     }
 
     let gamma_cert = gamma_full * (1.0 + CERT_MARGIN);
@@ -780,11 +882,16 @@ pub fn certify(spec: &HinfSpec, gains: &ObserverGains) -> Result<Certificate, Hi
     let r_inv = r_chol.inverse();
     let m = &spec.r * &kc - &p;
     let residual_gain_eq = (&kc - &r_inv * (&p + &m)).norm();
-    let riccati = &p * &a_bar + a_bar.transpose() * &p + &spec.q + &p * &p * inv_g2 + m.transpose() * &r_inv * &m
+    let riccati = &p * &a_bar
+        + a_bar.transpose() * &p
+        + &spec.q
+        + &p * &p * inv_g2
+        + m.transpose() * &r_inv * &m
         - &p * &r_inv * &p;
     let residual_riccati = riccati.norm();
-    let equation_scale = 1.0 + ctc.norm() + 2.0 * a_cl.norm() * p.norm() + p.norm().powi(2) * inv_g2;
-    if !(residual_riccati <= 1e-6 * equation_scale) {
+    let equation_scale =
+        1.0 + ctc.norm() + 2.0 * a_cl.norm() * p.norm() + p.norm().powi(2) * inv_g2;
+    if residual_riccati.is_nan() || residual_riccati > 1e-6 * equation_scale {
         return Err(HinfError::Riccati(format!(
             "Lemma 1 Riccati residual {residual_riccati:e} is too large"
         )));
@@ -815,7 +922,9 @@ pub fn certify(spec: &HinfSpec, gains: &ObserverGains) -> Result<Certificate, Hi
 /// `InvalidInput` for non-finite a or ω, ζ not positive and finite.
 pub fn pole_placement_isotropic(a: f64, omega: f64, zeta: f64) -> Result<ObserverGains, HinfError> {
     if !a.is_finite() {
-        return Err(HinfError::InvalidInput(format!("a must be finite, got {a}")));
+        return Err(HinfError::InvalidInput(format!(
+            "a must be finite, got {a}"
+        )));
     }
     if a == 0.0 {
         return Err(HinfError::Undetectable { sigma_min_a: 0.0 });
@@ -828,7 +937,9 @@ pub fn pole_placement_isotropic(a: f64, omega: f64, zeta: f64) -> Result<Observe
     let f1 = omega * omega / a;
     let f2 = a + 2.0 * zeta * omega;
     if !(f1.is_finite() && f2.is_finite()) {
-        return Err(HinfError::InvalidInput("pole-placement gains overflow".into()));
+        return Err(HinfError::InvalidInput(
+            "pole-placement gains overflow".into(),
+        ));
     }
     Ok(ObserverGains {
         f1: DMatrix::identity(2, 2) * f1,
@@ -884,7 +995,11 @@ impl LmiLayout {
                 p[(j, i)] = p[(i, j)];
             }
         }
-        let w = DMatrix::from_column_slice(self.big_n, self.n, &x[self.p_len()..self.p_len() + self.w_len()]);
+        let w = DMatrix::from_column_slice(
+            self.big_n,
+            self.n,
+            &x[self.p_len()..self.p_len() + self.w_len()],
+        );
         (p, w, x[self.len() - 1])
     }
 }
@@ -922,8 +1037,12 @@ fn lmi_blocks(
 fn lmi_constants(layout: &LmiLayout, q: &DMatrix<f64>, gamma0: f64, eps: f64) -> [DMatrix<f64>; 3] {
     let big_n = layout.big_n;
     let eye = DMatrix::<f64>::identity(big_n, big_n);
-    let s1 = block2(&(-q), &DMatrix::zeros(big_n, big_n), &DMatrix::zeros(big_n, big_n), &(&eye * (gamma0 * gamma0)))
-        - DMatrix::identity(2 * big_n, 2 * big_n) * eps;
+    let s1 = block2(
+        &(-q),
+        &DMatrix::zeros(big_n, big_n),
+        &DMatrix::zeros(big_n, big_n),
+        &(&eye * (gamma0 * gamma0)),
+    ) - DMatrix::identity(2 * big_n, 2 * big_n) * eps;
     let s2 = -&eye * eps;
     let s3 = DMatrix::zeros(layout.n + big_n, layout.n + big_n);
     [s1, s2, s3]
@@ -946,13 +1065,21 @@ fn lmi_constants(layout: &LmiLayout, q: &DMatrix<f64>, gamma0: f64, eps: f64) ->
 /// returns whatever status Clarabel reports (A = 0 gives `PrimalInfeasible`). Use [`synthesize`] for a
 /// certified design.
 #[cfg(feature = "sdp")]
-pub fn solve_lmi(spec: &HinfSpec, gamma0: f64, opts: &SdpOptions) -> Result<LmiSolution, HinfError> {
+pub fn solve_lmi(
+    spec: &HinfSpec,
+    gamma0: f64,
+    opts: &SdpOptions,
+) -> Result<LmiSolution, HinfError> {
     use clarabel::algebra::CscMatrix;
-    use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+    use clarabel::solver::{
+        DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    };
 
     let n = validate_spec(spec)?;
     if !(gamma0.is_finite() && gamma0 > 0.0) {
-        return Err(HinfError::InvalidInput(format!("γ₀ must be finite and positive, got {gamma0}")));
+        return Err(HinfError::InvalidInput(format!(
+            "γ₀ must be finite and positive, got {gamma0}"
+        )));
     }
     if !(opts.eps.is_finite() && opts.eps >= 0.0 && opts.tol.is_finite() && opts.tol > 0.0) {
         return Err(HinfError::InvalidInput(format!(
@@ -1016,7 +1143,9 @@ pub fn solve_lmi(spec: &HinfSpec, gamma0: f64, opts: &SdpOptions) -> Result<LmiS
     let solution = &solver.solution;
     let status = solution.status;
     if solution.x.len() != nv {
-        return Err(HinfError::Solver(format!("{status}: solution vector has the wrong length")));
+        return Err(HinfError::Solver(format!(
+            "{status}: solution vector has the wrong length"
+        )));
     }
     let (p, w, tau) = layout.unpack(&solution.x);
     let gains = if matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
@@ -1053,73 +1182,196 @@ fn status_error(status: clarabel::solver::SolverStatus) -> HinfError {
     }
 }
 
-/// Certified H∞ design of F1, F2 (math.md §14.2):
+/// Outcome of one SDP solve plus certification inside the outer loop.
+#[cfg(feature = "sdp")]
+struct OuterTrial {
+    gamma0: f64,
+    /// Certified γ_full, or +∞ when the SDP or the certificate failed.
+    gamma_full: f64,
+    design: Option<(ObserverGains, Certificate)>,
+}
+
+#[cfg(feature = "sdp")]
+struct OuterLoop<'a> {
+    spec: &'a HinfSpec,
+    opts: &'a SdpOptions,
+    solves: usize,
+    best_failed: f64,
+    last_error: Option<HinfError>,
+}
+
+#[cfg(feature = "sdp")]
+impl OuterLoop<'_> {
+    fn budget_left(&self) -> bool {
+        self.solves < self.opts.max_outer
+    }
+
+    /// Solves the LMI at γ₀ and certifies the gains. Only setup errors (bad input) are returned as `Err`;
+    /// infeasible or failed solves and failed certificates are recorded and give γ_full = +∞.
+    fn trial(&mut self, gamma0: f64) -> Result<OuterTrial, HinfError> {
+        self.solves += 1;
+        let solution = solve_lmi(self.spec, gamma0, self.opts)?;
+        let certified = match solution.gains {
+            Some(gains) => certify(self.spec, &gains).map(|cert| (gains, cert)),
+            None => Err(status_error(solution.status)),
+        };
+        let mut trial = OuterTrial {
+            gamma0,
+            gamma_full: f64::INFINITY,
+            design: None,
+        };
+        match certified {
+            Ok((gains, mut cert)) => {
+                trial.gamma_full = cert.gamma_full;
+                if cert.meets_target() {
+                    cert.gamma_lmi = Some(gamma0);
+                    cert.solver_status = Some(solution.status.to_string());
+                    cert.tau = Some(solution.tau);
+                    trial.design = Some((gains, cert));
+                } else {
+                    self.best_failed = self.best_failed.min(cert.gamma_full);
+                }
+            }
+            Err(error) => self.last_error = Some(error),
+        }
+        Ok(trial)
+    }
+
+    fn close_enough(&self, trial: &OuterTrial) -> bool {
+        trial.gamma_full >= self.spec.gamma * (1.0 - self.opts.outer_rtol)
+    }
+
+    fn failure(self) -> HinfError {
+        if self.best_failed.is_finite() {
+            HinfError::CertificationFailed {
+                achieved: self.best_failed,
+                target: self.spec.gamma,
+            }
+        } else {
+            self.last_error.unwrap_or_else(|| {
+                HinfError::Solver("no SDP solve attempted (max_outer = 0)".into())
+            })
+        }
+    }
+}
+
+/// Certified H∞ design of F1, F2 (math.md §14.2 and §12.2(a)):
 ///
 /// 1. Validate the specification; `Undetectable` if σmin(A) ≤ 1e-9‖A‖ (A = 0 included), `GammaBelowBound` if
 ///    γ ≤ σmax(Q̄₂₂^{1/2}A⁻¹).
-/// 2. Solve the LMI of §12.1 at γ₀ = γ ([`solve_lmi`]) and certify the gains ([`certify`]).
-/// 3. Outer loop (§12.2(a)): the LMI ignores R̄, so if γ_full > γ, bisect γ₀ in (bound, γ]: a certified γ₀
-///    (γ_full ≤ γ) moves the lower end up, a failed one moves the upper end down. The loop keeps the largest
-///    certified γ₀ (smallest gains) and stops once γ(1 − outer_rtol) ≤ γ_full ≤ γ or after `max_outer` solves.
+/// 2. Solve the LMI of §12.1 at γ₀ = γ ([`solve_lmi`]) and certify the gains ([`certify`]). The LMI bounds
+///    only the R̄ = 0 norm, so γ_full may exceed γ.
+/// 3. Outer loop on γ₀ ∈ (bound, γ]. γ_full(γ₀) is **not monotone**: lowering γ₀ first lowers γ_full, but
+///    near the bound the gains blow up and the R̄ term makes γ_full grow again (a = 1, R̄ = 0.1I: minimum
+///    ≈ 1.16 near γ₀ ≈ 1.1). So the loop first searches (golden section on γ_full(γ₀), failed solves
+///    counting as +∞) for a certified γ₀, then bisects between it and the nearest failing γ₀ above it,
+///    keeping the largest certified γ₀ (smallest gains). It stops once γ(1 − outer_rtol) ≤ γ_full ≤ γ or
+///    after `max_outer` SDP solves in total.
 /// 4. Success is decided by the certificate alone (Hurwitz, Riccati solved, γ_full ≤ γ), never by the solver
-///    status.
+///    status. Failure returns `CertificationFailed` with the smallest γ_full seen, or the last solver error
+///    when no certificate could be computed.
 #[cfg(feature = "sdp")]
-pub fn synthesize(spec: &HinfSpec, opts: &SdpOptions) -> Result<(ObserverGains, Certificate), HinfError> {
+pub fn synthesize(
+    spec: &HinfSpec,
+    opts: &SdpOptions,
+) -> Result<(ObserverGains, Certificate), HinfError> {
     validate_spec(spec)?;
     check_detectable(&spec.a)?;
     let bound = gamma_lower_bound(spec)?;
     let target = spec.gamma;
     if target <= bound {
-        return Err(HinfError::GammaBelowBound { gamma: target, bound });
+        return Err(HinfError::GammaBelowBound {
+            gamma: target,
+            bound,
+        });
     }
     if !(opts.outer_rtol.is_finite() && opts.outer_rtol >= 0.0) {
-        return Err(HinfError::InvalidInput(format!("outer_rtol must be ≥ 0, got {}", opts.outer_rtol)));
+        return Err(HinfError::InvalidInput(format!(
+            "outer_rtol must be ≥ 0, got {}",
+            opts.outer_rtol
+        )));
+    }
+    let mut outer = OuterLoop {
+        spec,
+        opts,
+        solves: 0,
+        best_failed: f64::INFINITY,
+        last_error: None,
+    };
+    let finish = |outer: &OuterLoop, (gains, mut cert): (ObserverGains, Certificate)| {
+        cert.outer_iterations = outer.solves;
+        (gains, cert)
+    };
+    if !outer.budget_left() {
+        return Err(outer.failure());
     }
 
+    // Phase 1: γ₀ = γ.
+    let first = outer.trial(target)?;
+    if let Some(design) = first.design {
+        return Ok(finish(&outer, design));
+    }
+
+    // Phase 2: golden-section search on γ_full(γ₀) over (bound, γ) until a certified γ₀ appears.
+    let ratio = 0.5 * (5f64.sqrt() - 1.0);
     let (mut lo, mut hi) = (bound, target);
-    let mut gamma0 = target;
-    let mut best: Option<(ObserverGains, Certificate)> = None;
-    let mut last_error = HinfError::Solver("no SDP solve attempted (max_outer = 0)".into());
-    let mut best_failed = f64::INFINITY;
-    for round in 1..=opts.max_outer {
-        let solution = solve_lmi(spec, gamma0, opts)?;
-        let outcome = match solution.gains {
-            Some(gains) => certify(spec, &gains).map(|cert| (gains, cert)),
-            None => Err(status_error(solution.status)),
+    let mut upper: Option<OuterTrial> = None; // trial at x2 (the larger interior point)
+    let mut lower: Option<OuterTrial> = None; // trial at x1
+    // `found` is the first certified trial, `fail_above` the nearest failing γ₀ above it.
+    let (found, fail_above) = loop {
+        if !outer.budget_left() {
+            return Err(outer.failure());
+        }
+        let x2_trial = match upper.take() {
+            Some(t) => t,
+            None => outer.trial(lo + ratio * (hi - lo))?,
         };
-        match outcome {
-            Ok((gains, mut cert)) if cert.meets_target() => {
-                cert.gamma_lmi = Some(gamma0);
-                cert.solver_status = Some(solution.status.to_string());
-                cert.tau = Some(solution.tau);
-                cert.outer_iterations = round;
-                let close_enough = cert.gamma_full >= target * (1.0 - opts.outer_rtol);
-                best = Some((gains, cert));
-                if close_enough || gamma0 >= target {
-                    break;
-                }
-                lo = gamma0;
-            }
-            Ok((_, cert)) => {
-                best_failed = best_failed.min(cert.gamma_full);
-                last_error = HinfError::CertificationFailed {
-                    achieved: best_failed,
-                    target,
-                };
-                hi = gamma0;
-            }
-            Err(error) => {
-                // Infeasible or numerically poor at this γ₀: a smaller γ₀ is harder, move up.
-                last_error = error;
-                lo = gamma0;
-            }
+        if x2_trial.design.is_some() {
+            break (x2_trial, hi);
+        }
+        if !outer.budget_left() {
+            return Err(outer.failure());
+        }
+        let x1_trial = match lower.take() {
+            Some(t) => t,
+            None => outer.trial(hi - ratio * (hi - lo))?,
+        };
+        if x1_trial.design.is_some() {
+            break (x1_trial, x2_trial.gamma0);
+        }
+        if x1_trial.gamma_full < x2_trial.gamma_full {
+            // Minimum in (lo, x2): the old x1 becomes the new x2.
+            hi = x2_trial.gamma0;
+            upper = Some(x1_trial);
+        } else {
+            // Minimum in (x1, hi) (also when both failed: near the bound the SDP is hardest).
+            lo = x1_trial.gamma0;
+            lower = Some(x2_trial);
         }
         if hi - lo <= 1e-12 * target {
-            break;
+            return Err(outer.failure());
         }
-        gamma0 = 0.5 * (lo + hi);
+    };
+
+    // Phase 3: bisection between the certified γ₀ and the nearest failing γ₀ above it.
+    let mut best = found;
+    let mut fail_above = fail_above;
+    while !outer.close_enough(&best)
+        && outer.budget_left()
+        && fail_above - best.gamma0 > 1e-12 * target
+    {
+        let trial = outer.trial(0.5 * (best.gamma0 + fail_above))?;
+        if trial.design.is_some() {
+            best = trial;
+        } else {
+            fail_above = trial.gamma0;
+        }
     }
-    best.ok_or(last_error)
+    let design = best
+        .design
+        .take()
+        .ok_or_else(|| HinfError::Solver("internal: certified trial without design".into()))?;
+    Ok(finish(&outer, design))
 }
 
 // ---------------------------------------------------------------------------------------------------------
@@ -1143,9 +1395,13 @@ mod tests {
 
     /// Deterministic pseudo-random symmetric matrix (no rand dependency).
     fn pseudo_random_symmetric(d: usize, seed: u64) -> DMatrix<f64> {
-        let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        let mut state = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         let mut next = || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
         let m = DMatrix::from_fn(d, d, |_, _| next());
@@ -1160,7 +1416,10 @@ mod tests {
             let sx = svec(&x).unwrap();
             let sy = svec(&y).unwrap();
             assert_eq!(sx.len(), d * (d + 1) / 2);
-            assert!((smat(sx.as_slice()).unwrap() - &x).amax() < 1e-15, "round trip d = {d}");
+            assert!(
+                (smat(sx.as_slice()).unwrap() - &x).amax() < 1e-15,
+                "round trip d = {d}"
+            );
             let trace = (&x * &y).trace();
             assert!((sx.dot(&sy) - trace).abs() < 1e-12, "inner product d = {d}");
         }
@@ -1180,7 +1439,10 @@ mod tests {
             assert_eq!(s[j * (j + 3) / 2], x[(j, j)]);
         }
         assert!(matches!(smat(&[1.0, 2.0]), Err(HinfError::Dimension(_))));
-        assert!(matches!(svec(&DMatrix::zeros(2, 3)), Err(HinfError::Dimension(_))));
+        assert!(matches!(
+            svec(&DMatrix::zeros(2, 3)),
+            Err(HinfError::Dimension(_))
+        ));
     }
 
     #[test]
@@ -1189,8 +1451,9 @@ mod tests {
         for &a in &values {
             for &f1 in &values {
                 for &f2 in &values {
-                    let acl = closed_loop(&DMatrix::from_element(1, 1, a), &scalar_gains(f1, f2)).unwrap();
-                    let hurwitz = max_real_part(&eigenvalues(&acl).unwrap()) < 0.0;
+                    let acl = closed_loop(&DMatrix::from_element(1, 1, a), &scalar_gains(f1, f2))
+                        .unwrap();
+                    let hurwitz = is_hurwitz(&acl).unwrap();
                     let rule = f2 > a && a * f1 > 0.0;
                     assert_eq!(hurwitz, rule, "a = {a}, f1 = {f1}, f2 = {f2}");
                 }
@@ -1205,11 +1468,18 @@ mod tests {
             f2: DMatrix::from_row_slice(2, 2, &[5.0, 0.0, 1.0, 4.0]),
         };
         let acl = closed_loop(&DMatrix::zeros(2, 2), &gains).unwrap();
-        let zeros = eigenvalues(&acl).unwrap().iter().filter(|z| z.norm() < 1e-12).count();
+        let zeros = eigenvalues(&acl)
+            .unwrap()
+            .iter()
+            .filter(|z| z.norm() < 1e-12)
+            .count();
         assert_eq!(zeros, 2);
         let spec = HinfSpec::isotropic(0.0, 2.0);
         assert_eq!(certify(&spec, &gains), Err(HinfError::NotHurwitz));
-        assert!(matches!(gamma_lower_bound(&spec), Err(HinfError::Undetectable { .. })));
+        assert!(matches!(
+            gamma_lower_bound(&spec),
+            Err(HinfError::Undetectable { .. })
+        ));
     }
 
     #[test]
@@ -1227,12 +1497,15 @@ mod tests {
         let exact = 1.0 / (2.0 * z * (1.0 - z * z).sqrt());
         assert!((g - exact).abs() < 1e-7 * exact, "{g} vs {exact}");
         // Unstable system refused.
-        assert_eq!(hinf_norm(&one(1.0), &one(1.0), &one(1.0), 1e-10), Err(HinfError::NotHurwitz));
+        assert_eq!(
+            hinf_norm(&one(1.0), &one(1.0), &one(1.0), 1e-10),
+            Err(HinfError::NotHurwitz)
+        );
     }
 
     #[test]
     fn riccati_sign_method_solves_scalar_are() {
-        // a x + x a + r x² + q = 0 with a = −1, r = 0.25, q = 1: x = (2 − √(4 − r q·…))/r, stable root.
+        // 2a·x + r·x² + q = 0 with a = −1, r = 0.25, q = 1; the stabilising root has a + r·x < 0.
         let (a, r, q) = (-1.0_f64, 0.25_f64, 1.0_f64);
         let x = stabilizing_riccati(
             &DMatrix::from_element(1, 1, a),
@@ -1247,7 +1520,8 @@ mod tests {
 
     #[test]
     fn lower_bound_values() {
-        let b = gamma_lower_bound(&HinfSpec::planar(Matrix2::new(1.0, 2.0, 0.0, 3.0), 2.0)).unwrap();
+        let b =
+            gamma_lower_bound(&HinfSpec::planar(Matrix2::new(1.0, 2.0, 0.0, 3.0), 2.0)).unwrap();
         // σmax(A⁻¹) for A = [[1,2],[0,3]].
         let exact = singular_values(
             &DMatrix::from_row_slice(2, 2, &[1.0, -2.0 / 3.0, 0.0, 1.0 / 3.0]),
@@ -1274,22 +1548,48 @@ mod tests {
         assert!(g.f1[(0, 0)] < 0.0);
         let cert = certify(&HinfSpec::isotropic(-1.0, 2.0), &g).unwrap();
         assert!(cert.closed_loop_eigs.iter().all(|z| z.re < 0.0));
-        assert!(matches!(pole_placement_isotropic(0.0, 1.0, 1.0), Err(HinfError::Undetectable { .. })));
-        assert!(matches!(pole_placement_isotropic(1.0, -1.0, 1.0), Err(HinfError::InvalidInput(_))));
+        assert!(matches!(
+            pole_placement_isotropic(0.0, 1.0, 1.0),
+            Err(HinfError::Undetectable { .. })
+        ));
+        assert!(matches!(
+            pole_placement_isotropic(1.0, -1.0, 1.0),
+            Err(HinfError::InvalidInput(_))
+        ));
     }
 
     #[test]
     fn certificate_reference_values_a1() {
         // Gains of the LMI design a = 1, γ₀ = 2 (math.md §14.6 prints them to 8 digits).
-        let cert = certify(&scalar_spec(1.0, 2.0), &scalar_gains(1.56298093, 3.22458842)).unwrap();
-        assert!((cert.gamma_full - 1.9257871).abs() < 1e-6, "{}", cert.gamma_full);
-        assert!((cert.gamma_no_r - 1.819756).abs() < 1e-5, "{}", cert.gamma_no_r);
+        let cert = certify(
+            &scalar_spec(1.0, 2.0),
+            &scalar_gains(1.56298093, 3.22458842),
+        )
+        .unwrap();
+        assert!(
+            (cert.gamma_full - 1.9257871).abs() < 1e-6,
+            "{}",
+            cert.gamma_full
+        );
+        assert!(
+            (cert.gamma_no_r - 1.819756).abs() < 1e-5,
+            "{}",
+            cert.gamma_no_r
+        );
         let p_ref = [[2.0458, 1.6003], [1.6003, 2.3699]];
         let m_ref = [[-1.7233, -1.6003], [-1.7566, -2.3699]];
         for i in 0..2 {
             for j in 0..2 {
-                assert!((cert.p[(i, j)] - p_ref[i][j]).abs() < 1e-3, "P{i}{j} = {}", cert.p[(i, j)]);
-                assert!((cert.m[(i, j)] - m_ref[i][j]).abs() < 1e-3, "M{i}{j} = {}", cert.m[(i, j)]);
+                assert!(
+                    (cert.p[(i, j)] - p_ref[i][j]).abs() < 1e-3,
+                    "P{i}{j} = {}",
+                    cert.p[(i, j)]
+                );
+                assert!(
+                    (cert.m[(i, j)] - m_ref[i][j]).abs() < 1e-3,
+                    "M{i}{j} = {}",
+                    cert.m[(i, j)]
+                );
             }
         }
         assert!((cert.p_min_eig - 0.599).abs() < 1e-3, "{}", cert.p_min_eig);
@@ -1309,17 +1609,30 @@ mod tests {
         spec.q[(0, 1)] = 0.5;
         assert_eq!(gamma_lower_bound(&spec), Err(HinfError::NotSymmetric("Q̄")));
         let spec = HinfSpec::new(DMatrix::zeros(2, 3), 2.0);
-        assert!(matches!(gamma_lower_bound(&spec), Err(HinfError::Dimension(_))));
+        assert!(matches!(
+            gamma_lower_bound(&spec),
+            Err(HinfError::Dimension(_))
+        ));
         let spec = HinfSpec::isotropic(f64::NAN, 2.0);
-        assert!(matches!(gamma_lower_bound(&spec), Err(HinfError::InvalidInput(_))));
+        assert!(matches!(
+            gamma_lower_bound(&spec),
+            Err(HinfError::InvalidInput(_))
+        ));
         let gains = scalar_gains(1.0, 2.0);
-        assert!(matches!(certify(&HinfSpec::isotropic(1.0, 2.0), &gains), Err(HinfError::Dimension(_))));
+        assert!(matches!(
+            certify(&HinfSpec::isotropic(1.0, 2.0), &gains),
+            Err(HinfError::Dimension(_))
+        ));
     }
 
     #[test]
     fn undetectable_message_explains_the_a_zero_case() {
         let msg = HinfError::Undetectable { sigma_min_a: 0.0 }.to_string();
-        assert!(msg.contains("not detectable") && msg.contains("A = 0") && msg.contains("single integrators"));
+        assert!(
+            msg.contains("not detectable")
+                && msg.contains("A = 0")
+                && msg.contains("single integrators")
+        );
     }
 
     #[cfg(feature = "sdp")]
@@ -1346,13 +1659,19 @@ mod tests {
 
         #[test]
         fn isotropic_a_identity_gives_diagonal_gains() {
-            let (gains, cert) = synthesize(&HinfSpec::isotropic(1.0, 2.0), &SdpOptions::default()).unwrap();
+            let (gains, cert) =
+                synthesize(&HinfSpec::isotropic(1.0, 2.0), &SdpOptions::default()).unwrap();
             let (f1, f2) = gains.to_matrix2().unwrap();
             for i in 0..2 {
                 assert_close(f1[(i, i)], 1.56298, 1e-4, "F1 diagonal");
                 assert_close(f2[(i, i)], 3.22459, 1e-4, "F2 diagonal");
             }
-            assert!(f1[(0, 1)].abs() < 1e-5 && f1[(1, 0)].abs() < 1e-5 && f2[(0, 1)].abs() < 1e-5 && f2[(1, 0)].abs() < 1e-5);
+            assert!(
+                f1[(0, 1)].abs() < 1e-5
+                    && f1[(1, 0)].abs() < 1e-5
+                    && f2[(0, 1)].abs() < 1e-5
+                    && f2[(1, 0)].abs() < 1e-5
+            );
             assert_close(cert.gamma_full, 1.925787, 1e-4, "γ_full");
             assert!(cert.residual_gain_eq < 1e-8 && cert.residual_riccati < 1e-8);
         }
@@ -1360,12 +1679,19 @@ mod tests {
         #[test]
         fn a_zero_is_undetectable_and_raw_lmi_infeasible() {
             let spec = HinfSpec::isotropic(0.0, 2.0);
-            assert!(matches!(synthesize(&spec, &SdpOptions::default()), Err(HinfError::Undetectable { .. })));
+            assert!(matches!(
+                synthesize(&spec, &SdpOptions::default()),
+                Err(HinfError::Undetectable { .. })
+            ));
             let raw = solve_lmi(&scalar_spec(0.0, 2.0), 2.0, &SdpOptions::default()).unwrap();
             assert_eq!(raw.status, clarabel::solver::SolverStatus::PrimalInfeasible);
             assert!(raw.gains.is_none());
             let raw = solve_lmi(&spec, 2.0, &SdpOptions::default()).unwrap();
-            assert!(matches!(status_error(raw.status), HinfError::Infeasible(_)), "{:?}", raw.status);
+            assert!(
+                matches!(status_error(raw.status), HinfError::Infeasible(_)),
+                "{:?}",
+                raw.status
+            );
         }
 
         #[test]
@@ -1373,7 +1699,9 @@ mod tests {
             // Bound is σmax(A⁻¹) = 1 for a = 1.
             for gamma in [0.5, 1.0] {
                 match synthesize(&scalar_spec(1.0, gamma), &SdpOptions::default()) {
-                    Err(HinfError::GammaBelowBound { bound, .. }) => assert_close(bound, 1.0, 1e-12, "bound"),
+                    Err(HinfError::GammaBelowBound { bound, .. }) => {
+                        assert_close(bound, 1.0, 1e-12, "bound")
+                    }
                     other => panic!("expected GammaBelowBound, got {other:?}"),
                 }
             }
@@ -1400,6 +1728,54 @@ mod tests {
         }
 
         #[test]
+        fn scalar_table_golden() {
+            // math.md §14.3: a = 1, γ₀ = 1.5 and a = −1, γ₀ = 2 (raw LMI, R̄ = 0.1I in the certificate).
+            for (a, gamma0, f1, f2, gamma_full) in [
+                (1.0, 1.5, 3.06896, 4.03264, 1.477044),
+                (-1.0, 2.0, -1.12342, 0.72679, 2.016720),
+            ] {
+                let spec = scalar_spec(a, gamma0);
+                let raw = solve_lmi(&spec, gamma0, &SdpOptions::default()).unwrap();
+                assert_eq!(raw.status, clarabel::solver::SolverStatus::Solved);
+                let gains = raw.gains.unwrap();
+                assert_close(gains.f1[(0, 0)], f1, 1e-4, "f1");
+                assert_close(gains.f2[(0, 0)], f2, 1e-4, "f2");
+                assert_close(
+                    certify(&spec, &gains).unwrap().gamma_full,
+                    gamma_full,
+                    1e-5,
+                    "γ_full",
+                );
+            }
+        }
+
+        #[test]
+        fn outer_loop_handles_non_monotone_gamma_full() {
+            // a = 1, R̄ = 0.1I: γ_full(γ₀) has its minimum (≈ 1.156) near γ₀ ≈ 1.12 and grows again below.
+            // For target 1.17, plain bisection would try γ₀ = (1 + 1.17)/2 = 1.085, fail there, and search
+            // only below it.
+            let spec = scalar_spec(1.0, 1.17);
+            let raw = solve_lmi(&spec, 1.085, &SdpOptions::default()).unwrap();
+            assert!(certify(&spec, &raw.gains.unwrap()).unwrap().gamma_full > 1.17);
+            let (_, cert) = synthesize(&spec, &SdpOptions::default()).unwrap();
+            assert!(
+                cert.gamma_full <= 1.17 && cert.gamma_lmi.unwrap() > 1.085,
+                "{cert:?}"
+            );
+            // Below that minimum this design path has no answer (the exact R̄-inclusive infimum is ≈ 1.0535,
+            // reached only with unbounded gains); the error reports the best γ_full seen.
+            match synthesize(&scalar_spec(1.0, 1.1), &SdpOptions::default()) {
+                Err(HinfError::CertificationFailed { achieved, target }) => {
+                    assert!(
+                        achieved > 1.1 && achieved < 1.2 && target == 1.1,
+                        "{achieved}"
+                    )
+                }
+                other => panic!("expected CertificationFailed, got {other:?}"),
+            }
+        }
+
+        #[test]
         fn outer_loop_negative_a() {
             // γ₀ = 2 misses the target with R̄ = 0.1I (γ_full = 2.0167); the outer loop lowers γ₀.
             let spec = scalar_spec(-1.0, 2.0);
@@ -1410,10 +1786,19 @@ mod tests {
             let gains = raw.gains.unwrap();
             assert_close(gains.f1[(0, 0)], -1.13879, 1e-4, "f1 at γ₀ = 1.9807");
             assert_close(gains.f2[(0, 0)], 0.73287, 1e-4, "f2 at γ₀ = 1.9807");
-            assert_close(certify(&spec, &gains).unwrap().gamma_full, 1.99997, 1e-4, "γ_full at 1.9807");
+            assert_close(
+                certify(&spec, &gains).unwrap().gamma_full,
+                1.99997,
+                1e-4,
+                "γ_full at 1.9807",
+            );
 
             let (gains, cert) = synthesize(&spec, &SdpOptions::default()).unwrap();
-            assert!(cert.gamma_full <= 2.0 && cert.gamma_full >= 2.0 * (1.0 - 1e-4), "{}", cert.gamma_full);
+            assert!(
+                cert.gamma_full <= 2.0 && cert.gamma_full >= 2.0 * (1.0 - 1e-4),
+                "{}",
+                cert.gamma_full
+            );
             assert!(cert.outer_iterations > 1);
             assert_close(cert.gamma_lmi.unwrap(), 1.9807, 1e-3, "γ₀");
             assert_close(gains.f1[(0, 0)], -1.13879, 1e-3, "f1");

@@ -399,6 +399,8 @@ pub struct Swarm {
     inside_true: Vec<bool>,
     step_index: u64,
     monitor: Monitor,
+    /// F_i at the state the monitor describes.
+    cost_at_monitor: Vec<f64>,
     ws: Workspace,
 }
 
@@ -571,6 +573,7 @@ impl Swarm {
             inside_true: vec![false; m],
             step_index: 0,
             monitor: Monitor::default(),
+            cost_at_monitor: vec![0.0; n],
             ws,
         };
         swarm.update_masks();
@@ -637,7 +640,7 @@ impl Swarm {
     }
     /// Per-robot model-fit costs F_i of the last evaluation (zeros without adaptation).
     pub fn cost_by_robot(&self) -> &[f64] {
-        &self.ws.adaptive.cost_by_robot
+        &self.cost_at_monitor
     }
     /// The Lyapunov monitor at the start of the last step (or of the next step, after
     /// [`Swarm::evaluate_monitor`]).
@@ -894,6 +897,8 @@ impl Swarm {
                 self.monitor.cancellation_residual = st.cancellation_residual;
                 self.monitor.w_clamped = st.clamped;
             }
+            self.cost_at_monitor
+                .copy_from_slice(&ws.adaptive.cost_by_robot);
             self.monitor.t_s = t_s;
             self.monitor.v = v_total;
             self.monitor.v_dot = v_dot;

@@ -1,1 +1,11 @@
-//! fov simulation library.
+//! # fov-sim
+//!
+//! Scenarios in TOML, faults, the integrator loop, run summaries and the `fov` command, on top
+//! of [`fov_core`].
+
+pub mod design;
+pub mod run;
+pub mod scenario;
+
+pub use run::{RunOptions, RunResult, Summary, run};
+pub use scenario::{Scenario, ScenarioError};

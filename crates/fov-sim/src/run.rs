@@ -1,0 +1,376 @@
+//! Running a scenario: the step loop, the recorded trajectory and the summary.
+
+use crate::scenario::{Built, Scenario, ScenarioError};
+use fov_core::swarm::Swarm;
+use serde::Serialize;
+use std::time::Instant;
+
+/// Options of a run.
+#[derive(Debug, Clone, Copy)]
+pub struct RunOptions {
+    /// Record every N-th step (1 = every step); 0 records nothing.
+    pub record_every: u64,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self { record_every: 1 }
+    }
+}
+
+/// Recorded time series, row-major, one row per recorded step from t = 0.
+#[derive(Debug, Clone, Default)]
+pub struct Trajectory {
+    /// Robots n.
+    pub robots: usize,
+    /// Edges E.
+    pub edges: usize,
+    /// Time (s), T entries.
+    pub t_s: Vec<f64>,
+    /// True poses, T × n × 3.
+    pub pose: Vec<f64>,
+    /// Estimates p̄ (measurement without observer), T × n × 2.
+    pub estimate: Vec<f64>,
+    /// Measurements p̂, T × n × 2.
+    pub measured: Vec<f64>,
+    /// Observer residual ẽ, T × n × 2.
+    pub e_tilde: Vec<f64>,
+    /// Gains k_e, T × E.
+    pub gains: Vec<f64>,
+    /// Per-robot model-fit cost F_i, T × n.
+    pub cost: Vec<f64>,
+    /// Edge acting (law's view), T × E.
+    pub active: Vec<bool>,
+    /// Lyapunov function V, T.
+    pub lyapunov: Vec<f64>,
+}
+
+impl Trajectory {
+    /// Records the state part of a row (before the step that starts from it).
+    fn push_state(&mut self, s: &Swarm) {
+        let n = s.graph().robots();
+        self.t_s.push(s.t_s());
+        for i in 0..n {
+            self.pose.extend_from_slice(s.pose(i).as_slice());
+            self.estimate.extend_from_slice(s.estimate(i).as_slice());
+            self.measured.extend_from_slice(s.measured(i).as_slice());
+            self.e_tilde.extend_from_slice(s.e_tilde(i).as_slice());
+        }
+        for e in 0..s.graph().edge_count() {
+            self.gains.push(s.gain(e));
+        }
+    }
+
+    /// Records the monitor part of a row: V, costs and the FOV mask evaluated at the row's state.
+    fn push_monitor(&mut self, s: &Swarm) {
+        self.cost.extend_from_slice(s.cost_by_robot());
+        self.active.extend_from_slice(s.acting());
+        self.lyapunov.push(s.monitor().v);
+    }
+
+    fn pop_state(&mut self) {
+        let (n, m) = (self.robots, self.edges);
+        self.t_s.pop();
+        let r = self.t_s.len();
+        self.pose.truncate(r * n * 3);
+        self.estimate.truncate(r * n * 2);
+        self.measured.truncate(r * n * 2);
+        self.e_tilde.truncate(r * n * 2);
+        self.gains.truncate(r * m);
+    }
+
+    /// Number of recorded rows.
+    pub fn len(&self) -> usize {
+        self.t_s.len()
+    }
+
+    /// Whether nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.t_s.is_empty()
+    }
+
+    /// The CSV of true poses: header `t,x1,y1,th1,...`, values in shortest round-trip form.
+    pub fn poses_csv(&self) -> String {
+        let mut out = String::from("t");
+        for i in 1..=self.robots {
+            out.push_str(&format!(",x{i},y{i},th{i}"));
+        }
+        out.push('\n');
+        for (r, t) in self.t_s.iter().enumerate() {
+            out.push_str(&format!("{t:?}"));
+            for v in &self.pose[r * 3 * self.robots..(r + 1) * 3 * self.robots] {
+                out.push_str(&format!(",{v:?}"));
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    /// The CSV of truth, measurement, estimate and residual positions:
+    /// `t, then per robot px,py,mx,my,ex,ey,rx,ry` (true, measured, estimated, ẽ).
+    pub fn observer_csv(&self) -> String {
+        let mut out = String::from("t");
+        for i in 1..=self.robots {
+            out.push_str(&format!(
+                ",px{i},py{i},mx{i},my{i},ex{i},ey{i},etx{i},ety{i}"
+            ));
+        }
+        out.push('\n');
+        let n = self.robots;
+        for (r, t) in self.t_s.iter().enumerate() {
+            out.push_str(&format!("{t:?}"));
+            for i in 0..n {
+                let p = &self.pose[(r * n + i) * 3..(r * n + i) * 3 + 2];
+                let m = &self.measured[(r * n + i) * 2..(r * n + i) * 2 + 2];
+                let e = &self.estimate[(r * n + i) * 2..(r * n + i) * 2 + 2];
+                let et = &self.e_tilde[(r * n + i) * 2..(r * n + i) * 2 + 2];
+                for v in p.iter().chain(m).chain(e).chain(et) {
+                    out.push_str(&format!(",{v:?}"));
+                }
+            }
+            out.push('\n');
+        }
+        out
+    }
+}
+
+/// First loss of a desired edge.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct EdgeLoss {
+    /// `[i, j]`, robot numbers.
+    pub edge: [usize; 2],
+    /// Time (s).
+    pub t_s: f64,
+}
+
+/// Why a run ended before its horizon.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Stopped {
+    /// Time at the start of the failed step.
+    pub t_s: f64,
+    /// What happened.
+    pub reason: String,
+}
+
+/// The `fov run --json` object.
+#[derive(Debug, Clone, Serialize)]
+#[allow(non_snake_case)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// n.
+    pub robots: usize,
+    /// Number of desired edges.
+    pub edges: usize,
+    /// Steps taken.
+    pub steps: u64,
+    /// Step (s).
+    pub dt_s: f64,
+    /// Simulated time at the end (s).
+    pub t_final_s: f64,
+    /// Every desired edge stayed inside its FOV (true positions) for the whole run.
+    pub edges_kept: bool,
+    /// The first loss, if any.
+    pub first_edge_loss: Option<EdgeLoss>,
+    /// Smallest side distance of any desired neighbour over the run (m).
+    pub min_side_distance_m: f64,
+    /// V at the start.
+    pub lyapunov_initial: f64,
+    /// V at the end.
+    pub lyapunov_final: f64,
+    /// Steps with V̇ > P_ext + 1e-9·(1 + |P_ext|).
+    pub lyapunov_increase_steps: u64,
+    /// Largest V̇ − P_ext over the run.
+    pub lyapunov_rate_excess_max: f64,
+    /// Smallest ξᵀ sym(L̄) ξ over the run.
+    pub dissipation_min: f64,
+    /// F at the end (0 without adaptation).
+    pub cost_F_final: f64,
+    /// Reducible part of F at the end.
+    pub cost_F_reducible_final: f64,
+    /// `[i, j, k_ij]` at the end.
+    pub gains_final: Vec<(usize, usize, f64)>,
+    /// Gain projections onto [k_min, k_max] over the run.
+    pub gain_projections: u64,
+    /// Steps at which some |w| was clamped.
+    pub w_clamp_steps: u64,
+    /// Largest |Σ_e (α_e w_e − c_e)| over the run.
+    pub cancellation_residual_max: f64,
+    /// Steps with a non-zero cancellation residual (|·| > 1e-9·(1 + Σ|c|) is not tracked; > 1e-9).
+    pub cancellation_failed_steps: u64,
+    /// max ‖ẽ_i‖ (0 without observer).
+    pub max_e_tilde_m: f64,
+    /// max ‖p_i − p̄_i‖.
+    pub max_estimate_error_m: f64,
+    /// Why the run stopped early, if it did; results up to then are kept.
+    pub stopped: Option<Stopped>,
+    /// Wall-clock seconds spent simulating.
+    pub wall_s: f64,
+}
+
+/// A finished (or stopped) run.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// Summary.
+    pub summary: Summary,
+    /// Recorded series.
+    pub trajectory: Trajectory,
+}
+
+/// Runs a scenario to its horizon.
+pub fn run(scenario: &Scenario, opts: RunOptions) -> Result<RunResult, ScenarioError> {
+    let built = scenario.build()?;
+    Ok(run_built(&scenario.name, &built, opts))
+}
+
+/// Runs an already validated scenario.
+pub fn run_built(name: &str, built: &Built, opts: RunOptions) -> RunResult {
+    let mut swarm = Swarm::new(built.config.clone(), built.graph.clone(), &built.poses)
+        .expect("a built scenario is valid");
+    let graph = built.graph.clone();
+    let mut traj = Trajectory {
+        robots: graph.robots(),
+        edges: graph.edge_count(),
+        ..Trajectory::default()
+    };
+    let start = Instant::now();
+    let mut first_loss: Option<EdgeLoss> = None;
+    let mut edges_kept = swarm.inside().iter().all(|&b| b);
+    if !edges_kept {
+        let e = swarm.inside().iter().position(|b| !b).unwrap_or(0);
+        let ed = graph.edges()[e];
+        first_loss = Some(EdgeLoss {
+            edge: [ed.tail + 1, ed.head + 1],
+            t_s: 0.0,
+        });
+    }
+    let mut increase_steps = 0u64;
+    let mut excess_max = f64::NEG_INFINITY;
+    let mut diss_min = f64::INFINITY;
+    let mut min_side = f64::INFINITY;
+    let mut max_et = 0.0f64;
+    let mut max_ee = 0.0f64;
+    let mut projections = 0u64;
+    let mut clamp_steps = 0u64;
+    let mut resid_max = 0.0f64;
+    let mut resid_steps = 0u64;
+    let mut lyap_initial = f64::NAN;
+    let mut stopped = None;
+    for k in 0..built.steps {
+        let record = opts.record_every > 0 && k % opts.record_every == 0;
+        let t_start = swarm.t_s();
+        if record {
+            traj.push_state(&swarm);
+        }
+        match swarm.step() {
+            Ok(outcome) => {
+                let m = *swarm.monitor();
+                if k == 0 {
+                    lyap_initial = m.v;
+                }
+                let excess = m.v_dot - m.p_ext;
+                excess_max = excess_max.max(excess);
+                if excess > 1e-9 * (1.0 + m.p_ext.abs()) {
+                    increase_steps += 1;
+                }
+                diss_min = diss_min.min(m.dissipation);
+                min_side = min_side.min(m.min_side_distance_m);
+                max_et = max_et.max(m.max_e_tilde_m);
+                max_ee = max_ee.max(m.max_estimate_error_m);
+                projections += outcome.gains_projected as u64;
+                if m.w_clamped > 0 {
+                    clamp_steps += 1;
+                }
+                resid_max = resid_max.max(m.cancellation_residual.abs());
+                if m.cancellation_residual.abs() > 1e-9 {
+                    resid_steps += 1;
+                }
+                if let Some(e) = outcome.first_lost_edge {
+                    edges_kept = false;
+                    if first_loss.is_none() {
+                        let ed = graph.edges()[e];
+                        first_loss = Some(EdgeLoss {
+                            edge: [ed.tail + 1, ed.head + 1],
+                            t_s: swarm.t_s(),
+                        });
+                    }
+                }
+            }
+            Err(err) => {
+                if record {
+                    // The state did not move: drop the half row, the final row records it.
+                    traj.pop_state();
+                }
+                stopped = Some(Stopped {
+                    t_s: t_start,
+                    reason: err.to_string(),
+                });
+                break;
+            }
+        }
+        if record {
+            traj.push_monitor(&swarm);
+        }
+    }
+    // Final state: always recorded, and the final V from a fresh evaluation.
+    let final_monitor = match swarm.evaluate_monitor() {
+        Ok(m) => *m,
+        Err(err) => {
+            if stopped.is_none() {
+                stopped = Some(Stopped {
+                    t_s: swarm.t_s(),
+                    reason: err.to_string(),
+                });
+            }
+            *swarm.monitor()
+        }
+    };
+    min_side = min_side.min(final_monitor.min_side_distance_m);
+    max_et = max_et.max(final_monitor.max_e_tilde_m);
+    max_ee = max_ee.max(final_monitor.max_estimate_error_m);
+    if opts.record_every > 0 {
+        traj.push_state(&swarm);
+        traj.push_monitor(&swarm);
+    }
+    if lyap_initial.is_nan() {
+        lyap_initial = final_monitor.v;
+    }
+    let wall_s = start.elapsed().as_secs_f64();
+    let gains_final = graph
+        .edges()
+        .iter()
+        .enumerate()
+        .map(|(e, ed)| (ed.tail + 1, ed.head + 1, swarm.gain(e)))
+        .collect();
+    let summary = Summary {
+        scenario: name.to_string(),
+        robots: graph.robots(),
+        edges: graph.edge_count(),
+        steps: swarm.steps(),
+        dt_s: built.config.dt_s,
+        t_final_s: swarm.t_s(),
+        edges_kept,
+        first_edge_loss: first_loss,
+        min_side_distance_m: min_side,
+        lyapunov_initial: lyap_initial,
+        lyapunov_final: final_monitor.v,
+        lyapunov_increase_steps: increase_steps,
+        lyapunov_rate_excess_max: if excess_max.is_finite() { excess_max } else { 0.0 },
+        dissipation_min: if diss_min.is_finite() { diss_min } else { 0.0 },
+        cost_F_final: final_monitor.cost_f,
+        cost_F_reducible_final: final_monitor.cost_f_reducible,
+        gains_final,
+        gain_projections: projections,
+        w_clamp_steps: clamp_steps,
+        cancellation_residual_max: resid_max,
+        cancellation_failed_steps: resid_steps,
+        max_e_tilde_m: max_et,
+        max_estimate_error_m: max_ee,
+        stopped,
+        wall_s,
+    };
+    RunResult {
+        summary,
+        trajectory: traj,
+    }
+}
