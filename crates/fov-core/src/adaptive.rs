@@ -343,12 +343,13 @@ impl AdaptiveWorkspace {
                     continue;
                 }
                 let h = topo[eh].head;
-                let Projected { r, rho, g_a, r_red } = projected(&mh.q, &u, &mh.m);
+                let Projected { r, rho, g_a } = projected(&mh.q, &u, &mh.m);
                 let f = 0.5 * r.norm_squared();
                 self.cost_by_edge[eh] = f;
                 self.cost_by_robot[i] += f;
                 stats.cost_f += f;
-                stats.cost_f_reducible += 0.5 * r_red.norm_squared();
+                // ρ = A(A ū − m_h) = A(ū − m_h): the reducible part of r.
+                stats.cost_f_reducible += 0.5 * rho.norm_squared();
 
                 let hr = mh.dm_dp.tr_mul(&r);
                 let mut g_pi = g_a - hr;
@@ -466,12 +467,10 @@ fn u_bar(edges: &[EdgeModel], k: &[f64], range: std::ops::Range<usize>) -> Vecto
 struct Projected {
     /// r = A ū − m_h.
     r: Vector2<f64>,
-    /// ρ = A r.
+    /// ρ = A r = A(ū − m_h), the reducible part of r.
     rho: Vector2<f64>,
     /// g_A = ∂(½‖r‖²)/∂q at fixed ū, m_h.
     g_a: Vector2<f64>,
-    /// A (ū − m_h), the reducible part of r.
-    r_red: Vector2<f64>,
 }
 
 #[inline]
@@ -482,7 +481,6 @@ fn projected(q: &Vector2<f64>, u: &Vector2<f64>, m_h: &Vector2<f64>) -> Projecte
             r: -m_h,
             rho: Vector2::zeros(),
             g_a: Vector2::zeros(),
-            r_red: Vector2::zeros(),
         };
     }
     // A x = q (q·x)/‖q‖².
@@ -491,8 +489,7 @@ fn projected(q: &Vector2<f64>, u: &Vector2<f64>, m_h: &Vector2<f64>) -> Projecte
     let rq = r.dot(q);
     let rho = q * (rq / qq);
     let g_a = (r * qu + u * rq) / qq - q * (2.0 * qu * rq / (qq * qq));
-    let r_red = q * (q.dot(&(u - m_h)) / qq);
-    Projected { r, rho, g_a, r_red }
+    Projected { r, rho, g_a }
 }
 
 #[cfg(test)]
@@ -528,7 +525,10 @@ mod tests {
             cost_from_poses(&PotentialParams::default(), K_P, &self.graph, poses, k)
         }
 
-        fn run(&self, cfg: &AdaptiveConfig) -> (AdaptiveWorkspace, Result<AdaptiveStats, AdaptiveError>) {
+        fn run(
+            &self,
+            cfg: &AdaptiveConfig,
+        ) -> (AdaptiveWorkspace, Result<AdaptiveStats, AdaptiveError>) {
             let mut ws = AdaptiveWorkspace::new(&self.graph);
             let r = ws.evaluate(cfg, &self.graph, &self.models(), &self.k, &self.s_dot);
             (ws, r)
@@ -592,7 +592,10 @@ mod tests {
         let s0 = Vector3::new(20.0 * u[0] - 10.0, 20.0 * u[1] - 10.0, angle(u[2]));
         let mut poses = vec![s0];
         for h in 0..heads {
-            poses.push(pose(place(&s0, u[3 + 3 * h], u[4 + 3 * h]), angle(u[5 + 3 * h])));
+            poses.push(pose(
+                place(&s0, u[3 + 3 * h], u[4 + 3 * h]),
+                angle(u[5 + 3 * h]),
+            ));
         }
         let edges: Vec<_> = (1..=heads).map(|h| (0, h)).collect();
         finish(
@@ -638,7 +641,9 @@ mod tests {
                 .clone()
                 .map(|h| {
                     let q = models[h].q;
-                    models[range.start + a].m.dot(&proj(&q, &models[range.start + b].m))
+                    models[range.start + a]
+                        .m
+                        .dot(&proj(&q, &models[range.start + b].m))
                 })
                 .sum()
         })
@@ -806,10 +811,12 @@ mod tests {
                 prop_assert_eq!(ws.k_dot[e], -ws.df_dk[e] + w);
                 residual += a * w - ce;
                 let eps = c.eps_alpha * (1.0 + vb * vb);
-                if w.abs() == c.w_max {
+                let raw = ce * a / (a * a + eps);
+                if raw.abs() > c.w_max {
                     clamped += 1;
-                    prop_assert!((ce * a / (a * a + eps)).abs() >= c.w_max);
+                    prop_assert_eq!(w, c.w_max.copysign(raw));
                 } else {
+                    prop_assert!(close(w, raw, 1e-14), "w {} vs {}", w, raw);
                     let bound = ce.abs() * eps / (a * a + eps);
                     prop_assert!((a * w - ce).abs() <= bound + 1e-12 * (1.0 + ce.abs()));
                     if a.abs() >= 1.0 {
@@ -923,9 +930,18 @@ mod tests {
         }
         assert_eq!(ws.w[0], 0.0);
         assert_eq!(ws.k_dot[0], -ws.df_dk[0]);
-        assert!(ws.alpha[1].abs() > 1e-3, "edge 1 is regular: {}", ws.alpha[1]);
+        assert!(
+            ws.alpha[1].abs() > 1e-3,
+            "edge 1 is regular: {}",
+            ws.alpha[1]
+        );
         let vb = case.models()[0].vbar;
-        assert!(close(ws.c[0], -vb * vb, 1e-9), "{} vs {}", ws.c[0], -vb * vb);
+        assert!(
+            close(ws.c[0], -vb * vb, 1e-9),
+            "{} vs {}",
+            ws.c[0],
+            -vb * vb
+        );
         // Off the singular point the same configuration is fine.
         let mut moved = case.clone();
         moved.k[0] += 0.1;
@@ -969,7 +985,13 @@ mod tests {
         };
         let mut ws = AdaptiveWorkspace::new(&graph);
         let st = ws
-            .evaluate(&cfg(WMode::Regularized), &graph, &[md], &[1.0], &[Vector3::zeros(); 2])
+            .evaluate(
+                &cfg(WMode::Regularized),
+                &graph,
+                &[md],
+                &[1.0],
+                &[Vector3::zeros(); 2],
+            )
             .unwrap();
         assert_eq!(st.cost_f, 2.5);
         assert_eq!(st.cost_f_reducible, 0.0);

@@ -36,6 +36,10 @@
 use nalgebra::{Complex, DMatrix, DVector, Matrix2, SVD, Schur, SymmetricEigen};
 use thiserror::Error;
 
+/// Clarabel's termination status, as reported by [`solve_lmi`].
+#[cfg(feature = "sdp")]
+pub use clarabel::solver::SolverStatus;
+
 /// Default weight of the u-penalty: R̄ = 0.1·I.
 pub const DEFAULT_R_SCALE: f64 = 0.1;
 
@@ -54,6 +58,9 @@ const MATRIX_RTOL: f64 = 1e-10;
 
 /// Relative stability margin of the Hurwitz tests (see `is_hurwitz_eigs`).
 const HURWITZ_RTOL: f64 = 1e-10;
+
+/// Largest Riccati dimension refined by Newton steps (the Kronecker Lyapunov solve is N²×N²).
+const MAX_KRONECKER_DIM: usize = 16;
 
 /// Iteration cap handed to nalgebra's Schur, SVD and symmetric eigen decompositions.
 const MAX_DECOMP_ITERS: usize = 10_000;
@@ -415,16 +422,34 @@ fn singular_values(m: &DMatrix<f64>, what: &str) -> Result<DVector<f64>, HinfErr
 }
 
 /// Eigenvalues of a real square matrix through nalgebra's real Schur form.
+///
+/// nalgebra's deflation test with eps = f64::EPSILON occasionally stalls (seen on a 12×12 Hamiltonian), so
+/// a failed attempt is retried on the transpose (same eigenvalues) and with slightly looser deflation
+/// tolerances before giving up.
 fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, HinfError> {
     if !all_finite(m) {
         return Err(HinfError::InvalidInput(
             "matrix has non-finite entries".into(),
         ));
     }
-    let iters = MAX_DECOMP_ITERS.saturating_mul(m.nrows().max(1));
-    let schur = Schur::try_new(m.clone(), f64::EPSILON, iters)
-        .ok_or_else(|| HinfError::Numerical("Schur decomposition did not converge".into()))?;
-    Ok(schur.complex_eigenvalues().iter().copied().collect())
+    let iters = 100usize.saturating_mul(m.nrows().max(1));
+    let attempts = [
+        (false, f64::EPSILON),
+        (true, f64::EPSILON),
+        (false, 1e-14),
+        (true, 1e-14),
+        (false, 1e-13),
+        (true, 1e-13),
+    ];
+    for (transpose, eps) in attempts {
+        let input = if transpose { m.transpose() } else { m.clone() };
+        if let Some(schur) = Schur::try_new(input, eps, iters) {
+            return Ok(schur.complex_eigenvalues().iter().copied().collect());
+        }
+    }
+    Err(HinfError::Numerical(
+        "Schur decomposition did not converge".into(),
+    ))
 }
 
 fn max_real_part(eigs: &[Complex<f64>]) -> f64 {
@@ -787,7 +812,8 @@ fn stabilizing_riccati(
     // Newton (Kleinman) refinement: (A + RX)ᵀΔ + Δ(A + RX) = −F(X), F(X) = AᵀX + XA + XRX + Q.
     let residual = |x: &DMatrix<f64>| a.transpose() * x + x * a + x * r * x + q;
     let mut res_norm = residual(&x).norm();
-    for _ in 0..4 {
+    let newton_steps = if n <= MAX_KRONECKER_DIM { 4 } else { 0 };
+    for _ in 0..newton_steps {
         let a_k = a + r * &x;
         let Ok(delta) = solve_lyapunov(&a_k, &(-residual(&x))) else {
             break;
