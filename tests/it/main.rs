@@ -1,5 +1,6 @@
 //! Cross-crate integration tests: scenarios run through fov-sim, checked with fov-core's algebra.
 
+mod adaptive;
+mod integrators;
 mod matlab;
 mod nominal;
-mod integrators;

@@ -5,7 +5,10 @@ use fov_sim::run::{RunOptions, run};
 use fov_sim::scenario::Scenario;
 
 fn reference(n: usize) -> Vec<Vec<f64>> {
-    let path = format!("{}/data/matlab_n{n}_reference.csv", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/data/matlab_n{n}_reference.csv",
+        env!("CARGO_MANIFEST_DIR")
+    );
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     text.lines()
         .skip(1)

@@ -15,7 +15,11 @@ fn paper_nominal_keeps_every_edge_and_satisfies_theorem1_identity_every_step() {
     let (mut s, steps) = swarm(&sc);
     assert_eq!(steps, 25_000);
     assert!(s.graph().theorem1());
-    assert_eq!(s.graph().spanning_tree_root(), Some(3), "leader 4 is the root");
+    assert_eq!(
+        s.graph().spanning_tree_root(),
+        Some(3),
+        "leader 4 is the root"
+    );
     let mut worst = 0.0f64;
     let mut injected = 0.0f64;
     for _ in 0..steps {
@@ -41,11 +45,21 @@ fn paper_nominal_keeps_every_edge_and_satisfies_theorem1_identity_every_step() {
 
 #[test]
 fn followers_turn_with_the_leader() {
-    let r = run(&Scenario::builtin("paper-nominal").unwrap(), RunOptions { record_every: 25_000 }).unwrap();
+    let r = run(
+        &Scenario::builtin("paper-nominal").unwrap(),
+        RunOptions {
+            record_every: 25_000,
+        },
+    )
+    .unwrap();
     let last = &r.trajectory.pose[r.trajectory.pose.len() - 18..];
     // Robot 3 (which sees the leader) has rotated by more than 5 degrees at some point; at the
     // end it is heading left of the x axis, as the leader's path is.
-    assert!(last[3 * 2 + 2] > 5f64.to_radians(), "θ_3 = {}", last[3 * 2 + 2]);
+    assert!(
+        last[3 * 2 + 2] > 5f64.to_radians(),
+        "θ_3 = {}",
+        last[3 * 2 + 2]
+    );
 }
 
 #[test]
@@ -58,7 +72,11 @@ fn with_the_leader_at_rest_v_never_rises() {
     for _ in 0..steps {
         s.step().unwrap();
         let v = s.evaluate_monitor().unwrap().v;
-        assert!(v <= v_prev + 1e-12, "V rose from {v_prev} to {v} at t = {}", s.t_s());
+        assert!(
+            v <= v_prev + 1e-12,
+            "V rose from {v_prev} to {v} at t = {}",
+            s.t_s()
+        );
         v_prev = v;
     }
 }
@@ -73,8 +91,14 @@ fn leader_input_is_what_the_scenario_says() {
         panic!("unicycle leader")
     };
     assert_eq!(*speed_mps, 0.1);
-    let total: f64 = turns.iter().map(|t| (t.end_s - t.start_s) * t.yaw_rate_rps).sum();
-    assert!(total.abs() < 1e-12, "the leader ends on its initial heading");
+    let total: f64 = turns
+        .iter()
+        .map(|t| (t.end_s - t.start_s) * t.yaw_rate_rps)
+        .sum();
+    assert!(
+        total.abs() < 1e-12,
+        "the leader ends on its initial heading"
+    );
 }
 
 #[test]

@@ -94,7 +94,9 @@ pub struct AdaptiveConfig {
     pub k_max: f64,
     /// Initial gain k_ij(0).
     pub k_initial: f64,
-    /// Tikhonov weight: ε = eps_alpha·(1 + V̄_ij²).
+    /// Tikhonov weight: ε = eps_alpha·(1 + V̄_ij²). The default 1e-10 keeps the relative bias
+    /// ε/α² of the cancellation below 1e-8 wherever |α| > 1e-1·(1 + V̄), while |w| stays bounded
+    /// (by the clamp) as α → 0. math.md's 1e-6 leaves a 1e-5 relative bias on typical runs.
     pub eps_alpha: f64,
     /// Clamp on |w_ij|.
     pub w_max: f64,
@@ -109,7 +111,7 @@ impl Default for AdaptiveConfig {
             k_min: 0.05,
             k_max: 20.0,
             k_initial: 1.0,
-            eps_alpha: 1e-6,
+            eps_alpha: 1e-10,
             w_max: 100.0,
             alpha_singular_tol: 1e-9,
         }

@@ -289,7 +289,10 @@ mod tests {
         assert_eq!(a.len(), b2.len());
         // Repeated eigenvalues of non-normal matrices are only accurate to ~√ε.
         for (x, y) in a.iter().zip(&b2) {
-            assert!((x.0 - y.0).abs() < 1e-6 && (x.1 - y.1).abs() < 1e-6, "{x:?} vs {y:?}");
+            assert!(
+                (x.0 - y.0).abs() < 1e-6 && (x.1 - y.1).abs() < 1e-6,
+                "{x:?} vs {y:?}"
+            );
         }
         // Exact form of the same statement: tr((BᵀB₊)^k) = tr((B₊Bᵀ)^k) for every k.
         let le = g.edge_laplacian();

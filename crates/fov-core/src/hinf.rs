@@ -22,21 +22,21 @@
 //! - Pure nalgebra (no BLAS, always compiled): [`augmented_plant`], [`closed_loop`],
 //!   [`gamma_lower_bound`], [`hinf_norm`] (Hamiltonian bisection), [`certify`] (Lemma 1 certificate with the
 //!   matrix-sign Riccati solver), [`pole_placement_isotropic`], [`svec`] / [`smat`].
-//! - With the `sdp` feature (Clarabel's PSD cones, system OpenBLAS): [`solve_lmi`] (the LMI of §12.1 at a
-//!   fixed γ₀) and [`synthesize`] (LMI plus the outer loop on γ₀ of §12.2(a); the certificate, never the
+//! - With the `sdp` feature (Clarabel's PSD cones, system OpenBLAS): `solve_lmi` (the LMI of §12.1 at a
+//!   fixed γ₀) and `synthesize` (LMI plus the outer loop on γ₀ of §12.2(a); the certificate, never the
 //!   solver status alone, decides success).
 //!
 //! # The singular case A = 0
 //!
 //! (Ā, C̄) is detectable if and only if A is nonsingular (PBH test, math.md §11): the mode [0; v] with Av = 0
 //! is unobservable. For the paper's single integrators (A = 0) the closed loop keeps n eigenvalues at 0
-//! whatever F1, F2 are, so no H∞ gains exist; [`synthesize`] refuses this case with
+//! whatever F1, F2 are, so no H∞ gains exist; `synthesize` refuses this case with
 //! [`HinfError::Undetectable`].
 
 use nalgebra::{Complex, DMatrix, DVector, Matrix2, SVD, Schur, SymmetricEigen};
 use thiserror::Error;
 
-/// Clarabel's termination status, as reported by [`solve_lmi`].
+/// Clarabel's termination status, as reported by `solve_lmi`.
 #[cfg(feature = "sdp")]
 pub use clarabel::solver::SolverStatus;
 
@@ -62,7 +62,7 @@ const HURWITZ_RTOL: f64 = 1e-10;
 /// Largest Riccati dimension refined by Newton steps (the Kronecker Lyapunov solve is N²×N²).
 const MAX_KRONECKER_DIM: usize = 16;
 
-/// Iteration cap handed to nalgebra's Schur, SVD and symmetric eigen decompositions.
+/// Iteration cap handed to nalgebra's SVD and symmetric eigen decompositions.
 const MAX_DECOMP_ITERS: usize = 10_000;
 
 // ---------------------------------------------------------------------------------------------------------
@@ -229,9 +229,9 @@ pub struct Certificate {
     pub p_min_eig: f64,
     /// Clarabel status of the SDP that produced the gains (`None` when [`certify`] was called directly).
     pub solver_status: Option<String>,
-    /// Optimal τ of the SDP (K̄ᵀPK̄ ⪯ τI), when the gains came from [`synthesize`].
+    /// Optimal τ of the SDP (K̄ᵀPK̄ ⪯ τI), when the gains came from `synthesize`.
     pub tau: Option<f64>,
-    /// Number of SDP solves used by [`synthesize`] (0 when [`certify`] was called directly).
+    /// Number of SDP solves used by `synthesize` (0 when [`certify`] was called directly).
     pub outer_iterations: usize,
 }
 
@@ -519,7 +519,7 @@ fn validate_spec(spec: &HinfSpec) -> Result<usize, HinfError> {
     Ok(n)
 }
 
-/// σmin(A); returns `Undetectable` when σmin(A) ≤ 1e-9·σmax(A) (this includes A = 0).
+/// Returns `Undetectable` when σmin(A) ≤ 1e-9·σmax(A) (this includes A = 0).
 fn check_detectable(a: &DMatrix<f64>) -> Result<(), HinfError> {
     let sv = singular_values(a, "A")?;
     let (smin, smax) = (sv.min(), sv.max());
@@ -574,7 +574,7 @@ pub fn closed_loop(a: &DMatrix<f64>, gains: &ObserverGains) -> Result<DMatrix<f6
 /// At s = 0 the path d₁ → δ̃ of the closed loop equals A⁻¹ and the path d₁ → ẽ (hence u) is 0 for every
 /// stabilising F1, F2, so no gains can beat this bound, with or without R̄. With R̄ = 0 it is exactly the
 /// infimum of γ (approached only as the gains grow without bound; LMI 1.21677 vs 1.21676 for
-/// A = [[1,2],[0,3]]). With R̄ ≻ 0 the infimum is strictly larger (about 1.0535 for a = 1, R̄ = 0.1I).
+/// A = `[[1,2],[0,3]]`). With R̄ ≻ 0 the infimum is strictly larger (about 1.0535 for a = 1, R̄ = 0.1I).
 /// Returns `Undetectable` for singular A (the bound is then +∞).
 pub fn gamma_lower_bound(spec: &HinfSpec) -> Result<f64, HinfError> {
     let n = validate_spec(spec)?;
@@ -982,7 +982,7 @@ pub fn pole_placement_isotropic(a: f64, omega: f64, zeta: f64) -> Result<Observe
 #[derive(Clone, Debug)]
 pub struct LmiSolution {
     /// Clarabel's termination status (not a certificate: Clarabel fills the variables even when infeasible).
-    pub status: clarabel::solver::SolverStatus,
+    pub status: SolverStatus,
     /// Lyapunov matrix P (2n×2n) as returned by the solver.
     pub p: DMatrix<f64>,
     /// W = P·K̄ (2n×n) as returned by the solver.
@@ -1059,6 +1059,7 @@ fn lmi_blocks(
     [s1, p, s3]
 }
 
+/// Constant parts F₀ of the three blocks: [−Q̄, 0; 0, γ₀²I] − εI, −εI and 0.
 #[cfg(feature = "sdp")]
 fn lmi_constants(layout: &LmiLayout, q: &DMatrix<f64>, gamma0: f64, eps: f64) -> [DMatrix<f64>; 3] {
     let big_n = layout.big_n;
@@ -1087,8 +1088,8 @@ fn lmi_constants(layout: &LmiLayout, q: &DMatrix<f64>, gamma0: f64, eps: f64) ->
 /// then K̄ = P⁻¹W. Since B̄ = I this is the exact bounded real lemma for the output Q̄^{1/2}x (R̄ = 0).
 /// Clarabel's form is s = b − Ax ∈ K, so each block F₀ + L(x) gives b = svec(F₀) and A = −svec∘L.
 ///
-/// This is the raw solve: it checks only dimensions and γ₀ > 0, not detectability or the γ bound, and it
-/// returns whatever status Clarabel reports (A = 0 gives `PrimalInfeasible`). Use [`synthesize`] for a
+/// This is the raw solve: it validates the specification (sizes, symmetry, Q̄ ⪰ 0, R̄ ≻ 0) and γ₀ > 0 but not
+/// detectability or the γ bound, and it returns whatever status Clarabel reports (A = 0 gives `PrimalInfeasible`). Use [`synthesize`] for a
 /// certified design.
 #[cfg(feature = "sdp")]
 pub fn solve_lmi(
@@ -1097,9 +1098,7 @@ pub fn solve_lmi(
     opts: &SdpOptions,
 ) -> Result<LmiSolution, HinfError> {
     use clarabel::algebra::CscMatrix;
-    use clarabel::solver::{
-        DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-    };
+    use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SupportedConeT};
 
     let n = validate_spec(spec)?;
     if !(gamma0.is_finite() && gamma0 > 0.0) {
@@ -1196,8 +1195,8 @@ pub fn solve_lmi(
 /// AlmostPrimalInfeasible, DualInfeasible, AlmostDualInfeasible, InsufficientProgress) to `Infeasible`,
 /// everything else (NumericalError, MaxIterations, …) to `Solver`.
 #[cfg(feature = "sdp")]
-fn status_error(status: clarabel::solver::SolverStatus) -> HinfError {
-    use clarabel::solver::SolverStatus as S;
+fn status_error(status: SolverStatus) -> HinfError {
+    use SolverStatus as S;
     match status {
         S::PrimalInfeasible
         | S::AlmostPrimalInfeasible
@@ -1710,7 +1709,7 @@ mod tests {
                 Err(HinfError::Undetectable { .. })
             ));
             let raw = solve_lmi(&scalar_spec(0.0, 2.0), 2.0, &SdpOptions::default()).unwrap();
-            assert_eq!(raw.status, clarabel::solver::SolverStatus::PrimalInfeasible);
+            assert_eq!(raw.status, SolverStatus::PrimalInfeasible);
             assert!(raw.gains.is_none());
             let raw = solve_lmi(&spec, 2.0, &SdpOptions::default()).unwrap();
             assert!(
@@ -1762,7 +1761,7 @@ mod tests {
             ] {
                 let spec = scalar_spec(a, gamma0);
                 let raw = solve_lmi(&spec, gamma0, &SdpOptions::default()).unwrap();
-                assert_eq!(raw.status, clarabel::solver::SolverStatus::Solved);
+                assert_eq!(raw.status, SolverStatus::Solved);
                 let gains = raw.gains.unwrap();
                 assert_close(gains.f1[(0, 0)], f1, 1e-4, "f1");
                 assert_close(gains.f2[(0, 0)], f2, 1e-4, "f2");

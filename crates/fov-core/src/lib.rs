@@ -18,6 +18,7 @@ pub mod error;
 pub mod faults;
 pub mod geometry;
 pub mod graph;
+pub mod hinf;
 pub mod potentials;
 pub mod swarm;
 

@@ -271,6 +271,14 @@ impl std::fmt::Display for StepError {
 
 impl std::error::Error for StepError {}
 
+impl Monitor {
+    /// Whether the adaptive law's cancellation Σ_e α_e w_e = Σ_e c_e held at this step, to
+    /// 1e-9·(1 + Σ_e |c_e|). Always true without adaptation.
+    pub fn cancellation_exact(&self) -> bool {
+        self.cancellation_residual.abs() <= 1e-9 * (1.0 + self.cancellation_scale)
+    }
+}
+
 /// What a step reports besides the new state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StepOutcome {
@@ -291,7 +299,10 @@ pub struct Monitor {
     pub v: f64,
     /// V̇ = ∇_s V·ṡ (+ ∇_k V·k̇).
     pub v_dot: f64,
-    /// Power injected by the leaders' exogenous inputs, Σ_L ∇_{s_L} V·u_L.
+    /// Power injected by the leaders' exogenous inputs, Σ_L ∇_{s_L} V̂·u_L with V̂ = Σ_e k_e V̄_e.
+    ///
+    /// With adaptation, the F part ∇_{s_L}F·ṡ_L is the leader's β_L, which the cancellation term
+    /// w compensates; it is therefore not counted as injected.
     pub p_ext: f64,
     /// ξᵀ sym(L̄) ξ with ξ_e = k_e ∇_{s_tail} V̄_e.
     pub dissipation: f64,
@@ -303,6 +314,10 @@ pub struct Monitor {
     pub cancellation_residual: f64,
     /// Edges whose w was clamped.
     pub w_clamped: usize,
+    /// Σ_e |c_e|: the scale against which the cancellation residual is judged.
+    pub cancellation_scale: f64,
+    /// ‖∇_k F‖² over the edges acting (adaptive only).
+    pub grad_k_f_sq: f64,
     /// Smallest side distance over desired edges (true positions).
     pub min_side_distance_m: f64,
     /// max_i ‖ẽ_i‖.
@@ -474,14 +489,14 @@ impl Swarm {
                 "rk4",
             ));
         }
-        if let Some(obs) = &config.observer {
-            if !(obs.f1.iter().chain(obs.f2.iter()).all(|v| v.is_finite())) {
-                return Err(ConfigError::new(
-                    "observer",
-                    "finite gains F1, F2",
-                    "a non-finite entry",
-                ));
-            }
+        if let Some(obs) = &config.observer
+            && !(obs.f1.iter().chain(obs.f2.iter()).all(|v| v.is_finite()))
+        {
+            return Err(ConfigError::new(
+                "observer",
+                "finite gains F1, F2",
+                "a non-finite entry",
+            ));
         }
         if let Some(a) = &config.adaptive {
             let f = |e: ConfigError| e.within("adaptive");
@@ -878,19 +893,31 @@ impl Swarm {
                     grad += ws.adaptive.grad_s_f[v];
                 }
                 v_dot += grad.dot(&ws.s_dot[v]);
-                p_ext += grad.dot(&ws.u_ext[v]);
+                // Only the potential part: the F part of a leader's motion enters β_L, which the
+                // adaptive law's w cancels.
+                p_ext += ws.node_b[v].dot(&ws.u_ext[v]);
                 let b = ws.node_b[v];
                 let bp = ws.node_bp[v];
                 diss += b.x * bp.x + b.y * bp.y + bp.z * bp.z;
             }
             let mut v_total = v_hat;
             if let (Some(st), Some(o)) = (stats, lay.gains) {
+                let mut gk2 = 0.0;
                 for (e, &acting) in ws.acting.iter().enumerate() {
                     if acting {
                         let kd = out[o + e];
                         v_dot += (ws.grad[e].value() + ws.adaptive.df_dk[e]) * kd;
+                        gk2 += ws.adaptive.df_dk[e] * ws.adaptive.df_dk[e];
                     }
                 }
+                self.monitor.grad_k_f_sq = gk2;
+                self.monitor.cancellation_scale = ws
+                    .acting
+                    .iter()
+                    .zip(&ws.adaptive.c)
+                    .filter(|(a, _)| **a)
+                    .map(|(_, c)| c.abs())
+                    .sum();
                 v_total += st.cost_f;
                 self.monitor.cost_f = st.cost_f;
                 self.monitor.cost_f_reducible = st.cost_f_reducible;
@@ -1004,6 +1031,11 @@ impl Swarm {
             self.inside_true[e] = now;
         }
         Ok(outcome)
+    }
+
+    /// The adaptive law's per-edge and per-robot values at the last evaluation (α, c, w, β, ...).
+    pub fn adaptive_state(&self) -> &AdaptiveWorkspace {
+        &self.ws.adaptive
     }
 
     /// Whether the paper's `w_mode = paper` is active (used by reports).

@@ -5,7 +5,6 @@ use clap::{Parser, Subcommand};
 use fov_core::DiGraph;
 use fov_sim::run::RunOptions;
 use fov_sim::scenario::{Scenario, builtin_list, builtin_text};
-use serde_json::json;
 use std::process::ExitCode;
 
 /// Distributed adaptive and resilient control of multi-robot systems with limited,
@@ -164,7 +163,12 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             json,
         } => {
             let g = DiGraph::parse(robots, &edges).map_err(|e| {
-                anyhow::anyhow!("{}", e.to_string().replace("field `robots`", "--robots").replace("field `edges", "--edges `edges"))
+                anyhow::anyhow!(
+                    "{}",
+                    e.to_string()
+                        .replace("field `robots`", "--robots")
+                        .replace("field `edges", "--edges `edges")
+                )
             })?;
             check_graph(&g, json)
         }
@@ -175,32 +179,12 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
     }
 }
 
-fn matrix_rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows())
-        .map(|r| m.row(r).iter().copied().collect())
-        .collect()
-}
-
 fn check_graph(g: &DiGraph, json: bool) -> Result<ExitCode> {
-    let edges: Vec<[usize; 2]> = g
-        .edges()
-        .iter()
-        .map(|e| [e.tail + 1, e.head + 1])
-        .collect();
+    let edges: Vec<[usize; 2]> = g.edges().iter().map(|e| [e.tail + 1, e.head + 1]).collect();
     let lambda = g.lambda_min();
     let root = g.spanning_tree_root().map(|r| r + 1);
     if json {
-        let obj = json!({
-            "robots": g.robots(),
-            "edges": edges,
-            "lambda_min": lambda,
-            "theorem1": g.theorem1(),
-            "spanning_tree": root.is_some(),
-            "root": root,
-            "incidence": matrix_rows(&g.incidence()),
-            "incidence_plus": matrix_rows(&g.incidence_plus()),
-            "edge_laplacian": matrix_rows(&g.edge_laplacian()),
-        });
+        let obj = fov_sim::design::graph_report(g);
         println!("{obj}");
         return Ok(ExitCode::SUCCESS);
     }
@@ -218,7 +202,11 @@ fn check_graph(g: &DiGraph, json: bool) -> Result<ExitCode> {
     println!("directed edge Laplacian B^T B+:{}", g.edge_laplacian());
     println!(
         "lambda_min(sym L̄) = {lambda:.6e}: Theorem 1 {}",
-        if g.theorem1() { "holds" } else { "does NOT hold" }
+        if g.theorem1() {
+            "holds"
+        } else {
+            "does NOT hold"
+        }
     );
     match root {
         Some(r) => println!("spanning tree: yes, root robot {r} (Assumption 1 holds)"),
@@ -228,10 +216,19 @@ fn check_graph(g: &DiGraph, json: bool) -> Result<ExitCode> {
 }
 
 fn print_summary(s: &fov_sim::Summary) {
-    println!("scenario {}: {} robots, {} desired edges", s.scenario, s.robots, s.edges);
-    println!("  {} steps of {} s, t = {} s, {:.3} s wall", s.steps, s.dt_s, s.t_final_s, s.wall_s);
+    println!(
+        "scenario {}: {} robots, {} desired edges",
+        s.scenario, s.robots, s.edges
+    );
+    println!(
+        "  {} steps of {} s, t = {} s, {:.3} s wall",
+        s.steps, s.dt_s, s.t_final_s, s.wall_s
+    );
     match &s.first_edge_loss {
-        None => println!("  every edge kept; min side distance {:.4} m", s.min_side_distance_m),
+        None => println!(
+            "  every edge kept; min side distance {:.4} m",
+            s.min_side_distance_m
+        ),
         Some(l) => println!(
             "  edge {}-{} lost at t = {} s; min side distance {:.4} m",
             l.edge[0], l.edge[1], l.t_s, s.min_side_distance_m
@@ -244,7 +241,11 @@ fn print_summary(s: &fov_sim::Summary) {
     if s.gains_final.iter().any(|g| g.2 != 1.0) || s.cost_F_final != 0.0 {
         println!(
             "  F final {:.6} (reducible {:.6}); gain projections {}; w clamped on {} steps; max cancellation residual {:.3e}",
-            s.cost_F_final, s.cost_F_reducible_final, s.gain_projections, s.w_clamp_steps, s.cancellation_residual_max
+            s.cost_F_final,
+            s.cost_F_reducible_final,
+            s.gain_projections,
+            s.w_clamp_steps,
+            s.cancellation_residual_max
         );
         let g: Vec<String> = s
             .gains_final

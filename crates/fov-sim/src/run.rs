@@ -196,7 +196,8 @@ pub struct Summary {
     pub w_clamp_steps: u64,
     /// Largest |Σ_e (α_e w_e − c_e)| over the run.
     pub cancellation_residual_max: f64,
-    /// Steps with a non-zero cancellation residual (|·| > 1e-9·(1 + Σ|c|) is not tracked; > 1e-9).
+    /// Steps where the cancellation failed: |Σ_e(α_e w_e − c_e)| > 1e-9·(1 + Σ_e|c_e|) (a clamp
+    /// acted, or the paper's w was singular); the Lyapunov guarantee does not hold there.
     pub cancellation_failed_steps: u64,
     /// max ‖ẽ_i‖ (0 without observer).
     pub max_e_tilde_m: f64,
@@ -282,7 +283,7 @@ pub fn run_built(name: &str, built: &Built, opts: RunOptions) -> RunResult {
                     clamp_steps += 1;
                 }
                 resid_max = resid_max.max(m.cancellation_residual.abs());
-                if m.cancellation_residual.abs() > 1e-9 {
+                if !m.cancellation_exact() {
                     resid_steps += 1;
                 }
                 if let Some(e) = outcome.first_lost_edge {
@@ -355,7 +356,11 @@ pub fn run_built(name: &str, built: &Built, opts: RunOptions) -> RunResult {
         lyapunov_initial: lyap_initial,
         lyapunov_final: final_monitor.v,
         lyapunov_increase_steps: increase_steps,
-        lyapunov_rate_excess_max: if excess_max.is_finite() { excess_max } else { 0.0 },
+        lyapunov_rate_excess_max: if excess_max.is_finite() {
+            excess_max
+        } else {
+            0.0
+        },
         dissipation_min: if diss_min.is_finite() { diss_min } else { 0.0 },
         cost_F_final: final_monitor.cost_f,
         cost_F_reducible_final: final_monitor.cost_f_reducible,

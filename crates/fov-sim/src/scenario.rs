@@ -8,8 +8,8 @@
 use fov_core::adaptive::{AdaptiveConfig, WMode};
 use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
 use fov_core::swarm::{
-    Integrator, Leader, LeaderFeedforward, LeaderMotion, MatlabCompat, ObserverConfig,
-    SwarmConfig, Turn,
+    Integrator, Leader, LeaderFeedforward, LeaderMotion, MatlabCompat, ObserverConfig, SwarmConfig,
+    Turn,
 };
 use fov_core::{ConfigError, DiGraph, Fov, PotentialParams};
 use nalgebra::{Matrix2, Vector3};
@@ -374,11 +374,21 @@ pub enum ScenarioError {
 /// Built-in scenarios: (name, TOML).
 pub const BUILTINS: &[(&str, &str)] = &[
     ("paper", include_str!("../scenarios/paper.toml")),
-    ("paper-nominal", include_str!("../scenarios/paper-nominal.toml")),
-    ("paper-adaptive", include_str!("../scenarios/paper-adaptive.toml")),
+    (
+        "paper-nominal",
+        include_str!("../scenarios/paper-nominal.toml"),
+    ),
+    (
+        "paper-adaptive",
+        include_str!("../scenarios/paper-adaptive.toml"),
+    ),
     (
         "paper-seed-observer",
         include_str!("../scenarios/paper-seed-observer.toml"),
+    ),
+    (
+        "adaptive-diamond",
+        include_str!("../scenarios/adaptive-diamond.toml"),
     ),
     ("matlab-n5", include_str!("../scenarios/matlab-n5.toml")),
     ("matlab-n4", include_str!("../scenarios/matlab-n4.toml")),
@@ -454,7 +464,11 @@ impl Scenario {
     fn build_inner(&self) -> Result<Built, ConfigError> {
         let n = self.robots.len();
         if n == 0 {
-            return Err(ConfigError::new("robots", "at least one [[robots]] entry", "none"));
+            return Err(ConfigError::new(
+                "robots",
+                "at least one [[robots]] entry",
+                "none",
+            ));
         }
         let mut poses = Vec::with_capacity(n);
         for (k, r) in self.robots.iter().enumerate() {
@@ -485,21 +499,18 @@ impl Scenario {
             ));
         }
         let graph = DiGraph::new(n, &pairs)?;
-        let fov = Fov::new(
-            self.fov.range_m,
-            self.fov.half_aperture_deg.to_radians(),
-        )
-        .map_err(|e| {
-            if e.field == "half_aperture_rad" {
-                ConfigError::new(
-                    "fov.half_aperture_deg",
-                    "a half-aperture in (0, 90) degrees",
-                    self.fov.half_aperture_deg,
-                )
-            } else {
-                e.within("fov")
-            }
-        })?;
+        let fov =
+            Fov::new(self.fov.range_m, self.fov.half_aperture_deg.to_radians()).map_err(|e| {
+                if e.field == "half_aperture_rad" {
+                    ConfigError::new(
+                        "fov.half_aperture_deg",
+                        "a half-aperture in (0, 90) degrees",
+                        self.fov.half_aperture_deg,
+                    )
+                } else {
+                    e.within("fov")
+                }
+            })?;
         let potentials = PotentialParams {
             fov,
             lookahead_m: self.potentials.lookahead_m,
@@ -529,7 +540,7 @@ impl Scenario {
         let mut leaders = Vec::new();
         for (k, l) in self.leaders.iter().enumerate() {
             let f = |e: ConfigError| e.within(&format!("leaders[{k}]"));
-            let robot = robot_index(l.robot, n).map_err(|e| f(e))?;
+            let robot = robot_index(l.robot, n).map_err(f)?;
             let motion = match l.motion.as_str() {
                 "velocity" => {
                     let v = l.velocity.ok_or_else(|| {
@@ -601,7 +612,11 @@ impl Scenario {
                 }
             };
             if fs.robots.is_empty() {
-                return Err(wrap(ConfigError::new("robots", "at least one robot number", "[]")));
+                return Err(wrap(ConfigError::new(
+                    "robots",
+                    "at least one robot number",
+                    "[]",
+                )));
             }
             for &r in &fs.robots {
                 let robot = robot_index(r, n).map_err(|e| wrap(e.within("robots")))?;
@@ -716,7 +731,13 @@ fn robot_index(r: usize, n: usize) -> Result<usize, ConfigError> {
 }
 
 fn need(v: Option<f64>, field: &str, signal: &str) -> Result<f64, ConfigError> {
-    v.ok_or_else(|| ConfigError::new(field, format!("a value for signal = \"{signal}\""), "nothing"))
+    v.ok_or_else(|| {
+        ConfigError::new(
+            field,
+            format!("a value for signal = \"{signal}\""),
+            "nothing",
+        )
+    })
 }
 
 fn fault_signal(fs: &FaultSection, dt_s: f64) -> Result<Signal, ConfigError> {
@@ -760,7 +781,10 @@ fn observer_config(o: &ObserverSection) -> Result<ObserverConfig, ConfigError> {
         "fixed" => {
             let f = fov_core::error::finite("f", o.f.unwrap_or(2.0))?;
             let iso = Matrix2::identity() * f;
-            (o.f1.map(matrix).unwrap_or(-iso), o.f2.map(matrix).unwrap_or(iso))
+            (
+                o.f1.map(matrix).unwrap_or(-iso),
+                o.f2.map(matrix).unwrap_or(iso),
+            )
         }
         "hinf" => crate::design::scenario_gains(o)?,
         other => {

@@ -15,16 +15,27 @@ fn fov(args: &[&str]) -> (i32, String, String) {
 }
 
 fn json(text: &str) -> serde_json::Value {
-    serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("not one JSON object ({e}): {text}"))
+    serde_json::from_str(text.trim())
+        .unwrap_or_else(|e| panic!("not one JSON object ({e}): {text}"))
 }
 
 #[test]
 fn check_graph_reports_the_paper_graph() {
-    let (code, out, err) = fov(&["check-graph", "--robots", "6", "--edges", "6-5,1-2,2-3,3-4,5-1", "--json"]);
+    let (code, out, err) = fov(&[
+        "check-graph",
+        "--robots",
+        "6",
+        "--edges",
+        "6-5,1-2,2-3,3-4,5-1",
+        "--json",
+    ]);
     assert_eq!(code, 0, "{err}");
     let v = json(&out);
     assert_eq!(v["robots"], 6);
-    assert_eq!(v["edges"], serde_json::json!([[1, 2], [2, 3], [3, 4], [5, 1], [6, 5]]));
+    assert_eq!(
+        v["edges"],
+        serde_json::json!([[1, 2], [2, 3], [3, 4], [5, 1], [6, 5]])
+    );
     assert_eq!(v["theorem1"], true);
     assert_eq!(v["spanning_tree"], true);
     assert_eq!(v["root"], 4);
@@ -35,12 +46,26 @@ fn check_graph_reports_the_paper_graph() {
 
 #[test]
 fn check_graph_flags_theorem1_violation_and_missing_tree() {
-    let (code, out, _) = fov(&["check-graph", "--robots", "7", "--edges", "1-6,2-6,3-6,4-6,5-6,6-7", "--json"]);
+    let (code, out, _) = fov(&[
+        "check-graph",
+        "--robots",
+        "7",
+        "--edges",
+        "1-6,2-6,3-6,4-6,5-6,6-7",
+        "--json",
+    ]);
     assert_eq!(code, 0);
     let v = json(&out);
     assert_eq!(v["theorem1"], false);
     assert!(v["lambda_min"].as_f64().unwrap() < -0.1);
-    let (_, out, _) = fov(&["check-graph", "--robots", "4", "--edges", "1-2,3-4", "--json"]);
+    let (_, out, _) = fov(&[
+        "check-graph",
+        "--robots",
+        "4",
+        "--edges",
+        "1-2,3-4",
+        "--json",
+    ]);
     let v = json(&out);
     assert_eq!(v["spanning_tree"], false);
     assert!(v["root"].is_null());
@@ -67,13 +92,36 @@ fn run_json_and_csv() {
     let dir = std::env::temp_dir().join(format!("fov-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("n3.csv");
-    let (code, out, err) = fov(&["run", "matlab-n3", "--json", "--csv", csv.to_str().unwrap(), "--log-every", "10"]);
+    let (code, out, err) = fov(&[
+        "run",
+        "matlab-n3",
+        "--json",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--log-every",
+        "10",
+    ]);
     assert_eq!(code, 0, "{err}");
     let v = json(&out);
     for field in [
-        "scenario", "robots", "edges", "steps", "dt_s", "t_final_s", "edges_kept", "first_edge_loss",
-        "min_side_distance_m", "lyapunov_initial", "lyapunov_final", "lyapunov_increase_steps",
-        "dissipation_min", "cost_F_final", "gains_final", "max_e_tilde_m", "max_estimate_error_m", "wall_s",
+        "scenario",
+        "robots",
+        "edges",
+        "steps",
+        "dt_s",
+        "t_final_s",
+        "edges_kept",
+        "first_edge_loss",
+        "min_side_distance_m",
+        "lyapunov_initial",
+        "lyapunov_final",
+        "lyapunov_increase_steps",
+        "dissipation_min",
+        "cost_F_final",
+        "gains_final",
+        "max_e_tilde_m",
+        "max_estimate_error_m",
+        "wall_s",
     ] {
         assert!(v.get(field).is_some(), "missing {field}");
     }
@@ -83,7 +131,11 @@ fn run_json_and_csv() {
     let mut lines = text.lines();
     assert_eq!(lines.next().unwrap(), "t,x1,y1,th1,x2,y2,th2,x3,y3,th3");
     let rows: Vec<&str> = lines.collect();
-    assert_eq!(rows.len(), 301, "every 10th step from t = 0, plus the final state");
+    assert_eq!(
+        rows.len(),
+        301,
+        "every 10th step from t = 0, plus the final state"
+    );
     assert!(rows[0].starts_with("0.0,0.0,0.0,0.0,5.0,2.5,"));
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -92,7 +144,15 @@ fn run_json_and_csv() {
 fn scenarios_and_show_roundtrip() {
     let (code, out, _) = fov(&["scenarios"]);
     assert_eq!(code, 0);
-    for name in ["paper", "paper-nominal", "paper-adaptive", "paper-seed-observer", "matlab-n5", "matlab-n4", "matlab-n3"] {
+    for name in [
+        "paper",
+        "paper-nominal",
+        "paper-adaptive",
+        "paper-seed-observer",
+        "matlab-n5",
+        "matlab-n4",
+        "matlab-n3",
+    ] {
         assert!(out.lines().any(|l| l.starts_with(name)), "{name} missing");
     }
     let (code, out, _) = fov(&["show", "paper-nominal"]);
@@ -113,15 +173,35 @@ fn bad_scenarios_name_the_field() {
     std::fs::create_dir_all(&dir).unwrap();
     let (_, base, _) = fov(&["show", "paper-nominal"]);
     for (from, to, needle) in [
-        ("[[leaders]]", "[fov]\nrange_m = -1.0\nhalf_aperture_deg = 45.0\n\n[[leaders]]", "fov.range_m"),
-        ("[[leaders]]", "[fov]\nrange_m = 10.0\nhalf_aperture_deg = 95.0\n\n[[leaders]]", "fov.half_aperture_deg"),
+        (
+            "[[leaders]]",
+            "[fov]\nrange_m = -1.0\nhalf_aperture_deg = 45.0\n\n[[leaders]]",
+            "fov.range_m",
+        ),
+        (
+            "[[leaders]]",
+            "[fov]\nrange_m = 10.0\nhalf_aperture_deg = 95.0\n\n[[leaders]]",
+            "fov.half_aperture_deg",
+        ),
         ("robot = 4\n", "robot = 7\n", "leaders[0].robot"),
         ("dt_s = 0.01", "dt_s = 0.0", "dt_s"),
-        ("edges = [[1, 2],", "edges = [[1, 9],", "robot 9 does not exist"),
+        (
+            "edges = [[1, 2],",
+            "edges = [[1, 9],",
+            "robot 9 does not exist",
+        ),
         ("edges = [[1, 2],", "edges = [[1, 1],", "self-loop"),
         ("speed_mps = 0.1", "speed_mps = \"fast\"", "speed_mps"),
-        ("heading_rad = 0.0\n", "heading_rad = 0.0\ncolour = 1\n", "unknown field `colour`"),
-        ("dt_s = 0.01\n", "dt_s = 0.01\nintegrator = \"midpoint\"\n", "integrator"),
+        (
+            "heading_rad = 0.0\n",
+            "heading_rad = 0.0\ncolour = 1\n",
+            "unknown field `colour`",
+        ),
+        (
+            "dt_s = 0.01\n",
+            "dt_s = 0.01\nintegrator = \"midpoint\"\n",
+            "integrator",
+        ),
     ] {
         let text = base.replacen(from, to, 1);
         assert_ne!(text, base, "{from}");
