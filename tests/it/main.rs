@@ -4,3 +4,4 @@ mod adaptive;
 mod integrators;
 mod matlab;
 mod nominal;
+mod observer;

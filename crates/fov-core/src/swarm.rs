@@ -235,10 +235,14 @@ impl Default for SwarmConfig {
     }
 }
 
+/// Largest magnitude a state entry may reach before a step is refused as diverged. Far beyond any
+/// physical value, and far enough below `f64::MAX` that norms and squares stay finite.
+pub const STATE_LIMIT: f64 = 1e15;
+
 /// Why a step could not be taken. The state is left as it was before the step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum StepError {
-    /// The state became NaN or infinite.
+    /// The state became NaN or infinite, or exceeded [`STATE_LIMIT`].
     NonFinite {
         /// Time at the start of the failed step.
         t_s: f64,
@@ -259,7 +263,7 @@ impl std::fmt::Display for StepError {
         match self {
             Self::NonFinite { t_s } => write!(
                 f,
-                "the state became non-finite in the step starting at t = {t_s} s"
+                "the state diverged (non-finite, or beyond {STATE_LIMIT:e} in magnitude) in the step starting at t = {t_s} s"
             ),
             Self::AdaptiveSingular { t_s, edge, alpha } => write!(
                 f,
@@ -999,7 +1003,7 @@ impl Swarm {
                 }
             }
         }
-        if !self.tmp.iter().all(|v| v.is_finite()) {
+        if !self.tmp.iter().all(|v| v.abs() < STATE_LIMIT) {
             return Err(StepError::NonFinite { t_s: t });
         }
         let mut outcome = StepOutcome::default();

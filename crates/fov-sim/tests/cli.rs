@@ -224,3 +224,107 @@ fn bad_scenarios_name_the_field() {
     assert!(err.contains("--log-every"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn design_observer_reference_design_and_certificate() {
+    let (code, out, err) = fov(&[
+        "design-observer",
+        "--a",
+        "1",
+        "--gamma",
+        "2",
+        "--r",
+        "0.1",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v = json(&out);
+    let f1 = v["f1"].as_array().unwrap();
+    let f2 = v["f2"].as_array().unwrap();
+    // Isotropic A = I₂: diagonal gains equal to the scalar design f1 = 1.56298, f2 = 3.22459.
+    for r in 0..2 {
+        for c in 0..2 {
+            let (a, b) = (f1[r][c].as_f64().unwrap(), f2[r][c].as_f64().unwrap());
+            if r == c {
+                assert!(
+                    (a - 1.56298).abs() < 1e-4 && (b - 3.22459).abs() < 1e-4,
+                    "{a} {b}"
+                );
+            } else {
+                assert!(a.abs() < 1e-5 && b.abs() < 1e-5);
+            }
+        }
+    }
+    assert!((v["gamma"].as_f64().unwrap() - 1.925787).abs() < 1e-4);
+    assert!((v["gamma_lower_bound"].as_f64().unwrap() - 1.0).abs() < 1e-6);
+    assert!(v["residual_gain_eq"].as_f64().unwrap() < 1e-8);
+    assert!(v["residual_riccati"].as_f64().unwrap() < 1e-8);
+    let eigs = v["closed_loop_eigs"].as_array().unwrap();
+    assert_eq!(eigs.len(), 4);
+    assert!(eigs.iter().all(|z| z[0].as_f64().unwrap() < 0.0));
+}
+
+#[test]
+fn design_observer_refuses_singular_a_and_low_gamma() {
+    let (code, out, err) = fov(&["design-observer", "--a", "0"]);
+    assert_ne!(code, 0);
+    assert!(out.is_empty());
+    assert!(
+        err.contains("not detectable") && err.contains("single integrators"),
+        "{err}"
+    );
+    let (code, _, err) = fov(&["design-observer", "--a", "1,2,2,4"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("not detectable"), "{err}");
+    let (code, _, err) = fov(&["design-observer", "--a", "1", "--gamma", "0.9"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("lower bound"), "{err}");
+    let (code, _, err) = fov(&["design-observer", "--a", "x,y"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--a"), "{err}");
+    let (code, _, err) = fov(&["design-observer", "--a", "1", "--r", "0"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--r"), "{err}");
+}
+
+#[test]
+fn paper_runs_report_observer_fields_and_stop_cleanly() {
+    let (code, out, err) = fov(&[
+        "run",
+        "paper-seed-observer",
+        "--json",
+        "--log-every",
+        "1000",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v = json(&out);
+    assert!(v["max_estimate_error_m"].as_f64().unwrap() > 100.0);
+    assert!(v["max_e_tilde_m"].as_f64().unwrap() < 0.6);
+    assert_eq!(v["edges_kept"], false);
+    // Reading (a) with the paper's recipe blows up: the run stops, says why, exits 3, and the
+    // summary is still printed.
+    let dir = std::env::temp_dir().join(format!("fov-readinga-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (_, text, _) = fov(&["show", "paper-seed-observer"]);
+    let text = text.replace("design_r = 0.1", "design_r = 0.1\ndrive_with_w = true");
+    let path = dir.join("a.toml");
+    std::fs::write(&path, text).unwrap();
+    let csv = dir.join("a.csv");
+    let (code, out, err) = fov(&[
+        "run",
+        path.to_str().unwrap(),
+        "--json",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    let v = json(&out);
+    if v["stopped"].is_null() {
+        assert!(v["max_e_tilde_m"].as_f64().unwrap() > 1e6);
+    } else {
+        assert_eq!(code, 3, "{err}");
+        assert!(err.contains("diverged"), "{err}");
+        assert!(v["max_e_tilde_m"].as_f64().unwrap() > 1e3);
+        assert!(std::fs::read_to_string(&csv).unwrap().lines().count() > 2);
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
