@@ -120,6 +120,16 @@ fn check_graph(robots: usize, edges: Vec<(usize, usize)>) -> PyResult<String> {
     Ok(fov_sim::design::graph_report(&g).to_string())
 }
 
+/// H∞ observer gain design as JSON (the `fov design-observer --json` object).
+#[pyfunction]
+fn design_observer(py: Python<'_>, a: &str, gamma: f64, r: f64) -> PyResult<String> {
+    let a = fov_sim::design::parse_a(a).map_err(err)?;
+    let d = py
+        .detach(|| fov_sim::design::design(&fov_sim::design::DesignRequest { a, gamma, r }))
+        .map_err(err)?;
+    Ok(fov_sim::design::design_report(&d).to_string())
+}
+
 /// The native module.
 #[pymodule]
 fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -131,5 +141,6 @@ fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scenario_from_json, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(check_graph, m)?)?;
+    m.add_function(wrap_pyfunction!(design_observer, m)?)?;
     Ok(())
 }

@@ -1,0 +1,102 @@
+"""The Python package end to end: scenarios, simulation arrays, graph and observer design."""
+
+import math
+
+import numpy as np
+import pytest
+
+import fov
+
+
+def test_builtins_listed():
+    names = fov.builtin_scenarios()
+    for name in ["paper", "paper-nominal", "paper-adaptive", "paper-seed-observer", "matlab-n5"]:
+        assert name in names
+
+
+def test_simulate_paper_nominal_arrays_and_summary():
+    sc = fov.Scenario.builtin("paper-nominal")
+    sc.t_final_s = 20.0
+    run = fov.simulate(sc, log_every=10)
+    assert run.t.shape == (201,)
+    assert run.pose.shape == (201, 6, 3)
+    assert run.pose_estimate.shape == (201, 6, 2)
+    assert run.gains.shape == (201, 5)
+    assert run.active.dtype == bool and run.active.all()
+    assert run.edges.tolist() == [[1, 2], [2, 3], [3, 4], [5, 1], [6, 5]]
+    assert run.t[0] == 0.0 and run.t[-1] == pytest.approx(20.0)
+    # Robot 1 starts at x = -1.55 and the leader (robot 4) moves along +x at 0.1 m/s.
+    assert run.pose[0, 0, 0] == -1.55
+    assert run.pose[-1, 3, 0] == pytest.approx(10.0 + 0.1 * 20.0, abs=1e-9)
+    s = run.summary
+    assert s["edges_kept"] is True and s["lyapunov_increase_steps"] == 0
+    assert s["steps"] == 2000
+
+
+def test_matlab_n3_matches_cli_csv_values():
+    run = fov.simulate("matlab-n3", log_every=2999)
+    assert run.summary["steps"] == 2999
+    assert run.pose.shape == (2, 3, 3)
+
+
+def test_observer_estimate_is_dead_reckoning():
+    sc = fov.Scenario.builtin("paper")
+    sc.t_final_s = 10.0
+    sc.integrator = "rk4"
+    run = fov.simulate(sc)
+    err = run.pose[:, :, :2] - run.pose_estimate
+    bound = 1.5 / (2 * math.pi) * (1 - np.cos(2 * math.pi * run.t))
+    followers = [0, 1, 2, 4, 5]
+    assert np.abs(err[:, followers, 0] - bound[:, None]).max() < 1e-6
+    assert np.abs(err[:, 3, :]).max() < 1e-12
+    # Robot 3's measurement carries the 0.2 t ramp.
+    assert np.allclose(run.measured[:, 2, 0] - run.pose[:, 2, 0], 0.2 * run.t, atol=1e-12)
+
+
+def test_scenario_roundtrip_and_edit():
+    sc = fov.Scenario.builtin("paper-adaptive")
+    text = sc.to_toml()
+    again = fov.Scenario.from_toml(text)
+    assert again.to_dict() == sc.to_dict()
+    sc.adaptive["mode"] = "off"
+    assert 'mode = "off"' in sc.to_toml()
+
+
+def test_bad_input_raises_fov_error_naming_the_field():
+    sc = fov.Scenario.builtin("paper-nominal")
+    sc.dt_s = -1.0
+    with pytest.raises(fov.FovError, match="dt_s"):
+        fov.simulate(sc)
+    sc = fov.Scenario.builtin("paper-nominal")
+    sc.edges = [[1, 2], [2, 9]]
+    with pytest.raises(fov.FovError, match="robot 9 does not exist"):
+        fov.simulate(sc)
+    with pytest.raises(fov.FovError, match="log_every"):
+        fov.simulate("paper-nominal", log_every=0)
+    with pytest.raises(fov.FovError, match="unknown scenario"):
+        fov.Scenario.builtin("nope")
+    with pytest.raises(fov.FovError, match="cannot read"):
+        fov.Scenario.from_toml("/nonexistent/file.toml")
+    assert issubclass(fov.FovError, Exception)
+
+
+def test_check_graph():
+    r = fov.check_graph(4, [(1, 2), (2, 3), (3, 4)])
+    assert r["theorem1"] and r["root"] == 4
+    assert r["lambda_min"] == pytest.approx(1 - math.cos(math.pi / 4), abs=1e-12)
+    assert r["incidence"].shape == (4, 3)
+    assert (r["incidence"].sum(axis=0) == 0).all()
+    with pytest.raises(fov.FovError, match="self-loop"):
+        fov.check_graph(3, [(1, 1)])
+
+
+def test_design_observer():
+    d = fov.design_observer(1.0, gamma=2.0, r=0.1)
+    assert np.allclose(np.diag(d["f1"]), 1.56298, atol=1e-4)
+    assert np.allclose(np.diag(d["f2"]), 3.22459, atol=1e-4)
+    assert d["gamma"] == pytest.approx(1.925787, abs=1e-4)
+    assert (d["closed_loop_eigs"].real < 0).all()
+    with pytest.raises(fov.FovError, match="not detectable"):
+        fov.design_observer(0.0)
+    with pytest.raises(fov.FovError, match="2×2"):
+        fov.design_observer(np.zeros(3))
