@@ -4,6 +4,7 @@
 //! of [`fov_core`].
 
 pub mod design;
+pub mod log;
 pub mod run;
 pub mod scenario;
 

@@ -1,0 +1,1 @@
+//! MCAP logs of a run (Foxglove-readable). Implementation pending.
