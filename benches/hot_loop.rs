@@ -33,7 +33,7 @@ fn steps(c: &mut Criterion) {
         sc.integrator = integrator.into();
         let b = sc.build().expect("valid");
         let fresh = Swarm::new(b.config, b.graph, &b.poses).expect("valid");
-        c.bench_function(&format!("step/{name}/{integrator}"), |bench| {
+        c.bench_function(&format!("100_steps/{name}/{integrator}"), |bench| {
             bench.iter_batched_ref(
                 || fresh.clone(),
                 |s| {
