@@ -286,6 +286,8 @@ impl Monitor {
 /// What a step reports besides the new state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StepOutcome {
+    /// Time at the end of the step (s), when the losses below were observed.
+    pub t_s: f64,
     /// Desired edges whose head left the tail's FOV (true positions) during this step.
     pub edges_lost: usize,
     /// The first of them (edge index), if any.
@@ -1020,6 +1022,7 @@ impl Swarm {
         self.prev_pose.copy_from_slice(&self.x[..3 * self.layout.n]);
         std::mem::swap(&mut self.x, &mut self.tmp);
         self.step_index += 1;
+        outcome.t_s = self.t_s();
         let fov = self.cfg.potentials.fov;
         for (e, edge) in self.graph.edges().iter().enumerate() {
             let now = fov.contains(
