@@ -89,8 +89,15 @@ fn main() -> ExitCode {
     }
 }
 
-fn write_file(path: &str, text: &str) -> Result<()> {
-    std::fs::write(path, text).with_context(|| format!("cannot write `{path}`"))
+fn create_file(path: &str) -> Result<std::fs::File> {
+    std::fs::File::create(path).with_context(|| format!("cannot create `{path}`"))
+}
+
+fn write_file(path: &str, mut file: std::fs::File, text: &str) -> Result<()> {
+    use std::io::Write;
+    file.write_all(text.as_bytes())
+        .and_then(|()| file.flush())
+        .with_context(|| format!("cannot write `{path}`"))
 }
 
 fn dispatch(cmd: Command) -> Result<ExitCode> {
@@ -110,17 +117,21 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 );
             }
             let sc = Scenario::load(&scenario)?;
+            // Open the outputs before simulating, so that a bad path fails fast and a long run is
+            // never lost to it.
+            let csv_file = csv.as_deref().map(create_file).transpose()?;
+            let obs_file = csv_observer.as_deref().map(create_file).transpose()?;
             let result = fov_sim::run(
                 &sc,
                 RunOptions {
                     record_every: log_every,
                 },
             )?;
-            if let Some(p) = &csv {
-                write_file(p, &result.trajectory.poses_csv())?;
+            if let (Some(p), Some(f)) = (&csv, csv_file) {
+                write_file(p, f, &result.trajectory.poses_csv())?;
             }
-            if let Some(p) = &csv_observer {
-                write_file(p, &result.trajectory.observer_csv())?;
+            if let (Some(p), Some(f)) = (&csv_observer, obs_file) {
+                write_file(p, f, &result.trajectory.observer_csv())?;
             }
             let s = &result.summary;
             if json {

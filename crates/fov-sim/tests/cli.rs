@@ -219,6 +219,19 @@ fn bad_scenarios_name_the_field() {
     let (code, _, err) = fov(&["run", "/nonexistent/x.toml"]);
     assert_ne!(code, 0);
     assert!(err.contains("cannot read"), "{err}");
+    let (code, out, err) = fov(&[
+        "run",
+        "paper-nominal",
+        "--csv",
+        "/nonexistent/dir/x.csv",
+        "--json",
+    ]);
+    assert_ne!(code, 0);
+    assert!(out.is_empty(), "fails before simulating");
+    assert!(
+        err.contains("cannot create `/nonexistent/dir/x.csv`"),
+        "{err}"
+    );
     let (code, _, err) = fov(&["run", "paper-nominal", "--log-every", "0"]);
     assert_ne!(code, 0);
     assert!(err.contains("--log-every"), "{err}");
