@@ -113,14 +113,12 @@ def _array(blob: tuple[bytes, list[int]]) -> np.ndarray:
     return np.frombuffer(data, dtype="<f8").reshape(shape).copy()
 
 
-def simulate(scenario: Scenario | str, *, log: str | None = None, log_every: int = 1) -> Run:
+def simulate(scenario: Scenario | str, *, log: str | os.PathLike[str] | None = None, log_every: int = 1) -> Run:
     """Runs a scenario (a :class:`Scenario`, a built-in name, TOML text or a path).
 
-    ``log_every`` records every N-th step (the final state is always recorded). ``log`` (an MCAP
-    path) is not available in this version and raises :class:`FovError`.
+    ``log_every`` records every N-th step (the final state is always recorded); ``log`` is the path
+    of an MCAP file (Foxglove-readable) to write with the same decimation.
     """
-    if log is not None:
-        raise FovError("log: MCAP logging is not available in this version of fov")
     if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
         raise FovError(f"log_every: expected an integer >= 1, found {log_every!r}")
     if isinstance(scenario, str):
@@ -130,7 +128,8 @@ def simulate(scenario: Scenario | str, *, log: str | None = None, log_every: int
     if not isinstance(scenario, Scenario):
         raise FovError(f"scenario: expected a fov.Scenario, a name, TOML text or a path, found {type(scenario).__name__}")
     text = scenario.to_toml()
-    summary_json, arrays = _fov.simulate(text, str(scenario.name), log_every)
+    log_path = None if log is None else os.fspath(log)
+    summary_json, arrays = _fov.simulate(text, str(scenario.name), log_every, log_path)
     a = {k: _array(v) for k, v in arrays.items()}
     edges = np.array(sorted(tuple(e) for e in scenario.edges), dtype=np.int64).reshape(-1, 2)
     return Run(

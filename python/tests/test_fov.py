@@ -100,3 +100,30 @@ def test_design_observer():
         fov.design_observer(0.0)
     with pytest.raises(fov.FovError, match="2×2"):
         fov.design_observer(np.zeros(3))
+
+
+def test_mcap_log_reads_with_the_mcap_package(tmp_path):
+    from mcap.reader import make_reader
+    import json as _json
+
+    sc = fov.Scenario.builtin("paper")
+    sc.t_final_s = 2.0
+    path = tmp_path / "paper.mcap"
+    run = fov.simulate(sc, log=path, log_every=10)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        topics = {c.topic: c for c in summary.channels.values()}
+        assert {"/scene", "/gains", "/costs", "/residuals", "/lyapunov", "/estimates", "/summary"} <= set(topics)
+        scene_schema = summary.schemas[topics["/scene"].schema_id]
+        assert scene_schema.name == "foxglove.SceneUpdate" and scene_schema.encoding == "jsonschema"
+        counts = summary.statistics.channel_message_counts
+        assert counts[topics["/gains"].id] == len(run.t)
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert "toml" in meta["scenario"] and meta["program"]["name"] == "fov"
+        last = None
+        for _, channel, message in reader.iter_messages(topics=["/residuals"]):
+            last = _json.loads(message.data)
+        assert last["t"] == pytest.approx(run.t[-1])
+    with pytest.raises(fov.FovError, match="cannot create"):
+        fov.simulate(sc, log="/nonexistent/dir/x.mcap")

@@ -61,29 +61,43 @@ fn f64_bytes<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyBytes> {
     PyBytes::new(py, &out)
 }
 
-/// Runs scenario TOML text. Returns (summary JSON, dict of name -> (bytes, shape)).
+/// Runs scenario TOML text, writing an MCAP log to `log` if given. Returns (summary JSON, dict of
+/// name -> (bytes, shape)).
 #[pyfunction]
-#[pyo3(signature = (toml_text, origin, log_every = 1))]
+#[pyo3(signature = (toml_text, origin, log_every = 1, log = None))]
 fn simulate<'py>(
     py: Python<'py>,
     toml_text: &str,
     origin: &str,
     log_every: u64,
+    log: Option<std::path::PathBuf>,
 ) -> PyResult<(String, Bound<'py, PyDict>)> {
     if log_every == 0 {
         return Err(err("log_every: expected an integer >= 1, found 0"));
     }
     let sc = fov_sim::Scenario::from_toml_str(toml_text, origin).map_err(err)?;
-    let result = py
-        .detach(|| {
-            fov_sim::run(
-                &sc,
-                fov_sim::RunOptions {
-                    record_every: log_every,
-                },
-            )
-        })
-        .map_err(err)?;
+    if let Some(path) = &log {
+        std::fs::File::create(path).map_err(|e| {
+            err(format!(
+                "{}: cannot create the MCAP log: {e}",
+                path.display()
+            ))
+        })?;
+    }
+    let result = py.detach(|| -> Result<fov_sim::RunResult, String> {
+        let result = fov_sim::run(
+            &sc,
+            fov_sim::RunOptions {
+                record_every: log_every,
+            },
+        )
+        .map_err(|e| e.to_string())?;
+        if let Some(path) = &log {
+            fov_sim::log::write_mcap(path, &sc, &result).map_err(|e| e.to_string())?;
+        }
+        Ok(result)
+    });
+    let result = result.map_err(err)?;
     let tr = &result.trajectory;
     let (t, n, m) = (tr.len(), tr.robots, tr.edges);
     let d = PyDict::new(py);

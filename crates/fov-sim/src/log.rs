@@ -143,8 +143,8 @@ pub enum LogError {
         path: PathBuf,
         /// Scenario name.
         name: String,
-        /// Cause.
-        source: ScenarioError,
+        /// Cause (boxed: it is large and rare).
+        source: Box<ScenarioError>,
     },
     /// The run's trajectory does not belong to the scenario (or is inconsistent).
     #[error("{}: the run does not match scenario `{name}`: {what}", path.display())]
@@ -178,7 +178,7 @@ pub fn write_mcap_with(
     let built = scenario.build().map_err(|source| LogError::Scenario {
         path: path.to_path_buf(),
         name: scenario.name.clone(),
-        source,
+        source: Box::new(source),
     })?;
     let traj = &result.trajectory;
     check_shapes(traj, built.graph.robots(), built.graph.edge_count()).map_err(|what| {
@@ -230,27 +230,28 @@ pub fn write_mcap_with(
 
     write_metadata(&mut writer, scenario).map_err(mcap_err)?;
     let channels = Channels::add(&mut writer).map_err(mcap_err)?;
+    let rows: [(u16, &'static str, RowEncoder<'_>); 6] = [
+        (channels.scene, TOPIC_SCENE, Layout::encode_scene),
+        (
+            channels.estimates,
+            TOPIC_ESTIMATES,
+            Layout::encode_estimates,
+        ),
+        (channels.gains, TOPIC_GAINS, Layout::encode_gains),
+        (channels.costs, TOPIC_COSTS, Layout::encode_costs),
+        (
+            channels.residuals,
+            TOPIC_RESIDUALS,
+            Layout::encode_residuals,
+        ),
+        (channels.lyapunov, TOPIC_LYAPUNOV, Layout::encode_lyapunov),
+    ];
+    // One buffer for every message.
     let mut buf = Vec::with_capacity(16 * 1024);
     for r in 0..traj.len() {
         let t_ns = log_time_ns(traj.t_s[r]);
         let seq = u32::try_from(r).unwrap_or(u32::MAX);
-        let rows: [(u16, &'static str, RowEncoder); 6] = [
-            (channels.scene, TOPIC_SCENE, Layout::encode_scene),
-            (
-                channels.estimates,
-                TOPIC_ESTIMATES,
-                Layout::encode_estimates,
-            ),
-            (channels.gains, TOPIC_GAINS, Layout::encode_gains),
-            (channels.costs, TOPIC_COSTS, Layout::encode_costs),
-            (
-                channels.residuals,
-                TOPIC_RESIDUALS,
-                Layout::encode_residuals,
-            ),
-            (channels.lyapunov, TOPIC_LYAPUNOV, Layout::encode_lyapunov),
-        ];
-        for (channel_id, topic, encode) in rows {
+        for &(channel_id, topic, encode) in &rows {
             buf.clear();
             encode(&layout, r, t_ns, &mut buf).map_err(|source| LogError::Encode {
                 path: path.to_path_buf(),
@@ -305,7 +306,7 @@ pub fn log_time_ns(t_s: f64) -> u64 {
 }
 
 /// The seeds of the scenario's noise faults (file order), as MCAP metadata text: a JSON list
-/// such as `[7, 9]`, or `none` when the scenario has no random fault.
+/// such as `[7,9]`, or `none` when the scenario has no random fault.
 pub fn seed_text(scenario: &Scenario) -> String {
     let seeds: Vec<u64> = scenario
         .faults
@@ -435,7 +436,7 @@ fn check_shapes(traj: &Trajectory, n: usize, m: usize) -> Result<(), String> {
 }
 
 /// Encodes one row of one channel into the buffer.
-type RowEncoder = fn(&Layout<'_>, usize, u64, &mut Vec<u8>) -> serde_json::Result<()>;
+type RowEncoder<'a> = fn(&Layout<'a>, usize, u64, &mut Vec<u8>) -> serde_json::Result<()>;
 
 /// Everything the row encoders need, with the field names computed once.
 struct Layout<'a> {
@@ -777,6 +778,10 @@ impl Serialize for SceneEntities<'_, '_> {
                     color: TEXT_COLOR,
                     text: &l.numbers[i],
                 }],
+                cubes: [],
+                cylinders: [],
+                triangles: [],
+                models: [],
             })?;
         }
         let edge_points = |acting: bool| {
@@ -830,6 +835,10 @@ impl Serialize for SceneEntities<'_, '_> {
                 edge_line(false, IDLE_EDGE_COLOR),
             ),
             texts: [Unused; 0],
+            cubes: [],
+            cylinders: [],
+            triangles: [],
+            models: [],
         })?;
         seq.end()
     }

@@ -1,6 +1,6 @@
 //! The `fov` command.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use fov_core::DiGraph;
 use fov_sim::run::RunOptions;
@@ -23,13 +23,13 @@ enum Command {
         /// Built-in name or path to a .toml scenario.
         #[arg(default_value = "paper")]
         scenario: String,
-        /// Write an MCAP log to this file (not available in this version).
-        #[arg(long, value_name = "FILE.mcap")]
+        /// Write the MCAP log (Foxglove-readable) to this file [default: <scenario name>.mcap].
+        #[arg(long, value_name = "FILE.mcap", conflicts_with = "no_log")]
         out: Option<String>,
-        /// Do not write a log.
+        /// Do not write an MCAP log.
         #[arg(long)]
         no_log: bool,
-        /// Record every N-th step in the CSV outputs (the final state is always recorded).
+        /// Record every N-th step in the log and the CSV outputs (the final state is always recorded).
         #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
         log_every: u64,
         /// Write the true poses, one row per recorded step: t,x1,y1,th1,...
@@ -105,22 +105,21 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         Command::Run {
             scenario,
             out,
-            no_log: _,
+            no_log,
             log_every,
             csv,
             csv_observer,
             json,
         } => {
-            if let Some(path) = out {
-                bail!(
-                    "--out {path}: MCAP logging is not available in this version of fov; use --csv FILE for the trajectories"
-                );
-            }
             let sc = Scenario::load(&scenario)?;
+            let log_path = (!no_log).then(|| out.unwrap_or_else(|| format!("{}.mcap", sc.name)));
             // Open the outputs before simulating, so that a bad path fails fast and a long run is
             // never lost to it.
             let csv_file = csv.as_deref().map(create_file).transpose()?;
             let obs_file = csv_observer.as_deref().map(create_file).transpose()?;
+            if let Some(p) = &log_path {
+                create_file(p)?;
+            }
             let result = fov_sim::run(
                 &sc,
                 RunOptions {
@@ -133,11 +132,19 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             if let (Some(p), Some(f)) = (&csv_observer, obs_file) {
                 write_file(p, f, &result.trajectory.observer_csv())?;
             }
+            let mut log_note = None;
+            if let Some(p) = &log_path {
+                let stats = fov_sim::log::write_mcap(std::path::Path::new(p), &sc, &result)?;
+                log_note = Some(format!("  log: {p} ({} messages)", stats.messages));
+            }
             let s = &result.summary;
             if json {
                 println!("{}", serde_json::to_string(s)?);
             } else {
                 print_summary(s);
+                if let Some(note) = log_note {
+                    println!("{note}");
+                }
             }
             if let Some(stop) = &s.stopped {
                 eprintln!(

@@ -2,8 +2,16 @@
 
 use std::process::Command;
 
+/// Runs `fov` in a scratch working directory (runs write `<scenario>.mcap` there by default).
 fn fov(args: &[&str]) -> (i32, String, String) {
+    let cwd = std::env::temp_dir().join(format!("fov-cli-cwd-{}", std::process::id()));
+    std::fs::create_dir_all(&cwd).unwrap();
+    fov_in(&cwd, args)
+}
+
+fn fov_in(cwd: &std::path::Path, args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_fov"))
+        .current_dir(cwd)
         .args(args)
         .output()
         .expect("the fov binary runs");
@@ -161,7 +169,7 @@ fn scenarios_and_show_roundtrip() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("copy.toml");
     std::fs::write(&path, out).unwrap();
-    let (code, out, err) = fov(&["run", path.to_str().unwrap(), "--json"]);
+    let (code, out, err) = fov(&["run", path.to_str().unwrap(), "--json", "--no-log"]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(json(&out)["edges_kept"], true);
     std::fs::remove_dir_all(&dir).ok();
@@ -327,6 +335,7 @@ fn paper_runs_report_observer_fields_and_stop_cleanly() {
         "run",
         path.to_str().unwrap(),
         "--json",
+        "--no-log",
         "--csv",
         csv.to_str().unwrap(),
     ]);
@@ -339,5 +348,44 @@ fn paper_runs_report_observer_fields_and_stop_cleanly() {
         assert!(v["max_e_tilde_m"].as_f64().unwrap() > 1e3);
         assert!(std::fs::read_to_string(&csv).unwrap().lines().count() > 2);
     }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn run_writes_an_mcap_log_unless_told_not_to() {
+    let dir = std::env::temp_dir().join(format!("fov-mcap-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (code, out, err) = fov_in(&dir, &["run", "matlab-n3", "--log-every", "100"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("log: matlab-n3.mcap"), "{out}");
+    let bytes = std::fs::read(dir.join("matlab-n3.mcap")).unwrap();
+    assert!(bytes.starts_with(b"\x89MCAP0\r\n"), "MCAP magic");
+    let custom = dir.join("custom.mcap");
+    let (code, out, _) = fov_in(
+        &dir,
+        &[
+            "run",
+            "matlab-n3",
+            "--json",
+            "--out",
+            custom.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, 0);
+    json(&out);
+    assert!(std::fs::metadata(&custom).unwrap().len() > 1000);
+    std::fs::remove_file(dir.join("matlab-n3.mcap")).unwrap();
+    let (code, _, _) = fov_in(&dir, &["run", "matlab-n3", "--no-log", "--json"]);
+    assert_eq!(code, 0);
+    assert!(
+        !dir.join("matlab-n3.mcap").exists(),
+        "--no-log writes nothing"
+    );
+    let (code, _, err) = fov_in(
+        &dir,
+        &["run", "matlab-n3", "--out", "/nonexistent/d/x.mcap"],
+    );
+    assert_ne!(code, 0);
+    assert!(err.contains("/nonexistent/d/x.mcap"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
