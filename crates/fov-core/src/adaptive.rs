@@ -1,11 +1,11 @@
-//! Adaptive interaction gains k_ij (the paper's §IV; math.md §6.1).
+//! Adaptive interaction gains k_ij (the paper's §IV; docs/model.md).
 //!
 //! # Notation
 //!
 //! For a robot i with out-neighbours h ∈ N_i⁺ (the *active* out-edges only):
 //!
 //! ```text
-//! m_ij  = −k_p ∇_{p_i} V̄_ij                      (eq:mij, with the gain k_p of math.md §4.2)
+//! m_ij  = −k_p ∇_{p_i} V̄_ij                      (eq:mij, with the gain k_p of docs/model.md)
 //! ū_i   = Σ_{j∈N_i⁺} k_ij m_ij
 //! q_ih  = p_i − p_h,   A_ih = q_ih q_ihᵀ / ‖q_ih‖²   (rank-1 projector; A = 0 if ‖q‖ < 1e-9)
 //! r_ih  = A_ih ū_i − m_ih,   ρ_ih = A_ih r_ih
@@ -13,17 +13,17 @@
 //! F     = Σ_{(i,h)∈E} F_ih,   F_i = Σ_h F_ih
 //! ```
 //!
-//! (flag, math.md §6.1 (c)) m_ih is in general not parallel to q_ih, so
+//! (flag, docs/model.md) m_ih is in general not parallel to q_ih, so
 //! F_ih = ½‖A_ih(ū_i − m_ih)‖² + ½‖(I − A_ih) m_ih‖² has a k-independent floor and "F → 0"
 //! holds only approximately. [`AdaptiveStats::cost_f_reducible`] reports the first part, F'.
 //!
 //! # Gradients
 //!
 //! * ∂F/∂k_ij = Σ_{h∈N_i⁺} r_ihᵀ A_ih m_ij = Σ_h (q_ih·m_ij)(q_ih·(ū_i − m_ih))/‖q_ih‖²
-//!   (eq:del_F; math.md §6.1 (a)). Per robot this is linear in k_i with the Hessian
+//!   (eq:del_F; docs/model.md). Per robot this is linear in k_i with the Hessian
 //!   M_iᵀ(Σ_h A_ih)M_i ⪰ 0 (Thm 2; rank ≤ min(2, d_i), so for out-degree ≥ 3 the minimisers form
-//!   an affine set, math.md §6.1 (b)).
-//! * ∇_s F in full (flags math.md §6.1 (d) and (e): F depends on θ, and ∇_p F has sibling terms
+//!   an affine set, docs/model.md).
+//! * ∇_s F in full (docs/model.md §5: F depends on θ, and ∇_p F has sibling terms
 //!   the paper's `eq:gradF-derivation:2` omits). With H_ij = ∂m_ij/∂p_i ([`EdgeModel::dm_dp`]),
 //!   ∂m_ij/∂p_j = −H_ij, τ_ij = ∂m_ij/∂θ_i ([`EdgeModel::dm_dtheta`]) and, for q = q_ih, r = r_ih,
 //!
@@ -37,7 +37,7 @@
 //!   and ∇_{s_v}F sums these over every pair (i, h) that involves v. (H is symmetric for the
 //!   exact potentials; the transposes keep the chain rule right in general.)
 //!
-//! # The cancellation term (eq:psd_cond_edg, eq:wij2; math.md §6.1 (f))
+//! # The cancellation term (eq:psd_cond_edg, eq:wij2; docs/model.md)
 //!
 //! ```text
 //! α_e   = V̄_e + ∂F/∂k_e
@@ -51,10 +51,10 @@
 //! The β split is exact, Σ_e c_e = Σ_e γ_e + Σ_v β_v, so α_e w_e = c_e on every edge gives
 //! V̇ = −ξᵀ L̄^{sym} ξ − ‖∇_k F‖² ≤ 0. w_e is chosen by [`WMode`]:
 //!
-//! * [`WMode::Paper`]: w = c/α (eq:wij2). (flag, math.md §6.1 (g)) α = 0 does happen, since
+//! * [`WMode::Paper`]: w = c/α (eq:wij2). (flag, docs/model.md) α = 0 does happen, since
 //!   ∂F/∂k has either sign; |α| ≤ `alpha_singular_tol` is reported as
 //!   [`AdaptiveError::Singular`].
-//! * [`WMode::Regularized`] (default, math.md §6.1 (h)): w = c α/(α² + ε),
+//! * [`WMode::Regularized`] (default, docs/model.md): w = c α/(α² + ε),
 //!   ε = eps_alpha·(1 + V̄_e²), then |w| ≤ w_max. Where α → 0 and c ≠ 0 no bounded w cancels
 //!   exactly; [`AdaptiveStats::cancellation_residual`] = Σ_e (α_e w_e − c_e) shows how far the
 //!   Thm 3 guarantee is from holding.
@@ -69,7 +69,7 @@ use crate::graph::DiGraph;
 use crate::potentials::PotentialParams;
 use nalgebra::{Matrix2, Vector2, Vector3};
 
-/// Below this ‖q_ih‖ the projector A_ih is taken as 0 (math.md §6.1 (h) 6).
+/// Below this ‖q_ih‖ the projector A_ih is taken as 0 (docs/model.md).
 pub const Q_NORM_MIN_M: f64 = 1e-9;
 
 /// How the cancellation term w_ij of k̇_ij = −∂F/∂k_ij + w_ij is computed.
@@ -96,7 +96,7 @@ pub struct AdaptiveConfig {
     pub k_initial: f64,
     /// Tikhonov weight: ε = eps_alpha·(1 + V̄_ij²). The default 1e-10 keeps the relative bias
     /// ε/α² of the cancellation below 1e-8 wherever |α| > 1e-1·(1 + V̄), while |w| stays bounded
-    /// (by the clamp) as α → 0. math.md's 1e-6 leaves a 1e-5 relative bias on typical runs.
+    /// (by the clamp) as α → 0. A weight of 1e-6 leaves a 1e-5 relative bias on typical runs.
     pub eps_alpha: f64,
     /// Clamp on |w_ij|.
     pub w_max: f64,
@@ -718,7 +718,7 @@ mod tests {
         }
 
         /// The k-Hessian (differences of the analytic ∂F/∂k) equals M_iᵀ(Σ_h A_ih)M_i, is
-        /// symmetric PSD and, for out-degree 3, singular (rank ≤ 2; Thm 2, math.md §6.1 (b)).
+        /// symmetric PSD and, for out-degree 3, singular (rank ≤ 2; Thm 2, docs/model.md).
         #[test]
         fn k_hessian_is_psd(case in star(3)) {
             let models = case.models();
@@ -894,7 +894,7 @@ mod tests {
     }
 
     /// Robot 0 sees robots 1 and 2, with k_02 = 1 and k_01 solved from the linear equation
-    /// ∂F/∂k_01 = −V̄_01, so α_01 = 0 (math.md §6.1 (g)). ṡ = 0, so c_01 = γ_01 = −V̄_01².
+    /// ∂F/∂k_01 = −V̄_01, so α_01 = 0 (docs/model.md). ṡ = 0, so c_01 = γ_01 = −V̄_01².
     fn singular_case() -> (Case, f64) {
         let graph = DiGraph::new(3, &[(0, 1), (0, 2)]).unwrap();
         let poses = vec![

@@ -1,4 +1,4 @@
-//! Additive faults and attacks (paper §V, math.md §6.2).
+//! Additive faults and attacks (paper §V, docs/model.md).
 //!
 //! * Sensor faults corrupt the measured position: p̂_i = p_i + δ^p_i(t).
 //! * Actuator faults corrupt the applied velocity: ṗ_i = u_i + δ^u_i(t).

@@ -1,4 +1,4 @@
-//! The triangular field of view T_i (math.md §1).
+//! The triangular field of view T_i (docs/model.md).
 //!
 //! The apex sits at the robot position p_i; the two lateral sides have length R and make the
 //! half-aperture α with the heading h(θ_i) = (cos θ_i, sin θ_i). In the body frame of robot i,

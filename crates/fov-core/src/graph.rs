@@ -1,4 +1,4 @@
-//! Directed interaction graphs and their algebra (math.md §4.3).
+//! Directed interaction graphs and their algebra (docs/model.md).
 //!
 //! An edge e = (i, j) means robot i sees robot j (p_j ∈ T_i) and acts to keep it in view.
 //! Edges are sorted lexicographically by (tail, head), the paper's bijection g.

@@ -1,4 +1,4 @@
-//! H∞ design and certification of the resilient-observer gains F1, F2 (math.md Part B, §9–§14).
+//! H∞ design and certification of the resilient-observer gains F1, F2 (docs/model.md).
 //!
 //! # Problem
 //!
@@ -28,7 +28,7 @@
 //!
 //! # The singular case A = 0
 //!
-//! (Ā, C̄) is detectable if and only if A is nonsingular (PBH test, math.md §11): the mode [0; v] with Av = 0
+//! (Ā, C̄) is detectable if and only if A is nonsingular (PBH test, docs/model.md): the mode [0; v] with Av = 0
 //! is unobservable. For the paper's single integrators (A = 0) the closed loop keeps n eigenvalues at 0
 //! whatever F1, F2 are, so no H∞ gains exist; `synthesize` refuses this case with
 //! [`HinfError::Undetectable`].
@@ -202,7 +202,7 @@ impl ObserverGains {
     }
 }
 
-/// A-posteriori certificate of a gain pair (math.md §12.4), independent of any solver status.
+/// A-posteriori certificate of a gain pair (docs/model.md), independent of any solver status.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Certificate {
     /// Exact γ_full = ‖[Q̄^{1/2}; −R̄^{1/2}K̄C̄](sI − A_cl)⁻¹‖∞ (R̄ term included), by Hamiltonian bisection.
@@ -849,7 +849,7 @@ fn solve_lyapunov(a: &DMatrix<f64>, c: &DMatrix<f64>) -> Result<DMatrix<f64>, Hi
     Ok(DMatrix::from_column_slice(n, n, vec_x.as_slice()))
 }
 
-/// Certifies observer gains against a specification, in pure nalgebra (math.md §12.4):
+/// Certifies observer gains against a specification, in pure nalgebra (docs/model.md):
 ///
 /// 1. A_cl = [A − F2, −A; F1, 0] must be Hurwitz (else `NotHurwitz`; a singular A always fails here).
 /// 2. γ_full = ‖C_z(sI − A_cl)⁻¹‖∞ with C_z = [Q̄^{1/2}; −R̄^{1/2}K̄C̄] (Hamiltonian bisection), and γ_no_r
@@ -1280,7 +1280,7 @@ impl OuterLoop<'_> {
     }
 }
 
-/// Certified H∞ design of F1, F2 (math.md §14.2 and §12.2(a)):
+/// Certified H∞ design of F1, F2 (docs/model.md):
 ///
 /// 1. Validate the specification; `Undetectable` if σmin(A) ≤ 1e-9‖A‖ (A = 0 included), `GammaBelowBound` if
 ///    γ ≤ σmax(Q̄₂₂^{1/2}A⁻¹).
@@ -1585,7 +1585,7 @@ mod tests {
 
     #[test]
     fn certificate_reference_values_a1() {
-        // Gains of the LMI design a = 1, γ₀ = 2 (math.md §14.6 prints them to 8 digits).
+        // Gains of the LMI design a = 1, γ₀ = 2 (reference values to 8 digits).
         let cert = certify(
             &scalar_spec(1.0, 2.0),
             &scalar_gains(1.56298093, 3.22458842),
@@ -1754,7 +1754,7 @@ mod tests {
 
         #[test]
         fn scalar_table_golden() {
-            // math.md §14.3: a = 1, γ₀ = 1.5 and a = −1, γ₀ = 2 (raw LMI, R̄ = 0.1I in the certificate).
+            // Reference designs: a = 1, γ₀ = 1.5 and a = −1, γ₀ = 2 (raw LMI, R̄ = 0.1I in the certificate).
             for (a, gamma0, f1, f2, gamma_full) in [
                 (1.0, 1.5, 3.06896, 4.03264, 1.477044),
                 (-1.0, 2.0, -1.12342, 0.72679, 2.016720),

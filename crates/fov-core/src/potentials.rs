@@ -1,4 +1,4 @@
-//! The pairwise potential V̄_ij = Φ_ij + Ψ_ij of an edge (i, j) (math.md §2, §3).
+//! The pairwise potential V̄_ij = Φ_ij + Ψ_ij of an edge (i, j) (docs/model.md).
 //!
 //! * Side barrier (§2.1): Φ_ij = Σ_k δ_k⁻², with δ_k the signed side distances of p_j in T_i.
 //! * Quality map (§3.1): Ψ_ij = 1 − exp(−‖q‖² / (2σ²)), q = p_i + L_d h(θ_i) − p_j.
@@ -20,7 +20,7 @@ pub struct PotentialParams {
     /// Isotropic variance σ² of the Gaussian.
     pub sigma_sq_m2: f64,
     /// MATLAB compatibility: the far-side barrier's *translation* gradient carries a factor ½
-    /// (math.md §2.2, flag). With it, the translation and rotation gradients are not those of a
+    /// (docs/model.md §4). With it, the translation and rotation gradients are not those of a
     /// single potential. Off by default.
     pub matlab_far_side_half: bool,
 }
@@ -47,7 +47,7 @@ impl PotentialParams {
 }
 
 /// Values and first derivatives of V̄_ij with respect to the tail's state s_i = (p_i, θ_i).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EdgeGradient {
     /// Signed side distances δ1..δ3 (m).
     pub delta_m: [f64; 3],
@@ -88,8 +88,8 @@ impl EdgeGradient {
     }
 }
 
-/// Second-derivative blocks of V̄_ij in s_i (math.md §2.3, §3.2).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Second-derivative blocks of V̄_ij in s_i.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EdgeHessian {
     /// ∇²_{p_i p_i} V̄ = Σ 6 δ_k⁻⁴ n_k n_kᵀ + (G/σ²)(I − q qᵀ/σ²).
     pub hess_pp: Matrix2<f64>,

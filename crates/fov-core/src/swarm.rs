@@ -132,7 +132,7 @@ pub enum LeaderFeedforward {
     InEdgeDescent,
     /// The authors' MATLAB: u_L += −Σ_i c_{i,L}, where c_{i,L} is tail i's running sum of
     /// −∇_{p_i}V̄ over its out-edges up to and including (i, L), kept from the last step the edge
-    /// was active (math.md §4.2, matlab-compat).
+    /// was active (docs/model.md §4).
     MatlabCumulative,
 }
 
@@ -161,7 +161,7 @@ impl Default for MatlabCompat {
     }
 }
 
-/// The resilient observer (paper `eq:new_dyn`, math.md §6.2):
+/// The resilient observer (paper `eq:new_dyn`, docs/model.md):
 ///
 /// ```text
 /// ẽ_i = p̂_i − p̄_i − δ̂_i,   dp̄_i/dt = ū_i + (F1 + F2) ẽ_i,   dδ̂_i/dt = −F1 ẽ_i
@@ -549,22 +549,8 @@ impl Swarm {
             }
         }
         let ws = Workspace {
-            grad: vec![
-                PotentialParams::default().gradient(
-                    &Vector2::zeros(),
-                    0.0,
-                    &Vector2::new(1.0, 0.0)
-                );
-                m
-            ],
-            hess: vec![
-                EdgeHessian {
-                    hess_pp: Matrix2::zeros(),
-                    hess_ptheta: Vector2::zeros(),
-                    hess_thetatheta: 0.0
-                };
-                m
-            ],
+            grad: vec![EdgeGradient::default(); m],
+            hess: vec![EdgeHessian::default(); m],
             acting: vec![false; m],
             models: vec![EdgeModel::default(); m],
             node_b: vec![Vector3::zeros(); n],
@@ -598,7 +584,9 @@ impl Swarm {
             ws,
         };
         swarm.update_masks();
-        swarm.inside_true.clone_from(&swarm.inside_true_now());
+        for e in 0..m {
+            swarm.inside_true[e] = swarm.inside_by_truth(e);
+        }
         Ok(swarm)
     }
 
@@ -669,22 +657,15 @@ impl Swarm {
         &self.monitor
     }
 
-    fn inside_true_now(&self) -> Vec<bool> {
-        let mut v = vec![false; self.graph.edge_count()];
-        self.inside_true_into(&mut v);
-        v
-    }
-
-    fn inside_true_into(&self, out: &mut [bool]) {
-        let fov = &self.cfg.potentials.fov;
-        for (e, edge) in self.graph.edges().iter().enumerate() {
-            out[e] = fov.contains(
-                &self.layout.pos(&self.x, edge.tail),
-                self.layout.theta(&self.x, edge.tail),
-                &self.layout.pos(&self.x, edge.head),
-                self.cfg.edge_margin_m,
-            );
-        }
+    /// Whether desired edge `e` is inside its FOV by true positions.
+    fn inside_by_truth(&self, e: usize) -> bool {
+        let edge = self.graph.edges()[e];
+        self.cfg.potentials.fov.contains(
+            &self.layout.pos(&self.x, edge.tail),
+            self.layout.theta(&self.x, edge.tail),
+            &self.layout.pos(&self.x, edge.head),
+            self.cfg.edge_margin_m,
+        )
     }
 
     /// Recomputes the law's FOV mask E = G_fov ⊙ G_desired for the current step.
@@ -1023,14 +1004,8 @@ impl Swarm {
         std::mem::swap(&mut self.x, &mut self.tmp);
         self.step_index += 1;
         outcome.t_s = self.t_s();
-        let fov = self.cfg.potentials.fov;
-        for (e, edge) in self.graph.edges().iter().enumerate() {
-            let now = fov.contains(
-                &self.layout.pos(&self.x, edge.tail),
-                self.layout.theta(&self.x, edge.tail),
-                &self.layout.pos(&self.x, edge.head),
-                self.cfg.edge_margin_m,
-            );
+        for e in 0..self.graph.edge_count() {
+            let now = self.inside_by_truth(e);
             if self.inside_true[e] && !now {
                 outcome.edges_lost += 1;
                 outcome.first_lost_edge.get_or_insert(e);
