@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _fov
+from . import _fov, potentials
 from ._fov import FovError
 
 __all__ = [
@@ -29,6 +29,7 @@ __all__ = [
     "simulate",
     "check_graph",
     "design_observer",
+    "potentials",
     "__version__",
 ]
 
@@ -60,6 +61,11 @@ class Scenario:
     def from_toml(cls, text_or_path: str | os.PathLike[str], origin: str | None = None) -> "Scenario":
         """Parses TOML text, or reads a ``.toml`` file when given a path."""
         text = os.fspath(text_or_path)
+        if "\n" not in text and "=" not in text and not text.endswith(".toml") and not os.path.exists(text):
+            raise FovError(
+                f"unknown scenario `{text}`: expected a built-in name ({', '.join(builtin_scenarios())}), "
+                "a path to a .toml file, or TOML text"
+            )
         if "\n" not in text and (text.endswith(".toml") or os.path.exists(text)):
             try:
                 with open(text, encoding="utf-8") as f:

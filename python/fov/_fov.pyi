@@ -11,3 +11,14 @@ def simulate(
 ) -> tuple[str, dict[str, tuple[bytes, list[int]]]]: ...
 def check_graph(robots: int, edges: list[tuple[int, int]]) -> str: ...
 def design_observer(a: str, gamma: float, r: float) -> str: ...
+def potentials(
+    p_i: bytes,
+    theta_i: bytes,
+    p_j: bytes,
+    n: int,
+    range_m: float,
+    half_aperture_deg: float,
+    lookahead_m: float,
+    sigma_sq_m2: float,
+    matlab_far_side_half: bool,
+) -> dict[str, tuple[bytes, list[int]]]: ...

@@ -127,3 +127,52 @@ def test_mcap_log_reads_with_the_mcap_package(tmp_path):
         assert last["t"] == pytest.approx(run.t[-1])
     with pytest.raises(fov.FovError, match="cannot create"):
         fov.simulate(sc, log="/nonexistent/dir/x.mcap")
+
+
+def test_potentials_vectorised_and_match_finite_differences():
+    import fov.potentials as P
+
+    rng = np.random.default_rng(3)
+    n = 50
+    p_i = rng.uniform(-5, 5, (n, 2))
+    th = rng.uniform(-3, 3, n)
+    # Heads inside the FOV: forward 1..6 m, lateral within 60 % of the aperture.
+    a = rng.uniform(1.0, 6.0, n)
+    b = rng.uniform(-0.6, 0.6, n) * a
+    h = np.stack([np.cos(th), np.sin(th)], 1)
+    left = np.stack([-np.sin(th), np.cos(th)], 1)
+    p_j = p_i + h * a[:, None] + left * b[:, None]
+    v = P.evaluate(p_i, th, p_j)
+    assert v["delta"].shape == (n, 3) and (v["delta"] > 0).all()
+    assert v["hess_pp"].shape == (n, 2, 2)
+    eps = 1e-6
+    for ax in range(2):
+        d = np.zeros(2)
+        d[ax] = eps
+        fd = (P.value(p_i + d, th, p_j) - P.value(p_i - d, th, p_j)) / (2 * eps)
+        grad = v["grad_p_phi"][:, ax] + v["grad_p_psi"][:, ax]
+        assert np.allclose(fd, grad, rtol=1e-6, atol=1e-6)
+    fdt = (P.value(p_i, th + eps, p_j) - P.value(p_i, th - eps, p_j)) / (2 * eps)
+    assert np.allclose(fdt, v["dtheta_phi"] + v["dtheta_psi"], rtol=1e-6, atol=1e-6)
+    with pytest.raises(fov.FovError, match="shape"):
+        P.evaluate(p_i[:, :1], th, p_j)
+    with pytest.raises(fov.FovError, match="half_aperture_deg"):
+        P.evaluate(p_i, th, p_j, half_aperture_deg=100.0)
+
+
+def test_figures_written(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "figs"
+    sc = tmp_path / "short.toml"
+    s = fov.Scenario.builtin("paper")
+    s.t_final_s = 5.0
+    sc.write_text(s.to_toml())
+    r = subprocess.run([sys.executable, "-m", "fov", "figures", str(sc), "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["costs.png", "estimate_error.png", "gains.png", "residuals.png", "trajectories.png"]
+    assert all((out / n).read_bytes().startswith(b"\x89PNG") for n in names)
+    r = subprocess.run([sys.executable, "-m", "fov", "figures", "nope", "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 1 and "unknown scenario" in r.stderr and "Traceback" not in r.stderr

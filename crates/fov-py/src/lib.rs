@@ -134,6 +134,94 @@ fn check_graph(robots: usize, edges: Vec<(usize, usize)>) -> PyResult<String> {
     Ok(fov_sim::design::graph_report(&g).to_string())
 }
 
+fn f64_vec(name: &str, data: &[u8], len: usize) -> PyResult<Vec<f64>> {
+    if data.len() != len * 8 {
+        return Err(err(format!(
+            "{name}: expected {len} float64 values, found {} bytes",
+            data.len()
+        )));
+    }
+    Ok(data
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+        .collect())
+}
+
+/// Φ, Ψ and their derivatives for N configurations given as little-endian float64 bytes:
+/// `p_i` (N×2), `theta_i` (N), `p_j` (N×2). Returns name -> (bytes, shape).
+#[pyfunction]
+#[pyo3(signature = (p_i, theta_i, p_j, n, range_m, half_aperture_deg, lookahead_m, sigma_sq_m2, matlab_far_side_half))]
+fn potentials<'py>(
+    py: Python<'py>,
+    p_i: &[u8],
+    theta_i: &[u8],
+    p_j: &[u8],
+    n: usize,
+    range_m: f64,
+    half_aperture_deg: f64,
+    lookahead_m: f64,
+    sigma_sq_m2: f64,
+    matlab_far_side_half: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let fov = fov_core::Fov::new(range_m, half_aperture_deg.to_radians()).map_err(|e| {
+        if e.field == "half_aperture_rad" {
+            err(format!(
+                "half_aperture_deg: expected a half-aperture in (0, 90) degrees, found {half_aperture_deg}"
+            ))
+        } else {
+            err(e)
+        }
+    })?;
+    let pp = fov_core::PotentialParams {
+        fov,
+        lookahead_m,
+        sigma_sq_m2,
+        matlab_far_side_half,
+    };
+    pp.validate().map_err(err)?;
+    let (pi, th, pj) = (
+        f64_vec("p_i", p_i, 2 * n)?,
+        f64_vec("theta_i", theta_i, n)?,
+        f64_vec("p_j", p_j, 2 * n)?,
+    );
+    let mut cols: Vec<(&str, Vec<f64>, Vec<usize>)> = vec![
+        ("delta", Vec::with_capacity(3 * n), vec![n, 3]),
+        ("phi", Vec::with_capacity(n), vec![n]),
+        ("psi", Vec::with_capacity(n), vec![n]),
+        ("grad_p_phi", Vec::with_capacity(2 * n), vec![n, 2]),
+        ("dtheta_phi", Vec::with_capacity(n), vec![n]),
+        ("grad_p_psi", Vec::with_capacity(2 * n), vec![n, 2]),
+        ("dtheta_psi", Vec::with_capacity(n), vec![n]),
+        ("hess_pp", Vec::with_capacity(4 * n), vec![n, 2, 2]),
+        ("hess_ptheta", Vec::with_capacity(2 * n), vec![n, 2]),
+        ("hess_thetatheta", Vec::with_capacity(n), vec![n]),
+    ];
+    for k in 0..n {
+        let a = nalgebra::Vector2::new(pi[2 * k], pi[2 * k + 1]);
+        let b = nalgebra::Vector2::new(pj[2 * k], pj[2 * k + 1]);
+        let (g, h) = pp.evaluate(&a, th[k], &b);
+        cols[0].1.extend_from_slice(&g.delta_m);
+        cols[1].1.push(g.phi);
+        cols[2].1.push(g.psi);
+        cols[3].1.extend_from_slice(g.grad_p_phi.as_slice());
+        cols[4].1.push(g.dtheta_phi);
+        cols[5].1.extend_from_slice(g.grad_p_psi.as_slice());
+        cols[6].1.push(g.dtheta_psi);
+        // Row-major 2×2.
+        let m = h.hess_pp;
+        cols[7]
+            .1
+            .extend_from_slice(&[m[(0, 0)], m[(0, 1)], m[(1, 0)], m[(1, 1)]]);
+        cols[8].1.extend_from_slice(h.hess_ptheta.as_slice());
+        cols[9].1.push(h.hess_thetatheta);
+    }
+    let d = PyDict::new(py);
+    for (name, data, shape) in cols {
+        d.set_item(name, (f64_bytes(py, &data), shape))?;
+    }
+    Ok(d)
+}
+
 /// H∞ observer gain design as JSON (the `fov design-observer --json` object).
 #[pyfunction]
 fn design_observer(py: Python<'_>, a: &str, gamma: f64, r: f64) -> PyResult<String> {
@@ -156,5 +244,6 @@ fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(check_graph, m)?)?;
     m.add_function(wrap_pyfunction!(design_observer, m)?)?;
+    m.add_function(wrap_pyfunction!(potentials, m)?)?;
     Ok(())
 }
