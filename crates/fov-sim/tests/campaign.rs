@@ -1,0 +1,812 @@
+//! Monte-Carlo campaigns: determinism over threads, seeds, shards and resumes; statistics;
+//! spec errors; the `fov campaign` and `fov campaign-merge` commands end to end.
+
+use fov_sim::campaign::{
+    self, CampaignError, CampaignOptions, CampaignResult, CampaignSpec, DirMode, TIMING_FIELDS,
+};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// A fresh scratch folder for one test, removed when the test passes (kept when it fails).
+struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+fn scratch(name: &str) -> Scratch {
+    let d = std::env::temp_dir().join(format!("fov-campaign-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    Scratch(d)
+}
+
+/// paper-nominal with two noise faults (so reseeding matters) and an actuator sine.
+const NOISY_BASE: &str = r#"
+name = "noisy"
+dt_s = 0.01
+t_final_s = 250.0
+edges = [[1, 2], [2, 3], [3, 4], [5, 1], [6, 5]]
+[[robots]]
+position_m = [-1.55, 0.0]
+[[robots]]
+position_m = [2.30, 0.0]
+[[robots]]
+position_m = [6.15, 0.0]
+[[robots]]
+position_m = [10.0, 0.0]
+[[robots]]
+position_m = [-5.40, 0.0]
+[[robots]]
+position_m = [-9.25, 0.0]
+[[leaders]]
+robot = 4
+motion = "unicycle"
+speed_mps = 0.1
+[[faults]]
+target = "sensor"
+robots = [3]
+signal = "noise"
+std_dev = 0.3
+period_s = 0.1
+seed = 5
+[[faults]]
+target = "actuator"
+robots = [1, 2, 3, 5, 6]
+signal = "sine"
+amplitude = 1.5
+frequency_hz = 1.0
+[[faults]]
+target = "actuator"
+robots = [2, 5]
+signal = "noise"
+std_dev = 0.5
+seed = 6
+"#;
+
+/// A campaign over NOISY_BASE: 2 × 2 grid, two random factors, 10 s horizon.
+const NOISY_SPEC: &str = r#"
+name = "noisy-test"
+base = "noisy.toml"
+t_final_s = 10.0
+runs = 3
+seed = 11
+[[grid]]
+path = "faults[1].frequency_hz"
+levels = [1.0, 0.1]
+[[grid]]
+path = "control.k_p"
+levels = [1, 2.0]
+[[random]]
+path = "faults[1].amplitude"
+uniform = { low = 0.5, high = 3.0 }
+[[random]]
+path = "leaders[0].speed_mps"
+normal = { mean = 0.1, std = 0.05 }
+"#;
+
+/// Writes NOISY_BASE and `spec` into `dir`; returns the spec's path.
+fn write_noisy(dir: &Path, spec: &str) -> PathBuf {
+    std::fs::write(dir.join("noisy.toml"), NOISY_BASE).unwrap();
+    let p = dir.join("spec.toml");
+    std::fs::write(&p, spec).unwrap();
+    p
+}
+
+fn noisy_spec(dir: &Path) -> CampaignSpec {
+    CampaignSpec::load(&write_noisy(dir, NOISY_SPEC)).unwrap()
+}
+
+fn opts(threads: usize) -> CampaignOptions {
+    CampaignOptions {
+        threads: Some(threads),
+        ..CampaignOptions::default()
+    }
+}
+
+/// The CSV without its timing column (`wall_s`, the last one).
+fn without_wall(csv: &str) -> String {
+    let mut out = String::new();
+    for line in csv.lines() {
+        assert!(line.ends_with(|c: char| c.is_ascii_alphanumeric() || c == '_'));
+        let (head, _) = line.rsplit_once(',').unwrap();
+        out.push_str(head);
+        out.push('\n');
+    }
+    out
+}
+
+/// The summary as JSON without its timing fields and table path.
+fn without_timing(summary: &Value) -> Value {
+    let mut v = summary.clone();
+    let m = v.as_object_mut().unwrap();
+    for f in TIMING_FIELDS {
+        assert!(m.remove(f).is_some(), "summary lacks `{f}`");
+    }
+    m.remove("table");
+    v
+}
+
+fn summary_json(r: &CampaignResult) -> Value {
+    serde_json::to_value(&r.summary).unwrap()
+}
+
+#[test]
+fn one_and_two_threads_give_identical_rows() {
+    let dir = scratch("threads");
+    let spec = noisy_spec(&dir);
+    let a = campaign::run_campaign(&spec, &opts(1)).unwrap();
+    let b = campaign::run_campaign(&spec, &opts(2)).unwrap();
+    assert_eq!(a.rows.len(), 12);
+    assert_eq!(a.summary.threads, Some(1));
+    assert_eq!(b.summary.threads, Some(2));
+    // Every metric bitwise (shortest round-trip text is a bijection on f64 bits).
+    assert_eq!(without_wall(&a.csv()), without_wall(&b.csv()));
+    for (x, y) in a.rows.iter().zip(&b.rows) {
+        assert_eq!(x.seed, y.seed);
+        assert_eq!(
+            x.draws.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
+            y.draws.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+        );
+        assert_eq!(
+            x.metrics.min_side_distance_m.to_bits(),
+            y.metrics.min_side_distance_m.to_bits()
+        );
+        assert_eq!(
+            x.metrics.max_estimate_error_m.to_bits(),
+            y.metrics.max_estimate_error_m.to_bits()
+        );
+    }
+    assert_eq!(
+        without_timing(&summary_json(&a)),
+        without_timing(&summary_json(&b))
+    );
+    // The runs do differ from each other: draws, derived seeds and hence the noise.
+    let sides: std::collections::BTreeSet<u64> = a
+        .rows
+        .iter()
+        .map(|r| r.metrics.min_side_distance_m.to_bits())
+        .collect();
+    assert_eq!(sides.len(), a.rows.len(), "every run should differ");
+}
+
+#[test]
+fn noise_reseeding_changes_runs_that_share_every_other_input() {
+    let dir = scratch("reseed");
+    // No random factors and one cell: runs differ only through the noise seeds.
+    let text = "base = \"noisy.toml\"\nt_final_s = 5.0\nruns = 3\nseed = 4\n";
+    let spec = CampaignSpec::load(&write_noisy(&dir, text)).unwrap();
+    let r = campaign::run_campaign(&spec, &opts(2)).unwrap();
+    let m: Vec<String> = r.rows.iter().map(|x| x.metrics.cells().join(",")).collect();
+    assert_ne!(m[0], m[1]);
+    assert_ne!(m[1], m[2]);
+    // The replayed scenario carries the derived seeds: seed, seed + 1 for the two noise faults.
+    let (sc, _, metrics) = campaign::replay(&r.spec, 1).unwrap();
+    assert_eq!(sc.faults[0].seed, Some(r.rows[1].seed));
+    assert_eq!(sc.faults[2].seed, Some(r.rows[1].seed + 1));
+    assert_eq!(metrics.cells(), r.rows[1].metrics.cells());
+    assert!(sc.description.contains("run 1"), "{}", sc.description);
+    // Without reseeding every run is the same.
+    let text = format!("{text}reseed_noise = false\n");
+    let spec = CampaignSpec::load(&write_noisy(&dir, &text)).unwrap();
+    let r = campaign::run_campaign(&spec, &opts(2)).unwrap();
+    assert_eq!(r.rows[0].metrics.cells(), r.rows[2].metrics.cells());
+}
+
+#[test]
+fn same_seed_same_rows_different_seed_different_draws() {
+    let dir = scratch("seeds");
+    let spec = noisy_spec(&dir);
+    let a = campaign::run_campaign(&spec, &opts(2)).unwrap();
+    let b = campaign::run_campaign(&spec, &opts(2)).unwrap();
+    assert_eq!(without_wall(&a.csv()), without_wall(&b.csv()));
+    let c = campaign::run_campaign(
+        &spec,
+        &CampaignOptions {
+            seed: Some(12),
+            threads: Some(2),
+            ..CampaignOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(c.summary.seed, 12);
+    assert_ne!(a.summary.spec_hash, c.summary.spec_hash);
+    for (x, y) in a.rows.iter().zip(&c.rows) {
+        assert_eq!(x.levels, y.levels, "the grid does not depend on the seed");
+        assert_ne!(x.seed, y.seed);
+        assert_ne!(x.draws[0], y.draws[0]);
+        assert_ne!(x.draws[1], y.draws[1]);
+    }
+    // Draws stay inside their distributions' support and look like them.
+    for r in &a.rows {
+        assert!((0.5..=3.0).contains(&r.draws[0]));
+        assert!(r.seed <= campaign::MAX_SEED);
+    }
+}
+
+#[test]
+fn cells_interleave_and_extending_runs_keeps_existing_rows() {
+    let dir = scratch("cells");
+    let spec = noisy_spec(&dir);
+    let r = campaign::run_campaign(&spec, &opts(2)).unwrap();
+    // Cell = run mod 4, the last grid factor fastest.
+    let levels: Vec<Vec<usize>> = r.rows.iter().take(5).map(|x| x.levels.clone()).collect();
+    assert_eq!(
+        levels,
+        vec![vec![0, 0], vec![0, 1], vec![1, 0], vec![1, 1], vec![0, 0]]
+    );
+    let longer = campaign::run_campaign(
+        &spec,
+        &CampaignOptions {
+            runs: Some(4),
+            threads: Some(2),
+            ..CampaignOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(longer.rows.len(), 16);
+    let n = without_wall(&r.csv()).len();
+    assert_eq!(without_wall(&longer.csv())[..n], without_wall(&r.csv()));
+    assert_eq!(r.summary.spec_hash, longer.summary.spec_hash);
+}
+
+#[test]
+fn shards_merge_into_the_unsharded_result() {
+    let dir = scratch("shards");
+    let spec = noisy_spec(&dir);
+    let full = campaign::run_campaign(&spec, &opts(2)).unwrap();
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    for (k, d) in [(0, &a), (1, &b)] {
+        let o = CampaignOptions {
+            shard: Some((k, 2)),
+            threads: Some(1 + k as usize),
+            ..CampaignOptions::default()
+        };
+        let part = campaign::run_in_dir(&spec, &o, d, DirMode::New, &mut |_, _| {}).unwrap();
+        assert_eq!(part.rows.len(), 6);
+        assert!(part.rows.iter().all(|r| r.run % 2 == k));
+        assert_eq!(part.summary.shard, Some([k, 2]));
+        assert!(part.summary.complete);
+    }
+    let merged = campaign::merge(&[b.clone(), a.clone()]).unwrap();
+    assert_eq!(without_wall(&merged.csv()), without_wall(&full.csv()));
+    assert_eq!(
+        without_timing(&summary_json(&merged)),
+        without_timing(&summary_json(&full))
+    );
+    assert_eq!(merged.summary.runs_simulated, 12);
+    // Written out, the merged CSV equals the unsharded one too.
+    let mut m2 = merged.clone();
+    campaign::write_outputs(&dir.join("m"), &mut m2).unwrap();
+    let text = std::fs::read_to_string(dir.join("m/runs.csv")).unwrap();
+    assert_eq!(without_wall(&text), without_wall(&full.csv()));
+
+    // Overlapping, missing and foreign shards are refused with clear errors.
+    let e = campaign::merge(&[a.clone(), a.clone()])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("overlap") && e.contains("run 0"), "{e}");
+    let e = campaign::merge(std::slice::from_ref(&a))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("lack 6") && e.contains("runs 1, 3, 5"), "{e}");
+    let other = dir.join("other");
+    let o = CampaignOptions {
+        shard: Some((1, 2)),
+        seed: Some(99),
+        ..opts(2)
+    };
+    campaign::run_in_dir(&spec, &o, &other, DirMode::New, &mut |_, _| {}).unwrap();
+    let e = campaign::merge(&[a.clone(), other])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("different campaign"), "{e}");
+    // An incomplete shard.
+    let csv = std::fs::read_to_string(b.join("runs.csv")).unwrap();
+    let cut: Vec<&str> = csv.lines().collect();
+    std::fs::write(b.join("runs.csv"), cut[..cut.len() - 2].join("\n") + "\n").unwrap();
+    let e = campaign::merge(&[a, b]).unwrap_err().to_string();
+    assert!(
+        e.contains("incomplete (4 of 6 runs)") && e.contains("--resume"),
+        "{e}"
+    );
+}
+
+#[test]
+fn resume_after_losing_rows_equals_an_uninterrupted_run() {
+    let dir = scratch("resume");
+    let spec = noisy_spec(&dir);
+    let out = dir.join("out");
+    let full = campaign::run_in_dir(&spec, &opts(2), &out, DirMode::New, &mut |_, _| {}).unwrap();
+    let csv_full = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let summary_full: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        without_timing(&summary_full),
+        without_timing(&summary_json(&full))
+    );
+    // Interrupt: drop the last 3 rows and one in the middle, leave half a row, lose the summary.
+    let lines: Vec<&str> = csv_full.lines().collect();
+    let mut kept: Vec<&str> = lines[..lines.len() - 3].to_vec();
+    kept.remove(4);
+    let mut text = kept.join("\n") + "\n";
+    text.push_str(&lines[lines.len() - 1][..10]);
+    std::fs::write(out.join("runs.csv"), text).unwrap();
+    std::fs::remove_file(out.join("summary.json")).unwrap();
+    // Without --resume the folder is refused.
+    let e = campaign::run_in_dir(&spec, &opts(2), &out, DirMode::New, &mut |_, _| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("--resume"), "{e}");
+    let mut calls = 0;
+    let resumed = campaign::run_in_dir(&spec, &opts(1), &out, DirMode::Resume, &mut |_, _| {
+        calls += 1
+    })
+    .unwrap();
+    assert!(calls >= 1);
+    assert_eq!(resumed.summary.runs_simulated, 4);
+    let csv_resumed = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    assert_eq!(without_wall(&csv_resumed), without_wall(&csv_full));
+    let summary_resumed: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        without_timing(&summary_resumed),
+        without_timing(&summary_full)
+    );
+    // Resuming a complete folder runs nothing; a different campaign is refused.
+    let again = campaign::resume(&spec, &opts(2), &out).unwrap();
+    assert_eq!(again.summary.runs_simulated, 0);
+    let e = campaign::resume(
+        &spec,
+        &CampaignOptions {
+            seed: Some(1),
+            ..opts(2)
+        },
+        &out,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("different campaign") && e.contains("campaign.toml"),
+        "{e}"
+    );
+    let e = campaign::resume(
+        &spec,
+        &CampaignOptions {
+            shard: Some((0, 2)),
+            ..opts(2)
+        },
+        &out,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("shard"), "{e}");
+    // A folder can be extended with more runs.
+    let more = CampaignOptions {
+        runs: Some(4),
+        ..opts(2)
+    };
+    let ext = campaign::resume(&spec, &more, &out).unwrap();
+    assert_eq!((ext.rows.len(), ext.summary.runs_simulated), (16, 4));
+    // read_outputs recomputes the same summary from the folder.
+    let back = campaign::read_outputs(&out).unwrap();
+    assert_eq!(back.spec, ext.spec);
+    assert_eq!(
+        without_timing(&summary_json(&back)),
+        without_timing(&summary_json(&ext))
+    );
+}
+
+#[test]
+fn resume_refuses_rows_of_another_campaign() {
+    let dir = scratch("foreign");
+    let spec = noisy_spec(&dir);
+    let out = dir.join("out");
+    campaign::run_in_dir(&spec, &opts(2), &out, DirMode::New, &mut |_, _| {}).unwrap();
+    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let mut lines: Vec<String> = csv.lines().map(String::from).collect();
+    // Change run 2's draw of faults[1].amplitude.
+    let mut cells: Vec<String> = lines[3].split(',').map(String::from).collect();
+    cells[4] = "1.25".into();
+    lines[3] = cells.join(",");
+    std::fs::write(out.join("runs.csv"), lines.join("\n") + "\n").unwrap();
+    let e = campaign::resume(&spec, &opts(2), &out)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("runs.csv") && e.contains("line 4") && e.contains("faults[1].amplitude"),
+        "{e}"
+    );
+}
+
+#[test]
+fn wilson_interval_matches_hand_computation() {
+    // 7/10: p = 0.7, z² = 3.8415, centre 0.64449, half-width 0.24771.
+    let [lo, hi] = campaign::wilson95(7, 10);
+    assert!((lo - 0.3968).abs() < 5e-5, "{lo}");
+    assert!((hi - 0.8922).abs() < 5e-5, "{hi}");
+    assert_eq!(campaign::wilson95(0, 0), [0.0, 1.0]);
+    let [lo, hi] = campaign::wilson95(0, 10);
+    assert_eq!(lo, 0.0);
+    assert!((hi - 0.2775).abs() < 5e-5, "{hi}");
+    let [lo, hi] = campaign::wilson95(10, 10);
+    assert!((lo - 0.7225).abs() < 5e-5, "{lo}");
+    assert_eq!(hi, 1.0);
+}
+
+#[test]
+fn a_grid_over_leader_speed_gives_the_expected_rates() {
+    let dir = scratch("speed");
+    let text = r#"
+base = "paper-nominal"
+t_final_s = 10.0
+runs = 4
+seed = 3
+[[grid]]
+path = "leaders[0].speed_mps"
+levels = [0.1, 100]
+[[grid]]
+path = "control.k_theta"
+levels = [1.0, 2.0, 3.0]
+"#;
+    let spec = CampaignSpec::from_toml_str(text, "speed.toml", &dir).unwrap();
+    assert_eq!(spec.name, "speed");
+    let r = campaign::run_campaign(&spec, &opts(2)).unwrap();
+    let s = &r.summary;
+    assert_eq!((s.runs, s.total_runs, s.runs_per_cell), (24, 24, 4));
+    assert_eq!(s.preserved, 12);
+    assert_eq!(s.preserved_rate, 0.5);
+    let speed = &s.by_factor[0];
+    assert_eq!(speed.path, "leaders[0].speed_mps");
+    let rates: Vec<f64> = speed.levels.iter().map(|l| l.rate.preserved_rate).collect();
+    assert_eq!(rates, vec![1.0, 0.0]);
+    assert_eq!(speed.levels[1].rate.preserved_wilson95[0], 0.0);
+    for f in &s.by_factor {
+        assert_eq!(f.levels.iter().map(|l| l.rate.runs).sum::<u64>(), s.runs);
+        assert_eq!(
+            f.levels.iter().map(|l| l.rate.preserved).sum::<u64>(),
+            s.preserved
+        );
+    }
+    assert_eq!(s.by_cell.len(), 6);
+    assert_eq!(s.by_cell.iter().map(|c| c.rate.runs).sum::<u64>(), s.runs);
+    for c in &s.by_cell {
+        let fast = c.levels[0].1 == serde_json::json!(100);
+        assert_eq!(c.rate.preserved_rate, if fast { 0.0 } else { 1.0 });
+    }
+    // The JSON layout of by_factor: path -> list of level entries.
+    let v = summary_json(&r);
+    assert_eq!(v["by_factor"]["leaders[0].speed_mps"][1]["level"], 100);
+    assert_eq!(v["by_factor"]["leaders[0].speed_mps"][1]["runs"], 12);
+    assert_eq!(v["by_factor"]["control.k_theta"][2]["preserved_rate"], 0.5);
+    // Losing runs record when.
+    assert!(
+        r.rows
+            .iter()
+            .all(|x| x.metrics.edges_kept == x.metrics.first_loss_t_s.is_none())
+    );
+    // Typed columns for the Python side.
+    let cols = r.columns();
+    assert_eq!(cols.len(), r.header().len());
+    assert!(matches!(&cols[2].1, campaign::Column::F64(v) if v[0] == 0.1 && v[3] == 100.0));
+}
+
+fn spec_error(text: &str, dir: &Path) -> String {
+    match CampaignSpec::from_toml_str(text, "bad.toml", dir) {
+        Ok(_) => panic!("accepted: {text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn spec_errors_name_the_file_and_the_field() {
+    let dir = scratch("errors");
+    let e = spec_error("base = \"paper\"\nrnus = 4\n", &dir);
+    assert!(e.starts_with("bad.toml:") && e.contains("rnus"), "{e}");
+    let e = spec_error("base = \"nope\"\n", &dir);
+    assert!(
+        e.contains("field `base`") && e.contains("paper-nominal"),
+        "{e}"
+    );
+    let g = |path: &str, levels: &str| {
+        spec_error(
+            &format!("base = \"paper\"\n[[grid]]\npath = \"{path}\"\nlevels = {levels}\n"),
+            &dir,
+        )
+    };
+    let e = g("faults[5].slope_per_s", "[1.0]");
+    assert!(
+        e.contains("grid[0].levels[0]") && e.contains("index 5"),
+        "{e}"
+    );
+    let e = g("control.kp", "[1.0]");
+    assert!(e.contains("unknown field `kp`"), "{e}");
+    let e = g("control.k_p", "[1.0, \"fast\"]");
+    assert!(
+        e.contains("grid[0].levels[1]") && e.contains("invalid type"),
+        "{e}"
+    );
+    let e = g("adaptive.mode", "[\"paper\", \"bogus\"]");
+    assert!(
+        e.contains("grid[0].levels[1]") && e.contains("adaptive.mode"),
+        "{e}"
+    );
+    let e = g("faults[0].", "[1.0]");
+    assert!(e.contains("grid[0].path"), "{e}");
+    let e = g("control.k_p", "[]");
+    assert!(e.contains("grid[0].levels"), "{e}");
+    let e = spec_error(
+        "base = \"paper\"\n[[random]]\npath = \"control.k_p\"\nuniform = { low = 1, high = 2 }\nnormal = { mean = 1, std = 1 }\n",
+        &dir,
+    );
+    assert!(e.contains("random[0]") && e.contains("exactly one"), "{e}");
+    let e = spec_error(
+        "base = \"paper\"\n[[random]]\npath = \"control.k_p\"\nuniform = { low = 2, high = 1 }\n",
+        &dir,
+    );
+    assert!(e.contains("random[0].uniform"), "{e}");
+    let e = spec_error(
+        "base = \"paper\"\n[[grid]]\npath = \"observer\"\nlevels = [{ f = 1.0 }]\n[[random]]\npath = \"observer.f\"\nnormal = { mean = 2, std = 1 }\n",
+        &dir,
+    );
+    assert!(e.contains("overlaps"), "{e}");
+    let e = spec_error("base = \"paper\"\nruns = 0\n", &dir);
+    assert!(e.contains("field `runs`"), "{e}");
+    // A file that is not there.
+    let e = CampaignSpec::load(&dir.join("missing.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("missing.toml") && e.contains("cannot read"),
+        "{e}"
+    );
+    // Shards are validated and named.
+    for bad in ["2/2", "1", "a/b", "0/0"] {
+        let e = campaign::parse_shard(bad).unwrap_err().to_string();
+        assert!(e.starts_with("--shard:") && e.contains(bad), "{e}");
+    }
+    assert_eq!(campaign::parse_shard("3/4").unwrap(), (3, 4));
+    // A random draw invalid for its field fails the run, naming it.
+    let spec = CampaignSpec::from_toml_str(
+        "base = \"paper-nominal\"\nt_final_s = 1.0\nruns = 8\n[[random]]\npath = \"dt_s\"\nnormal = { mean = 0.01, std = 1.0 }\n",
+        "neg.toml",
+        &dir,
+    )
+    .unwrap();
+    let e = campaign::run_campaign(&spec, &opts(2)).unwrap_err();
+    assert!(matches!(e, CampaignError::Run { .. }), "{e}");
+    assert!(e.to_string().contains("dt_s"), "{e}");
+}
+
+#[test]
+fn paths_reach_nested_fields_and_create_missing_tables() {
+    let dir = scratch("paths");
+    // observer.f on a scenario without observer turns one on; robots[2].position_m[1] indexes twice.
+    let text = r#"
+base = "paper-nominal"
+t_final_s = 2.0
+[[grid]]
+path = "observer.f"
+levels = [3.0]
+[[grid]]
+path = "robots[2].position_m[1]"
+levels = [0.5]
+"#;
+    let spec = CampaignSpec::from_toml_str(text, "p.toml", &dir).unwrap();
+    let (sc, _, _) = campaign::replay(&spec, 0).unwrap();
+    assert_eq!(sc.observer.as_ref().and_then(|o| o.f), Some(3.0));
+    assert_eq!(sc.robots[2].position_m, [6.15, 0.5]);
+    assert_eq!(sc.t_final_s, 2.0);
+    let e = campaign::replay(&spec, 1).unwrap_err().to_string();
+    assert!(e.contains("--log-runs") && e.contains("below 1"), "{e}");
+}
+
+#[test]
+fn the_example_campaigns_load_and_run() {
+    let folder = Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&folder).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_some_and(|e| e == "toml") {
+            let mut spec = CampaignSpec::load(&p).unwrap_or_else(|e| panic!("{e}"));
+            spec.t_final_s = Some(0.5);
+            let r = campaign::run_campaign(
+                &spec,
+                &CampaignOptions {
+                    runs: Some(1),
+                    ..opts(2)
+                },
+            )
+            .unwrap();
+            assert_eq!(r.rows.len() as u64, spec.cells());
+            n += 1;
+        }
+    }
+    assert!(n >= 1);
+    let spec = CampaignSpec::load(&folder.join("paper-faults.toml")).unwrap();
+    assert_eq!(spec.name, "paper-faults");
+    assert_eq!(spec.base, "paper");
+}
+
+// ---------------------------------------------------------------------------------------------
+// The command
+
+fn fov(cwd: &Path, args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_fov"))
+        .current_dir(cwd)
+        .args(args)
+        .output()
+        .expect("the fov binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+fn json(text: &str) -> Value {
+    serde_json::from_str(text.trim())
+        .unwrap_or_else(|e| panic!("not one JSON object ({e}): {text}"))
+}
+
+#[test]
+fn cli_campaign_shards_merge_and_logs() {
+    let dir = scratch("cli");
+    write_noisy(&dir, NOISY_SPEC);
+    let (code, out, err) = fov(
+        &dir,
+        &[
+            "campaign",
+            "spec.toml",
+            "--threads",
+            "2",
+            "--json",
+            "--log-runs",
+            "1,2",
+            "--out",
+            "full",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.is_empty(),
+        "stderr is not a terminal: no progress expected, got {err}"
+    );
+    let v = json(&out);
+    assert_eq!(v["runs"], 12);
+    assert_eq!(v["table"], "full/runs.csv");
+    let rate = v["preserved_rate"].as_f64().unwrap();
+    let w = v["preserved_wilson95"].as_array().unwrap();
+    assert!(w[0].as_f64().unwrap() <= rate && rate <= w[1].as_f64().unwrap());
+    assert_eq!(v["by_factor"]["control.k_p"].as_array().unwrap().len(), 2);
+    assert!(v["wall_s"].as_f64().unwrap() > 0.0 && v["runs_per_s"].as_f64().unwrap() > 0.0);
+    assert!(dir.join("full/run-1.mcap").is_file() && dir.join("full/run-2.mcap").is_file());
+    let full_csv = std::fs::read_to_string(dir.join("full/runs.csv")).unwrap();
+    assert!(full_csv.starts_with(
+        "run,seed,faults[1].frequency_hz,control.k_p,faults[1].amplitude,leaders[0].speed_mps,edges_kept,first_loss_t_s,min_side_distance_m,max_e_tilde_m,max_estimate_error_m,lyapunov_increase_steps,cost_F_final,stopped,wall_s\n"
+    ));
+    for k in 0..2 {
+        let shard = format!("{k}/2");
+        let o = format!("s{k}");
+        let (code, out, err) = fov(
+            &dir,
+            &["campaign", "spec.toml", "--shard", &shard, "--out", &o],
+        );
+        assert_eq!(code, 0, "{err}");
+        assert!(out.contains(&format!("shard {shard}")), "{out}");
+    }
+    let (code, out, err) = fov(
+        &dir,
+        &["campaign-merge", "s0", "s1", "--out", "merged", "--json"],
+    );
+    assert_eq!(code, 0, "{err}");
+    let m = json(&out);
+    assert_eq!(without_timing(&m), without_timing(&v));
+    let merged_csv = std::fs::read_to_string(dir.join("merged/runs.csv")).unwrap();
+    assert_eq!(without_wall(&merged_csv), without_wall(&full_csv));
+    // Human output.
+    let (code, out, err) = fov(
+        &dir,
+        &["campaign", "spec.toml", "--out", "human", "--runs", "1"],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("campaign noisy-test: 4 runs (1 per cell, 4 cells)"),
+        "{out}"
+    );
+    assert!(
+        out.contains("control.k_p:") && out.contains("Wilson"),
+        "{out}"
+    );
+    // Refusals: reusing a folder, overlapping shards, a merge into a shard.
+    let (code, _, err) = fov(&dir, &["campaign", "spec.toml", "--out", "full"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("full/") && err.contains("--resume"), "{err}");
+    let (code, out, err) = fov(
+        &dir,
+        &[
+            "campaign",
+            "spec.toml",
+            "--out",
+            "full",
+            "--resume",
+            "--json",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(json(&out)["runs_simulated"], 0);
+    let (code, _, err) = fov(&dir, &["campaign-merge", "s0", "s0", "--out", "m2"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("overlap"), "{err}");
+    let (code, _, err) = fov(&dir, &["campaign-merge", "s0", "s1", "--out", "s1"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--out"), "{err}");
+    let (code, _, err) = fov(&dir, &["campaign-merge", "s0", "nothere", "--out", "m3"]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("nothere") && err.contains("campaign.toml"),
+        "{err}"
+    );
+}
+
+#[test]
+fn cli_reports_bad_input_without_panicking() {
+    let dir = scratch("cli-errors");
+    std::fs::write(dir.join("bad.toml"), "base = \"paper\"\nrnus = 4\n").unwrap();
+    std::fs::write(
+        dir.join("ok.toml"),
+        "base = \"paper-nominal\"\nt_final_s = 1.0\nruns = 2\n",
+    )
+    .unwrap();
+    let check = |args: &[&str], want: &[&str]| {
+        let (code, out, err) = fov(&dir, args);
+        assert_ne!(code, 0, "{args:?} succeeded: {out}");
+        assert!(!err.contains("panicked"), "{err}");
+        for w in want {
+            assert!(err.contains(w), "{args:?}: `{w}` not in {err}");
+        }
+    };
+    check(
+        &["campaign", "bad.toml"],
+        &["bad.toml", "unknown field `rnus`"],
+    );
+    check(
+        &["campaign", "missing.toml"],
+        &["missing.toml", "cannot read"],
+    );
+    check(
+        &["campaign", "ok.toml", "--shard", "2/2"],
+        &["--shard", "2/2"],
+    );
+    check(&["campaign", "ok.toml", "--shard", "x"], &["--shard"]);
+    check(&["campaign", "ok.toml", "--threads", "0"], &["--threads"]);
+    check(&["campaign", "ok.toml", "--runs", "0"], &["--runs"]);
+    check(
+        &["campaign", "ok.toml", "--log-runs", "7"],
+        &["--log-runs", "7"],
+    );
+    check(
+        &["campaign", "ok.toml", "--seed", "9223372036854775808"],
+        &["--seed"],
+    );
+    std::fs::write(dir.join("file"), "").unwrap();
+    check(
+        &["campaign", "ok.toml", "--out", "file/sub"],
+        &["file/sub", "cannot create"],
+    );
+    // Nothing was left behind by the failures, and a good run still works.
+    let (code, _, err) = fov(&dir, &["campaign", "ok.toml", "--out", "good"]);
+    assert_eq!(code, 0, "{err}");
+}
