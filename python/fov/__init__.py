@@ -20,6 +20,7 @@ import numpy as np
 
 from . import _fov, potentials
 from ._fov import FovError
+from ._campaign import CampaignResult, campaign
 
 __all__ = [
     "FovError",
@@ -30,6 +31,8 @@ __all__ = [
     "check_graph",
     "design_observer",
     "potentials",
+    "campaign",
+    "CampaignResult",
     "__version__",
 ]
 

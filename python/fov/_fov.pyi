@@ -22,3 +22,22 @@ def potentials(
     sigma_sq_m2: float,
     matlab_far_side_half: bool,
 ) -> dict[str, tuple[bytes, list[int]]]: ...
+def campaign(
+    text: str,
+    origin: str,
+    base_dir: str,
+    runs: int | None = None,
+    threads: int | None = None,
+    seed: int | None = None,
+    shard: tuple[int, int] | None = None,
+) -> tuple[str, dict[str, tuple[str, object]], str]: ...
+def campaign_merge(
+    text: str,
+    origin: str,
+    base_dir: str,
+    parts: list[str],
+    wall_s: float,
+    runs: int | None = None,
+    seed: int | None = None,
+) -> tuple[str, dict[str, tuple[str, object]], str]: ...
+def campaign_check(text: str, origin: str, base_dir: str, runs: int | None = None, seed: int | None = None) -> int: ...

@@ -176,3 +176,55 @@ def test_figures_written(tmp_path):
     assert all((out / n).read_bytes().startswith(b"\x89PNG") for n in names)
     r = subprocess.run([sys.executable, "-m", "fov", "figures", "nope", "--out", str(out)], capture_output=True, text=True)
     assert r.returncode == 1 and "unknown scenario" in r.stderr and "Traceback" not in r.stderr
+
+
+CAMPAIGN = """
+name = "py-test"
+base = "paper-nominal"
+t_final_s = 5.0
+runs = 3
+seed = 11
+
+[[grid]]
+path = "leaders[0].speed_mps"
+levels = [0.1, 100.0]
+
+[[random]]
+path = "control.k_p"
+uniform = { low = 0.8, high = 1.2 }
+"""
+
+
+def test_campaign_local_is_thread_independent():
+    a = fov.campaign(CAMPAIGN, threads=1)
+    b = fov.campaign(CAMPAIGN, threads=2)
+    assert a.summary["runs"] == 6
+    assert list(a.table["run"]) == list(range(6))
+    for k in a.table:
+        if k != "wall_s":
+            assert np.array_equal(a.table[k], b.table[k], equal_nan=True), k
+    by = a.summary["by_factor"]["leaders[0].speed_mps"]
+    assert [lv["preserved_rate"] for lv in by] == [1.0, 0.0]
+    assert a.table["control.k_p"].min() >= 0.8 and a.table["control.k_p"].max() <= 1.2
+    c = fov.campaign(CAMPAIGN, seed=12)
+    assert not np.array_equal(a.table["control.k_p"], c.table["control.k_p"])
+    with pytest.raises(fov.FovError, match="threads"):
+        fov.campaign(CAMPAIGN, threads=0)
+    with pytest.raises(fov.FovError, match="nope"):
+        fov.campaign(CAMPAIGN.replace("control.k_p", "control.nope"))
+
+
+def test_dask_campaign_equals_local():
+    distributed = pytest.importorskip("distributed")
+    import fov.dask
+
+    local = fov.campaign(CAMPAIGN, threads=2)
+    with distributed.Client(processes=False, n_workers=2, threads_per_worker=1, dashboard_address=None) as client:
+        spread = fov.dask.campaign(CAMPAIGN, client, shards=4)
+    for k in local.table:
+        if k != "wall_s":
+            assert np.array_equal(local.table[k], spread.table[k], equal_nan=True), k
+    timing = {"threads", "runs_simulated", "wall_s", "cpu_s", "runs_per_s", "table"}
+    assert {k: v for k, v in local.summary.items() if k not in timing} == {
+        k: v for k, v in spread.summary.items() if k not in timing
+    }

@@ -232,6 +232,115 @@ fn design_observer(py: Python<'_>, a: &str, gamma: f64, r: f64) -> PyResult<Stri
     Ok(fov_sim::design::design_report(&d).to_string())
 }
 
+fn campaign_spec(
+    text: &str,
+    origin: &str,
+    base_dir: &str,
+    runs: Option<u64>,
+    seed: Option<u64>,
+) -> PyResult<fov_sim::campaign::CampaignSpec> {
+    use fov_sim::campaign::{CampaignOptions, CampaignSpec};
+    let spec =
+        CampaignSpec::from_toml_str(text, origin, std::path::Path::new(base_dir)).map_err(err)?;
+    spec.resolved(&CampaignOptions {
+        runs,
+        seed,
+        ..CampaignOptions::default()
+    })
+    .map_err(err)
+}
+
+type Columns<'py> = Bound<'py, PyDict>;
+
+fn campaign_output<'py>(
+    py: Python<'py>,
+    result: &fov_sim::campaign::CampaignResult,
+) -> PyResult<(String, Columns<'py>, String)> {
+    use fov_sim::campaign::Column;
+    let d = PyDict::new(py);
+    for (name, col) in result.columns() {
+        match col {
+            Column::F64(v) => d.set_item(name, ("f8", f64_bytes(py, &v)))?,
+            Column::U64(v) => {
+                let mut out = Vec::with_capacity(v.len() * 8);
+                for x in v {
+                    out.extend_from_slice(&x.to_le_bytes());
+                }
+                d.set_item(name, ("u8", PyBytes::new(py, &out)))?
+            }
+            Column::Bool(v) => d.set_item(name, ("bool", v))?,
+            Column::Str(v) => d.set_item(name, ("str", v))?,
+        }
+    }
+    let summary = serde_json::to_string(&result.summary).map_err(err)?;
+    Ok((summary, d, result.csv()))
+}
+
+/// Runs a campaign (or one shard of it) in memory. Returns (summary JSON, columns, runs.csv).
+#[pyfunction]
+#[pyo3(signature = (text, origin, base_dir, runs = None, threads = None, seed = None, shard = None))]
+fn campaign<'py>(
+    py: Python<'py>,
+    text: &str,
+    origin: &str,
+    base_dir: &str,
+    runs: Option<u64>,
+    threads: Option<usize>,
+    seed: Option<u64>,
+    shard: Option<(u64, u64)>,
+) -> PyResult<(String, Columns<'py>, String)> {
+    use fov_sim::campaign::{CampaignOptions, run_campaign};
+    if threads == Some(0) {
+        return Err(err("threads: expected an integer >= 1, found 0"));
+    }
+    if let Some((i, n)) = shard
+        && (n == 0 || i >= n)
+    {
+        return Err(err(format!(
+            "shard: expected (i, n) with 0 <= i < n, found ({i}, {n})"
+        )));
+    }
+    let spec = campaign_spec(text, origin, base_dir, runs, seed)?;
+    let opts = CampaignOptions {
+        threads,
+        shard,
+        ..CampaignOptions::default()
+    };
+    let result = py.detach(|| run_campaign(&spec, &opts)).map_err(err)?;
+    campaign_output(py, &result)
+}
+
+/// Validates a campaign spec (with overrides); returns the number of runs.
+#[pyfunction]
+#[pyo3(signature = (text, origin, base_dir, runs = None, seed = None))]
+fn campaign_check(
+    text: &str,
+    origin: &str,
+    base_dir: &str,
+    runs: Option<u64>,
+    seed: Option<u64>,
+) -> PyResult<u64> {
+    Ok(campaign_spec(text, origin, base_dir, runs, seed)?.total_runs())
+}
+
+/// Joins the runs.csv texts of every shard into the unsharded result.
+#[pyfunction]
+#[pyo3(signature = (text, origin, base_dir, parts, wall_s, runs = None, seed = None))]
+fn campaign_merge<'py>(
+    py: Python<'py>,
+    text: &str,
+    origin: &str,
+    base_dir: &str,
+    parts: Vec<String>,
+    wall_s: f64,
+    runs: Option<u64>,
+    seed: Option<u64>,
+) -> PyResult<(String, Columns<'py>, String)> {
+    let spec = campaign_spec(text, origin, base_dir, runs, seed)?;
+    let result = fov_sim::campaign::merge_csv(&spec, &parts, wall_s).map_err(err)?;
+    campaign_output(py, &result)
+}
+
 /// The native module.
 #[pymodule]
 fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -245,5 +354,8 @@ fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check_graph, m)?)?;
     m.add_function(wrap_pyfunction!(design_observer, m)?)?;
     m.add_function(wrap_pyfunction!(potentials, m)?)?;
+    m.add_function(wrap_pyfunction!(campaign, m)?)?;
+    m.add_function(wrap_pyfunction!(campaign_merge, m)?)?;
+    m.add_function(wrap_pyfunction!(campaign_check, m)?)?;
     Ok(())
 }

@@ -2209,3 +2209,50 @@ pub fn merge(dirs: &[PathBuf]) -> Result<CampaignResult, CampaignError> {
         summary,
     })
 }
+
+/// Joins the `runs.csv` texts of the shards of one campaign, computed elsewhere (for example on
+/// the workers of a cluster), into exactly the result an unsharded run gives (timing aside).
+///
+/// `spec` is the resolved spec (overrides applied); every run must appear in exactly one part.
+/// `wall_s` is the total simulation time the parts took.
+pub fn merge_csv(
+    spec: &CampaignSpec,
+    parts: &[String],
+    wall_s: f64,
+) -> Result<CampaignResult, CampaignError> {
+    let plan = Plan::new(spec)?;
+    let mut rows: Vec<RunRow> = Vec::new();
+    let mut seen = BTreeMap::new();
+    for (k, text) in parts.iter().enumerate() {
+        let origin = PathBuf::from(format!("<part {k}>"));
+        for r in parse_rows(&plan, &origin, text)? {
+            if let Some(other) = seen.insert(r.run, k) {
+                return Err(CampaignError::Merge(format!(
+                    "run {} is in both part {other} and part {k}: the shards overlap",
+                    r.run
+                )));
+            }
+            rows.push(r);
+        }
+    }
+    let total = spec.total_runs();
+    if let Some(missing) = (0..total).find(|r| !seen.contains_key(r)) {
+        return Err(CampaignError::Merge(format!(
+            "the parts hold {} of the campaign's {total} runs (run {missing} is missing)",
+            seen.len()
+        )));
+    }
+    rows.sort_by_key(|r| r.run);
+    let timing = Timing {
+        threads: None,
+        runs_simulated: rows.len() as u64,
+        wall_s,
+    };
+    let summary = summarize(spec, None, &rows, timing)?;
+    Ok(CampaignResult {
+        spec: spec.clone(),
+        shard: None,
+        rows,
+        summary,
+    })
+}

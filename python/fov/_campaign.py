@@ -1,0 +1,79 @@
+"""Monte-Carlo campaigns from Python (the same engine as ``fov campaign``)."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import _fov
+from ._fov import FovError
+
+
+@dataclass
+class CampaignResult:
+    """``table``: the runs.csv columns as numpy arrays (``first_loss_t_s`` is NaN where no edge was
+    lost); ``summary``: the ``fov campaign --json`` object; ``csv``: the runs.csv text."""
+
+    table: dict[str, np.ndarray]
+    summary: dict[str, Any]
+    csv: str = field(repr=False, default="")
+
+
+def _spec_source(spec: str | os.PathLike[str]) -> tuple[str, str, str]:
+    """(TOML text, origin, folder that relative base paths are resolved against)."""
+    text = os.fspath(spec)
+    if "\n" not in text and (text.endswith(".toml") or os.path.exists(text)):
+        try:
+            with open(text, encoding="utf-8") as f:
+                body = f.read()
+        except OSError as e:
+            raise FovError(f"{text}: cannot read the campaign file: {e}") from None
+        return body, text, os.path.dirname(os.path.abspath(text))
+    return text, "<campaign>", os.getcwd()
+
+
+def _opt_int(name: str, v: Any, minimum: int) -> int | None:
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum:
+        raise FovError(f"{name}: expected an integer >= {minimum}, found {v!r}")
+    return int(v)
+
+
+def _result(out: tuple[str, dict[str, tuple[str, Any]], str]) -> CampaignResult:
+    summary_json, cols, csv = out
+    table: dict[str, np.ndarray] = {}
+    for name, (kind, payload) in cols.items():
+        if kind == "f8":
+            table[name] = np.frombuffer(payload, dtype="<f8").copy()
+        elif kind == "u8":
+            table[name] = np.frombuffer(payload, dtype="<u8").copy()
+        elif kind == "bool":
+            table[name] = np.array(payload, dtype=bool)
+        else:
+            table[name] = np.array(payload, dtype=object)
+    return CampaignResult(table=table, summary=json.loads(summary_json), csv=csv)
+
+
+def campaign(
+    spec: str | os.PathLike[str],
+    *,
+    runs: int | None = None,
+    threads: int | None = None,
+    seed: int | None = None,
+) -> CampaignResult:
+    """Runs a campaign given as a spec file path or TOML text, on this machine's cores.
+
+    ``runs`` (per grid cell), ``threads`` and ``seed`` override the spec. The result does not
+    depend on ``threads``.
+    """
+    text, origin, base = _spec_source(spec)
+    return _result(
+        _fov.campaign(
+            text, origin, base, _opt_int("runs", runs, 1), _opt_int("threads", threads, 1), _opt_int("seed", seed, 0)
+        )
+    )
