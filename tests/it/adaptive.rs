@@ -132,3 +132,17 @@ fn paper_mode_either_cancels_exactly_or_reports_its_singularity() {
         }
     }
 }
+
+#[test]
+fn paper_mode_on_the_diamond_saturates_the_gains_and_loses_an_edge() {
+    // The paper's exact w = c/α with α small gives huge gain rates: the projection holds the gains
+    // at k_max and the aggressive law loses edge 1-2 at once, while the regularised default keeps
+    // every edge of the same start.
+    let paper = run(&perturbed("paper"), RunOptions { record_every: 0 }).unwrap();
+    assert!(paper.summary.gain_projections > 100);
+    assert!(!paper.summary.edges_kept);
+    assert_eq!(paper.summary.first_edge_loss.as_ref().unwrap().edge, [1, 2]);
+    assert!(paper.summary.gains_final.iter().filter(|g| g.2 == 20.0).count() >= 3);
+    let reg = run(&perturbed("regularized"), RunOptions { record_every: 0 }).unwrap();
+    assert!(reg.summary.edges_kept);
+}
