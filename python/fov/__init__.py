@@ -21,6 +21,7 @@ import numpy as np
 from . import _fov, potentials
 from ._fov import FovError
 from ._campaign import CampaignResult, campaign
+from ._source import read_source
 
 __all__ = [
     "FovError",
@@ -69,14 +70,8 @@ class Scenario:
                 f"unknown scenario `{text}`: expected a built-in name ({', '.join(builtin_scenarios())}), "
                 "a path to a .toml file, or TOML text"
             )
-        if "\n" not in text and (text.endswith(".toml") or os.path.exists(text)):
-            try:
-                with open(text, encoding="utf-8") as f:
-                    body = f.read()
-            except OSError as e:
-                raise FovError(f"{text}: cannot read the scenario file: {e}") from None
-            return cls(json.loads(_fov.scenario_to_json(body, origin or text)))
-        return cls(json.loads(_fov.scenario_to_json(text, origin or "<string>")))
+        body, path = read_source(text, "scenario")
+        return cls(json.loads(_fov.scenario_to_json(body, origin or path or "<string>")))
 
     def to_toml(self) -> str:
         """The scenario as TOML (validated)."""

@@ -11,6 +11,7 @@ import numpy as np
 
 from . import _fov
 from ._fov import FovError
+from ._source import read_source
 
 
 @dataclass
@@ -25,15 +26,10 @@ class CampaignResult:
 
 def _spec_source(spec: str | os.PathLike[str]) -> tuple[str, str, str]:
     """(TOML text, origin, folder that relative base paths are resolved against)."""
-    text = os.fspath(spec)
-    if "\n" not in text and (text.endswith(".toml") or os.path.exists(text)):
-        try:
-            with open(text, encoding="utf-8") as f:
-                body = f.read()
-        except OSError as e:
-            raise FovError(f"{text}: cannot read the campaign file: {e}") from None
-        return body, text, os.path.dirname(os.path.abspath(text))
-    return text, "<campaign>", os.getcwd()
+    text, path = read_source(spec, "campaign")
+    if path is None:
+        return text, "<campaign>", os.getcwd()
+    return text, path, os.path.dirname(os.path.abspath(path))
 
 
 def _opt_int(name: str, v: Any, minimum: int) -> int | None:

@@ -142,7 +142,15 @@ fn paper_mode_on_the_diamond_saturates_the_gains_and_loses_an_edge() {
     assert!(paper.summary.gain_projections > 100);
     assert!(!paper.summary.edges_kept);
     assert_eq!(paper.summary.first_edge_loss.as_ref().unwrap().edge, [1, 2]);
-    assert!(paper.summary.gains_final.iter().filter(|g| g.2 == 20.0).count() >= 3);
+    assert!(
+        paper
+            .summary
+            .gains_final
+            .iter()
+            .filter(|g| g.2 == 20.0)
+            .count()
+            >= 3
+    );
     let reg = run(&perturbed("regularized"), RunOptions { record_every: 0 }).unwrap();
     assert!(reg.summary.edges_kept);
 }

@@ -1,12 +1,15 @@
 //! Monte-Carlo campaigns: determinism over threads, seeds, shards and resumes; statistics;
 //! spec errors; the `fov campaign` and `fov campaign-merge` commands end to end.
 
+mod common;
+
+use common::json;
+
 use fov_sim::campaign::{
     self, CampaignError, CampaignOptions, CampaignResult, CampaignSpec, DirMode, TIMING_FIELDS,
 };
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// A fresh scratch folder for one test, removed when the test passes (kept when it fails).
 struct Scratch(PathBuf);
@@ -644,21 +647,7 @@ fn the_example_campaigns_load_and_run() {
 // The command
 
 fn fov(cwd: &Path, args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_fov"))
-        .current_dir(cwd)
-        .args(args)
-        .output()
-        .expect("the fov binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8(out.stdout).unwrap(),
-        String::from_utf8(out.stderr).unwrap(),
-    )
-}
-
-fn json(text: &str) -> Value {
-    serde_json::from_str(text.trim())
-        .unwrap_or_else(|e| panic!("not one JSON object ({e}): {text}"))
+    common::fov_in(cwd, args)
 }
 
 #[test]

@@ -1,30 +1,14 @@
 //! The `fov` command end to end: JSON objects, CSV files, and clear errors for bad input.
 
-use std::process::Command;
+mod common;
+
+use common::{fov_in, json};
 
 /// Runs `fov` in a scratch working directory (runs write `<scenario>.mcap` there by default).
 fn fov(args: &[&str]) -> (i32, String, String) {
     let cwd = std::env::temp_dir().join(format!("fov-cli-cwd-{}", std::process::id()));
     std::fs::create_dir_all(&cwd).unwrap();
     fov_in(&cwd, args)
-}
-
-fn fov_in(cwd: &std::path::Path, args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_fov"))
-        .current_dir(cwd)
-        .args(args)
-        .output()
-        .expect("the fov binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8(out.stdout).unwrap(),
-        String::from_utf8(out.stderr).unwrap(),
-    )
-}
-
-fn json(text: &str) -> serde_json::Value {
-    serde_json::from_str(text.trim())
-        .unwrap_or_else(|e| panic!("not one JSON object ({e}): {text}"))
 }
 
 #[test]
