@@ -33,10 +33,11 @@ step "benchmarks, once each in test mode"
 cargo test --locked -p fov-benches --benches
 
 step "Python package: pip install . and pytest"
+rm -rf .venv-test
 if ! python3 -m venv .venv-test; then
   # Debian's own python3 keeps venv in a separate package.
   $SUDO apt-get install -y -qq python3-venv
-  python3 -m venv .venv-test
+  rm -rf .venv-test && python3 -m venv .venv-test
 fi
 # shellcheck disable=SC1091
 . .venv-test/bin/activate
