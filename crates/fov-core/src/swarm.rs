@@ -12,7 +12,7 @@
 //! The state is one flat vector `[poses (3n) | gains (|E|, adaptive only) | p̄ (2n) | δ̂ (2n)
 //! (observer only)]`, so Euler and RK4 share one code path.
 
-use crate::adaptive::{AdaptiveConfig, AdaptiveError, AdaptiveWorkspace, EdgeModel, WMode};
+use crate::adaptive::{AdaptiveConfig, AdaptiveError, AdaptiveWorkspace, EdgeModel};
 use crate::error::{ConfigError, non_negative, positive};
 use crate::faults::{self, Fault, FaultTarget};
 use crate::geometry::heading;
@@ -1018,11 +1018,6 @@ impl Swarm {
     /// The adaptive law's per-edge and per-robot values at the last evaluation (α, c, w, β, ...).
     pub fn adaptive_state(&self) -> &AdaptiveWorkspace {
         &self.ws.adaptive
-    }
-
-    /// Whether the paper's `w_mode = paper` is active (used by reports).
-    pub fn adaptive_mode(&self) -> Option<WMode> {
-        self.cfg.adaptive.map(|a| a.mode)
     }
 }
 

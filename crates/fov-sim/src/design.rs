@@ -3,7 +3,7 @@
 
 use crate::scenario::ObserverSection;
 use fov_core::ConfigError;
-use fov_core::hinf::{self, Certificate, HinfSpec, ObserverGains, SdpOptions};
+use fov_core::hinf::{self, Certificate, HinfSpec, SdpOptions};
 use nalgebra::{DMatrix, Matrix2};
 
 /// A design request: A (2×2), target γ and the input penalty R̄ = r·I.
@@ -158,14 +158,6 @@ pub fn scenario_gains(o: &ObserverSection) -> Result<(Matrix2<f64>, Matrix2<f64>
         )
     })?;
     Ok((d.f1, d.f2))
-}
-
-/// Gains as a pair of DMatrix, for callers that need the dynamic form.
-pub fn as_gains(d: &Design) -> ObserverGains {
-    ObserverGains {
-        f1: DMatrix::from_iterator(2, 2, d.f1.iter().copied()),
-        f2: DMatrix::from_iterator(2, 2, d.f2.iter().copied()),
-    }
 }
 
 fn matrix_rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
