@@ -5,6 +5,7 @@
 
 pub mod campaign;
 pub mod design;
+pub mod interrupt;
 pub mod log;
 pub mod run;
 pub mod scenario;

@@ -1,0 +1,152 @@
+//! Golden digests of every number `fov` ships: each built-in's JSON summary, each built-in's
+//! trajectory CSV (the MATLAB reproductions among them) and `runs.csv` of every shipped campaign.
+//!
+//! Timing fields (`wall_s`) are removed before hashing; everything else must stay bit-identical
+//! across refactors. A deliberate change of a number is re-pinned with
+//! `FOV_BLESS=1 cargo test -p fov-sim --test golden` and explained in docs/reproduction.md.
+
+mod common;
+
+use common::{fov_in, json};
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+const BUILTINS: [&str; 8] = [
+    "paper",
+    "paper-nominal",
+    "paper-adaptive",
+    "paper-seed-observer",
+    "adaptive-diamond",
+    "matlab-n5",
+    "matlab-n4",
+    "matlab-n3",
+];
+
+const CAMPAIGNS: [&str; 3] = ["leader-speed", "paper-faults", "sensor-noise"];
+
+fn digests_file() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/digests.txt")
+}
+
+fn sha256(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fov-golden-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The summary without its timing field, keys sorted.
+fn summary_text(v: &serde_json::Value) -> String {
+    let mut v = v.clone();
+    v.as_object_mut().unwrap().remove("wall_s");
+    serde_json::to_string(&v).unwrap()
+}
+
+/// runs.csv without its timing column.
+fn runs_without_timing(text: &str) -> String {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let drop = header.iter().position(|h| *h == "wall_s").unwrap();
+    let mut out = String::new();
+    for line in std::iter::once(header.join(",")).chain(lines.map(str::to_string)) {
+        let cells: Vec<&str> = line.split(',').collect();
+        let kept: Vec<&str> = cells
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| *k != drop)
+            .map(|(_, c)| *c)
+            .collect();
+        out.push_str(&kept.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+fn compute() -> BTreeMap<String, String> {
+    let mut got = BTreeMap::new();
+    for name in BUILTINS {
+        let dir = scratch(name);
+        let (code, out, err) = fov_in(
+            &dir,
+            &[
+                "run",
+                name,
+                "--no-log",
+                "--json",
+                "--csv",
+                "poses.csv",
+                "--csv-observer",
+                "observer.csv",
+            ],
+        );
+        // `paper` with the paper's exact law is not shipped; every built-in ends normally.
+        assert_eq!(code, 0, "fov run {name}: {err}");
+        got.insert(
+            format!("run/{name}/summary"),
+            sha256(summary_text(&json(&out)).as_bytes()),
+        );
+        for csv in ["poses", "observer"] {
+            let bytes = std::fs::read(dir.join(format!("{csv}.csv"))).unwrap();
+            got.insert(format!("run/{name}/{csv}.csv"), sha256(&bytes));
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    let campaigns = Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns");
+    for name in CAMPAIGNS {
+        let dir = scratch(name);
+        let spec = campaigns.join(format!("{name}.toml"));
+        let (code, _, err) = fov_in(
+            &dir,
+            &[
+                "campaign",
+                spec.to_str().unwrap(),
+                "--threads",
+                "2",
+                "--out",
+                "out",
+            ],
+        );
+        assert_eq!(code, 0, "fov campaign {name}: {err}");
+        let text = std::fs::read_to_string(dir.join("out/runs.csv")).unwrap();
+        got.insert(
+            format!("campaign/{name}/runs.csv"),
+            sha256(runs_without_timing(&text).as_bytes()),
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    got
+}
+
+#[test]
+fn every_shipped_number_matches_its_golden_digest() {
+    let got = compute();
+    let text: String = got.iter().map(|(k, v)| format!("{k} {v}\n")).collect();
+    if std::env::var_os("FOV_BLESS").is_some() {
+        std::fs::write(digests_file(), &text).unwrap();
+        return;
+    }
+    let want = std::fs::read_to_string(digests_file()).expect("tests/golden/digests.txt exists");
+    let want: BTreeMap<&str, &str> = want.lines().filter_map(|l| l.split_once(' ')).collect();
+    let mut bad = Vec::new();
+    for (k, v) in &got {
+        match want.get(k.as_str()) {
+            Some(w) if w == v => {}
+            Some(w) => bad.push(format!("{k}: pinned {w}, now {v}")),
+            None => bad.push(format!("{k}: not pinned")),
+        }
+    }
+    for k in want.keys() {
+        if !got.contains_key(*k) {
+            bad.push(format!("{k}: pinned but no longer produced"));
+        }
+    }
+    assert!(bad.is_empty(), "golden digests differ:\n{}", bad.join("\n"));
+}
