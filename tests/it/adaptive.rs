@@ -64,7 +64,7 @@ fn paper_adaptive_keeps_edges_and_never_exceeds_the_injected_power() {
     assert_eq!(steps, 25_000);
     // On the paper's collinear start the cancellation is exact at every step.
     assert_eq!(inexact, 0, "{inexact} steps with an inexact cancellation");
-    let r = run(&sc, RunOptions { record_every: 1000 }).unwrap();
+    let r = run(&sc, RunOptions::every(1000)).unwrap();
     assert!(r.summary.edges_kept);
     assert_eq!(r.summary.lyapunov_increase_steps, 0);
     assert!(r.summary.cost_F_final >= 0.0);
@@ -86,7 +86,7 @@ fn perturbed_start_regularized_reports_where_cancellation_fails() {
     assert_eq!(steps, 6000);
     eprintln!("adaptive-diamond: {inexact} of {steps} steps with an inexact cancellation");
     // The count is reported, not hidden: the run summary carries the same number.
-    let r = run(&perturbed("regularized"), RunOptions { record_every: 0 }).unwrap();
+    let r = run(&perturbed("regularized"), RunOptions::every(0)).unwrap();
     assert_eq!(r.summary.cancellation_failed_steps, inexact);
     assert!(r.summary.edges_kept);
 }
@@ -138,7 +138,7 @@ fn paper_mode_on_the_diamond_saturates_the_gains_and_loses_an_edge() {
     // The paper's exact w = c/α with α small gives huge gain rates: the projection holds the gains
     // at k_max and the aggressive law loses edge 1-2 at once, while the regularised default keeps
     // every edge of the same start.
-    let paper = run(&perturbed("paper"), RunOptions { record_every: 0 }).unwrap();
+    let paper = run(&perturbed("paper"), RunOptions::every(0)).unwrap();
     assert!(paper.summary.gain_projections > 100);
     assert!(!paper.summary.edges_kept);
     assert_eq!(paper.summary.first_edge_loss.as_ref().unwrap().edge, [1, 2]);
@@ -151,6 +151,6 @@ fn paper_mode_on_the_diamond_saturates_the_gains_and_loses_an_edge() {
             .count()
             >= 3
     );
-    let reg = run(&perturbed("regularized"), RunOptions { record_every: 0 }).unwrap();
+    let reg = run(&perturbed("regularized"), RunOptions::every(0)).unwrap();
     assert!(reg.summary.edges_kept);
 }

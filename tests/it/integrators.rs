@@ -8,13 +8,7 @@ fn final_pose(integrator: &str, dt: f64) -> Vec<f64> {
     sc.integrator = integrator.into();
     sc.dt_s = dt;
     sc.t_final_s = 5.0;
-    let r = run(
-        &sc,
-        RunOptions {
-            record_every: 1_000_000,
-        },
-    )
-    .unwrap();
+    let r = run(&sc, RunOptions::every(1_000_000)).unwrap();
     let p = &r.trajectory.pose;
     p[p.len() - 18..].to_vec()
 }

@@ -18,7 +18,7 @@ fn reference(n: usize) -> Vec<Vec<f64>> {
 
 fn max_deviation(n: usize) -> f64 {
     let sc = Scenario::builtin(&format!("matlab-n{n}")).unwrap();
-    let r = run(&sc, RunOptions { record_every: 1 }).unwrap();
+    let r = run(&sc, RunOptions::every(1)).unwrap();
     assert_eq!(r.summary.steps, 2999, "the authors' loop runs 2999 steps");
     assert!(r.summary.edges_kept);
     let tr = &r.trajectory;
@@ -61,11 +61,11 @@ fn each_matlab_quirk_matters() {
     let rows = reference(5);
     let last = rows.last().unwrap();
     let dev = |sc: &Scenario| {
-        let r = run(sc, RunOptions { record_every: 0 }).unwrap();
+        let r = run(sc, RunOptions::every(0)).unwrap();
         let p = &r.trajectory;
         assert!(p.is_empty());
         // Only the final state is compared: record_every = 0 keeps nothing, so run again.
-        let r = run(sc, RunOptions { record_every: 2999 }).unwrap();
+        let r = run(sc, RunOptions::every(2999)).unwrap();
         let fin = &r.trajectory.pose[r.trajectory.pose.len() - 15..];
         fin.iter()
             .zip(&last[1..])

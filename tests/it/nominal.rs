@@ -35,7 +35,7 @@ fn paper_nominal_keeps_every_edge_and_satisfies_theorem1_identity_every_step() {
     assert!(worst < 1e-12, "identity residual {worst:e}");
     assert!(injected > 0.0, "the leader does inject power");
     assert!(s.acting().iter().all(|&a| a));
-    let r = run(&sc, RunOptions { record_every: 100 }).unwrap();
+    let r = run(&sc, RunOptions::every(100)).unwrap();
     assert!(r.summary.edges_kept);
     assert_eq!(r.summary.lyapunov_increase_steps, 0);
     assert!(r.summary.first_edge_loss.is_none());
@@ -47,9 +47,7 @@ fn paper_nominal_keeps_every_edge_and_satisfies_theorem1_identity_every_step() {
 fn followers_turn_with_the_leader() {
     let r = run(
         &Scenario::builtin("paper-nominal").unwrap(),
-        RunOptions {
-            record_every: 25_000,
-        },
+        RunOptions::every(25_000),
     )
     .unwrap();
     let last = &r.trajectory.pose[r.trajectory.pose.len() - 18..];
@@ -116,7 +114,7 @@ fn losing_an_edge_is_reported_not_a_panic() {
     let mut sc = Scenario::builtin("paper-nominal").unwrap();
     sc.leaders[0].speed_mps = Some(100.0);
     sc.t_final_s = 20.0;
-    let r = run(&sc, RunOptions { record_every: 10 }).unwrap();
+    let r = run(&sc, RunOptions::every(10)).unwrap();
     assert!(!r.summary.edges_kept);
     let loss = r.summary.first_edge_loss.clone().unwrap();
     assert_eq!(loss.edge, [3, 4]);

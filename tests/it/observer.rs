@@ -7,7 +7,7 @@ use std::f64::consts::PI;
 fn run_with(name: &str, edit: impl FnOnce(&mut Scenario)) -> RunResult {
     let mut sc = Scenario::builtin(name).unwrap();
     edit(&mut sc);
-    run(&sc, RunOptions { record_every: 1 }).unwrap()
+    run(&sc, RunOptions::every(1)).unwrap()
 }
 
 /// (truth − estimate) on `axis` of robot `i` (0-based) at row `r`.
@@ -122,7 +122,7 @@ fn paper_recipe_lets_the_true_position_drift_linearly() {
         (f1 - 1.56298).abs() < 1e-3 && (f2 - 3.22459).abs() < 1e-3,
         "f1 {f1}, f2 {f2}"
     );
-    let res = run(&sc, RunOptions { record_every: 100 }).unwrap();
+    let res = run(&sc, RunOptions::every(100)).unwrap();
     let tr = &res.trajectory;
     let row = |t: f64| tr.t_s.iter().position(|&x| (x - t).abs() < 1e-6).unwrap();
     let want = -0.2 * (1.0 + f1 / f2);

@@ -85,13 +85,8 @@ fn simulate<'py>(
         })?;
     }
     let result = py.detach(|| -> Result<fov_sim::RunResult, String> {
-        let result = fov_sim::run(
-            &sc,
-            fov_sim::RunOptions {
-                record_every: log_every,
-            },
-        )
-        .map_err(|e| e.to_string())?;
+        let result =
+            fov_sim::run(&sc, fov_sim::RunOptions::every(log_every)).map_err(|e| e.to_string())?;
         if let Some(path) = &log {
             fov_sim::log::write_mcap(path, &sc, &result).map_err(|e| e.to_string())?;
         }

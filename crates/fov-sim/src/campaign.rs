@@ -961,7 +961,8 @@ impl<'a> Plan<'a> {
             run,
             message: format!("{} ({})", scenario_text(&e), scenario.description),
         })?;
-        let result = run_built(&scenario.name, &built, RunOptions { record_every });
+        let result = run_built(&built, &RunOptions::every(record_every), &mut [])
+            .expect("a run without outputs cannot fail");
         Ok((inputs, scenario, result, t0.elapsed().as_secs_f64()))
     }
 

@@ -168,12 +168,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             if let Some(p) = &log_path {
                 create_file(p)?;
             }
-            let result = fov_sim::run(
-                &sc,
-                RunOptions {
-                    record_every: log_every,
-                },
-            )?;
+            let result = fov_sim::run(&sc, RunOptions::every(log_every))?;
             if let (Some(p), Some(f)) = (&csv, csv_file) {
                 write_file(p, f, &result.trajectory.poses_csv())?;
             }

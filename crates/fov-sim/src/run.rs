@@ -1,21 +1,74 @@
-//! Running a scenario: the step loop, the recorded trajectory and the summary.
+//! Running a scenario: the step loop, the recorded rows and the summary computed on the fly.
+//!
+//! [`run_built`] steps a [`Built`] scenario to its horizon. Every `record_every`-th state (and
+//! the final one) becomes a *row*; each row is handed to the [`RowSink`]s as it is produced
+//! (MCAP and CSV writers stream it to disk) and kept in memory only when
+//! [`RunOptions::keep_rows`] asks for it, so a long run needs memory independent of its length.
+//! The summary statistics are folded in at every step. An [`Interrupt`] stops the loop within
+//! [`INTERRUPT_POLL_STEPS`] steps; the result then says so in [`Summary::stopped`].
 
+use crate::interrupt::Interrupt;
 use crate::scenario::{Built, Scenario, ScenarioError};
 use fov_core::swarm::Swarm;
 use serde::Serialize;
 use std::time::Instant;
 
+/// The run loop looks at its [`Interrupt`] every this many steps.
+pub const INTERRUPT_POLL_STEPS: u64 = 256;
+
 /// Options of a run.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct RunOptions {
-    /// Record every N-th step (1 = every step); 0 records nothing.
+    /// Record every N-th step (1 = every step) and the final state; 0 records nothing.
     pub record_every: u64,
+    /// Keep the recorded rows in [`RunResult::trajectory`] (memory grows with the run);
+    /// otherwise only the sinks see them.
+    pub keep_rows: bool,
+    /// Stop early when this is raised.
+    pub interrupt: Option<Interrupt>,
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
-        Self { record_every: 1 }
+        Self::every(1)
     }
+}
+
+impl RunOptions {
+    /// Records every `n`-th step in memory (0: nothing), not interruptible.
+    pub fn every(record_every: u64) -> Self {
+        Self {
+            record_every,
+            keep_rows: true,
+            interrupt: None,
+        }
+    }
+
+    /// Records nothing in memory: the summary, and whatever the sinks write.
+    pub fn streaming(record_every: u64) -> Self {
+        Self {
+            record_every,
+            keep_rows: false,
+            interrupt: None,
+        }
+    }
+
+    /// The same options, stopped by `interrupt`.
+    pub fn with_interrupt(mut self, interrupt: Interrupt) -> Self {
+        self.interrupt = Some(interrupt);
+        self
+    }
+}
+
+/// An error of a [`RowSink`] (an output that cannot be written); it stops the run.
+pub type SinkError = Box<dyn std::error::Error + Send + Sync>;
+
+/// A consumer of recorded rows, fed while the run goes.
+pub trait RowSink {
+    /// One recorded row: `row` holds exactly one row (index 0).
+    fn row(&mut self, row: &Trajectory) -> Result<(), SinkError>;
+    /// The run ended (normally, stopped or interrupted): `summary` is final.
+    fn finish(&mut self, summary: &Summary) -> Result<(), SinkError>;
 }
 
 /// Recorded time series, row-major, one row per recorded step from t = 0.
@@ -77,6 +130,41 @@ impl Trajectory {
         self.measured.truncate(r * n * 2);
         self.e_tilde.truncate(r * n * 2);
         self.gains.truncate(r * m);
+    }
+
+    /// An empty buffer for the rows of a swarm of `robots` and `edges`.
+    pub fn new(robots: usize, edges: usize) -> Self {
+        Self {
+            robots,
+            edges,
+            ..Self::default()
+        }
+    }
+
+    /// Appends the rows of `other` (same shape).
+    pub fn append(&mut self, other: &Self) {
+        self.t_s.extend_from_slice(&other.t_s);
+        self.pose.extend_from_slice(&other.pose);
+        self.estimate.extend_from_slice(&other.estimate);
+        self.measured.extend_from_slice(&other.measured);
+        self.e_tilde.extend_from_slice(&other.e_tilde);
+        self.gains.extend_from_slice(&other.gains);
+        self.cost.extend_from_slice(&other.cost);
+        self.active.extend_from_slice(&other.active);
+        self.lyapunov.extend_from_slice(&other.lyapunov);
+    }
+
+    /// Removes every row, keeping the capacity.
+    pub fn clear(&mut self) {
+        self.t_s.clear();
+        self.pose.clear();
+        self.estimate.clear();
+        self.measured.clear();
+        self.e_tilde.clear();
+        self.gains.clear();
+        self.cost.clear();
+        self.active.clear();
+        self.lyapunov.clear();
     }
 
     /// Number of recorded rows.
@@ -218,21 +306,58 @@ pub struct RunResult {
     pub trajectory: Trajectory,
 }
 
-/// Runs a scenario to its horizon.
+/// Runs a scenario to its horizon, keeping the recorded rows in memory.
 pub fn run(scenario: &Scenario, opts: RunOptions) -> Result<RunResult, ScenarioError> {
     let built = scenario.build()?;
-    Ok(run_built(&scenario.name, &built, opts))
+    // No sink: nothing can fail.
+    run_built(&built, &opts, &mut []).map_err(|e| ScenarioError::Parse {
+        origin: scenario.name.clone(),
+        message: format!("internal: a run without outputs failed: {e}"),
+    })
 }
 
-/// Runs an already validated scenario.
-pub fn run_built(name: &str, built: &Built, opts: RunOptions) -> RunResult {
+/// The recorded rows on their way: one row at a time to the sinks, and into memory if asked.
+struct Recorder<'s, 'a> {
+    every: u64,
+    row: Trajectory,
+    kept: Option<Trajectory>,
+    sinks: &'s mut [&'a mut dyn RowSink],
+}
+
+impl Recorder<'_, '_> {
+    fn records(&self, k: u64) -> bool {
+        self.every > 0 && k % self.every == 0
+    }
+
+    fn emit(&mut self) -> Result<(), SinkError> {
+        for sink in self.sinks.iter_mut() {
+            sink.row(&self.row)?;
+        }
+        if let Some(kept) = &mut self.kept {
+            kept.append(&self.row);
+        }
+        self.row.clear();
+        Ok(())
+    }
+}
+
+/// Runs an already validated scenario, feeding each recorded row to `sinks` as it is produced
+/// and calling their `finish` with the final summary. A sink's error stops the run and is
+/// returned (the other sinks are still finished, so that their files stay readable).
+pub fn run_built(
+    built: &Built,
+    opts: &RunOptions,
+    sinks: &mut [&mut dyn RowSink],
+) -> Result<RunResult, SinkError> {
     let mut swarm = Swarm::new(built.config.clone(), built.graph.clone(), &built.poses)
         .expect("a built scenario is valid");
-    let graph = built.graph.clone();
-    let mut traj = Trajectory {
-        robots: graph.robots(),
-        edges: graph.edge_count(),
-        ..Trajectory::default()
+    let graph = &built.graph;
+    let (n, m) = (graph.robots(), graph.edge_count());
+    let mut rec = Recorder {
+        every: opts.record_every,
+        row: Trajectory::new(n, m),
+        kept: opts.keep_rows.then(|| Trajectory::new(n, m)),
+        sinks,
     };
     let start = Instant::now();
     let mut first_loss: Option<EdgeLoss> = None;
@@ -257,11 +382,21 @@ pub fn run_built(name: &str, built: &Built, opts: RunOptions) -> RunResult {
     let mut resid_steps = 0u64;
     let mut lyap_initial = f64::NAN;
     let mut stopped = None;
+    let mut sink_error: Option<SinkError> = None;
     for k in 0..built.steps {
-        let record = opts.record_every > 0 && k % opts.record_every == 0;
+        if k % INTERRUPT_POLL_STEPS == 0
+            && let Some(sig) = opts.interrupt.as_ref().and_then(Interrupt::requested)
+        {
+            stopped = Some(Stopped {
+                t_s: swarm.t_s(),
+                reason: format!("interrupted ({})", signal_name(sig)),
+            });
+            break;
+        }
+        let record = rec.records(k);
         let t_start = swarm.t_s();
         if record {
-            traj.push_state(&swarm);
+            rec.row.push_state(&swarm);
         }
         match swarm.step() {
             Ok(outcome) => {
@@ -300,7 +435,7 @@ pub fn run_built(name: &str, built: &Built, opts: RunOptions) -> RunResult {
             Err(err) => {
                 if record {
                     // The state did not move: drop the half row, the final row records it.
-                    traj.pop_state();
+                    rec.row.pop_state();
                 }
                 stopped = Some(Stopped {
                     t_s: t_start,
@@ -310,7 +445,15 @@ pub fn run_built(name: &str, built: &Built, opts: RunOptions) -> RunResult {
             }
         }
         if record {
-            traj.push_monitor(&swarm);
+            rec.row.push_monitor(&swarm);
+            if let Err(e) = rec.emit() {
+                stopped = Some(Stopped {
+                    t_s: swarm.t_s(),
+                    reason: format!("an output failed: {e}"),
+                });
+                sink_error = Some(e);
+                break;
+            }
         }
     }
     // Final state: always recorded, and the final V from a fresh evaluation.
@@ -329,9 +472,12 @@ pub fn run_built(name: &str, built: &Built, opts: RunOptions) -> RunResult {
     min_side = min_side.min(final_monitor.min_side_distance_m);
     max_et = max_et.max(final_monitor.max_e_tilde_m);
     max_ee = max_ee.max(final_monitor.max_estimate_error_m);
-    if opts.record_every > 0 {
-        traj.push_state(&swarm);
-        traj.push_monitor(&swarm);
+    if opts.record_every > 0 && sink_error.is_none() {
+        rec.row.push_state(&swarm);
+        rec.row.push_monitor(&swarm);
+        if let Err(e) = rec.emit() {
+            sink_error = Some(e);
+        }
     }
     if lyap_initial.is_nan() {
         lyap_initial = final_monitor.v;
@@ -344,9 +490,9 @@ pub fn run_built(name: &str, built: &Built, opts: RunOptions) -> RunResult {
         .map(|(e, ed)| (ed.tail + 1, ed.head + 1, swarm.gain(e)))
         .collect();
     let summary = Summary {
-        scenario: name.to_string(),
-        robots: graph.robots(),
-        edges: graph.edge_count(),
+        scenario: built.name.clone(),
+        robots: n,
+        edges: m,
         steps: swarm.steps(),
         dt_s: built.config.dt_s,
         t_final_s: swarm.t_s(),
@@ -374,8 +520,28 @@ pub fn run_built(name: &str, built: &Built, opts: RunOptions) -> RunResult {
         stopped,
         wall_s,
     };
-    RunResult {
+    // Every sink is finished, even after another one failed, so that its file stays readable.
+    for sink in rec.sinks.iter_mut() {
+        if let Err(e) = sink.finish(&summary)
+            && sink_error.is_none()
+        {
+            sink_error = Some(e);
+        }
+    }
+    if let Some(e) = sink_error {
+        return Err(e);
+    }
+    Ok(RunResult {
         summary,
-        trajectory: traj,
+        trajectory: rec.kept.unwrap_or_else(|| Trajectory::new(n, m)),
+    })
+}
+
+/// `SIGINT`, `SIGTERM` or `signal N`.
+pub fn signal_name(sig: i32) -> String {
+    match sig {
+        crate::interrupt::SIGINT => "SIGINT".into(),
+        crate::interrupt::SIGTERM => "SIGTERM".into(),
+        s => format!("signal {s}"),
     }
 }

@@ -398,6 +398,8 @@ pub const BUILTINS: &[(&str, &str)] = &[
 /// What a scenario turns into: the swarm configuration, its graph and the initial poses.
 #[derive(Debug, Clone)]
 pub struct Built {
+    /// The scenario's name.
+    pub name: String,
     /// Closed-loop configuration.
     pub config: SwarmConfig,
     /// Desired graph.
@@ -694,6 +696,7 @@ impl Scenario {
         // The core validates the rest (gains, bounds, windows) with field names.
         fov_core::swarm::Swarm::new(config.clone(), graph.clone(), &poses)?;
         Ok(Built {
+            name: self.name.clone(),
             config,
             graph,
             poses,

@@ -23,7 +23,7 @@ fn temp_dir(name: &str) -> PathBuf {
 fn short_paper() -> Result<(Scenario, RunResult), ScenarioError> {
     let mut s = Scenario::builtin("paper")?;
     s.t_final_s = 2.0;
-    let result = run(&s, RunOptions { record_every: 10 })?;
+    let result = run(&s, RunOptions::every(10))?;
     Ok((s, result))
 }
 
@@ -212,7 +212,7 @@ fn noise_fault_seeds_are_recorded() {
             end_s: None,
         });
     }
-    let result = run(&scenario, RunOptions { record_every: 50 }).expect("runs");
+    let result = run(&scenario, RunOptions::every(50)).expect("runs");
     let dir = temp_dir("seed");
     let path = dir.join("seed.mcap");
     write_mcap(&path, &scenario, &result).expect("log written");
@@ -261,7 +261,7 @@ fn a_trajectory_of_another_scenario_is_refused() {
 #[test]
 fn unrecorded_run_still_writes_metadata_and_summary() {
     let (scenario, _) = short_paper().expect("paper runs");
-    let result = run(&scenario, RunOptions { record_every: 0 }).expect("runs");
+    let result = run(&scenario, RunOptions::every(0)).expect("runs");
     assert!(result.trajectory.is_empty());
     let dir = temp_dir("empty");
     let path = dir.join("empty.mcap");
