@@ -326,7 +326,7 @@ struct Recorder<'s, 'a> {
 
 impl Recorder<'_, '_> {
     fn records(&self, k: u64) -> bool {
-        self.every > 0 && k % self.every == 0
+        self.every > 0 && k.is_multiple_of(self.every)
     }
 
     fn emit(&mut self) -> Result<(), SinkError> {
@@ -384,7 +384,7 @@ pub fn run_built(
     let mut stopped = None;
     let mut sink_error: Option<SinkError> = None;
     for k in 0..built.steps {
-        if k % INTERRUPT_POLL_STEPS == 0
+        if k.is_multiple_of(INTERRUPT_POLL_STEPS)
             && let Some(sig) = opts.interrupt.as_ref().and_then(Interrupt::requested)
         {
             stopped = Some(Stopped {
