@@ -41,7 +41,7 @@ static GLOBAL: Counting = Counting;
 
 fn allocations_in_steps(name: &str, integrator: &str, steps: usize) -> usize {
     let mut sc = Scenario::builtin(name).unwrap();
-    sc.integrator = integrator.into();
+    sc.integrator = serde_json::from_value(serde_json::json!(integrator)).unwrap();
     let b = sc.build().unwrap();
     let mut s = Swarm::new(b.config, b.graph, &b.poses).unwrap();
     s.step().unwrap();

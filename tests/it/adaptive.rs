@@ -13,7 +13,7 @@ fn swarm(sc: &Scenario) -> (Swarm, u64) {
 /// chain every robot has a single out-neighbour, whose optimum is k = 1 with F' = 0.)
 fn perturbed(mode: &str) -> Scenario {
     let mut sc = Scenario::builtin("adaptive-diamond").unwrap();
-    sc.adaptive.as_mut().unwrap().mode = mode.into();
+    sc.adaptive.as_mut().unwrap().mode = serde_json::from_value(serde_json::json!(mode)).unwrap();
     sc
 }
 

@@ -5,7 +5,7 @@ use fov_sim::scenario::Scenario;
 
 fn final_pose(integrator: &str, dt: f64) -> Vec<f64> {
     let mut sc = Scenario::builtin("paper-nominal").unwrap();
-    sc.integrator = integrator.into();
+    sc.integrator = serde_json::from_value(serde_json::json!(integrator)).unwrap();
     sc.dt_s = dt;
     sc.t_final_s = 5.0;
     let r = run(&sc, RunOptions::every(1_000_000)).unwrap();

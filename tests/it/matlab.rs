@@ -79,7 +79,7 @@ fn each_matlab_quirk_matters() {
     s.compat.lagged_mask_and_spring = false;
     assert!(dev(&s) > 1e-4, "one-step lag");
     let mut s = base.clone();
-    s.compat.leader_feedforward = "in-edge-descent".into();
+    s.compat.leader_feedforward = fov_sim::scenario::FeedforwardKind::InEdgeDescent;
     assert!(dev(&s) > 0.1, "cumulative feed-forward");
     let mut s = base;
     s.compat.spring_rest_length_m = None;

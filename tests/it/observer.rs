@@ -30,7 +30,9 @@ impl At for fov_sim::run::Trajectory {
 fn paper_residual_of_robot_3_settles_to_offset_plus_attenuated_oscillation() {
     // RK4, so that the discrete filter does not bias the amplitude (Euler at dt = 0.01 s gives
     // 0.2295 instead of 0.2275).
-    let res = run_with("paper", |sc| sc.integrator = "rk4".into());
+    let res = run_with("paper", |sc| {
+        sc.integrator = fov_sim::scenario::IntegratorKind::Rk4
+    });
     let tr = &res.trajectory;
     let n = tr.robots;
     // With F2 = 2·I: ẽ_3 → 0.2/f (the ramp's rate through F2) + the actuator sine filtered by
@@ -68,7 +70,7 @@ fn paper_estimates_are_dead_reckoning_within_the_sine_integral() {
     // F1 = −F2 makes W = (F1 + F2)ẽ ≡ 0: dp̄/dt = ū, so p − p̄ = ∫ δ^u = (1.5/2π)(1 − cos 2πt) on
     // each axis of every follower, and 0 for the leader. RK4 integrates the fault to ~1e-9.
     let res = run_with("paper", |sc| {
-        sc.integrator = "rk4".into();
+        sc.integrator = fov_sim::scenario::IntegratorKind::Rk4;
         sc.t_final_s = 30.0;
     });
     let tr = &res.trajectory;

@@ -1,8 +1,6 @@
 //! Observer gain design (paper §V, Lemma 1) for scenarios, the `fov design-observer` command and
 //! the Python layer, plus the graph report shared by the command and Python.
 
-use crate::scenario::ObserverSection;
-use fov_core::ConfigError;
 use fov_core::hinf::{self, Certificate, HinfSpec, SdpOptions};
 use nalgebra::{DMatrix, Matrix2};
 
@@ -138,26 +136,6 @@ pub fn command(a: &str, gamma: f64, r: f64, json: bool) -> anyhow::Result<()> {
         c.residual_gain_eq, c.residual_riccati, c.p_min_eig
     );
     Ok(())
-}
-
-/// Gains (F1, F2) of an `[observer]` section with `gains = "hinf"`.
-pub fn scenario_gains(o: &ObserverSection) -> Result<(Matrix2<f64>, Matrix2<f64>), ConfigError> {
-    let a = o.design_a.unwrap_or(1.0);
-    let gamma = o.design_gamma.unwrap_or(2.0);
-    let r = o.design_r.unwrap_or(0.1);
-    let d = design(&DesignRequest {
-        a: Matrix2::identity() * a,
-        gamma,
-        r,
-    })
-    .map_err(|e| {
-        ConfigError::new(
-            "design_a",
-            "a design model for which the H∞ synthesis succeeds",
-            format!("a = {a}, γ = {gamma}, r = {r}: {e}"),
-        )
-    })?;
-    Ok((d.f1, d.f2))
 }
 
 fn matrix_rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {

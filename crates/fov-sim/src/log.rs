@@ -311,7 +311,7 @@ pub fn seed_text(scenario: &Scenario) -> String {
     let seeds: Vec<u64> = scenario
         .faults
         .iter()
-        .filter(|f| f.signal == "noise")
+        .filter(|f| f.signal == crate::scenario::SignalKind::Noise)
         // The default seed of a noise fault is 0 (Scenario::build).
         .map(|f| f.seed.unwrap_or(0))
         .collect();

@@ -196,10 +196,10 @@ fn noise_fault_seeds_are_recorded() {
     let (mut scenario, _) = short_paper().expect("paper runs");
     for seed in [7u64, 9] {
         scenario.faults.push(FaultSection {
-            target: "sensor".into(),
+            target: fov_sim::scenario::TargetKind::Sensor,
             robots: vec![1],
-            axes: "both".into(),
-            signal: "noise".into(),
+            axes: fov_sim::scenario::AxesKind::Both,
+            signal: fov_sim::scenario::SignalKind::Noise,
             slope_per_s: None,
             amplitude: None,
             frequency_hz: None,

@@ -1,0 +1,273 @@
+//! [`Scenario::build`]: the validated scenario turned, once, into what a run needs.
+
+use super::{
+    AdaptiveMode, AxesKind, FeedforwardKind, GainsKind, IntegratorKind, MotionKind,
+    ObserverSection, Scenario, ScenarioError, SignalKind, TargetKind,
+};
+use crate::design::{Design, DesignRequest};
+use fov_core::adaptive::{AdaptiveConfig, WMode};
+use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
+use fov_core::swarm::{
+    Integrator, Leader, LeaderFeedforward, LeaderMotion, MatlabCompat, ObserverConfig, Swarm,
+    SwarmConfig, Turn,
+};
+use fov_core::{DiGraph, Fov, PotentialParams};
+use nalgebra::{Matrix2, Vector3};
+
+/// The observer gains of a built scenario, with the H∞ design they came from.
+#[derive(Debug, Clone)]
+pub struct ObserverGains {
+    /// F1.
+    pub f1: Matrix2<f64>,
+    /// F2.
+    pub f2: Matrix2<f64>,
+    /// The H∞ design and its certificate (`gains = "hinf"`); `None` for fixed gains.
+    pub design: Option<Design>,
+}
+
+/// A scenario built once: the validated file, the core's configuration, the graph, the initial
+/// poses, the step count and the resolved observer gains. The run, the MCAP writer and the
+/// campaign plan all take it by reference.
+#[derive(Debug, Clone)]
+pub struct Built {
+    /// The scenario's name.
+    pub name: String,
+    /// The validated scenario it was built from.
+    pub scenario: Scenario,
+    /// Closed-loop configuration.
+    pub config: SwarmConfig,
+    /// Desired graph.
+    pub graph: DiGraph,
+    /// Initial poses.
+    pub poses: Vec<Vector3<f64>>,
+    /// Number of steps to take.
+    pub steps: u64,
+    /// The observer gains (observer on).
+    pub observer: Option<ObserverGains>,
+    /// Things the user should know before the run starts (e.g. an edge that starts outside
+    /// its FOV and is lost at t = 0).
+    pub warnings: Vec<String>,
+}
+
+impl Scenario {
+    /// Validates and converts to the core's configuration; solves the H∞ design of the observer
+    /// gains (`gains = "hinf"`) once.
+    pub fn build(&self) -> Result<Built, ScenarioError> {
+        let invalid = |error| ScenarioError::Invalid {
+            origin: self.name.clone(),
+            error,
+        };
+        self.validate().map_err(invalid)?;
+        let n = self.robots.len();
+        let poses: Vec<Vector3<f64>> = self
+            .robots
+            .iter()
+            .map(|r| {
+                let th = match (r.heading_rad, r.heading_deg) {
+                    (Some(t), _) => t,
+                    (None, Some(d)) => d * std::f64::consts::PI / 180.0,
+                    (None, None) => 0.0,
+                };
+                Vector3::new(r.position_m[0], r.position_m[1], th)
+            })
+            .collect();
+        let pairs: Vec<(usize, usize)> = self.edges.iter().map(|[a, b]| (a - 1, b - 1)).collect();
+        let graph = DiGraph::new(n, &pairs).map_err(invalid)?;
+        let fov = Fov::new(self.fov.range_m, self.fov.half_aperture_deg.to_radians())
+            .map_err(|e| invalid(e.within("fov")))?;
+        let potentials = PotentialParams {
+            fov,
+            lookahead_m: self.potentials.lookahead_m,
+            sigma_sq_m2: self.potentials.sigma_sq_m2,
+            matlab_far_side_half: self.compat.matlab_far_side_half,
+        };
+        let leaders = self
+            .leaders
+            .iter()
+            .map(|l| Leader {
+                robot: l.robot - 1,
+                motion: match l.motion {
+                    MotionKind::Velocity => {
+                        let v = l.velocity.unwrap_or_default();
+                        LeaderMotion::Velocity {
+                            vx_mps: v[0],
+                            vy_mps: v[1],
+                            yaw_rate_rps: v[2],
+                        }
+                    }
+                    MotionKind::Unicycle => LeaderMotion::Unicycle {
+                        speed_mps: l.speed_mps.unwrap_or_default(),
+                        turns: l
+                            .turns
+                            .iter()
+                            .map(|t| Turn {
+                                start_s: t.start_s,
+                                end_s: t.end_s,
+                                yaw_rate_rps: t.yaw_rate_rps,
+                            })
+                            .collect(),
+                    },
+                },
+            })
+            .collect();
+        let mut faults = Vec::new();
+        for fs in &self.faults {
+            let signal = fault_signal(fs, self.dt_s);
+            let target = match fs.target {
+                TargetKind::Sensor => FaultTarget::Sensor,
+                TargetKind::Actuator => FaultTarget::Actuator,
+            };
+            let axes = match fs.axes {
+                AxesKind::X => Axes::X,
+                AxesKind::Y => Axes::Y,
+                AxesKind::Both => Axes::Both,
+            };
+            for &r in &fs.robots {
+                faults.push(Fault {
+                    target,
+                    robot: r - 1,
+                    axes,
+                    signal,
+                    start_s: fs.start_s,
+                    end_s: fs.end_s.unwrap_or(f64::INFINITY),
+                });
+            }
+        }
+        let observer = match &self.observer {
+            None => None,
+            Some(o) => Some(observer_gains(o).map_err(|message| ScenarioError::Design {
+                origin: self.name.clone(),
+                message,
+            })?),
+        };
+        let adaptive = self.adaptive.as_ref().map(|a| AdaptiveConfig {
+            mode: match a.mode {
+                AdaptiveMode::Regularized => WMode::Regularized,
+                AdaptiveMode::Paper => WMode::Paper,
+                AdaptiveMode::Off => WMode::Off,
+            },
+            k_min: a.k_min,
+            k_max: a.k_max,
+            k_initial: a.k_initial,
+            eps_alpha: a.eps_alpha,
+            w_max: a.w_max,
+            ..AdaptiveConfig::default()
+        });
+        let config = SwarmConfig {
+            potentials,
+            k_p: self.control.k_p,
+            k_theta: self.control.k_theta,
+            dt_s: self.dt_s,
+            integrator: match self.integrator {
+                IntegratorKind::Euler => Integrator::Euler,
+                IntegratorKind::Rk4 => Integrator::Rk4,
+            },
+            edge_margin_m: self.control.edge_margin_m,
+            leaders,
+            compat: MatlabCompat {
+                lagged_mask_and_spring: self.compat.lagged_mask_and_spring,
+                spring_rest_length_m: self.compat.spring_rest_length_m,
+                leader_feedforward: match self.compat.leader_feedforward {
+                    FeedforwardKind::Off => LeaderFeedforward::Off,
+                    FeedforwardKind::InEdgeDescent => LeaderFeedforward::InEdgeDescent,
+                    FeedforwardKind::MatlabCumulative => LeaderFeedforward::MatlabCumulative,
+                },
+            },
+            faults,
+            observer: observer.as_ref().map(|g| ObserverConfig {
+                f1: g.f1,
+                f2: g.f2,
+                drive_with_w: self.observer.as_ref().is_some_and(|o| o.drive_with_w),
+            }),
+            adaptive,
+        };
+        // The core checks everything again; `validate` has named the fields already, so an
+        // error here is one the file-level checks do not cover.
+        let swarm = Swarm::new(config.clone(), graph.clone(), &poses).map_err(invalid)?;
+        let warnings = graph
+            .edges()
+            .iter()
+            .zip(swarm.inside())
+            .filter(|(_, inside)| !**inside)
+            .map(|(e, _)| {
+                format!(
+                    "edge {}-{}: robot {} starts outside robot {}'s field of view, so the edge counts as lost at t = 0 s",
+                    e.tail + 1,
+                    e.head + 1,
+                    e.head + 1,
+                    e.tail + 1
+                )
+            })
+            .collect();
+        Ok(Built {
+            name: self.name.clone(),
+            scenario: self.clone(),
+            config,
+            graph,
+            poses,
+            steps: self.step_count(),
+            observer,
+            warnings,
+        })
+    }
+}
+
+fn fault_signal(fs: &super::FaultSection, dt_s: f64) -> Signal {
+    // `validate` checked that the signal's fields are present.
+    let v = |x: Option<f64>| x.unwrap_or_default();
+    match fs.signal {
+        SignalKind::Ramp => Signal::Ramp {
+            slope_per_s: v(fs.slope_per_s),
+        },
+        SignalKind::Sine => Signal::Sine {
+            amplitude: v(fs.amplitude),
+            frequency_hz: v(fs.frequency_hz),
+            phase_rad: v(fs.phase_rad),
+        },
+        SignalKind::Step => Signal::Step { value: v(fs.value) },
+        SignalKind::Constant => Signal::Constant { value: v(fs.value) },
+        SignalKind::Noise => Signal::Noise {
+            std_dev: v(fs.std_dev),
+            seed: fs.seed.unwrap_or(0),
+            period_s: fs.period_s.unwrap_or(dt_s),
+        },
+    }
+}
+
+fn matrix(rows: [[f64; 2]; 2]) -> Matrix2<f64> {
+    Matrix2::new(rows[0][0], rows[0][1], rows[1][0], rows[1][1])
+}
+
+/// The design model's defaults: A = 1·I, γ = 2, R̄ = 0.1·I.
+pub const DEFAULT_DESIGN: (f64, f64, f64) = (1.0, 2.0, 0.1);
+
+fn observer_gains(o: &ObserverSection) -> Result<ObserverGains, String> {
+    match o.gains {
+        GainsKind::Fixed => {
+            let iso = Matrix2::identity() * o.f.unwrap_or(2.0);
+            Ok(ObserverGains {
+                f1: o.f1.map(matrix).unwrap_or(-iso),
+                f2: o.f2.map(matrix).unwrap_or(iso),
+                design: None,
+            })
+        }
+        GainsKind::Hinf => {
+            let a = o.design_a.unwrap_or(DEFAULT_DESIGN.0);
+            let gamma = o.design_gamma.unwrap_or(DEFAULT_DESIGN.1);
+            let r = o.design_r.unwrap_or(DEFAULT_DESIGN.2);
+            let d = crate::design::design(&DesignRequest {
+                a: Matrix2::identity() * a,
+                gamma,
+                r,
+            })
+            .map_err(|e| {
+                format!("observer.design_a = {a}, design_gamma = {gamma}, design_r = {r}: {e}")
+            })?;
+            Ok(ObserverGains {
+                f1: d.f1,
+                f2: d.f2,
+                design: Some(d),
+            })
+        }
+    }
+}

@@ -1,0 +1,263 @@
+//! Scenario files (TOML) and the built-in scenarios.
+//!
+//! A scenario fixes everything a run needs: robots and their initial poses, the desired graph,
+//! the FOV and potential parameters, the gains, the leaders' exogenous inputs, faults, the
+//! observer, the adaptive law, the MATLAB compatibility switches, the step and the horizon.
+//! `fov show NAME` prints any built-in as a file to start from.
+//!
+//! A scenario goes through three stages, each done once:
+//!
+//! 1. **parse** ([`Scenario::from_toml_str`]): serde types, one enum per enumerated field; a
+//!    type error names the field path and the line;
+//! 2. **validate** ([`Scenario::validate`]): every value against its range, every error naming
+//!    the full field path (`control.k_p`, `faults[1].amplitude`), including the step count
+//!    (at least 1 and at most `max_steps`);
+//! 3. **build** ([`Scenario::build`]): the core's configuration, the graph, the initial poses and,
+//!    for `observer.gains = "hinf"`, the H∞ design with its certificate. The resulting [`Built`]
+//!    is what the run, the MCAP writer and the campaign plan take by reference.
+
+mod build;
+mod builtins;
+mod sections;
+mod validate;
+
+pub use build::{Built, ObserverGains};
+pub use builtins::{BUILTINS, builtin_list, builtin_text};
+pub use sections::*;
+pub use validate::DEFAULT_MAX_STEPS;
+
+use fov_core::ConfigError;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// A scenario as written in a TOML file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name (also the default MCAP file stem): non-empty, no leading `.`, no path
+    /// separator.
+    pub name: String,
+    /// One line for `fov scenarios`.
+    #[serde(default)]
+    pub description: String,
+    /// Integration step (s).
+    #[serde(default = "default_dt")]
+    pub dt_s: f64,
+    /// Simulated horizon (s); the run takes round(t_final_s / dt_s) steps.
+    pub t_final_s: f64,
+    /// Exact number of steps, overriding t_final_s (the MATLAB runs take 2999).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps: Option<u64>,
+    /// Largest step count a run of this scenario may take; a longer run is refused before it
+    /// starts.
+    #[serde(
+        default = "default_max_steps",
+        skip_serializing_if = "is_default_max_steps"
+    )]
+    pub max_steps: u64,
+    /// `euler` or `rk4`.
+    #[serde(default)]
+    pub integrator: IntegratorKind,
+    /// FOV triangle.
+    #[serde(default)]
+    pub fov: FovSection,
+    /// V̄ parameters.
+    #[serde(default)]
+    pub potentials: PotentialsSection,
+    /// Control gains.
+    #[serde(default)]
+    pub control: ControlSection,
+    /// Robots, numbered 1..n in file order.
+    pub robots: Vec<RobotSection>,
+    /// Desired edges `[i, j]` (robot i sees robot j), 1-based.
+    pub edges: Vec<[usize; 2]>,
+    /// Leaders.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub leaders: Vec<LeaderSection>,
+    /// Faults and attacks.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<FaultSection>,
+    /// Resilient observer (present = on).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub observer: Option<ObserverSection>,
+    /// Adaptive gains (present = on).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adaptive: Option<AdaptiveSection>,
+    /// MATLAB compatibility switches.
+    #[serde(default)]
+    pub compat: CompatSection,
+}
+
+fn default_dt() -> f64 {
+    0.01
+}
+fn default_max_steps() -> u64 {
+    DEFAULT_MAX_STEPS
+}
+fn is_default_max_steps(v: &u64) -> bool {
+    *v == DEFAULT_MAX_STEPS
+}
+
+/// Scenario-level errors: a field that failed validation, or a file that could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// Cannot read the file.
+    #[error("{path}: cannot read the scenario file: {cause}")]
+    Io {
+        /// Path.
+        path: String,
+        /// Cause (printed in the message, so not chained as a source).
+        cause: std::io::Error,
+    },
+    /// The file is not UTF-8 text.
+    #[error("{path}: expected a UTF-8 TOML text, found bytes that are not UTF-8 (at byte {at})")]
+    NotText {
+        /// Path.
+        path: String,
+        /// Offset of the first invalid byte.
+        at: usize,
+    },
+    /// TOML syntax or type error.
+    #[error("{origin}: {message}")]
+    Parse {
+        /// File or scenario name.
+        origin: String,
+        /// The parser's message (field path, line, column).
+        message: String,
+    },
+    /// A field with an invalid value.
+    #[error("{origin}: {error}")]
+    Invalid {
+        /// File or scenario name.
+        origin: String,
+        /// Which field and why.
+        error: ConfigError,
+    },
+    /// Unknown built-in name.
+    #[error("unknown scenario `{0}`: expected a built-in name ({names}) or a path to a .toml file", names = BUILTINS.iter().map(|b| b.0).collect::<Vec<_>>().join(", "))]
+    Unknown(String),
+    /// The H∞ design of the observer gains failed.
+    #[error("{origin}: field `observer`: the H∞ design of the observer gains failed: {message}")]
+    Design {
+        /// File or scenario name.
+        origin: String,
+        /// The reason, naming the `observer.design_*` field where one is at fault.
+        message: String,
+    },
+}
+
+impl ScenarioError {
+    /// The field path at fault, when the error is about one field.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            Self::Invalid { error, .. } => Some(&error.field),
+            _ => None,
+        }
+    }
+}
+
+/// Files larger than this are refused before they are parsed.
+pub const MAX_SCENARIO_BYTES: u64 = 64 << 20;
+
+impl Scenario {
+    /// Parses and validates TOML text; `origin` names the file or built-in in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        let s = Self::parse_toml(text, origin)?;
+        s.validate().map_err(|error| ScenarioError::Invalid {
+            origin: origin.to_string(),
+            error,
+        })?;
+        Ok(s)
+    }
+
+    /// Parses TOML text without validating the values.
+    pub fn parse_toml(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        let parse_err = |message: String| ScenarioError::Parse {
+            origin: origin.to_string(),
+            message: message.trim_end().replace('\n', "\n  "),
+        };
+        let de = toml::Deserializer::parse(text).map_err(|e| parse_err(e.to_string()))?;
+        serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner().to_string();
+            if path.is_empty() || path == "." {
+                parse_err(inner)
+            } else {
+                parse_err(format!("field `{path}`: {inner}"))
+            }
+        })
+    }
+
+    /// Parses and validates the same fields given as JSON (the Python layer's form).
+    pub fn from_json_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        let de = &mut serde_json::Deserializer::from_str(text);
+        let s: Self = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            ScenarioError::Parse {
+                origin: origin.to_string(),
+                message: format!("field `{path}`: {}", e.into_inner()),
+            }
+        })?;
+        s.validate().map_err(|error| ScenarioError::Invalid {
+            origin: origin.to_string(),
+            error,
+        })?;
+        Ok(s)
+    }
+
+    /// A built-in scenario by name.
+    pub fn builtin(name: &str) -> Result<Self, ScenarioError> {
+        let text = builtin_text(name).ok_or_else(|| ScenarioError::Unknown(name.to_string()))?;
+        Self::from_toml_str(text, name)
+    }
+
+    /// Reads, parses and validates a scenario file.
+    pub fn from_path(path: &Path) -> Result<Self, ScenarioError> {
+        let shown = path.display().to_string();
+        let io = |cause| ScenarioError::Io {
+            path: shown.clone(),
+            cause,
+        };
+        let len = std::fs::metadata(path).map_err(io)?.len();
+        if len > MAX_SCENARIO_BYTES {
+            return Err(ScenarioError::Parse {
+                origin: shown,
+                message: format!(
+                    "expected a scenario file of at most {MAX_SCENARIO_BYTES} bytes, found {len} bytes"
+                ),
+            });
+        }
+        let bytes = std::fs::read(path).map_err(io)?;
+        let text = String::from_utf8(bytes).map_err(|e| ScenarioError::NotText {
+            path: shown.clone(),
+            at: e.utf8_error().valid_up_to(),
+        })?;
+        Self::from_toml_str(&text, &shown)
+    }
+
+    /// A built-in name, or else a path to a TOML file.
+    pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
+        if let Some(text) = builtin_text(name_or_path) {
+            return Self::from_toml_str(text, name_or_path);
+        }
+        let path = Path::new(name_or_path);
+        if path.extension().is_some_and(|e| e == "toml") || path.exists() {
+            return Self::from_path(path);
+        }
+        Err(ScenarioError::Unknown(name_or_path.to_string()))
+    }
+
+    /// The scenario as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scenario always serialises")
+    }
+
+    /// The number of steps a run takes: `steps`, or round(t_final_s / dt_s). Call after
+    /// [`Scenario::validate`], which checks that it is between 1 and `max_steps`.
+    pub fn step_count(&self) -> u64 {
+        match self.steps {
+            Some(s) => s,
+            None => (self.t_final_s / self.dt_s).round() as u64,
+        }
+    }
+}

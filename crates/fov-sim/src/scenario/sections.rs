@@ -1,0 +1,360 @@
+//! The sections of a scenario file, as serde types: one struct per TOML table, one enum per
+//! enumerated field (an unknown value is refused by the parser, which lists the choices).
+
+use fov_core::adaptive::AdaptiveConfig;
+use serde::{Deserialize, Serialize};
+
+/// `integrator`: the ODE scheme of a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IntegratorKind {
+    /// Explicit Euler (the paper's and the MATLAB code's scheme).
+    #[default]
+    Euler,
+    /// Classical 4th-order Runge–Kutta.
+    Rk4,
+}
+
+/// `leaders[k].motion`: how a leader's exogenous input is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MotionKind {
+    /// A constant world-frame velocity `[ẋ, ẏ, θ̇]` (`velocity`).
+    Velocity,
+    /// A unicycle at `speed_mps` with yaw-rate windows (`turns`).
+    Unicycle,
+}
+
+/// `faults[k].target`: where the fault enters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TargetKind {
+    /// Absolute position sensor: p̂ = p + δ.
+    Sensor,
+    /// Actuator: ṗ = u + δ.
+    Actuator,
+}
+
+/// `faults[k].axes`: which position axes the fault acts on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AxesKind {
+    /// x only.
+    X,
+    /// y only.
+    Y,
+    /// x and y (the default).
+    #[default]
+    Both,
+}
+
+/// `faults[k].signal`: the fault's time signal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SignalKind {
+    /// slope_per_s · (t − start_s).
+    Ramp,
+    /// amplitude · sin(2π·frequency_hz·t + phase_rad).
+    Sine,
+    /// value from start_s on.
+    Step,
+    /// value over the whole window.
+    Constant,
+    /// Gaussian, std_dev, held for period_s, from seed.
+    Noise,
+}
+
+impl SignalKind {
+    /// The name used in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Ramp => "ramp",
+            Self::Sine => "sine",
+            Self::Step => "step",
+            Self::Constant => "constant",
+            Self::Noise => "noise",
+        }
+    }
+}
+
+/// `observer.gains`: where the observer gains come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GainsKind {
+    /// Given: `f` (F2 = f·I, F1 = −F2) or `f1`/`f2`.
+    #[default]
+    Fixed,
+    /// Synthesised by the H∞ design (paper §V, Lemma 1) from `design_a`, `design_gamma`,
+    /// `design_r`, once when the scenario is built.
+    Hinf,
+}
+
+/// `adaptive.mode`: the cancellation term w of the adaptive law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AdaptiveMode {
+    /// Tikhonov-regularised w (this project's default).
+    #[default]
+    Regularized,
+    /// The paper's exact w = c/α (singular where α = 0).
+    Paper,
+    /// No cancellation term.
+    Off,
+}
+
+/// `compat.leader_feedforward`: the leaders' feed-forward into their followers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FeedforwardKind {
+    /// None (the paper).
+    #[default]
+    Off,
+    /// Along the in-edge descent direction.
+    InEdgeDescent,
+    /// The MATLAB code's cumulative feed-forward.
+    MatlabCumulative,
+}
+
+/// `[fov]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FovSection {
+    /// Lateral side length R (m).
+    pub range_m: f64,
+    /// Half-aperture α (degrees).
+    pub half_aperture_deg: f64,
+}
+impl Default for FovSection {
+    fn default() -> Self {
+        Self {
+            range_m: 10.0,
+            half_aperture_deg: 45.0,
+        }
+    }
+}
+
+/// `[potentials]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PotentialsSection {
+    /// L_d (m).
+    pub lookahead_m: f64,
+    /// σ² (m²).
+    pub sigma_sq_m2: f64,
+}
+impl Default for PotentialsSection {
+    fn default() -> Self {
+        Self {
+            lookahead_m: 5.0,
+            sigma_sq_m2: 5.0,
+        }
+    }
+}
+
+/// `[control]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlSection {
+    /// k_p.
+    pub k_p: f64,
+    /// k_θ.
+    pub k_theta: f64,
+    /// An edge acts while every side distance exceeds this (m).
+    pub edge_margin_m: f64,
+}
+impl Default for ControlSection {
+    fn default() -> Self {
+        Self {
+            k_p: 1.0,
+            k_theta: 1.0,
+            edge_margin_m: 1e-6,
+        }
+    }
+}
+
+/// `[[robots]]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSection {
+    /// (x, y) in metres.
+    pub position_m: [f64; 2],
+    /// Heading in radians (give this or `heading_deg`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heading_rad: Option<f64>,
+    /// Heading in degrees, converted as deg·π/180.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heading_deg: Option<f64>,
+}
+
+/// `[[leaders]]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LeaderSection {
+    /// Robot number.
+    pub robot: usize,
+    /// `velocity` or `unicycle`.
+    pub motion: MotionKind,
+    /// `velocity`: [ẋ, ẏ, θ̇].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<[f64; 3]>,
+    /// `unicycle`: forward speed (m/s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_mps: Option<f64>,
+    /// `unicycle`: turns.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub turns: Vec<TurnSection>,
+}
+
+/// A leader's turn.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TurnSection {
+    /// Start (s).
+    pub start_s: f64,
+    /// End (s).
+    pub end_s: f64,
+    /// Yaw rate (rad/s).
+    pub yaw_rate_rps: f64,
+}
+
+/// `[[faults]]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultSection {
+    /// `sensor` (p̂ = p + δ) or `actuator` (ṗ = u + δ).
+    pub target: TargetKind,
+    /// Robot numbers the fault applies to (each gets its own copy).
+    pub robots: Vec<usize>,
+    /// `x`, `y` or `both` (default).
+    #[serde(default)]
+    pub axes: AxesKind,
+    /// `ramp`, `sine`, `step`, `constant` or `noise`.
+    pub signal: SignalKind,
+    /// Ramp slope (per s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slope_per_s: Option<f64>,
+    /// Sine amplitude.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub amplitude: Option<f64>,
+    /// Sine frequency (Hz).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frequency_hz: Option<f64>,
+    /// Sine phase (rad).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase_rad: Option<f64>,
+    /// Step height / constant bias.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value: Option<f64>,
+    /// Noise standard deviation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub std_dev: Option<f64>,
+    /// Noise seed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// Noise hold period (s; default dt).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub period_s: Option<f64>,
+    /// Window start (s).
+    #[serde(default)]
+    pub start_s: f64,
+    /// Window end (s); open when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end_s: Option<f64>,
+}
+
+/// `[observer]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObserverSection {
+    /// `fixed` (F1, F2 given, or F2 = f·I, F1 = −F2 from `f`) or `hinf` (synthesised).
+    #[serde(default)]
+    pub gains: GainsKind,
+    /// `fixed`: isotropic gain f (F2 = f·I, F1 = −f·I); default 2.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub f: Option<f64>,
+    /// `fixed`: F1 as 2×2 rows (overrides f).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub f1: Option<[[f64; 2]; 2]>,
+    /// `fixed`: F2 as 2×2 rows (overrides f).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub f2: Option<[[f64; 2]; 2]>,
+    /// `hinf`: the design model A = a·I.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub design_a: Option<f64>,
+    /// `hinf`: target γ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub design_gamma: Option<f64>,
+    /// `hinf`: R̄ = r·I.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub design_r: Option<f64>,
+    /// Reading (a): drive the robots with ū + W.
+    #[serde(default)]
+    pub drive_with_w: bool,
+}
+
+/// `[adaptive]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptiveSection {
+    /// `regularized` (default), `paper` or `off`.
+    #[serde(default)]
+    pub mode: AdaptiveMode,
+    /// Lower gain bound.
+    #[serde(default = "k_min")]
+    pub k_min: f64,
+    /// Upper gain bound.
+    #[serde(default = "k_max")]
+    pub k_max: f64,
+    /// k(0).
+    #[serde(default = "k_initial")]
+    pub k_initial: f64,
+    /// Tikhonov weight of the regularised w.
+    #[serde(default = "eps_alpha")]
+    pub eps_alpha: f64,
+    /// |w| clamp.
+    #[serde(default = "w_max")]
+    pub w_max: f64,
+}
+fn k_min() -> f64 {
+    AdaptiveConfig::default().k_min
+}
+fn k_max() -> f64 {
+    AdaptiveConfig::default().k_max
+}
+fn k_initial() -> f64 {
+    AdaptiveConfig::default().k_initial
+}
+fn eps_alpha() -> f64 {
+    AdaptiveConfig::default().eps_alpha
+}
+fn w_max() -> f64 {
+    AdaptiveConfig::default().w_max
+}
+
+/// `[compat]`: the authors' MATLAB quirks (all off by default).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompatSection {
+    /// Far-side barrier translation gradient × ½.
+    #[serde(default)]
+    pub matlab_far_side_half: bool,
+    /// FOV mask and spring from the pose one step older.
+    #[serde(default)]
+    pub lagged_mask_and_spring: bool,
+    /// All-pairs spring with this rest length (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spring_rest_length_m: Option<f64>,
+    /// `off`, `in-edge-descent` or `matlab-cumulative`.
+    #[serde(default)]
+    pub leader_feedforward: FeedforwardKind,
+}
+impl Default for CompatSection {
+    fn default() -> Self {
+        Self {
+            matlab_far_side_half: false,
+            lagged_mask_and_spring: false,
+            spring_rest_length_m: None,
+            leader_feedforward: FeedforwardKind::Off,
+        }
+    }
+}

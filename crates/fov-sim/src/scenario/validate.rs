@@ -1,0 +1,361 @@
+//! [`Scenario::validate`]: every value against its range, every error naming the full field
+//! path as written in the file (`control.k_p`, `faults[1].amplitude`, `robots[2].position_m`).
+
+use super::{FaultSection, GainsKind, IntegratorKind, MotionKind, Scenario, SignalKind};
+use fov_core::ConfigError;
+use std::collections::BTreeSet;
+
+/// The default of the top-level `max_steps`: a run of more steps is refused before it starts.
+pub const DEFAULT_MAX_STEPS: u64 = 100_000_000;
+/// The largest `max_steps` a file may set.
+pub const MAX_STEPS_CEILING: u64 = 1_000_000_000_000;
+/// The largest seed (TOML integers are i64).
+pub const MAX_SEED: u64 = i64::MAX as u64;
+
+fn positive(field: impl Into<String>, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, "a finite number > 0", v))
+    }
+}
+
+fn non_negative(field: impl Into<String>, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, "a finite number >= 0", v))
+    }
+}
+
+fn finite(field: impl Into<String>, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, "a finite number", v))
+    }
+}
+
+fn finite_all(field: impl Into<String>, v: &[f64]) -> Result<(), ConfigError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, "finite numbers", format!("{v:?}")))
+    }
+}
+
+fn robot_number(field: impl Into<String>, r: usize, n: usize) -> Result<(), ConfigError> {
+    if (1..=n).contains(&r) {
+        Ok(())
+    } else {
+        Err(ConfigError::new(
+            field,
+            format!("a robot number between 1 and {n}"),
+            r,
+        ))
+    }
+}
+
+impl Scenario {
+    /// Checks every field; the first error names its full path, what was expected and what
+    /// was found. A scenario that passes builds ([`Scenario::build`]) unless its H∞ design
+    /// fails.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.validate_name()?;
+        self.validate_steps()?;
+        let n = self.robots.len();
+        positive("fov.range_m", self.fov.range_m)?;
+        let a = self.fov.half_aperture_deg;
+        if !(a.is_finite() && a > 0.0 && a < 90.0) {
+            return Err(ConfigError::new(
+                "fov.half_aperture_deg",
+                "a half-aperture in (0, 90) degrees",
+                a,
+            ));
+        }
+        positive("potentials.lookahead_m", self.potentials.lookahead_m)?;
+        positive("potentials.sigma_sq_m2", self.potentials.sigma_sq_m2)?;
+        positive("control.k_p", self.control.k_p)?;
+        positive("control.k_theta", self.control.k_theta)?;
+        non_negative("control.edge_margin_m", self.control.edge_margin_m)?;
+        if n == 0 {
+            return Err(ConfigError::new(
+                "robots",
+                "at least one [[robots]] entry",
+                "none",
+            ));
+        }
+        for (k, r) in self.robots.iter().enumerate() {
+            finite_all(format!("robots[{k}].position_m"), &r.position_m)?;
+            match (r.heading_rad, r.heading_deg) {
+                (Some(_), Some(_)) => {
+                    return Err(ConfigError::new(
+                        format!("robots[{k}]"),
+                        "either heading_rad or heading_deg",
+                        "both",
+                    ));
+                }
+                (Some(t), None) => finite(format!("robots[{k}].heading_rad"), t)?,
+                (None, Some(d)) => finite(format!("robots[{k}].heading_deg"), d)?,
+                (None, None) => {}
+            }
+        }
+        let mut seen = BTreeSet::new();
+        for (k, &[i, j]) in self.edges.iter().enumerate() {
+            for v in [i, j] {
+                if !(1..=n).contains(&v) {
+                    return Err(ConfigError::new(
+                        format!("edges[{k}]"),
+                        format!("robot numbers between 1 and {n}"),
+                        format!("[{i}, {j}] (robot {v} does not exist)"),
+                    ));
+                }
+            }
+            if i == j {
+                return Err(ConfigError::new(
+                    format!("edges[{k}]"),
+                    "an edge between two different robots",
+                    format!("the self-loop [{i}, {j}]"),
+                ));
+            }
+            if !seen.insert((i, j)) {
+                return Err(ConfigError::new(
+                    format!("edges[{k}]"),
+                    "each edge at most once",
+                    format!("[{i}, {j}] a second time"),
+                ));
+            }
+        }
+        let mut leaders = BTreeSet::new();
+        for (k, l) in self.leaders.iter().enumerate() {
+            let at = |f: &str| format!("leaders[{k}].{f}");
+            robot_number(at("robot"), l.robot, n)?;
+            if !leaders.insert(l.robot) {
+                return Err(ConfigError::new(
+                    at("robot"),
+                    "each robot listed as leader at most once",
+                    l.robot,
+                ));
+            }
+            match l.motion {
+                MotionKind::Velocity => {
+                    let v = l.velocity.ok_or_else(|| {
+                        ConfigError::new(
+                            at("velocity"),
+                            "[vx_mps, vy_mps, yaw_rate_rps] for motion = \"velocity\"",
+                            "nothing",
+                        )
+                    })?;
+                    finite_all(at("velocity"), &v)?;
+                }
+                MotionKind::Unicycle => {
+                    let s = l.speed_mps.ok_or_else(|| {
+                        ConfigError::new(
+                            at("speed_mps"),
+                            "a forward speed for motion = \"unicycle\"",
+                            "nothing",
+                        )
+                    })?;
+                    finite(at("speed_mps"), s)?;
+                }
+            }
+            for (q, t) in l.turns.iter().enumerate() {
+                let at = |f: &str| format!("leaders[{k}].turns[{q}].{f}");
+                non_negative(at("start_s"), t.start_s)?;
+                finite(at("yaw_rate_rps"), t.yaw_rate_rps)?;
+                if t.end_s.is_nan() || t.end_s <= t.start_s {
+                    return Err(ConfigError::new(
+                        at("end_s"),
+                        format!("an end after start_s = {}", t.start_s),
+                        t.end_s,
+                    ));
+                }
+            }
+        }
+        for (k, f) in self.faults.iter().enumerate() {
+            validate_fault(f, n).map_err(|e| e.within(&format!("faults[{k}]")))?;
+        }
+        if let Some(o) = &self.observer {
+            let at = |f: &str| format!("observer.{f}");
+            match o.gains {
+                GainsKind::Fixed => {
+                    if let Some(f) = o.f {
+                        finite(at("f"), f)?;
+                    }
+                    for (name, m) in [("f1", o.f1), ("f2", o.f2)] {
+                        if let Some(m) = m {
+                            finite_all(at(name), &[m[0][0], m[0][1], m[1][0], m[1][1]])?;
+                        }
+                    }
+                }
+                GainsKind::Hinf => {
+                    if let Some(a) = o.design_a {
+                        finite(at("design_a"), a)?;
+                    }
+                    if let Some(g) = o.design_gamma {
+                        positive(at("design_gamma"), g)?;
+                    }
+                    if let Some(r) = o.design_r {
+                        positive(at("design_r"), r)?;
+                    }
+                }
+            }
+        }
+        if let Some(a) = &self.adaptive {
+            positive("adaptive.k_min", a.k_min)?;
+            positive("adaptive.k_max", a.k_max)?;
+            if a.k_max < a.k_min {
+                return Err(ConfigError::new(
+                    "adaptive.k_max",
+                    format!("k_max >= k_min = {}", a.k_min),
+                    a.k_max,
+                ));
+            }
+            if !(a.k_initial >= a.k_min && a.k_initial <= a.k_max) {
+                return Err(ConfigError::new(
+                    "adaptive.k_initial",
+                    format!("a value in [k_min, k_max] = [{}, {}]", a.k_min, a.k_max),
+                    a.k_initial,
+                ));
+            }
+            positive("adaptive.eps_alpha", a.eps_alpha)?;
+            positive("adaptive.w_max", a.w_max)?;
+        }
+        if let Some(r) = self.compat.spring_rest_length_m {
+            positive("compat.spring_rest_length_m", r)?;
+        }
+        if self.compat.lagged_mask_and_spring && self.integrator != IntegratorKind::Euler {
+            return Err(ConfigError::new(
+                "integrator",
+                "`euler` when compat.lagged_mask_and_spring is on (the MATLAB lag is defined per Euler step)",
+                "`rk4`",
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_name(&self) -> Result<(), ConfigError> {
+        let name = &self.name;
+        let bad = name.is_empty()
+            || name.starts_with('.')
+            || name.len() > 200
+            || name
+                .chars()
+                .any(|c| c == '/' || c == '\\' || c.is_control());
+        if bad {
+            return Err(ConfigError::new(
+                "name",
+                "a non-empty name of at most 200 characters, not starting with `.`, without `/`, `\\` or control characters (it is the default log file's name)",
+                format!("{name:?}"),
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_steps(&self) -> Result<(), ConfigError> {
+        positive("dt_s", self.dt_s)?;
+        if self.max_steps == 0 || self.max_steps > MAX_STEPS_CEILING {
+            return Err(ConfigError::new(
+                "max_steps",
+                format!("a step limit between 1 and {MAX_STEPS_CEILING}"),
+                self.max_steps,
+            ));
+        }
+        let limit = self.max_steps;
+        match self.steps {
+            Some(0) => Err(ConfigError::new("steps", "at least 1 step", 0)),
+            Some(s) if s > limit => Err(ConfigError::new(
+                "steps",
+                format!("at most max_steps = {limit} steps (raise max_steps to run longer)"),
+                s,
+            )),
+            Some(_) => non_negative("t_final_s", self.t_final_s),
+            None => {
+                positive("t_final_s", self.t_final_s)?;
+                let ratio = (self.t_final_s / self.dt_s).round();
+                if !(ratio >= 1.0) {
+                    Err(ConfigError::new(
+                        "t_final_s",
+                        format!(
+                            "a horizon of at least one step of dt_s = {} s (t_final_s / dt_s rounds to {ratio})",
+                            self.dt_s
+                        ),
+                        self.t_final_s,
+                    ))
+                } else if ratio > limit as f64 {
+                    Err(ConfigError::new(
+                        "t_final_s",
+                        format!(
+                            "at most max_steps = {limit} steps of dt_s = {} s (raise max_steps to run longer)",
+                            self.dt_s
+                        ),
+                        format!("{} s, that is {ratio:e} steps", self.t_final_s),
+                    ))
+                } else {
+                    Ok(())
+                }
+            }
+        }
+    }
+}
+
+fn need(v: Option<f64>, field: &str, signal: SignalKind) -> Result<f64, ConfigError> {
+    v.ok_or_else(|| {
+        ConfigError::new(
+            field,
+            format!("a value for signal = \"{}\"", signal.name()),
+            "nothing",
+        )
+    })
+}
+
+fn validate_fault(f: &FaultSection, n: usize) -> Result<(), ConfigError> {
+    if f.robots.is_empty() {
+        return Err(ConfigError::new(
+            "robots",
+            "at least one robot number",
+            "[]",
+        ));
+    }
+    for (q, &r) in f.robots.iter().enumerate() {
+        robot_number(format!("robots[{q}]"), r, n)?;
+    }
+    non_negative("start_s", f.start_s)?;
+    if let Some(end) = f.end_s
+        && (end.is_nan() || end <= f.start_s)
+    {
+        return Err(ConfigError::new(
+            "end_s",
+            format!("a window end after start_s = {}", f.start_s),
+            end,
+        ));
+    }
+    let s = f.signal;
+    match s {
+        SignalKind::Ramp => finite("slope_per_s", need(f.slope_per_s, "slope_per_s", s)?)?,
+        SignalKind::Sine => {
+            finite("amplitude", need(f.amplitude, "amplitude", s)?)?;
+            non_negative("frequency_hz", need(f.frequency_hz, "frequency_hz", s)?)?;
+            if let Some(p) = f.phase_rad {
+                finite("phase_rad", p)?;
+            }
+        }
+        SignalKind::Step | SignalKind::Constant => finite("value", need(f.value, "value", s)?)?,
+        SignalKind::Noise => {
+            non_negative("std_dev", need(f.std_dev, "std_dev", s)?)?;
+            if let Some(p) = f.period_s {
+                positive("period_s", p)?;
+            }
+            if let Some(seed) = f.seed
+                && seed > MAX_SEED
+            {
+                return Err(ConfigError::new(
+                    "seed",
+                    format!("a seed between 0 and {MAX_SEED}"),
+                    seed,
+                ));
+            }
+        }
+    }
+    Ok(())
+}
