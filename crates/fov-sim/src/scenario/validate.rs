@@ -273,7 +273,7 @@ impl Scenario {
             None => {
                 positive("t_final_s", self.t_final_s)?;
                 let ratio = (self.t_final_s / self.dt_s).round();
-                if !(ratio >= 1.0) {
+                if ratio < 1.0 {
                     Err(ConfigError::new(
                         "t_final_s",
                         format!(
