@@ -30,7 +30,10 @@ fn steps(c: &mut Criterion) {
         ("matlab-n5", "euler"),
     ] {
         let mut sc = Scenario::builtin(name).expect("built-in");
-        sc.integrator = integrator.into();
+        sc.integrator = match integrator {
+            "rk4" => fov_sim::scenario::IntegratorKind::Rk4,
+            _ => fov_sim::scenario::IntegratorKind::Euler,
+        };
         let b = sc.build().expect("valid");
         let fresh = Swarm::new(b.config, b.graph, &b.poses).expect("valid");
         c.bench_function(&format!("100_steps/{name}/{integrator}"), |bench| {
