@@ -1856,9 +1856,14 @@ pub fn write_run_logs(
             });
         }
         std::fs::create_dir_all(dir).map_err(io_err(dir, "create the output folder"))?;
+        let built = scenario.build().map_err(|e| CampaignError::Run {
+            origin: result.spec.name.clone(),
+            run,
+            message: e.to_string(),
+        })?;
         out.push(write_mcap(
             &dir.join(format!("run-{run}.mcap")),
-            &scenario,
+            &built,
             &rr,
         )?);
     }

@@ -7,6 +7,7 @@ pub mod campaign;
 pub mod design;
 pub mod interrupt;
 pub mod log;
+pub mod output;
 pub mod run;
 pub mod scenario;
 

@@ -1,11 +1,11 @@
 //! The `fov` command.
 
-use anyhow::{Context, Result};
+mod cmd;
+
+use anyhow::Result;
 use clap::{Parser, Subcommand};
-use fov_core::DiGraph;
 use fov_sim::campaign;
-use fov_sim::run::RunOptions;
-use fov_sim::scenario::{Scenario, builtin_list, builtin_text};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Distributed adaptive and resilient control of multi-robot systems with limited,
@@ -26,7 +26,7 @@ enum Command {
         scenario: String,
         /// Write the MCAP log (Foxglove-readable) to this file [default: <scenario name>.mcap].
         #[arg(long, value_name = "FILE.mcap", conflicts_with = "no_log")]
-        out: Option<String>,
+        out: Option<PathBuf>,
         /// Do not write an MCAP log.
         #[arg(long)]
         no_log: bool,
@@ -35,10 +35,10 @@ enum Command {
         log_every: u64,
         /// Write the true poses, one row per recorded step: t,x1,y1,th1,...
         #[arg(long, value_name = "FILE")]
-        csv: Option<String>,
+        csv: Option<PathBuf>,
         /// Write truth, measurement, estimate and observer residual per robot.
         #[arg(long, value_name = "FILE")]
-        csv_observer: Option<String>,
+        csv_observer: Option<PathBuf>,
         /// Print exactly one JSON object (the summary) on stdout.
         #[arg(long)]
         json: bool,
@@ -68,10 +68,10 @@ enum Command {
         #[arg(long, allow_hyphen_values = true)]
         a: String,
         /// Target L2 gain γ.
-        #[arg(long, default_value_t = 2.0)]
+        #[arg(long, default_value_t = 2.0, allow_negative_numbers = true)]
         gamma: f64,
         /// Input penalty R̄ = r·I.
-        #[arg(long, default_value_t = 0.1)]
+        #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
         r: f64,
         /// Print exactly one JSON object.
         #[arg(long)]
@@ -137,17 +137,6 @@ fn main() -> ExitCode {
     }
 }
 
-fn create_file(path: &str) -> Result<std::fs::File> {
-    std::fs::File::create(path).with_context(|| format!("cannot create `{path}`"))
-}
-
-fn write_file(path: &str, mut file: std::fs::File, text: &str) -> Result<()> {
-    use std::io::Write;
-    file.write_all(text.as_bytes())
-        .and_then(|()| file.flush())
-        .with_context(|| format!("cannot write `{path}`"))
-}
-
 fn dispatch(cmd: Command) -> Result<ExitCode> {
     match cmd {
         Command::Run {
@@ -158,85 +147,23 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             csv,
             csv_observer,
             json,
-        } => {
-            let sc = Scenario::load(&scenario)?;
-            let log_path = (!no_log).then(|| out.unwrap_or_else(|| format!("{}.mcap", sc.name)));
-            // Open the outputs before simulating, so that a bad path fails fast and a long run is
-            // never lost to it.
-            let csv_file = csv.as_deref().map(create_file).transpose()?;
-            let obs_file = csv_observer.as_deref().map(create_file).transpose()?;
-            if let Some(p) = &log_path {
-                create_file(p)?;
-            }
-            let result = fov_sim::run(&sc, RunOptions::every(log_every))?;
-            if let (Some(p), Some(f)) = (&csv, csv_file) {
-                write_file(p, f, &result.trajectory.poses_csv())?;
-            }
-            if let (Some(p), Some(f)) = (&csv_observer, obs_file) {
-                write_file(p, f, &result.trajectory.observer_csv())?;
-            }
-            let mut log_note = None;
-            if let Some(p) = &log_path {
-                let stats = fov_sim::log::write_mcap(std::path::Path::new(p), &sc, &result)?;
-                log_note = Some(format!("  log: {p} ({} messages)", stats.messages));
-            }
-            let s = &result.summary;
-            if json {
-                println!("{}", serde_json::to_string(s)?);
-            } else {
-                print_summary(s);
-                if let Some(note) = log_note {
-                    println!("{note}");
-                }
-            }
-            if let Some(stop) = &s.stopped {
-                eprintln!(
-                    "error: the run stopped at t = {} s: {} (results up to then were written)",
-                    stop.t_s, stop.reason
-                );
-                return Ok(ExitCode::from(3));
-            }
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Scenarios => {
-            for (name, desc) in builtin_list() {
-                println!("{name:<22} {desc}");
-            }
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Show { name } => {
-            let text = builtin_text(&name).ok_or_else(|| {
-                anyhow::anyhow!(
-                    "unknown scenario `{name}`: expected one of {}",
-                    builtin_list()
-                        .iter()
-                        .map(|b| b.0)
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                )
-            })?;
-            print!("{text}");
-            Ok(ExitCode::SUCCESS)
-        }
+        } => cmd::run::command(cmd::run::RunArgs {
+            scenario,
+            out,
+            no_log,
+            log_every,
+            csv,
+            csv_observer,
+            json,
+        }),
+        Command::Scenarios => cmd::scenarios::list(),
+        Command::Show { name } => cmd::scenarios::show(&name),
         Command::CheckGraph {
             robots,
             edges,
             json,
-        } => {
-            let g = DiGraph::parse(robots, &edges).map_err(|e| {
-                anyhow::anyhow!(
-                    "{}",
-                    e.to_string()
-                        .replace("field `robots`", "--robots")
-                        .replace("field `edges", "--edges `edges")
-                )
-            })?;
-            check_graph(&g, json)
-        }
-        Command::DesignObserver { a, gamma, r, json } => {
-            fov_sim::design::command(&a, gamma, r, json)?;
-            Ok(ExitCode::SUCCESS)
-        }
+        } => cmd::graph::command(robots, &edges, json),
+        Command::DesignObserver { a, gamma, r, json } => cmd::design::command(&a, gamma, r, json),
         Command::Campaign {
             spec,
             runs,
@@ -408,87 +335,4 @@ fn print_campaign(r: &campaign::CampaignResult) {
             .unwrap_or_default(),
         s.table.as_deref().unwrap_or("-")
     );
-}
-
-fn check_graph(g: &DiGraph, json: bool) -> Result<ExitCode> {
-    let edges: Vec<[usize; 2]> = g.edges().iter().map(|e| [e.tail + 1, e.head + 1]).collect();
-    let lambda = g.lambda_min();
-    let root = g.spanning_tree_root().map(|r| r + 1);
-    if json {
-        let obj = fov_sim::design::graph_report(g);
-        println!("{obj}");
-        return Ok(ExitCode::SUCCESS);
-    }
-    println!("robots: {}", g.robots());
-    println!(
-        "edges (sorted by tail, head): {}",
-        edges
-            .iter()
-            .map(|[a, b]| format!("{a}-{b}"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
-    println!("incidence B:{}", g.incidence());
-    println!("B+:{}", g.incidence_plus());
-    println!("directed edge Laplacian B^T B+:{}", g.edge_laplacian());
-    println!(
-        "lambda_min(sym L̄) = {lambda:.6e}: Theorem 1 {}",
-        if g.theorem1() {
-            "holds"
-        } else {
-            "does NOT hold"
-        }
-    );
-    match root {
-        Some(r) => println!("spanning tree: yes, root robot {r} (Assumption 1 holds)"),
-        None => println!("spanning tree: no (Assumption 1 fails)"),
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
-fn print_summary(s: &fov_sim::Summary) {
-    println!(
-        "scenario {}: {} robots, {} desired edges",
-        s.scenario, s.robots, s.edges
-    );
-    println!(
-        "  {} steps of {} s, t = {} s, {:.3} s wall",
-        s.steps, s.dt_s, s.t_final_s, s.wall_s
-    );
-    match &s.first_edge_loss {
-        None => println!(
-            "  every edge kept; min side distance {:.4} m",
-            s.min_side_distance_m
-        ),
-        Some(l) => println!(
-            "  edge {}-{} lost at t = {} s; min side distance {:.4} m",
-            l.edge[0], l.edge[1], l.t_s, s.min_side_distance_m
-        ),
-    }
-    println!(
-        "  V: {:.6} -> {:.6}; steps with V' above the leaders' power: {}; min dissipation {:.3e}",
-        s.lyapunov_initial, s.lyapunov_final, s.lyapunov_increase_steps, s.dissipation_min
-    );
-    if s.gains_final.iter().any(|g| g.2 != 1.0) || s.cost_F_final != 0.0 {
-        println!(
-            "  F final {:.6} (reducible {:.6}); gain projections {}; w clamped on {} steps; max cancellation residual {:.3e}",
-            s.cost_F_final,
-            s.cost_F_reducible_final,
-            s.gain_projections,
-            s.w_clamp_steps,
-            s.cancellation_residual_max
-        );
-        let g: Vec<String> = s
-            .gains_final
-            .iter()
-            .map(|(i, j, k)| format!("k{i}{j}={k:.4}"))
-            .collect();
-        println!("  gains: {}", g.join(" "));
-    }
-    if s.max_e_tilde_m > 0.0 {
-        println!(
-            "  observer: max |e~| {:.4} m, max |p - p_bar| {:.4} m",
-            s.max_e_tilde_m, s.max_estimate_error_m
-        );
-    }
 }

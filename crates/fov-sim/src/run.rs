@@ -99,6 +99,26 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
+    /// Appends row `r` of `other` (same shape).
+    pub fn push_row_of(&mut self, other: &Self, r: usize) {
+        let (n, m) = (other.robots, other.edges);
+        self.t_s.push(other.t_s[r]);
+        self.pose
+            .extend_from_slice(&other.pose[r * n * 3..(r + 1) * n * 3]);
+        self.estimate
+            .extend_from_slice(&other.estimate[r * n * 2..(r + 1) * n * 2]);
+        self.measured
+            .extend_from_slice(&other.measured[r * n * 2..(r + 1) * n * 2]);
+        self.e_tilde
+            .extend_from_slice(&other.e_tilde[r * n * 2..(r + 1) * n * 2]);
+        self.gains
+            .extend_from_slice(&other.gains[r * m..(r + 1) * m]);
+        self.cost.extend_from_slice(&other.cost[r * n..(r + 1) * n]);
+        self.active
+            .extend_from_slice(&other.active[r * m..(r + 1) * m]);
+        self.lyapunov.push(other.lyapunov[r]);
+    }
+
     /// Records the state part of a row (before the step that starts from it).
     fn push_state(&mut self, s: &Swarm) {
         let n = s.graph().robots();

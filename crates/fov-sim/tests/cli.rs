@@ -221,7 +221,8 @@ fn bad_scenarios_name_the_field() {
     assert_ne!(code, 0);
     assert!(out.is_empty(), "fails before simulating");
     assert!(
-        err.contains("cannot create `/nonexistent/dir/x.csv`"),
+        err.contains("/nonexistent/dir/x.csv: cannot create the CSV file")
+            && err.contains("does not exist"),
         "{err}"
     );
     let (code, _, err) = fov(&["run", "paper-nominal", "--log-every", "0"]);

@@ -40,7 +40,7 @@ fn paper_log_reads_back_with_channels_counts_times_scene_and_metadata() {
 
     let dir = temp_dir("paper");
     let path = dir.join("paper.mcap");
-    let stats = write_mcap(&path, &scenario, &result).expect("log written");
+    let stats = write_mcap(&path, &scenario.build().unwrap(), &result).expect("log written");
     assert_eq!(stats.path, path);
     assert_eq!(stats.messages, (ROW_TOPICS.len() * rows + 1) as u64);
 
@@ -215,7 +215,7 @@ fn noise_fault_seeds_are_recorded() {
     let result = run(&scenario, RunOptions::every(50)).expect("runs");
     let dir = temp_dir("seed");
     let path = dir.join("seed.mcap");
-    write_mcap(&path, &scenario, &result).expect("log written");
+    write_mcap(&path, &scenario.build().unwrap(), &result).expect("log written");
     let bytes = std::fs::read(&path).expect("log read");
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let seed = summary
@@ -233,7 +233,8 @@ fn unwritable_path_is_an_error_naming_it() {
     let (scenario, result) = short_paper().expect("paper runs");
     let dir = temp_dir("missing");
     let path = dir.join("no-such-dir").join("run.mcap");
-    let err = write_mcap(&path, &scenario, &result).expect_err("cannot create the file");
+    let err =
+        write_mcap(&path, &scenario.build().unwrap(), &result).expect_err("cannot create the file");
     let text = err.to_string();
     assert!(
         text.starts_with(&path.display().to_string()),
@@ -249,8 +250,8 @@ fn a_trajectory_of_another_scenario_is_refused() {
     let other = Scenario::builtin("matlab-n3").expect("built-in");
     let dir = temp_dir("mismatch");
     let path = dir.join("x.mcap");
-    let err =
-        write_mcap_with(&path, &other, &result, &Default::default()).expect_err("robots differ");
+    let err = write_mcap_with(&path, &other.build().unwrap(), &result, &Default::default())
+        .expect_err("robots differ");
     let text = err.to_string();
     assert!(text.starts_with(&path.display().to_string()), "{text}");
     assert!(text.contains("robots"), "{text}");
@@ -265,7 +266,7 @@ fn unrecorded_run_still_writes_metadata_and_summary() {
     assert!(result.trajectory.is_empty());
     let dir = temp_dir("empty");
     let path = dir.join("empty.mcap");
-    let stats = write_mcap(&path, &scenario, &result).expect("log written");
+    let stats = write_mcap(&path, &scenario.build().unwrap(), &result).expect("log written");
     assert_eq!(stats.messages, 1);
     let bytes = std::fs::read(&path).expect("log read");
     let msgs: Vec<_> = mcap::MessageStream::new(&bytes)

@@ -117,7 +117,7 @@ pub enum FeedforwardKind {
 
 /// `[fov]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct FovSection {
     /// Lateral side length R (m).
     pub range_m: f64,
@@ -135,7 +135,7 @@ impl Default for FovSection {
 
 /// `[potentials]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct PotentialsSection {
     /// L_d (m).
     pub lookahead_m: f64,
@@ -153,7 +153,7 @@ impl Default for PotentialsSection {
 
 /// `[control]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct ControlSection {
     /// k_p.
     pub k_p: f64,
@@ -333,7 +333,7 @@ fn w_max() -> f64 {
 
 /// `[compat]`: the authors' MATLAB quirks (all off by default).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct CompatSection {
     /// Far-side barrier translation gradient × ½.
     #[serde(default)]

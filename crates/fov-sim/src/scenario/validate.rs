@@ -277,7 +277,7 @@ impl Scenario {
                     Err(ConfigError::new(
                         "t_final_s",
                         format!(
-                            "a horizon of at least one step of dt_s = {} s (t_final_s / dt_s rounds to {ratio})",
+                            "a horizon of at least one step of dt_s = {:?} s (t_final_s / dt_s rounds to {ratio})",
                             self.dt_s
                         ),
                         self.t_final_s,
@@ -286,7 +286,7 @@ impl Scenario {
                     Err(ConfigError::new(
                         "t_final_s",
                         format!(
-                            "at most max_steps = {limit} steps of dt_s = {} s (raise max_steps to run longer)",
+                            "at most max_steps = {limit} steps of dt_s = {:?} s (raise max_steps to run longer)",
                             self.dt_s
                         ),
                         format!("{} s, that is {ratio:e} steps", self.t_final_s),

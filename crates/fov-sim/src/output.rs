@@ -1,0 +1,315 @@
+//! Output files that survive: written beside their target and renamed over it only when
+//! complete, refused when they would overwrite an input or each other, and streamed while the
+//! run goes (the trajectory CSVs here, the MCAP log in [`crate::log`]).
+
+use crate::run::{RowSink, SinkError, Summary, Trajectory};
+use std::fmt::Write as _;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// Creates a temporary file in `target`'s folder, named `.<file name>.<random>.part`, which
+/// [`commit`] renames over `target`. Dropping the returned path deletes the file.
+pub fn temp_beside(target: &Path) -> std::io::Result<(File, tempfile::TempPath)> {
+    let dir = match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".into());
+    if target.is_dir() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::IsADirectory,
+            "expected a file path, found a directory",
+        ));
+    }
+    if !dir.is_dir() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::NotFound,
+            format!("the folder `{}` does not exist", dir.display()),
+        ));
+    }
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(&format!(".{name}.")).suffix(".part");
+    // A finished output is an ordinary file (tempfile's default would be 0600).
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o644));
+    }
+    let tmp = builder
+        .tempfile_in(dir)
+        // The temporary name would only confuse: report the kind of failure.
+        .map_err(|e| std::io::Error::new(e.kind(), e.kind().to_string()))?;
+    Ok(tmp.into_parts())
+}
+
+/// Flushes `file` to disk and renames `temp` over `target`.
+pub fn commit(file: File, temp: tempfile::TempPath, target: &Path) -> std::io::Result<()> {
+    file.sync_all()?;
+    drop(file);
+    temp.persist(target).map_err(|e| e.error)?;
+    Ok(())
+}
+
+/// One output of a command: the flag that named it and its path.
+#[derive(Debug, Clone)]
+pub struct Named<'a> {
+    /// `--out`, `--csv`, ...
+    pub flag: &'a str,
+    /// The path given.
+    pub path: &'a Path,
+}
+
+/// The absolute form of `p` with its folder resolved (the file itself need not exist).
+fn resolved(p: &Path) -> PathBuf {
+    if let Ok(c) = p.canonicalize() {
+        return c;
+    }
+    let parent = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let dir = parent
+        .canonicalize()
+        .unwrap_or_else(|_| parent.to_path_buf());
+    match p.file_name() {
+        Some(f) => dir.join(f),
+        None => dir,
+    }
+}
+
+/// Refuses an output that is also an input, or two outputs that are the same file.
+pub fn check_distinct(inputs: &[Named<'_>], outputs: &[Named<'_>]) -> Result<(), String> {
+    for (k, o) in outputs.iter().enumerate() {
+        let ro = resolved(o.path);
+        if let Some(i) = inputs.iter().find(|i| resolved(i.path) == ro) {
+            return Err(format!(
+                "{} `{}`: expected an output path that is not an input, found the {} itself",
+                o.flag,
+                o.path.display(),
+                i.flag
+            ));
+        }
+        if let Some(other) = outputs[..k].iter().find(|x| resolved(x.path) == ro) {
+            return Err(format!(
+                "{} `{}`: expected a path of its own, found the same file as {}",
+                o.flag,
+                o.path.display(),
+                other.flag
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// What a CSV sink writes per robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CsvKind {
+    /// `t,x1,y1,th1,...`: the true poses.
+    Poses,
+    /// `t,px1,py1,mx1,my1,ex1,ey1,etx1,ety1,...`: truth, measurement, estimate, residual ẽ.
+    Observer,
+}
+
+impl CsvKind {
+    fn header(self, robots: usize) -> Vec<String> {
+        let per: &[&str] = match self {
+            Self::Poses => &["x", "y", "th"],
+            Self::Observer => &["px", "py", "mx", "my", "ex", "ey", "etx", "ety"],
+        };
+        std::iter::once("t".to_string())
+            .chain((1..=robots).flat_map(|i| per.iter().map(move |p| format!("{p}{i}"))))
+            .collect()
+    }
+}
+
+/// A trajectory CSV written row by row while the run goes, into a temporary file renamed over
+/// the target when the run ends. Numbers are printed exactly (shortest round-trip form).
+pub struct CsvSink {
+    kind: CsvKind,
+    path: PathBuf,
+    writer: Option<csv::Writer<BufWriter<File>>>,
+    temp: Option<tempfile::TempPath>,
+    cell: String,
+}
+
+impl CsvSink {
+    /// Creates the temporary file beside `path` and writes the header.
+    pub fn create(path: &Path, kind: CsvKind, robots: usize) -> std::io::Result<Self> {
+        let (file, temp) = temp_beside(path)?;
+        let mut writer = csv::WriterBuilder::new()
+            .has_headers(false)
+            .from_writer(BufWriter::with_capacity(1 << 16, file));
+        writer.write_record(kind.header(robots))?;
+        Ok(Self {
+            kind,
+            path: path.to_path_buf(),
+            writer: Some(writer),
+            temp: Some(temp),
+            cell: String::with_capacity(32),
+        })
+    }
+
+    fn field(&mut self, v: f64) -> std::io::Result<()> {
+        self.cell.clear();
+        // Debug of f64 is the shortest representation that round-trips.
+        let _ = write!(self.cell, "{v:?}");
+        let w = self.writer.as_mut().expect("open until finished");
+        w.write_field(&self.cell)?;
+        Ok(())
+    }
+
+    fn write_rows(&mut self, rows: &Trajectory) -> std::io::Result<()> {
+        let n = rows.robots;
+        for r in 0..rows.len() {
+            self.field(rows.t_s[r])?;
+            for i in 0..n {
+                let k = r * n + i;
+                match self.kind {
+                    CsvKind::Poses => {
+                        for c in 0..3 {
+                            self.field(rows.pose[k * 3 + c])?;
+                        }
+                    }
+                    CsvKind::Observer => {
+                        for c in 0..2 {
+                            self.field(rows.pose[k * 3 + c])?;
+                        }
+                        for series in [&rows.measured, &rows.estimate, &rows.e_tilde] {
+                            for c in 0..2 {
+                                self.field(series[k * 2 + c])?;
+                            }
+                        }
+                    }
+                }
+            }
+            let w = self.writer.as_mut().expect("open until finished");
+            w.write_record(None::<&[u8]>)?;
+        }
+        Ok(())
+    }
+
+    /// Flushes, syncs and renames the file over its target.
+    pub fn close(&mut self) -> std::io::Result<()> {
+        let Some(w) = self.writer.take() else {
+            return Ok(());
+        };
+        let file = w
+            .into_inner()
+            .map_err(|e| std::io::Error::other(e.to_string()))?
+            .into_inner()
+            .map_err(|e| e.into_error())?;
+        let temp = self
+            .temp
+            .take()
+            .expect("the temporary file lives until close");
+        commit(file, temp, &self.path)
+    }
+
+    fn context(&self, e: std::io::Error) -> SinkError {
+        format!("{}: cannot write the CSV file: {e}", self.path.display()).into()
+    }
+}
+
+impl RowSink for CsvSink {
+    fn row(&mut self, row: &Trajectory) -> Result<(), SinkError> {
+        self.write_rows(row).map_err(|e| self.context(e))
+    }
+
+    fn finish(&mut self, _: &Summary) -> Result<(), SinkError> {
+        self.close().map_err(|e| self.context(e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("fov-output-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn an_output_equal_to_an_input_or_to_another_output_is_refused() {
+        let d = scratch("distinct");
+        let input = d.join("victim.toml");
+        std::fs::write(&input, "x").unwrap();
+        let same = d.join(".").join("victim.toml");
+        let e = check_distinct(
+            &[Named {
+                flag: "the scenario file",
+                path: &input,
+            }],
+            &[Named {
+                flag: "--out",
+                path: &same,
+            }],
+        )
+        .unwrap_err();
+        assert!(e.contains("--out") && e.contains("not an input"), "{e}");
+        let a = d.join("a.csv");
+        let e = check_distinct(
+            &[],
+            &[
+                Named {
+                    flag: "--csv",
+                    path: &a,
+                },
+                Named {
+                    flag: "--csv-observer",
+                    path: &a,
+                },
+            ],
+        )
+        .unwrap_err();
+        assert!(e.contains("--csv-observer") && e.contains("--csv"), "{e}");
+        check_distinct(
+            &[Named {
+                flag: "the scenario file",
+                path: &input,
+            }],
+            &[
+                Named {
+                    flag: "--csv",
+                    path: &a,
+                },
+                Named {
+                    flag: "--out",
+                    path: &d.join("b"),
+                },
+            ],
+        )
+        .unwrap();
+    }
+
+    #[test]
+    fn an_existing_file_is_replaced_only_by_a_complete_one() {
+        let d = scratch("atomic");
+        let target = d.join("poses.csv");
+        std::fs::write(&target, "good old file\n").unwrap();
+        let mut rows = Trajectory::new(1, 0);
+        rows.t_s.push(0.5);
+        rows.pose.extend([1.0, 2.0, 0.1]);
+        {
+            let mut sink = CsvSink::create(&target, CsvKind::Poses, 1).unwrap();
+            sink.write_rows(&rows).unwrap();
+            // Dropped before close: the old file stays, the temporary file is gone.
+        }
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "good old file\n");
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
+        let mut sink = CsvSink::create(&target, CsvKind::Poses, 1).unwrap();
+        sink.write_rows(&rows).unwrap();
+        sink.close().unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&target).unwrap(),
+            "t,x1,y1,th1\n0.5,1.0,2.0,0.1\n"
+        );
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
+    }
+}
