@@ -31,8 +31,9 @@ pub fn temp_beside(target: &Path) -> std::io::Result<(File, tempfile::TempPath)>
             format!("the folder `{}` does not exist", dir.display()),
         ));
     }
+    let prefix = format!(".{name}.");
     let mut builder = tempfile::Builder::new();
-    builder.prefix(&format!(".{name}.")).suffix(".part");
+    builder.prefix(&prefix).suffix(".part");
     // A finished output is an ordinary file (tempfile's default would be 0600).
     #[cfg(unix)]
     {
