@@ -130,6 +130,9 @@ pub struct SdpOptions {
     pub tol: f64,
     /// The outer loop stops early once the certified γ_full lies in [γ(1 − outer_rtol), γ].
     pub outer_rtol: f64,
+    /// Interior-point iteration cap of each SDP solve (Clarabel's `max_iter`). Running out is a
+    /// solver failure ([`HinfError::Solver`]), never an infeasibility.
+    pub max_iter: u32,
 }
 
 impl Default for SdpOptions {
@@ -139,6 +142,7 @@ impl Default for SdpOptions {
             max_outer: 20,
             tol: 1e-8,
             outer_rtol: 1e-4,
+            max_iter: 200,
         }
     }
 }
@@ -282,10 +286,20 @@ pub enum HinfError {
         /// Lower bound of §11.
         bound: f64,
     },
-    /// The SDP was reported infeasible (PrimalInfeasible, Almost*Infeasible, InsufficientProgress).
-    #[error("the H∞ LMI is infeasible (solver status {0})")]
-    Infeasible(String),
-    /// The solver failed (NumericalError, MaxIterations, setup error, …).
+    /// The solver returned a certificate of primal infeasibility of the LMI at γ₀ (Clarabel status
+    /// `PrimalInfeasible`, or `AlmostPrimalInfeasible` for a certificate at reduced accuracy): no P, W
+    /// satisfy the LMI, so (up to the strictness margin ε) no gains reach γ_no_r < γ₀. See
+    /// [`classify_status`].
+    #[error("the H∞ LMI at γ₀ = {gamma_lmi} is infeasible (solver status {status})")]
+    Infeasible {
+        /// The level γ₀ of the infeasible LMI.
+        gamma_lmi: f64,
+        /// Clarabel's status name.
+        status: String,
+    },
+    /// The solver stopped without a solution and without an infeasibility certificate
+    /// (NumericalError, InsufficientProgress, MaxIterations, MaxTime, a spurious dual-infeasibility
+    /// report, a setup error, …). This says nothing about the feasibility of the LMI.
     #[error("SDP solver failure: {0}")]
     Solver(String),
     /// The closed loop (or the system given to [`hinf_norm`]) is not Hurwitz.
@@ -1160,6 +1174,7 @@ pub fn solve_lmi(
         .tol_gap_abs(opts.tol)
         .tol_gap_rel(opts.tol)
         .tol_feas(opts.tol)
+        .max_iter(opts.max_iter)
         .build()
         .map_err(|e| HinfError::Solver(format!("settings: {e:?}")))?;
     let mut solver = DefaultSolver::new(&p_mat, &q_vec, &a_mat, &b, &cones, settings)
@@ -1173,7 +1188,7 @@ pub fn solve_lmi(
         )));
     }
     let (p, w, tau) = layout.unpack(&solution.x);
-    let gains = if matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+    let gains = if matches!(classify_status(status), StatusClass::Solved { .. }) {
         p.clone()
             .cholesky()
             .map(|chol| chol.solve(&w))
@@ -1191,19 +1206,82 @@ pub fn solve_lmi(
     })
 }
 
-/// Maps a non-success Clarabel status to an error: infeasibility-like statuses (PrimalInfeasible,
-/// AlmostPrimalInfeasible, DualInfeasible, AlmostDualInfeasible, InsufficientProgress) to `Infeasible`,
-/// everything else (NumericalError, MaxIterations, …) to `Solver`.
+/// How a Clarabel termination status is read by the design (see [`classify_status`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum StatusClass {
+    /// A primal-dual solution was found (`Solved`, or `AlmostSolved` at reduced accuracy). The gains
+    /// still have to pass [`certify`].
+    Solved {
+        /// True for `AlmostSolved`.
+        reduced_accuracy: bool,
+    },
+    /// A certificate of primal infeasibility was found (`PrimalInfeasible`, or
+    /// `AlmostPrimalInfeasible` at reduced accuracy): the LMI has no solution.
+    PrimalInfeasible {
+        /// True for `AlmostPrimalInfeasible`.
+        reduced_accuracy: bool,
+    },
+    /// Neither a solution nor an infeasibility certificate: a numerical failure or an exhausted
+    /// budget, which says nothing about feasibility.
+    Failed,
+}
+
+/// Reads a Clarabel termination status.
+///
+/// | Status | Class |
+/// |---|---|
+/// | `Solved`, `AlmostSolved` | [`StatusClass::Solved`] |
+/// | `PrimalInfeasible`, `AlmostPrimalInfeasible` | [`StatusClass::PrimalInfeasible`] |
+/// | `NumericalError`, `InsufficientProgress`, `MaxIterations`, `MaxTime`, `CallbackTerminated`, `Unsolved` | [`StatusClass::Failed`] |
+/// | `DualInfeasible`, `AlmostDualInfeasible` | [`StatusClass::Failed`] |
+///
+/// Dual infeasibility would mean that the objective τ is unbounded below on the feasible set; the
+/// block $\begin{bmatrix}\tau I & W^\top \cr W & P\end{bmatrix} \succeq 0$ forces $\tau \ge 0$, so such a
+/// report is a numerical artefact, never a statement about the LMI. `InsufficientProgress` is
+/// Clarabel's stall detector, also not a certificate.
 #[cfg(feature = "sdp")]
-fn status_error(status: SolverStatus) -> HinfError {
+pub fn classify_status(status: SolverStatus) -> StatusClass {
     use SolverStatus as S;
     match status {
-        S::PrimalInfeasible
-        | S::AlmostPrimalInfeasible
-        | S::DualInfeasible
+        S::Solved => StatusClass::Solved {
+            reduced_accuracy: false,
+        },
+        S::AlmostSolved => StatusClass::Solved {
+            reduced_accuracy: true,
+        },
+        S::PrimalInfeasible => StatusClass::PrimalInfeasible {
+            reduced_accuracy: false,
+        },
+        S::AlmostPrimalInfeasible => StatusClass::PrimalInfeasible {
+            reduced_accuracy: true,
+        },
+        S::DualInfeasible
         | S::AlmostDualInfeasible
-        | S::InsufficientProgress => HinfError::Infeasible(status.to_string()),
-        _ => HinfError::Solver(status.to_string()),
+        | S::NumericalError
+        | S::InsufficientProgress
+        | S::MaxIterations
+        | S::MaxTime
+        | S::CallbackTerminated
+        | S::Unsolved => StatusClass::Failed,
+    }
+}
+
+/// The error of an LMI solve at γ₀ that produced no gains: `Infeasible` only for a certificate of
+/// primal infeasibility, `Solver` for everything else (including a `Solved` status whose P is not
+/// positive definite).
+#[cfg(feature = "sdp")]
+fn status_error(status: SolverStatus, gamma0: f64) -> HinfError {
+    match classify_status(status) {
+        StatusClass::PrimalInfeasible { .. } => HinfError::Infeasible {
+            gamma_lmi: gamma0,
+            status: status.to_string(),
+        },
+        StatusClass::Solved { .. } => HinfError::Solver(format!(
+            "status {status} at γ₀ = {gamma0}, but the returned P is not positive definite"
+        )),
+        StatusClass::Failed => HinfError::Solver(format!(
+            "status {status} at γ₀ = {gamma0}: no solution and no infeasibility certificate"
+        )),
     }
 }
 
@@ -1222,7 +1300,9 @@ struct OuterLoop<'a> {
     opts: &'a SdpOptions,
     solves: usize,
     best_failed: f64,
-    last_error: Option<HinfError>,
+    /// Why the first solve (at γ₀ = γ, the one that decides whether γ is reachable) gave no certified
+    /// gains, when it gave none at all.
+    first_error: Option<HinfError>,
 }
 
 #[cfg(feature = "sdp")]
@@ -1238,7 +1318,7 @@ impl OuterLoop<'_> {
         let solution = solve_lmi(self.spec, gamma0, self.opts)?;
         let certified = match solution.gains {
             Some(gains) => certify(self.spec, &gains).map(|cert| (gains, cert)),
-            None => Err(status_error(solution.status)),
+            None => Err(status_error(solution.status, gamma0)),
         };
         let mut trial = OuterTrial {
             gamma0,
@@ -1257,7 +1337,11 @@ impl OuterLoop<'_> {
                     self.best_failed = self.best_failed.min(cert.gamma_full);
                 }
             }
-            Err(error) => self.last_error = Some(error),
+            Err(error) => {
+                if self.solves == 1 {
+                    self.first_error = Some(error);
+                }
+            }
         }
         Ok(trial)
     }
@@ -1273,7 +1357,7 @@ impl OuterLoop<'_> {
                 target: self.spec.gamma,
             }
         } else {
-            self.last_error.unwrap_or_else(|| {
+            self.first_error.unwrap_or_else(|| {
                 HinfError::Solver("no SDP solve attempted (max_outer = 0)".into())
             })
         }
@@ -1293,8 +1377,11 @@ impl OuterLoop<'_> {
 ///    keeping the largest certified γ₀ (smallest gains). It stops once γ(1 − outer_rtol) ≤ γ_full ≤ γ or
 ///    after `max_outer` SDP solves in total.
 /// 4. Success is decided by the certificate alone (Hurwitz, Riccati solved, γ_full ≤ γ), never by the solver
-///    status. Failure returns `CertificationFailed` with the smallest γ_full seen, or the last solver error
-///    when no certificate could be computed.
+///    status. Failure returns `CertificationFailed` with the smallest γ_full seen when some gains were
+///    certified but missed the target; otherwise the error of the solve at γ₀ = γ: `Infeasible` (returned at
+///    once, since the LMI's feasible set only shrinks as γ₀ decreases) only for a certificate of primal
+///    infeasibility, `Solver` for a numerical failure (see [`classify_status`]), or the certificate's own
+///    error.
 #[cfg(feature = "sdp")]
 pub fn synthesize(
     spec: &HinfSpec,
@@ -1321,7 +1408,7 @@ pub fn synthesize(
         opts,
         solves: 0,
         best_failed: f64::INFINITY,
-        last_error: None,
+        first_error: None,
     };
     let finish = |outer: &OuterLoop, (gains, mut cert): (ObserverGains, Certificate)| {
         cert.outer_iterations = outer.solves;
@@ -1335,6 +1422,11 @@ pub fn synthesize(
     let first = outer.trial(target)?;
     if let Some(design) = first.design {
         return Ok(finish(&outer, design));
+    }
+    // The LMI's feasible set grows with γ₀, so a certified infeasibility at γ₀ = γ holds for every
+    // γ₀ < γ too: searching lower is pointless.
+    if matches!(outer.first_error, Some(HinfError::Infeasible { .. })) {
+        return Err(outer.failure());
     }
 
     // Phase 2: golden-section search on γ_full(γ₀) over (bound, γ) until a certified γ₀ appears.
@@ -1397,6 +1489,261 @@ pub fn synthesize(
         .take()
         .ok_or_else(|| HinfError::Solver("internal: certified trial without design".into()))?;
     Ok(finish(&outer, design))
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Planar observer design: (A, γ, r) → (F1, F2, certificate)
+// ---------------------------------------------------------------------------------------------------------
+
+/// A caller-supplied parameter of [`design_observer`], so that a front end can name it its own way (a
+/// command-line flag `--gamma`, a scenario field `observer.design_gamma`, a Python argument `gamma`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum DesignParam {
+    /// The observer model matrix A (2×2).
+    A,
+    /// The target L2 gain γ.
+    Gamma,
+    /// The input-penalty scale r of $\bar R = r I_4$.
+    R,
+}
+
+impl DesignParam {
+    /// The argument name of [`design_observer`]: `"a"`, `"gamma"` or `"r"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::A => "a",
+            Self::Gamma => "gamma",
+            Self::R => "r",
+        }
+    }
+}
+
+impl std::fmt::Display for DesignParam {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Why [`design_observer`] produced no gains.
+///
+/// The variants separate what the caller did wrong ([`InvalidParameter`](Self::InvalidParameter),
+/// [`Undetectable`](Self::Undetectable), [`GammaBelowBound`](Self::GammaBelowBound)), what is
+/// mathematically impossible ([`Infeasible`](Self::Infeasible), a certificate of primal infeasibility
+/// of the LMI), what was tried and missed ([`TargetNotReached`](Self::TargetNotReached)) and what went
+/// wrong numerically ([`Numerical`](Self::Numerical): a solver stall, an iteration cap, a failed
+/// certificate computation), which is never reported as an infeasibility.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum DesignError {
+    /// A parameter is out of its domain (non-finite, non-positive).
+    #[error("{param}: expected {expected}, found {found}")]
+    InvalidParameter {
+        /// Which parameter.
+        param: DesignParam,
+        /// What a valid value looks like.
+        expected: &'static str,
+        /// The value given.
+        found: String,
+    },
+    /// A is singular, so the design pair $(\bar A, \bar C)$ is not detectable and no H∞ gains exist
+    /// (the paper's single integrators, A = 0, are this case).
+    #[error(
+        "a: A is singular (σmin(A) = {sigma_min_a:e}), so the design pair (Ā, C̄) is not detectable: the \
+         closed loop [A − F2, −A; F1, 0] keeps an eigenvalue at 0 for every F1, F2 and no H∞ observer gains \
+         exist (the paper's single integrators, A = 0, are this case); use a nonsingular observer model A"
+    )]
+    Undetectable {
+        /// Smallest singular value of A.
+        sigma_min_a: f64,
+    },
+    /// γ is at or below the bound $\sigma_{\max}(A^{-1})$ that no gains can beat (the DC gain from
+    /// $d_1$ to $\tilde\delta$ is $A^{-1}$ for every stabilising F1, F2).
+    #[error(
+        "gamma: the target γ = {gamma} is at or below the lower bound σmax(A⁻¹) = {bound} that no gains \
+         can beat; choose γ > {bound}"
+    )]
+    GammaBelowBound {
+        /// Requested γ.
+        gamma: f64,
+        /// The bound $\sigma_{\max}(\bar Q_{22}^{1/2} A^{-1})$ with $\bar Q = I$.
+        bound: f64,
+    },
+    /// The solver certified that the LMI at γ₀ = γ has no solution, so (up to the strictness margin ε)
+    /// no gains reach γ even without the R̄ term.
+    #[error(
+        "the H∞ LMI at γ₀ = {gamma_lmi} is infeasible (solver status {status}): no gains reach γ"
+    )]
+    Infeasible {
+        /// The level of the infeasible LMI (the target γ).
+        gamma_lmi: f64,
+        /// Clarabel's status (`PrimalInfeasible` or `AlmostPrimalInfeasible`).
+        status: String,
+    },
+    /// Gains were found and certified, but the best certified γ (R̄ term included) exceeds the target.
+    #[error(
+        "no certified design meets the target: best certified γ = {achieved}, target γ = {target} (the \
+         R̄ term keeps the achievable γ above the lower bound; raise γ or lower r)"
+    )]
+    TargetNotReached {
+        /// Smallest certified γ_full seen by the outer loop.
+        achieved: f64,
+        /// Target γ.
+        target: f64,
+    },
+    /// A numerical failure: the SDP solver stopped without a solution and without an infeasibility
+    /// certificate, or the certificate could not be computed. This says nothing about feasibility.
+    #[error("numerical failure of the H∞ design: {0}")]
+    Numerical(#[source] HinfError),
+}
+
+impl DesignError {
+    /// The parameter to blame, when one is: the parameter of
+    /// [`InvalidParameter`](Self::InvalidParameter), [`DesignParam::A`] for
+    /// [`Undetectable`](Self::Undetectable), [`DesignParam::Gamma`] for
+    /// [`GammaBelowBound`](Self::GammaBelowBound) and [`TargetNotReached`](Self::TargetNotReached).
+    pub fn param(&self) -> Option<DesignParam> {
+        match self {
+            Self::InvalidParameter { param, .. } => Some(*param),
+            Self::Undetectable { .. } => Some(DesignParam::A),
+            Self::GammaBelowBound { .. } | Self::TargetNotReached { .. } => {
+                Some(DesignParam::Gamma)
+            }
+            Self::Infeasible { .. } | Self::Numerical(_) => None,
+        }
+    }
+
+    /// Maps an error of the general H∞ layer; `Undetectable`, `GammaBelowBound`, `Infeasible` and
+    /// `CertificationFailed` keep their meaning, everything else is numerical (the planar parameters
+    /// are validated before the general layer sees them).
+    #[cfg(feature = "sdp")]
+    fn from_hinf(error: HinfError) -> Self {
+        match error {
+            HinfError::Undetectable { sigma_min_a } => Self::Undetectable { sigma_min_a },
+            HinfError::GammaBelowBound { gamma, bound } => Self::GammaBelowBound { gamma, bound },
+            HinfError::Infeasible { gamma_lmi, status } => Self::Infeasible { gamma_lmi, status },
+            HinfError::CertificationFailed { achieved, target } => {
+                Self::TargetNotReached { achieved, target }
+            }
+            other => Self::Numerical(other),
+        }
+    }
+}
+
+/// A certified planar observer design (the result of [`design_observer`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObserverDesign {
+    /// The observer model A the design is for.
+    pub a: Matrix2<f64>,
+    /// The input-penalty scale r, $\bar R = r I_4$.
+    pub r: f64,
+    /// Fault-estimate gain F1 ($\dot{\hat\delta}_i = -F_1 \tilde e_i$).
+    pub f1: Matrix2<f64>,
+    /// Output-error gain F2 ($\dot{\bar p}_i = \bar u_i + (F_1 + F_2)\tilde e_i$).
+    pub f2: Matrix2<f64>,
+    /// The certificate that decided success; `certificate.gamma_full` ≤ `certificate.gamma_target`.
+    pub certificate: Certificate,
+    /// The bound $\sigma_{\max}(A^{-1})$ below which no gains exist.
+    pub gamma_lower_bound: f64,
+}
+
+/// Checks the planar design parameters: A finite, γ and r finite and positive.
+#[cfg(feature = "sdp")]
+fn validate_design_params(a: &Matrix2<f64>, gamma: f64, r: f64) -> Result<(), DesignError> {
+    if !a.iter().all(|x| x.is_finite()) {
+        return Err(DesignError::InvalidParameter {
+            param: DesignParam::A,
+            expected: "a 2×2 matrix with finite entries",
+            found: format!(
+                "[[{}, {}], [{}, {}]]",
+                a[(0, 0)],
+                a[(0, 1)],
+                a[(1, 0)],
+                a[(1, 1)]
+            ),
+        });
+    }
+    if !(gamma.is_finite() && gamma > 0.0) {
+        return Err(DesignError::InvalidParameter {
+            param: DesignParam::Gamma,
+            expected: "a finite number > 0",
+            found: gamma.to_string(),
+        });
+    }
+    if !(r.is_finite() && r > 0.0) {
+        return Err(DesignError::InvalidParameter {
+            param: DesignParam::R,
+            expected: "a finite number > 0 (Lemma 1 needs R̄ = r·I ≻ 0)",
+            found: r.to_string(),
+        });
+    }
+    Ok(())
+}
+
+/// Certified H∞ design of the planar observer gains for the model A, the target γ and the input
+/// penalty $\bar R = r I_4$ (state weight $\bar Q = I_4$), with the default [`SdpOptions`].
+///
+/// The gains make the closed loop $A_{cl} = \begin{bmatrix} A - F_2 & -A \cr F_1 & 0 \end{bmatrix}$ of
+/// the estimation errors $x = (\tilde e, \tilde\delta)$ Hurwitz with the L2 gain of Definition 1 of the
+/// paper, R̄ term included,
+///
+/// $$\gamma_{\text{full}} = \big\lVert \begin{bmatrix} \bar Q^{1/2} \cr -\bar R^{1/2} \bar K \bar C \end{bmatrix} (sI - A_{cl})^{-1} \big\rVert_\infty \le \gamma, \qquad \bar K = \begin{bmatrix} F_2 \cr -F_1 \end{bmatrix},$$
+///
+/// certified by [`certify`] (Lemma 1), never by the solver status alone. This is [`synthesize`] on
+/// [`HinfSpec::planar`] with typed errors; see [`DesignError`] for the refusals.
+///
+/// ```
+/// use fov_core::hinf::{DesignError, DesignParam, design_observer};
+/// use nalgebra::Matrix2;
+///
+/// // The reference design: A = I, γ = 2, R̄ = 0.1·I gives isotropic gains.
+/// let d = design_observer(&Matrix2::identity(), 2.0, 0.1).unwrap();
+/// assert!((d.f1[(0, 0)] - 1.56298).abs() < 1e-4 && (d.f1[(1, 1)] - 1.56298).abs() < 1e-4);
+/// assert!((d.f2[(0, 0)] - 3.22459).abs() < 1e-4 && d.f2[(0, 1)].abs() < 1e-5);
+/// assert!((d.certificate.gamma_full - 1.925787).abs() < 1e-4);
+/// assert!((d.gamma_lower_bound - 1.0).abs() < 1e-12);
+///
+/// // The paper's single integrators (A = 0) have no H∞ observer gains.
+/// let err = design_observer(&Matrix2::zeros(), 2.0, 0.1).unwrap_err();
+/// assert!(matches!(err, DesignError::Undetectable { .. }));
+///
+/// // A refused parameter is named, so a front end can print it as `--gamma` or `observer.design_gamma`.
+/// let err = design_observer(&Matrix2::identity(), -1.0, 0.1).unwrap_err();
+/// assert_eq!(err.param(), Some(DesignParam::Gamma));
+/// ```
+#[cfg(feature = "sdp")]
+pub fn design_observer(
+    a: &Matrix2<f64>,
+    gamma: f64,
+    r: f64,
+) -> Result<ObserverDesign, DesignError> {
+    design_observer_with(a, gamma, r, &SdpOptions::default())
+}
+
+/// [`design_observer`] with explicit solver options.
+#[cfg(feature = "sdp")]
+pub fn design_observer_with(
+    a: &Matrix2<f64>,
+    gamma: f64,
+    r: f64,
+    opts: &SdpOptions,
+) -> Result<ObserverDesign, DesignError> {
+    validate_design_params(a, gamma, r)?;
+    let spec = HinfSpec::planar(*a, gamma)
+        .with_weights(DMatrix::identity(4, 4), DMatrix::identity(4, 4) * r);
+    let gamma_lower_bound = gamma_lower_bound(&spec).map_err(DesignError::from_hinf)?;
+    let (gains, certificate) = synthesize(&spec, opts).map_err(DesignError::from_hinf)?;
+    let (f1, f2) = gains.to_matrix2().ok_or_else(|| {
+        DesignError::Numerical(HinfError::Dimension(
+            "internal: the planar design did not return 2×2 gains".into(),
+        ))
+    })?;
+    Ok(ObserverDesign {
+        a: *a,
+        r,
+        f1,
+        f2,
+        certificate,
+        gamma_lower_bound,
+    })
 }
 
 // ---------------------------------------------------------------------------------------------------------
@@ -1711,12 +2058,185 @@ mod tests {
             let raw = solve_lmi(&scalar_spec(0.0, 2.0), 2.0, &SdpOptions::default()).unwrap();
             assert_eq!(raw.status, SolverStatus::PrimalInfeasible);
             assert!(raw.gains.is_none());
+            assert!(matches!(
+                status_error(raw.status, 2.0),
+                HinfError::Infeasible { gamma_lmi, .. } if gamma_lmi == 2.0
+            ));
             let raw = solve_lmi(&spec, 2.0, &SdpOptions::default()).unwrap();
-            assert!(
-                matches!(status_error(raw.status), HinfError::Infeasible(_)),
-                "{:?}",
-                raw.status
+            assert_eq!(
+                classify_status(raw.status),
+                StatusClass::PrimalInfeasible {
+                    reduced_accuracy: false
+                }
             );
+            assert!(raw.gains.is_none());
+        }
+
+        #[test]
+        fn status_classes() {
+            use SolverStatus as S;
+            let solved = |reduced_accuracy| StatusClass::Solved { reduced_accuracy };
+            let infeasible = |reduced_accuracy| StatusClass::PrimalInfeasible { reduced_accuracy };
+            let table = [
+                (S::Solved, solved(false)),
+                (S::AlmostSolved, solved(true)),
+                (S::PrimalInfeasible, infeasible(false)),
+                (S::AlmostPrimalInfeasible, infeasible(true)),
+                (S::DualInfeasible, StatusClass::Failed),
+                (S::AlmostDualInfeasible, StatusClass::Failed),
+                (S::NumericalError, StatusClass::Failed),
+                (S::InsufficientProgress, StatusClass::Failed),
+                (S::MaxIterations, StatusClass::Failed),
+                (S::MaxTime, StatusClass::Failed),
+                (S::CallbackTerminated, StatusClass::Failed),
+                (S::Unsolved, StatusClass::Failed),
+            ];
+            for (status, class) in table {
+                assert_eq!(classify_status(status), class, "{status}");
+            }
+            // Only an infeasibility certificate is reported as infeasible; a numerical failure is not.
+            for status in [S::PrimalInfeasible, S::AlmostPrimalInfeasible] {
+                assert!(matches!(
+                    status_error(status, 1.5),
+                    HinfError::Infeasible { gamma_lmi, status: ref name }
+                        if gamma_lmi == 1.5 && *name == status.to_string()
+                ));
+            }
+            for status in [
+                S::NumericalError,
+                S::InsufficientProgress,
+                S::MaxIterations,
+                S::DualInfeasible,
+                S::AlmostDualInfeasible,
+            ] {
+                match status_error(status, 1.5) {
+                    HinfError::Solver(msg) => {
+                        assert!(
+                            msg.contains(&status.to_string())
+                                && msg.contains("no infeasibility certificate"),
+                            "{msg}"
+                        )
+                    }
+                    other => panic!("{status} mapped to {other:?}"),
+                }
+                let design = DesignError::from_hinf(status_error(status, 1.5));
+                assert!(matches!(
+                    design,
+                    DesignError::Numerical(HinfError::Solver(_))
+                ));
+                assert!(
+                    design.to_string().starts_with("numerical failure"),
+                    "{design}"
+                );
+            }
+        }
+
+        #[test]
+        fn iteration_cap_is_a_numerical_failure_not_an_infeasibility() {
+            let opts = SdpOptions {
+                max_iter: 2,
+                ..SdpOptions::default()
+            };
+            let raw = solve_lmi(&scalar_spec(1.0, 2.0), 2.0, &opts).unwrap();
+            assert_eq!(raw.status, SolverStatus::MaxIterations);
+            assert!(raw.gains.is_none());
+            match synthesize(&scalar_spec(1.0, 2.0), &opts) {
+                Err(HinfError::Solver(msg)) => assert!(msg.contains("MaxIterations"), "{msg}"),
+                other => panic!("expected a solver failure, got {other:?}"),
+            }
+            match design_observer_with(&Matrix2::identity(), 2.0, 0.1, &opts) {
+                Err(e @ DesignError::Numerical(_)) => {
+                    assert_eq!(e.param(), None);
+                    assert!(e.to_string().contains("MaxIterations"), "{e}");
+                }
+                other => panic!("expected DesignError::Numerical, got {other:?}"),
+            }
+        }
+
+        #[test]
+        fn design_observer_reference_design() {
+            let d = design_observer(&Matrix2::identity(), 2.0, 0.1).unwrap();
+            let (f1, f2) = (1.56298, 3.22459);
+            assert!((d.f1 - Matrix2::identity() * f1).amax() < 1e-4, "{}", d.f1);
+            assert!((d.f2 - Matrix2::identity() * f2).amax() < 1e-4, "{}", d.f2);
+            let c = &d.certificate;
+            assert_close(c.gamma_full, 1.925787, 1e-4, "γ_full");
+            assert!(c.meets_target() && c.gamma_target == 2.0);
+            assert_eq!(c.gamma_lmi, Some(2.0));
+            assert_eq!(c.solver_status.as_deref(), Some("Solved"));
+            assert_close(d.gamma_lower_bound, 1.0, 1e-12, "bound");
+            assert_eq!((d.a, d.r), (Matrix2::identity(), 0.1));
+            // The gains are those of the general layer.
+            let spec = HinfSpec::planar(Matrix2::identity(), 2.0);
+            let (gains, _) = synthesize(&spec, &SdpOptions::default()).unwrap();
+            assert_eq!(gains.to_matrix2(), Some((d.f1, d.f2)));
+        }
+
+        #[test]
+        fn design_observer_refusals_name_the_parameter() {
+            let id = Matrix2::identity();
+            for a in [Matrix2::zeros(), Matrix2::new(1.0, 2.0, 2.0, 4.0)] {
+                let e = design_observer(&a, 2.0, 0.1).unwrap_err();
+                assert!(
+                    matches!(e, DesignError::Undetectable { sigma_min_a } if sigma_min_a < 1e-9),
+                    "{e:?}"
+                );
+                assert_eq!(e.param(), Some(DesignParam::A));
+                assert!(e.to_string().contains("not detectable"), "{e}");
+            }
+            let e = design_observer(&Matrix2::new(1.0, f64::NAN, 0.0, 1.0), 2.0, 0.1).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    DesignError::InvalidParameter {
+                        param: DesignParam::A,
+                        ..
+                    }
+                ),
+                "{e:?}"
+            );
+            for gamma in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+                match design_observer(&id, gamma, 0.1) {
+                    Err(DesignError::InvalidParameter {
+                        param: DesignParam::Gamma,
+                        expected,
+                        found,
+                    }) => {
+                        assert_eq!(expected, "a finite number > 0");
+                        assert_eq!(found, gamma.to_string());
+                    }
+                    other => panic!("γ = {gamma}: {other:?}"),
+                }
+            }
+            for r in [0.0, -0.1, f64::NAN] {
+                let e = design_observer(&id, 2.0, r).unwrap_err();
+                assert_eq!(e.param(), Some(DesignParam::R), "{e:?}");
+                assert!(
+                    e.to_string().starts_with("r: expected a finite number > 0"),
+                    "{e}"
+                );
+            }
+            // γ at the bound σmax(A⁻¹) = 1/3 for A = 3I.
+            match design_observer(&(id * 3.0), 1.0 / 3.0, 0.1) {
+                Err(e @ DesignError::GammaBelowBound { .. }) => {
+                    assert_eq!(e.param(), Some(DesignParam::Gamma));
+                    let DesignError::GammaBelowBound { bound, .. } = e else {
+                        unreachable!()
+                    };
+                    assert_close(bound, 1.0 / 3.0, 1e-12, "bound");
+                }
+                other => panic!("expected GammaBelowBound, got {other:?}"),
+            }
+            // Above the bound but below what the R̄ term allows (see outer_loop_handles_non_monotone_gamma_full).
+            match design_observer(&id, 1.1, 0.1) {
+                Err(e @ DesignError::TargetNotReached { achieved, target }) => {
+                    assert!(achieved > 1.1 && target == 1.1, "{e}");
+                    assert_eq!(e.param(), Some(DesignParam::Gamma));
+                }
+                other => panic!("expected TargetNotReached, got {other:?}"),
+            }
+            assert_eq!(DesignParam::Gamma.to_string(), "gamma");
+            assert_eq!([DesignParam::A.name(), DesignParam::R.name()], ["a", "r"]);
         }
 
         #[test]
