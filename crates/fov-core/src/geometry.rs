@@ -1,17 +1,16 @@
-//! The triangular field of view T_i (docs/model.md).
+//! The triangular field of view $T_i$ (docs/model.md §1).
 //!
-//! The apex sits at the robot position p_i; the two lateral sides have length R and make the
-//! half-aperture α with the heading h(θ_i) = (cos θ_i, sin θ_i). In the body frame of robot i,
-//! a neighbour at (a, b) = R(θ_i)ᵀ (p_j − p_i) has the signed perpendicular distances
+//! The apex sits at the robot position $p_i$; the two lateral sides have length $R$ and make the
+//! half-aperture $\alpha$ with the heading $h(\theta_i) = (\cos\theta_i, \sin\theta_i)$. In the body frame
+//! of robot i, a neighbour at $(a, b) = R(\theta_i)^\top (p_j - p_i)$ has the signed perpendicular
+//! distances
 //!
-//! ```text
-//! δ1 = a sin α + b cos α      (right side, v1–v2)
-//! δ2 = a sin α − b cos α      (left side,  v1–v3)
-//! δ3 = R cos α − a            (far side,   v2–v3)
-//! ```
+//! $$\delta_1 = a \sin\alpha + b \cos\alpha, \qquad \delta_2 = a \sin\alpha - b \cos\alpha, \qquad \delta_3 = R \cos\alpha - a$$
 //!
-//! each positive on the inner side. In world form δ_k = n_k(θ_i)·(p_j − p_i) + c_k with the
-//! inward unit normals n_k and c = (0, 0, R cos α).
+//! to the right side ($v_1 v_2$), the left side ($v_1 v_3$) and the far side ($v_2 v_3$), each positive on
+//! the inner side, so $p_j \in T_i \iff \min_k \delta_k > 0$. In world form
+//! $\delta_k = n_k(\theta_i) \cdot (p_j - p_i) + c_k$ with the inward unit normals $n_k$ and
+//! $c = (0, 0, R \cos\alpha)$.
 
 use crate::error::{ConfigError, positive};
 use nalgebra::Vector2;

@@ -1,12 +1,18 @@
-//! Directed interaction graphs and their algebra (docs/model.md).
+//! Directed interaction graphs and their algebra (paper §II–III, docs/model.md §2).
 //!
-//! An edge e = (i, j) means robot i sees robot j (p_j ∈ T_i) and acts to keep it in view.
+//! An edge $e = (i, j)$ means robot i sees robot j ($p_j \in T_i$) and acts to keep it in view.
 //! Edges are sorted lexicographically by (tail, head), the paper's bijection g.
 //!
-//! * Incidence B ∈ ℝ^{n×|E|}: B_{v,e} = +1 if v is the tail of e, −1 if v is its head.
-//! * B₊ = max(B, 0); the directed edge Laplacian is L_E^d = Bᵀ B₊.
-//! * The paper's stability matrix L̄ = blkdiag(Bᵀ B₊ ⊗ I₂, B₊ᵀ B₊); Theorem 1 asks for its
-//!   symmetric part to be positive semi-definite.
+//! * Incidence $B \in \mathbb{R}^{n \times |E|}$: $B_{ve} = +1$ if v is the tail of e, $-1$ if v is its
+//!   head, 0 otherwise; $B_+ = \max(B, 0)$ keeps the tails.
+//! * Directed edge Laplacian $L_E^d = B^\top B_+$ ($|E| \times |E|$).
+//! * The paper's stability matrix and its Theorem 1 condition
+//!   $$\bar L = \operatorname{blkdiag}\big(B^\top B_+ \otimes I_2, B_+^\top B_+\big), \qquad \operatorname{sym}(\bar L) = \tfrac12 (\bar L + \bar L^\top) \succeq 0,$$
+//!   which gives $\dot V = -\xi^\top \operatorname{sym}(\bar L) \xi \le 0$ for $V = \sum_e k_e \bar V_e$
+//!   under the law of [`crate::swarm`] with $K = I$ and no leader input, where ξ stacks the
+//!   $k_e$-weighted gradients of $\bar V_e$ with respect to the tail's state ([`DiGraph::theorem1`]).
+//!   For a directed path of m edges $\operatorname{sym}(B^\top B_+)$ is tridiagonal with 1 on the diagonal
+//!   and $-\tfrac12$ beside it, so $\lambda_{\min} = 1 - \cos(\pi / (m + 1))$.
 //!
 //! Robots are 0-based here; the user-facing layers print them 1-based.
 
@@ -23,6 +29,32 @@ pub struct Edge {
 }
 
 /// A validated directed graph with sorted edges.
+///
+/// The paper's leader-follower chain 6 → 5 → 1 → 2 → 3 → 4 (1-based, as [`DiGraph::parse`] reads it) is a
+/// directed path of 5 edges: it passes Theorem 1 with $\lambda_{\min} = 1 - \cos(\pi/6)$, and every robot
+/// reaches robot 4, the root of Assumption 1.
+///
+/// ```
+/// use fov_core::DiGraph;
+///
+/// let g = DiGraph::parse(6, "6-5, 5-1, 1-2, 2-3, 3-4").unwrap();
+/// assert_eq!(g.edge_count(), 5);
+/// // Edges are sorted by (tail, head), 0-based: 1-2 comes first, 6-5 last.
+/// assert_eq!((g.edges()[0].tail, g.edges()[0].head), (0, 1));
+/// assert_eq!(g.edge_index(5, 4), Some(4));
+///
+/// // Theorem 1: sym(L̄) ⪰ 0, with the closed-form λ_min of a 5-edge directed path.
+/// let want = 1.0 - (std::f64::consts::PI / 6.0).cos();
+/// assert!((g.lambda_min() - want).abs() < 1e-12);
+/// assert!(g.theorem1());
+///
+/// // Assumption 1: robot 4 (0-based 3) is reached from every robot.
+/// assert_eq!(g.spanning_tree_root(), Some(3));
+///
+/// // Five robots that all see robot 6, which sees robot 7, violate Theorem 1.
+/// let star = DiGraph::parse(7, "1-6,2-6,3-6,4-6,5-6,6-7").unwrap();
+/// assert!(!star.theorem1());
+/// ```
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct DiGraph {
     robots: usize,
@@ -158,7 +190,7 @@ impl DiGraph {
             .count()
     }
 
-    /// Incidence matrix B (n × |E|).
+    /// Incidence matrix B (n × |E|): $B_{ve} = +1$ at the tail of e, $-1$ at its head.
     pub fn incidence(&self) -> DMatrix<f64> {
         let mut b = DMatrix::zeros(self.robots, self.edges.len());
         for (k, e) in self.edges.iter().enumerate() {
@@ -173,12 +205,13 @@ impl DiGraph {
         self.incidence().map(|x| x.max(0.0))
     }
 
-    /// Directed edge Laplacian L_E^d = Bᵀ B₊ (|E| × |E|).
+    /// Directed edge Laplacian $L_E^d = B^\top B_+$ (|E| × |E|).
     pub fn edge_laplacian(&self) -> DMatrix<f64> {
         self.incidence().transpose() * self.incidence_plus()
     }
 
-    /// The paper's L̄ = blkdiag(Bᵀ B₊ ⊗ I₂, B₊ᵀ B₊) (3|E| × 3|E|), with ξ_xy interleaved per edge.
+    /// The paper's stability matrix $\bar L = \operatorname{blkdiag}(B^\top B_+ \otimes I_2, B_+^\top B_+)$
+    /// (3|E| × 3|E|), with the xy components of ξ interleaved per edge and the θ components last.
     pub fn stability_matrix(&self) -> DMatrix<f64> {
         let m = self.edges.len();
         let le = self.edge_laplacian();
@@ -195,7 +228,7 @@ impl DiGraph {
         out
     }
 
-    /// Smallest eigenvalue of sym(L̄) = (L̄ + L̄ᵀ)/2; 0 for a graph without edges.
+    /// Smallest eigenvalue of $\operatorname{sym}(\bar L) = (\bar L + \bar L^\top)/2$; 0 for a graph without edges.
     pub fn lambda_min(&self) -> f64 {
         if self.edges.is_empty() {
             return 0.0;
@@ -205,7 +238,8 @@ impl DiGraph {
         sym.symmetric_eigenvalues().min()
     }
 
-    /// Theorem 1 condition: sym(L̄) ⪰ 0, tested as `lambda_min ≥ −1e-9`.
+    /// The paper's Theorem 1 condition $\operatorname{sym}(\bar L) \succeq 0$, tested as
+    /// `lambda_min() >= -1e-9`.
     pub fn theorem1(&self) -> bool {
         self.lambda_min() >= -1e-9
     }

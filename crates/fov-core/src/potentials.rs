@@ -1,10 +1,19 @@
-//! The pairwise potential V̄_ij = Φ_ij + Ψ_ij of an edge (i, j) (docs/model.md).
+//! The pairwise potential $\bar V_{ij} = \Phi_{ij} + \Psi_{ij}$ of an edge (i, j) (docs/model.md §1).
 //!
-//! * Side barrier (§2.1): Φ_ij = Σ_k δ_k⁻², with δ_k the signed side distances of p_j in T_i.
-//! * Quality map (§3.1): Ψ_ij = 1 − exp(−‖q‖² / (2σ²)), q = p_i + L_d h(θ_i) − p_j.
+//! With $r = p_j - p_i$, the signed side distances $\delta_k = n_k(\theta_i) \cdot r + c_k$ of $p_j$ in
+//! the triangle $T_i$ ([`crate::geometry`]) and the unit heading $h(\theta_i) = (\cos\theta_i, \sin\theta_i)$:
 //!
-//! Both depend on s_i = (p_i, θ_i) and p_j only through r = p_j − p_i and θ_i, so
-//! ∇_{p_j} V̄ = −∇_{p_i} V̄ and ∂V̄/∂θ_j = 0.
+//! * side barrier (the paper's "energy of the perpendicular distances", in the form of the authors'
+//!   MATLAB code), infinite on the sides of $T_i$:
+//!   $$\Phi_{ij} = \sum_{k=1}^{3} \delta_k^{-2};$$
+//! * quality map, a Gaussian well centred $L_d$ ahead of robot i on its FOV axis:
+//!   $$\Psi_{ij} = 1 - \exp\Big(-\frac{\lVert q \rVert^2}{2\sigma^2}\Big), \qquad q = p_i + L_d h(\theta_i) - p_j.$$
+//!
+//! ($\Psi = 1 - G$ rather than the code's $-G$: the same control, but $\bar V_{ij} \ge 0$, which the
+//! Lyapunov arguments need.) Both depend on $s_i = (p_i, \theta_i)$ and $p_j$ only through $r$ and
+//! $\theta_i$, so $\nabla_{p_j} \bar V_{ij} = -\nabla_{p_i} \bar V_{ij}$ and
+//! $\partial \bar V_{ij} / \partial \theta_j = 0$. [`PotentialParams::evaluate`] returns the values, the
+//! gradients in $s_i$ and the second-derivative blocks in closed form.
 
 use crate::error::{ConfigError, positive};
 use crate::geometry::{Fov, heading, perp};

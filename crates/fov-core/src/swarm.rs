@@ -1,13 +1,15 @@
 //! The swarm: state, configuration, the closed-loop vector field and the allocation-free step.
 //!
-//! Kinematics (paper §II): ṡ_i = u_i with s_i = (x_i, y_i, θ_i). Followers run
+//! Kinematics (paper §II): $\dot s_i = u_i$ with $s_i = (x_i, y_i, \theta_i)$. Followers run the paper's
+//! law (`eq:u_i`)
 //!
-//! ```text
-//! u_i = −Σ_{j∈N_i⁺} k_ij K ∇_{s_i} V̄_ij(s_i, p_j),    K = diag(k_p, k_p, k_θ)     (eq:u_i)
-//! ```
+//! $$u_i = -\sum_{j \in N_i^+} k_{ij} K \nabla_{s_i} \bar V_{ij}(s_i, p_j), \qquad K = \operatorname{diag}(k_p, k_p, k_\theta),$$
 //!
-//! leaders add an exogenous velocity input. Options add the paper's adaptive gains (§IV), faults
-//! and the resilient observer (§V), and the quirks of the authors' MATLAB simulator.
+//! over the out-neighbours $N_i^+$ whose edge currently acts (head inside the tail's FOV,
+//! [`SwarmConfig::edge_margin_m`]), with $\bar V_{ij}$ from [`crate::potentials`] and $k_{ij} = 1$ unless
+//! the adaptive gains of [`crate::adaptive`] (paper §IV) are on. Leaders add an exogenous velocity input.
+//! Options add faults ([`crate::faults`]), the resilient observer of paper §V ([`ObserverConfig`]) and
+//! the quirks of the authors' MATLAB simulator ([`MatlabCompat`]).
 //!
 //! The state is one flat vector `[poses (3n) | gains (|E|, adaptive only) | p̄ (2n) | δ̂ (2n)
 //! (observer only)]`, so Euler and RK4 share one code path.
@@ -161,13 +163,15 @@ impl Default for MatlabCompat {
     }
 }
 
-/// The resilient observer (paper `eq:new_dyn`, docs/model.md):
+/// The resilient observer (paper `eq:new_dyn`, docs/model.md §6), per robot i with the measurement
+/// $\hat p_i = p_i + \delta^p_i$:
 ///
-/// ```text
-/// ẽ_i = p̂_i − p̄_i − δ̂_i,   dp̄_i/dt = ū_i + (F1 + F2) ẽ_i,   dδ̂_i/dt = −F1 ẽ_i
-/// ```
+/// $$\tilde e_i = \hat p_i - \bar p_i - \hat\delta_i, \qquad \dot{\bar p}_i = \bar u_i + (F_1 + F_2) \tilde e_i, \qquad \dot{\hat\delta}_i = -F_1 \tilde e_i.$$
 ///
-/// The control law is evaluated on the estimates p̄ (own and neighbours').
+/// The control law is evaluated on the estimates $\bar p$ (own and neighbours'). With the robot driven
+/// by $\bar u_i$ (reading (b), the default) the errors obey
+/// $\dot{\tilde e}_i = -F_2 \tilde e_i + \delta^u_i + \dot\delta^p_i$. H∞ gains for a model A come from
+/// [`crate::hinf::design_observer`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObserverConfig {
     /// F1 (2×2).
@@ -405,6 +409,33 @@ impl Layout {
 }
 
 /// The swarm: configuration, graph, state and workspace.
+///
+/// A follower that keeps a neighbour in view: robot 1 (0-based 0) at the origin, heading along x, sees
+/// robot 2 at (3, 1) m, inside its default triangle (R = 10 m, α = 45°). Robot 2 has no out-neighbour
+/// and no input, so only robot 1 moves, descending the edge potential $\bar V_{12}$.
+///
+/// ```
+/// use fov_core::DiGraph;
+/// use fov_core::swarm::{Swarm, SwarmConfig};
+/// use nalgebra::Vector3;
+///
+/// let graph = DiGraph::parse(2, "1-2").unwrap();
+/// let poses = [Vector3::new(0.0, 0.0, 0.0), Vector3::new(3.0, 1.0, 0.0)];
+/// let config = SwarmConfig { dt_s: 0.01, ..SwarmConfig::default() };
+/// let mut swarm = Swarm::new(config, graph, &poses).unwrap();
+/// let v_start = swarm.evaluate_monitor().unwrap().v;
+///
+/// for _ in 0..100 {
+///     let outcome = swarm.step().unwrap();
+///     assert_eq!(outcome.edges_lost, 0);
+/// }
+/// assert_eq!(swarm.steps(), 100);
+/// assert!((swarm.t_s() - 1.0).abs() < 1e-12); // t = k·dt
+/// assert!(swarm.acting()[0] && swarm.inside()[0]); // the edge is kept
+/// assert!(swarm.evaluate_monitor().unwrap().v < v_start); // V̄₁₂ went down
+/// assert_eq!(swarm.pose(1), poses[1]); // the seen robot did not move
+/// assert_ne!(swarm.pose(0), poses[0]); // the one that sees it did
+/// ```
 #[derive(Debug, Clone)]
 pub struct Swarm {
     cfg: SwarmConfig,
