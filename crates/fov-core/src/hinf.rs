@@ -1,37 +1,64 @@
-//! H∞ design and certification of the resilient-observer gains F1, F2 (docs/model.md).
+//! H∞ design and certification of the resilient-observer gains F1, F2 (paper §V, Lemma 1;
+//! docs/model.md §7).
 //!
 //! # Problem
 //!
-//! Per agent, with observer model matrix A (n×n, n = 2 for planar robots) and N = 2n, the design plant is
+//! Per agent, with observer model matrix A (n×n, n = 2 for planar robots) and N = 2n, the design plant of
+//! the estimation errors $x = (\tilde e, \tilde\delta)$ (output-estimation error, sensor-fault estimation
+//! error) is
 //!
-//! ```text
-//! ẋ = Āx + B̄u + D̄d,  y = C̄x,   Ā = [A, −A; 0, 0],  B̄ = D̄ = I_N,  C̄ = [I_n, 0],
-//! u = −K̄y,  K̄ = [F2; −F1]  (N×n),
-//! A_cl = Ā − B̄K̄C̄ = [A − F2, −A; F1, 0],
-//! ```
+//! $$\dot x = \bar A x + \bar B u + \bar D d, \quad y = \bar C x, \qquad \bar A = \begin{bmatrix} A & -A \cr 0 & 0 \end{bmatrix}, \quad \bar B = \bar D = I_N, \quad \bar C = \begin{bmatrix} I_n & 0 \end{bmatrix},$$
 //!
-//! with the state x = [ẽ; δ̃] (output-estimation error, sensor-fault estimation error). The performance
-//! output of Definition 1 is o = [Q̄^{1/2}x; −R̄^{1/2}K̄C̄x], so the achieved L2 gain is
+//! closed by the static output feedback $u = -\bar K y$ with $\bar K = \begin{bmatrix} F_2 \cr -F_1 \end{bmatrix}$
+//! (N×n; the paper's row form is dimensionally wrong):
 //!
-//! ```text
-//! γ_full = ‖C_z (sI − A_cl)⁻¹‖∞,   C_z = [Q̄^{1/2}; −R̄^{1/2}K̄C̄].
-//! ```
+//! $$A_{cl} = \bar A - \bar B \bar K \bar C = \begin{bmatrix} A - F_2 & -A \cr F_1 & 0 \end{bmatrix}.$$
+//!
+//! The performance output of the paper's Definition 1 is
+//! $o = \begin{bmatrix} \bar Q^{1/2} x \cr -\bar R^{1/2} \bar K \bar C x \end{bmatrix}$, so the achieved
+//! L2 gain from d to o is
+//!
+//! $$\gamma_{\text{full}} = \lVert C_z (sI - A_{cl})^{-1} \rVert_\infty, \qquad C_z = \begin{bmatrix} \bar Q^{1/2} \cr -\bar R^{1/2} \bar K \bar C \end{bmatrix}.$$
+//!
+//! # The LMI
+//!
+//! At a fixed level $\gamma_0$, with $W = P \bar K$ and a strictness margin ε, [`solve_lmi`] solves
+//!
+//! $$\min_{P = P^\top, W, \tau} \tau \quad \text{s.t.} \quad \begin{bmatrix} \bar A^\top P + P \bar A - \bar C^\top W^\top - W \bar C + \bar Q & P \cr P & -\gamma_0^2 I \end{bmatrix} \preceq -\varepsilon I, \quad P \succeq \varepsilon I, \quad \begin{bmatrix} \tau I_n & W^\top \cr W & P \end{bmatrix} \succeq 0,$$
+//!
+//! then $\bar K = P^{-1} W$. Since $\bar B = I$ the first block is the exact bounded real lemma for the
+//! output $\bar Q^{1/2} x$ (the R̄ = 0 norm $\gamma_{\text{no-}R}$), and the last one bounds the gains,
+//! $\bar K^\top P \bar K \preceq \tau I$ (minimising γ itself drives the gains to infinity). The R̄ term
+//! is handled by [`synthesize`]'s outer loop on $\gamma_0$, and success is decided by [`certify`]:
+//! Lemma 1's matrices
+//!
+//! $$P \succ 0 \text{ stabilising } A_{cl}^\top P + P A_{cl} + C_z^\top C_z + \gamma_c^{-2} P P = 0, \qquad M = \bar R \bar K \bar C - P,$$
+//!
+//! at $\gamma_c$ slightly above $\gamma_{\text{full}}$, with the residuals of $\bar K \bar C = \bar R^{-1}(P + M)$
+//! and $P \bar A + \bar A^\top P + \bar Q + \gamma_c^{-2} P P + M^\top \bar R^{-1} M - P \bar R^{-1} P = 0$.
 //!
 //! # Contents
 //!
 //! - Pure nalgebra (no BLAS, always compiled): [`augmented_plant`], [`closed_loop`],
 //!   [`gamma_lower_bound`], [`hinf_norm`] (Hamiltonian bisection), [`certify`] (Lemma 1 certificate with the
 //!   matrix-sign Riccati solver), [`pole_placement_isotropic`], [`svec`] / [`smat`].
-//! - With the `sdp` feature (Clarabel's PSD cones, system OpenBLAS): `solve_lmi` (the LMI of §12.1 at a
-//!   fixed γ₀) and `synthesize` (LMI plus the outer loop on γ₀ of §12.2(a); the certificate, never the
-//!   solver status alone, decides success).
+//! - With the `sdp` feature (Clarabel's PSD cones, system OpenBLAS): [`solve_lmi`] (the LMI above at a
+//!   fixed γ₀), [`synthesize`] (LMI plus the outer loop on γ₀; the certificate, never the solver status
+//!   alone, decides success; [`classify_status`] says how a status is read) and [`design_observer`], the
+//!   planar (A, γ, r) → (F1, F2, certificate) design with the typed [`DesignError`] that front ends
+//!   (command line, scenarios, Python) map to their own parameter names.
 //!
 //! # The singular case A = 0
 //!
-//! (Ā, C̄) is detectable if and only if A is nonsingular (PBH test, docs/model.md): the mode [0; v] with Av = 0
-//! is unobservable. For the paper's single integrators (A = 0) the closed loop keeps n eigenvalues at 0
-//! whatever F1, F2 are, so no H∞ gains exist; `synthesize` refuses this case with
-//! [`HinfError::Undetectable`].
+//! $(\bar A, \bar C)$ is detectable if and only if A is nonsingular (PBH test): the mode
+//! $(0, v)$ with $Av = 0$ is unobservable. For the paper's single integrators (A = 0) the closed loop keeps
+//! n eigenvalues at 0 whatever F1, F2 are, so no H∞ gains exist; [`synthesize`] refuses this case with
+//! [`HinfError::Undetectable`] and [`design_observer`] with [`DesignError::Undetectable`].
+//!
+//! # Lower bound
+//!
+//! At s = 0 the path $d_1 \to \tilde\delta$ of the closed loop equals $A^{-1}$ for every stabilising
+//! F1, F2, so $\gamma \ge \sigma_{\max}(\bar Q_{22}^{1/2} A^{-1})$ ([`gamma_lower_bound`]).
 
 use nalgebra::{Complex, DMatrix, DVector, Matrix2, SVD, Schur, SymmetricEigen};
 use thiserror::Error;
@@ -124,7 +151,7 @@ pub struct SdpOptions {
     /// Strictness margin ε of the LMIs: (L1) ⪯ −εI and (L2) P ⪰ εI. Must sit above the solver tolerance and
     /// far below the data scale.
     pub eps: f64,
-    /// Maximum number of SDP solves in the outer loop on γ₀ (§12.2(a)).
+    /// Maximum number of SDP solves in the outer loop on γ₀ of [`synthesize`].
     pub max_outer: usize,
     /// Clarabel's gap and feasibility tolerances (tol_gap_abs, tol_gap_rel, tol_feas).
     pub tol: f64,
@@ -211,7 +238,8 @@ impl ObserverGains {
 pub struct Certificate {
     /// Exact γ_full = ‖[Q̄^{1/2}; −R̄^{1/2}K̄C̄](sI − A_cl)⁻¹‖∞ (R̄ term included), by Hamiltonian bisection.
     pub gamma_full: f64,
-    /// Same norm without the u-penalty (R̄ = 0): ‖Q̄^{1/2}(sI − A_cl)⁻¹‖∞, the quantity the LMI of §12.1 bounds.
+    /// Same norm without the u-penalty (R̄ = 0): ‖Q̄^{1/2}(sI − A_cl)⁻¹‖∞, the quantity the LMI of
+    /// [`solve_lmi`] bounds.
     pub gamma_no_r: f64,
     /// Target γ of the specification.
     pub gamma_target: f64,
@@ -283,7 +311,7 @@ pub enum HinfError {
     GammaBelowBound {
         /// Requested γ.
         gamma: f64,
-        /// Lower bound of §11.
+        /// The lower bound of [`gamma_lower_bound`].
         bound: f64,
     },
     /// The solver returned a certificate of primal infeasibility of the LMI at γ₀ (Clarabel status
@@ -583,7 +611,8 @@ pub fn closed_loop(a: &DMatrix<f64>, gains: &ObserverGains) -> Result<DMatrix<f6
     ))
 }
 
-/// Lower bound of §11: γ ≥ σmax(Q̄₂₂^{1/2}A⁻¹), with Q̄₂₂ the lower-right n×n block of Q̄.
+/// The lower bound $\gamma \ge \sigma_{\max}(\bar Q_{22}^{1/2} A^{-1})$, with $\bar Q_{22}$ the lower-right
+/// n×n block of Q̄.
 ///
 /// At s = 0 the path d₁ → δ̃ of the closed loop equals A⁻¹ and the path d₁ → ẽ (hence u) is 0 for every
 /// stabilising F1, F2, so no gains can beat this bound, with or without R̄. With R̄ = 0 it is exactly the
@@ -991,7 +1020,7 @@ pub fn pole_placement_isotropic(a: f64, omega: f64, zeta: f64) -> Result<Observe
 // SDP synthesis (Clarabel)
 // ---------------------------------------------------------------------------------------------------------
 
-/// Raw result of one solve of the LMI of §12.1 at a fixed γ₀.
+/// Raw result of one solve of the LMI of [`solve_lmi`] at a fixed γ₀.
 #[cfg(feature = "sdp")]
 #[derive(Clone, Debug)]
 pub struct LmiSolution {
@@ -1044,7 +1073,7 @@ impl LmiLayout {
     }
 }
 
-/// The three PSD blocks of §12.1 as affine functions of x, split into the linear part L(x) and the
+/// The three PSD blocks of the LMI as affine functions of x, split into the linear part L(x) and the
 /// constant F₀ (each block must be ⪰ 0):
 ///
 /// ```text
@@ -1089,7 +1118,7 @@ fn lmi_constants(layout: &LmiLayout, q: &DMatrix<f64>, gamma0: f64, eps: f64) ->
     [s1, s2, s3]
 }
 
-/// Solves the LMI of §12.1 once, at a fixed γ₀, with Clarabel (PSDTriangleConeT of sizes 2N, N, n + N;
+/// Solves the LMI once, at a fixed γ₀, with Clarabel (PSDTriangleConeT of sizes 2N, N, n + N;
 /// verbose off):
 ///
 /// ```text
@@ -1368,7 +1397,7 @@ impl OuterLoop<'_> {
 ///
 /// 1. Validate the specification; `Undetectable` if σmin(A) ≤ 1e-9‖A‖ (A = 0 included), `GammaBelowBound` if
 ///    γ ≤ σmax(Q̄₂₂^{1/2}A⁻¹).
-/// 2. Solve the LMI of §12.1 at γ₀ = γ ([`solve_lmi`]) and certify the gains ([`certify`]). The LMI bounds
+/// 2. Solve the LMI at γ₀ = γ ([`solve_lmi`]) and certify the gains ([`certify`]). The LMI bounds
 ///    only the R̄ = 0 norm, so γ_full may exceed γ.
 /// 3. Outer loop on γ₀ ∈ (bound, γ]. γ_full(γ₀) is **not monotone**: lowering γ₀ first lowers γ_full, but
 ///    near the bound the gains blow up and the R̄ term makes γ_full grow again (a = 1, R̄ = 0.1I: minimum

@@ -1,10 +1,11 @@
 //! # fov-core
 //!
 //! Distributed control of multi-robot systems whose robots see each other only through a
-//! limited, triangular field of view (FOV): the geometry of the triangle T_i, the potentials
-//! Φ (side barriers) and Ψ (Gaussian quality map) with analytic derivatives, directed-graph
-//! algebra (incidence, edge Laplacian, the paper's Theorem 1), the nominal and adaptive control
-//! laws, faults, the resilient observer and the H∞ design of its gains.
+//! limited, triangular field of view (FOV): the geometry of the triangle $T_i$
+//! ([`geometry`]), the potentials $\Phi$ (side barriers) and $\Psi$ (Gaussian quality map) with
+//! analytic derivatives ([`potentials`]), directed-graph algebra (incidence, edge Laplacian, the
+//! paper's Theorem 1; [`graph`]), the nominal and adaptive control laws ([`swarm`], [`adaptive`]),
+//! faults ([`faults`]), the resilient observer and the H∞ design of its gains ([`hinf`]).
 //!
 //! The reference is Mukherjee, Santilli, Gasparri, Williams, *Distributed Adaptive and
 //! Resilient Control of Multi-Robot Systems with Limited Field of View Interactions*,
@@ -12,6 +13,23 @@
 //! made, and keeps the paper's variant behind a switch.
 //!
 //! The crate does no I/O. [`swarm::Swarm::step`] allocates nothing.
+//!
+//! # Formulas in these docs
+//!
+//! Formulas are written in LaTeX between `$...$` (inline) and `$$...$$` (display) and rendered
+//! with KaTeX by `katex-header.html`, which `Cargo.toml` hands to rustdoc for docs.rs. For a local
+//! build with rendered formulas, run from the workspace root:
+//!
+//! ```text
+//! RUSTDOCFLAGS="--html-in-header $(pwd)/crates/fov-core/katex-header.html" cargo doc -p fov-core --no-deps
+//! ```
+//!
+//! Without the header the LaTeX source is shown as is. Longer derivations stay in plain-text
+//! blocks, which KaTeX leaves alone.
+
+// Without the `sdp` feature the SDP entry points of `hinf` (solve_lmi, synthesize, design_observer, ...)
+// do not exist, but the docs of the always-compiled items still name them.
+#![cfg_attr(not(feature = "sdp"), allow(rustdoc::broken_intra_doc_links))]
 
 pub mod adaptive;
 pub mod error;
