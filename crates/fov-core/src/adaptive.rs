@@ -1,17 +1,18 @@
-//! Adaptive interaction gains k_ij (the paper's §IV; docs/model.md).
+//! Adaptive interaction gains $k_{ij}$ (the paper's §IV; docs/model.md §5).
 //!
 //! # Notation
 //!
-//! For a robot i with out-neighbours h ∈ N_i⁺ (the *active* out-edges only):
+//! For a robot i with out-neighbours $h \in N_i^+$ (the *active* out-edges only), the paper's model of
+//! the edge inputs (`eq:mij`, with the gain $k_p$ of docs/model.md), the robot's input and the
+//! model-fit cost (`eq:adp_F`, `eq:Pij`) are
 //!
-//! ```text
-//! m_ij  = −k_p ∇_{p_i} V̄_ij                      (eq:mij, with the gain k_p of docs/model.md)
-//! ū_i   = Σ_{j∈N_i⁺} k_ij m_ij
-//! q_ih  = p_i − p_h,   A_ih = q_ih q_ihᵀ / ‖q_ih‖²   (rank-1 projector; A = 0 if ‖q‖ < 1e-9)
-//! r_ih  = A_ih ū_i − m_ih,   ρ_ih = A_ih r_ih
-//! F_ih  = ½ ‖r_ih‖²                               (eq:adp_F, eq:Pij)
-//! F     = Σ_{(i,h)∈E} F_ih,   F_i = Σ_h F_ih
-//! ```
+//! $$m_{ij} = -k_p \nabla_{p_i} \bar V_{ij}, \qquad \bar u_i = \sum_{j \in N_i^+} k_{ij} m_{ij},$$
+//!
+//! $$q_{ih} = p_i - p_h, \qquad A_{ih} = \frac{q_{ih} q_{ih}^\top}{\lVert q_{ih} \rVert^2}, \qquad r_{ih} = A_{ih} \bar u_i - m_{ih}, \qquad \rho_{ih} = A_{ih} r_{ih},$$
+//!
+//! $$F_{ih} = \tfrac12 \lVert r_{ih} \rVert^2, \qquad F = \sum_{(i,h) \in E} F_{ih}, \qquad F_i = \sum_{h} F_{ih},$$
+//!
+//! with the rank-1 projector $A_{ih}$ set to 0 when $\lVert q_{ih} \rVert < 10^{-9}$.
 //!
 //! (flag, docs/model.md) m_ih is in general not parallel to q_ih, so
 //! F_ih = ½‖A_ih(ū_i − m_ih)‖² + ½‖(I − A_ih) m_ih‖² has a k-independent floor and "F → 0"
@@ -39,14 +40,12 @@
 //!
 //! # The cancellation term (eq:psd_cond_edg, eq:wij2; docs/model.md)
 //!
-//! ```text
-//! α_e   = V̄_e + ∂F/∂k_e
-//! γ_e   = V̄_e · ∂F/∂k_e
-//! β_v   = −∇_{s_v}F · ṡ_v          (all of s_v = (p_v, θ_v), with the applied ṡ_v; flag (d))
-//! deg_v = number of active edges that touch v (in + out)
-//! c_e   = γ_e + β_i/deg_i + β_j/deg_j      for e = (i, j)
-//! k̇_e   = −∂F/∂k_e + w_e
-//! ```
+//! For an edge $e = (i, j)$, with $\deg_v$ the number of active edges that touch v (in + out) and
+//! $\beta_v$ taken over all of $s_v = (p_v, \theta_v)$ with the applied $\dot s_v$ (docs/model.md §5, item 1):
+//!
+//! $$\alpha_e = \bar V_e + \frac{\partial F}{\partial k_e}, \qquad \gamma_e = \bar V_e \frac{\partial F}{\partial k_e}, \qquad \beta_v = -\nabla_{s_v} F \cdot \dot s_v,$$
+//!
+//! $$c_e = \gamma_e + \frac{\beta_i}{\deg_i} + \frac{\beta_j}{\deg_j}, \qquad \dot k_e = -\frac{\partial F}{\partial k_e} + w_e.$$
 //!
 //! The β split is exact, Σ_e c_e = Σ_e γ_e + Σ_v β_v, so α_e w_e = c_e on every edge gives
 //! V̇ = −ξᵀ L̄^{sym} ξ − ‖∇_k F‖² ≤ 0. w_e is chosen by [`WMode`]:
@@ -60,7 +59,7 @@
 //!   Thm 3 guarantee is from holding.
 //! * [`WMode::Off`]: w = 0, plain gradient descent on F.
 //!
-//! Nothing here keeps k > 0 (flag (g)); the integrator projects k onto [k_min, k_max].
+//! Nothing here keeps k > 0 (docs/model.md §5, item 4); the integrator projects k onto [k_min, k_max].
 //!
 //! Inactive edges ([`EdgeModel::active`] = false) are ignored completely: they are not
 //! out-neighbours, contribute nothing to ū, F, ∇F or the degrees, and their k̇ is 0.
