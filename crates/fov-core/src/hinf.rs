@@ -1561,10 +1561,13 @@ impl std::fmt::Display for DesignParam {
 /// of the LMI), what was tried and missed ([`TargetNotReached`](Self::TargetNotReached)) and what went
 /// wrong numerically ([`Numerical`](Self::Numerical): a solver stall, an iteration cap, a failed
 /// certificate computation), which is never reported as an infeasibility.
+///
+/// The message of an error that blames a parameter ([`DesignError::param`]) starts with that
+/// parameter's name and a colon: `gamma: …` in [`Display`](std::fmt::Display), or any other name
+/// through [`DesignError::message_with`].
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum DesignError {
     /// A parameter is out of its domain (non-finite, non-positive).
-    #[error("{param}: expected {expected}, found {found}")]
     InvalidParameter {
         /// Which parameter.
         param: DesignParam,
@@ -1575,21 +1578,12 @@ pub enum DesignError {
     },
     /// A is singular, so the design pair $(\bar A, \bar C)$ is not detectable and no H∞ gains exist
     /// (the paper's single integrators, A = 0, are this case).
-    #[error(
-        "a: A is singular (σmin(A) = {sigma_min_a:e}), so the design pair (Ā, C̄) is not detectable: the \
-         closed loop [A − F2, −A; F1, 0] keeps an eigenvalue at 0 for every F1, F2 and no H∞ observer gains \
-         exist (the paper's single integrators, A = 0, are this case); use a nonsingular observer model A"
-    )]
     Undetectable {
         /// Smallest singular value of A.
         sigma_min_a: f64,
     },
     /// γ is at or below the bound $\sigma_{\max}(A^{-1})$ that no gains can beat (the DC gain from
     /// $d_1$ to $\tilde\delta$ is $A^{-1}$ for every stabilising F1, F2).
-    #[error(
-        "gamma: the target γ = {gamma} is at or below the lower bound σmax(A⁻¹) = {bound} that no gains \
-         can beat; choose γ > {bound}"
-    )]
     GammaBelowBound {
         /// Requested γ.
         gamma: f64,
@@ -1598,9 +1592,6 @@ pub enum DesignError {
     },
     /// The solver certified that the LMI at γ₀ = γ has no solution, so (up to the strictness margin ε)
     /// no gains reach γ even without the R̄ term.
-    #[error(
-        "the H∞ LMI at γ₀ = {gamma_lmi} is infeasible (solver status {status}): no gains reach γ"
-    )]
     Infeasible {
         /// The level of the infeasible LMI (the target γ).
         gamma_lmi: f64,
@@ -1608,10 +1599,6 @@ pub enum DesignError {
         status: String,
     },
     /// Gains were found and certified, but the best certified γ (R̄ term included) exceeds the target.
-    #[error(
-        "no certified design meets the target: best certified γ = {achieved}, target γ = {target} (the \
-         R̄ term keeps the achievable γ above the lower bound; raise γ or lower r)"
-    )]
     TargetNotReached {
         /// Smallest certified γ_full seen by the outer loop.
         achieved: f64,
@@ -1620,11 +1607,43 @@ pub enum DesignError {
     },
     /// A numerical failure: the SDP solver stopped without a solution and without an infeasibility
     /// certificate, or the certificate could not be computed. This says nothing about feasibility.
-    #[error("numerical failure of the H∞ design: {0}")]
     Numerical(#[source] HinfError),
 }
 
 impl DesignError {
+    /// The message, with the blamed parameter (if any) named by `name`, e.g.
+    /// `|p| format!("--{}", p.name())` for a command line or `|p| format!("observer.design_{}", p.name())`
+    /// for a scenario file. [`Display`](std::fmt::Display) uses [`DesignParam::name`].
+    pub fn message_with(&self, name: impl Fn(DesignParam) -> String) -> String {
+        let prefix = self
+            .param()
+            .map_or_else(String::new, |p| format!("{}: ", name(p)));
+        let body = match self {
+            Self::InvalidParameter {
+                expected, found, ..
+            } => format!("expected {expected}, found {found}"),
+            Self::Undetectable { sigma_min_a } => format!(
+                "A is singular (σmin(A) = {sigma_min_a:e}), so the design pair (Ā, C̄) is not detectable: \
+                 the closed loop [A − F2, −A; F1, 0] keeps an eigenvalue at 0 for every F1, F2 and no H∞ \
+                 observer gains exist (the paper's single integrators, A = 0, are this case); use a \
+                 nonsingular observer model A"
+            ),
+            Self::GammaBelowBound { gamma, bound } => format!(
+                "the target γ = {gamma} is at or below the lower bound σmax(A⁻¹) = {bound} that no gains \
+                 can beat; choose γ > {bound}"
+            ),
+            Self::Infeasible { gamma_lmi, status } => format!(
+                "the H∞ LMI at γ₀ = {gamma_lmi} is infeasible (solver status {status}): no gains reach γ"
+            ),
+            Self::TargetNotReached { achieved, target } => format!(
+                "no certified design meets the target: best certified γ = {achieved}, target γ = \
+                 {target} (the R̄ term keeps the achievable γ above the lower bound; raise γ or lower r)"
+            ),
+            Self::Numerical(error) => format!("numerical failure of the H∞ design: {error}"),
+        };
+        prefix + &body
+    }
+
     /// The parameter to blame, when one is: the parameter of
     /// [`InvalidParameter`](Self::InvalidParameter), [`DesignParam::A`] for
     /// [`Undetectable`](Self::Undetectable), [`DesignParam::Gamma`] for
@@ -1654,6 +1673,12 @@ impl DesignError {
             }
             other => Self::Numerical(other),
         }
+    }
+}
+
+impl std::fmt::Display for DesignError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message_with(|p| p.name().to_string()))
     }
 }
 
@@ -2264,6 +2289,29 @@ mod tests {
                 }
                 other => panic!("expected TargetNotReached, got {other:?}"),
             }
+            // Front ends name the parameter their own way; the prefix appears exactly when param() is Some.
+            let e = design_observer(&id, 0.5, 0.1).unwrap_err();
+            let cli = e.message_with(|p| format!("--{}", p.name()));
+            assert!(
+                cli.starts_with("--gamma: the target γ = 0.5 is at or below the lower bound"),
+                "{cli}"
+            );
+            assert_eq!(cli.strip_prefix("--"), Some(e.to_string().as_str()));
+            let e = design_observer(&Matrix2::zeros(), 2.0, 0.1).unwrap_err();
+            let field = e.message_with(|p| format!("observer.design_{}", p.name()));
+            assert!(
+                field.starts_with("observer.design_a: A is singular"),
+                "{field}"
+            );
+            let e = DesignError::Infeasible {
+                gamma_lmi: 2.0,
+                status: "PrimalInfeasible".into(),
+            };
+            assert_eq!(e.param(), None);
+            assert!(
+                e.message_with(|_| unreachable!())
+                    .starts_with("the H∞ LMI at γ₀ = 2 is infeasible")
+            );
             assert_eq!(DesignParam::Gamma.to_string(), "gamma");
             assert_eq!([DesignParam::A.name(), DesignParam::R.name()], ["a", "r"]);
         }
