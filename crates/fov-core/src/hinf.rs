@@ -30,11 +30,11 @@
 //! output $\bar Q^{1/2} x$ (the R̄ = 0 norm $\gamma_{\text{no-}R}$), and the last one bounds the gains,
 //! $\bar K^\top P \bar K \preceq \tau I$ (minimising γ itself drives the gains to infinity). The R̄ term
 //! is handled by [`synthesize`]'s outer loop on $\gamma_0$, and success is decided by [`certify`]:
-//! Lemma 1's matrices
+//! Lemma 1's matrices, P the stabilising solution of
 //!
-//! $$P \succ 0 \text{ stabilising } A_{cl}^\top P + P A_{cl} + C_z^\top C_z + \gamma_c^{-2} P P = 0, \qquad M = \bar R \bar K \bar C - P,$$
+//! $$A_{cl}^\top P + P A_{cl} + C_z^\top C_z + \gamma_c^{-2} P P = 0, \qquad M = \bar R \bar K \bar C - P,$$
 //!
-//! at $\gamma_c$ slightly above $\gamma_{\text{full}}$, with the residuals of $\bar K \bar C = \bar R^{-1}(P + M)$
+//! at $\gamma_c$ slightly above $\gamma_{\text{full}}$ (with $\lambda_{\min}(P)$ reported), and the residuals of $\bar K \bar C = \bar R^{-1}(P + M)$
 //! and $P \bar A + \bar A^\top P + \bar Q + \gamma_c^{-2} P P + M^\top \bar R^{-1} M - P \bar R^{-1} P = 0$.
 //!
 //! # Contents
