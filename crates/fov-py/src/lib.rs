@@ -88,7 +88,8 @@ fn simulate<'py>(
         let result =
             fov_sim::run(&sc, fov_sim::RunOptions::every(log_every)).map_err(|e| e.to_string())?;
         if let Some(path) = &log {
-            fov_sim::log::write_mcap(path, &sc, &result).map_err(|e| e.to_string())?;
+            fov_sim::log::write_mcap(path, &sc.build().map_err(|e| e.to_string())?, &result)
+                .map_err(|e| e.to_string())?;
         }
         Ok(result)
     });
@@ -220,11 +221,11 @@ fn potentials<'py>(
 /// H∞ observer gain design as JSON (the `fov design-observer --json` object).
 #[pyfunction]
 fn design_observer(py: Python<'_>, a: &str, gamma: f64, r: f64) -> PyResult<String> {
-    let a = fov_sim::design::parse_a(a).map_err(err)?;
+    let a = fov_sim::design::parse_a(a, "a").map_err(err)?;
     let d = py
-        .detach(|| fov_sim::design::design(&fov_sim::design::DesignRequest { a, gamma, r }))
-        .map_err(err)?;
-    Ok(fov_sim::design::design_report(&d).to_string())
+        .detach(|| fov_core::hinf::design_observer(&a, gamma, r))
+        .map_err(|e| err(e.message_with(|p| p.name().to_string())))?;
+    serde_json::to_string(&fov_sim::design::DesignReport::from(&d)).map_err(err)
 }
 
 fn campaign_spec(

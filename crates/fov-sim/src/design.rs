@@ -1,35 +1,16 @@
-//! Observer gain design (paper §V, Lemma 1) for scenarios, the `fov design-observer` command and
-//! the Python layer, plus the graph report shared by the command and Python.
+//! The reports of `fov design-observer` and `fov check-graph` (also returned by the Python
+//! layer): serialisable views of [`fov_core::hinf::ObserverDesign`] and [`fov_core::DiGraph`].
+//! The design itself, (A, γ, r) → (F1, F2, certificate), is
+//! [`fov_core::hinf::design_observer`].
 
-use fov_core::hinf::{self, Certificate, HinfSpec, SdpOptions};
+use fov_core::DiGraph;
+use fov_core::hinf::{self, DesignError, ObserverDesign};
 use nalgebra::{DMatrix, Matrix2};
+use serde::Serialize;
 
-/// A design request: A (2×2), target γ and the input penalty R̄ = r·I.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DesignRequest {
-    /// The observer model A.
-    pub a: Matrix2<f64>,
-    /// Target L2 gain.
-    pub gamma: f64,
-    /// R̄ = r·I (4×4).
-    pub r: f64,
-}
-
-/// A certified design.
-#[derive(Debug, Clone)]
-pub struct Design {
-    /// F1.
-    pub f1: Matrix2<f64>,
-    /// F2.
-    pub f2: Matrix2<f64>,
-    /// The certificate (the only judge of success).
-    pub certificate: Certificate,
-    /// σmax(Q̄₂₂^{1/2}A⁻¹).
-    pub gamma_lower_bound: f64,
-}
-
-/// Parses `--a`: one number a (A = a·I) or four numbers "a11,a12,a21,a22".
-pub fn parse_a(text: &str) -> Result<Matrix2<f64>, String> {
+/// Parses `--a`: one number a (A = a·I) or four numbers "a11,a12,a21,a22". `name` is how the
+/// caller names the argument in errors (`--a`, `a`).
+pub fn parse_a(text: &str, name: &str) -> Result<Matrix2<f64>, String> {
     let parts: Result<Vec<f64>, _> = text.split(',').map(|p| p.trim().parse::<f64>()).collect();
     match parts {
         Ok(v) if v.iter().all(|x| x.is_finite()) && v.len() == 1 => Ok(Matrix2::identity() * v[0]),
@@ -37,39 +18,9 @@ pub fn parse_a(text: &str) -> Result<Matrix2<f64>, String> {
             Ok(Matrix2::new(v[0], v[1], v[2], v[3]))
         }
         _ => Err(format!(
-            "--a: expected one finite number a (A = a·I) or four \"a11,a12,a21,a22\", found `{text}`"
+            "{name}: expected one finite number a (A = a·I) or four \"a11,a12,a21,a22\", found `{text}`"
         )),
     }
-}
-
-/// Runs the synthesis and the certificate.
-pub fn design(req: &DesignRequest) -> Result<Design, String> {
-    if !(req.gamma.is_finite() && req.gamma > 0.0) {
-        return Err(format!(
-            "--gamma: expected a finite number > 0, found {}",
-            req.gamma
-        ));
-    }
-    if !(req.r.is_finite() && req.r > 0.0) {
-        return Err(format!(
-            "--r: expected a finite number > 0 (Lemma 1 needs R̄ ≻ 0), found {}",
-            req.r
-        ));
-    }
-    let spec = HinfSpec::planar(req.a, req.gamma)
-        .with_weights(DMatrix::identity(4, 4), DMatrix::identity(4, 4) * req.r);
-    let bound = hinf::gamma_lower_bound(&spec).map_err(|e| e.to_string())?;
-    let (gains, certificate) =
-        hinf::synthesize(&spec, &SdpOptions::default()).map_err(|e| e.to_string())?;
-    let (f1, f2) = gains
-        .to_matrix2()
-        .ok_or_else(|| "internal: the design did not return 2×2 gains".to_string())?;
-    Ok(Design {
-        f1,
-        f2,
-        certificate,
-        gamma_lower_bound: bound,
-    })
 }
 
 fn rows2(m: &Matrix2<f64>) -> [[f64; 2]; 2] {
@@ -77,32 +28,68 @@ fn rows2(m: &Matrix2<f64>) -> [[f64; 2]; 2] {
 }
 
 /// The `fov design-observer --json` object.
-pub fn design_report(d: &Design) -> serde_json::Value {
-    let c = &d.certificate;
-    let eigs: Vec<[f64; 2]> = c.closed_loop_eigs.iter().map(|z| [z.re, z.im]).collect();
-    serde_json::json!({
-        "f1": rows2(&d.f1),
-        "f2": rows2(&d.f2),
-        "gamma": c.gamma_full,
-        "gamma_target": c.gamma_target,
-        "gamma_without_r": c.gamma_no_r,
-        "gamma_lmi": c.gamma_lmi,
-        "gamma_lower_bound": d.gamma_lower_bound,
-        "closed_loop_eigs": eigs,
-        "residual_gain_eq": c.residual_gain_eq,
-        "residual_riccati": c.residual_riccati,
-        "p_min_eig": c.p_min_eig,
-        "solver_status": c.solver_status,
-        "outer_iterations": c.outer_iterations,
-    })
+#[derive(Debug, Clone, Serialize)]
+pub struct DesignReport {
+    /// F1, rows.
+    pub f1: [[f64; 2]; 2],
+    /// F2, rows.
+    pub f2: [[f64; 2]; 2],
+    /// The certified L2 gain (exact H∞ norm of the closed loop, R̄ term included).
+    pub gamma: f64,
+    /// The requested γ.
+    pub gamma_target: f64,
+    /// The H∞ norm without the R̄ term.
+    pub gamma_without_r: f64,
+    /// The γ of the LMI solve that produced the gains.
+    pub gamma_lmi: Option<f64>,
+    /// The infimum no gains can beat.
+    pub gamma_lower_bound: f64,
+    /// `[re, im]` of the eigenvalues of [A − F2, −A; F1, 0].
+    pub closed_loop_eigs: Vec<[f64; 2]>,
+    /// Lemma 1 gain-equation residual.
+    pub residual_gain_eq: f64,
+    /// Lemma 1 Riccati residual.
+    pub residual_riccati: f64,
+    /// λmin(P) of the certificate.
+    pub p_min_eig: f64,
+    /// The SDP solver's status.
+    pub solver_status: Option<String>,
+    /// Outer iterations on γ₀.
+    pub outer_iterations: usize,
+}
+
+impl From<&ObserverDesign> for DesignReport {
+    fn from(d: &ObserverDesign) -> Self {
+        let c = &d.certificate;
+        Self {
+            f1: rows2(&d.f1),
+            f2: rows2(&d.f2),
+            gamma: c.gamma_full,
+            gamma_target: c.gamma_target,
+            gamma_without_r: c.gamma_no_r,
+            gamma_lmi: c.gamma_lmi,
+            gamma_lower_bound: d.gamma_lower_bound,
+            closed_loop_eigs: c.closed_loop_eigs.iter().map(|z| [z.re, z.im]).collect(),
+            residual_gain_eq: c.residual_gain_eq,
+            residual_riccati: c.residual_riccati,
+            p_min_eig: c.p_min_eig,
+            solver_status: c.solver_status.clone(),
+            outer_iterations: c.outer_iterations,
+        }
+    }
+}
+
+/// The design error with its parameter named as a command-line flag.
+pub fn flag_message(e: &DesignError) -> String {
+    e.message_with(|p| format!("--{}", p.name()))
 }
 
 /// `fov design-observer`.
 pub fn command(a: &str, gamma: f64, r: f64, json: bool) -> anyhow::Result<()> {
-    let a = parse_a(a).map_err(anyhow::Error::msg)?;
-    let d = design(&DesignRequest { a, gamma, r }).map_err(anyhow::Error::msg)?;
+    let a = parse_a(a, "--a").map_err(anyhow::Error::msg)?;
+    let d = hinf::design_observer(&a, gamma, r).map_err(|e| anyhow::anyhow!(flag_message(&e)))?;
     if json {
-        println!("{}", design_report(&d));
+        println!("{}", serde_json::to_string(&DesignReport::from(&d))?);
         return Ok(());
     }
     let c = &d.certificate;
@@ -145,18 +132,46 @@ fn matrix_rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
 }
 
 /// The `fov check-graph --json` object.
-pub fn graph_report(g: &fov_core::DiGraph) -> serde_json::Value {
-    let edges: Vec<[usize; 2]> = g.edges().iter().map(|e| [e.tail + 1, e.head + 1]).collect();
-    let root = g.spanning_tree_root().map(|r| r + 1);
-    serde_json::json!({
-        "robots": g.robots(),
-        "edges": edges,
-        "lambda_min": g.lambda_min(),
-        "theorem1": g.theorem1(),
-        "spanning_tree": root.is_some(),
-        "root": root,
-        "incidence": matrix_rows(&g.incidence()),
-        "incidence_plus": matrix_rows(&g.incidence_plus()),
-        "edge_laplacian": matrix_rows(&g.edge_laplacian()),
-    })
+#[derive(Debug, Clone, Serialize)]
+pub struct GraphReport {
+    /// n.
+    pub robots: usize,
+    /// Sorted edges `[i, j]`, robot numbers.
+    pub edges: Vec<[usize; 2]>,
+    /// Smallest eigenvalue of sym(L̄).
+    pub lambda_min: f64,
+    /// Theorem 1: λ_min ≥ −1e-9.
+    pub theorem1: bool,
+    /// Assumption 1: one robot reached from every other.
+    pub spanning_tree: bool,
+    /// That robot's number.
+    pub root: Option<usize>,
+    /// B (n × E).
+    pub incidence: Vec<Vec<f64>>,
+    /// B₊ (n × E).
+    pub incidence_plus: Vec<Vec<f64>>,
+    /// BᵀB₊ (E × E).
+    pub edge_laplacian: Vec<Vec<f64>>,
+}
+
+impl From<&DiGraph> for GraphReport {
+    fn from(g: &DiGraph) -> Self {
+        let root = g.spanning_tree_root().map(|r| r + 1);
+        Self {
+            robots: g.robots(),
+            edges: g.edges().iter().map(|e| [e.tail + 1, e.head + 1]).collect(),
+            lambda_min: g.lambda_min(),
+            theorem1: g.theorem1(),
+            spanning_tree: root.is_some(),
+            root,
+            incidence: matrix_rows(&g.incidence()),
+            incidence_plus: matrix_rows(&g.incidence_plus()),
+            edge_laplacian: matrix_rows(&g.edge_laplacian()),
+        }
+    }
+}
+
+/// The `fov check-graph --json` object as JSON.
+pub fn graph_report(g: &DiGraph) -> serde_json::Value {
+    serde_json::to_value(GraphReport::from(g)).expect("a graph report serialises")
 }

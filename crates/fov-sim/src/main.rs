@@ -24,7 +24,7 @@ enum Command {
         /// Built-in name or path to a .toml scenario.
         #[arg(default_value = "paper")]
         scenario: String,
-        /// Write the MCAP log (Foxglove-readable) to this file [default: <scenario name>.mcap].
+        /// Write the MCAP log (Foxglove-readable) to this file [default: the scenario name + .mcap].
         #[arg(long, value_name = "FILE.mcap", conflicts_with = "no_log")]
         out: Option<PathBuf>,
         /// Do not write an MCAP log.

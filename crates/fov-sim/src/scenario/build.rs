@@ -4,9 +4,9 @@ use super::{
     AdaptiveMode, AxesKind, FeedforwardKind, GainsKind, IntegratorKind, MotionKind,
     ObserverSection, Scenario, ScenarioError, SignalKind, TargetKind,
 };
-use crate::design::{Design, DesignRequest};
 use fov_core::adaptive::{AdaptiveConfig, WMode};
 use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
+use fov_core::hinf::{self, ObserverDesign};
 use fov_core::swarm::{
     Integrator, Leader, LeaderFeedforward, LeaderMotion, MatlabCompat, ObserverConfig, Swarm,
     SwarmConfig, Turn,
@@ -22,7 +22,7 @@ pub struct ObserverGains {
     /// F2.
     pub f2: Matrix2<f64>,
     /// The H∞ design and its certificate (`gains = "hinf"`); `None` for fixed gains.
-    pub design: Option<Design>,
+    pub design: Option<ObserverDesign>,
 }
 
 /// A scenario built once: the validated file, the core's configuration, the graph, the initial
@@ -255,13 +255,11 @@ fn observer_gains(o: &ObserverSection) -> Result<ObserverGains, String> {
             let a = o.design_a.unwrap_or(DEFAULT_DESIGN.0);
             let gamma = o.design_gamma.unwrap_or(DEFAULT_DESIGN.1);
             let r = o.design_r.unwrap_or(DEFAULT_DESIGN.2);
-            let d = crate::design::design(&DesignRequest {
-                a: Matrix2::identity() * a,
-                gamma,
-                r,
-            })
-            .map_err(|e| {
-                format!("observer.design_a = {a}, design_gamma = {gamma}, design_r = {r}: {e}")
+            let d = hinf::design_observer(&(Matrix2::identity() * a), gamma, r).map_err(|e| {
+                format!(
+                    "(design_a = {a}, design_gamma = {gamma}, design_r = {r}) {}",
+                    e.message_with(|p| format!("observer.design_{}", p.name()))
+                )
             })?;
             Ok(ObserverGains {
                 f1: d.f1,
