@@ -26,7 +26,11 @@ cargo fmt --all -- --check
 step "cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
-step "cargo test (fov-core, fov-sim, cross-crate tests)"
+step "cargo doc, warnings denied (formulas rendered with KaTeX)"
+RUSTDOCFLAGS="-D warnings --html-in-header $(pwd)/crates/fov-core/katex-header.html" \
+  cargo doc --workspace --no-deps --locked
+
+step "cargo test (fov-core, fov-sim, cross-crate tests, doctests, fuzz and golden digests)"
 cargo test --locked
 
 step "benchmarks, once each in test mode"
