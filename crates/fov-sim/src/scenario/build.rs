@@ -255,7 +255,7 @@ fn observer_gains(o: &ObserverSection) -> Result<ObserverGains, String> {
             let a = o.design_a.unwrap_or(DEFAULT_DESIGN.0);
             let gamma = o.design_gamma.unwrap_or(DEFAULT_DESIGN.1);
             let r = o.design_r.unwrap_or(DEFAULT_DESIGN.2);
-            let d = hinf::design_observer(&(Matrix2::identity() * a), gamma, r).map_err(|e| {
+            let d = cached_design(a, gamma, r).map_err(|e| {
                 format!(
                     "(design_a = {a}, design_gamma = {gamma}, design_r = {r}) {}",
                     e.message_with(|p| format!("observer.design_{}", p.name()))
@@ -268,4 +268,26 @@ fn observer_gains(o: &ObserverSection) -> Result<ObserverGains, String> {
             })
         }
     }
+}
+
+/// The H∞ design of (a·I, γ, r), solved once per process: campaign runs and repeated builds of
+/// the same `[observer]` reuse it (the design is a pure function of its inputs, so the result is
+/// the same whether or not it comes from the cache).
+fn cached_design(a: f64, gamma: f64, r: f64) -> Result<ObserverDesign, hinf::DesignError> {
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    type Cache = Mutex<HashMap<[u64; 3], Result<ObserverDesign, hinf::DesignError>>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let key = [a.to_bits(), gamma.to_bits(), r.to_bits()];
+    let cache = CACHE.get_or_init(Default::default);
+    if let Some(hit) = cache.lock().unwrap_or_else(|p| p.into_inner()).get(&key) {
+        return hit.clone();
+    }
+    // Solved outside the lock: two threads may solve the same design once each, never wrongly.
+    let d = hinf::design_observer(&(Matrix2::identity() * a), gamma, r);
+    let mut map = cache.lock().unwrap_or_else(|p| p.into_inner());
+    if map.len() < 1024 {
+        map.insert(key, d.clone());
+    }
+    d
 }
