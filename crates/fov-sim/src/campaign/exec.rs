@@ -1,0 +1,542 @@
+//! Running campaigns: the worker pool, and every call the campaign module makes into the
+//! scenario, run and log API (loading the base scenario, validating, building and simulating a
+//! run's scenario, writing a replay log), gathered in the first section of this file.
+
+use super::plan::Plan;
+use super::spec::{CampaignOptions, CampaignSpec, check_shard, check_threads};
+use super::stats::{Timing, summarize};
+use super::table::{CampaignResult, RunMetrics, RunRow};
+use super::{CampaignError, MAX_RUNS, io_err, option_err, shard_len, spec_err};
+use crate::interrupt::Interrupt;
+use crate::log::McapStats;
+use crate::run::{RunOptions, RunResult, Summary};
+use crate::scenario::{BUILTINS, Scenario, ScenarioError, builtin_text};
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+// ------------------------------------------------------------------------------------------
+// The scenario / run / log API: every call into it is here.
+
+/// A scenario error without its `origin:` prefix (the campaign error adds its own context).
+fn scenario_text(e: &ScenarioError) -> String {
+    match e {
+        ScenarioError::Invalid { error, .. } => error.to_string(),
+        ScenarioError::Design { message, .. } => format!("observer gain design failed: {message}"),
+        other => other.to_string(),
+    }
+}
+
+/// The base scenario a spec names: a built-in, or a scenario file relative to `base_dir`.
+pub(super) fn load_base(
+    base: &str,
+    origin: &str,
+    base_dir: &Path,
+) -> Result<Scenario, CampaignError> {
+    let wrap = |e: ScenarioError| spec_err(origin, format!("field `base` (`{base}`): {e}"));
+    if builtin_text(base).is_some() {
+        return Scenario::builtin(base).map_err(wrap);
+    }
+    let path = base_dir.join(base);
+    if !path.is_file() {
+        return Err(spec_err(
+            origin,
+            format!(
+                "field `base`: expected a built-in scenario ({}) or a path to a scenario .toml, found `{base}` (no file {})",
+                BUILTINS.iter().map(|b| b.0).collect::<Vec<_>>().join(", "),
+                path.display()
+            ),
+        ));
+    }
+    let text = std::fs::read_to_string(&path).map_err(|source| CampaignError::Read {
+        path: path.display().to_string(),
+        source,
+    })?;
+    Scenario::from_toml_str(&text, &path.display().to_string()).map_err(wrap)
+}
+
+/// Checks that a scenario builds; the error is the scenario's complaint.
+pub(super) fn validate(s: &Scenario) -> Result<(), String> {
+    s.build().map(|_| ()).map_err(|e| scenario_text(&e))
+}
+
+/// Builds and simulates run `run`'s scenario, recording every `record_every`-th step in memory
+/// (0: nothing), stopped early by `interrupt`.
+fn simulate(
+    origin: &str,
+    run: u64,
+    scenario: &Scenario,
+    record_every: u64,
+    interrupt: Option<&Interrupt>,
+) -> Result<RunResult, CampaignError> {
+    let built = scenario.build().map_err(|e| CampaignError::Run {
+        origin: origin.to_string(),
+        run,
+        message: format!("{} ({})", scenario_text(&e), scenario.description),
+    })?;
+    let mut opts = RunOptions::every(record_every);
+    if let Some(i) = interrupt {
+        opts = opts.with_interrupt(i.clone());
+    }
+    crate::run::run_built(&built, &opts, &mut []).map_err(|e| CampaignError::Run {
+        origin: origin.to_string(),
+        run,
+        message: format!("internal: a run without outputs failed: {e}"),
+    })
+}
+
+/// Whether a run's result is unfinished: it stopped because `interrupt` was raised (a run that
+/// stops on its own while an interrupt is pending is dropped too; it reruns identically).
+fn unfinished(summary: &Summary, interrupt: Option<&Interrupt>) -> bool {
+    summary.stopped.is_some() && interrupt.is_some_and(|i| i.requested().is_some())
+}
+
+impl RunMetrics {
+    /// From a run summary. A run that stopped early is never `edges_kept`.
+    pub fn from_summary(s: &Summary) -> Self {
+        Self {
+            edges_kept: s.edges_kept && s.stopped.is_none(),
+            first_loss_t_s: s.first_edge_loss.as_ref().map(|l| l.t_s),
+            min_side_distance_m: s.min_side_distance_m,
+            max_e_tilde_m: s.max_e_tilde_m,
+            max_estimate_error_m: s.max_estimate_error_m,
+            lyapunov_increase_steps: s.lyapunov_increase_steps,
+            cost_F_final: s.cost_F_final,
+            stopped: s.stopped.is_some(),
+        }
+    }
+}
+
+/// Writes the MCAP replay log of one run.
+fn write_log(path: &Path, scenario: &Scenario, rr: &RunResult) -> Result<McapStats, CampaignError> {
+    Ok(crate::log::write_mcap(path, scenario, rr)?)
+}
+
+// ------------------------------------------------------------------------------------------
+// One run
+
+/// Run `run`'s row, or `None` when `interrupt` stopped it before its end.
+fn run_row(
+    plan: &Plan,
+    run: u64,
+    interrupt: Option<&Interrupt>,
+) -> Result<Option<RunRow>, CampaignError> {
+    let t0 = Instant::now();
+    let inputs = plan.inputs(run);
+    let scenario = plan.scenario(&inputs)?;
+    let result = simulate(&plan.spec.origin, run, &scenario, 0, interrupt)?;
+    if unfinished(&result.summary, interrupt) {
+        return Ok(None);
+    }
+    Ok(Some(RunRow {
+        run,
+        seed: inputs.seed,
+        levels: inputs.levels,
+        draws: inputs.draws,
+        metrics: RunMetrics::from_summary(&result.summary),
+        wall_s: t0.elapsed().as_secs_f64(),
+    }))
+}
+
+/// Re-runs run `run` serially with every step recorded; returns the run's scenario (as
+/// simulated: grid levels, draws and noise seeds applied, provenance in its description), the
+/// result and the row metrics. Determinism makes it identical to the campaign's run.
+pub fn replay(
+    spec: &CampaignSpec,
+    run: u64,
+) -> Result<(Scenario, RunResult, RunMetrics), CampaignError> {
+    let plan = Plan::new(spec)?;
+    if run >= plan.total {
+        return Err(option_err(
+            "--log-runs",
+            format!(
+                "expected run indices below {} (runs are numbered from 0), found {run}",
+                plan.total
+            ),
+        ));
+    }
+    let scenario = plan.scenario(&plan.inputs(run))?;
+    let result = simulate(&spec.origin, run, &scenario, 1, None)?;
+    let m = RunMetrics::from_summary(&result.summary);
+    Ok((scenario, result, m))
+}
+
+/// Replays `runs` of `result` and writes `dir/run-<i>.mcap` for each; a replay whose metrics
+/// differ from the campaign's row (nondeterminism: a bug) is an error.
+pub fn write_run_logs(
+    dir: &Path,
+    result: &CampaignResult,
+    runs: &[u64],
+) -> Result<Vec<McapStats>, CampaignError> {
+    let mut out = Vec::new();
+    for &run in runs {
+        let (scenario, rr, m) = replay(&result.spec, run)?;
+        if let Some(row) = result.rows.iter().find(|r| r.run == run)
+            && row.metrics.cells() != m.cells()
+        {
+            return Err(CampaignError::Data {
+                path: dir.to_path_buf(),
+                message: format!(
+                    "the replay of run {run} differs from the campaign's row: the simulation is not deterministic"
+                ),
+            });
+        }
+        std::fs::create_dir_all(dir).map_err(io_err(dir, "create the output folder"))?;
+        out.push(write_log(
+            &dir.join(format!("run-{run}.mcap")),
+            &scenario,
+            &rr,
+        )?);
+    }
+    Ok(out)
+}
+
+// ------------------------------------------------------------------------------------------
+// Campaigns
+
+/// A spec resolved with its options and checked, ready to run: every refusal happens here,
+/// before anything runs or any file is touched.
+pub(super) struct Checked {
+    pub(super) spec: CampaignSpec,
+    pub(super) shard: Option<(u64, u64)>,
+    pub(super) threads: usize,
+}
+
+pub(super) fn check(spec: &CampaignSpec, opts: &CampaignOptions) -> Result<Checked, CampaignError> {
+    let spec = spec.resolved(opts)?;
+    let shard = check_shard(opts.shard)?;
+    let threads = check_threads(opts.threads)?;
+    let cells = spec.cells();
+    let total = spec.runs.saturating_mul(cells);
+    let held = shard_len(total, shard);
+    if held > MAX_RUNS {
+        let what = format!(
+            "expected at most {MAX_RUNS} runs in one invocation, found {held} ({} per cell × {cells} cell{}{}): lower it, or split the campaign with --shard I/N into parts of at most {MAX_RUNS} runs each",
+            spec.runs,
+            if cells == 1 { "" } else { "s" },
+            shard.map_or(String::new(), |(i, n)| format!(
+                ", shard {i}/{n} of {total}"
+            )),
+        );
+        return Err(if opts.runs.is_some() {
+            option_err("--runs", what)
+        } else {
+            spec_err(&spec.origin, format!("field `runs`: {what}"))
+        });
+    }
+    Ok(Checked {
+        spec,
+        shard,
+        threads,
+    })
+}
+
+/// Runs a campaign in memory (no file system): the runs of the shard, in parallel on
+/// `threads` threads.
+pub fn run_campaign(
+    spec: &CampaignSpec,
+    opts: &CampaignOptions,
+) -> Result<CampaignResult, CampaignError> {
+    run_campaign_with(spec, opts, Vec::new(), &mut |_, _, _| Ok(()))
+}
+
+/// Receives finished rows: `(rows, finished, total)`, see [`run_campaign_with`].
+pub type RowSink<'a> = dyn FnMut(&[RunRow], u64, u64) -> Result<(), CampaignError> + 'a;
+
+/// [`run_campaign`] that skips the runs of `done` (rows of this campaign, e.g. read back from a
+/// folder) and hands finished rows to `on_rows(rows, finished, total)` on the calling thread,
+/// in completion order: once before the first run (no rows; `finished` = the rows of `done`),
+/// then at the first finished row, then about twice a second and once at the end. `total` is
+/// the number of runs of the shard. An error from `on_rows` stops the campaign.
+///
+/// An interruption ([`CampaignOptions::interrupt`]) returns [`CampaignError::Interrupted`]
+/// holding the finished rows.
+pub fn run_campaign_with(
+    spec: &CampaignSpec,
+    opts: &CampaignOptions,
+    done: Vec<RunRow>,
+    on_rows: &mut RowSink<'_>,
+) -> Result<CampaignResult, CampaignError> {
+    let c = check(spec, opts)?;
+    let plan = Plan::new(&c.spec)?;
+    let ran = execute(
+        &plan,
+        c.shard,
+        c.threads,
+        opts.interrupt.as_ref(),
+        done,
+        on_rows,
+    )?;
+    ran.into_result()
+}
+
+/// What [`execute`] produced: the result, and the signal that interrupted it (if it did,
+/// before the shard's last run).
+pub(super) struct Ran {
+    pub(super) result: CampaignResult,
+    pub(super) interrupted: Option<i32>,
+}
+
+impl Ran {
+    pub(super) fn into_result(self) -> Result<CampaignResult, CampaignError> {
+        match self.interrupted {
+            None => Ok(self.result),
+            Some(signal) => Err(CampaignError::Interrupted {
+                signal,
+                expected: shard_len(self.result.spec.total_runs(), self.result.shard),
+                result: Box::new(self.result),
+            }),
+        }
+    }
+}
+
+type Message = Result<RunRow, (u64, CampaignError)>;
+
+/// The worker pool: `threads` workers take the shard's run indices in increasing order from a
+/// shared counter (skipping the runs of `done`), simulate them and send the rows to the calling
+/// thread, which hands them to `on_rows`. The rows are sorted and summarised at the end.
+pub(super) fn execute(
+    plan: &Plan,
+    shard: Option<(u64, u64)>,
+    threads: usize,
+    interrupt: Option<&Interrupt>,
+    done: Vec<RunRow>,
+    on_rows: &mut RowSink<'_>,
+) -> Result<Ran, CampaignError> {
+    let spec = plan.spec;
+    let total = shard_len(plan.total, shard);
+    let (first, step) = shard.unwrap_or((0, 1));
+    let mut have: BTreeMap<u64, RunRow> = BTreeMap::new();
+    for r in done {
+        if r.run >= plan.total || !super::in_shard(r.run, shard) {
+            return Err(spec_err(
+                &spec.origin,
+                format!(
+                    "run {} is not part of this campaign{}",
+                    r.run,
+                    shard
+                        .map(|(i, n)| format!(" shard {i}/{n}"))
+                        .unwrap_or_default()
+                ),
+            ));
+        }
+        have.insert(r.run, r);
+    }
+    let before = have.len() as u64;
+    on_rows(&[], before, total)?;
+    let next = AtomicU64::new(0);
+    let abort = AtomicBool::new(false);
+    let stop_requested = || interrupt.is_some_and(|i| i.requested().is_some());
+    let t0 = Instant::now();
+    let mut fresh: Vec<RunRow> = Vec::new();
+    let mut run_err: Option<(u64, CampaignError)> = None;
+    let mut cb_err: Option<CampaignError> = None;
+    let mut spawn_err: Option<std::io::Error> = None;
+    let (tx, rx) = std::sync::mpsc::channel::<Message>();
+    std::thread::scope(|s| {
+        let (have, next, abort) = (&have, &next, &abort);
+        for w in 0..threads {
+            let tx = tx.clone();
+            let worker = move || {
+                loop {
+                    if abort.load(Ordering::Relaxed) || stop_requested() {
+                        break;
+                    }
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    if k >= total {
+                        break;
+                    }
+                    let run = first + k * step;
+                    if have.contains_key(&run) {
+                        continue;
+                    }
+                    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        run_row(plan, run, interrupt)
+                    }))
+                    .unwrap_or_else(|p| {
+                        let msg = p
+                            .downcast_ref::<&str>()
+                            .map(|s| s.to_string())
+                            .or_else(|| p.downcast_ref::<String>().cloned())
+                            .unwrap_or_else(|| "unknown panic".into());
+                        Err(CampaignError::Run {
+                            origin: plan.spec.origin.clone(),
+                            run,
+                            message: format!("the simulation panicked (a bug): {msg}"),
+                        })
+                    });
+                    match r {
+                        Ok(Some(row)) => {
+                            let _ = tx.send(Ok(row));
+                        }
+                        // Interrupted mid-way: unfinished, not a row.
+                        Ok(None) => break,
+                        Err(e) => {
+                            abort.store(true, Ordering::Relaxed);
+                            let _ = tx.send(Err((run, e)));
+                            break;
+                        }
+                    }
+                }
+            };
+            let spawned = std::thread::Builder::new()
+                .name(format!("campaign-{w}"))
+                .spawn_scoped(s, worker);
+            if let Err(e) = spawned {
+                abort.store(true, Ordering::Relaxed);
+                spawn_err = Some(e);
+                break;
+            }
+        }
+        drop(tx);
+        let mut batch: Vec<RunRow> = Vec::new();
+        let mut last: Option<Instant> = None;
+        for msg in rx {
+            match msg {
+                Ok(row) => {
+                    if cb_err.is_none() {
+                        batch.push(row.clone());
+                    }
+                    fresh.push(row);
+                }
+                Err((run, e)) => {
+                    if run_err.as_ref().is_none_or(|(r, _)| run < *r) {
+                        run_err = Some((run, e));
+                    }
+                }
+            }
+            let due = last.is_none_or(|t| t.elapsed() >= Duration::from_millis(500));
+            if cb_err.is_none() && !batch.is_empty() && due {
+                if let Err(e) = on_rows(&batch, before + fresh.len() as u64, total) {
+                    cb_err = Some(e);
+                    abort.store(true, Ordering::Relaxed);
+                }
+                batch.clear();
+                last = Some(Instant::now());
+            }
+        }
+        if cb_err.is_none()
+            && run_err.is_none()
+            && spawn_err.is_none()
+            && let Err(e) = on_rows(&batch, before + fresh.len() as u64, total)
+        {
+            cb_err = Some(e);
+        }
+    });
+    if let Some(e) = spawn_err {
+        return Err(option_err(
+            "--threads",
+            format!("cannot start {threads} worker threads: {e}"),
+        ));
+    }
+    if let Some((_, e)) = run_err {
+        return Err(e);
+    }
+    if let Some(e) = cb_err {
+        return Err(e);
+    }
+    let wall_s = t0.elapsed().as_secs_f64();
+    let simulated = fresh.len() as u64;
+    for row in fresh {
+        have.insert(row.run, row);
+    }
+    let rows: Vec<RunRow> = have.into_values().collect();
+    let mut summary = summarize(
+        spec,
+        shard,
+        &rows,
+        Timing {
+            threads: Some(threads),
+            runs_simulated: simulated,
+            wall_s,
+        },
+    )?;
+    let interrupted = if (rows.len() as u64) < total {
+        interrupt.and_then(Interrupt::requested)
+    } else {
+        None
+    };
+    summary.interrupted = interrupted.is_some();
+    Ok(Ran {
+        result: CampaignResult {
+            spec: spec.clone(),
+            shard,
+            rows,
+            summary,
+        },
+        interrupted,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::interrupt::SIGTERM;
+
+    fn spec(text: &str) -> CampaignSpec {
+        CampaignSpec::from_toml_str(text, "t.toml", Path::new(".")).unwrap()
+    }
+
+    #[test]
+    fn a_run_interrupted_mid_way_is_not_a_row() {
+        let s = spec("base = \"paper-nominal\"\nt_final_s = 20.0\nruns = 2\n");
+        let plan = Plan::new(&s).unwrap();
+        let i = Interrupt::new();
+        assert!(run_row(&plan, 0, Some(&i)).unwrap().is_some());
+        i.request(SIGTERM);
+        assert!(run_row(&plan, 0, Some(&i)).unwrap().is_none());
+    }
+
+    #[test]
+    fn an_interrupt_raised_before_the_start_runs_nothing_and_says_so() {
+        let s = spec("base = \"paper-nominal\"\nt_final_s = 1.0\nruns = 3\n");
+        let i = Interrupt::new();
+        i.request(SIGTERM);
+        let opts = CampaignOptions {
+            threads: Some(2),
+            interrupt: Some(i),
+            ..CampaignOptions::default()
+        };
+        let e = run_campaign(&s, &opts).unwrap_err();
+        assert_eq!(e.exit_status(), Some(143));
+        let CampaignError::Interrupted {
+            result, expected, ..
+        } = &e
+        else {
+            panic!("{e}")
+        };
+        assert_eq!((result.rows.len(), *expected), (0, 3));
+        assert!(result.summary.interrupted && !result.summary.complete);
+        assert!(e.to_string().contains("SIGTERM: 0 of 3 runs"), "{e}");
+    }
+
+    #[test]
+    fn too_many_runs_are_refused_naming_the_flag_or_the_field() {
+        let s = spec("base = \"paper-nominal\"\nruns = 20000000\n");
+        let e = check(&s, &CampaignOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("t.toml: field `runs`") && e.contains("20000000"),
+            "{e}"
+        );
+        let opts = CampaignOptions {
+            runs: Some(1_000_000_000),
+            ..CampaignOptions::default()
+        };
+        let e = check(&s, &opts).unwrap_err().to_string();
+        assert!(
+            e.starts_with("--runs:")
+                && e.contains("at most 10000000")
+                && e.contains("found 1000000000"),
+            "{e}"
+        );
+        // A shard small enough is fine.
+        let opts = CampaignOptions {
+            shard: Some((0, 2)),
+            ..CampaignOptions::default()
+        };
+        assert!(check(&s, &opts).is_ok());
+    }
+}

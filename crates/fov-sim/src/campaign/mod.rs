@@ -1,0 +1,331 @@
+//! Monte-Carlo fault campaigns: many runs of one scenario, some fields set from a grid and
+//! others drawn at random, simulated in parallel and summarised.
+//!
+//! # The spec file
+//!
+//! ```toml
+//! name = "paper-faults"          # optional; default: the file's stem
+//! description = "..."            # optional
+//! base = "paper"                 # a built-in scenario, or a path to a scenario .toml
+//!                                # (a relative path is resolved against the spec file's folder)
+//! t_final_s = 60.0               # optional horizon override (it also clears the base's `steps`)
+//! runs = 16                      # runs PER GRID CELL (default 1); `--runs N` overrides it
+//! seed = 2024                    # master seed, 0 ..= 2^63-1 (default 0); `--seed S` overrides it
+//! reseed_noise = true            # give every noise fault a fresh seed in each run (default true)
+//!
+//! [[grid]]                       # grid factors: the cartesian product of their levels is the
+//! path = "faults[0].slope_per_s" # set of cells
+//! levels = [0.0, 0.2, 0.5]
+//!
+//! [[random]]                     # random factors: drawn in every run, in declaration order
+//! path = "faults[1].amplitude"
+//! uniform = { low = 1.0, high = 2.0 }      # or: normal = { mean = 1.5, std = 0.2 }
+//! ```
+//!
+//! A *field path* names any field of the scenario file: table keys joined by `.`, list elements
+//! by `[k]` (0-based): `control.k_p`, `observer.f`, `adaptive.mode`, `leaders[0].speed_mps`,
+//! `robots[2].position_m[1]`, `faults[0].slope_per_s`. Paths are applied generically: the base
+//! scenario is serialised to a JSON value, the path is set (a missing last key is added; a
+//! missing table on the way is created, so `observer.f` on a scenario without observer turns
+//! one on with defaults; a list index must exist), the value is read back as a
+//! [`Scenario`](crate::scenario::Scenario) and validated with
+//! [`Scenario::build`](crate::scenario::Scenario::build). Every level and a sample of every distribution are
+//! validated before anything runs; an error names the spec field (`grid[0].levels[2]`) and the
+//! path.
+//!
+//! # Runs, cells and random streams
+//!
+//! With C cells and `runs` = R there are N = R·C runs, numbered 0..N (0-based). Run i belongs
+//! to cell `i mod C` (cells interleave, so any prefix of the runs, e.g. of an interrupted
+//! campaign, is balanced over the cells; the cell number is mixed-radix over the grid factors in
+//! declaration order, the last factor varying fastest) and is replicate `i div C` of it.
+//! Raising `runs` therefore keeps every existing run unchanged: a campaign can be extended with
+//! `--resume --runs R'`.
+//!
+//! Run i draws from its own ChaCha8 stream, `ChaCha8Rng::seed_from_u64(seed)` with
+//! `set_stream(i)`, whatever the thread count and whichever other runs exist. From that stream
+//! it takes, in this order: one `u64`, whose top 63 bits are the run's *derived seed* (the
+//! `seed` column of `runs.csv`); then one uniform per `uniform` factor (`low + (high − low)·u`,
+//! u in [0, 1)) and two per `normal` factor (Box–Muller: `mean + std·√(−2 ln(1−u₁))·cos(2πu₂)`),
+//! in declaration order. With `reseed_noise`, the k-th noise fault of the scenario (k = 0, 1, ...
+//! over `[[faults]]` with `signal = "noise"`, in file order) gets `seed = derived seed + k`,
+//! unless a factor sets that fault's `seed` itself. Grid levels are applied first, then the
+//! random draws, then the noise seeds. `fov run` on the scenario so obtained reproduces the run
+//! exactly (`--log-runs` writes it into each MCAP log).
+//!
+//! The plan is lazy: a run's inputs and scenario are produced from its index when a worker
+//! takes it, so memory does not grow with the number of runs planned, only with the rows
+//! finished. One invocation (one result: a shard, or a merge) holds at most [`MAX_RUNS`] rows;
+//! a larger campaign is refused before anything runs (split it with `--shard`). Runs execute on
+//! an explicit pool of `threads` workers (at most [`max_threads`]) that take the next run index
+//! from a shared counter; each row is stored under its run's index and all statistics are
+//! computed sequentially afterwards, so the rows are bit-identical for any thread count, shard
+//! split or resume history (only the timing columns differ).
+//!
+//! # Outcomes of a run
+//!
+//! A run either keeps every desired edge inside its field of view up to its horizon
+//! (*preserved*), loses one (`first_loss_t_s` says when), or *stops early* on a numerical
+//! failure (a non-finite state, a singular solve). A stopped run is its own outcome: its row
+//! has `stopped = 1` and `edges_kept = 0` (it did not reach the horizon, so nothing was
+//! preserved), and every statistic counts it under `stopped`, never under `preserved`; the
+//! preserved rate stays preserved / runs, so stopped runs count against it.
+//!
+//! # Output folder
+//!
+//! - `runs.csv`: one row per run, sorted by run: `run`, `seed` (the derived seed above), each
+//!   grid factor's level (column named by its path), each random factor's drawn value, then
+//!   `edges_kept` (0/1; 0 for a stopped run), `first_loss_t_s` (empty if no edge was lost
+//!   before the end or the stop), `min_side_distance_m`, `max_e_tilde_m`,
+//!   `max_estimate_error_m`, `lyapunov_increase_steps`, `cost_F_final`, `stopped` (0/1: the run
+//!   ended early on a numerical failure) and `wall_s` (seconds spent on the run: the only
+//!   timing column). Numbers are printed in shortest round-trip form (Rust's `{:?}` of `f64`);
+//!   a cell holding `,` or `"` is quoted as CSV (RFC 4180) requires.
+//! - `summary.json`: the [`CampaignSummary`] object (`fov campaign --json`): `runs`,
+//!   `preserved` (runs with every edge kept to the horizon), `preserved_rate` (null when there
+//!   are no runs), `preserved_wilson95` (Wilson score interval, z = 1.959963984540054),
+//!   `stopped`, `table` (the CSV's path), `by_factor` (`{path: [{level, runs, preserved,
+//!   stopped, preserved_rate, preserved_wilson95}, ...]}`, levels in the spec's order; the rate
+//!   of a level without runs is null), `by_cell` (the same per grid cell), `complete`,
+//!   `interrupted` (the invocation was stopped by a signal before its last run), `total_runs`,
+//!   `runs_per_cell`, `shard` (`[I, N]` or null), `seed`, `spec_hash`, `spec` (the spec's fields
+//!   without the base scenario), and the timing fields `threads`, `runs_simulated`, `wall_s`
+//!   (wall-clock seconds of this invocation's simulations; summed over shards by a merge),
+//!   `cpu_s` (sum of the rows' `wall_s`) and `runs_per_s` (= runs_simulated / wall_s).
+//! - `campaign.toml`: the resolved spec (base scenario included), its hash and the shard, which
+//!   `--resume` and `fov campaign-merge` check. The hash ([`CampaignSpec::hash_hex`]) is
+//!   FNV-1a over the canonical JSON of the spec without `runs` (keys sorted, numbers in
+//!   shortest round-trip form), so it does not depend on how TOML is formatted.
+//! - `run-<i>.mcap`: replays of the runs given to `--log-runs`.
+//!
+//! `summary.json`, `campaign.toml` and the final `runs.csv` are replaced atomically (written
+//! beside, synced, renamed). While a campaign runs, finished rows are appended to `runs.csv`
+//! (the first at once, then about twice a second), so an interrupted campaign leaves usable
+//! rows; the file is rewritten sorted at the end. A folder that already holds a campaign is
+//! refused unless it is resumed ([`DirMode::Resume`]: same spec hash and shard; every kept row
+//! is checked against the spec; a last line cut short by the interruption is dropped) or
+//! replaced ([`DirMode::Overwrite`]).
+//!
+//! # Interruption
+//!
+//! [`CampaignOptions::interrupt`] stops a campaign cleanly: no new run starts, the run loop of
+//! the runs in flight stops within a few hundred steps and their partial results are dropped
+//! (they are unfinished, so `--resume` runs them again); every finished row is kept (and, in a
+//! folder, written with a summary marked `complete = false, interrupted = true`), and the call
+//! returns [`CampaignError::Interrupted`], which carries the partial result and the signal
+//! ([`CampaignError::exit_status`]: 130 after SIGINT, 143 after SIGTERM).
+//!
+//! `--shard I/N` (I 0-based, 0 ≤ I < N) runs the runs with index ≡ I (mod N); [`merge`] joins
+//! folders of the same campaign (hash and `runs`) whose shards are complete, disjoint and
+//! together cover every run, and recomputes the statistics from the joined rows: the result
+//! equals an unsharded run except for the timing columns and fields.
+//!
+//! # API
+//!
+//! [`CampaignSpec::from_toml_str`] / [`CampaignSpec::load`] read a spec; [`run_campaign`] runs it
+//! in memory (no file system) and returns a [`CampaignResult`] (rows and summary);
+//! [`write_outputs`] saves a result, [`run_in_dir`] runs with progressive writes and resume,
+//! [`resume`] is its shorthand, [`read_outputs`] loads a folder, [`merge`] joins shard folders,
+//! [`replay`] and [`write_run_logs`] re-run single runs with full recording.
+//!
+//! The module's parts: `spec` (the spec file and the options), `path` (field paths), `plan`
+//! (runs from their index), `exec` (the workers, and every call into the scenario and run API),
+//! `table` (`runs.csv` and the typed columns), `stats` (Wilson intervals, rates, summaries),
+//! `store` (the output folder, `campaign.toml`, resume) and `merge`.
+
+mod exec;
+mod merge;
+mod path;
+mod plan;
+mod spec;
+mod stats;
+mod store;
+mod table;
+
+pub use exec::{RowSink, replay, run_campaign, run_campaign_with, write_run_logs};
+pub use merge::{merge, merge_csv};
+pub use plan::RunInputs;
+pub use spec::{
+    CampaignOptions, CampaignSpec, GridFactor, Normal, RandomFactor, Uniform, max_threads,
+    parse_shard,
+};
+pub use stats::{
+    CampaignSummary, CellStats, FactorStats, LevelStats, Rate, TIMING_FIELDS, Timing, summarize,
+    wilson95,
+};
+pub use store::{DirMode, read_outputs, resume, run_in_dir, write_outputs};
+pub use table::{CampaignResult, Column, RunMetrics, RunRow, level_text};
+
+use std::path::{Path, PathBuf};
+
+/// z for a two-sided 95 % interval.
+pub const Z95: f64 = 1.959963984540054;
+/// Largest master seed (seeds must survive TOML, whose integers are i64).
+pub const MAX_SEED: u64 = i64::MAX as u64;
+/// Most runs one invocation may hold in memory (the runs of a shard, or of a merge).
+pub const MAX_RUNS: u64 = 10_000_000;
+/// The per-run table.
+pub const RUNS_CSV: &str = "runs.csv";
+/// The summary object.
+pub const SUMMARY_JSON: &str = "summary.json";
+/// The resolved spec, its hash and the shard.
+pub const SIDECAR_TOML: &str = "campaign.toml";
+/// The metric columns of `runs.csv`, after the inputs.
+pub const METRIC_COLUMNS: [&str; 9] = [
+    "edges_kept",
+    "first_loss_t_s",
+    "min_side_distance_m",
+    "max_e_tilde_m",
+    "max_estimate_error_m",
+    "lyapunov_increase_steps",
+    "cost_F_final",
+    "stopped",
+    "wall_s",
+];
+
+// ------------------------------------------------------------------------------------------
+// Errors
+
+/// Why a campaign could not be read, run, resumed or merged. Every message names the file, the
+/// spec field or the flag at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum CampaignError {
+    /// The spec file cannot be read.
+    #[error("{path}: cannot read the campaign file: {source}")]
+    Read {
+        /// Path.
+        path: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// The spec is malformed or a field is invalid.
+    #[error("{origin}: {message}")]
+    Spec {
+        /// Spec file (or `<text>`).
+        origin: String,
+        /// Which field, what was expected, what was found.
+        message: String,
+    },
+    /// One run's scenario is invalid (e.g. a random draw outside a field's range).
+    #[error("{origin}: run {run}: {message}")]
+    Run {
+        /// Spec file.
+        origin: String,
+        /// Run index.
+        run: u64,
+        /// The scenario's complaint.
+        message: String,
+    },
+    /// A command-line option (or its API counterpart) is invalid.
+    #[error("{flag}: {message}")]
+    Option {
+        /// `--shard`, `--threads`, ...
+        flag: String,
+        /// What was expected and found.
+        message: String,
+    },
+    /// A file or folder cannot be created, read or written.
+    #[error("{}: cannot {action}: {source}", path.display())]
+    Io {
+        /// Path.
+        path: PathBuf,
+        /// What was attempted.
+        action: &'static str,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// An output folder's contents are malformed or belong to another campaign.
+    #[error("{}: {message}", path.display())]
+    Data {
+        /// The file or folder.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// Shards that cannot be merged.
+    #[error("{0}")]
+    Merge(String),
+    /// An MCAP replay log could not be written.
+    #[error(transparent)]
+    Log(#[from] crate::log::LogError),
+    /// The campaign was interrupted (see [`CampaignOptions::interrupt`]) before its last run.
+    /// `result` holds every finished row, with a summary marked incomplete (and, for
+    /// [`run_in_dir`], already written into the folder).
+    #[error(
+        "interrupted by {}: {} of {} runs finished{}",
+        crate::run::signal_name(*signal),
+        result.rows.len(),
+        expected,
+        result.summary.table.as_deref().map(|t| format!(" and written to {t}; the others run with --resume")).unwrap_or_default()
+    )]
+    Interrupted {
+        /// The signal number the [`crate::interrupt::Interrupt`] held.
+        signal: i32,
+        /// Runs the invocation (the shard) holds when complete.
+        expected: u64,
+        /// The finished rows and their (incomplete) summary.
+        result: Box<CampaignResult>,
+    },
+}
+
+impl CampaignError {
+    /// For [`CampaignError::Interrupted`], the conventional exit status: 128 + the signal
+    /// number (130 after SIGINT, 143 after SIGTERM); `None` for every other error.
+    pub fn exit_status(&self) -> Option<u8> {
+        match self {
+            Self::Interrupted { signal, .. } => {
+                Some(u8::try_from(128 + (*signal).clamp(1, 127)).unwrap_or(u8::MAX))
+            }
+            _ => None,
+        }
+    }
+}
+
+fn spec_err(origin: &str, message: impl Into<String>) -> CampaignError {
+    CampaignError::Spec {
+        origin: origin.to_string(),
+        message: message.into(),
+    }
+}
+
+fn option_err(flag: &str, message: impl Into<String>) -> CampaignError {
+    CampaignError::Option {
+        flag: flag.to_string(),
+        message: message.into(),
+    }
+}
+
+fn io_err(path: &Path, action: &'static str) -> impl FnOnce(std::io::Error) -> CampaignError {
+    let path = path.to_path_buf();
+    move |source| CampaignError::Io {
+        path,
+        action,
+        source,
+    }
+}
+
+fn data_err(path: &Path, message: impl Into<String>) -> CampaignError {
+    CampaignError::Data {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+/// How many runs of a campaign of `total` runs shard `(i, n)` holds.
+fn shard_len(total: u64, shard: Option<(u64, u64)>) -> u64 {
+    let (i, n) = shard.unwrap_or((0, 1));
+    if i >= total {
+        0
+    } else {
+        (total - i - 1) / n + 1
+    }
+}
+
+fn in_shard(run: u64, shard: Option<(u64, u64)>) -> bool {
+    shard.is_none_or(|(i, n)| run % n == i)
+}
+
+/// `I/N` for a shard, `none` without one.
+fn shard_text(shard: Option<(u64, u64)>) -> String {
+    shard.map_or("none".to_string(), |(i, n)| format!("{i}/{n}"))
+}

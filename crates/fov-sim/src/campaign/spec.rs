@@ -1,0 +1,464 @@
+//! The spec file, its resolution with the command-line overrides, its canonical hash, and the
+//! options of a campaign.
+
+use super::plan::Plan;
+use super::{CampaignError, MAX_SEED, option_err, spec_err};
+use crate::interrupt::Interrupt;
+use crate::scenario::Scenario;
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// `[[grid]]`: a field path and its levels.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GridFactor {
+    /// Field path in the scenario, e.g. `faults[0].slope_per_s`.
+    pub path: String,
+    /// Values the field takes (numbers, strings, booleans, lists or tables).
+    pub levels: Vec<Value>,
+}
+
+/// `uniform = { low, high }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Uniform {
+    /// Lower end.
+    pub low: f64,
+    /// Upper end.
+    pub high: f64,
+}
+
+/// `normal = { mean, std }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Normal {
+    /// Mean.
+    pub mean: f64,
+    /// Standard deviation.
+    pub std: f64,
+}
+
+/// `[[random]]`: a field path and its distribution (give exactly one of `uniform`, `normal`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomFactor {
+    /// Field path in the scenario.
+    pub path: String,
+    /// Uniform on [low, high).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uniform: Option<Uniform>,
+    /// Normal (Box–Muller).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normal: Option<Normal>,
+}
+
+impl RandomFactor {
+    /// Draws one value from `rng` (one uniform for `uniform`, two for `normal`).
+    pub(super) fn draw(&self, rng: &mut ChaCha8Rng) -> f64 {
+        if let Some(u) = self.uniform {
+            let x: f64 = rng.random();
+            u.low + (u.high - u.low) * x
+        } else if let Some(n) = self.normal {
+            let u1 = 1.0 - rng.random::<f64>();
+            let u2: f64 = rng.random();
+            n.mean + n.std * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        } else {
+            f64::NAN
+        }
+    }
+
+    /// A representative value (for validation before the campaign).
+    pub(super) fn sample(&self) -> f64 {
+        match (self.uniform, self.normal) {
+            (Some(u), _) => u.low,
+            (_, Some(n)) => n.mean,
+            _ => f64::NAN,
+        }
+    }
+}
+
+fn one() -> u64 {
+    1
+}
+fn yes() -> bool {
+    true
+}
+
+/// The spec file as written.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SpecFile {
+    name: Option<String>,
+    #[serde(default)]
+    description: String,
+    base: String,
+    t_final_s: Option<f64>,
+    #[serde(default = "one")]
+    runs: u64,
+    #[serde(default)]
+    seed: u64,
+    #[serde(default = "yes")]
+    reseed_noise: bool,
+    #[serde(default)]
+    grid: Vec<GridFactor>,
+    #[serde(default)]
+    random: Vec<RandomFactor>,
+}
+
+/// A resolved campaign spec: the file's fields plus the base scenario it names. Equality
+/// ignores `origin`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CampaignSpec {
+    /// Campaign name (default: the spec file's stem).
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// The base scenario as written in the spec (built-in name or path).
+    pub base: String,
+    /// Horizon override (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t_final_s: Option<f64>,
+    /// Runs per grid cell.
+    pub runs: u64,
+    /// Master seed.
+    pub seed: u64,
+    /// Give every noise fault a fresh seed in each run.
+    pub reseed_noise: bool,
+    /// Grid factors.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub grid: Vec<GridFactor>,
+    /// Random factors.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub random: Vec<RandomFactor>,
+    /// The base scenario (before the `t_final_s` override).
+    pub scenario: Scenario,
+    /// Where the spec came from, for error messages (not part of the spec).
+    #[serde(skip)]
+    pub origin: String,
+}
+
+impl PartialEq for CampaignSpec {
+    fn eq(&self, o: &Self) -> bool {
+        self.name == o.name
+            && self.description == o.description
+            && self.base == o.base
+            && self.t_final_s == o.t_final_s
+            && self.runs == o.runs
+            && self.seed == o.seed
+            && self.reseed_noise == o.reseed_noise
+            && self.grid == o.grid
+            && self.random == o.random
+            && self.scenario == o.scenario
+    }
+}
+
+impl CampaignSpec {
+    /// Parses a spec. `origin` names the file in errors (and gives the default name);
+    /// `base_dir` resolves a relative `base` path.
+    pub fn from_toml_str(text: &str, origin: &str, base_dir: &Path) -> Result<Self, CampaignError> {
+        let file: SpecFile = toml::from_str(text)
+            .map_err(|e| spec_err(origin, e.to_string().trim_end().replace('\n', "\n  ")))?;
+        let scenario = super::exec::load_base(&file.base, origin, base_dir)?;
+        let name = file.name.unwrap_or_else(|| {
+            Path::new(origin)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .filter(|s| !s.is_empty() && !s.starts_with('<'))
+                .unwrap_or_else(|| "campaign".into())
+        });
+        let spec = Self {
+            name,
+            description: file.description,
+            base: file.base,
+            t_final_s: file.t_final_s,
+            runs: file.runs,
+            seed: file.seed,
+            reseed_noise: file.reseed_noise,
+            grid: file.grid,
+            random: file.random,
+            scenario,
+            origin: origin.to_string(),
+        };
+        Plan::new(&spec)?;
+        Ok(spec)
+    }
+
+    /// Reads a spec file (a relative `base` is resolved against its folder).
+    pub fn load(path: &Path) -> Result<Self, CampaignError> {
+        let text = std::fs::read_to_string(path).map_err(|source| CampaignError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
+        Self::from_toml_str(
+            &text,
+            &path.display().to_string(),
+            dir.unwrap_or(Path::new(".")),
+        )
+    }
+
+    /// The spec with `--runs` / `--seed` applied.
+    pub fn resolved(&self, opts: &CampaignOptions) -> Result<Self, CampaignError> {
+        let mut s = self.clone();
+        if let Some(r) = opts.runs {
+            if r == 0 {
+                return Err(option_err(
+                    "--runs",
+                    "expected at least 1 run per cell, found 0",
+                ));
+            }
+            s.runs = r;
+        }
+        if let Some(seed) = opts.seed {
+            if seed > MAX_SEED {
+                return Err(option_err(
+                    "--seed",
+                    format!("expected a seed between 0 and {MAX_SEED}, found {seed}"),
+                ));
+            }
+            s.seed = seed;
+        }
+        Ok(s)
+    }
+
+    /// Number of grid cells (1 without grid factors).
+    pub fn cells(&self) -> u64 {
+        self.grid
+            .iter()
+            .map(|g| g.levels.len() as u64)
+            .fold(1u64, |a, b| a.saturating_mul(b))
+    }
+
+    /// Total number of runs: `runs` × cells.
+    pub fn total_runs(&self) -> u64 {
+        self.runs.saturating_mul(self.cells())
+    }
+
+    /// The spec as TOML (what `campaign.toml` stores under `[spec]`).
+    pub fn to_toml(&self) -> Result<String, CampaignError> {
+        toml::to_string(self)
+            .map_err(|e| spec_err(&self.origin, format!("cannot serialise the spec: {e}")))
+    }
+
+    /// The spec without `runs` as canonical JSON: object keys sorted, no whitespace, integers
+    /// as integers and other numbers in shortest round-trip form. It depends only on the
+    /// spec's values, not on how any file was formatted.
+    pub fn canonical_json(&self) -> Result<String, CampaignError> {
+        let mut s = self.clone();
+        s.runs = 0;
+        let v = serde_json::to_value(&s)
+            .map_err(|e| spec_err(&self.origin, format!("cannot serialise the spec: {e}")))?;
+        let mut out = String::new();
+        canonical(&v, &mut out);
+        Ok(out)
+    }
+
+    /// FNV-1a hash (16 hex digits) of [`CampaignSpec::canonical_json`]: equal hashes mean the
+    /// same campaign, up to its length (`runs`).
+    pub fn hash_hex(&self) -> Result<String, CampaignError> {
+        Ok(format!("{:016x}", fnv1a(self.canonical_json()?.as_bytes())))
+    }
+
+    /// The spec's fields without the base scenario (echoed in the summary).
+    pub fn echo(&self) -> Value {
+        let mut v = serde_json::to_value(self).unwrap_or(Value::Null);
+        if let Value::Object(m) = &mut v {
+            m.remove("scenario");
+        }
+        v
+    }
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// Appends the canonical JSON text of `v` to `out`.
+fn canonical(v: &Value, out: &mut String) {
+    match v {
+        Value::Null => out.push_str("null"),
+        Value::Bool(b) => out.push_str(if *b { "true" } else { "false" }),
+        Value::Number(n) => {
+            if let Some(i) = n.as_i64() {
+                let _ = write!(out, "{i}");
+            } else if let Some(u) = n.as_u64() {
+                let _ = write!(out, "{u}");
+            } else {
+                let _ = write!(out, "{:?}", n.as_f64().unwrap_or(f64::NAN));
+            }
+        }
+        Value::String(s) => out.push_str(&Value::String(s.clone()).to_string()),
+        Value::Array(a) => {
+            out.push('[');
+            for (k, x) in a.iter().enumerate() {
+                if k > 0 {
+                    out.push(',');
+                }
+                canonical(x, out);
+            }
+            out.push(']');
+        }
+        Value::Object(m) => {
+            let mut keys: Vec<&String> = m.keys().collect();
+            keys.sort();
+            out.push('{');
+            for (k, key) in keys.into_iter().enumerate() {
+                if k > 0 {
+                    out.push(',');
+                }
+                out.push_str(&Value::String(key.clone()).to_string());
+                out.push(':');
+                canonical(&m[key], out);
+            }
+            out.push('}');
+        }
+    }
+}
+
+/// Overrides of a spec's fields, and how to run it.
+#[derive(Debug, Clone, Default)]
+pub struct CampaignOptions {
+    /// Runs per grid cell (overrides `runs`).
+    pub runs: Option<u64>,
+    /// Worker threads, 1 ..= [`max_threads`] (default: `RAYON_NUM_THREADS` or the number of
+    /// CPUs).
+    pub threads: Option<usize>,
+    /// Master seed (overrides `seed`).
+    pub seed: Option<u64>,
+    /// `(I, N)`: run only the runs with index ≡ I (mod N), 0 ≤ I < N.
+    pub shard: Option<(u64, u64)>,
+    /// Stops the campaign when raised: no run starts after it, runs in flight stop and are
+    /// dropped, and the call returns [`CampaignError::Interrupted`].
+    pub interrupt: Option<Interrupt>,
+}
+
+/// The largest `--threads` accepted: 4 per CPU, at most 1024.
+pub fn max_threads() -> usize {
+    let cpus = std::thread::available_parallelism().map_or(1, usize::from);
+    cpus.saturating_mul(4).min(1024)
+}
+
+/// The worker count: `threads` checked against 1 ..= [`max_threads`], or the default
+/// (`RAYON_NUM_THREADS` if set to a positive number, else the number of CPUs).
+pub(super) fn check_threads(threads: Option<usize>) -> Result<usize, CampaignError> {
+    let max = max_threads();
+    match threads {
+        Some(0) => Err(option_err(
+            "--threads",
+            "expected at least 1 thread, found 0",
+        )),
+        Some(t) if t > max => Err(option_err(
+            "--threads",
+            format!(
+                "expected at most {max} worker threads (4 per CPU, at most 1024; this machine has {} CPU{}), found {t}",
+                max.div_ceil(4),
+                if max.div_ceil(4) == 1 { "" } else { "s" }
+            ),
+        )),
+        Some(t) => Ok(t),
+        None => Ok(std::env::var("RAYON_NUM_THREADS")
+            .ok()
+            .and_then(|v| v.trim().parse::<usize>().ok())
+            .filter(|&t| t > 0)
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
+            .min(max)),
+    }
+}
+
+/// Parses `--shard I/N` (I is 0-based: 0 ≤ I < N).
+pub fn parse_shard(text: &str) -> Result<(u64, u64), CampaignError> {
+    let bad = |why: &str| {
+        option_err(
+            "--shard",
+            format!("expected I/N with 0 <= I < N (I is 0-based, e.g. 0/4), found `{text}`{why}"),
+        )
+    };
+    let (i, n) = text.split_once('/').ok_or_else(|| bad(""))?;
+    let i: u64 = i.trim().parse().map_err(|_| bad(""))?;
+    let n: u64 = n.trim().parse().map_err(|_| bad(""))?;
+    check_shard(Some((i, n))).map_err(|_| {
+        bad(if n == 0 {
+            ": N must be at least 1"
+        } else {
+            ": I must be below N"
+        })
+    })?;
+    Ok((i, n))
+}
+
+pub(super) fn check_shard(shard: Option<(u64, u64)>) -> Result<Option<(u64, u64)>, CampaignError> {
+    match shard {
+        Some((i, n)) if n == 0 || i >= n => Err(option_err(
+            "--shard",
+            format!("expected I/N with 0 <= I < N (I is 0-based), found `{i}/{n}`"),
+        )),
+        s => Ok(s),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(text: &str) -> CampaignSpec {
+        CampaignSpec::from_toml_str(text, "t.toml", Path::new(".")).unwrap()
+    }
+
+    const BASE: &str = "base = \"paper-nominal\"\nt_final_s = 1.0\nruns = 2\nseed = 5\n[[grid]]\npath = \"control.k_p\"\nlevels = [1.0, 2.5]\n";
+
+    #[test]
+    fn the_hash_ignores_formatting_and_runs_but_not_values() {
+        let a = spec(BASE);
+        // Same values, other TOML layout (inline table, comments, key order, spacing).
+        let b = spec(
+            "# a comment\nseed = 5\nruns = 7\nt_final_s = 1.0\nbase = \"paper-nominal\"\ngrid = [ { levels = [ 1.0 , 2.5 ], path = \"control.k_p\" } ]\n",
+        );
+        assert_eq!(a.hash_hex().unwrap(), b.hash_hex().unwrap());
+        let c = spec(&BASE.replace("2.5", "2.0"));
+        assert_ne!(a.hash_hex().unwrap(), c.hash_hex().unwrap());
+        let d = spec(&BASE.replace("seed = 5", "seed = 6"));
+        assert_ne!(a.hash_hex().unwrap(), d.hash_hex().unwrap());
+        // Keys are sorted and floats keep their shortest round-trip form.
+        let j = a.canonical_json().unwrap();
+        assert!(j.starts_with("{\"base\":\"paper-nominal\",\"description\":\"\",\"grid\":[{\"levels\":[1.0,2.5],\"path\":\"control.k_p\"}]"), "{j}");
+        assert!(j.contains("\"runs\":0"), "{j}");
+    }
+
+    #[test]
+    fn canonical_json_sorts_nested_keys_and_prints_numbers_exactly() {
+        let v: Value = serde_json::json!({"b": [1, 0.1, 1e300, -0.0], "a": {"z": true, "y": null}});
+        let mut out = String::new();
+        canonical(&v, &mut out);
+        assert_eq!(
+            out,
+            "{\"a\":{\"y\":null,\"z\":true},\"b\":[1,0.1,1e300,-0.0]}"
+        );
+    }
+
+    #[test]
+    fn thread_counts_are_bounded() {
+        assert_eq!(check_threads(Some(1)).unwrap(), 1);
+        let max = max_threads();
+        assert!((4..=1024).contains(&max));
+        assert_eq!(check_threads(Some(max)).unwrap(), max);
+        let e = check_threads(Some(100_000)).unwrap_err().to_string();
+        assert!(
+            e.starts_with("--threads:") && e.contains("100000") && e.contains(&max.to_string()),
+            "{e}"
+        );
+        assert!(check_threads(Some(0)).is_err());
+        let d = check_threads(None).unwrap();
+        assert!((1..=max).contains(&d));
+    }
+}

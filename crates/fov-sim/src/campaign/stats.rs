@@ -1,0 +1,346 @@
+//! Statistics: Wilson intervals, preserved/stopped rates per factor level and per cell, and the
+//! summary object, computed sequentially from rows sorted by run.
+
+use super::spec::CampaignSpec;
+use super::table::RunRow;
+use super::{CampaignError, Z95, shard_len};
+use serde::ser::SerializeMap;
+use serde::{Serialize, Serializer};
+use serde_json::Value;
+
+/// Wilson score interval for k successes out of n at z = [`Z95`]; `[0, 1]` when n = 0.
+pub fn wilson95(k: u64, n: u64) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let (kf, nf) = (k as f64, n as f64);
+    let p = kf / nf;
+    let z2 = Z95 * Z95;
+    let denom = 1.0 + z2 / nf;
+    let center = (p + z2 / (2.0 * nf)) / denom;
+    let half = Z95 / denom * (p * (1.0 - p) / nf + z2 / (4.0 * nf * nf)).sqrt();
+    let low = if k == 0 {
+        0.0
+    } else {
+        (center - half).max(0.0)
+    };
+    let high = if k == n {
+        1.0
+    } else {
+        (center + half).min(1.0)
+    };
+    [low, high]
+}
+
+/// The outcomes of a set of runs: preserved (every edge kept to the horizon), stopped early,
+/// and the rate of preserved runs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Rate {
+    /// Runs.
+    pub runs: u64,
+    /// Runs with every edge kept to the horizon (stopped runs never count).
+    pub preserved: u64,
+    /// Runs that ended early on a numerical failure.
+    pub stopped: u64,
+    /// preserved / runs; `None` (JSON null) when there are no runs.
+    pub preserved_rate: Option<f64>,
+    /// Wilson 95 % interval of the rate (`[0, 1]` when there are no runs).
+    pub preserved_wilson95: [f64; 2],
+}
+
+impl Rate {
+    /// The rate of `rows`.
+    pub fn of<'a>(rows: impl IntoIterator<Item = &'a RunRow>) -> Self {
+        let (mut runs, mut preserved, mut stopped) = (0u64, 0u64, 0u64);
+        for r in rows {
+            runs += 1;
+            preserved += u64::from(r.metrics.preserved());
+            stopped += u64::from(r.metrics.stopped);
+        }
+        Self {
+            runs,
+            preserved,
+            stopped,
+            preserved_rate: (runs > 0).then(|| preserved as f64 / runs as f64),
+            preserved_wilson95: wilson95(preserved, runs),
+        }
+    }
+}
+
+/// The statistics of one level of one grid factor.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LevelStats {
+    /// The level.
+    pub level: Value,
+    /// Its rate.
+    #[serde(flatten)]
+    pub rate: Rate,
+}
+
+/// A grid factor and the statistics of each of its levels.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FactorStats {
+    /// Field path.
+    pub path: String,
+    /// One entry per level, in the spec's order.
+    pub levels: Vec<LevelStats>,
+}
+
+/// The statistics of one grid cell.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CellStats {
+    /// Level of each grid factor, by path, in the spec's order.
+    #[serde(serialize_with = "ordered_map")]
+    pub levels: Vec<(String, Value)>,
+    /// Its rate.
+    #[serde(flatten)]
+    pub rate: Rate,
+}
+
+fn ordered_map<S: Serializer>(v: &[(String, Value)], s: S) -> Result<S::Ok, S::Error> {
+    let mut m = s.serialize_map(Some(v.len()))?;
+    for (k, x) in v {
+        m.serialize_entry(k, x)?;
+    }
+    m.end()
+}
+
+fn factor_map<S: Serializer>(v: &[FactorStats], s: S) -> Result<S::Ok, S::Error> {
+    let mut m = s.serialize_map(Some(v.len()))?;
+    for f in v {
+        m.serialize_entry(&f.path, &f.levels)?;
+    }
+    m.end()
+}
+
+/// How the rows of a result were obtained (everything here may differ between equal results).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Timing {
+    /// Worker threads (None after a merge).
+    pub threads: Option<usize>,
+    /// Runs simulated to obtain the result (fewer than `runs` after a resume).
+    pub runs_simulated: u64,
+    /// Wall-clock seconds spent simulating them (for a merge: the sum over the shards).
+    pub wall_s: f64,
+}
+
+/// The `fov campaign --json` object. The fields `threads`, `runs_simulated`, `wall_s`, `cpu_s`
+/// and `runs_per_s` are timing fields; every other field is identical for equal campaigns
+/// (whatever the threads, shards and resumes).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CampaignSummary {
+    /// Campaign name.
+    pub campaign: String,
+    /// Runs in the result.
+    pub runs: u64,
+    /// Runs with every edge kept to the horizon (stopped runs never count).
+    pub preserved: u64,
+    /// preserved / runs (null without runs).
+    pub preserved_rate: Option<f64>,
+    /// Wilson 95 % interval of the rate.
+    pub preserved_wilson95: [f64; 2],
+    /// Runs that ended early on a numerical failure.
+    pub stopped: u64,
+    /// Path of the per-run CSV (null for a result not written to a folder).
+    pub table: Option<String>,
+    /// For each grid factor (by path), the statistics of each level.
+    #[serde(serialize_with = "factor_map")]
+    pub by_factor: Vec<FactorStats>,
+    /// The statistics of each grid cell.
+    pub by_cell: Vec<CellStats>,
+    /// Every run of the campaign (or of the shard) is in the result.
+    pub complete: bool,
+    /// The invocation was interrupted (by a signal) before its last run.
+    pub interrupted: bool,
+    /// Runs of the whole campaign (`runs` per cell × cells).
+    pub total_runs: u64,
+    /// Runs per grid cell.
+    pub runs_per_cell: u64,
+    /// `[I, N]` for a shard; null otherwise (merged results included).
+    pub shard: Option<[u64; 2]>,
+    /// Master seed.
+    pub seed: u64,
+    /// Hash of the spec without `runs` (see `campaign.toml`).
+    pub spec_hash: String,
+    /// The spec's fields (base scenario left out).
+    pub spec: Value,
+    /// Worker threads (timing).
+    pub threads: Option<usize>,
+    /// Runs simulated for this result (timing).
+    pub runs_simulated: u64,
+    /// Wall-clock seconds spent simulating (timing).
+    pub wall_s: f64,
+    /// Sum of the per-run `wall_s` (timing).
+    pub cpu_s: f64,
+    /// runs_simulated / wall_s (timing).
+    pub runs_per_s: f64,
+}
+
+/// The summary field names that hold timing (differ between equal campaigns).
+pub const TIMING_FIELDS: [&str; 5] = ["threads", "runs_simulated", "wall_s", "cpu_s", "runs_per_s"];
+
+/// Computes the summary of `rows` (sorted by run), sequentially. `interrupted` is false; the
+/// caller that was interrupted sets it.
+pub fn summarize(
+    spec: &CampaignSpec,
+    shard: Option<(u64, u64)>,
+    rows: &[RunRow],
+    timing: Timing,
+) -> Result<CampaignSummary, CampaignError> {
+    let total = spec.total_runs();
+    let expected = shard_len(total, shard);
+    let n = rows.len() as u64;
+    let all = Rate::of(rows);
+    let by_factor = spec
+        .grid
+        .iter()
+        .enumerate()
+        .map(|(f, g)| FactorStats {
+            path: g.path.clone(),
+            levels: g
+                .levels
+                .iter()
+                .enumerate()
+                .map(|(l, level)| LevelStats {
+                    level: level.clone(),
+                    rate: Rate::of(rows.iter().filter(|r| r.levels[f] == l)),
+                })
+                .collect(),
+        })
+        .collect();
+    let cells = spec.cells();
+    // One pass over the rows for the cells.
+    let mut per_cell: Vec<Vec<&RunRow>> = vec![Vec::new(); cells as usize];
+    for r in rows {
+        per_cell[(r.run % cells) as usize].push(r);
+    }
+    let by_cell = per_cell
+        .into_iter()
+        .enumerate()
+        .map(|(c, rs)| {
+            // The levels of cell c are those of run c.
+            let mut idx = vec![0usize; spec.grid.len()];
+            let mut rest = c as u64;
+            for f in (0..spec.grid.len()).rev() {
+                let r = spec.grid[f].levels.len() as u64;
+                idx[f] = (rest % r) as usize;
+                rest /= r;
+            }
+            CellStats {
+                levels: spec
+                    .grid
+                    .iter()
+                    .zip(&idx)
+                    .map(|(g, &l)| (g.path.clone(), g.levels[l].clone()))
+                    .collect(),
+                rate: Rate::of(rs),
+            }
+        })
+        .collect();
+    let cpu_s = rows.iter().map(|r| r.wall_s).sum();
+    Ok(CampaignSummary {
+        campaign: spec.name.clone(),
+        runs: n,
+        preserved: all.preserved,
+        preserved_rate: all.preserved_rate,
+        preserved_wilson95: all.preserved_wilson95,
+        stopped: all.stopped,
+        table: None,
+        by_factor,
+        by_cell,
+        complete: n == expected,
+        interrupted: false,
+        total_runs: total,
+        runs_per_cell: spec.runs,
+        shard: shard.map(|(i, n)| [i, n]),
+        seed: spec.seed,
+        spec_hash: spec.hash_hex()?,
+        spec: spec.echo(),
+        threads: timing.threads,
+        runs_simulated: timing.runs_simulated,
+        wall_s: timing.wall_s,
+        cpu_s,
+        runs_per_s: if timing.wall_s > 0.0 {
+            timing.runs_simulated as f64 / timing.wall_s
+        } else {
+            0.0
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::campaign::table::RunMetrics;
+    use std::path::Path;
+
+    fn row(run: u64, levels: Vec<usize>, kept: bool, stopped: bool) -> RunRow {
+        RunRow {
+            run,
+            seed: 0,
+            levels,
+            draws: vec![],
+            metrics: RunMetrics {
+                edges_kept: kept,
+                first_loss_t_s: None,
+                min_side_distance_m: 1.0,
+                max_e_tilde_m: 0.0,
+                max_estimate_error_m: 0.0,
+                lyapunov_increase_steps: 0,
+                cost_F_final: 0.0,
+                stopped,
+            },
+            wall_s: 0.0,
+        }
+    }
+
+    #[test]
+    fn wilson_interval_matches_hand_computation() {
+        // 7/10: p = 0.7, z² = 3.8415, centre 0.64449, half-width 0.24771.
+        let [lo, hi] = wilson95(7, 10);
+        assert!((lo - 0.3968).abs() < 5e-5, "{lo}");
+        assert!((hi - 0.8922).abs() < 5e-5, "{hi}");
+        assert_eq!(wilson95(0, 0), [0.0, 1.0]);
+        assert_eq!(wilson95(3, 3)[1], 1.0);
+    }
+
+    #[test]
+    fn stopped_runs_are_counted_apart_and_empty_levels_have_no_rate() {
+        let spec = CampaignSpec::from_toml_str(
+            "base = \"paper-nominal\"\nruns = 2\n[[grid]]\npath = \"control.k_p\"\nlevels = [1.0, 2.0, 3.0]\n",
+            "t.toml",
+            Path::new("."),
+        )
+        .unwrap();
+        // Runs 0, 1, 3, 4 (levels 0, 1, 0, 1); level 2 has no run. Run 1 stopped (even if
+        // a row claims its edges were kept, it is not preserved).
+        let rows = vec![
+            row(0, vec![0], true, false),
+            row(1, vec![1], true, true),
+            row(3, vec![0], false, false),
+            row(4, vec![1], true, false),
+        ];
+        let s = summarize(&spec, None, &rows, Timing::default()).unwrap();
+        assert_eq!((s.runs, s.preserved, s.stopped), (4, 2, 1));
+        assert_eq!(s.preserved_rate, Some(0.5));
+        assert!(!s.complete);
+        let l = &s.by_factor[0].levels;
+        assert_eq!(
+            (l[1].rate.runs, l[1].rate.preserved, l[1].rate.stopped),
+            (2, 1, 1)
+        );
+        assert_eq!(l[2].rate.runs, 0);
+        assert_eq!(l[2].rate.preserved_rate, None);
+        assert_eq!(s.by_cell[1].rate.stopped, 1);
+        let v = serde_json::to_value(&s).unwrap();
+        assert_eq!(
+            v["by_factor"]["control.k_p"][2]["preserved_rate"],
+            Value::Null
+        );
+        assert_eq!(v["by_factor"]["control.k_p"][1]["stopped"], 1);
+        assert_eq!(v["by_cell"][1]["stopped"], 1);
+        let empty = summarize(&spec, None, &[], Timing::default()).unwrap();
+        let v = serde_json::to_value(&empty).unwrap();
+        assert_eq!(v["preserved_rate"], Value::Null);
+    }
+}

@@ -1,0 +1,478 @@
+//! `runs.csv`: the rows, their cells (numbers in shortest round-trip form), reading them back
+//! (every input cell checked against the plan), and the table as typed columns.
+
+use super::plan::Plan;
+use super::spec::CampaignSpec;
+use super::stats::CampaignSummary;
+use super::{CampaignError, METRIC_COLUMNS, data_err};
+use serde_json::Value;
+use std::path::Path;
+
+/// The metrics of one run (the `runs.csv` columns after the inputs, timing excluded).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(non_snake_case)]
+pub struct RunMetrics {
+    /// Every desired edge stayed inside its FOV up to the horizon (false for a stopped run).
+    pub edges_kept: bool,
+    /// Time of the first edge loss.
+    pub first_loss_t_s: Option<f64>,
+    /// Smallest side distance over the run (m).
+    pub min_side_distance_m: f64,
+    /// max ‖ẽ_i‖ (m).
+    pub max_e_tilde_m: f64,
+    /// max ‖p_i − p̄_i‖ (m).
+    pub max_estimate_error_m: f64,
+    /// Steps where the Lyapunov argument fails.
+    pub lyapunov_increase_steps: u64,
+    /// F at the end.
+    pub cost_F_final: f64,
+    /// The run ended early on a numerical failure: a separate outcome, never preserved.
+    pub stopped: bool,
+}
+
+impl RunMetrics {
+    /// Whether the run counts as preserved: every edge kept, to the horizon.
+    pub fn preserved(&self) -> bool {
+        self.edges_kept && !self.stopped
+    }
+
+    /// The metric cells as written in `runs.csv` (bitwise: shortest round-trip form).
+    pub fn cells(&self) -> [String; 8] {
+        [
+            bit(self.edges_kept),
+            self.first_loss_t_s.map(fmt_f64).unwrap_or_default(),
+            fmt_f64(self.min_side_distance_m),
+            fmt_f64(self.max_e_tilde_m),
+            fmt_f64(self.max_estimate_error_m),
+            self.lyapunov_increase_steps.to_string(),
+            fmt_f64(self.cost_F_final),
+            bit(self.stopped),
+        ]
+    }
+}
+
+/// One row of `runs.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRow {
+    /// Run index.
+    pub run: u64,
+    /// Derived seed.
+    pub seed: u64,
+    /// Level index of each grid factor.
+    pub levels: Vec<usize>,
+    /// Drawn value of each random factor.
+    pub draws: Vec<f64>,
+    /// Metrics.
+    pub metrics: RunMetrics,
+    /// Seconds spent on the run (timing column).
+    pub wall_s: f64,
+}
+
+pub(super) fn fmt_f64(x: f64) -> String {
+    format!("{x:?}")
+}
+
+fn bit(b: bool) -> String {
+    if b { "1" } else { "0" }.into()
+}
+
+/// A grid level as written in `runs.csv` (before CSV quoting): numbers in shortest round-trip
+/// form, strings unquoted, other values as JSON.
+pub fn level_text(v: &Value) -> String {
+    match v {
+        Value::Number(n) => {
+            if let Some(i) = n.as_i64() {
+                i.to_string()
+            } else if let Some(u) = n.as_u64() {
+                u.to_string()
+            } else {
+                fmt_f64(n.as_f64().unwrap_or(f64::NAN))
+            }
+        }
+        Value::String(s) if !s.chars().any(char::is_control) => s.clone(),
+        Value::Bool(b) => b.to_string(),
+        other => other.to_string(),
+    }
+}
+
+/// The column names.
+pub(super) fn header(spec: &CampaignSpec) -> Vec<String> {
+    let mut h = vec!["run".to_string(), "seed".to_string()];
+    h.extend(spec.grid.iter().map(|g| g.path.clone()));
+    h.extend(spec.random.iter().map(|r| r.path.clone()));
+    h.extend(METRIC_COLUMNS.iter().map(|s| s.to_string()));
+    h
+}
+
+fn input_cells(
+    spec: &CampaignSpec,
+    run: u64,
+    seed: u64,
+    levels: &[usize],
+    draws: &[f64],
+) -> Vec<String> {
+    let mut c = vec![run.to_string(), seed.to_string()];
+    c.extend(
+        spec.grid
+            .iter()
+            .zip(levels)
+            .map(|(g, &l)| level_text(&g.levels[l])),
+    );
+    c.extend(draws.iter().map(|&x| fmt_f64(x)));
+    c
+}
+
+/// The cells of one row (unquoted).
+pub(super) fn record(spec: &CampaignSpec, r: &RunRow) -> Vec<String> {
+    let mut cells = input_cells(spec, r.run, r.seed, &r.levels, &r.draws);
+    cells.extend(r.metrics.cells());
+    cells.push(fmt_f64(r.wall_s));
+    cells
+}
+
+/// A CSV writer with the table's dialect (`,`, `"` quoting only where needed, `\n`).
+pub(super) fn writer<W: std::io::Write>(w: W) -> csv::Writer<W> {
+    csv::WriterBuilder::new()
+        .has_headers(false)
+        .terminator(csv::Terminator::Any(b'\n'))
+        .quote_style(csv::QuoteStyle::Necessary)
+        .from_writer(w)
+}
+
+/// Writes the header (when `with_header`) and `rows` as CSV into `out`.
+pub(super) fn write_rows<W: std::io::Write>(
+    spec: &CampaignSpec,
+    out: W,
+    with_header: bool,
+    rows: &[RunRow],
+) -> Result<W, csv::Error> {
+    let mut w = writer(out);
+    if with_header {
+        w.write_record(header(spec))?;
+    }
+    for r in rows {
+        w.write_record(record(spec, r))?;
+    }
+    w.flush()?;
+    w.into_inner().map_err(|e| csv::Error::from(e.into_error()))
+}
+
+/// The whole `runs.csv` text.
+pub(super) fn csv_text(spec: &CampaignSpec, rows: &[RunRow]) -> String {
+    let bytes = write_rows(spec, Vec::new(), true, rows).expect("writing into memory cannot fail");
+    String::from_utf8(bytes).expect("the cells are UTF-8")
+}
+
+/// Parses the rows of a `runs.csv` written for `plan`, checking every input cell against the
+/// plan. A last line without its newline (an interrupted write) is ignored. `path` names the
+/// file in errors.
+pub(super) fn parse_rows(
+    plan: &Plan,
+    path: &Path,
+    text: &str,
+) -> Result<Vec<RunRow>, CampaignError> {
+    let spec = plan.spec;
+    let header = header(spec);
+    // The piece after the last newline is empty, or a row cut short by an interruption.
+    let text = &text[..text.rfind('\n').map_or(0, |k| k + 1)];
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(text.as_bytes());
+    let mut records = reader.records();
+    let Some(first) = records.next() else {
+        return Ok(Vec::new());
+    };
+    let found: Vec<String> = match first {
+        Ok(r) => r.iter().map(str::to_string).collect(),
+        Err(e) => vec![format!("<unreadable: {e}>")],
+    };
+    if found != header {
+        return Err(data_err(
+            path,
+            format!(
+                "the header does not match this campaign: expected `{}`, found `{}`",
+                header.join(","),
+                text.lines().next().unwrap_or("")
+            ),
+        ));
+    }
+    let ni = 2 + spec.grid.len() + spec.random.len();
+    let mut rows = Vec::new();
+    for rec in records {
+        let rec = rec.map_err(|e| {
+            let line = e.position().map_or(0, |p| p.line());
+            data_err(path, format!("line {line}: {e}"))
+        })?;
+        let line = rec.position().map_or(0, |p| p.line());
+        let at = |m: String| data_err(path, format!("line {line}: {m}"));
+        if rec.len() == 1 && rec[0].is_empty() {
+            continue;
+        }
+        if rec.len() != header.len() {
+            return Err(at(format!(
+                "expected {} cells, found {}",
+                header.len(),
+                rec.len()
+            )));
+        }
+        let run: u64 = rec[0].parse().map_err(|_| {
+            at(format!(
+                "column `run`: expected a run index, found `{}`",
+                &rec[0]
+            ))
+        })?;
+        if run >= plan.total {
+            return Err(at(format!(
+                "run {run} is beyond this campaign's {} runs (a campaign can be extended with more runs, not shortened)",
+                plan.total
+            )));
+        }
+        let inp = plan.inputs(run);
+        let want = input_cells(spec, run, inp.seed, &inp.levels, &inp.draws);
+        for c in 1..ni {
+            if rec[c] != want[c] {
+                return Err(at(format!(
+                    "run {run} has {} = `{}` but this campaign gives `{}`: the file belongs to another campaign",
+                    header[c], &rec[c], want[c]
+                )));
+            }
+        }
+        let m: Vec<&str> = rec.iter().skip(ni).collect();
+        let f = |j: usize| -> Result<f64, CampaignError> {
+            m[j].parse::<f64>().map_err(|_| {
+                at(format!(
+                    "column `{}`: expected a number, found `{}`",
+                    METRIC_COLUMNS[j], m[j]
+                ))
+            })
+        };
+        let b = |j: usize| -> Result<bool, CampaignError> {
+            match m[j] {
+                "0" => Ok(false),
+                "1" => Ok(true),
+                other => Err(at(format!(
+                    "column `{}`: expected 0 or 1, found `{other}`",
+                    METRIC_COLUMNS[j]
+                ))),
+            }
+        };
+        let stopped = b(7)?;
+        let metrics = RunMetrics {
+            // Older tables could mark a stopped run as kept; a stopped run is never kept.
+            edges_kept: b(0)? && !stopped,
+            first_loss_t_s: if m[1].is_empty() { None } else { Some(f(1)?) },
+            min_side_distance_m: f(2)?,
+            max_e_tilde_m: f(3)?,
+            max_estimate_error_m: f(4)?,
+            lyapunov_increase_steps: m[5].parse().map_err(|_| {
+                at(format!(
+                    "column `lyapunov_increase_steps`: expected a count, found `{}`",
+                    m[5]
+                ))
+            })?,
+            cost_F_final: f(6)?,
+            stopped,
+        };
+        rows.push(RunRow {
+            run,
+            seed: inp.seed,
+            levels: inp.levels,
+            draws: inp.draws,
+            metrics,
+            wall_s: f(8)?,
+        });
+    }
+    rows.sort_by_key(|r| r.run);
+    if let Some(w) = rows.windows(2).find(|w| w[0].run == w[1].run) {
+        return Err(data_err(path, format!("run {} appears twice", w[0].run)));
+    }
+    Ok(rows)
+}
+
+/// A campaign's rows (sorted by run) and summary.
+#[derive(Debug, Clone)]
+pub struct CampaignResult {
+    /// The resolved spec (overrides applied).
+    pub spec: CampaignSpec,
+    /// The shard, if the result is one.
+    pub shard: Option<(u64, u64)>,
+    /// One row per run, sorted by run.
+    pub rows: Vec<RunRow>,
+    /// The statistics.
+    pub summary: CampaignSummary,
+}
+
+/// A column of the per-run table.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Column {
+    /// Counts and indices.
+    U64(Vec<u64>),
+    /// Numbers (`first_loss_t_s` is NaN where no edge was lost).
+    F64(Vec<f64>),
+    /// Flags.
+    Bool(Vec<bool>),
+    /// Text (grid levels that are not all numbers or all booleans).
+    Str(Vec<String>),
+}
+
+impl CampaignResult {
+    /// The `runs.csv` column names.
+    pub fn header(&self) -> Vec<String> {
+        header(&self.spec)
+    }
+
+    /// The `runs.csv` text.
+    pub fn csv(&self) -> String {
+        csv_text(&self.spec, &self.rows)
+    }
+
+    /// The table as typed columns, named as in `runs.csv`.
+    pub fn columns(&self) -> Vec<(String, Column)> {
+        let rows = &self.rows;
+        let f = |g: &dyn Fn(&RunRow) -> f64| Column::F64(rows.iter().map(g).collect());
+        let mut out = vec![
+            (
+                "run".to_string(),
+                Column::U64(rows.iter().map(|r| r.run).collect()),
+            ),
+            (
+                "seed".to_string(),
+                Column::U64(rows.iter().map(|r| r.seed).collect()),
+            ),
+        ];
+        for (k, g) in self.spec.grid.iter().enumerate() {
+            let vals: Vec<&Value> = rows.iter().map(|r| &g.levels[r.levels[k]]).collect();
+            let col = if g.levels.iter().all(Value::is_number) {
+                Column::F64(
+                    vals.iter()
+                        .map(|v| v.as_f64().unwrap_or(f64::NAN))
+                        .collect(),
+                )
+            } else if g.levels.iter().all(Value::is_boolean) {
+                Column::Bool(vals.iter().map(|v| v.as_bool().unwrap_or(false)).collect())
+            } else {
+                Column::Str(vals.iter().map(|v| level_text(v)).collect())
+            };
+            out.push((g.path.clone(), col));
+        }
+        for (k, r) in self.spec.random.iter().enumerate() {
+            out.push((r.path.clone(), f(&|row| row.draws[k])));
+        }
+        let m =
+            |g: fn(&RunMetrics) -> f64| Column::F64(rows.iter().map(|r| g(&r.metrics)).collect());
+        out.extend([
+            (
+                "edges_kept".into(),
+                Column::Bool(rows.iter().map(|r| r.metrics.edges_kept).collect()),
+            ),
+            (
+                "first_loss_t_s".into(),
+                m(|x| x.first_loss_t_s.unwrap_or(f64::NAN)),
+            ),
+            ("min_side_distance_m".into(), m(|x| x.min_side_distance_m)),
+            ("max_e_tilde_m".into(), m(|x| x.max_e_tilde_m)),
+            ("max_estimate_error_m".into(), m(|x| x.max_estimate_error_m)),
+            (
+                "lyapunov_increase_steps".into(),
+                Column::U64(
+                    rows.iter()
+                        .map(|r| r.metrics.lyapunov_increase_steps)
+                        .collect(),
+                ),
+            ),
+            ("cost_F_final".into(), m(|x| x.cost_F_final)),
+            (
+                "stopped".into(),
+                Column::Bool(rows.iter().map(|r| r.metrics.stopped).collect()),
+            ),
+            ("wall_s".into(), f(&|row| row.wall_s)),
+        ]);
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> CampaignSpec {
+        CampaignSpec::from_toml_str(
+            "base = \"paper-nominal\"\nruns = 2\n[[grid]]\npath = \"adaptive.mode\"\nlevels = [\"paper\", \"off\"]\n[[grid]]\npath = \"robots[0].position_m\"\nlevels = [[-1.55, 0.0]]\n[[random]]\npath = \"control.k_p\"\nuniform = { low = 1.0, high = 2.0 }\n",
+            "t.toml",
+            Path::new("."),
+        )
+        .unwrap()
+    }
+
+    fn row(plan: &Plan, run: u64, stopped: bool) -> RunRow {
+        let inp = plan.inputs(run);
+        RunRow {
+            run,
+            seed: inp.seed,
+            levels: inp.levels,
+            draws: inp.draws,
+            metrics: RunMetrics {
+                edges_kept: !stopped,
+                first_loss_t_s: stopped.then_some(0.25),
+                min_side_distance_m: 0.1 + run as f64 * 1e-17,
+                max_e_tilde_m: 1e-300,
+                max_estimate_error_m: 1e16,
+                lyapunov_increase_steps: 7,
+                cost_F_final: -0.0,
+                stopped,
+            },
+            wall_s: 0.5,
+        }
+    }
+
+    #[test]
+    fn rows_round_trip_bitwise_with_quoting_where_needed() {
+        let spec = spec();
+        let plan = Plan::new(&spec).unwrap();
+        let rows: Vec<RunRow> = (0..4).map(|r| row(&plan, r, r == 3)).collect();
+        let text = csv_text(&spec, &rows);
+        let mut lines = text.lines();
+        assert_eq!(
+            lines.next().unwrap(),
+            "run,seed,adaptive.mode,robots[0].position_m,control.k_p,edges_kept,first_loss_t_s,min_side_distance_m,max_e_tilde_m,max_estimate_error_m,lyapunov_increase_steps,cost_F_final,stopped,wall_s"
+        );
+        let first = lines.next().unwrap();
+        // The list level holds a comma, so it is quoted; numbers are in `{:?}` form.
+        assert!(
+            first.contains(",paper,\"[-1.55,0.0]\",")
+                && first.ends_with(",1,,0.1,1e-300,1e16,7,-0.0,0,0.5"),
+            "{first}"
+        );
+        assert!(
+            text.ends_with(",0,0.25,0.10000000000000003,1e-300,1e16,7,-0.0,1,0.5\n"),
+            "{text}"
+        );
+        let back = parse_rows(&plan, Path::new("runs.csv"), &text).unwrap();
+        assert_eq!(back, rows);
+        assert_eq!(csv_text(&spec, &back), text);
+        // A last row cut short is dropped; a changed input is refused with its line.
+        let cut = &text[..text.len() - 5];
+        assert_eq!(parse_rows(&plan, Path::new("r"), cut).unwrap().len(), 3);
+        let bad = text.replace(",paper,", ",off,");
+        let e = parse_rows(&plan, Path::new("r.csv"), &bad)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("r.csv: line 2") && e.contains("adaptive.mode"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_stopped_row_is_never_kept_even_if_an_old_file_says_so() {
+        let spec = spec();
+        let plan = Plan::new(&spec).unwrap();
+        let mut r = row(&plan, 0, true);
+        r.metrics.edges_kept = true;
+        let text = csv_text(&spec, &[r]);
+        let back = parse_rows(&plan, Path::new("r"), &text).unwrap();
+        assert!(back[0].metrics.stopped && !back[0].metrics.edges_kept);
+        assert!(!back[0].metrics.preserved());
+    }
+}
