@@ -3,10 +3,11 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use fov_core::DiGraph;
-use fov_sim::campaign;
 use fov_sim::run::RunOptions;
 use fov_sim::scenario::{Scenario, builtin_list, builtin_text};
 use std::process::ExitCode;
+
+mod cmd;
 
 /// Distributed adaptive and resilient control of multi-robot systems with limited,
 /// triangular fields of view.
@@ -78,52 +79,60 @@ enum Command {
         json: bool,
     },
     /// Monte-Carlo fault campaign: runs.csv (one row per run) and summary.json in DIR.
-    Campaign {
-        /// Campaign spec (.toml): base scenario, runs per cell, seed, `[[grid]]` and `[[random]]` factors.
-        spec: String,
-        /// Runs per grid cell (overrides the spec's `runs`).
-        #[arg(long, value_name = "N")]
-        runs: Option<u64>,
-        /// Worker threads [default: RAYON_NUM_THREADS or the number of CPUs].
-        #[arg(long, value_name = "T")]
-        threads: Option<usize>,
-        /// Master seed (overrides the spec's `seed`).
-        #[arg(long, value_name = "S")]
-        seed: Option<u64>,
-        /// Output folder.
-        #[arg(long, value_name = "DIR", default_value = "campaign-out")]
-        out: String,
-        /// Keep the runs already in DIR/runs.csv (same campaign) and run the rest.
-        #[arg(long, conflicts_with = "force")]
-        resume: bool,
-        /// Replace a campaign already in DIR.
-        #[arg(long)]
-        force: bool,
-        /// Run only the runs with index = I (mod N); I is 0-based (0 <= I < N).
-        #[arg(long, value_name = "I/N")]
-        shard: Option<String>,
-        /// Afterwards, replay these runs (0-based) with every step recorded into `DIR/run-<i>.mcap`.
-        #[arg(long, value_name = "3,17", value_delimiter = ',')]
-        log_runs: Vec<u64>,
-        /// Print exactly one JSON object (the summary) on stdout.
-        #[arg(long)]
-        json: bool,
-    },
+    Campaign(CampaignArgs),
     /// Join the output folders of `fov campaign --shard` into the unsharded result.
-    CampaignMerge {
-        /// Shard output folders.
-        #[arg(required = true, value_name = "DIR")]
-        dirs: Vec<String>,
-        /// Output folder of the merged result.
-        #[arg(long, value_name = "DIR")]
-        out: String,
-        /// Replace a campaign already in the output folder.
-        #[arg(long)]
-        force: bool,
-        /// Print exactly one JSON object (the summary) on stdout.
-        #[arg(long)]
-        json: bool,
-    },
+    CampaignMerge(CampaignMergeArgs),
+}
+
+// The arguments of `fov campaign` (implemented in `cmd::campaign`).
+#[derive(clap::Args)]
+struct CampaignArgs {
+    /// Campaign spec (.toml): base scenario, runs per cell, seed, `[[grid]]` and `[[random]]` factors.
+    spec: String,
+    /// Runs per grid cell (overrides the spec's `runs`).
+    #[arg(long, value_name = "N")]
+    runs: Option<u64>,
+    /// Worker threads, at most 4 per CPU [default: RAYON_NUM_THREADS or the number of CPUs].
+    #[arg(long, value_name = "T")]
+    threads: Option<usize>,
+    /// Master seed (overrides the spec's `seed`).
+    #[arg(long, value_name = "S")]
+    seed: Option<u64>,
+    /// Output folder.
+    #[arg(long, value_name = "DIR", default_value = "campaign-out")]
+    out: String,
+    /// Keep the runs already in DIR/runs.csv (same campaign) and run the rest.
+    #[arg(long, conflicts_with = "force")]
+    resume: bool,
+    /// Replace a campaign already in DIR.
+    #[arg(long)]
+    force: bool,
+    /// Run only the runs with index = I (mod N); I is 0-based (0 <= I < N).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Afterwards, replay these runs (0-based) with every step recorded into `DIR/run-<i>.mcap`.
+    #[arg(long, value_name = "3,17", value_delimiter = ',')]
+    log_runs: Vec<u64>,
+    /// Print exactly one JSON object (the summary) on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+// The arguments of `fov campaign-merge` (implemented in `cmd::campaign`).
+#[derive(clap::Args)]
+struct CampaignMergeArgs {
+    /// Shard output folders.
+    #[arg(required = true, value_name = "DIR")]
+    dirs: Vec<String>,
+    /// Output folder of the merged result.
+    #[arg(long, value_name = "DIR")]
+    out: String,
+    /// Replace a campaign already in the output folder.
+    #[arg(long)]
+    force: bool,
+    /// Print exactly one JSON object (the summary) on stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 fn main() -> ExitCode {
@@ -237,177 +246,9 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             fov_sim::design::command(&a, gamma, r, json)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Campaign {
-            spec,
-            runs,
-            threads,
-            seed,
-            out,
-            resume,
-            force,
-            shard,
-            log_runs,
-            json,
-        } => campaign_command(
-            &spec,
-            campaign::CampaignOptions {
-                runs,
-                threads,
-                seed,
-                shard: shard.as_deref().map(campaign::parse_shard).transpose()?,
-            },
-            std::path::Path::new(&out),
-            if resume {
-                campaign::DirMode::Resume
-            } else if force {
-                campaign::DirMode::Overwrite
-            } else {
-                campaign::DirMode::New
-            },
-            &log_runs,
-            json,
-        ),
-        Command::CampaignMerge {
-            dirs,
-            out,
-            force,
-            json,
-        } => campaign_merge_command(&dirs, std::path::Path::new(&out), force, json),
+        Command::Campaign(args) => cmd::campaign::run(&args),
+        Command::CampaignMerge(args) => cmd::campaign::merge(&args),
     }
-}
-
-fn campaign_command(
-    spec_path: &str,
-    opts: campaign::CampaignOptions,
-    out: &std::path::Path,
-    mode: campaign::DirMode,
-    log_runs: &[u64],
-    json: bool,
-) -> Result<ExitCode> {
-    use std::io::IsTerminal;
-    let spec = campaign::CampaignSpec::load(std::path::Path::new(spec_path))?;
-    let total = spec.resolved(&opts)?.total_runs();
-    if let Some(&bad) = log_runs.iter().find(|&&r| r >= total) {
-        anyhow::bail!(
-            "--log-runs: expected run indices below {total} (runs are numbered from 0), found {bad}"
-        );
-    }
-    let tty = std::io::stderr().is_terminal();
-    let mut shown = false;
-    let mut progress = |finished: u64, of: u64| {
-        if tty {
-            eprint!("\r{finished}/{of} runs");
-            shown = true;
-        }
-    };
-    let result = campaign::run_in_dir(&spec, &opts, out, mode, &mut progress);
-    if shown {
-        eprint!("\r\x1b[K");
-    }
-    let result = result?;
-    let logs = campaign::write_run_logs(out, &result, log_runs)?;
-    if json {
-        println!("{}", serde_json::to_string(&result.summary)?);
-    } else {
-        print_campaign(&result);
-        for l in logs {
-            println!("  log: {} ({} messages)", l.path.display(), l.messages);
-        }
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
-fn campaign_merge_command(
-    dirs: &[String],
-    out: &std::path::Path,
-    force: bool,
-    json: bool,
-) -> Result<ExitCode> {
-    let dirs: Vec<std::path::PathBuf> = dirs.iter().map(std::path::PathBuf::from).collect();
-    if let Some(d) = dirs.iter().find(|d| {
-        d.as_path() == out
-            || matches!((d.canonicalize(), out.canonicalize()), (Ok(a), Ok(b)) if a == b)
-    }) {
-        anyhow::bail!(
-            "--out `{}`: the merged result cannot go into one of its shards ({})",
-            out.display(),
-            d.display()
-        );
-    }
-    if !force
-        && let Some(f) = [
-            campaign::SIDECAR_TOML,
-            campaign::RUNS_CSV,
-            campaign::SUMMARY_JSON,
-        ]
-        .iter()
-        .map(|f| out.join(f))
-        .find(|p| p.exists())
-    {
-        anyhow::bail!(
-            "{}: the output folder already holds a campaign: pass --force to replace it, or choose another --out",
-            f.display()
-        );
-    }
-    let mut result = campaign::merge(&dirs)?;
-    campaign::write_outputs(out, &mut result)?;
-    if json {
-        println!("{}", serde_json::to_string(&result.summary)?);
-    } else {
-        print_campaign(&result);
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
-fn print_campaign(r: &campaign::CampaignResult) {
-    let s = &r.summary;
-    let iv = |w: [f64; 2]| format!("[{:.3}, {:.3}]", w[0], w[1]);
-    let cells = r.spec.cells();
-    println!(
-        "campaign {}: {} runs ({} per cell, {} cell{}{}), seed {}",
-        s.campaign,
-        s.runs,
-        s.runs_per_cell,
-        cells,
-        if cells == 1 { "" } else { "s" },
-        match s.shard {
-            Some([i, n]) => format!(", shard {i}/{n} of {} runs", s.total_runs),
-            None => String::new(),
-        },
-        s.seed
-    );
-    println!(
-        "  every edge kept in {} of {} runs: {:.3} {} (Wilson 95%)",
-        s.preserved,
-        s.runs,
-        s.preserved_rate,
-        iv(s.preserved_wilson95)
-    );
-    for f in &s.by_factor {
-        println!("  {}:", f.path);
-        for l in &f.levels {
-            println!(
-                "    {:<14} {:>6} runs  kept {:.3} {}",
-                campaign::level_text(&l.level),
-                l.rate.runs,
-                l.rate.preserved_rate,
-                iv(l.rate.preserved_wilson95)
-            );
-        }
-    }
-    if s.stopped > 0 {
-        println!("  {} runs stopped early (numerical failure)", s.stopped);
-    }
-    println!(
-        "  {} runs simulated in {:.2} s ({:.1} runs/s{}); table: {}",
-        s.runs_simulated,
-        s.wall_s,
-        s.runs_per_s,
-        s.threads
-            .map(|t| format!(", {t} thread{}", if t == 1 { "" } else { "s" }))
-            .unwrap_or_default(),
-        s.table.as_deref().unwrap_or("-")
-    );
 }
 
 fn check_graph(g: &DiGraph, json: bool) -> Result<ExitCode> {

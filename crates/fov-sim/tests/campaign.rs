@@ -470,11 +470,11 @@ levels = [1.0, 2.0, 3.0]
     let s = &r.summary;
     assert_eq!((s.runs, s.total_runs, s.runs_per_cell), (24, 24, 4));
     assert_eq!(s.preserved, 12);
-    assert_eq!(s.preserved_rate, 0.5);
+    assert_eq!(s.preserved_rate, Some(0.5));
     let speed = &s.by_factor[0];
     assert_eq!(speed.path, "leaders[0].speed_mps");
-    let rates: Vec<f64> = speed.levels.iter().map(|l| l.rate.preserved_rate).collect();
-    assert_eq!(rates, vec![1.0, 0.0]);
+    let rates: Vec<Option<f64>> = speed.levels.iter().map(|l| l.rate.preserved_rate).collect();
+    assert_eq!(rates, vec![Some(1.0), Some(0.0)]);
     assert_eq!(speed.levels[1].rate.preserved_wilson95[0], 0.0);
     for f in &s.by_factor {
         assert_eq!(f.levels.iter().map(|l| l.rate.runs).sum::<u64>(), s.runs);
@@ -487,7 +487,7 @@ levels = [1.0, 2.0, 3.0]
     assert_eq!(s.by_cell.iter().map(|c| c.rate.runs).sum::<u64>(), s.runs);
     for c in &s.by_cell {
         let fast = c.levels[0].1 == serde_json::json!(100);
-        assert_eq!(c.rate.preserved_rate, if fast { 0.0 } else { 1.0 });
+        assert_eq!(c.rate.preserved_rate, Some(if fast { 0.0 } else { 1.0 }));
     }
     // The JSON layout of by_factor: path -> list of level entries.
     let v = summary_json(&r);

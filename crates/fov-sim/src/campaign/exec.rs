@@ -197,6 +197,7 @@ pub fn write_run_logs(
 
 /// A spec resolved with its options and checked, ready to run: every refusal happens here,
 /// before anything runs or any file is touched.
+#[derive(Debug)]
 pub(super) struct Checked {
     pub(super) spec: CampaignSpec,
     pub(super) shard: Option<(u64, u64)>,

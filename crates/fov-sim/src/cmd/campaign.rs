@@ -1,0 +1,330 @@
+//! `fov campaign` and `fov campaign-merge`: running a spec into a folder with progress on
+//! stderr, clean interruption by SIGINT/SIGTERM, merging shard folders, and the human summary.
+//!
+//! Progress goes to stderr: a bar (runs done, rate, ETA) when stderr is a terminal, otherwise a
+//! plain line every `FOV_PROGRESS_EVERY_S` seconds (default 5), so that CI logs and `2>log`
+//! see it too. stdout holds only the result (with `--json`, exactly one JSON object).
+
+use crate::{CampaignArgs, CampaignMergeArgs};
+use anyhow::{Result, bail};
+use fov_sim::campaign::{self, CampaignError, CampaignOptions, CampaignResult, DirMode};
+use fov_sim::interrupt::Interrupt;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+/// `fov campaign`.
+pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
+    let interrupt = Interrupt::new();
+    install_signal_handlers(&interrupt)?;
+    let opts = CampaignOptions {
+        runs: args.runs,
+        threads: args.threads,
+        seed: args.seed,
+        shard: args
+            .shard
+            .as_deref()
+            .map(campaign::parse_shard)
+            .transpose()?,
+        interrupt: Some(interrupt.clone()),
+    };
+    let mode = if args.resume {
+        DirMode::Resume
+    } else if args.force {
+        DirMode::Overwrite
+    } else {
+        DirMode::New
+    };
+    let out = Path::new(&args.out);
+    let spec = campaign::CampaignSpec::load(Path::new(&args.spec))?;
+    let total = spec.resolved(&opts)?.total_runs();
+    if let Some(&bad) = args.log_runs.iter().find(|&&r| r >= total) {
+        bail!(
+            "--log-runs: expected run indices below {total} (runs are numbered from 0), found {bad}"
+        );
+    }
+    let mut progress = Progress::new();
+    let outcome = campaign::run_in_dir(&spec, &opts, out, mode, &mut |done, of| {
+        progress.update(done, of)
+    });
+    progress.finish();
+    let (result, stop) = match outcome {
+        Ok(r) => (r, None),
+        Err(e @ CampaignError::Interrupted { .. }) => {
+            let status = e.exit_status().unwrap_or(130);
+            let message = e.to_string();
+            let CampaignError::Interrupted { result, .. } = e else {
+                unreachable!("matched above")
+            };
+            (*result, Some((status, message)))
+        }
+        Err(e) => return Err(e.into()),
+    };
+    let logs = if stop.is_none() {
+        campaign::write_run_logs(out, &result, &args.log_runs)?
+    } else {
+        Vec::new()
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&result.summary)?);
+    } else {
+        print_campaign(&result);
+        for l in logs {
+            println!("  log: {} ({} messages)", l.path.display(), l.messages);
+        }
+    }
+    if let Some((status, message)) = stop {
+        eprintln!(
+            "error: {message} (continue with `fov campaign {} --out {} --resume`)",
+            args.spec, args.out
+        );
+        return Ok(ExitCode::from(status));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `fov campaign-merge`.
+pub fn merge(args: &CampaignMergeArgs) -> Result<ExitCode> {
+    let out = Path::new(&args.out);
+    let dirs: Vec<PathBuf> = args.dirs.iter().map(PathBuf::from).collect();
+    if let Some(d) = dirs.iter().find(|d| {
+        d.as_path() == out
+            || matches!((d.canonicalize(), out.canonicalize()), (Ok(a), Ok(b)) if a == b)
+    }) {
+        bail!(
+            "--out `{}`: the merged result cannot go into one of its shards ({})",
+            out.display(),
+            d.display()
+        );
+    }
+    if !args.force
+        && let Some(f) = [
+            campaign::SIDECAR_TOML,
+            campaign::RUNS_CSV,
+            campaign::SUMMARY_JSON,
+        ]
+        .iter()
+        .map(|f| out.join(f))
+        .find(|p| p.exists())
+    {
+        bail!(
+            "{}: the output folder already holds a campaign: pass --force to replace it, or choose another --out",
+            f.display()
+        );
+    }
+    let mut result = campaign::merge(&dirs)?;
+    campaign::write_outputs(out, &mut result)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&result.summary)?);
+    } else {
+        print_campaign(&result);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Routes SIGINT and SIGTERM into `interrupt` (the campaign then stops cleanly and the command
+/// exits with 128 + the signal); a second signal terminates the process at once.
+pub fn install_signal_handlers(interrupt: &Interrupt) -> Result<()> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let again = Arc::new(AtomicBool::new(false));
+    for sig in [SIGINT, SIGTERM] {
+        // Order matters: the first signal only raises `again`; with it raised, the next one
+        // takes the default action.
+        signal_hook::flag::register_conditional_default(sig, Arc::clone(&again))?;
+        signal_hook::flag::register(sig, Arc::clone(&again))?;
+    }
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM])?;
+    let interrupt = interrupt.clone();
+    std::thread::Builder::new()
+        .name("signals".into())
+        .spawn(move || {
+            for sig in signals.forever() {
+                interrupt.request(sig);
+            }
+        })?;
+    Ok(())
+}
+
+/// Progress on stderr: an indicatif bar on a terminal, else a plain line every few seconds.
+struct Progress {
+    bar: Option<ProgressBar>,
+    start: Instant,
+    /// Rows present before this invocation ran anything (from the first report).
+    base: Option<u64>,
+    every: Duration,
+    last_line: Instant,
+}
+
+impl Progress {
+    fn new() -> Self {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = ProgressBar::new(0);
+            bar.set_style(
+                ProgressStyle::with_template("{bar:32} {pos}/{len} runs  {msg}")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            );
+            bar
+        });
+        let every = std::env::var("FOV_PROGRESS_EVERY_S")
+            .ok()
+            .and_then(|v| v.trim().parse::<f64>().ok())
+            .filter(|s| s.is_finite() && *s >= 0.0)
+            .map_or(Duration::from_secs(5), Duration::from_secs_f64);
+        let now = Instant::now();
+        Self {
+            bar,
+            start: now,
+            base: None,
+            every,
+            last_line: now,
+        }
+    }
+
+    fn update(&mut self, done: u64, total: u64) {
+        let base = *self.base.get_or_insert(done);
+        let elapsed = self.start.elapsed().as_secs_f64();
+        let new = done.saturating_sub(base);
+        let rate = if elapsed > 0.0 {
+            new as f64 / elapsed
+        } else {
+            0.0
+        };
+        let left = total.saturating_sub(done);
+        let eta = if left == 0 {
+            "done".to_string()
+        } else if rate > 0.0 {
+            format!("ETA {}", duration_text(left as f64 / rate))
+        } else {
+            "ETA unknown".to_string()
+        };
+        let msg = format!("{rate:.1} runs/s, {eta}");
+        if let Some(bar) = &self.bar {
+            bar.set_length(total);
+            bar.set_position(done);
+            bar.set_message(msg);
+        } else if new > 0 && self.last_line.elapsed() >= self.every {
+            let pct = if total > 0 {
+                100.0 * done as f64 / total as f64
+            } else {
+                100.0
+            };
+            eprintln!("fov campaign: {done}/{total} runs ({pct:.1}%), {msg}");
+            self.last_line = Instant::now();
+        }
+    }
+
+    fn finish(&mut self) {
+        if let Some(bar) = self.bar.take() {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+/// `42 s`, `3 min 20 s`, `2 h 05 min`.
+fn duration_text(s: f64) -> String {
+    let s = s.round().max(0.0) as u64;
+    if s < 60 {
+        format!("{s} s")
+    } else if s < 3600 {
+        format!("{} min {:02} s", s / 60, s % 60)
+    } else {
+        format!("{} h {:02} min", s / 3600, (s % 3600) / 60)
+    }
+}
+
+/// A rate with its Wilson interval, or `—` without runs.
+fn rate_text(rate: Option<f64>, w: [f64; 2]) -> String {
+    match rate {
+        Some(r) => format!("{r:.3} [{:.3}, {:.3}]", w[0], w[1]),
+        None => "—".to_string(),
+    }
+}
+
+fn plural(n: u64, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
+/// The human summary of a result.
+pub fn print_campaign(r: &CampaignResult) {
+    let s = &r.summary;
+    let cells = r.spec.cells();
+    println!(
+        "campaign {}: {} ({} per cell, {}{}), seed {}",
+        s.campaign,
+        plural(s.runs, "run", "runs"),
+        s.runs_per_cell,
+        plural(cells, "cell", "cells"),
+        match s.shard {
+            Some([i, n]) => format!(", shard {i}/{n} of {} runs", s.total_runs),
+            None => String::new(),
+        },
+        s.seed
+    );
+    println!(
+        "  every edge kept to the end in {} of {}: {}{}",
+        s.preserved,
+        plural(s.runs, "run", "runs"),
+        rate_text(s.preserved_rate, s.preserved_wilson95),
+        if s.preserved_rate.is_some() {
+            " (Wilson 95%)"
+        } else {
+            ""
+        }
+    );
+    if s.stopped > 0 {
+        println!(
+            "  {} of {} stopped early (numerical failure), counted as not kept",
+            s.stopped,
+            plural(s.runs, "run", "runs")
+        );
+    }
+    for f in &r.summary.by_factor {
+        println!("  {}:", f.path);
+        for l in &f.levels {
+            let stopped = if l.rate.stopped > 0 {
+                format!("  ({} stopped)", l.rate.stopped)
+            } else {
+                String::new()
+            };
+            println!(
+                "    {:<14} {:>6} runs  kept {}{stopped}",
+                campaign::level_text(&l.level),
+                l.rate.runs,
+                rate_text(l.rate.preserved_rate, l.rate.preserved_wilson95),
+            );
+        }
+    }
+    if s.interrupted {
+        println!(
+            "  interrupted: the campaign is incomplete (resume it to run the remaining runs)"
+        );
+    }
+    println!(
+        "  {} simulated in {:.2} s ({:.1} runs/s{}); table: {}",
+        plural(s.runs_simulated, "run", "runs"),
+        s.wall_s,
+        s.runs_per_s,
+        s.threads
+            .map(|t| format!(", {}", plural(t as u64, "thread", "threads")))
+            .unwrap_or_default(),
+        s.table.as_deref().unwrap_or("-")
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_and_empty_rates_read_well() {
+        assert_eq!(duration_text(42.4), "42 s");
+        assert_eq!(duration_text(200.0), "3 min 20 s");
+        assert_eq!(duration_text(7500.0), "2 h 05 min");
+        assert_eq!(rate_text(None, [0.0, 1.0]), "—");
+        assert_eq!(rate_text(Some(0.5), [0.25, 0.75]), "0.500 [0.250, 0.750]");
+    }
+}

@@ -1,0 +1,3 @@
+//! The subcommands' implementations (the clap definitions stay in `main.rs`).
+
+pub mod campaign;
