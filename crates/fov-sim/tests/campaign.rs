@@ -670,8 +670,8 @@ fn cli_campaign_shards_merge_and_logs() {
     );
     assert_eq!(code, 0, "{err}");
     assert!(
-        err.is_empty(),
-        "stderr is not a terminal: no progress expected, got {err}"
+        err.lines().all(|l| l.starts_with("fov campaign: ")),
+        "stderr is not a terminal: only plain progress lines expected, got {err}"
     );
     let v = json(&out);
     assert_eq!(v["runs"], 12);
@@ -798,4 +798,316 @@ fn cli_reports_bad_input_without_panicking() {
     // Nothing was left behind by the failures, and a good run still works.
     let (code, _, err) = fov(&dir, &["campaign", "ok.toml", "--out", "good"]);
     assert_eq!(code, 0, "{err}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Outcomes, bounds, progress and interruption
+
+/// Two cells: k_p = 1 keeps every edge, k_p = 1e300 blows the state up at once (the run stops
+/// on a non-finite state).
+const STOPPING_SPEC: &str = r#"
+name = "stopping"
+base = "paper-nominal"
+t_final_s = 2.0
+runs = 2
+[[grid]]
+path = "control.k_p"
+levels = [1.0, 1e300]
+"#;
+
+#[test]
+fn a_stopped_run_is_a_separate_outcome_never_preserved() {
+    let dir = scratch("stopped");
+    std::fs::write(dir.join("stop.toml"), STOPPING_SPEC).unwrap();
+    let (code, out, err) = fov(&dir, &["campaign", "stop.toml", "--out", "o"]);
+    assert_eq!(code, 0, "{err}");
+    // runs.csv: the k_p = 1e300 runs (1 and 3) are stopped and not kept.
+    let csv = std::fs::read_to_string(dir.join("o/runs.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (kept, stopped) = (col("edges_kept"), col("stopped"));
+    for line in csv.lines().skip(1) {
+        let c: Vec<&str> = line.split(',').collect();
+        let blown = c[2] == "1e300";
+        assert_eq!(c[stopped], if blown { "1" } else { "0" }, "{line}");
+        assert_eq!(c[kept], if blown { "0" } else { "1" }, "{line}");
+    }
+    // summary.json counts them in `stopped`, never in `preserved`, overall and per level.
+    let v: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("o/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        (
+            v["runs"].as_u64(),
+            v["preserved"].as_u64(),
+            v["stopped"].as_u64()
+        ),
+        (Some(4), Some(2), Some(2))
+    );
+    assert_eq!(v["preserved_rate"], 0.5);
+    let levels = &v["by_factor"]["control.k_p"];
+    assert_eq!(levels[0]["stopped"], 0);
+    assert_eq!(levels[0]["preserved"], 2);
+    assert_eq!(levels[1]["stopped"], 2);
+    assert_eq!(levels[1]["preserved"], 0);
+    assert_eq!(v["by_cell"][1]["stopped"], 2);
+    // The human summary agrees with itself.
+    assert!(
+        out.contains("every edge kept to the end in 2 of 4 runs"),
+        "{out}"
+    );
+    assert!(out.contains("2 of 4 runs stopped early"), "{out}");
+    assert!(!out.contains("4 of 4"), "{out}");
+    assert!(out.contains("(2 stopped)"), "{out}");
+}
+
+#[test]
+fn levels_without_runs_print_a_dash_and_have_a_null_rate() {
+    let dir = scratch("empty-levels");
+    // 2 x 2 cells; shard 0/2 holds runs 0 and 2 (cells 0 and 2), so the second factor's
+    // level 0.2 has no run.
+    std::fs::write(
+        dir.join("e.toml"),
+        "base = \"paper-nominal\"\nt_final_s = 0.5\n[[grid]]\npath = \"control.k_p\"\nlevels = [1.0, 2.0]\n[[grid]]\npath = \"leaders[0].speed_mps\"\nlevels = [0.1, 0.2]\n",
+    )
+    .unwrap();
+    let (code, out, err) = fov(
+        &dir,
+        &["campaign", "e.toml", "--shard", "0/2", "--out", "h"],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(!out.contains("NaN"), "{out}");
+    let line = out
+        .lines()
+        .find(|l| l.trim_start().starts_with("0.2 "))
+        .unwrap_or_else(|| panic!("{out}"));
+    assert!(line.contains(" 0 runs  kept —"), "{line}");
+    let (code, out, err) = fov(
+        &dir,
+        &[
+            "campaign", "e.toml", "--shard", "0/2", "--out", "j", "--json",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    let v = json(&out);
+    let l = &v["by_factor"]["leaders[0].speed_mps"][1];
+    assert_eq!(l["runs"], 0);
+    assert_eq!(l["preserved_rate"], Value::Null);
+    assert_eq!(
+        v["by_factor"]["leaders[0].speed_mps"][0]["preserved_rate"],
+        1.0
+    );
+}
+
+#[test]
+fn huge_campaigns_and_thread_counts_are_refused_before_anything_runs() {
+    let dir = scratch("bounds");
+    let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns/leader-speed.toml");
+    let spec = spec.to_str().unwrap();
+    let t0 = std::time::Instant::now();
+    let (code, _, err) = fov(
+        &dir,
+        &["campaign", spec, "--runs", "1000000000", "--out", "x"],
+    );
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("--runs")
+            && err.contains("at most 10000000")
+            && err.contains("found 4000000000"),
+        "{err}"
+    );
+    assert!(!dir.join("x").exists(), "nothing may be written");
+    // The spec field is named when the spec asks for too much.
+    std::fs::write(
+        dir.join("big.toml"),
+        "base = \"paper-nominal\"\nruns = 20000000\n",
+    )
+    .unwrap();
+    let (code, _, err) = fov(&dir, &["campaign", "big.toml", "--out", "y"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("big.toml") && err.contains("field `runs`"),
+        "{err}"
+    );
+    // An API caller gets the same refusal.
+    let e = campaign::run_campaign(
+        &CampaignSpec::load(Path::new(spec)).unwrap(),
+        &CampaignOptions {
+            runs: Some(1_000_000_000),
+            ..CampaignOptions::default()
+        },
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&e, CampaignError::Option { flag, .. } if flag == "--runs"),
+        "{e}"
+    );
+    let (code, _, err) = fov(
+        &dir,
+        &["campaign", spec, "--threads", "100000", "--out", "z"],
+    );
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("--threads") && err.contains("found 100000"),
+        "{err}"
+    );
+    assert!(!dir.join("z").exists() && !dir.join("y").exists());
+    assert!(
+        t0.elapsed().as_secs() < 20,
+        "the refusals took {:?}",
+        t0.elapsed()
+    );
+}
+
+#[test]
+fn plain_progress_lines_go_to_stderr_and_json_stays_one_object() {
+    let dir = scratch("progress");
+    write_noisy(&dir, NOISY_SPEC);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
+        .current_dir(&*dir)
+        .args([
+            "campaign",
+            "spec.toml",
+            "--json",
+            "--threads",
+            "1",
+            "--out",
+            "p",
+        ])
+        .env("FOV_PROGRESS_EVERY_S", "0")
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    );
+    assert!(out.status.success(), "{stderr}");
+    assert_eq!(json(&stdout)["runs"], 12);
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert!(!lines.is_empty(), "no progress line");
+    for l in &lines {
+        assert!(
+            l.starts_with("fov campaign: ") && l.contains(" runs (") && l.contains("runs/s"),
+            "{l}"
+        );
+    }
+    assert!(lines[0].contains("ETA"), "{}", lines[0]);
+    assert!(
+        lines.last().unwrap().contains("12/12 runs (100.0%)"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn an_interrupted_campaign_resumes_to_the_same_runs_csv() {
+    use fov_sim::interrupt::{Interrupt, SIGINT};
+    let dir = scratch("interrupt");
+    let spec = noisy_spec(&dir);
+    let full_dir = dir.join("full");
+    campaign::run_in_dir(&spec, &opts(2), &full_dir, DirMode::New, &mut |_, _| {}).unwrap();
+    let full = std::fs::read_to_string(full_dir.join("runs.csv")).unwrap();
+    // One worker; the interrupt is raised as soon as the first row is reported, so the run in
+    // flight is stopped mid-way and the others never start.
+    let out = dir.join("out");
+    let interrupt = Interrupt::new();
+    let o = CampaignOptions {
+        interrupt: Some(interrupt.clone()),
+        ..opts(1)
+    };
+    let e = campaign::run_in_dir(&spec, &o, &out, DirMode::New, &mut |done, _| {
+        if done >= 1 {
+            interrupt.request(SIGINT);
+        }
+    })
+    .unwrap_err();
+    assert_eq!(e.exit_status(), Some(130), "{e}");
+    let CampaignError::Interrupted {
+        result, expected, ..
+    } = &e
+    else {
+        panic!("{e}")
+    };
+    let n = result.rows.len();
+    assert!(n >= 1 && n < 12 && *expected == 12, "{n} rows");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("SIGINT") && msg.contains("--resume") && msg.contains("runs.csv"),
+        "{msg}"
+    );
+    // Every finished row is on disk, sorted, with a summary marked incomplete.
+    let part = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    assert_eq!(part.lines().count(), n + 1);
+    let full_lines: Vec<String> = without_wall(&full).lines().map(String::from).collect();
+    let part_lines: Vec<String> = without_wall(&part).lines().map(String::from).collect();
+    assert_eq!(part_lines[0], full_lines[0]);
+    // Sorted, and each row equal to the uninterrupted run's row of the same run.
+    for w in part_lines[1..].windows(2) {
+        let run = |l: &str| l.split(',').next().unwrap().parse::<u64>().unwrap();
+        assert!(run(&w[0]) < run(&w[1]));
+    }
+    for l in &part_lines[1..] {
+        assert!(full_lines.contains(l), "{l}");
+    }
+    let v: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        (v["complete"].as_bool(), v["interrupted"].as_bool()),
+        (Some(false), Some(true))
+    );
+    assert_eq!(v["runs"], n as u64);
+    // Resuming runs the rest and gives the uninterrupted table.
+    let resumed = campaign::resume(&spec, &opts(2), &out).unwrap();
+    assert_eq!(resumed.summary.runs_simulated, 12 - n as u64);
+    assert!(resumed.summary.complete && !resumed.summary.interrupted);
+    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    assert_eq!(without_wall(&csv), without_wall(&full));
+}
+
+#[test]
+fn sigint_stops_the_command_with_status_130_and_a_resumable_folder() {
+    let dir = scratch("sigint");
+    // Long runs (250 s horizon) on one thread: the signal comes while the second run goes.
+    std::fs::write(
+        dir.join("long.toml"),
+        "base = \"paper-nominal\"\nruns = 40\n[[random]]\npath = \"leaders[0].speed_mps\"\nuniform = { low = 0.05, high = 0.1 }\n",
+    )
+    .unwrap();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
+        .current_dir(&*dir)
+        .args(["campaign", "long.toml", "--threads", "1", "--out", "o"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let csv = dir.join("o/runs.csv");
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 2 {
+        assert!(t0.elapsed().as_secs() < 120, "no row after 2 minutes");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let kill = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    );
+    assert_eq!(out.status.code(), Some(130), "{stdout}{stderr}");
+    assert!(
+        stderr.contains("interrupted by SIGINT") && stderr.contains("--resume"),
+        "{stderr}"
+    );
+    assert!(stdout.contains("interrupted"), "{stdout}");
+    let back = campaign::read_outputs(&dir.join("o")).unwrap();
+    assert!(!back.summary.complete && back.summary.interrupted);
+    assert!(
+        !back.rows.is_empty() && back.rows.len() < 40,
+        "{}",
+        back.rows.len()
+    );
+    // The rows kept are exactly runs 0..k (one worker takes them in order).
+    assert!(back.rows.iter().enumerate().all(|(k, r)| r.run == k as u64));
 }

@@ -299,9 +299,7 @@ pub fn print_campaign(r: &CampaignResult) {
         }
     }
     if s.interrupted {
-        println!(
-            "  interrupted: the campaign is incomplete (resume it to run the remaining runs)"
-        );
+        println!("  interrupted: the campaign is incomplete (resume it to run the remaining runs)");
     }
     println!(
         "  {} simulated in {:.2} s ({:.1} runs/s{}); table: {}",
