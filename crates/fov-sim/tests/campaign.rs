@@ -1028,7 +1028,7 @@ fn an_interrupted_campaign_resumes_to_the_same_runs_csv() {
         panic!("{e}")
     };
     let n = result.rows.len();
-    assert!(n >= 1 && n < 12 && *expected == 12, "{n} rows");
+    assert!((1..12).contains(&n) && *expected == 12, "{n} rows");
     let msg = e.to_string();
     assert!(
         msg.contains("SIGINT") && msg.contains("--resume") && msg.contains("runs.csv"),
@@ -1072,7 +1072,7 @@ fn sigint_stops_the_command_with_status_130_and_a_resumable_folder() {
         "base = \"paper-nominal\"\nruns = 40\n[[random]]\npath = \"leaders[0].speed_mps\"\nuniform = { low = 0.05, high = 0.1 }\n",
     )
     .unwrap();
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
         .current_dir(&*dir)
         .args(["campaign", "long.toml", "--threads", "1", "--out", "o"])
         .stdout(std::process::Stdio::piped())
