@@ -4,7 +4,7 @@
 use super::path::{Seg, number, parse_path, path_text, set_path};
 use super::spec::CampaignSpec;
 use super::table::level_text;
-use super::{CampaignError, MAX_SEED, spec_err};
+use super::{CampaignError, MAX_RUNS, MAX_SEED, spec_err};
 use crate::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -158,7 +158,20 @@ impl<'a> Plan<'a> {
         let cells = radix
             .iter()
             .try_fold(1u64, |a, &b| a.checked_mul(b))
-            .ok_or_else(|| spec_err(origin, "[[grid]]: too many cells"))?;
+            .filter(|&c| c <= MAX_RUNS)
+            .ok_or_else(|| {
+                spec_err(
+                    origin,
+                    format!(
+                        "[[grid]]: expected at most {MAX_RUNS} cells (the product of the factors' level counts), found {}",
+                        radix
+                            .iter()
+                            .map(u64::to_string)
+                            .collect::<Vec<_>>()
+                            .join(" × ")
+                    ),
+                )
+            })?;
         let total = spec
             .runs
             .checked_mul(cells)
@@ -323,5 +336,34 @@ mod tests {
         let sc = plan.scenario(&late).unwrap();
         assert_eq!(sc.control.k_theta, 3.0);
         assert!(sc.description.contains("run 17"), "{}", sc.description);
+    }
+
+    #[test]
+    fn a_grid_with_too_many_cells_is_refused() {
+        let factor = "[[grid]]\npath = \"control.k_p\"\nlevels = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]\n";
+        let mut text = "base = \"paper-nominal\"\n".to_string();
+        for k in 0..8 {
+            text.push_str(&factor.replace(
+                "control.k_p",
+                [
+                    "control.k_p",
+                    "control.k_theta",
+                    "control.edge_margin_m",
+                    "dt_s",
+                    "t_final_s",
+                    "leaders[0].speed_mps",
+                    "robots[0].heading_rad",
+                    "robots[1].heading_rad",
+                ][k],
+            ));
+        }
+        let e = match CampaignSpec::from_toml_str(&text, "t.toml", Path::new(".")) {
+            Ok(_) => panic!("accepted"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            e.contains("[[grid]]: expected at most 10000000 cells") && e.contains("10 × 10"),
+            "{e}"
+        );
     }
 }

@@ -78,10 +78,17 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
         }
     }
     if let Some((status, message)) = stop {
-        eprintln!(
-            "error: {message} (continue with `fov campaign {} --out {} --resume`)",
-            args.spec, args.out
-        );
+        let mut again = format!("fov campaign {} --out {} --resume", args.spec, args.out);
+        for (flag, value) in [
+            ("--runs", args.runs.map(|r| r.to_string())),
+            ("--seed", args.seed.map(|s| s.to_string())),
+            ("--shard", args.shard.clone()),
+        ] {
+            if let Some(v) = value {
+                again.push_str(&format!(" {flag} {v}"));
+            }
+        }
+        eprintln!("error: {message}\n  to continue: {again}");
         return Ok(ExitCode::from(status));
     }
     Ok(ExitCode::SUCCESS)
