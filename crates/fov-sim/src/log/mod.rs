@@ -76,7 +76,7 @@ pub const LOG_TIME_OFFSET_NS: u64 = 1_000_000_000;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct LogOptions {
     /// Zstd worker threads; 0 (the default) compresses on the calling thread, which is what
-    /// callers inside a rayon pool want.
+    /// callers inside a worker pool want.
     pub compression_threads: u32,
     /// Target uncompressed chunk size (bytes).
     pub chunk_size: u64,
