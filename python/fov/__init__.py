@@ -4,6 +4,14 @@ triangular fields of view.
 The simulation runs in Rust (the ``fov._fov`` extension); this package turns its results into
 numpy arrays.
 
+Errors are :class:`FovError` or one of its subclasses: :class:`ScenarioError` (a scenario file
+or edited field that does not validate; the message names the file and the field, e.g.
+``faults[0].amplitude``), :class:`GraphError` and :class:`DesignError` (bad arguments of
+:func:`check_graph` and :func:`design_observer`, or a failed design; both are also
+``ValueError``), and :class:`RunStopped` (a run whose state diverged; ``.run`` holds the partial
+:class:`Run`). Ctrl-C during :func:`simulate` or :func:`campaign` raises ``KeyboardInterrupt``
+within a fraction of a second.
+
 >>> import fov
 >>> run = fov.simulate(fov.Scenario.builtin("paper-nominal"))
 >>> run.pose.shape          # (T, n, 3): true x, y, theta of every robot at every recorded step
@@ -11,7 +19,10 @@ numpy arrays.
 
 from __future__ import annotations
 
+import copy
 import json
+import numbers
+import operator
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -19,12 +30,16 @@ from typing import Any
 import numpy as np
 
 from . import _fov, potentials
-from ._fov import FovError
+from ._fov import DesignError, FovError, GraphError, RunStopped, ScenarioError
 from ._campaign import CampaignResult, campaign
-from ._source import read_source
+from ._source import Source, as_text, read_source
 
 __all__ = [
     "FovError",
+    "ScenarioError",
+    "GraphError",
+    "DesignError",
+    "RunStopped",
     "Scenario",
     "Run",
     "builtin_scenarios",
@@ -62,24 +77,31 @@ class Scenario:
         return cls.from_toml(_fov.builtin_toml(name), origin=name)
 
     @classmethod
-    def from_toml(cls, text_or_path: str | os.PathLike[str], origin: str | None = None) -> "Scenario":
-        """Parses TOML text, or reads a ``.toml`` file when given a path."""
-        text = os.fspath(text_or_path)
+    def from_toml(cls, text_or_path: Source, origin: str | None = None) -> "Scenario":
+        """Parses TOML text, or reads a ``.toml`` file when given a path (bytes are decoded as
+        UTF-8). Raises :class:`ScenarioError` naming the file and the field."""
+        text = as_text(text_or_path, "scenario", ScenarioError)
         if "\n" not in text and "=" not in text and not text.endswith(".toml") and not os.path.exists(text):
-            raise FovError(
+            raise ScenarioError(
                 f"unknown scenario `{text}`: expected a built-in name ({', '.join(builtin_scenarios())}), "
                 "a path to a .toml file, or TOML text"
             )
-        body, path = read_source(text, "scenario")
-        return cls(json.loads(_fov.scenario_to_json(body, origin or path or "<string>")))
+        body, path = read_source(text, "scenario", ScenarioError)
+        return cls(_fov.scenario_to_dict(body, origin or path or "<string>"))
+
+    def _origin(self) -> str:
+        name = self._data.get("name")
+        return name if isinstance(name, str) and name else "<scenario>"
 
     def to_toml(self) -> str:
-        """The scenario as TOML (validated)."""
-        return _fov.scenario_from_json(json.dumps(self._data))
+        """The scenario as TOML, validated: a bad field raises :class:`ScenarioError` naming it
+        (``t_final_s``, ``faults[0].amplitude``, ``robots[2].position_m[0]``). Fields may hold
+        NaN and infinities (refused or accepted exactly as in a TOML file) and numpy values."""
+        return _fov.scenario_from_dict(self._data, self._origin())
 
     def to_dict(self) -> dict[str, Any]:
         """A deep copy of the fields."""
-        return json.loads(json.dumps(self._data))
+        return copy.deepcopy(self._data)
 
     def __getattr__(self, name: str) -> Any:
         try:
@@ -117,26 +139,38 @@ def _array(blob: tuple[bytes, list[int]]) -> np.ndarray:
     return np.frombuffer(data, dtype="<f8").reshape(shape).copy()
 
 
-def simulate(scenario: Scenario | str, *, log: str | os.PathLike[str] | None = None, log_every: int = 1) -> Run:
+def simulate(
+    scenario: Scenario | Source,
+    *,
+    log: str | os.PathLike[str] | None = None,
+    log_every: int = 1,
+    raise_on_stop: bool = True,
+) -> Run:
     """Runs a scenario (a :class:`Scenario`, a built-in name, TOML text or a path).
 
     ``log_every`` records every N-th step (the final state is always recorded); ``log`` is the path
     of an MCAP file (Foxglove-readable) to write with the same decimation.
+
+    A run whose state diverges (NaN, infinity or beyond 1e15) stops at the last good state. Then
+    ``raise_on_stop=True`` (the default) raises :class:`RunStopped`, whose ``.run`` is the partial
+    :class:`Run` (its ``summary["stopped"]`` says when and why; the log, if any, is written);
+    ``raise_on_stop=False`` returns that Run instead, as earlier versions did. Ctrl-C stops the
+    run and raises ``KeyboardInterrupt`` (no log is written then).
     """
-    if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
+    if isinstance(log_every, bool) or not isinstance(log_every, (int, np.integer)) or log_every < 1:
         raise FovError(f"log_every: expected an integer >= 1, found {log_every!r}")
-    if isinstance(scenario, str):
-        scenario = (
-            Scenario.builtin(scenario) if scenario in builtin_scenarios() else Scenario.from_toml(scenario)
-        )
+    if isinstance(scenario, str) and scenario in builtin_scenarios():
+        scenario = Scenario.builtin(scenario)
+    elif isinstance(scenario, (str, bytes, bytearray, memoryview, os.PathLike)):
+        scenario = Scenario.from_toml(scenario)
     if not isinstance(scenario, Scenario):
         raise FovError(f"scenario: expected a fov.Scenario, a name, TOML text or a path, found {type(scenario).__name__}")
     text = scenario.to_toml()
     log_path = None if log is None else os.fspath(log)
-    summary_json, arrays = _fov.simulate(text, str(scenario.name), log_every, log_path)
+    summary_json, arrays = _fov.simulate(text, scenario._origin(), int(log_every), log_path)
     a = {k: _array(v) for k, v in arrays.items()}
     edges = np.array(sorted(tuple(e) for e in scenario.edges), dtype=np.int64).reshape(-1, 2)
-    return Run(
+    run = Run(
         t=a["t"],
         pose=a["pose"],
         pose_estimate=a["pose_estimate"],
@@ -149,30 +183,105 @@ def simulate(scenario: Scenario | str, *, log: str | os.PathLike[str] | None = N
         edges=edges,
         summary=json.loads(summary_json),
     )
+    stopped = run.summary.get("stopped")
+    if stopped and raise_on_stop:
+        # The text of `fov run`, which writes what was computed; here it is the exception's `.run`.
+        err = RunStopped(
+            f"{scenario._origin()}: the run stopped at t = {stopped['t_s']} s: {stopped['reason']} "
+            "(results up to then are in the exception's .run)"
+        )
+        err.run = run
+        raise err
+    return run
+
+
+def _robot_number_error(k: int, a: int, b: int, n: int) -> GraphError:
+    missing = a if not 1 <= a <= n else b
+    return GraphError(
+        f"edges[{k}]: expected robot numbers between 1 and {n}, found ({a}, {b}) (robot {missing} does not exist)"
+    )
+
+
+def _graph_args(n: Any, edges: Any) -> tuple[int, list[tuple[int, int]]]:
+    """``n`` and ``edges`` checked exactly: integers only (no silent truncation), within range."""
+    if isinstance(n, (bool, np.bool_)):
+        raise GraphError(f"n: expected an integer number of robots >= 1, found {n!r}")
+    try:
+        count = operator.index(n)
+    except TypeError:
+        raise GraphError(f"n: expected an integer number of robots >= 1, found {n!r}") from None
+    if count < 1:
+        raise GraphError(f"n: expected an integer number of robots >= 1, found {count}")
+    if count > _fov.MAX_GRAPH_ROBOTS:
+        raise GraphError(
+            f"n: expected at most {_fov.MAX_GRAPH_ROBOTS} robots (the report holds dense n × |E| matrices), found {count}"
+        )
+    if isinstance(edges, (str, bytes)) or not hasattr(edges, "__iter__"):
+        raise GraphError(f"edges: expected a list of pairs (i, j) of robot numbers, found {edges!r}")
+    pairs: list[tuple[int, int]] = []
+    for k, item in enumerate(edges):
+        shown = item.tolist() if isinstance(item, np.ndarray) else item
+        try:
+            a, b = item
+        except (TypeError, ValueError):
+            raise GraphError(f"edges[{k}]: expected a pair (i, j) of robot numbers, found {shown!r}") from None
+        try:
+            if isinstance(a, (bool, np.bool_)) or isinstance(b, (bool, np.bool_)):
+                raise TypeError
+            i, j = operator.index(a), operator.index(b)
+        except TypeError:
+            raise GraphError(
+                f"edges[{k}]: expected a pair (i, j) of integer robot numbers, found {tuple(shown)!r}"
+            ) from None
+        if not (1 <= i <= count and 1 <= j <= count):
+            raise _robot_number_error(k, i, j, count)
+        pairs.append((i, j))
+    return count, pairs
 
 
 def check_graph(n: int, edges: list[tuple[int, int]] | np.ndarray) -> dict[str, Any]:
-    """The graph report of ``fov check-graph --json``; robots numbered from 1."""
-    pairs = [(int(a), int(b)) for a, b in np.asarray(edges, dtype=np.int64).reshape(-1, 2)]
-    if any(a < 1 or b < 1 for a, b in pairs):
-        raise FovError(f"edges: expected robot numbers from 1 to {n}, found {pairs}")
-    report = json.loads(_fov.check_graph(int(n), pairs))
+    """The graph report of ``fov check-graph --json``; robots numbered from 1.
+
+    ``n`` and the robot numbers in ``edges`` must be integers (1.5 is refused, not truncated).
+    Raises :class:`GraphError` naming ``n`` or ``edges[k]``. At most ``MAX_GRAPH_ROBOTS``
+    (10**6) robots, ``MAX_GRAPH_EDGES`` (1000) edges and ``n * len(edges) <= MAX_GRAPH_INCIDENCE``
+    (10**7): the report is dense.
+    """
+    count, pairs = _graph_args(n, edges)
+    report = json.loads(_fov.check_graph(count, pairs))
     for key in ("incidence", "incidence_plus", "edge_laplacian"):
         report[key] = np.array(report[key], dtype=float)
     return report
 
 
+MAX_GRAPH_ROBOTS: int = _fov.MAX_GRAPH_ROBOTS
+MAX_GRAPH_EDGES: int = _fov.MAX_GRAPH_EDGES
+MAX_GRAPH_INCIDENCE: int = _fov.MAX_GRAPH_INCIDENCE
+
+
+def _positive_number(name: str, v: Any) -> float:
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+        raise DesignError(f"{name}: expected a finite number > 0, found {v!r}")
+    return float(v)
+
+
 def design_observer(a: float | np.ndarray, *, gamma: float = 2.0, r: float = 0.1) -> dict[str, Any]:
     """H-infinity synthesis of the observer gains for A = a·I (or a 2×2 array) with its
-    certificate; F1 and F2 come back as 2×2 arrays."""
-    arr = np.asarray(a, dtype=float)
-    if arr.shape == ():
-        text = repr(float(arr))
-    elif arr.shape == (2, 2):
-        text = ",".join(repr(float(x)) for x in arr.ravel())
-    else:
-        raise FovError(f"a: expected a number or a 2×2 array, found shape {arr.shape}")
-    report = json.loads(_fov.design_observer(text, float(gamma), float(r)))
+    certificate; F1 and F2 come back as 2×2 arrays. Raises :class:`DesignError` naming ``a``,
+    ``gamma`` or ``r``, or saying why the synthesis failed."""
+    try:
+        if isinstance(a, (str, bytes, bool, np.bool_)):
+            raise TypeError
+        arr = np.asarray(a, dtype=float)
+    except (TypeError, ValueError):
+        raise DesignError(f"a: expected a number or a 2×2 array, found {a!r}") from None
+    if arr.shape not in ((), (2, 2)):
+        raise DesignError(f"a: expected a number or a 2×2 array, found shape {arr.shape}")
+    report = json.loads(
+        _fov.design_observer(
+            [float(x) for x in arr.ravel()], _positive_number("gamma", gamma), _positive_number("r", r)
+        )
+    )
     report["f1"] = np.array(report["f1"])
     report["f2"] = np.array(report["f2"])
     report["closed_loop_eigs"] = np.array([complex(re, im) for re, im in report["closed_loop_eigs"]])

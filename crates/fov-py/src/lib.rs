@@ -3,54 +3,84 @@
 //! The bindings stay thin: they convert at the boundary, release the GIL for the simulation and
 //! hand arrays back as little-endian `f64` bytes that `fov` turns into numpy arrays.
 
-use pyo3::create_exception;
-use pyo3::exceptions::PyException;
-use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict};
+mod convert;
+mod errors;
+mod interruptible;
 
-create_exception!(
-    _fov,
-    FovError,
-    PyException,
-    "Any error reported by fov (bad input, failed design)."
-);
+use errors::{Kind, error, guard};
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict, PyString};
 
 fn err(e: impl std::fmt::Display) -> PyErr {
-    FovError::new_err(e.to_string())
+    errors::fov(e)
+}
+
+fn scenario_err(e: impl std::fmt::Display) -> PyErr {
+    error(Kind::Scenario, e)
 }
 
 /// Names of the built-in scenarios.
 #[pyfunction]
-fn builtin_scenarios() -> Vec<String> {
-    fov_sim::scenario::BUILTINS
-        .iter()
-        .map(|b| b.0.to_string())
-        .collect()
+fn builtin_scenarios() -> PyResult<Vec<String>> {
+    guard("builtin_scenarios", || {
+        Ok(fov_sim::scenario::BUILTINS
+            .iter()
+            .map(|b| b.0.to_string())
+            .collect())
+    })
 }
 
 /// TOML text of a built-in scenario.
 #[pyfunction]
 fn builtin_toml(name: &str) -> PyResult<String> {
-    fov_sim::scenario::builtin_text(name)
-        .map(str::to_string)
-        .ok_or_else(|| err(fov_sim::ScenarioError::Unknown(name.to_string())))
+    guard("builtin_toml", || {
+        fov_sim::scenario::builtin_text(name)
+            .map(str::to_string)
+            .ok_or_else(|| scenario_err(fov_sim::ScenarioError::Unknown(name.to_string())))
+    })
 }
 
-/// Validates scenario TOML text and returns it as JSON (for editing as a dict).
-#[pyfunction]
-fn scenario_to_json(toml_text: &str, origin: &str) -> PyResult<String> {
-    let sc = fov_sim::Scenario::from_toml_str(toml_text, origin).map_err(err)?;
-    serde_json::to_string(&sc).map_err(err)
+/// TOML text given as a Python string, refused when it is not valid UTF-8.
+fn toml_text(text: &Bound<'_, PyString>, origin: &str) -> PyResult<String> {
+    convert::utf8(text, origin).map_err(scenario_err)
 }
 
-/// Validates a scenario given as JSON and returns its TOML text.
+/// Validates scenario TOML text and returns its fields as a dict (defaults filled in).
 #[pyfunction]
-fn scenario_from_json(json_text: &str) -> PyResult<String> {
-    let sc: fov_sim::Scenario =
-        serde_json::from_str(json_text).map_err(|e| err(format!("scenario: {e}")))?;
-    let text = sc.to_toml();
-    fov_sim::Scenario::from_toml_str(&text, &sc.name).map_err(err)?;
-    Ok(text)
+fn scenario_to_dict<'py>(
+    py: Python<'py>,
+    toml_text: &Bound<'py, PyString>,
+    origin: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    guard("Scenario.from_toml", || {
+        let text = self::toml_text(toml_text, origin)?;
+        let sc = fov_sim::Scenario::from_toml_str(&text, origin).map_err(scenario_err)?;
+        let value = toml::Value::try_from(&sc)
+            .map_err(|e| err(format!("internal error: {origin}: {e}")))?;
+        convert::to_python(py, &value)
+    })
+}
+
+/// The scenario of a dict of fields (as edited in Python), validated; errors name the field.
+fn scenario_of_dict(data: &Bound<'_, PyAny>, origin: &str) -> PyResult<fov_sim::Scenario> {
+    let value = convert::to_toml(data, "").map_err(|e| scenario_err(format!("{origin}: {e}")))?;
+    let Some(toml::Value::Table(table)) = value else {
+        return Err(scenario_err(format!(
+            "{origin}: expected a dict of scenario fields, found {}",
+            data.get_type().name()?
+        )));
+    };
+    let text = toml::to_string(&table)
+        .map_err(|e| scenario_err(format!("{origin}: cannot write the fields as TOML: {e}")))?;
+    fov_sim::Scenario::from_toml_str(&text, origin).map_err(scenario_err)
+}
+
+/// Validates a scenario given as a dict of fields and returns its TOML text.
+#[pyfunction]
+fn scenario_from_dict(data: &Bound<'_, PyAny>, origin: &str) -> PyResult<String> {
+    guard("Scenario.to_toml", || {
+        Ok(scenario_of_dict(data, origin)?.to_toml())
+    })
 }
 
 fn f64_bytes<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyBytes> {
@@ -61,13 +91,35 @@ fn f64_bytes<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyBytes> {
     PyBytes::new(py, &out)
 }
 
+/// What the simulation worker hands back.
+enum Simulated {
+    Done(Box<fov_sim::RunResult>),
+    /// The scenario failed to build (cannot happen after validation, but is not a panic).
+    Invalid(String),
+    /// The MCAP log could not be written.
+    Log(String),
+}
+
 /// Runs scenario TOML text, writing an MCAP log to `log` if given. Returns (summary JSON, dict of
-/// name -> (bytes, shape)).
+/// name -> (bytes, shape)). Ctrl-C stops the run within a fraction of a second and raises
+/// `KeyboardInterrupt` (an interrupted run writes no log).
 #[pyfunction]
 #[pyo3(signature = (toml_text, origin, log_every = 1, log = None))]
 fn simulate<'py>(
     py: Python<'py>,
-    toml_text: &str,
+    toml_text: &Bound<'py, PyString>,
+    origin: &str,
+    log_every: u64,
+    log: Option<std::path::PathBuf>,
+) -> PyResult<(String, Bound<'py, PyDict>)> {
+    guard("simulate", || {
+        simulate_body(py, toml_text, origin, log_every, log)
+    })
+}
+
+fn simulate_body<'py>(
+    py: Python<'py>,
+    toml_text: &Bound<'py, PyString>,
     origin: &str,
     log_every: u64,
     log: Option<std::path::PathBuf>,
@@ -75,7 +127,9 @@ fn simulate<'py>(
     if log_every == 0 {
         return Err(err("log_every: expected an integer >= 1, found 0"));
     }
-    let sc = fov_sim::Scenario::from_toml_str(toml_text, origin).map_err(err)?;
+    let text = self::toml_text(toml_text, origin)?;
+    let sc = fov_sim::Scenario::from_toml_str(&text, origin).map_err(scenario_err)?;
+    let built = sc.build().map_err(scenario_err)?;
     if let Some(path) = &log {
         std::fs::File::create(path).map_err(|e| {
             err(format!(
@@ -84,15 +138,37 @@ fn simulate<'py>(
             ))
         })?;
     }
-    let result = py.detach(|| -> Result<fov_sim::RunResult, String> {
-        let result =
-            fov_sim::run(&sc, fov_sim::RunOptions::every(log_every)).map_err(|e| e.to_string())?;
-        if let Some(path) = &log {
-            fov_sim::log::write_mcap(path, &sc, &result).map_err(|e| e.to_string())?;
+    let outcome = interruptible::run_interruptible(py, "simulate", |interrupt| {
+        let opts = fov_sim::RunOptions::every(log_every).with_interrupt(interrupt.clone());
+        let result = match fov_sim::run::run_built(&built, &opts, &mut []) {
+            Ok(r) => r,
+            Err(e) => return Simulated::Invalid(e.to_string()),
+        };
+        if interrupt.requested().is_some() {
+            // The caller raises KeyboardInterrupt: no time for the log.
+            return Simulated::Done(Box::new(result));
         }
-        Ok(result)
+        if let Some(path) = &log
+            && let Err(e) = fov_sim::log::write_mcap(path, &sc, &result)
+        {
+            return Simulated::Log(e.to_string());
+        }
+        Simulated::Done(Box::new(result))
     });
-    let result = result.map_err(err)?;
+    let result = match outcome {
+        Ok(Simulated::Done(r)) => r,
+        Ok(Simulated::Invalid(e)) => return Err(scenario_err(e)),
+        Ok(Simulated::Log(e)) => return Err(err(e)),
+        Err(e) => {
+            // Interrupted: the log file created above holds nothing; do not leave it behind.
+            if let Some(path) = &log
+                && std::fs::metadata(path).is_ok_and(|m| m.len() == 0)
+            {
+                let _ = std::fs::remove_file(path);
+            }
+            return Err(e);
+        }
+    };
     let tr = &result.trajectory;
     let (t, n, m) = (tr.len(), tr.robots, tr.edges);
     let d = PyDict::new(py);
@@ -117,20 +193,75 @@ fn simulate<'py>(
     Ok((summary, d))
 }
 
-/// Graph algebra report as JSON (the `fov check-graph --json` object).
+/// Largest `n` of [`check_graph`]: the report's incidence matrices are dense n × |E|.
+pub const MAX_GRAPH_ROBOTS: u64 = 1_000_000;
+/// Largest |E| of [`check_graph`]: Theorem 1 is decided on a dense 3|E| × 3|E| matrix.
+pub const MAX_GRAPH_EDGES: usize = 1_000;
+/// Largest n·|E| of [`check_graph`] (entries of the incidence matrix in the report).
+pub const MAX_GRAPH_INCIDENCE: u64 = 10_000_000;
+
+/// The first reason why `n` robots and `edges` edges are too large to check, if any.
+fn graph_too_large(n: u64, edges: usize) -> Option<String> {
+    if n > MAX_GRAPH_ROBOTS {
+        return Some(format!(
+            "n: expected at most {MAX_GRAPH_ROBOTS} robots (the report holds dense n × |E| \
+             matrices), found {n}"
+        ));
+    }
+    if edges > MAX_GRAPH_EDGES {
+        return Some(format!(
+            "edges: expected at most {MAX_GRAPH_EDGES} edges (Theorem 1 is checked on a dense \
+             3|E| × 3|E| matrix), found {edges}"
+        ));
+    }
+    let entries = n.saturating_mul(edges as u64);
+    if entries > MAX_GRAPH_INCIDENCE {
+        return Some(format!(
+            "n, edges: expected n × len(edges) <= {MAX_GRAPH_INCIDENCE} (the entries of the \
+             incidence matrix in the report), found {n} × {edges} = {entries}"
+        ));
+    }
+    None
+}
+
+/// Graph algebra report as JSON (the `fov check-graph --json` object). Robots are numbered from
+/// 1; errors name the Python arguments `n` and `edges[k]`.
 #[pyfunction]
-fn check_graph(robots: usize, edges: Vec<(usize, usize)>) -> PyResult<String> {
-    let text = edges
-        .iter()
-        .map(|(a, b)| format!("{a}-{b}"))
-        .collect::<Vec<_>>()
-        .join(",");
-    let g = fov_core::DiGraph::parse(robots, &text).map_err(err)?;
-    Ok(fov_sim::design::graph_report(&g).to_string())
+fn check_graph(n: u64, edges: Vec<(u64, u64)>) -> PyResult<String> {
+    guard("check_graph", || {
+        let graph_err = |e: String| error(Kind::Graph, e);
+        if n == 0 {
+            return Err(graph_err("n: expected at least 1 robot, found 0".into()));
+        }
+        if let Some(why) = graph_too_large(n, edges.len()) {
+            return Err(graph_err(why));
+        }
+        let robots = usize::try_from(n).map_err(|_| graph_err(format!("n: too large: {n}")))?;
+        let mut pairs = Vec::with_capacity(edges.len());
+        for (k, &(a, b)) in edges.iter().enumerate() {
+            if a < 1 || b < 1 || a > n || b > n {
+                let missing = if a < 1 || a > n { a } else { b };
+                return Err(graph_err(format!(
+                    "edges[{k}]: expected robot numbers between 1 and {n}, found ({a}, {b}) \
+                     (robot {missing} does not exist)"
+                )));
+            }
+            // Both are at most n, which fits in usize.
+            pairs.push((a as usize - 1, b as usize - 1));
+        }
+        let g = fov_core::DiGraph::new(robots, &pairs).map_err(|e| {
+            let field = if e.field == "robots" { "n" } else { &e.field };
+            graph_err(format!(
+                "{field}: expected {}, found {}",
+                e.expected, e.found
+            ))
+        })?;
+        Ok(fov_sim::design::graph_report(&g).to_string())
+    })
 }
 
 fn f64_vec(name: &str, data: &[u8], len: usize) -> PyResult<Vec<f64>> {
-    if data.len() != len * 8 {
+    if len.checked_mul(8) != Some(data.len()) {
         return Err(err(format!(
             "{name}: expected {len} float64 values, found {} bytes",
             data.len()
@@ -158,6 +289,33 @@ fn potentials<'py>(
     sigma_sq_m2: f64,
     matlab_far_side_half: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
+    guard("potentials", || {
+        potentials_body(
+            py,
+            [p_i, theta_i, p_j],
+            n,
+            range_m,
+            half_aperture_deg,
+            lookahead_m,
+            sigma_sq_m2,
+            matlab_far_side_half,
+        )
+    })
+}
+
+fn potentials_body<'py>(
+    py: Python<'py>,
+    [p_i, theta_i, p_j]: [&[u8]; 3],
+    n: usize,
+    range_m: f64,
+    half_aperture_deg: f64,
+    lookahead_m: f64,
+    sigma_sq_m2: f64,
+    matlab_far_side_half: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let two_n = n
+        .checked_mul(2)
+        .ok_or_else(|| err(format!("n: expected a number of configurations, found {n}")))?;
     let fov = fov_core::Fov::new(range_m, half_aperture_deg.to_radians()).map_err(|e| {
         if e.field == "half_aperture_rad" {
             err(format!(
@@ -175,9 +333,9 @@ fn potentials<'py>(
     };
     pp.validate().map_err(err)?;
     let (pi, th, pj) = (
-        f64_vec("p_i", p_i, 2 * n)?,
+        f64_vec("p_i", p_i, two_n)?,
         f64_vec("theta_i", theta_i, n)?,
-        f64_vec("p_j", p_j, 2 * n)?,
+        f64_vec("p_j", p_j, two_n)?,
     );
     let mut cols: Vec<(&str, Vec<f64>, Vec<usize>)> = vec![
         ("delta", Vec::with_capacity(3 * n), vec![n, 3]),
@@ -217,14 +375,45 @@ fn potentials<'py>(
     Ok(d)
 }
 
-/// H∞ observer gain design as JSON (the `fov design-observer --json` object).
+/// H∞ observer gain design as JSON (the `fov design-observer --json` object). `a` holds one
+/// number (A = a·I) or the four entries of A row by row; errors name `a`, `gamma` and `r`.
 #[pyfunction]
-fn design_observer(py: Python<'_>, a: &str, gamma: f64, r: f64) -> PyResult<String> {
-    let a = fov_sim::design::parse_a(a).map_err(err)?;
-    let d = py
-        .detach(|| fov_sim::design::design(&fov_sim::design::DesignRequest { a, gamma, r }))
-        .map_err(err)?;
-    Ok(fov_sim::design::design_report(&d).to_string())
+fn design_observer(py: Python<'_>, a: Vec<f64>, gamma: f64, r: f64) -> PyResult<String> {
+    guard("design_observer", || {
+        let design_err = |e: String| error(Kind::Design, e);
+        let a = match a.as_slice() {
+            [x] if x.is_finite() => nalgebra::Matrix2::identity() * *x,
+            [a11, a12, a21, a22] if a.iter().all(|x| x.is_finite()) => {
+                nalgebra::Matrix2::new(*a11, *a12, *a21, *a22)
+            }
+            other => {
+                return Err(design_err(format!(
+                    "a: expected one finite number a (A = a·I) or a 2×2 array of finite \
+                     numbers, found {other:?}"
+                )));
+            }
+        };
+        // The same checks and messages as `fov design-observer`, naming the arguments.
+        if !(gamma.is_finite() && gamma > 0.0) {
+            return Err(design_err(format!(
+                "gamma: expected a finite number > 0, found {gamma}"
+            )));
+        }
+        if !(r.is_finite() && r > 0.0) {
+            return Err(design_err(format!(
+                "r: expected a finite number > 0 (Lemma 1 needs R̄ ≻ 0), found {r}"
+            )));
+        }
+        let req = fov_sim::design::DesignRequest { a, gamma, r };
+        let d = py.detach(|| fov_sim::design::design(&req)).map_err(|e| {
+            design_err(
+                e.replace("--gamma:", "gamma:")
+                    .replace("--r:", "r:")
+                    .replace("--a:", "a:"),
+            )
+        })?;
+        Ok(fov_sim::design::design_report(&d).to_string())
+    })
 }
 
 fn campaign_spec(
@@ -284,25 +473,32 @@ fn campaign<'py>(
     seed: Option<u64>,
     shard: Option<(u64, u64)>,
 ) -> PyResult<(String, Columns<'py>, String)> {
-    use fov_sim::campaign::{CampaignOptions, run_campaign};
-    if threads == Some(0) {
-        return Err(err("threads: expected an integer >= 1, found 0"));
-    }
-    if let Some((i, n)) = shard
-        && (n == 0 || i >= n)
-    {
-        return Err(err(format!(
-            "shard: expected (i, n) with 0 <= i < n, found ({i}, {n})"
-        )));
-    }
-    let spec = campaign_spec(text, origin, base_dir, runs, seed)?;
-    let opts = CampaignOptions {
-        threads,
-        shard,
-        ..CampaignOptions::default()
-    };
-    let result = py.detach(|| run_campaign(&spec, &opts)).map_err(err)?;
-    campaign_output(py, &result)
+    guard("campaign", || {
+        use fov_sim::campaign::{CampaignOptions, run_campaign};
+        if threads == Some(0) {
+            return Err(err("threads: expected an integer >= 1, found 0"));
+        }
+        if let Some((i, n)) = shard
+            && (n == 0 || i >= n)
+        {
+            return Err(err(format!(
+                "shard: expected (i, n) with 0 <= i < n, found ({i}, {n})"
+            )));
+        }
+        let spec = campaign_spec(text, origin, base_dir, runs, seed)?;
+        let result = interruptible::run_interruptible(py, "campaign", |interrupt| {
+            let opts = CampaignOptions {
+                threads,
+                shard,
+                // TODO(lead): once fov-sim has `CampaignOptions::interrupt`, add `interrupt: Some(interrupt),` here.
+                ..CampaignOptions::default()
+            };
+            let _ = interrupt;
+            run_campaign(&spec, &opts)
+        })?
+        .map_err(err)?;
+        campaign_output(py, &result)
+    })
 }
 
 /// Validates a campaign spec (with overrides); returns the number of runs.
@@ -315,7 +511,9 @@ fn campaign_check(
     runs: Option<u64>,
     seed: Option<u64>,
 ) -> PyResult<u64> {
-    Ok(campaign_spec(text, origin, base_dir, runs, seed)?.total_runs())
+    guard("campaign_check", || {
+        Ok(campaign_spec(text, origin, base_dir, runs, seed)?.total_runs())
+    })
 }
 
 /// Joins the runs.csv texts of every shard into the unsharded result.
@@ -331,20 +529,25 @@ fn campaign_merge<'py>(
     runs: Option<u64>,
     seed: Option<u64>,
 ) -> PyResult<(String, Columns<'py>, String)> {
-    let spec = campaign_spec(text, origin, base_dir, runs, seed)?;
-    let result = fov_sim::campaign::merge_csv(&spec, &parts, wall_s).map_err(err)?;
-    campaign_output(py, &result)
+    guard("campaign_merge", || {
+        let spec = campaign_spec(text, origin, base_dir, runs, seed)?;
+        let result = fov_sim::campaign::merge_csv(&spec, &parts, wall_s).map_err(err)?;
+        campaign_output(py, &result)
+    })
 }
 
 /// The native module.
 #[pymodule]
 fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-    m.add("FovError", m.py().get_type::<FovError>())?;
+    errors::register(m)?;
+    m.add("MAX_GRAPH_ROBOTS", MAX_GRAPH_ROBOTS)?;
+    m.add("MAX_GRAPH_EDGES", MAX_GRAPH_EDGES)?;
+    m.add("MAX_GRAPH_INCIDENCE", MAX_GRAPH_INCIDENCE)?;
     m.add_function(wrap_pyfunction!(builtin_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_toml, m)?)?;
-    m.add_function(wrap_pyfunction!(scenario_to_json, m)?)?;
-    m.add_function(wrap_pyfunction!(scenario_from_json, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario_to_dict, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario_from_dict, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(check_graph, m)?)?;
     m.add_function(wrap_pyfunction!(design_observer, m)?)?;
