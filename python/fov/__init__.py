@@ -45,6 +45,8 @@ __all__ = [
     "builtin_scenarios",
     "simulate",
     "check_graph",
+    "MAX_GRAPH_ROBOTS",
+    "MAX_GRAPH_EDGES",
     "design_observer",
     "potentials",
     "campaign",
@@ -214,12 +216,18 @@ def _graph_args(n: Any, edges: Any) -> tuple[int, list[tuple[int, int]]]:
         raise GraphError(f"n: expected an integer number of robots >= 1, found {count}")
     if count > _fov.MAX_GRAPH_ROBOTS:
         raise GraphError(
-            f"n: expected at most {_fov.MAX_GRAPH_ROBOTS} robots (the report holds dense n × |E| matrices), found {count}"
+            f"n: expected at most {_fov.MAX_GRAPH_ROBOTS} robots, found {count}"
         )
     if isinstance(edges, (str, bytes)) or not hasattr(edges, "__iter__"):
         raise GraphError(f"edges: expected a list of pairs (i, j) of robot numbers, found {edges!r}")
+    items = list(edges)
+    if len(items) > _fov.MAX_GRAPH_EDGES:
+        raise GraphError(
+            f"edges: expected at most {_fov.MAX_GRAPH_EDGES} edges (Theorem 1 is checked on a dense "
+            f"3|E| × 3|E| matrix), found {len(items)}"
+        )
     pairs: list[tuple[int, int]] = []
-    for k, item in enumerate(edges):
+    for k, item in enumerate(items):
         shown = item.tolist() if isinstance(item, np.ndarray) else item
         try:
             a, b = item
@@ -243,9 +251,9 @@ def check_graph(n: int, edges: list[tuple[int, int]] | np.ndarray) -> dict[str, 
     """The graph report of ``fov check-graph --json``; robots numbered from 1.
 
     ``n`` and the robot numbers in ``edges`` must be integers (1.5 is refused, not truncated).
-    Raises :class:`GraphError` naming ``n`` or ``edges[k]``. At most ``MAX_GRAPH_ROBOTS``
-    (10**6) robots, ``MAX_GRAPH_EDGES`` (1000) edges and ``n * len(edges) <= MAX_GRAPH_INCIDENCE``
-    (10**7): the report is dense.
+    Raises :class:`GraphError` naming ``n`` or ``edges[k]``. At most ``fov.MAX_GRAPH_ROBOTS``
+    (10 000) robots and ``fov.MAX_GRAPH_EDGES`` (300) edges: the report is dense (n × |E|
+    incidence matrices, Theorem 1 decided on a 3|E| × 3|E| eigenproblem).
     """
     count, pairs = _graph_args(n, edges)
     report = json.loads(_fov.check_graph(count, pairs))
@@ -256,7 +264,6 @@ def check_graph(n: int, edges: list[tuple[int, int]] | np.ndarray) -> dict[str, 
 
 MAX_GRAPH_ROBOTS: int = _fov.MAX_GRAPH_ROBOTS
 MAX_GRAPH_EDGES: int = _fov.MAX_GRAPH_EDGES
-MAX_GRAPH_INCIDENCE: int = _fov.MAX_GRAPH_INCIDENCE
 
 
 def _positive_number(name: str, v: Any) -> float:

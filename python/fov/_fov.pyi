@@ -11,7 +11,6 @@ class RunStopped(FovError):
 __version__: str
 MAX_GRAPH_ROBOTS: int
 MAX_GRAPH_EDGES: int
-MAX_GRAPH_INCIDENCE: int
 
 def builtin_scenarios() -> list[str]: ...
 def builtin_toml(name: str) -> str: ...

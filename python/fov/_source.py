@@ -23,7 +23,7 @@ def as_text(text_or_path: Source, what: str, error: type[FovError] = FovError) -
     try:
         return bytes(text_or_path).decode("utf-8")
     except UnicodeDecodeError as e:
-        raise error(_not_utf8(f"<bytes>: the {what}", e)) from None
+        raise error(_not_utf8(f"<bytes>: cannot read the {what}", e)) from None
 
 
 def read_source(

@@ -54,25 +54,115 @@ fn scenario_to_dict<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     guard("Scenario.from_toml", || {
         let text = self::toml_text(toml_text, origin)?;
-        let sc = fov_sim::Scenario::from_toml_str(&text, origin).map_err(scenario_err)?;
+        let sc = parse_scenario(&text, origin)?;
         let value = toml::Value::try_from(&sc)
             .map_err(|e| err(format!("internal error: {origin}: {e}")))?;
         convert::to_python(py, &value)
     })
 }
 
+/// `Scenario::from_toml_str`, with validation errors naming the scenario field (see
+/// [`scenario_field`]).
+fn parse_scenario(text: &str, origin: &str) -> PyResult<fov_sim::Scenario> {
+    fov_sim::Scenario::from_toml_str(text, origin).map_err(|e| match e {
+        fov_sim::ScenarioError::Invalid { origin, error } => {
+            let error = match toml::from_str::<fov_sim::Scenario>(text) {
+                Ok(sc) => scenario_field(&sc, error),
+                Err(_) => error,
+            };
+            scenario_err(fov_sim::ScenarioError::Invalid { origin, error })
+        }
+        other => scenario_err(other),
+    })
+}
+
+/// Names the scenario field behind a validation error where the core names its own
+/// configuration instead: `robots[k].pose` → `robots[k].position_m[0]`, `k_p` →
+/// `control.k_p`, `leaders[k].vx_mps` → `leaders[k].velocity[0]`, and the H∞ design's
+/// `observer.design_a` → `observer.design_gamma` / `design_r` when those were refused.
+/// A no-op for errors that already name the scenario field.
+fn scenario_field(
+    sc: &fov_sim::Scenario,
+    mut error: fov_core::ConfigError,
+) -> fov_core::ConfigError {
+    let field = error.field.clone();
+    if matches!(field.as_str(), "k_p" | "k_theta" | "edge_margin_m") {
+        error.field = format!("control.{field}");
+        return error;
+    }
+    if field == "observer.design_a" {
+        for (flag, name) in [("--gamma: ", "design_gamma"), ("--r: ", "design_r")] {
+            if let Some((_, why)) = error.found.split_once(flag)
+                && let Some((expected, found)) = why.split_once(", found ")
+            {
+                error.field = format!("observer.{name}");
+                error.expected = expected.trim_start_matches("expected ").to_string();
+                error.found = found.to_string();
+                return error;
+            }
+        }
+        return error;
+    }
+    let indexed = |prefix: &str, suffix: &str| {
+        field
+            .strip_prefix(prefix)
+            .and_then(|rest| rest.strip_suffix(suffix))
+            .and_then(|k| k.parse::<usize>().ok())
+    };
+    for (i, name) in ["vx_mps", "vy_mps", "yaw_rate_rps"].iter().enumerate() {
+        if let Some(k) = indexed("leaders[", &format!("].{name}"))
+            && sc.leaders.get(k).is_some_and(|l| l.velocity.is_some())
+        {
+            error.field = format!("leaders[{k}].velocity[{i}]");
+            return error;
+        }
+    }
+    let Some(k) = indexed("robots[", "].pose") else {
+        return error;
+    };
+    let Some(robot) = sc.robots.get(k) else {
+        return error;
+    };
+    let candidates = [
+        ("position_m[0]", Some(robot.position_m[0])),
+        ("position_m[1]", Some(robot.position_m[1])),
+        ("heading_rad", robot.heading_rad),
+        ("heading_deg", robot.heading_deg),
+    ];
+    if let Some((name, Some(v))) = candidates
+        .into_iter()
+        .find(|(_, v)| v.is_some_and(|v| !v.is_finite()))
+    {
+        error.field = format!("robots[{k}].{name}");
+        error.expected = "a finite number".into();
+        error.found = format!("{v:?}");
+    }
+    error
+}
+
 /// The scenario of a dict of fields (as edited in Python), validated; errors name the field.
 fn scenario_of_dict(data: &Bound<'_, PyAny>, origin: &str) -> PyResult<fov_sim::Scenario> {
     let value = convert::to_toml(data, "").map_err(|e| scenario_err(format!("{origin}: {e}")))?;
-    let Some(toml::Value::Table(table)) = value else {
+    let Some(value @ toml::Value::Table(_)) = value else {
         return Err(scenario_err(format!(
             "{origin}: expected a dict of scenario fields, found {}",
             data.get_type().name()?
         )));
     };
-    let text = toml::to_string(&table)
-        .map_err(|e| scenario_err(format!("{origin}: cannot write the fields as TOML: {e}")))?;
-    fov_sim::Scenario::from_toml_str(&text, origin).map_err(scenario_err)
+    // Types first, with the path of the offending field (a TOML parser position would point
+    // into text the user never wrote).
+    let sc: fov_sim::Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        let inner = inner.message().trim_end();
+        if path == "." {
+            scenario_err(format!("{origin}: {inner}"))
+        } else {
+            scenario_err(format!("{origin}: field `{path}`: {inner}"))
+        }
+    })?;
+    // Then exactly the validation of a TOML file.
+    parse_scenario(&sc.to_toml(), origin)
 }
 
 /// Validates a scenario given as a dict of fields and returns its TOML text.
@@ -128,7 +218,7 @@ fn simulate_body<'py>(
         return Err(err("log_every: expected an integer >= 1, found 0"));
     }
     let text = self::toml_text(toml_text, origin)?;
-    let sc = fov_sim::Scenario::from_toml_str(&text, origin).map_err(scenario_err)?;
+    let sc = parse_scenario(&text, origin)?;
     let built = sc.build().map_err(scenario_err)?;
     if let Some(path) = &log {
         std::fs::File::create(path).map_err(|e| {
@@ -193,32 +283,23 @@ fn simulate_body<'py>(
     Ok((summary, d))
 }
 
-/// Largest `n` of [`check_graph`]: the report's incidence matrices are dense n × |E|.
-pub const MAX_GRAPH_ROBOTS: u64 = 1_000_000;
+/// Largest `n` of [`check_graph`]: the report's incidence matrices are dense n × |E|, and
+/// Assumption 1 is searched from every robot in turn (an n-sized buffer each).
+pub const MAX_GRAPH_ROBOTS: u64 = 10_000;
 /// Largest |E| of [`check_graph`]: Theorem 1 is decided on a dense 3|E| × 3|E| matrix.
-pub const MAX_GRAPH_EDGES: usize = 1_000;
-/// Largest n·|E| of [`check_graph`] (entries of the incidence matrix in the report).
-pub const MAX_GRAPH_INCIDENCE: u64 = 10_000_000;
+pub const MAX_GRAPH_EDGES: usize = 300;
 
 /// The first reason why `n` robots and `edges` edges are too large to check, if any.
 fn graph_too_large(n: u64, edges: usize) -> Option<String> {
     if n > MAX_GRAPH_ROBOTS {
         return Some(format!(
-            "n: expected at most {MAX_GRAPH_ROBOTS} robots (the report holds dense n × |E| \
-             matrices), found {n}"
+            "n: expected at most {MAX_GRAPH_ROBOTS} robots, found {n}"
         ));
     }
     if edges > MAX_GRAPH_EDGES {
         return Some(format!(
             "edges: expected at most {MAX_GRAPH_EDGES} edges (Theorem 1 is checked on a dense \
              3|E| × 3|E| matrix), found {edges}"
-        ));
-    }
-    let entries = n.saturating_mul(edges as u64);
-    if entries > MAX_GRAPH_INCIDENCE {
-        return Some(format!(
-            "n, edges: expected n × len(edges) <= {MAX_GRAPH_INCIDENCE} (the entries of the \
-             incidence matrix in the report), found {n} × {edges} = {entries}"
         ));
     }
     None
@@ -416,6 +497,24 @@ fn design_observer(py: Python<'_>, a: Vec<f64>, gamma: f64, r: f64) -> PyResult<
     })
 }
 
+/// Most worker threads `campaign` accepts (more only costs stacks, and a huge number never
+/// finishes starting).
+pub const MAX_CAMPAIGN_THREADS: usize = 1024;
+
+/// A campaign error, with the CLI flag it names (`--seed: ...`) turned into the Python argument
+/// (`seed: ...`).
+fn campaign_err(e: impl std::fmt::Display) -> PyErr {
+    let text = e.to_string();
+    if let Some(rest) = text.strip_prefix("--")
+        && let Some((flag, message)) = rest.split_once(':')
+        && !flag.is_empty()
+        && flag.chars().all(|c| c.is_ascii_lowercase() || c == '-')
+    {
+        return err(format!("{}:{message}", flag.replace('-', "_")));
+    }
+    err(text)
+}
+
 fn campaign_spec(
     text: &str,
     origin: &str,
@@ -424,14 +523,14 @@ fn campaign_spec(
     seed: Option<u64>,
 ) -> PyResult<fov_sim::campaign::CampaignSpec> {
     use fov_sim::campaign::{CampaignOptions, CampaignSpec};
-    let spec =
-        CampaignSpec::from_toml_str(text, origin, std::path::Path::new(base_dir)).map_err(err)?;
+    let spec = CampaignSpec::from_toml_str(text, origin, std::path::Path::new(base_dir))
+        .map_err(campaign_err)?;
     spec.resolved(&CampaignOptions {
         runs,
         seed,
         ..CampaignOptions::default()
     })
-    .map_err(err)
+    .map_err(campaign_err)
 }
 
 type Columns<'py> = Bound<'py, PyDict>;
@@ -475,8 +574,12 @@ fn campaign<'py>(
 ) -> PyResult<(String, Columns<'py>, String)> {
     guard("campaign", || {
         use fov_sim::campaign::{CampaignOptions, run_campaign};
-        if threads == Some(0) {
-            return Err(err("threads: expected an integer >= 1, found 0"));
+        if let Some(t) = threads
+            && !(1..=MAX_CAMPAIGN_THREADS).contains(&t)
+        {
+            return Err(err(format!(
+                "threads: expected an integer between 1 and {MAX_CAMPAIGN_THREADS}, found {t}"
+            )));
         }
         if let Some((i, n)) = shard
             && (n == 0 || i >= n)
@@ -496,7 +599,7 @@ fn campaign<'py>(
             let _ = interrupt;
             run_campaign(&spec, &opts)
         })?
-        .map_err(err)?;
+        .map_err(campaign_err)?;
         campaign_output(py, &result)
     })
 }
@@ -531,7 +634,7 @@ fn campaign_merge<'py>(
 ) -> PyResult<(String, Columns<'py>, String)> {
     guard("campaign_merge", || {
         let spec = campaign_spec(text, origin, base_dir, runs, seed)?;
-        let result = fov_sim::campaign::merge_csv(&spec, &parts, wall_s).map_err(err)?;
+        let result = fov_sim::campaign::merge_csv(&spec, &parts, wall_s).map_err(campaign_err)?;
         campaign_output(py, &result)
     })
 }
@@ -543,7 +646,6 @@ fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     m.add("MAX_GRAPH_ROBOTS", MAX_GRAPH_ROBOTS)?;
     m.add("MAX_GRAPH_EDGES", MAX_GRAPH_EDGES)?;
-    m.add("MAX_GRAPH_INCIDENCE", MAX_GRAPH_INCIDENCE)?;
     m.add_function(wrap_pyfunction!(builtin_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_toml, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_to_dict, m)?)?;
