@@ -9,8 +9,8 @@ or edited field that does not validate; the message names the file and the field
 ``faults[0].amplitude``), :class:`GraphError` and :class:`DesignError` (bad arguments of
 :func:`check_graph` and :func:`design_observer`, or a failed design; both are also
 ``ValueError``), and :class:`RunStopped` (a run whose state diverged; ``.run`` holds the partial
-:class:`Run`). Ctrl-C during :func:`simulate` or :func:`campaign` raises ``KeyboardInterrupt``
-within a fraction of a second.
+:class:`Run`). Ctrl-C during :func:`simulate` raises ``KeyboardInterrupt`` within a fraction
+of a second.
 
 >>> import fov
 >>> run = fov.simulate(fov.Scenario.builtin("paper-nominal"))

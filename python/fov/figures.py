@@ -123,9 +123,14 @@ def main(argv: list[str] | None = None) -> int:
         from . import builtin_scenarios
 
         sc = Scenario.builtin(args.scenario) if args.scenario in builtin_scenarios() else Scenario.from_toml(args.scenario)
-        run = simulate(sc, log_every=args.log_every)
+        run = simulate(sc, log_every=args.log_every, raise_on_stop=False)
         for path in write_figures(run, sc, args.out):
             print(path)
+        stopped = run.summary.get("stopped")
+        if stopped:
+            # As `fov run`: what was computed is drawn, and the exit status says it is partial.
+            print(f"error: the run stopped at t = {stopped['t_s']} s: {stopped['reason']} (figures up to then were written)", file=sys.stderr)
+            return 3
     except FovError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

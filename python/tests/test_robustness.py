@@ -330,3 +330,20 @@ def test_campaign_errors_name_python_arguments_not_flags():
     with pytest.raises(fov.FovError, match=r"^threads: expected an integer between 1 and 1024, found 100000$"):
         fov.campaign(CAMPAIGN, threads=100_000)
     assert fov.campaign(CAMPAIGN, threads=1).summary["runs"] == 1
+
+
+def test_stub_lists_exactly_the_native_module():
+    import ast
+
+    stub = os.path.join(os.path.dirname(fov.__file__), "_fov.pyi")
+    tree = ast.parse(open(stub, encoding="utf-8").read())
+    declared = set()
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            declared.add(node.name)
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            declared.add(node.target.id)
+    public = {name for name in dir(_fov) if not name.startswith("_")} | {"__version__"}
+    assert declared == public
+    for name in ("FovError", "ScenarioError", "GraphError", "DesignError", "RunStopped"):
+        assert getattr(fov, name) is getattr(_fov, name) and name in fov.__all__
