@@ -36,11 +36,15 @@ fn finite(field: impl Into<String>, v: f64) -> Result<(), ConfigError> {
     }
 }
 
+/// Every entry finite; an error names the entry (`robots[2].position_m[1]`).
 fn finite_all(field: impl Into<String>, v: &[f64]) -> Result<(), ConfigError> {
-    if v.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(ConfigError::new(field, "finite numbers", format!("{v:?}")))
+    match v.iter().position(|x| !x.is_finite()) {
+        None => Ok(()),
+        Some(k) => Err(ConfigError::new(
+            format!("{}[{k}]", field.into()),
+            "a finite number",
+            v[k],
+        )),
     }
 }
 
@@ -184,7 +188,9 @@ impl Scenario {
                     }
                     for (name, m) in [("f1", o.f1), ("f2", o.f2)] {
                         if let Some(m) = m {
-                            finite_all(at(name), &[m[0][0], m[0][1], m[1][0], m[1][1]])?;
+                            for (r, row) in m.iter().enumerate() {
+                                finite_all(format!("{}[{r}]", at(name)), row)?;
+                            }
                         }
                     }
                 }
