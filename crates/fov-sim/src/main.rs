@@ -2,7 +2,6 @@
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 mod cmd;
@@ -19,29 +18,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Simulate one scenario (a built-in name or a .toml path; default `paper`).
-    Run {
-        /// Built-in name or path to a .toml scenario.
-        #[arg(default_value = "paper")]
-        scenario: String,
-        /// Write the MCAP log (Foxglove-readable) to this file [default: the scenario name + .mcap].
-        #[arg(long, value_name = "FILE.mcap", conflicts_with = "no_log")]
-        out: Option<PathBuf>,
-        /// Do not write an MCAP log.
-        #[arg(long)]
-        no_log: bool,
-        /// Record every N-th step in the log and the CSV outputs (the final state is always recorded).
-        #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
-        log_every: u64,
-        /// Write the true poses, one row per recorded step: t,x1,y1,th1,...
-        #[arg(long, value_name = "FILE")]
-        csv: Option<PathBuf>,
-        /// Write truth, measurement, estimate and observer residual per robot.
-        #[arg(long, value_name = "FILE")]
-        csv_observer: Option<PathBuf>,
-        /// Print exactly one JSON object (the summary) on stdout.
-        #[arg(long)]
-        json: bool,
-    },
+    Run(cmd::run::RunArgs),
     /// List the built-in scenarios.
     Scenarios,
     /// Print a built-in scenario as TOML.
@@ -146,23 +123,7 @@ fn main() -> ExitCode {
 
 fn dispatch(cmd: Command) -> Result<ExitCode> {
     match cmd {
-        Command::Run {
-            scenario,
-            out,
-            no_log,
-            log_every,
-            csv,
-            csv_observer,
-            json,
-        } => cmd::run::command(cmd::run::RunArgs {
-            scenario,
-            out,
-            no_log,
-            log_every,
-            csv,
-            csv_observer,
-            json,
-        }),
+        Command::Run(args) => cmd::run::command(args),
         Command::Scenarios => cmd::scenarios::list(),
         Command::Show { name } => cmd::scenarios::show(&name),
         Command::CheckGraph {

@@ -10,20 +10,28 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// The flags of `fov run`.
+#[derive(clap::Args)]
 pub struct RunArgs {
-    /// Built-in name or scenario file.
+    /// Built-in name or path to a .toml scenario.
+    #[arg(default_value = "paper")]
     pub scenario: String,
-    /// MCAP log path (default `<name>.mcap`).
+    /// Write the MCAP log (Foxglove-readable) to this file [default: the scenario name + .mcap].
+    #[arg(long, value_name = "FILE.mcap", conflicts_with = "no_log")]
     pub out: Option<PathBuf>,
-    /// No MCAP log.
+    /// Do not write an MCAP log.
+    #[arg(long)]
     pub no_log: bool,
-    /// Record every N-th step.
+    /// Record every N-th step in the log and the CSV outputs (the final state is always recorded).
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
     pub log_every: u64,
-    /// True poses CSV.
+    /// Write the true poses, one row per recorded step: t,x1,y1,th1,...
+    #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
-    /// Observer CSV.
+    /// Write truth, measurement, estimate and observer residual per robot.
+    #[arg(long, value_name = "FILE")]
     pub csv_observer: Option<PathBuf>,
-    /// Print the summary as one JSON object.
+    /// Print exactly one JSON object (the summary) on stdout.
+    #[arg(long)]
     pub json: bool,
 }
 
