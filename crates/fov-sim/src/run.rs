@@ -9,7 +9,7 @@
 
 use crate::interrupt::Interrupt;
 use crate::scenario::{Built, Scenario, ScenarioError};
-use fov_core::swarm::Swarm;
+use fov_core::swarm::{Monitor, Swarm};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -326,6 +326,351 @@ pub struct RunResult {
     pub trajectory: Trajectory,
 }
 
+/// The recorded rows on their way: one row at a time to the sinks, and into memory if asked.
+#[derive(Debug)]
+struct Recorder {
+    every: u64,
+    row: Trajectory,
+    kept: Option<Trajectory>,
+}
+
+impl Recorder {
+    fn records(&self, k: u64) -> bool {
+        self.every > 0 && k.is_multiple_of(self.every)
+    }
+
+    fn emit(&mut self, sinks: &mut [&mut dyn RowSink]) -> Result<(), SinkError> {
+        let out = sinks.iter_mut().try_for_each(|s| s.row(&self.row));
+        if let Some(kept) = &mut self.kept {
+            kept.append(&self.row);
+        }
+        self.row.clear();
+        out
+    }
+}
+
+/// The summary statistics, folded in step by step.
+#[derive(Debug, Clone)]
+struct Accumulator {
+    first_loss: Option<EdgeLoss>,
+    edges_kept: bool,
+    increase_steps: u64,
+    excess_max: f64,
+    diss_min: f64,
+    min_side: f64,
+    max_et: f64,
+    max_ee: f64,
+    projections: u64,
+    clamp_steps: u64,
+    resid_max: f64,
+    resid_steps: u64,
+    lyap_initial: f64,
+}
+
+/// A run in progress: the swarm, the summary folded in so far and the recorder. [`run_built`]
+/// drives one to its horizon; the Python layer steps one on demand. Both give the same
+/// trajectory, bit for bit.
+#[derive(Debug)]
+pub struct Runner {
+    built: Built,
+    swarm: Swarm,
+    acc: Accumulator,
+    rec: Recorder,
+    interrupt: Option<Interrupt>,
+    /// Steps taken by this runner.
+    k: u64,
+    stopped: Option<Stopped>,
+    wall_s: f64,
+}
+
+impl Runner {
+    /// A run of `built` at t = 0 (nothing recorded yet).
+    pub fn new(built: Built, opts: &RunOptions) -> Self {
+        let swarm = Swarm::new(built.config.clone(), built.graph.clone(), &built.poses)
+            .expect("a built scenario is valid");
+        let (n, m) = (built.graph.robots(), built.graph.edge_count());
+        let mut first_loss = None;
+        let edges_kept = swarm.inside().iter().all(|&b| b);
+        if !edges_kept {
+            let e = swarm.inside().iter().position(|b| !b).unwrap_or(0);
+            let ed = built.graph.edges()[e];
+            first_loss = Some(EdgeLoss {
+                edge: [ed.tail + 1, ed.head + 1],
+                t_s: 0.0,
+            });
+        }
+        Self {
+            swarm,
+            acc: Accumulator {
+                first_loss,
+                edges_kept,
+                increase_steps: 0,
+                excess_max: f64::NEG_INFINITY,
+                diss_min: f64::INFINITY,
+                min_side: f64::INFINITY,
+                max_et: 0.0,
+                max_ee: 0.0,
+                projections: 0,
+                clamp_steps: 0,
+                resid_max: 0.0,
+                resid_steps: 0,
+                lyap_initial: f64::NAN,
+            },
+            rec: Recorder {
+                every: opts.record_every,
+                row: Trajectory::new(n, m),
+                kept: opts.keep_rows.then(|| Trajectory::new(n, m)),
+            },
+            interrupt: opts.interrupt.clone(),
+            k: 0,
+            stopped: None,
+            wall_s: 0.0,
+            built,
+        }
+    }
+
+    /// The scenario being run.
+    pub fn built(&self) -> &Built {
+        &self.built
+    }
+
+    /// The swarm in its current state.
+    pub fn swarm(&self) -> &Swarm {
+        &self.swarm
+    }
+
+    /// Steps taken.
+    pub fn steps_taken(&self) -> u64 {
+        self.k
+    }
+
+    /// Steps left to the horizon (0 after a stop).
+    pub fn steps_left(&self) -> u64 {
+        if self.stopped.is_some() {
+            0
+        } else {
+            self.built.steps - self.k
+        }
+    }
+
+    /// Why the run stopped, if it did.
+    pub fn stopped(&self) -> Option<&Stopped> {
+        self.stopped.as_ref()
+    }
+
+    /// The rows kept in memory so far (with [`RunOptions::keep_rows`]).
+    pub fn kept_rows(&self) -> Option<&Trajectory> {
+        self.rec.kept.as_ref()
+    }
+
+    /// Takes up to `n` steps (fewer at the horizon, after a stop or an interrupt), feeding
+    /// recorded rows to `sinks`; returns the number taken. A sink's error stops the run.
+    pub fn advance(&mut self, n: u64, sinks: &mut [&mut dyn RowSink]) -> Result<u64, SinkError> {
+        let start = Instant::now();
+        let out = self.advance_inner(n, sinks);
+        self.wall_s += start.elapsed().as_secs_f64();
+        out
+    }
+
+    fn advance_inner(&mut self, n: u64, sinks: &mut [&mut dyn RowSink]) -> Result<u64, SinkError> {
+        let graph = &self.built.graph;
+        let acc = &mut self.acc;
+        let mut taken = 0;
+        while taken < n && self.stopped.is_none() && self.k < self.built.steps {
+            let k = self.k;
+            if k.is_multiple_of(INTERRUPT_POLL_STEPS)
+                && let Some(sig) = self.interrupt.as_ref().and_then(Interrupt::requested)
+            {
+                self.stopped = Some(Stopped {
+                    t_s: self.swarm.t_s(),
+                    reason: format!("interrupted ({})", signal_name(sig)),
+                });
+                break;
+            }
+            let record = self.rec.records(k);
+            let t_start = self.swarm.t_s();
+            if record {
+                self.rec.row.push_state(&self.swarm);
+            }
+            match self.swarm.step() {
+                Ok(outcome) => {
+                    let m = *self.swarm.monitor();
+                    if k == 0 {
+                        acc.lyap_initial = m.v;
+                    }
+                    let excess = m.v_dot - m.p_ext;
+                    acc.excess_max = acc.excess_max.max(excess);
+                    if excess > 1e-9 * (1.0 + m.p_ext.abs()) {
+                        acc.increase_steps += 1;
+                    }
+                    acc.diss_min = acc.diss_min.min(m.dissipation);
+                    acc.min_side = acc.min_side.min(m.min_side_distance_m);
+                    acc.max_et = acc.max_et.max(m.max_e_tilde_m);
+                    acc.max_ee = acc.max_ee.max(m.max_estimate_error_m);
+                    acc.projections += outcome.gains_projected as u64;
+                    if m.w_clamped > 0 {
+                        acc.clamp_steps += 1;
+                    }
+                    acc.resid_max = acc.resid_max.max(m.cancellation_residual.abs());
+                    if !m.cancellation_exact() {
+                        acc.resid_steps += 1;
+                    }
+                    if let Some(e) = outcome.first_lost_edge {
+                        acc.edges_kept = false;
+                        if acc.first_loss.is_none() {
+                            let ed = graph.edges()[e];
+                            acc.first_loss = Some(EdgeLoss {
+                                edge: [ed.tail + 1, ed.head + 1],
+                                t_s: self.swarm.t_s(),
+                            });
+                        }
+                    }
+                }
+                Err(err) => {
+                    if record {
+                        // The state did not move: drop the half row, the final row records it.
+                        self.rec.row.pop_state();
+                    }
+                    self.stopped = Some(Stopped {
+                        t_s: t_start,
+                        reason: err.to_string(),
+                    });
+                    break;
+                }
+            }
+            self.k += 1;
+            taken += 1;
+            if record {
+                self.rec.row.push_monitor(&self.swarm);
+                if let Err(e) = self.rec.emit(sinks) {
+                    self.stopped = Some(Stopped {
+                        t_s: self.swarm.t_s(),
+                        reason: format!("an output failed: {e}"),
+                    });
+                    return Err(e);
+                }
+            }
+        }
+        Ok(taken)
+    }
+
+    /// The summary of the run so far, as if it ended now (without the final row).
+    pub fn summary(&self) -> Summary {
+        let final_monitor = match self.swarm.clone().evaluate_monitor() {
+            Ok(m) => (*m, None),
+            Err(err) => (
+                *self.swarm.monitor(),
+                Some(Stopped {
+                    t_s: self.swarm.t_s(),
+                    reason: err.to_string(),
+                }),
+            ),
+        };
+        self.summary_with(&final_monitor.0, self.stopped.clone().or(final_monitor.1))
+    }
+
+    fn summary_with(&self, final_monitor: &Monitor, stopped: Option<Stopped>) -> Summary {
+        let acc = &self.acc;
+        let graph = &self.built.graph;
+        let min_side = acc.min_side.min(final_monitor.min_side_distance_m);
+        let max_et = acc.max_et.max(final_monitor.max_e_tilde_m);
+        let max_ee = acc.max_ee.max(final_monitor.max_estimate_error_m);
+        let lyap_initial = if acc.lyap_initial.is_nan() {
+            final_monitor.v
+        } else {
+            acc.lyap_initial
+        };
+        Summary {
+            scenario: self.built.name.clone(),
+            robots: graph.robots(),
+            edges: graph.edge_count(),
+            steps: self.swarm.steps(),
+            dt_s: self.built.config.dt_s,
+            t_final_s: self.swarm.t_s(),
+            edges_kept: acc.edges_kept,
+            first_edge_loss: acc.first_loss.clone(),
+            min_side_distance_m: min_side,
+            lyapunov_initial: lyap_initial,
+            lyapunov_final: final_monitor.v,
+            lyapunov_increase_steps: acc.increase_steps,
+            lyapunov_rate_excess_max: if acc.excess_max.is_finite() {
+                acc.excess_max
+            } else {
+                0.0
+            },
+            dissipation_min: if acc.diss_min.is_finite() {
+                acc.diss_min
+            } else {
+                0.0
+            },
+            cost_F_final: final_monitor.cost_f,
+            cost_F_reducible_final: final_monitor.cost_f_reducible,
+            gains_final: graph
+                .edges()
+                .iter()
+                .enumerate()
+                .map(|(e, ed)| (ed.tail + 1, ed.head + 1, self.swarm.gain(e)))
+                .collect(),
+            gain_projections: acc.projections,
+            w_clamp_steps: acc.clamp_steps,
+            cancellation_residual_max: acc.resid_max,
+            cancellation_failed_steps: acc.resid_steps,
+            max_e_tilde_m: max_et,
+            max_estimate_error_m: max_ee,
+            stopped,
+            wall_s: self.wall_s,
+        }
+    }
+
+    /// Ends the run where it is: records the final state, computes the summary and finishes
+    /// every sink (all of them, even after one failed, so that their files stay readable).
+    pub fn finish(mut self, sinks: &mut [&mut dyn RowSink]) -> Result<RunResult, SinkError> {
+        let start = Instant::now();
+        // Final state: always recorded, and the final V from a fresh evaluation.
+        let final_monitor = match self.swarm.evaluate_monitor() {
+            Ok(m) => *m,
+            Err(err) => {
+                if self.stopped.is_none() {
+                    self.stopped = Some(Stopped {
+                        t_s: self.swarm.t_s(),
+                        reason: err.to_string(),
+                    });
+                }
+                *self.swarm.monitor()
+            }
+        };
+        let mut sink_error = None;
+        if self.rec.every > 0 {
+            self.rec.row.push_state(&self.swarm);
+            self.rec.row.push_monitor(&self.swarm);
+            if let Err(e) = self.rec.emit(sinks) {
+                sink_error = Some(e);
+            }
+        }
+        self.wall_s += start.elapsed().as_secs_f64();
+        let summary = self.summary_with(&final_monitor, self.stopped.clone());
+        for sink in sinks.iter_mut() {
+            if let Err(e) = sink.finish(&summary)
+                && sink_error.is_none()
+            {
+                sink_error = Some(e);
+            }
+        }
+        if let Some(e) = sink_error {
+            return Err(e);
+        }
+        let (n, m) = (self.built.graph.robots(), self.built.graph.edge_count());
+        Ok(RunResult {
+            summary,
+            trajectory: self
+                .rec
+                .kept
+                .take()
+                .unwrap_or_else(|| Trajectory::new(n, m)),
+        })
+    }
+}
+
 /// Runs a scenario to its horizon, keeping the recorded rows in memory.
 pub fn run(scenario: &Scenario, opts: RunOptions) -> Result<RunResult, ScenarioError> {
     let built = scenario.build()?;
@@ -336,225 +681,23 @@ pub fn run(scenario: &Scenario, opts: RunOptions) -> Result<RunResult, ScenarioE
     })
 }
 
-/// The recorded rows on their way: one row at a time to the sinks, and into memory if asked.
-struct Recorder<'s, 'a> {
-    every: u64,
-    row: Trajectory,
-    kept: Option<Trajectory>,
-    sinks: &'s mut [&'a mut dyn RowSink],
-}
-
-impl Recorder<'_, '_> {
-    fn records(&self, k: u64) -> bool {
-        self.every > 0 && k.is_multiple_of(self.every)
-    }
-
-    fn emit(&mut self) -> Result<(), SinkError> {
-        for sink in self.sinks.iter_mut() {
-            sink.row(&self.row)?;
-        }
-        if let Some(kept) = &mut self.kept {
-            kept.append(&self.row);
-        }
-        self.row.clear();
-        Ok(())
-    }
-}
-
-/// Runs an already validated scenario, feeding each recorded row to `sinks` as it is produced
-/// and calling their `finish` with the final summary. A sink's error stops the run and is
-/// returned (the other sinks are still finished, so that their files stay readable).
+/// Runs an already validated scenario to its horizon, feeding each recorded row to `sinks` as
+/// it is produced and calling their `finish` with the final summary. A sink's error stops the
+/// run and is returned (the other sinks are still finished, so that their files stay readable).
 pub fn run_built(
     built: &Built,
     opts: &RunOptions,
     sinks: &mut [&mut dyn RowSink],
 ) -> Result<RunResult, SinkError> {
-    let mut swarm = Swarm::new(built.config.clone(), built.graph.clone(), &built.poses)
-        .expect("a built scenario is valid");
-    let graph = &built.graph;
-    let (n, m) = (graph.robots(), graph.edge_count());
-    let mut rec = Recorder {
-        every: opts.record_every,
-        row: Trajectory::new(n, m),
-        kept: opts.keep_rows.then(|| Trajectory::new(n, m)),
-        sinks,
-    };
-    let start = Instant::now();
-    let mut first_loss: Option<EdgeLoss> = None;
-    let mut edges_kept = swarm.inside().iter().all(|&b| b);
-    if !edges_kept {
-        let e = swarm.inside().iter().position(|b| !b).unwrap_or(0);
-        let ed = graph.edges()[e];
-        first_loss = Some(EdgeLoss {
-            edge: [ed.tail + 1, ed.head + 1],
-            t_s: 0.0,
-        });
-    }
-    let mut increase_steps = 0u64;
-    let mut excess_max = f64::NEG_INFINITY;
-    let mut diss_min = f64::INFINITY;
-    let mut min_side = f64::INFINITY;
-    let mut max_et = 0.0f64;
-    let mut max_ee = 0.0f64;
-    let mut projections = 0u64;
-    let mut clamp_steps = 0u64;
-    let mut resid_max = 0.0f64;
-    let mut resid_steps = 0u64;
-    let mut lyap_initial = f64::NAN;
-    let mut stopped = None;
-    let mut sink_error: Option<SinkError> = None;
-    for k in 0..built.steps {
-        if k.is_multiple_of(INTERRUPT_POLL_STEPS)
-            && let Some(sig) = opts.interrupt.as_ref().and_then(Interrupt::requested)
-        {
-            stopped = Some(Stopped {
-                t_s: swarm.t_s(),
-                reason: format!("interrupted ({})", signal_name(sig)),
-            });
-            break;
-        }
-        let record = rec.records(k);
-        let t_start = swarm.t_s();
-        if record {
-            rec.row.push_state(&swarm);
-        }
-        match swarm.step() {
-            Ok(outcome) => {
-                let m = *swarm.monitor();
-                if k == 0 {
-                    lyap_initial = m.v;
-                }
-                let excess = m.v_dot - m.p_ext;
-                excess_max = excess_max.max(excess);
-                if excess > 1e-9 * (1.0 + m.p_ext.abs()) {
-                    increase_steps += 1;
-                }
-                diss_min = diss_min.min(m.dissipation);
-                min_side = min_side.min(m.min_side_distance_m);
-                max_et = max_et.max(m.max_e_tilde_m);
-                max_ee = max_ee.max(m.max_estimate_error_m);
-                projections += outcome.gains_projected as u64;
-                if m.w_clamped > 0 {
-                    clamp_steps += 1;
-                }
-                resid_max = resid_max.max(m.cancellation_residual.abs());
-                if !m.cancellation_exact() {
-                    resid_steps += 1;
-                }
-                if let Some(e) = outcome.first_lost_edge {
-                    edges_kept = false;
-                    if first_loss.is_none() {
-                        let ed = graph.edges()[e];
-                        first_loss = Some(EdgeLoss {
-                            edge: [ed.tail + 1, ed.head + 1],
-                            t_s: swarm.t_s(),
-                        });
-                    }
-                }
-            }
-            Err(err) => {
-                if record {
-                    // The state did not move: drop the half row, the final row records it.
-                    rec.row.pop_state();
-                }
-                stopped = Some(Stopped {
-                    t_s: t_start,
-                    reason: err.to_string(),
-                });
-                break;
-            }
-        }
-        if record {
-            rec.row.push_monitor(&swarm);
-            if let Err(e) = rec.emit() {
-                stopped = Some(Stopped {
-                    t_s: swarm.t_s(),
-                    reason: format!("an output failed: {e}"),
-                });
-                sink_error = Some(e);
-                break;
-            }
+    let mut runner = Runner::new(built.clone(), opts);
+    match runner.advance(built.steps, sinks) {
+        Ok(_) => runner.finish(sinks),
+        Err(e) => {
+            // Finish the other outputs; the first error is the one reported.
+            let _ = runner.finish(sinks);
+            Err(e)
         }
     }
-    // Final state: always recorded, and the final V from a fresh evaluation.
-    let final_monitor = match swarm.evaluate_monitor() {
-        Ok(m) => *m,
-        Err(err) => {
-            if stopped.is_none() {
-                stopped = Some(Stopped {
-                    t_s: swarm.t_s(),
-                    reason: err.to_string(),
-                });
-            }
-            *swarm.monitor()
-        }
-    };
-    min_side = min_side.min(final_monitor.min_side_distance_m);
-    max_et = max_et.max(final_monitor.max_e_tilde_m);
-    max_ee = max_ee.max(final_monitor.max_estimate_error_m);
-    if opts.record_every > 0 && sink_error.is_none() {
-        rec.row.push_state(&swarm);
-        rec.row.push_monitor(&swarm);
-        if let Err(e) = rec.emit() {
-            sink_error = Some(e);
-        }
-    }
-    if lyap_initial.is_nan() {
-        lyap_initial = final_monitor.v;
-    }
-    let wall_s = start.elapsed().as_secs_f64();
-    let gains_final = graph
-        .edges()
-        .iter()
-        .enumerate()
-        .map(|(e, ed)| (ed.tail + 1, ed.head + 1, swarm.gain(e)))
-        .collect();
-    let summary = Summary {
-        scenario: built.name.clone(),
-        robots: n,
-        edges: m,
-        steps: swarm.steps(),
-        dt_s: built.config.dt_s,
-        t_final_s: swarm.t_s(),
-        edges_kept,
-        first_edge_loss: first_loss,
-        min_side_distance_m: min_side,
-        lyapunov_initial: lyap_initial,
-        lyapunov_final: final_monitor.v,
-        lyapunov_increase_steps: increase_steps,
-        lyapunov_rate_excess_max: if excess_max.is_finite() {
-            excess_max
-        } else {
-            0.0
-        },
-        dissipation_min: if diss_min.is_finite() { diss_min } else { 0.0 },
-        cost_F_final: final_monitor.cost_f,
-        cost_F_reducible_final: final_monitor.cost_f_reducible,
-        gains_final,
-        gain_projections: projections,
-        w_clamp_steps: clamp_steps,
-        cancellation_residual_max: resid_max,
-        cancellation_failed_steps: resid_steps,
-        max_e_tilde_m: max_et,
-        max_estimate_error_m: max_ee,
-        stopped,
-        wall_s,
-    };
-    // Every sink is finished, even after another one failed, so that its file stays readable.
-    for sink in rec.sinks.iter_mut() {
-        if let Err(e) = sink.finish(&summary)
-            && sink_error.is_none()
-        {
-            sink_error = Some(e);
-        }
-    }
-    if let Some(e) = sink_error {
-        return Err(e);
-    }
-    Ok(RunResult {
-        summary,
-        trajectory: rec.kept.unwrap_or_else(|| Trajectory::new(n, m)),
-    })
 }
 
 /// `SIGINT`, `SIGTERM` or `signal N`.
