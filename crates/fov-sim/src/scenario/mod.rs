@@ -70,6 +70,7 @@ pub struct Scenario {
     /// Robots, numbered 1..n in file order.
     pub robots: Vec<RobotSection>,
     /// Desired edges `[i, j]` (robot i sees robot j), 1-based.
+    #[serde(deserialize_with = "sections::exact_len::vec_of_arrays")]
     pub edges: Vec<[usize; 2]>,
     /// Leaders.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]

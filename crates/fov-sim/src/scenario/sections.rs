@@ -177,6 +177,7 @@ impl Default for ControlSection {
 #[serde(deny_unknown_fields)]
 pub struct RobotSection {
     /// (x, y) in metres.
+    #[serde(deserialize_with = "exact_len::array")]
     pub position_m: [f64; 2],
     /// Heading in radians (give this or `heading_deg`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -195,7 +196,11 @@ pub struct LeaderSection {
     /// `velocity` or `unicycle`.
     pub motion: MotionKind,
     /// `velocity`: [ẋ, ẏ, θ̇].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "exact_len::option_array"
+    )]
     pub velocity: Option<[f64; 3]>,
     /// `unicycle`: forward speed (m/s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -273,10 +278,18 @@ pub struct ObserverSection {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub f: Option<f64>,
     /// `fixed`: F1 as 2×2 rows (overrides f).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "exact_len::option_matrix"
+    )]
     pub f1: Option<[[f64; 2]; 2]>,
     /// `fixed`: F2 as 2×2 rows (overrides f).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "exact_len::option_matrix"
+    )]
     pub f2: Option<[[f64; 2]; 2]>,
     /// `hinf`: the design model A = a·I.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -356,5 +369,52 @@ impl Default for CompatSection {
             spring_rest_length_m: None,
             leader_feedforward: FeedforwardKind::Off,
         }
+    }
+}
+
+/// Fixed-size arrays that refuse extra elements: the TOML deserializer hands a `[T; N]` the
+/// first N elements of a longer array and drops the rest, so `position_m = [1, 2, 3]` would
+/// load as `[1, 2]`. These read the whole array and check its length.
+pub(super) mod exact_len {
+    use serde::de::{Deserialize, Deserializer, Error};
+
+    struct Exact<T, const N: usize>([T; N]);
+
+    impl<'de, T: Deserialize<'de>, const N: usize> Deserialize<'de> for Exact<T, N> {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            let v = Vec::<T>::deserialize(d)?;
+            let len = v.len();
+            v.try_into().map(Exact).map_err(|_| {
+                D::Error::invalid_length(len, &format!("an array of {N} elements").as_str())
+            })
+        }
+    }
+
+    /// `[T; N]`.
+    pub fn array<'de, D: Deserializer<'de>, T: Deserialize<'de>, const N: usize>(
+        d: D,
+    ) -> Result<[T; N], D::Error> {
+        Exact::<T, N>::deserialize(d).map(|a| a.0)
+    }
+
+    /// `Option<[T; N]>`.
+    pub fn option_array<'de, D: Deserializer<'de>, T: Deserialize<'de>, const N: usize>(
+        d: D,
+    ) -> Result<Option<[T; N]>, D::Error> {
+        Option::<Exact<T, N>>::deserialize(d).map(|a| a.map(|a| a.0))
+    }
+
+    /// `Option<[[f64; 2]; 2]>`.
+    pub fn option_matrix<'de, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<Option<[[f64; 2]; 2]>, D::Error> {
+        Option::<Exact<Exact<f64, 2>, 2>>::deserialize(d).map(|m| m.map(|m| m.0.map(|r| r.0)))
+    }
+
+    /// `Vec<[T; N]>`.
+    pub fn vec_of_arrays<'de, D: Deserializer<'de>, T: Deserialize<'de>, const N: usize>(
+        d: D,
+    ) -> Result<Vec<[T; N]>, D::Error> {
+        Vec::<Exact<T, N>>::deserialize(d).map(|v| v.into_iter().map(|a| a.0).collect())
     }
 }

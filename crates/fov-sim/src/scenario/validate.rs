@@ -4,6 +4,7 @@
 use super::{FaultSection, GainsKind, IntegratorKind, MotionKind, Scenario, SignalKind};
 use fov_core::ConfigError;
 use std::collections::BTreeSet;
+use std::f64::consts::{FRAC_PI_2, PI};
 
 /// The default of the top-level `max_steps`: a run of more steps is refused before it starts.
 pub const DEFAULT_MAX_STEPS: u64 = 100_000_000;
@@ -66,7 +67,9 @@ impl Scenario {
         let n = self.robots.len();
         positive("fov.range_m", self.fov.range_m)?;
         let a = self.fov.half_aperture_deg;
-        if !(a.is_finite() && a > 0.0 && a < 90.0) {
+        // The radian value is what the core checks: a tiny angle can round to 0 rad.
+        let rad = a.to_radians();
+        if !(a.is_finite() && a > 0.0 && a < 90.0 && rad > 0.0 && rad < FRAC_PI_2) {
             return Err(ConfigError::new(
                 "fov.half_aperture_deg",
                 "a half-aperture in (0, 90) degrees",
@@ -96,7 +99,16 @@ impl Scenario {
                     ));
                 }
                 (Some(t), None) => finite(format!("robots[{k}].heading_rad"), t)?,
-                (None, Some(d)) => finite(format!("robots[{k}].heading_deg"), d)?,
+                (None, Some(d)) => {
+                    // As converted by `build`: d·π overflows for |d| above about 5.7e307.
+                    if !(d * PI / 180.0).is_finite() {
+                        return Err(ConfigError::new(
+                            format!("robots[{k}].heading_deg"),
+                            "a finite number of degrees whose value in radians, deg·π/180, is finite",
+                            d,
+                        ));
+                    }
+                }
                 (None, None) => {}
             }
         }
