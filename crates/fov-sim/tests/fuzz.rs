@@ -1610,11 +1610,6 @@ fn check_spec(text: &str, origin: &str) -> Result<bool, String> {
                     return Err("grid factors lost".into());
                 }
                 if let Err(e) = spec.to_toml().and_then(|_| spec.hash_hex()) {
-                    // Known bug, owned by campaign.rs: see `campaign_nan_level_is_refused`.
-                    let nan_level = !all_finite(&Value::Table(doc.clone()));
-                    if nan_level && e.to_string().contains("unsupported unit type") {
-                        return Ok(());
-                    }
                     return Err(format!("the loaded spec cannot be saved: {e}"));
                 }
                 spec.echo();
@@ -2015,7 +2010,6 @@ fn mutated_campaign_specs_load_or_name_a_spec_field() {
 /// fail with "cannot serialise the spec: unsupported unit type". Expected: the level is
 /// refused, naming `grid[0].levels[0]`.
 #[test]
-#[ignore = "campaign.rs bug: a NaN grid level loads as null; fix belongs to the campaign owner"]
 fn campaign_nan_level_is_refused() {
     let text = "base = \"paper\"\n[[grid]]\npath = \"observer.f\"\nlevels = [nan, 2.0]\n";
     match CampaignSpec::from_toml_str(text, "nan.toml", &campaigns_dir()) {

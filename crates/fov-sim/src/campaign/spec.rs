@@ -164,6 +164,25 @@ impl CampaignSpec {
     pub fn from_toml_str(text: &str, origin: &str, base_dir: &Path) -> Result<Self, CampaignError> {
         let file: SpecFile = toml::from_str(text)
             .map_err(|e| spec_err(origin, e.to_string().trim_end().replace('\n', "\n  ")))?;
+        // JSON levels cannot hold NaN or infinities (they would silently become null, i.e. the
+        // field's default): find them in the TOML itself and refuse them by name.
+        if let Ok(toml::Value::Table(doc)) = toml::from_str::<toml::Value>(text)
+            && let Some(toml::Value::Array(grid)) = doc.get("grid")
+        {
+            for (k, g) in grid.iter().enumerate() {
+                let Some(toml::Value::Array(levels)) = g.get("levels") else {
+                    continue;
+                };
+                for (l, v) in levels.iter().enumerate() {
+                    if let Some(bad) = non_finite(v) {
+                        return Err(spec_err(
+                            origin,
+                            format!("grid[{k}].levels[{l}]: expected finite numbers, found {bad}"),
+                        ));
+                    }
+                }
+            }
+        }
         let scenario = super::exec::load_base(&file.base, origin, base_dir)?;
         let name = file.name.unwrap_or_else(|| {
             Path::new(origin)
@@ -404,6 +423,16 @@ pub(super) fn check_shard(shard: Option<(u64, u64)>) -> Result<Option<(u64, u64)
             format!("expected I/N with 0 <= I < N (I is 0-based), found `{i}/{n}`"),
         )),
         s => Ok(s),
+    }
+}
+
+/// The first non-finite float inside `v`, if any.
+fn non_finite(v: &toml::Value) -> Option<f64> {
+    match v {
+        toml::Value::Float(x) if !x.is_finite() => Some(*x),
+        toml::Value::Array(a) => a.iter().find_map(non_finite),
+        toml::Value::Table(t) => t.values().find_map(non_finite),
+        _ => None,
     }
 }
 
