@@ -183,6 +183,9 @@ fn minor_input_errors_name_the_field_once() {
     let (code, _, err) = fov_in(&d, &["run", "/no/such/dir/x.toml"]);
     assert_eq!(code, 1);
     assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    let (code, _, err) = fov_in(&d, &["campaign", "/no/such/spec.toml", "--out", "x"]);
+    assert_eq!(code, 1);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
     // Negative numbers are values, not flags.
     refused(
         &d,

@@ -191,12 +191,12 @@ pub const METRIC_COLUMNS: [&str; 9] = [
 #[derive(Debug, thiserror::Error)]
 pub enum CampaignError {
     /// The spec file cannot be read.
-    #[error("{path}: cannot read the campaign file: {source}")]
+    #[error("{path}: cannot read the campaign file: {cause}")]
     Read {
         /// Path.
         path: String,
         /// Cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The spec is malformed or a field is invalid.
     #[error("{origin}: {message}")]
@@ -225,14 +225,14 @@ pub enum CampaignError {
         message: String,
     },
     /// A file or folder cannot be created, read or written.
-    #[error("{}: cannot {action}: {source}", path.display())]
+    #[error("{}: cannot {action}: {cause}", path.display())]
     Io {
         /// Path.
         path: PathBuf,
         /// What was attempted.
         action: &'static str,
         /// Cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// An output folder's contents are malformed or belong to another campaign.
     #[error("{}: {message}", path.display())]
@@ -297,10 +297,10 @@ fn option_err(flag: &str, message: impl Into<String>) -> CampaignError {
 
 fn io_err(path: &Path, action: &'static str) -> impl FnOnce(std::io::Error) -> CampaignError {
     let path = path.to_path_buf();
-    move |source| CampaignError::Io {
+    move |cause| CampaignError::Io {
         path,
         action,
-        source,
+        cause,
     }
 }
 

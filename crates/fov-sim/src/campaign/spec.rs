@@ -210,9 +210,9 @@ impl CampaignSpec {
 
     /// Reads a spec file (a relative `base` is resolved against its folder).
     pub fn load(path: &Path) -> Result<Self, CampaignError> {
-        let text = std::fs::read_to_string(path).map_err(|source| CampaignError::Read {
+        let text = std::fs::read_to_string(path).map_err(|cause| CampaignError::Read {
             path: path.display().to_string(),
-            source,
+            cause,
         })?;
         let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
         Self::from_toml_str(

@@ -268,7 +268,7 @@ pub fn run_in_dir(
                 let f = write_rows(spec, f, false, rows).map_err(|e| CampaignError::Io {
                     path: runs_path.clone(),
                     action: "append to",
-                    source: std::io::Error::other(e),
+                    cause: std::io::Error::other(e),
                 })?;
                 file = Some(f);
             }
