@@ -1,6 +1,8 @@
 //! The step allocates nothing: a counting global allocator around `Swarm::step`.
 
-use fov_core::swarm::Swarm;
+use fov_core::Fov;
+use fov_core::formation;
+use fov_core::swarm::{Integrator, Leader, LeaderMotion, ObserverConfig, Swarm, SwarmConfig};
 use fov_sim::scenario::Scenario;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -40,10 +42,22 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 fn allocations_in_steps(name: &str, integrator: &str, steps: usize) -> usize {
+    allocations_with(name, integrator, steps, true)
+}
+
+fn allocations_with(name: &str, integrator: &str, steps: usize, monitor: bool) -> usize {
     let mut sc = Scenario::builtin(name).unwrap();
     sc.integrator = serde_json::from_value(serde_json::json!(integrator)).unwrap();
     let b = sc.build().unwrap();
-    let mut s = Swarm::new(b.config, b.graph, &b.poses).unwrap();
+    let config = SwarmConfig {
+        monitor,
+        ..b.config
+    };
+    let s = Swarm::new(config, b.graph, &b.poses).unwrap();
+    allocations_of(s, steps)
+}
+
+fn allocations_of(mut s: Swarm, steps: usize) -> usize {
     s.step().unwrap();
     let before = count();
     for _ in 0..steps {
@@ -64,6 +78,63 @@ fn step_allocates_nothing() {
     ] {
         let n = allocations_in_steps(name, integrator, 500);
         assert_eq!(n, 0, "{name} ({integrator}): {n} allocations in 500 steps");
+        let n = allocations_with(name, integrator, 500, false);
+        assert_eq!(n, 0, "{name} ({integrator}, monitor off): {n} allocations");
+    }
+    // Every remaining mode on a generated swarm: adaptive + observer + faults with RK4, the
+    // in-edge feed-forward, the MATLAB feed-forward, spring and lag.
+    for name in [
+        "matlab-n4",
+        "matlab-n3",
+        "paper-seed-observer",
+        "adaptive-diamond",
+    ] {
+        for integ in ["euler", "rk4"] {
+            if name.starts_with("matlab") && integ == "rk4" {
+                continue; // the MATLAB lag is Euler only
+            }
+            let n = allocations_in_steps(name, integ, 200);
+            assert_eq!(n, 0, "{name} ({integ}): {n} allocations");
+        }
+    }
+}
+
+/// A swarm large enough to split into parallel chunks, on `threads` threads.
+fn large(threads: usize, integrator: Integrator, observer: bool) -> Swarm {
+    let fov = Fov::default();
+    let f = formation::chain(5_000, 4.0, &fov, 0.5).unwrap();
+    let config = SwarmConfig {
+        threads,
+        integrator,
+        observer: observer.then(ObserverConfig::default),
+        leaders: vec![Leader {
+            robot: f.leaders[0],
+            motion: LeaderMotion::Velocity {
+                vx_mps: 0.1,
+                vy_mps: 0.0,
+                yaw_rate_rps: 0.0,
+            },
+        }],
+        ..SwarmConfig::default()
+    };
+    Swarm::new(config, f.graph(), &f.poses).unwrap()
+}
+
+#[test]
+fn large_sequential_step_allocates_nothing() {
+    for integ in [Integrator::Euler, Integrator::Rk4] {
+        let n = allocations_of(large(1, integ, true), 50);
+        assert_eq!(n, 0, "{integ:?}: {n} allocations in 50 steps");
+    }
+}
+
+#[test]
+fn parallel_step_allocates_at_most_rayons_queue_blocks() {
+    // The calling thread hands each step to the pool through rayon's injector queue, which
+    // takes a fresh block of memory about every 60 jobs; the step itself allocates nothing.
+    for integ in [Integrator::Euler, Integrator::Rk4] {
+        let n = allocations_of(large(2, integ, false), 200);
+        assert!(n <= 200 / 30, "{integ:?}: {n} allocations in 200 steps");
     }
 }
 

@@ -5,3 +5,4 @@ mod integrators;
 mod matlab;
 mod nominal;
 mod observer;
+mod threads;

@@ -89,7 +89,13 @@ impl Fov {
     /// n1 = R(θ)[sin α, cos α], n2 = R(θ)[sin α, −cos α], n3 = −h(θ).
     #[inline]
     pub fn normals(&self, theta_rad: f64) -> [Vector2<f64>; 3] {
-        let h = heading(theta_rad);
+        self.normals_at_heading(heading(theta_rad))
+    }
+
+    /// [`Fov::normals`] from the unit heading $h = (\cos\theta, \sin\theta)$ (world frame), for
+    /// callers that compute the trigonometry once per robot.
+    #[inline]
+    pub fn normals_at_heading(&self, h: Vector2<f64>) -> [Vector2<f64>; 3] {
         let l = perp(h);
         [
             h * self.sin_a + l * self.cos_a,
@@ -112,8 +118,19 @@ impl Fov {
         theta_i_rad: f64,
         p_j: &Vector2<f64>,
     ) -> [f64; 3] {
+        self.side_distances_at_heading(p_i, heading(theta_i_rad), p_j)
+    }
+
+    /// [`Fov::side_distances`] with the tail's unit heading `h_i` = h(θ_i) given (world frame).
+    #[inline]
+    pub fn side_distances_at_heading(
+        &self,
+        p_i: &Vector2<f64>,
+        h_i: Vector2<f64>,
+        p_j: &Vector2<f64>,
+    ) -> [f64; 3] {
         let r = p_j - p_i;
-        let n = self.normals(theta_i_rad);
+        let n = self.normals_at_heading(h_i);
         let c = self.offsets();
         [
             n[0].dot(&r) + c[0],
@@ -134,7 +151,19 @@ impl Fov {
         p_j: &Vector2<f64>,
         margin_m: f64,
     ) -> bool {
-        let d = self.side_distances(p_i, theta_i_rad, p_j);
+        self.contains_at_heading(p_i, heading(theta_i_rad), p_j, margin_m)
+    }
+
+    /// [`Fov::contains`] with the tail's unit heading `h_i` = h(θ_i) given (world frame).
+    #[inline]
+    pub fn contains_at_heading(
+        &self,
+        p_i: &Vector2<f64>,
+        h_i: Vector2<f64>,
+        p_j: &Vector2<f64>,
+        margin_m: f64,
+    ) -> bool {
+        let d = self.side_distances_at_heading(p_i, h_i, p_j);
         d[0] >= margin_m && d[1] >= margin_m && d[2] >= margin_m
     }
 

@@ -55,10 +55,22 @@ pub struct Edge {
 /// let star = DiGraph::parse(7, "1-6,2-6,3-6,4-6,5-6,6-7").unwrap();
 /// assert!(!star.theorem1());
 /// ```
+///
+/// Besides the sorted edge list the graph keeps compressed sparse row (CSR) adjacency in both
+/// directions, built once: the out-edges of v are the contiguous index range
+/// [`DiGraph::out_edges`] (heads ascending), its in-edges the index list [`DiGraph::in_edges`]
+/// (tails ascending, hence edge indices ascending). Neighbour queries and degrees are O(1) or
+/// O(degree).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct DiGraph {
     robots: usize,
     edges: Vec<Edge>,
+    /// Out-edges of v: `out_start[v]..out_start[v + 1]` (n + 1 entries).
+    out_start: Vec<usize>,
+    /// In-edges of v: `in_edge[in_start[v]..in_start[v + 1]]` (n + 1 entries).
+    in_start: Vec<usize>,
+    /// Edge indices grouped by head, ascending within a head.
+    in_edge: Vec<usize>,
 }
 
 impl DiGraph {
@@ -98,9 +110,13 @@ impl DiGraph {
                 format!("{}-{} twice", w[0].tail + 1, w[0].head + 1),
             ));
         }
+        let (out_start, in_start, in_edge) = csr(robots, &sorted);
         Ok(Self {
             robots,
             edges: sorted,
+            out_start,
+            in_start,
+            in_edge,
         })
     }
 
@@ -166,28 +182,45 @@ impl DiGraph {
         self.edges.binary_search(&Edge { tail, head }).ok()
     }
 
+    /// Indices of the out-edges (v, ·) of robot v: a contiguous range of the sorted edge list,
+    /// heads ascending.
+    #[inline]
+    pub fn out_edges(&self, v: usize) -> std::ops::Range<usize> {
+        self.out_start[v]..self.out_start[v + 1]
+    }
+
+    /// Indices of the in-edges (·, v) of robot v, ascending (so tails ascending).
+    #[inline]
+    pub fn in_edges(&self, v: usize) -> &[usize] {
+        &self.in_edge[self.in_start[v]..self.in_start[v + 1]]
+    }
+
     /// Out-neighbours N_v⁺ = {j : (v, j) ∈ E}, ascending.
     pub fn out_neighbors(&self, v: usize) -> impl Iterator<Item = usize> + '_ {
-        self.edges
-            .iter()
-            .filter(move |e| e.tail == v)
-            .map(|e| e.head)
+        self.edges[self.out_edges(v)].iter().map(|e| e.head)
     }
 
     /// In-neighbours N_v⁻ = {j : (j, v) ∈ E}, ascending.
     pub fn in_neighbors(&self, v: usize) -> impl Iterator<Item = usize> + '_ {
-        self.edges
-            .iter()
-            .filter(move |e| e.head == v)
-            .map(|e| e.tail)
+        self.in_edges(v).iter().map(|&e| self.edges[e].tail)
+    }
+
+    /// Out-degree |N_v⁺|.
+    #[inline]
+    pub fn out_degree(&self, v: usize) -> usize {
+        self.out_start[v + 1] - self.out_start[v]
+    }
+
+    /// In-degree |N_v⁻|.
+    #[inline]
+    pub fn in_degree(&self, v: usize) -> usize {
+        self.in_start[v + 1] - self.in_start[v]
     }
 
     /// |N_v⁺| + |N_v⁻|.
+    #[inline]
     pub fn degree(&self, v: usize) -> usize {
-        self.edges
-            .iter()
-            .filter(|e| e.tail == v || e.head == v)
-            .count()
+        self.out_degree(v) + self.in_degree(v)
     }
 
     /// Incidence matrix B (n × |E|): $B_{ve} = +1$ at the tail of e, $-1$ at its head.
@@ -229,7 +262,19 @@ impl DiGraph {
     }
 
     /// Smallest eigenvalue of $\operatorname{sym}(\bar L) = (\bar L + \bar L^\top)/2$; 0 for a graph without edges.
+    ///
+    /// Up to [`DENSE_EDGES_MAX`] edges this is [`DiGraph::lambda_min_dense`], beyond it
+    /// [`DiGraph::lambda_min_sparse`] (equal to 1e-9).
     pub fn lambda_min(&self) -> f64 {
+        if self.edges.len() <= DENSE_EDGES_MAX {
+            self.lambda_min_dense()
+        } else {
+            self.lambda_min_sparse()
+        }
+    }
+
+    /// λ_min of the dense 3|E| × 3|E| matrix sym(L̄): O(|E|³), the reference for the sparse path.
+    pub fn lambda_min_dense(&self) -> f64 {
         if self.edges.is_empty() {
             return 0.0;
         }
@@ -239,30 +284,494 @@ impl DiGraph {
     }
 
     /// The paper's Theorem 1 condition $\operatorname{sym}(\bar L) \succeq 0$, tested as
-    /// `lambda_min() >= -1e-9`.
+    /// λ_min ≥ −[`THEOREM1_TOL`]: densely up to [`DENSE_EDGES_MAX`] edges, else by
+    /// [`DiGraph::theorem1_sparse`].
     pub fn theorem1(&self) -> bool {
-        self.lambda_min() >= -1e-9
+        if self.edges.len() <= DENSE_EDGES_MAX {
+            self.lambda_min_dense() >= -THEOREM1_TOL
+        } else {
+            self.theorem1_sparse()
+        }
     }
 
     /// Assumption 1: the robot reached from every other robot by following edges i→j, if any.
     ///
     /// Returns the smallest such robot (0-based). For a connected leader-follower graph this is
     /// the leader, the root of the spanning tree of the reversed graph.
+    ///
+    /// O(n + |E|): a depth-first search of the reversed graph over all robots finishes last at a
+    /// robot c that, if any robot is reached from all, is one of them (the "mother vertex" argument:
+    /// c's search tree is the last one started, and a root's tree would have contained everything);
+    /// one reversed search from c checks it. Every root is then reached from c along i→j, and every
+    /// robot reached from c is a root, so a forward search from c lists the roots.
     pub fn spanning_tree_root(&self) -> Option<usize> {
-        (0..self.robots).find(|&root| {
-            // Reverse search from root: who can reach root?
-            let mut reached = vec![false; self.robots];
-            reached[root] = true;
-            let mut stack = vec![root];
-            while let Some(v) = stack.pop() {
-                for e in self.edges.iter().filter(|e| e.head == v) {
-                    if !reached[e.tail] {
-                        reached[e.tail] = true;
-                        stack.push(e.tail);
+        let n = self.robots;
+        // Iterative DFS on the reversed graph (a step from v goes to the tails of its in-edges).
+        let mut visited = vec![false; n];
+        let mut stack: Vec<(usize, usize)> = Vec::new();
+        let mut last = 0;
+        for s in 0..n {
+            if visited[s] {
+                continue;
+            }
+            visited[s] = true;
+            stack.push((s, 0));
+            while let Some(&mut (v, ref mut next)) = stack.last_mut() {
+                let ins = self.in_edges(v);
+                if *next < ins.len() {
+                    let u = self.edges[ins[*next]].tail;
+                    *next += 1;
+                    if !visited[u] {
+                        visited[u] = true;
+                        stack.push((u, 0));
                     }
+                } else {
+                    stack.pop();
                 }
             }
-            reached.iter().all(|&r| r)
+            last = s;
+        }
+        let c = last;
+        // Does every robot reach c?
+        let mut reached = vec![false; n];
+        reached[c] = true;
+        let mut todo = vec![c];
+        let mut count = 1;
+        while let Some(v) = todo.pop() {
+            for &e in self.in_edges(v) {
+                let u = self.edges[e].tail;
+                if !reached[u] {
+                    reached[u] = true;
+                    count += 1;
+                    todo.push(u);
+                }
+            }
+        }
+        if count < n {
+            return None;
+        }
+        // The roots are the robots reached from c along i→j; the smallest of them.
+        let mut root = vec![false; n];
+        root[c] = true;
+        todo.push(c);
+        while let Some(v) = todo.pop() {
+            for e in self.out_edges(v) {
+                let u = self.edges[e].head;
+                if !root[u] {
+                    root[u] = true;
+                    todo.push(u);
+                }
+            }
+        }
+        root.iter().position(|&r| r)
+    }
+}
+
+/// CSR adjacency of sorted edges: (out_start, in_start, in_edge).
+fn csr(n: usize, edges: &[Edge]) -> (Vec<usize>, Vec<usize>, Vec<usize>) {
+    let mut out_start = vec![0; n + 1];
+    let mut in_start = vec![0; n + 1];
+    for e in edges {
+        out_start[e.tail + 1] += 1;
+        in_start[e.head + 1] += 1;
+    }
+    for v in 0..n {
+        out_start[v + 1] += out_start[v];
+        in_start[v + 1] += in_start[v];
+    }
+    let mut fill = in_start.clone();
+    let mut in_edge = vec![0; edges.len()];
+    // Edge indices ascend, so each head's list comes out ascending.
+    for (k, e) in edges.iter().enumerate() {
+        in_edge[fill[e.head]] = k;
+        fill[e.head] += 1;
+    }
+    (out_start, in_start, in_edge)
+}
+
+/// Graphs with at most this many edges use the dense eigenvalue path in [`DiGraph::lambda_min`]
+/// and [`DiGraph::theorem1`] (the numbers they have always reported); larger ones the sparse one.
+pub const DENSE_EDGES_MAX: usize = 100;
+
+/// Weakly connected components with at most this many edges get a dense eigenvalue solve of
+/// their block in [`DiGraph::lambda_min_sparse`]; larger ones the sparse inertia bisection.
+const DENSE_BLOCK_MAX: usize = 64;
+
+/// Tolerance of [`DiGraph::theorem1`]: sym(L̄) ⪰ −1e-9·I.
+pub const THEOREM1_TOL: f64 = 1e-9;
+
+/// The symmetric edge matrix $S = \operatorname{sym}(B^\top B_+)$ of one weakly connected
+/// component, in compressed rows over local edge indices (diagonal included).
+struct SymBlock {
+    /// Row starts (len + 1).
+    start: Vec<usize>,
+    col: Vec<usize>,
+    val: Vec<f64>,
+}
+
+impl SymBlock {
+    /// $S_{ef} = [t_e = t_f] - \tfrac12([h_e = t_f] + [h_f = t_e])$ over the edges `edges` (global
+    /// indices, ascending) of one component; `local` maps global to local indices.
+    fn new(g: &DiGraph, edges: &[usize], local: &[usize]) -> Self {
+        let mut start = Vec::with_capacity(edges.len() + 1);
+        let mut col = Vec::new();
+        let mut val = Vec::new();
+        let mut row: Vec<(usize, f64)> = Vec::new();
+        start.push(0);
+        for &e in edges {
+            let Edge { tail, head } = g.edges[e];
+            row.clear();
+            // Same tail (e itself included: the diagonal 1).
+            row.extend(g.out_edges(tail).map(|f| (local[f], 1.0)));
+            // f leaves e's head, or f enters e's tail.
+            row.extend(g.out_edges(head).map(|f| (local[f], -0.5)));
+            row.extend(g.in_edges(tail).iter().map(|&f| (local[f], -0.5)));
+            row.sort_unstable_by_key(|p| p.0);
+            for &(c, v) in row.iter() {
+                if col.len() > *start.last().unwrap() && *col.last().unwrap() == c {
+                    *val.last_mut().unwrap() += v;
+                } else {
+                    col.push(c);
+                    val.push(v);
+                }
+            }
+            start.push(col.len());
+        }
+        Self { start, col, val }
+    }
+
+    fn len(&self) -> usize {
+        self.start.len() - 1
+    }
+
+    fn dense(&self) -> DMatrix<f64> {
+        let m = self.len();
+        let mut d = DMatrix::zeros(m, m);
+        for r in 0..m {
+            for p in self.start[r]..self.start[r + 1] {
+                d[(r, self.col[p])] = self.val[p];
+            }
+        }
+        d
+    }
+
+    /// Gershgorin lower bound $\min_e (S_{ee} - \sum_{f \ne e} |S_{ef}|)$.
+    fn gershgorin_lower(&self) -> f64 {
+        (0..self.len())
+            .map(|r| {
+                let mut s = 0.0;
+                for p in self.start[r]..self.start[r + 1] {
+                    let v = self.val[p];
+                    s += if self.col[p] == r { v } else { -v.abs() };
+                }
+                s
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// A fill-reducing elimination order of the block's pattern: minimum degree, with the fill
+/// edges added explicitly (no fill at all on chains and trees).
+fn minimum_degree(b: &SymBlock) -> Vec<usize> {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    let m = b.len();
+    let mut adj: Vec<Vec<usize>> = (0..m)
+        .map(|r| {
+            b.col[b.start[r]..b.start[r + 1]]
+                .iter()
+                .copied()
+                .filter(|&c| c != r)
+                .collect()
+        })
+        .collect();
+    let mut gone = vec![false; m];
+    let mut heap: BinaryHeap<Reverse<(usize, usize)>> =
+        (0..m).map(|v| Reverse((adj[v].len(), v))).collect();
+    let mut order = Vec::with_capacity(m);
+    let mut merged = Vec::new();
+    while let Some(Reverse((deg, v))) = heap.pop() {
+        if gone[v] || deg != adj[v].len() {
+            continue;
+        }
+        gone[v] = true;
+        order.push(v);
+        let nbrs = std::mem::take(&mut adj[v]);
+        for &u in &nbrs {
+            // adj[u] ← (adj[u] ∪ nbrs) \ {u, v}, kept sorted.
+            merged.clear();
+            let (a, c) = (&adj[u], &nbrs);
+            let (mut i, mut j) = (0, 0);
+            while i < a.len() || j < c.len() {
+                let next = match (a.get(i), c.get(j)) {
+                    (Some(&x), Some(&y)) if x == y => {
+                        i += 1;
+                        j += 1;
+                        x
+                    }
+                    (Some(&x), Some(&y)) if x < y => {
+                        i += 1;
+                        x
+                    }
+                    (Some(_), Some(&y)) => {
+                        j += 1;
+                        y
+                    }
+                    (Some(&x), None) => {
+                        i += 1;
+                        x
+                    }
+                    (None, Some(&y)) => {
+                        j += 1;
+                        y
+                    }
+                    (None, None) => unreachable!(),
+                };
+                if next != u && next != v {
+                    merged.push(next);
+                }
+            }
+            std::mem::swap(&mut adj[u], &mut merged);
+            heap.push(Reverse((adj[u].len(), u)));
+        }
+    }
+    order
+}
+
+/// LDLᵀ of $P (S - \sigma I) P^\top$ without pivoting, for inertia counts (Sylvester's law:
+/// the number of negative pivots is the number of eigenvalues below σ). Up-looking, column by
+/// column along the elimination tree; symbolic part once, numeric part per shift.
+struct Ldl {
+    /// Upper triangle of the permuted matrix by columns: rows ≤ column.
+    ap: Vec<usize>,
+    ai: Vec<usize>,
+    ax: Vec<f64>,
+    parent: Vec<usize>,
+    lp: Vec<usize>,
+    lnz: Vec<usize>,
+    li: Vec<usize>,
+    lx: Vec<f64>,
+    d: Vec<f64>,
+    y: Vec<f64>,
+    pattern: Vec<usize>,
+    flag: Vec<usize>,
+}
+
+impl Ldl {
+    fn new(b: &SymBlock) -> Self {
+        const NONE: usize = usize::MAX;
+        let m = b.len();
+        let order = minimum_degree(b);
+        let mut inv = vec![0; m];
+        for (k, &v) in order.iter().enumerate() {
+            inv[v] = k;
+        }
+        let (mut ap, mut ai, mut ax) = (vec![0], Vec::new(), Vec::new());
+        let mut col: Vec<(usize, f64)> = Vec::new();
+        for &v in &order {
+            let k = inv[v];
+            col.clear();
+            for p in b.start[v]..b.start[v + 1] {
+                let i = inv[b.col[p]];
+                if i <= k {
+                    col.push((i, b.val[p]));
+                }
+            }
+            col.sort_unstable_by_key(|p| p.0);
+            ai.extend(col.iter().map(|p| p.0));
+            ax.extend(col.iter().map(|p| p.1));
+            ap.push(ai.len());
+        }
+        // Elimination tree and column counts of L.
+        let mut parent = vec![NONE; m];
+        let mut flag = vec![NONE; m];
+        let mut lnz = vec![0; m];
+        for k in 0..m {
+            flag[k] = k;
+            for p in ap[k]..ap[k + 1] {
+                let mut i = ai[p];
+                while i < k && flag[i] != k {
+                    if parent[i] == NONE {
+                        parent[i] = k;
+                    }
+                    lnz[i] += 1;
+                    flag[i] = k;
+                    i = parent[i];
+                }
+            }
+        }
+        let mut lp = vec![0; m + 1];
+        for k in 0..m {
+            lp[k + 1] = lp[k] + lnz[k];
+        }
+        let nnz = lp[m];
+        Self {
+            ap,
+            ai,
+            ax,
+            parent,
+            lp,
+            lnz,
+            li: vec![0; nnz],
+            lx: vec![0.0; nnz],
+            d: vec![0.0; m],
+            y: vec![0.0; m],
+            pattern: vec![0; m],
+            flag,
+        }
+    }
+
+    /// Number of eigenvalues of S below σ (a zero pivot counts as below).
+    fn count_below(&mut self, sigma: f64) -> usize {
+        const NONE: usize = usize::MAX;
+        let m = self.d.len();
+        self.flag.fill(NONE);
+        let mut negative = 0;
+        for k in 0..m {
+            self.y[k] = 0.0;
+            let mut top = m;
+            self.flag[k] = k;
+            self.lnz[k] = 0;
+            for p in self.ap[k]..self.ap[k + 1] {
+                let mut i = self.ai[p];
+                self.y[i] += if i == k {
+                    self.ax[p] - sigma
+                } else {
+                    self.ax[p]
+                };
+                let mut len = 0;
+                while self.flag[i] != k {
+                    self.pattern[len] = i;
+                    len += 1;
+                    self.flag[i] = k;
+                    i = self.parent[i];
+                }
+                while len > 0 {
+                    top -= 1;
+                    len -= 1;
+                    self.pattern[top] = self.pattern[len];
+                }
+            }
+            let mut dk = self.y[k];
+            self.y[k] = 0.0;
+            while top < m {
+                let i = self.pattern[top];
+                let yi = self.y[i];
+                self.y[i] = 0.0;
+                let end = self.lp[i] + self.lnz[i];
+                for p in self.lp[i]..end {
+                    self.y[self.li[p]] -= self.lx[p] * yi;
+                }
+                let l_ki = yi / self.d[i];
+                dk -= l_ki * yi;
+                self.li[end] = k;
+                self.lx[end] = l_ki;
+                self.lnz[i] += 1;
+                top += 1;
+            }
+            if dk <= 0.0 {
+                negative += 1;
+                if dk == 0.0 {
+                    dk = -f64::EPSILON;
+                }
+            }
+            self.d[k] = dk;
+        }
+        negative
+    }
+}
+
+impl DiGraph {
+    /// Edge indices of every weakly connected component that has edges, each ascending.
+    pub fn edge_components(&self) -> Vec<Vec<usize>> {
+        let n = self.robots;
+        let mut up: Vec<usize> = (0..n).collect();
+        fn find(up: &mut [usize], mut v: usize) -> usize {
+            while up[v] != v {
+                up[v] = up[up[v]];
+                v = up[v];
+            }
+            v
+        }
+        for e in &self.edges {
+            let (a, b) = (find(&mut up, e.tail), find(&mut up, e.head));
+            if a != b {
+                up[a.max(b)] = a.min(b);
+            }
+        }
+        let mut slot = vec![usize::MAX; n];
+        let mut out: Vec<Vec<usize>> = Vec::new();
+        for (k, e) in self.edges.iter().enumerate() {
+            let r = find(&mut up, e.tail);
+            if slot[r] == usize::MAX {
+                slot[r] = out.len();
+                out.push(Vec::new());
+            }
+            out[slot[r]].push(k);
+        }
+        out
+    }
+
+    /// λ_min(sym L̄) without dense matrices of the whole graph.
+    ///
+    /// $\operatorname{sym}(\bar L) = \operatorname{blkdiag}(S \otimes I_2, B_+^\top B_+)$ with
+    /// $S = \operatorname{sym}(B^\top B_+)$, $S_{ef} = [t_e = t_f] - \tfrac12([h_e = t_f] + [h_f = t_e])$.
+    /// The Gram matrix $B_+^\top B_+$ is block diagonal by tail with all-ones blocks of size
+    /// $d^+_v$, so its λ_min is 0 if some robot has two out-edges and 1 otherwise. S is block
+    /// diagonal by weakly connected component; a block of at most 64 edges gets a dense
+    /// eigenvalue solve, a larger one bisection on Sylvester inertia counts of sparse LDLᵀ
+    /// factorisations of $S - \sigma I$ (minimum-degree order: no fill on chains and trees), to
+    /// 1e-13 absolute, starting from Gershgorin's bound. 0 for a graph without edges.
+    pub fn lambda_min_sparse(&self) -> f64 {
+        self.lambda_min_sparse_with(DENSE_BLOCK_MAX)
+    }
+
+    pub(crate) fn lambda_min_sparse_with(&self, dense_block_max: usize) -> f64 {
+        if self.edges.is_empty() {
+            return 0.0;
+        }
+        let gram = if (0..self.robots).any(|v| self.out_degree(v) >= 2) {
+            0.0
+        } else {
+            1.0
+        };
+        let mut local = vec![0; self.edges.len()];
+        let mut lam: f64 = gram;
+        for comp in self.edge_components() {
+            for (k, &e) in comp.iter().enumerate() {
+                local[e] = k;
+            }
+            let block = SymBlock::new(self, &comp, &local);
+            let l = if block.len() <= dense_block_max {
+                block.dense().symmetric_eigenvalues().min()
+            } else {
+                let mut ldl = Ldl::new(&block);
+                let (mut lo, mut hi) = (block.gershgorin_lower() - 1e-3, 1.0);
+                while hi - lo > 1e-13 {
+                    let mid = 0.5 * (lo + hi);
+                    if ldl.count_below(mid) >= 1 {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                0.5 * (lo + hi)
+            };
+            lam = lam.min(l);
+        }
+        lam
+    }
+
+    /// Theorem 1 without dense matrices: whether $S + 10^{-9} I$ has no negative pivot (one
+    /// sparse LDLᵀ per weakly connected component; the Gram block is always ⪰ 0).
+    pub fn theorem1_sparse(&self) -> bool {
+        let mut local = vec![0; self.edges.len()];
+        self.edge_components().iter().all(|comp| {
+            for (k, &e) in comp.iter().enumerate() {
+                local[e] = k;
+            }
+            let block = SymBlock::new(self, comp, &local);
+            Ldl::new(&block).count_below(-THEOREM1_TOL) == 0
         })
     }
 }
@@ -270,6 +779,7 @@ impl DiGraph {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     fn path(n: usize) -> DiGraph {
         let e: Vec<_> = (0..n - 1).map(|i| (i, i + 1)).collect();
@@ -376,6 +886,96 @@ mod tests {
             DiGraph::parse(4, "1-2,3-4").unwrap().spanning_tree_root(),
             None
         );
+    }
+
+    /// Random small graphs: up to 8 robots, any edge set.
+    fn small_graph() -> impl Strategy<Value = DiGraph> {
+        (2usize..9).prop_flat_map(|n| {
+            proptest::collection::vec((0..n, 0..n), 0..(2 * n)).prop_map(move |pairs| {
+                let mut e: Vec<_> = pairs.into_iter().filter(|(a, b)| a != b).collect();
+                e.sort();
+                e.dedup();
+                DiGraph::new(n, &e).unwrap()
+            })
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+        /// Sparse λ_min (dense blocks, and LDLᵀ bisection forced on every block) = dense λ_min.
+        #[test]
+        fn sparse_lambda_min_matches_dense(g in small_graph()) {
+            let dense = g.lambda_min_dense();
+            let sparse = g.lambda_min_sparse();
+            let ldl = g.lambda_min_sparse_with(0);
+            prop_assert!((dense - sparse).abs() < 1e-9, "dense {} vs sparse {}", dense, sparse);
+            prop_assert!((dense - ldl).abs() < 1e-9, "dense {} vs LDLᵀ bisection {}", dense, ldl);
+            if (dense + THEOREM1_TOL).abs() > 1e-10 {
+                prop_assert_eq!(g.theorem1_sparse(), dense >= -THEOREM1_TOL);
+            }
+        }
+
+        /// The O(n + |E|) root is the smallest robot that every robot reaches.
+        #[test]
+        fn spanning_tree_root_matches_brute_force(g in small_graph()) {
+            let n = g.robots();
+            let brute = (0..n).find(|&root| {
+                let mut reached = vec![false; n];
+                reached[root] = true;
+                let mut stack = vec![root];
+                while let Some(v) = stack.pop() {
+                    for u in g.in_neighbors(v) {
+                        if !reached[u] {
+                            reached[u] = true;
+                            stack.push(u);
+                        }
+                    }
+                }
+                reached.iter().all(|&r| r)
+            });
+            prop_assert_eq!(g.spanning_tree_root(), brute);
+        }
+
+        /// CSR adjacency agrees with a scan of the edge list.
+        #[test]
+        fn csr_adjacency_matches_the_edge_list(g in small_graph()) {
+            for v in 0..g.robots() {
+                let outs: Vec<_> = g.edges().iter().filter(|e| e.tail == v).map(|e| e.head).collect();
+                let ins: Vec<_> = g.edges().iter().filter(|e| e.head == v).map(|e| e.tail).collect();
+                prop_assert_eq!(g.out_neighbors(v).collect::<Vec<_>>(), outs.clone());
+                prop_assert_eq!(g.in_neighbors(v).collect::<Vec<_>>(), ins.clone());
+                prop_assert_eq!(g.degree(v), outs.len() + ins.len());
+                for e in g.out_edges(v) {
+                    prop_assert_eq!(g.edges()[e].tail, v);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn long_chain_and_in_star_relay_by_the_sparse_path() {
+        // A directed path of m edges: λ_min = 1 − cos(π/(m+1)) ≈ 1.2e-8 for m = 19 999.
+        let g = path(20_000);
+        let m = g.edge_count() as f64;
+        let want = 1.0 - (std::f64::consts::PI / (m + 1.0)).cos();
+        let got = g.lambda_min();
+        assert!((got - want).abs() < 1e-12, "{got} vs {want}");
+        assert!(g.theorem1());
+        assert_eq!(g.spanning_tree_root(), Some(19_999));
+        // 200 copies of the five-way in-star into a relay: λ_min = 1 − √5/2 per block.
+        let mut e = Vec::new();
+        for c in 0..200 {
+            let o = 7 * c;
+            for t in 0..5 {
+                e.push((o + t, o + 5));
+            }
+            e.push((o + 5, o + 6));
+        }
+        let g = DiGraph::new(1400, &e).unwrap();
+        assert_eq!(g.edge_components().len(), 200);
+        assert!((g.lambda_min() - (1.0 - 5f64.sqrt() / 2.0)).abs() < 1e-12);
+        assert!(!g.theorem1());
     }
 
     #[test]

@@ -34,9 +34,11 @@
 pub mod adaptive;
 pub mod error;
 pub mod faults;
+pub mod formation;
 pub mod geometry;
 pub mod graph;
 pub mod hinf;
+pub mod kernel;
 pub mod potentials;
 pub mod swarm;
 

@@ -112,6 +112,8 @@ pub struct EdgeHessian {
 
 impl PotentialParams {
     /// Values and gradients of V̄_ij at tail state (p_i, θ_i) and head position p_j.
+    ///
+    /// Computes no second derivatives; bit for bit the first half of [`PotentialParams::evaluate`].
     #[inline]
     pub fn gradient(
         &self,
@@ -119,7 +121,63 @@ impl PotentialParams {
         theta_i_rad: f64,
         p_j: &Vector2<f64>,
     ) -> EdgeGradient {
-        self.evaluate(p_i, theta_i_rad, p_j).0
+        self.gradient_at_heading(p_i, heading(theta_i_rad), p_j)
+    }
+
+    /// [`PotentialParams::gradient`] from the tail's unit heading $h_i = (\cos\theta_i, \sin\theta_i)$
+    /// (world frame), so that a caller evaluating many edges of one tail computes the
+    /// trigonometry once. With $r = p_j - p_i$ and $q = p_i + L_d h_i - p_j$:
+    ///
+    /// $$\nabla_{p_i}\Phi_{ij} = \sum_k 2\delta_k^{-3} n_k, \quad \frac{\partial\Phi_{ij}}{\partial\theta_i} = -\sum_k 2\delta_k^{-3} (J n_k)\cdot r, \quad \nabla_{p_i}\Psi_{ij} = \frac{G}{\sigma^2} q, \quad \frac{\partial\Psi_{ij}}{\partial\theta_i} = \frac{G}{\sigma^2} L_d (J h_i)\cdot q,$$
+    ///
+    /// $G = \exp(-\lVert q\rVert^2 / 2\sigma^2)$ (docs/model.md §1–2).
+    #[inline]
+    pub fn gradient_at_heading(
+        &self,
+        p_i: &Vector2<f64>,
+        h: Vector2<f64>,
+        p_j: &Vector2<f64>,
+    ) -> EdgeGradient {
+        // The same operations, in the same order, as `evaluate` without its Hessian terms.
+        let r = p_j - p_i;
+        let n = self.fov.normals_at_heading(h);
+        let c = self.fov.offsets();
+        let mut delta = [0.0; 3];
+        let mut phi = 0.0;
+        let mut grad_p_phi = Vector2::zeros();
+        let mut dtheta_phi = 0.0;
+        for k in 0..3 {
+            let d = n[k].dot(&r) + c[k];
+            delta[k] = d;
+            let inv = 1.0 / d;
+            let inv2 = inv * inv;
+            let inv3 = inv2 * inv;
+            let dd_dtheta = perp(n[k]).dot(&r);
+            let wp = if k == 2 && self.matlab_far_side_half {
+                0.5
+            } else {
+                1.0
+            };
+            phi += inv2;
+            grad_p_phi += n[k] * (2.0 * inv3 * wp);
+            dtheta_phi -= 2.0 * inv3 * dd_dtheta;
+        }
+        let jh = perp(h);
+        let ld = self.lookahead_m;
+        let s2 = self.sigma_sq_m2;
+        let q = -r + h * ld;
+        let g = (-q.norm_squared() / (2.0 * s2)).exp();
+        let gs = g / s2;
+        let jh_q = jh.dot(&q);
+        EdgeGradient {
+            delta_m: delta,
+            phi,
+            psi: 1.0 - g,
+            grad_p_phi,
+            dtheta_phi,
+            grad_p_psi: q * gs,
+            dtheta_psi: gs * ld * jh_q,
+        }
     }
 
     /// Values, gradients and second-derivative blocks of V̄_ij.
@@ -269,6 +327,16 @@ mod tests {
             let e0 = Vector2::new(h, 0.0);
             let fdphi = (phi(p_i + e0, th) - phi(p_i - e0, th)) / (2.0 * h);
             prop_assert!(rel(fdphi, g.grad_p_phi.x) < 1e-6);
+        }
+
+        /// The gradient-only path is the first half of `evaluate`, bit for bit.
+        #[test]
+        fn gradient_only_equals_evaluate_bitwise((p_i, th, p_j) in in_fov_config(), half in any::<bool>()) {
+            let pp = PotentialParams { matlab_far_side_half: half, ..PotentialParams::default() };
+            let full = pp.evaluate(&p_i, th, &p_j).0;
+            let only = pp.gradient(&p_i, th, &p_j);
+            prop_assert_eq!(full, only);
+            prop_assert_eq!(only, pp.gradient_at_heading(&p_i, heading(th), &p_j));
         }
 
         #[test]

@@ -12,15 +12,19 @@
 //! the quirks of the authors' MATLAB simulator ([`MatlabCompat`]).
 //!
 //! The state is one flat vector `[poses (3n) | gains (|E|, adaptive only) | p̄ (2n) | δ̂ (2n)
-//! (observer only)]`, so Euler and RK4 share one code path.
+//! (observer only)]`, so Euler and RK4 share one code path. The vector field itself, its phases
+//! and its integrators are in [`crate::kernel`]; [`Swarm`] owns the state, the discrete parts
+//! (FOV mask, edge-loss bookkeeping, gain projection) and the monitor.
 
-use crate::adaptive::{AdaptiveConfig, AdaptiveError, AdaptiveWorkspace, EdgeModel};
-use crate::error::{ConfigError, non_negative, positive};
-use crate::faults::{self, Fault, FaultTarget};
+use crate::adaptive::{AdaptiveConfig, AdaptiveWorkspace};
+use crate::error::{ConfigError, non_negative};
+use crate::faults::Fault;
 use crate::geometry::heading;
 use crate::graph::DiGraph;
-use crate::potentials::{EdgeGradient, EdgeHessian, PotentialParams};
+use crate::kernel::{Dynamics, Mask, Stages, Workspace};
+use crate::potentials::PotentialParams;
 use nalgebra::{Matrix2, Vector2, Vector3};
+use std::sync::{Arc, Mutex};
 
 /// Time integration scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -84,7 +88,7 @@ impl LeaderMotion {
         }
     }
 
-    fn validate(&self) -> Result<(), ConfigError> {
+    pub(crate) fn validate(&self) -> Result<(), ConfigError> {
         let finite = |name: &str, v: f64| crate::error::finite(name, v).map(|_| ());
         match self {
             Self::Velocity {
@@ -219,6 +223,15 @@ pub struct SwarmConfig {
     pub observer: Option<ObserverConfig>,
     /// Adaptive gains, if any.
     pub adaptive: Option<AdaptiveConfig>,
+    /// Whether [`Swarm::step`] evaluates the Lyapunov monitor ([`Monitor`]: V, V̇, the
+    /// dissipation, the smallest side distance, ...) at the start of every step (default true).
+    /// Off, the step skips that work and [`Swarm::monitor`] is not updated; the trajectory is the
+    /// same bit for bit.
+    pub monitor: bool,
+    /// Threads of the step: 0 (default) chooses automatically (one thread below
+    /// [`PARALLEL_MIN_ROBOTS`] robots, else one per available core); 1 steps sequentially;
+    /// k ≥ 2 uses a pool of k workers. Every choice gives the same trajectory bit for bit.
+    pub threads: usize,
 }
 
 impl Default for SwarmConfig {
@@ -235,6 +248,8 @@ impl Default for SwarmConfig {
             faults: Vec::new(),
             observer: None,
             adaptive: None,
+            monitor: true,
+            threads: 0,
         }
     }
 }
@@ -336,78 +351,6 @@ pub struct Monitor {
     pub max_estimate_error_m: f64,
 }
 
-/// Buffers of the vector field, sized once.
-#[derive(Debug, Clone)]
-struct Workspace {
-    grad: Vec<EdgeGradient>,
-    hess: Vec<EdgeHessian>,
-    acting: Vec<bool>,
-    models: Vec<EdgeModel>,
-    /// (B ξ)_v in xy, (B₊ ξ)_v in θ.
-    node_b: Vec<Vector3<f64>>,
-    /// (B₊ ξ)_v.
-    node_bp: Vec<Vector3<f64>>,
-    /// Rate of the positions the law reads (and θ̇).
-    s_dot: Vec<Vector3<f64>>,
-    /// Exogenous leader input per robot (zero for followers).
-    u_ext: Vec<Vector3<f64>>,
-    /// MATLAB feed-forward values c_e, kept across steps.
-    ff_c: Vec<Vector2<f64>>,
-    adaptive: AdaptiveWorkspace,
-    stages: [Vec<f64>; 4],
-}
-
-/// Index layout of the flat state vector.
-#[derive(Debug, Clone, Copy)]
-struct Layout {
-    n: usize,
-    gains: Option<usize>,
-    observer: Option<usize>,
-    len: usize,
-}
-
-impl Layout {
-    fn new(n: usize, m: usize, adaptive: bool, observer: bool) -> Self {
-        let mut len = 3 * n;
-        let gains = adaptive.then(|| {
-            let o = len;
-            len += m;
-            o
-        });
-        let observer = observer.then(|| {
-            let o = len;
-            len += 4 * n;
-            o
-        });
-        Self {
-            n,
-            gains,
-            observer,
-            len,
-        }
-    }
-    #[inline]
-    fn pos(&self, x: &[f64], i: usize) -> Vector2<f64> {
-        Vector2::new(x[3 * i], x[3 * i + 1])
-    }
-    #[inline]
-    fn theta(&self, x: &[f64], i: usize) -> f64 {
-        x[3 * i + 2]
-    }
-    #[inline]
-    fn p_bar(&self, x: &[f64], i: usize) -> Option<Vector2<f64>> {
-        self.observer
-            .map(|o| Vector2::new(x[o + 2 * i], x[o + 2 * i + 1]))
-    }
-    #[inline]
-    fn delta_hat(&self, x: &[f64], i: usize) -> Option<Vector2<f64>> {
-        self.observer.map(|o| {
-            let d = o + 2 * self.n;
-            Vector2::new(x[d + 2 * i], x[d + 2 * i + 1])
-        })
-    }
-}
-
 /// The swarm: configuration, graph, state and workspace.
 ///
 /// A follower that keeps a neighbour in view: robot 1 (0-based 0) at the origin, heading along x, sees
@@ -438,14 +381,11 @@ impl Layout {
 /// ```
 #[derive(Debug, Clone)]
 pub struct Swarm {
-    cfg: SwarmConfig,
-    graph: DiGraph,
-    layout: Layout,
-    leader_of: Vec<Option<usize>>,
-    has_sensor_faults: bool,
+    dynamics: Dynamics,
     x: Vec<f64>,
-    /// Stage input of RK4, and the next state before it is committed.
+    /// The next state before it is committed.
     tmp: Vec<f64>,
+    /// Poses at the start of the previous step (kept only under the MATLAB lag switch).
     prev_pose: Vec<f64>,
     mask: Vec<bool>,
     inside_true: Vec<bool>,
@@ -454,6 +394,34 @@ pub struct Swarm {
     /// F_i at the state the monitor describes.
     cost_at_monitor: Vec<f64>,
     ws: Workspace,
+    stages: Stages,
+    /// Whether the workspace's headings are those of `x`.
+    headings_fresh: bool,
+    /// Worker threads of the parallel step, if any.
+    pool: Option<Arc<rayon::ThreadPool>>,
+    threads: usize,
+}
+
+/// Below this many robots [`SwarmConfig::threads`] = 0 (automatic) steps on one thread: the
+/// parallel phases cost a few microseconds of synchronisation per step, which a step of fewer
+/// robots does not repay (measured with `benches/hot_loop.rs`).
+pub const PARALLEL_MIN_ROBOTS: usize = 4096;
+
+/// A shared pool of `threads` workers (one per thread count, for the whole process).
+fn shared_pool(threads: usize) -> Option<Arc<rayon::ThreadPool>> {
+    static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
+    let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, p)) = pools.iter().find(|(t, _)| *t == threads) {
+        return Some(p.clone());
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|k| format!("fov-step-{k}"))
+        .build()
+        .ok()
+        .map(Arc::new)?;
+    pools.push((threads, pool.clone()));
+    Some(pool)
 }
 
 impl Swarm {
@@ -483,128 +451,27 @@ impl Swarm {
                 ));
             }
         }
-        config
-            .potentials
-            .validate()
-            .map_err(|e| e.within("potentials"))?;
-        positive("k_p", config.k_p)?;
-        positive("k_theta", config.k_theta)?;
-        positive("dt_s", config.dt_s)?;
-        non_negative("edge_margin_m", config.edge_margin_m)?;
-        let mut leader_of = vec![None; n];
-        for (k, l) in config.leaders.iter().enumerate() {
-            if l.robot >= n {
-                return Err(ConfigError::new(
-                    format!("leaders[{k}].robot"),
-                    format!("a robot number between 1 and {n}"),
-                    l.robot + 1,
-                ));
+        let dynamics = Dynamics::new(config, graph)?;
+        let x = dynamics.initial_state(initial_poses);
+        let threads = match dynamics.cfg.threads {
+            0 if n >= PARALLEL_MIN_ROBOTS => {
+                std::thread::available_parallelism().map_or(1, |t| t.get())
             }
-            if leader_of[l.robot].is_some() {
-                return Err(ConfigError::new(
-                    format!("leaders[{k}].robot"),
-                    "each robot listed as leader at most once",
-                    l.robot + 1,
-                ));
-            }
-            l.motion
-                .validate()
-                .map_err(|e| e.within(&format!("leaders[{k}]")))?;
-            leader_of[l.robot] = Some(k);
-        }
-        for (k, f) in config.faults.iter().enumerate() {
-            f.validate(n)
-                .map_err(|e| e.within(&format!("faults[{k}]")))?;
-        }
-        if let Some(r) = config.compat.spring_rest_length_m {
-            positive("compat.spring_rest_length_m", r)?;
-        }
-        if config.compat.lagged_mask_and_spring && config.integrator != Integrator::Euler {
-            return Err(ConfigError::new(
-                "integrator",
-                "`euler` when compat.lagged_mask_and_spring is on (the MATLAB lag is defined per Euler step)",
-                "rk4",
-            ));
-        }
-        if let Some(obs) = &config.observer
-            && !(obs.f1.iter().chain(obs.f2.iter()).all(|v| v.is_finite()))
-        {
-            return Err(ConfigError::new(
-                "observer",
-                "finite gains F1, F2",
-                "a non-finite entry",
-            ));
-        }
-        if let Some(a) = &config.adaptive {
-            let f = |e: ConfigError| e.within("adaptive");
-            positive("k_min", a.k_min).map_err(f)?;
-            positive("k_max", a.k_max).map_err(f)?;
-            if a.k_max < a.k_min {
-                return Err(f(ConfigError::new(
-                    "k_max",
-                    format!("k_max >= k_min = {}", a.k_min),
-                    a.k_max,
-                )));
-            }
-            if !(a.k_initial >= a.k_min && a.k_initial <= a.k_max) {
-                return Err(f(ConfigError::new(
-                    "k_initial",
-                    format!("a value in [k_min, k_max] = [{}, {}]", a.k_min, a.k_max),
-                    a.k_initial,
-                )));
-            }
-            positive("eps_alpha", a.eps_alpha).map_err(f)?;
-            positive("w_max", a.w_max).map_err(f)?;
-            non_negative("alpha_singular_tol", a.alpha_singular_tol).map_err(f)?;
-        }
-
-        let layout = Layout::new(n, m, config.adaptive.is_some(), config.observer.is_some());
-        let mut x = vec![0.0; layout.len];
-        for (i, p) in initial_poses.iter().enumerate() {
-            x[3 * i..3 * i + 3].copy_from_slice(p.as_slice());
-        }
-        if let (Some(o), Some(a)) = (layout.gains, &config.adaptive) {
-            x[o..o + m].iter_mut().for_each(|k| *k = a.k_initial);
-        }
-        let has_sensor_faults = config
-            .faults
-            .iter()
-            .any(|f| f.target == FaultTarget::Sensor);
-        if let Some(o) = layout.observer {
-            // p̄(0) = p̂(0), δ̂(0) = 0.
-            for i in 0..n {
-                let ph =
-                    layout.pos(&x, i) + faults::total(&config.faults, FaultTarget::Sensor, i, 0.0);
-                x[o + 2 * i] = ph.x;
-                x[o + 2 * i + 1] = ph.y;
-            }
-        }
-        let ws = Workspace {
-            grad: vec![EdgeGradient::default(); m],
-            hess: vec![EdgeHessian::default(); m],
-            acting: vec![false; m],
-            models: vec![EdgeModel::default(); m],
-            node_b: vec![Vector3::zeros(); n],
-            node_bp: vec![Vector3::zeros(); n],
-            s_dot: vec![Vector3::zeros(); n],
-            u_ext: vec![Vector3::zeros(); n],
-            ff_c: vec![Vector2::zeros(); m],
-            adaptive: AdaptiveWorkspace::new(&graph),
-            stages: [
-                vec![0.0; layout.len],
-                vec![0.0; layout.len],
-                vec![0.0; layout.len],
-                vec![0.0; layout.len],
-            ],
+            0 => 1,
+            t => t,
         };
+        let pool = if threads > 1 {
+            shared_pool(threads)
+        } else {
+            None
+        };
+        let threads = if pool.is_some() { threads } else { 1 };
+        let mut ws = dynamics.workspace();
+        ws.set_parallel(pool.is_some());
+        let stages = dynamics.stages();
         let prev_pose = x[..3 * n].to_vec();
         let mut swarm = Self {
-            cfg: config,
-            graph,
-            layout,
-            leader_of,
-            has_sensor_faults,
-            tmp: vec![0.0; layout.len],
+            tmp: vec![0.0; x.len()],
             x,
             prev_pose,
             mask: vec![false; m],
@@ -613,25 +480,39 @@ impl Swarm {
             monitor: Monitor::default(),
             cost_at_monitor: vec![0.0; n],
             ws,
+            stages,
+            headings_fresh: false,
+            pool,
+            threads,
+            dynamics,
         };
-        swarm.update_masks();
-        for e in 0..m {
-            swarm.inside_true[e] = swarm.inside_by_truth(e);
-        }
+        swarm.initial_masks();
         Ok(swarm)
     }
 
     /// The configuration.
     pub fn config(&self) -> &SwarmConfig {
-        &self.cfg
+        &self.dynamics.cfg
     }
     /// The desired graph.
     pub fn graph(&self) -> &DiGraph {
-        &self.graph
+        &self.dynamics.graph
+    }
+    /// The closed-loop vector field and its integrators.
+    pub fn dynamics(&self) -> &Dynamics {
+        &self.dynamics
+    }
+    /// The flat state `[poses (3n) | gains | p̄ (2n) | δ̂ (2n)]` ([`crate::kernel`]).
+    pub fn state(&self) -> &[f64] {
+        &self.x
+    }
+    /// Threads a step runs on (1: sequential), from [`SwarmConfig::threads`].
+    pub fn threads(&self) -> usize {
+        self.threads
     }
     /// Current time t = k·dt.
     pub fn t_s(&self) -> f64 {
-        self.step_index as f64 * self.cfg.dt_s
+        self.step_index as f64 * self.dynamics.cfg.dt_s
     }
     /// Steps taken.
     pub fn steps(&self) -> u64 {
@@ -643,24 +524,25 @@ impl Swarm {
     }
     /// Measured position p̂_i = p_i + δ^p_i(t).
     pub fn measured(&self, i: usize) -> Vector2<f64> {
-        self.layout.pos(&self.x, i)
-            + faults::total(&self.cfg.faults, FaultTarget::Sensor, i, self.t_s())
+        self.dynamics.layout.pos(&self.x, i) + self.dynamics.sensor_total(i, self.t_s())
     }
     /// Estimated position p̄_i (the measurement when there is no observer).
     pub fn estimate(&self, i: usize) -> Vector2<f64> {
-        self.layout
+        self.dynamics
+            .layout
             .p_bar(&self.x, i)
             .unwrap_or_else(|| self.measured(i))
     }
     /// Estimated sensor fault δ̂_i (zero without observer).
     pub fn fault_estimate(&self, i: usize) -> Vector2<f64> {
-        self.layout
+        self.dynamics
+            .layout
             .delta_hat(&self.x, i)
             .unwrap_or_else(Vector2::zeros)
     }
     /// Observer residual ẽ_i = p̂_i − p̄_i − δ̂_i (zero without observer).
     pub fn e_tilde(&self, i: usize) -> Vector2<f64> {
-        if self.layout.observer.is_some() {
+        if self.dynamics.layout.observer.is_some() {
             self.measured(i) - self.estimate(i) - self.fault_estimate(i)
         } else {
             Vector2::zeros()
@@ -668,7 +550,7 @@ impl Swarm {
     }
     /// Gains k_e (all 1 without adaptation).
     pub fn gain(&self, e: usize) -> f64 {
-        self.layout.gains.map_or(1.0, |o| self.x[o + e])
+        self.dynamics.layout.gains.map_or(1.0, |o| self.x[o + e])
     }
     /// Whether desired edge e acts in the current step (the law's own view).
     pub fn acting(&self) -> &[bool] {
@@ -684,345 +566,147 @@ impl Swarm {
     }
     /// The Lyapunov monitor at the start of the last step (or of the next step, after
     /// [`Swarm::evaluate_monitor`]).
+    ///
+    /// With [`SwarmConfig::monitor`] off, [`Swarm::step`] does not update it: it keeps the
+    /// values of the last [`Swarm::evaluate_monitor`] (all zero if there was none).
     pub fn monitor(&self) -> &Monitor {
         &self.monitor
     }
 
-    /// Whether desired edge `e` is inside its FOV by true positions.
-    fn inside_by_truth(&self, e: usize) -> bool {
-        let edge = self.graph.edges()[e];
-        self.cfg.potentials.fov.contains(
-            &self.layout.pos(&self.x, edge.tail),
-            self.layout.theta(&self.x, edge.tail),
-            &self.layout.pos(&self.x, edge.head),
-            self.cfg.edge_margin_m,
-        )
-    }
-
-    /// Recomputes the law's FOV mask E = G_fov ⊙ G_desired for the current step.
-    fn update_masks(&mut self) {
-        let fov = self.cfg.potentials.fov;
+    /// The mask and the true-position FOV test at construction.
+    fn initial_masks(&mut self) {
+        let d = &self.dynamics;
+        let fov = d.cfg.potentials.fov;
         let t = self.t_s();
-        for (e, edge) in self.graph.edges().iter().enumerate() {
-            self.mask[e] = if self.cfg.compat.lagged_mask_and_spring {
+        for (e, edge) in d.graph.edges().iter().enumerate() {
+            self.mask[e] = if d.cfg.compat.lagged_mask_and_spring {
                 let p = &self.prev_pose;
                 fov.contains(
                     &Vector2::new(p[3 * edge.tail], p[3 * edge.tail + 1]),
                     p[3 * edge.tail + 2],
                     &Vector2::new(p[3 * edge.head], p[3 * edge.head + 1]),
-                    self.cfg.edge_margin_m,
+                    d.cfg.edge_margin_m,
                 )
             } else {
-                let lp = |i| {
-                    law_pos(
-                        &self.layout,
-                        &self.cfg,
-                        self.has_sensor_faults,
-                        &self.x,
-                        t,
-                        i,
-                    )
-                };
                 fov.contains(
-                    &lp(edge.tail),
-                    self.layout.theta(&self.x, edge.tail),
-                    &lp(edge.head),
-                    self.cfg.edge_margin_m,
+                    &d.law_pos(&self.x, t, edge.tail),
+                    d.layout.theta(&self.x, edge.tail),
+                    &d.law_pos(&self.x, t, edge.head),
+                    d.cfg.edge_margin_m,
                 )
             };
+            self.inside_true[e] = fov.contains(
+                &d.layout.pos(&self.x, edge.tail),
+                d.layout.theta(&self.x, edge.tail),
+                &d.layout.pos(&self.x, edge.head),
+                d.cfg.edge_margin_m,
+            );
         }
     }
 
-    /// Evaluates the vector field f(t, x) into `out`; with `monitor`, also the monitor values.
-    fn rhs(&mut self, t_s: f64, stage: usize, monitor: bool) -> Result<(), StepError> {
-        // The stage input lives in ws.tmp (stage > 0) or self.x (stage 0).
-        let x: &[f64] = if stage == 0 { &self.x } else { &self.tmp };
-        let lay = self.layout;
-        let n = lay.n;
-        let cfg = &self.cfg;
-        let pp = &cfg.potentials;
-        let ws = &mut self.ws;
-        let adaptive = cfg.adaptive.is_some();
-
-        ws.node_b.iter_mut().for_each(|v| *v = Vector3::zeros());
-        ws.node_bp.iter_mut().for_each(|v| *v = Vector3::zeros());
-
-        // Edge terms and ξ_e = k_e ∇_{s_tail} V̄_e.
-        let mut v_hat = 0.0;
-        for (e, edge) in self.graph.edges().iter().enumerate() {
-            let (i, j) = (edge.tail, edge.head);
-            let p_i = law_pos(&lay, cfg, self.has_sensor_faults, x, t_s, i);
-            let p_j = law_pos(&lay, cfg, self.has_sensor_faults, x, t_s, j);
-            let th = lay.theta(x, i);
-            ws.acting[e] = false;
-            ws.models[e].active = false;
-            if !self.mask[e] {
-                continue;
-            }
-            let (g, h) = if adaptive {
-                pp.evaluate(&p_i, th, &p_j)
-            } else {
-                (pp.gradient(&p_i, th, &p_j), ws.hess[e])
-            };
-            // Inside a stage the head may cross a side: that edge then stops acting.
-            if g.min_delta_m() <= 0.0 {
-                continue;
-            }
-            ws.acting[e] = true;
-            ws.grad[e] = g;
-            ws.hess[e] = h;
-            let k = lay.gains.map_or(1.0, |o| x[o + e]);
-            let gp = g.grad_p();
-            let xi = Vector3::new(gp.x, gp.y, g.dtheta()) * k;
-            v_hat += k * g.value();
-            ws.node_bp[i] += xi;
-            ws.node_b[i] += xi;
-            ws.node_b[j] -= Vector3::new(xi.x, xi.y, 0.0);
-            if adaptive {
-                ws.models[e] = EdgeModel {
-                    active: true,
-                    m: -gp * cfg.k_p,
-                    dm_dp: -h.hess_pp * cfg.k_p,
-                    dm_dtheta: -h.hess_ptheta * cfg.k_p,
-                    q: p_i - p_j,
-                    vbar: g.value(),
-                };
-            }
-        }
-
-        // MATLAB feed-forward: running sums c_e of −∇_{p_i}V̄ over each tail's out-edges.
-        if cfg.compat.leader_feedforward == LeaderFeedforward::MatlabCumulative {
-            let mut tail = usize::MAX;
-            let mut running = Vector2::zeros();
-            for (e, edge) in self.graph.edges().iter().enumerate() {
-                if edge.tail != tail {
-                    tail = edge.tail;
-                    running = Vector2::zeros();
-                }
-                if ws.acting[e] {
-                    running -= ws.grad[e].grad_p();
-                    ws.ff_c[e] = running;
-                }
-            }
-        }
-
-        // Commanded input of every robot: ū_i (translation), ω_i.
-        let out = &mut ws.stages[stage];
-        for i in 0..n {
-            let bp = ws.node_bp[i];
-            let mut u = Vector3::new(-cfg.k_p * bp.x, -cfg.k_p * bp.y, -cfg.k_theta * bp.z);
-            let mut u_ext = Vector3::zeros();
-            if let Some(l) = self.leader_of[i] {
-                u_ext = cfg.leaders[l].motion.input(t_s, lay.theta(x, i));
-                u += u_ext;
-                match cfg.compat.leader_feedforward {
-                    LeaderFeedforward::Off => {}
-                    LeaderFeedforward::InEdgeDescent => {
-                        for (e, edge) in self.graph.edges().iter().enumerate() {
-                            if edge.head == i && ws.acting[e] {
-                                let gp = ws.grad[e].grad_p();
-                                u.x += gp.x;
-                                u.y += gp.y;
-                            }
-                        }
-                    }
-                    LeaderFeedforward::MatlabCumulative => {
-                        for (e, edge) in self.graph.edges().iter().enumerate() {
-                            if edge.head == i {
-                                u.x -= ws.ff_c[e].x;
-                                u.y -= ws.ff_c[e].y;
-                            }
-                        }
-                    }
-                }
-            }
-            ws.u_ext[i] = u_ext;
-            if let Some(r) = cfg.compat.spring_rest_length_m {
-                let pi = spring_pos(&lay, cfg, &self.prev_pose, x, i);
-                for j in 0..n {
-                    if j != i {
-                        let s = pi - spring_pos(&lay, cfg, &self.prev_pose, x, j);
-                        let d = s.norm();
-                        let f = s * (1.0 / d - r / (d * d));
-                        u.x -= f.x;
-                        u.y -= f.y;
-                    }
-                }
-            }
-            // Applied velocity: commanded + actuator fault (+ W under reading (a)).
-            let mut p_dot =
-                Vector2::new(u.x, u.y) + faults::total(&cfg.faults, FaultTarget::Actuator, i, t_s);
-            let mut law_rate = p_dot;
-            if let (Some(obs), Some(o)) = (&cfg.observer, lay.observer) {
-                let p = lay.pos(x, i);
-                let p_hat = p + faults::total(&cfg.faults, FaultTarget::Sensor, i, t_s);
-                let p_bar = Vector2::new(x[o + 2 * i], x[o + 2 * i + 1]);
-                let d = o + 2 * n;
-                let d_hat = Vector2::new(x[d + 2 * i], x[d + 2 * i + 1]);
-                let e_tilde = p_hat - p_bar - d_hat;
-                let w = (obs.f1 + obs.f2) * e_tilde;
-                if obs.drive_with_w {
-                    p_dot += w;
-                }
-                let p_bar_dot = Vector2::new(u.x, u.y) + w;
-                let d_hat_dot = -(obs.f1 * e_tilde);
-                out[o + 2 * i] = p_bar_dot.x;
-                out[o + 2 * i + 1] = p_bar_dot.y;
-                out[d + 2 * i] = d_hat_dot.x;
-                out[d + 2 * i + 1] = d_hat_dot.y;
-                law_rate = p_bar_dot;
-            }
-            out[3 * i] = p_dot.x;
-            out[3 * i + 1] = p_dot.y;
-            out[3 * i + 2] = u.z;
-            ws.s_dot[i] = Vector3::new(law_rate.x, law_rate.y, u.z);
-        }
-
-        // Adaptive gains.
-        let mut stats = None;
-        if let (Some(acfg), Some(o)) = (&cfg.adaptive, lay.gains) {
-            let m = self.graph.edge_count();
-            let st = ws
-                .adaptive
-                .evaluate(acfg, &self.graph, &ws.models, &x[o..o + m], &ws.s_dot)
-                .map_err(|err| match err {
-                    AdaptiveError::Singular { edge, alpha } => {
-                        StepError::AdaptiveSingular { t_s, edge, alpha }
-                    }
-                })?;
-            for e in 0..m {
-                out[o + e] = if ws.acting[e] {
-                    ws.adaptive.k_dot[e]
-                } else {
-                    0.0
-                };
-            }
-            stats = Some(st);
-        }
-
-        if monitor {
-            // V̇ = Σ_v ṡ_v·∇_{s_v}V̂ + Σ_e V̄_e k̇_e (+ F terms); ∇_{s_v}V̂ = ((Bξ)_v^{xy}, (B₊ξ)_v^θ).
-            let mut v_dot = 0.0;
-            let mut p_ext = 0.0;
-            let mut diss = 0.0;
-            for v in 0..n {
-                let mut grad = ws.node_b[v];
-                if adaptive {
-                    grad += ws.adaptive.grad_s_f[v];
-                }
-                v_dot += grad.dot(&ws.s_dot[v]);
-                // Only the potential part: the F part of a leader's motion enters β_L, which the
-                // adaptive law's w cancels.
-                p_ext += ws.node_b[v].dot(&ws.u_ext[v]);
-                let b = ws.node_b[v];
-                let bp = ws.node_bp[v];
-                diss += b.x * bp.x + b.y * bp.y + bp.z * bp.z;
-            }
-            let mut v_total = v_hat;
-            if let (Some(st), Some(o)) = (stats, lay.gains) {
-                let mut gk2 = 0.0;
-                for (e, &acting) in ws.acting.iter().enumerate() {
-                    if acting {
-                        let kd = out[o + e];
-                        v_dot += (ws.grad[e].value() + ws.adaptive.df_dk[e]) * kd;
-                        gk2 += ws.adaptive.df_dk[e] * ws.adaptive.df_dk[e];
-                    }
-                }
-                self.monitor.grad_k_f_sq = gk2;
-                self.monitor.cancellation_scale = ws
-                    .acting
-                    .iter()
-                    .zip(&ws.adaptive.c)
-                    .filter(|(a, _)| **a)
-                    .map(|(_, c)| c.abs())
-                    .sum();
-                v_total += st.cost_f;
-                self.monitor.cost_f = st.cost_f;
-                self.monitor.cost_f_reducible = st.cost_f_reducible;
-                self.monitor.cancellation_residual = st.cancellation_residual;
-                self.monitor.w_clamped = st.clamped;
-            }
-            self.cost_at_monitor
-                .copy_from_slice(&ws.adaptive.cost_by_robot);
-            self.monitor.t_s = t_s;
-            self.monitor.v = v_total;
-            self.monitor.v_dot = v_dot;
-            self.monitor.p_ext = p_ext;
-            self.monitor.dissipation = diss;
-        }
-        Ok(())
-    }
-
-    /// Evaluates the monitor at the current state without stepping.
+    /// Evaluates the monitor at the current state without stepping (whatever
+    /// [`SwarmConfig::monitor`] says).
     pub fn evaluate_monitor(&mut self) -> Result<&Monitor, StepError> {
-        self.update_masks();
-        let t = self.t_s();
-        self.rhs(t, 0, true)?;
-        self.fill_state_monitor();
+        match self.pool.clone() {
+            Some(pool) => pool.install(|| self.evaluate_monitor_here())?,
+            None => self.evaluate_monitor_here()?,
+        }
         Ok(&self.monitor)
     }
 
-    fn fill_state_monitor(&mut self) {
-        let fov = &self.cfg.potentials.fov;
-        let mut min_d = f64::INFINITY;
-        for edge in self.graph.edges() {
-            let d = fov.side_distances(
-                &self.layout.pos(&self.x, edge.tail),
-                self.layout.theta(&self.x, edge.tail),
-                &self.layout.pos(&self.x, edge.head),
-            );
-            min_d = min_d.min(d[0]).min(d[1]).min(d[2]);
+    fn evaluate_monitor_here(&mut self) -> Result<(), StepError> {
+        let t = self.t_s();
+        let d = &self.dynamics;
+        let lagged = d.cfg.compat.lagged_mask_and_spring;
+        if lagged {
+            d.lagged_mask(&self.prev_pose, &mut self.mask);
         }
-        self.monitor.min_side_distance_m = min_d;
-        let (mut et, mut ee) = (0.0f64, 0.0f64);
-        if self.layout.observer.is_some() {
-            for i in 0..self.layout.n {
-                et = et.max(self.e_tilde(i).norm());
-                ee = ee.max((self.layout.pos(&self.x, i) - self.estimate(i)).norm());
-            }
-        }
-        self.monitor.max_e_tilde_m = et;
-        self.monitor.max_estimate_error_m = ee;
+        let mask = if lagged {
+            Mask::Frozen(&self.mask)
+        } else {
+            Mask::Update(&mut self.mask)
+        };
+        d.rhs_inner(
+            t,
+            &self.x,
+            &self.prev_pose,
+            mask,
+            self.headings_fresh,
+            self.stages.k1_mut(),
+            &mut self.ws,
+        )?;
+        d.monitor(t, &self.x, self.stages.k1(), &self.ws, &mut self.monitor);
+        self.cost_at_monitor
+            .copy_from_slice(&self.ws.adaptive.cost_by_robot);
+        state_monitor(d, &self.x, t, &mut self.monitor);
+        Ok(())
     }
 
-    /// Advances the state by one step dt. Allocates nothing.
+    /// Advances the state by one step dt. Allocates nothing on one thread (with a worker pool,
+    /// rayon's job queue takes a block of memory about every 60 steps).
     ///
     /// On error the state is unchanged. Edge losses (true positions) are reported in the
-    /// outcome; a lost edge stops acting as soon as the law's own FOV test fails.
+    /// outcome; a lost edge stops acting as soon as the law's own FOV test fails. The result is
+    /// the same bit for bit whatever the number of threads.
     pub fn step(&mut self) -> Result<StepOutcome, StepError> {
+        match self.pool.clone() {
+            Some(pool) => pool.install(|| self.step_here()),
+            None => self.step_here(),
+        }
+    }
+
+    fn step_here(&mut self) -> Result<StepOutcome, StepError> {
         let t = self.t_s();
-        let dt = self.cfg.dt_s;
-        self.update_masks();
-        self.rhs(t, 0, true)?;
-        self.fill_state_monitor();
-        let len = self.layout.len;
-        match self.cfg.integrator {
-            Integrator::Euler => {
-                let k1 = &self.ws.stages[0];
-                for (y, (x, d)) in self.tmp.iter_mut().zip(self.x.iter().zip(k1)) {
-                    *y = x + dt * d;
-                }
-            }
-            Integrator::Rk4 => {
-                for (stage, c) in [(1usize, 0.5), (2, 0.5), (3, 1.0)] {
-                    for q in 0..len {
-                        self.tmp[q] = self.x[q] + c * dt * self.ws.stages[stage - 1][q];
-                    }
-                    self.rhs(t + c * dt, stage, false)?;
-                }
-                let s = &self.ws.stages;
-                for q in 0..len {
-                    self.tmp[q] =
-                        self.x[q] + dt / 6.0 * (s[0][q] + 2.0 * s[1][q] + 2.0 * s[2][q] + s[3][q]);
-                }
-            }
+        let Self {
+            dynamics,
+            x,
+            tmp,
+            prev_pose,
+            mask,
+            inside_true,
+            step_index,
+            monitor,
+            cost_at_monitor,
+            ws,
+            stages,
+            headings_fresh,
+            ..
+        } = self;
+        let d = &*dynamics;
+        let lagged = d.cfg.compat.lagged_mask_and_spring;
+        if lagged {
+            d.lagged_mask(prev_pose, mask);
         }
-        if !self.tmp.iter().all(|v| v.abs() < STATE_LIMIT) {
-            return Err(StepError::NonFinite { t_s: t });
-        }
+        let mask = if lagged {
+            Mask::Frozen(&mask[..])
+        } else {
+            Mask::Update(&mut mask[..])
+        };
+        let monitor_on = d.cfg.monitor;
+        let x_now: &[f64] = x;
+        let mut after_first = |d: &Dynamics, k1: &[f64], w: &Workspace| {
+            if monitor_on {
+                d.monitor(t, x_now, k1, w, monitor);
+                cost_at_monitor.copy_from_slice(&w.adaptive.cost_by_robot);
+                state_monitor(d, x_now, t, monitor);
+            }
+        };
+        let fresh = *headings_fresh;
+        *headings_fresh = false;
+        d.integrate_inner(
+            t,
+            x_now,
+            prev_pose,
+            mask,
+            fresh,
+            tmp,
+            stages,
+            ws,
+            &mut after_first,
+        )?;
         let mut outcome = StepOutcome::default();
-        if let (Some(a), Some(o)) = (&self.cfg.adaptive, self.layout.gains) {
-            for k in &mut self.tmp[o..o + self.graph.edge_count()] {
+        if let (Some(a), Some(o)) = (&d.cfg.adaptive, d.layout.gains) {
+            for k in &mut tmp[o..o + d.graph.edge_count()] {
                 let c = k.clamp(a.k_min, a.k_max);
                 if c != *k {
                     outcome.gains_projected += 1;
@@ -1031,18 +715,17 @@ impl Swarm {
             }
         }
         // Commit: the lagged pose is the pose at the start of this step.
-        self.prev_pose.copy_from_slice(&self.x[..3 * self.layout.n]);
-        std::mem::swap(&mut self.x, &mut self.tmp);
-        self.step_index += 1;
-        outcome.t_s = self.t_s();
-        for e in 0..self.graph.edge_count() {
-            let now = self.inside_by_truth(e);
-            if self.inside_true[e] && !now {
-                outcome.edges_lost += 1;
-                outcome.first_lost_edge.get_or_insert(e);
-            }
-            self.inside_true[e] = now;
+        if lagged {
+            prev_pose.copy_from_slice(&x[..3 * d.layout.n]);
         }
+        std::mem::swap(x, tmp);
+        *step_index += 1;
+        outcome.t_s = *step_index as f64 * d.cfg.dt_s;
+        d.headings(x, ws);
+        *headings_fresh = true;
+        let (lost, first) = d.update_inside(x, ws, inside_true);
+        outcome.edges_lost = lost;
+        outcome.first_lost_edge = first;
         Ok(outcome)
     }
 
@@ -1052,31 +735,31 @@ impl Swarm {
     }
 }
 
-#[inline]
-fn law_pos(
-    lay: &Layout,
-    cfg: &SwarmConfig,
-    has_sensor_faults: bool,
-    x: &[f64],
-    t_s: f64,
-    i: usize,
-) -> Vector2<f64> {
-    if let Some(p) = lay.p_bar(x, i) {
-        return p;
+/// The monitor fields that depend on the state only: the smallest side distance over the
+/// desired edges (true positions) and the observer's largest residual and estimate error.
+fn state_monitor(d: &Dynamics, x: &[f64], t_s: f64, mon: &mut Monitor) {
+    let fov = &d.cfg.potentials.fov;
+    let lay = d.layout;
+    let mut min_d = f64::INFINITY;
+    for edge in d.graph.edges() {
+        let dist = fov.side_distances(
+            &lay.pos(x, edge.tail),
+            lay.theta(x, edge.tail),
+            &lay.pos(x, edge.head),
+        );
+        min_d = min_d.min(dist[0]).min(dist[1]).min(dist[2]);
     }
-    let p = lay.pos(x, i);
-    if has_sensor_faults {
-        p + faults::total(&cfg.faults, FaultTarget::Sensor, i, t_s)
-    } else {
-        p
+    mon.min_side_distance_m = min_d;
+    let (mut et, mut ee) = (0.0f64, 0.0f64);
+    if lay.observer.is_some() {
+        for i in 0..lay.n {
+            let measured = lay.pos(x, i) + d.sensor_total(i, t_s);
+            let p_bar = lay.p_bar(x, i).unwrap_or(measured);
+            let d_hat = lay.delta_hat(x, i).unwrap_or_else(Vector2::zeros);
+            et = et.max((measured - p_bar - d_hat).norm());
+            ee = ee.max((lay.pos(x, i) - p_bar).norm());
+        }
     }
-}
-
-#[inline]
-fn spring_pos(lay: &Layout, cfg: &SwarmConfig, prev: &[f64], x: &[f64], i: usize) -> Vector2<f64> {
-    if cfg.compat.lagged_mask_and_spring {
-        Vector2::new(prev[3 * i], prev[3 * i + 1])
-    } else {
-        lay.pos(x, i)
-    }
+    mon.max_e_tilde_m = et;
+    mon.max_estimate_error_m = ee;
 }

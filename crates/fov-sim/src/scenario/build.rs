@@ -180,6 +180,8 @@ impl Scenario {
                 drive_with_w: self.observer.as_ref().is_some_and(|o| o.drive_with_w),
             }),
             adaptive,
+            monitor: true,
+            threads: 0,
         };
         // The core checks everything again; `validate` has named the fields already, so an
         // error here is one the file-level checks do not cover.

@@ -1,0 +1,1155 @@
+//! The closed loop as an explicit ODE $\dot x = f(t, x)$, its integrators, and the data layout
+//! of the hot loop.
+//!
+//! # The vector field
+//!
+//! [`Dynamics::rhs`] evaluates $f(t, x)$ for the flat state
+//! `x = [poses (3n) | gains (|E|, adaptive only) | p̄ (2n) | δ̂ (2n) (observer only)]` into a
+//! caller-owned output slice, with a caller-owned [`Workspace`]. The FOV mask
+//! $E = G_{fov} \odot G_{desired}$ (which desired edges act) is frozen over a step; it is either
+//! computed by the first stage of the step ([`Mask::Update`]) or given ([`Mask::Frozen`]).
+//! For each robot i the field is the paper's law (`eq:u_i`)
+//!
+//! $$\dot p_i = -k_p \sum_{j \in N_i^+} k_{ij} \nabla_{p_i} \bar V_{ij} + u^{ext}_i + \delta^u_i(t), \qquad \dot\theta_i = -k_\theta \sum_{j \in N_i^+} k_{ij} \frac{\partial \bar V_{ij}}{\partial \theta_i} + \omega^{ext}_i,$$
+//!
+//! evaluated on the positions the law reads (true, measured $p + \delta^p$, or the observer's
+//! estimates $\bar p$), plus the observer and gain dynamics of [`crate::swarm`].
+//!
+//! # Phases of one evaluation
+//!
+//! 1. **Per robot** (`frame`): the heading $h_i = (\cos\theta_i, \sin\theta_i)$ once, and the law
+//!    position (sensor faults summed from an index built at construction), into
+//!    struct-of-arrays buffers.
+//! 2. **Per edge** (`edges`): the FOV mask (first stage only) and the gradient-only potential
+//!    kernel [`crate::potentials::PotentialParams::gradient_at_heading`] into struct-of-arrays buffers
+//!    $(\partial_x \bar V_e, \partial_y \bar V_e, \partial_\theta \bar V_e, \bar V_e)$; the
+//!    Hessian blocks only with adaptive gains.
+//! 3. **Per robot** (`nodes`): the gather of $\xi_e = k_e \nabla_{s_{tail}} \bar V_e$ into the
+//!    nodes, $(B_+\xi)_v$ and $(B\xi)_v$, through the CSR adjacency of [`DiGraph`], in a fixed
+//!    order (below), then the robot's input, leader input, faults and observer.
+//! 4. Adaptive gains (sequential).
+//!
+//! Phases 1–3 touch disjoint outputs per robot or per edge, so they run in parallel chunks
+//! ([`Workspace::set_parallel`]) with results that do not depend on the chunking.
+//!
+//! # Order of accumulation
+//!
+//! Floating-point sums are not associative, so every sum has one fixed order, independent of
+//! threads: $(B_+\xi)_v$ adds the out-edges of v by ascending head; $(B\xi)_v$ visits every edge
+//! touching v in the sorted (tail, head) order: the in-edges whose tail is below v, then v's
+//! out-edges, then the remaining in-edges. Fault sums follow the order of
+//! [`SwarmConfig::faults`]. The monitor's sums run sequentially over edges or robots.
+
+use crate::adaptive::{AdaptiveError, AdaptiveStats, AdaptiveWorkspace, EdgeModel};
+use crate::error::{ConfigError, non_negative, positive};
+use crate::faults::{Fault, FaultTarget};
+use crate::graph::DiGraph;
+use crate::swarm::{Integrator, LeaderFeedforward, Monitor, STATE_LIMIT, StepError, SwarmConfig};
+use nalgebra::{Vector2, Vector3};
+
+/// Robots (or edges) per parallel chunk.
+const CHUNK: usize = 2048;
+
+/// Index layout of the flat state vector.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Layout {
+    pub(crate) n: usize,
+    pub(crate) gains: Option<usize>,
+    pub(crate) observer: Option<usize>,
+    pub(crate) len: usize,
+}
+
+impl Layout {
+    fn new(n: usize, m: usize, adaptive: bool, observer: bool) -> Self {
+        let mut len = 3 * n;
+        let gains = adaptive.then(|| {
+            let o = len;
+            len += m;
+            o
+        });
+        let observer = observer.then(|| {
+            let o = len;
+            len += 4 * n;
+            o
+        });
+        Self {
+            n,
+            gains,
+            observer,
+            len,
+        }
+    }
+    #[inline]
+    pub(crate) fn pos(&self, x: &[f64], i: usize) -> Vector2<f64> {
+        Vector2::new(x[3 * i], x[3 * i + 1])
+    }
+    #[inline]
+    pub(crate) fn theta(&self, x: &[f64], i: usize) -> f64 {
+        x[3 * i + 2]
+    }
+    #[inline]
+    pub(crate) fn p_bar(&self, x: &[f64], i: usize) -> Option<Vector2<f64>> {
+        self.observer
+            .map(|o| Vector2::new(x[o + 2 * i], x[o + 2 * i + 1]))
+    }
+    #[inline]
+    pub(crate) fn delta_hat(&self, x: &[f64], i: usize) -> Option<Vector2<f64>> {
+        self.observer.map(|o| {
+            let d = o + 2 * self.n;
+            Vector2::new(x[d + 2 * i], x[d + 2 * i + 1])
+        })
+    }
+}
+
+/// Faults of one target grouped by robot (CSR), in the order of the configuration.
+#[derive(Debug, Clone)]
+struct FaultIndex {
+    start: Vec<usize>,
+    fault: Vec<usize>,
+}
+
+impl FaultIndex {
+    fn new(faults: &[Fault], target: FaultTarget, n: usize) -> Self {
+        let mut start = vec![0; n + 1];
+        for f in faults.iter().filter(|f| f.target == target) {
+            start[f.robot + 1] += 1;
+        }
+        for v in 0..n {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut fault = vec![0; start[n]];
+        for (k, f) in faults.iter().enumerate() {
+            if f.target == target {
+                fault[fill[f.robot]] = k;
+                fill[f.robot] += 1;
+            }
+        }
+        Self { start, fault }
+    }
+
+    /// $\sum_f \delta_f(t)$ over the faults of robot i, in configuration order (the same sum
+    /// as [`crate::faults::total`]).
+    #[inline]
+    fn total(&self, faults: &[Fault], i: usize, t_s: f64) -> Vector2<f64> {
+        let mut v = Vector2::zeros();
+        for &k in &self.fault[self.start[i]..self.start[i + 1]] {
+            v += faults[k].value(t_s);
+        }
+        v
+    }
+}
+
+/// Which desired edges act during an evaluation.
+#[derive(Debug)]
+pub enum Mask<'a> {
+    /// Use the given mask (later stages of a step, or the lagged MATLAB mask).
+    Frozen(&'a [bool]),
+    /// Compute the mask at this state from the law's positions, $\min_k \delta_k \ge$ the
+    /// margin, and write it (the first stage of a step).
+    Update(&'a mut [bool]),
+}
+
+/// The parameters of the closed loop: configuration, graph and the indices built from them.
+///
+/// Immutable during a run; [`Dynamics::rhs`] is a pure function of `(self, t, x, mask)` apart
+/// from the MATLAB feed-forward memory kept in the [`Workspace`].
+#[derive(Debug, Clone)]
+pub struct Dynamics {
+    pub(crate) cfg: SwarmConfig,
+    pub(crate) graph: DiGraph,
+    pub(crate) layout: Layout,
+    leader_of: Vec<Option<usize>>,
+    pub(crate) has_sensor_faults: bool,
+    sensor: FaultIndex,
+    actuator: FaultIndex,
+    /// Tail of every edge (SoA copy of the sorted edge list).
+    tail: Vec<usize>,
+    /// Head of every edge.
+    head: Vec<usize>,
+}
+
+/// Caller-owned buffers of one evaluation of the vector field, sized once by
+/// [`Dynamics::workspace`]. After [`Dynamics::rhs`] they hold the per-robot and per-edge
+/// intermediates the monitor and the accessors read.
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    // Per robot (struct of arrays): law position and unit heading.
+    px: Vec<f64>,
+    py: Vec<f64>,
+    hc: Vec<f64>,
+    hs: Vec<f64>,
+    // Per edge (struct of arrays).
+    acting: Vec<bool>,
+    gx: Vec<f64>,
+    gy: Vec<f64>,
+    gth: Vec<f64>,
+    value: Vec<f64>,
+    models: Vec<EdgeModel>,
+    // Per robot results of the gather.
+    /// (B ξ)_v in xy, (B₊ ξ)_v in θ.
+    node_b: Vec<Vector3<f64>>,
+    /// (B₊ ξ)_v.
+    node_bp: Vec<Vector3<f64>>,
+    /// Rate of the positions the law reads (and θ̇).
+    s_dot: Vec<Vector3<f64>>,
+    /// Exogenous leader input per robot (zero for followers).
+    u_ext: Vec<Vector3<f64>>,
+    /// MATLAB feed-forward values c_e, kept across evaluations.
+    ff_c: Vec<Vector2<f64>>,
+    pub(crate) adaptive: AdaptiveWorkspace,
+    adaptive_stats: Option<AdaptiveStats>,
+    parallel: bool,
+}
+
+impl Workspace {
+    /// Whether the per-robot and per-edge phases run in parallel chunks on the current rayon
+    /// pool (the results are the same bit for bit).
+    pub fn set_parallel(&mut self, parallel: bool) {
+        self.parallel = parallel;
+    }
+    /// See [`Workspace::set_parallel`].
+    pub fn parallel(&self) -> bool {
+        self.parallel
+    }
+    /// Which edges acted in the last evaluation (mask, and head strictly inside).
+    pub fn acting(&self) -> &[bool] {
+        &self.acting
+    }
+    /// $(B_+ \xi)_v$ of the last evaluation: the k-weighted sum of the out-edge gradients
+    /// $\nabla_{s_v} \bar V_e$ of robot v.
+    pub fn node_bp(&self) -> &[Vector3<f64>] {
+        &self.node_bp
+    }
+}
+
+/// Caller-owned stage buffers of the integrators.
+#[derive(Debug, Clone)]
+pub struct Stages {
+    k: [Vec<f64>; 4],
+    y: Vec<f64>,
+}
+
+impl Stages {
+    /// The derivative of the first stage, $f(t, x)$, after [`Dynamics::integrate`].
+    pub fn k1(&self) -> &[f64] {
+        &self.k[0]
+    }
+
+    pub(crate) fn k1_mut(&mut self) -> &mut [f64] {
+        &mut self.k[0]
+    }
+}
+
+/// Slices that split into two at a robot or edge index, for the parallel phases.
+trait Split: Sized + Send {
+    fn split_at(self, mid: usize) -> (Self, Self);
+}
+
+impl<T: Send> Split for &mut [T] {
+    #[inline]
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        self.split_at_mut(mid)
+    }
+}
+
+/// A slice of `S` values per robot; an empty slice stays empty.
+struct Strided<'a, const S: usize>(&'a mut [f64]);
+
+impl<const S: usize> Split for Strided<'_, S> {
+    #[inline]
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        let at = (S * mid).min(self.0.len());
+        let (a, b) = self.0.split_at_mut(at);
+        (Strided(a), Strided(b))
+    }
+}
+
+macro_rules! split_tuple {
+    ($($t:ident $i:tt),+) => {
+        impl<$($t: Split),+> Split for ($($t,)+) {
+            #[inline]
+            #[allow(non_snake_case)]
+            fn split_at(self, mid: usize) -> (Self, Self) {
+                $(let $t = self.$i.split_at(mid);)+
+                (($($t.0,)+), ($($t.1,)+))
+            }
+        }
+    };
+}
+split_tuple!(A 0, B 1);
+split_tuple!(A 0, B 1, C 2, D 3, E 4, F 5);
+split_tuple!(A 0, B 1, C 2, D 3, E 4, F 5, G 6);
+
+/// Runs `f(start, part)` over `data` (covering indices `0..len`): whole when sequential, in
+/// chunks of [`CHUNK`] split by `rayon::join` when parallel. Allocates nothing.
+fn for_chunks<T: Split>(parallel: bool, len: usize, data: T, f: &(impl Fn(usize, T) + Sync)) {
+    fn rec<T: Split>(start: usize, len: usize, data: T, f: &(impl Fn(usize, T) + Sync)) {
+        if len <= CHUNK {
+            f(start, data);
+            return;
+        }
+        let mid = (len / 2).div_ceil(CHUNK) * CHUNK;
+        let (a, b) = data.split_at(mid);
+        rayon::join(
+            || rec(start, mid, a, f),
+            || rec(start + mid, len - mid, b, f),
+        );
+    }
+    if parallel && len > CHUNK {
+        rec(0, len, data, f);
+    } else {
+        f(0, data);
+    }
+}
+
+impl Dynamics {
+    /// Validates `config` against `graph` and builds the indices of the hot loop.
+    ///
+    /// Errors name the field.
+    pub fn new(config: SwarmConfig, graph: DiGraph) -> Result<Self, ConfigError> {
+        let n = graph.robots();
+        let m = graph.edge_count();
+        config
+            .potentials
+            .validate()
+            .map_err(|e| e.within("potentials"))?;
+        positive("k_p", config.k_p)?;
+        positive("k_theta", config.k_theta)?;
+        positive("dt_s", config.dt_s)?;
+        non_negative("edge_margin_m", config.edge_margin_m)?;
+        let mut leader_of = vec![None; n];
+        for (k, l) in config.leaders.iter().enumerate() {
+            if l.robot >= n {
+                return Err(ConfigError::new(
+                    format!("leaders[{k}].robot"),
+                    format!("a robot number between 1 and {n}"),
+                    l.robot + 1,
+                ));
+            }
+            if leader_of[l.robot].is_some() {
+                return Err(ConfigError::new(
+                    format!("leaders[{k}].robot"),
+                    "each robot listed as leader at most once",
+                    l.robot + 1,
+                ));
+            }
+            l.motion
+                .validate()
+                .map_err(|e| e.within(&format!("leaders[{k}]")))?;
+            leader_of[l.robot] = Some(k);
+        }
+        for (k, f) in config.faults.iter().enumerate() {
+            f.validate(n)
+                .map_err(|e| e.within(&format!("faults[{k}]")))?;
+        }
+        if let Some(r) = config.compat.spring_rest_length_m {
+            positive("compat.spring_rest_length_m", r)?;
+        }
+        if config.compat.lagged_mask_and_spring && config.integrator != Integrator::Euler {
+            return Err(ConfigError::new(
+                "integrator",
+                "`euler` when compat.lagged_mask_and_spring is on (the MATLAB lag is defined per Euler step)",
+                "rk4",
+            ));
+        }
+        if let Some(obs) = &config.observer
+            && !(obs.f1.iter().chain(obs.f2.iter()).all(|v| v.is_finite()))
+        {
+            return Err(ConfigError::new(
+                "observer",
+                "finite gains F1, F2",
+                "a non-finite entry",
+            ));
+        }
+        if let Some(a) = &config.adaptive {
+            let f = |e: ConfigError| e.within("adaptive");
+            positive("k_min", a.k_min).map_err(f)?;
+            positive("k_max", a.k_max).map_err(f)?;
+            if a.k_max < a.k_min {
+                return Err(f(ConfigError::new(
+                    "k_max",
+                    format!("k_max >= k_min = {}", a.k_min),
+                    a.k_max,
+                )));
+            }
+            if !(a.k_initial >= a.k_min && a.k_initial <= a.k_max) {
+                return Err(f(ConfigError::new(
+                    "k_initial",
+                    format!("a value in [k_min, k_max] = [{}, {}]", a.k_min, a.k_max),
+                    a.k_initial,
+                )));
+            }
+            positive("eps_alpha", a.eps_alpha).map_err(f)?;
+            positive("w_max", a.w_max).map_err(f)?;
+            non_negative("alpha_singular_tol", a.alpha_singular_tol).map_err(f)?;
+        }
+        let layout = Layout::new(n, m, config.adaptive.is_some(), config.observer.is_some());
+        let has_sensor_faults = config
+            .faults
+            .iter()
+            .any(|f| f.target == FaultTarget::Sensor);
+        let sensor = FaultIndex::new(&config.faults, FaultTarget::Sensor, n);
+        let actuator = FaultIndex::new(&config.faults, FaultTarget::Actuator, n);
+        let tail = graph.edges().iter().map(|e| e.tail).collect();
+        let head = graph.edges().iter().map(|e| e.head).collect();
+        Ok(Self {
+            cfg: config,
+            graph,
+            layout,
+            leader_of,
+            has_sensor_faults,
+            sensor,
+            actuator,
+            tail,
+            head,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SwarmConfig {
+        &self.cfg
+    }
+
+    /// The desired graph.
+    pub fn graph(&self) -> &DiGraph {
+        &self.graph
+    }
+
+    /// Length of the flat state vector.
+    pub fn state_len(&self) -> usize {
+        self.layout.len
+    }
+
+    /// The state at t = 0 for the poses (x, y, θ): gains at `k_initial`, $\bar p(0) = \hat p(0)$,
+    /// $\hat\delta(0) = 0$.
+    ///
+    /// # Panics
+    /// If `poses` does not have one entry per robot.
+    pub fn initial_state(&self, poses: &[Vector3<f64>]) -> Vec<f64> {
+        let lay = self.layout;
+        assert_eq!(poses.len(), lay.n, "one pose per robot");
+        let mut x = vec![0.0; lay.len];
+        for (i, p) in poses.iter().enumerate() {
+            x[3 * i..3 * i + 3].copy_from_slice(p.as_slice());
+        }
+        if let (Some(o), Some(a)) = (lay.gains, &self.cfg.adaptive) {
+            x[o..o + self.graph.edge_count()]
+                .iter_mut()
+                .for_each(|k| *k = a.k_initial);
+        }
+        if let Some(o) = lay.observer {
+            for i in 0..lay.n {
+                let ph = lay.pos(&x, i) + self.sensor_total(i, 0.0);
+                x[o + 2 * i] = ph.x;
+                x[o + 2 * i + 1] = ph.y;
+            }
+        }
+        x
+    }
+
+    /// Buffers for [`Dynamics::rhs`], sequential.
+    pub fn workspace(&self) -> Workspace {
+        let (n, m) = (self.layout.n, self.graph.edge_count());
+        Workspace {
+            px: vec![0.0; n],
+            py: vec![0.0; n],
+            hc: vec![0.0; n],
+            hs: vec![0.0; n],
+            acting: vec![false; m],
+            gx: vec![0.0; m],
+            gy: vec![0.0; m],
+            gth: vec![0.0; m],
+            value: vec![0.0; m],
+            models: vec![EdgeModel::default(); m],
+            node_b: vec![Vector3::zeros(); n],
+            node_bp: vec![Vector3::zeros(); n],
+            s_dot: vec![Vector3::zeros(); n],
+            u_ext: vec![Vector3::zeros(); n],
+            ff_c: vec![Vector2::zeros(); m],
+            adaptive: AdaptiveWorkspace::new(&self.graph),
+            adaptive_stats: None,
+            parallel: false,
+        }
+    }
+
+    /// Stage buffers for [`Dynamics::integrate`].
+    pub fn stages(&self) -> Stages {
+        let len = self.layout.len;
+        Stages {
+            k: std::array::from_fn(|_| vec![0.0; len]),
+            y: vec![0.0; len],
+        }
+    }
+
+    /// Sum of the sensor faults $\delta^p_i(t)$ of robot i.
+    #[inline]
+    pub(crate) fn sensor_total(&self, i: usize, t_s: f64) -> Vector2<f64> {
+        self.sensor.total(&self.cfg.faults, i, t_s)
+    }
+
+    /// The position of robot i the law reads: $\bar p_i$ with the observer, else the
+    /// measurement $p_i + \delta^p_i(t)$ (just $p_i$ without sensor faults).
+    #[inline]
+    pub(crate) fn law_pos(&self, x: &[f64], t_s: f64, i: usize) -> Vector2<f64> {
+        if let Some(p) = self.layout.p_bar(x, i) {
+            return p;
+        }
+        let p = self.layout.pos(x, i);
+        if self.has_sensor_faults {
+            p + self.sensor_total(i, t_s)
+        } else {
+            p
+        }
+    }
+
+    /// Unit headings $h_i = (\cos\theta_i, \sin\theta_i)$ of the state `x` into the workspace.
+    pub(crate) fn headings(&self, x: &[f64], ws: &mut Workspace) {
+        let n = self.layout.n;
+        let data = (&mut ws.hc[..], &mut ws.hs[..]);
+        for_chunks(ws.parallel, n, data, &|start,
+                                           (hc, hs): (
+            &mut [f64],
+            &mut [f64],
+        )| {
+            for k in 0..hc.len() {
+                let (s, c) = x[3 * (start + k) + 2].sin_cos();
+                hc[k] = c;
+                hs[k] = s;
+            }
+        });
+    }
+
+    /// Phase 1: law positions (and, unless `headings_fresh`, headings) of every robot.
+    fn frame(&self, t_s: f64, x: &[f64], headings_fresh: bool, ws: &mut Workspace) {
+        if !headings_fresh {
+            self.headings(x, ws);
+        }
+        let n = self.layout.n;
+        let plain = self.layout.observer.is_none() && !self.has_sensor_faults;
+        let data = (&mut ws.px[..], &mut ws.py[..]);
+        for_chunks(ws.parallel, n, data, &|start,
+                                           (px, py): (
+            &mut [f64],
+            &mut [f64],
+        )| {
+            for k in 0..px.len() {
+                let i = start + k;
+                let p = if plain {
+                    self.layout.pos(x, i)
+                } else {
+                    self.law_pos(x, t_s, i)
+                };
+                px[k] = p.x;
+                py[k] = p.y;
+            }
+        });
+    }
+
+    /// Phase 2: per edge, the mask (with [`Mask::Update`]) and the edge kernel.
+    fn edges(&self, x: &[f64], mask: Mask<'_>, ws: &mut Workspace) {
+        let m = self.graph.edge_count();
+        let adaptive = self.cfg.adaptive.is_some();
+        let (px, py, hc, hs) = (&ws.px[..], &ws.py[..], &ws.hc[..], &ws.hs[..]);
+        let out = (
+            &mut ws.acting[..],
+            &mut ws.gx[..],
+            &mut ws.gy[..],
+            &mut ws.gth[..],
+            &mut ws.value[..],
+            &mut ws.models[..],
+        );
+        let pp = &self.cfg.potentials;
+        let margin = self.cfg.edge_margin_m;
+        let k_p = self.cfg.k_p;
+        type Out<'a> = (
+            &'a mut [bool],
+            &'a mut [f64],
+            &'a mut [f64],
+            &'a mut [f64],
+            &'a mut [f64],
+            &'a mut [EdgeModel],
+        );
+        // One edge: returns whether it acts, after writing its outputs.
+        let par = ws.parallel && !adaptive;
+        let kernel = |e: usize, k: usize, update: Option<&mut bool>, o: &mut Out<'_>| {
+            let (i, j) = (self.tail[e], self.head[e]);
+            let p_i = Vector2::new(px[i], py[i]);
+            let p_j = Vector2::new(px[j], py[j]);
+            let h = Vector2::new(hc[i], hs[i]);
+            o.0[k] = false;
+            if adaptive {
+                o.5[k].active = false;
+            }
+            let masked = match update {
+                Some(slot) => {
+                    *slot = pp.fov.contains_at_heading(&p_i, h, &p_j, margin);
+                    *slot
+                }
+                None => true,
+            };
+            if !masked {
+                return;
+            }
+            let g = pp.gradient_at_heading(&p_i, h, &p_j);
+            // Inside a stage the head may cross a side: that edge then stops acting.
+            if g.min_delta_m() <= 0.0 {
+                return;
+            }
+            o.0[k] = true;
+            let gp = g.grad_p();
+            o.1[k] = gp.x;
+            o.2[k] = gp.y;
+            o.3[k] = g.dtheta();
+            o.4[k] = g.value();
+            if adaptive {
+                let (g2, hs2) = pp.evaluate(&p_i, x[3 * i + 2], &p_j);
+                debug_assert_eq!(g2, g);
+                o.5[k] = EdgeModel {
+                    active: true,
+                    m: -gp * k_p,
+                    dm_dp: -hs2.hess_pp * k_p,
+                    dm_dtheta: -hs2.hess_ptheta * k_p,
+                    q: p_i - p_j,
+                    vbar: g.value(),
+                };
+            }
+        };
+        match mask {
+            Mask::Update(mk) => {
+                let data = (mk, out.0, out.1, out.2, out.3, out.4, out.5);
+                for_chunks(par, m, data, &|start, d| {
+                    let (mk, a, b, c, dd, v, md) = d;
+                    let mut o = (a, b, c, dd, v, md);
+                    for k in 0..mk.len() {
+                        kernel(start + k, k, Some(&mut mk[k]), &mut o);
+                    }
+                });
+            }
+            Mask::Frozen(mk) => {
+                for_chunks(par, m, out, &|start, mut o: Out<'_>| {
+                    for k in 0..o.0.len() {
+                        let e = start + k;
+                        if mk[e] {
+                            kernel(e, k, None, &mut o);
+                        } else {
+                            o.0[k] = false;
+                            if adaptive {
+                                o.5[k].active = false;
+                            }
+                        }
+                    }
+                });
+            }
+        }
+    }
+
+    /// The k-weighted tail gradient $\xi_e = k_e (\partial_x \bar V_e, \partial_y \bar V_e, \partial_\theta \bar V_e)$.
+    #[inline]
+    fn xi(&self, ws: &Workspace, gains: Option<&[f64]>, e: usize) -> Vector3<f64> {
+        let k = gains.map_or(1.0, |g| g[e]);
+        Vector3::new(ws.gx[e], ws.gy[e], ws.gth[e]) * k
+    }
+
+    /// Evaluates the vector field $\dot x = f(t, x)$ into `out` (module docs give the phases).
+    ///
+    /// `prev_pose` is the pose part of the state one step earlier, read only by the MATLAB
+    /// lag switch (`compat.lagged_mask_and_spring`); other callers may pass `x`. With
+    /// [`Mask::Update`] the mask is computed at `x` first. Allocates nothing.
+    ///
+    /// # Errors
+    /// [`StepError::AdaptiveSingular`] from the adaptive law in `paper` mode.
+    ///
+    /// # Panics
+    /// If the slices are not sized for this system.
+    pub fn rhs(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        prev_pose: &[f64],
+        mask: Mask<'_>,
+        out: &mut [f64],
+        ws: &mut Workspace,
+    ) -> Result<(), StepError> {
+        self.rhs_inner(t_s, x, prev_pose, mask, false, out, ws)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn rhs_inner(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        prev_pose: &[f64],
+        mask: Mask<'_>,
+        headings_fresh: bool,
+        out: &mut [f64],
+        ws: &mut Workspace,
+    ) -> Result<(), StepError> {
+        let lay = self.layout;
+        let (n, m) = (lay.n, self.graph.edge_count());
+        assert_eq!(x.len(), lay.len, "state sized for this system");
+        assert_eq!(out.len(), lay.len, "output sized for this system");
+        self.frame(t_s, x, headings_fresh, ws);
+        self.edges(x, mask, ws);
+        let gains = lay.gains.map(|o| &x[o..o + m]);
+
+        // MATLAB feed-forward: running sums c_e of −∇_{p_i}V̄ over each tail's out-edges.
+        if self.cfg.compat.leader_feedforward == LeaderFeedforward::MatlabCumulative {
+            for v in 0..n {
+                let mut running = Vector2::zeros();
+                for e in self.graph.out_edges(v) {
+                    if ws.acting[e] {
+                        running -= Vector2::new(ws.gx[e], ws.gy[e]);
+                        ws.ff_c[e] = running;
+                    }
+                }
+            }
+        }
+
+        // Phase 3: gather and per-robot outputs.
+        let (pose_out, rest) = out.split_at_mut(3 * n);
+        let (gain_out, obs_out) = rest.split_at_mut(lay.gains.map_or(0, |_| m));
+        let (pbar_out, dhat_out) = obs_out.split_at_mut(obs_out.len() / 2);
+        {
+            let mut node_b = std::mem::take(&mut ws.node_b);
+            let mut node_bp = std::mem::take(&mut ws.node_bp);
+            let mut s_dot = std::mem::take(&mut ws.s_dot);
+            let mut u_ext = std::mem::take(&mut ws.u_ext);
+            let ro: &Workspace = &*ws;
+            let data = (
+                &mut node_b[..],
+                &mut node_bp[..],
+                &mut s_dot[..],
+                &mut u_ext[..],
+                Strided::<3>(pose_out),
+                Strided::<2>(pbar_out),
+                Strided::<2>(dhat_out),
+            );
+            for_chunks(ro.parallel, n, data, &|start, d| {
+                self.nodes(t_s, x, prev_pose, gains, ro, start, d)
+            });
+            ws.node_b = node_b;
+            ws.node_bp = node_bp;
+            ws.s_dot = s_dot;
+            ws.u_ext = u_ext;
+        }
+
+        // Adaptive gains.
+        ws.adaptive_stats = None;
+        if let (Some(acfg), Some(k)) = (&self.cfg.adaptive, gains) {
+            let st = ws
+                .adaptive
+                .evaluate(acfg, &self.graph, &ws.models, k, &ws.s_dot)
+                .map_err(|err| match err {
+                    AdaptiveError::Singular { edge, alpha } => {
+                        StepError::AdaptiveSingular { t_s, edge, alpha }
+                    }
+                })?;
+            for e in 0..m {
+                gain_out[e] = if ws.acting[e] {
+                    ws.adaptive.k_dot[e]
+                } else {
+                    0.0
+                };
+            }
+            ws.adaptive_stats = Some(st);
+        }
+        Ok(())
+    }
+
+    /// Phase 3 for the robots `start..start + len` of the chunk.
+    #[allow(clippy::type_complexity)]
+    fn nodes(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        prev_pose: &[f64],
+        gains: Option<&[f64]>,
+        ws: &Workspace,
+        start: usize,
+        d: (
+            &mut [Vector3<f64>],
+            &mut [Vector3<f64>],
+            &mut [Vector3<f64>],
+            &mut [Vector3<f64>],
+            Strided<'_, 3>,
+            Strided<'_, 2>,
+            Strided<'_, 2>,
+        ),
+    ) {
+        let (node_b, node_bp, s_dot, u_ext_out, pose_out, pbar_out, dhat_out) = d;
+        let (pose_out, pbar_out, dhat_out) = (pose_out.0, pbar_out.0, dhat_out.0);
+        let cfg = &self.cfg;
+        let lay = self.layout;
+        let g = &self.graph;
+        for k in 0..node_b.len() {
+            let i = start + k;
+            // Gather in the sorted edge order (module docs).
+            let mut b = Vector3::zeros();
+            let mut bp = Vector3::zeros();
+            let out_e = g.out_edges(i);
+            let ins = g.in_edges(i);
+            let split = ins.partition_point(|&e| e < out_e.start);
+            for &e in &ins[..split] {
+                if ws.acting[e] {
+                    let xi = self.xi(ws, gains, e);
+                    b -= Vector3::new(xi.x, xi.y, 0.0);
+                }
+            }
+            for e in out_e {
+                if ws.acting[e] {
+                    let xi = self.xi(ws, gains, e);
+                    bp += xi;
+                    b += xi;
+                }
+            }
+            for &e in &ins[split..] {
+                if ws.acting[e] {
+                    let xi = self.xi(ws, gains, e);
+                    b -= Vector3::new(xi.x, xi.y, 0.0);
+                }
+            }
+            node_b[k] = b;
+            node_bp[k] = bp;
+
+            // Commanded input: ū_i (translation), ω_i.
+            let mut u = Vector3::new(-cfg.k_p * bp.x, -cfg.k_p * bp.y, -cfg.k_theta * bp.z);
+            let mut u_ext = Vector3::zeros();
+            if let Some(l) = self.leader_of[i] {
+                u_ext = cfg.leaders[l].motion.input(t_s, lay.theta(x, i));
+                u += u_ext;
+                match cfg.compat.leader_feedforward {
+                    LeaderFeedforward::Off => {}
+                    LeaderFeedforward::InEdgeDescent => {
+                        for &e in ins {
+                            if ws.acting[e] {
+                                u.x += ws.gx[e];
+                                u.y += ws.gy[e];
+                            }
+                        }
+                    }
+                    LeaderFeedforward::MatlabCumulative => {
+                        for &e in ins {
+                            u.x -= ws.ff_c[e].x;
+                            u.y -= ws.ff_c[e].y;
+                        }
+                    }
+                }
+            }
+            u_ext_out[k] = u_ext;
+            if let Some(r) = cfg.compat.spring_rest_length_m {
+                let pi = self.spring_pos(prev_pose, x, i);
+                for j in 0..lay.n {
+                    if j != i {
+                        let s = pi - self.spring_pos(prev_pose, x, j);
+                        let dist = s.norm();
+                        let f = s * (1.0 / dist - r / (dist * dist));
+                        u.x -= f.x;
+                        u.y -= f.y;
+                    }
+                }
+            }
+            // Applied velocity: commanded + actuator fault (+ W under reading (a)).
+            let mut p_dot = Vector2::new(u.x, u.y) + self.actuator.total(&cfg.faults, i, t_s);
+            let mut law_rate = p_dot;
+            if let (Some(obs), Some(o)) = (&cfg.observer, lay.observer) {
+                let p = lay.pos(x, i);
+                let p_hat = p + self.sensor_total(i, t_s);
+                let p_bar = Vector2::new(x[o + 2 * i], x[o + 2 * i + 1]);
+                let dd = o + 2 * lay.n;
+                let d_hat = Vector2::new(x[dd + 2 * i], x[dd + 2 * i + 1]);
+                let e_tilde = p_hat - p_bar - d_hat;
+                let w = (obs.f1 + obs.f2) * e_tilde;
+                if obs.drive_with_w {
+                    p_dot += w;
+                }
+                let p_bar_dot = Vector2::new(u.x, u.y) + w;
+                let d_hat_dot = -(obs.f1 * e_tilde);
+                pbar_out[2 * k] = p_bar_dot.x;
+                pbar_out[2 * k + 1] = p_bar_dot.y;
+                dhat_out[2 * k] = d_hat_dot.x;
+                dhat_out[2 * k + 1] = d_hat_dot.y;
+                law_rate = p_bar_dot;
+            }
+            pose_out[3 * k] = p_dot.x;
+            pose_out[3 * k + 1] = p_dot.y;
+            pose_out[3 * k + 2] = u.z;
+            s_dot[k] = Vector3::new(law_rate.x, law_rate.y, u.z);
+        }
+    }
+
+    #[inline]
+    fn spring_pos(&self, prev: &[f64], x: &[f64], i: usize) -> Vector2<f64> {
+        if self.cfg.compat.lagged_mask_and_spring {
+            Vector2::new(prev[3 * i], prev[3 * i + 1])
+        } else {
+            self.layout.pos(x, i)
+        }
+    }
+
+    /// The Lyapunov monitor of the last [`Dynamics::rhs`] evaluation at time `t_s`, state `x`
+    /// with derivative `x_dot` (sequential sums, module docs):
+    ///
+    /// $$V = \sum_e k_e \bar V_e (+F), \qquad \dot V = \sum_v \dot s_v \cdot \nabla_{s_v} V + \sum_e (\bar V_e + \partial F/\partial k_e) \dot k_e, \qquad \xi^\top \operatorname{sym}(\bar L) \xi = \sum_v (B\xi)_v^{xy} \cdot (B_+\xi)_v^{xy} + ((B_+\xi)_v^\theta)^2,$$
+    ///
+    /// with $\nabla_{s_v} \hat V = ((B\xi)_v^{xy}, (B_+\xi)_v^\theta)$ (paper `eq:adp_vdot`). Fills the
+    /// fields that depend on the vector field; the state-only fields
+    /// (`min_side_distance_m`, `max_e_tilde_m`, `max_estimate_error_m`) are left as they are.
+    pub fn monitor(&self, t_s: f64, x: &[f64], x_dot: &[f64], ws: &Workspace, mon: &mut Monitor) {
+        let lay = self.layout;
+        let (n, m) = (lay.n, self.graph.edge_count());
+        let adaptive = self.cfg.adaptive.is_some();
+        let gains = lay.gains.map(|o| &x[o..o + m]);
+        let mut v_hat = 0.0;
+        for e in 0..m {
+            if ws.acting[e] {
+                let k = gains.map_or(1.0, |g| g[e]);
+                v_hat += k * ws.value[e];
+            }
+        }
+        let mut v_dot = 0.0;
+        let mut p_ext = 0.0;
+        let mut diss = 0.0;
+        for v in 0..n {
+            let mut grad = ws.node_b[v];
+            if adaptive {
+                grad += ws.adaptive.grad_s_f[v];
+            }
+            v_dot += grad.dot(&ws.s_dot[v]);
+            // Only the potential part: the F part of a leader's motion enters β_L, which the
+            // adaptive law's w cancels.
+            p_ext += ws.node_b[v].dot(&ws.u_ext[v]);
+            let b = ws.node_b[v];
+            let bp = ws.node_bp[v];
+            diss += b.x * bp.x + b.y * bp.y + bp.z * bp.z;
+        }
+        let mut v_total = v_hat;
+        if let (Some(st), Some(o)) = (ws.adaptive_stats, lay.gains) {
+            let mut gk2 = 0.0;
+            for (e, &acting) in ws.acting.iter().enumerate() {
+                if acting {
+                    let kd = x_dot[o + e];
+                    v_dot += (ws.value[e] + ws.adaptive.df_dk[e]) * kd;
+                    gk2 += ws.adaptive.df_dk[e] * ws.adaptive.df_dk[e];
+                }
+            }
+            mon.grad_k_f_sq = gk2;
+            mon.cancellation_scale = ws
+                .acting
+                .iter()
+                .zip(&ws.adaptive.c)
+                .filter(|(a, _)| **a)
+                .map(|(_, c)| c.abs())
+                .sum();
+            v_total += st.cost_f;
+            mon.cost_f = st.cost_f;
+            mon.cost_f_reducible = st.cost_f_reducible;
+            mon.cancellation_residual = st.cancellation_residual;
+            mon.w_clamped = st.clamped;
+        }
+        mon.t_s = t_s;
+        mon.v = v_total;
+        mon.v_dot = v_dot;
+        mon.p_ext = p_ext;
+        mon.dissipation = diss;
+    }
+
+    /// One step of the configured integrator from `(t_s, x)` into `x_next`; the mask is
+    /// computed at `x` (or, under the MATLAB lag, must be given frozen) and held over the step.
+    ///
+    /// * Euler: $x_{k+1} = x_k + \Delta t\, f(t_k, x_k)$.
+    /// * RK4: $x_{k+1} = x_k + \tfrac{\Delta t}{6}(k_1 + 2k_2 + 2k_3 + k_4)$ with
+    ///   $k_1 = f(t, x)$, $k_2 = f(t + \tfrac{\Delta t}{2}, x + \tfrac{\Delta t}{2} k_1)$,
+    ///   $k_3 = f(t + \tfrac{\Delta t}{2}, x + \tfrac{\Delta t}{2} k_2)$, $k_4 = f(t + \Delta t, x + \Delta t\, k_3)$.
+    ///
+    /// `after_first` runs after the first stage, while the workspace still describes $f(t, x)$
+    /// (the swarm's monitor). Gains are not projected here. Allocates nothing.
+    ///
+    /// # Errors
+    /// [`StepError::NonFinite`] if `x_next` leaves [`STATE_LIMIT`]; errors of the vector field.
+    #[allow(clippy::too_many_arguments)]
+    pub fn integrate(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        prev_pose: &[f64],
+        mask: Mask<'_>,
+        x_next: &mut [f64],
+        stages: &mut Stages,
+        ws: &mut Workspace,
+        after_first: &mut dyn FnMut(&Self, &[f64], &Workspace),
+    ) -> Result<(), StepError> {
+        self.integrate_inner(
+            t_s,
+            x,
+            prev_pose,
+            mask,
+            false,
+            x_next,
+            stages,
+            ws,
+            after_first,
+        )
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn integrate_inner(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        prev_pose: &[f64],
+        mask: Mask<'_>,
+        headings_fresh: bool,
+        x_next: &mut [f64],
+        stages: &mut Stages,
+        ws: &mut Workspace,
+        after_first: &mut dyn FnMut(&Self, &[f64], &Workspace),
+    ) -> Result<(), StepError> {
+        let dt = self.cfg.dt_s;
+        let len = self.layout.len;
+        let par = ws.parallel;
+        // The mask of the first stage, frozen for the others.
+        let frozen: &[bool] = match mask {
+            Mask::Update(mk) => {
+                self.rhs_inner(
+                    t_s,
+                    x,
+                    prev_pose,
+                    Mask::Update(&mut *mk),
+                    headings_fresh,
+                    &mut stages.k[0],
+                    ws,
+                )?;
+                &*mk
+            }
+            Mask::Frozen(mk) => {
+                self.rhs_inner(
+                    t_s,
+                    x,
+                    prev_pose,
+                    Mask::Frozen(mk),
+                    headings_fresh,
+                    &mut stages.k[0],
+                    ws,
+                )?;
+                mk
+            }
+        };
+        after_first(self, &stages.k[0], ws);
+        match self.cfg.integrator {
+            Integrator::Euler => {
+                let k1 = &stages.k[0];
+                for_chunks(par, len, &mut x_next[..], &|s, y: &mut [f64]| {
+                    for (q, y) in y.iter_mut().enumerate() {
+                        *y = x[s + q] + dt * k1[s + q];
+                    }
+                });
+            }
+            Integrator::Rk4 => {
+                for (stage, c) in [(1usize, 0.5), (2, 0.5), (3, 1.0)] {
+                    let (done, todo) = stages.k.split_at_mut(stage);
+                    let prev = &done[stage - 1];
+                    for_chunks(par, len, &mut stages.y[..], &|s, y: &mut [f64]| {
+                        for (q, y) in y.iter_mut().enumerate() {
+                            *y = x[s + q] + c * dt * prev[s + q];
+                        }
+                    });
+                    self.rhs_inner(
+                        t_s + c * dt,
+                        &stages.y,
+                        prev_pose,
+                        Mask::Frozen(frozen),
+                        false,
+                        &mut todo[0],
+                        ws,
+                    )?;
+                }
+                let s = &stages.k;
+                for_chunks(par, len, &mut x_next[..], &|o, y: &mut [f64]| {
+                    for (q, y) in y.iter_mut().enumerate() {
+                        let i = o + q;
+                        *y = x[i] + dt / 6.0 * (s[0][i] + 2.0 * s[1][i] + 2.0 * s[2][i] + s[3][i]);
+                    }
+                });
+            }
+        }
+        let finite = if par {
+            use rayon::prelude::*;
+            x_next.par_iter().all(|v| v.abs() < STATE_LIMIT)
+        } else {
+            x_next.iter().all(|v| v.abs() < STATE_LIMIT)
+        };
+        if !finite {
+            return Err(StepError::NonFinite { t_s });
+        }
+        Ok(())
+    }
+
+    /// Whether each desired edge has its head inside the tail's FOV by the true positions of
+    /// `x` (headings from the workspace, [`Dynamics::headings`]), written to `inside`; returns
+    /// the number of edges that were inside before and are not now, and the first of them.
+    pub(crate) fn update_inside(
+        &self,
+        x: &[f64],
+        ws: &Workspace,
+        inside: &mut [bool],
+    ) -> (usize, Option<usize>) {
+        let fov = &self.cfg.potentials.fov;
+        let margin = self.cfg.edge_margin_m;
+        let lay = self.layout;
+        let check = |start: usize, ins: &mut [bool]| -> (usize, Option<usize>) {
+            let mut lost = 0;
+            let mut first = None;
+            for (k, slot) in ins.iter_mut().enumerate() {
+                let e = start + k;
+                let (i, j) = (self.tail[e], self.head[e]);
+                let h = Vector2::new(ws.hc[i], ws.hs[i]);
+                let now = fov.contains_at_heading(&lay.pos(x, i), h, &lay.pos(x, j), margin);
+                if *slot && !now {
+                    lost += 1;
+                    first.get_or_insert(e);
+                }
+                *slot = now;
+            }
+            (lost, first)
+        };
+        let m = inside.len();
+        if ws.parallel && m > CHUNK {
+            use rayon::prelude::*;
+            inside
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .map(|(c, ins)| check(c * CHUNK, ins))
+                .reduce(
+                    || (0, None),
+                    |a, b| {
+                        (
+                            a.0 + b.0,
+                            match (a.1, b.1) {
+                                (Some(p), Some(q)) => Some(p.min(q)),
+                                (p, q) => p.or(q),
+                            },
+                        )
+                    },
+                )
+        } else {
+            check(0, inside)
+        }
+    }
+
+    /// The lagged MATLAB mask: edges whose head is inside the tail's FOV at the poses
+    /// `prev_pose` of the step before.
+    pub(crate) fn lagged_mask(&self, prev_pose: &[f64], mask: &mut [bool]) {
+        let fov = &self.cfg.potentials.fov;
+        for (e, slot) in mask.iter_mut().enumerate() {
+            let (i, j) = (self.tail[e], self.head[e]);
+            let p = prev_pose;
+            *slot = fov.contains(
+                &Vector2::new(p[3 * i], p[3 * i + 1]),
+                p[3 * i + 2],
+                &Vector2::new(p[3 * j], p[3 * j + 1]),
+                self.cfg.edge_margin_m,
+            );
+        }
+    }
+}

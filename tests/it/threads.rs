@@ -1,0 +1,146 @@
+//! The parallel step is the sequential step bit for bit, for any thread count; the monitor switch
+//! does not change the trajectory.
+
+use fov_core::Fov;
+use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
+use fov_core::formation::{self, Formation};
+use fov_core::swarm::{Integrator, Leader, LeaderMotion, ObserverConfig, Swarm, SwarmConfig};
+
+/// FNV-1a over the bits of every state entry after every step, and of the step outcomes.
+fn digest(f: &Formation, cfg: &SwarmConfig, threads: usize, steps: usize) -> u64 {
+    let cfg = SwarmConfig {
+        threads,
+        ..cfg.clone()
+    };
+    let mut s = Swarm::new(cfg, f.graph(), &f.poses).unwrap();
+    assert_eq!(s.threads(), threads);
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |v: u64| {
+        h ^= v;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    };
+    for _ in 0..steps {
+        let out = s.step().unwrap();
+        eat(out.edges_lost as u64);
+        for v in s.state() {
+            eat(v.to_bits());
+        }
+        if s.config().monitor {
+            let m = s.monitor();
+            for v in [m.v, m.v_dot, m.p_ext, m.dissipation, m.min_side_distance_m] {
+                eat(v.to_bits());
+            }
+        }
+    }
+    h
+}
+
+fn leader(f: &Formation) -> Vec<Leader> {
+    f.leaders
+        .iter()
+        .map(|&robot| Leader {
+            robot,
+            motion: LeaderMotion::Velocity {
+                vx_mps: 0.1,
+                vy_mps: 0.0,
+                yaw_rate_rps: 0.01,
+            },
+        })
+        .collect()
+}
+
+#[test]
+fn trajectories_are_bit_identical_at_one_two_and_three_threads() {
+    let fov = Fov::default();
+    // More robots than two parallel chunks, so that every phase really splits.
+    let chain = formation::chain(6_000, 4.0, &fov, 0.5).unwrap();
+    let tree = formation::tree(5_000, 3, 3.0, &fov, 0.5).unwrap();
+    let nominal = SwarmConfig {
+        leaders: leader(&chain),
+        ..SwarmConfig::default()
+    };
+    let rk4 = SwarmConfig {
+        integrator: Integrator::Rk4,
+        k_p: 3.0,
+        ..nominal.clone()
+    };
+    let faults: Vec<Fault> = (0..tree.poses.len())
+        .step_by(7)
+        .map(|robot| Fault {
+            target: if robot % 2 == 0 {
+                FaultTarget::Sensor
+            } else {
+                FaultTarget::Actuator
+            },
+            robot,
+            axes: Axes::Both,
+            signal: Signal::Sine {
+                amplitude: 0.05,
+                frequency_hz: 1.0,
+                phase_rad: 0.0,
+            },
+            start_s: 0.0,
+            end_s: f64::INFINITY,
+        })
+        .collect();
+    let observed = SwarmConfig {
+        leaders: leader(&tree),
+        faults,
+        observer: Some(ObserverConfig::default()),
+        ..SwarmConfig::default()
+    };
+    for (name, f, cfg) in [
+        ("chain euler", &chain, &nominal),
+        ("chain rk4", &chain, &rk4),
+        ("tree observer faults", &tree, &observed),
+    ] {
+        let one = digest(f, cfg, 1, 12);
+        for threads in [2, 3] {
+            assert_eq!(
+                digest(f, cfg, threads, 12),
+                one,
+                "{name}: {threads} threads"
+            );
+        }
+        let quiet = SwarmConfig {
+            monitor: false,
+            ..cfg.clone()
+        };
+        // Without the monitor the states are the same; only the monitor part of the digest goes.
+        assert_eq!(
+            digest(f, &quiet, 1, 12),
+            digest(f, &quiet, 2, 12),
+            "{name}: monitor off"
+        );
+    }
+}
+
+#[test]
+fn the_monitor_switch_leaves_the_trajectory_unchanged() {
+    let fov = Fov::default();
+    let f = formation::chain(30, 4.0, &fov, 0.5).unwrap();
+    let cfg = SwarmConfig {
+        leaders: leader(&f),
+        ..SwarmConfig::default()
+    };
+    let mut on = Swarm::new(cfg.clone(), f.graph(), &f.poses).unwrap();
+    let mut off = Swarm::new(
+        SwarmConfig {
+            monitor: false,
+            ..cfg
+        },
+        f.graph(),
+        &f.poses,
+    )
+    .unwrap();
+    for _ in 0..200 {
+        assert_eq!(on.step().unwrap(), off.step().unwrap());
+        assert_eq!(on.state(), off.state());
+    }
+    assert!(on.monitor().v > 0.0 && on.monitor().t_s > 1.9);
+    assert_eq!(off.monitor().t_s, 0.0, "not evaluated with the monitor off");
+    assert_eq!(off.monitor().v, 0.0);
+    // An explicit evaluation still works, and agrees with the running monitor.
+    let v_off = off.evaluate_monitor().unwrap().v;
+    assert_eq!(v_off, on.evaluate_monitor().unwrap().v);
+}
