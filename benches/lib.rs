@@ -1,1 +1,65 @@
-//! Benchmarks live in `hot_loop.rs`; this library is empty.
+//! Shared set-ups of the benchmarks and of `step-rate`: the swarms they time.
+
+use fov_core::Fov;
+use fov_core::adaptive::AdaptiveConfig;
+use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
+use fov_core::formation;
+use fov_core::swarm::{Leader, LeaderMotion, ObserverConfig, Swarm, SwarmConfig};
+
+/// The nominal benchmark: a chain of `n` robots 4 m apart along +x, robot k seeing k + 1, the
+/// last one leading at 0.1 m/s; K = I, explicit Euler, dt = 0.01 s.
+pub fn chain_swarm(n: usize, monitor: bool, threads: usize) -> Swarm {
+    let f = formation::chain(n, 4.0, &Fov::default(), 0.5).expect("valid chain");
+    let config = SwarmConfig {
+        leaders: vec![Leader {
+            robot: n - 1,
+            motion: LeaderMotion::Velocity {
+                vx_mps: 0.1,
+                vy_mps: 0.0,
+                yaw_rate_rps: 0.0,
+            },
+        }],
+        monitor,
+        threads,
+        ..SwarmConfig::default()
+    };
+    Swarm::new(config, f.graph(), &f.poses).expect("valid swarm")
+}
+
+/// The full benchmark: the same chain with adaptive gains, the resilient observer, a sensor ramp
+/// on every 10th robot and a 1 Hz actuator sine on every follower (the paper's faults).
+pub fn full_swarm(n: usize) -> Swarm {
+    let mut s = chain_swarm(n, true, 1);
+    let mut config = s.config().clone();
+    let mut faults = Vec::new();
+    for robot in 0..n - 1 {
+        faults.push(Fault {
+            target: FaultTarget::Actuator,
+            robot,
+            axes: Axes::Both,
+            signal: Signal::Sine {
+                amplitude: 1.5,
+                frequency_hz: 1.0,
+                phase_rad: 0.0,
+            },
+            start_s: 0.0,
+            end_s: f64::INFINITY,
+        });
+        if robot % 10 == 0 {
+            faults.push(Fault {
+                target: FaultTarget::Sensor,
+                robot,
+                axes: Axes::Both,
+                signal: Signal::Ramp { slope_per_s: 0.2 },
+                start_s: 0.0,
+                end_s: f64::INFINITY,
+            });
+        }
+    }
+    config.faults = faults;
+    config.observer = Some(ObserverConfig::default());
+    config.adaptive = Some(AdaptiveConfig::default());
+    let f = formation::chain(n, 4.0, &Fov::default(), 0.5).expect("valid chain");
+    s = Swarm::new(config, f.graph(), &f.poses).expect("valid swarm");
+    s
+}

@@ -17,9 +17,9 @@
 //!
 //! # Phases of one evaluation
 //!
-//! 1. **Per robot** (`frame`): the heading $h_i = (\cos\theta_i, \sin\theta_i)$ once, and the law
-//!    position (sensor faults summed from an index built at construction), into
-//!    struct-of-arrays buffers.
+//! 1. **Per robot** (`frame`): the heading $h_i = (\cos\theta_i, \sin\theta_i)$ once, and, when
+//!    it is not the true position, the law position (sensor faults summed from an index built
+//!    at construction), into struct-of-arrays buffers.
 //! 2. **Per edge** (`edges`): the FOV mask (first stage only) and the gradient-only potential
 //!    kernel [`crate::potentials::PotentialParams::gradient_at_heading`] into struct-of-arrays buffers
 //!    $(\partial_x \bar V_e, \partial_y \bar V_e, \partial_\theta \bar V_e, \bar V_e)$; the
@@ -130,9 +130,12 @@ impl FaultIndex {
 
     /// $\sum_f \delta_f(t)$ over the faults of robot i, in configuration order (the same sum
     /// as [`crate::faults::total`]).
-    #[inline]
+    #[inline(always)]
     fn total(&self, faults: &[Fault], i: usize, t_s: f64) -> Vector2<f64> {
         let mut v = Vector2::zeros();
+        if self.fault.is_empty() {
+            return v;
+        }
         for &k in &self.fault[self.start[i]..self.start[i + 1]] {
             v += faults[k].value(t_s);
         }
@@ -212,11 +215,16 @@ impl Workspace {
     pub fn parallel(&self) -> bool {
         self.parallel
     }
+    /// Unit headings $(\cos\theta_i, \sin\theta_i)$ of the last evaluation's state.
+    pub(crate) fn heading(&self, i: usize) -> Vector2<f64> {
+        Vector2::new(self.hc[i], self.hs[i])
+    }
     /// Which edges acted in the last evaluation (mask, and head strictly inside).
     pub fn acting(&self) -> &[bool] {
         &self.acting
     }
-    /// $(B_+ \xi)_v$ of the last evaluation: the k-weighted sum of the out-edge gradients
+    /// $(B_+ \xi)_v$ of the last evaluation (with intermediates kept: [`Dynamics::rhs`], the
+    /// first stage of a monitored step, adaptive steps): the k-weighted sum of the out-edge gradients
     /// $\nabla_{s_v} \bar V_e$ of robot v.
     pub fn node_bp(&self) -> &[Vector3<f64>] {
         &self.node_bp
@@ -503,6 +511,12 @@ impl Dynamics {
         }
     }
 
+    /// Whether the law reads the true positions (no observer, no sensor faults).
+    #[inline]
+    fn plain(&self) -> bool {
+        self.layout.observer.is_none() && !self.has_sensor_faults
+    }
+
     /// Unit headings $h_i = (\cos\theta_i, \sin\theta_i)$ of the state `x` into the workspace.
     pub(crate) fn headings(&self, x: &[f64], ws: &mut Workspace) {
         let n = self.layout.n;
@@ -526,7 +540,10 @@ impl Dynamics {
             self.headings(x, ws);
         }
         let n = self.layout.n;
-        let plain = self.layout.observer.is_none() && !self.has_sensor_faults;
+        let plain = self.plain();
+        if plain {
+            return;
+        }
         let data = (&mut ws.px[..], &mut ws.py[..]);
         for_chunks(ws.parallel, n, data, &|start,
                                            (px, py): (
@@ -535,11 +552,7 @@ impl Dynamics {
         )| {
             for k in 0..px.len() {
                 let i = start + k;
-                let p = if plain {
-                    self.layout.pos(x, i)
-                } else {
-                    self.law_pos(x, t_s, i)
-                };
+                let p = self.law_pos(x, t_s, i);
                 px[k] = p.x;
                 py[k] = p.y;
             }
@@ -547,7 +560,11 @@ impl Dynamics {
     }
 
     /// Phase 2: per edge, the mask (with [`Mask::Update`]) and the edge kernel.
-    fn edges(&self, x: &[f64], mask: Mask<'_>, ws: &mut Workspace) {
+    ///
+    /// Without observer and sensor faults the law reads the true positions straight from `x`;
+    /// $\bar V_e$ is stored only with `keep` (the monitor's V).
+    fn edges(&self, x: &[f64], mask: Mask<'_>, keep: bool, ws: &mut Workspace) {
+        let plain = self.plain();
         let m = self.graph.edge_count();
         let adaptive = self.cfg.adaptive.is_some();
         let (px, py, hc, hs) = (&ws.px[..], &ws.py[..], &ws.hc[..], &ws.hs[..]);
@@ -574,8 +591,14 @@ impl Dynamics {
         let par = ws.parallel && !adaptive;
         let kernel = |e: usize, k: usize, update: Option<&mut bool>, o: &mut Out<'_>| {
             let (i, j) = (self.tail[e], self.head[e]);
-            let p_i = Vector2::new(px[i], py[i]);
-            let p_j = Vector2::new(px[j], py[j]);
+            let (p_i, p_j) = if plain {
+                (
+                    Vector2::new(x[3 * i], x[3 * i + 1]),
+                    Vector2::new(x[3 * j], x[3 * j + 1]),
+                )
+            } else {
+                (Vector2::new(px[i], py[i]), Vector2::new(px[j], py[j]))
+            };
             let h = Vector2::new(hc[i], hs[i]);
             o.0[k] = false;
             if adaptive {
@@ -601,7 +624,9 @@ impl Dynamics {
             o.1[k] = gp.x;
             o.2[k] = gp.y;
             o.3[k] = g.dtheta();
-            o.4[k] = g.value();
+            if keep || adaptive {
+                o.4[k] = g.value();
+            }
             if adaptive {
                 let (g2, hs2) = pp.evaluate(&p_i, x[3 * i + 2], &p_j);
                 debug_assert_eq!(g2, g);
@@ -671,9 +696,13 @@ impl Dynamics {
         out: &mut [f64],
         ws: &mut Workspace,
     ) -> Result<(), StepError> {
-        self.rhs_inner(t_s, x, prev_pose, mask, false, out, ws)
+        self.rhs_inner(t_s, x, prev_pose, mask, false, true, out, ws)
     }
 
+    #[allow(clippy::too_many_arguments)]
+    /// [`Dynamics::rhs`]; `headings_fresh`: the workspace already holds the headings of `x`;
+    /// `keep`: store the per-robot intermediates (B ξ, B₊ ξ, ṡ, u_ext) the monitor and the
+    /// adaptive law read; without, the gather adds the out-edges only.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn rhs_inner(
         &self,
@@ -682,6 +711,7 @@ impl Dynamics {
         prev_pose: &[f64],
         mask: Mask<'_>,
         headings_fresh: bool,
+        keep: bool,
         out: &mut [f64],
         ws: &mut Workspace,
     ) -> Result<(), StepError> {
@@ -690,7 +720,7 @@ impl Dynamics {
         assert_eq!(x.len(), lay.len, "state sized for this system");
         assert_eq!(out.len(), lay.len, "output sized for this system");
         self.frame(t_s, x, headings_fresh, ws);
-        self.edges(x, mask, ws);
+        self.edges(x, mask, keep, ws);
         let gains = lay.gains.map(|o| &x[o..o + m]);
 
         // MATLAB feed-forward: running sums c_e of −∇_{p_i}V̄ over each tail's out-edges.
@@ -726,7 +756,7 @@ impl Dynamics {
                 Strided::<2>(dhat_out),
             );
             for_chunks(ro.parallel, n, data, &|start, d| {
-                self.nodes(t_s, x, prev_pose, gains, ro, start, d)
+                self.nodes(t_s, x, prev_pose, gains, ro, keep, start, d)
             });
             ws.node_b = node_b;
             ws.node_bp = node_bp;
@@ -766,6 +796,7 @@ impl Dynamics {
         prev_pose: &[f64],
         gains: Option<&[f64]>,
         ws: &Workspace,
+        keep: bool,
         start: usize,
         d: (
             &mut [Vector3<f64>],
@@ -789,28 +820,38 @@ impl Dynamics {
             let mut bp = Vector3::zeros();
             let out_e = g.out_edges(i);
             let ins = g.in_edges(i);
-            let split = ins.partition_point(|&e| e < out_e.start);
-            for &e in &ins[..split] {
-                if ws.acting[e] {
-                    let xi = self.xi(ws, gains, e);
-                    b -= Vector3::new(xi.x, xi.y, 0.0);
+            if keep {
+                let split = ins.partition_point(|&e| e < out_e.start);
+                for &e in &ins[..split] {
+                    if ws.acting[e] {
+                        let xi = self.xi(ws, gains, e);
+                        b -= Vector3::new(xi.x, xi.y, 0.0);
+                    }
+                }
+                for e in out_e {
+                    if ws.acting[e] {
+                        let xi = self.xi(ws, gains, e);
+                        bp += xi;
+                        b += xi;
+                    }
+                }
+                for &e in &ins[split..] {
+                    if ws.acting[e] {
+                        let xi = self.xi(ws, gains, e);
+                        b -= Vector3::new(xi.x, xi.y, 0.0);
+                    }
+                }
+            } else {
+                for e in out_e {
+                    if ws.acting[e] {
+                        bp += self.xi(ws, gains, e);
+                    }
                 }
             }
-            for e in out_e {
-                if ws.acting[e] {
-                    let xi = self.xi(ws, gains, e);
-                    bp += xi;
-                    b += xi;
-                }
+            if keep {
+                node_b[k] = b;
+                node_bp[k] = bp;
             }
-            for &e in &ins[split..] {
-                if ws.acting[e] {
-                    let xi = self.xi(ws, gains, e);
-                    b -= Vector3::new(xi.x, xi.y, 0.0);
-                }
-            }
-            node_b[k] = b;
-            node_bp[k] = bp;
 
             // Commanded input: ū_i (translation), ω_i.
             let mut u = Vector3::new(-cfg.k_p * bp.x, -cfg.k_p * bp.y, -cfg.k_theta * bp.z);
@@ -836,7 +877,9 @@ impl Dynamics {
                     }
                 }
             }
-            u_ext_out[k] = u_ext;
+            if keep {
+                u_ext_out[k] = u_ext;
+            }
             if let Some(r) = cfg.compat.spring_rest_length_m {
                 let pi = self.spring_pos(prev_pose, x, i);
                 for j in 0..lay.n {
@@ -874,7 +917,9 @@ impl Dynamics {
             pose_out[3 * k] = p_dot.x;
             pose_out[3 * k + 1] = p_dot.y;
             pose_out[3 * k + 2] = u.z;
-            s_dot[k] = Vector3::new(law_rate.x, law_rate.y, u.z);
+            if keep {
+                s_dot[k] = Vector3::new(law_rate.x, law_rate.y, u.z);
+            }
         }
     }
 
@@ -985,6 +1030,7 @@ impl Dynamics {
             prev_pose,
             mask,
             false,
+            true,
             x_next,
             stages,
             ws,
@@ -1000,6 +1046,7 @@ impl Dynamics {
         prev_pose: &[f64],
         mask: Mask<'_>,
         headings_fresh: bool,
+        keep_first: bool,
         x_next: &mut [f64],
         stages: &mut Stages,
         ws: &mut Workspace,
@@ -1008,6 +1055,8 @@ impl Dynamics {
         let dt = self.cfg.dt_s;
         let len = self.layout.len;
         let par = ws.parallel;
+        let keep_first = keep_first || self.cfg.adaptive.is_some();
+        let keep_later = self.cfg.adaptive.is_some();
         // The mask of the first stage, frozen for the others.
         let frozen: &[bool] = match mask {
             Mask::Update(mk) => {
@@ -1017,6 +1066,7 @@ impl Dynamics {
                     prev_pose,
                     Mask::Update(&mut *mk),
                     headings_fresh,
+                    keep_first,
                     &mut stages.k[0],
                     ws,
                 )?;
@@ -1029,6 +1079,7 @@ impl Dynamics {
                     prev_pose,
                     Mask::Frozen(mk),
                     headings_fresh,
+                    keep_first,
                     &mut stages.k[0],
                     ws,
                 )?;
@@ -1060,6 +1111,7 @@ impl Dynamics {
                         prev_pose,
                         Mask::Frozen(frozen),
                         false,
+                        keep_later,
                         &mut todo[0],
                         ws,
                     )?;
@@ -1151,5 +1203,97 @@ impl Dynamics {
                 self.cfg.edge_margin_m,
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::formation;
+    use crate::geometry::Fov;
+    use crate::swarm::{Leader, LeaderMotion, Swarm};
+
+    fn chain_config(n: usize, integrator: Integrator) -> (SwarmConfig, formation::Formation) {
+        let f = formation::chain(n, 4.0, &Fov::default(), 0.5).unwrap();
+        let cfg = SwarmConfig {
+            integrator,
+            leaders: vec![Leader {
+                robot: n - 1,
+                motion: LeaderMotion::Velocity {
+                    vx_mps: 0.1,
+                    vy_mps: 0.0,
+                    yaw_rate_rps: 0.02,
+                },
+            }],
+            ..SwarmConfig::default()
+        };
+        (cfg, f)
+    }
+
+    /// The kernel called alone reproduces the swarm's step bit for bit, and its Euler step is
+    /// x + dt·f(t, x).
+    #[test]
+    fn integrate_alone_is_the_swarm_step() {
+        for integ in [Integrator::Euler, Integrator::Rk4] {
+            let (cfg, f) = chain_config(40, integ);
+            let mut swarm = Swarm::new(cfg.clone(), f.graph(), &f.poses).unwrap();
+            let d = Dynamics::new(cfg, f.graph()).unwrap();
+            let x0 = d.initial_state(&f.poses);
+            assert_eq!(x0, swarm.state());
+            let (mut ws, mut st) = (d.workspace(), d.stages());
+            let mut mask = vec![false; d.graph().edge_count()];
+            let mut x1 = vec![0.0; d.state_len()];
+            d.integrate(
+                0.0,
+                &x0,
+                &x0,
+                Mask::Update(&mut mask),
+                &mut x1,
+                &mut st,
+                &mut ws,
+                &mut |_, _, _| {},
+            )
+            .unwrap();
+            swarm.step().unwrap();
+            assert_eq!(x1, swarm.state(), "{integ:?}");
+            assert!(mask.iter().all(|&a| a));
+            let mut f0 = vec![0.0; d.state_len()];
+            d.rhs(0.0, &x0, &x0, Mask::Frozen(&mask), &mut f0, &mut ws)
+                .unwrap();
+            assert_eq!(f0, st.k1());
+            if integ == Integrator::Euler {
+                for q in 0..x0.len() {
+                    assert_eq!(x1[q], x0[q] + 0.01 * f0[q]);
+                }
+            }
+            // Only the leader has an exogenous input; the followers descend their potentials.
+            assert_eq!(f0[3 * 39], 0.1);
+            assert!(f0[0].abs() > 0.0);
+        }
+    }
+
+    /// The parallel phases give the sequential vector field bit for bit.
+    #[test]
+    fn parallel_rhs_equals_sequential() {
+        let (cfg, f) = chain_config(3 * CHUNK + 17, Integrator::Euler);
+        let d = Dynamics::new(cfg, f.graph()).unwrap();
+        let x0 = d.initial_state(&f.poses);
+        let mask = vec![true; d.graph().edge_count()];
+        let mut seq = vec![0.0; d.state_len()];
+        let mut ws = d.workspace();
+        d.rhs(0.3, &x0, &x0, Mask::Frozen(&mask), &mut seq, &mut ws)
+            .unwrap();
+        let (b_seq, bp_seq) = (ws.node_b.clone(), ws.node_bp.clone());
+        let mut par = vec![0.0; d.state_len()];
+        ws.set_parallel(true);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        pool.install(|| d.rhs(0.3, &x0, &x0, Mask::Frozen(&mask), &mut par, &mut ws))
+            .unwrap();
+        assert_eq!(seq, par);
+        assert_eq!(b_seq, ws.node_b);
+        assert_eq!(bp_seq, ws.node_bp);
     }
 }

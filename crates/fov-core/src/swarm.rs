@@ -632,13 +632,15 @@ impl Swarm {
             &self.prev_pose,
             mask,
             self.headings_fresh,
+            true,
             self.stages.k1_mut(),
             &mut self.ws,
         )?;
         d.monitor(t, &self.x, self.stages.k1(), &self.ws, &mut self.monitor);
         self.cost_at_monitor
             .copy_from_slice(&self.ws.adaptive.cost_by_robot);
-        state_monitor(d, &self.x, t, &mut self.monitor);
+        state_monitor(d, &self.x, t, &self.ws, &mut self.monitor);
+        self.headings_fresh = true;
         Ok(())
     }
 
@@ -688,7 +690,7 @@ impl Swarm {
             if monitor_on {
                 d.monitor(t, x_now, k1, w, monitor);
                 cost_at_monitor.copy_from_slice(&w.adaptive.cost_by_robot);
-                state_monitor(d, x_now, t, monitor);
+                state_monitor(d, x_now, t, w, monitor);
             }
         };
         let fresh = *headings_fresh;
@@ -699,6 +701,7 @@ impl Swarm {
             prev_pose,
             mask,
             fresh,
+            monitor_on,
             tmp,
             stages,
             ws,
@@ -737,14 +740,16 @@ impl Swarm {
 
 /// The monitor fields that depend on the state only: the smallest side distance over the
 /// desired edges (true positions) and the observer's largest residual and estimate error.
-fn state_monitor(d: &Dynamics, x: &[f64], t_s: f64, mon: &mut Monitor) {
+///
+/// `ws` holds the headings of `x` (the first stage of the step has just been evaluated).
+fn state_monitor(d: &Dynamics, x: &[f64], t_s: f64, ws: &Workspace, mon: &mut Monitor) {
     let fov = &d.cfg.potentials.fov;
     let lay = d.layout;
     let mut min_d = f64::INFINITY;
     for edge in d.graph.edges() {
-        let dist = fov.side_distances(
+        let dist = fov.side_distances_at_heading(
             &lay.pos(x, edge.tail),
-            lay.theta(x, edge.tail),
+            ws.heading(edge.tail),
             &lay.pos(x, edge.head),
         );
         min_d = min_d.min(dist[0]).min(dist[1]).min(dist[2]);

@@ -1,0 +1,35 @@
+//! Prints the nominal step rate (robot-steps/s) of the chain benchmark, for `compare_numpy.py`.
+//!
+//! `step-rate ROBOTS STEPS [monitor|no-monitor] [THREADS]`
+
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let robots: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(10_000);
+    let steps: usize = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(200);
+    let monitor = args.get(3).is_none_or(|a| a != "no-monitor");
+    let threads: usize = args.get(4).and_then(|a| a.parse().ok()).unwrap_or(1);
+    let mut s = fov_benches::chain_swarm(robots, monitor, threads);
+    for _ in 0..steps.div_ceil(10) {
+        s.step().expect("step");
+    }
+    let start = Instant::now();
+    for _ in 0..steps {
+        s.step().expect("step");
+    }
+    let wall = start.elapsed().as_secs_f64();
+    // A digest of the final poses, to compare runs (threads, monitor, versions) bit for bit.
+    let mut digest = 0u64;
+    for i in 0..robots {
+        let p = s.pose(i);
+        for v in [p.x, p.y, p.z] {
+            digest = digest.wrapping_mul(31) ^ v.to_bits();
+        }
+    }
+    println!(
+        "robots={robots} steps={steps} monitor={monitor} threads={} robot_steps_per_s={:.4e} digest={digest:x}",
+        s.threads(),
+        (robots * steps) as f64 / wall
+    );
+}
