@@ -146,17 +146,32 @@ pub struct GraphReport {
     pub spanning_tree: bool,
     /// That robot's number.
     pub root: Option<usize>,
-    /// B (n × E).
-    pub incidence: Vec<Vec<f64>>,
-    /// B₊ (n × E).
-    pub incidence_plus: Vec<Vec<f64>>,
-    /// BᵀB₊ (E × E).
-    pub edge_laplacian: Vec<Vec<f64>>,
+    /// B (n × E); only for graphs of at most [`DENSE_REPORT_EDGES`] edges.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub incidence: Option<Vec<Vec<f64>>>,
+    /// B₊ (n × E); as `incidence`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub incidence_plus: Option<Vec<Vec<f64>>>,
+    /// BᵀB₊ (E × E); as `incidence`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub edge_laplacian: Option<Vec<Vec<f64>>>,
+}
+
+/// Graphs of at most this many edges get their dense matrices in the report.
+pub const DENSE_REPORT_EDGES: usize = 1_000;
+/// ... and at most this many n·E entries.
+pub const DENSE_REPORT_ENTRIES: usize = 20_000_000;
+
+/// Whether the report of `g` includes its dense matrices.
+pub fn dense_report(g: &DiGraph) -> bool {
+    g.edge_count() <= DENSE_REPORT_EDGES
+        && g.robots().saturating_mul(g.edge_count()) <= DENSE_REPORT_ENTRIES
 }
 
 impl From<&DiGraph> for GraphReport {
     fn from(g: &DiGraph) -> Self {
         let root = g.spanning_tree_root().map(|r| r + 1);
+        let dense = dense_report(g);
         Self {
             robots: g.robots(),
             edges: g.edges().iter().map(|e| [e.tail + 1, e.head + 1]).collect(),
@@ -164,9 +179,9 @@ impl From<&DiGraph> for GraphReport {
             theorem1: g.theorem1(),
             spanning_tree: root.is_some(),
             root,
-            incidence: matrix_rows(&g.incidence()),
-            incidence_plus: matrix_rows(&g.incidence_plus()),
-            edge_laplacian: matrix_rows(&g.edge_laplacian()),
+            incidence: dense.then(|| matrix_rows(&g.incidence())),
+            incidence_plus: dense.then(|| matrix_rows(&g.incidence_plus())),
+            edge_laplacian: dense.then(|| matrix_rows(&g.edge_laplacian())),
         }
     }
 }

@@ -28,12 +28,14 @@ enum Command {
     },
     /// Graph algebra report: sorted edges, B, B+, the edge Laplacian, Theorem 1, Assumption 1.
     CheckGraph {
+        /// A scenario whose graph to report (built-in name or .toml path), instead of the flags.
+        scenario: Option<String>,
         /// Number of robots.
         #[arg(long)]
-        robots: usize,
+        robots: Option<usize>,
         /// Desired edges, e.g. 1-2,2-3,3-4 (robot i sees robot j).
         #[arg(long, allow_hyphen_values = true)]
-        edges: String,
+        edges: Option<String>,
         /// Print exactly one JSON object.
         #[arg(long)]
         json: bool,
@@ -110,7 +112,26 @@ struct CampaignMergeArgs {
     json: bool,
 }
 
+/// A closed stdout (`fov ... | head`) ends the command quietly, as for any Unix tool, instead of
+/// a panic trace from `println!`.
+fn quiet_on_broken_pipe() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let text = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if text.contains("failed printing to stdout") && text.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        default(info);
+    }));
+}
+
 fn main() -> ExitCode {
+    quiet_on_broken_pipe();
     let cli = Cli::parse();
     match dispatch(cli.command) {
         Ok(code) => code,
@@ -127,10 +148,11 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         Command::Scenarios => cmd::scenarios::list(),
         Command::Show { name } => cmd::scenarios::show(&name),
         Command::CheckGraph {
+            scenario,
             robots,
             edges,
             json,
-        } => cmd::graph::command(robots, &edges, json),
+        } => cmd::graph::command(scenario.as_deref(), robots, edges.as_deref(), json),
         Command::DesignObserver { a, gamma, r, json } => cmd::design::command(&a, gamma, r, json),
         Command::Campaign(args) => cmd::campaign::run(&args),
         Command::CampaignMerge(args) => cmd::campaign::merge(&args),

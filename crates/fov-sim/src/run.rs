@@ -313,6 +313,10 @@ pub struct Summary {
     pub max_estimate_error_m: f64,
     /// Why the run stopped early, if it did; results up to then are kept.
     pub stopped: Option<Stopped>,
+    /// Whether the Lyapunov monitor ran (written only when it did not: then every field it
+    /// feeds — V, its rate, the dissipation, side distances, observer errors — is `null`).
+    #[serde(skip_serializing_if = "is_true")]
+    pub monitor: bool,
     /// Wall-clock seconds spent simulating.
     pub wall_s: f64,
 }
@@ -494,26 +498,28 @@ impl Runner {
             }
             match self.swarm.step() {
                 Ok(outcome) => {
-                    let m = *self.swarm.monitor();
-                    if k == 0 {
-                        acc.lyap_initial = m.v;
-                    }
-                    let excess = m.v_dot - m.p_ext;
-                    acc.excess_max = acc.excess_max.max(excess);
-                    if excess > 1e-9 * (1.0 + m.p_ext.abs()) {
-                        acc.increase_steps += 1;
-                    }
-                    acc.diss_min = acc.diss_min.min(m.dissipation);
-                    acc.min_side = acc.min_side.min(m.min_side_distance_m);
-                    acc.max_et = acc.max_et.max(m.max_e_tilde_m);
-                    acc.max_ee = acc.max_ee.max(m.max_estimate_error_m);
                     acc.projections += outcome.gains_projected as u64;
-                    if m.w_clamped > 0 {
-                        acc.clamp_steps += 1;
-                    }
-                    acc.resid_max = acc.resid_max.max(m.cancellation_residual.abs());
-                    if !m.cancellation_exact() {
-                        acc.resid_steps += 1;
+                    if self.built.config.monitor {
+                        let m = *self.swarm.monitor();
+                        if k == 0 {
+                            acc.lyap_initial = m.v;
+                        }
+                        let excess = m.v_dot - m.p_ext;
+                        acc.excess_max = acc.excess_max.max(excess);
+                        if excess > 1e-9 * (1.0 + m.p_ext.abs()) {
+                            acc.increase_steps += 1;
+                        }
+                        acc.diss_min = acc.diss_min.min(m.dissipation);
+                        acc.min_side = acc.min_side.min(m.min_side_distance_m);
+                        acc.max_et = acc.max_et.max(m.max_e_tilde_m);
+                        acc.max_ee = acc.max_ee.max(m.max_estimate_error_m);
+                        if m.w_clamped > 0 {
+                            acc.clamp_steps += 1;
+                        }
+                        acc.resid_max = acc.resid_max.max(m.cancellation_residual.abs());
+                        if !m.cancellation_exact() {
+                            acc.resid_steps += 1;
+                        }
                     }
                     if let Some(e) = outcome.first_lost_edge {
                         acc.edges_kept = false;
@@ -570,6 +576,27 @@ impl Runner {
     }
 
     fn summary_with(&self, final_monitor: &Monitor, stopped: Option<Stopped>) -> Summary {
+        let mut summary = self.summary_from(final_monitor, stopped);
+        if !self.built.config.monitor {
+            // Not computed: null in the JSON, never a made-up number.
+            summary.monitor = false;
+            for v in [
+                &mut summary.min_side_distance_m,
+                &mut summary.lyapunov_initial,
+                &mut summary.lyapunov_final,
+                &mut summary.lyapunov_rate_excess_max,
+                &mut summary.dissipation_min,
+                &mut summary.cancellation_residual_max,
+                &mut summary.max_e_tilde_m,
+                &mut summary.max_estimate_error_m,
+            ] {
+                *v = f64::NAN;
+            }
+        }
+        summary
+    }
+
+    fn summary_from(&self, final_monitor: &Monitor, stopped: Option<Stopped>) -> Summary {
         let acc = &self.acc;
         let graph = &self.built.graph;
         let min_side = acc.min_side.min(final_monitor.min_side_distance_m);
@@ -618,6 +645,7 @@ impl Runner {
             max_e_tilde_m: max_et,
             max_estimate_error_m: max_ee,
             stopped,
+            monitor: true,
             wall_s: self.wall_s,
         }
     }
@@ -698,6 +726,10 @@ pub fn run_built(
             Err(e)
         }
     }
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
 }
 
 /// `SIGINT`, `SIGTERM` or `signal N`.

@@ -1,72 +1,87 @@
-//! `fov check-graph`.
+//! `fov check-graph`: the graph of a scenario (built-in or file, `[formation]` included), or
+//! one given by `--robots` and `--edges`.
 
 use anyhow::Result;
 use fov_core::DiGraph;
+use fov_sim::Scenario;
+use fov_sim::design::{GraphReport, dense_report};
 use std::process::ExitCode;
 
-/// The largest `--robots` the report accepts.
-pub const MAX_ROBOTS: usize = 1_000_000;
-/// The largest number of edges of the dense report (its matrices are (3E)×(3E)).
-pub const MAX_DENSE_EDGES: usize = 1_000;
-/// The largest n·E of the dense report (the incidence matrices are n×E).
-pub const MAX_DENSE_ENTRIES: usize = 20_000_000;
+/// The largest `--robots`.
+pub const MAX_ROBOTS: usize = 10_000_000;
 
-/// Parses the graph, refusing sizes the dense report cannot hold, and prints the report.
-pub fn command(robots: usize, edges: &str, json: bool) -> Result<ExitCode> {
+/// The graph to report: from a scenario, or from the flags.
+pub fn command(
+    scenario: Option<&str>,
+    robots: Option<usize>,
+    edges: Option<&str>,
+    json: bool,
+) -> Result<ExitCode> {
+    let g = match (scenario, robots, edges) {
+        (Some(s), None, None) => Scenario::load(s)?.build()?.graph,
+        (Some(_), _, _) => {
+            anyhow::bail!("check-graph: expected a SCENARIO or --robots with --edges, found both")
+        }
+        (None, Some(n), e) => from_flags(n, e.unwrap_or(""))?,
+        (None, None, _) => anyhow::bail!(
+            "check-graph: expected a SCENARIO (built-in name or .toml file) or --robots N --edges 1-2,..., found neither"
+        ),
+    };
+    report(&g, json)
+}
+
+fn from_flags(robots: usize, edges: &str) -> Result<DiGraph> {
     if robots == 0 || robots > MAX_ROBOTS {
         anyhow::bail!(
             "--robots: expected a number of robots between 1 and {MAX_ROBOTS}, found {robots}"
         );
     }
-    let g = DiGraph::parse(robots, edges).map_err(|e| {
+    DiGraph::parse(robots, edges).map_err(|e| {
         let flag = if e.field == "robots" {
             "--robots".to_string()
         } else {
             format!("--edges ({})", e.field)
         };
         anyhow::anyhow!("{flag}: expected {}, found {}", e.expected, e.found)
-    })?;
-    if g.edge_count() > MAX_DENSE_EDGES {
-        anyhow::bail!(
-            "--edges: expected at most {MAX_DENSE_EDGES} edges (the report builds dense (3E)×(3E) matrices), found {}",
-            g.edge_count()
-        );
-    }
-    if g.robots() * g.edge_count() > MAX_DENSE_ENTRIES {
-        anyhow::bail!(
-            "--robots: expected robots × edges of at most {MAX_DENSE_ENTRIES} (the report builds dense n×E incidence matrices), found {} × {}",
-            g.robots(),
-            g.edge_count()
-        );
-    }
+    })
+}
+
+fn report(g: &DiGraph, json: bool) -> Result<ExitCode> {
+    let r = GraphReport::from(g);
     if json {
-        println!("{}", fov_sim::design::graph_report(&g));
+        println!("{}", serde_json::to_string(&r)?);
         return Ok(ExitCode::SUCCESS);
     }
-    let edges: Vec<String> = g
-        .edges()
+    println!("robots: {}", r.robots);
+    let shown = 50;
+    let edges: Vec<String> = r
+        .edges
         .iter()
-        .map(|e| format!("{}-{}", e.tail + 1, e.head + 1))
+        .take(shown)
+        .map(|[a, b]| format!("{a}-{b}"))
         .collect();
-    println!("robots: {}", g.robots());
-    println!("edges (sorted by tail, head): {}", edges.join(", "));
-    println!("incidence B:{}", g.incidence());
-    println!("B+:{}", g.incidence_plus());
-    println!("directed edge Laplacian B^T B+:{}", g.edge_laplacian());
+    let more = r.edges.len().saturating_sub(shown);
     println!(
-        "lambda_min(sym L̄) = {:.6e}: Theorem 1 {}",
-        g.lambda_min(),
-        if g.theorem1() {
-            "holds"
+        "edges (sorted by tail, head): {}{}",
+        edges.join(", "),
+        if more > 0 {
+            format!(", ... ({more} more)")
         } else {
-            "does NOT hold"
+            String::new()
         }
     );
-    match g.spanning_tree_root() {
-        Some(r) => println!(
-            "spanning tree: yes, root robot {} (Assumption 1 holds)",
-            r + 1
-        ),
+    if dense_report(g) {
+        println!("incidence B:{}", g.incidence());
+        println!("B+:{}", g.incidence_plus());
+        println!("directed edge Laplacian B^T B+:{}", g.edge_laplacian());
+    }
+    println!(
+        "lambda_min(sym L̄) = {:.6e}: Theorem 1 {}",
+        r.lambda_min,
+        if r.theorem1 { "holds" } else { "does NOT hold" }
+    );
+    match r.root {
+        Some(root) => println!("spanning tree: yes, root robot {root} (Assumption 1 holds)"),
         None => println!("spanning tree: no (Assumption 1 fails)"),
     }
     Ok(ExitCode::SUCCESS)

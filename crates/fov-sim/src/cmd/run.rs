@@ -22,8 +22,12 @@ pub struct RunArgs {
     #[arg(long)]
     pub no_log: bool,
     /// Record every N-th step in the log and the CSV outputs (the final state is always recorded).
-    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, visible_alias = "record-every", value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
     pub log_every: u64,
+    /// Threads of the step (0: by size; overrides the scenario's `threads`); the trajectory is the
+    /// same for every value.
+    #[arg(long, value_name = "T")]
+    pub threads: Option<usize>,
     /// Write the true poses, one row per recorded step: t,x1,y1,th1,...
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
@@ -38,7 +42,14 @@ pub struct RunArgs {
 /// Runs the scenario. Exit status: 0, 3 when the run stopped on a numerical failure, 128 + the
 /// signal's number after SIGINT/SIGTERM (every output finished first).
 pub fn command(args: RunArgs) -> Result<ExitCode> {
-    let sc = Scenario::load(&args.scenario)?;
+    let mut sc = Scenario::load(&args.scenario)?;
+    if let Some(t) = args.threads {
+        let max = fov_sim::scenario::MAX_THREADS;
+        if t > max {
+            anyhow::bail!("--threads: expected 0 (automatic) or at most {max} threads, found {t}");
+        }
+        sc.threads = t;
+    }
     let built = sc.build()?;
     for w in &built.warnings {
         eprintln!("warning: {}: {w}", args.scenario);

@@ -58,20 +58,28 @@ impl Scenario {
             error,
         };
         self.validate().map_err(invalid)?;
-        let n = self.robots.len();
-        let poses: Vec<Vector3<f64>> = self
-            .robots
-            .iter()
-            .map(|r| {
-                let th = match (r.heading_rad, r.heading_deg) {
-                    (Some(t), _) => t,
-                    (None, Some(d)) => d * std::f64::consts::PI / 180.0,
-                    (None, None) => 0.0,
-                };
-                Vector3::new(r.position_m[0], r.position_m[1], th)
-            })
-            .collect();
-        let pairs: Vec<(usize, usize)> = self.edges.iter().map(|[a, b]| (a - 1, b - 1)).collect();
+        let n = self.robot_count();
+        let generated = match &self.formation {
+            Some(f) => Some(self.generate_formation(f).map_err(invalid)?),
+            None => None,
+        };
+        let (poses, pairs): (Vec<Vector3<f64>>, Vec<(usize, usize)>) = match &generated {
+            Some(g) => (g.poses.clone(), g.edges.clone()),
+            None => (
+                self.robots
+                    .iter()
+                    .map(|r| {
+                        let th = match (r.heading_rad, r.heading_deg) {
+                            (Some(t), _) => t,
+                            (None, Some(d)) => d * std::f64::consts::PI / 180.0,
+                            (None, None) => 0.0,
+                        };
+                        Vector3::new(r.position_m[0], r.position_m[1], th)
+                    })
+                    .collect(),
+                self.edges.iter().map(|[a, b]| (a - 1, b - 1)).collect(),
+            ),
+        };
         let graph = DiGraph::new(n, &pairs).map_err(invalid)?;
         let fov = Fov::new(self.fov.range_m, self.fov.half_aperture_deg.to_radians())
             .map_err(|e| invalid(e.within("fov")))?;
@@ -81,7 +89,7 @@ impl Scenario {
             sigma_sq_m2: self.potentials.sigma_sq_m2,
             matlab_far_side_half: self.compat.matlab_far_side_half,
         };
-        let leaders = self
+        let mut leaders: Vec<Leader> = self
             .leaders
             .iter()
             .map(|l| Leader {
@@ -110,6 +118,22 @@ impl Scenario {
                 },
             })
             .collect();
+        if let (Some(g), Some(f), true) = (&generated, &self.formation, self.leaders.is_empty()) {
+            let speed_mps = f
+                .leader_speed_mps
+                .unwrap_or(super::validate::DEFAULT_LEADER_SPEED_MPS);
+            leaders = g
+                .leaders
+                .iter()
+                .map(|&robot| Leader {
+                    robot,
+                    motion: LeaderMotion::Unicycle {
+                        speed_mps,
+                        turns: Vec::new(),
+                    },
+                })
+                .collect();
+        }
         let mut faults = Vec::new();
         for fs in &self.faults {
             let signal = fault_signal(fs, self.dt_s);
@@ -180,8 +204,8 @@ impl Scenario {
                 drive_with_w: self.observer.as_ref().is_some_and(|o| o.drive_with_w),
             }),
             adaptive,
-            monitor: true,
-            threads: 0,
+            monitor: self.monitor,
+            threads: self.threads,
         };
         // The core checks everything again; `validate` has named the fields already, so an
         // error here is one the file-level checks do not cover.

@@ -24,7 +24,7 @@ mod validate;
 pub use build::{Built, ObserverGains};
 pub use builtins::{BUILTINS, builtin_list, builtin_text};
 pub use sections::*;
-pub use validate::DEFAULT_MAX_STEPS;
+pub use validate::{DEFAULT_MAX_STEPS, MAX_FORMATION_ROBOTS, MAX_THREADS};
 
 use fov_core::ConfigError;
 use serde::{Deserialize, Serialize};
@@ -67,10 +67,23 @@ pub struct Scenario {
     /// Control gains.
     #[serde(default)]
     pub control: ControlSection,
-    /// Robots, numbered 1..n in file order.
+    /// Robots, numbered 1..n in file order (absent with `[formation]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub robots: Vec<RobotSection>,
+    /// A generated swarm instead of `[[robots]]` and `edges`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub formation: Option<FormationSection>,
+    /// Whether the Lyapunov monitor (V, V̇, dissipation, side distances, observer residuals)
+    /// runs every step (default true). Off, the step is faster and the summary's monitor fields
+    /// are `null`.
+    #[serde(default = "yes", skip_serializing_if = "is_yes")]
+    pub monitor: bool,
+    /// Threads of the step: 0 (default) chooses by size, 1 is sequential; every choice gives the
+    /// same trajectory bit for bit.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub threads: usize,
     /// Desired edges `[i, j]` (robot i sees robot j), 1-based.
-    #[serde(deserialize_with = "sections::exact_len::vec_of_arrays")]
+    #[serde(default, deserialize_with = "sections::exact_len::vec_of_arrays")]
     pub edges: Vec<[usize; 2]>,
     /// Leaders.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -89,6 +102,15 @@ pub struct Scenario {
     pub compat: CompatSection,
 }
 
+fn yes() -> bool {
+    true
+}
+fn is_yes(b: &bool) -> bool {
+    *b
+}
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
 fn default_dt() -> f64 {
     0.01
 }

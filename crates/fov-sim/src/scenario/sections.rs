@@ -418,3 +418,44 @@ pub(super) mod exact_len {
         Vec::<Exact<T, N>>::deserialize(d).map(|v| v.into_iter().map(|a| a.0).collect())
     }
 }
+
+/// `formation.kind`: which generated swarm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FormationKind {
+    /// Robot k sees robot k + 1 along +x; the last robot leads. Passes Theorem 1.
+    Chain,
+    /// An in-tree toward robot 1's root with `branching` children per robot; the root leads.
+    /// Passes Theorem 1 only while shallow (see `fov_core::formation::tree`).
+    Tree,
+    /// A platoon of `rows` rows (chains side by side; with `cross_links`, rows linked toward
+    /// one leader, which fails Theorem 1 from 2 × 2 on).
+    Lattice,
+}
+
+/// `[formation]`: a generated swarm instead of `[[robots]]` and `edges`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FormationSection {
+    /// `chain`, `tree` or `lattice`.
+    pub kind: FormationKind,
+    /// Number of robots.
+    pub robots: usize,
+    /// Distance between a robot and the one it sees (m).
+    pub spacing_m: f64,
+    /// `tree`: children per robot (default 2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub branching: Option<usize>,
+    /// `lattice`: rows (default 2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rows: Option<usize>,
+    /// `lattice`: link the rows toward one leader (default false).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub cross_links: bool,
+    /// Smallest side distance every desired edge must start with (m; default 0.1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub margin_m: Option<f64>,
+    /// Forward speed of the generated leaders when `[[leaders]]` is absent (m/s; default 0.1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub leader_speed_mps: Option<f64>,
+}

@@ -1,7 +1,10 @@
 //! [`Scenario::validate`]: every value against its range, every error naming the full field
 //! path as written in the file (`control.k_p`, `faults[1].amplitude`, `robots[2].position_m`).
 
-use super::{FaultSection, GainsKind, IntegratorKind, MotionKind, Scenario, SignalKind};
+use super::{
+    FaultSection, FormationKind, FormationSection, GainsKind, IntegratorKind, MotionKind, Scenario,
+    SignalKind,
+};
 use fov_core::ConfigError;
 use std::collections::BTreeSet;
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -10,6 +13,14 @@ use std::f64::consts::{FRAC_PI_2, PI};
 pub const DEFAULT_MAX_STEPS: u64 = 100_000_000;
 /// The largest `max_steps` a file may set.
 pub const MAX_STEPS_CEILING: u64 = 1_000_000_000_000;
+/// The default `formation.margin_m` (m).
+pub const DEFAULT_FORMATION_MARGIN_M: f64 = 0.1;
+/// The default `formation.leader_speed_mps`.
+pub const DEFAULT_LEADER_SPEED_MPS: f64 = 0.1;
+/// The largest `threads`.
+pub const MAX_THREADS: usize = 1024;
+/// The largest `formation.robots`.
+pub const MAX_FORMATION_ROBOTS: usize = 10_000_000;
 /// The largest seed (TOML integers are i64).
 pub const MAX_SEED: u64 = i64::MAX as u64;
 
@@ -68,7 +79,35 @@ impl Scenario {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.validate_name()?;
         self.validate_steps()?;
-        let n = self.robots.len();
+        let n = self.robot_count();
+        if self.threads > MAX_THREADS {
+            return Err(ConfigError::new(
+                "threads",
+                format!("0 (automatic) or a thread count of at most {MAX_THREADS}"),
+                self.threads,
+            ));
+        }
+        if let Some(f) = &self.formation {
+            if !self.robots.is_empty() || !self.edges.is_empty() {
+                return Err(ConfigError::new(
+                    "formation",
+                    "either a [formation] or [[robots]] with edges, not both",
+                    "both",
+                ));
+            }
+            if f.robots == 0 || f.robots > MAX_FORMATION_ROBOTS {
+                return Err(ConfigError::new(
+                    "formation.robots",
+                    format!("a number of robots between 1 and {MAX_FORMATION_ROBOTS}"),
+                    f.robots,
+                ));
+            }
+            if let Some(v) = f.leader_speed_mps {
+                finite("formation.leader_speed_mps", v)?;
+            }
+            // The generator checks the geometry (every edge inside its FOV, with the margin).
+            self.generate_formation(f)?;
+        }
         positive("fov.range_m", self.fov.range_m)?;
         let a = self.fov.half_aperture_deg;
         // The radian value is what the core checks: a tiny angle can round to 0 rad.
@@ -88,7 +127,7 @@ impl Scenario {
         if n == 0 {
             return Err(ConfigError::new(
                 "robots",
-                "at least one [[robots]] entry",
+                "at least one [[robots]] entry, or a [formation]",
                 "none",
             ));
         }
@@ -250,6 +289,43 @@ impl Scenario {
             ));
         }
         Ok(())
+    }
+
+    /// The number of robots: `formation.robots`, or the `[[robots]]` entries.
+    pub fn robot_count(&self) -> usize {
+        self.formation
+            .as_ref()
+            .map_or(self.robots.len(), |f| f.robots)
+    }
+
+    /// The generated swarm of a `[formation]` (errors name `formation.*`).
+    pub fn generate_formation(
+        &self,
+        f: &FormationSection,
+    ) -> Result<fov_core::formation::Formation, ConfigError> {
+        use fov_core::formation;
+        let fov = fov_core::Fov::new(self.fov.range_m, self.fov.half_aperture_deg.to_radians())
+            .map_err(|e| e.within("fov"))?;
+        let margin = f.margin_m.unwrap_or(DEFAULT_FORMATION_MARGIN_M);
+        let generated = match f.kind {
+            FormationKind::Chain => formation::chain(f.robots, f.spacing_m, &fov, margin),
+            FormationKind::Tree => formation::tree(
+                f.robots,
+                f.branching.unwrap_or(2),
+                f.spacing_m,
+                &fov,
+                margin,
+            ),
+            FormationKind::Lattice => formation::lattice(
+                f.robots,
+                f.rows.unwrap_or(2),
+                f.spacing_m,
+                f.cross_links,
+                &fov,
+                margin,
+            ),
+        };
+        generated.map_err(|e| e.within("formation"))
     }
 
     fn validate_name(&self) -> Result<(), ConfigError> {

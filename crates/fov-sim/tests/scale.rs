@@ -1,0 +1,181 @@
+//! Large swarms from the command line: `[formation]` generators, the monitor switch, the step's
+//! thread count (bit-identical results) and `fov check-graph SCENARIO` on graphs too large for
+//! dense matrices.
+
+mod common;
+
+use common::{fov_in, json};
+use std::path::{Path, PathBuf};
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fov-scale-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn write(dir: &Path, file: &str, text: &str) -> String {
+    let p = dir.join(file);
+    std::fs::write(&p, text).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+#[test]
+fn formations_start_with_every_edge_inside_and_report_theorem1() {
+    let d = scratch("formations");
+    for (kind, extra, theorem1) in [
+        ("chain", "", true),
+        ("tree", "branching = 2\n", true),
+        ("lattice", "rows = 3\n", true),
+        ("lattice", "rows = 2\ncross_links = true\n", false),
+    ] {
+        let f = write(
+            &d,
+            "f.toml",
+            &format!(
+                "name = \"f\"\nt_final_s = 2.0\n[formation]\nkind = \"{kind}\"\nrobots = 12\nspacing_m = 3.0\n{extra}"
+            ),
+        );
+        let (code, out, err) = fov_in(&d, &["run", &f, "--no-log", "--json"]);
+        assert_eq!(code, 0, "{kind}: {err}");
+        assert!(
+            !err.contains("warning"),
+            "{kind}: every edge starts inside: {err}"
+        );
+        let s = json(&out);
+        assert_eq!(s["robots"], 12);
+        assert!(
+            s["min_side_distance_m"].as_f64().unwrap() > 0.0,
+            "{kind}: {s}"
+        );
+        let (code, out, err) = fov_in(&d, &["check-graph", &f, "--json"]);
+        assert_eq!(code, 0, "{err}");
+        let g = json(&out);
+        assert_eq!(g["theorem1"], theorem1, "{kind} {extra}: {g}");
+        assert_eq!(
+            g["edges"].as_array().unwrap().len() as u64,
+            s["edges"].as_u64().unwrap()
+        );
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn formation_errors_name_the_formation_fields() {
+    let d = scratch("formation-errors");
+    let cases = [
+        (
+            "[formation]\nkind = \"chain\"\nrobots = 5\nspacing_m = 50.0\n",
+            "formation.spacing_m",
+        ),
+        (
+            "[formation]\nkind = \"chain\"\nrobots = 0\nspacing_m = 3.0\n",
+            "formation.robots",
+        ),
+        (
+            "[formation]\nkind = \"ring\"\nrobots = 5\nspacing_m = 3.0\n",
+            "ring",
+        ),
+        (
+            "edges = [[1, 2]]\n[[robots]]\nposition_m = [0.0, 0.0]\n[[robots]]\nposition_m = [3.0, 0.0]\n[formation]\nkind = \"chain\"\nrobots = 5\nspacing_m = 3.0\n",
+            "field `formation`",
+        ),
+    ];
+    for (body, needle) in cases {
+        let f = write(
+            &d,
+            "bad.toml",
+            &format!("name = \"bad\"\nt_final_s = 1.0\n{body}"),
+        );
+        let (code, _, err) = fov_in(&d, &["run", &f, "--no-log"]);
+        assert_eq!(code, 1, "{body}: {err}");
+        assert!(err.contains(needle), "expected `{needle}` in: {err}");
+    }
+    let (code, _, err) = fov_in(
+        &d,
+        &["run", "paper-nominal", "--no-log", "--threads", "5000"],
+    );
+    assert_eq!(code, 1);
+    assert!(err.contains("--threads"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn the_trajectory_is_the_same_for_every_thread_count_and_without_the_monitor() {
+    let d = scratch("threads");
+    // Above the automatic parallel threshold, so that the pool really splits the work.
+    let f = write(
+        &d,
+        "big.toml",
+        "name = \"big\"\nt_final_s = 0.05\n[formation]\nkind = \"tree\"\nrobots = 6000\nbranching = 1\nspacing_m = 3.0\n",
+    );
+    let mut csvs = Vec::new();
+    for (threads, monitor) in [("1", true), ("2", true), ("3", true), ("2", false)] {
+        let file = if monitor {
+            f.clone()
+        } else {
+            let text = std::fs::read_to_string(&f).unwrap();
+            write(&d, "nomon.toml", &format!("monitor = false\n{text}"))
+        };
+        let csv = format!("poses-{threads}-{monitor}.csv");
+        let (code, out, err) = fov_in(
+            &d,
+            &[
+                "run",
+                &file,
+                "--no-log",
+                "--threads",
+                threads,
+                "--csv",
+                &csv,
+                "--json",
+            ],
+        );
+        assert_eq!(code, 0, "{err}");
+        let s = json(&out);
+        if monitor {
+            assert!(s["lyapunov_final"].is_number(), "{s}");
+            assert!(s.get("monitor").is_none());
+        } else {
+            assert_eq!(s["monitor"], false);
+            assert!(
+                s["lyapunov_final"].is_null() && s["min_side_distance_m"].is_null(),
+                "{s}"
+            );
+            assert_eq!(s["edges_kept"], true);
+        }
+        csvs.push(std::fs::read(d.join(&csv)).unwrap());
+    }
+    for c in &csvs[1..] {
+        assert!(
+            c == &csvs[0],
+            "trajectories differ between thread counts or monitor settings"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn check_graph_of_a_large_scenario_is_sparse_and_omits_dense_matrices() {
+    let d = scratch("check");
+    let f = write(
+        &d,
+        "chain.toml",
+        "name = \"c\"\nt_final_s = 1.0\n[formation]\nkind = \"chain\"\nrobots = 20000\nspacing_m = 3.85\n",
+    );
+    let (code, out, err) = fov_in(&d, &["check-graph", &f, "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let g = json(&out);
+    assert_eq!(g["robots"], 20000);
+    assert_eq!(g["theorem1"], true);
+    assert_eq!(g["root"], 20000);
+    assert!(g.get("incidence").is_none());
+    // A directed path of m edges: λ_min = 1 − cos(π/(m+1)).
+    let want = 1.0 - (std::f64::consts::PI / 20000.0).cos();
+    let got = g["lambda_min"].as_f64().unwrap();
+    assert!((got - want).abs() < 1e-9, "{got} vs {want}");
+    let (code, _, err) = fov_in(&d, &["check-graph", &f, "--robots", "3"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("found both"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
