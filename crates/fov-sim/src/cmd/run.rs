@@ -44,9 +44,12 @@ pub struct RunArgs {
 pub fn command(args: RunArgs) -> Result<ExitCode> {
     let mut sc = Scenario::load(&args.scenario)?;
     if let Some(t) = args.threads {
-        let max = fov_sim::scenario::MAX_THREADS;
+        // As for campaigns: more workers than 4 × the CPUs only cost stacks and wake-ups.
+        let max = fov_sim::campaign::max_threads();
         if t > max {
-            anyhow::bail!("--threads: expected 0 (automatic) or at most {max} threads, found {t}");
+            anyhow::bail!(
+                "--threads: expected 0 (automatic) or at most {max} threads (4 × the CPUs), found {t}"
+            );
         }
         sc.threads = t;
     }
@@ -127,7 +130,9 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     if let Some(s) = observer.as_mut() {
         sinks.push(s);
     }
-    let opts = RunOptions::streaming(args.log_every).with_interrupt(interrupt.clone());
+    // Rows nobody reads are not recorded.
+    let every = if sinks.is_empty() { 0 } else { args.log_every };
+    let opts = RunOptions::streaming(every).with_interrupt(interrupt.clone());
     let result = run_built(&built, &opts, &mut sinks).map_err(|e| anyhow::anyhow!("{e}"))?;
     let s = &result.summary;
     if args.json {
