@@ -128,7 +128,7 @@ impl Scenario {
             return Err(ConfigError::new(
                 "robots",
                 "at least one [[robots]] entry, or a [formation]",
-                "none",
+                "nothing",
             ));
         }
         for (k, r) in self.robots.iter().enumerate() {
