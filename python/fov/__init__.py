@@ -15,6 +15,10 @@ of a second.
 >>> import fov
 >>> run = fov.simulate(fov.Scenario.builtin("paper-nominal"))
 >>> run.pose.shape          # (T, n, 3): true x, y, theta of every robot at every recorded step
+
+:class:`Sim` steps the same run from Python (``sim.step()``, ``sim.set_leader_input(...)``);
+``fov.gym`` holds Gymnasium environments (``pip install 'fov[gym]'``), ``python -m fov
+animate`` draws a run as GIF or MP4.
 """
 
 from __future__ import annotations
@@ -24,7 +28,6 @@ import json
 import numbers
 import operator
 import os
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -32,6 +35,8 @@ import numpy as np
 from . import _fov, potentials
 from ._fov import DesignError, FovError, GraphError, RunStopped, ScenarioError
 from ._campaign import CampaignResult, campaign
+from ._results import GraphReport, ObserverDesign, Run
+from ._sim import Sim, run_of
 from ._source import Source, as_text, read_source
 
 __all__ = [
@@ -42,6 +47,9 @@ __all__ = [
     "RunStopped",
     "Scenario",
     "Run",
+    "Sim",
+    "GraphReport",
+    "ObserverDesign",
     "builtin_scenarios",
     "simulate",
     "check_graph",
@@ -118,27 +126,15 @@ class Scenario:
         return f"Scenario(name={self._data.get('name')!r}, robots={len(self._data.get('robots', []))})"
 
 
-@dataclass
-class Run:
-    """The result of :func:`simulate`: time series as numpy arrays, indexed by recorded step,
-    then robot (index 0 = robot 1) or edge (in ``edges`` order), plus the summary dict."""
-
-    t: np.ndarray
-    pose: np.ndarray
-    pose_estimate: np.ndarray
-    measured: np.ndarray
-    e_tilde: np.ndarray
-    gains: np.ndarray
-    cost: np.ndarray
-    active: np.ndarray
-    lyapunov: np.ndarray
-    edges: np.ndarray
-    summary: dict[str, Any] = field(default_factory=dict)
-
-
-def _array(blob: tuple[bytes, list[int]]) -> np.ndarray:
-    data, shape = blob
-    return np.frombuffer(data, dtype="<f8").reshape(shape).copy()
+def _as_scenario(scenario: Scenario | Source) -> Scenario:
+    """A :class:`Scenario` from a Scenario, a built-in name, TOML text or a path."""
+    if isinstance(scenario, str) and scenario in builtin_scenarios():
+        return Scenario.builtin(scenario)
+    if isinstance(scenario, (str, bytes, bytearray, memoryview, os.PathLike)):
+        return Scenario.from_toml(scenario)
+    if not isinstance(scenario, Scenario):
+        raise FovError(f"scenario: expected a fov.Scenario, a name, TOML text or a path, found {type(scenario).__name__}")
+    return scenario
 
 
 def simulate(
@@ -161,30 +157,12 @@ def simulate(
     """
     if isinstance(log_every, bool) or not isinstance(log_every, (int, np.integer)) or log_every < 1:
         raise FovError(f"log_every: expected an integer >= 1, found {log_every!r}")
-    if isinstance(scenario, str) and scenario in builtin_scenarios():
-        scenario = Scenario.builtin(scenario)
-    elif isinstance(scenario, (str, bytes, bytearray, memoryview, os.PathLike)):
-        scenario = Scenario.from_toml(scenario)
-    if not isinstance(scenario, Scenario):
-        raise FovError(f"scenario: expected a fov.Scenario, a name, TOML text or a path, found {type(scenario).__name__}")
+    scenario = _as_scenario(scenario)
     text = scenario.to_toml()
     log_path = None if log is None else os.fspath(log)
     summary_json, arrays = _fov.simulate(text, scenario._origin(), int(log_every), log_path)
-    a = {k: _array(v) for k, v in arrays.items()}
     edges = np.array(sorted(tuple(e) for e in scenario.edges), dtype=np.int64).reshape(-1, 2)
-    run = Run(
-        t=a["t"],
-        pose=a["pose"],
-        pose_estimate=a["pose_estimate"],
-        measured=a["measured"],
-        e_tilde=a["e_tilde"],
-        gains=a["gains"],
-        cost=a["cost"],
-        active=a["active"].astype(bool),
-        lyapunov=a["lyapunov"],
-        edges=edges,
-        summary=json.loads(summary_json),
-    )
+    run = run_of(summary_json, arrays, edges)
     stopped = run.summary.get("stopped")
     if stopped and raise_on_stop:
         # The text of `fov run`, which writes what was computed; here it is the exception's `.run`.
@@ -247,8 +225,9 @@ def _graph_args(n: Any, edges: Any) -> tuple[int, list[tuple[int, int]]]:
     return count, pairs
 
 
-def check_graph(n: int, edges: list[tuple[int, int]] | np.ndarray) -> dict[str, Any]:
-    """The graph report of ``fov check-graph --json``; robots numbered from 1.
+def check_graph(n: int, edges: list[tuple[int, int]] | np.ndarray) -> GraphReport:
+    """The graph report of ``fov check-graph --json`` as a :class:`GraphReport` (also a mapping
+    with the JSON keys, ``report["theorem1"]``); robots numbered from 1.
 
     ``n`` and the robot numbers in ``edges`` must be integers (1.5 is refused, not truncated).
     Raises :class:`GraphError` naming ``n`` or ``edges[k]``. At most ``fov.MAX_GRAPH_ROBOTS``
@@ -256,10 +235,7 @@ def check_graph(n: int, edges: list[tuple[int, int]] | np.ndarray) -> dict[str, 
     incidence matrices, Theorem 1 decided on a 3|E| × 3|E| eigenproblem).
     """
     count, pairs = _graph_args(n, edges)
-    report = json.loads(_fov.check_graph(count, pairs))
-    for key in ("incidence", "incidence_plus", "edge_laplacian"):
-        report[key] = np.array(report[key], dtype=float)
-    return report
+    return GraphReport.from_json(json.loads(_fov.check_graph(count, pairs)))
 
 
 MAX_GRAPH_ROBOTS: int = _fov.MAX_GRAPH_ROBOTS
@@ -272,9 +248,10 @@ def _positive_number(name: str, v: Any) -> float:
     return float(v)
 
 
-def design_observer(a: float | np.ndarray, *, gamma: float = 2.0, r: float = 0.1) -> dict[str, Any]:
+def design_observer(a: float | np.ndarray, *, gamma: float = 2.0, r: float = 0.1) -> ObserverDesign:
     """H-infinity synthesis of the observer gains for A = a·I (or a 2×2 array) with its
-    certificate; F1 and F2 come back as 2×2 arrays. Raises :class:`DesignError` naming ``a``,
+    certificate, as an :class:`ObserverDesign` (also a mapping with the JSON keys,
+    ``design["f1"]``); F1 and F2 are 2×2 arrays. Raises :class:`DesignError` naming ``a``,
     ``gamma`` or ``r``, or saying why the synthesis failed."""
     try:
         if isinstance(a, (str, bytes, bool, np.bool_)):
@@ -289,7 +266,4 @@ def design_observer(a: float | np.ndarray, *, gamma: float = 2.0, r: float = 0.1
             [float(x) for x in arr.ravel()], _positive_number("gamma", gamma), _positive_number("r", r)
         )
     )
-    report["f1"] = np.array(report["f1"])
-    report["f2"] = np.array(report["f2"])
-    report["closed_loop_eigs"] = np.array([complex(re, im) for re, im in report["closed_loop_eigs"]])
-    return report
+    return ObserverDesign.from_json(report)

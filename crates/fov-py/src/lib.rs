@@ -1,11 +1,13 @@
 //! Python bindings of fov (module `fov._fov`, wrapped by the pure-Python package `fov`).
 //!
 //! The bindings stay thin: they convert at the boundary, release the GIL for the simulation and
-//! hand arrays back as little-endian `f64` bytes that `fov` turns into numpy arrays.
+//! hand the recorded series back as numpy arrays that own the Rust buffers (no copy); `sim`
+//! holds the runs stepped on demand (`fov.Sim`, `fov.gym`).
 
 mod convert;
 mod errors;
 mod interruptible;
+mod sim;
 
 use errors::{Kind, error, guard};
 use pyo3::prelude::*;
@@ -116,7 +118,7 @@ enum Simulated {
 }
 
 /// Runs scenario TOML text, writing an MCAP log to `log` if given. Returns (summary JSON, dict of
-/// name -> (bytes, shape)). Ctrl-C stops the run within a fraction of a second and raises
+/// name -> numpy array). Ctrl-C stops the run within a fraction of a second and raises
 /// `KeyboardInterrupt` (an interrupted run writes no log).
 #[pyfunction]
 #[pyo3(signature = (toml_text, origin, log_every = 1, log = None))]
@@ -170,28 +172,8 @@ fn simulate_body<'py>(
         Ok(Simulated::Log(e)) => return Err(err(e)),
         Err(e) => return Err(e),
     };
-    let tr = &result.trajectory;
-    let (t, n, m) = (tr.len(), tr.robots, tr.edges);
-    let d = PyDict::new(py);
-    d.set_item("t", (f64_bytes(py, &tr.t_s), vec![t]))?;
-    d.set_item("pose", (f64_bytes(py, &tr.pose), vec![t, n, 3]))?;
-    d.set_item(
-        "pose_estimate",
-        (f64_bytes(py, &tr.estimate), vec![t, n, 2]),
-    )?;
-    d.set_item("measured", (f64_bytes(py, &tr.measured), vec![t, n, 2]))?;
-    d.set_item("e_tilde", (f64_bytes(py, &tr.e_tilde), vec![t, n, 2]))?;
-    d.set_item("gains", (f64_bytes(py, &tr.gains), vec![t, m]))?;
-    d.set_item("cost", (f64_bytes(py, &tr.cost), vec![t, n]))?;
-    d.set_item("lyapunov", (f64_bytes(py, &tr.lyapunov), vec![t]))?;
-    let active: Vec<f64> = tr
-        .active
-        .iter()
-        .map(|&a| if a { 1.0 } else { 0.0 })
-        .collect();
-    d.set_item("active", (f64_bytes(py, &active), vec![t, m]))?;
     let summary = serde_json::to_string(&result.summary).map_err(err)?;
-    Ok((summary, d))
+    Ok((summary, sim::trajectory_arrays(py, result.trajectory)?))
 }
 
 /// Largest `n` of [`check_graph`]: the report's incidence matrices are dense n × |E|, and
@@ -562,5 +544,7 @@ fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(campaign, m)?)?;
     m.add_function(wrap_pyfunction!(campaign_merge, m)?)?;
     m.add_function(wrap_pyfunction!(campaign_check, m)?)?;
+    m.add_class::<sim::Runner>()?;
+    m.add_function(wrap_pyfunction!(sim::advance_batch, m)?)?;
     Ok(())
 }

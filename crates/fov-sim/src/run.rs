@@ -327,7 +327,7 @@ pub struct RunResult {
 }
 
 /// The recorded rows on their way: one row at a time to the sinks, and into memory if asked.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 struct Recorder {
     every: u64,
     row: Trajectory,
@@ -370,7 +370,7 @@ struct Accumulator {
 /// A run in progress: the swarm, the summary folded in so far and the recorder. [`run_built`]
 /// drives one to its horizon; the Python layer steps one on demand. Both give the same
 /// trajectory, bit for bit.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Runner {
     built: Built,
     swarm: Swarm,
@@ -437,6 +437,13 @@ impl Runner {
     /// The swarm in its current state.
     pub fn swarm(&self) -> &Swarm {
         &self.swarm
+    }
+
+    /// The swarm, to change its exogenous inputs between two [`Runner::advance`] calls
+    /// ([`Swarm::set_leader_motion`], [`Swarm::set_faults`]). Stepping it directly would
+    /// bypass the summary and the recorder.
+    pub fn swarm_mut(&mut self) -> &mut Swarm {
+        &mut self.swarm
     }
 
     /// Steps taken.

@@ -1,0 +1,537 @@
+//! Runs stepped on demand (`fov.Sim`, the Gymnasium environments) over the same
+//! [`fov_sim::run::Runner`] that `fov.simulate` drives to the horizon, and batches of them
+//! advanced in parallel on a thread pool (`fov.gym`'s vector environments).
+//!
+//! Arrays cross the boundary as numpy arrays that own the Rust buffers they were built from:
+//! the recorded series are handed over without a copy, the current state is gathered from the
+//! swarm once (one copy) per read.
+
+use crate::errors::{self, guard};
+use crate::interruptible::run_interruptible;
+use fov_core::error::ConfigError;
+use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
+use fov_core::swarm::{LeaderMotion, Swarm};
+use fov_sim::interrupt::Interrupt;
+use fov_sim::run::{RunOptions, Runner as SimRunner, Trajectory};
+use fov_sim::scenario::Built;
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyString};
+use rayon::prelude::*;
+
+/// Steps advanced between two looks at the interrupt flag (the run loop itself only polls the
+/// flag it was built with, which a step-by-step run does not have).
+const CHUNK: u64 = 256;
+
+fn err(e: impl std::fmt::Display) -> PyErr {
+    errors::fov(e)
+}
+
+/// The recorded series as numpy arrays that take over the trajectory's buffers (no copy).
+pub fn trajectory_arrays<'py>(py: Python<'py>, tr: Trajectory) -> PyResult<Bound<'py, PyDict>> {
+    let (t, n, m) = (tr.len(), tr.robots, tr.edges);
+    let d = PyDict::new(py);
+    d.set_item("t", PyArray1::from_vec(py, tr.t_s))?;
+    d.set_item("pose", PyArray1::from_vec(py, tr.pose).reshape([t, n, 3])?)?;
+    d.set_item(
+        "pose_estimate",
+        PyArray1::from_vec(py, tr.estimate).reshape([t, n, 2])?,
+    )?;
+    d.set_item(
+        "measured",
+        PyArray1::from_vec(py, tr.measured).reshape([t, n, 2])?,
+    )?;
+    d.set_item(
+        "e_tilde",
+        PyArray1::from_vec(py, tr.e_tilde).reshape([t, n, 2])?,
+    )?;
+    d.set_item("gains", PyArray1::from_vec(py, tr.gains).reshape([t, m])?)?;
+    d.set_item("cost", PyArray1::from_vec(py, tr.cost).reshape([t, n])?)?;
+    d.set_item("active", PyArray1::from_vec(py, tr.active).reshape([t, m])?)?;
+    d.set_item("lyapunov", PyArray1::from_vec(py, tr.lyapunov))?;
+    Ok(d)
+}
+
+/// Advances `runner` by up to `n` steps in chunks, stopping early when `interrupt` is raised.
+fn advance_chunked(runner: &mut SimRunner, n: u64, interrupt: &Interrupt) -> Result<u64, String> {
+    let mut taken = 0;
+    while taken < n && interrupt.requested().is_none() {
+        let want = CHUNK.min(n - taken);
+        // No sink: nothing can fail.
+        let got = runner.advance(want, &mut []).map_err(|e| e.to_string())?;
+        taken += got;
+        if got < want {
+            break;
+        }
+    }
+    Ok(taken)
+}
+
+/// A configuration error of an input set in Python, naming the Python argument.
+fn input_err(e: &ConfigError, rename: &[(&str, &str)]) -> PyErr {
+    let field = rename
+        .iter()
+        .find(|(from, _)| *from == e.field)
+        .map_or(e.field.as_str(), |(_, to)| to);
+    err(format!(
+        "{field}: expected {}, found {}",
+        e.expected, e.found
+    ))
+}
+
+/// A run in progress, stepped on demand (wrapped by `fov.Sim`).
+#[pyclass(module = "fov._fov", name = "Runner")]
+pub struct Runner {
+    built: Built,
+    opts: RunOptions,
+    /// `None` while a batch holds it (on a worker thread, the GIL released).
+    inner: Option<SimRunner>,
+    /// The faults of the attack set from Python (added to the scenario's own faults).
+    attack: Vec<Fault>,
+    /// The swarm at the current state with its monitor evaluated there (cached per state).
+    view: Option<Swarm>,
+}
+
+impl Runner {
+    fn runner(&self) -> PyResult<&SimRunner> {
+        self.inner.as_ref().ok_or_else(busy)
+    }
+
+    fn runner_mut(&mut self) -> PyResult<&mut SimRunner> {
+        self.view = None;
+        self.inner.as_mut().ok_or_else(busy)
+    }
+
+    /// The swarm with its monitor evaluated at the current state (a clone: evaluating the real
+    /// swarm could change what the next step computes in MATLAB-compatible modes).
+    fn view(&mut self) -> PyResult<&Swarm> {
+        if self.view.is_none() {
+            let mut s = self.runner()?.swarm().clone();
+            // A diverged state keeps the monitor of its last step.
+            let _ = s.evaluate_monitor();
+            self.view = Some(s);
+        }
+        Ok(self.view.as_ref().expect("just set"))
+    }
+
+    fn swarm(&self) -> PyResult<&Swarm> {
+        Ok(self.runner()?.swarm())
+    }
+
+    fn per_robot<'py, const D: usize>(
+        &self,
+        py: Python<'py>,
+        f: impl Fn(&Swarm, usize) -> [f64; D],
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let s = self.swarm()?;
+        let n = s.graph().robots();
+        let mut v = Vec::with_capacity(n * D);
+        for i in 0..n {
+            v.extend_from_slice(&f(s, i));
+        }
+        Ok(PyArray1::from_vec(py, v).reshape([n, D])?.into_any())
+    }
+}
+
+fn busy() -> PyErr {
+    err("this Sim is being stepped by another thread (fov.gym's vector step holds it)")
+}
+
+#[pymethods]
+impl Runner {
+    /// A run of the scenario TOML text at t = 0; `record_every` as in `simulate` (0 records
+    /// nothing), `keep_rows` keeps the recorded rows for `record`.
+    #[new]
+    #[pyo3(signature = (toml_text, origin, record_every = 1, keep_rows = true))]
+    fn new(
+        toml_text: &Bound<'_, PyString>,
+        origin: &str,
+        record_every: u64,
+        keep_rows: bool,
+    ) -> PyResult<Self> {
+        guard("Sim", || {
+            let text = crate::convert::utf8(toml_text, origin).map_err(crate::scenario_err)?;
+            let sc = crate::parse_scenario(&text, origin)?;
+            let built = sc.build().map_err(crate::scenario_err)?;
+            let opts = RunOptions {
+                record_every,
+                keep_rows,
+                interrupt: None,
+            };
+            Ok(Self {
+                inner: Some(SimRunner::new(built.clone(), &opts)),
+                built,
+                opts,
+                attack: Vec::new(),
+                view: None,
+            })
+        })
+    }
+
+    /// Takes up to `n` steps (fewer at the horizon or after a stop) without the GIL; returns the
+    /// number taken. Ctrl-C stops within a few hundred steps and raises `KeyboardInterrupt`,
+    /// the run staying usable where it stopped.
+    fn advance(&mut self, py: Python<'_>, n: u64) -> PyResult<u64> {
+        guard("Sim.step", || {
+            let runner = self.runner_mut()?;
+            run_interruptible(py, "Sim.step", |interrupt| {
+                advance_chunked(runner, n, &interrupt)
+            })?
+            .map_err(err)
+        })
+    }
+
+    /// Back to t = 0 with the scenario's own leader motions and faults.
+    fn reset(&mut self) -> PyResult<()> {
+        guard("Sim.reset", || {
+            if self.inner.is_none() {
+                return Err(busy());
+            }
+            self.inner = Some(SimRunner::new(self.built.clone(), &self.opts));
+            self.attack.clear();
+            self.view = None;
+            Ok(())
+        })
+    }
+
+    /// Current time (s).
+    #[getter]
+    fn t(&self) -> PyResult<f64> {
+        Ok(self.swarm()?.t_s())
+    }
+
+    /// Steps taken.
+    #[getter]
+    fn steps_taken(&self) -> PyResult<u64> {
+        Ok(self.runner()?.steps_taken())
+    }
+
+    /// Steps left to the horizon (0 after a stop).
+    #[getter]
+    fn steps_left(&self) -> PyResult<u64> {
+        Ok(self.runner()?.steps_left())
+    }
+
+    /// Step (s).
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.built.config.dt_s
+    }
+
+    /// `(t_s, reason)` when the run stopped early (a diverged state), else None.
+    #[getter]
+    fn stopped(&self) -> PyResult<Option<(f64, String)>> {
+        Ok(self.runner()?.stopped().map(|s| (s.t_s, s.reason.clone())))
+    }
+
+    /// Desired edges `(i, j)`, robot numbers, in the order of every per-edge array.
+    #[getter]
+    fn edges(&self) -> Vec<(usize, usize)> {
+        self.built
+            .graph
+            .edges()
+            .iter()
+            .map(|e| (e.tail + 1, e.head + 1))
+            .collect()
+    }
+
+    /// Robot numbers of the leaders.
+    #[getter]
+    fn leaders(&self) -> Vec<usize> {
+        self.built
+            .config
+            .leaders
+            .iter()
+            .map(|l| l.robot + 1)
+            .collect()
+    }
+
+    /// FOV range (m) and half-aperture (rad).
+    #[getter]
+    fn fov(&self) -> (f64, f64) {
+        let f = &self.built.config.potentials.fov;
+        (f.range_m(), f.half_aperture_rad())
+    }
+
+    /// FOV triangles (n, 3, 2) at the true poses: apex, then the two far corners (m).
+    #[getter]
+    fn triangles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let s = self.swarm()?;
+        let fov = &self.built.config.potentials.fov;
+        let n = s.graph().robots();
+        let mut v = Vec::with_capacity(n * 6);
+        for i in 0..n {
+            let p = s.pose(i);
+            for c in fov.vertices(&p.xy(), p.z) {
+                v.extend_from_slice(&[c.x, c.y]);
+            }
+        }
+        Ok(PyArray1::from_vec(py, v).reshape([n, 3, 2])?.into_any())
+    }
+
+    /// True poses (n, 3): x, y (m), θ (rad).
+    #[getter]
+    fn pose<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.per_robot(py, |s, i| {
+            let p = s.pose(i);
+            [p.x, p.y, p.z]
+        })
+    }
+
+    /// Estimated positions p̄ (n, 2) (the measurements without observer).
+    #[getter]
+    fn pose_estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.per_robot(py, |s, i| {
+            let p = s.estimate(i);
+            [p.x, p.y]
+        })
+    }
+
+    /// Measured positions p̂ (n, 2).
+    #[getter]
+    fn measured<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.per_robot(py, |s, i| {
+            let p = s.measured(i);
+            [p.x, p.y]
+        })
+    }
+
+    /// Observer residuals ẽ (n, 2).
+    #[getter]
+    fn e_tilde<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.per_robot(py, |s, i| {
+            let p = s.e_tilde(i);
+            [p.x, p.y]
+        })
+    }
+
+    /// Gains k_e (E,).
+    #[getter]
+    fn gains<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let s = self.swarm()?;
+        let v = (0..s.graph().edge_count()).map(|e| s.gain(e)).collect();
+        Ok(PyArray1::from_vec(py, v))
+    }
+
+    /// Desired edges inside their FOV by true positions (E,).
+    #[getter]
+    fn inside<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        Ok(PyArray1::from_slice(py, self.swarm()?.inside()))
+    }
+
+    /// Edges acting in the law at the current state (E,).
+    #[getter]
+    fn acting<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        Ok(PyArray1::from_slice(py, self.view()?.acting()))
+    }
+
+    /// Per-robot model-fit costs F_i at the current state (n,).
+    #[getter]
+    fn cost<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(PyArray1::from_slice(py, self.view()?.cost_by_robot()))
+    }
+
+    /// The Lyapunov monitor at the current state, as a dict of floats.
+    #[getter]
+    fn monitor<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let m = *self.view()?.monitor();
+        let d = PyDict::new(py);
+        d.set_item("t_s", m.t_s)?;
+        d.set_item("v", m.v)?;
+        d.set_item("v_dot", m.v_dot)?;
+        d.set_item("p_ext", m.p_ext)?;
+        d.set_item("dissipation", m.dissipation)?;
+        d.set_item("cost_f", m.cost_f)?;
+        d.set_item("cost_f_reducible", m.cost_f_reducible)?;
+        d.set_item("cancellation_residual", m.cancellation_residual)?;
+        d.set_item("w_clamped", m.w_clamped)?;
+        d.set_item("min_side_distance_m", m.min_side_distance_m)?;
+        d.set_item("max_e_tilde_m", m.max_e_tilde_m)?;
+        d.set_item("max_estimate_error_m", m.max_estimate_error_m)?;
+        Ok(d)
+    }
+
+    /// Sets the world-frame velocity (vx, vy in m/s, yaw rate in rad/s) of leader `robot`
+    /// (numbered from 1) for the next steps.
+    fn set_leader_velocity(
+        &mut self,
+        robot: i64,
+        vx_mps: f64,
+        vy_mps: f64,
+        yaw_rate_rps: f64,
+    ) -> PyResult<()> {
+        guard("Sim.set_leader_input", || {
+            let n = self.built.graph.robots();
+            let index = usize::try_from(robot)
+                .ok()
+                .and_then(|r| r.checked_sub(1))
+                .filter(|&i| i < n)
+                .ok_or_else(|| {
+                    err(format!(
+                        "robot: expected a robot number between 1 and {n}, found {robot}"
+                    ))
+                })?;
+            let motion = LeaderMotion::Velocity {
+                vx_mps,
+                vy_mps,
+                yaw_rate_rps,
+            };
+            self.runner_mut()?
+                .swarm_mut()
+                .set_leader_motion(index, motion)
+                .map_err(|e| {
+                    input_err(
+                        &e,
+                        &[
+                            ("vx_mps", "velocity[0]"),
+                            ("vy_mps", "velocity[1]"),
+                            ("yaw_rate_rps", "velocity[2]"),
+                        ],
+                    )
+                })
+        })
+    }
+
+    /// Sets a constant additive fault on robot `robot` (numbered from 1) from now on, replacing
+    /// the one set before this way: `target` is "actuator" (m/s on the planar velocity) or
+    /// "sensor" (m on the measured position). (0, 0) removes it. The scenario's own faults
+    /// stay.
+    fn set_fault(&mut self, robot: i64, dx: f64, dy: f64, target: &str) -> PyResult<()> {
+        guard("Sim.set_fault", || {
+            let n = self.built.graph.robots();
+            let index = usize::try_from(robot)
+                .ok()
+                .and_then(|r| r.checked_sub(1))
+                .filter(|&i| i < n)
+                .ok_or_else(|| {
+                    err(format!(
+                        "robot: expected a robot number between 1 and {n}, found {robot}"
+                    ))
+                })?;
+            let target = match target {
+                "actuator" => FaultTarget::Actuator,
+                "sensor" => FaultTarget::Sensor,
+                other => {
+                    return Err(err(format!(
+                        "target: expected \"actuator\" or \"sensor\", found {other:?}"
+                    )));
+                }
+            };
+            let start_s = self.swarm()?.t_s();
+            let attack: Vec<Fault> = [(Axes::X, dx), (Axes::Y, dy)]
+                .into_iter()
+                .filter(|&(_, v)| v != 0.0)
+                .map(|(axes, value)| Fault {
+                    target,
+                    robot: index,
+                    axes,
+                    signal: Signal::Constant { value },
+                    start_s,
+                    end_s: f64::INFINITY,
+                })
+                .collect();
+            let mut faults = self.built.config.faults.clone();
+            faults.extend_from_slice(&attack);
+            self.runner_mut()?
+                .swarm_mut()
+                .set_faults(faults)
+                .map_err(|e| {
+                    let field = e.field.rsplit('.').next().unwrap_or("");
+                    let mut e = e.clone();
+                    e.field = if field == "value" {
+                        "offset".to_string()
+                    } else {
+                        field.to_string()
+                    };
+                    input_err(&e, &[])
+                })?;
+            self.attack = attack;
+            Ok(())
+        })
+    }
+
+    /// The run so far as `simulate` returns it: (summary JSON, dict of arrays), with the current
+    /// state as the final row. The run goes on.
+    fn record<'py>(&self, py: Python<'py>) -> PyResult<(String, Bound<'py, PyDict>)> {
+        guard("Sim.record", || {
+            let runner = self.runner()?.clone();
+            let result = py
+                .detach(|| runner.finish(&mut []))
+                .map_err(|e| err(format!("internal: a run without outputs failed: {e}")))?;
+            let summary = serde_json::to_string(&result.summary).map_err(err)?;
+            Ok((summary, trajectory_arrays(py, result.trajectory)?))
+        })
+    }
+
+    /// The summary of the run so far (JSON), as if it ended now.
+    fn summary(&self) -> PyResult<String> {
+        guard("Sim.summary", || {
+            serde_json::to_string(&self.runner()?.summary()).map_err(err)
+        })
+    }
+}
+
+/// Advances every runner by up to `n` steps in parallel on `threads` threads (default: one per
+/// core) without the GIL; returns the steps each took. Ctrl-C stops them all.
+#[pyfunction]
+#[pyo3(signature = (runners, n, threads = None))]
+pub fn advance_batch(
+    py: Python<'_>,
+    runners: Vec<Bound<'_, Runner>>,
+    n: u64,
+    threads: Option<usize>,
+) -> PyResult<Vec<u64>> {
+    guard("advance_batch", || {
+        if threads == Some(0) {
+            return Err(err("threads: expected an integer >= 1, found 0"));
+        }
+        // Take every runner out of its Python object for the time of the batch.
+        let mut taken: Vec<SimRunner> = Vec::with_capacity(runners.len());
+        let mut failed = None;
+        for (k, r) in runners.iter().enumerate() {
+            let mut r = r.try_borrow_mut().map_err(|_| busy())?;
+            r.view = None;
+            match r.inner.take() {
+                Some(inner) => taken.push(inner),
+                None => {
+                    failed = Some(err(format!(
+                        "runners[{k}]: the same Sim twice in one batch, or busy"
+                    )));
+                    break;
+                }
+            }
+        }
+        let out = match failed {
+            Some(e) => Err(e),
+            None => run_interruptible(py, "advance_batch", |interrupt| {
+                let work = |pool_runners: &mut Vec<SimRunner>| {
+                    pool_runners
+                        .par_iter_mut()
+                        .map(|r| advance_chunked(r, n, &interrupt))
+                        .collect::<Result<Vec<u64>, String>>()
+                };
+                match threads {
+                    Some(t) => rayon::ThreadPoolBuilder::new()
+                        .num_threads(t)
+                        .build()
+                        .map_err(|e| e.to_string())
+                        .and_then(|pool| pool.install(|| work(&mut taken))),
+                    None => work(&mut taken),
+                }
+            })
+            .and_then(|r| r.map_err(err)),
+        };
+        // Give them back, whatever happened.
+        let mut back = taken.into_iter();
+        for r in &runners {
+            let mut r = r.borrow_mut();
+            if r.inner.is_none() {
+                match back.next() {
+                    Some(inner) => r.inner = Some(inner),
+                    None => break,
+                }
+            }
+        }
+        out
+    })
+}

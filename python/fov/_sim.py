@@ -1,0 +1,271 @@
+"""``fov.Sim``: a run stepped from Python, over the same Rust step as :func:`fov.simulate`."""
+
+from __future__ import annotations
+
+import json
+import math
+import numbers
+import operator
+from typing import Any
+
+import numpy as np
+
+from . import _fov
+from ._fov import FovError
+from ._results import BoolArray, FloatArray, IntArray, Run
+
+__all__ = ["Sim"]
+
+
+def _int_arg(name: str, v: Any, minimum: int) -> int:
+    if isinstance(v, (bool, np.bool_)):
+        raise FovError(f"{name}: expected an integer >= {minimum}, found {v!r}")
+    try:
+        i = operator.index(v)
+    except TypeError:
+        raise FovError(f"{name}: expected an integer >= {minimum}, found {v!r}") from None
+    if i < minimum or i >= 2**64:
+        raise FovError(f"{name}: expected an integer >= {minimum}, found {i}")
+    return i
+
+
+def _vector_arg(name: str, v: Any, size: int, what: str) -> list[float]:
+    """``v`` as ``size`` finite floats, or FovError naming ``name`` (and the entry)."""
+    if isinstance(v, (str, bytes)):
+        raise FovError(f"{name}: expected {what}, found {v!r}")
+    try:
+        items = list(np.asarray(v, dtype=object).ravel()) if np.ndim(v) else None
+    except (TypeError, ValueError):
+        items = None
+    if items is None or np.shape(v) != (size,):
+        raise FovError(f"{name}: expected {what}, found {v!r}")
+    out = []
+    for k, x in enumerate(items):
+        if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
+            raise FovError(f"{name}[{k}]: expected a finite number, found {x!r}")
+        f = float(x)
+        if not math.isfinite(f):
+            raise FovError(f"{name}[{k}]: expected a finite number, found {f}")
+        out.append(f)
+    return out
+
+
+def run_of(summary_json: str, arrays: dict[str, Any], edges: IntArray) -> Run:
+    """The :class:`Run` of the native result (arrays already numpy, owned, no copy)."""
+    return Run(
+        t=arrays["t"],
+        pose=arrays["pose"],
+        pose_estimate=arrays["pose_estimate"],
+        measured=arrays["measured"],
+        e_tilde=arrays["e_tilde"],
+        gains=arrays["gains"],
+        cost=arrays["cost"],
+        active=arrays["active"],
+        lyapunov=arrays["lyapunov"],
+        edges=edges,
+        summary=json.loads(summary_json),
+    )
+
+
+class Sim:
+    """A run stepped from Python: the same Rust step as :func:`fov.simulate`, bit for bit.
+
+    >>> import fov
+    >>> sim = fov.Sim("paper-nominal")
+    >>> sim.set_leader_input(4, [0.2, 0.0, 0.0])   # robot 4, world-frame vx, vy (m/s), yaw rate (rad/s)
+    >>> sim.step(100)                              # 100 steps of dt, without the GIL
+    100
+    >>> sim.t, sim.pose.shape                      # (1.0, (6, 3))
+
+    ``scenario`` is a :class:`fov.Scenario`, a built-in name, TOML text or a path. The scenario's
+    ``t_final_s`` is the horizon: :meth:`step` takes no step past it (``done`` is then True).
+    ``record_every`` records every N-th step for :meth:`record` (0 records nothing, which a long
+    interactive session may want: memory then stays constant).
+
+    State arrays are read from the current state (one copy per read; index 0 = robot 1, edges
+    in ``edges`` order): ``pose`` (n, 3) true x, y (m), θ (rad); ``pose_estimate`` (n, 2) p̄;
+    ``measured`` (n, 2) p̂; ``e_tilde`` (n, 2) ẽ; ``gains`` (E,); ``cost`` (n,) F_i;
+    ``acting`` (E,) bool, edges acting in the law; ``inside`` (E,) bool, edges inside their FOV
+    by true positions; ``triangles`` (n, 3, 2) FOV corners; ``monitor`` a dict of the
+    Lyapunov monitor (``v``, ``v_dot``, ``min_side_distance_m``, ...). All of them describe the
+    same state, the one at time ``t``.
+    """
+
+    def __init__(self, scenario: Any, *, record_every: int = 1, keep_rows: bool = True):
+        from . import _as_scenario
+
+        sc = _as_scenario(scenario)
+        every = _int_arg("record_every", record_every, 0)
+        self._scenario = sc
+        self._native = _fov.Runner(sc.to_toml(), sc._origin(), every, bool(keep_rows))
+        self._edges: IntArray = np.array(self._native.edges, dtype=np.int64).reshape(-1, 2)
+        self._leaders: list[int] = list(self._native.leaders)
+        self._robots = int(self._native.pose.shape[0])
+
+    @property
+    def scenario(self) -> Any:
+        """The :class:`fov.Scenario` being run."""
+        return self._scenario
+
+    def step(self, n: int = 1) -> int:
+        """Takes ``n`` steps of ``dt`` (fewer at the horizon or after a stop); returns how many.
+
+        The GIL is released while stepping; Ctrl-C stops within a fraction of a second and raises
+        ``KeyboardInterrupt``, the simulation staying usable where it stopped."""
+        return int(self._native.advance(_int_arg("n", n, 0)))
+
+    def reset(self) -> None:
+        """Back to t = 0, with the scenario's own leader inputs and faults."""
+        self._native.reset()
+
+    def set_leader_input(self, robot: int, velocity: Any) -> None:
+        """Drives leader ``robot`` (numbered from 1) with the constant world-frame ``velocity``
+        ``[vx, vy, yaw_rate]`` (m/s, m/s, rad/s) from the next step on, replacing its scripted
+        motion until :meth:`reset`. A robot that is not a leader is refused."""
+        r = _int_arg("robot", robot, 1)
+        v = _vector_arg("velocity", velocity, 3, "[vx, vy, yaw_rate] (3 finite numbers)")
+        if r not in self._leaders:
+            n = self.robots
+            leaders = ", ".join(map(str, self._leaders)) or "none"
+            if r > n:
+                raise FovError(f"robot: expected a robot number between 1 and {n}, found {r}")
+            raise FovError(f"robot: expected a leader's robot number (leaders: {leaders}), found {r} (a follower)")
+        self._native.set_leader_velocity(r, *v)
+
+    def set_fault(self, robot: int, offset: Any, *, target: str = "actuator") -> None:
+        """A constant additive fault on ``robot`` (numbered from 1) from now on, replacing the
+        one set before by this method: ``target="actuator"`` adds ``offset`` (m/s) to its planar
+        velocity, ``"sensor"`` adds ``offset`` (m) to its measured position. ``[0, 0]`` removes
+        it. The scenario's own faults stay."""
+        r = _int_arg("robot", robot, 1)
+        dx, dy = _vector_arg("offset", offset, 2, "[dx, dy] (2 finite numbers)")
+        if target not in ("actuator", "sensor"):
+            raise FovError(f'target: expected "actuator" or "sensor", found {target!r}')
+        self._native.set_fault(r, dx, dy, target)
+
+    def record(self) -> Run:
+        """The run so far as a :class:`fov.Run`, exactly what :func:`fov.simulate` returns for
+        the same inputs (the current state is its last row). Stepping can go on afterwards."""
+        summary_json, arrays = self._native.record()
+        return run_of(summary_json, arrays, self._edges.copy())
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        """The ``fov run --json`` object of the run so far."""
+        result: dict[str, Any] = json.loads(self._native.summary())
+        return result
+
+    @property
+    def t(self) -> float:
+        """Current time, s."""
+        return float(self._native.t)
+
+    @property
+    def dt(self) -> float:
+        """Integration step, s."""
+        return float(self._native.dt)
+
+    @property
+    def steps(self) -> int:
+        """Steps taken since t = 0."""
+        return int(self._native.steps_taken)
+
+    @property
+    def steps_left(self) -> int:
+        """Steps left to the horizon (0 after a stop)."""
+        return int(self._native.steps_left)
+
+    @property
+    def done(self) -> bool:
+        """True at the horizon or after a stop."""
+        return self.steps_left == 0
+
+    @property
+    def stopped(self) -> tuple[float, str] | None:
+        """``(t_s, reason)`` when the run stopped early (diverged state), else None."""
+        s = self._native.stopped
+        return None if s is None else (float(s[0]), str(s[1]))
+
+    @property
+    def robots(self) -> int:
+        """Number of robots n."""
+        return self._robots
+
+    @property
+    def edges(self) -> IntArray:
+        """(E, 2) robot numbers (i, j) of the desired edges, the order of every per-edge array."""
+        return self._edges.copy()
+
+    @property
+    def leaders(self) -> list[int]:
+        """Robot numbers of the leaders."""
+        return list(self._leaders)
+
+    @property
+    def fov(self) -> tuple[float, float]:
+        """FOV range (m) and half-aperture (rad)."""
+        r, a = self._native.fov
+        return float(r), float(a)
+
+    @property
+    def pose(self) -> FloatArray:
+        """(n, 3) true x, y (m) and θ (rad)."""
+        out: FloatArray = self._native.pose
+        return out
+
+    @property
+    def pose_estimate(self) -> FloatArray:
+        """(n, 2) estimated positions p̄, m."""
+        out: FloatArray = self._native.pose_estimate
+        return out
+
+    @property
+    def measured(self) -> FloatArray:
+        """(n, 2) measured positions p̂, m."""
+        out: FloatArray = self._native.measured
+        return out
+
+    @property
+    def e_tilde(self) -> FloatArray:
+        """(n, 2) observer residuals ẽ, m."""
+        out: FloatArray = self._native.e_tilde
+        return out
+
+    @property
+    def gains(self) -> FloatArray:
+        """(E,) gains k_ij."""
+        out: FloatArray = self._native.gains
+        return out
+
+    @property
+    def cost(self) -> FloatArray:
+        """(n,) per-robot model-fit costs F_i."""
+        out: FloatArray = self._native.cost
+        return out
+
+    @property
+    def acting(self) -> BoolArray:
+        """(E,) edges acting in the control law at the current state."""
+        out: BoolArray = self._native.acting
+        return out
+
+    @property
+    def inside(self) -> BoolArray:
+        """(E,) desired edges inside their FOV by true positions."""
+        out: BoolArray = self._native.inside
+        return out
+
+    @property
+    def triangles(self) -> FloatArray:
+        """(n, 3, 2) FOV triangles at the true poses (apex, far corners), m."""
+        out: FloatArray = self._native.triangles
+        return out
+
+    @property
+    def monitor(self) -> dict[str, float]:
+        """The Lyapunov monitor at the current state: ``v``, ``v_dot``, ``p_ext``,
+        ``dissipation``, ``cost_f``, ``min_side_distance_m``, ``max_e_tilde_m``, ..."""
+        return dict(self._native.monitor)
+
+    def __repr__(self) -> str:
+        return f"Sim(scenario={self._scenario._origin()!r}, t={self.t}, steps_left={self.steps_left})"
