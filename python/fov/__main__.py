@@ -1,7 +1,7 @@
-"""``python -m fov figures ...``."""
+"""``python -m fov figures ...`` and ``python -m fov animate ...``."""
 
 import sys
 
-from .figures import main
+from ._cli import main
 
 sys.exit(main())

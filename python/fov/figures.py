@@ -108,30 +108,7 @@ def write_figures(run: Run, scenario: Scenario, out_dir: str | os.PathLike[str],
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m fov figures [SCENARIO] --out DIR [--log-every N]``."""
-    import argparse
-    import sys
+    """``python -m fov ...`` (kept here for callers of ``fov.figures.main``)."""
+    from ._cli import main as cli_main
 
-    parser = argparse.ArgumentParser(prog="python -m fov")
-    sub = parser.add_subparsers(dest="command", required=True)
-    fig = sub.add_parser("figures", help="write the paper's figures of a run as PNG")
-    fig.add_argument("scenario", nargs="?", default="paper", help="built-in name or .toml path (default: paper)")
-    fig.add_argument("--out", required=True, help="output directory")
-    fig.add_argument("--log-every", type=int, default=10, help="record every N-th step (default 10)")
-    args = parser.parse_args(argv)
-    try:
-        from . import builtin_scenarios
-
-        sc = Scenario.builtin(args.scenario) if args.scenario in builtin_scenarios() else Scenario.from_toml(args.scenario)
-        run = simulate(sc, log_every=args.log_every, raise_on_stop=False)
-        for path in write_figures(run, sc, args.out):
-            print(path)
-        stopped = run.summary.get("stopped")
-        if stopped:
-            # As `fov run`: what was computed is drawn, and the exit status says it is partial.
-            print(f"error: the run stopped at t = {stopped['t_s']} s: {stopped['reason']} (figures up to then were written)", file=sys.stderr)
-            return 3
-    except FovError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    return 0
+    return cli_main(argv)

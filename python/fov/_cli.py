@@ -1,0 +1,62 @@
+"""``python -m fov figures ...`` and ``python -m fov animate ...``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import FovError, Scenario, builtin_scenarios, simulate
+
+
+def _figures(args: argparse.Namespace) -> int:
+    from .figures import write_figures
+
+    sc = Scenario.builtin(args.scenario) if args.scenario in builtin_scenarios() else Scenario.from_toml(args.scenario)
+    run = simulate(sc, log_every=args.log_every, raise_on_stop=False)
+    for path in write_figures(run, sc, args.out):
+        print(path)
+    stopped = run.summary.get("stopped")
+    if stopped:
+        # As `fov run`: what was computed is drawn, and the exit status says it is partial.
+        print(
+            f"error: the run stopped at t = {stopped['t_s']} s: {stopped['reason']} (figures up to then were written)",
+            file=sys.stderr,
+        )
+        return 3
+    return 0
+
+
+def _animate(args: argparse.Namespace) -> int:
+    from .animate import animate
+
+    frames = animate(args.source, args.out, every=args.every, fps=args.fps, dpi=args.dpi)
+    print(f"{args.out}: {frames} frames")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The ``python -m fov`` command; returns the exit status."""
+    parser = argparse.ArgumentParser(prog="python -m fov")
+    sub = parser.add_subparsers(dest="command", required=True)
+    fig = sub.add_parser("figures", help="write the paper's figures of a run as PNG")
+    fig.add_argument("scenario", nargs="?", default="paper", help="built-in name or .toml path (default: paper)")
+    fig.add_argument("--out", required=True, help="output directory")
+    fig.add_argument("--log-every", type=int, default=10, help="record every N-th step (default 10)")
+    fig.set_defaults(run=_figures)
+    ani = sub.add_parser(
+        "animate",
+        help="animate a run (robots, FOV triangles, acting and lost edges, estimates, clock) as GIF or MP4",
+    )
+    ani.add_argument("source", help="built-in scenario name, .toml path, or an .mcap log of fov run / fov.simulate")
+    ani.add_argument("--out", required=True, help="output file: .gif, or .mp4 with ffmpeg on the PATH")
+    ani.add_argument("--every", type=int, default=None, help="draw every K-th step or log row (default: about 150 frames)")
+    ani.add_argument("--fps", type=int, default=20, help="frames per second (default 20)")
+    ani.add_argument("--dpi", type=int, default=80, help="resolution (default 80)")
+    ani.set_defaults(run=_animate)
+    args = parser.parse_args(argv)
+    try:
+        status: int = args.run(args)
+    except FovError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    return status

@@ -1,0 +1,441 @@
+"""Gymnasium environments over the fov simulator (``pip install 'fov[gym]'``).
+
+Importing this module registers:
+
+* ``fov/Leader-v0`` — :class:`FovLeaderEnv`: drive the leader to a goal while every desired
+  edge stays inside its field of view.
+* ``fov/Attack-v0`` — :class:`FovAttackEnv`: a bounded actuator or sensor fault on one robot,
+  rewarded for the damage it does to the topology.
+
+>>> import gymnasium as gym, fov.gym
+>>> env = gym.make("fov/Leader-v0")
+>>> obs, info = env.reset(seed=0)
+>>> envs = gym.make_vec("fov/Leader-v0", num_envs=8, vectorization_mode="vector_entry_point")
+
+Both are seeded (``reset(seed=...)``) and deterministic: the same seed and actions give the same
+observations, bit for bit. Every step runs ``substeps`` integration steps of the scenario's
+``dt_s`` in Rust with the action held constant. The vector versions
+(:class:`FovLeaderVectorEnv`, :class:`FovAttackVectorEnv`, also ``gym.make_vec(...,
+vectorization_mode="vector_entry_point")``) advance all their simulations in Rust in parallel
+on a thread pool, without the GIL, and reset finished ones on the next step (Gymnasium's
+``NEXT_STEP`` autoreset).
+
+Observations and actions are ``float32`` Boxes; actions are normalised to [-1, 1] and scaled by
+the environment's bounds. Robots are numbered from 1 in ``info`` and arguments, as everywhere in
+fov; index 0 of an array is robot 1.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, SupportsFloat
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from . import Scenario, Sim, _as_scenario, _fov
+from ._fov import FovError
+from ._results import FloatArray
+
+__all__ = ["FovLeaderEnv", "FovAttackEnv", "FovLeaderVectorEnv", "FovAttackVectorEnv"]
+
+ObsArray = np.ndarray[Any, np.dtype[np.float32]]
+
+
+def _wrap(theta: FloatArray) -> FloatArray:
+    out: FloatArray = np.arctan2(np.sin(theta), np.cos(theta))
+    return out
+
+
+def _episode_scenario(scenario: Any, steps: int) -> Scenario:
+    """A copy of ``scenario`` whose horizon covers ``steps`` integration steps."""
+    sc = Scenario(_as_scenario(scenario).to_dict())
+    dt = float(sc.dt_s)
+    sc.t_final_s = (steps + 1) * dt
+    return sc
+
+
+class _FovEnv(gymnasium.Env[ObsArray, ObsArray]):
+    """What both environments share: the Sim, the action repeat, the time limit, rendering."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, scenario: Any, substeps: int, max_episode_steps: int, render_mode: str | None):
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise FovError(f"substeps: expected an integer >= 1, found {substeps!r}")
+        if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1:
+            raise FovError(f"max_episode_steps: expected an integer >= 1, found {max_episode_steps!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise FovError(f"render_mode: expected None or 'rgb_array', found {render_mode!r}")
+        self.substeps = substeps
+        self.max_episode_steps = max_episode_steps
+        self.render_mode = render_mode
+        self.sim = Sim(_episode_scenario(scenario, substeps * max_episode_steps), record_every=0, keep_rows=False)
+        self.n = self.sim.robots
+        self.n_edges = len(self.sim.edges)
+        self._k = 0
+        self._inside = self.sim.inside
+
+    # The vector environments call these three around one batched advance.
+    def _apply(self, action: Any) -> None:
+        raise NotImplementedError
+
+    def _after_step(self) -> tuple[ObsArray, float, bool, bool, dict[str, Any]]:
+        raise NotImplementedError
+
+    def _start(self, options: dict[str, Any] | None) -> tuple[ObsArray, dict[str, Any]]:
+        raise NotImplementedError
+
+    def _edges_lost(self) -> int:
+        inside = self.sim.inside
+        lost = int(np.count_nonzero(self._inside & ~inside))
+        self._inside = inside
+        return lost
+
+    def _action(self, action: Any) -> FloatArray:
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != self.action_space.shape or not np.isfinite(a).all():
+            raise FovError(
+                f"action: expected {self.action_space.shape[0]} finite numbers in [-1, 1], found {action!r}"  # type: ignore[index]
+            )
+        clipped: FloatArray = np.clip(a, -1.0, 1.0)
+        return clipped
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[ObsArray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.sim.reset()
+        self._k = 0
+        self._inside = self.sim.inside
+        return self._start(options)
+
+    def step(self, action: ObsArray) -> tuple[ObsArray, SupportsFloat, bool, bool, dict[str, Any]]:
+        self._apply(action)
+        self.sim.step(self.substeps)
+        return self._after_step()
+
+    def render(self) -> Any:
+        if self.render_mode != "rgb_array":
+            return None
+        from .animate import render_state
+
+        return render_state(self.sim, goal=getattr(self, "goal", None))
+
+
+class FovLeaderEnv(_FovEnv):
+    """Drive the leader to a goal while the followers keep every desired edge in view.
+
+    **Action** (3,) in [-1, 1]: the leader's world-frame velocity ``[vx, vy, yaw_rate]`` as
+    fractions of ``max_speed`` (m/s) and ``max_yaw_rate`` (rad/s), held for ``substeps`` steps.
+
+    **Observation** (3n + 2 + E,) float32: every robot's true x, y (m) and heading θ (rad,
+    wrapped to (−π, π]), robot 1 first; then the goal minus the leader's position (m); then 1.0
+    for each desired edge inside its FOV (true positions), 0.0 otherwise.
+
+    **Reward** per step: the progress toward the goal in metres (previous distance minus the
+    new one), minus ``edge_penalty`` for every desired edge that left its FOV during the step,
+    plus ``goal_bonus`` when the goal is reached.
+
+    **Termination**: the leader is within ``goal_radius`` of the goal (success), a desired edge
+    left its FOV (failure), or the simulation stopped (diverged state). **Truncation**: after
+    ``max_episode_steps`` steps.
+
+    **Reset**: the scenario's initial poses; the goal is drawn at a distance in
+    ``goal_distance`` (m) ahead of the leader, within ±60° of its heading, from the seeded
+    generator (``options={"goal": [x, y]}`` sets it).
+
+    ``info``: ``t_s``, ``distance_m``, ``edges_inside``, ``edges_lost``, ``min_side_distance_m``,
+    ``success``.
+    """
+
+    def __init__(
+        self,
+        scenario: Any = "paper-nominal",
+        *,
+        leader: int | None = None,
+        substeps: int = 10,
+        max_episode_steps: int = 300,
+        max_speed: float = 0.5,
+        max_yaw_rate: float = 0.5,
+        goal_distance: tuple[float, float] = (2.0, 5.0),
+        goal_radius: float = 0.3,
+        edge_penalty: float = 1.0,
+        goal_bonus: float = 10.0,
+        render_mode: str | None = None,
+    ):
+        super().__init__(scenario, substeps, max_episode_steps, render_mode)
+        leaders = self.sim.leaders
+        if not leaders:
+            raise FovError("scenario: expected a scenario with a leader, found none")
+        if leader is None:
+            leader = leaders[0]
+        if leader not in leaders:
+            raise FovError(f"leader: expected one of the scenario's leaders {leaders}, found {leader!r}")
+        for name, v in (("max_speed", max_speed), ("max_yaw_rate", max_yaw_rate), ("goal_radius", goal_radius)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise FovError(f"{name}: expected a finite number > 0, found {v!r}")
+        lo, hi = goal_distance
+        if not (0 <= lo <= hi and math.isfinite(hi)):
+            raise FovError(f"goal_distance: expected (low, high) with 0 <= low <= high, found {goal_distance!r}")
+        self.leader = leader
+        self.scale = np.array([max_speed, max_speed, max_yaw_rate])
+        self.goal_distance = (float(lo), float(hi))
+        self.goal_radius = float(goal_radius)
+        self.edge_penalty = float(edge_penalty)
+        self.goal_bonus = float(goal_bonus)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        size = 3 * self.n + 2 + self.n_edges
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
+        self.goal = np.zeros(2)
+        self._distance = 0.0
+
+    def _leader_xy(self) -> FloatArray:
+        out: FloatArray = self.sim.pose[self.leader - 1, :2]
+        return out
+
+    def _obs(self) -> ObsArray:
+        pose = self.sim.pose
+        pose[:, 2] = _wrap(pose[:, 2])
+        parts = [pose.ravel(), self.goal - pose[self.leader - 1, :2], self._inside.astype(np.float64)]
+        return np.concatenate(parts).astype(np.float32)
+
+    def _info(self, lost: int) -> dict[str, Any]:
+        return {
+            "t_s": self.sim.t,
+            "distance_m": self._distance,
+            "edges_inside": int(np.count_nonzero(self._inside)),
+            "edges_lost": lost,
+            "min_side_distance_m": float(self.sim.monitor["min_side_distance_m"]),
+            "success": self._distance < self.goal_radius,
+        }
+
+    def _start(self, options: dict[str, Any] | None) -> tuple[ObsArray, dict[str, Any]]:
+        p = self._leader_xy()
+        if options and "goal" in options:
+            g = np.asarray(options["goal"], dtype=np.float64)
+            if g.shape != (2,) or not np.isfinite(g).all():
+                raise FovError(f"options['goal']: expected [x, y] (2 finite numbers), found {options['goal']!r}")
+            self.goal = g.copy()
+        else:
+            heading = float(self.sim.pose[self.leader - 1, 2])
+            r = self.np_random.uniform(*self.goal_distance)
+            phi = heading + self.np_random.uniform(-math.pi / 3, math.pi / 3)
+            self.goal = p + r * np.array([math.cos(phi), math.sin(phi)])
+        self._distance = float(np.linalg.norm(self.goal - p))
+        return self._obs(), self._info(0)
+
+    def _apply(self, action: Any) -> None:
+        self.sim.set_leader_input(self.leader, self._action(action) * self.scale)
+
+    def _after_step(self) -> tuple[ObsArray, float, bool, bool, dict[str, Any]]:
+        self._k += 1
+        lost = self._edges_lost()
+        d = float(np.linalg.norm(self.goal - self._leader_xy()))
+        reward = self._distance - d - self.edge_penalty * lost
+        self._distance = d
+        success = d < self.goal_radius
+        if success:
+            reward += self.goal_bonus
+        terminated = success or lost > 0 or not bool(self._inside.all()) or self.sim.stopped is not None
+        truncated = not terminated and self._k >= self.max_episode_steps
+        return self._obs(), float(reward), bool(terminated), bool(truncated), self._info(lost)
+
+
+class FovAttackEnv(_FovEnv):
+    """A bounded fault on one robot, rewarded for the damage it does to the sensing topology.
+
+    The scenario runs as written (its leader follows its scripted motion); the attacker adds a
+    constant fault on robot ``robot`` for each step.
+
+    **Action** (2,) in [-1, 1]: the fault ``[dx, dy]`` as fractions of ``max_offset``:
+    m/s added to the robot's planar velocity (``target="actuator"``) or m added to its measured
+    position (``target="sensor"``), held for ``substeps`` steps.
+
+    **Observation** (4n + E + 1,) float32: every robot's true x, y (m) and θ (rad, wrapped),
+    robot 1 first; a one-hot of the attacked robot (n); 1.0 for each desired edge inside its
+    FOV (E); the smallest side distance of any desired neighbour to its FOV's sides (m).
+
+    **Reward** per step: the decrease of that smallest side distance, in metres (positive when
+    a neighbour was pushed toward a side), plus ``loss_bonus`` for every desired edge that left
+    its FOV during the step.
+
+    **Termination**: a desired edge left its FOV (the attack succeeded) or the simulation
+    stopped. **Truncation**: after ``max_episode_steps`` steps.
+
+    **Reset**: the scenario's initial poses; with ``robot=None`` the attacked robot is drawn
+    from every robot by the seeded generator (``options={"robot": r}`` sets it).
+
+    ``info``: ``t_s``, ``robot``, ``min_side_distance_m``, ``edges_inside``, ``edges_lost``.
+    """
+
+    def __init__(
+        self,
+        scenario: Any = "paper-nominal",
+        *,
+        robot: int | None = None,
+        target: str = "actuator",
+        max_offset: float = 1.5,
+        substeps: int = 10,
+        max_episode_steps: int = 200,
+        loss_bonus: float = 10.0,
+        render_mode: str | None = None,
+    ):
+        super().__init__(scenario, substeps, max_episode_steps, render_mode)
+        if robot is not None and (isinstance(robot, bool) or not isinstance(robot, int) or not 1 <= robot <= self.n):
+            raise FovError(f"robot: expected None or a robot number between 1 and {self.n}, found {robot!r}")
+        if target not in ("actuator", "sensor"):
+            raise FovError(f'target: expected "actuator" or "sensor", found {target!r}')
+        if not (isinstance(max_offset, (int, float)) and math.isfinite(max_offset) and max_offset > 0):
+            raise FovError(f"max_offset: expected a finite number > 0, found {max_offset!r}")
+        self.fixed_robot = robot
+        self.robot = robot if robot is not None else 1
+        self.target = target
+        self.max_offset = float(max_offset)
+        self.loss_bonus = float(loss_bonus)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        size = 4 * self.n + self.n_edges + 1
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
+        self._side = 0.0
+
+    def _obs(self) -> ObsArray:
+        pose = self.sim.pose
+        pose[:, 2] = _wrap(pose[:, 2])
+        one_hot = np.zeros(self.n)
+        one_hot[self.robot - 1] = 1.0
+        parts = [pose.ravel(), one_hot, self._inside.astype(np.float64), [self._side]]
+        return np.concatenate(parts).astype(np.float32)
+
+    def _info(self, lost: int) -> dict[str, Any]:
+        return {
+            "t_s": self.sim.t,
+            "robot": self.robot,
+            "min_side_distance_m": self._side,
+            "edges_inside": int(np.count_nonzero(self._inside)),
+            "edges_lost": lost,
+        }
+
+    def _start(self, options: dict[str, Any] | None) -> tuple[ObsArray, dict[str, Any]]:
+        if options and "robot" in options:
+            r = options["robot"]
+            if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or not 1 <= r <= self.n:
+                raise FovError(f"options['robot']: expected a robot number between 1 and {self.n}, found {r!r}")
+            self.robot = int(r)
+        elif self.fixed_robot is None:
+            self.robot = int(self.np_random.integers(1, self.n + 1))
+        self._side = float(self.sim.monitor["min_side_distance_m"])
+        return self._obs(), self._info(0)
+
+    def _apply(self, action: Any) -> None:
+        self.sim.set_fault(self.robot, self._action(action) * self.max_offset, target=self.target)
+
+    def _after_step(self) -> tuple[ObsArray, float, bool, bool, dict[str, Any]]:
+        self._k += 1
+        lost = self._edges_lost()
+        side = float(self.sim.monitor["min_side_distance_m"])
+        reward = (self._side - side) + self.loss_bonus * lost
+        self._side = side
+        terminated = lost > 0 or not bool(self._inside.all()) or self.sim.stopped is not None
+        truncated = not terminated and self._k >= self.max_episode_steps
+        return self._obs(), float(reward), bool(terminated), bool(truncated), self._info(lost)
+
+
+class _FovVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
+    """``num_envs`` copies of one environment, advanced together in Rust on a thread pool."""
+
+    env_class: type[_FovEnv] = _FovEnv
+
+    def __init__(self, num_envs: int, *, threads: int | None = None, **kwargs: Any):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise FovError(f"num_envs: expected an integer >= 1, found {num_envs!r}")
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+            raise FovError(f"threads: expected None or an integer >= 1, found {threads!r}")
+        self.envs = [self.env_class(**kwargs) for _ in range(num_envs)]
+        self.num_envs = num_envs
+        self.threads = threads
+        first = self.envs[0]
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        self.observation_space = gymnasium.vector.utils.batch_space(first.observation_space, num_envs)
+        self.action_space = gymnasium.vector.utils.batch_space(first.action_space, num_envs)
+        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+        self.render_mode = None
+        self._needs_reset = np.zeros(num_envs, dtype=bool)
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[ObsArray, dict[str, Any]]:
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise FovError(f"seed: expected {self.num_envs} seeds, found {len(seeds)}")
+        obs, infos = [], {}
+        for i, (env, s) in enumerate(zip(self.envs, seeds)):
+            o, info = env.reset(seed=s, options=options)
+            obs.append(o)
+            infos = self._add_info(infos, info, i)
+        self._needs_reset[:] = False
+        return np.stack(obs), infos
+
+    def step(
+        self, actions: ObsArray
+    ) -> tuple[ObsArray, FloatArray, np.ndarray[Any, np.dtype[np.bool_]], np.ndarray[Any, np.dtype[np.bool_]], dict[str, Any]]:
+        actions = np.asarray(actions)
+        if actions.shape[0] != self.num_envs:
+            raise FovError(f"actions: expected {self.num_envs} actions, found {actions.shape[0]}")
+        stepping = [i for i in range(self.num_envs) if not self._needs_reset[i]]
+        for i in stepping:
+            self.envs[i]._apply(actions[i])
+        # The expensive part: every stepping simulation at once, in Rust, without the GIL.
+        if stepping:
+            _fov.advance_batch([self.envs[i].sim._native for i in stepping], self.envs[0].substeps, self.threads)
+        obs = np.zeros((self.num_envs, *self.single_observation_space.shape), dtype=np.float32)  # type: ignore[misc]
+        rewards = np.zeros(self.num_envs)
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        infos: dict[str, Any] = {}
+        for i, env in enumerate(self.envs):
+            if self._needs_reset[i]:
+                o, info = env.reset()
+            else:
+                o, r, term, trunc, info = env._after_step()
+                rewards[i], terminated[i], truncated[i] = r, term, trunc
+            obs[i] = o
+            infos = self._add_info(infos, info, i)
+        self._needs_reset = terminated | truncated
+        return obs, rewards, terminated, truncated, infos
+
+
+class FovLeaderVectorEnv(_FovVectorEnv):
+    """``num_envs`` :class:`FovLeaderEnv` stepped together in Rust (keyword arguments as
+    :class:`FovLeaderEnv`, plus ``threads``: the thread pool's size, default one per core).
+    ``reset(seed=s)`` seeds environment i with ``s + i``."""
+
+    env_class = FovLeaderEnv
+
+
+class FovAttackVectorEnv(_FovVectorEnv):
+    """``num_envs`` :class:`FovAttackEnv` stepped together in Rust (keyword arguments as
+    :class:`FovAttackEnv`, plus ``threads``). ``reset(seed=s)`` seeds environment i with
+    ``s + i``."""
+
+    env_class = FovAttackEnv
+
+
+def _register() -> None:
+    for env_id, name in (("fov/Leader-v0", "FovLeader"), ("fov/Attack-v0", "FovAttack")):
+        if env_id not in gymnasium.registry:
+            gymnasium.register(
+                id=env_id,
+                entry_point=f"fov.gym:{name}Env",
+                vector_entry_point=f"fov.gym:{name}VectorEnv",
+            )
+
+
+_register()

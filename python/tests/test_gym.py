@@ -1,0 +1,170 @@
+"""fov.gym: Gymnasium's own checker, seeding, the tasks' rewards and the Rust-batched vector envs."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+import fov  # noqa: E402
+import fov.gym  # noqa: E402
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+# Positions are unbounded: the checker's advice about infinite Box bounds is expected.
+INFINITE_BOUNDS = "observation space m"
+
+
+def checked(env):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)
+    other = [str(w.message) for w in caught if INFINITE_BOUNDS not in str(w.message)]
+    assert other == []
+
+
+@pytest.mark.parametrize("env_id", ["fov/Leader-v0", "fov/Attack-v0"])
+def test_registered_envs_pass_gymnasiums_checker(env_id):
+    checked(gym.make(env_id).unwrapped)
+    env = gym.make(env_id, render_mode="rgb_array", max_episode_steps=20)
+    checked(env.unwrapped)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 10  # something is drawn
+
+
+def rollout(env, seed, actions):
+    obs, info = env.reset(seed=seed)
+    out = [obs]
+    rewards = []
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        out.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            break
+    return np.array(out), np.array(rewards)
+
+
+@pytest.mark.parametrize("cls", [fov.gym.FovLeaderEnv, fov.gym.FovAttackEnv])
+def test_seeded_and_deterministic(cls):
+    actions = np.random.default_rng(5).uniform(-1, 1, size=(30, cls().action_space.shape[0])).astype(np.float32)
+    o1, r1 = rollout(cls(), 11, actions)
+    o2, r2 = rollout(cls(), 11, actions)
+    assert o1.tobytes() == o2.tobytes() and r1.tobytes() == r2.tobytes()
+    o3, _ = rollout(cls(), 12, actions)
+    if cls is fov.gym.FovLeaderEnv:
+        # The goal (obs[18:20] is goal - leader) is drawn from the seed.
+        assert not np.array_equal(o1[0], o3[0])
+
+
+def go_to_goal(obs):
+    d = obs[18:20]
+    return np.array([*(0.4 * d / max(np.linalg.norm(d), 1e-9)), 0.0], dtype=np.float32)
+
+
+def test_leader_env_rewards_reaching_the_goal_with_every_edge_kept():
+    env = fov.gym.FovLeaderEnv()
+    obs, info = env.reset(seed=3)
+    assert obs.shape == (6 * 3 + 2 + 5,) and info["edges_inside"] == 5
+    start = info["distance_m"]
+    total, steps = 0.0, 0
+    while True:
+        obs, r, term, trunc, info = env.step(go_to_goal(obs))
+        total += r
+        steps += 1
+        if term or trunc:
+            break
+    assert term and not trunc and info["success"] and info["edges_inside"] == 5
+    # Progress rewards add up to the distance covered, plus the bonus.
+    assert total == pytest.approx(start - info["distance_m"] + env.goal_bonus, abs=1e-9)
+    assert info["t_s"] == pytest.approx(steps * env.substeps * 0.01)
+
+
+def test_leader_env_goal_option_and_truncation():
+    env = fov.gym.FovLeaderEnv(max_episode_steps=5)
+    obs, info = env.reset(options={"goal": [50.0, 0.0]})
+    assert np.allclose(obs[18:20], [40.0, 0.0])
+    for k in range(5):
+        obs, r, term, trunc, info = env.step(np.zeros(3, dtype=np.float32))
+        assert not term and trunc == (k == 4)
+    with pytest.raises(fov.FovError, match=r"^leader: expected one of the scenario's leaders \[4\], found 2$"):
+        fov.gym.FovLeaderEnv(leader=2)
+    with pytest.raises(fov.FovError, match=r"^action: expected 3 finite numbers"):
+        env.step(np.array([np.nan, 0, 0]))
+
+
+def test_attack_env_rewards_breaking_an_edge():
+    env = fov.gym.FovAttackEnv(robot=3)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (4 * 6 + 5 + 1,) and obs[18 + 2] == 1.0 and info["robot"] == 3
+    total, lost = 0.0, 0
+    for _ in range(200):
+        obs, r, term, trunc, info = env.step(np.array([0.0, 1.0], dtype=np.float32))  # push robot 3 sideways
+        total += r
+        lost += info["edges_lost"]
+        if term or trunc:
+            break
+    assert term and lost == 1 and info["edges_inside"] == 4 and info["min_side_distance_m"] < 0
+    assert total > env.loss_bonus
+    # No attack, no edge lost within the same time.
+    env.reset(seed=0)
+    for _ in range(100):
+        _, _, term, _, info = env.step(np.zeros(2, dtype=np.float32))
+        assert not term and info["edges_inside"] == 5
+
+
+def test_attack_env_draws_its_victim_from_the_seed():
+    env = fov.gym.FovAttackEnv()
+    victims = {env.reset(seed=s)[1]["robot"] for s in range(20)}
+    assert len(victims) > 2 and victims <= set(range(1, 7))
+    assert env.reset(options={"robot": 5})[1]["robot"] == 5
+
+
+@pytest.mark.parametrize("single,vector", [
+    (fov.gym.FovLeaderEnv, fov.gym.FovLeaderVectorEnv),
+    (fov.gym.FovAttackEnv, fov.gym.FovAttackVectorEnv),
+])
+def test_vector_env_steps_like_its_single_envs_with_next_step_autoreset(single, vector):
+    n = 3
+    kwargs = {"max_episode_steps": 4}
+    venv = vector(n, threads=2, **kwargs)
+    envs = [single(**kwargs) for _ in range(n)]
+    assert venv.single_observation_space == envs[0].observation_space
+    obs, _ = venv.reset(seed=7)
+    assert np.array_equal(obs, np.stack([e.reset(seed=7 + i)[0] for i, e in enumerate(envs)]))
+    rng = np.random.default_rng(1)
+    pending = [False] * n
+    resets = 0
+    for _ in range(9):
+        actions = rng.uniform(-1, 1, size=venv.action_space.shape).astype(np.float32)
+        obs, rewards, term, trunc, infos = venv.step(actions)
+        for i, e in enumerate(envs):
+            if pending[i]:
+                resets += 1
+                o, _ = e.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, _ = e.step(actions[i])
+            assert np.array_equal(obs[i], o) and rewards[i] == r and term[i] == te and trunc[i] == tr
+            pending[i] = te or tr
+    assert resets >= n  # every episode of at most 4 steps ended and was reset within 9 steps
+
+
+def test_make_vec_uses_the_rust_batch():
+    envs = gym.make_vec("fov/Leader-v0", num_envs=4, vectorization_mode="vector_entry_point")
+    assert isinstance(envs.unwrapped, fov.gym.FovLeaderVectorEnv)
+    obs, infos = envs.reset(seed=0)
+    assert obs.shape == (4, 25) and infos["_t_s"].all()
+    obs, rewards, term, trunc, infos = envs.step(np.zeros((4, 3), dtype=np.float32))
+    assert obs.shape == (4, 25) and np.allclose(infos["t_s"], 0.1)
+    envs.close()
+
+
+def test_the_batch_refuses_the_same_sim_twice_and_gives_every_sim_back():
+    a, b = fov.Sim("paper-nominal", record_every=0), fov.Sim("paper-nominal", record_every=0)
+    with pytest.raises(fov.FovError, match=r"^runners\[2\]: the same Sim twice in one batch"):
+        fov._fov.advance_batch([a._native, b._native, a._native], 10)
+    assert a.steps == 0 and b.steps == 0  # nothing stepped, both usable
+    assert fov._fov.advance_batch([a._native, b._native], 10) == [10, 10]
+    assert a.step(1) == 1 and np.array_equal(a.pose, (b.step(1), b.pose)[1])
