@@ -5,13 +5,16 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from . import _fov
 from ._fov import FovError
 from ._source import read_source
+
+if TYPE_CHECKING:
+    import pandas
 
 
 @dataclass
@@ -22,6 +25,15 @@ class CampaignResult:
     table: dict[str, np.ndarray]
     summary: dict[str, Any]
     csv: str = field(repr=False, default="")
+
+    def to_pandas(self) -> pandas.DataFrame:
+        """The per-run table as a pandas DataFrame, one row per run, the runs.csv columns in
+        their order (needs pandas: ``pip install pandas``)."""
+        try:
+            import pandas as pd
+        except ImportError as e:  # pragma: no cover - depends on the environment
+            raise FovError("CampaignResult.to_pandas: pandas is required (pip install pandas)") from e
+        return pd.DataFrame({name: column for name, column in self.table.items()})
 
 
 def _spec_source(spec: str | os.PathLike[str]) -> tuple[str, str, str]:

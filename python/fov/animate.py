@@ -113,10 +113,13 @@ def read_mcap(path: str | os.PathLike[str]) -> Frames:
         triangles.append(tri)
         acting.append([bool(row["/gains"]["active"][k]) for k in edge_keys])
     for entity in complete[0]["/scene"]["entities"]:
-        meta = {m["key"]: m["value"] for m in entity.get("metadata", [])}
-        if meta.get("role") == "leader":
-            leaders.append(int(meta["robot"]))
-    as_float = lambda v: np.array(v, dtype=np.float64)  # noqa: E731
+        roles = {m["key"]: m["value"] for m in entity.get("metadata", [])}
+        if roles.get("role") == "leader":
+            leaders.append(int(roles["robot"]))
+
+    def as_float(v: Any) -> FloatArray:
+        return np.array(v, dtype=np.float64)
+
     return Frames(
         t=as_float(t),
         truth=as_float(truth),
@@ -232,7 +235,7 @@ def animate(
         k = every or max(1, math.ceil(len(frames) / DEFAULT_FRAMES))
         frames = frames.thinned(k)
     else:
-        sc = _as_scenario(source)  # type: ignore[arg-type]
+        sc = _as_scenario(source)
         steps = max(1, round(float(sc.t_final_s) / float(sc.dt_s)))
         frames = frames_of_scenario(sc, every or max(1, math.ceil(steps / DEFAULT_FRAMES)))
     plt = _pyplot()
@@ -271,7 +274,7 @@ def render_state(sim: Any, *, goal: Any = None, dpi: int = 80) -> np.ndarray[Any
         if goal is not None:
             ax.plot(*np.asarray(goal), marker="*", color="gold", ms=14, mec="k", zorder=5)
         fig.canvas.draw()
-        rgba = np.asarray(fig.canvas.buffer_rgba())  # type: ignore[attr-defined]
+        rgba = np.asarray(fig.canvas.buffer_rgba())
         return np.ascontiguousarray(rgba[:, :, :3])
     finally:
         plt.close(fig)

@@ -36,6 +36,7 @@ def campaign(
 ) -> CampaignResult:
     """Runs the campaign ``spec`` (path or TOML text) as ``shards`` tasks on ``client``."""
     n = _opt_int("shards", shards, 1)
+    assert n is not None  # shards is required
     runs = _opt_int("runs", runs, 1)
     seed = _opt_int("seed", seed, 0)
     text, origin, base = _spec_source(spec)

@@ -15,7 +15,7 @@ import numpy as np
 from . import FovError, Run, Scenario, simulate
 
 
-def _pyplot():
+def _pyplot() -> Any:
     try:
         import matplotlib
 
@@ -53,7 +53,7 @@ def write_figures(run: Run, scenario: Scenario, out_dir: str | os.PathLike[str],
     n = run.pose.shape[1]
     written = []
 
-    def save(fig, name):
+    def save(fig: Any, name: str) -> None:
         path = os.path.join(out, name)
         fig.savefig(path, dpi=120, bbox_inches="tight")
         plt.close(fig)

@@ -305,7 +305,7 @@ class FovAttackEnv(_FovEnv):
         pose[:, 2] = _wrap(pose[:, 2])
         one_hot = np.zeros(self.n)
         one_hot[self.robot - 1] = 1.0
-        parts = [pose.ravel(), one_hot, self._inside.astype(np.float64), [self._side]]
+        parts = [pose.ravel(), one_hot, self._inside.astype(np.float64), np.array([self._side])]
         return np.concatenate(parts).astype(np.float32)
 
     def _info(self, lost: int) -> dict[str, Any]:
@@ -375,7 +375,8 @@ class _FovVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise FovError(f"seed: expected {self.num_envs} seeds, found {len(seeds)}")
-        obs, infos = [], {}
+        obs: list[ObsArray] = []
+        infos: dict[str, Any] = {}
         for i, (env, s) in enumerate(zip(self.envs, seeds)):
             o, info = env.reset(seed=s, options=options)
             obs.append(o)
@@ -383,9 +384,7 @@ class _FovVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
         self._needs_reset[:] = False
         return np.stack(obs), infos
 
-    def step(
-        self, actions: ObsArray
-    ) -> tuple[ObsArray, FloatArray, np.ndarray[Any, np.dtype[np.bool_]], np.ndarray[Any, np.dtype[np.bool_]], dict[str, Any]]:
+    def step(self, actions: ObsArray) -> tuple[ObsArray, Any, Any, Any, dict[str, Any]]:
         actions = np.asarray(actions)
         if actions.shape[0] != self.num_envs:
             raise FovError(f"actions: expected {self.num_envs} actions, found {actions.shape[0]}")

@@ -73,4 +73,5 @@ def psi(p_i: Any, theta_i: Any, p_j: Any, **params: Any) -> np.ndarray:
 def value(p_i: Any, theta_i: Any, p_j: Any, **params: Any) -> np.ndarray:
     """V̄_ij = Φ_ij + Ψ_ij."""
     v = evaluate(p_i, theta_i, p_j, **params)
-    return v["phi"] + v["psi"]
+    out: np.ndarray = v["phi"] + v["psi"]
+    return out
