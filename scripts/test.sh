@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite, from a fresh Debian machine: installs what it needs, then runs the format
-# and lint gates, every Rust test, the benchmarks once in test mode, and the Python package tests.
+# and lint gates, every Rust test, the benchmarks once in test mode, builds the release wheel and
+# runs the Python package tests, mypy --strict and stubtest against it in a fresh venv.
 # Any failure stops the script with a non-zero status.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -36,17 +37,54 @@ cargo test --locked
 step "benchmarks, once each in test mode"
 cargo test --locked -p fov-benches --benches
 
-step "Python package: pip install . and pytest"
-rm -rf .venv-test
-if ! python3 -m venv .venv-test; then
-  # Debian's own python3 keeps venv in a separate package.
+step "Python package: the release wheel (abi3, manylinux, OpenBLAS bundled)"
+# Debian's own python3 keeps venv in a separate package.
+if ! python3 -c "import venv, ensurepip" 2>/dev/null; then
   $SUDO apt-get install -y -qq python3-venv
-  rm -rf .venv-test && python3 -m venv .venv-test
 fi
+rm -rf .venv-build .venv-test
+python3 -m venv .venv-build
+.venv-build/bin/python -m pip install --quiet --upgrade pip
+.venv-build/bin/python -m pip install --quiet "maturin>=1.9.4,<2" "auditwheel>=6" patchelf
+rm -rf target/wheels/raw
+rm -f target/wheels/fov-*.whl
+# The plain wheel links Debian's libopenblas; auditwheel copies it (and libgfortran, libquadmath)
+# into fov.libs/ and points the extension's RPATH there, so the repaired wheel needs no system
+# OpenBLAS. (auditwheel works on a copy; maturin's own repair patches the cached build in place.)
+.venv-build/bin/maturin build --release --locked --auditwheel skip --out target/wheels/raw
+PATH="$(pwd)/.venv-build/bin:$PATH" \
+  .venv-build/bin/auditwheel repair --wheel-dir target/wheels target/wheels/raw/fov-*.whl
+rm -rf target/wheels/raw
+shopt -s nullglob
+wheels=(target/wheels/fov-*-cp311-abi3-manylinux_*.whl)
+shopt -u nullglob
+if [ "${#wheels[@]}" -ne 1 ]; then
+  echo "expected exactly one abi3 manylinux wheel in target/wheels, found: $(ls target/wheels)" >&2
+  exit 1
+fi
+wheel="${wheels[0]}"
+echo "wheel: $wheel"
+unpacked="$(mktemp -d)"
+.venv-build/bin/python -m zipfile -e "$wheel" "$unpacked"
+ldd "$unpacked/fov/_fov.abi3.so"
+if ldd "$unpacked/fov/_fov.abi3.so" | grep -E "not found|libopenblas.* => /(usr|lib)"; then
+  echo "the extension in $wheel needs a system library (OpenBLAS not bundled?)" >&2
+  exit 1
+fi
+ldd "$unpacked/fov/_fov.abi3.so" | grep -q "libopenblas.*fov.libs" || {
+  echo "the extension in $wheel does not load the bundled OpenBLAS" >&2
+  exit 1
+}
+rm -rf "$unpacked"
+
+step "Python package: the wheel in a fresh venv, pytest, mypy --strict and stubtest"
+python3 -m venv .venv-test
 # shellcheck disable=SC1091
 . .venv-test/bin/activate
 python -m pip install --quiet --upgrade pip
-python -m pip install --quiet ".[test]"
+python -m pip install --quiet "${wheel}[test]"
+# The tests must see the installed wheel, not the source folder.
+python -c "import fov, sys; f = fov._fov.__file__; print('fov from', f); sys.exit('site-packages' not in f)"
 set +e
 python -m pytest -q python/tests
 status=$?
@@ -56,5 +94,8 @@ if [ "$status" -ne 0 ]; then
   echo "pytest failed with status $status" >&2
   exit "$status"
 fi
+(cd python && python -m mypy --strict --no-incremental -p fov)
+python -m mypy.stubtest fov._fov
+deactivate
 
 step "all tests passed"

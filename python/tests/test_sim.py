@@ -153,7 +153,7 @@ def test_an_actuator_fault_adds_to_the_velocity_and_a_sensor_fault_to_the_measur
 
 
 def test_the_gil_is_released_while_stepping():
-    sc = short("paper", 250.0)
+    sc = short("paper", 2000.0)  # 200 000 steps: a fraction of a second in a release build
     sim = fov.Sim(sc, record_every=0)
     worker = threading.Thread(target=sim.step, args=(10**6,))
     ticks = 0
@@ -163,9 +163,10 @@ def test_the_gil_is_released_while_stepping():
         ticks += 1
         time.sleep(0.001)
     elapsed = time.perf_counter() - start
-    assert sim.done and sim.steps == 25_000
-    # The main thread kept running Python while the whole run was stepped.
-    assert elapsed > 0.05 and ticks > 10
+    assert sim.done and sim.steps == 200_000
+    # The main thread kept running Python while the whole run was stepped (with the GIL held
+    # it would not have ticked at all before the step returned).
+    assert ticks > 10 and ticks > 0.2 * elapsed / 0.001
 
 
 LONG_SIM = textwrap.dedent(
