@@ -124,12 +124,7 @@ class Sim:
         motion until :meth:`reset`. A robot that is not a leader is refused."""
         r = _int_arg("robot", robot, 1)
         v = _vector_arg("velocity", velocity, 3, "[vx, vy, yaw_rate] (3 finite numbers)")
-        if r not in self._leaders:
-            n = self.robots
-            leaders = ", ".join(map(str, self._leaders)) or "none"
-            if r > n:
-                raise FovError(f"robot: expected a robot number between 1 and {n}, found {r}")
-            raise FovError(f"robot: expected a leader's robot number (leaders: {leaders}), found {r} (a follower)")
+        # The swarm refuses a robot that is not a leader, naming it.
         self._native.set_leader_velocity(r, *v)
 
     def set_fault(self, robot: int, offset: Any, *, target: str = "actuator") -> None:

@@ -103,7 +103,7 @@ def test_leader_input_drives_the_leader_exactly():
 
 def test_leader_input_refuses_followers_and_bad_velocities():
     sim = fov.Sim(short("paper-nominal", 1.0))
-    with pytest.raises(fov.FovError, match=r"^robot: expected a leader's robot number \(leaders: 4\), found 2 \(a follower\)$"):
+    with pytest.raises(fov.FovError, match=r"^robot: expected a leader's robot number \(leaders: 4; robots 1 to 6\), found 2$"):
         sim.set_leader_input(2, [0.1, 0, 0])
     with pytest.raises(fov.FovError, match=r"^robot: expected a robot number between 1 and 6, found 7$"):
         sim.set_leader_input(7, [0.1, 0, 0])
@@ -123,12 +123,12 @@ def test_leader_input_refuses_followers_and_bad_velocities():
     assert sim.t == 0.0
 
 
-def test_the_native_refusal_names_the_argument_too():
+def test_the_native_layer_checks_the_velocity_too():
     sim = fov.Sim(short("paper-nominal", 1.0))
-    with pytest.raises(fov.FovError, match=r"^robot: expected a leader's robot number \(leaders: 4; robots 1 to 6\), found 1$"):
-        sim._native.set_leader_velocity(1, 0.0, 0.0, 0.0)
     with pytest.raises(fov.FovError, match=r"^velocity\[0\]: expected a finite number, found inf$"):
         sim._native.set_leader_velocity(4, float("inf"), 0.0, 0.0)
+    with pytest.raises(fov.FovError, match=r"^robot: expected a robot number between 1 and 6, found 0$"):
+        sim._native.set_leader_velocity(0, 0.0, 0.0, 0.0)
 
 
 def test_an_actuator_fault_adds_to_the_velocity_and_a_sensor_fault_to_the_measurement():
