@@ -167,4 +167,8 @@ def test_the_batch_refuses_the_same_sim_twice_and_gives_every_sim_back():
         fov._fov.advance_batch([a._native, b._native, a._native], 10)
     assert a.steps == 0 and b.steps == 0  # nothing stepped, both usable
     assert fov._fov.advance_batch([a._native, b._native], 10) == [10, 10]
-    assert a.step(1) == 1 and np.array_equal(a.pose, (b.step(1), b.pose)[1])
+    with pytest.raises(fov.FovError, match=r"^threads: expected an integer between 1 and 1024, found 0$"):
+        fov._fov.advance_batch([a._native], 1, 0)
+    assert fov._fov.advance_batch([a._native, b._native], 5, 2) == [5, 5]
+    assert fov._fov.advance_batch([b._native, a._native], 5, 2) == [5, 5]  # the pool is kept
+    assert a.step(1) == 1 and b.step(1) == 1 and np.array_equal(a.pose, b.pose) and a.steps == 21

@@ -18,6 +18,7 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use rayon::prelude::*;
+use std::sync::{Arc, Mutex};
 
 /// Steps advanced between two looks at the interrupt flag (the run loop itself only polls the
 /// flag it was built with, which a step-by-step run does not have).
@@ -471,6 +472,24 @@ impl Runner {
     }
 }
 
+/// A thread pool of `threads` threads, built once per size and kept (a vector environment asks
+/// for one at every step).
+fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, String> {
+    static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
+    let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, p)) = pools.iter().find(|(t, _)| *t == threads) {
+        return Ok(Arc::clone(p));
+    }
+    let p = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|k| format!("fov.advance_batch-{k}"))
+        .build()
+        .map(Arc::new)
+        .map_err(|e| format!("cannot start {threads} threads: {e}"))?;
+    pools.push((threads, Arc::clone(&p)));
+    Ok(p)
+}
+
 /// Advances every runner by up to `n` steps in parallel on `threads` threads (default: one per
 /// core) without the GIL; returns the steps each took. Ctrl-C stops them all.
 #[pyfunction]
@@ -482,8 +501,13 @@ pub fn advance_batch(
     threads: Option<usize>,
 ) -> PyResult<Vec<u64>> {
     guard("advance_batch", || {
-        if threads == Some(0) {
-            return Err(err("threads: expected an integer >= 1, found 0"));
+        if let Some(t) = threads
+            && !(1..=crate::MAX_CAMPAIGN_THREADS).contains(&t)
+        {
+            return Err(err(format!(
+                "threads: expected an integer between 1 and {}, found {t}",
+                crate::MAX_CAMPAIGN_THREADS
+            )));
         }
         // Take every runner out of its Python object for the time of the batch.
         let mut taken: Vec<SimRunner> = Vec::with_capacity(runners.len());
@@ -511,11 +535,7 @@ pub fn advance_batch(
                         .collect::<Result<Vec<u64>, String>>()
                 };
                 match threads {
-                    Some(t) => rayon::ThreadPoolBuilder::new()
-                        .num_threads(t)
-                        .build()
-                        .map_err(|e| e.to_string())
-                        .and_then(|pool| pool.install(|| work(&mut taken))),
+                    Some(t) => pool(t).and_then(|pool| pool.install(|| work(&mut taken))),
                     None => work(&mut taken),
                 }
             })
