@@ -51,9 +51,10 @@ def _wrap(theta: FloatArray) -> FloatArray:
 
 def _episode_scenario(scenario: Any, steps: int) -> Scenario:
     """A copy of ``scenario`` whose horizon covers ``steps`` integration steps."""
-    sc = Scenario(_as_scenario(scenario).to_dict())
-    dt = float(sc.dt_s)
-    sc.t_final_s = (steps + 1) * dt
+    data = _as_scenario(scenario).to_dict()
+    data.pop("steps", None)  # an exact step count would override the horizon set here
+    sc = Scenario(data)
+    sc.t_final_s = (steps + 1) * float(sc.dt_s)
     return sc
 
 
