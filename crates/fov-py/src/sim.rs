@@ -68,12 +68,14 @@ fn advance_chunked(runner: &mut SimRunner, n: u64, interrupt: &Interrupt) -> Res
     Ok(taken)
 }
 
-/// A configuration error of an input set in Python, naming the Python argument.
+/// A configuration error of an input set in Python, naming the Python argument: the last
+/// component of the field (`vx_mps` of `leaders[0].vx_mps`) renamed by `rename`.
 fn input_err(e: &ConfigError, rename: &[(&str, &str)]) -> PyErr {
+    let last = e.field.rsplit('.').next().unwrap_or(&e.field);
     let field = rename
         .iter()
-        .find(|(from, _)| *from == e.field)
-        .map_or(e.field.as_str(), |(_, to)| to);
+        .find(|(from, _)| *from == last)
+        .map_or(last, |(_, to)| to);
     err(format!(
         "{field}: expected {}, found {}",
         e.expected, e.found
@@ -436,16 +438,7 @@ impl Runner {
             self.runner_mut()?
                 .swarm_mut()
                 .set_faults(faults)
-                .map_err(|e| {
-                    let field = e.field.rsplit('.').next().unwrap_or("");
-                    let mut e = e.clone();
-                    e.field = if field == "value" {
-                        "offset".to_string()
-                    } else {
-                        field.to_string()
-                    };
-                    input_err(&e, &[])
-                })?;
+                .map_err(|e| input_err(&e, &[("value", "offset")]))?;
             self.attack = attack;
             Ok(())
         })
