@@ -44,7 +44,9 @@ use crate::adaptive::{AdaptiveError, AdaptiveStats, AdaptiveWorkspace, EdgeModel
 use crate::error::{ConfigError, non_negative, positive};
 use crate::faults::{Fault, FaultTarget};
 use crate::graph::DiGraph;
-use crate::swarm::{Integrator, LeaderFeedforward, Monitor, STATE_LIMIT, StepError, SwarmConfig};
+use crate::swarm::{
+    Integrator, LeaderFeedforward, LeaderMotion, Monitor, STATE_LIMIT, StepError, SwarmConfig,
+};
 use nalgebra::{Vector2, Vector3};
 
 /// Robots (or edges) per parallel chunk.
@@ -417,6 +419,54 @@ impl Dynamics {
     /// The configuration.
     pub fn config(&self) -> &SwarmConfig {
         &self.cfg
+    }
+
+    /// Replaces the exogenous motion of leader `leader_robot` (0-based). Refuses a robot that is
+    /// not a leader and an invalid motion; nothing changes then.
+    pub fn set_leader_motion(
+        &mut self,
+        leader_robot: usize,
+        motion: LeaderMotion,
+    ) -> Result<(), ConfigError> {
+        let n = self.graph.robots();
+        let Some(k) = self.leader_of.get(leader_robot).copied().flatten() else {
+            let leaders: Vec<String> = self
+                .cfg
+                .leaders
+                .iter()
+                .map(|l| (l.robot + 1).to_string())
+                .collect();
+            return Err(ConfigError::new(
+                "robot",
+                format!(
+                    "a leader's robot number (leaders: {}; robots 1 to {n})",
+                    if leaders.is_empty() {
+                        "none".to_string()
+                    } else {
+                        leaders.join(", ")
+                    }
+                ),
+                leader_robot + 1,
+            ));
+        };
+        motion.validate()?;
+        self.cfg.leaders[k].motion = motion;
+        Ok(())
+    }
+
+    /// Replaces every fault (validated as in [`Dynamics::new`]) and rebuilds the per-robot fault
+    /// indices; on error nothing changes.
+    pub fn set_faults(&mut self, faults: Vec<Fault>) -> Result<(), ConfigError> {
+        let n = self.graph.robots();
+        for (k, f) in faults.iter().enumerate() {
+            f.validate(n)
+                .map_err(|e| e.within(&format!("faults[{k}]")))?;
+        }
+        self.has_sensor_faults = faults.iter().any(|f| f.target == FaultTarget::Sensor);
+        self.sensor = FaultIndex::new(&faults, FaultTarget::Sensor, n);
+        self.actuator = FaultIndex::new(&faults, FaultTarget::Actuator, n);
+        self.cfg.faults = faults;
+        Ok(())
     }
 
     /// The desired graph.

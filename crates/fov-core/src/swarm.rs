@@ -745,43 +745,13 @@ impl Swarm {
         leader_robot: usize,
         motion: LeaderMotion,
     ) -> Result<(), ConfigError> {
-        let n = self.graph.robots();
-        let Some(k) = self.leader_of.get(leader_robot).copied().flatten() else {
-            let leaders: Vec<String> = self
-                .cfg
-                .leaders
-                .iter()
-                .map(|l| (l.robot + 1).to_string())
-                .collect();
-            return Err(ConfigError::new(
-                "robot",
-                format!(
-                    "a leader's robot number (leaders: {}; robots 1 to {n})",
-                    if leaders.is_empty() {
-                        "none".to_string()
-                    } else {
-                        leaders.join(", ")
-                    }
-                ),
-                leader_robot + 1,
-            ));
-        };
-        motion.validate()?;
-        self.cfg.leaders[k].motion = motion;
-        Ok(())
+        self.dynamics.set_leader_motion(leader_robot, motion)
     }
 
     /// Replaces every fault from the next step on (e.g. an attack chosen online). Each fault is
     /// validated as in [`Swarm::new`]; on error the swarm is unchanged.
     pub fn set_faults(&mut self, faults: Vec<Fault>) -> Result<(), ConfigError> {
-        let n = self.graph.robots();
-        for (k, f) in faults.iter().enumerate() {
-            f.validate(n)
-                .map_err(|e| e.within(&format!("faults[{k}]")))?;
-        }
-        self.has_sensor_faults = faults.iter().any(|f| f.target == FaultTarget::Sensor);
-        self.cfg.faults = faults;
-        Ok(())
+        self.dynamics.set_faults(faults)
     }
 }
 
