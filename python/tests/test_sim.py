@@ -199,11 +199,14 @@ def test_ctrl_c_interrupts_a_long_step_and_the_sim_goes_on():
         line = proc.stdout.readline().split()
         assert line and line[0] == "interrupted", proc.stderr.read()
         assert float(line[1]) - sent < 1.0 and int(line[2]) > 0
-        out, err = proc.communicate(timeout=60)
+        # Read through the same buffered pipe (communicate() reads the raw descriptor and would
+        # miss a line already buffered by readline).
+        again = proc.stdout.readline().split()
+        _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert out.split() == ["again", "10", "10", "None"], err
+    assert again == ["again", "10", "10", "None"], err
     assert proc.returncode == 0, err
 
 
