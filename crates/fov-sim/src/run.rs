@@ -317,7 +317,7 @@ pub struct Summary {
     /// feeds — V, its rate, the dissipation, side distances, observer errors — is `null`).
     #[serde(skip_serializing_if = "is_true")]
     pub monitor: bool,
-    /// Wall-clock seconds spent simulating.
+    /// Wall-clock seconds spent simulating (the time spent writing outputs is not counted).
     pub wall_s: f64,
 }
 
@@ -385,6 +385,8 @@ pub struct Runner {
     k: u64,
     stopped: Option<Stopped>,
     wall_s: f64,
+    /// Seconds spent in the sinks (not counted in `wall_s`).
+    output_s: f64,
 }
 
 impl Runner {
@@ -429,6 +431,7 @@ impl Runner {
             k: 0,
             stopped: None,
             wall_s: 0.0,
+            output_s: 0.0,
             built,
         }
     }
@@ -478,8 +481,10 @@ impl Runner {
     /// recorded rows to `sinks`; returns the number taken. A sink's error stops the run.
     pub fn advance(&mut self, n: u64, sinks: &mut [&mut dyn RowSink]) -> Result<u64, SinkError> {
         let start = Instant::now();
+        let output_before = self.output_s;
         let out = self.advance_inner(n, sinks);
-        self.wall_s += start.elapsed().as_secs_f64();
+        // `wall_s` is the time spent simulating: the outputs' own time is not in it.
+        self.wall_s += start.elapsed().as_secs_f64() - (self.output_s - output_before);
         out
     }
 
@@ -555,7 +560,10 @@ impl Runner {
             taken += 1;
             if record {
                 self.rec.row.push_monitor(&self.swarm);
-                if let Err(e) = self.rec.emit(sinks) {
+                let t_out = Instant::now();
+                let emitted = self.rec.emit(sinks);
+                self.output_s += t_out.elapsed().as_secs_f64();
+                if let Err(e) = emitted {
                     self.stopped = Some(Stopped {
                         t_s: self.swarm.t_s(),
                         reason: format!("an output failed: {e}"),
