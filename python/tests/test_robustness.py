@@ -283,17 +283,19 @@ LONG_RUN = textwrap.dedent(
 )
 
 
-def test_ctrl_c_interrupts_a_long_simulate_promptly(tmp_path):
-    log = tmp_path / "long.mcap"
+def _sigint_after_start(code, *args):
+    """Runs `code` in a fresh interpreter, sends SIGINT one second after it prints "started",
+    checks that it printed "interrupted <time>" within a second of the signal, and returns
+    (stdout after that line, stderr, exit status)."""
     proc = subprocess.Popen(
-        [sys.executable, "-c", LONG_RUN, str(log)],
+        [sys.executable, "-c", code, *map(str, args)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     try:
         assert proc.stdout.readline().strip() == "started"
-        time.sleep(1.0)  # well inside the Rust run loop
+        time.sleep(1.0)  # well inside the Rust loop
         assert proc.poll() is None
         sent = time.monotonic()
         proc.send_signal(signal.SIGINT)
@@ -304,8 +306,14 @@ def test_ctrl_c_interrupts_a_long_simulate_promptly(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+    return out, err, proc.returncode
+
+
+def test_ctrl_c_interrupts_a_long_simulate_promptly(tmp_path):
+    log = tmp_path / "long.mcap"
+    out, err, returncode = _sigint_after_start(LONG_RUN, log)
     assert out.split()[:2] == ["again", "None"] and float(out.split()[2]) > 0
-    assert proc.returncode != 0 and err.rstrip().endswith("KeyboardInterrupt"), err
+    assert returncode != 0 and err.rstrip().endswith("KeyboardInterrupt"), err
     assert "PanicException" not in err
     # The interrupted run's log is complete up to the interruption (as after Ctrl-C on `fov run`).
     from mcap.reader import make_reader
@@ -354,26 +362,8 @@ LONG_CAMPAIGN = textwrap.dedent(
 
 
 def test_ctrl_c_interrupts_a_campaign_promptly():
-    proc = subprocess.Popen(
-        [sys.executable, "-c", LONG_CAMPAIGN],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert proc.stdout.readline().strip() == "started"
-        time.sleep(1.0)
-        assert proc.poll() is None
-        sent = time.monotonic()
-        proc.send_signal(signal.SIGINT)
-        line = proc.stdout.readline().split()
-        assert line and line[0] == "interrupted", proc.stderr.read()
-        assert float(line[1]) - sent < 1.0
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode != 0 and err.rstrip().endswith("KeyboardInterrupt"), err
+    _, err, returncode = _sigint_after_start(LONG_CAMPAIGN)
+    assert returncode != 0 and err.rstrip().endswith("KeyboardInterrupt"), err
 
 
 def test_stub_lists_exactly_the_native_module():

@@ -364,16 +364,7 @@ impl Runner {
         yaw_rate_rps: f64,
     ) -> PyResult<()> {
         guard("Sim.set_leader_input", || {
-            let n = self.built.graph.robots();
-            let index = usize::try_from(robot)
-                .ok()
-                .and_then(|r| r.checked_sub(1))
-                .filter(|&i| i < n)
-                .ok_or_else(|| {
-                    err(format!(
-                        "robot: expected a robot number between 1 and {n}, found {robot}"
-                    ))
-                })?;
+            let index = robot_index(robot, self.built.graph.robots())?;
             let motion = LeaderMotion::Velocity {
                 vx_mps,
                 vy_mps,
@@ -401,16 +392,7 @@ impl Runner {
     /// stay.
     fn set_fault(&mut self, robot: i64, dx: f64, dy: f64, target: &str) -> PyResult<()> {
         guard("Sim.set_fault", || {
-            let n = self.built.graph.robots();
-            let index = usize::try_from(robot)
-                .ok()
-                .and_then(|r| r.checked_sub(1))
-                .filter(|&i| i < n)
-                .ok_or_else(|| {
-                    err(format!(
-                        "robot: expected a robot number between 1 and {n}, found {robot}"
-                    ))
-                })?;
+            let index = robot_index(robot, self.built.graph.robots())?;
             let target = match target {
                 "actuator" => FaultTarget::Actuator,
                 "sensor" => FaultTarget::Sensor,
@@ -547,4 +529,17 @@ pub fn advance_batch(
         }
         out
     })
+}
+
+/// The 0-based index of robot number `robot` (1 ..= n); the error names the argument `robot`.
+fn robot_index(robot: i64, n: usize) -> PyResult<usize> {
+    usize::try_from(robot)
+        .ok()
+        .and_then(|r| r.checked_sub(1))
+        .filter(|&i| i < n)
+        .ok_or_else(|| {
+            err(format!(
+                "robot: expected a robot number between 1 and {n}, found {robot}"
+            ))
+        })
 }
