@@ -133,39 +133,173 @@ impl Fault {
     /// Value of the fault at time `t_s` on axis `axis` (0 = x, 1 = y); 0 outside the window.
     #[inline]
     pub fn value_on_axis(&self, t_s: f64, axis: usize) -> f64 {
-        let on_axis = match self.axes {
-            Axes::X => axis == 0,
-            Axes::Y => axis == 1,
-            Axes::Both => true,
-        };
-        if !on_axis || t_s < self.start_s || t_s >= self.end_s {
-            return 0.0;
-        }
-        let tau = t_s - self.start_s;
-        match self.signal {
-            Signal::Ramp { slope_per_s } => slope_per_s * tau,
-            Signal::Sine {
-                amplitude,
-                frequency_hz,
-                phase_rad,
-            } => amplitude * (2.0 * std::f64::consts::PI * frequency_hz * tau + phase_rad).sin(),
-            Signal::Step { value } | Signal::Constant { value } => value,
-            Signal::Noise {
-                std_dev,
-                seed,
-                period_s,
-            } => {
-                // A tiny guard so that t = k·period lands in sample k despite rounding.
-                let sample = ((tau / period_s) + 1e-9).floor() as u64;
-                std_dev * gaussian(seed, self.robot as u64, axis as u64, sample)
-            }
-        }
+        signal_on_axis(
+            &self.signal,
+            self.axes,
+            (self.start_s, self.end_s),
+            self.robot as u64,
+            t_s,
+            axis,
+        )
     }
 
     /// Planar value at `t_s`.
     #[inline]
     pub fn value(&self, t_s: f64) -> Vector2<f64> {
         Vector2::new(self.value_on_axis(t_s, 0), self.value_on_axis(t_s, 1))
+    }
+}
+
+/// Value of `signal` on `axis` at `t_s` over the window `[start, end)`; `key` selects the noise
+/// stream (the robot for robot faults, the edge for camera faults).
+#[inline]
+fn signal_on_axis(
+    signal: &Signal,
+    axes: Axes,
+    (start_s, end_s): (f64, f64),
+    key: u64,
+    t_s: f64,
+    axis: usize,
+) -> f64 {
+    let on_axis = match axes {
+        Axes::X => axis == 0,
+        Axes::Y => axis == 1,
+        Axes::Both => true,
+    };
+    if !on_axis || t_s < start_s || t_s >= end_s {
+        return 0.0;
+    }
+    let tau = t_s - start_s;
+    match *signal {
+        Signal::Ramp { slope_per_s } => slope_per_s * tau,
+        Signal::Sine {
+            amplitude,
+            frequency_hz,
+            phase_rad,
+        } => amplitude * (2.0 * std::f64::consts::PI * frequency_hz * tau + phase_rad).sin(),
+        Signal::Step { value } | Signal::Constant { value } => value,
+        Signal::Noise {
+            std_dev,
+            seed,
+            period_s,
+        } => {
+            // A tiny guard so that t = k·period lands in sample k despite rounding.
+            let sample = ((tau / period_s) + 1e-9).floor() as u64;
+            std_dev * gaussian(seed, key, axis as u64, sample)
+        }
+    }
+}
+
+/// Whether a signal is identically zero (a ramp of slope 0, a sine of amplitude 0, ...): such a
+/// fault changes nothing and is not counted as a fault by the detector's figures.
+pub fn signal_is_zero(signal: &Signal) -> bool {
+    match *signal {
+        Signal::Ramp { slope_per_s } => slope_per_s == 0.0,
+        Signal::Sine {
+            amplitude,
+            frequency_hz,
+            phase_rad,
+        } => amplitude == 0.0 || (frequency_hz == 0.0 && phase_rad.sin() == 0.0),
+        Signal::Step { value } | Signal::Constant { value } => value == 0.0,
+        Signal::Noise { std_dev, .. } => std_dev == 0.0,
+    }
+}
+
+/// What a camera fault does to the measurement $z_{ij}$ of one edge (body frame of the tail:
+/// x forward, y to the left).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CameraEffect {
+    /// $z \leftarrow z + \delta(t)$ on the chosen body axes (bias, drift, oscillation, noise).
+    Offset(Signal),
+    /// No measurement over the window: the edge does not act (module docs of
+    /// [`crate::kernel`] say why it is not held at its last value).
+    Dropout,
+    /// Spoofing: the perceived neighbour is pushed toward the FOV side nearest to its true
+    /// position, $z \leftarrow z - \min(\rho\tau, d_{max})\, n_k(z)$, with $n_k$ the inward unit
+    /// normal of that side and τ the time since the window opened.
+    Spoof {
+        /// Rate ρ of the push (m/s).
+        rate_mps: f64,
+        /// Largest push $d_{max}$ (m); infinite by default.
+        max_m: f64,
+    },
+}
+
+/// A fault or attack on the FOV measurement of one desired edge (i sees j).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraFault {
+    /// Tail i (0-based): the robot whose camera is attacked.
+    pub tail: usize,
+    /// Head j (0-based): the neighbour it measures.
+    pub head: usize,
+    /// Body axes of an [`CameraEffect::Offset`] (ignored by the other effects).
+    pub axes: Axes,
+    /// The effect.
+    pub effect: CameraEffect,
+    /// Window start (s).
+    pub start_s: f64,
+    /// Window end (s), exclusive; `f64::INFINITY` for an open window.
+    pub end_s: f64,
+}
+
+impl CameraFault {
+    /// Whether the window is open at `t_s`.
+    #[inline]
+    pub fn active(&self, t_s: f64) -> bool {
+        t_s >= self.start_s && t_s < self.end_s
+    }
+
+    /// Noise key of the edge: distinct from every robot's key.
+    #[inline]
+    fn key(&self) -> u64 {
+        (1u64 << 63) | ((self.tail as u64) << 31) | self.head as u64
+    }
+
+    /// Additive body-frame offset of an [`CameraEffect::Offset`] at `t_s` (zero otherwise).
+    #[inline]
+    pub fn offset(&self, t_s: f64) -> Vector2<f64> {
+        match &self.effect {
+            CameraEffect::Offset(signal) => {
+                let w = (self.start_s, self.end_s);
+                Vector2::new(
+                    signal_on_axis(signal, self.axes, w, self.key(), t_s, 0),
+                    signal_on_axis(signal, self.axes, w, self.key(), t_s, 1),
+                )
+            }
+            _ => Vector2::zeros(),
+        }
+    }
+
+    /// Checks the fault's window and parameters (the edge is checked against the graph by the
+    /// kernel).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        non_negative("start_s", self.start_s)?;
+        if self.end_s.is_nan() || self.end_s <= self.start_s {
+            return Err(ConfigError::new(
+                "end_s",
+                format!("a window end after start_s = {}", self.start_s),
+                self.end_s,
+            ));
+        }
+        match self.effect {
+            CameraEffect::Offset(signal) => Fault {
+                target: FaultTarget::Sensor,
+                robot: 0,
+                axes: self.axes,
+                signal,
+                start_s: self.start_s,
+                end_s: self.end_s,
+            }
+            .validate(1),
+            CameraEffect::Dropout => Ok(()),
+            CameraEffect::Spoof { rate_mps, max_m } => {
+                non_negative("rate_mps", rate_mps)?;
+                if max_m.is_nan() || max_m <= 0.0 {
+                    return Err(ConfigError::new("max_m", "a positive distance (m)", max_m));
+                }
+                Ok(())
+            }
+        }
     }
 }
 

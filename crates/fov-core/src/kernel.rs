@@ -41,11 +41,13 @@
 //! [`SwarmConfig::faults`]. The monitor's sums run sequentially over edges or robots.
 
 use crate::adaptive::{AdaptiveError, AdaptiveStats, AdaptiveWorkspace, EdgeModel};
+use crate::body;
 use crate::error::{ConfigError, non_negative, positive};
-use crate::faults::{Fault, FaultTarget};
+use crate::faults::{CameraEffect, CameraFault, Fault, FaultTarget};
 use crate::graph::DiGraph;
 use crate::swarm::{
-    Integrator, LeaderFeedforward, LeaderMotion, Monitor, STATE_LIMIT, StepError, SwarmConfig,
+    Integrator, LeaderFeedforward, LeaderMotion, Monitor, STATE_LIMIT, Sensing, StepError,
+    SwarmConfig,
 };
 use nalgebra::{Vector2, Vector3};
 
@@ -145,6 +147,46 @@ impl FaultIndex {
     }
 }
 
+/// Camera faults grouped by edge (CSR), in the order of the configuration.
+#[derive(Debug, Clone)]
+struct CameraIndex {
+    start: Vec<usize>,
+    fault: Vec<usize>,
+}
+
+impl CameraIndex {
+    fn new(faults: &[CameraFault], graph: &DiGraph) -> Result<Self, ConfigError> {
+        let m = graph.edge_count();
+        let mut edge_of = Vec::with_capacity(faults.len());
+        for (k, f) in faults.iter().enumerate() {
+            let e = graph.edge_index(f.tail, f.head).ok_or_else(|| {
+                ConfigError::new(
+                    format!("camera_faults[{k}].edge"),
+                    "a desired edge of the graph (tail sees head)",
+                    format!("{}-{}", f.tail + 1, f.head + 1),
+                )
+            })?;
+            f.validate()
+                .map_err(|err| err.within(&format!("camera_faults[{k}]")))?;
+            edge_of.push(e);
+        }
+        let mut start = vec![0; m + 1];
+        for &e in &edge_of {
+            start[e + 1] += 1;
+        }
+        for e in 0..m {
+            start[e + 1] += start[e];
+        }
+        let mut fill = start.clone();
+        let mut fault = vec![0; start[m]];
+        for (k, &e) in edge_of.iter().enumerate() {
+            fault[fill[e]] = k;
+            fill[e] += 1;
+        }
+        Ok(Self { start, fault })
+    }
+}
+
 /// Which desired edges act during an evaluation.
 #[derive(Debug)]
 pub enum Mask<'a> {
@@ -168,6 +210,9 @@ pub struct Dynamics {
     pub(crate) has_sensor_faults: bool,
     sensor: FaultIndex,
     actuator: FaultIndex,
+    camera: CameraIndex,
+    /// Relative sensing: the law reads the body-frame measurements $z_{ij}$.
+    pub(crate) relative: bool,
     /// Tail of every edge (SoA copy of the sorted edge list).
     tail: Vec<usize>,
     /// Head of every edge.
@@ -394,6 +439,29 @@ impl Dynamics {
             positive("w_max", a.w_max).map_err(f)?;
             non_negative("alpha_singular_tol", a.alpha_singular_tol).map_err(f)?;
         }
+        let relative = config.sensing == Sensing::Relative;
+        if relative {
+            let c = &config.compat;
+            let quirk = if config.potentials.matlab_far_side_half {
+                Some("compat.matlab_far_side_half")
+            } else if c.lagged_mask_and_spring {
+                Some("compat.lagged_mask_and_spring")
+            } else if c.spring_rest_length_m.is_some() {
+                Some("compat.spring_rest_length_m")
+            } else if c.leader_feedforward == LeaderFeedforward::MatlabCumulative {
+                Some("compat.leader_feedforward")
+            } else {
+                None
+            };
+            if let Some(field) = quirk {
+                return Err(ConfigError::new(
+                    field,
+                    "its default with sensing.model = \"relative\" (the MATLAB behaviours are defined on absolute positions)",
+                    "a MATLAB switch",
+                ));
+            }
+        }
+        let camera = CameraIndex::new(&config.camera_faults, &graph)?;
         let layout = Layout::new(n, m, config.adaptive.is_some(), config.observer.is_some());
         let has_sensor_faults = config
             .faults
@@ -411,6 +479,8 @@ impl Dynamics {
             has_sensor_faults,
             sensor,
             actuator,
+            camera,
+            relative,
             tail,
             head,
         })
@@ -466,6 +536,14 @@ impl Dynamics {
         self.sensor = FaultIndex::new(&faults, FaultTarget::Sensor, n);
         self.actuator = FaultIndex::new(&faults, FaultTarget::Actuator, n);
         self.cfg.faults = faults;
+        Ok(())
+    }
+
+    /// Replaces every camera fault (validated as in [`Dynamics::new`]); on error nothing
+    /// changes.
+    pub fn set_camera_faults(&mut self, faults: Vec<CameraFault>) -> Result<(), ConfigError> {
+        self.camera = CameraIndex::new(&faults, &self.graph)?;
+        self.cfg.camera_faults = faults;
         Ok(())
     }
 
@@ -540,6 +618,12 @@ impl Dynamics {
         }
     }
 
+    /// Sum of the actuator faults $\delta^u_i(t)$ of robot i.
+    #[inline]
+    pub(crate) fn actuator_total(&self, i: usize, t_s: f64) -> Vector2<f64> {
+        self.actuator.total(&self.cfg.faults, i, t_s)
+    }
+
     /// Sum of the sensor faults $\delta^p_i(t)$ of robot i.
     #[inline]
     pub(crate) fn sensor_total(&self, i: usize, t_s: f64) -> Vector2<f64> {
@@ -561,10 +645,58 @@ impl Dynamics {
         }
     }
 
-    /// Whether the law reads the true positions (no observer, no sensor faults).
+    /// Whether the law reads the true positions (no observer, no sensor faults), or, with
+    /// relative sensing, computes its own measurements from them.
     #[inline]
     fn plain(&self) -> bool {
-        self.layout.observer.is_none() && !self.has_sensor_faults
+        self.relative || (self.layout.observer.is_none() && !self.has_sensor_faults)
+    }
+
+    /// The FOV measurement of edge `e` at `t_s` for the tail heading `h` (world unit vector):
+    /// the perceived body-frame position of the head,
+    ///
+    /// $$z_{ij} = R(\theta_i)^\top (p_j - p_i) + \sum_f c_f(t, z),$$
+    ///
+    /// with the camera faults of the edge in configuration order, or `None` when there is no
+    /// measurement: the true head is not strictly inside $T_i$ (the camera cannot see it), or a
+    /// dropout window is open. A spoofing push is taken along the inward normal of the side
+    /// nearest to the true $z$.
+    #[inline]
+    pub fn measurement(
+        &self,
+        e: usize,
+        t_s: f64,
+        x: &[f64],
+        h: Vector2<f64>,
+    ) -> Option<Vector2<f64>> {
+        let (i, j) = (self.tail[e], self.head[e]);
+        let r = Vector2::new(x[3 * j] - x[3 * i], x[3 * j + 1] - x[3 * i + 1]);
+        let z_true = body::body_from_world(h, r);
+        let fov = &self.cfg.potentials.fov;
+        let d = body::side_distances(fov, &z_true);
+        if !(d[0] > 0.0 && d[1] > 0.0 && d[2] > 0.0) {
+            return None;
+        }
+        let mut z = z_true;
+        for &k in &self.camera.fault[self.camera.start[e]..self.camera.start[e + 1]] {
+            let f = &self.cfg.camera_faults[k];
+            match f.effect {
+                CameraEffect::Offset(_) => z += f.offset(t_s),
+                CameraEffect::Dropout => {
+                    if f.active(t_s) {
+                        return None;
+                    }
+                }
+                CameraEffect::Spoof { rate_mps, max_m } => {
+                    if f.active(t_s) {
+                        let push = (rate_mps * (t_s - f.start_s)).min(max_m);
+                        let side = body::nearest_side(fov, &z_true);
+                        z -= body::body_normals(fov)[side] * push;
+                    }
+                }
+            }
+        }
+        Some(z)
     }
 
     /// Unit headings $h_i = (\cos\theta_i, \sin\theta_i)$ of the state `x` into the workspace.
@@ -613,8 +745,9 @@ impl Dynamics {
     ///
     /// Without observer and sensor faults the law reads the true positions straight from `x`;
     /// $\bar V_e$ is stored only with `keep` (the monitor's V).
-    fn edges(&self, x: &[f64], mask: Mask<'_>, keep: bool, ws: &mut Workspace) {
+    fn edges(&self, t_s: f64, x: &[f64], mask: Mask<'_>, keep: bool, ws: &mut Workspace) {
         let plain = self.plain();
+        let relative = self.relative;
         let m = self.graph.edge_count();
         let adaptive = self.cfg.adaptive.is_some();
         let (px, py, hc, hs) = (&ws.px[..], &ws.py[..], &ws.hc[..], &ws.hs[..]);
@@ -653,6 +786,52 @@ impl Dynamics {
             o.0[k] = false;
             if adaptive {
                 o.5[k].active = false;
+            }
+            if relative {
+                // Relative sensing: everything from the measurement z_ij (module docs).
+                let Some(z) = self.measurement(e, t_s, x, h) else {
+                    if let Some(slot) = update {
+                        *slot = false;
+                    }
+                    return;
+                };
+                let masked = match update {
+                    Some(slot) => {
+                        *slot = body::contains(&pp.fov, &z, margin);
+                        *slot
+                    }
+                    None => true,
+                };
+                if !masked {
+                    return;
+                }
+                let g = pp.body_gradient(&z);
+                if g.min_delta_m() <= 0.0 {
+                    return;
+                }
+                o.0[k] = true;
+                let gp = g.grad_p_world(h);
+                o.1[k] = gp.x;
+                o.2[k] = gp.y;
+                o.3[k] = g.dtheta(&z);
+                if keep || adaptive {
+                    o.4[k] = g.value;
+                }
+                if adaptive {
+                    // The perceived head in the world frame: V̄ at (p_i, θ_i, p̃_j) is V̄(z), and
+                    // its p_i-derivatives with p̃_j held are those of V̄(z(p_i)).
+                    let p_seen = p_i + body::world_from_body(h, z);
+                    let (_, hs2) = pp.evaluate(&p_i, x[3 * i + 2], &p_seen);
+                    o.5[k] = EdgeModel {
+                        active: true,
+                        m: -gp * k_p,
+                        dm_dp: -hs2.hess_pp * k_p,
+                        dm_dtheta: -hs2.hess_ptheta * k_p,
+                        q: p_i - p_seen,
+                        vbar: g.value,
+                    };
+                }
+                return;
             }
             let masked = match update {
                 Some(slot) => {
@@ -770,7 +949,7 @@ impl Dynamics {
         assert_eq!(x.len(), lay.len, "state sized for this system");
         assert_eq!(out.len(), lay.len, "output sized for this system");
         self.frame(t_s, x, headings_fresh, ws);
-        self.edges(x, mask, keep, ws);
+        self.edges(t_s, x, mask, keep, ws);
         let gains = lay.gains.map(|o| &x[o..o + m]);
 
         // MATLAB feed-forward: running sums c_e of −∇_{p_i}V̄ over each tail's out-edges.

@@ -32,6 +32,8 @@
 #![cfg_attr(not(feature = "sdp"), allow(rustdoc::broken_intra_doc_links))]
 
 pub mod adaptive;
+pub mod body;
+pub mod detector;
 pub mod error;
 pub mod faults;
 pub mod formation;

@@ -17,8 +17,9 @@
 //! (FOV mask, edge-loss bookkeeping, gain projection) and the monitor.
 
 use crate::adaptive::{AdaptiveConfig, AdaptiveWorkspace};
+use crate::detector::{Detector, DetectorConfig};
 use crate::error::{ConfigError, non_negative};
-use crate::faults::Fault;
+use crate::faults::{CameraFault, Fault};
 use crate::geometry::heading;
 use crate::graph::DiGraph;
 use crate::kernel::{Dynamics, Mask, Stages, Workspace};
@@ -198,6 +199,18 @@ impl Default for ObserverConfig {
     }
 }
 
+/// What the law reads of its neighbours (docs/model.md §7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Sensing {
+    /// The law reads absolute positions: the observer's estimates $\bar p$, or the
+    /// measurements $\hat p = p + \delta^p$ without an observer (the paper's model; default).
+    #[default]
+    Absolute,
+    /// The law reads each FOV measurement $z_{ij} = R(\theta_i)^\top (p_j - p_i)$ (plus camera
+    /// faults) in the tail's body frame, and nothing absolute ([`crate::body`]).
+    Relative,
+}
+
 /// Everything that defines the closed loop except the initial poses.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SwarmConfig {
@@ -219,8 +232,15 @@ pub struct SwarmConfig {
     pub compat: MatlabCompat,
     /// Faults.
     pub faults: Vec<Fault>,
+    /// What the law reads.
+    pub sensing: Sensing,
+    /// Faults and attacks on the FOV measurements $z_{ij}$ (they act on the law with
+    /// [`Sensing::Relative`], and on the detector's residuals in both models).
+    pub camera_faults: Vec<CameraFault>,
     /// Resilient observer, if any.
     pub observer: Option<ObserverConfig>,
+    /// Fault and attack detector, if any ([`crate::detector`]); it observes and never acts.
+    pub detector: Option<DetectorConfig>,
     /// Adaptive gains, if any.
     pub adaptive: Option<AdaptiveConfig>,
     /// Whether [`Swarm::step`] evaluates the Lyapunov monitor ([`Monitor`]: V, V̇, the
@@ -246,7 +266,10 @@ impl Default for SwarmConfig {
             leaders: Vec::new(),
             compat: MatlabCompat::default(),
             faults: Vec::new(),
+            sensing: Sensing::Absolute,
+            camera_faults: Vec::new(),
             observer: None,
+            detector: None,
             adaptive: None,
             monitor: true,
             threads: 0,
@@ -349,6 +372,9 @@ pub struct Monitor {
     pub max_e_tilde_m: f64,
     /// max_i ‖p_i − p̄_i‖.
     pub max_estimate_error_m: f64,
+    /// Formation error: the largest distance of a desired head from the centre of its tail's
+    /// quality map, $\max_{(i,j)} \lVert p_i + L_d h(\theta_i) - p_j \rVert$ (true positions).
+    pub max_formation_error_m: f64,
 }
 
 /// The swarm: configuration, graph, state and workspace.
@@ -400,6 +426,7 @@ pub struct Swarm {
     /// Worker threads of the parallel step, if any.
     pool: Option<Arc<rayon::ThreadPool>>,
     threads: usize,
+    detector: Option<Detector>,
 }
 
 /// Below this many robots [`SwarmConfig::threads`] = 0 (automatic) steps on one thread: the
@@ -470,6 +497,10 @@ impl Swarm {
         ws.set_parallel(pool.is_some());
         let stages = dynamics.stages();
         let prev_pose = x[..3 * n].to_vec();
+        let detector = match dynamics.cfg.detector {
+            Some(dc) => Some(Detector::new(dc, &dynamics, 0.0, &x)?),
+            None => None,
+        };
         let mut swarm = Self {
             tmp: vec![0.0; x.len()],
             x,
@@ -484,6 +515,7 @@ impl Swarm {
             headings_fresh: false,
             pool,
             threads,
+            detector,
             dynamics,
         };
         swarm.initial_masks();
@@ -579,7 +611,11 @@ impl Swarm {
         let fov = d.cfg.potentials.fov;
         let t = self.t_s();
         for (e, edge) in d.graph.edges().iter().enumerate() {
-            self.mask[e] = if d.cfg.compat.lagged_mask_and_spring {
+            self.mask[e] = if d.relative {
+                let h = heading(d.layout.theta(&self.x, edge.tail));
+                d.measurement(e, t, &self.x, h)
+                    .is_some_and(|z| crate::body::contains(&fov, &z, d.cfg.edge_margin_m))
+            } else if d.cfg.compat.lagged_mask_and_spring {
                 let p = &self.prev_pose;
                 fov.contains(
                     &Vector2::new(p[3 * edge.tail], p[3 * edge.tail + 1]),
@@ -672,6 +708,7 @@ impl Swarm {
             ws,
             stages,
             headings_fresh,
+            detector,
             ..
         } = self;
         let d = &*dynamics;
@@ -729,7 +766,21 @@ impl Swarm {
         let (lost, first) = d.update_inside(x, ws, inside_true);
         outcome.edges_lost = lost;
         outcome.first_lost_edge = first;
+        if let Some(det) = detector {
+            det.sample(d, t, outcome.t_s, x);
+        }
         Ok(outcome)
+    }
+
+    /// The detector, if the configuration has one.
+    pub fn detector(&self) -> Option<&Detector> {
+        self.detector.as_ref()
+    }
+
+    /// Replaces the camera faults from the next step on (validated as in [`Swarm::new`]); on
+    /// error the swarm is unchanged.
+    pub fn set_camera_faults(&mut self, faults: Vec<CameraFault>) -> Result<(), ConfigError> {
+        self.dynamics.set_camera_faults(faults)
     }
 
     /// The adaptive law's per-edge and per-robot values at the last evaluation (α, c, w, β, ...).
@@ -762,16 +813,18 @@ impl Swarm {
 fn state_monitor(d: &Dynamics, x: &[f64], t_s: f64, ws: &Workspace, mon: &mut Monitor) {
     let fov = &d.cfg.potentials.fov;
     let lay = d.layout;
+    let ld = d.cfg.potentials.lookahead_m;
     let mut min_d = f64::INFINITY;
+    let mut form = 0.0f64;
     for edge in d.graph.edges() {
-        let dist = fov.side_distances_at_heading(
-            &lay.pos(x, edge.tail),
-            ws.heading(edge.tail),
-            &lay.pos(x, edge.head),
-        );
+        let (p_i, p_j) = (lay.pos(x, edge.tail), lay.pos(x, edge.head));
+        let h = ws.heading(edge.tail);
+        let dist = fov.side_distances_at_heading(&p_i, h, &p_j);
         min_d = min_d.min(dist[0]).min(dist[1]).min(dist[2]);
+        form = form.max((p_i + h * ld - p_j).norm());
     }
     mon.min_side_distance_m = min_d;
+    mon.max_formation_error_m = form;
     let (mut et, mut ee) = (0.0f64, 0.0f64);
     if lay.observer.is_some() {
         for i in 0..lay.n {

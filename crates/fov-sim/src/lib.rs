@@ -5,6 +5,7 @@
 
 pub mod campaign;
 pub mod design;
+pub mod detect;
 pub mod interrupt;
 pub mod log;
 pub mod output;

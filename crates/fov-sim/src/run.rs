@@ -7,9 +7,10 @@
 //! The summary statistics are folded in at every step. An [`Interrupt`] stops the loop within
 //! [`INTERRUPT_POLL_STEPS`] steps; the result then says so in [`Summary::stopped`].
 
+pub use crate::detect::{AlarmRecord, DetectorReport};
 use crate::interrupt::Interrupt;
 use crate::scenario::{Built, Scenario, ScenarioError};
-use fov_core::swarm::{Monitor, Swarm};
+use fov_core::swarm::{Monitor, Sensing, Swarm};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -311,6 +312,15 @@ pub struct Summary {
     pub max_e_tilde_m: f64,
     /// max ‖p_i − p̄_i‖.
     pub max_estimate_error_m: f64,
+    /// Largest formation error over the run: max over steps and desired edges of
+    /// ‖p_i + L_d h(θ_i) − p_j‖, the head's distance from the centre of the tail's quality map (m).
+    pub max_formation_error_m: f64,
+    /// What the law read: `absolute` or `relative`.
+    pub sensing: &'static str,
+    /// The detector's alarms, in order (empty without a detector).
+    pub alarms: Vec<AlarmRecord>,
+    /// The detector's figures against the scenario's faults (`null` without a detector).
+    pub detector: Option<DetectorReport>,
     /// Why the run stopped early, if it did; results up to then are kept.
     pub stopped: Option<Stopped>,
     /// Whether the Lyapunov monitor ran (written only when it did not: then every field it
@@ -362,6 +372,7 @@ struct Accumulator {
     excess_max: f64,
     diss_min: f64,
     min_side: f64,
+    max_form: f64,
     max_et: f64,
     max_ee: f64,
     projections: u64,
@@ -414,6 +425,7 @@ impl Runner {
                 excess_max: f64::NEG_INFINITY,
                 diss_min: f64::INFINITY,
                 min_side: f64::INFINITY,
+                max_form: 0.0,
                 max_et: 0.0,
                 max_ee: 0.0,
                 projections: 0,
@@ -523,6 +535,7 @@ impl Runner {
                         }
                         acc.diss_min = acc.diss_min.min(m.dissipation);
                         acc.min_side = acc.min_side.min(m.min_side_distance_m);
+                        acc.max_form = acc.max_form.max(m.max_formation_error_m);
                         acc.max_et = acc.max_et.max(m.max_e_tilde_m);
                         acc.max_ee = acc.max_ee.max(m.max_estimate_error_m);
                         if m.w_clamped > 0 {
@@ -604,6 +617,7 @@ impl Runner {
                 &mut summary.cancellation_residual_max,
                 &mut summary.max_e_tilde_m,
                 &mut summary.max_estimate_error_m,
+                &mut summary.max_formation_error_m,
             ] {
                 *v = f64::NAN;
             }
@@ -659,6 +673,20 @@ impl Runner {
             cancellation_failed_steps: acc.resid_steps,
             max_e_tilde_m: max_et,
             max_estimate_error_m: max_ee,
+            max_formation_error_m: acc.max_form.max(final_monitor.max_formation_error_m),
+            sensing: match self.built.config.sensing {
+                Sensing::Absolute => "absolute",
+                Sensing::Relative => "relative",
+            },
+            alarms: self
+                .swarm
+                .detector()
+                .map(|d| crate::detect::alarm_records(d, &self.built))
+                .unwrap_or_default(),
+            detector: self
+                .swarm
+                .detector()
+                .map(|d| crate::detect::report(d, &self.built)),
             stopped,
             monitor: true,
             wall_s: self.wall_s,

@@ -2,11 +2,13 @@
 
 use super::{
     AdaptiveMode, AxesKind, FeedforwardKind, GainsKind, IntegratorKind, MotionKind,
-    ObserverSection, Scenario, ScenarioError, SignalKind, TargetKind,
+    ObserverSection, Scenario, ScenarioError, SensingModel, SignalKind, TargetKind,
 };
 use fov_core::adaptive::{AdaptiveConfig, WMode};
-use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
+use fov_core::detector::DetectorConfig;
+use fov_core::faults::{Axes, CameraEffect, CameraFault, Fault, FaultTarget, Signal};
 use fov_core::hinf::{self, ObserverDesign};
+use fov_core::swarm::Sensing;
 use fov_core::swarm::{
     Integrator, Leader, LeaderFeedforward, LeaderMotion, MatlabCompat, ObserverConfig, Swarm,
     SwarmConfig, Turn,
@@ -135,16 +137,38 @@ impl Scenario {
                 .collect();
         }
         let mut faults = Vec::new();
+        let mut camera_faults = Vec::new();
         for fs in &self.faults {
             let signal = fault_signal(fs, self.dt_s);
-            let target = match fs.target {
-                TargetKind::Sensor => FaultTarget::Sensor,
-                TargetKind::Actuator => FaultTarget::Actuator,
-            };
             let axes = match fs.axes {
                 AxesKind::X => Axes::X,
                 AxesKind::Y => Axes::Y,
                 AxesKind::Both => Axes::Both,
+            };
+            let target = match fs.target {
+                TargetKind::Sensor => FaultTarget::Sensor,
+                TargetKind::Actuator => FaultTarget::Actuator,
+                TargetKind::Camera => {
+                    let effect = match fs.signal {
+                        SignalKind::Dropout => CameraEffect::Dropout,
+                        SignalKind::Spoof => CameraEffect::Spoof {
+                            rate_mps: fs.rate_mps.unwrap_or_default(),
+                            max_m: fs.max_m.unwrap_or(f64::INFINITY),
+                        },
+                        _ => CameraEffect::Offset(signal),
+                    };
+                    for e in &fs.edges {
+                        camera_faults.push(CameraFault {
+                            tail: e[0] - 1,
+                            head: e[1] - 1,
+                            axes,
+                            effect,
+                            start_s: fs.start_s,
+                            end_s: fs.end_s.unwrap_or(f64::INFINITY),
+                        });
+                    }
+                    continue;
+                }
             };
             for &r in &fs.robots {
                 faults.push(Fault {
@@ -198,6 +222,26 @@ impl Scenario {
                 },
             },
             faults,
+            sensing: match self.sensing.map(|s| s.model) {
+                Some(SensingModel::Relative) => Sensing::Relative,
+                _ => Sensing::Absolute,
+            },
+            camera_faults,
+            detector: self.detector.map(|d| {
+                let base = DetectorConfig::default();
+                DetectorConfig {
+                    window_s: d.window_s.unwrap_or(base.window_s),
+                    false_alarms_per_hour: d
+                        .false_alarms_per_hour
+                        .unwrap_or(base.false_alarms_per_hour),
+                    sensor_sigma_m: d.sensor_sigma_m.unwrap_or(base.sensor_sigma_m),
+                    camera_sigma_m: d.camera_sigma_m.unwrap_or(base.camera_sigma_m),
+                    motion_time_constant_s: d
+                        .motion_time_constant_s
+                        .unwrap_or(base.motion_time_constant_s),
+                    threshold: d.threshold,
+                }
+            }),
             observer: observer.as_ref().map(|g| ObserverConfig {
                 f1: g.f1,
                 f2: g.f2,
@@ -257,6 +301,8 @@ fn fault_signal(fs: &super::FaultSection, dt_s: f64) -> Signal {
             seed: fs.seed.unwrap_or(0),
             period_s: fs.period_s.unwrap_or(dt_s),
         },
+        // Camera effects without a signal (converted apart); a zero value keeps this total.
+        SignalKind::Dropout | SignalKind::Spoof => Signal::Constant { value: 0.0 },
     }
 }
 

@@ -14,6 +14,14 @@ pub const BUILTINS: &[(&str, &str)] = &[
         include_str!("../../scenarios/paper-adaptive.toml"),
     ),
     (
+        "paper-relative",
+        include_str!("../../scenarios/paper-relative.toml"),
+    ),
+    (
+        "paper-detector",
+        include_str!("../../scenarios/paper-detector.toml"),
+    ),
+    (
         "paper-seed-observer",
         include_str!("../../scenarios/paper-seed-observer.toml"),
     ),

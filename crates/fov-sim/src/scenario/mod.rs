@@ -97,6 +97,12 @@ pub struct Scenario {
     /// Adaptive gains (present = on).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub adaptive: Option<AdaptiveSection>,
+    /// What the law reads (`[sensing]`; absent = absolute positions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensing: Option<SensingSection>,
+    /// The fault and attack detector (present = on).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detector: Option<DetectorSection>,
     /// MATLAB compatibility switches.
     #[serde(default)]
     pub compat: CompatSection,

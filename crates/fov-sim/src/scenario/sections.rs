@@ -33,6 +33,8 @@ pub enum TargetKind {
     Sensor,
     /// Actuator: ṗ = u + δ.
     Actuator,
+    /// The FOV measurement z_ij of the listed `edges` (body frame of the tail).
+    Camera,
 }
 
 /// `faults[k].axes`: which position axes the fault acts on.
@@ -62,6 +64,11 @@ pub enum SignalKind {
     Constant,
     /// Gaussian, std_dev, held for period_s, from seed.
     Noise,
+    /// Camera only: no measurement over the window.
+    Dropout,
+    /// Camera only: the perceived neighbour pushed toward its nearest FOV side at `rate_mps`
+    /// (at most `max_m`).
+    Spoof,
 }
 
 impl SignalKind {
@@ -73,6 +80,8 @@ impl SignalKind {
             Self::Step => "step",
             Self::Constant => "constant",
             Self::Noise => "noise",
+            Self::Dropout => "dropout",
+            Self::Spoof => "spoof",
         }
     }
 }
@@ -226,10 +235,19 @@ pub struct TurnSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FaultSection {
-    /// `sensor` (p̂ = p + δ) or `actuator` (ṗ = u + δ).
+    /// `sensor` (p̂ = p + δ), `actuator` (ṗ = u + δ) or `camera` (z_ij + δ, on `edges`).
     pub target: TargetKind,
-    /// Robot numbers the fault applies to (each gets its own copy).
+    /// Robot numbers the fault applies to (each gets its own copy); sensor and actuator faults.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub robots: Vec<usize>,
+    /// Desired edges `[i, j]` (robot i sees robot j) a camera fault applies to (each gets its
+    /// own copy).
+    #[serde(
+        default,
+        skip_serializing_if = "Vec::is_empty",
+        deserialize_with = "exact_len::vec_of_arrays"
+    )]
+    pub edges: Vec<[usize; 2]>,
     /// `x`, `y` or `both` (default).
     #[serde(default)]
     pub axes: AxesKind,
@@ -259,6 +277,12 @@ pub struct FaultSection {
     /// Noise hold period (s; default dt).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub period_s: Option<f64>,
+    /// Spoofing rate (m/s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_mps: Option<f64>,
+    /// Largest spoofing push (m); unbounded when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_m: Option<f64>,
     /// Window start (s).
     #[serde(default)]
     pub start_s: f64,
@@ -342,6 +366,50 @@ fn eps_alpha() -> f64 {
 }
 fn w_max() -> f64 {
     AdaptiveConfig::default().w_max
+}
+
+/// `sensing.model`: what the law reads of its neighbours.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SensingModel {
+    /// Absolute positions (the observer's estimates, or the measurements): the paper's model.
+    #[default]
+    Absolute,
+    /// The body-frame FOV measurements z_ij alone.
+    Relative,
+}
+
+/// `[sensing]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensingSection {
+    /// `absolute` (default) or `relative`.
+    #[serde(default)]
+    pub model: SensingModel,
+}
+
+/// `[detector]` (present = on); every field has a default.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DetectorSection {
+    /// χ² window (s; default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window_s: Option<f64>,
+    /// Design false-alarm rate of the swarm (per hour; default 0.01).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub false_alarms_per_hour: Option<f64>,
+    /// σ of the absolute position measurement per axis (m; default 0.01).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor_sigma_m: Option<f64>,
+    /// σ of the FOV measurement per axis (m; default 0.01).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_sigma_m: Option<f64>,
+    /// Time constant of the motion residual's dead-reckoning filter (s; default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion_time_constant_s: Option<f64>,
+    /// A fixed χ² threshold per test (instead of the one derived from the rate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threshold: Option<f64>,
 }
 
 /// `[compat]`: the authors' MATLAB quirks (all off by default).

@@ -2,8 +2,8 @@
 //! path as written in the file (`control.k_p`, `faults[1].amplitude`, `robots[2].position_m`).
 
 use super::{
-    FaultSection, FormationKind, FormationSection, GainsKind, IntegratorKind, MotionKind, Scenario,
-    SignalKind,
+    FaultSection, FeedforwardKind, FormationKind, FormationSection, GainsKind, IntegratorKind,
+    MotionKind, Scenario, SensingModel, SignalKind, TargetKind,
 };
 use fov_core::ConfigError;
 use std::collections::BTreeSet;
@@ -228,7 +228,73 @@ impl Scenario {
             }
         }
         for (k, f) in self.faults.iter().enumerate() {
-            validate_fault(f, n).map_err(|e| e.within(&format!("faults[{k}]")))?;
+            validate_fault(f, n, self.formation.is_none().then_some(&self.edges[..]))
+                .map_err(|e| e.within(&format!("faults[{k}]")))?;
+        }
+        if self
+            .sensing
+            .is_some_and(|s| s.model == SensingModel::Relative)
+        {
+            let c = &self.compat;
+            let on = [
+                ("compat.matlab_far_side_half", c.matlab_far_side_half),
+                ("compat.lagged_mask_and_spring", c.lagged_mask_and_spring),
+                (
+                    "compat.spring_rest_length_m",
+                    c.spring_rest_length_m.is_some(),
+                ),
+                (
+                    "compat.leader_feedforward",
+                    c.leader_feedforward == FeedforwardKind::MatlabCumulative,
+                ),
+            ];
+            if let Some((field, _)) = on.iter().find(|(_, on)| *on) {
+                return Err(ConfigError::new(
+                    "sensing.model",
+                    format!(
+                        "\"absolute\" while {field} is set (the MATLAB behaviours are defined on absolute positions and cannot apply to body-frame measurements)"
+                    ),
+                    "\"relative\"",
+                ));
+            }
+        }
+        if let Some(d) = &self.detector {
+            let at = |f: &str| format!("detector.{f}");
+            for (name, v) in [
+                ("window_s", d.window_s),
+                ("false_alarms_per_hour", d.false_alarms_per_hour),
+                ("sensor_sigma_m", d.sensor_sigma_m),
+                ("camera_sigma_m", d.camera_sigma_m),
+                ("motion_time_constant_s", d.motion_time_constant_s),
+                ("threshold", d.threshold),
+            ] {
+                if let Some(v) = v {
+                    positive(at(name), v)?;
+                }
+            }
+            for (name, v) in [
+                ("window_s", d.window_s),
+                ("motion_time_constant_s", d.motion_time_constant_s),
+            ] {
+                if let Some(v) = v
+                    && v < self.dt_s
+                {
+                    return Err(ConfigError::new(
+                        at(name),
+                        format!("at least one step (dt_s = {} s)", self.dt_s),
+                        v,
+                    ));
+                }
+            }
+            if let Some(w) = d.window_s
+                && w / self.dt_s > 1e6
+            {
+                return Err(ConfigError::new(
+                    at("window_s"),
+                    format!("at most 10^6 steps of dt_s = {} s", self.dt_s),
+                    w,
+                ));
+            }
         }
         if let Some(o) = &self.observer {
             let at = |f: &str| format!("observer.{f}");
@@ -403,16 +469,72 @@ fn need(v: Option<f64>, field: &str, signal: SignalKind) -> Result<f64, ConfigEr
     })
 }
 
-fn validate_fault(f: &FaultSection, n: usize) -> Result<(), ConfigError> {
-    if f.robots.is_empty() {
-        return Err(ConfigError::new(
-            "robots",
-            "at least one robot number",
-            "[]",
-        ));
-    }
-    for (q, &r) in f.robots.iter().enumerate() {
-        robot_number(format!("robots[{q}]"), r, n)?;
+fn validate_fault(
+    f: &FaultSection,
+    n: usize,
+    desired: Option<&[[usize; 2]]>,
+) -> Result<(), ConfigError> {
+    let camera = f.target == TargetKind::Camera;
+    if camera {
+        if !f.robots.is_empty() {
+            return Err(ConfigError::new(
+                "robots",
+                "no robots for target = \"camera\" (it acts on `edges`)",
+                format!("{:?}", f.robots),
+            ));
+        }
+        if f.edges.is_empty() {
+            return Err(ConfigError::new(
+                "edges",
+                "at least one desired edge [i, j] for target = \"camera\"",
+                "nothing",
+            ));
+        }
+        for (q, e) in f.edges.iter().enumerate() {
+            robot_number(format!("edges[{q}][0]"), e[0], n)?;
+            robot_number(format!("edges[{q}][1]"), e[1], n)?;
+            if let Some(desired) = desired
+                && !desired.contains(e)
+            {
+                return Err(ConfigError::new(
+                    format!("edges[{q}]"),
+                    "a desired edge of the scenario's `edges` (robot i sees robot j)",
+                    format!("[{}, {}]", e[0], e[1]),
+                ));
+            }
+        }
+    } else {
+        if !f.edges.is_empty() {
+            return Err(ConfigError::new(
+                "edges",
+                format!(
+                    "no edges for target = \"{}\" (only camera faults act on edges)",
+                    if f.target == TargetKind::Sensor {
+                        "sensor"
+                    } else {
+                        "actuator"
+                    }
+                ),
+                format!("{:?}", f.edges),
+            ));
+        }
+        if f.robots.is_empty() {
+            return Err(ConfigError::new(
+                "robots",
+                "at least one robot number",
+                "[]",
+            ));
+        }
+        for (q, &r) in f.robots.iter().enumerate() {
+            robot_number(format!("robots[{q}]"), r, n)?;
+        }
+        if matches!(f.signal, SignalKind::Dropout | SignalKind::Spoof) {
+            return Err(ConfigError::new(
+                "signal",
+                "ramp, sine, step, constant or noise (dropout and spoof act on camera faults only)",
+                format!("\"{}\"", f.signal.name()),
+            ));
+        }
     }
     non_negative("start_s", f.start_s)?;
     if let Some(end) = f.end_s
@@ -448,6 +570,13 @@ fn validate_fault(f: &FaultSection, n: usize) -> Result<(), ConfigError> {
                     format!("a seed between 0 and {MAX_SEED}"),
                     seed,
                 ));
+            }
+        }
+        SignalKind::Dropout => {}
+        SignalKind::Spoof => {
+            non_negative("rate_mps", need(f.rate_mps, "rate_mps", s)?)?;
+            if let Some(m) = f.max_m {
+                positive("max_m", m)?;
             }
         }
     }

@@ -1,0 +1,591 @@
+//! A distributed fault and attack detector with isolation (docs/model.md §8).
+//!
+//! Every robot uses only what it has: its FOV measurements $z_{ij}$ of its out-neighbours, its
+//! own absolute measurement $\hat p_i = p_i + \delta^p_i$, its own commanded motion, and the
+//! absolute measurements $\hat p_j$ its out-neighbours broadcast. Two residuals, sampled every
+//! step:
+//!
+//! * **edge residual** (computed by the tail i of each desired edge while it sees its head j)
+//!   $$r_{ij} = z_{ij} - R(\theta_i)^\top (\hat p_j - \hat p_i),$$
+//!   zero without faults; a sensor fault on i or j adds $-R(\theta_i)^\top(\delta^p_j - \delta^p_i)$,
+//!   a camera fault on the edge adds itself, an actuator fault adds nothing;
+//! * **motion residual** (per robot): the innovation of a dead-reckoning filter driven by the
+//!   robot's commanded displacement $d_k$ over the step,
+//!   $$\hat x^-_k = \hat x_{k-1} + d_k, \qquad \nu_k = \hat p_k - \hat x^-_k, \qquad \hat x_k = \hat x^-_k + L \nu_k, \quad L = \Delta t / \tau,$$
+//!   which settles at $\tau(\delta^u + \dot\delta^p)$: actuator faults and drifting sensor
+//!   faults show here, camera faults do not. The first samples use the gain $\max(L, 1/k)$
+//!   (the running mean, the exact estimate of a constant offset), so the filter does not start
+//!   with the full error of its first measurement.
+//!
+//! **Test.** Over non-overlapping windows of W samples, each residual's energy is compared
+//! with the χ² law it has without faults: with white measurement noise of standard deviation
+//! $\sigma_p$ (absolute) and $\sigma_c$ (camera) per axis, $r_{ij}$ has variance
+//! $\sigma_e^2 = \sigma_c^2 + 2\sigma_p^2$ per axis and ν has $\sigma_\nu^2 = 2\sigma_p^2/(2 - L)$, so
+//! $S = \sum_{k \in W} \lVert r_k \rVert^2 / \sigma^2 \sim \chi^2_{2c}$ for c samples. A residual fires when
+//! $S > \chi^2_{2c}(1 - p)$, with the per-test false-alarm probability
+//! $p = \lambda T_w / (3600\,(|E| + n))$ for a stated swarm-wide rate λ per hour (Bonferroni
+//! over the tests of a window). The survival function of χ² with an even number of degrees of
+//! freedom is exact: $Q(x; 2c) = e^{-x/2} \sum_{k<c} (x/2)^k / k!$.
+//!
+//! **Isolation** (one fault at a time, one-hop information: each robot combines its own tests
+//! with those its in-neighbours broadcast about it):
+//!
+//! * *sensor* on robot k: every measured edge incident on k fires, and there are at least two
+//!   (or exactly one and k's motion residual fires too): no single camera fault, and no other
+//!   robot's sensor, explains that pattern;
+//! * *camera* on edge (i, j): the edge fires and neither endpoint's sensor explains it;
+//!   isolated only if both i and j have another measured edge that did not fire (otherwise a
+//!   sensor fault on a robot with one measured edge looks the same);
+//! * *actuator* on robot k: k's motion residual fires and k has no sensor alarm; isolated if k
+//!   has a measured edge (a sensor drift on a robot nobody sees looks the same). With a sensor
+//!   alarm on k, k's motion residual is explained by it and an actuator fault there is not
+//!   reported.
+//!
+//! An alarm is raised when its condition starts to hold at the end of a window.
+
+use crate::body;
+use crate::error::{ConfigError, positive};
+use crate::kernel::Dynamics;
+use crate::swarm::Integrator;
+use nalgebra::Vector2;
+
+/// Parameters of the detector.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectorConfig {
+    /// Window of the χ² test T_w (s).
+    pub window_s: f64,
+    /// Design false-alarm rate of the whole swarm λ (per hour of simulated time).
+    pub false_alarms_per_hour: f64,
+    /// Standard deviation σ_p of the absolute position measurement per axis (m).
+    pub sensor_sigma_m: f64,
+    /// Standard deviation σ_c of the FOV measurement per body axis (m).
+    pub camera_sigma_m: f64,
+    /// Time constant τ of the dead-reckoning filter of the motion residual (s).
+    pub motion_time_constant_s: f64,
+    /// A fixed χ² threshold per test instead of the one derived from λ (must be positive).
+    pub threshold: Option<f64>,
+}
+
+impl Default for DetectorConfig {
+    /// 1 s windows, 0.01 false alarms per hour, σ_p = σ_c = 0.01 m, τ = 1 s.
+    fn default() -> Self {
+        Self {
+            window_s: 1.0,
+            false_alarms_per_hour: 0.01,
+            sensor_sigma_m: 0.01,
+            camera_sigma_m: 0.01,
+            motion_time_constant_s: 1.0,
+            threshold: None,
+        }
+    }
+}
+
+impl DetectorConfig {
+    /// Checks every field against the step `dt_s`.
+    pub fn validate(&self, dt_s: f64) -> Result<(), ConfigError> {
+        positive("window_s", self.window_s)?;
+        positive("false_alarms_per_hour", self.false_alarms_per_hour)?;
+        positive("sensor_sigma_m", self.sensor_sigma_m)?;
+        positive("camera_sigma_m", self.camera_sigma_m)?;
+        positive("motion_time_constant_s", self.motion_time_constant_s)?;
+        if let Some(t) = self.threshold {
+            positive("threshold", t)?;
+        }
+        if self.window_s < dt_s {
+            return Err(ConfigError::new(
+                "window_s",
+                format!("at least one step (dt_s = {dt_s} s)"),
+                self.window_s,
+            ));
+        }
+        if self.window_s / dt_s > 1e6 {
+            return Err(ConfigError::new(
+                "window_s",
+                format!("at most 10^6 steps of dt_s = {dt_s} s"),
+                self.window_s,
+            ));
+        }
+        if self.motion_time_constant_s < dt_s {
+            return Err(ConfigError::new(
+                "motion_time_constant_s",
+                format!("at least one step (dt_s = {dt_s} s)"),
+                self.motion_time_constant_s,
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What an alarm names as faulty.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AlarmKind {
+    /// The robot's absolute position measurement.
+    Sensor,
+    /// The robot's actuators.
+    Actuator,
+    /// The robot's FOV measurement of one neighbour.
+    Camera,
+}
+
+impl AlarmKind {
+    /// `sensor`, `actuator` or `camera`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Sensor => "sensor",
+            Self::Actuator => "actuator",
+            Self::Camera => "camera",
+        }
+    }
+}
+
+/// One alarm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Alarm {
+    /// End of the window that raised it (s).
+    pub t_s: f64,
+    /// The robot (0-based).
+    pub robot: usize,
+    /// What is faulty.
+    pub kind: AlarmKind,
+    /// The edge, for a camera alarm.
+    pub edge: Option<usize>,
+    /// Whether the pattern has no other single-fault explanation (module docs).
+    pub isolated: bool,
+    /// χ² statistic of the strongest residual that fired.
+    pub statistic: f64,
+    /// Its threshold.
+    pub threshold: f64,
+    /// Sensor: the estimated offset $\hat\delta^p_k$ (world, m) from the edge residuals; camera:
+    /// the window mean of $r_{ij}$ (body frame, m); actuator: the mean innovation ν (world, m).
+    pub residual_m: Vector2<f64>,
+    /// Edge residuals that fired for this alarm.
+    pub edges_fired: usize,
+    /// Sensor alarms: which incident edges fired, bit q for the q-th edge of the robot's
+    /// out-edges followed by its in-edges (graph order; the first 64).
+    pub incident_fired: u64,
+    /// Whether the robot's motion residual fired.
+    pub motion_fired: bool,
+}
+
+/// Alarms kept per run; later ones are counted in [`Detector::alarms_dropped`].
+pub const MAX_ALARMS: usize = 10_000;
+
+/// The detector's state (allocated once; sampling allocates only when an alarm is stored).
+#[derive(Debug, Clone)]
+pub struct Detector {
+    cfg: DetectorConfig,
+    window_steps: u64,
+    gain: f64,
+    var_edge: f64,
+    var_motion: f64,
+    p_test: f64,
+    threshold_full: f64,
+    // Per robot.
+    x_hat: Vec<Vector2<f64>>,
+    p_prev: Vec<Vector2<f64>>,
+    m_sq: Vec<f64>,
+    m_sum: Vec<Vector2<f64>>,
+    m_count: Vec<u32>,
+    m_fired: Vec<bool>,
+    m_stat: Vec<f64>,
+    m_thr: Vec<f64>,
+    sensor_on: Vec<bool>,
+    actuator_on: Vec<bool>,
+    // Per edge.
+    e_sq: Vec<f64>,
+    e_sum: Vec<Vector2<f64>>,
+    e_count: Vec<u32>,
+    e_fired: Vec<bool>,
+    e_stat: Vec<f64>,
+    e_thr: Vec<f64>,
+    camera_on: Vec<bool>,
+    in_window: u64,
+    samples: u64,
+    windows: u64,
+    alarms: Vec<Alarm>,
+    dropped: u64,
+}
+
+impl Detector {
+    /// A detector for the system `d` at the state `x` (its first sample).
+    pub fn new(
+        cfg: DetectorConfig,
+        d: &Dynamics,
+        t_s: f64,
+        x: &[f64],
+    ) -> Result<Self, ConfigError> {
+        let dt = d.config().dt_s;
+        cfg.validate(dt).map_err(|e| e.within("detector"))?;
+        let (n, m) = (d.graph().robots(), d.graph().edge_count());
+        let window_steps = ((cfg.window_s / dt).round() as u64).max(1);
+        let gain = (dt / cfg.motion_time_constant_s).min(1.0);
+        let sp2 = cfg.sensor_sigma_m * cfg.sensor_sigma_m;
+        let p_test = (cfg.false_alarms_per_hour * cfg.window_s / 3600.0 / (n + m).max(1) as f64)
+            .clamp(1e-300, 0.5);
+        let full = u32::try_from(window_steps).unwrap_or(u32::MAX);
+        let threshold_full = cfg
+            .threshold
+            .unwrap_or_else(|| chi2_threshold(full, p_test));
+        let mut det = Self {
+            cfg,
+            window_steps,
+            gain,
+            var_edge: cfg.camera_sigma_m * cfg.camera_sigma_m + 2.0 * sp2,
+            var_motion: 2.0 * sp2 / (2.0 - gain),
+            p_test,
+            threshold_full,
+            x_hat: vec![Vector2::zeros(); n],
+            p_prev: vec![Vector2::zeros(); n],
+            m_sq: vec![0.0; n],
+            m_sum: vec![Vector2::zeros(); n],
+            m_count: vec![0; n],
+            m_fired: vec![false; n],
+            m_stat: vec![0.0; n],
+            m_thr: vec![0.0; n],
+            sensor_on: vec![false; n],
+            actuator_on: vec![false; n],
+            e_sq: vec![0.0; m],
+            e_sum: vec![Vector2::zeros(); m],
+            e_count: vec![0; m],
+            e_fired: vec![false; m],
+            e_stat: vec![0.0; m],
+            e_thr: vec![0.0; m],
+            camera_on: vec![false; m],
+            in_window: 0,
+            samples: 0,
+            windows: 0,
+            alarms: Vec::with_capacity(256),
+            dropped: 0,
+        };
+        det.reset(d, t_s, x);
+        Ok(det)
+    }
+
+    /// Restarts the detector at the state `x` (no alarms, empty windows).
+    pub fn reset(&mut self, d: &Dynamics, t_s: f64, x: &[f64]) {
+        for i in 0..self.x_hat.len() {
+            let p = Vector2::new(x[3 * i], x[3 * i + 1]);
+            self.p_prev[i] = p;
+            self.x_hat[i] = p + d.sensor_total(i, t_s);
+        }
+        self.clear_window();
+        self.sensor_on.iter_mut().for_each(|v| *v = false);
+        self.actuator_on.iter_mut().for_each(|v| *v = false);
+        self.camera_on.iter_mut().for_each(|v| *v = false);
+        self.windows = 0;
+        self.samples = 0;
+        self.alarms.clear();
+        self.dropped = 0;
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &DetectorConfig {
+        &self.cfg
+    }
+
+    /// Samples per window W.
+    pub fn window_steps(&self) -> u64 {
+        self.window_steps
+    }
+
+    /// The per-test false-alarm probability p.
+    pub fn test_probability(&self) -> f64 {
+        self.p_test
+    }
+
+    /// The χ² threshold of a full window.
+    pub fn threshold(&self) -> f64 {
+        self.threshold_full
+    }
+
+    /// Alarms so far (at most [`MAX_ALARMS`]).
+    pub fn alarms(&self) -> &[Alarm] {
+        &self.alarms
+    }
+
+    /// Alarms raised beyond [`MAX_ALARMS`].
+    pub fn alarms_dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Completed windows.
+    pub fn windows(&self) -> u64 {
+        self.windows
+    }
+
+    /// Whether the last completed window fired the residual of edge `e`, with its statistic.
+    pub fn edge_test(&self, e: usize) -> (bool, f64) {
+        (self.e_fired[e], self.e_stat[e])
+    }
+
+    /// Whether the last completed window fired robot `i`'s motion residual, with its statistic.
+    pub fn motion_test(&self, i: usize) -> (bool, f64) {
+        (self.m_fired[i], self.m_stat[i])
+    }
+
+    /// Whether an alarm of `kind` is standing on robot `i` (for camera alarms: on any out-edge).
+    pub fn standing(&self, i: usize, kind: AlarmKind, d: &Dynamics) -> bool {
+        match kind {
+            AlarmKind::Sensor => self.sensor_on[i],
+            AlarmKind::Actuator => self.actuator_on[i],
+            AlarmKind::Camera => d.graph().out_edges(i).any(|e| self.camera_on[e]),
+        }
+    }
+
+    fn clear_window(&mut self) {
+        self.in_window = 0;
+        self.m_sq.iter_mut().for_each(|v| *v = 0.0);
+        self.m_sum.iter_mut().for_each(|v| *v = Vector2::zeros());
+        self.m_count.iter_mut().for_each(|v| *v = 0);
+        self.e_sq.iter_mut().for_each(|v| *v = 0.0);
+        self.e_sum.iter_mut().for_each(|v| *v = Vector2::zeros());
+        self.e_count.iter_mut().for_each(|v| *v = 0);
+    }
+
+    /// Samples the residuals after the step that ended at `t_s` with state `x`, and closes the
+    /// window if it is full. `t_prev_s` is the start of the step.
+    pub fn sample(&mut self, d: &Dynamics, t_prev_s: f64, t_s: f64, x: &[f64]) {
+        let cfg = d.config();
+        let dt = t_s - t_prev_s;
+        let n = self.x_hat.len();
+        self.samples += 1;
+        let gain = self.gain.max(1.0 / (self.samples + 1) as f64);
+        // Motion residuals: the commanded displacement is the true one less what the actuator
+        // faults added, integrated by the same scheme.
+        for i in 0..n {
+            let p = Vector2::new(x[3 * i], x[3 * i + 1]);
+            let fault_disp = match cfg.integrator {
+                Integrator::Euler => d.actuator_total(i, t_prev_s) * dt,
+                Integrator::Rk4 => {
+                    (d.actuator_total(i, t_prev_s)
+                        + d.actuator_total(i, t_prev_s + 0.5 * dt) * 4.0
+                        + d.actuator_total(i, t_s))
+                        * (dt / 6.0)
+                }
+            };
+            let commanded = p - self.p_prev[i] - fault_disp;
+            self.p_prev[i] = p;
+            let predicted = self.x_hat[i] + commanded;
+            let nu = p + d.sensor_total(i, t_s) - predicted;
+            self.x_hat[i] = predicted + nu * gain;
+            self.m_sq[i] += nu.norm_squared();
+            self.m_sum[i] += nu;
+            self.m_count[i] += 1;
+        }
+        // Edge residuals, where the tail sees its head.
+        for (e, edge) in d.graph().edges().iter().enumerate() {
+            let (i, j) = (edge.tail, edge.head);
+            let h = crate::geometry::heading(x[3 * i + 2]);
+            if let Some(z) = d.measurement(e, t_s, x, h) {
+                let pi = Vector2::new(x[3 * i], x[3 * i + 1]) + d.sensor_total(i, t_s);
+                let pj = Vector2::new(x[3 * j], x[3 * j + 1]) + d.sensor_total(j, t_s);
+                let r = z - body::body_from_world(h, pj - pi);
+                self.e_sq[e] += r.norm_squared();
+                self.e_sum[e] += r;
+                self.e_count[e] += 1;
+            }
+        }
+        self.in_window += 1;
+        if self.in_window >= self.window_steps {
+            self.close_window(d, t_s, x);
+        }
+    }
+
+    fn threshold_for(&self, count: u32) -> f64 {
+        if let Some(t) = self.cfg.threshold {
+            t
+        } else if u64::from(count) == self.window_steps {
+            self.threshold_full
+        } else {
+            chi2_threshold(count, self.p_test)
+        }
+    }
+
+    fn close_window(&mut self, d: &Dynamics, t_s: f64, x: &[f64]) {
+        let g = d.graph();
+        let (n, m) = (g.robots(), g.edge_count());
+        for e in 0..m {
+            let c = self.e_count[e];
+            self.e_stat[e] = self.e_sq[e] / self.var_edge;
+            self.e_thr[e] = if c > 0 { self.threshold_for(c) } else { 0.0 };
+            self.e_fired[e] = c > 0 && self.e_stat[e] > self.e_thr[e];
+        }
+        for i in 0..n {
+            let c = self.m_count[i];
+            self.m_stat[i] = self.m_sq[i] / self.var_motion;
+            self.m_thr[i] = if c > 0 { self.threshold_for(c) } else { 0.0 };
+            self.m_fired[i] = c > 0 && self.m_stat[i] > self.m_thr[i];
+        }
+        let edges = g.edges();
+        // Sensor isolation.
+        for k in 0..n {
+            let (mut measured, mut fired) = (0usize, 0usize);
+            let (mut best, mut best_thr) = (0.0f64, 0.0f64);
+            let mut offset = Vector2::zeros();
+            let mut mask = 0u64;
+            let incident = g.out_edges(k).chain(g.in_edges(k).iter().copied());
+            for (q, e) in incident.enumerate() {
+                if self.e_count[e] == 0 {
+                    continue;
+                }
+                measured += 1;
+                if self.e_fired[e] {
+                    fired += 1;
+                    if q < 64 {
+                        mask |= 1 << q;
+                    }
+                    if self.e_stat[e] / self.e_thr[e] > best / best_thr.max(f64::MIN_POSITIVE) {
+                        best = self.e_stat[e];
+                        best_thr = self.e_thr[e];
+                    }
+                    // r = −R(θ_i)ᵀ(δ_j − δ_i): k as tail gives δ_k ≈ R(θ_k) r̄, as head −R(θ_i) r̄.
+                    let tail = edges[e].tail;
+                    let h = crate::geometry::heading(x[3 * tail + 2]);
+                    let mean = self.e_sum[e] / f64::from(self.e_count[e]);
+                    let w = body::world_from_body(h, mean);
+                    offset += if tail == k { w } else { -w };
+                }
+            }
+            let on = measured > 0 && fired == measured && (measured >= 2 || self.m_fired[k]);
+            if on && !self.sensor_on[k] {
+                self.push(Alarm {
+                    t_s,
+                    robot: k,
+                    kind: AlarmKind::Sensor,
+                    edge: None,
+                    isolated: true,
+                    statistic: best,
+                    threshold: best_thr,
+                    residual_m: offset / fired as f64,
+                    edges_fired: fired,
+                    incident_fired: mask,
+                    motion_fired: self.m_fired[k],
+                });
+            }
+            self.sensor_on[k] = on;
+        }
+        // Camera isolation.
+        for (e, edge) in edges.iter().enumerate() {
+            let on = self.e_fired[e] && !self.sensor_on[edge.tail] && !self.sensor_on[edge.head];
+            if on && !self.camera_on[e] {
+                let quiet_other = |v: usize| {
+                    g.out_edges(v)
+                        .chain(g.in_edges(v).iter().copied())
+                        .any(|f| f != e && self.e_count[f] > 0 && !self.e_fired[f])
+                };
+                self.push(Alarm {
+                    t_s,
+                    robot: edge.tail,
+                    kind: AlarmKind::Camera,
+                    edge: Some(e),
+                    isolated: quiet_other(edge.tail) && quiet_other(edge.head),
+                    statistic: self.e_stat[e],
+                    threshold: self.e_thr[e],
+                    residual_m: self.e_sum[e] / f64::from(self.e_count[e]),
+                    edges_fired: 1,
+                    incident_fired: 0,
+                    motion_fired: false,
+                });
+            }
+            self.camera_on[e] = on;
+        }
+        // Actuator isolation.
+        for k in 0..n {
+            let on = self.m_fired[k] && !self.sensor_on[k];
+            if on && !self.actuator_on[k] {
+                let seen = g
+                    .out_edges(k)
+                    .chain(g.in_edges(k).iter().copied())
+                    .any(|e| self.e_count[e] > 0);
+                self.push(Alarm {
+                    t_s,
+                    robot: k,
+                    kind: AlarmKind::Actuator,
+                    edge: None,
+                    isolated: seen,
+                    statistic: self.m_stat[k],
+                    threshold: self.m_thr[k],
+                    residual_m: self.m_sum[k] / f64::from(self.m_count[k]),
+                    edges_fired: 0,
+                    incident_fired: 0,
+                    motion_fired: true,
+                });
+            }
+            self.actuator_on[k] = on;
+        }
+        self.windows += 1;
+        self.clear_window();
+    }
+
+    fn push(&mut self, alarm: Alarm) {
+        if self.alarms.len() < MAX_ALARMS {
+            self.alarms.push(alarm);
+        } else {
+            self.dropped += 1;
+        }
+    }
+}
+
+/// $\ln Q(x; 2c)$, the log survival function of χ² with 2c degrees of freedom:
+/// $Q = e^{-x/2} \sum_{k<c} (x/2)^k / k!$, summed in log space.
+pub fn chi2_log_sf(x: f64, c: u32) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    let half = 0.5 * x;
+    let ln_half = half.ln();
+    let (mut term, mut acc) = (0.0f64, 0.0f64);
+    for k in 1..c {
+        term += ln_half - f64::from(k).ln();
+        let (hi, lo) = if term > acc { (term, acc) } else { (acc, term) };
+        acc = hi + (lo - hi).exp().ln_1p();
+    }
+    acc - half
+}
+
+/// The threshold x with $Q(x; 2c) = p$ (bisection on the exact survival function).
+pub fn chi2_threshold(c: u32, p: f64) -> f64 {
+    let c = c.max(1);
+    let target = p.ln();
+    let mut lo = 0.0;
+    let mut hi = 2.0 * f64::from(c) + 10.0;
+    while chi2_log_sf(hi, c) > target {
+        lo = hi;
+        hi *= 2.0;
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if chi2_log_sf(mid, c) > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo <= 1e-12 * hi {
+            break;
+        }
+    }
+    hi
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chi2_survival_matches_closed_forms() {
+        // 2 dof: Q = e^{−x/2}; 4 dof: Q = e^{−x/2}(1 + x/2).
+        for &x in &[0.1, 1.0, 5.0, 30.0] {
+            assert!((chi2_log_sf(x, 1) - (-0.5 * x)).abs() < 1e-14);
+            let q4 = (-0.5 * x).exp() * (1.0 + 0.5 * x);
+            assert!((chi2_log_sf(x, 2).exp() - q4).abs() < 1e-14 * (1.0 + q4));
+        }
+        // 2 dof at p = 0.05: x = −2 ln 0.05 = 5.9915.
+        assert!((chi2_threshold(1, 0.05) - (-2.0 * 0.05f64.ln())).abs() < 1e-9);
+        // Tabulated χ²(0.999) with 200 dof = 267.54; with 10 dof = 29.588.
+        assert!((chi2_threshold(100, 1e-3) - 267.54).abs() < 0.05);
+        assert!((chi2_threshold(5, 1e-3) - 29.588).abs() < 0.005);
+        // Large windows stay finite.
+        let t = chi2_threshold(100_000, 1e-9);
+        assert!(t.is_finite() && t > 200_000.0 && t < 210_000.0);
+    }
+}
