@@ -74,6 +74,10 @@ fn step_allocates_nothing() {
         ("paper-adaptive", "euler"),
         ("paper", "euler"),
         ("paper", "rk4"),
+        ("paper-relative", "euler"),
+        ("paper-relative", "rk4"),
+        ("paper-detector", "euler"),
+        ("paper-detector", "rk4"),
         ("matlab-n5", "euler"),
     ] {
         let n = allocations_in_steps(name, integrator, 500);

@@ -6,4 +6,5 @@ mod integrators;
 mod matlab;
 mod nominal;
 mod observer;
+mod resilience;
 mod threads;

@@ -83,12 +83,17 @@ fn kind_of(target: FaultTarget) -> AlarmKind {
 
 /// The alarms of `det` with robot numbers from 1 and the residuals named.
 pub fn alarm_records(det: &Detector, built: &Built) -> Vec<AlarmRecord> {
+    alarm_records_from(det, built, 0)
+}
+
+/// [`alarm_records`] from the `first`-th alarm on.
+pub fn alarm_records_from(det: &Detector, built: &Built, first: usize) -> Vec<AlarmRecord> {
     let g = &built.graph;
     let edge_name = |e: usize| {
         let ed = g.edges()[e];
         format!("z[{}-{}]", ed.tail + 1, ed.head + 1)
     };
-    det.alarms()
+    det.alarms()[first.min(det.alarms().len())..]
         .iter()
         .map(|a: &Alarm| {
             let mut residuals = Vec::new();

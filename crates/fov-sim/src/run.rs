@@ -10,6 +10,7 @@
 pub use crate::detect::{AlarmRecord, DetectorReport};
 use crate::interrupt::Interrupt;
 use crate::scenario::{Built, Scenario, ScenarioError};
+use fov_core::detector::AlarmKind;
 use fov_core::swarm::{Monitor, Sensing, Swarm};
 use serde::Serialize;
 use std::time::Instant;
@@ -97,7 +98,19 @@ pub struct Trajectory {
     pub active: Vec<bool>,
     /// Lyapunov function V, T.
     pub lyapunov: Vec<f64>,
+    /// Detector alarms standing at each row, T × n bit flags (1 sensor, 2 actuator, 4 camera on
+    /// one of the robot's views); empty without a detector.
+    pub alarm_flags: Vec<u8>,
+    /// Alarms raised since the previous row, with the index of the row that first shows them.
+    pub alarm_events: Vec<(usize, AlarmRecord)>,
 }
+
+/// [`Trajectory::alarm_flags`] bit of a sensor alarm.
+pub const ALARM_SENSOR: u8 = 1;
+/// [`Trajectory::alarm_flags`] bit of an actuator alarm.
+pub const ALARM_ACTUATOR: u8 = 2;
+/// [`Trajectory::alarm_flags`] bit of a camera alarm.
+pub const ALARM_CAMERA: u8 = 4;
 
 impl Trajectory {
     /// Appends row `r` of `other` (same shape).
@@ -118,6 +131,18 @@ impl Trajectory {
         self.active
             .extend_from_slice(&other.active[r * m..(r + 1) * m]);
         self.lyapunov.push(other.lyapunov[r]);
+        if !other.alarm_flags.is_empty() {
+            self.alarm_flags
+                .extend_from_slice(&other.alarm_flags[r * n..(r + 1) * n]);
+        }
+        let row = self.t_s.len() - 1;
+        self.alarm_events.extend(
+            other
+                .alarm_events
+                .iter()
+                .filter(|(q, _)| *q == r)
+                .map(|(_, a)| (row, a.clone())),
+        );
     }
 
     /// Records the state part of a row (before the step that starts from it).
@@ -132,6 +157,22 @@ impl Trajectory {
         }
         for e in 0..s.graph().edge_count() {
             self.gains.push(s.gain(e));
+        }
+        if let Some(det) = s.detector() {
+            let d = s.dynamics();
+            for i in 0..n {
+                let mut f = 0;
+                for (kind, bit) in [
+                    (AlarmKind::Sensor, ALARM_SENSOR),
+                    (AlarmKind::Actuator, ALARM_ACTUATOR),
+                    (AlarmKind::Camera, ALARM_CAMERA),
+                ] {
+                    if det.standing(i, kind, d) {
+                        f |= bit;
+                    }
+                }
+                self.alarm_flags.push(f);
+            }
         }
     }
 
@@ -151,6 +192,9 @@ impl Trajectory {
         self.measured.truncate(r * n * 2);
         self.e_tilde.truncate(r * n * 2);
         self.gains.truncate(r * m);
+        if !self.alarm_flags.is_empty() {
+            self.alarm_flags.truncate(r * n);
+        }
     }
 
     /// An empty buffer for the rows of a swarm of `robots` and `edges`.
@@ -173,6 +217,14 @@ impl Trajectory {
         self.cost.extend_from_slice(&other.cost);
         self.active.extend_from_slice(&other.active);
         self.lyapunov.extend_from_slice(&other.lyapunov);
+        self.alarm_flags.extend_from_slice(&other.alarm_flags);
+        let base = self.t_s.len() - other.t_s.len();
+        self.alarm_events.extend(
+            other
+                .alarm_events
+                .iter()
+                .map(|(r, a)| (base + r, a.clone())),
+        );
     }
 
     /// Removes every row, keeping the capacity.
@@ -186,6 +238,8 @@ impl Trajectory {
         self.cost.clear();
         self.active.clear();
         self.lyapunov.clear();
+        self.alarm_flags.clear();
+        self.alarm_events.clear();
     }
 
     /// Number of recorded rows.
@@ -346,11 +400,28 @@ struct Recorder {
     every: u64,
     row: Trajectory,
     kept: Option<Trajectory>,
+    /// Detector alarms already attached to a row.
+    alarms_logged: usize,
 }
 
 impl Recorder {
     fn records(&self, k: u64) -> bool {
         self.every > 0 && k.is_multiple_of(self.every)
+    }
+
+    /// The state part of a row, and the alarms raised since the previous row.
+    fn push_state(&mut self, s: &Swarm, built: &Built) {
+        self.row.push_state(s);
+        if let Some(det) = s.detector()
+            && det.alarms().len() > self.alarms_logged
+        {
+            let row = self.row.len() - 1;
+            let records = crate::detect::alarm_records_from(det, built, self.alarms_logged);
+            self.alarms_logged = det.alarms().len();
+            self.row
+                .alarm_events
+                .extend(records.into_iter().map(|a| (row, a)));
+        }
     }
 
     fn emit(&mut self, sinks: &mut [&mut dyn RowSink]) -> Result<(), SinkError> {
@@ -438,6 +509,7 @@ impl Runner {
                 every: opts.record_every,
                 row: Trajectory::new(n, m),
                 kept: opts.keep_rows.then(|| Trajectory::new(n, m)),
+                alarms_logged: 0,
             },
             interrupt: opts.interrupt.clone(),
             k: 0,
@@ -518,7 +590,7 @@ impl Runner {
             let record = self.rec.records(k);
             let t_start = self.swarm.t_s();
             if record {
-                self.rec.row.push_state(&self.swarm);
+                self.rec.push_state(&self.swarm, &self.built);
             }
             match self.swarm.step() {
                 Ok(outcome) => {
@@ -712,7 +784,7 @@ impl Runner {
         };
         let mut sink_error = None;
         if self.rec.every > 0 {
-            self.rec.row.push_state(&self.swarm);
+            self.rec.push_state(&self.swarm, &self.built);
             self.rec.row.push_monitor(&self.swarm);
             if let Err(e) = self.rec.emit(sinks) {
                 sink_error = Some(e);

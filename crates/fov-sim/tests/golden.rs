@@ -12,8 +12,10 @@ use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-const BUILTINS: [&str; 8] = [
+const BUILTINS: [&str; 10] = [
     "paper",
+    "paper-relative",
+    "paper-detector",
     "paper-nominal",
     "paper-adaptive",
     "paper-seed-observer",
@@ -43,10 +45,19 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-/// The summary without its timing field, keys sorted.
-fn summary_text(v: &serde_json::Value) -> String {
+/// Summary keys added after the first pin (relative sensing and the detector). The digest
+/// `run/NAME/summary` leaves them out, so that it still proves every earlier field unchanged;
+/// `run/NAME/summary-full` covers them too.
+const ADDED_KEYS: [&str; 4] = ["max_formation_error_m", "sensing", "alarms", "detector"];
+
+/// The summary without its timing field (and without `drop`), keys sorted.
+fn summary_text(v: &serde_json::Value, drop: &[&str]) -> String {
     let mut v = v.clone();
-    v.as_object_mut().unwrap().remove("wall_s");
+    let o = v.as_object_mut().unwrap();
+    o.remove("wall_s");
+    for k in drop {
+        o.remove(*k);
+    }
     serde_json::to_string(&v).unwrap()
 }
 
@@ -89,9 +100,14 @@ fn compute() -> BTreeMap<String, String> {
         );
         // `paper` with the paper's exact law is not shipped; every built-in ends normally.
         assert_eq!(code, 0, "fov run {name}: {err}");
+        let summary = json(&out);
         got.insert(
             format!("run/{name}/summary"),
-            sha256(summary_text(&json(&out)).as_bytes()),
+            sha256(summary_text(&summary, &ADDED_KEYS).as_bytes()),
+        );
+        got.insert(
+            format!("run/{name}/summary-full"),
+            sha256(summary_text(&summary, &[]).as_bytes()),
         );
         for csv in ["poses", "observer"] {
             let bytes = std::fs::read(dir.join(format!("{csv}.csv"))).unwrap();
