@@ -310,6 +310,25 @@ fn matrix(rows: [[f64; 2]; 2]) -> Matrix2<f64> {
     Matrix2::new(rows[0][0], rows[0][1], rows[1][0], rows[1][1])
 }
 
+/// Significant digits kept of an H∞-designed gain, relative to the largest entry of its matrix.
+pub const DESIGN_DIGITS: i32 = 4;
+
+/// A designed gain matrix rounded to [`DESIGN_DIGITS`] significant digits of its largest entry.
+///
+/// The SDP fixes the gains only to the solver's accuracy: its answer moves in the 5th digit with
+/// the BLAS build and its thread count (measured: F1₁₁ = 1.5629953 with one OpenBLAS thread,
+/// 1.5629899 with two; off-diagonal entries of 1e-19), and the trajectories with it. Rounded
+/// gains (F1 = 1.563·I, F2 = 3.225·I for the paper's recipe) make a run the same on every
+/// machine; the design's certificate is reported for the gains as solved.
+pub fn round_gains(m: Matrix2<f64>) -> Matrix2<f64> {
+    let big = m.amax();
+    if big == 0.0 || !big.is_finite() {
+        return m;
+    }
+    let step = 10f64.powi(big.log10().floor() as i32 + 1 - DESIGN_DIGITS);
+    m.map(|v| (v / step).round() * step)
+}
+
 /// The design model's defaults: A = 1·I, γ = 2, R̄ = 0.1·I.
 pub const DEFAULT_DESIGN: (f64, f64, f64) = (1.0, 2.0, 0.1);
 
@@ -334,8 +353,8 @@ fn observer_gains(o: &ObserverSection) -> Result<ObserverGains, String> {
                 )
             })?;
             Ok(ObserverGains {
-                f1: d.f1,
-                f2: d.f2,
+                f1: round_gains(d.f1),
+                f2: round_gains(d.f2),
                 design: Some(d),
             })
         }
