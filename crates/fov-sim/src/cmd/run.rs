@@ -2,12 +2,13 @@
 
 use anyhow::{Context, Result};
 use fov_sim::interrupt::{Interrupt, install_signal_handlers};
-use fov_sim::log::{LogOptions, McapSink};
+use fov_sim::log::{LiveError, LiveOptions, LiveSink, LogOptions, McapSink};
 use fov_sim::output::{CsvKind, CsvSink, Named, check_distinct};
 use fov_sim::run::{RowSink, RunOptions, run_built};
 use fov_sim::{Scenario, Summary};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Duration;
 
 /// The flags of `fov run`.
 #[derive(clap::Args)]
@@ -37,11 +38,99 @@ pub struct RunArgs {
     /// Print exactly one JSON object (the summary) on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Serve the run to the Foxglove app while it simulates (Foxglove WebSocket protocol on
+    /// 127.0.0.1, the topics of the MCAP log); composes with --out, --csv and --no-log.
+    #[arg(long)]
+    pub live: bool,
+    /// Port of the live view; 0 picks a free one (the address is printed on stderr either way)
+    /// [default: 8765].
+    #[arg(long, value_name = "PORT", allow_hyphen_values = true)]
+    pub port: Option<String>,
+    /// Pace simulated time to the wall clock in the live view [default: as fast as possible].
+    #[arg(long)]
+    pub realtime: bool,
+    /// Before simulating, wait for a viewer to subscribe to a live topic, so that it sees the
+    /// run from t = 0 (Ctrl-C ends the wait, and the run at t = 0).
+    #[arg(long)]
+    pub live_wait: bool,
+    /// At most this many rows per second to the live view (the final one always goes); 0 sends
+    /// every recorded row [default: 30].
+    #[arg(long, value_name = "HZ", allow_hyphen_values = true)]
+    pub live_rate_hz: Option<String>,
+    /// After the run, keep serving the live view this long while a viewer is connected, then
+    /// exit [default: 2].
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    pub live_grace_s: Option<String>,
+}
+
+/// The live view's settings from the flags (checked before anything is created).
+struct LiveFlags {
+    opts: LiveOptions,
+    wait: bool,
+    grace: Duration,
+}
+
+/// Default of `--live-grace-s`.
+const LIVE_GRACE_S: f64 = 2.0;
+
+fn live_flags(args: &RunArgs) -> Result<Option<LiveFlags>> {
+    if !args.live {
+        let given = [
+            ("--port", args.port.is_some()),
+            ("--realtime", args.realtime),
+            ("--live-wait", args.live_wait),
+            ("--live-rate-hz", args.live_rate_hz.is_some()),
+            ("--live-grace-s", args.live_grace_s.is_some()),
+        ];
+        if let Some((flag, _)) = given.iter().find(|(_, on)| *on) {
+            anyhow::bail!(
+                "{flag}: expected --live with it (it sets the live view), found no --live"
+            );
+        }
+        return Ok(None);
+    }
+    let mut opts = LiveOptions::default();
+    if let Some(p) = &args.port {
+        opts.port = p.trim().parse::<u16>().map_err(|_| {
+            anyhow::anyhow!(
+                "--port: expected a TCP port between 0 and 65535 (0: any free port), found `{p}`"
+            )
+        })?;
+    }
+    opts.realtime = args.realtime;
+    let number = |flag: &str, text: &Option<String>, default: f64, what: &str| match text {
+        None => Ok(default),
+        Some(t) => t
+            .trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .ok_or_else(|| anyhow::anyhow!("{flag}: expected {what}, found `{t}`")),
+    };
+    opts.rate_hz = number(
+        "--live-rate-hz",
+        &args.live_rate_hz,
+        opts.rate_hz,
+        "a rate in Hz >= 0 (0: every recorded row)",
+    )?;
+    let grace_s = number(
+        "--live-grace-s",
+        &args.live_grace_s,
+        LIVE_GRACE_S,
+        "a duration in seconds >= 0",
+    )?;
+    Ok(Some(LiveFlags {
+        opts,
+        wait: args.live_wait,
+        // Bounded: a typo must not keep the command alive for years.
+        grace: Duration::from_secs_f64(grace_s.min(86_400.0)),
+    }))
 }
 
 /// Runs the scenario. Exit status: 0, 3 when the run stopped on a numerical failure, 128 + the
 /// signal's number after SIGINT/SIGTERM (every output finished first).
 pub fn command(args: RunArgs) -> Result<ExitCode> {
+    let live_flags = live_flags(&args)?;
     let mut sc = Scenario::load(&args.scenario)?;
     if let Some(t) = args.threads {
         // As for campaigns: more workers than 4 × the CPUs only cost stacks and wake-ups.
@@ -120,6 +209,26 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
 
     let interrupt = Interrupt::new();
     install_signal_handlers(&interrupt).context("cannot install the SIGINT/SIGTERM handlers")?;
+    let mut live = match &live_flags {
+        Some(f) => {
+            let mut sink = LiveSink::start(&built, &f.opts).map_err(|e| match e {
+                LiveError::Bind { .. } => {
+                    anyhow::anyhow!("--port: {e} (--port 0 picks a free one)")
+                }
+                other => anyhow::anyhow!("{other}"),
+            })?;
+            sink.set_interrupt(Some(interrupt.clone()));
+            eprintln!("live: {}", sink.url());
+            if f.wait {
+                eprintln!("live: waiting for a viewer to subscribe (Ctrl-C to stop)");
+                if sink.wait_for_subscriber(None) {
+                    eprintln!("live: a viewer subscribed, running");
+                }
+            }
+            Some(sink)
+        }
+        None => None,
+    };
     let mut sinks: Vec<&mut dyn RowSink> = Vec::new();
     if let Some(s) = mcap.as_mut() {
         sinks.push(s);
@@ -128,6 +237,9 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
         sinks.push(s);
     }
     if let Some(s) = observer.as_mut() {
+        sinks.push(s);
+    }
+    if let Some(s) = live.as_mut() {
         sinks.push(s);
     }
     // Rows nobody reads are not recorded.
@@ -146,6 +258,10 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
                 stats.messages
             );
         }
+    }
+    if let (Some(sink), Some(f)) = (live.as_mut(), &live_flags) {
+        // Connected viewers get what is queued; an interrupt skips the wait.
+        sink.shutdown(f.grace);
     }
     if let Some(code) = interrupt.exit_status() {
         eprintln!(

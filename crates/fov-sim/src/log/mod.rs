@@ -27,14 +27,20 @@
 //! Metadata records: `scenario` (`toml`: the scenario as TOML, `name`), `program` (`name` =
 //! `fov`, `version`) and `seed` (`seed`: the JSON list of the noise faults' seeds in file
 //! order, or `none`; scenarios have no global seed).
+//!
+//! [`LiveSink`] serves the same channels, schemas and messages (from the same encoders) to the
+//! Foxglove app over the Foxglove WebSocket protocol while the run goes.
 
 mod encode;
 mod foxglove;
+mod live;
 
+pub use live::{LIVE_HOST, LiveError, LiveOptions, LiveSink};
+
+use self::foxglove::{Keys, Layout, RowEncoder};
 use crate::run::{RowSink, RunResult, SinkError, Summary, Trajectory};
 use crate::scenario::Built;
 use crate::scenario::Scenario;
-use foxglove::{Keys, Layout, RowEncoder};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, McapError, WriteOptions, Writer};
 use std::collections::BTreeMap;
@@ -231,18 +237,11 @@ impl McapSink {
             .map_err(mcap_err)?;
         write_metadata(&mut writer, &built.scenario).map_err(mcap_err)?;
         let channels = Channels::add(&mut writer).map_err(mcap_err)?;
-        let n = built.graph.robots();
-        let mut leader = vec![false; n];
-        for l in &built.config.leaders {
-            if let Some(b) = leader.get_mut(l.robot) {
-                *b = true;
-            }
-        }
         Ok(Self {
             path: path.to_path_buf(),
             writer: Some(writer),
             temp: Some(temp),
-            keys: Keys::new(n, built.config.potentials.fov, built.graph.edges(), leader),
+            keys: keys_of(built),
             channels,
             buf: Vec::with_capacity(16 * 1024),
             rows: 0,
@@ -266,30 +265,19 @@ impl McapSink {
             });
         };
         let layout = self.keys.over(rows);
-        let encoders: [(u16, &'static str, RowEncoder<'_>); 6] = [
-            (self.channels.scene, TOPIC_SCENE, Layout::encode_scene),
-            (
-                self.channels.estimates,
-                TOPIC_ESTIMATES,
-                Layout::encode_estimates,
-            ),
-            (self.channels.gains, TOPIC_GAINS, Layout::encode_gains),
-            (self.channels.costs, TOPIC_COSTS, Layout::encode_costs),
-            (
-                self.channels.residuals,
-                TOPIC_RESIDUALS,
-                Layout::encode_residuals,
-            ),
-            (
-                self.channels.lyapunov,
-                TOPIC_LYAPUNOV,
-                Layout::encode_lyapunov,
-            ),
+        let ids = [
+            self.channels.scene,
+            self.channels.estimates,
+            self.channels.gains,
+            self.channels.costs,
+            self.channels.residuals,
+            self.channels.lyapunov,
         ];
+        let encoders = row_encoders();
         for r in 0..rows.len() {
             let t_ns = log_time_ns(rows.t_s[r]);
             let seq = u32::try_from(self.rows).unwrap_or(u32::MAX);
-            for &(channel_id, topic, encode) in &encoders {
+            for (&channel_id, &(topic, encode)) in ids.iter().zip(&encoders) {
                 self.buf.clear();
                 encode(&layout, r, t_ns, &mut self.buf).map_err(|cause| LogError::Encode {
                     path: self.path.clone(),
@@ -377,6 +365,31 @@ impl RowSink for McapSink {
         self.close(summary)?;
         Ok(())
     }
+}
+
+/// The encoder of each row channel, in [`ROW_TOPICS`] order: the one table the MCAP log and the
+/// live view both encode from.
+fn row_encoders<'a>() -> [(&'static str, RowEncoder<'a>); 6] {
+    [
+        (TOPIC_SCENE, Layout::encode_scene),
+        (TOPIC_ESTIMATES, Layout::encode_estimates),
+        (TOPIC_GAINS, Layout::encode_gains),
+        (TOPIC_COSTS, Layout::encode_costs),
+        (TOPIC_RESIDUALS, Layout::encode_residuals),
+        (TOPIC_LYAPUNOV, Layout::encode_lyapunov),
+    ]
+}
+
+/// The encoder keys of `built`: its FOV, edges and leaders.
+fn keys_of(built: &Built) -> Keys {
+    let n = built.graph.robots();
+    let mut leader = vec![false; n];
+    for l in &built.config.leaders {
+        if let Some(b) = leader.get_mut(l.robot) {
+            *b = true;
+        }
+    }
+    Keys::new(n, built.config.potentials.fov, built.graph.edges(), leader)
 }
 
 /// `log_time` (ns) of simulated time `t_s`: 1 s + t, rounded to the nanosecond.
