@@ -6,6 +6,7 @@ import json
 import math
 import numbers
 import operator
+import time
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,16 @@ def _vector_arg(name: str, v: Any, size: int, what: str) -> list[float]:
     return out
 
 
+def _float_arg(name: str, v: Any) -> float:
+    """``v`` as a finite float >= 0, or FovError naming ``name``."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+        raise FovError(f"{name}: expected a finite number >= 0, found {v!r}")
+    f = float(v)
+    if not (math.isfinite(f) and f >= 0):
+        raise FovError(f"{name}: expected a finite number >= 0, found {f}")
+    return f
+
+
 def run_of(summary_json: str, arrays: dict[str, Any], edges: IntArray) -> Run:
     """The :class:`Run` of the native result (arrays already numpy, owned, no copy)."""
     return Run(
@@ -89,6 +100,9 @@ class Sim:
     by true positions; ``triangles`` (n, 3, 2) FOV corners; ``monitor`` a dict of the
     Lyapunov monitor (``v``, ``v_dot``, ``min_side_distance_m``, ...). All of them describe the
     same state, the one at time ``t``.
+
+    :meth:`live` serves the run to the Foxglove app while it is stepped, as ``fov run --live``
+    does.
     """
 
     def __init__(self, scenario: Any, *, record_every: int = 1, keep_rows: bool = True):
@@ -115,8 +129,65 @@ class Sim:
         return int(self._native.advance(_int_arg("n", n, 0)))
 
     def reset(self) -> None:
-        """Back to t = 0, with the scenario's own leader inputs and faults."""
+        """Back to t = 0, with the scenario's own leader inputs and faults. A live view goes on
+        and tells its viewers to drop the old run (a new session)."""
         self._native.reset()
+
+    def live(
+        self,
+        port: int = 8765,
+        *,
+        realtime: bool = False,
+        rate_hz: float = 30.0,
+        wait_s: float = 0.0,
+    ) -> str:
+        """Serves the run to the Foxglove app while it is stepped; returns the URL to open
+        (Open connection → Foxglove WebSocket → ``ws://127.0.0.1:PORT``).
+
+        The live view is the one of ``fov run --live``: the Foxglove WebSocket protocol (the
+        SDK's ``foxglove.sdk.v1`` subprotocol) on 127.0.0.1 at ``port`` (0 picks a free one,
+        read it from the URL), with the topics, schemas and JSON messages of the MCAP log
+        (``/scene``, ``/estimates``, ``/gains``, ``/costs``, ``/residuals``, ``/lyapunov``),
+        at log time 1 s + t. Every recorded row (``record_every``) that :meth:`step` produces is
+        sent to the subscribed viewers, at most ``rate_hz`` rows per wall-clock second (0: all);
+        ``realtime=True`` paces the steps to the wall clock (one simulated second per second).
+        ``wait_s`` > 0 waits up to that long for a viewer to subscribe before returning, so that
+        it sees the run from the current state on (Ctrl-C ends the wait).
+
+        Calling it again replaces the server; :meth:`stop_live` stops it, and so does the end
+        of the Sim. Steps taken by ``fov.gym``'s vector environments are sent too.
+        ``record_every=0`` records nothing and is refused here.
+        """
+        p = _int_arg("port", port, 0)
+        if p > 65535:
+            raise FovError(f"port: expected an integer between 0 and 65535 (0: any free port), found {p}")
+        rate = _float_arg("rate_hz", rate_hz)
+        wait = _float_arg("wait_s", wait_s)
+        url = str(self._native.start_live(p, bool(realtime), rate))
+        deadline = time.monotonic() + wait
+        while wait > 0 and not self._native.live_subscribed and time.monotonic() < deadline:
+            time.sleep(0.02)
+        return url
+
+    def stop_live(self, *, grace_s: float = 0.0) -> None:
+        """Stops the live view (nothing if there is none), after up to ``grace_s`` seconds while a
+        viewer is still connected (so that it receives what is queued)."""
+        grace = _float_arg("grace_s", grace_s)
+        deadline = time.monotonic() + grace
+        while self._native.live_clients > 0 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        self._native.stop_live()
+
+    @property
+    def live_subscribed(self) -> bool:
+        """True while a viewer is subscribed to a live topic (rows are sent only then)."""
+        return bool(self._native.live_subscribed)
+
+    @property
+    def live_url(self) -> str | None:
+        """The live view's ``ws://127.0.0.1:PORT``, or None when there is none."""
+        url: str | None = self._native.live_url
+        return url
 
     def set_leader_input(self, robot: int, velocity: Any) -> None:
         """Drives leader ``robot`` (numbered from 1) with the constant world-frame ``velocity``

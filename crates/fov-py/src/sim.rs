@@ -12,7 +12,8 @@ use fov_core::error::ConfigError;
 use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
 use fov_core::swarm::{LeaderMotion, Swarm};
 use fov_sim::interrupt::Interrupt;
-use fov_sim::run::{RunOptions, Runner as SimRunner, Trajectory};
+use fov_sim::log::{LiveOptions, LiveSink};
+use fov_sim::run::{RowSink, RunOptions, Runner as SimRunner, Trajectory};
 use fov_sim::scenario::Built;
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
@@ -53,19 +54,44 @@ pub fn trajectory_arrays<'py>(py: Python<'py>, tr: Trajectory) -> PyResult<Bound
     Ok(d)
 }
 
-/// Advances `runner` by up to `n` steps in chunks, stopping early when `interrupt` is raised.
-fn advance_chunked(runner: &mut SimRunner, n: u64, interrupt: &Interrupt) -> Result<u64, String> {
+/// Advances `runner` by up to `n` steps in chunks, stopping early when `interrupt` is raised;
+/// the recorded rows go to the live view, if there is one.
+fn advance_chunked(
+    runner: &mut SimRunner,
+    n: u64,
+    interrupt: &Interrupt,
+    mut live: Option<&mut LiveSink>,
+) -> Result<u64, String> {
+    if let Some(l) = live.as_deref_mut() {
+        // Its pacing ends early on Ctrl-C too.
+        l.set_interrupt(Some(interrupt.clone()));
+    }
     let mut taken = 0;
+    let mut out = Ok(());
     while taken < n && interrupt.requested().is_none() {
         let want = CHUNK.min(n - taken);
-        // No sink: nothing can fail.
-        let got = runner.advance(want, &mut []).map_err(|e| e.to_string())?;
-        taken += got;
-        if got < want {
-            break;
+        let got = match live.as_deref_mut() {
+            Some(l) => runner.advance(want, &mut [l as &mut dyn RowSink]),
+            // No sink: nothing can fail.
+            None => runner.advance(want, &mut []),
+        };
+        match got {
+            Ok(got) => {
+                taken += got;
+                if got < want {
+                    break;
+                }
+            }
+            Err(e) => {
+                out = Err(e.to_string());
+                break;
+            }
         }
     }
-    Ok(taken)
+    if let Some(l) = live {
+        l.set_interrupt(None);
+    }
+    out.map(|()| taken)
 }
 
 /// A configuration error of an input set in Python, naming the Python argument: the last
@@ -93,6 +119,8 @@ pub struct Runner {
     attack: Vec<Fault>,
     /// The swarm at the current state with its monitor evaluated there (cached per state).
     view: Option<Swarm>,
+    /// The live view, fed the recorded rows as the run is stepped.
+    live: Option<LiveSink>,
 }
 
 impl Runner {
@@ -167,6 +195,7 @@ impl Runner {
                 opts,
                 attack: Vec::new(),
                 view: None,
+                live: None,
             })
         })
     }
@@ -176,9 +205,11 @@ impl Runner {
     /// the run staying usable where it stopped.
     fn advance(&mut self, py: Python<'_>, n: u64) -> PyResult<u64> {
         guard("Sim.step", || {
-            let runner = self.runner_mut()?;
+            self.view = None;
+            let runner = self.inner.as_mut().ok_or_else(busy)?;
+            let live = self.live.as_mut();
             run_interruptible(py, "Sim.step", |interrupt| {
-                advance_chunked(runner, n, &interrupt)
+                advance_chunked(runner, n, &interrupt, live)
             })?
             .map_err(err)
         })
@@ -193,6 +224,10 @@ impl Runner {
             self.inner = Some(SimRunner::new(self.built.clone(), &self.opts));
             self.attack.clear();
             self.view = None;
+            if let Some(l) = &mut self.live {
+                // The viewers drop the old run's messages.
+                l.new_session();
+            }
             Ok(())
         })
     }
@@ -439,6 +474,85 @@ impl Runner {
         })
     }
 
+    /// Starts serving the live view on 127.0.0.1:`port` (0: a free one), replacing a live view
+    /// already served; returns its `ws://` URL.
+    fn start_live(
+        &mut self,
+        py: Python<'_>,
+        port: i64,
+        realtime: bool,
+        rate_hz: f64,
+    ) -> PyResult<String> {
+        guard("Sim.live", || {
+            let port = u16::try_from(port).map_err(|_| {
+                err(format!(
+                    "port: expected an integer between 0 and 65535 (0: any free port), found {port}"
+                ))
+            })?;
+            if !(rate_hz.is_finite() && rate_hz >= 0.0) {
+                return Err(err(format!(
+                    "rate_hz: expected a finite number >= 0 (0: every recorded row), found {rate_hz}"
+                )));
+            }
+            if self.opts.record_every == 0 {
+                return Err(err(
+                    "record_every: expected at least 1 for a live view (it streams the recorded rows), found 0",
+                ));
+            }
+            if self.inner.is_none() {
+                return Err(busy());
+            }
+            if let Some(mut old) = self.live.take() {
+                py.detach(|| old.shutdown(std::time::Duration::ZERO));
+            }
+            let opts = LiveOptions {
+                port,
+                realtime,
+                rate_hz,
+            };
+            let built = &self.built;
+            let sink = py
+                .detach(|| LiveSink::start(built, &opts))
+                .map_err(|e| match e {
+                    fov_sim::log::LiveError::Bind { .. } => {
+                        err(format!("port: {e} (port=0 picks a free one)"))
+                    }
+                    other => err(other),
+                })?;
+            let url = sink.url();
+            self.live = Some(sink);
+            Ok(url)
+        })
+    }
+
+    /// Stops the live view (if any) at once.
+    fn stop_live(&mut self, py: Python<'_>) -> PyResult<()> {
+        guard("Sim.stop_live", || {
+            if let Some(mut l) = self.live.take() {
+                py.detach(|| l.shutdown(std::time::Duration::ZERO));
+            }
+            Ok(())
+        })
+    }
+
+    /// The live view's `ws://` URL, or None.
+    #[getter]
+    fn live_url(&self) -> Option<String> {
+        self.live.as_ref().map(LiveSink::url)
+    }
+
+    /// Whether a viewer is subscribed to a live topic.
+    #[getter]
+    fn live_subscribed(&self) -> bool {
+        self.live.as_ref().is_some_and(LiveSink::subscribed)
+    }
+
+    /// Viewers connected to the live view.
+    #[getter]
+    fn live_clients(&self) -> usize {
+        self.live.as_ref().map_or(0, LiveSink::clients)
+    }
+
     /// The summary of the run so far (JSON), as if it ended now.
     fn summary(&self) -> PyResult<String> {
         guard("Sim.summary", || {
@@ -485,13 +599,16 @@ pub fn advance_batch(
             )));
         }
         // Take every runner out of its Python object for the time of the batch.
-        let mut taken: Vec<SimRunner> = Vec::with_capacity(runners.len());
+        let mut taken: Vec<(SimRunner, Option<LiveSink>)> = Vec::with_capacity(runners.len());
         let mut failed = None;
         for (k, r) in runners.iter().enumerate() {
             let mut r = r.try_borrow_mut().map_err(|_| busy())?;
             r.view = None;
             match r.inner.take() {
-                Some(inner) => taken.push(inner),
+                Some(inner) => {
+                    let live = r.live.take();
+                    taken.push((inner, live));
+                }
                 None => {
                     failed = Some(err(format!(
                         "runners[{k}]: the same Sim twice in one batch, or busy"
@@ -503,10 +620,10 @@ pub fn advance_batch(
         let out = match failed {
             Some(e) => Err(e),
             None => run_interruptible(py, "advance_batch", |interrupt| {
-                let work = |pool_runners: &mut Vec<SimRunner>| {
+                let work = |pool_runners: &mut Vec<(SimRunner, Option<LiveSink>)>| {
                     pool_runners
                         .par_iter_mut()
-                        .map(|r| advance_chunked(r, n, &interrupt))
+                        .map(|(r, live)| advance_chunked(r, n, &interrupt, live.as_mut()))
                         .collect::<Result<Vec<u64>, String>>()
                 };
                 match threads {
@@ -522,7 +639,10 @@ pub fn advance_batch(
             let mut r = r.borrow_mut();
             if r.inner.is_none() {
                 match back.next() {
-                    Some(inner) => r.inner = Some(inner),
+                    Some((inner, live)) => {
+                        r.inner = Some(inner);
+                        r.live = live;
+                    }
                     None => break,
                 }
             }
