@@ -315,6 +315,65 @@ fn ctrl_c_while_waiting_for_a_viewer_finishes_every_output() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+#[test]
+fn ctrl_c_stops_a_paced_run_while_it_is_watched_and_the_log_is_complete() {
+    let d = scratch("realtime");
+    // The full 250 s horizon: paced to the wall clock, it is still running when interrupted.
+    let sc = d.join("nominal.toml");
+    let (code, text, err) = fov_in(&d, &["show", "paper-nominal"]);
+    assert_eq!(code, 0, "{err}");
+    std::fs::write(&sc, text).unwrap();
+    let fov = Fov::start(
+        &d,
+        &sc,
+        &[
+            "--live",
+            "--port",
+            "0",
+            "--realtime",
+            "--live-wait",
+            "--out",
+            "x.mcap",
+            "--json",
+        ],
+    );
+    let mut ws = connect(fov.port);
+    let channels = advertised(&mut ws);
+    let subscribe = serde_json::json!({
+        "op": "subscribe",
+        "subscriptions": [{"id": 1, "channelId": channel(&channels, "/lyapunov")["id"]}],
+    });
+    ws.send(Message::text(subscribe.to_string())).unwrap();
+    let mut seen = 0;
+    while seen < 3 {
+        if let Message::Binary(b) = ws.read().expect("messages while the run goes")
+            && let Some((1, _, payload)) = message_data(&b)
+        {
+            let v: serde_json::Value = serde_json::from_slice(payload).unwrap();
+            assert!(v["V"].is_number(), "{v}");
+            seen += 1;
+        }
+    }
+    fov.signal("-INT");
+    let (code, out, err) = fov.wait();
+    drop(ws);
+    assert_eq!(code, 130, "{err}");
+    let v = json(&out);
+    assert_eq!(v["stopped"]["reason"], "interrupted (SIGINT)");
+    let t = v["t_final_s"].as_f64().unwrap();
+    assert!(t > 0.0 && t < 250.0, "{t}");
+    let bytes = std::fs::read(d.join("x.mcap")).unwrap();
+    let mut last = None;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.expect("every message reads");
+        if m.channel.topic == "/summary" {
+            last = Some(serde_json::from_slice::<serde_json::Value>(&m.data).unwrap());
+        }
+    }
+    assert_eq!(last.expect("a /summary message")["t_final_s"], t);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// Exit 1, one line on stderr naming `flag`, nothing on stdout, no panic.
 fn refused(dir: &Path, args: &[&str], needles: &[&str]) {
     let (code, out, err) = fov_in(dir, args);
