@@ -189,7 +189,7 @@ fn dropout_and_spoofing_act_on_the_measurement() {
     let s = chain_with(vec![spoof], vec![], 0);
     let d = s.dynamics();
     let x = s.state();
-    let h = heading(x[3 * 1 + 2]);
+    let h = heading(x[5]); // θ of robot 2 (0-based 1)
     let z_true = body::body_from_world(h, nalgebra::Vector2::new(x[6] - x[3], x[7] - x[4]));
     let fov = Fov::default();
     let k = body::nearest_side(&fov, &z_true);

@@ -198,6 +198,7 @@ fn noise_fault_seeds_are_recorded() {
         scenario.faults.push(FaultSection {
             target: fov_sim::scenario::TargetKind::Sensor,
             robots: vec![1],
+            edges: vec![],
             axes: fov_sim::scenario::AxesKind::Both,
             signal: fov_sim::scenario::SignalKind::Noise,
             slope_per_s: None,
@@ -208,6 +209,8 @@ fn noise_fault_seeds_are_recorded() {
             std_dev: Some(0.01),
             seed: Some(seed),
             period_s: None,
+            rate_mps: None,
+            max_m: None,
             start_s: 0.0,
             end_s: None,
         });
@@ -277,4 +280,60 @@ fn unrecorded_run_still_writes_metadata_and_summary() {
     assert_eq!(msgs[0].channel.topic, TOPIC_SUMMARY);
     assert_eq!(msgs[0].log_time, LOG_TIME_OFFSET_NS);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// With a detector the log has a `/detector` channel, and the scene marks the robots whose
+/// alarms stand.
+#[test]
+fn detector_log_has_the_alarm_channel_and_scene_markers() {
+    let mut s = Scenario::builtin("paper-detector").unwrap();
+    s.t_final_s = 3.0;
+    let result = run(&s, RunOptions::every(10)).unwrap();
+    let dir = temp_dir("detector");
+    let path = dir.join("d.mcap");
+    write_mcap(&path, &s.build().unwrap(), &result).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let mut raised = Vec::new();
+    let mut standing_at_end = 0;
+    let mut halos = 0;
+    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+        let msg = msg.unwrap();
+        let v: Value = serde_json::from_slice(&msg.data).unwrap();
+        match msg.channel.topic.as_str() {
+            "/detector" => {
+                for a in v["alarms"].as_array().unwrap() {
+                    raised.push((
+                        a["robot"].as_u64().unwrap(),
+                        a["kind"].as_str().unwrap().to_string(),
+                    ));
+                }
+                standing_at_end = v["count"].as_u64().unwrap();
+                assert_eq!(
+                    v["a3"].as_u64().unwrap() & 1,
+                    u64::from(v["t"].as_f64().unwrap() >= 1.0)
+                );
+            }
+            "/scene" => {
+                let ents = v["entities"].as_array().unwrap();
+                let alarms = ents
+                    .iter()
+                    .find(|e| e["id"] == "alarms")
+                    .expect("alarms entity");
+                halos = alarms["spheres"].as_array().unwrap().len();
+            }
+            _ => {}
+        }
+    }
+    raised.sort();
+    assert!(raised.contains(&(3, "sensor".to_string())), "{raised:?}");
+    assert_eq!(raised.len(), 5, "{raised:?}");
+    assert_eq!(standing_at_end, 5);
+    assert_eq!(halos, 5);
+    // Without a detector there is no /detector channel and no alarms entity.
+    let (scenario, result) = short_paper().unwrap();
+    let p = dir.join("p.mcap");
+    write_mcap(&p, &scenario.build().unwrap(), &result).unwrap();
+    let bytes = std::fs::read(&p).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert!(summary.channels.values().all(|c| c.topic != "/detector"));
 }

@@ -26,10 +26,20 @@ pub(super) struct Keys {
     edge_labels: Vec<String>,
     /// `k_1_2`, ...
     gain_keys: Vec<String>,
+    /// Whether the run has a detector (the `/detector` channel and the scene's `alarms` entity).
+    pub(super) detector: bool,
+    /// `a1`, ... (the detector's flags by robot).
+    alarm_keys: Vec<String>,
 }
 
 impl Keys {
-    pub(super) fn new(robots: usize, fov: Fov, edges: &[Edge], leader: Vec<bool>) -> Self {
+    pub(super) fn new(
+        robots: usize,
+        fov: Fov,
+        edges: &[Edge],
+        leader: Vec<bool>,
+        detector: bool,
+    ) -> Self {
         let n = robots;
         Self {
             robots,
@@ -50,7 +60,15 @@ impl Keys {
                 .iter()
                 .map(|e| format!("k_{}_{}", e.tail + 1, e.head + 1))
                 .collect(),
+            detector,
+            alarm_keys: (1..=n).map(|i| format!("a{i}")).collect(),
         }
+    }
+
+    /// Row channels of this run: the six of [`super::ROW_TOPICS`], and `/detector` with a
+    /// detector.
+    pub(super) fn row_topics(&self) -> usize {
+        if self.detector { 7 } else { 6 }
     }
 
     /// The encoders over the rows of `traj` (same robots and edges).
@@ -174,6 +192,21 @@ const FOLLOWER_COLOR: Color = Color::rgba(0.15, 0.45, 0.85, 1.0);
 const TEXT_COLOR: Color = Color::rgba(1.0, 1.0, 1.0, 1.0);
 const ACTING_EDGE_COLOR: Color = Color::rgba(0.20, 0.75, 0.30, 0.9);
 const IDLE_EDGE_COLOR: Color = Color::rgba(0.90, 0.10, 0.10, 0.9);
+const ALARM_COLOR: Color = Color::rgba(1.0, 0.05, 0.05, 0.35);
+/// Diameter of the halo marking a robot with a standing alarm (m).
+const ALARM_SIZE_M: f64 = 1.6;
+
+/// The names of the detector's flag combinations (bit 1 sensor, 2 actuator, 4 camera).
+const ALARM_NAMES: [&str; 8] = [
+    "",
+    "sensor",
+    "actuator",
+    "sensor+actuator",
+    "camera",
+    "sensor+camera",
+    "actuator+camera",
+    "sensor+actuator+camera",
+];
 
 /// Robot sphere diameter (m).
 const ROBOT_SIZE_M: f64 = 0.5;
@@ -266,7 +299,7 @@ impl Serialize for SceneEntities<'_, '_> {
         let (r, stamp) = (self.row, self.stamp);
         let n = l.traj.robots;
         let zero = Time { sec: 0, nsec: 0 };
-        let mut seq = s.serialize_seq(Some(n + 1))?;
+        let mut seq = s.serialize_seq(Some(n + 1 + usize::from(l.detector)))?;
         for i in 0..n {
             let [x, y, th] = l.pose(r, i);
             let p = Vector2::new(x, y);
@@ -416,6 +449,60 @@ impl Serialize for SceneEntities<'_, '_> {
             triangles: [],
             models: [],
         })?;
+        if l.detector {
+            // A red halo and the alarm's kind over every robot with a standing alarm.
+            let flagged = move || (0..n).filter(move |&i| l.alarm_flag(r, i) != 0);
+            seq.serialize_element(&Entity {
+                timestamp: stamp,
+                frame_id: "world",
+                id: "alarms",
+                lifetime: zero,
+                frame_locked: false,
+                metadata: [KeyValue {
+                    key: "spheres",
+                    value: "robots with a standing detector alarm (texts: its kind)",
+                }],
+                arrows: [Unused; 0],
+                spheres: SeqOf(move || {
+                    flagged().map(move |i| {
+                        let [x, y, _] = l.pose(r, i);
+                        Sphere {
+                            pose: Pose {
+                                position: Vec3::xy(Vector2::new(x, y), 0.0),
+                                orientation: Quat::IDENTITY,
+                            },
+                            size: Vec3 {
+                                x: ALARM_SIZE_M,
+                                y: ALARM_SIZE_M,
+                                z: 0.2 * ALARM_SIZE_M,
+                            },
+                            color: ALARM_COLOR,
+                        }
+                    })
+                }),
+                lines: [Unused; 0],
+                texts: SeqOf(move || {
+                    flagged().map(move |i| {
+                        let [x, y, _] = l.pose(r, i);
+                        Text {
+                            pose: Pose {
+                                position: Vec3::xy(Vector2::new(x, y - 0.6 * ALARM_SIZE_M), 0.0),
+                                orientation: Quat::IDENTITY,
+                            },
+                            billboard: true,
+                            font_size: 12.0,
+                            scale_invariant: true,
+                            color: ALARM_COLOR.with_alpha(1.0),
+                            text: ALARM_NAMES[usize::from(l.alarm_flag(r, i) & 7)],
+                        }
+                    })
+                }),
+                cubes: [],
+                cylinders: [],
+                triangles: [],
+                models: [],
+            })?;
+        }
         seq.end()
     }
 }
@@ -452,6 +539,61 @@ impl<'a> Layout<'a> {
 
     fn t(&self, r: usize) -> f64 {
         self.traj.t_s[r]
+    }
+
+    /// The detector's flags of robot `i` in row `r` (0 without a detector).
+    fn alarm_flag(&self, r: usize, i: usize) -> u8 {
+        self.traj
+            .alarm_flags
+            .get(r * self.n() + i)
+            .copied()
+            .unwrap_or(0)
+    }
+
+    /// `/detector`: `t`, `standing` (`[{robot, kind}]` for every robot with a standing alarm),
+    /// `alarms` (the alarms raised since the previous row, as in the run summary), `count` (how
+    /// many robots have one) and per robot I the scalar `aI` (its flags: 1 sensor, 2 actuator,
+    /// 4 camera) for plotting.
+    pub(super) fn encode_detector(
+        &self,
+        r: usize,
+        _: u64,
+        buf: &mut Vec<u8>,
+    ) -> serde_json::Result<()> {
+        #[derive(Serialize)]
+        struct Standing {
+            robot: usize,
+            kind: &'static str,
+        }
+        let n = self.n();
+        let flagged = || (0..n).filter(move |&i| self.alarm_flag(r, i) != 0);
+        encode_map(buf, |m| {
+            m.serialize_entry("t", &self.t(r))?;
+            m.serialize_entry(
+                "standing",
+                &SeqOf(|| {
+                    flagged().map(|i| Standing {
+                        robot: i + 1,
+                        kind: ALARM_NAMES[usize::from(self.alarm_flag(r, i) & 7)],
+                    })
+                }),
+            )?;
+            m.serialize_entry(
+                "alarms",
+                &SeqOf(|| {
+                    self.traj
+                        .alarm_events
+                        .iter()
+                        .filter(move |(q, _)| *q == r)
+                        .map(|(_, a)| a)
+                }),
+            )?;
+            m.serialize_entry("count", &flagged().count())?;
+            for i in 0..n {
+                m.serialize_entry(&self.alarm_keys[i], &self.alarm_flag(r, i))?;
+            }
+            Ok(())
+        })
     }
 
     pub(super) fn encode_scene(

@@ -143,8 +143,9 @@ impl LiveSink {
                 .build_raw()
                 .map_err(|e| LiveError::Start(format!("channel {topic}: {e}")))
         };
-        let mut rows = Vec::with_capacity(6);
-        for (k, (topic, _)) in row_encoders().into_iter().enumerate() {
+        let mut rows = Vec::with_capacity(7);
+        let topics = keys_of(built).row_topics();
+        for (k, (topic, _)) in row_encoders().into_iter().take(topics).enumerate() {
             // Only the scene has a schema, as in the log.
             let schema = (k == 0).then(|| {
                 Schema::new(

@@ -19,6 +19,7 @@
 //! | `/costs` | `t`, `F_i` (by robot), `F` (their sum), per robot I the scalar `rI` = F_I |
 //! | `/residuals` | `t`, `e_tilde` (`[[x, y], ...]`), `norm` (‖ẽ_i‖ by robot), `max`, per robot I the scalar `rI` = ‖ẽ_I‖ |
 //! | `/lyapunov` | `t`, `V` |
+//! | `/detector` | with a `[detector]` only: `t`, `standing` (`[{robot, kind}]`), `alarms` (raised since the previous row, as in the summary's `alarms`), `count`, per robot I the scalar `aI` (flags: 1 sensor, 2 actuator, 4 camera); the scene then has an entity `alarms` (a red halo and the kind over every robot with a standing alarm) |
 //! | `/summary` | one message at the last row's time: the `fov run --json` object |
 //!
 //! Robots are numbered 1..n and edges written `i-j`, as everywhere in `fov`. Times are in
@@ -63,6 +64,8 @@ pub const TOPIC_COSTS: &str = "/costs";
 pub const TOPIC_RESIDUALS: &str = "/residuals";
 /// Topic of the Lyapunov function V (schemaless JSON).
 pub const TOPIC_LYAPUNOV: &str = "/lyapunov";
+/// Topic of the detector's alarms, with a detector only (schemaless JSON).
+pub const TOPIC_DETECTOR: &str = "/detector";
 /// Topic of the run summary, one message (schemaless JSON).
 pub const TOPIC_SUMMARY: &str = "/summary";
 /// The topics with one message per recorded row, in the order they are written.
@@ -236,7 +239,8 @@ impl McapSink {
             .create(BufWriter::new(file))
             .map_err(mcap_err)?;
         write_metadata(&mut writer, &built.scenario).map_err(mcap_err)?;
-        let channels = Channels::add(&mut writer).map_err(mcap_err)?;
+        let channels =
+            Channels::add(&mut writer, built.config.detector.is_some()).map_err(mcap_err)?;
         Ok(Self {
             path: path.to_path_buf(),
             writer: Some(writer),
@@ -272,12 +276,14 @@ impl McapSink {
             self.channels.costs,
             self.channels.residuals,
             self.channels.lyapunov,
+            self.channels.detector.unwrap_or_default(),
         ];
         let encoders = row_encoders();
+        let topics = self.keys.row_topics();
         for r in 0..rows.len() {
             let t_ns = log_time_ns(rows.t_s[r]);
             let seq = u32::try_from(self.rows).unwrap_or(u32::MAX);
-            for (&channel_id, &(topic, encode)) in ids.iter().zip(&encoders) {
+            for (&channel_id, &(topic, encode)) in ids.iter().zip(&encoders).take(topics) {
                 self.buf.clear();
                 encode(&layout, r, t_ns, &mut self.buf).map_err(|cause| LogError::Encode {
                     path: self.path.clone(),
@@ -369,7 +375,8 @@ impl RowSink for McapSink {
 
 /// The encoder of each row channel, in [`ROW_TOPICS`] order: the one table the MCAP log and the
 /// live view both encode from.
-fn row_encoders<'a>() -> [(&'static str, RowEncoder<'a>); 6] {
+/// The last entry, `/detector`, is used only by runs with a detector ([`Keys::row_topics`]).
+fn row_encoders<'a>() -> [(&'static str, RowEncoder<'a>); 7] {
     [
         (TOPIC_SCENE, Layout::encode_scene),
         (TOPIC_ESTIMATES, Layout::encode_estimates),
@@ -377,6 +384,7 @@ fn row_encoders<'a>() -> [(&'static str, RowEncoder<'a>); 6] {
         (TOPIC_COSTS, Layout::encode_costs),
         (TOPIC_RESIDUALS, Layout::encode_residuals),
         (TOPIC_LYAPUNOV, Layout::encode_lyapunov),
+        (TOPIC_DETECTOR, Layout::encode_detector),
     ]
 }
 
@@ -389,7 +397,13 @@ fn keys_of(built: &Built) -> Keys {
             *b = true;
         }
     }
-    Keys::new(n, built.config.potentials.fov, built.graph.edges(), leader)
+    Keys::new(
+        n,
+        built.config.potentials.fov,
+        built.graph.edges(),
+        leader,
+        built.config.detector.is_some(),
+    )
 }
 
 /// `log_time` (ns) of simulated time `t_s`: 1 s + t, rounded to the nanosecond.
@@ -462,10 +476,11 @@ struct Channels {
     residuals: u16,
     lyapunov: u16,
     summary: u16,
+    detector: Option<u16>,
 }
 
 impl Channels {
-    fn add(w: &mut McapWriter) -> Result<Self, McapError> {
+    fn add(w: &mut McapWriter, detector: bool) -> Result<Self, McapError> {
         let none = BTreeMap::new();
         let scene_schema = w.add_schema(
             "foxglove.SceneUpdate",
@@ -479,6 +494,11 @@ impl Channels {
         let residuals = plain(TOPIC_RESIDUALS)?;
         let lyapunov = plain(TOPIC_LYAPUNOV)?;
         let summary = plain(TOPIC_SUMMARY)?;
+        let detector = if detector {
+            Some(plain(TOPIC_DETECTOR)?)
+        } else {
+            None
+        };
         let scene = w.add_channel(scene_schema, TOPIC_SCENE, "json", &none)?;
         Ok(Self {
             scene,
@@ -488,6 +508,7 @@ impl Channels {
             residuals,
             lyapunov,
             summary,
+            detector,
         })
     }
 }
