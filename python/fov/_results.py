@@ -62,6 +62,14 @@ class Run:
         """Number of robots n."""
         return int(self.pose.shape[1])
 
+    @property
+    def alarms(self) -> list[dict[str, Any]]:
+        """The detector's alarms (``summary["alarms"]``: ``t_s``, ``robot`` from 1, ``kind``
+        ``"sensor"``/``"actuator"``/``"camera"``, ``edge``, ``isolated``, ``residuals``, ...);
+        empty without a ``[detector]``."""
+        alarms: list[dict[str, Any]] = self.summary.get("alarms", [])
+        return alarms
+
     def __len__(self) -> int:
         """Number of recorded rows T."""
         return int(self.t.shape[0])

@@ -209,6 +209,31 @@ class Sim:
             raise FovError(f'target: expected "actuator" or "sensor", found {target!r}')
         self._native.set_fault(r, dx, dy, target)
 
+    def set_camera_fault(self, edge: Any, offset: Any = (0.0, 0.0), *, dropout: bool = False) -> None:
+        """A fault on robot i's FOV measurement of robot j, ``edge = (i, j)`` (a desired edge,
+        robots numbered from 1), from now on, replacing the one set before by this method: a
+        constant ``offset`` ``[dx, dy]`` (m) in robot i's body frame (x forward, y to the left)
+        or, with ``dropout=True``, no measurement. ``[0, 0]`` without dropout removes it. It acts
+        on the law with ``sensing.model = "relative"`` and on the detector's residuals in both
+        models."""
+        try:
+            i, j = edge
+        except (TypeError, ValueError):
+            raise FovError(f"edge: expected (i, j), two robot numbers, found {edge!r}") from None
+        ti = _int_arg("edge[0]", i, 1)
+        hj = _int_arg("edge[1]", j, 1)
+        dx, dy = _vector_arg("offset", offset, 2, "[dx, dy] (2 finite numbers)")
+        if not isinstance(dropout, bool):
+            raise FovError(f"dropout: expected True or False, found {dropout!r}")
+        self._native.set_camera_fault(ti, hj, dx, dy, dropout)
+
+    @property
+    def alarms(self) -> list[dict[str, Any]]:
+        """The detector's alarms so far (``summary["alarms"]``: ``t_s``, ``robot``, ``kind``,
+        ``edge``, ``isolated``, ``residuals``, ...); empty without a ``[detector]``."""
+        alarms: list[dict[str, Any]] = self.summary.get("alarms", [])
+        return alarms
+
     def record(self) -> Run:
         """The run so far as a :class:`fov.Run`, exactly what :func:`fov.simulate` returns for
         the same inputs (the current state is its last row). Stepping can go on afterwards."""

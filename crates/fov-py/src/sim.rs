@@ -9,7 +9,7 @@
 use crate::errors::{self, guard};
 use crate::interruptible::run_interruptible;
 use fov_core::error::ConfigError;
-use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
+use fov_core::faults::{Axes, CameraEffect, CameraFault, Fault, FaultTarget, Signal};
 use fov_core::swarm::{LeaderMotion, Swarm};
 use fov_sim::interrupt::Interrupt;
 use fov_sim::log::{LiveOptions, LiveSink};
@@ -457,6 +457,57 @@ impl Runner {
                 .set_faults(faults)
                 .map_err(|e| input_err(&e, &[("value", "offset")]))?;
             self.attack = attack;
+            Ok(())
+        })
+    }
+
+    /// Sets a fault on robot `tail`'s FOV measurement of robot `head` (numbers from 1; a desired
+    /// edge) from now on, replacing the one set before this way: a constant body-frame offset
+    /// (dx forward, dy left, m) or, with `dropout`, no measurement at all. (0, 0) without dropout
+    /// removes it. The scenario's own camera faults stay.
+    fn set_camera_fault(
+        &mut self,
+        tail: i64,
+        head: i64,
+        dx: f64,
+        dy: f64,
+        dropout: bool,
+    ) -> PyResult<()> {
+        guard("Sim.set_camera_fault", || {
+            let n = self.built.graph.robots();
+            let (i, j) = (robot_index(tail, n)?, robot_index(head, n)?);
+            if self.built.graph.edge_index(i, j).is_none() {
+                return Err(err(format!(
+                    "edge: expected a desired edge (robot i sees robot j), found ({tail}, {head})"
+                )));
+            }
+            let start_s = self.swarm()?.t_s();
+            let mut attack = Vec::new();
+            let fault = |axes, effect| CameraFault {
+                tail: i,
+                head: j,
+                axes,
+                effect,
+                start_s,
+                end_s: f64::INFINITY,
+            };
+            if dropout {
+                attack.push(fault(Axes::Both, CameraEffect::Dropout));
+            }
+            for (axes, value) in [(Axes::X, dx), (Axes::Y, dy)] {
+                if value != 0.0 {
+                    attack.push(fault(
+                        axes,
+                        CameraEffect::Offset(Signal::Constant { value }),
+                    ));
+                }
+            }
+            let mut faults = self.built.config.camera_faults.clone();
+            faults.extend_from_slice(&attack);
+            self.runner_mut()?
+                .swarm_mut()
+                .set_camera_faults(faults)
+                .map_err(|e| input_err(&e, &[("value", "offset")]))?;
             Ok(())
         })
     }
