@@ -146,12 +146,12 @@ pub use exec::{RowSink, replay, run_campaign, run_campaign_with, write_run_logs}
 pub use merge::{merge, merge_csv};
 pub use plan::RunInputs;
 pub use spec::{
-    CampaignOptions, CampaignSpec, GridFactor, Normal, RandomFactor, Uniform, max_threads,
+    CampaignOptions, CampaignSpec, Case, GridFactor, Normal, RandomFactor, Uniform, max_threads,
     parse_shard,
 };
 pub use stats::{
-    CampaignSummary, CellStats, FactorStats, LevelStats, Rate, TIMING_FIELDS, Timing, summarize,
-    wilson95,
+    CampaignSummary, CellStats, Extremes, FactorStats, LevelStats, Rate, TIMING_FIELDS, Timing,
+    summarize, wilson95,
 };
 pub use store::{DirMode, read_outputs, resume, run_in_dir, write_outputs};
 pub use table::{CampaignResult, Column, RunMetrics, RunRow, level_text};

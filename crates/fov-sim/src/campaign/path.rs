@@ -125,6 +125,57 @@ pub(super) fn set_path(root: &mut Value, segs: &[Seg], new: Value) -> Result<(),
     Ok(())
 }
 
+/// Removes the field `segs` names from `root`. A field (or a table on the way) that is absent
+/// or null is left as it is; a list index on the way must exist, and the last step must be a
+/// table key (list entries are not removed: set the list instead).
+pub(super) fn remove_path(root: &mut Value, segs: &[Seg]) -> Result<(), String> {
+    let mut cur = root;
+    for (k, seg) in segs.iter().enumerate() {
+        let last = k + 1 == segs.len();
+        let here = path_text(&segs[..k]);
+        match seg {
+            Seg::Key(name) => {
+                let Value::Object(obj) = cur else {
+                    return Err(format!("`{here}` is not a table"));
+                };
+                if last {
+                    obj.remove(name);
+                    return Ok(());
+                }
+                match obj.get_mut(name) {
+                    None | Some(Value::Null) => return Ok(()),
+                    Some(next) => cur = next,
+                }
+            }
+            Seg::Index(i) => {
+                if last {
+                    return Err(format!(
+                        "`{}` is a list entry: only table fields can be removed (set the list `{here}` instead)",
+                        path_text(segs)
+                    ));
+                }
+                let Value::Array(arr) = cur else {
+                    return Err(format!("`{here}` is not a list"));
+                };
+                let len = arr.len();
+                let Some(slot) = arr.get_mut(*i) else {
+                    return Err(format!(
+                        "`{here}` has {len} entr{} in the base scenario, so index {i} does not exist",
+                        if len == 1 { "y" } else { "ies" }
+                    ));
+                };
+                cur = slot;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether `a` is `b` or a field inside it.
+pub(super) fn within(a: &[Seg], b: &[Seg]) -> bool {
+    a.len() >= b.len() && a[..b.len()] == *b
+}
+
 /// A JSON number (null for a non-finite value).
 pub(super) fn number(x: f64) -> Value {
     serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number)
@@ -168,5 +219,26 @@ mod tests {
         let e = set_path(&mut v, &parse_path("control.k_p.x").unwrap(), json!(2)).unwrap_err();
         assert!(e.contains("`control.k_p` is not a table"), "{e}");
         assert_eq!(number(f64::NAN), Value::Null);
+    }
+
+    #[test]
+    fn removing_drops_fields_leaves_absent_ones_and_refuses_list_entries() {
+        let mut v = json!({"faults": [{"a": 1, "b": 2}], "observer": {"f": 2.0}, "x": null});
+        remove_path(&mut v, &parse_path("observer").unwrap()).unwrap();
+        assert!(v.get("observer").is_none());
+        remove_path(&mut v, &parse_path("faults[0].b").unwrap()).unwrap();
+        assert_eq!(v["faults"][0], json!({"a": 1}));
+        // Absent fields and tables: nothing to do.
+        remove_path(&mut v, &parse_path("observer.f").unwrap()).unwrap();
+        remove_path(&mut v, &parse_path("x.y").unwrap()).unwrap();
+        remove_path(&mut v, &parse_path("nothing").unwrap()).unwrap();
+        let e = remove_path(&mut v, &parse_path("faults[0]").unwrap()).unwrap_err();
+        assert!(e.contains("list entry") && e.contains("set the list `faults`"), "{e}");
+        let e = remove_path(&mut v, &parse_path("faults[2].a").unwrap()).unwrap_err();
+        assert!(e.contains("index 2"), "{e}");
+        let e = remove_path(&mut v, &parse_path("faults[0].a.z").unwrap()).unwrap_err();
+        assert!(e.contains("`faults[0].a` is not a table"), "{e}");
+        let (a, b) = (parse_path("faults[0].a").unwrap(), parse_path("faults").unwrap());
+        assert!(within(&a, &b) && within(&b, &b) && !within(&b, &a));
     }
 }

@@ -1,10 +1,10 @@
 //! The plan: a validated spec, ready to produce any run's inputs and scenario from its index
 //! alone (nothing is generated ahead of time).
 
-use super::path::{Seg, number, parse_path, path_text, set_path};
-use super::spec::CampaignSpec;
+use super::path::{Seg, number, parse_path, path_text, remove_path, set_path, within};
+use super::spec::{CampaignSpec, GridFactor, quoted_key};
 use super::table::level_text;
-use super::{CampaignError, MAX_RUNS, MAX_SEED, spec_err};
+use super::{CampaignError, METRIC_COLUMNS, MAX_RUNS, MAX_SEED, spec_err};
 use crate::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -24,10 +24,159 @@ pub struct RunInputs {
     pub draws: Vec<f64>,
 }
 
+/// A grid factor, parsed.
+enum FactorPlan {
+    /// A path factor's path.
+    Path(Vec<Seg>),
+    /// A case factor's cases.
+    Cases(Vec<CasePlan>),
+}
+
+/// One step of a case: a removal, or a value set.
+struct Step {
+    /// The spec field that holds it (`grid[1].cases[0].set."observer.f"`).
+    field: String,
+    segs: Vec<Seg>,
+    /// `None` for a removal.
+    value: Option<Value>,
+}
+
+impl Step {
+    /// What the step does, for messages: `` `observer.f` = 2.0 `` or `` removing `observer` ``.
+    fn what(&self) -> String {
+        match &self.value {
+            Some(v) => format!("`{}` = {}", path_text(&self.segs), level_text(v)),
+            None => format!("removing `{}`", path_text(&self.segs)),
+        }
+    }
+
+    fn apply(&self, v: &mut Value) -> Result<(), String> {
+        match &self.value {
+            Some(x) => set_path(v, &self.segs, x.clone()),
+            None => remove_path(v, &self.segs),
+        }
+    }
+}
+
+/// A case, parsed: its steps in application order (removals, then sets, shorter paths first).
+struct CasePlan {
+    steps: Vec<Step>,
+    /// Fault indices whose `seed` the case sets explicitly.
+    explicit_seeds: BTreeSet<usize>,
+}
+
+/// `faults[i].seed` → i.
+fn fault_seed_index(segs: &[Seg]) -> Option<usize> {
+    match segs {
+        [Seg::Key(f), Seg::Index(i), Seg::Key(k)] if f == "faults" && k == "seed" => Some(*i),
+        _ => None,
+    }
+}
+
+/// A name or label: non-empty, without control characters.
+fn check_text(field: &str, what: &str, text: &str) -> Result<(), String> {
+    if text.trim().is_empty() || text.chars().any(char::is_control) {
+        return Err(format!(
+            "{field}: expected a non-empty {what} without control characters, found {}",
+            quoted_key(text)
+        ));
+    }
+    Ok(())
+}
+
+/// Parses and checks case factor `k` (its name is checked by the caller).
+fn parse_cases(k: usize, g: &GridFactor) -> Result<Vec<CasePlan>, String> {
+    let name = g.column();
+    if g.cases.is_empty() {
+        return Err(format!(
+            "grid[{k}].cases: expected at least one case for factor `{name}`, found []"
+        ));
+    }
+    let mut out = Vec::new();
+    for (c, case) in g.cases.iter().enumerate() {
+        let at = format!("grid[{k}].cases[{c}]");
+        check_text(&format!("{at}.label"), "case label", &case.label)?;
+        if let Some(d) = g.cases[..c].iter().position(|o| o.label == case.label) {
+            return Err(format!(
+                "{at}.label: the label {} of factor `{name}` is already the label of grid[{k}].cases[{d}] (labels name the levels, so they must differ)",
+                quoted_key(&case.label)
+            ));
+        }
+        let ctx = |field: &str, m: String| {
+            format!(
+                "{field} (factor `{name}`, case {}): {m}",
+                quoted_key(&case.label)
+            )
+        };
+        let mut steps = Vec::new();
+        for (r, path) in case.remove.iter().enumerate() {
+            let field = format!("{at}.remove[{r}]");
+            let segs = parse_path(path).map_err(|m| ctx(&field, m))?;
+            if matches!(segs.last(), Some(Seg::Index(_))) {
+                return Err(ctx(
+                    &field,
+                    format!(
+                        "`{path}` is a list entry: only table fields can be removed (set the list `{}` instead)",
+                        path_text(&segs[..segs.len() - 1])
+                    ),
+                ));
+            }
+            steps.push(Step {
+                field,
+                segs,
+                value: None,
+            });
+        }
+        let mut sets: Vec<Step> = Vec::new();
+        for (key, value) in &case.set {
+            let field = format!("{at}.set.{}", quoted_key(key));
+            let segs = parse_path(key).map_err(|m| ctx(&field, m))?;
+            if let Some(o) = sets.iter().find(|o| o.segs == segs) {
+                return Err(ctx(
+                    &field,
+                    format!(
+                        "`{key}` is the same field as {}: each field is set once per case",
+                        o.field
+                    ),
+                ));
+            }
+            sets.push(Step {
+                field,
+                segs,
+                value: Some(value.clone()),
+            });
+        }
+        for rm in &steps {
+            if let Some(o) = sets.iter().find(|o| within(&rm.segs, &o.segs)) {
+                return Err(ctx(
+                    &rm.field,
+                    format!(
+                        "`{}` lies inside {}, which is set after the removals, so removing it has no effect",
+                        path_text(&rm.segs),
+                        o.field
+                    ),
+                ));
+            }
+        }
+        // A table before the fields inside it; the map already orders equal depths by key.
+        sets.sort_by_key(|s| s.segs.len());
+        let explicit_seeds = sets
+            .iter()
+            .filter_map(|s| fault_seed_index(&s.segs))
+            .collect();
+        steps.extend(sets);
+        out.push(CasePlan {
+            steps,
+            explicit_seeds,
+        });
+    }
+    Ok(out)
+}
+
 pub(super) struct Plan<'a> {
     pub(super) spec: &'a CampaignSpec,
     base: Value,
-    grid: Vec<Vec<Seg>>,
+    grid: Vec<FactorPlan>,
     random: Vec<Vec<Seg>>,
     radix: Vec<u64>,
     pub(super) cells: u64,
@@ -69,9 +218,71 @@ impl<'a> Plan<'a> {
         }
         let base = serde_json::to_value(&scenario)
             .map_err(|e| spec_err(origin, format!("cannot convert the base scenario: {e}")))?;
-        let mut all: Vec<(String, Vec<Seg>)> = Vec::new();
+        // (factor number, spec field, path) of every path a factor sets or removes.
+        let mut all: Vec<(usize, String, Vec<Seg>)> = Vec::new();
         let mut grid = Vec::new();
+        let mut columns: Vec<String> = vec!["run".into(), "seed".into()];
+        columns.extend(spec.grid.iter().filter(|g| !g.is_cases()).map(|g| g.path.clone()));
+        columns.extend(spec.random.iter().map(|r| r.path.clone()));
+        columns.extend(METRIC_COLUMNS.iter().map(|c| c.to_string()));
         for (k, g) in spec.grid.iter().enumerate() {
+            if g.is_cases() {
+                let Some(name) = g.name.as_deref() else {
+                    return Err(spec_err(
+                        origin,
+                        if g.cases.is_empty() {
+                            format!(
+                                "grid[{k}]: expected `path` and `levels` (a path factor) or `name` and `cases` (a case factor){}",
+                                if g.levels.is_empty() {
+                                    ""
+                                } else {
+                                    ", found levels without a path"
+                                }
+                            )
+                        } else {
+                            format!(
+                                "grid[{k}].name: expected a name for this case factor (its runs.csv column and summary key), found none"
+                            )
+                        },
+                    ));
+                };
+                check_text(&format!("grid[{k}].name"), "factor name", name)
+                    .map_err(|m| spec_err(origin, m))?;
+                if !g.levels.is_empty() {
+                    return Err(spec_err(
+                        origin,
+                        format!(
+                            "grid[{k}].levels: factor `{name}` has cases, so it takes no levels (a path factor has `path` and `levels`)"
+                        ),
+                    ));
+                }
+                if columns.iter().any(|c| c == name) {
+                    return Err(spec_err(
+                        origin,
+                        format!(
+                            "grid[{k}].name: `{name}` is already a column of runs.csv (another factor's name or path, or a fixed column): factor names must differ"
+                        ),
+                    ));
+                }
+                columns.push(name.to_string());
+                let cases = parse_cases(k, g).map_err(|m| spec_err(origin, m))?;
+                for case in &cases {
+                    for st in &case.steps {
+                        all.push((k, st.field.clone(), st.segs.clone()));
+                    }
+                }
+                grid.push(FactorPlan::Cases(cases));
+                continue;
+            }
+            if g.name.is_some() || !g.cases.is_empty() {
+                return Err(spec_err(
+                    origin,
+                    format!(
+                        "grid[{k}]: expected either `path` and `levels` (a path factor) or `name` and `cases` (a case factor), found `path` with `{}`",
+                        if g.cases.is_empty() { "name" } else { "cases" }
+                    ),
+                ));
+            }
             let segs = parse_path(&g.path)
                 .map_err(|m| spec_err(origin, format!("grid[{k}].path: {m}")))?;
             if g.levels.is_empty() {
@@ -83,8 +294,8 @@ impl<'a> Plan<'a> {
                     ),
                 ));
             }
-            all.push((format!("grid[{k}].path"), segs.clone()));
-            grid.push(segs);
+            all.push((k, format!("grid[{k}].path"), segs.clone()));
+            grid.push(FactorPlan::Path(segs));
         }
         let mut random = Vec::new();
         for (k, r) in spec.random.iter().enumerate() {
@@ -124,21 +335,24 @@ impl<'a> Plan<'a> {
                     ));
                 }
             }
-            all.push((format!("{field}.path"), segs.clone()));
+            all.push((spec.grid.len() + k, format!("{field}.path"), segs.clone()));
             random.push(segs);
         }
         for a in 0..all.len() {
             for b in 0..a {
-                let (sa, sb) = (&all[a].1, &all[b].1);
-                let n = sa.len().min(sb.len());
-                if sa[..n] == sb[..n] {
+                let (sa, sb) = (&all[a].2, &all[b].2);
+                // The cases of one factor never apply together; one case orders its own steps.
+                if all[a].0 == all[b].0 {
+                    continue;
+                }
+                if within(sa, sb) || within(sb, sa) {
                     return Err(spec_err(
                         origin,
                         format!(
                             "{} (`{}`) overlaps {} (`{}`): each field may be set by one factor only",
-                            all[a].0,
+                            all[a].1,
                             path_text(sa),
-                            all[b].0,
+                            all[b].1,
                             path_text(sb)
                         ),
                     ));
@@ -147,14 +361,10 @@ impl<'a> Plan<'a> {
         }
         let explicit_seeds = all
             .iter()
-            .filter_map(|(_, s)| match s.as_slice() {
-                [Seg::Key(f), Seg::Index(i), Seg::Key(k)] if f == "faults" && k == "seed" => {
-                    Some(*i)
-                }
-                _ => None,
-            })
+            .filter(|(f, _, _)| spec.grid.get(*f).is_none_or(|g| !g.is_cases()))
+            .filter_map(|(_, _, s)| fault_seed_index(s))
             .collect();
-        let radix: Vec<u64> = spec.grid.iter().map(|g| g.levels.len() as u64).collect();
+        let radix: Vec<u64> = spec.grid.iter().map(|g| g.len() as u64).collect();
         let cells = radix
             .iter()
             .try_fold(1u64, |a, &b| a.checked_mul(b))
@@ -195,19 +405,30 @@ impl<'a> Plan<'a> {
             total,
             explicit_seeds,
         };
-        // Validate every level and a sample of every distribution, one factor at a time.
+        // Validate every level, every case and a sample of every distribution, one factor at a
+        // time.
         for (k, g) in spec.grid.iter().enumerate() {
-            for (l, level) in g.levels.iter().enumerate() {
-                plan.try_value(&plan.grid[k], level.clone()).map_err(|m| {
-                    spec_err(
-                        origin,
-                        format!(
-                            "grid[{k}].levels[{l}]: `{}` = {}: {m}",
-                            g.path,
-                            level_text(level)
-                        ),
-                    )
-                })?;
+            match &plan.grid[k] {
+                FactorPlan::Path(segs) => {
+                    for (l, level) in g.levels.iter().enumerate() {
+                        plan.try_value(segs, level.clone()).map_err(|m| {
+                            spec_err(
+                                origin,
+                                format!(
+                                    "grid[{k}].levels[{l}]: `{}` = {}: {m}",
+                                    g.path,
+                                    level_text(level)
+                                ),
+                            )
+                        })?;
+                    }
+                }
+                FactorPlan::Cases(cases) => {
+                    for (c, case) in cases.iter().enumerate() {
+                        plan.try_case(k, c, case)
+                            .map_err(|m| spec_err(origin, m))?;
+                    }
+                }
             }
         }
         for (k, r) in spec.random.iter().enumerate() {
@@ -221,8 +442,61 @@ impl<'a> Plan<'a> {
     fn try_value(&self, segs: &[Seg], v: Value) -> Result<(), String> {
         let mut value = self.base.clone();
         set_path(&mut value, segs, v)?;
-        let s: Scenario = serde_json::from_value(value).map_err(|e| e.to_string())?;
-        super::exec::validate(&s)
+        check_scenario(value)
+    }
+
+    /// Applies case `c` of grid factor `k` to the base scenario and validates the result. The
+    /// error names the step at fault: the first one that fails to apply, or else the first one
+    /// that alone makes the base invalid, or else the whole case.
+    fn try_case(&self, k: usize, c: usize, case: &CasePlan) -> Result<(), String> {
+        let g = &self.spec.grid[k];
+        let label = quoted_key(&g.cases[c].label);
+        let name = g.column();
+        let ctx = |st: &Step, m: String| {
+            format!(
+                "{} (factor `{name}`, case {label}): {}: {m}",
+                st.field,
+                st.what()
+            )
+        };
+        let mut v = self.base.clone();
+        for st in &case.steps {
+            st.apply(&mut v).map_err(|m| ctx(st, m))?;
+        }
+        // A removed field that is no scenario field (a misspelling) would go unnoticed:
+        // setting it to null instead is refused by the scenario's field names.
+        for st in case.steps.iter().filter(|s| s.value.is_none()) {
+            let mut probe = self.base.clone();
+            if set_path(&mut probe, &st.segs, Value::Null).is_ok()
+                && let Err(e) = serde_json::from_value::<Scenario>(probe)
+                && e.to_string().contains("unknown field")
+            {
+                return Err(ctx(st, e.to_string()));
+            }
+        }
+        let Err(m) = check_scenario(v) else {
+            return Ok(());
+        };
+        for st in &case.steps {
+            let mut alone = self.base.clone();
+            if st.apply(&mut alone).is_ok()
+                && let Err(m1) = check_scenario(alone)
+            {
+                return Err(ctx(st, m1));
+            }
+        }
+        Err(format!(
+            "grid[{k}].cases[{c}] (factor `{name}`, case {label}: {}): {m}",
+            if case.steps.is_empty() {
+                "the base scenario as it is".to_string()
+            } else {
+                case.steps
+                    .iter()
+                    .map(Step::what)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        ))
     }
 
     /// The level index of each grid factor in run `run`'s cell.
@@ -260,11 +534,33 @@ impl<'a> Plan<'a> {
         };
         let mut v = self.base.clone();
         let mut what = Vec::new();
+        let mut explicit = self.explicit_seeds.clone();
         for (k, g) in self.spec.grid.iter().enumerate() {
-            let level = g.levels[inp.levels[k]].clone();
-            what.push(format!("{} = {}", g.path, level_text(&level)));
-            set_path(&mut v, &self.grid[k], level)
-                .map_err(|m| err(format!("grid[{k}] `{}`: {m}", g.path)))?;
+            let l = inp.levels[k];
+            match &self.grid[k] {
+                FactorPlan::Path(segs) => {
+                    let level = g.levels[l].clone();
+                    what.push(format!("{} = {}", g.path, level_text(&level)));
+                    set_path(&mut v, segs, level)
+                        .map_err(|m| err(format!("grid[{k}] `{}`: {m}", g.path)))?;
+                }
+                FactorPlan::Cases(cases) => {
+                    let label = &g.cases[l].label;
+                    what.push(format!("{} = {}", g.column(), quoted_key(label)));
+                    for st in &cases[l].steps {
+                        st.apply(&mut v).map_err(|m| {
+                            err(format!(
+                                "{} (factor `{}`, case {}): {}: {m}",
+                                st.field,
+                                g.column(),
+                                quoted_key(label),
+                                st.what()
+                            ))
+                        })?;
+                    }
+                    explicit.extend(cases[l].explicit_seeds.iter().copied());
+                }
+            }
         }
         for (k, r) in self.spec.random.iter().enumerate() {
             let x = inp.draws[k];
@@ -278,7 +574,7 @@ impl<'a> Plan<'a> {
             let mut k = 0u64;
             for (fi, f) in faults.iter_mut().enumerate() {
                 if f.get("signal").and_then(Value::as_str) == Some("noise") {
-                    if !self.explicit_seeds.contains(&fi)
+                    if !explicit.contains(&fi)
                         && let Value::Object(obj) = f
                     {
                         obj.insert(
@@ -304,6 +600,12 @@ impl<'a> Plan<'a> {
         );
         Ok(s)
     }
+}
+
+/// Reads a JSON tree as a scenario and validates it.
+fn check_scenario(v: Value) -> Result<(), String> {
+    let s: Scenario = serde_json::from_value(v).map_err(|e| e.to_string())?;
+    super::exec::validate(&s)
 }
 
 #[cfg(test)]

@@ -9,17 +9,96 @@ use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// `[[grid]]`: a field path and its levels.
+/// `[[grid]]`: a grid factor, of one of two kinds.
+///
+/// - A *path factor*: `path` and `levels`; each level is one value set at the path.
+/// - A *case factor*: `name` and `cases`; each level is a named [`Case`] that removes and sets
+///   any number of fields at once.
+///
+/// Exactly one kind is given (`path` + `levels`, or `name` + `cases`); a path factor's fields
+/// serialise as before case factors existed, so the hash of a spec without case factors is
+/// unchanged.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GridFactor {
-    /// Field path in the scenario, e.g. `faults[0].slope_per_s`.
+    /// A case factor's name: its `runs.csv` column and its key in the summary.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    /// A path factor's field path in the scenario, e.g. `faults[0].slope_per_s` (empty for a
+    /// case factor).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
     pub path: String,
-    /// Values the field takes (numbers, strings, booleans, lists or tables).
+    /// A path factor's values (numbers, strings, booleans, lists or tables).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub levels: Vec<Value>,
+    /// A case factor's cases, in order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cases: Vec<Case>,
+}
+
+impl GridFactor {
+    /// Whether this is a case factor (no `path`).
+    pub fn is_cases(&self) -> bool {
+        self.path.is_empty()
+    }
+
+    /// The factor's column name in `runs.csv` and its key in the summary: a path factor's
+    /// path, a case factor's name.
+    pub fn column(&self) -> &str {
+        if self.is_cases() {
+            self.name.as_deref().unwrap_or("")
+        } else {
+            &self.path
+        }
+    }
+
+    /// Number of levels (a case factor's cases).
+    pub fn len(&self) -> usize {
+        if self.is_cases() {
+            self.cases.len()
+        } else {
+            self.levels.len()
+        }
+    }
+
+    /// Whether the factor has no level (refused when the spec is read).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Level `l` as the tables show it: a path factor's value, a case factor's label (a JSON
+    /// string).
+    pub fn level(&self, l: usize) -> Value {
+        if self.is_cases() {
+            self.cases
+                .get(l)
+                .map_or(Value::Null, |c| Value::String(c.label.clone()))
+        } else {
+            self.levels.get(l).cloned().unwrap_or(Value::Null)
+        }
+    }
+}
+
+/// One case of a case factor: a label, fields removed from the scenario and fields set in it.
+/// In a run of the case, the `remove` paths are removed first, then the `set` paths are set,
+/// shorter paths first (a table before the fields inside it; paths of equal depth in key
+/// order).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Case {
+    /// The case's name in `runs.csv` and the summary (unique within its factor).
+    pub label: String,
+    /// Field path → value (a quoted key in TOML: `{ "control.k_p" = 0.0 }`).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub set: BTreeMap<String, Value>,
+    /// Field paths to remove (optional sections such as `observer`, or fields that then take
+    /// their defaults). A field the scenario does not have is left as it is.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub remove: Vec<String>,
 }
 
 /// `uniform = { low, high }`.
@@ -170,15 +249,35 @@ impl CampaignSpec {
             && let Some(toml::Value::Array(grid)) = doc.get("grid")
         {
             for (k, g) in grid.iter().enumerate() {
-                let Some(toml::Value::Array(levels)) = g.get("levels") else {
+                if let Some(toml::Value::Array(levels)) = g.get("levels") {
+                    for (l, v) in levels.iter().enumerate() {
+                        if let Some(bad) = non_finite(v) {
+                            return Err(spec_err(
+                                origin,
+                                format!(
+                                    "grid[{k}].levels[{l}]: expected finite numbers, found {bad}"
+                                ),
+                            ));
+                        }
+                    }
+                }
+                let Some(toml::Value::Array(cases)) = g.get("cases") else {
                     continue;
                 };
-                for (l, v) in levels.iter().enumerate() {
-                    if let Some(bad) = non_finite(v) {
-                        return Err(spec_err(
-                            origin,
-                            format!("grid[{k}].levels[{l}]: expected finite numbers, found {bad}"),
-                        ));
+                for (c, case) in cases.iter().enumerate() {
+                    let Some(toml::Value::Table(set)) = case.get("set") else {
+                        continue;
+                    };
+                    for (key, v) in set {
+                        if let Some(bad) = non_finite(v) {
+                            return Err(spec_err(
+                                origin,
+                                format!(
+                                    "grid[{k}].cases[{c}].set.{}: expected finite numbers, found {bad}",
+                                    quoted_key(key)
+                                ),
+                            ));
+                        }
                     }
                 }
             }
@@ -250,7 +349,7 @@ impl CampaignSpec {
     pub fn cells(&self) -> u64 {
         self.grid
             .iter()
-            .map(|g| g.levels.len() as u64)
+            .map(|g| g.len() as u64)
             .fold(1u64, |a, b| a.saturating_mul(b))
     }
 
@@ -424,6 +523,11 @@ pub(super) fn check_shard(shard: Option<(u64, u64)>) -> Result<Option<(u64, u64)
         )),
         s => Ok(s),
     }
+}
+
+/// A `set` key as errors name it: `"sensing.model"` (quoted as TOML would).
+pub(super) fn quoted_key(key: &str) -> String {
+    Value::String(key.to_string()).to_string()
 }
 
 /// The first non-finite float inside `v`, if any.

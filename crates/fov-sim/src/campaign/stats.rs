@@ -67,6 +67,75 @@ impl Rate {
     }
 }
 
+/// The extremes of a set of runs' metrics: when edges were first lost, and the worst value of
+/// each per-run worst-case metric. Non-finite values (a run stopped on a numerical failure may
+/// leave some) are skipped; a field is `None` (JSON null) when no run has a value.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Extremes {
+    /// Runs that lost an edge (`first_loss_t_s` set; stopped runs included).
+    pub lost: u64,
+    /// Median of `first_loss_t_s` over the runs that lost an edge (the mean of the middle two
+    /// for an even count).
+    pub first_loss_t_s_median: Option<f64>,
+    /// Earliest first loss.
+    pub first_loss_t_s_min: Option<f64>,
+    /// Latest first loss.
+    pub first_loss_t_s_max: Option<f64>,
+    /// Smallest `min_side_distance_m`.
+    pub min_side_distance_m_min: Option<f64>,
+    /// Largest `max_e_tilde_m`.
+    pub max_e_tilde_m_max: Option<f64>,
+    /// Largest `max_estimate_error_m`.
+    pub max_estimate_error_m_max: Option<f64>,
+    /// Largest `lyapunov_increase_steps`.
+    pub lyapunov_increase_steps_max: Option<u64>,
+}
+
+fn finite(xs: impl Iterator<Item = f64>) -> Vec<f64> {
+    xs.filter(|x| x.is_finite()).collect()
+}
+
+fn lowest(xs: &[f64]) -> Option<f64> {
+    xs.iter().copied().reduce(f64::min)
+}
+
+fn highest(xs: &[f64]) -> Option<f64> {
+    xs.iter().copied().reduce(f64::max)
+}
+
+/// The median of `xs` (sorted in place); `None` when empty.
+fn median(xs: &mut [f64]) -> Option<f64> {
+    xs.sort_by(f64::total_cmp);
+    let n = xs.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(xs[n / 2]),
+        _ => Some(0.5 * (xs[n / 2 - 1] + xs[n / 2])),
+    }
+}
+
+impl Extremes {
+    /// The extremes of `rows`.
+    pub fn of<'a>(rows: impl IntoIterator<Item = &'a RunRow> + Clone) -> Self {
+        let m = || rows.clone().into_iter().map(|r| &r.metrics);
+        let lost = m().filter(|x| x.first_loss_t_s.is_some()).count() as u64;
+        let mut loss = finite(m().filter_map(|x| x.first_loss_t_s));
+        let side = finite(m().map(|x| x.min_side_distance_m));
+        let e_tilde = finite(m().map(|x| x.max_e_tilde_m));
+        let estimate = finite(m().map(|x| x.max_estimate_error_m));
+        Self {
+            lost,
+            first_loss_t_s_min: lowest(&loss),
+            first_loss_t_s_max: highest(&loss),
+            first_loss_t_s_median: median(&mut loss),
+            min_side_distance_m_min: lowest(&side),
+            max_e_tilde_m_max: highest(&e_tilde),
+            max_estimate_error_m_max: highest(&estimate),
+            lyapunov_increase_steps_max: m().map(|x| x.lyapunov_increase_steps).max(),
+        }
+    }
+}
+
 /// The statistics of one level of one grid factor.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LevelStats {
@@ -80,7 +149,7 @@ pub struct LevelStats {
 /// A grid factor and the statistics of each of its levels.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FactorStats {
-    /// Field path.
+    /// The factor's column name: a path factor's path, a case factor's name.
     pub path: String,
     /// One entry per level, in the spec's order.
     pub levels: Vec<LevelStats>,
@@ -89,12 +158,18 @@ pub struct FactorStats {
 /// The statistics of one grid cell.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CellStats {
-    /// Level of each grid factor, by path, in the spec's order.
+    /// Level of each grid factor (a case factor's: the case label), by column name (path or
+    /// case factor name), in the spec's order.
     #[serde(serialize_with = "ordered_map")]
     pub levels: Vec<(String, Value)>,
     /// Its rate.
     #[serde(flatten)]
     pub rate: Rate,
+    /// The cell's number (0-based; run i is in cell i mod cells).
+    pub cell: u64,
+    /// First losses and worst metrics over the cell's runs.
+    #[serde(flatten)]
+    pub extremes: Extremes,
 }
 
 fn ordered_map<S: Serializer>(v: &[(String, Value)], s: S) -> Result<S::Ok, S::Error> {
@@ -196,13 +271,10 @@ pub fn summarize(
         .iter()
         .enumerate()
         .map(|(f, g)| FactorStats {
-            path: g.path.clone(),
-            levels: g
-                .levels
-                .iter()
-                .enumerate()
-                .map(|(l, level)| LevelStats {
-                    level: level.clone(),
+            path: g.column().to_string(),
+            levels: (0..g.len())
+                .map(|l| LevelStats {
+                    level: g.level(l),
                     rate: Rate::of(rows.iter().filter(|r| r.levels[f] == l)),
                 })
                 .collect(),
@@ -222,7 +294,7 @@ pub fn summarize(
             let mut idx = vec![0usize; spec.grid.len()];
             let mut rest = c as u64;
             for f in (0..spec.grid.len()).rev() {
-                let r = spec.grid[f].levels.len() as u64;
+                let r = spec.grid[f].len() as u64;
                 idx[f] = (rest % r) as usize;
                 rest /= r;
             }
@@ -231,9 +303,11 @@ pub fn summarize(
                     .grid
                     .iter()
                     .zip(&idx)
-                    .map(|(g, &l)| (g.path.clone(), g.levels[l].clone()))
+                    .map(|(g, &l)| (g.column().to_string(), g.level(l)))
                     .collect(),
-                rate: Rate::of(rs),
+                rate: Rate::of(rs.iter().copied()),
+                cell: c as u64,
+                extremes: Extremes::of(rs.iter().copied()),
             }
         })
         .collect();

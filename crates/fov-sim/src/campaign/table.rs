@@ -98,7 +98,7 @@ pub fn level_text(v: &Value) -> String {
 /// The column names.
 pub(super) fn header(spec: &CampaignSpec) -> Vec<String> {
     let mut h = vec!["run".to_string(), "seed".to_string()];
-    h.extend(spec.grid.iter().map(|g| g.path.clone()));
+    h.extend(spec.grid.iter().map(|g| g.column().to_string()));
     h.extend(spec.random.iter().map(|r| r.path.clone()));
     h.extend(METRIC_COLUMNS.iter().map(|s| s.to_string()));
     h
@@ -116,7 +116,7 @@ fn input_cells(
         spec.grid
             .iter()
             .zip(levels)
-            .map(|(g, &l)| level_text(&g.levels[l])),
+            .map(|(g, &l)| level_text(&g.level(l))),
     );
     c.extend(draws.iter().map(|&x| fmt_f64(x)));
     c
@@ -312,7 +312,7 @@ pub enum Column {
     F64(Vec<f64>),
     /// Flags.
     Bool(Vec<bool>),
-    /// Text (grid levels that are not all numbers or all booleans).
+    /// Text (case labels, and grid levels that are not all numbers or all booleans).
     Str(Vec<String>),
 }
 
@@ -342,6 +342,14 @@ impl CampaignResult {
             ),
         ];
         for (k, g) in self.spec.grid.iter().enumerate() {
+            if g.is_cases() {
+                let labels = rows
+                    .iter()
+                    .map(|r| g.cases[r.levels[k]].label.clone())
+                    .collect();
+                out.push((g.column().to_string(), Column::Str(labels)));
+                continue;
+            }
             let vals: Vec<&Value> = rows.iter().map(|r| &g.levels[r.levels[k]]).collect();
             let col = if g.levels.iter().all(Value::is_number) {
                 Column::F64(
