@@ -233,12 +233,18 @@ mod tests {
         remove_path(&mut v, &parse_path("x.y").unwrap()).unwrap();
         remove_path(&mut v, &parse_path("nothing").unwrap()).unwrap();
         let e = remove_path(&mut v, &parse_path("faults[0]").unwrap()).unwrap_err();
-        assert!(e.contains("list entry") && e.contains("set the list `faults`"), "{e}");
+        assert!(
+            e.contains("list entry") && e.contains("set the list `faults`"),
+            "{e}"
+        );
         let e = remove_path(&mut v, &parse_path("faults[2].a").unwrap()).unwrap_err();
         assert!(e.contains("index 2"), "{e}");
         let e = remove_path(&mut v, &parse_path("faults[0].a.z").unwrap()).unwrap_err();
         assert!(e.contains("`faults[0].a` is not a table"), "{e}");
-        let (a, b) = (parse_path("faults[0].a").unwrap(), parse_path("faults").unwrap());
+        let (a, b) = (
+            parse_path("faults[0].a").unwrap(),
+            parse_path("faults").unwrap(),
+        );
         assert!(within(&a, &b) && within(&b, &b) && !within(&b, &a));
     }
 }

@@ -4,7 +4,7 @@
 use super::path::{Seg, number, parse_path, path_text, remove_path, set_path, within};
 use super::spec::{CampaignSpec, GridFactor, quoted_key};
 use super::table::level_text;
-use super::{CampaignError, METRIC_COLUMNS, MAX_RUNS, MAX_SEED, spec_err};
+use super::{CampaignError, MAX_RUNS, MAX_SEED, METRIC_COLUMNS, spec_err};
 use crate::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -222,7 +222,12 @@ impl<'a> Plan<'a> {
         let mut all: Vec<(usize, String, Vec<Seg>)> = Vec::new();
         let mut grid = Vec::new();
         let mut columns: Vec<String> = vec!["run".into(), "seed".into()];
-        columns.extend(spec.grid.iter().filter(|g| !g.is_cases()).map(|g| g.path.clone()));
+        columns.extend(
+            spec.grid
+                .iter()
+                .filter(|g| !g.is_cases())
+                .map(|g| g.path.clone()),
+        );
         columns.extend(spec.random.iter().map(|r| r.path.clone()));
         columns.extend(METRIC_COLUMNS.iter().map(|c| c.to_string()));
         for (k, g) in spec.grid.iter().enumerate() {
@@ -425,8 +430,7 @@ impl<'a> Plan<'a> {
                 }
                 FactorPlan::Cases(cases) => {
                     for (c, case) in cases.iter().enumerate() {
-                        plan.try_case(k, c, case)
-                            .map_err(|m| spec_err(origin, m))?;
+                        plan.try_case(k, c, case).map_err(|m| spec_err(origin, m))?;
                     }
                 }
             }
