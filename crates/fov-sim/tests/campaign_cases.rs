@@ -710,3 +710,25 @@ fn case_factor_errors_name_the_factor_the_case_and_the_field() {
         "name = \"v\"\ncases = [ { label = \"a\", set = { \"observer.f\" = 1.0 } }, { label = \"b\", remove = [\"observer\"] } ]",
     ));
 }
+
+#[test]
+fn the_format_reference_example_loads() {
+    // The case-factor example in the header of paper-faults.toml, on that campaign's base.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns/paper-faults.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    let start = text
+        .find("#   [[grid]]\n#   name = \"variant\"")
+        .expect("the header shows a case factor");
+    let example: String = text[start..]
+        .lines()
+        .take_while(|l| l.starts_with("#   "))
+        .map(|l| l.strip_prefix("#   ").unwrap().to_string() + "\n")
+        .collect();
+    let s = spec(&format!("base = \"paper\"\nt_final_s = 1.0\n{example}"));
+    assert_eq!(s.cells(), 9);
+    let labels: Vec<&str> = s.grid[1].cases.iter().map(|c| c.label.as_str()).collect();
+    assert_eq!(labels, ["sine 0.2 Hz", "bias 0.1", "fault-free"]);
+    let (sc, _, _) = campaign::replay(&s, 0).unwrap();
+    assert!(sc.observer.is_none());
+    assert_eq!(sc.faults[1].frequency_hz, Some(0.2));
+}

@@ -17,6 +17,14 @@
 //! path = "faults[0].slope_per_s" # set of cells
 //! levels = [0.0, 0.2, 0.5]
 //!
+//! [[grid]]                       # a case factor: each level is a named case that removes
+//! name = "variant"               # and sets several fields at once
+//! cases = [
+//!   { label = "no observer", remove = ["observer"] },
+//!   { label = "observer f = 2", set = { "observer" = { gains = "fixed", f = 2.0 } } },
+//!   { label = "weak k_p", set = { "control.k_p" = 0.2, "control.k_theta" = 0.5 } },
+//! ]
+//!
 //! [[random]]                     # random factors: drawn in every run, in declaration order
 //! path = "faults[1].amplitude"
 //! uniform = { low = 1.0, high = 2.0 }      # or: normal = { mean = 1.5, std = 0.2 }
@@ -32,6 +40,31 @@
 //! [`Scenario::build`](crate::scenario::Scenario::build). Every level and a sample of every distribution are
 //! validated before anything runs; an error names the spec field (`grid[0].levels[2]`) and the
 //! path.
+//!
+//! # Case factors
+//!
+//! A grid factor is either a *path factor* (`path` and `levels`: each level is one value set at
+//! the path) or a *case factor* (`name` and `cases`: each level is a [`Case`]); the two kinds mix
+//! freely in one grid. A case has a `label` (required, non-empty, unique within its factor), a
+//! `set` table of field path → value and a `remove` list of field paths, both optional (a case
+//! with neither is the base scenario as it is). A run of the case first removes the `remove`
+//! fields (a field the scenario does not have is left as it is; a misspelt field is an error;
+//! a list entry cannot be removed: set the list), then sets the `set` paths, shorter paths first
+//! (a table before the fields inside it), each as a path factor would. Paths in `set` are
+//! quoted TOML keys (`{ "control.k_p" = 0.2 }`): an unquoted dotted key is a nested table, so
+//! `{ control.k_p = 0.2 }` sets the whole `control` table to `{ k_p = 0.2 }`.
+//!
+//! The factor's `name` is its `runs.csv` column, holding the case's label, and its key in
+//! `by_factor` and in each `by_cell` entry's `levels`, where the levels are the labels; it must
+//! differ from every other column name. Grid factors apply in declaration order. The cases of
+//! one factor never apply together, so they may touch the same fields; a field that one factor
+//! touches (sets, removes, or a table around it) may not be touched by another grid or random
+//! factor. A case setting `faults[k].seed` keeps that seed (as a path factor does); noise faults
+//! of a list a case sets are reseeded like the base's. Every case is applied to the base
+//! scenario and validated before the campaign starts; an error names the factor, the case and
+//! the field (`grid[1].cases[0].set."sensing.model" (factor `variant`, case "relative")`):
+//! the first step that cannot be applied, else the first step that alone makes the base
+//! invalid, else the case as a whole. The cases, labels and names are part of the spec hash.
 //!
 //! # Runs, cells and random streams
 //!
@@ -74,7 +107,8 @@
 //! # Output folder
 //!
 //! - `runs.csv`: one row per run, sorted by run: `run`, `seed` (the derived seed above), each
-//!   grid factor's level (column named by its path), each random factor's drawn value, then
+//!   grid factor's level (column named by its path; a case factor's label, column named by its
+//!   name), each random factor's drawn value, then
 //!   `edges_kept` (0/1; 0 for a stopped run), `first_loss_t_s` (empty if no edge was lost
 //!   before the end or the stop), `min_side_distance_m`, `max_e_tilde_m`,
 //!   `max_estimate_error_m`, `lyapunov_increase_steps`, `cost_F_final`, `stopped` (0/1: the run
@@ -86,7 +120,12 @@
 //!   are no runs), `preserved_wilson95` (Wilson score interval, z = 1.959963984540054),
 //!   `stopped`, `table` (the CSV's path), `by_factor` (`{path: [{level, runs, preserved,
 //!   stopped, preserved_rate, preserved_wilson95}, ...]}`, levels in the spec's order; the rate
-//!   of a level without runs is null), `by_cell` (the same per grid cell), `complete`,
+//!   of a level without runs is null), `by_cell` (per grid cell, in cell order: `levels`
+//!   (`{column: level or label}`), the same rate fields, `cell` (its number), and the cell's
+//!   [`Extremes`]: `lost` (runs that lost an edge), `first_loss_t_s_median`, `_min`, `_max`
+//!   over those runs, `min_side_distance_m_min`, `max_e_tilde_m_max`,
+//!   `max_estimate_error_m_max`, `lyapunov_increase_steps_max`; non-finite values are skipped
+//!   and a figure no run has is null), `complete`,
 //!   `interrupted` (the invocation was stopped by a signal before its last run), `total_runs`,
 //!   `runs_per_cell`, `shard` (`[I, N]` or null), `seed`, `spec_hash`, `spec` (the spec's fields
 //!   without the base scenario), and the timing fields `threads`, `runs_simulated`, `wall_s`
