@@ -8,9 +8,21 @@ import sys
 from . import FovError, Scenario, builtin_scenarios, simulate
 
 
+def _campaign_figure(args: argparse.Namespace) -> int:
+    from .figures import campaign_figure
+
+    print(campaign_figure(args.scenario, args.out, panel=args.panel or "variant", x=args.x, y=args.y))
+    return 0
+
+
 def _figures(args: argparse.Namespace) -> int:
     from .figures import write_figures
 
+    if args.scenario.endswith(".json"):
+        return _campaign_figure(args)
+    for flag, value in (("--panel", args.panel), ("--x", args.x), ("--y", args.y)):
+        if value is not None:
+            raise FovError(f"figures: {flag} is for a campaign's summary.json, not a scenario")
     sc = Scenario.builtin(args.scenario) if args.scenario in builtin_scenarios() else Scenario.from_toml(args.scenario)
     run = simulate(sc, log_every=args.log_every, raise_on_stop=False)
     for path in write_figures(run, sc, args.out):
@@ -38,10 +50,26 @@ def main(argv: list[str] | None = None) -> int:
     """The ``python -m fov`` command; returns the exit status."""
     parser = argparse.ArgumentParser(prog="python -m fov")
     sub = parser.add_subparsers(dest="command", required=True)
-    fig = sub.add_parser("figures", help="write the paper's figures of a run as PNG")
-    fig.add_argument("scenario", nargs="?", default="paper", help="built-in name or .toml path (default: paper)")
-    fig.add_argument("--out", required=True, help="output directory")
+    fig = sub.add_parser(
+        "figures",
+        help="write the paper's figures of a run as PNG, or a campaign's preservation rates per cell",
+    )
+    fig.add_argument(
+        "scenario",
+        nargs="?",
+        default="paper",
+        help="built-in name or .toml path (default: paper), or a campaign's summary.json",
+    )
+    fig.add_argument("--out", required=True, help="output directory (for a summary.json: the PNG file)")
     fig.add_argument("--log-every", type=int, default=10, help="record every N-th step (default 10)")
+    fig.add_argument(
+        "--panel",
+        metavar="FACTOR",
+        default=None,
+        help="summary.json: one panel per level of this grid factor (default: variant)",
+    )
+    fig.add_argument("--x", metavar="FACTOR", default=None, help="summary.json: the factor along x (default: the first other)")
+    fig.add_argument("--y", metavar="FACTOR", default=None, help="summary.json: the factor along y (default: the next other)")
     fig.set_defaults(run=_figures)
     ani = sub.add_parser(
         "animate",

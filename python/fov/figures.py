@@ -1,13 +1,17 @@
 """The paper's figures from a run: gains k_ij(t), costs F_i(t), residuals ẽ_i(t), the estimate
-error ‖p_i − p̄_i‖(t) (which the paper cannot show) and the x–y trajectories with FOV triangles.
+error ‖p_i − p̄_i‖(t) (which the paper cannot show) and the x–y trajectories with FOV triangles;
+and the preservation-rate figure of a campaign from its ``summary.json``
+(:func:`campaign_figure`).
 
 Needs matplotlib (``pip install 'fov[figures]'``).
 """
 
 from __future__ import annotations
 
+import json
 import math
 import os
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -105,6 +109,180 @@ def write_figures(run: Run, scenario: Scenario, out_dir: str | os.PathLike[str],
     ax.legend(fontsize=8)
     save(fig, "trajectories.png")
     return written
+
+
+def load_summary(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Reads a campaign's ``summary.json`` (``fov campaign --json``, or the file in its folder)."""
+    p = os.fspath(path)
+    try:
+        with open(p, encoding="utf-8") as f:
+            summary = json.load(f)
+    except OSError as e:
+        raise FovError(f"{p}: cannot read the campaign summary: {e.strerror or e}") from e
+    except ValueError as e:
+        raise FovError(f"{p}: not a JSON file: {e}") from e
+    if not isinstance(summary, dict) or not isinstance(summary.get("by_cell"), list) or not isinstance(summary.get("by_factor"), dict):
+        raise FovError(f"{p}: not a campaign summary (no `by_factor` and `by_cell`; it is written by `fov campaign`)")
+    return summary
+
+
+def level_text(level: Any) -> str:
+    """A level as ``runs.csv`` shows it: a case label or string as it is, numbers in short form,
+    other values as JSON."""
+    if isinstance(level, str):
+        return level
+    if isinstance(level, bool):
+        return "true" if level else "false"
+    if isinstance(level, (int, float)):
+        return repr(level)
+    return json.dumps(level, separators=(",", ":"))
+
+
+def _key(level: Any) -> str:
+    return json.dumps(level, sort_keys=True)
+
+
+def _choose(factors: Sequence[str], panel: str, x: str | None, y: str | None) -> tuple[str | None, str | None]:
+    """The factors along x and y (None: no axis), checked against the summary's factors."""
+    listed = ", ".join(f"`{f}`" for f in factors) or "none"
+    for flag, f in (("--panel", panel), ("--x", x), ("--y", y)):
+        if f is not None and f not in factors:
+            what = "one panel per level" if flag == "--panel" else "an axis"
+            raise FovError(
+                f"figures: {flag}: the campaign has no grid factor `{f}` to draw {what} (its grid factors: {listed})"
+            )
+    for flag, f in (("--x", x), ("--y", y)):
+        if f is not None and f == panel:
+            raise FovError(f"figures: {flag}: `{f}` is the panel factor; choose another factor for the axis")
+    if x is not None and x == y:
+        raise FovError(f"figures: --x and --y are both `{x}`")
+    rest = [f for f in factors if f not in (panel, x, y)]
+    if x is None and rest:
+        x = rest.pop(0)
+    if y is None and rest and x is not None:
+        y = rest.pop(0)
+    if rest:
+        raise FovError(
+            "figures: the heat map shows at most two factors besides the panel factor "
+            f"`{panel}`, but the campaign has {len(factors) - 1} ({', '.join(f'`{f}`' for f in factors if f != panel)}): "
+            "choose a campaign with fewer grid factors"
+        )
+    if x is None and y is not None:
+        x, y = y, None
+    return x, y
+
+
+def campaign_figure(
+    summary: Mapping[str, Any] | str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    *,
+    panel: str = "variant",
+    x: str | None = None,
+    y: str | None = None,
+) -> str:
+    """Draws a campaign's preservation rate per grid cell as PNG file ``out``; returns its path.
+
+    One panel per level of the grid factor ``panel`` (by default the case factor named
+    ``variant``). With two other grid factors, each panel is a heat map of the rate (x = one
+    factor's levels, y = the other's); with one, a bar chart with the Wilson 95 % interval as
+    error bars; with none, one bar per panel level. Every cell is annotated with its rate and,
+    where there is room, the lower end of its Wilson interval. ``x`` and ``y`` choose the axes'
+    factors (default: the other factors in the spec's order). ``summary`` is the summary object
+    or the path of a ``summary.json``. Every number drawn is read from the summary's
+    ``by_cell`` entries; nothing is recomputed.
+    """
+    plt = _pyplot()
+    s: Mapping[str, Any] = load_summary(summary) if isinstance(summary, (str, os.PathLike)) else summary
+    by_factor: Mapping[str, Any] = s.get("by_factor") or {}
+    cells_in: list[Any] = list(s.get("by_cell") or [])
+    factors = list(by_factor)
+    xf, yf = _choose(factors, panel, x, y)
+    levels = {f: [entry["level"] for entry in by_factor[f]] for f in factors}
+    cells: dict[tuple[str, ...], Mapping[str, Any]] = {}
+    for c in cells_in:
+        lv = c.get("levels", {})
+        cells[tuple(_key(lv.get(f)) for f in factors)] = c
+
+    def cell(at: Mapping[str, Any]) -> Mapping[str, Any] | None:
+        return cells.get(tuple(_key(at[f]) for f in factors))
+
+    def rate_of(c: Mapping[str, Any] | None) -> tuple[float, float, float]:
+        if c is None or c.get("preserved_rate") is None:
+            return math.nan, math.nan, math.nan
+        lo, hi = c.get("preserved_wilson95", [math.nan, math.nan])
+        return float(c["preserved_rate"]), float(lo), float(hi)
+
+    name = str(s.get("campaign", "campaign"))
+    panels = levels[panel]
+    if xf is None:
+        # Nothing but the panel factor: one bar per panel level.
+        panels_drawn: list[Any] = [None]
+    else:
+        panels_drawn = list(panels)
+    ncols = min(len(panels_drawn), 3)
+    nrows = math.ceil(len(panels_drawn) / ncols)
+    nx = len(levels[xf]) if xf is not None else len(panels)
+    ny = len(levels[yf]) if yf is not None else 1
+    w = max(3.2, 0.9 * nx + 1.6) if yf is not None else max(3.2, 0.6 * nx + 1.6)
+    h = max(2.8, 0.6 * ny + 1.8) if yf is not None else 3.2
+    fig, axes = plt.subplots(nrows, ncols, figsize=(w * ncols + 1.2, h * nrows), squeeze=False)
+    cmap = plt.get_cmap("RdYlGn")
+    image = None
+    room = nx <= 8 and ny <= 8
+    fs = 9 if nx <= 5 else 7
+    for k, p in enumerate(panels_drawn):
+        ax = axes[k // ncols][k % ncols]
+        if xf is not None and yf is not None:
+            grid = np.full((ny, nx), math.nan)
+            for j, yl in enumerate(levels[yf]):
+                for i, xl in enumerate(levels[xf]):
+                    c = cell({panel: p, xf: xl, yf: yl})
+                    r, lo, _ = rate_of(c)
+                    grid[j, i] = r
+                    if math.isnan(r):
+                        text = "no runs"
+                    elif room:
+                        text = f"{r:.2f}\n≥{lo:.2f}"
+                    else:
+                        text = f"{r:.2f}"
+                    dark = not math.isnan(r) and (r < 0.2 or r > 0.8)
+                    ax.text(i, j, text, ha="center", va="center", fontsize=fs, color="white" if dark else "black")
+            image = ax.imshow(grid, cmap=cmap, vmin=0.0, vmax=1.0, origin="lower", aspect="auto")
+            ax.set_xticks(range(nx), [level_text(v) for v in levels[xf]], rotation=30 if nx > 4 else 0, ha="right" if nx > 4 else "center")
+            ax.set_yticks(range(ny), [level_text(v) for v in levels[yf]])
+            ax.set(xlabel=xf, ylabel=yf)
+        else:
+            axis_levels = levels[xf] if xf is not None else panels
+            rates, los, his = [], [], []
+            for v in axis_levels:
+                at = {panel: p, xf: v} if xf is not None else {panel: v}
+                r, lo, hi = rate_of(cell(at))
+                rates.append(r)
+                los.append(lo)
+                his.append(hi)
+            r_arr, lo_arr, hi_arr = np.array(rates), np.array(los), np.array(his)
+            shown = np.nan_to_num(r_arr, nan=0.0)
+            err = np.vstack([np.nan_to_num(r_arr - lo_arr), np.nan_to_num(hi_arr - r_arr)])
+            ax.bar(range(len(axis_levels)), shown, yerr=err, capsize=3, color=cmap(shown))
+            for i, (r, lo) in enumerate(zip(rates, los)):
+                text = "no runs" if math.isnan(r) else (f"{r:.2f}\n≥{lo:.2f}" if room else f"{r:.2f}")
+                ax.text(i, 0.02 if math.isnan(r) else r / 2, text, ha="center", va="center", fontsize=fs)
+            ax.set_xticks(range(len(axis_levels)), [level_text(v) for v in axis_levels], rotation=30 if len(axis_levels) > 4 else 0)
+            ax.set(xlabel=xf if xf is not None else panel, ylabel="preserved rate", ylim=(0.0, 1.05))
+        if p is not None:
+            ax.set_title(f"{panel} = {level_text(p)}", fontsize=10)
+    for k in range(len(panels_drawn), nrows * ncols):
+        axes[k // ncols][k % ncols].set_visible(False)
+    if image is not None:
+        fig.colorbar(image, ax=axes.ravel().tolist(), label="preserved rate", shrink=0.9)
+    fig.suptitle(f"{name}: every edge kept to the end (rate, ≥ Wilson 95 % lower bound)", fontsize=11)
+    path = os.fspath(out)
+    parent = os.path.dirname(path)
+    if parent:
+        os.makedirs(parent, exist_ok=True)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return path
 
 
 def main(argv: list[str] | None = None) -> int:
