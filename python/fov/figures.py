@@ -225,7 +225,9 @@ def campaign_figure(
     ny = len(levels[yf]) if yf is not None else 1
     w = max(3.2, 0.9 * nx + 1.6) if yf is not None else max(3.2, 0.6 * nx + 1.6)
     h = max(2.8, 0.6 * ny + 1.8) if yf is not None else 3.2
-    fig, axes = plt.subplots(nrows, ncols, figsize=(w * ncols + 1.2, h * nrows), squeeze=False)
+    fig, axes = plt.subplots(
+        nrows, ncols, figsize=(w * ncols + 1.2, h * nrows + 0.4), squeeze=False, layout="constrained"
+    )
     cmap = plt.get_cmap("RdYlGn")
     image = None
     room = nx <= 8 and ny <= 8
@@ -249,8 +251,10 @@ def campaign_figure(
                     ax.text(i, j, text, ha="center", va="center", fontsize=fs, color="white" if dark else "black")
             image = ax.imshow(grid, cmap=cmap, vmin=0.0, vmax=1.0, origin="lower", aspect="auto")
             ax.set_xticks(range(nx), [level_text(v) for v in levels[xf]], rotation=30 if nx > 4 else 0, ha="right" if nx > 4 else "center")
-            ax.set_yticks(range(ny), [level_text(v) for v in levels[yf]])
-            ax.set(xlabel=xf, ylabel=yf)
+            # The panels share the y levels: label them on the first column only.
+            first = k % ncols == 0
+            ax.set_yticks(range(ny), [level_text(v) for v in levels[yf]] if first else [])
+            ax.set(xlabel=xf, ylabel=yf if first else "")
         else:
             axis_levels = levels[xf] if xf is not None else panels
             rates, los, his = [], [], []
@@ -265,10 +269,16 @@ def campaign_figure(
             err = np.vstack([np.nan_to_num(r_arr - lo_arr), np.nan_to_num(hi_arr - r_arr)])
             ax.bar(range(len(axis_levels)), shown, yerr=err, capsize=3, color=cmap(shown))
             for i, (r, lo) in enumerate(zip(rates, los)):
+                # Beside the error bar, just above the bar's top.
                 text = "no runs" if math.isnan(r) else (f"{r:.2f}\n≥{lo:.2f}" if room else f"{r:.2f}")
-                ax.text(i, 0.02 if math.isnan(r) else r / 2, text, ha="center", va="center", fontsize=fs)
+                top = 0.0 if math.isnan(r) else r
+                ax.text(i + 0.06, min(top + 0.02, 0.9), text, ha="left", va="bottom", fontsize=fs)
             ax.set_xticks(range(len(axis_levels)), [level_text(v) for v in axis_levels], rotation=30 if len(axis_levels) > 4 else 0)
-            ax.set(xlabel=xf if xf is not None else panel, ylabel="preserved rate", ylim=(0.0, 1.05))
+            ax.set(
+                xlabel=xf if xf is not None else panel,
+                ylabel="preserved rate" if k % ncols == 0 else "",
+                ylim=(0.0, 1.05),
+            )
         if p is not None:
             ax.set_title(f"{panel} = {level_text(p)}", fontsize=10)
     for k in range(len(panels_drawn), nrows * ncols):
