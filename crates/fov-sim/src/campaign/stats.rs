@@ -369,6 +369,35 @@ mod tests {
     }
 
     #[test]
+    fn extremes_take_the_median_of_losses_and_skip_non_finite_values() {
+        let mut rows: Vec<RunRow> = (0..4).map(|r| row(r, vec![], r > 1, false)).collect();
+        rows[0].metrics.first_loss_t_s = Some(3.0);
+        rows[1].metrics.first_loss_t_s = Some(1.0);
+        rows[0].metrics.min_side_distance_m = f64::NAN;
+        rows[1].metrics.min_side_distance_m = 0.25;
+        rows[2].metrics.max_e_tilde_m = f64::INFINITY;
+        rows[3].metrics.max_e_tilde_m = 2.0;
+        rows[3].metrics.lyapunov_increase_steps = 9;
+        let x = Extremes::of(&rows);
+        assert_eq!(x.lost, 2);
+        assert_eq!(x.first_loss_t_s_median, Some(2.0));
+        assert_eq!(
+            (x.first_loss_t_s_min, x.first_loss_t_s_max),
+            (Some(1.0), Some(3.0))
+        );
+        assert_eq!(x.min_side_distance_m_min, Some(0.25));
+        assert_eq!(x.max_e_tilde_m_max, Some(2.0));
+        assert_eq!(x.lyapunov_increase_steps_max, Some(9));
+        rows[2].metrics.first_loss_t_s = Some(7.0);
+        assert_eq!(Extremes::of(&rows).first_loss_t_s_median, Some(3.0));
+        let none = Extremes::of(&rows[2..2]);
+        assert_eq!(none, Extremes::default());
+        let v = serde_json::to_value(none).unwrap();
+        assert_eq!(v["first_loss_t_s_median"], Value::Null);
+        assert_eq!(v["lost"], 0);
+    }
+
+    #[test]
     fn wilson_interval_matches_hand_computation() {
         // 7/10: p = 0.7, z² = 3.8415, centre 0.64449, half-width 0.24771.
         let [lo, hi] = wilson95(7, 10);
