@@ -286,3 +286,30 @@ fn the_detector_isolates_single_faults() {
         (AlarmKind::Camera, 0, false)
     );
 }
+
+/// With relative sensing the observer (reading (b)) only estimates: the trajectory is the same
+/// bit for bit with the default observer, with the paper's recipe and without an observer, with
+/// adaptive gains on (their cancellation uses the rate of what the law reads: the true motion).
+#[test]
+fn relative_sensing_trajectory_does_not_depend_on_the_observer() {
+    let run = |observer: Option<&str>| {
+        let mut sc = Scenario::builtin("paper-relative").unwrap();
+        sc.t_final_s = 30.0;
+        sc.observer = observer.map(|o| toml::from_str(o).unwrap());
+        let mut s = {
+            let b = sc.build().unwrap();
+            Swarm::new(b.config, b.graph, &b.poses).unwrap()
+        };
+        let mut poses = Vec::new();
+        for k in 0..3_000 {
+            s.step().unwrap();
+            if k % 100 == 0 {
+                poses.extend((0..6).map(|i| s.pose(i)));
+            }
+        }
+        poses
+    };
+    let none = run(None);
+    assert_eq!(run(Some("gains = \"fixed\"\nf = 2.0")), none);
+    assert_eq!(run(Some("gains = \"hinf\"")), none);
+}

@@ -1141,7 +1141,11 @@ impl Dynamics {
                 pbar_out[2 * k + 1] = p_bar_dot.y;
                 dhat_out[2 * k] = d_hat_dot.x;
                 dhat_out[2 * k + 1] = d_hat_dot.y;
-                law_rate = p_bar_dot;
+                // The law reads p̄ with absolute sensing; with relative sensing it reads the
+                // true relative positions, whose rate is the applied velocity.
+                if !self.relative {
+                    law_rate = p_bar_dot;
+                }
             }
             pose_out[3 * k] = p_dot.x;
             pose_out[3 * k + 1] = p_dot.y;

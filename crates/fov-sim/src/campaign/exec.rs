@@ -5,7 +5,7 @@
 use super::plan::Plan;
 use super::spec::{CampaignOptions, CampaignSpec, check_shard, check_threads};
 use super::stats::{Timing, summarize};
-use super::table::{CampaignResult, RunMetrics, RunRow};
+use super::table::{CampaignResult, KINDS, Resilience, RunMetrics, RunRow};
 use super::{CampaignError, MAX_RUNS, io_err, option_err, shard_len, spec_err};
 use crate::interrupt::Interrupt;
 use crate::log::McapStats;
@@ -100,7 +100,31 @@ impl RunMetrics {
             lyapunov_increase_steps: s.lyapunov_increase_steps,
             cost_F_final: s.cost_F_final,
             stopped: s.stopped.is_some(),
+            resilience: Some(resilience_of(s)),
         }
+    }
+}
+
+/// The resilience figures of a run summary.
+fn resilience_of(s: &Summary) -> Resilience {
+    let mut detected = [None; 3];
+    let mut delay_s = [None; 3];
+    if let Some(d) = &s.detector {
+        for (k, kind) in KINDS.iter().enumerate() {
+            let of_kind: Vec<_> = d.faults.iter().filter(|f| f.kind == *kind).collect();
+            if !of_kind.is_empty() {
+                let named = of_kind.iter().filter(|f| f.detected_s.is_some()).count();
+                detected[k] = Some(named as f64 / of_kind.len() as f64);
+                delay_s[k] = of_kind.iter().filter_map(|f| f.delay_s).reduce(f64::max);
+            }
+        }
+    }
+    Resilience {
+        max_formation_error_m: s.max_formation_error_m,
+        alarms: s.detector.as_ref().map(|d| d.alarms),
+        false_alarms: s.detector.as_ref().map(|d| d.false_alarms),
+        detected,
+        delay_s,
     }
 }
 

@@ -193,7 +193,7 @@ pub use stats::{
     summarize, wilson95,
 };
 pub use store::{DirMode, read_outputs, resume, run_in_dir, write_outputs};
-pub use table::{CampaignResult, Column, RunMetrics, RunRow, level_text};
+pub use table::{CampaignResult, Column, Resilience, RunMetrics, RunRow, level_text};
 
 use std::path::{Path, PathBuf};
 
@@ -210,6 +210,23 @@ pub const SUMMARY_JSON: &str = "summary.json";
 /// The resolved spec, its hash and the shard.
 pub const SIDECAR_TOML: &str = "campaign.toml";
 /// The metric columns of `runs.csv`, after the inputs.
+/// Columns after `wall_s` when the base scenario has a `[detector]`: the formation error and the
+/// detector's figures per run (`_detected`: the fraction of the injected faults of that kind some
+/// alarm named, empty when none was injected; `_delay_s`: the largest delay among them, empty
+/// when none was named).
+pub const RESILIENCE_COLUMNS: [&str; 9] = [
+    "max_formation_error_m",
+    "alarms",
+    "false_alarms",
+    "sensor_detected",
+    "sensor_delay_s",
+    "actuator_detected",
+    "actuator_delay_s",
+    "camera_detected",
+    "camera_delay_s",
+];
+
+/// The `runs.csv` metric columns after the inputs (every campaign).
 pub const METRIC_COLUMNS: [&str; 9] = [
     "edges_kept",
     "first_loss_t_s",

@@ -345,6 +345,12 @@ impl CampaignSpec {
         Ok(s)
     }
 
+    /// Whether `runs.csv` has the resilience columns ([`super::RESILIENCE_COLUMNS`]): the base
+    /// scenario has a `[detector]`.
+    pub fn resilience_columns(&self) -> bool {
+        self.scenario.detector.is_some()
+    }
+
     /// Number of grid cells (1 without grid factors).
     pub fn cells(&self) -> u64 {
         self.grid

@@ -136,6 +136,80 @@ impl Extremes {
     }
 }
 
+/// The detector's figures of one kind of fault over a set of runs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct KindStats {
+    /// Runs that injected a fault of this kind.
+    pub runs: u64,
+    /// Mean over them of the fraction of those faults some alarm named (null without runs).
+    pub detected_rate: Option<f64>,
+    /// Runs in which every fault of this kind was named.
+    pub all_detected: u64,
+    /// Median over those runs of the largest delay (s).
+    pub delay_s_median: Option<f64>,
+    /// Largest delay over the runs (s).
+    pub delay_s_max: Option<f64>,
+}
+
+/// The resilience figures of a set of runs (campaigns whose base has a `[detector]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DetectionStats {
+    /// Simulated hours over the runs with a detector.
+    pub hours: f64,
+    /// Alarms raised.
+    pub alarms: u64,
+    /// Alarms naming no injected fault.
+    pub false_alarms: u64,
+    /// false_alarms / hours (null without hours).
+    pub false_alarms_per_hour: Option<f64>,
+    /// Sensor faults.
+    pub sensor: KindStats,
+    /// Actuator faults.
+    pub actuator: KindStats,
+    /// Camera faults.
+    pub camera: KindStats,
+    /// Largest formation error over the runs (m).
+    pub max_formation_error_m_max: Option<f64>,
+}
+
+impl DetectionStats {
+    /// The figures of `rows`, each run `horizon_s` long.
+    pub fn of<'a>(rows: impl IntoIterator<Item = &'a RunRow> + Clone, horizon_s: f64) -> Self {
+        let res = || {
+            rows.clone()
+                .into_iter()
+                .filter_map(|r| r.metrics.resilience)
+        };
+        let with_detector = || res().filter(|x| x.alarms.is_some());
+        let hours = with_detector().count() as f64 * horizon_s / 3600.0;
+        let false_alarms: u64 = with_detector().filter_map(|x| x.false_alarms).sum();
+        let kind = |k: usize| {
+            let runs: Vec<_> = res().filter(|x| x.detected[k].is_some()).collect();
+            let rates: Vec<f64> = runs.iter().filter_map(|x| x.detected[k]).collect();
+            let mut delays = finite(runs.iter().filter_map(|x| x.delay_s[k]));
+            KindStats {
+                runs: runs.len() as u64,
+                detected_rate: (!rates.is_empty())
+                    .then(|| rates.iter().sum::<f64>() / rates.len() as f64),
+                all_detected: rates.iter().filter(|&&r| r == 1.0).count() as u64,
+                delay_s_max: highest(&delays),
+                delay_s_median: median(&mut delays),
+            }
+        };
+        let form = finite(res().map(|x| x.max_formation_error_m));
+        Self {
+            hours,
+            alarms: with_detector().filter_map(|x| x.alarms).sum(),
+            false_alarms,
+            false_alarms_per_hour: (hours > 0.0).then(|| false_alarms as f64 / hours),
+            sensor: kind(0),
+            actuator: kind(1),
+            camera: kind(2),
+            max_formation_error_m_max: highest(&form),
+        }
+    }
+}
+
 /// The statistics of one level of one grid factor.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LevelStats {
@@ -170,6 +244,10 @@ pub struct CellStats {
     /// First losses and worst metrics over the cell's runs.
     #[serde(flatten)]
     pub extremes: Extremes,
+    /// The detector's figures and the worst formation error (campaigns whose base has a
+    /// `[detector]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detection: Option<DetectionStats>,
 }
 
 fn ordered_map<S: Serializer>(v: &[(String, Value)], s: S) -> Result<S::Ok, S::Error> {
@@ -281,6 +359,7 @@ pub fn summarize(
         })
         .collect();
     let cells = spec.cells();
+    let horizon_s = spec.t_final_s.unwrap_or(spec.scenario.t_final_s);
     // One pass over the rows for the cells.
     let mut per_cell: Vec<Vec<&RunRow>> = vec![Vec::new(); cells as usize];
     for r in rows {
@@ -308,6 +387,9 @@ pub fn summarize(
                 rate: Rate::of(rs.iter().copied()),
                 cell: c as u64,
                 extremes: Extremes::of(rs.iter().copied()),
+                detection: spec
+                    .resilience_columns()
+                    .then(|| DetectionStats::of(rs.iter().copied(), horizon_s)),
             }
         })
         .collect();
@@ -363,6 +445,7 @@ mod tests {
                 lyapunov_increase_steps: 0,
                 cost_F_final: 0.0,
                 stopped,
+                resilience: None,
             },
             wall_s: 0.0,
         }

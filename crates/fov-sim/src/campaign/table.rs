@@ -4,7 +4,7 @@
 use super::plan::Plan;
 use super::spec::CampaignSpec;
 use super::stats::CampaignSummary;
-use super::{CampaignError, METRIC_COLUMNS, data_err};
+use super::{CampaignError, METRIC_COLUMNS, RESILIENCE_COLUMNS, data_err};
 use serde_json::Value;
 use std::path::Path;
 
@@ -28,6 +28,53 @@ pub struct RunMetrics {
     pub cost_F_final: f64,
     /// The run ended early on a numerical failure: a separate outcome, never preserved.
     pub stopped: bool,
+    /// The resilience figures (written when the base scenario has a `[detector]`; `None` when
+    /// read back from a table without them).
+    pub resilience: Option<Resilience>,
+}
+
+/// The per-run resilience figures ([`RESILIENCE_COLUMNS`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Resilience {
+    /// Largest formation error ‖p_i + L_d h(θ_i) − p_j‖ over the run (m).
+    pub max_formation_error_m: f64,
+    /// Alarms raised (None: the run had no detector).
+    pub alarms: Option<u64>,
+    /// Alarms naming no injected fault.
+    pub false_alarms: Option<u64>,
+    /// Per kind (sensor, actuator, camera): the fraction of the injected faults some alarm
+    /// named (None: none injected, or no detector).
+    pub detected: [Option<f64>; 3],
+    /// Per kind: the largest detection delay among the named faults (s).
+    pub delay_s: [Option<f64>; 3],
+}
+
+/// The alarm kinds of [`Resilience::detected`], in column order.
+pub const KINDS: [&str; 3] = ["sensor", "actuator", "camera"];
+
+fn opt_f64(x: Option<f64>) -> String {
+    x.map(fmt_f64).unwrap_or_default()
+}
+
+fn opt_u64(x: Option<u64>) -> String {
+    x.map(|v| v.to_string()).unwrap_or_default()
+}
+
+impl Resilience {
+    /// The cells as written in `runs.csv`.
+    pub fn cells(&self) -> [String; 9] {
+        [
+            fmt_f64(self.max_formation_error_m),
+            opt_u64(self.alarms),
+            opt_u64(self.false_alarms),
+            opt_f64(self.detected[0]),
+            opt_f64(self.delay_s[0]),
+            opt_f64(self.detected[1]),
+            opt_f64(self.delay_s[1]),
+            opt_f64(self.detected[2]),
+            opt_f64(self.delay_s[2]),
+        ]
+    }
 }
 
 impl RunMetrics {
@@ -101,6 +148,9 @@ pub(super) fn header(spec: &CampaignSpec) -> Vec<String> {
     h.extend(spec.grid.iter().map(|g| g.column().to_string()));
     h.extend(spec.random.iter().map(|r| r.path.clone()));
     h.extend(METRIC_COLUMNS.iter().map(|s| s.to_string()));
+    if spec.resilience_columns() {
+        h.extend(RESILIENCE_COLUMNS.iter().map(|s| s.to_string()));
+    }
     h
 }
 
@@ -127,6 +177,12 @@ pub(super) fn record(spec: &CampaignSpec, r: &RunRow) -> Vec<String> {
     let mut cells = input_cells(spec, r.run, r.seed, &r.levels, &r.draws);
     cells.extend(r.metrics.cells());
     cells.push(fmt_f64(r.wall_s));
+    if spec.resilience_columns() {
+        match &r.metrics.resilience {
+            Some(x) => cells.extend(x.cells()),
+            None => cells.extend(std::iter::repeat_n(String::new(), RESILIENCE_COLUMNS.len())),
+        }
+    }
     cells
 }
 
@@ -273,7 +329,44 @@ pub(super) fn parse_rows(
             })?,
             cost_F_final: f(6)?,
             stopped,
+            resilience: None,
         };
+        let mut metrics = metrics;
+        if spec.resilience_columns() {
+            let x: Vec<&str> = m.iter().skip(METRIC_COLUMNS.len()).copied().collect();
+            let col = |j: usize| RESILIENCE_COLUMNS[j];
+            let of = |j: usize| -> Result<Option<f64>, CampaignError> {
+                if x[j].is_empty() {
+                    return Ok(None);
+                }
+                x[j].parse::<f64>().map(Some).map_err(|_| {
+                    at(format!(
+                        "column `{}`: expected a number, found `{}`",
+                        col(j),
+                        x[j]
+                    ))
+                })
+            };
+            let ou = |j: usize| -> Result<Option<u64>, CampaignError> {
+                if x[j].is_empty() {
+                    return Ok(None);
+                }
+                x[j].parse::<u64>().map(Some).map_err(|_| {
+                    at(format!(
+                        "column `{}`: expected a count, found `{}`",
+                        col(j),
+                        x[j]
+                    ))
+                })
+            };
+            metrics.resilience = Some(Resilience {
+                max_formation_error_m: of(0)?.unwrap_or(f64::NAN),
+                alarms: ou(1)?,
+                false_alarms: ou(2)?,
+                detected: [of(3)?, of(5)?, of(7)?],
+                delay_s: [of(4)?, of(6)?, of(8)?],
+            });
+        }
         rows.push(RunRow {
             run,
             seed: inp.seed,
@@ -396,6 +489,37 @@ impl CampaignResult {
             ),
             ("wall_s".into(), f(&|row| row.wall_s)),
         ]);
+        if self.spec.resilience_columns() {
+            let x = |g: &dyn Fn(&Resilience) -> Option<f64>| {
+                Column::F64(
+                    rows.iter()
+                        .map(|r| {
+                            r.metrics
+                                .resilience
+                                .as_ref()
+                                .and_then(g)
+                                .unwrap_or(f64::NAN)
+                        })
+                        .collect(),
+                )
+            };
+            out.push((
+                RESILIENCE_COLUMNS[0].into(),
+                x(&|r| Some(r.max_formation_error_m)),
+            ));
+            out.push((
+                RESILIENCE_COLUMNS[1].into(),
+                x(&|r| r.alarms.map(|v| v as f64)),
+            ));
+            out.push((
+                RESILIENCE_COLUMNS[2].into(),
+                x(&|r| r.false_alarms.map(|v| v as f64)),
+            ));
+            for k in 0..3 {
+                out.push((RESILIENCE_COLUMNS[3 + 2 * k].into(), x(&|r| r.detected[k])));
+                out.push((RESILIENCE_COLUMNS[4 + 2 * k].into(), x(&|r| r.delay_s[k])));
+            }
+        }
         out
     }
 }
