@@ -732,3 +732,81 @@ fn the_format_reference_example_loads() {
     assert!(sc.observer.is_none());
     assert_eq!(sc.faults[1].frequency_hz, Some(0.2));
 }
+
+/// A base with a `[detector]` gives runs.csv the resilience columns and each cell its detection
+/// figures; the table reads back (resume) to the same rows. Bases without one (the shipped
+/// campaigns but `resilience`) keep the table they always had (the golden digests).
+#[test]
+fn detector_campaigns_report_detection_and_resume_identically() {
+    let s = spec(
+        r#"
+base = "paper-detector"
+t_final_s = 4.0
+runs = 2
+[[grid]]
+name = "fault"
+cases = [
+  { label = "none", remove = ["faults"] },
+  { label = "ramp", set = { faults = [ { target = "sensor", robots = [3], signal = "ramp", slope_per_s = 0.2 } ] } },
+  { label = "camera", set = { faults = [ { target = "camera", edges = [[2, 3]], axes = "y", signal = "constant", value = 0.4, start_s = 1.5 } ] } },
+]
+[[grid]]
+name = "sensing"
+cases = [
+  { label = "absolute" },
+  { label = "relative", set = { "sensing.model" = "relative" } },
+]
+"#,
+    );
+    let d = scratch("detector");
+    let out = d.join("out");
+    let r = campaign::run_in_dir(&s, &opts(2), &out, DirMode::New, &mut |_, _| {}).unwrap();
+    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert_eq!(
+        &header[header.len() - 9..],
+        &campaign::RESILIENCE_COLUMNS[..]
+    );
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    for line in csv.lines().skip(1) {
+        let cells: Vec<&str> = line.split(',').collect();
+        let fault = cells[col("fault")];
+        let (sensor, camera) = (cells[col("sensor_detected")], cells[col("camera_detected")]);
+        match fault {
+            "none" => assert!(sensor.is_empty() && camera.is_empty(), "{line}"),
+            "ramp" => {
+                assert_eq!(sensor, "1.0", "{line}");
+                assert_eq!(cells[col("sensor_delay_s")], "1.0", "{line}");
+            }
+            "camera" => {
+                assert_eq!(camera, "1.0", "{line}");
+                // Raised at the end of the window [1 s, 2 s) in which it started.
+                assert_eq!(cells[col("camera_delay_s")], "0.5", "{line}");
+            }
+            other => panic!("{other}"),
+        }
+        assert_eq!(cells[col("false_alarms")], "0", "{line}");
+    }
+    let v = serde_json::to_value(&r.summary).unwrap();
+    let cells = v["by_cell"].as_array().unwrap();
+    assert_eq!(cells.len(), 6);
+    for c in cells {
+        let det = &c["detection"];
+        assert!((det["hours"].as_f64().unwrap() - 2.0 * 4.0 / 3600.0).abs() < 1e-12);
+        assert_eq!(det["false_alarms_per_hour"], 0.0);
+        if c["levels"]["fault"] == "ramp" {
+            assert_eq!(det["sensor"]["runs"], 2);
+            assert_eq!(det["sensor"]["all_detected"], 2);
+            assert_eq!(det["sensor"]["delay_s_max"], 1.0);
+        }
+    }
+    // Resume of a complete folder reads the table back and rewrites it identically.
+    let again = campaign::run_in_dir(&s, &opts(1), &out, DirMode::Resume, &mut |_, _| {}).unwrap();
+    assert_eq!(again.rows, r.rows);
+    let csv2 = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    assert_eq!(without_wall(&csv2), without_wall(&csv));
+    // Without a detector in the base, no resilience column.
+    let plain = spec("base = \"paper-nominal\"\nt_final_s = 1.0\n");
+    let r = campaign::run_campaign(&plain, &opts(1)).unwrap();
+    assert!(!r.header().iter().any(|h| h == "false_alarms"));
+}
