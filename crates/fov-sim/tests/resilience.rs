@@ -127,6 +127,10 @@ fn bad_resilience_input_names_the_field() {
             format!("{base}\n[sensing]\nmodel = \"telepathy\"\n"),
             "sensing.model",
         ),
+        (
+            "name = \"f\"\nt_final_s = 1.0\n[formation]\nkind = \"chain\"\nrobots = 4\n\n[[faults]]\ntarget = \"camera\"\nedges = [[1, 3]]\nsignal = \"constant\"\nvalue = 0.1\n".to_string(),
+            "faults[0].edges[0]",
+        ),
     ] {
         let path = dir.join("bad.toml");
         std::fs::write(&path, &text).unwrap();

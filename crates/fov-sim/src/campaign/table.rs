@@ -553,6 +553,7 @@ mod tests {
                 lyapunov_increase_steps: 7,
                 cost_F_final: -0.0,
                 stopped,
+                resilience: None,
             },
             wall_s: 0.5,
         }

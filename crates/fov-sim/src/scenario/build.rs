@@ -13,7 +13,7 @@ use fov_core::swarm::{
     Integrator, Leader, LeaderFeedforward, LeaderMotion, MatlabCompat, ObserverConfig, Swarm,
     SwarmConfig, Turn,
 };
-use fov_core::{DiGraph, Fov, PotentialParams};
+use fov_core::{ConfigError, DiGraph, Fov, PotentialParams};
 use nalgebra::{Matrix2, Vector3};
 
 /// The observer gains of a built scenario, with the H∞ design they came from.
@@ -65,6 +65,20 @@ impl Scenario {
             Some(f) => Some(self.generate_formation(f).map_err(invalid)?),
             None => None,
         };
+        if let Some(g) = &generated {
+            // With a formation the desired edges exist only now: a camera fault must name one.
+            for (k, f) in self.faults.iter().enumerate() {
+                for (q, e) in f.edges.iter().enumerate() {
+                    if !g.edges.contains(&(e[0] - 1, e[1] - 1)) {
+                        return Err(invalid(ConfigError::new(
+                            format!("faults[{k}].edges[{q}]"),
+                            "a desired edge of the formation (robot i sees robot j)",
+                            format!("[{}, {}]", e[0], e[1]),
+                        )));
+                    }
+                }
+            }
+        }
         let (poses, pairs): (Vec<Vector3<f64>>, Vec<(usize, usize)>) = match &generated {
             Some(g) => (g.poses.clone(), g.edges.clone()),
             None => (
