@@ -582,15 +582,15 @@ fn case_factor_errors_name_the_factor_the_case_and_the_field() {
         ],
     );
     let e = spec_error(&grid(
-        "name = \"variant\"\ncases = [ { label = \"relative/default\", set = { \"sensing.model\" = \"relative\" } } ]",
+        "name = \"variant\"\ncases = [ { label = \"relative/default\", set = { \"sensing.mode\" = \"relative\" } } ]",
     ));
     has(
         &e,
         &[
-            "grid[0].cases[0].set.\"sensing.model\"",
+            "grid[0].cases[0].set.\"sensing.mode\"",
             "factor `variant`",
             "case \"relative/default\"",
-            "unknown field `sensing`",
+            "unknown field `mode`",
         ],
     );
     let e = spec_error(&grid(
