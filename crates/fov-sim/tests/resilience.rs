@@ -128,7 +128,7 @@ fn bad_resilience_input_names_the_field() {
             "sensing.model",
         ),
         (
-            "name = \"f\"\nt_final_s = 1.0\n[formation]\nkind = \"chain\"\nrobots = 4\n\n[[faults]]\ntarget = \"camera\"\nedges = [[1, 3]]\nsignal = \"constant\"\nvalue = 0.1\n".to_string(),
+            "name = \"f\"\nt_final_s = 1.0\n[formation]\nkind = \"chain\"\nrobots = 4\nspacing_m = 3.85\n\n[[faults]]\ntarget = \"camera\"\nedges = [[1, 3]]\nsignal = \"constant\"\nvalue = 0.1\n".to_string(),
             "faults[0].edges[0]",
         ),
     ] {

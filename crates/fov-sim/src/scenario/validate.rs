@@ -519,10 +519,11 @@ fn validate_fault(
             ));
         }
         if f.robots.is_empty() {
+            // Absent (the field has a default now that camera faults name edges) or [].
             return Err(ConfigError::new(
                 "robots",
                 "at least one robot number",
-                "[]",
+                "nothing",
             ));
         }
         for (q, &r) in f.robots.iter().enumerate() {
