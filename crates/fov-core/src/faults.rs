@@ -273,33 +273,27 @@ impl CameraFault {
     /// Checks the fault's window and parameters (the edge is checked against the graph by the
     /// kernel).
     pub fn validate(&self) -> Result<(), ConfigError> {
-        non_negative("start_s", self.start_s)?;
-        if self.end_s.is_nan() || self.end_s <= self.start_s {
-            return Err(ConfigError::new(
-                "end_s",
-                format!("a window end after start_s = {}", self.start_s),
-                self.end_s,
-            ));
+        // The window and an offset's signal are checked as those of a robot fault.
+        let signal = match self.effect {
+            CameraEffect::Offset(signal) => signal,
+            _ => Signal::Constant { value: 0.0 },
+        };
+        Fault {
+            target: FaultTarget::Sensor,
+            robot: 0,
+            axes: self.axes,
+            signal,
+            start_s: self.start_s,
+            end_s: self.end_s,
         }
-        match self.effect {
-            CameraEffect::Offset(signal) => Fault {
-                target: FaultTarget::Sensor,
-                robot: 0,
-                axes: self.axes,
-                signal,
-                start_s: self.start_s,
-                end_s: self.end_s,
-            }
-            .validate(1),
-            CameraEffect::Dropout => Ok(()),
-            CameraEffect::Spoof { rate_mps, max_m } => {
-                non_negative("rate_mps", rate_mps)?;
-                if max_m.is_nan() || max_m <= 0.0 {
-                    return Err(ConfigError::new("max_m", "a positive distance (m)", max_m));
-                }
-                Ok(())
+        .validate(1)?;
+        if let CameraEffect::Spoof { rate_mps, max_m } = self.effect {
+            non_negative("rate_mps", rate_mps)?;
+            if max_m.is_nan() || max_m <= 0.0 {
+                return Err(ConfigError::new("max_m", "a positive distance (m)", max_m));
             }
         }
+        Ok(())
     }
 }
 

@@ -3,34 +3,13 @@
 
 mod common;
 
-use common::{fov_in, json};
+use common::{Scratch, fov_in, json, scratch_in};
 use fov_sim::campaign::{self, CampaignOptions, CampaignSpec, DirMode, TIMING_FIELDS};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
-
-/// A fresh scratch folder for one test, removed when the test passes (kept when it fails).
-struct Scratch(PathBuf);
-
-impl std::ops::Deref for Scratch {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
-    }
-}
+use std::path::Path;
 
 fn scratch(name: &str) -> Scratch {
-    let d = std::env::temp_dir().join(format!("fov-cases-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    Scratch(d)
+    scratch_in("cases", name)
 }
 
 fn spec(text: &str) -> CampaignSpec {

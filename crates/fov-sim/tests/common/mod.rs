@@ -1,6 +1,6 @@
 //! Helpers shared by the command-line tests.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Runs the `fov` binary in `cwd`: (exit status, stdout, stderr).
@@ -21,4 +21,32 @@ pub fn fov_in(cwd: &Path, args: &[&str]) -> (i32, String, String) {
 pub fn json(text: &str) -> serde_json::Value {
     serde_json::from_str(text.trim())
         .unwrap_or_else(|e| panic!("not one JSON object ({e}): {text}"))
+}
+
+/// A fresh scratch folder for one test, removed when the test passes (kept when it fails).
+#[allow(dead_code)]
+pub struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// A fresh folder `fov-<prefix>-<pid>-<name>` under the temp dir.
+#[allow(dead_code)]
+pub fn scratch_in(prefix: &str, name: &str) -> Scratch {
+    let d = std::env::temp_dir().join(format!("fov-{prefix}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    Scratch(d)
 }
