@@ -789,3 +789,33 @@ cases = [
     let r = campaign::run_campaign(&plain, &opts(1)).unwrap();
     assert!(!r.header().iter().any(|h| h == "false_alarms"));
 }
+
+/// The shipped `resilience` campaign loads, has its 6 × 14 cells and the resilience columns, and a
+/// short version (5 s, one run per cell) runs: the sensor attack is named in 1 s in every cell
+/// that has it, and no fault-free run raises an alarm.
+#[test]
+fn the_shipped_resilience_campaign_runs_short() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns/resilience.toml");
+    let mut s = CampaignSpec::load(&path).unwrap();
+    assert_eq!(s.cells(), 84);
+    assert_eq!(s.runs, 80);
+    s.runs = 1;
+    s.t_final_s = Some(5.0);
+    let r = campaign::run_campaign(&s, &opts(2)).unwrap();
+    assert_eq!(
+        &r.header()[r.header().len() - 9..],
+        &campaign::RESILIENCE_COLUMNS[..]
+    );
+    let v = serde_json::to_value(&r.summary).unwrap();
+    for c in v["by_cell"].as_array().unwrap() {
+        let fault = c["levels"]["fault"].as_str().unwrap();
+        let det = &c["detection"];
+        if fault.starts_with("paper") || fault.starts_with("sensor ramp") {
+            assert_eq!(det["sensor"]["all_detected"], 1, "{c}");
+            assert_eq!(det["sensor"]["delay_s_max"], 1.0, "{c}");
+        }
+        if fault == "fault-free" {
+            assert_eq!(det["alarms"], 0, "{c}");
+        }
+    }
+}
