@@ -110,6 +110,34 @@ pub struct EdgeHessian {
     pub hess_thetatheta: f64,
 }
 
+/// The tail's unit heading $h_i = (\cos\theta_i, \sin\theta_i)$ and the inward normals
+/// $n_1 = \sin\alpha\, h_i + \cos\alpha\, J h_i$, $n_2 = \sin\alpha\, h_i - \cos\alpha\, J h_i$,
+/// $n_3 = -h_i$ of its triangle ([`crate::geometry`]): what every out-edge of robot i shares.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingFrame {
+    /// $h_i$.
+    pub h: Vector2<f64>,
+    /// $n_1, n_2, n_3$.
+    pub n: [Vector2<f64>; 3],
+}
+
+/// The edge kernel up to its exponential ([`PotentialParams::gradient_before_exp`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BeforeExp {
+    /// δ1..δ3.
+    pub delta: [f64; 3],
+    /// Φ_ij.
+    pub phi: f64,
+    /// ∇_{p_i}Φ_ij.
+    pub grad_p_phi: Vector2<f64>,
+    /// ∂Φ_ij/∂θ_i.
+    pub dtheta_phi: f64,
+    /// q = L_d h_i − r.
+    pub q: Vector2<f64>,
+    /// −‖q‖²/(2σ²).
+    pub exp_arg: f64,
+}
+
 impl PotentialParams {
     /// Values and gradients of V̄_ij at tail state (p_i, θ_i) and head position p_j.
     ///
@@ -140,19 +168,69 @@ impl PotentialParams {
     ) -> EdgeGradient {
         // The same operations, in the same order, as `evaluate` without its Hessian terms.
         let r = p_j - p_i;
-        let n = self.fov.normals_at_heading(h);
+        let f = self.frame(h);
+        let delta = self.side_distances_in_frame(&f, &r);
+        self.gradient_in_frame(&f, &r, delta)
+    }
+
+    /// The per-tail part of the edge kernel for the unit heading $h_i$: the inward normals of
+    /// [`Fov::normals_at_heading`], computed once for all out-edges of robot i.
+    #[inline(always)]
+    pub fn frame(&self, h: Vector2<f64>) -> HeadingFrame {
+        HeadingFrame {
+            h,
+            n: self.fov.normals_at_heading(h),
+        }
+    }
+
+    /// The side distances $\delta_k = n_k \cdot r + c_k$ of the head at $r = p_j - p_i$ in the
+    /// tail's triangle (the same numbers as [`Fov::side_distances_at_heading`]).
+    #[inline(always)]
+    pub fn side_distances_in_frame(&self, f: &HeadingFrame, r: &Vector2<f64>) -> [f64; 3] {
         let c = self.fov.offsets();
-        let mut delta = [0.0; 3];
+        [
+            f.n[0].dot(r) + c[0],
+            f.n[1].dot(r) + c[1],
+            f.n[2].dot(r) + c[2],
+        ]
+    }
+
+    /// [`PotentialParams::gradient_at_heading`] from the tail's frame, the head's offset
+    /// $r = p_j - p_i$ and its side distances `delta` ([`PotentialParams::side_distances_in_frame`]),
+    /// so that a caller that has already tested the FOV reuses $\delta$. With $q = L_d h_i - r$:
+    ///
+    /// $$\Phi = \sum_k \delta_k^{-2}, \quad \nabla_{p_i}\Phi = \sum_k 2\delta_k^{-3} n_k, \quad \frac{\partial\Phi}{\partial\theta_i} = -\sum_k 2\delta_k^{-3} (J n_k)\cdot r, \quad \Psi = 1 - G, \quad \nabla_{p_i}\Psi = \frac{G}{\sigma^2} q, \quad \frac{\partial\Psi}{\partial\theta_i} = \frac{G}{\sigma^2} L_d (J h_i)\cdot q.$$
+    #[inline(always)]
+    pub fn gradient_in_frame(
+        &self,
+        f: &HeadingFrame,
+        r: &Vector2<f64>,
+        delta: [f64; 3],
+    ) -> EdgeGradient {
+        let pre = self.gradient_before_exp(f, r, delta);
+        self.gradient_after_exp(f, &pre, pre.exp_arg.exp())
+    }
+
+    /// The part of [`PotentialParams::gradient_in_frame`] before the exponential: the barrier
+    /// terms, $q = L_d h_i - r$ and the exponent $-\lVert q\rVert^2 / (2\sigma^2)$. Split there so that
+    /// a caller can evaluate many edges' exponentials in a row.
+    #[inline(always)]
+    pub fn gradient_before_exp(
+        &self,
+        f: &HeadingFrame,
+        r: &Vector2<f64>,
+        delta: [f64; 3],
+    ) -> BeforeExp {
+        let n = &f.n;
         let mut phi = 0.0;
         let mut grad_p_phi = Vector2::zeros();
         let mut dtheta_phi = 0.0;
         for k in 0..3 {
-            let d = n[k].dot(&r) + c[k];
-            delta[k] = d;
+            let d = delta[k];
             let inv = 1.0 / d;
             let inv2 = inv * inv;
             let inv3 = inv2 * inv;
-            let dd_dtheta = perp(n[k]).dot(&r);
+            let dd_dtheta = perp(n[k]).dot(r);
             let wp = if k == 2 && self.matlab_far_side_half {
                 0.5
             } else {
@@ -162,19 +240,32 @@ impl PotentialParams {
             grad_p_phi += n[k] * (2.0 * inv3 * wp);
             dtheta_phi -= 2.0 * inv3 * dd_dtheta;
         }
-        let jh = perp(h);
+        let q = -r + f.h * self.lookahead_m;
+        BeforeExp {
+            delta,
+            phi,
+            grad_p_phi,
+            dtheta_phi,
+            q,
+            exp_arg: -q.norm_squared() / (2.0 * self.sigma_sq_m2),
+        }
+    }
+
+    /// The rest of [`PotentialParams::gradient_in_frame`] from $G = \exp$(`pre.exp_arg`).
+    #[inline(always)]
+    pub fn gradient_after_exp(&self, f: &HeadingFrame, pre: &BeforeExp, g: f64) -> EdgeGradient {
+        let jh = perp(f.h);
         let ld = self.lookahead_m;
         let s2 = self.sigma_sq_m2;
-        let q = -r + h * ld;
-        let g = (-q.norm_squared() / (2.0 * s2)).exp();
+        let q = pre.q;
         let gs = g / s2;
         let jh_q = jh.dot(&q);
         EdgeGradient {
-            delta_m: delta,
-            phi,
+            delta_m: pre.delta,
+            phi: pre.phi,
             psi: 1.0 - g,
-            grad_p_phi,
-            dtheta_phi,
+            grad_p_phi: pre.grad_p_phi,
+            dtheta_phi: pre.dtheta_phi,
             grad_p_psi: q * gs,
             dtheta_psi: gs * ld * jh_q,
         }

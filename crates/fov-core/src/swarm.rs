@@ -415,6 +415,8 @@ pub struct Swarm {
     prev_pose: Vec<f64>,
     mask: Vec<bool>,
     inside_true: Vec<bool>,
+    /// The FOV test of the next state, written by the fused step and swapped in on commit.
+    inside_next: Vec<bool>,
     step_index: u64,
     monitor: Monitor,
     /// F_i at the state the monitor describes.
@@ -507,6 +509,7 @@ impl Swarm {
             prev_pose,
             mask: vec![false; m],
             inside_true: vec![false; m],
+            inside_next: vec![false; m],
             step_index: 0,
             monitor: Monitor::default(),
             cost_at_monitor: vec![0.0; n],
@@ -694,6 +697,9 @@ impl Swarm {
     }
 
     fn step_here(&mut self) -> Result<StepOutcome, StepError> {
+        if self.dynamics.fused() {
+            return self.step_fused();
+        }
         let t = self.t_s();
         let Self {
             dynamics,
@@ -764,6 +770,70 @@ impl Swarm {
         d.headings(x, ws);
         *headings_fresh = true;
         let (lost, first) = d.update_inside(x, ws, inside_true);
+        outcome.edges_lost = lost;
+        outcome.first_lost_edge = first;
+        if let Some(det) = detector {
+            det.sample(d, t, outcome.t_s, x);
+        }
+        Ok(outcome)
+    }
+
+    /// [`Swarm::step_here`] by the fused step of [`Dynamics::fused`] configurations
+    /// ([`crate::kernel`], "The fused step"): the same trajectory, masks, monitor and losses.
+    fn step_fused(&mut self) -> Result<StepOutcome, StepError> {
+        let t = self.t_s();
+        let Self {
+            dynamics,
+            x,
+            tmp,
+            mask,
+            inside_true,
+            inside_next,
+            step_index,
+            monitor,
+            ws,
+            stages,
+            headings_fresh,
+            detector,
+            ..
+        } = self;
+        let d = &*dynamics;
+        let monitor_on = d.cfg.monitor;
+        let x_now: &[f64] = x;
+        // Without adaptive gains the per-robot costs F_i stay 0, as `cost_at_monitor` is.
+        let mut after_first = |d: &Dynamics, w: &Workspace| {
+            d.monitor(t, x_now, &[], w, monitor);
+            state_monitor(d, x_now, t, w, monitor);
+        };
+        let fresh = *headings_fresh;
+        *headings_fresh = false;
+        let fused = d.fused_step(
+            t,
+            x_now,
+            fresh,
+            mask,
+            inside_true,
+            inside_next,
+            tmp,
+            stages,
+            ws,
+            monitor_on,
+            &mut after_first,
+        )?;
+        std::mem::swap(x, tmp);
+        *step_index += 1;
+        let mut outcome = StepOutcome {
+            t_s: *step_index as f64 * d.cfg.dt_s,
+            ..StepOutcome::default()
+        };
+        *headings_fresh = true;
+        let (lost, first) = match fused {
+            Some(losses) => {
+                std::mem::swap(inside_true, inside_next);
+                losses
+            }
+            None => d.update_inside(x, ws, inside_true),
+        };
         outcome.edges_lost = lost;
         outcome.first_lost_edge = first;
         if let Some(det) = detector {
