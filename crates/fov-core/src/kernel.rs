@@ -56,9 +56,9 @@ use nalgebra::{Vector2, Vector3};
 const CHUNK: usize = 2048;
 
 /// Robots per block of the fused step.
-const BLOCK_ROBOTS: usize = 16;
+const BLOCK_ROBOTS: usize = 8;
 /// Edges per sub-block of the fused step.
-const BLOCK_EDGES: usize = 32;
+const BLOCK_EDGES: usize = 8;
 
 /// The unit heading $h(\theta) = (\cos\theta, \sin\theta)$, as [`Dynamics::headings`] computes it.
 #[inline(never)]
@@ -235,6 +235,9 @@ pub struct Dynamics {
     /// have their next state.
     ready_start: Vec<usize>,
     ready_edge: Vec<usize>,
+    /// For the folded monitor: `mon_ready[v]` is the largest robot index among robots 0..=v and
+    /// the tails of their in-edges, so robot v's terms are due once that robot is done.
+    mon_ready: Vec<usize>,
 }
 
 /// Caller-owned buffers of one evaluation of the vector field, sized once by
@@ -478,6 +481,8 @@ struct PassIn<'a> {
     frozen: Option<&'a [bool]>,
     /// Store the intermediates the monitor reads.
     keep: bool,
+    /// With `keep` on one thread: fold the monitor's sums into the pass.
+    fold: bool,
     pass: Pass<'a>,
     /// On the sequential last pass: the FOV test of the state before, to count edge losses.
     inside_now: Option<&'a [bool]>,
@@ -586,11 +591,51 @@ struct PassResult {
     finite: bool,
     lost: usize,
     first_lost: Option<usize>,
+    /// The monitor's sums, when folded into the pass.
+    mon: FoldedMonitor,
+}
+
+/// The monitor's sums at the first stage, folded into the sequential fused pass in the orders
+/// of [`Dynamics::monitor`] and the state monitor: V, $\min_k \delta_k$ and the formation error
+/// over the edges in index order, $\dot V$, the leaders' power and the dissipation over the
+/// robots in index order (each robot as soon as every edge touching it is done).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FoldedMonitor {
+    /// $V = \sum_e \bar V_e$ over the acting edges.
+    pub(crate) v: f64,
+    /// $\dot V = \sum_v (B\xi)_v \cdot \dot s_v$.
+    pub(crate) v_dot: f64,
+    /// $\sum_v (B\xi)_v \cdot u^{ext}_v$.
+    pub(crate) p_ext: f64,
+    /// $\sum_v (B\xi)_v^{xy} \cdot (B_+\xi)_v^{xy} + ((B_+\xi)_v^\theta)^2$.
+    pub(crate) dissipation: f64,
+    /// $\min_e \min_k \delta_{e,k}$ over every desired edge.
+    pub(crate) min_side_distance_m: f64,
+    /// $\max_e \lVert p_i + L_d h_i - p_j \rVert$.
+    pub(crate) max_formation_error_m: f64,
+}
+
+impl Default for FoldedMonitor {
+    fn default() -> Self {
+        Self {
+            v: 0.0,
+            v_dot: 0.0,
+            p_ext: 0.0,
+            dissipation: 0.0,
+            min_side_distance_m: f64::INFINITY,
+            max_formation_error_m: 0.0,
+        }
+    }
 }
 
 impl PassResult {
     fn join(a: Self, b: Self) -> Self {
+        debug_assert!(
+            a.mon.v == 0.0 && b.mon.v == 0.0,
+            "the monitor folds on one thread"
+        );
         Self {
+            mon: a.mon,
             finite: a.finite && b.finite,
             lost: a.lost + b.lost,
             first_lost: match (a.first_lost, b.first_lost) {
@@ -715,6 +760,12 @@ impl Dynamics {
         let tail = graph.edges().iter().map(|e| e.tail).collect();
         let head = graph.edges().iter().map(|e| e.head).collect();
         let (ready_start, ready_edge) = ready_lists(&graph);
+        let mut mon_ready = Vec::with_capacity(n);
+        let mut upto = 0;
+        for v in 0..n {
+            upto = graph.in_neighbors(v).fold(upto.max(v), usize::max);
+            mon_ready.push(upto);
+        }
         Ok(Self {
             cfg: config,
             graph,
@@ -729,6 +780,7 @@ impl Dynamics {
             head,
             ready_start,
             ready_edge,
+            mon_ready,
         })
     }
 
@@ -1748,7 +1800,12 @@ impl Dynamics {
             finite: true,
             lost: 0,
             first_lost: None,
+            mon: FoldedMonitor::default(),
         };
+        let fold = KEEP && inp.fold;
+        let ld = pp.lookahead_m;
+        // Next robot whose monitor terms are due (folded monitor).
+        let mut due = 0;
         let mut hxs = [0.0f64; BLOCK_ROBOTS];
         let mut hys = [0.0f64; BLOCK_ROBOTS];
         let mut bp = [Vector3::<f64>::zeros(); BLOCK_ROBOTS];
@@ -1786,6 +1843,15 @@ impl Dynamics {
                         let d = pp.side_distances_in_frame(f, &r);
                         let m = d[0] >= margin && d[1] >= margin && d[2] >= margin;
                         out.mask[e - e0] = m;
+                        if fold {
+                            let mon = &mut res.mon;
+                            mon.min_side_distance_m =
+                                mon.min_side_distance_m.min(d[0]).min(d[1]).min(d[2]);
+                            let p_i = Vector2::new(y[3 * i], y[3 * i + 1]);
+                            let p_j = Vector2::new(y[3 * j], y[3 * j + 1]);
+                            mon.max_formation_error_m =
+                                mon.max_formation_error_m.max((p_i + f.h * ld - p_j).norm());
+                        }
                         if m {
                             pre[l] = pp.gradient_before_exp(f, &r, d);
                         }
@@ -1824,6 +1890,9 @@ impl Dynamics {
                                 out.gy[le] = gp.y;
                                 out.gth[le] = gth;
                                 out.value[le] = gr.value();
+                                if fold {
+                                    res.mon.v += gr.value();
+                                }
                             }
                         }
                     }
@@ -1905,8 +1974,32 @@ impl Dynamics {
                 }
             }
             b0 += nb;
+            if fold {
+                // Robots whose every edge is done.
+                let done = rb + nb;
+                while due < done && self.mon_ready[due] < done {
+                    self.fold_robot(&out, due, &mut res.mon);
+                    due += 1;
+                }
+            }
+        }
+        if fold {
+            while due < first + robots {
+                self.fold_robot(&out, due, &mut res.mon);
+                due += 1;
+            }
         }
         res
+    }
+
+    /// Robot v's terms of the folded monitor, in [`Dynamics::monitor`]'s operations.
+    #[inline(always)]
+    fn fold_robot(&self, out: &PassOut<'_>, v: usize, mon: &mut FoldedMonitor) {
+        let b = self.gather_b_from(out.acting, out.gx, out.gy, out.gth, v);
+        let bp = out.node_bp[v];
+        mon.v_dot += b.dot(&out.s_dot[v]);
+        mon.p_ext += b.dot(&out.u_ext[v]);
+        mon.dissipation += b.x * bp.x + b.y * bp.y + bp.z * bp.z;
     }
 
     /// The unit heading $h(\theta)$ of robot i at the angle `theta`: the heading of the step's
@@ -1924,25 +2017,38 @@ impl Dynamics {
     /// $(B\xi)_v$ from the stored edge gradients, in the sorted edge order (module docs).
     #[inline]
     fn gather_b(&self, ws: &Workspace, v: usize) -> Vector3<f64> {
+        self.gather_b_from(&ws.acting, &ws.gx, &ws.gy, &ws.gth, v)
+    }
+
+    /// [`Dynamics::gather_b`] from the given per-edge slices (whole, by edge index).
+    #[inline(always)]
+    fn gather_b_from(
+        &self,
+        acting: &[bool],
+        gx: &[f64],
+        gy: &[f64],
+        gth: &[f64],
+        v: usize,
+    ) -> Vector3<f64> {
         let g = &self.graph;
-        let xi = |e: usize| Vector3::new(ws.gx[e], ws.gy[e], ws.gth[e]);
+        let xi = |e: usize| Vector3::new(gx[e], gy[e], gth[e]);
         let mut b = Vector3::zeros();
         let out_e = g.out_edges(v);
         let ins = g.in_edges(v);
         let split = ins.partition_point(|&e| e < out_e.start);
         for &e in &ins[..split] {
-            if ws.acting[e] {
+            if acting[e] {
                 let xi = xi(e);
                 b -= Vector3::new(xi.x, xi.y, 0.0);
             }
         }
         for e in out_e {
-            if ws.acting[e] {
+            if acting[e] {
                 b += xi(e);
             }
         }
         for &e in &ins[split..] {
-            if ws.acting[e] {
+            if acting[e] {
                 let xi = xi(e);
                 b -= Vector3::new(xi.x, xi.y, 0.0);
             }
@@ -1972,7 +2078,7 @@ impl Dynamics {
         stages: &mut Stages,
         ws: &mut Workspace,
         monitor: bool,
-        after_first: &mut dyn FnMut(&Self, &Workspace),
+        after_first: &mut dyn FnMut(&Self, &Workspace, Option<&FoldedMonitor>),
     ) -> Result<Option<(usize, Option<usize>)>, StepError> {
         debug_assert!(self.fused());
         assert_eq!(x.len(), self.layout.len, "state sized for this system");
@@ -2014,7 +2120,7 @@ impl Dynamics {
                     ws,
                     after_first,
                 );
-                let none = &mut |_: &Self, _: &Workspace| {};
+                let none = &mut |_: &Self, _: &Workspace, _: Option<&FoldedMonitor>| {};
                 self.fused_pass(
                     t_s + half,
                     x,
@@ -2080,7 +2186,7 @@ impl Dynamics {
         monitor: bool,
         inside: Option<(&[bool], &mut [bool])>,
         ws: &mut Workspace,
-        after_first: &mut dyn FnMut(&Self, &Workspace),
+        after_first: &mut dyn FnMut(&Self, &Workspace, Option<&FoldedMonitor>),
     ) -> PassResult {
         let n = self.layout.n;
         let par = ws.parallel;
@@ -2103,6 +2209,7 @@ impl Dynamics {
             y_is_x: first_stage,
             frozen,
             keep,
+            fold: keep && !par,
             pass,
             inside_now,
         };
@@ -2134,7 +2241,9 @@ impl Dynamics {
             &|_, o: PassOut<'_>| self.fused_range(&inp, o),
             &PassResult::join,
         );
-        if keep {
+        if keep && !par {
+            after_first(self, ws, Some(&r.mon));
+        } else if keep {
             let mut node_b = std::mem::take(&mut ws.node_b);
             let ro: &Workspace = &*ws;
             map_chunks(
@@ -2149,7 +2258,7 @@ impl Dynamics {
                 &|(), ()| (),
             );
             ws.node_b = node_b;
-            after_first(self, ws);
+            after_first(self, ws, None);
         }
         r
     }

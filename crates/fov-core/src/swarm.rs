@@ -22,7 +22,7 @@ use crate::error::{ConfigError, non_negative};
 use crate::faults::{CameraFault, Fault};
 use crate::geometry::heading;
 use crate::graph::DiGraph;
-use crate::kernel::{Dynamics, Mask, Stages, Workspace};
+use crate::kernel::{Dynamics, FoldedMonitor, Mask, Stages, Workspace};
 use crate::potentials::PotentialParams;
 use nalgebra::{Matrix2, Vector2, Vector3};
 use std::sync::{Arc, Mutex};
@@ -801,9 +801,25 @@ impl Swarm {
         let monitor_on = d.cfg.monitor;
         let x_now: &[f64] = x;
         // Without adaptive gains the per-robot costs F_i stay 0, as `cost_at_monitor` is.
-        let mut after_first = |d: &Dynamics, w: &Workspace| {
-            d.monitor(t, x_now, &[], w, monitor);
-            state_monitor(d, x_now, t, w, monitor);
+        let mut after_first = |d: &Dynamics, w: &Workspace, folded: Option<&FoldedMonitor>| {
+            match folded {
+                // The same sums, folded into the pass on one thread.
+                Some(f) => {
+                    monitor.t_s = t;
+                    monitor.v = f.v;
+                    monitor.v_dot = f.v_dot;
+                    monitor.p_ext = f.p_ext;
+                    monitor.dissipation = f.dissipation;
+                    monitor.min_side_distance_m = f.min_side_distance_m;
+                    monitor.max_formation_error_m = f.max_formation_error_m;
+                    monitor.max_e_tilde_m = 0.0;
+                    monitor.max_estimate_error_m = 0.0;
+                }
+                None => {
+                    d.monitor(t, x_now, &[], w, monitor);
+                    state_monitor(d, x_now, t, w, monitor);
+                }
+            }
         };
         let fresh = *headings_fresh;
         *headings_fresh = false;
