@@ -50,5 +50,30 @@ fn steps(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, potentials, steps);
+/// The `paper` built-in's 25 000 steps (adaptive gains, observer, faults; the steps of
+/// `fov run paper --no-log` without its summary bookkeeping).
+fn paper_run(c: &mut Criterion) {
+    let b = Scenario::builtin("paper")
+        .expect("built-in")
+        .build()
+        .expect("valid");
+    let steps = b.steps;
+    let fresh = Swarm::new(b.config, b.graph, &b.poses).expect("valid");
+    let mut g = c.benchmark_group("paper_run");
+    g.sample_size(10);
+    g.bench_function(format!("{steps}_steps"), |bench| {
+        bench.iter_batched_ref(
+            || fresh.clone(),
+            |s| {
+                for _ in 0..steps {
+                    black_box(s.step().expect("step"));
+                }
+            },
+            criterion::BatchSize::LargeInput,
+        )
+    });
+    g.finish();
+}
+
+criterion_group!(benches, potentials, steps, paper_run);
 criterion_main!(benches);

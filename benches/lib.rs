@@ -26,6 +26,18 @@ pub fn chain_swarm(n: usize, monitor: bool, threads: usize) -> Swarm {
     Swarm::new(config, f.graph(), &f.poses).expect("valid swarm")
 }
 
+/// The nominal benchmark with every robot turned by a small heading offset
+/// $0.05 \sin k$ rad, so that every heading changes in every step (in the straight chain of
+/// [`chain_swarm`] the heads stay on their tails' axes and no heading ever changes).
+pub fn turning_chain_swarm(n: usize, monitor: bool, threads: usize) -> Swarm {
+    let mut f = formation::chain(n, 4.0, &Fov::default(), 0.5).expect("valid chain");
+    for (k, p) in f.poses.iter_mut().enumerate() {
+        p.z = 0.05 * (k as f64).sin();
+    }
+    let s = chain_swarm(n, monitor, threads);
+    Swarm::new(s.config().clone(), f.graph(), &f.poses).expect("valid swarm")
+}
+
 /// The full benchmark: the same chain with adaptive gains, the resilient observer, a sensor ramp
 /// on every 10th robot and a 1 Hz actuator sine on every follower (the paper's faults).
 pub fn full_swarm(n: usize) -> Swarm {

@@ -2,11 +2,13 @@
 //! (monitor on and off, one and two threads), the full step (adaptive gains + observer + faults),
 //! the edge kernel alone and the sparse Theorem 1 check.
 //!
-//! Throughput is in robots (robot-steps/s for the steps). Short runs:
+//! `turning_monitor_off` is the nominal chain with small heading offsets, so that every
+//! heading changes in every step. Throughput is in robots (robot-steps/s for the steps). Short
+//! runs:
 //! `cargo bench -p fov-benches --bench scale -- --warm-up-time 1 --measurement-time 3 nominal`.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use fov_benches::{chain_swarm, full_swarm};
+use fov_benches::{chain_swarm, full_swarm, turning_chain_swarm};
 use fov_core::Fov;
 use fov_core::PotentialParams;
 use fov_core::formation;
@@ -33,6 +35,11 @@ fn nominal(c: &mut Criterion) {
                 b.iter(|| black_box(s.step().expect("step")))
             });
         }
+        // Every heading changes in every step: the sine and cosine of every robot are due.
+        let mut s = turning_chain_swarm(n, false, 1);
+        g.bench_with_input(BenchmarkId::new("turning_monitor_off/1t", n), &n, |b, _| {
+            b.iter(|| black_box(s.step().expect("step")))
+        });
     }
     g.finish();
 }

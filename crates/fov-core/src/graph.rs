@@ -621,8 +621,16 @@ impl Ldl {
         }
     }
 
-    /// Number of eigenvalues of S below σ (a zero pivot counts as below).
-    fn count_below(&mut self, sigma: f64) -> usize {
+    /// Whether S has an eigenvalue below σ (a zero pivot counts as below): whether the
+    /// factorisation meets a pivot ≤ 0, stopping at the first (the pivots before it are those of
+    /// the full factorisation, so the answer is that of the full inertia count).
+    fn any_below(&mut self, sigma: f64) -> bool {
+        self.factor(sigma, 1) >= 1
+    }
+
+    /// The numeric factorisation of $S - \sigma I$ up to the `stop`-th pivot ≤ 0; returns the
+    /// number of such pivots met.
+    fn factor(&mut self, sigma: f64, stop: usize) -> usize {
         const NONE: usize = usize::MAX;
         let m = self.d.len();
         self.flag.fill(NONE);
@@ -671,6 +679,9 @@ impl Ldl {
             }
             if dk <= 0.0 {
                 negative += 1;
+                if negative >= stop {
+                    return negative;
+                }
                 if dk == 0.0 {
                     dk = -f64::EPSILON;
                 }
@@ -749,7 +760,7 @@ impl DiGraph {
                 let (mut lo, mut hi) = (block.gershgorin_lower() - 1e-3, 1.0);
                 while hi - lo > 1e-13 {
                     let mid = 0.5 * (lo + hi);
-                    if ldl.count_below(mid) >= 1 {
+                    if ldl.any_below(mid) {
                         hi = mid;
                     } else {
                         lo = mid;
@@ -771,7 +782,7 @@ impl DiGraph {
                 local[e] = k;
             }
             let block = SymBlock::new(self, comp, &local);
-            Ldl::new(&block).count_below(-THEOREM1_TOL) == 0
+            !Ldl::new(&block).any_below(-THEOREM1_TOL)
         })
     }
 }

@@ -254,6 +254,8 @@ pub struct Workspace {
     hc_next: Vec<f64>,
     hs_next: Vec<f64>,
     // Per edge (struct of arrays).
+    /// Edges between two parallel parts of the fused step, tested after the parts.
+    deferred: Vec<bool>,
     acting: Vec<bool>,
     gx: Vec<f64>,
     gy: Vec<f64>,
@@ -513,6 +515,10 @@ struct PassOut<'a> {
     u_ext: &'a mut [Vector3<f64>],
     /// The FOV test of the next state, for every edge (sequential only).
     inside: Option<&'a mut [bool]>,
+    /// In parallel: the FOV test of the part's out-edges whose head is in the part, and which
+    /// out-edges are left for the sequential pass after the parts.
+    inside_part: &'a mut [bool],
+    deferred: &'a mut [bool],
 }
 
 /// Splits a slice of `s` entries per item at item `at` (an empty slice stays empty).
@@ -543,6 +549,8 @@ impl Split for PassOut<'_> {
         let (b0, b1) = split_per(self.node_bp, mid);
         let (d0, d1) = split_per(self.s_dot, mid);
         let (u0, u1) = split_per(self.u_ext, mid);
+        let (i0, i1) = split_per(self.inside_part, em);
+        let (f0, f1) = split_per(self.deferred, em);
         (
             PassOut {
                 first: self.first,
@@ -561,6 +569,8 @@ impl Split for PassOut<'_> {
                 s_dot: d0,
                 u_ext: u0,
                 inside: None,
+                inside_part: i0,
+                deferred: f0,
             },
             PassOut {
                 first: self.first + mid,
@@ -579,6 +589,8 @@ impl Split for PassOut<'_> {
                 s_dot: d1,
                 u_ext: u1,
                 inside: None,
+                inside_part: i1,
+                deferred: f1,
             },
         )
     }
@@ -892,6 +904,7 @@ impl Dynamics {
             hs: vec![0.0; n],
             hc_next: vec![0.0; n],
             hs_next: vec![0.0; n],
+            deferred: vec![false; m],
             acting: vec![false; m],
             gx: vec![0.0; m],
             gy: vec![0.0; m],
@@ -1989,6 +2002,37 @@ impl Dynamics {
                 due += 1;
             }
         }
+        if let (true, Some(before)) = (!out.deferred.is_empty(), inp.inside_now) {
+            // In parallel: the out-edges whose head is in this part; the others later.
+            let fov = &pp.fov;
+            let xn = &*out.y_next;
+            for (le, (ins, def)) in out
+                .inside_part
+                .iter_mut()
+                .zip(out.deferred.iter_mut())
+                .enumerate()
+            {
+                let e = e0 + le;
+                let (a, b) = (self.tail[e], self.head[e]);
+                *def = !(first..first + robots).contains(&b);
+                if *def {
+                    continue;
+                }
+                let (a, b) = (a - first, b - first);
+                let h = Vector2::new(out.hc_next[a], out.hs_next[a]);
+                let now = fov.contains_at_heading(
+                    &Vector2::new(xn[3 * a], xn[3 * a + 1]),
+                    h,
+                    &Vector2::new(xn[3 * b], xn[3 * b + 1]),
+                    margin,
+                );
+                if before[e] && !now {
+                    res.lost += 1;
+                    res.first_lost = Some(res.first_lost.map_or(e, |f| f.min(e)));
+                }
+                *ins = now;
+            }
+        }
         res
     }
 
@@ -2060,11 +2104,12 @@ impl Dynamics {
     ///
     /// `mask` receives the FOV mask at `x` (the law reads the true positions); with
     /// `headings_fresh` the workspace already holds the headings of `x`. With `monitor`,
-    /// `after_first` runs after the first stage with the workspace describing $f(t, x)$ as
-    /// [`Dynamics::integrate`] leaves it. On success the workspace holds the headings of
-    /// `x_next`, and on one thread `inside_next` the FOV test of every edge at `x_next` with the
-    /// losses against `inside_now` (returned); in parallel the caller runs that test. On error
-    /// nothing but `mask`, `x_next` and scratch buffers has changed. Allocates nothing.
+    /// `after_first` runs after the first stage, with the folded monitor's sums on one thread,
+    /// else with the workspace describing $f(t, x)$ as [`Dynamics::integrate`] leaves it. On
+    /// success the workspace holds the headings of `x_next` and `inside_next` the FOV test of
+    /// every edge at `x_next`; the edges inside before (`inside_now`) and not now are counted
+    /// and the first of them returned. On error nothing but `mask`, `x_next`, `inside_next` and
+    /// scratch buffers has changed. Allocates nothing.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn fused_step(
         &self,
@@ -2079,16 +2124,14 @@ impl Dynamics {
         ws: &mut Workspace,
         monitor: bool,
         after_first: &mut dyn FnMut(&Self, &Workspace, Option<&FoldedMonitor>),
-    ) -> Result<Option<(usize, Option<usize>)>, StepError> {
+    ) -> Result<(usize, Option<usize>), StepError> {
         debug_assert!(self.fused());
         assert_eq!(x.len(), self.layout.len, "state sized for this system");
         let dt = self.cfg.dt_s;
-        let par = ws.parallel;
         if !headings_fresh {
             self.headings(x, ws);
         }
         ws.adaptive_stats = None;
-        let fuse = !par;
         let result = match self.cfg.integrator {
             Integrator::Euler => self.fused_pass(
                 t_s,
@@ -2099,7 +2142,7 @@ impl Dynamics {
                 Pass::Euler,
                 Mask::Update(mask),
                 monitor,
-                fuse.then_some((inside_now, inside_next)),
+                Some((inside_now, inside_next)),
                 ws,
                 after_first,
             ),
@@ -2156,7 +2199,7 @@ impl Dynamics {
                     Pass::Last { k1, k2, k3 },
                     Mask::Frozen(mask),
                     false,
-                    fuse.then_some((inside_now, inside_next)),
+                    Some((inside_now, inside_next)),
                     ws,
                     none,
                 )
@@ -2167,7 +2210,7 @@ impl Dynamics {
         }
         std::mem::swap(&mut ws.hc, &mut ws.hc_next);
         std::mem::swap(&mut ws.hs, &mut ws.hs_next);
-        Ok(fuse.then_some((result.lost, result.first_lost)))
+        Ok((result.lost, result.first_lost))
     }
 
     /// One pass of [`Dynamics::fused_step`] at the stage time `t_s` on the stage input `y`,
@@ -2201,6 +2244,12 @@ impl Dynamics {
             Some((a, b)) => (Some(a), Some(b)),
             None => (None, None),
         };
+        let mut inside_next = inside_next;
+        let (inside_seq, inside_part, deferred): (Option<&mut [bool]>, &mut [bool], &mut [bool]) =
+            match inside_next.as_deref_mut() {
+                Some(v) if par => (None, v, &mut ws.deferred[..]),
+                v => (v, &mut [], &mut []),
+            };
         let inp = PassIn {
             t_s,
             x,
@@ -2220,7 +2269,7 @@ impl Dynamics {
             first: 0,
             graph: &self.graph,
             k,
-            y_next,
+            y_next: &mut *y_next,
             hc_next: kept(last, &mut ws.hc_next),
             hs_next: kept(last, &mut ws.hs_next),
             mask: mask_out,
@@ -2232,15 +2281,37 @@ impl Dynamics {
             node_bp: kept(keep, &mut ws.node_bp),
             s_dot: kept(keep, &mut ws.s_dot),
             u_ext: kept(keep, &mut ws.u_ext),
-            inside: inside_next,
+            inside: inside_seq,
+            inside_part,
+            deferred,
         };
-        let r = map_chunks(
+        let mut r = map_chunks(
             par,
             n,
             out,
             &|_, o: PassOut<'_>| self.fused_range(&inp, o),
             &PassResult::join,
         );
+        if let (true, Some(before), Some(inside)) = (par, inside_now, inside_next) {
+            // The edges between two parts, now that every robot has its next state.
+            let fov = &self.cfg.potentials.fov;
+            let xn = &*y_next;
+            for (e, _) in ws.deferred.iter().enumerate().filter(|(_, d)| **d) {
+                let (a, b) = (self.tail[e], self.head[e]);
+                let h = Vector2::new(ws.hc_next[a], ws.hs_next[a]);
+                let now = fov.contains_at_heading(
+                    &Vector2::new(xn[3 * a], xn[3 * a + 1]),
+                    h,
+                    &Vector2::new(xn[3 * b], xn[3 * b + 1]),
+                    self.cfg.edge_margin_m,
+                );
+                if before[e] && !now {
+                    r.lost += 1;
+                    r.first_lost = Some(r.first_lost.map_or(e, |f| f.min(e)));
+                }
+                inside[e] = now;
+            }
+        }
         if keep && !par {
             after_first(self, ws, Some(&r.mon));
         } else if keep {

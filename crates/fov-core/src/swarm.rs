@@ -823,7 +823,7 @@ impl Swarm {
         };
         let fresh = *headings_fresh;
         *headings_fresh = false;
-        let fused = d.fused_step(
+        let (lost, first) = d.fused_step(
             t,
             x_now,
             fresh,
@@ -843,13 +843,7 @@ impl Swarm {
             ..StepOutcome::default()
         };
         *headings_fresh = true;
-        let (lost, first) = match fused {
-            Some(losses) => {
-                std::mem::swap(inside_true, inside_next);
-                losses
-            }
-            None => d.update_inside(x, ws, inside_true),
-        };
+        std::mem::swap(inside_true, inside_next);
         outcome.edges_lost = lost;
         outcome.first_lost_edge = first;
         if let Some(det) = detector {
