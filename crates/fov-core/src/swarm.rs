@@ -890,7 +890,7 @@ impl Swarm {
 /// desired edges (true positions) and the observer's largest residual and estimate error.
 ///
 /// `ws` holds the headings of `x` (the first stage of the step has just been evaluated).
-fn state_monitor(d: &Dynamics, x: &[f64], t_s: f64, ws: &Workspace, mon: &mut Monitor) {
+pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], t_s: f64, ws: &Workspace, mon: &mut Monitor) {
     let fov = &d.cfg.potentials.fov;
     let lay = d.layout;
     let ld = d.cfg.potentials.lookahead_m;
