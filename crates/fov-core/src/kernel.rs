@@ -1893,7 +1893,9 @@ impl Dynamics {
                         let f = pp.frame(Vector2::new(hxs[i - rb], hys[i - rb]));
                         let gr = pp.gradient_after_exp(&f, &pre[l], gexp[l]);
                         // Inside a stage the head may cross a side: that edge then stops acting.
-                        if !(gr.min_delta_m() <= 0.0) {
+                        // (As phase 2: stop where min δ ≤ 0, so a NaN side distance acts.)
+                        let stops = gr.min_delta_m() <= 0.0;
+                        if !stops {
                             act = true;
                             let gp = gr.grad_p();
                             let gth = gr.dtheta();
