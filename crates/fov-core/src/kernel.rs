@@ -30,7 +30,10 @@
 //! 4. Adaptive gains (sequential).
 //!
 //! Phases 1–3 touch disjoint outputs per robot or per edge, so they run in parallel chunks
-//! ([`Workspace::set_parallel`]) with results that do not depend on the chunking.
+//! ([`Workspace::set_parallel`]) with results that do not depend on the chunking. The swarm's
+//! step runs the plain law (true positions, no observer, no adaptive gains, no MATLAB switch)
+//! as one fused pass per stage instead, with the same operations in the same orders (see the
+//! impl block "The fused step" of [`Dynamics`]).
 //!
 //! # Order of accumulation
 //!
@@ -1761,9 +1764,12 @@ impl Dynamics {
 /// out-edges in ascending order (FOV mask, side distances shared with the gradient,
 /// [`PotentialParams::gradient_in_frame`]), the sum $(B_+\xi)_i$, the input and the integrator's
 /// update of the robot's entries. On the pass that produces the next state the robot's next
-/// heading follows, and (on one thread) every edge whose two robots are done is tested against
-/// the FOV. Each value is computed by the same operations in the same order as in the phases
-/// above, so the trajectory, the masks and the monitor are the same bit for bit.
+/// heading follows (the heading of the step's start when θ keeps its bits), and every edge whose
+/// two robots are done is tested against the FOV (in parallel, each part tests the edges it
+/// holds both robots of, and the edges between parts follow). On one thread the monitor's sums
+/// are folded into the first pass in their sequential orders. Each value is computed by the same
+/// operations in the same order as in the phases above, so the trajectory, the masks, the FOV
+/// tests and the monitor are the same bit for bit.
 impl Dynamics {
     /// Whether [`Swarm::step`](crate::swarm::Swarm::step) takes the fused step: absolute
     /// sensing of the true positions (no observer, no sensor faults), no adaptive gains and no
