@@ -22,7 +22,7 @@ use crate::error::{ConfigError, non_negative};
 use crate::faults::{CameraFault, Fault};
 use crate::geometry::heading;
 use crate::graph::DiGraph;
-use crate::kernel::{Dynamics, Mask, Stages, Workspace};
+use crate::kernel::{Dynamics, FoldedMonitor, Mask, Stages, Workspace};
 use crate::potentials::PotentialParams;
 use nalgebra::{Matrix2, Vector2, Vector3};
 use std::sync::{Arc, Mutex};
@@ -415,6 +415,8 @@ pub struct Swarm {
     prev_pose: Vec<f64>,
     mask: Vec<bool>,
     inside_true: Vec<bool>,
+    /// The FOV test of the next state, written by the fused step and swapped in on commit.
+    inside_next: Vec<bool>,
     step_index: u64,
     monitor: Monitor,
     /// F_i at the state the monitor describes.
@@ -507,6 +509,7 @@ impl Swarm {
             prev_pose,
             mask: vec![false; m],
             inside_true: vec![false; m],
+            inside_next: vec![false; m],
             step_index: 0,
             monitor: Monitor::default(),
             cost_at_monitor: vec![0.0; n],
@@ -694,6 +697,9 @@ impl Swarm {
     }
 
     fn step_here(&mut self) -> Result<StepOutcome, StepError> {
+        if self.dynamics.fused() {
+            return self.step_fused();
+        }
         let t = self.t_s();
         let Self {
             dynamics,
@@ -772,6 +778,80 @@ impl Swarm {
         Ok(outcome)
     }
 
+    /// [`Swarm::step_here`] by the fused step of [`Dynamics::fused`] configurations
+    /// ([`crate::kernel`], "The fused step"): the same trajectory, masks, monitor and losses.
+    fn step_fused(&mut self) -> Result<StepOutcome, StepError> {
+        let t = self.t_s();
+        let Self {
+            dynamics,
+            x,
+            tmp,
+            mask,
+            inside_true,
+            inside_next,
+            step_index,
+            monitor,
+            ws,
+            stages,
+            headings_fresh,
+            detector,
+            ..
+        } = self;
+        let d = &*dynamics;
+        let monitor_on = d.cfg.monitor;
+        let x_now: &[f64] = x;
+        // Without adaptive gains the per-robot costs F_i stay 0, as `cost_at_monitor` is.
+        let mut after_first = |d: &Dynamics, w: &Workspace, folded: Option<&FoldedMonitor>| {
+            match folded {
+                // The same sums, folded into the pass on one thread.
+                Some(f) => {
+                    monitor.t_s = t;
+                    monitor.v = f.v;
+                    monitor.v_dot = f.v_dot;
+                    monitor.p_ext = f.p_ext;
+                    monitor.dissipation = f.dissipation;
+                    monitor.min_side_distance_m = f.min_side_distance_m;
+                    monitor.max_formation_error_m = f.max_formation_error_m;
+                    monitor.max_e_tilde_m = 0.0;
+                    monitor.max_estimate_error_m = 0.0;
+                }
+                None => {
+                    d.monitor(t, x_now, &[], w, monitor);
+                    state_monitor(d, x_now, t, w, monitor);
+                }
+            }
+        };
+        let fresh = *headings_fresh;
+        *headings_fresh = false;
+        let (lost, first) = d.fused_step(
+            t,
+            x_now,
+            fresh,
+            mask,
+            inside_true,
+            inside_next,
+            tmp,
+            stages,
+            ws,
+            monitor_on,
+            &mut after_first,
+        )?;
+        std::mem::swap(x, tmp);
+        *step_index += 1;
+        let mut outcome = StepOutcome {
+            t_s: *step_index as f64 * d.cfg.dt_s,
+            ..StepOutcome::default()
+        };
+        *headings_fresh = true;
+        std::mem::swap(inside_true, inside_next);
+        outcome.edges_lost = lost;
+        outcome.first_lost_edge = first;
+        if let Some(det) = detector {
+            det.sample(d, t, outcome.t_s, x);
+        }
+        Ok(outcome)
+    }
+
     /// The detector, if the configuration has one.
     pub fn detector(&self) -> Option<&Detector> {
         self.detector.as_ref()
@@ -810,7 +890,7 @@ impl Swarm {
 /// desired edges (true positions) and the observer's largest residual and estimate error.
 ///
 /// `ws` holds the headings of `x` (the first stage of the step has just been evaluated).
-fn state_monitor(d: &Dynamics, x: &[f64], t_s: f64, ws: &Workspace, mon: &mut Monitor) {
+pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], t_s: f64, ws: &Workspace, mon: &mut Monitor) {
     let fov = &d.cfg.potentials.fov;
     let lay = d.layout;
     let ld = d.cfg.potentials.lookahead_m;
