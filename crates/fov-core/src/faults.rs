@@ -143,10 +143,70 @@ impl Fault {
         )
     }
 
-    /// Planar value at `t_s`.
+    /// Planar value at `t_s`: `(value_on_axis(t_s, 0), value_on_axis(t_s, 1))`, with the signal
+    /// evaluated once when it is the same on both axes (every signal but noise).
     #[inline]
     pub fn value(&self, t_s: f64) -> Vector2<f64> {
-        Vector2::new(self.value_on_axis(t_s, 0), self.value_on_axis(t_s, 1))
+        signal_planar(
+            &self.signal,
+            self.axes,
+            (self.start_s, self.end_s),
+            self.robot as u64,
+            t_s,
+        )
+    }
+
+    /// Whether `other` has the same value as this fault at every time (the same signal, axes
+    /// and window, bit for bit, and not noise, whose stream depends on the robot): the kernel
+    /// then evaluates the signal once for both.
+    pub(crate) fn same_value_as(&self, other: &Fault) -> bool {
+        fn bits(s: &Signal) -> Option<[u64; 3]> {
+            match *s {
+                Signal::Ramp { slope_per_s } => Some([0, slope_per_s.to_bits(), 0]),
+                Signal::Sine {
+                    amplitude,
+                    frequency_hz,
+                    phase_rad,
+                } => Some([
+                    amplitude.to_bits(),
+                    frequency_hz.to_bits(),
+                    phase_rad.to_bits(),
+                ]),
+                Signal::Step { value } => Some([1, value.to_bits(), 0]),
+                Signal::Constant { value } => Some([2, value.to_bits(), 0]),
+                Signal::Noise { .. } => None,
+            }
+        }
+        let kind = |s: &Signal| std::mem::discriminant(s);
+        kind(&self.signal) == kind(&other.signal)
+            && bits(&self.signal).is_some()
+            && bits(&self.signal) == bits(&other.signal)
+            && self.axes == other.axes
+            && self.start_s.to_bits() == other.start_s.to_bits()
+            && self.end_s.to_bits() == other.end_s.to_bits()
+    }
+}
+
+/// `(signal_on_axis(.., 0), signal_on_axis(.., 1))`, evaluating a signal other than noise once.
+#[inline]
+fn signal_planar(
+    signal: &Signal,
+    axes: Axes,
+    window: (f64, f64),
+    key: u64,
+    t_s: f64,
+) -> Vector2<f64> {
+    if matches!(signal, Signal::Noise { .. }) {
+        return Vector2::new(
+            signal_on_axis(signal, axes, window, key, t_s, 0),
+            signal_on_axis(signal, axes, window, key, t_s, 1),
+        );
+    }
+    let v = signal_on_axis(signal, Axes::Both, window, key, t_s, 0);
+    match axes {
+        Axes::X => Vector2::new(v, 0.0),
+        Axes::Y => Vector2::new(0.0, v),
+        Axes::Both => Vector2::new(v, v),
     }
 }
 
@@ -260,11 +320,7 @@ impl CameraFault {
     pub fn offset(&self, t_s: f64) -> Vector2<f64> {
         match &self.effect {
             CameraEffect::Offset(signal) => {
-                let w = (self.start_s, self.end_s);
-                Vector2::new(
-                    signal_on_axis(signal, self.axes, w, self.key(), t_s, 0),
-                    signal_on_axis(signal, self.axes, w, self.key(), t_s, 1),
-                )
+                signal_planar(signal, self.axes, (self.start_s, self.end_s), self.key(), t_s)
             }
             _ => Vector2::zeros(),
         }

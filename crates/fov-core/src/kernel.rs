@@ -161,6 +161,29 @@ impl FaultIndex {
         }
         v
     }
+
+    /// [`FaultIndex::total`] from the fault values of the stage ([`Dynamics::eval_faults`]):
+    /// the same sum of the same numbers.
+    #[inline(always)]
+    fn total_from(&self, values: &[Vector2<f64>], i: usize) -> Vector2<f64> {
+        let mut v = Vector2::zeros();
+        if self.fault.is_empty() {
+            return v;
+        }
+        for &k in &self.fault[self.start[i]..self.start[i + 1]] {
+            v += values[k];
+        }
+        v
+    }
+}
+
+/// For each fault, an earlier fault with the same value at every time
+/// ([`Fault::same_value_as`]), whose value the stage copies instead of evaluating the signal
+/// again (the paper's one sine on five followers is one `sin` per stage).
+fn fault_twins(faults: &[Fault]) -> Vec<Option<usize>> {
+    (0..faults.len())
+        .map(|k| (0..k).find(|&k0| faults[k].same_value_as(&faults[k0])))
+        .collect()
 }
 
 /// Camera faults grouped by edge (CSR), in the order of the configuration.
@@ -226,6 +249,8 @@ pub struct Dynamics {
     pub(crate) has_sensor_faults: bool,
     sensor: FaultIndex,
     actuator: FaultIndex,
+    /// [`fault_twins`] of `cfg.faults`.
+    fault_twin: Vec<Option<usize>>,
     camera: CameraIndex,
     /// Relative sensing: the law reads the body-frame measurements $z_{ij}$.
     pub(crate) relative: bool,
@@ -276,6 +301,8 @@ pub struct Workspace {
     u_ext: Vec<Vector3<f64>>,
     /// MATLAB feed-forward values c_e, kept across evaluations.
     ff_c: Vec<Vector2<f64>>,
+    /// Per fault of the configuration: its value δ_f(t) at the stage's time.
+    fault_v: Vec<Vector2<f64>>,
     pub(crate) adaptive: AdaptiveWorkspace,
     adaptive_stats: Option<AdaptiveStats>,
     parallel: bool,
@@ -491,6 +518,8 @@ struct PassIn<'a> {
     pass: Pass<'a>,
     /// On the sequential last pass: the FOV test of the state before, to count edge losses.
     inside_now: Option<&'a [bool]>,
+    /// The faults' values at `t_s` ([`Dynamics::eval_faults`]).
+    fault_v: &'a [Vector2<f64>],
 }
 
 /// The outputs of one pass of the fused step for the robots `first..` of a part, with their
@@ -772,6 +801,7 @@ impl Dynamics {
             .any(|f| f.target == FaultTarget::Sensor);
         let sensor = FaultIndex::new(&config.faults, FaultTarget::Sensor, n);
         let actuator = FaultIndex::new(&config.faults, FaultTarget::Actuator, n);
+        let fault_twin = fault_twins(&config.faults);
         let tail = graph.edges().iter().map(|e| e.tail).collect();
         let head = graph.edges().iter().map(|e| e.head).collect();
         let (ready_start, ready_edge) = ready_lists(&graph);
@@ -789,6 +819,7 @@ impl Dynamics {
             has_sensor_faults,
             sensor,
             actuator,
+            fault_twin,
             camera,
             relative,
             tail,
@@ -848,6 +879,7 @@ impl Dynamics {
         self.has_sensor_faults = faults.iter().any(|f| f.target == FaultTarget::Sensor);
         self.sensor = FaultIndex::new(&faults, FaultTarget::Sensor, n);
         self.actuator = FaultIndex::new(&faults, FaultTarget::Actuator, n);
+        self.fault_twin = fault_twins(&faults);
         self.cfg.faults = faults;
         Ok(())
     }
@@ -919,6 +951,7 @@ impl Dynamics {
             s_dot: vec![Vector3::zeros(); n],
             u_ext: vec![Vector3::zeros(); n],
             ff_c: vec![Vector2::zeros(); m],
+            fault_v: vec![Vector2::zeros(); self.cfg.faults.len()],
             adaptive: AdaptiveWorkspace::new(&self.graph),
             adaptive_stats: None,
             parallel: false,
@@ -945,6 +978,22 @@ impl Dynamics {
     #[inline]
     pub(crate) fn sensor_total(&self, i: usize, t_s: f64) -> Vector2<f64> {
         self.sensor.total(&self.cfg.faults, i, t_s)
+    }
+
+    /// The value $\delta_f(t)$ of every fault at `t_s` into the workspace, each signal once
+    /// (twins copy, [`fault_twins`]). Resizes the buffer only after [`Dynamics::set_faults`]
+    /// changed the number of faults.
+    fn eval_faults(&self, t_s: f64, ws: &mut Workspace) {
+        let faults = &self.cfg.faults;
+        if ws.fault_v.len() != faults.len() {
+            ws.fault_v.resize(faults.len(), Vector2::zeros());
+        }
+        for (k, f) in faults.iter().enumerate() {
+            ws.fault_v[k] = match self.fault_twin[k] {
+                Some(k0) => ws.fault_v[k0],
+                None => f.value(t_s),
+            };
+        }
     }
 
     /// The position of robot i the law reads: $\bar p_i$ with the observer, else the
@@ -1034,7 +1083,7 @@ impl Dynamics {
     }
 
     /// Phase 1: law positions (and, unless `headings_fresh`, headings) of every robot.
-    fn frame(&self, t_s: f64, x: &[f64], headings_fresh: bool, ws: &mut Workspace) {
+    fn frame(&self, x: &[f64], headings_fresh: bool, ws: &mut Workspace) {
         if !headings_fresh {
             self.headings(x, ws);
         }
@@ -1043,6 +1092,7 @@ impl Dynamics {
         if plain {
             return;
         }
+        let fault_v = &ws.fault_v[..];
         let data = (&mut ws.px[..], &mut ws.py[..]);
         for_chunks(ws.parallel, n, data, &|start,
                                            (px, py): (
@@ -1051,7 +1101,10 @@ impl Dynamics {
         )| {
             for k in 0..px.len() {
                 let i = start + k;
-                let p = self.law_pos(x, t_s, i);
+                let p = match self.layout.p_bar(x, i) {
+                    Some(p) => p,
+                    None => self.layout.pos(x, i) + self.sensor.total_from(fault_v, i),
+                };
                 px[k] = p.x;
                 py[k] = p.y;
             }
@@ -1138,7 +1191,7 @@ impl Dynamics {
                     // The perceived head in the world frame: V̄ at (p_i, θ_i, p̃_j) is V̄(z), and
                     // its p_i-derivatives with p̃_j held are those of V̄(z(p_i)).
                     let p_seen = p_i + body::world_from_body(h, z);
-                    let (_, hs2) = pp.evaluate(&p_i, x[3 * i + 2], &p_seen);
+                    let (_, hs2) = pp.evaluate_at_heading(&p_i, h, &p_seen);
                     o.5[k] = EdgeModel {
                         active: true,
                         m: -gp * k_p,
@@ -1160,7 +1213,13 @@ impl Dynamics {
             if !masked {
                 return;
             }
-            let g = pp.gradient_at_heading(&p_i, h, &p_j);
+            // With adaptive gains the Hessian blocks too, from the same operations.
+            let (g, hs2) = if adaptive {
+                let (g, hs2) = pp.evaluate_at_heading(&p_i, h, &p_j);
+                (g, Some(hs2))
+            } else {
+                (pp.gradient_at_heading(&p_i, h, &p_j), None)
+            };
             // Inside a stage the head may cross a side: that edge then stops acting.
             if g.min_delta_m() <= 0.0 {
                 return;
@@ -1173,9 +1232,7 @@ impl Dynamics {
             if keep || adaptive {
                 o.4[k] = g.value();
             }
-            if adaptive {
-                let (g2, hs2) = pp.evaluate(&p_i, x[3 * i + 2], &p_j);
-                debug_assert_eq!(g2, g);
+            if let Some(hs2) = hs2 {
                 o.5[k] = EdgeModel {
                     active: true,
                     m: -gp * k_p,
@@ -1265,7 +1322,8 @@ impl Dynamics {
         let (n, m) = (lay.n, self.graph.edge_count());
         assert_eq!(x.len(), lay.len, "state sized for this system");
         assert_eq!(out.len(), lay.len, "output sized for this system");
-        self.frame(t_s, x, headings_fresh, ws);
+        self.eval_faults(t_s, ws);
+        self.frame(x, headings_fresh, ws);
         self.edges(t_s, x, mask, keep, ws);
         let gains = lay.gains.map(|o| &x[o..o + m]);
 
@@ -1439,11 +1497,11 @@ impl Dynamics {
                 }
             }
             // Applied velocity: commanded + actuator fault (+ W under reading (a)).
-            let mut p_dot = Vector2::new(u.x, u.y) + self.actuator.total(&cfg.faults, i, t_s);
+            let mut p_dot = Vector2::new(u.x, u.y) + self.actuator.total_from(&ws.fault_v, i);
             let mut law_rate = p_dot;
             if let (Some(obs), Some(o)) = (&cfg.observer, lay.observer) {
                 let p = lay.pos(x, i);
-                let p_hat = p + self.sensor_total(i, t_s);
+                let p_hat = p + self.sensor.total_from(&ws.fault_v, i);
                 let p_bar = Vector2::new(x[o + 2 * i], x[o + 2 * i + 1]);
                 let dd = o + 2 * lay.n;
                 let d_hat = Vector2::new(x[dd + 2 * i], x[dd + 2 * i + 1]);
@@ -1932,7 +1990,7 @@ impl Dynamics {
                     u_ext = cfg.leaders[l].motion.input(inp.t_s, y[3 * i + 2]);
                     u += u_ext;
                 }
-                let p_dot = Vector2::new(u.x, u.y) + self.actuator.total(&cfg.faults, i, inp.t_s);
+                let p_dot = Vector2::new(u.x, u.y) + self.actuator.total_from(inp.fault_v, i);
                 if KEEP {
                     out.node_bp[k] = bp;
                     out.u_ext[k] = u_ext;
@@ -2239,6 +2297,7 @@ impl Dynamics {
         ws: &mut Workspace,
         after_first: &mut dyn FnMut(&Self, &Workspace, Option<&FoldedMonitor>),
     ) -> PassResult {
+        self.eval_faults(t_s, ws);
         let n = self.layout.n;
         let par = ws.parallel;
         let last = pass.last();
@@ -2269,6 +2328,7 @@ impl Dynamics {
             fold: keep && !par,
             pass,
             inside_now,
+            fault_v: &ws.fault_v,
         };
         fn kept<T>(keep: bool, v: &mut [T]) -> &mut [T] {
             if keep { v } else { &mut [] }

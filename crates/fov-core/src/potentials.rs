@@ -281,8 +281,20 @@ impl PotentialParams {
         theta_i_rad: f64,
         p_j: &Vector2<f64>,
     ) -> (EdgeGradient, EdgeHessian) {
+        self.evaluate_at_heading(p_i, heading(theta_i_rad), p_j)
+    }
+
+    /// [`PotentialParams::evaluate`] from the tail's unit heading $h_i = (\cos\theta_i, \sin\theta_i)$,
+    /// for a caller that has the trigonometry already; its gradient is
+    /// [`PotentialParams::gradient_at_heading`] bit for bit.
+    pub fn evaluate_at_heading(
+        &self,
+        p_i: &Vector2<f64>,
+        h: Vector2<f64>,
+        p_j: &Vector2<f64>,
+    ) -> (EdgeGradient, EdgeHessian) {
         let r = p_j - p_i;
-        let n = self.fov.normals(theta_i_rad);
+        let n = self.fov.normals_at_heading(h);
         let c = self.fov.offsets();
         let mut delta = [0.0; 3];
         let mut phi = 0.0;
@@ -315,7 +327,6 @@ impl PotentialParams {
             hess_tt += 6.0 * inv4 * dd_dtheta * dd_dtheta + 2.0 * inv3 * n[k].dot(&r);
         }
 
-        let h = heading(theta_i_rad);
         let jh = perp(h);
         let ld = self.lookahead_m;
         let s2 = self.sigma_sq_m2;
@@ -428,6 +439,9 @@ mod tests {
             let only = pp.gradient(&p_i, th, &p_j);
             prop_assert_eq!(full, only);
             prop_assert_eq!(only, pp.gradient_at_heading(&p_i, heading(th), &p_j));
+            let at = pp.evaluate_at_heading(&p_i, heading(th), &p_j);
+            prop_assert_eq!(at, pp.evaluate(&p_i, th, &p_j));
+            prop_assert_eq!(at.0, only);
         }
 
         #[test]
