@@ -319,9 +319,13 @@ impl CameraFault {
     #[inline]
     pub fn offset(&self, t_s: f64) -> Vector2<f64> {
         match &self.effect {
-            CameraEffect::Offset(signal) => {
-                signal_planar(signal, self.axes, (self.start_s, self.end_s), self.key(), t_s)
-            }
+            CameraEffect::Offset(signal) => signal_planar(
+                signal,
+                self.axes,
+                (self.start_s, self.end_s),
+                self.key(),
+                t_s,
+            ),
             _ => Vector2::zeros(),
         }
     }

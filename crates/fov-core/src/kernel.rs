@@ -980,6 +980,12 @@ impl Dynamics {
         self.sensor.total(&self.cfg.faults, i, t_s)
     }
 
+    /// [`Dynamics::sensor_total`] at the time of the last stage evaluated into `ws`.
+    #[inline]
+    pub(crate) fn sensor_total_of_stage(&self, i: usize, ws: &Workspace) -> Vector2<f64> {
+        self.sensor.total_from(&ws.fault_v, i)
+    }
+
     /// The value $\delta_f(t)$ of every fault at `t_s` into the workspace, each signal once
     /// (twins copy, [`fault_twins`]). Resizes the buffer only after [`Dynamics::set_faults`]
     /// changed the number of faults.
@@ -1461,7 +1467,9 @@ impl Dynamics {
             let mut u = Vector3::new(-cfg.k_p * bp.x, -cfg.k_p * bp.y, -cfg.k_theta * bp.z);
             let mut u_ext = Vector3::zeros();
             if let Some(l) = self.leader_of[i] {
-                u_ext = cfg.leaders[l].motion.input(t_s, lay.theta(x, i));
+                u_ext = cfg.leaders[l]
+                    .motion
+                    .input_at_heading(t_s, Vector2::new(ws.hc[i], ws.hs[i]));
                 u += u_ext;
                 match cfg.compat.leader_feedforward {
                     LeaderFeedforward::Off => {}
@@ -2561,7 +2569,7 @@ mod tests {
                         &mut ws,
                         &mut |d, k1, w| {
                             d.monitor(t, &x0, k1, w, &mut mon);
-                            state_monitor(d, &x0, t, w, &mut mon);
+                            state_monitor(d, &x0, w, &mut mon);
                         },
                     )
                     .unwrap();

@@ -72,6 +72,13 @@ impl LeaderMotion {
     /// The input (ẋ, ẏ, θ̇) at time `t_s` for heading `theta_rad`.
     #[inline]
     pub fn input(&self, t_s: f64, theta_rad: f64) -> Vector3<f64> {
+        self.input_at_heading(t_s, heading(theta_rad))
+    }
+
+    /// [`LeaderMotion::input`] from the unit heading $h = (\cos\theta, \sin\theta)$, for a
+    /// caller that has the trigonometry already.
+    #[inline]
+    pub fn input_at_heading(&self, t_s: f64, h: Vector2<f64>) -> Vector3<f64> {
         match self {
             Self::Velocity {
                 vx_mps,
@@ -79,7 +86,7 @@ impl LeaderMotion {
                 yaw_rate_rps,
             } => Vector3::new(*vx_mps, *vy_mps, *yaw_rate_rps),
             Self::Unicycle { speed_mps, turns } => {
-                let h = heading(theta_rad) * *speed_mps;
+                let h = h * *speed_mps;
                 let w = turns
                     .iter()
                     .find(|tr| t_s >= tr.start_s && t_s < tr.end_s)
@@ -678,7 +685,7 @@ impl Swarm {
         d.monitor(t, &self.x, self.stages.k1(), &self.ws, &mut self.monitor);
         self.cost_at_monitor
             .copy_from_slice(&self.ws.adaptive.cost_by_robot);
-        state_monitor(d, &self.x, t, &self.ws, &mut self.monitor);
+        state_monitor(d, &self.x, &self.ws, &mut self.monitor);
         self.headings_fresh = true;
         Ok(())
     }
@@ -733,7 +740,7 @@ impl Swarm {
             if monitor_on {
                 d.monitor(t, x_now, k1, w, monitor);
                 cost_at_monitor.copy_from_slice(&w.adaptive.cost_by_robot);
-                state_monitor(d, x_now, t, w, monitor);
+                state_monitor(d, x_now, w, monitor);
             }
         };
         let fresh = *headings_fresh;
@@ -817,7 +824,7 @@ impl Swarm {
                 }
                 None => {
                     d.monitor(t, x_now, &[], w, monitor);
-                    state_monitor(d, x_now, t, w, monitor);
+                    state_monitor(d, x_now, w, monitor);
                 }
             }
         };
@@ -889,8 +896,9 @@ impl Swarm {
 /// The monitor fields that depend on the state only: the smallest side distance over the
 /// desired edges (true positions) and the observer's largest residual and estimate error.
 ///
-/// `ws` holds the headings of `x` (the first stage of the step has just been evaluated).
-pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], t_s: f64, ws: &Workspace, mon: &mut Monitor) {
+/// `ws` holds the headings of `x` and the fault values at its time: the first stage of the step
+/// has just been evaluated.
+pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], ws: &Workspace, mon: &mut Monitor) {
     let fov = &d.cfg.potentials.fov;
     let lay = d.layout;
     let ld = d.cfg.potentials.lookahead_m;
@@ -908,7 +916,7 @@ pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], t_s: f64, ws: &Workspace, m
     let (mut et, mut ee) = (0.0f64, 0.0f64);
     if lay.observer.is_some() {
         for i in 0..lay.n {
-            let measured = lay.pos(x, i) + d.sensor_total(i, t_s);
+            let measured = lay.pos(x, i) + d.sensor_total_of_stage(i, ws);
             let p_bar = lay.p_bar(x, i).unwrap_or(measured);
             let d_hat = lay.delta_hat(x, i).unwrap_or_else(Vector2::zeros);
             et = et.max((measured - p_bar - d_hat).norm());
