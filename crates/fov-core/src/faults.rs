@@ -156,34 +156,39 @@ impl Fault {
         )
     }
 
-    /// Whether `other` has the same value as this fault at every time (the same signal, axes
-    /// and window, bit for bit, and not noise, whose stream depends on the robot): the kernel
-    /// then evaluates the signal once for both.
-    pub(crate) fn same_value_as(&self, other: &Fault) -> bool {
-        fn bits(s: &Signal) -> Option<[u64; 3]> {
-            match *s {
-                Signal::Ramp { slope_per_s } => Some([0, slope_per_s.to_bits(), 0]),
-                Signal::Sine {
-                    amplitude,
-                    frequency_hz,
-                    phase_rad,
-                } => Some([
-                    amplitude.to_bits(),
-                    frequency_hz.to_bits(),
-                    phase_rad.to_bits(),
-                ]),
-                Signal::Step { value } => Some([1, value.to_bits(), 0]),
-                Signal::Constant { value } => Some([2, value.to_bits(), 0]),
-                Signal::Noise { .. } => None,
-            }
-        }
-        let kind = |s: &Signal| std::mem::discriminant(s);
-        kind(&self.signal) == kind(&other.signal)
-            && bits(&self.signal).is_some()
-            && bits(&self.signal) == bits(&other.signal)
-            && self.axes == other.axes
-            && self.start_s.to_bits() == other.start_s.to_bits()
-            && self.end_s.to_bits() == other.end_s.to_bits()
+    /// A key that two faults share exactly when they have the same value at every time: the
+    /// same signal, axes and window, bit for bit. `None` for noise, whose stream depends on the
+    /// robot. The kernel evaluates the signal of faults with one key once per stage.
+    pub(crate) fn value_key(&self) -> Option<[u64; 6]> {
+        let (kind, a, b, c) = match self.signal {
+            Signal::Ramp { slope_per_s } => (0, slope_per_s.to_bits(), 0, 0),
+            Signal::Sine {
+                amplitude,
+                frequency_hz,
+                phase_rad,
+            } => (
+                1,
+                amplitude.to_bits(),
+                frequency_hz.to_bits(),
+                phase_rad.to_bits(),
+            ),
+            Signal::Step { value } => (2, value.to_bits(), 0, 0),
+            Signal::Constant { value } => (3, value.to_bits(), 0, 0),
+            Signal::Noise { .. } => return None,
+        };
+        let axes = match self.axes {
+            Axes::X => 0,
+            Axes::Y => 1,
+            Axes::Both => 2,
+        };
+        Some([
+            kind | axes << 8,
+            a,
+            b,
+            c,
+            self.start_s.to_bits(),
+            self.end_s.to_bits(),
+        ])
     }
 }
 
@@ -408,6 +413,100 @@ mod tests {
             start_s: 1.0,
             end_s: 3.0,
         }
+    }
+
+    fn every_signal() -> [Signal; 5] {
+        [
+            Signal::Ramp { slope_per_s: 0.2 },
+            Signal::Sine {
+                amplitude: 1.5,
+                frequency_hz: 1.0,
+                phase_rad: 0.3,
+            },
+            Signal::Step { value: -0.7 },
+            Signal::Constant { value: 0.4 },
+            Signal::Noise {
+                std_dev: 0.1,
+                seed: 9,
+                period_s: 0.05,
+            },
+        ]
+    }
+
+    #[test]
+    fn planar_value_is_the_two_axis_values_bit_for_bit() {
+        for signal in every_signal() {
+            for axes in [Axes::X, Axes::Y, Axes::Both] {
+                let f = Fault {
+                    axes,
+                    ..fault(signal)
+                };
+                for k in 0..400 {
+                    let t = k as f64 * 0.0123;
+                    let v = f.value(t);
+                    assert_eq!(
+                        v.x.to_bits(),
+                        f.value_on_axis(t, 0).to_bits(),
+                        "{signal:?} {axes:?} t={t}"
+                    );
+                    assert_eq!(
+                        v.y.to_bits(),
+                        f.value_on_axis(t, 1).to_bits(),
+                        "{signal:?} {axes:?} t={t}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn value_keys_are_shared_exactly_by_faults_with_the_same_values() {
+        let sine = fault(every_signal()[1]);
+        // Another robot with the same signal and window: the same key.
+        let other = Fault {
+            robot: 4,
+            target: FaultTarget::Actuator,
+            ..sine
+        };
+        assert_eq!(sine.value_key(), other.value_key());
+        assert!(sine.value_key().is_some());
+        // Any difference in signal, axes or window gives another key.
+        let changed = [
+            Fault {
+                axes: Axes::X,
+                ..sine
+            },
+            Fault {
+                start_s: 1.5,
+                ..sine
+            },
+            Fault {
+                end_s: f64::INFINITY,
+                ..sine
+            },
+            fault(Signal::Sine {
+                amplitude: 1.5,
+                frequency_hz: 1.0,
+                phase_rad: 0.0,
+            }),
+            // A ramp whose bits would collide with a sine of amplitude +0 without the kind.
+            fault(Signal::Ramp { slope_per_s: 1.0 }),
+            fault(Signal::Sine {
+                amplitude: 0.0,
+                frequency_hz: 0.0,
+                phase_rad: 0.0,
+            }),
+            fault(Signal::Ramp { slope_per_s: -0.0 }),
+            fault(Signal::Step { value: 0.4 }),
+        ];
+        for (a, fa) in changed.iter().enumerate() {
+            assert_ne!(fa.value_key(), sine.value_key(), "{fa:?}");
+            for fb in &changed[a + 1..] {
+                assert_ne!(fa.value_key(), fb.value_key(), "{fa:?} vs {fb:?}");
+            }
+        }
+        // Noise depends on the robot: never shared.
+        assert_eq!(fault(every_signal()[4]).value_key(), None);
     }
 
     #[test]

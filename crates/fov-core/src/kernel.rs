@@ -177,12 +177,19 @@ impl FaultIndex {
     }
 }
 
-/// For each fault, an earlier fault with the same value at every time
-/// ([`Fault::same_value_as`]), whose value the stage copies instead of evaluating the signal
+/// For each fault, the first earlier fault with the same value at every time
+/// ([`Fault::value_key`]), whose value the stage copies instead of evaluating the signal
 /// again (the paper's one sine on five followers is one `sin` per stage).
 fn fault_twins(faults: &[Fault]) -> Vec<Option<usize>> {
-    (0..faults.len())
-        .map(|k| (0..k).find(|&k0| faults[k].same_value_as(&faults[k0])))
+    let mut first = std::collections::HashMap::new();
+    faults
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let key = f.value_key()?;
+            let k0 = *first.entry(key).or_insert(k);
+            (k0 != k).then_some(k0)
+        })
         .collect()
 }
 
