@@ -738,9 +738,8 @@ impl Swarm {
         let x_now: &[f64] = x;
         let mut after_first = |d: &Dynamics, k1: &[f64], w: &Workspace| {
             if monitor_on {
-                d.monitor(t, x_now, k1, w, monitor);
+                both_monitors(d, t, x_now, k1, w, monitor);
                 cost_at_monitor.copy_from_slice(&w.adaptive.cost_by_robot);
-                state_monitor(d, x_now, w, monitor);
             }
         };
         let fresh = *headings_fresh;
@@ -822,10 +821,7 @@ impl Swarm {
                     monitor.max_e_tilde_m = 0.0;
                     monitor.max_estimate_error_m = 0.0;
                 }
-                None => {
-                    d.monitor(t, x_now, &[], w, monitor);
-                    state_monitor(d, x_now, w, monitor);
-                }
+                None => both_monitors(d, t, x_now, &[], w, monitor),
             }
         };
         let fresh = *headings_fresh;
@@ -890,6 +886,26 @@ impl Swarm {
     /// validated as in [`Swarm::new`]; on error the swarm is unchanged.
     pub fn set_faults(&mut self, faults: Vec<Fault>) -> Result<(), ConfigError> {
         self.dynamics.set_faults(faults)
+    }
+}
+
+/// [`Dynamics::monitor`] and [`state_monitor`] after the first stage of a step. On a parallel
+/// step the two run side by side on the pool; each is the same sequential code either way, so
+/// every field is the same bit for bit on any number of threads.
+fn both_monitors(d: &Dynamics, t_s: f64, x: &[f64], k1: &[f64], ws: &Workspace, mon: &mut Monitor) {
+    if ws.parallel() {
+        let mut state = *mon;
+        rayon::join(
+            || d.monitor(t_s, x, k1, ws, mon),
+            || state_monitor(d, x, ws, &mut state),
+        );
+        mon.min_side_distance_m = state.min_side_distance_m;
+        mon.max_formation_error_m = state.max_formation_error_m;
+        mon.max_e_tilde_m = state.max_e_tilde_m;
+        mon.max_estimate_error_m = state.max_estimate_error_m;
+    } else {
+        d.monitor(t_s, x, k1, ws, mon);
+        state_monitor(d, x, ws, mon);
     }
 }
 
