@@ -64,7 +64,7 @@ impl Resilience {
     /// The cells as written in `runs.csv`.
     pub fn cells(&self) -> [String; 9] {
         [
-            fmt_f64(self.max_formation_error_m),
+            fmt_measured(self.max_formation_error_m),
             opt_u64(self.alarms),
             opt_u64(self.false_alarms),
             opt_f64(self.detected[0]),
@@ -88,11 +88,11 @@ impl RunMetrics {
         [
             bit(self.edges_kept),
             self.first_loss_t_s.map(fmt_f64).unwrap_or_default(),
-            fmt_f64(self.min_side_distance_m),
-            fmt_f64(self.max_e_tilde_m),
-            fmt_f64(self.max_estimate_error_m),
+            fmt_measured(self.min_side_distance_m),
+            fmt_measured(self.max_e_tilde_m),
+            fmt_measured(self.max_estimate_error_m),
             self.lyapunov_increase_steps.to_string(),
-            fmt_f64(self.cost_F_final),
+            fmt_measured(self.cost_F_final),
             bit(self.stopped),
         ]
     }
@@ -117,6 +117,12 @@ pub struct RunRow {
 
 pub(super) fn fmt_f64(x: f64) -> String {
     format!("{x:?}")
+}
+
+/// A metric cell: empty where the run did not measure it (NaN: the Lyapunov monitor was
+/// switched off), so that `runs.csv` never holds the text `NaN`; read back as NaN.
+fn fmt_measured(x: f64) -> String {
+    if x.is_nan() { String::new() } else { fmt_f64(x) }
 }
 
 fn bit(b: bool) -> String {
@@ -296,6 +302,9 @@ pub(super) fn parse_rows(
         }
         let m: Vec<&str> = rec.iter().skip(ni).collect();
         let f = |j: usize| -> Result<f64, CampaignError> {
+            if m[j].is_empty() {
+                return Ok(f64::NAN);
+            }
             m[j].parse::<f64>().map_err(|_| {
                 at(format!(
                     "column `{}`: expected a number, found `{}`",
@@ -557,6 +566,27 @@ mod tests {
             },
             wall_s: 0.5,
         }
+    }
+
+    #[test]
+    fn metrics_a_run_did_not_measure_are_empty_cells_never_nan() {
+        let spec = spec();
+        let plan = Plan::new(&spec).unwrap();
+        let mut r = row(&plan, 0, false);
+        // What a run with `monitor = false` reports.
+        r.metrics.min_side_distance_m = f64::NAN;
+        r.metrics.max_e_tilde_m = f64::NAN;
+        r.metrics.max_estimate_error_m = f64::NAN;
+        r.metrics.cost_F_final = f64::NAN;
+        let text = csv_text(&spec, std::slice::from_ref(&r));
+        assert!(!text.contains("NaN"), "{text}");
+        let line = text.lines().nth(1).unwrap();
+        assert!(line.ends_with(",1,,,,,7,,0,0.5"), "{line}");
+        let back = parse_rows(&plan, Path::new("runs.csv"), &text).unwrap();
+        let m = &back[0].metrics;
+        assert!(m.min_side_distance_m.is_nan() && m.max_e_tilde_m.is_nan());
+        assert!(m.max_estimate_error_m.is_nan() && m.cost_F_final.is_nan());
+        assert_eq!(csv_text(&spec, &back), text);
     }
 
     #[test]
