@@ -1170,89 +1170,78 @@ impl Dynamics {
             if adaptive {
                 o.5[k].active = false;
             }
-            if relative {
-                // Relative sensing: everything from the measurement z_ij (module docs).
+            // Relative sensing: everything from the measurement z_ij (module docs); no
+            // measurement, no action.
+            let seen = if relative {
                 let Some(z) = self.measurement(e, t_s, x, h) else {
                     if let Some(slot) = update {
                         *slot = false;
                     }
                     return;
                 };
-                let masked = match update {
-                    Some(slot) => {
-                        *slot = body::contains(&pp.fov, &z, margin);
-                        *slot
-                    }
-                    None => true,
-                };
-                if !masked {
-                    return;
-                }
-                let g = pp.body_gradient(&z);
-                if g.min_delta_m() <= 0.0 {
-                    return;
-                }
-                o.0[k] = true;
-                let gp = g.grad_p_world(h);
-                o.1[k] = gp.x;
-                o.2[k] = gp.y;
-                o.3[k] = g.dtheta(&z);
-                if keep || adaptive {
-                    o.4[k] = g.value;
-                }
-                if adaptive {
-                    // The perceived head in the world frame: V̄ at (p_i, θ_i, p̃_j) is V̄(z), and
-                    // its p_i-derivatives with p̃_j held are those of V̄(z(p_i)).
-                    let p_seen = p_i + body::world_from_body(h, z);
-                    let (_, hs2) = pp.evaluate_at_heading(&p_i, h, &p_seen);
-                    o.5[k] = EdgeModel {
-                        active: true,
-                        m: -gp * k_p,
-                        dm_dp: -hs2.hess_pp * k_p,
-                        dm_dtheta: -hs2.hess_ptheta * k_p,
-                        q: p_i - p_seen,
-                        vbar: g.value,
-                    };
-                }
-                return;
-            }
-            let masked = match update {
-                Some(slot) => {
-                    *slot = pp.fov.contains_at_heading(&p_i, h, &p_j, margin);
-                    *slot
-                }
-                None => true,
-            };
-            if !masked {
-                return;
-            }
-            // With adaptive gains the Hessian blocks too, from the same operations.
-            let (g, hs2) = if adaptive {
-                let (g, hs2) = pp.evaluate_at_heading(&p_i, h, &p_j);
-                (g, Some(hs2))
+                Some(z)
             } else {
-                (pp.gradient_at_heading(&p_i, h, &p_j), None)
+                None
+            };
+            if let Some(slot) = update {
+                *slot = match seen {
+                    Some(z) => body::contains(&pp.fov, &z, margin),
+                    None => pp.fov.contains_at_heading(&p_i, h, &p_j, margin),
+                };
+                if !*slot {
+                    return;
+                }
+            }
+            // ∇_{p_i}V̄ (world frame), ∂V̄/∂θ_i, V̄, the smallest side distance and, for the
+            // adaptive law in absolute sensing, the Hessian blocks from the same operations.
+            let (gp, dtheta, value, min_delta, hess) = match seen {
+                Some(z) => {
+                    let g = pp.body_gradient(&z);
+                    (
+                        g.grad_p_world(h),
+                        g.dtheta(&z),
+                        g.value,
+                        g.min_delta_m(),
+                        None,
+                    )
+                }
+                None => {
+                    let (g, hess) = if adaptive {
+                        let (g, hess) = pp.evaluate_at_heading(&p_i, h, &p_j);
+                        (g, Some(hess))
+                    } else {
+                        (pp.gradient_at_heading(&p_i, h, &p_j), None)
+                    };
+                    (g.grad_p(), g.dtheta(), g.value(), g.min_delta_m(), hess)
+                }
             };
             // Inside a stage the head may cross a side: that edge then stops acting.
-            if g.min_delta_m() <= 0.0 {
+            if min_delta <= 0.0 {
                 return;
             }
             o.0[k] = true;
-            let gp = g.grad_p();
             o.1[k] = gp.x;
             o.2[k] = gp.y;
-            o.3[k] = g.dtheta();
+            o.3[k] = dtheta;
             if keep || adaptive {
-                o.4[k] = g.value();
+                o.4[k] = value;
             }
-            if let Some(hs2) = hs2 {
+            if adaptive {
+                // The head as the law perceives it, in the world frame. With relative sensing
+                // V̄ at (p_i, θ_i, p̃_j) is V̄(z), and its p_i-derivatives with p̃_j held are
+                // those of V̄(z(p_i)).
+                let head = match seen {
+                    Some(z) => p_i + body::world_from_body(h, z),
+                    None => p_j,
+                };
+                let hess = hess.unwrap_or_else(|| pp.evaluate_at_heading(&p_i, h, &head).1);
                 o.5[k] = EdgeModel {
                     active: true,
                     m: -gp * k_p,
-                    dm_dp: -hs2.hess_pp * k_p,
-                    dm_dtheta: -hs2.hess_ptheta * k_p,
-                    q: p_i - p_j,
-                    vbar: g.value(),
+                    dm_dp: -hess.hess_pp * k_p,
+                    dm_dtheta: -hess.hess_ptheta * k_p,
+                    q: p_i - head,
+                    vbar: value,
                 };
             }
         };

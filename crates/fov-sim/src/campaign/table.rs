@@ -122,7 +122,11 @@ pub(super) fn fmt_f64(x: f64) -> String {
 /// A metric cell: empty where the run did not measure it (NaN: the Lyapunov monitor was
 /// switched off), so that `runs.csv` never holds the text `NaN`; read back as NaN.
 fn fmt_measured(x: f64) -> String {
-    if x.is_nan() { String::new() } else { fmt_f64(x) }
+    if x.is_nan() {
+        String::new()
+    } else {
+        fmt_f64(x)
+    }
 }
 
 fn bit(b: bool) -> String {
