@@ -1088,9 +1088,9 @@ impl Dynamics {
             &mut [f64],
         )| {
             for k in 0..hc.len() {
-                let (s, c) = x[3 * (start + k) + 2].sin_cos();
-                hc[k] = c;
-                hs[k] = s;
+                let h = unit_heading(x[3 * (start + k) + 2]);
+                hc[k] = h.x;
+                hs[k] = h.y;
             }
         });
     }

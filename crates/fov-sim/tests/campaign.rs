@@ -11,29 +11,8 @@ use fov_sim::campaign::{
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
-/// A fresh scratch folder for one test, removed when the test passes (kept when it fails).
-struct Scratch(PathBuf);
-
-impl std::ops::Deref for Scratch {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
-    }
-}
-
-fn scratch(name: &str) -> Scratch {
-    let d = std::env::temp_dir().join(format!("fov-campaign-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    Scratch(d)
+fn scratch(name: &str) -> common::Scratch {
+    common::scratch_in("campaign", name)
 }
 
 /// paper-nominal with two noise faults (so reseeding matters) and an actuator sine.
