@@ -17,16 +17,22 @@
 //!
 //! # Phases of one evaluation
 //!
+//! 0. **Per fault** (`eval_faults`): the value $\delta_f(t)$ of every fault at the stage's time,
+//!    each signal once: faults with the same signal, axes and window (the paper's one sine on
+//!    five followers) share one evaluation, and a signal other than noise is evaluated once for
+//!    both axes. Every later use of a fault in the stage reads these values.
 //! 1. **Per robot** (`frame`): the heading $h_i = (\cos\theta_i, \sin\theta_i)$ once, and, when
 //!    it is not the true position, the law position (sensor faults summed from an index built
 //!    at construction), into struct-of-arrays buffers.
 //! 2. **Per edge** (`edges`): the FOV mask (first stage only) and the gradient-only potential
 //!    kernel [`crate::potentials::PotentialParams::gradient_at_heading`] into struct-of-arrays buffers
-//!    $(\partial_x \bar V_e, \partial_y \bar V_e, \partial_\theta \bar V_e, \bar V_e)$; the
-//!    Hessian blocks only with adaptive gains.
+//!    $(\partial_x \bar V_e, \partial_y \bar V_e, \partial_\theta \bar V_e, \bar V_e)$; with
+//!    adaptive gains [`crate::potentials::PotentialParams::evaluate_at_heading`] instead, which
+//!    gives the same gradient and the Hessian blocks in one call.
 //! 3. **Per robot** (`nodes`): the gather of $\xi_e = k_e \nabla_{s_{tail}} \bar V_e$ into the
 //!    nodes, $(B_+\xi)_v$ and $(B\xi)_v$, through the CSR adjacency of [`DiGraph`], in a fixed
-//!    order (below), then the robot's input, leader input, faults and observer.
+//!    order (below), then the robot's input, leader input (from the heading of phase 1), faults
+//!    and observer.
 //! 4. Adaptive gains (sequential).
 //!
 //! Phases 1–3 touch disjoint outputs per robot or per edge, so they run in parallel chunks
