@@ -1,0 +1,834 @@
+//! The fused step of the plain law: one pass per stage over blocks of robots and their
+//! out-edges, bit-identical to the phased evaluation of the parent module (see the impl block
+//! "The fused step" below).
+
+use super::*;
+
+/// Robots per block of the fused step.
+const BLOCK_ROBOTS: usize = 8;
+/// Edges per sub-block of the fused step.
+const BLOCK_EDGES: usize = 8;
+
+/// Edges grouped by the larger of their two robots, ascending edge index within a group (CSR).
+pub(super) fn ready_lists(g: &DiGraph) -> (Vec<usize>, Vec<usize>) {
+    let n = g.robots();
+    let mut start = vec![0; n + 1];
+    for e in g.edges() {
+        start[e.tail.max(e.head) + 1] += 1;
+    }
+    for v in 0..n {
+        start[v + 1] += start[v];
+    }
+    let mut fill = start.clone();
+    let mut edge = vec![0; g.edge_count()];
+    for (k, e) in g.edges().iter().enumerate() {
+        let v = e.tail.max(e.head);
+        edge[fill[v]] = k;
+        fill[v] += 1;
+    }
+    (start, edge)
+}
+
+/// What one pass of the fused step writes per robot besides $f$.
+#[derive(Clone, Copy)]
+enum Pass<'a> {
+    /// Euler: $x_{k+1} = x_k + \Delta t\, f(t_k, x_k)$.
+    Euler,
+    /// RK4 stages 1–3: $y_{s+1} = x_k + c_s \Delta t\, k_s$ (`c_dt` $= c_s \Delta t$).
+    Stage { c_dt: f64 },
+    /// RK4 stage 4: $x_{k+1} = x_k + \tfrac{\Delta t}{6}(k_1 + 2k_2 + 2k_3 + k_4)$.
+    Last {
+        k1: &'a [f64],
+        k2: &'a [f64],
+        k3: &'a [f64],
+    },
+}
+
+impl Pass<'_> {
+    /// Whether this pass produces the next state.
+    fn last(&self) -> bool {
+        !matches!(self, Pass::Stage { .. })
+    }
+}
+
+/// The read-only inputs of one pass of the fused step.
+struct PassIn<'a> {
+    /// Time of the stage.
+    t_s: f64,
+    /// State at the start of the step.
+    x: &'a [f64],
+    /// Input of the stage (`x` for the first).
+    y: &'a [f64],
+    /// Headings $(\cos\theta_i, \sin\theta_i)$ of `x`.
+    hx: (&'a [f64], &'a [f64]),
+    /// Whether `y` is `x` (the first stage).
+    y_is_x: bool,
+    /// The frozen mask, or `None` to compute it (first stage).
+    frozen: Option<&'a [bool]>,
+    /// Store the intermediates the monitor reads.
+    keep: bool,
+    /// With `keep` on one thread: fold the monitor's sums into the pass.
+    fold: bool,
+    pass: Pass<'a>,
+    /// On the sequential last pass: the FOV test of the state before, to count edge losses.
+    inside_now: Option<&'a [bool]>,
+    /// The faults' values at `t_s` ([`Dynamics::eval_faults`]).
+    fault_v: &'a [Vector2<f64>],
+}
+
+/// The outputs of one pass of the fused step for the robots `first..` of a part, with their
+/// out-edges (contiguous in the sorted edge order). Unused outputs are empty slices.
+struct PassOut<'a> {
+    first: usize,
+    graph: &'a DiGraph,
+    /// Stage derivative $k_s$, 3 per robot (RK4 only).
+    k: &'a mut [f64],
+    /// The next stage's input, or the next state, 3 per robot.
+    y_next: &'a mut [f64],
+    /// Headings of the next state (last pass).
+    hc_next: &'a mut [f64],
+    hs_next: &'a mut [f64],
+    /// Per out-edge.
+    mask: &'a mut [bool],
+    acting: &'a mut [bool],
+    gx: &'a mut [f64],
+    gy: &'a mut [f64],
+    gth: &'a mut [f64],
+    value: &'a mut [f64],
+    /// Per robot (monitor).
+    node_bp: &'a mut [Vector3<f64>],
+    s_dot: &'a mut [Vector3<f64>],
+    u_ext: &'a mut [Vector3<f64>],
+    /// The FOV test of the next state, for every edge (sequential only).
+    inside: Option<&'a mut [bool]>,
+    /// In parallel: the FOV test of the part's out-edges whose head is in the part, and which
+    /// out-edges are left for the sequential pass after the parts.
+    inside_part: &'a mut [bool],
+    deferred: &'a mut [bool],
+}
+
+/// Splits a slice of `s` entries per item at item `at` (an empty slice stays empty).
+fn split_per<T>(v: &mut [T], at: usize) -> (&mut [T], &mut [T]) {
+    let at = at.min(v.len());
+    v.split_at_mut(at)
+}
+
+impl Split for PassOut<'_> {
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        let g = self.graph;
+        let e0 = g.out_edges(self.first).start;
+        let em = g.out_edges(self.first + mid).start - e0;
+        debug_assert!(
+            self.inside.is_none(),
+            "the fused FOV test runs sequentially"
+        );
+        let (k0, k1) = split_per(self.k, 3 * mid);
+        let (y0, y1) = split_per(self.y_next, 3 * mid);
+        let (c0, c1) = split_per(self.hc_next, mid);
+        let (s0, s1) = split_per(self.hs_next, mid);
+        let (m0, m1) = split_per(self.mask, em);
+        let (a0, a1) = split_per(self.acting, em);
+        let (gx0, gx1) = split_per(self.gx, em);
+        let (gy0, gy1) = split_per(self.gy, em);
+        let (gt0, gt1) = split_per(self.gth, em);
+        let (v0, v1) = split_per(self.value, em);
+        let (b0, b1) = split_per(self.node_bp, mid);
+        let (d0, d1) = split_per(self.s_dot, mid);
+        let (u0, u1) = split_per(self.u_ext, mid);
+        let (i0, i1) = split_per(self.inside_part, em);
+        let (f0, f1) = split_per(self.deferred, em);
+        (
+            PassOut {
+                first: self.first,
+                graph: g,
+                k: k0,
+                y_next: y0,
+                hc_next: c0,
+                hs_next: s0,
+                mask: m0,
+                acting: a0,
+                gx: gx0,
+                gy: gy0,
+                gth: gt0,
+                value: v0,
+                node_bp: b0,
+                s_dot: d0,
+                u_ext: u0,
+                inside: None,
+                inside_part: i0,
+                deferred: f0,
+            },
+            PassOut {
+                first: self.first + mid,
+                graph: g,
+                k: k1,
+                y_next: y1,
+                hc_next: c1,
+                hs_next: s1,
+                mask: m1,
+                acting: a1,
+                gx: gx1,
+                gy: gy1,
+                gth: gt1,
+                value: v1,
+                node_bp: b1,
+                s_dot: d1,
+                u_ext: u1,
+                inside: None,
+                inside_part: i1,
+                deferred: f1,
+            },
+        )
+    }
+}
+
+/// What a pass reports: whether every entry it wrote to the next state is below
+/// [`STATE_LIMIT`], and the edge losses of the fused FOV test.
+#[derive(Debug, Clone, Copy)]
+struct PassResult {
+    finite: bool,
+    lost: usize,
+    first_lost: Option<usize>,
+    /// The monitor's sums, when folded into the pass.
+    mon: FoldedMonitor,
+}
+
+/// The monitor's sums at the first stage, folded into the sequential fused pass in the orders
+/// of [`Dynamics::monitor`] and the state monitor: V, $\min_k \delta_k$ and the formation error
+/// over the edges in index order, $\dot V$, the leaders' power and the dissipation over the
+/// robots in index order (each robot as soon as every edge touching it is done).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FoldedMonitor {
+    /// $V = \sum_e \bar V_e$ over the acting edges.
+    pub(crate) v: f64,
+    /// $\dot V = \sum_v (B\xi)_v \cdot \dot s_v$.
+    pub(crate) v_dot: f64,
+    /// $\sum_v (B\xi)_v \cdot u^{ext}_v$.
+    pub(crate) p_ext: f64,
+    /// $\sum_v (B\xi)_v^{xy} \cdot (B_+\xi)_v^{xy} + ((B_+\xi)_v^\theta)^2$.
+    pub(crate) dissipation: f64,
+    /// $\min_e \min_k \delta_{e,k}$ over every desired edge.
+    pub(crate) min_side_distance_m: f64,
+    /// $\max_e \lVert p_i + L_d h_i - p_j \rVert$.
+    pub(crate) max_formation_error_m: f64,
+}
+
+impl Default for FoldedMonitor {
+    fn default() -> Self {
+        Self {
+            v: 0.0,
+            v_dot: 0.0,
+            p_ext: 0.0,
+            dissipation: 0.0,
+            min_side_distance_m: f64::INFINITY,
+            max_formation_error_m: 0.0,
+        }
+    }
+}
+
+impl PassResult {
+    fn join(a: Self, b: Self) -> Self {
+        debug_assert!(
+            a.mon.v == 0.0 && b.mon.v == 0.0,
+            "the monitor folds on one thread"
+        );
+        Self {
+            mon: a.mon,
+            finite: a.finite && b.finite,
+            lost: a.lost + b.lost,
+            first_lost: match (a.first_lost, b.first_lost) {
+                (Some(p), Some(q)) => Some(p.min(q)),
+                (p, q) => p.or(q),
+            },
+        }
+    }
+}
+
+/// # The fused step
+///
+/// For the plain law (absolute sensing of the true positions: no observer, no sensor faults, no
+/// adaptive gains, no MATLAB switch) one stage of a step is a single pass over the robots in
+/// index order: for robot i the frame of its heading once ([`PotentialParams::frame`]), then its
+/// out-edges in ascending order (FOV mask, side distances shared with the gradient,
+/// [`PotentialParams::gradient_in_frame`]), the sum $(B_+\xi)_i$, the input and the integrator's
+/// update of the robot's entries. On the pass that produces the next state the robot's next
+/// heading follows (the heading of the step's start when θ keeps its bits), and every edge whose
+/// two robots are done is tested against the FOV (in parallel, each part tests the edges it
+/// holds both robots of, and the edges between parts follow). On one thread the monitor's sums
+/// are folded into the first pass in their sequential orders. Each value is computed by the same
+/// operations in the same order as in the phases above, so the trajectory, the masks, the FOV
+/// tests and the monitor are the same bit for bit.
+impl Dynamics {
+    /// Whether [`Swarm::step`](crate::swarm::Swarm::step) takes the fused step: absolute
+    /// sensing of the true positions (no observer, no sensor faults), no adaptive gains and no
+    /// MATLAB switch. Actuator faults, leaders, both integrators and the monitor are allowed.
+    pub(crate) fn fused(&self) -> bool {
+        !self.relative
+            && self.layout.observer.is_none()
+            && !self.has_sensor_faults
+            && self.cfg.adaptive.is_none()
+            && self.cfg.compat == crate::swarm::MatlabCompat::default()
+            && !self.cfg.potentials.matlab_far_side_half
+    }
+
+    /// One pass of the fused step over the robots of `out` (module docs, "The fused step").
+    fn fused_range(&self, inp: &PassIn<'_>, out: PassOut<'_>) -> PassResult {
+        match (inp.keep, inp.frozen.is_none()) {
+            (true, true) => self.fused_blocks::<true, true>(inp, out),
+            (true, false) => self.fused_blocks::<true, false>(inp, out),
+            (false, true) => self.fused_blocks::<false, true>(inp, out),
+            (false, false) => self.fused_blocks::<false, false>(inp, out),
+        }
+    }
+
+    /// [`Dynamics::fused_range`] in blocks of [`BLOCK_ROBOTS`] robots, each in short loops
+    /// with independent iterations (frames; edges up to the exponential; the exponentials;
+    /// the gradients and their sums per tail; the inputs and the update; the next headings;
+    /// the FOV tests), so that the processor overlaps the long latencies of the divisions and
+    /// of the library calls. `KEEP`: store the monitor's intermediates; `UPDATE`: compute the
+    /// mask (first stage) instead of reading the frozen one.
+    fn fused_blocks<const KEEP: bool, const UPDATE: bool>(
+        &self,
+        inp: &PassIn<'_>,
+        mut out: PassOut<'_>,
+    ) -> PassResult {
+        let cfg = &self.cfg;
+        let pp = &cfg.potentials;
+        let margin = cfg.edge_margin_m;
+        let dt = cfg.dt_s;
+        let dt6 = dt / 6.0;
+        let g = out.graph;
+        let first = out.first;
+        let e0 = g.out_edges(first).start;
+        let robots = out.y_next.len() / 3;
+        let (x, y) = (inp.x, inp.y);
+        let last = inp.pass.last();
+        let mut res = PassResult {
+            finite: true,
+            lost: 0,
+            first_lost: None,
+            mon: FoldedMonitor::default(),
+        };
+        let fold = KEEP && inp.fold;
+        let ld = pp.lookahead_m;
+        // Next robot whose monitor terms are due (folded monitor).
+        let mut due = 0;
+        let mut hxs = [0.0f64; BLOCK_ROBOTS];
+        let mut hys = [0.0f64; BLOCK_ROBOTS];
+        let mut bp = [Vector3::<f64>::zeros(); BLOCK_ROBOTS];
+        let mut pre = [BeforeExp::default(); BLOCK_EDGES];
+        let mut cand = [false; BLOCK_EDGES];
+        let mut gexp = [0.0f64; BLOCK_EDGES];
+        let mut b0 = 0;
+        while b0 < robots {
+            let nb = BLOCK_ROBOTS.min(robots - b0);
+            let rb = first + b0;
+            // Frames of the block's robots.
+            for q in 0..nb {
+                let i = rb + q;
+                if inp.y_is_x {
+                    hxs[q] = inp.hx.0[i];
+                    hys[q] = inp.hx.1[i];
+                } else {
+                    let h = Self::heading_cached(x, inp.hx, i, y[3 * i + 2]);
+                    hxs[q] = h.x;
+                    hys[q] = h.y;
+                }
+                bp[q] = Vector3::zeros();
+            }
+            // Edges of the block, in sub-blocks of BLOCK_EDGES.
+            let (ea, eb) = (g.out_edges(rb).start, g.out_edges(rb + nb - 1).end);
+            let mut s0 = ea;
+            while s0 < eb {
+                let ne = BLOCK_EDGES.min(eb - s0);
+                for l in 0..ne {
+                    let e = s0 + l;
+                    let (i, j) = (self.tail[e], self.head[e]);
+                    let f = &pp.frame(Vector2::new(hxs[i - rb], hys[i - rb]));
+                    let r = Vector2::new(y[3 * j] - y[3 * i], y[3 * j + 1] - y[3 * i + 1]);
+                    let c = if UPDATE {
+                        let d = pp.side_distances_in_frame(f, &r);
+                        let m = d[0] >= margin && d[1] >= margin && d[2] >= margin;
+                        out.mask[e - e0] = m;
+                        if fold {
+                            let mon = &mut res.mon;
+                            mon.min_side_distance_m =
+                                mon.min_side_distance_m.min(d[0]).min(d[1]).min(d[2]);
+                            let p_i = Vector2::new(y[3 * i], y[3 * i + 1]);
+                            let p_j = Vector2::new(y[3 * j], y[3 * j + 1]);
+                            mon.max_formation_error_m =
+                                mon.max_formation_error_m.max((p_i + f.h * ld - p_j).norm());
+                        }
+                        if m {
+                            pre[l] = pp.gradient_before_exp(f, &r, d);
+                        }
+                        m
+                    } else {
+                        let m = inp.frozen.is_some_and(|mk| mk[e]);
+                        if m {
+                            let d = pp.side_distances_in_frame(f, &r);
+                            pre[l] = pp.gradient_before_exp(f, &r, d);
+                        }
+                        m
+                    };
+                    cand[l] = c;
+                }
+                for l in 0..ne {
+                    if cand[l] {
+                        gexp[l] = pre[l].exp_arg.exp();
+                    }
+                }
+                for l in 0..ne {
+                    let e = s0 + l;
+                    let le = e - e0;
+                    let mut act = false;
+                    if cand[l] {
+                        let i = self.tail[e];
+                        let f = pp.frame(Vector2::new(hxs[i - rb], hys[i - rb]));
+                        let gr = pp.gradient_after_exp(&f, &pre[l], gexp[l]);
+                        // Inside a stage the head may cross a side: that edge then stops acting.
+                        // (As phase 2: stop where min δ ≤ 0, so a NaN side distance acts.)
+                        let stops = gr.min_delta_m() <= 0.0;
+                        if !stops {
+                            act = true;
+                            let gp = gr.grad_p();
+                            let gth = gr.dtheta();
+                            bp[i - rb] += Vector3::new(gp.x, gp.y, gth);
+                            if KEEP {
+                                out.gx[le] = gp.x;
+                                out.gy[le] = gp.y;
+                                out.gth[le] = gth;
+                                out.value[le] = gr.value();
+                                if fold {
+                                    res.mon.v += gr.value();
+                                }
+                            }
+                        }
+                    }
+                    out.acting[le] = act;
+                }
+                s0 += ne;
+            }
+            // Inputs and the integrator's update, as in phase 3.
+            for q in 0..nb {
+                let k = b0 + q;
+                let i = rb + q;
+                let bp = bp[q];
+                let mut u = Vector3::new(-cfg.k_p * bp.x, -cfg.k_p * bp.y, -cfg.k_theta * bp.z);
+                let mut u_ext = Vector3::zeros();
+                if let Some(l) = self.leader_of[i] {
+                    u_ext = cfg.leaders[l].motion.input(inp.t_s, y[3 * i + 2]);
+                    u += u_ext;
+                }
+                let p_dot = Vector2::new(u.x, u.y) + self.actuator.total_from(inp.fault_v, i);
+                if KEEP {
+                    out.node_bp[k] = bp;
+                    out.u_ext[k] = u_ext;
+                    out.s_dot[k] = Vector3::new(p_dot.x, p_dot.y, u.z);
+                }
+                let kd = [p_dot.x, p_dot.y, u.z];
+                let xs = &x[3 * i..3 * i + 3];
+                let yn = &mut out.y_next[3 * k..3 * k + 3];
+                match inp.pass {
+                    Pass::Euler => {
+                        for q in 0..3 {
+                            yn[q] = xs[q] + dt * kd[q];
+                        }
+                    }
+                    Pass::Stage { c_dt } => {
+                        out.k[3 * k..3 * k + 3].copy_from_slice(&kd);
+                        for q in 0..3 {
+                            yn[q] = xs[q] + c_dt * kd[q];
+                        }
+                    }
+                    Pass::Last { k1, k2, k3 } => {
+                        for q in 0..3 {
+                            let a = 3 * i + q;
+                            yn[q] = xs[q] + dt6 * (k1[a] + 2.0 * k2[a] + 2.0 * k3[a] + kd[q]);
+                        }
+                    }
+                }
+                if last {
+                    res.finite &= yn.iter().all(|v| v.abs() < STATE_LIMIT);
+                }
+            }
+            if last {
+                // Headings of the next state.
+                for q in 0..nb {
+                    let (k, i) = (b0 + q, rb + q);
+                    let h = Self::heading_cached(x, inp.hx, i, out.y_next[3 * k + 2]);
+                    out.hc_next[k] = h.x;
+                    out.hs_next[k] = h.y;
+                }
+                // Every edge whose two robots now have their next state (one thread only).
+                if let (Some(inside), Some(before)) = (out.inside.as_deref_mut(), inp.inside_now) {
+                    let fov = &pp.fov;
+                    let xn = &*out.y_next;
+                    let ready = &self.ready_edge[self.ready_start[rb]..self.ready_start[rb + nb]];
+                    for &e in ready {
+                        let (a, b) = (self.tail[e], self.head[e]);
+                        let h = Vector2::new(out.hc_next[a], out.hs_next[a]);
+                        let now = fov.contains_at_heading(
+                            &Vector2::new(xn[3 * a], xn[3 * a + 1]),
+                            h,
+                            &Vector2::new(xn[3 * b], xn[3 * b + 1]),
+                            margin,
+                        );
+                        if before[e] && !now {
+                            res.lost += 1;
+                            res.first_lost = Some(res.first_lost.map_or(e, |f| f.min(e)));
+                        }
+                        inside[e] = now;
+                    }
+                }
+            }
+            b0 += nb;
+            if fold {
+                // Robots whose every edge is done.
+                let done = rb + nb;
+                while due < done && self.mon_ready[due] < done {
+                    self.fold_robot(&out, due, &mut res.mon);
+                    due += 1;
+                }
+            }
+        }
+        if fold {
+            while due < first + robots {
+                self.fold_robot(&out, due, &mut res.mon);
+                due += 1;
+            }
+        }
+        if let (true, Some(before)) = (!out.deferred.is_empty(), inp.inside_now) {
+            // In parallel: the out-edges whose head is in this part; the others later.
+            let fov = &pp.fov;
+            let xn = &*out.y_next;
+            for (le, (ins, def)) in out
+                .inside_part
+                .iter_mut()
+                .zip(out.deferred.iter_mut())
+                .enumerate()
+            {
+                let e = e0 + le;
+                let (a, b) = (self.tail[e], self.head[e]);
+                *def = !(first..first + robots).contains(&b);
+                if *def {
+                    continue;
+                }
+                let (a, b) = (a - first, b - first);
+                let h = Vector2::new(out.hc_next[a], out.hs_next[a]);
+                let now = fov.contains_at_heading(
+                    &Vector2::new(xn[3 * a], xn[3 * a + 1]),
+                    h,
+                    &Vector2::new(xn[3 * b], xn[3 * b + 1]),
+                    margin,
+                );
+                if before[e] && !now {
+                    res.lost += 1;
+                    res.first_lost = Some(res.first_lost.map_or(e, |f| f.min(e)));
+                }
+                *ins = now;
+            }
+        }
+        res
+    }
+
+    /// Robot v's terms of the folded monitor, in [`Dynamics::monitor`]'s operations.
+    #[inline(always)]
+    fn fold_robot(&self, out: &PassOut<'_>, v: usize, mon: &mut FoldedMonitor) {
+        let b = self.gather_b_from(out.acting, out.gx, out.gy, out.gth, v);
+        let bp = out.node_bp[v];
+        mon.v_dot += b.dot(&out.s_dot[v]);
+        mon.p_ext += b.dot(&out.u_ext[v]);
+        mon.dissipation += b.x * bp.x + b.y * bp.y + bp.z * bp.z;
+    }
+
+    /// The unit heading $h(\theta)$ of robot i at the angle `theta`: the heading of the step's
+    /// start state `x` (`hx`, the workspace's) when `theta` has the same bits as $\theta_i$ there
+    /// (the same number, so the same sine and cosine), else [`unit_heading`].
+    #[inline(always)]
+    fn heading_cached(x: &[f64], hx: (&[f64], &[f64]), i: usize, theta: f64) -> Vector2<f64> {
+        if theta.to_bits() == x[3 * i + 2].to_bits() {
+            Vector2::new(hx.0[i], hx.1[i])
+        } else {
+            unit_heading(theta)
+        }
+    }
+
+    /// $(B\xi)_v$ from the stored edge gradients, in the sorted edge order (module docs).
+    #[inline]
+    fn gather_b(&self, ws: &Workspace, v: usize) -> Vector3<f64> {
+        self.gather_b_from(&ws.acting, &ws.gx, &ws.gy, &ws.gth, v)
+    }
+
+    /// [`Dynamics::gather_b`] from the given per-edge slices (whole, by edge index).
+    #[inline(always)]
+    fn gather_b_from(
+        &self,
+        acting: &[bool],
+        gx: &[f64],
+        gy: &[f64],
+        gth: &[f64],
+        v: usize,
+    ) -> Vector3<f64> {
+        let g = &self.graph;
+        let xi = |e: usize| Vector3::new(gx[e], gy[e], gth[e]);
+        let mut b = Vector3::zeros();
+        let out_e = g.out_edges(v);
+        let ins = g.in_edges(v);
+        let split = ins.partition_point(|&e| e < out_e.start);
+        for &e in &ins[..split] {
+            if acting[e] {
+                let xi = xi(e);
+                b -= Vector3::new(xi.x, xi.y, 0.0);
+            }
+        }
+        for e in out_e {
+            if acting[e] {
+                b += xi(e);
+            }
+        }
+        for &e in &ins[split..] {
+            if acting[e] {
+                let xi = xi(e);
+                b -= Vector3::new(xi.x, xi.y, 0.0);
+            }
+        }
+        b
+    }
+
+    /// The fused step of [`Dynamics::fused`] configurations from `(t_s, x)` into `x_next`.
+    ///
+    /// `mask` receives the FOV mask at `x` (the law reads the true positions); with
+    /// `headings_fresh` the workspace already holds the headings of `x`. With `monitor`,
+    /// `after_first` runs after the first stage, with the folded monitor's sums on one thread,
+    /// else with the workspace describing $f(t, x)$ as [`Dynamics::integrate`] leaves it. On
+    /// success the workspace holds the headings of `x_next` and `inside_next` the FOV test of
+    /// every edge at `x_next`; the edges inside before (`inside_now`) and not now are counted
+    /// and the first of them returned. On error nothing but `mask`, `x_next`, `inside_next` and
+    /// scratch buffers has changed. Allocates nothing.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn fused_step(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        headings_fresh: bool,
+        mask: &mut [bool],
+        inside_now: &[bool],
+        inside_next: &mut [bool],
+        x_next: &mut [f64],
+        stages: &mut Stages,
+        ws: &mut Workspace,
+        monitor: bool,
+        after_first: &mut dyn FnMut(&Self, &Workspace, Option<&FoldedMonitor>),
+    ) -> Result<(usize, Option<usize>), StepError> {
+        debug_assert!(self.fused());
+        assert_eq!(x.len(), self.layout.len, "state sized for this system");
+        let dt = self.cfg.dt_s;
+        if !headings_fresh {
+            self.headings(x, ws);
+        }
+        ws.adaptive_stats = None;
+        let result = match self.cfg.integrator {
+            Integrator::Euler => self.fused_pass(
+                t_s,
+                x,
+                x,
+                x_next,
+                &mut [],
+                Pass::Euler,
+                Mask::Update(mask),
+                monitor,
+                Some((inside_now, inside_next)),
+                ws,
+                after_first,
+            ),
+            Integrator::Rk4 => {
+                let Stages { k, y, y2 } = stages;
+                let [k1, k2, k3, _] = k;
+                let half = 0.5 * dt;
+                self.fused_pass(
+                    t_s,
+                    x,
+                    x,
+                    y,
+                    k1,
+                    Pass::Stage { c_dt: half },
+                    Mask::Update(mask),
+                    monitor,
+                    None,
+                    ws,
+                    after_first,
+                );
+                let none = &mut |_: &Self, _: &Workspace, _: Option<&FoldedMonitor>| {};
+                self.fused_pass(
+                    t_s + half,
+                    x,
+                    y,
+                    y2,
+                    k2,
+                    Pass::Stage { c_dt: half },
+                    Mask::Frozen(mask),
+                    false,
+                    None,
+                    ws,
+                    none,
+                );
+                self.fused_pass(
+                    t_s + half,
+                    x,
+                    y2,
+                    y,
+                    k3,
+                    Pass::Stage { c_dt: 1.0 * dt },
+                    Mask::Frozen(mask),
+                    false,
+                    None,
+                    ws,
+                    none,
+                );
+                self.fused_pass(
+                    t_s + 1.0 * dt,
+                    x,
+                    y,
+                    x_next,
+                    &mut [],
+                    Pass::Last { k1, k2, k3 },
+                    Mask::Frozen(mask),
+                    false,
+                    Some((inside_now, inside_next)),
+                    ws,
+                    none,
+                )
+            }
+        };
+        if !result.finite {
+            return Err(StepError::NonFinite { t_s });
+        }
+        std::mem::swap(&mut ws.hc, &mut ws.hc_next);
+        std::mem::swap(&mut ws.hs, &mut ws.hs_next);
+        Ok((result.lost, result.first_lost))
+    }
+
+    /// One pass of [`Dynamics::fused_step`] at the stage time `t_s` on the stage input `y`,
+    /// in parallel parts when the workspace says so; the first stage (with [`Mask::Update`])
+    /// reads the workspace's headings, the others compute them.
+    #[allow(clippy::too_many_arguments)]
+    fn fused_pass(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        y: &[f64],
+        y_next: &mut [f64],
+        k: &mut [f64],
+        pass: Pass<'_>,
+        mask: Mask<'_>,
+        monitor: bool,
+        inside: Option<(&[bool], &mut [bool])>,
+        ws: &mut Workspace,
+        after_first: &mut dyn FnMut(&Self, &Workspace, Option<&FoldedMonitor>),
+    ) -> PassResult {
+        self.eval_faults(t_s, ws);
+        let n = self.layout.n;
+        let par = ws.parallel;
+        let last = pass.last();
+        let (frozen, mask_out): (Option<&[bool]>, &mut [bool]) = match mask {
+            Mask::Update(mk) => (None, mk),
+            Mask::Frozen(mk) => (Some(mk), &mut []),
+        };
+        let first_stage = frozen.is_none();
+        let keep = monitor && first_stage;
+        let (inside_now, inside_next) = match inside {
+            Some((a, b)) => (Some(a), Some(b)),
+            None => (None, None),
+        };
+        let mut inside_next = inside_next;
+        let (inside_seq, inside_part, deferred): (Option<&mut [bool]>, &mut [bool], &mut [bool]) =
+            match inside_next.as_deref_mut() {
+                Some(v) if par => (None, v, &mut ws.deferred[..]),
+                v => (v, &mut [], &mut []),
+            };
+        let inp = PassIn {
+            t_s,
+            x,
+            y,
+            hx: (&ws.hc[..], &ws.hs[..]),
+            y_is_x: first_stage,
+            frozen,
+            keep,
+            fold: keep && !par,
+            pass,
+            inside_now,
+            fault_v: &ws.fault_v,
+        };
+        fn kept<T>(keep: bool, v: &mut [T]) -> &mut [T] {
+            if keep { v } else { &mut [] }
+        }
+        let out = PassOut {
+            first: 0,
+            graph: &self.graph,
+            k,
+            y_next: &mut *y_next,
+            hc_next: kept(last, &mut ws.hc_next),
+            hs_next: kept(last, &mut ws.hs_next),
+            mask: mask_out,
+            acting: &mut ws.acting,
+            gx: kept(keep, &mut ws.gx),
+            gy: kept(keep, &mut ws.gy),
+            gth: kept(keep, &mut ws.gth),
+            value: kept(keep, &mut ws.value),
+            node_bp: kept(keep, &mut ws.node_bp),
+            s_dot: kept(keep, &mut ws.s_dot),
+            u_ext: kept(keep, &mut ws.u_ext),
+            inside: inside_seq,
+            inside_part,
+            deferred,
+        };
+        let mut r = map_chunks(
+            par,
+            n,
+            out,
+            &|_, o: PassOut<'_>| self.fused_range(&inp, o),
+            &PassResult::join,
+        );
+        if let (true, Some(before), Some(inside)) = (par, inside_now, inside_next) {
+            // The edges between two parts, now that every robot has its next state.
+            let fov = &self.cfg.potentials.fov;
+            let xn = &*y_next;
+            for (e, _) in ws.deferred.iter().enumerate().filter(|(_, d)| **d) {
+                let (a, b) = (self.tail[e], self.head[e]);
+                let h = Vector2::new(ws.hc_next[a], ws.hs_next[a]);
+                let now = fov.contains_at_heading(
+                    &Vector2::new(xn[3 * a], xn[3 * a + 1]),
+                    h,
+                    &Vector2::new(xn[3 * b], xn[3 * b + 1]),
+                    self.cfg.edge_margin_m,
+                );
+                if before[e] && !now {
+                    r.lost += 1;
+                    r.first_lost = Some(r.first_lost.map_or(e, |f| f.min(e)));
+                }
+                inside[e] = now;
+            }
+        }
+        if keep && !par {
+            after_first(self, ws, Some(&r.mon));
+        } else if keep {
+            let mut node_b = std::mem::take(&mut ws.node_b);
+            let ro: &Workspace = &*ws;
+            map_chunks(
+                par,
+                n,
+                &mut node_b[..],
+                &|start, b: &mut [Vector3<f64>]| {
+                    for (q, b) in b.iter_mut().enumerate() {
+                        *b = self.gather_b(ro, start + q);
+                    }
+                },
+                &|(), ()| (),
+            );
+            ws.node_b = node_b;
+            after_first(self, ws, None);
+        }
+        r
+    }
+}
