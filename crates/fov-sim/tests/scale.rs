@@ -156,6 +156,22 @@ fn the_trajectory_is_the_same_for_every_thread_count_and_without_the_monitor() {
 }
 
 #[test]
+fn the_text_summary_of_a_run_without_the_monitor_says_so_and_prints_no_nan() {
+    let d = scratch("nomon-text");
+    let f = write(
+        &d,
+        "nomon.toml",
+        "name = \"nomon\"\nt_final_s = 0.5\nmonitor = false\n[formation]\nkind = \"chain\"\nrobots = 5\nspacing_m = 3.85\n",
+    );
+    let (code, out, err) = fov_in(&d, &["run", &f, "--no-log"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!out.contains("NaN"), "{out}");
+    assert!(out.contains("every edge kept\n"), "{out}");
+    assert!(out.contains("Lyapunov monitor off"), "{out}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn check_graph_of_a_large_scenario_is_sparse_and_omits_dense_matrices() {
     let d = scratch("check");
     let f = write(

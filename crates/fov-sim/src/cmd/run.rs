@@ -289,20 +289,29 @@ fn print_summary(s: &Summary) {
         "  {} steps of {} s, t = {} s, {:.3} s wall",
         s.steps, s.dt_s, s.t_final_s, s.wall_s
     );
+    // With the monitor off the side distance and V are not measured: say so, never "NaN".
+    let side = if s.monitor {
+        format!("; min side distance {:.4} m", s.min_side_distance_m)
+    } else {
+        String::new()
+    };
     match &s.first_edge_loss {
-        None => println!(
-            "  every edge kept; min side distance {:.4} m",
-            s.min_side_distance_m
-        ),
+        None => println!("  every edge kept{side}"),
         Some(l) => println!(
-            "  edge {}-{} lost at t = {} s; min side distance {:.4} m",
-            l.edge[0], l.edge[1], l.t_s, s.min_side_distance_m
+            "  edge {}-{} lost at t = {} s{side}",
+            l.edge[0], l.edge[1], l.t_s
         ),
     }
-    println!(
-        "  V: {:.6} -> {:.6}; steps with V' above the leaders' power: {}; min dissipation {:.3e}",
-        s.lyapunov_initial, s.lyapunov_final, s.lyapunov_increase_steps, s.dissipation_min
-    );
+    if s.monitor {
+        println!(
+            "  V: {:.6} -> {:.6}; steps with V' above the leaders' power: {}; min dissipation {:.3e}",
+            s.lyapunov_initial, s.lyapunov_final, s.lyapunov_increase_steps, s.dissipation_min
+        );
+    } else {
+        println!(
+            "  Lyapunov monitor off (monitor = false): V, side distances and observer errors not measured"
+        );
+    }
     if s.gains_final.iter().any(|g| g.2 != 1.0) || s.cost_F_final != 0.0 {
         println!(
             "  F final {:.6} (reducible {:.6}); gain projections {}; w clamped on {} steps; max cancellation residual {:.3e}",
