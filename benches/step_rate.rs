@@ -1,6 +1,6 @@
 //! Prints the nominal step rate (robot-steps/s) of the chain benchmark, for `compare_numpy.py`.
 //!
-//! `step-rate ROBOTS STEPS [monitor|no-monitor] [THREADS]`
+//! `step-rate ROBOTS STEPS [monitor|no-monitor] [THREADS] [turning]`
 
 use std::time::Instant;
 
@@ -10,7 +10,12 @@ fn main() {
     let steps: usize = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(200);
     let monitor = args.get(3).is_none_or(|a| a != "no-monitor");
     let threads: usize = args.get(4).and_then(|a| a.parse().ok()).unwrap_or(1);
-    let mut s = fov_benches::chain_swarm(robots, monitor, threads);
+    let turning = args.get(5).is_some_and(|a| a == "turning");
+    let mut s = if turning {
+        fov_benches::turning_chain_swarm(robots, monitor, threads)
+    } else {
+        fov_benches::chain_swarm(robots, monitor, threads)
+    };
     for _ in 0..steps.div_ceil(10) {
         s.step().expect("step");
     }
