@@ -4,11 +4,12 @@
 //!
 //! The configurations cover both integrators, the monitor on and off, one and two threads,
 //! chains, trees and lattices, turning leaders, actuator and sensor faults, the observer, the
-//! adaptive gains, relative sensing and edges that are lost.
+//! adaptive gains, relative sensing (with the observer, the adaptive gains and camera offsets,
+//! dropouts and spoofing) and edges that are lost.
 
 use fov_core::Fov;
 use fov_core::adaptive::AdaptiveConfig;
-use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
+use fov_core::faults::{Axes, CameraEffect, CameraFault, Fault, FaultTarget, Signal};
 use fov_core::formation::{self, Formation};
 use fov_core::swarm::{
     Integrator, Leader, LeaderMotion, ObserverConfig, Sensing, Swarm, SwarmConfig, Turn,
@@ -127,7 +128,15 @@ fn main() {
             for integrator in [Integrator::Euler, Integrator::Rk4] {
                 for monitor in [true, false] {
                     for threads in [1, 2] {
-                        for variant in ["nominal", "actuator", "sensor", "full", "relative"] {
+                        for variant in [
+                            "nominal",
+                            "actuator",
+                            "sensor",
+                            "full",
+                            "relative",
+                            "relative-full",
+                            "camera",
+                        ] {
                             if n > 1000 && variant != "nominal" && variant != "actuator" {
                                 continue;
                             }
@@ -171,6 +180,42 @@ fn main() {
                                     cfg.adaptive = Some(AdaptiveConfig::default());
                                 }
                                 "relative" => cfg.sensing = Sensing::Relative,
+                                "relative-full" => {
+                                    cfg.sensing = Sensing::Relative;
+                                    cfg.faults = vec![
+                                        fault(FaultTarget::Sensor, 2),
+                                        fault(FaultTarget::Actuator, 1),
+                                    ];
+                                    cfg.observer = Some(ObserverConfig::default());
+                                    cfg.adaptive = Some(AdaptiveConfig::default());
+                                }
+                                "camera" => {
+                                    cfg.sensing = Sensing::Relative;
+                                    let g = f.graph();
+                                    let edges = g.edges();
+                                    let on = |k: usize, effect| CameraFault {
+                                        tail: edges[k % edges.len()].tail,
+                                        head: edges[k % edges.len()].head,
+                                        axes: Axes::Both,
+                                        effect,
+                                        start_s: 0.05,
+                                        end_s: 1.5,
+                                    };
+                                    cfg.camera_faults = vec![
+                                        on(
+                                            0,
+                                            CameraEffect::Offset(Signal::Ramp { slope_per_s: 0.3 }),
+                                        ),
+                                        on(1, CameraEffect::Dropout),
+                                        on(
+                                            2,
+                                            CameraEffect::Spoof {
+                                                rate_mps: 0.5,
+                                                max_m: 1.0,
+                                            },
+                                        ),
+                                    ];
+                                }
                                 _ => {}
                             }
                             let dg = digest(f, &cfg, steps);

@@ -67,6 +67,26 @@ fn allocations_of(mut s: Swarm, steps: usize) -> usize {
 }
 
 #[test]
+fn the_step_after_set_faults_allocates_nothing() {
+    let b = Scenario::builtin("paper").unwrap().build().unwrap();
+    let mut s = Swarm::new(b.config, b.graph, &b.poses).unwrap();
+    s.step().unwrap();
+    // Twice the faults: the per-fault buffer of the step grows in `set_faults`, not in a step.
+    let mut faults = s.config().faults.clone();
+    faults.extend(faults.clone());
+    s.set_faults(faults).unwrap();
+    let before = count();
+    for _ in 0..100 {
+        s.step().unwrap();
+    }
+    assert_eq!(
+        count() - before,
+        0,
+        "allocations in the steps after set_faults"
+    );
+}
+
+#[test]
 fn step_allocates_nothing() {
     for (name, integrator) in [
         ("paper-nominal", "euler"),

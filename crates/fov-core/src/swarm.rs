@@ -885,7 +885,9 @@ impl Swarm {
     /// Replaces every fault from the next step on (e.g. an attack chosen online). Each fault is
     /// validated as in [`Swarm::new`]; on error the swarm is unchanged.
     pub fn set_faults(&mut self, faults: Vec<Fault>) -> Result<(), ConfigError> {
-        self.dynamics.set_faults(faults)
+        self.dynamics.set_faults(faults)?;
+        self.ws.fit_faults(self.dynamics.config().faults.len());
+        Ok(())
     }
 }
 

@@ -322,6 +322,12 @@ pub struct Workspace {
 }
 
 impl Workspace {
+    /// Sizes the per-fault buffer for `count` faults, so that the step after
+    /// [`Dynamics::set_faults`] allocates nothing.
+    pub(crate) fn fit_faults(&mut self, count: usize) {
+        self.fault_v.resize(count, Vector2::zeros());
+    }
+
     /// Whether the per-robot and per-edge phases run in parallel chunks on the current rayon
     /// pool (the results are the same bit for bit).
     pub fn set_parallel(&mut self, parallel: bool) {
