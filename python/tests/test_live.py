@@ -43,6 +43,19 @@ def message_data(ws, subscription):
                 return t_ns, json.loads(msg[13:])
 
 
+def refused_soon(port):
+    """Whether connections to 127.0.0.1:port are refused within PATIENCE_S."""
+    deadline = time.monotonic() + PATIENCE_S
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=5):
+                pass
+        except OSError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
 def subscribed(sim):
     deadline = time.monotonic() + PATIENCE_S
     while not sim.live_subscribed:
@@ -102,8 +115,9 @@ def test_a_viewer_receives_the_scene_and_series_as_the_sim_steps():
     assert sim.live_url is None
     assert not sim.live_subscribed
     port = int(url.rsplit(":", 1)[1])
-    with pytest.raises(OSError), socket.create_connection(("127.0.0.1", port), timeout=5):
-        pass
+    # The server closes its port soon after; `stop_live` waits for it at most 2 s, so on a
+    # loaded machine the port may still accept for a moment.
+    assert refused_soon(port), f"port {port} still accepts connections after stop_live"
 
 
 def test_the_live_view_does_not_change_the_run():
