@@ -682,10 +682,9 @@ impl Swarm {
             self.stages.k1_mut(),
             &mut self.ws,
         )?;
-        d.monitor(t, &self.x, self.stages.k1(), &self.ws, &mut self.monitor);
+        both_monitors(d, t, &self.x, self.stages.k1(), &self.ws, &mut self.monitor);
         self.cost_at_monitor
             .copy_from_slice(&self.ws.adaptive.cost_by_robot);
-        state_monitor(d, &self.x, &self.ws, &mut self.monitor);
         self.headings_fresh = true;
         Ok(())
     }
