@@ -4,11 +4,16 @@ use fov_core::Fov;
 use fov_core::adaptive::AdaptiveConfig;
 use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
 use fov_core::formation;
-use fov_core::swarm::{Leader, LeaderMotion, ObserverConfig, Swarm, SwarmConfig};
+use fov_core::swarm::{Kernel, Leader, LeaderMotion, ObserverConfig, Swarm, SwarmConfig};
 
 /// The nominal benchmark: a chain of `n` robots 4 m apart along +x, robot k seeing k + 1, the
 /// last one leading at 0.1 m/s; K = I, explicit Euler, dt = 0.01 s.
 pub fn chain_swarm(n: usize, monitor: bool, threads: usize) -> Swarm {
+    chain_swarm_with(n, monitor, threads, Kernel::Exact)
+}
+
+/// [`chain_swarm`] with the step's arithmetic `kernel`.
+pub fn chain_swarm_with(n: usize, monitor: bool, threads: usize, kernel: Kernel) -> Swarm {
     let f = formation::chain(n, 4.0, &Fov::default(), 0.5).expect("valid chain");
     let config = SwarmConfig {
         leaders: vec![Leader {
@@ -21,6 +26,7 @@ pub fn chain_swarm(n: usize, monitor: bool, threads: usize) -> Swarm {
         }],
         monitor,
         threads,
+        kernel,
         ..SwarmConfig::default()
     };
     Swarm::new(config, f.graph(), &f.poses).expect("valid swarm")
@@ -30,11 +36,16 @@ pub fn chain_swarm(n: usize, monitor: bool, threads: usize) -> Swarm {
 /// $0.05 \sin k$ rad, so that every heading changes in every step (in the straight chain of
 /// [`chain_swarm`] the heads stay on their tails' axes and no heading ever changes).
 pub fn turning_chain_swarm(n: usize, monitor: bool, threads: usize) -> Swarm {
+    turning_chain_swarm_with(n, monitor, threads, Kernel::Exact)
+}
+
+/// [`turning_chain_swarm`] with the step's arithmetic `kernel`.
+pub fn turning_chain_swarm_with(n: usize, monitor: bool, threads: usize, kernel: Kernel) -> Swarm {
     let mut f = formation::chain(n, 4.0, &Fov::default(), 0.5).expect("valid chain");
     for (k, p) in f.poses.iter_mut().enumerate() {
         p.z = 0.05 * (k as f64).sin();
     }
-    let s = chain_swarm(n, monitor, threads);
+    let s = chain_swarm_with(n, monitor, threads, kernel);
     Swarm::new(s.config().clone(), f.graph(), &f.poses).expect("valid swarm")
 }
 

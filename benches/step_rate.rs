@@ -1,6 +1,6 @@
 //! Prints the nominal step rate (robot-steps/s) of the chain benchmark, for `compare_numpy.py`.
 //!
-//! `step-rate ROBOTS STEPS [monitor|no-monitor] [THREADS] [turning]`
+//! `step-rate ROBOTS STEPS [monitor|no-monitor] [THREADS] [turning] [fast]`
 
 use std::time::Instant;
 
@@ -10,11 +10,16 @@ fn main() {
     let steps: usize = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(200);
     let monitor = args.get(3).is_none_or(|a| a != "no-monitor");
     let threads: usize = args.get(4).and_then(|a| a.parse().ok()).unwrap_or(1);
-    let turning = args.get(5).is_some_and(|a| a == "turning");
-    let mut s = if turning {
-        fov_benches::turning_chain_swarm(robots, monitor, threads)
+    let turning = args.iter().skip(5).any(|a| a == "turning");
+    let kernel = if args.iter().skip(5).any(|a| a == "fast") {
+        fov_core::swarm::Kernel::Fast
     } else {
-        fov_benches::chain_swarm(robots, monitor, threads)
+        fov_core::swarm::Kernel::Exact
+    };
+    let mut s = if turning {
+        fov_benches::turning_chain_swarm_with(robots, monitor, threads, kernel)
+    } else {
+        fov_benches::chain_swarm_with(robots, monitor, threads, kernel)
     };
     for _ in 0..steps.div_ceil(10) {
         s.step().expect("step");
@@ -33,7 +38,7 @@ fn main() {
         }
     }
     println!(
-        "robots={robots} steps={steps} monitor={monitor} threads={} robot_steps_per_s={:.4e} digest={digest:x}",
+        "robots={robots} steps={steps} monitor={monitor} kernel={kernel:?} threads={} robot_steps_per_s={:.4e} digest={digest:x}",
         s.threads(),
         (robots * steps) as f64 / wall
     );

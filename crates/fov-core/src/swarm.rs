@@ -36,6 +36,21 @@ pub enum Integrator {
     Rk4,
 }
 
+/// The arithmetic of the step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Kernel {
+    /// The C library's `exp`, `sin` and `cos`, one edge at a time where that is faster (default):
+    /// every published number of this project comes from it.
+    #[default]
+    Exact,
+    /// Branch-free polynomials for $\exp$ and $(\cos\theta, \sin\theta)$ (within 2 units in the
+    /// last place of the library's), so that the fused step's edge kernel runs in vector
+    /// registers. Deterministic (the same bits on any thread count), but not the same bits as
+    /// [`Kernel::Exact`]; it applies to the plain law (the fused step), and other
+    /// configurations are refused.
+    Fast,
+}
+
 /// A turn of a unicycle leader: yaw rate `yaw_rate_rps` on `start_s ≤ t < end_s`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Turn {
@@ -259,6 +274,8 @@ pub struct SwarmConfig {
     /// [`PARALLEL_MIN_ROBOTS`] robots, else one per available core); 1 steps sequentially;
     /// k ≥ 2 uses a pool of k workers. Every choice gives the same trajectory bit for bit.
     pub threads: usize,
+    /// The arithmetic of the step ([`Kernel`]; default exact).
+    pub kernel: Kernel,
 }
 
 impl Default for SwarmConfig {
@@ -280,6 +297,7 @@ impl Default for SwarmConfig {
             adaptive: None,
             monitor: true,
             threads: 0,
+            kernel: Kernel::Exact,
         }
     }
 }

@@ -2,12 +2,13 @@
 //! out-edges, bit-identical to the phased evaluation of the parent module (see the impl block
 //! "The fused step" below).
 
+use super::lanes::{self, LaneInput};
 use super::*;
 
 /// Robots per block of the fused step.
 const BLOCK_ROBOTS: usize = 8;
 /// Edges per sub-block of the fused step.
-const BLOCK_EDGES: usize = 8;
+const BLOCK_EDGES: usize = lanes::LANES;
 
 /// Edges grouped by the larger of their two robots, ascending edge index within a group (CSR).
 pub(super) fn ready_lists(g: &DiGraph) -> (Vec<usize>, Vec<usize>) {
@@ -316,9 +317,7 @@ impl Dynamics {
         let mut hxs = [0.0f64; BLOCK_ROBOTS];
         let mut hys = [0.0f64; BLOCK_ROBOTS];
         let mut bp = [Vector3::<f64>::zeros(); BLOCK_ROBOTS];
-        let mut pre = [BeforeExp::default(); BLOCK_EDGES];
         let mut cand = [false; BLOCK_EDGES];
-        let mut gexp = [0.0f64; BLOCK_EDGES];
         let mut b0 = 0;
         while b0 < robots {
             let nb = BLOCK_ROBOTS.min(robots - b0);
@@ -330,7 +329,7 @@ impl Dynamics {
                     hxs[q] = inp.hx.0[i];
                     hys[q] = inp.hx.1[i];
                 } else {
-                    let h = Self::heading_cached(x, inp.hx, i, y[3 * i + 2]);
+                    let h = self.heading_cached(x, inp.hx, i, y[3 * i + 2]);
                     hxs[q] = h.x;
                     hys[q] = h.y;
                 }
@@ -341,67 +340,57 @@ impl Dynamics {
             let mut s0 = ea;
             while s0 < eb {
                 let ne = BLOCK_EDGES.min(eb - s0);
+                // The lanes beyond `ne` repeat the last edge; their results are dropped.
+                let mut lin = LaneInput::default();
+                for l in 0..BLOCK_EDGES {
+                    let e = s0 + l.min(ne - 1);
+                    let (i, j) = (self.tail[e], self.head[e]);
+                    lin.hx[l] = hxs[i - rb];
+                    lin.hy[l] = hys[i - rb];
+                    lin.rx[l] = y[3 * j] - y[3 * i];
+                    lin.ry[l] = y[3 * j + 1] - y[3 * i + 1];
+                }
+                let pre = lanes::before_exp(pp, &lin);
                 for l in 0..ne {
                     let e = s0 + l;
-                    let (i, j) = (self.tail[e], self.head[e]);
-                    let f = &pp.frame(Vector2::new(hxs[i - rb], hys[i - rb]));
-                    let r = Vector2::new(y[3 * j] - y[3 * i], y[3 * j + 1] - y[3 * i + 1]);
-                    let c = if UPDATE {
-                        let d = pp.side_distances_in_frame(f, &r);
+                    cand[l] = if UPDATE {
+                        let d = [pre.d[0][l], pre.d[1][l], pre.d[2][l]];
                         let m = d[0] >= margin && d[1] >= margin && d[2] >= margin;
                         out.mask[e - e0] = m;
                         if fold {
+                            let (i, j) = (self.tail[e], self.head[e]);
                             let mon = &mut res.mon;
                             mon.min_side_distance_m =
                                 mon.min_side_distance_m.min(d[0]).min(d[1]).min(d[2]);
+                            let h = Vector2::new(lin.hx[l], lin.hy[l]);
                             let p_i = Vector2::new(y[3 * i], y[3 * i + 1]);
                             let p_j = Vector2::new(y[3 * j], y[3 * j + 1]);
                             mon.max_formation_error_m =
-                                mon.max_formation_error_m.max((p_i + f.h * ld - p_j).norm());
-                        }
-                        if m {
-                            pre[l] = pp.gradient_before_exp(f, &r, d);
+                                mon.max_formation_error_m.max((p_i + h * ld - p_j).norm());
                         }
                         m
                     } else {
-                        let m = inp.frozen.is_some_and(|mk| mk[e]);
-                        if m {
-                            let d = pp.side_distances_in_frame(f, &r);
-                            pre[l] = pp.gradient_before_exp(f, &r, d);
-                        }
-                        m
+                        inp.frozen.is_some_and(|mk| mk[e])
                     };
-                    cand[l] = c;
                 }
-                for l in 0..ne {
-                    if cand[l] {
-                        gexp[l] = pre[l].exp_arg.exp();
-                    }
-                }
+                let gexp = lanes::exp_lanes(cfg.kernel, &pre.arg);
+                let gr = lanes::after_exp(pp, &lin, &pre, &gexp);
                 for l in 0..ne {
                     let e = s0 + l;
                     let le = e - e0;
-                    let mut act = false;
-                    if cand[l] {
+                    // Inside a stage the head may cross a side: that edge then stops acting.
+                    // (As phase 2: stop where min δ ≤ 0, so a NaN side distance acts.)
+                    let act = cand[l] && !(gr.min_delta[l] <= 0.0);
+                    if act {
                         let i = self.tail[e];
-                        let f = pp.frame(Vector2::new(hxs[i - rb], hys[i - rb]));
-                        let gr = pp.gradient_after_exp(&f, &pre[l], gexp[l]);
-                        // Inside a stage the head may cross a side: that edge then stops acting.
-                        // (As phase 2: stop where min δ ≤ 0, so a NaN side distance acts.)
-                        let stops = gr.min_delta_m() <= 0.0;
-                        if !stops {
-                            act = true;
-                            let gp = gr.grad_p();
-                            let gth = gr.dtheta();
-                            bp[i - rb] += Vector3::new(gp.x, gp.y, gth);
-                            if KEEP {
-                                out.gx[le] = gp.x;
-                                out.gy[le] = gp.y;
-                                out.gth[le] = gth;
-                                out.value[le] = gr.value();
-                                if fold {
-                                    res.mon.v += gr.value();
-                                }
+                        bp[i - rb] += Vector3::new(gr.gx[l], gr.gy[l], gr.gth[l]);
+                        if KEEP {
+                            out.gx[le] = gr.gx[l];
+                            out.gy[le] = gr.gy[l];
+                            out.gth[le] = gr.gth[l];
+                            out.value[le] = gr.value[l];
+                            if fold {
+                                res.mon.v += gr.value[l];
                             }
                         }
                     }
@@ -456,7 +445,7 @@ impl Dynamics {
                 // Headings of the next state.
                 for q in 0..nb {
                     let (k, i) = (b0 + q, rb + q);
-                    let h = Self::heading_cached(x, inp.hx, i, out.y_next[3 * k + 2]);
+                    let h = self.heading_cached(x, inp.hx, i, out.y_next[3 * k + 2]);
                     out.hc_next[k] = h.x;
                     out.hs_next[k] = h.y;
                 }
@@ -544,13 +533,13 @@ impl Dynamics {
 
     /// The unit heading $h(\theta)$ of robot i at the angle `theta`: the heading of the step's
     /// start state `x` (`hx`, the workspace's) when `theta` has the same bits as $\theta_i$ there
-    /// (the same number, so the same sine and cosine), else [`unit_heading`].
+    /// (the same number, so the same sine and cosine), else `Dynamics::unit_heading`.
     #[inline(always)]
-    fn heading_cached(x: &[f64], hx: (&[f64], &[f64]), i: usize, theta: f64) -> Vector2<f64> {
+    fn heading_cached(&self, x: &[f64], hx: (&[f64], &[f64]), i: usize, theta: f64) -> Vector2<f64> {
         if theta.to_bits() == x[3 * i + 2].to_bits() {
             Vector2::new(hx.0[i], hx.1[i])
         } else {
-            unit_heading(theta)
+            self.unit_heading(theta)
         }
     }
 

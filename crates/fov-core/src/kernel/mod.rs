@@ -54,14 +54,16 @@ use crate::body;
 use crate::error::{ConfigError, non_negative, positive};
 use crate::faults::{CameraEffect, CameraFault, Fault, FaultTarget};
 use crate::graph::DiGraph;
-use crate::potentials::BeforeExp;
 use crate::swarm::{
-    Integrator, LeaderFeedforward, LeaderMotion, Monitor, STATE_LIMIT, Sensing, StepError,
+    Integrator, Kernel, LeaderFeedforward, LeaderMotion, Monitor, STATE_LIMIT, Sensing, StepError,
     SwarmConfig,
 };
 use nalgebra::{Vector2, Vector3};
 
 mod fused;
+mod lanes;
+
+pub use lanes::{exp_fast, heading_fast};
 
 pub(crate) use fused::FoldedMonitor;
 use fused::ready_lists;
@@ -595,7 +597,7 @@ impl Dynamics {
             upto = graph.in_neighbors(v).fold(upto.max(v), usize::max);
             mon_ready.push(upto);
         }
-        Ok(Self {
+        let d = Self {
             cfg: config,
             graph,
             layout,
@@ -611,7 +613,41 @@ impl Dynamics {
             ready_start,
             ready_edge,
             mon_ready,
-        })
+        };
+        d.check_kernel(has_sensor_faults)?;
+        Ok(d)
+    }
+
+    /// Refuses [`Kernel::Fast`] where the step would not be the fused step (with sensor faults
+    /// present when `sensor_faults`): its arithmetic is defined for the plain law only.
+    fn check_kernel(&self, sensor_faults: bool) -> Result<(), ConfigError> {
+        if self.cfg.kernel != Kernel::Fast {
+            return Ok(());
+        }
+        let cfg = &self.cfg;
+        let why = if self.relative {
+            Some("sensing.model = \"relative\"")
+        } else if self.layout.observer.is_some() {
+            Some("an [observer]")
+        } else if sensor_faults {
+            Some("a sensor fault")
+        } else if cfg.adaptive.is_some() {
+            Some("[adaptive] gains")
+        } else if cfg.compat != crate::swarm::MatlabCompat::default()
+            || cfg.potentials.matlab_far_side_half
+        {
+            Some("a MATLAB switch")
+        } else {
+            None
+        };
+        match why {
+            Some(why) => Err(ConfigError::new(
+                "kernel",
+                "\"exact\" here (\"fast\" covers the plain law: absolute sensing, no observer, no sensor faults, no adaptive gains, no MATLAB switch)",
+                format!("\"fast\" with {why}"),
+            )),
+            None => Ok(()),
+        }
     }
 
     /// The configuration.
@@ -660,7 +696,9 @@ impl Dynamics {
             f.validate(n)
                 .map_err(|e| e.within(&format!("faults[{k}]")))?;
         }
-        self.has_sensor_faults = faults.iter().any(|f| f.target == FaultTarget::Sensor);
+        let sensor_faults = faults.iter().any(|f| f.target == FaultTarget::Sensor);
+        self.check_kernel(sensor_faults)?;
+        self.has_sensor_faults = sensor_faults;
         self.sensor = FaultIndex::new(&faults, FaultTarget::Sensor, n);
         self.actuator = FaultIndex::new(&faults, FaultTarget::Actuator, n);
         self.fault_twin = fault_twins(&faults);
@@ -855,6 +893,16 @@ impl Dynamics {
         Some(z)
     }
 
+    /// The unit heading $h(\theta)$ in the arithmetic of [`SwarmConfig::kernel`]:
+    /// [`unit_heading`] or [`heading_fast`].
+    #[inline(always)]
+    fn unit_heading(&self, theta: f64) -> Vector2<f64> {
+        match self.cfg.kernel {
+            Kernel::Exact => unit_heading(theta),
+            Kernel::Fast => heading_fast(theta),
+        }
+    }
+
     /// Unit headings $h_i = (\cos\theta_i, \sin\theta_i)$ of the state `x` into the workspace.
     pub(crate) fn headings(&self, x: &[f64], ws: &mut Workspace) {
         let n = self.layout.n;
@@ -865,7 +913,7 @@ impl Dynamics {
             &mut [f64],
         )| {
             for k in 0..hc.len() {
-                let h = unit_heading(x[3 * (start + k) + 2]);
+                let h = self.unit_heading(x[3 * (start + k) + 2]);
                 hc[k] = h.x;
                 hs[k] = h.y;
             }

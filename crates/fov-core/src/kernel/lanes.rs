@@ -1,0 +1,315 @@
+//! The edge kernel of the fused step on [`LANES`] edges at once, as straight-line code over
+//! arrays with no branch and no call, so that the compiler can keep the lanes in vector
+//! registers; and the two kinds of arithmetic the step can use for $\exp$ and $(\cos, \sin)$
+//! ([`Kernel`]).
+//!
+//! Every lane performs exactly the operations of
+//! [`PotentialParams::gradient_before_exp`](crate::potentials::PotentialParams::gradient_before_exp)
+//! and [`PotentialParams::gradient_after_exp`](crate::potentials::PotentialParams::gradient_after_exp)
+//! in the same order (with the MATLAB far-side switch off, as the fused step requires), so a
+//! lane's numbers are those of the scalar kernel bit for bit. Lanes of edges that do not act
+//! are computed too (their divisions may give ±∞ or NaN) and their results are discarded by
+//! the caller.
+
+use crate::potentials::PotentialParams;
+use crate::swarm::Kernel;
+use nalgebra::Vector2;
+
+/// Edges per lane group (the fused step's edge sub-block).
+pub(super) const LANES: usize = 8;
+
+/// One lane group's input: the tail's unit heading $h_i$ and $r = p_j - p_i$ (world frame).
+#[derive(Clone, Copy, Default)]
+pub(super) struct LaneInput {
+    pub(super) hx: [f64; LANES],
+    pub(super) hy: [f64; LANES],
+    pub(super) rx: [f64; LANES],
+    pub(super) ry: [f64; LANES],
+}
+
+/// The kernel up to the exponential, per lane.
+#[derive(Clone, Copy)]
+pub(super) struct LanesBeforeExp {
+    /// $\delta_1, \delta_2, \delta_3$.
+    pub(super) d: [[f64; LANES]; 3],
+    /// $\Phi$.
+    phi: [f64; LANES],
+    /// $\nabla_{p_i}\Phi$.
+    gpx: [f64; LANES],
+    gpy: [f64; LANES],
+    /// $\partial\Phi/\partial\theta_i$.
+    dth: [f64; LANES],
+    /// $q = L_d h_i - r$.
+    qx: [f64; LANES],
+    qy: [f64; LANES],
+    /// $-\lVert q\rVert^2 / (2\sigma^2)$.
+    pub(super) arg: [f64; LANES],
+}
+
+/// The kernel's results per lane.
+#[derive(Clone, Copy)]
+pub(super) struct LanesGradient {
+    /// $\nabla_{p_i}\bar V$.
+    pub(super) gx: [f64; LANES],
+    pub(super) gy: [f64; LANES],
+    /// $\partial\bar V/\partial\theta_i$.
+    pub(super) gth: [f64; LANES],
+    /// $\bar V = \Phi + \Psi$.
+    pub(super) value: [f64; LANES],
+    /// $\min_k \delta_k$.
+    pub(super) min_delta: [f64; LANES],
+}
+
+/// Side distances, barrier terms, $q$ and the exponent for every lane: with the normals
+/// $n_1 = \sin\alpha\, h + \cos\alpha\, J h$, $n_2 = \sin\alpha\, h - \cos\alpha\, J h$, $n_3 = -h$,
+/// $\delta_k = n_k\cdot r + c_k$, $\Phi = \sum_k \delta_k^{-2}$,
+/// $\nabla_{p_i}\Phi = \sum_k 2\delta_k^{-3} n_k$, $\partial_{\theta_i}\Phi = -\sum_k 2\delta_k^{-3} (J n_k)\cdot r$.
+#[inline(always)]
+pub(super) fn before_exp(pp: &PotentialParams, inp: &LaneInput) -> LanesBeforeExp {
+    let (sa, ca) = pp.fov.sin_cos_half_aperture();
+    let c = pp.fov.offsets();
+    let ld = pp.lookahead_m;
+    let two_s2 = 2.0 * pp.sigma_sq_m2;
+    let mut o = LanesBeforeExp {
+        d: [[0.0; LANES]; 3],
+        phi: [0.0; LANES],
+        gpx: [0.0; LANES],
+        gpy: [0.0; LANES],
+        dth: [0.0; LANES],
+        qx: [0.0; LANES],
+        qy: [0.0; LANES],
+        arg: [0.0; LANES],
+    };
+    for l in 0..LANES {
+        let (hx, hy, rx, ry) = (inp.hx[l], inp.hy[l], inp.rx[l], inp.ry[l]);
+        // J h = (−h_y, h_x).
+        let (lx, ly) = (-hy, hx);
+        let n = [
+            (hx * sa + lx * ca, hy * sa + ly * ca),
+            (hx * sa - lx * ca, hy * sa - ly * ca),
+            (-hx, -hy),
+        ];
+        let mut phi = 0.0;
+        let (mut gpx, mut gpy) = (0.0, 0.0);
+        let mut dth = 0.0;
+        for k in 0..3 {
+            let (nx, ny) = n[k];
+            let d = nx * rx + ny * ry + c[k];
+            o.d[k][l] = d;
+            let inv = 1.0 / d;
+            let inv2 = inv * inv;
+            let inv3 = inv2 * inv;
+            // (J n_k)·r
+            let dd_dtheta = -ny * rx + nx * ry;
+            phi += inv2;
+            let w = 2.0 * inv3;
+            gpx += nx * w;
+            gpy += ny * w;
+            dth -= 2.0 * inv3 * dd_dtheta;
+        }
+        let qx = -rx + hx * ld;
+        let qy = -ry + hy * ld;
+        o.phi[l] = phi;
+        o.gpx[l] = gpx;
+        o.gpy[l] = gpy;
+        o.dth[l] = dth;
+        o.qx[l] = qx;
+        o.qy[l] = qy;
+        o.arg[l] = -(qx * qx + qy * qy) / two_s2;
+    }
+    o
+}
+
+/// The rest of the kernel from $G = \exp$(`pre.arg`): $\Psi = 1 - G$,
+/// $\nabla_{p_i}\Psi = (G/\sigma^2) q$, $\partial_{\theta_i}\Psi = (G/\sigma^2) L_d (J h)\cdot q$, summed
+/// with the barrier terms.
+#[inline(always)]
+pub(super) fn after_exp(
+    pp: &PotentialParams,
+    inp: &LaneInput,
+    pre: &LanesBeforeExp,
+    g: &[f64; LANES],
+) -> LanesGradient {
+    let ld = pp.lookahead_m;
+    let s2 = pp.sigma_sq_m2;
+    let mut o = LanesGradient {
+        gx: [0.0; LANES],
+        gy: [0.0; LANES],
+        gth: [0.0; LANES],
+        value: [0.0; LANES],
+        min_delta: [0.0; LANES],
+    };
+    for l in 0..LANES {
+        let (hx, hy) = (inp.hx[l], inp.hy[l]);
+        let (qx, qy) = (pre.qx[l], pre.qy[l]);
+        let gs = g[l] / s2;
+        let jh_q = -hy * qx + hx * qy;
+        o.gx[l] = pre.gpx[l] + qx * gs;
+        o.gy[l] = pre.gpy[l] + qy * gs;
+        o.gth[l] = pre.dth[l] + gs * ld * jh_q;
+        o.value[l] = pre.phi[l] + (1.0 - g[l]);
+        o.min_delta[l] = pre.d[0][l].min(pre.d[1][l]).min(pre.d[2][l]);
+    }
+    o
+}
+
+/// $\exp$ of every lane, with the C library's `exp` ([`Kernel::Exact`]) or with [`exp_fast`].
+#[inline(always)]
+pub(super) fn exp_lanes(kernel: Kernel, a: &[f64; LANES]) -> [f64; LANES] {
+    let mut g = [0.0; LANES];
+    match kernel {
+        Kernel::Exact => {
+            for l in 0..LANES {
+                g[l] = a[l].exp();
+            }
+        }
+        Kernel::Fast => {
+            for l in 0..LANES {
+                g[l] = exp_fast(a[l]);
+            }
+        }
+    }
+    g
+}
+
+/// $\ln 2$ split so that $n \ln 2_{hi}$ is exact for $|n| < 2^{11}$.
+const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+/// $1.5 \cdot 2^{52}$: adding it rounds a double of magnitude below $2^{51}$ to an integer.
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// $e^x$ without branches or calls, for the Gaussian's exponent ($x \le 0$): $x = n\ln 2 + r$
+/// with $n = \mathrm{round}(x / \ln 2)$ and $|r| \le \ln 2 / 2$, $e^r$ by its Taylor polynomial of
+/// degree 13 (truncation below $5\cdot10^{-18}$), scaled by $2^n$ through the exponent bits.
+/// Within a few units in the last place of the C library's `exp` (tests); 0 below $-708$
+/// (where $e^x < 10^{-307}$) and for NaN ... NaN.
+#[inline(always)]
+pub fn exp_fast(x: f64) -> f64 {
+    // Clamp so that 2^n stays a normal number; below −708 the result is set to 0.
+    let xc = x.clamp(-708.0, 709.0);
+    let t = xc * std::f64::consts::LOG2_E + ROUND_MAGIC;
+    let n = t - ROUND_MAGIC;
+    let r = (xc - n * LN2_HI) - n * LN2_LO;
+    // Taylor coefficients 1/k!, Horner from the highest.
+    let mut p = 1.0 / 6_227_020_800.0; // 1/13!
+    p = p * r + 1.0 / 479_001_600.0;
+    p = p * r + 1.0 / 39_916_800.0;
+    p = p * r + 1.0 / 3_628_800.0;
+    p = p * r + 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    // The low bits of t hold n (two's complement); 2^n = (n + 1023) << 52.
+    let bits = (t.to_bits().wrapping_sub(ROUND_MAGIC.to_bits()) as i64).wrapping_add(1023) << 52;
+    let y = p * f64::from_bits(bits as u64);
+    if x < -708.0 { 0.0 } else { y }
+}
+
+/// $(\cos\theta, \sin\theta)$ without calls: $\theta = k\pi/2 + r$ with $k = \mathrm{round}(2\theta/\pi)$
+/// (Cody–Waite in three parts, exact for $|k| < 2^{20}$), Taylor polynomials of $\sin r$ (degree 15)
+/// and $\cos r$ (degree 16) on $|r| \le \pi/4$, and the quadrant $k \bmod 4$ by selection.
+/// Within a few units in the last place of the C library for $|\theta| < 10^5$ rad (tests); beyond,
+/// the C library's `sin_cos`.
+#[inline(always)]
+pub fn heading_fast(theta: f64) -> Vector2<f64> {
+    const PIO2_1: f64 = 1.570_796_326_734_125_6; // first 33 bits of π/2
+    const PIO2_2: f64 = 6.077_100_506_303_966e-11; // next 33 bits
+    const PIO2_3: f64 = 2.022_266_248_795_950_6e-21; // the rest
+    if theta.abs() >= 1.0e5 || theta.is_nan() {
+        let (s, c) = theta.sin_cos();
+        return Vector2::new(c, s);
+    }
+    let t = theta * std::f64::consts::FRAC_2_PI + ROUND_MAGIC;
+    let k = t - ROUND_MAGIC;
+    let r = ((theta - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
+    let r2 = r * r;
+    // sin r = r (1 − r²/3! + r⁴/5! − …), to r^15.
+    let mut s = -1.0 / 1_307_674_368_000.0; // −1/15!
+    s = s * r2 + 1.0 / 6_227_020_800.0;
+    s = s * r2 - 1.0 / 39_916_800.0;
+    s = s * r2 + 1.0 / 362_880.0;
+    s = s * r2 - 1.0 / 5_040.0;
+    s = s * r2 + 1.0 / 120.0;
+    s = s * r2 - 1.0 / 6.0;
+    let sin_r = r + r * r2 * s;
+    // cos r = 1 − r²/2 + r⁴/4! − …, to r^16.
+    let mut c = 1.0 / 20_922_789_888_000.0; // 1/16!
+    c = c * r2 - 1.0 / 87_178_291_200.0;
+    c = c * r2 + 1.0 / 479_001_600.0;
+    c = c * r2 - 1.0 / 3_628_800.0;
+    c = c * r2 + 1.0 / 40_320.0;
+    c = c * r2 - 1.0 / 720.0;
+    c = c * r2 + 1.0 / 24.0;
+    c = c * r2 - 0.5;
+    let cos_r = 1.0 + r2 * c;
+    let q = t.to_bits().wrapping_sub(ROUND_MAGIC.to_bits()) & 3;
+    let (cs, sn) = match q {
+        0 => (cos_r, sin_r),
+        1 => (-sin_r, cos_r),
+        2 => (-cos_r, -sin_r),
+        _ => (sin_r, -cos_r),
+    };
+    Vector2::new(cs, sn)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Distance in units in the last place.
+    fn ulps(a: f64, b: f64) -> u64 {
+        if a == b {
+            return 0;
+        }
+        let (ia, ib) = (a.to_bits() as i64, b.to_bits() as i64);
+        if (ia < 0) != (ib < 0) {
+            return u64::MAX;
+        }
+        ia.abs_diff(ib)
+    }
+
+    #[test]
+    fn exp_fast_is_within_two_ulps_of_the_library() {
+        let mut worst = 0;
+        let mut x = -707.9;
+        while x <= 0.0 {
+            let u = ulps(exp_fast(x), x.exp());
+            worst = worst.max(u);
+            x += 0.000_731;
+        }
+        for x in [-1e-300, -0.0, 0.0, -1e-12, -0.5, -1.0, -700.0] {
+            worst = worst.max(ulps(exp_fast(x), x.exp()));
+        }
+        assert!(worst <= 2, "worst error {worst} ulps");
+        assert_eq!(exp_fast(-709.0), 0.0);
+        assert_eq!(exp_fast(f64::NEG_INFINITY), 0.0);
+        assert!(exp_fast(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn heading_fast_is_within_two_ulps_of_the_library() {
+        let mut worst = 0.0f64;
+        let mut th = -200.0;
+        while th <= 200.0 {
+            let h = heading_fast(th);
+            let (s, c) = th.sin_cos();
+            // Absolute error in units of 2^-53 (the values are at most 1).
+            let e = ((h.x - c).abs().max((h.y - s).abs())) / f64::EPSILON;
+            worst = worst.max(e);
+            th += 0.000_917;
+        }
+        assert!(worst <= 2.0, "worst error {worst} ulps of 1");
+        for th in [0.0, 1e-300, -1e-20, 1e5, -3e7] {
+            let h = heading_fast(th);
+            let (s, c) = f64::sin_cos(th);
+            assert!((h.x - c).abs() <= 2.0 * f64::EPSILON && (h.y - s).abs() <= 2.0 * f64::EPSILON);
+        }
+        assert!(heading_fast(f64::NAN).x.is_nan());
+    }
+}
