@@ -274,6 +274,28 @@ impl Dynamics {
 
     /// One pass of the fused step over the robots of `out` (module docs, "The fused step").
     fn fused_range(&self, inp: &PassIn<'_>, out: PassOut<'_>) -> PassResult {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above), the one requirement of
+            // calling a `target_feature` function; the function itself is safe code.
+            #[allow(unsafe_code)]
+            return unsafe { self.fused_range_avx2(inp, out) };
+        }
+        self.fused_range_any(inp, out)
+    }
+
+    /// [`Dynamics::fused_range`] compiled for AVX2 (256-bit vectors). Rust never contracts a
+    /// multiplication and an addition into a fused multiply-add, and every operation here is
+    /// IEEE-exact per lane, so the results are those of the generic build bit for bit.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn fused_range_avx2(&self, inp: &PassIn<'_>, out: PassOut<'_>) -> PassResult {
+        self.fused_range_any(inp, out)
+    }
+
+    /// [`Dynamics::fused_range`] for any processor.
+    #[inline(always)]
+    fn fused_range_any(&self, inp: &PassIn<'_>, out: PassOut<'_>) -> PassResult {
         match (inp.keep, inp.frozen.is_none()) {
             (true, true) => self.fused_blocks::<true, true>(inp, out),
             (true, false) => self.fused_blocks::<true, false>(inp, out),
@@ -288,6 +310,7 @@ impl Dynamics {
     /// the FOV tests), so that the processor overlaps the long latencies of the divisions and
     /// of the library calls. `KEEP`: store the monitor's intermediates; `UPDATE`: compute the
     /// mask (first stage) instead of reading the frozen one.
+    #[inline(always)]
     fn fused_blocks<const KEEP: bool, const UPDATE: bool>(
         &self,
         inp: &PassIn<'_>,
