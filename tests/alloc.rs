@@ -2,7 +2,9 @@
 
 use fov_core::Fov;
 use fov_core::formation;
-use fov_core::swarm::{Integrator, Leader, LeaderMotion, ObserverConfig, Swarm, SwarmConfig};
+use fov_core::swarm::{
+    Integrator, Kernel, Leader, LeaderMotion, ObserverConfig, Swarm, SwarmConfig,
+};
 use fov_sim::scenario::Scenario;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -149,6 +151,19 @@ fn large_sequential_step_allocates_nothing() {
     for integ in [Integrator::Euler, Integrator::Rk4] {
         let n = allocations_of(large(1, integ, true), 50);
         assert_eq!(n, 0, "{integ:?}: {n} allocations in 50 steps");
+        // The fast arithmetic, with and without the monitor.
+        for monitor in [true, false] {
+            let s = large(1, integ, false);
+            let cfg = SwarmConfig {
+                kernel: Kernel::Fast,
+                monitor,
+                ..s.config().clone()
+            };
+            let f = formation::chain(5_000, 4.0, &Fov::default(), 0.5).unwrap();
+            let s = Swarm::new(cfg, f.graph(), &f.poses).unwrap();
+            let n = allocations_of(s, 50);
+            assert_eq!(n, 0, "fast {integ:?} (monitor {monitor}): {n} allocations");
+        }
     }
 }
 

@@ -62,6 +62,23 @@ def test_scenario_roundtrip_and_edit():
     assert 'mode = "off"' in sc.to_toml()
 
 
+def test_fast_kernel_is_close_to_exact_and_refused_where_it_does_not_apply():
+    exact = fov.simulate("paper-nominal", log_every=50)
+    sc = fov.Scenario.builtin("paper-nominal")
+    sc.kernel = "fast"
+    fast = fov.simulate(sc, log_every=50)
+    assert exact.summary["kernel"] == "exact" and fast.summary["kernel"] == "fast"
+    assert np.abs(fast.pose - exact.pose).max() <= 1e-9
+    assert fast.summary["lyapunov_final"] == pytest.approx(exact.summary["lyapunov_final"], rel=1e-9)
+    sc = fov.Scenario.builtin("paper")
+    sc.kernel = "fast"
+    with pytest.raises(fov.FovError, match="kernel.*observer"):
+        fov.simulate(sc)
+    sc.kernel = "quick"
+    with pytest.raises(fov.FovError, match="kernel"):
+        fov.simulate(sc)
+
+
 def test_bad_input_raises_fov_error_naming_the_field():
     sc = fov.Scenario.builtin("paper-nominal")
     sc.dt_s = -1.0

@@ -3,6 +3,7 @@
 mod adaptive;
 mod inputs;
 mod integrators;
+mod kernel;
 mod matlab;
 mod nominal;
 mod observer;

@@ -4,7 +4,9 @@
 use fov_core::Fov;
 use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
 use fov_core::formation::{self, Formation};
-use fov_core::swarm::{Integrator, Leader, LeaderMotion, ObserverConfig, Swarm, SwarmConfig};
+use fov_core::swarm::{
+    Integrator, Kernel, Leader, LeaderMotion, ObserverConfig, Swarm, SwarmConfig,
+};
 
 /// FNV-1a over the bits of every state entry after every step, and of the step outcomes.
 fn digest(f: &Formation, cfg: &SwarmConfig, threads: usize, steps: usize) -> u64 {
@@ -64,6 +66,15 @@ fn trajectories_are_bit_identical_at_one_two_and_three_threads() {
         k_p: 3.0,
         ..nominal.clone()
     };
+    let fast = SwarmConfig {
+        kernel: Kernel::Fast,
+        leaders: leader(&tree),
+        ..SwarmConfig::default()
+    };
+    let fast_rk4 = SwarmConfig {
+        kernel: Kernel::Fast,
+        ..rk4.clone()
+    };
     let faults: Vec<Fault> = (0..tree.poses.len())
         .step_by(7)
         .map(|robot| Fault {
@@ -93,6 +104,8 @@ fn trajectories_are_bit_identical_at_one_two_and_three_threads() {
         ("chain euler", &chain, &nominal),
         ("chain rk4", &chain, &rk4),
         ("tree observer faults", &tree, &observed),
+        ("tree fast", &tree, &fast),
+        ("chain fast rk4", &chain, &fast_rk4),
     ] {
         let one = digest(f, cfg, 1, 12);
         for threads in [2, 3] {

@@ -371,6 +371,8 @@ pub struct Summary {
     pub max_formation_error_m: f64,
     /// What the law read: `absolute` or `relative`.
     pub sensing: &'static str,
+    /// The step's arithmetic: `exact` or `fast`.
+    pub kernel: &'static str,
     /// The detector's alarms, in order (empty without a detector).
     pub alarms: Vec<AlarmRecord>,
     /// The detector's figures against the scenario's faults (`null` without a detector).
@@ -749,6 +751,10 @@ impl Runner {
             sensing: match self.built.config.sensing {
                 Sensing::Absolute => "absolute",
                 Sensing::Relative => "relative",
+            },
+            kernel: match self.built.config.kernel {
+                fov_core::swarm::Kernel::Exact => "exact",
+                fov_core::swarm::Kernel::Fast => "fast",
             },
             alarms: self
                 .swarm

@@ -48,7 +48,16 @@ fn scratch(name: &str) -> PathBuf {
 /// Summary keys added after the first pin (relative sensing and the detector). The digest
 /// `run/NAME/summary` leaves them out, so that it still proves every earlier field unchanged;
 /// `run/NAME/summary-full` covers them too.
-const ADDED_KEYS: [&str; 4] = ["max_formation_error_m", "sensing", "alarms", "detector"];
+const ADDED_KEYS: [&str; 5] = [
+    "max_formation_error_m",
+    "sensing",
+    "alarms",
+    "detector",
+    "kernel",
+];
+
+/// Summary keys added after the pin of `summary-full` (the step's arithmetic); checked by value.
+const LATER_KEYS: [&str; 1] = ["kernel"];
 
 /// The summary without its timing field (and without `drop`), keys sorted.
 fn summary_text(v: &serde_json::Value, drop: &[&str]) -> String {
@@ -107,7 +116,11 @@ fn compute() -> BTreeMap<String, String> {
         );
         got.insert(
             format!("run/{name}/summary-full"),
-            sha256(summary_text(&summary, &[]).as_bytes()),
+            sha256(summary_text(&summary, &LATER_KEYS).as_bytes()),
+        );
+        assert_eq!(
+            summary["kernel"], "exact",
+            "fov run {name}: the default arithmetic"
         );
         for csv in ["poses", "observer"] {
             let bytes = std::fs::read(dir.join(format!("{csv}.csv"))).unwrap();

@@ -156,6 +156,73 @@ fn the_trajectory_is_the_same_for_every_thread_count_and_without_the_monitor() {
 }
 
 #[test]
+fn the_fast_kernel_from_a_file_and_the_flag_is_close_to_exact_and_thread_independent() {
+    let d = scratch("kernel");
+    let text = "name = \"k\"\nt_final_s = 0.3\n[formation]\nkind = \"tree\"\nrobots = 5000\nbranching = 2\nspacing_m = 3.0\n";
+    let f = write(&d, "k.toml", text);
+    let ff = write(&d, "kf.toml", &format!("kernel = \"fast\"\n{text}"));
+    let run = |file: &str, extra: &[&str], csv: &str| {
+        let mut args = vec!["run", file, "--no-log", "--json", "--csv", csv];
+        args.extend_from_slice(extra);
+        let (code, out, err) = fov_in(&d, &args);
+        assert_eq!(code, 0, "{err}");
+        let s = json(&out);
+        (s, std::fs::read_to_string(d.join(csv)).unwrap())
+    };
+    let (exact, exact_csv) = run(&f, &[], "exact.csv");
+    assert_eq!(exact["kernel"], "exact");
+    let (fast1, fast1_csv) = run(&ff, &["--threads", "1"], "fast1.csv");
+    let (fast2, fast2_csv) = run(&f, &["--kernel", "fast", "--threads", "2"], "fast2.csv");
+    assert_eq!(fast1["kernel"], "fast");
+    assert_eq!(fast2["kernel"], "fast");
+    assert!(
+        fast1_csv == fast2_csv,
+        "the fast kernel differs between 1 and 2 threads"
+    );
+    assert_eq!(fast1["lyapunov_final"], fast2["lyapunov_final"]);
+    // Close to the exact arithmetic: every pose entry of every row within 1e-9.
+    let cells = |t: &str| -> Vec<f64> {
+        t.lines()
+            .skip(1)
+            .flat_map(|l| {
+                l.split(',')
+                    .map(|c| c.parse::<f64>().unwrap())
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    };
+    let (a, b) = (cells(&exact_csv), cells(&fast1_csv));
+    assert_eq!(a.len(), b.len());
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(worst <= 1e-9, "fast vs exact: {worst:e}");
+    let (va, vb) = (
+        exact["lyapunov_final"].as_f64().unwrap(),
+        fast1["lyapunov_final"].as_f64().unwrap(),
+    );
+    assert!((va - vb).abs() <= 1e-9 * va.abs(), "{va} vs {vb}");
+    // Refused where it does not apply, and an unknown value lists the choices.
+    let (code, _, err) = fov_in(&d, &["run", "paper", "--no-log", "--kernel", "fast"]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("`kernel`") && err.contains("an [observer]"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    let bad = write(&d, "bad.toml", &format!("kernel = \"quick\"\n{text}"));
+    let (code, _, err) = fov_in(&d, &["run", &bad, "--no-log"]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("kernel") && err.contains("exact") && err.contains("fast"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn the_text_summary_of_a_run_without_the_monitor_says_so_and_prints_no_nan() {
     let d = scratch("nomon-text");
     let f = write(

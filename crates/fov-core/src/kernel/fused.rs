@@ -403,7 +403,8 @@ impl Dynamics {
                     let le = e - e0;
                     // Inside a stage the head may cross a side: that edge then stops acting.
                     // (As phase 2: stop where min δ ≤ 0, so a NaN side distance acts.)
-                    let act = cand[l] && !(gr.min_delta[l] <= 0.0);
+                    let stops = gr.min_delta[l] <= 0.0;
+                    let act = cand[l] && !stops;
                     if act {
                         let i = self.tail[e];
                         bp[i - rb] += Vector3::new(gr.gx[l], gr.gy[l], gr.gth[l]);
@@ -558,7 +559,13 @@ impl Dynamics {
     /// start state `x` (`hx`, the workspace's) when `theta` has the same bits as $\theta_i$ there
     /// (the same number, so the same sine and cosine), else `Dynamics::unit_heading`.
     #[inline(always)]
-    fn heading_cached(&self, x: &[f64], hx: (&[f64], &[f64]), i: usize, theta: f64) -> Vector2<f64> {
+    fn heading_cached(
+        &self,
+        x: &[f64],
+        hx: (&[f64], &[f64]),
+        i: usize,
+        theta: f64,
+    ) -> Vector2<f64> {
         if theta.to_bits() == x[3 * i + 2].to_bits() {
             Vector2::new(hx.0[i], hx.1[i])
         } else {

@@ -173,8 +173,8 @@ pub(super) fn exp_lanes(kernel: Kernel, a: &[f64; LANES]) -> [f64; LANES] {
 }
 
 /// $\ln 2$ split so that $n \ln 2_{hi}$ is exact for $|n| < 2^{11}$.
-const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
-const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000); // 6.93147180369123816490e-1
+const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76); // 1.90821492927058770002e-10
 /// $1.5 \cdot 2^{52}$: adding it rounds a double of magnitude below $2^{51}$ to an integer.
 const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 

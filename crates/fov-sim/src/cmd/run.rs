@@ -29,6 +29,10 @@ pub struct RunArgs {
     /// same for every value.
     #[arg(long, value_name = "T")]
     pub threads: Option<usize>,
+    /// The step's arithmetic (overrides the scenario's `kernel`): `exact`, or `fast`
+    /// (polynomial exp and (cos, sin): deterministic, not the same bits; plain law only).
+    #[arg(long, value_enum, value_name = "KERNEL")]
+    pub kernel: Option<fov_sim::scenario::KernelKind>,
     /// Write the true poses, one row per recorded step: t,x1,y1,th1,...
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
@@ -141,6 +145,9 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
             );
         }
         sc.threads = t;
+    }
+    if let Some(k) = args.kernel {
+        sc.kernel = k;
     }
     let built = sc.build()?;
     for w in &built.warnings {

@@ -264,6 +264,7 @@ impl Scenario {
             adaptive,
             monitor: self.monitor,
             threads: self.threads,
+            kernel: self.kernel.core(),
         };
         // The core checks everything again; `validate` has named the fields already, so an
         // error here is one the file-level checks do not cover.

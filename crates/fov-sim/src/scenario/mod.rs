@@ -82,6 +82,10 @@ pub struct Scenario {
     /// same trajectory bit for bit.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub threads: usize,
+    /// The step's arithmetic: `exact` (default) or `fast` (polynomial `exp` and (cos, sin);
+    /// deterministic, not the same bits; plain law only).
+    #[serde(default, skip_serializing_if = "KernelKind::is_exact")]
+    pub kernel: KernelKind,
     /// Desired edges `[i, j]` (robot i sees robot j), 1-based.
     #[serde(default, deserialize_with = "sections::exact_len::vec_of_arrays")]
     pub edges: Vec<[usize; 2]>,

@@ -15,6 +15,42 @@ pub enum IntegratorKind {
     Rk4,
 }
 
+/// `kernel`: the arithmetic of the step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum KernelKind {
+    /// The C library's `exp`, `sin`, `cos`: every published number comes from it.
+    #[default]
+    Exact,
+    /// Branch-free polynomials for `exp` and (cos, sin), within 2 units in the last place:
+    /// faster, deterministic on any thread count, not the same bits as `exact`. Plain law only
+    /// (absolute sensing, no observer, no sensor faults, no adaptive gains, no MATLAB switch).
+    Fast,
+}
+
+impl KernelKind {
+    /// The core's [`Kernel`](fov_core::swarm::Kernel).
+    pub fn core(self) -> fov_core::swarm::Kernel {
+        match self {
+            Self::Exact => fov_core::swarm::Kernel::Exact,
+            Self::Fast => fov_core::swarm::Kernel::Fast,
+        }
+    }
+
+    /// The name in a scenario file.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Exact => "exact",
+            Self::Fast => "fast",
+        }
+    }
+
+    /// Whether this is the default (exact).
+    pub fn is_exact(&self) -> bool {
+        *self == Self::Exact
+    }
+}
+
 /// `leaders[k].motion`: how a leader's exogenous input is given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

@@ -1,0 +1,128 @@
+//! The fast arithmetic ([`Kernel::Fast`]): close to the exact one, really in use, and refused
+//! outside the plain law.
+
+use fov_core::Fov;
+use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
+use fov_core::formation;
+use fov_core::swarm::{Integrator, Kernel, Leader, LeaderMotion, Swarm, SwarmConfig};
+use fov_sim::scenario::Scenario;
+
+/// Runs `steps` steps of the same swarm with both kernels; the largest difference of any state
+/// entry at any step, and of the Lyapunov value V (relative).
+fn fast_vs_exact(cfg: &SwarmConfig, f: &formation::Formation, steps: usize) -> (f64, f64) {
+    let mk = |kernel| {
+        let c = SwarmConfig {
+            kernel,
+            ..cfg.clone()
+        };
+        Swarm::new(c, f.graph(), &f.poses).unwrap()
+    };
+    let (mut exact, mut fast) = (mk(Kernel::Exact), mk(Kernel::Fast));
+    let (mut dx, mut dv) = (0.0f64, 0.0f64);
+    for _ in 0..steps {
+        assert_eq!(exact.step().unwrap(), fast.step().unwrap());
+        for (a, b) in exact.state().iter().zip(fast.state()) {
+            dx = dx.max((a - b).abs());
+        }
+        let (va, vb) = (exact.monitor().v, fast.monitor().v);
+        dv = dv.max((va - vb).abs() / va.abs().max(1e-300));
+    }
+    (dx, dv)
+}
+
+#[test]
+fn fast_kernel_follows_the_exact_one_closely_and_is_really_used() {
+    let fov = Fov::default();
+    // Headings that change in every step, so that the polynomial (cos, sin) is exercised.
+    let mut f = formation::chain(300, 4.0, &fov, 0.5).unwrap();
+    for (k, p) in f.poses.iter_mut().enumerate() {
+        p.z = 0.05 * (k as f64).sin();
+    }
+    for integrator in [Integrator::Euler, Integrator::Rk4] {
+        let cfg = SwarmConfig {
+            integrator,
+            leaders: vec![Leader {
+                robot: f.leaders[0],
+                motion: LeaderMotion::Velocity {
+                    vx_mps: 0.1,
+                    vy_mps: 0.0,
+                    yaw_rate_rps: 0.02,
+                },
+            }],
+            faults: vec![Fault {
+                target: FaultTarget::Actuator,
+                robot: 7,
+                axes: Axes::Both,
+                signal: Signal::Sine {
+                    amplitude: 0.1,
+                    frequency_hz: 0.2,
+                    phase_rad: 0.0,
+                },
+                start_s: 0.0,
+                end_s: f64::INFINITY,
+            }],
+            ..SwarmConfig::default()
+        };
+        let (dx, dv) = fast_vs_exact(&cfg, &f, 1_000);
+        assert!(dx <= 1e-9, "{integrator:?}: states differ by {dx:e} m");
+        assert!(dv <= 1e-9, "{integrator:?}: V differs by {dv:e} (relative)");
+        assert!(
+            dx > 0.0,
+            "{integrator:?}: the fast arithmetic changed no bit"
+        );
+    }
+    // The paper's nominal experiment, whole.
+    let b = Scenario::builtin("paper-nominal").unwrap().build().unwrap();
+    let steps = b.steps;
+    let mk = |kernel| {
+        let c = SwarmConfig {
+            kernel,
+            ..b.config.clone()
+        };
+        Swarm::new(c, b.graph.clone(), &b.poses).unwrap()
+    };
+    let (mut exact, mut fast) = (mk(Kernel::Exact), mk(Kernel::Fast));
+    let mut dx = 0.0f64;
+    for _ in 0..steps {
+        assert_eq!(exact.step().unwrap(), fast.step().unwrap());
+        for (a, b) in exact.state().iter().zip(fast.state()) {
+            dx = dx.max((a - b).abs());
+        }
+    }
+    assert!(dx <= 1e-9, "paper-nominal: states differ by {dx:e} m");
+}
+
+#[test]
+fn fast_kernel_is_refused_outside_the_plain_law() {
+    for name in ["paper", "paper-adaptive", "paper-relative", "matlab-n5"] {
+        let mut sc = Scenario::builtin(name).unwrap();
+        sc.kernel = fov_sim::scenario::KernelKind::Fast;
+        let err = sc
+            .build()
+            .err()
+            .unwrap_or_else(|| panic!("{name}: fast accepted"));
+        let text = err.to_string();
+        assert!(
+            text.contains("`kernel`") && text.contains("found \"fast\" with"),
+            "{name}: {text}"
+        );
+    }
+    // A sensor fault set online is refused too, and leaves the faults as they were.
+    let mut sc = Scenario::builtin("paper-nominal").unwrap();
+    sc.kernel = fov_sim::scenario::KernelKind::Fast;
+    let b = sc.build().unwrap();
+    let mut s = Swarm::new(b.config, b.graph, &b.poses).unwrap();
+    let fault = |target| Fault {
+        target,
+        robot: 1,
+        axes: Axes::Both,
+        signal: Signal::Constant { value: 0.1 },
+        start_s: 0.0,
+        end_s: f64::INFINITY,
+    };
+    let err = s.set_faults(vec![fault(FaultTarget::Sensor)]).unwrap_err();
+    assert!(err.to_string().contains("a sensor fault"), "{err}");
+    assert!(s.config().faults.is_empty());
+    s.set_faults(vec![fault(FaultTarget::Actuator)]).unwrap();
+    s.step().unwrap();
+}
