@@ -5,8 +5,8 @@
 use super::lanes::{self, LaneInput};
 use super::*;
 
-/// Robots per block of the fused step.
-const BLOCK_ROBOTS: usize = 8;
+/// Robots per block of the fused step (one lane group of headings).
+const BLOCK_ROBOTS: usize = lanes::LANES;
 /// Edges per sub-block of the fused step.
 const BLOCK_EDGES: usize = lanes::LANES;
 
@@ -339,25 +339,23 @@ impl Dynamics {
         let mut due = 0;
         let mut hxs = [0.0f64; BLOCK_ROBOTS];
         let mut hys = [0.0f64; BLOCK_ROBOTS];
-        let mut bp = [Vector3::<f64>::zeros(); BLOCK_ROBOTS];
         let mut cand = [false; BLOCK_EDGES];
         let mut b0 = 0;
         while b0 < robots {
             let nb = BLOCK_ROBOTS.min(robots - b0);
             let rb = first + b0;
             // Frames of the block's robots.
-            for q in 0..nb {
-                let i = rb + q;
-                if inp.y_is_x {
-                    hxs[q] = inp.hx.0[i];
-                    hys[q] = inp.hx.1[i];
-                } else {
-                    let h = self.heading_cached(x, inp.hx, i, y[3 * i + 2]);
-                    hxs[q] = h.x;
-                    hys[q] = h.y;
+            if inp.y_is_x {
+                hxs[..nb].copy_from_slice(&inp.hx.0[rb..rb + nb]);
+                hys[..nb].copy_from_slice(&inp.hx.1[rb..rb + nb]);
+            } else {
+                let mut th = [0.0; BLOCK_ROBOTS];
+                for q in 0..nb {
+                    th[q] = y[3 * (rb + q) + 2];
                 }
-                bp[q] = Vector3::zeros();
+                (hxs, hys) = self.block_headings(x, inp.hx, rb, nb, &th);
             }
+            let mut bp = [Vector3::<f64>::zeros(); BLOCK_ROBOTS];
             // Edges of the block, in sub-blocks of BLOCK_EDGES.
             let (ea, eb) = (g.out_edges(rb).start, g.out_edges(rb + nb - 1).end);
             let mut s0 = ea;
@@ -467,12 +465,13 @@ impl Dynamics {
             }
             if last {
                 // Headings of the next state.
+                let mut th = [0.0; BLOCK_ROBOTS];
                 for q in 0..nb {
-                    let (k, i) = (b0 + q, rb + q);
-                    let h = self.heading_cached(x, inp.hx, i, out.y_next[3 * k + 2]);
-                    out.hc_next[k] = h.x;
-                    out.hs_next[k] = h.y;
+                    th[q] = out.y_next[3 * (b0 + q) + 2];
                 }
+                let (c, s) = self.block_headings(x, inp.hx, rb, nb, &th);
+                out.hc_next[b0..b0 + nb].copy_from_slice(&c[..nb]);
+                out.hs_next[b0..b0 + nb].copy_from_slice(&s[..nb]);
                 // Every edge whose two robots now have their next state (one thread only).
                 if let (Some(inside), Some(before)) = (out.inside.as_deref_mut(), inp.inside_now) {
                     let fov = &pp.fov;
@@ -555,22 +554,35 @@ impl Dynamics {
         mon.dissipation += b.x * bp.x + b.y * bp.y + bp.z * bp.z;
     }
 
-    /// The unit heading $h(\theta)$ of robot i at the angle `theta`: the heading of the step's
-    /// start state `x` (`hx`, the workspace's) when `theta` has the same bits as $\theta_i$ there
-    /// (the same number, so the same sine and cosine), else `Dynamics::unit_heading`.
+    /// The unit headings of the robots `rb..rb + nb` at the angles `theta` (lanes from `nb` on
+    /// are ignored): robot i's heading at the step's start (`hx`, the workspace's) when `theta`
+    /// has the same bits as $\theta_i$ in `x` (the same number, so the same sine and cosine),
+    /// else `Dynamics::unit_heading` of it; with [`Kernel::Fast`] the polynomials run on all
+    /// lanes at once ([`lanes::headings_fast`], the same numbers as [`heading_fast`]).
     #[inline(always)]
-    fn heading_cached(
+    fn block_headings(
         &self,
         x: &[f64],
         hx: (&[f64], &[f64]),
-        i: usize,
-        theta: f64,
-    ) -> Vector2<f64> {
-        if theta.to_bits() == x[3 * i + 2].to_bits() {
-            Vector2::new(hx.0[i], hx.1[i])
-        } else {
-            self.unit_heading(theta)
+        rb: usize,
+        nb: usize,
+        theta: &[f64; BLOCK_ROBOTS],
+    ) -> ([f64; BLOCK_ROBOTS], [f64; BLOCK_ROBOTS]) {
+        let same = |q: usize| theta[q].to_bits() == x[3 * (rb + q) + 2].to_bits();
+        let (mut c, mut s) = match self.cfg.kernel {
+            Kernel::Fast if !(0..nb).all(same) => lanes::headings_fast(theta),
+            _ => ([0.0; BLOCK_ROBOTS], [0.0; BLOCK_ROBOTS]),
+        };
+        for q in 0..nb {
+            let i = rb + q;
+            if same(q) {
+                (c[q], s[q]) = (hx.0[i], hx.1[i]);
+            } else if self.cfg.kernel == Kernel::Exact {
+                let h = unit_heading(theta[q]);
+                (c[q], s[q]) = (h.x, h.y);
+            }
         }
+        (c, s)
     }
 
     /// $(B\xi)_v$ from the stored edge gradients, in the sorted edge order (module docs).

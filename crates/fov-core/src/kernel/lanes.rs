@@ -218,13 +218,48 @@ pub fn exp_fast(x: f64) -> f64 {
 /// the C library's `sin_cos`.
 #[inline(always)]
 pub fn heading_fast(theta: f64) -> Vector2<f64> {
-    const PIO2_1: f64 = 1.570_796_326_734_125_6; // first 33 bits of π/2
-    const PIO2_2: f64 = 6.077_100_506_303_966e-11; // next 33 bits
-    const PIO2_3: f64 = 2.022_266_248_795_950_6e-21; // the rest
-    if theta.abs() >= 1.0e5 || theta.is_nan() {
+    if needs_library(theta) {
         let (s, c) = theta.sin_cos();
         return Vector2::new(c, s);
     }
+    let (c, s) = cos_sin_poly(theta);
+    Vector2::new(c, s)
+}
+
+/// Whether [`heading_fast`] leaves `theta` to the C library ($|\theta| \ge 10^5$ rad or NaN).
+#[inline(always)]
+fn needs_library(theta: f64) -> bool {
+    theta.abs() >= 1.0e5 || theta.is_nan()
+}
+
+/// [`heading_fast`] of [`LANES`] angles at once, `(cos, sin)` per lane: the polynomial on every
+/// lane, then the C library on the rare lanes that need it. The same numbers as
+/// [`heading_fast`] lane by lane.
+#[inline(always)]
+pub(super) fn headings_fast(theta: &[f64; LANES]) -> ([f64; LANES], [f64; LANES]) {
+    let mut c = [0.0; LANES];
+    let mut s = [0.0; LANES];
+    let mut any = false;
+    for l in 0..LANES {
+        (c[l], s[l]) = cos_sin_poly(theta[l]);
+        any |= needs_library(theta[l]);
+    }
+    if any {
+        for l in 0..LANES {
+            if needs_library(theta[l]) {
+                (s[l], c[l]) = theta[l].sin_cos();
+            }
+        }
+    }
+    (c, s)
+}
+
+/// The polynomial part of [`heading_fast`], with no branch: `(cos θ, sin θ)` for $|\theta| < 10^5$.
+#[inline(always)]
+fn cos_sin_poly(theta: f64) -> (f64, f64) {
+    const PIO2_1: f64 = 1.570_796_326_734_125_6; // first 33 bits of π/2
+    const PIO2_2: f64 = 6.077_100_506_303_966e-11; // next 33 bits
+    const PIO2_3: f64 = 2.022_266_248_795_950_6e-21; // the rest
     let t = theta * std::f64::consts::FRAC_2_PI + ROUND_MAGIC;
     let k = t - ROUND_MAGIC;
     let r = ((theta - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
@@ -248,14 +283,14 @@ pub fn heading_fast(theta: f64) -> Vector2<f64> {
     c = c * r2 + 1.0 / 24.0;
     c = c * r2 - 0.5;
     let cos_r = 1.0 + r2 * c;
+    // The quadrant k mod 4, from the low bits of t, by selection.
     let q = t.to_bits().wrapping_sub(ROUND_MAGIC.to_bits()) & 3;
-    let (cs, sn) = match q {
-        0 => (cos_r, sin_r),
-        1 => (-sin_r, cos_r),
-        2 => (-cos_r, -sin_r),
-        _ => (sin_r, -cos_r),
-    };
-    Vector2::new(cs, sn)
+    let odd = q & 1 == 1;
+    let (cs, sn) = if odd { (sin_r, cos_r) } else { (cos_r, sin_r) };
+    // cos is negative in quadrants 1 and 2, sin in 2 and 3.
+    let cneg = q == 1 || q == 2;
+    let sneg = q >= 2;
+    (if cneg { -cs } else { cs }, if sneg { -sn } else { sn })
 }
 
 #[cfg(test)]
