@@ -3,15 +3,18 @@
 //! the edge kernel alone and the sparse Theorem 1 check.
 //!
 //! `turning_monitor_off` is the nominal chain with small heading offsets, so that every
-//! heading changes in every step. Throughput is in robots (robot-steps/s for the steps). Short
+//! heading changes in every step; the `fast_*` rows take the fast arithmetic (`kernel = "fast"`). Throughput is in robots (robot-steps/s for the steps). Short
 //! runs:
 //! `cargo bench -p fov-benches --bench scale -- --warm-up-time 1 --measurement-time 3 nominal`.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use fov_benches::{chain_swarm, full_swarm, turning_chain_swarm};
+use fov_benches::{
+    chain_swarm, chain_swarm_with, full_swarm, turning_chain_swarm, turning_chain_swarm_with,
+};
 use fov_core::Fov;
 use fov_core::PotentialParams;
 use fov_core::formation;
+use fov_core::swarm::Kernel;
 use nalgebra::Vector2;
 use std::hint::black_box;
 
@@ -40,6 +43,20 @@ fn nominal(c: &mut Criterion) {
         g.bench_with_input(BenchmarkId::new("turning_monitor_off/1t", n), &n, |b, _| {
             b.iter(|| black_box(s.step().expect("step")))
         });
+        // The fast arithmetic: polynomial exp and (cos, sin).
+        for (label, turning) in [
+            ("fast_monitor_off/1t", false),
+            ("fast_turning_monitor_off/1t", true),
+        ] {
+            let mut s = if turning {
+                turning_chain_swarm_with(n, false, 1, Kernel::Fast)
+            } else {
+                chain_swarm_with(n, false, 1, Kernel::Fast)
+            };
+            g.bench_with_input(BenchmarkId::new(label, n), &n, |b, _| {
+                b.iter(|| black_box(s.step().expect("step")))
+            });
+        }
     }
     g.finish();
 }
