@@ -1,0 +1,279 @@
+//! The Lyapunov monitor of an evaluation, the integrators (Euler, RK4) that drive
+//! [`Dynamics::rhs`], and the FOV tests of a step's end (edge losses, the MATLAB lagged mask).
+
+use super::*;
+
+impl Dynamics {
+    /// The Lyapunov monitor of the last [`Dynamics::rhs`] evaluation at time `t_s`, state `x`
+    /// with derivative `x_dot` (sequential sums, module docs):
+    ///
+    /// $$V = \sum_e k_e \bar V_e (+F), \qquad \dot V = \sum_v \dot s_v \cdot \nabla_{s_v} V + \sum_e (\bar V_e + \partial F/\partial k_e) \dot k_e, \qquad \xi^\top \operatorname{sym}(\bar L) \xi = \sum_v (B\xi)_v^{xy} \cdot (B_+\xi)_v^{xy} + ((B_+\xi)_v^\theta)^2,$$
+    ///
+    /// with $\nabla_{s_v} \hat V = ((B\xi)_v^{xy}, (B_+\xi)_v^\theta)$ (paper `eq:adp_vdot`). Fills the
+    /// fields that depend on the vector field; the state-only fields
+    /// (`min_side_distance_m`, `max_e_tilde_m`, `max_estimate_error_m`) are left as they are.
+    pub fn monitor(&self, t_s: f64, x: &[f64], x_dot: &[f64], ws: &Workspace, mon: &mut Monitor) {
+        let lay = self.layout;
+        let (n, m) = (lay.n, self.graph.edge_count());
+        let adaptive = self.cfg.adaptive.is_some();
+        let gains = lay.gains.map(|o| &x[o..o + m]);
+        let mut v_hat = 0.0;
+        for e in 0..m {
+            if ws.acting[e] {
+                let k = gains.map_or(1.0, |g| g[e]);
+                v_hat += k * ws.value[e];
+            }
+        }
+        let mut v_dot = 0.0;
+        let mut p_ext = 0.0;
+        let mut diss = 0.0;
+        for v in 0..n {
+            let mut grad = ws.node_b[v];
+            if adaptive {
+                grad += ws.adaptive.grad_s_f[v];
+            }
+            v_dot += grad.dot(&ws.s_dot[v]);
+            // Only the potential part: the F part of a leader's motion enters β_L, which the
+            // adaptive law's w cancels.
+            p_ext += ws.node_b[v].dot(&ws.u_ext[v]);
+            let b = ws.node_b[v];
+            let bp = ws.node_bp[v];
+            diss += b.x * bp.x + b.y * bp.y + bp.z * bp.z;
+        }
+        let mut v_total = v_hat;
+        if let (Some(st), Some(o)) = (ws.adaptive_stats, lay.gains) {
+            let mut gk2 = 0.0;
+            for (e, &acting) in ws.acting.iter().enumerate() {
+                if acting {
+                    let kd = x_dot[o + e];
+                    v_dot += (ws.value[e] + ws.adaptive.df_dk[e]) * kd;
+                    gk2 += ws.adaptive.df_dk[e] * ws.adaptive.df_dk[e];
+                }
+            }
+            mon.grad_k_f_sq = gk2;
+            mon.cancellation_scale = ws
+                .acting
+                .iter()
+                .zip(&ws.adaptive.c)
+                .filter(|(a, _)| **a)
+                .map(|(_, c)| c.abs())
+                .sum();
+            v_total += st.cost_f;
+            mon.cost_f = st.cost_f;
+            mon.cost_f_reducible = st.cost_f_reducible;
+            mon.cancellation_residual = st.cancellation_residual;
+            mon.w_clamped = st.clamped;
+        }
+        mon.t_s = t_s;
+        mon.v = v_total;
+        mon.v_dot = v_dot;
+        mon.p_ext = p_ext;
+        mon.dissipation = diss;
+    }
+
+    /// One step of the configured integrator from `(t_s, x)` into `x_next`; the mask is
+    /// computed at `x` (or, under the MATLAB lag, must be given frozen) and held over the step.
+    ///
+    /// * Euler: $x_{k+1} = x_k + \Delta t\, f(t_k, x_k)$.
+    /// * RK4: $x_{k+1} = x_k + \tfrac{\Delta t}{6}(k_1 + 2k_2 + 2k_3 + k_4)$ with
+    ///   $k_1 = f(t, x)$, $k_2 = f(t + \tfrac{\Delta t}{2}, x + \tfrac{\Delta t}{2} k_1)$,
+    ///   $k_3 = f(t + \tfrac{\Delta t}{2}, x + \tfrac{\Delta t}{2} k_2)$, $k_4 = f(t + \Delta t, x + \Delta t\, k_3)$.
+    ///
+    /// `after_first` runs after the first stage, while the workspace still describes $f(t, x)$
+    /// (the swarm's monitor). Gains are not projected here. Allocates nothing.
+    ///
+    /// # Errors
+    /// [`StepError::NonFinite`] if `x_next` leaves [`STATE_LIMIT`]; errors of the vector field.
+    #[allow(clippy::too_many_arguments)]
+    pub fn integrate(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        prev_pose: &[f64],
+        mask: Mask<'_>,
+        x_next: &mut [f64],
+        stages: &mut Stages,
+        ws: &mut Workspace,
+        after_first: &mut dyn FnMut(&Self, &[f64], &Workspace),
+    ) -> Result<(), StepError> {
+        self.integrate_inner(
+            t_s,
+            x,
+            prev_pose,
+            mask,
+            false,
+            true,
+            x_next,
+            stages,
+            ws,
+            after_first,
+        )
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn integrate_inner(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        prev_pose: &[f64],
+        mask: Mask<'_>,
+        headings_fresh: bool,
+        keep_first: bool,
+        x_next: &mut [f64],
+        stages: &mut Stages,
+        ws: &mut Workspace,
+        after_first: &mut dyn FnMut(&Self, &[f64], &Workspace),
+    ) -> Result<(), StepError> {
+        let dt = self.cfg.dt_s;
+        let len = self.layout.len;
+        let par = ws.parallel;
+        let keep_first = keep_first || self.cfg.adaptive.is_some();
+        let keep_later = self.cfg.adaptive.is_some();
+        // The mask of the first stage, frozen for the others.
+        let frozen: &[bool] = match mask {
+            Mask::Update(mk) => {
+                self.rhs_inner(
+                    t_s,
+                    x,
+                    prev_pose,
+                    Mask::Update(&mut *mk),
+                    headings_fresh,
+                    keep_first,
+                    &mut stages.k[0],
+                    ws,
+                )?;
+                &*mk
+            }
+            Mask::Frozen(mk) => {
+                self.rhs_inner(
+                    t_s,
+                    x,
+                    prev_pose,
+                    Mask::Frozen(mk),
+                    headings_fresh,
+                    keep_first,
+                    &mut stages.k[0],
+                    ws,
+                )?;
+                mk
+            }
+        };
+        after_first(self, &stages.k[0], ws);
+        match self.cfg.integrator {
+            Integrator::Euler => {
+                let k1 = &stages.k[0];
+                for_chunks(par, len, &mut x_next[..], &|s, y: &mut [f64]| {
+                    for (q, y) in y.iter_mut().enumerate() {
+                        *y = x[s + q] + dt * k1[s + q];
+                    }
+                });
+            }
+            Integrator::Rk4 => {
+                for (stage, c) in [(1usize, 0.5), (2, 0.5), (3, 1.0)] {
+                    let (done, todo) = stages.k.split_at_mut(stage);
+                    let prev = &done[stage - 1];
+                    for_chunks(par, len, &mut stages.y[..], &|s, y: &mut [f64]| {
+                        for (q, y) in y.iter_mut().enumerate() {
+                            *y = x[s + q] + c * dt * prev[s + q];
+                        }
+                    });
+                    self.rhs_inner(
+                        t_s + c * dt,
+                        &stages.y,
+                        prev_pose,
+                        Mask::Frozen(frozen),
+                        false,
+                        keep_later,
+                        &mut todo[0],
+                        ws,
+                    )?;
+                }
+                let s = &stages.k;
+                for_chunks(par, len, &mut x_next[..], &|o, y: &mut [f64]| {
+                    for (q, y) in y.iter_mut().enumerate() {
+                        let i = o + q;
+                        *y = x[i] + dt / 6.0 * (s[0][i] + 2.0 * s[1][i] + 2.0 * s[2][i] + s[3][i]);
+                    }
+                });
+            }
+        }
+        let finite = if par {
+            use rayon::prelude::*;
+            x_next.par_iter().all(|v| v.abs() < STATE_LIMIT)
+        } else {
+            x_next.iter().all(|v| v.abs() < STATE_LIMIT)
+        };
+        if !finite {
+            return Err(StepError::NonFinite { t_s });
+        }
+        Ok(())
+    }
+
+    /// Whether each desired edge has its head inside the tail's FOV by the true positions of
+    /// `x` (headings from the workspace, [`Dynamics::headings`]), written to `inside`; returns
+    /// the number of edges that were inside before and are not now, and the first of them.
+    pub(crate) fn update_inside(
+        &self,
+        x: &[f64],
+        ws: &Workspace,
+        inside: &mut [bool],
+    ) -> (usize, Option<usize>) {
+        let fov = &self.cfg.potentials.fov;
+        let margin = self.cfg.edge_margin_m;
+        let lay = self.layout;
+        let check = |start: usize, ins: &mut [bool]| -> (usize, Option<usize>) {
+            let mut lost = 0;
+            let mut first = None;
+            for (k, slot) in ins.iter_mut().enumerate() {
+                let e = start + k;
+                let (i, j) = (self.tail[e], self.head[e]);
+                let h = Vector2::new(ws.hc[i], ws.hs[i]);
+                let now = fov.contains_at_heading(&lay.pos(x, i), h, &lay.pos(x, j), margin);
+                if *slot && !now {
+                    lost += 1;
+                    first.get_or_insert(e);
+                }
+                *slot = now;
+            }
+            (lost, first)
+        };
+        let m = inside.len();
+        if ws.parallel && m > CHUNK {
+            use rayon::prelude::*;
+            inside
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .map(|(c, ins)| check(c * CHUNK, ins))
+                .reduce(
+                    || (0, None),
+                    |a, b| {
+                        (
+                            a.0 + b.0,
+                            match (a.1, b.1) {
+                                (Some(p), Some(q)) => Some(p.min(q)),
+                                (p, q) => p.or(q),
+                            },
+                        )
+                    },
+                )
+        } else {
+            check(0, inside)
+        }
+    }
+
+    /// The lagged MATLAB mask: edges whose head is inside the tail's FOV at the poses
+    /// `prev_pose` of the step before.
+    pub(crate) fn lagged_mask(&self, prev_pose: &[f64], mask: &mut [bool]) {
+        let fov = &self.cfg.potentials.fov;
+        for (e, slot) in mask.iter_mut().enumerate() {
+            let (i, j) = (self.tail[e], self.head[e]);
+            let p = prev_pose;
+            *slot = fov.contains(
+                &Vector2::new(p[3 * i], p[3 * i + 1]),
+                p[3 * i + 2],
+                &Vector2::new(p[3 * j], p[3 * j + 1]),
+                self.cfg.edge_margin_m,
+            );
+        }
+    }
+}

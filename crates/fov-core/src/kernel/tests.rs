@@ -1,0 +1,220 @@
+//! Tests of the kernel: the fused step against the phased one, the integrators alone against
+//! the swarm's step, and the parallel evaluation against the sequential one.
+
+use super::*;
+use crate::formation;
+use crate::geometry::Fov;
+use crate::swarm::{Leader, LeaderMotion, Swarm};
+
+fn chain_config(n: usize, integrator: Integrator) -> (SwarmConfig, formation::Formation) {
+    let f = formation::chain(n, 4.0, &Fov::default(), 0.5).unwrap();
+    let cfg = SwarmConfig {
+        integrator,
+        leaders: vec![Leader {
+            robot: n - 1,
+            motion: LeaderMotion::Velocity {
+                vx_mps: 0.1,
+                vy_mps: 0.0,
+                yaw_rate_rps: 0.02,
+            },
+        }],
+        ..SwarmConfig::default()
+    };
+    (cfg, f)
+}
+
+/// The kernel called alone reproduces the swarm's step bit for bit, and its Euler step is
+/// x + dt·f(t, x).
+#[test]
+fn integrate_alone_is_the_swarm_step() {
+    for integ in [Integrator::Euler, Integrator::Rk4] {
+        let (cfg, f) = chain_config(40, integ);
+        let mut swarm = Swarm::new(cfg.clone(), f.graph(), &f.poses).unwrap();
+        let d = Dynamics::new(cfg, f.graph()).unwrap();
+        let x0 = d.initial_state(&f.poses);
+        assert_eq!(x0, swarm.state());
+        let (mut ws, mut st) = (d.workspace(), d.stages());
+        let mut mask = vec![false; d.graph().edge_count()];
+        let mut x1 = vec![0.0; d.state_len()];
+        d.integrate(
+            0.0,
+            &x0,
+            &x0,
+            Mask::Update(&mut mask),
+            &mut x1,
+            &mut st,
+            &mut ws,
+            &mut |_, _, _| {},
+        )
+        .unwrap();
+        swarm.step().unwrap();
+        assert_eq!(x1, swarm.state(), "{integ:?}");
+        assert!(mask.iter().all(|&a| a));
+        let mut f0 = vec![0.0; d.state_len()];
+        d.rhs(0.0, &x0, &x0, Mask::Frozen(&mask), &mut f0, &mut ws)
+            .unwrap();
+        assert_eq!(f0, st.k1());
+        if integ == Integrator::Euler {
+            for q in 0..x0.len() {
+                assert_eq!(x1[q], x0[q] + 0.01 * f0[q]);
+            }
+        }
+        // Only the leader has an exogenous input; the followers descend their potentials.
+        assert_eq!(f0[3 * 39], 0.1);
+        assert!(f0[0].abs() > 0.0);
+    }
+}
+
+/// The fused step of [`Swarm::step`] is the phased step ([`Dynamics::integrate`], the
+/// monitor of the first stage, the FOV test of the next state) bit for bit: states, masks,
+/// FOV tests, losses and monitor, with both integrators, the monitor on and off, one and two
+/// threads, turning leaders, actuator faults and edges that are lost.
+#[test]
+fn fused_step_equals_the_phased_step() {
+    use crate::faults::{Axes, Fault, FaultTarget, Signal};
+    use crate::swarm::{Monitor, state_monitor};
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let fov = Fov::default();
+    let shapes = [
+        formation::chain(7, 3.85, &fov, 0.5).unwrap(),
+        formation::chain(3_000, 4.0, &fov, 0.5).unwrap(),
+        formation::tree(40, 3, 3.0, &fov, 0.5).unwrap(),
+    ];
+    for f in &shapes {
+        let n = f.poses.len();
+        for (integrator, monitor, threads, speed, faults) in [
+            (Integrator::Euler, false, 1, 0.1, false),
+            (Integrator::Euler, true, 1, 0.1, true),
+            (Integrator::Rk4, true, 1, 0.1, false),
+            (Integrator::Rk4, false, 1, 0.1, true),
+            (Integrator::Euler, true, 2, 0.1, true),
+            (Integrator::Rk4, false, 2, 0.1, false),
+            (Integrator::Euler, true, 1, 40.0, false),
+            (Integrator::Rk4, true, 2, 40.0, false),
+        ] {
+            let cfg = SwarmConfig {
+                integrator,
+                monitor,
+                threads,
+                k_theta: 0.7,
+                leaders: f
+                    .leaders
+                    .iter()
+                    .map(|&robot| Leader {
+                        robot,
+                        motion: LeaderMotion::Velocity {
+                            vx_mps: speed,
+                            vy_mps: 0.03,
+                            yaw_rate_rps: 0.2,
+                        },
+                    })
+                    .collect(),
+                faults: if faults {
+                    (0..n)
+                        .step_by(2)
+                        .map(|robot| Fault {
+                            target: FaultTarget::Actuator,
+                            robot,
+                            axes: Axes::Both,
+                            signal: Signal::Sine {
+                                amplitude: 0.3,
+                                frequency_hz: 1.0,
+                                phase_rad: 0.0,
+                            },
+                            start_s: 0.0,
+                            end_s: f64::INFINITY,
+                        })
+                        .collect()
+                } else {
+                    Vec::new()
+                },
+                ..SwarmConfig::default()
+            };
+            let mut swarm = Swarm::new(cfg.clone(), f.graph(), &f.poses).unwrap();
+            let d = Dynamics::new(cfg, f.graph()).unwrap();
+            assert!(d.fused());
+            let mut x = d.initial_state(&f.poses);
+            let (mut ws, mut st) = (d.workspace(), d.stages());
+            let m = d.graph().edge_count();
+            let mut mask = vec![false; m];
+            let mut inside = vec![false; m];
+            d.headings(&x, &mut ws);
+            d.update_inside(&x, &ws, &mut inside);
+            assert_eq!(inside, swarm.inside());
+            let mut x1 = vec![0.0; d.state_len()];
+            let mut lost_any = false;
+            for k in 0..60 {
+                let t = k as f64 * d.cfg.dt_s;
+                let mut mon = Monitor::default();
+                let x0 = x.clone();
+                d.integrate(
+                    t,
+                    &x,
+                    &x,
+                    Mask::Update(&mut mask),
+                    &mut x1,
+                    &mut st,
+                    &mut ws,
+                    &mut |d, k1, w| {
+                        d.monitor(t, &x0, k1, w, &mut mon);
+                        state_monitor(d, &x0, w, &mut mon);
+                    },
+                )
+                .unwrap();
+                std::mem::swap(&mut x, &mut x1);
+                d.headings(&x, &mut ws);
+                let (lost, first) = d.update_inside(&x, &ws, &mut inside);
+                lost_any |= lost > 0;
+                let out = swarm.step().unwrap();
+                assert_eq!(bits(&x), bits(swarm.state()), "step {k}");
+                assert_eq!(mask, swarm.acting());
+                assert_eq!(inside, swarm.inside());
+                assert_eq!((lost, first), (out.edges_lost, out.first_lost_edge));
+                if monitor {
+                    let s = swarm.monitor();
+                    for (a, b) in [
+                        (mon.t_s, s.t_s),
+                        (mon.v, s.v),
+                        (mon.v_dot, s.v_dot),
+                        (mon.p_ext, s.p_ext),
+                        (mon.dissipation, s.dissipation),
+                        (mon.min_side_distance_m, s.min_side_distance_m),
+                        (mon.max_formation_error_m, s.max_formation_error_m),
+                    ] {
+                        assert_eq!(a.to_bits(), b.to_bits(), "monitor at step {k}");
+                    }
+                }
+            }
+            assert_eq!(
+                lost_any,
+                speed > 1.0,
+                "edges are lost only with the fast leader"
+            );
+        }
+    }
+}
+
+/// The parallel phases give the sequential vector field bit for bit.
+#[test]
+fn parallel_rhs_equals_sequential() {
+    let (cfg, f) = chain_config(3 * CHUNK + 17, Integrator::Euler);
+    let d = Dynamics::new(cfg, f.graph()).unwrap();
+    let x0 = d.initial_state(&f.poses);
+    let mask = vec![true; d.graph().edge_count()];
+    let mut seq = vec![0.0; d.state_len()];
+    let mut ws = d.workspace();
+    d.rhs(0.3, &x0, &x0, Mask::Frozen(&mask), &mut seq, &mut ws)
+        .unwrap();
+    let (b_seq, bp_seq) = (ws.node_b.clone(), ws.node_bp.clone());
+    let mut par = vec![0.0; d.state_len()];
+    ws.set_parallel(true);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap();
+    pool.install(|| d.rhs(0.3, &x0, &x0, Mask::Frozen(&mask), &mut par, &mut ws))
+        .unwrap();
+    assert_eq!(seq, par);
+    assert_eq!(b_seq, ws.node_b);
+    assert_eq!(bp_seq, ws.node_bp);
+}
