@@ -126,3 +126,40 @@ fn fast_kernel_is_refused_outside_the_plain_law() {
     s.set_faults(vec![fault(FaultTarget::Actuator)]).unwrap();
     s.step().unwrap();
 }
+
+#[test]
+fn fast_kernel_flushes_subnormal_state_entries_and_exact_keeps_them() {
+    let fov = Fov::default();
+    let mut f = formation::chain(6, 4.0, &fov, 0.5).unwrap();
+    // A heading a hair off the axis: subnormal, as a converged formation's decay produces.
+    f.poses[2].z = 1e-310;
+    let subnormal = |s: &Swarm| s.state().iter().filter(|v| v.is_subnormal()).count();
+    for (kernel, integrator) in [
+        (Kernel::Exact, Integrator::Euler),
+        (Kernel::Fast, Integrator::Euler),
+        (Kernel::Fast, Integrator::Rk4),
+    ] {
+        let cfg = SwarmConfig {
+            kernel,
+            integrator,
+            leaders: vec![Leader {
+                robot: f.leaders[0],
+                motion: LeaderMotion::Velocity {
+                    vx_mps: 0.1,
+                    vy_mps: 0.0,
+                    yaw_rate_rps: 0.0,
+                },
+            }],
+            ..SwarmConfig::default()
+        };
+        let mut s = Swarm::new(cfg, f.graph(), &f.poses).unwrap();
+        assert_eq!(subnormal(&s), 1);
+        for _ in 0..10 {
+            s.step().unwrap();
+        }
+        match kernel {
+            Kernel::Exact => assert!(subnormal(&s) >= 1, "the exact kernel keeps the subnormal"),
+            Kernel::Fast => assert_eq!(subnormal(&s), 0, "{integrator:?}: {:?}", s.state()),
+        }
+    }
+}

@@ -45,9 +45,10 @@ pub enum Kernel {
     Exact,
     /// Branch-free polynomials for $\exp$ and $(\cos\theta, \sin\theta)$ (within 2 units in the
     /// last place of the library's), so that the fused step's edge kernel runs in vector
-    /// registers. Deterministic (the same bits on any thread count), but not the same bits as
-    /// [`Kernel::Exact`]; it applies to the plain law (the fused step), and other
-    /// configurations are refused.
+    /// registers; and every subnormal state entry the step writes is set to zero, so that a
+    /// converged formation's decaying offsets do not slow the step down. Deterministic (the
+    /// same bits on any thread count), but not the same bits as [`Kernel::Exact`]; it applies
+    /// to the plain law (the fused step), and other configurations are refused.
     Fast,
 }
 

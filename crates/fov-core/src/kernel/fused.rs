@@ -459,6 +459,9 @@ impl Dynamics {
                         }
                     }
                 }
+                if cfg.kernel == Kernel::Fast {
+                    lanes::flush_subnormals(yn);
+                }
                 if last {
                     res.finite &= yn.iter().all(|v| v.abs() < STATE_LIMIT);
                 }

@@ -172,6 +172,19 @@ pub(super) fn exp_lanes(kernel: Kernel, a: &[f64; LANES]) -> [f64; LANES] {
     g
 }
 
+/// Sets every subnormal entry (0 < |v| < 2.2e-308) to zero ([`Kernel::Fast`] on every state it
+/// writes). Offsets and headings that decay toward zero in a converged formation would otherwise
+/// reach subnormal numbers, which processors compute many times slower; zeroing them changes the
+/// state by less than 2.2e-308 and depends on the value alone, so on no thread count.
+#[inline(always)]
+pub(super) fn flush_subnormals(v: &mut [f64]) {
+    for x in v {
+        if x.abs() < f64::MIN_POSITIVE {
+            *x = 0.0;
+        }
+    }
+}
+
 /// $\ln 2$ split so that $n \ln 2_{hi}$ is exact for $|n| < 2^{11}$.
 const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000); // 6.93147180369123816490e-1
 const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76); // 1.90821492927058770002e-10

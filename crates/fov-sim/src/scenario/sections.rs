@@ -22,8 +22,9 @@ pub enum KernelKind {
     /// The C library's `exp`, `sin`, `cos`: every published number comes from it.
     #[default]
     Exact,
-    /// Branch-free polynomials for `exp` and (cos, sin), within 2 units in the last place:
-    /// faster, deterministic on any thread count, not the same bits as `exact`. Plain law only
+    /// Branch-free polynomials for `exp` and (cos, sin), within 2 units in the last place, and
+    /// subnormal state entries set to zero: faster, deterministic on any thread count, not the
+    /// same bits as `exact`. Plain law only
     /// (absolute sensing, no observer, no sensor faults, no adaptive gains, no MATLAB switch).
     Fast,
 }
