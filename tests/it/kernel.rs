@@ -4,7 +4,7 @@
 use fov_core::Fov;
 use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
 use fov_core::formation;
-use fov_core::swarm::{Integrator, Kernel, Leader, LeaderMotion, Swarm, SwarmConfig};
+use fov_core::swarm::{Integrator, Kernel, Swarm, SwarmConfig};
 use fov_sim::scenario::Scenario;
 
 /// Runs `steps` steps of the same swarm with both kernels; the largest difference of any state
@@ -41,14 +41,7 @@ fn fast_kernel_follows_the_exact_one_closely_and_is_really_used() {
     for integrator in [Integrator::Euler, Integrator::Rk4] {
         let cfg = SwarmConfig {
             integrator,
-            leaders: vec![Leader {
-                robot: f.leaders[0],
-                motion: LeaderMotion::Velocity {
-                    vx_mps: 0.1,
-                    vy_mps: 0.0,
-                    yaw_rate_rps: 0.02,
-                },
-            }],
+            leaders: crate::velocity_leaders(&f, 0.02),
             faults: vec![Fault {
                 target: FaultTarget::Actuator,
                 robot: 7,
@@ -142,14 +135,7 @@ fn fast_kernel_flushes_subnormal_state_entries_and_exact_keeps_them() {
         let cfg = SwarmConfig {
             kernel,
             integrator,
-            leaders: vec![Leader {
-                robot: f.leaders[0],
-                motion: LeaderMotion::Velocity {
-                    vx_mps: 0.1,
-                    vy_mps: 0.0,
-                    yaw_rate_rps: 0.0,
-                },
-            }],
+            leaders: crate::velocity_leaders(&f, 0.0),
             ..SwarmConfig::default()
         };
         let mut s = Swarm::new(cfg, f.graph(), &f.poses).unwrap();

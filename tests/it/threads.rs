@@ -4,9 +4,7 @@
 use fov_core::Fov;
 use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
 use fov_core::formation::{self, Formation};
-use fov_core::swarm::{
-    Integrator, Kernel, Leader, LeaderMotion, ObserverConfig, Swarm, SwarmConfig,
-};
+use fov_core::swarm::{Integrator, Kernel, Leader, ObserverConfig, Swarm, SwarmConfig};
 
 /// FNV-1a over the bits of every state entry after every step, and of the step outcomes.
 fn digest(f: &Formation, cfg: &SwarmConfig, threads: usize, steps: usize) -> u64 {
@@ -38,17 +36,7 @@ fn digest(f: &Formation, cfg: &SwarmConfig, threads: usize, steps: usize) -> u64
 }
 
 fn leader(f: &Formation) -> Vec<Leader> {
-    f.leaders
-        .iter()
-        .map(|&robot| Leader {
-            robot,
-            motion: LeaderMotion::Velocity {
-                vx_mps: 0.1,
-                vy_mps: 0.0,
-                yaw_rate_rps: 0.01,
-            },
-        })
-        .collect()
+    crate::velocity_leaders(f, 0.01)
 }
 
 #[test]
