@@ -212,6 +212,26 @@ fn the_fast_kernel_from_a_file_and_the_flag_is_close_to_exact_and_thread_indepen
         "{err}"
     );
     assert!(!err.contains("panicked"), "{err}");
+    // A campaign compares the two kernels with a grid factor.
+    let spec = write(
+        &d,
+        "kc.toml",
+        "name = \"kernels\"\nbase = \"paper-nominal\"\nt_final_s = 5.0\n[[grid]]\npath = \"kernel\"\nlevels = [\"exact\", \"fast\"]\n",
+    );
+    let (code, _, err) = fov_in(&d, &["campaign", &spec, "--out", "kc", "--threads", "1"]);
+    assert_eq!(code, 0, "{err}");
+    let runs = std::fs::read_to_string(d.join("kc/runs.csv")).unwrap();
+    let header: Vec<&str> = runs.lines().next().unwrap().split(',').collect();
+    let col = header
+        .iter()
+        .position(|h| *h == "kernel")
+        .expect("a kernel column");
+    let kernels: Vec<&str> = runs
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(col).unwrap())
+        .collect();
+    assert_eq!(kernels, ["exact", "fast"], "{runs}");
     let bad = write(&d, "bad.toml", &format!("kernel = \"quick\"\n{text}"));
     let (code, _, err) = fov_in(&d, &["run", &bad, "--no-log"]);
     assert_ne!(code, 0);
