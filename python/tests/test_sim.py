@@ -189,7 +189,15 @@ LONG_SIM = textwrap.dedent(
 
 
 def test_ctrl_c_interrupts_a_long_step_and_the_sim_goes_on():
-    proc = subprocess.Popen([sys.executable, "-c", LONG_SIM], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # As in test_robustness: the child gets SIGINT's default disposition even when this runs
+    # in a background job that ignores it (Python then installs its handler).
+    proc = subprocess.Popen(
+        [sys.executable, "-c", LONG_SIM],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
         assert proc.stdout.readline().strip() == "started"
         time.sleep(1.0)
