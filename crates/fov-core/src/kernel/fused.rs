@@ -30,6 +30,22 @@ pub(super) fn ready_lists(g: &DiGraph) -> (Vec<usize>, Vec<usize>) {
     (start, edge)
 }
 
+#[cfg(test)]
+thread_local! {
+    /// Tests only: the fused step of this thread takes the generic build even where the
+    /// processor has AVX2, to compare the two.
+    pub(super) static GENERIC_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Whether this thread's fused step must take the generic build (tests only).
+#[inline(always)]
+fn generic_only() -> bool {
+    #[cfg(test)]
+    return GENERIC_ONLY.with(|g| g.get());
+    #[cfg(not(test))]
+    false
+}
+
 /// What one pass of the fused step writes per robot besides $f$.
 #[derive(Clone, Copy)]
 enum Pass<'a> {
@@ -275,7 +291,7 @@ impl Dynamics {
     /// One pass of the fused step over the robots of `out` (module docs, "The fused step").
     fn fused_range(&self, inp: &PassIn<'_>, out: PassOut<'_>) -> PassResult {
         #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
+        if std::is_x86_feature_detected!("avx2") && !generic_only() {
             // SAFETY: the processor has AVX2 (checked just above), the one requirement of
             // calling a `target_feature` function; the function itself is safe code.
             #[allow(unsafe_code)]

@@ -218,3 +218,52 @@ fn parallel_rhs_equals_sequential() {
     assert_eq!(b_seq, ws.node_b);
     assert_eq!(bp_seq, ws.node_bp);
 }
+
+/// The AVX2 build of the fused step gives the generic build's trajectory bit for bit, with
+/// both kernels, both integrators and the monitor (on a processor without AVX2 both runs take
+/// the generic build and the test holds trivially).
+#[test]
+fn the_avx2_build_of_the_fused_step_equals_the_generic_one() {
+    use crate::swarm::Kernel;
+    let fov = Fov::default();
+    let mut f = formation::tree(300, 3, 3.0, &fov, 0.5).unwrap();
+    for (k, p) in f.poses.iter_mut().enumerate() {
+        p.z += 0.05 * (k as f64).sin();
+    }
+    for kernel in [Kernel::Exact, Kernel::Fast] {
+        for integrator in [Integrator::Euler, Integrator::Rk4] {
+            let cfg = SwarmConfig {
+                kernel,
+                integrator,
+                threads: 1,
+                leaders: f
+                    .leaders
+                    .iter()
+                    .map(|&robot| Leader {
+                        robot,
+                        motion: LeaderMotion::Velocity {
+                            vx_mps: 0.1,
+                            vy_mps: 0.0,
+                            yaw_rate_rps: 0.1,
+                        },
+                    })
+                    .collect(),
+                ..SwarmConfig::default()
+            };
+            let run = |generic: bool| {
+                super::fused::GENERIC_ONLY.with(|g| g.set(generic));
+                let mut s = Swarm::new(cfg.clone(), f.graph(), &f.poses).unwrap();
+                let mut trace = Vec::new();
+                for _ in 0..100 {
+                    s.step().unwrap();
+                    trace.extend(s.state().iter().map(|v| v.to_bits()));
+                    trace.push(s.monitor().v.to_bits());
+                    trace.push(s.monitor().v_dot.to_bits());
+                }
+                super::fused::GENERIC_ONLY.with(|g| g.set(false));
+                trace
+            };
+            assert!(run(false) == run(true), "{kernel:?} {integrator:?}");
+        }
+    }
+}
