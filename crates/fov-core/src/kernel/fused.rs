@@ -280,12 +280,29 @@ impl Dynamics {
     /// sensing of the true positions (no observer, no sensor faults), no adaptive gains and no
     /// MATLAB switch. Actuator faults, leaders, both integrators and the monitor are allowed.
     pub(crate) fn fused(&self) -> bool {
-        !self.relative
-            && self.layout.observer.is_none()
-            && !self.has_sensor_faults
-            && self.cfg.adaptive.is_none()
-            && self.cfg.compat == crate::swarm::MatlabCompat::default()
-            && !self.cfg.potentials.matlab_far_side_half
+        self.not_fused_because(self.has_sensor_faults).is_none()
+    }
+
+    /// What keeps the configuration from the fused step, with sensor faults present when
+    /// `sensor_faults` (so that a fault set can be judged before it is installed): `None` when
+    /// the fused step applies, else the first obstacle as a scenario names it.
+    pub(super) fn not_fused_because(&self, sensor_faults: bool) -> Option<&'static str> {
+        let cfg = &self.cfg;
+        if self.relative {
+            Some("sensing.model = \"relative\"")
+        } else if self.layout.observer.is_some() {
+            Some("an [observer]")
+        } else if sensor_faults {
+            Some("a sensor fault")
+        } else if cfg.adaptive.is_some() {
+            Some("[adaptive] gains")
+        } else if cfg.compat != crate::swarm::MatlabCompat::default()
+            || cfg.potentials.matlab_far_side_half
+        {
+            Some("a MATLAB switch")
+        } else {
+            None
+        }
     }
 
     /// One pass of the fused step over the robots of `out` (module docs, "The fused step").

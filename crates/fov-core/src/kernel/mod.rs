@@ -536,23 +536,7 @@ impl Dynamics {
         if self.cfg.kernel != Kernel::Fast {
             return Ok(());
         }
-        let cfg = &self.cfg;
-        let why = if self.relative {
-            Some("sensing.model = \"relative\"")
-        } else if self.layout.observer.is_some() {
-            Some("an [observer]")
-        } else if sensor_faults {
-            Some("a sensor fault")
-        } else if cfg.adaptive.is_some() {
-            Some("[adaptive] gains")
-        } else if cfg.compat != crate::swarm::MatlabCompat::default()
-            || cfg.potentials.matlab_far_side_half
-        {
-            Some("a MATLAB switch")
-        } else {
-            None
-        };
-        match why {
+        match self.not_fused_because(sensor_faults) {
             Some(why) => Err(ConfigError::new(
                 "kernel",
                 "\"exact\" here (\"fast\" covers the plain law: absolute sensing, no observer, no sensor faults, no adaptive gains, no MATLAB switch)",
