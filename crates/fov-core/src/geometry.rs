@@ -104,12 +104,6 @@ impl Fov {
         ]
     }
 
-    /// (sin α, cos α) of the half-aperture α.
-    #[inline]
-    pub fn sin_cos_half_aperture(&self) -> (f64, f64) {
-        (self.sin_a, self.cos_a)
-    }
-
     /// Offsets c = (0, 0, R cos α) of δ_k = n_k·r + c_k.
     #[inline]
     pub fn offsets(&self) -> [f64; 3] {

@@ -39,8 +39,8 @@ pub enum Integrator {
 /// The arithmetic of the step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Kernel {
-    /// The C library's `exp`, `sin` and `cos`, one edge at a time where that is faster (default):
-    /// every published number of this project comes from it.
+    /// The C library's `exp`, `sin` and `cos` (default): every published number of this
+    /// project comes from it.
     #[default]
     Exact,
     /// Branch-free polynomials for $\exp$ and $(\cos\theta, \sin\theta)$ (within 2 units in the

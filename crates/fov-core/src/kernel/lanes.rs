@@ -1,17 +1,15 @@
-//! The edge kernel of the fused step on [`LANES`] edges at once, as straight-line code over
-//! arrays with no branch and no call, so that the compiler can keep the lanes in vector
-//! registers; and the two kinds of arithmetic the step can use for $\exp$ and $(\cos, \sin)$
-//! ([`Kernel`]).
+//! The edge kernel of the fused step on [`LANES`] edges at once, stored as struct-of-arrays so
+//! that the compiler can keep the lanes in vector registers; and the two kinds of arithmetic the
+//! step can use for $\exp$ and $(\cos, \sin)$ ([`Kernel`]).
 //!
-//! Every lane performs exactly the operations of
-//! [`PotentialParams::gradient_before_exp`](crate::potentials::PotentialParams::gradient_before_exp)
-//! and [`PotentialParams::gradient_after_exp`](crate::potentials::PotentialParams::gradient_after_exp)
-//! in the same order (with the MATLAB far-side switch off, as the fused step requires), so a
-//! lane's numbers are those of the scalar kernel bit for bit. Lanes of edges that do not act
-//! are computed too (their divisions may give ±∞ or NaN) and their results are discarded by
-//! the caller.
+//! Each lane calls the scalar kernel itself
+//! ([`PotentialParams::gradient_before_exp`](crate::potentials::PotentialParams::gradient_before_exp),
+//! [`PotentialParams::gradient_after_exp`](crate::potentials::PotentialParams::gradient_after_exp)),
+//! so a lane's numbers are those of the scalar kernel bit for bit by construction. There is no
+//! branch per lane: lanes of edges that do not act are computed too (their divisions may give
+//! ±∞ or NaN) and their results are discarded by the caller.
 
-use crate::potentials::PotentialParams;
+use crate::potentials::{BeforeExp, PotentialParams};
 use crate::swarm::Kernel;
 use nalgebra::Vector2;
 
@@ -60,16 +58,11 @@ pub(super) struct LanesGradient {
     pub(super) min_delta: [f64; LANES],
 }
 
-/// Side distances, barrier terms, $q$ and the exponent for every lane: with the normals
-/// $n_1 = \sin\alpha\, h + \cos\alpha\, J h$, $n_2 = \sin\alpha\, h - \cos\alpha\, J h$, $n_3 = -h$,
-/// $\delta_k = n_k\cdot r + c_k$, $\Phi = \sum_k \delta_k^{-2}$,
-/// $\nabla_{p_i}\Phi = \sum_k 2\delta_k^{-3} n_k$, $\partial_{\theta_i}\Phi = -\sum_k 2\delta_k^{-3} (J n_k)\cdot r$.
+/// Side distances, barrier terms, $q$ and the exponent for every lane:
+/// [`PotentialParams::side_distances_in_frame`] and [`PotentialParams::gradient_before_exp`]
+/// in the lane's frame, stored lane by lane.
 #[inline(always)]
 pub(super) fn before_exp(pp: &PotentialParams, inp: &LaneInput) -> LanesBeforeExp {
-    let (sa, ca) = pp.fov.sin_cos_half_aperture();
-    let c = pp.fov.offsets();
-    let ld = pp.lookahead_m;
-    let two_s2 = 2.0 * pp.sigma_sq_m2;
     let mut o = LanesBeforeExp {
         d: [[0.0; LANES]; 3],
         phi: [0.0; LANES],
@@ -81,48 +74,26 @@ pub(super) fn before_exp(pp: &PotentialParams, inp: &LaneInput) -> LanesBeforeEx
         arg: [0.0; LANES],
     };
     for l in 0..LANES {
-        let (hx, hy, rx, ry) = (inp.hx[l], inp.hy[l], inp.rx[l], inp.ry[l]);
-        // J h = (−h_y, h_x).
-        let (lx, ly) = (-hy, hx);
-        let n = [
-            (hx * sa + lx * ca, hy * sa + ly * ca),
-            (hx * sa - lx * ca, hy * sa - ly * ca),
-            (-hx, -hy),
-        ];
-        let mut phi = 0.0;
-        let (mut gpx, mut gpy) = (0.0, 0.0);
-        let mut dth = 0.0;
+        let f = pp.frame(Vector2::new(inp.hx[l], inp.hy[l]));
+        let r = Vector2::new(inp.rx[l], inp.ry[l]);
+        let d = pp.side_distances_in_frame(&f, &r);
+        let pre = pp.gradient_before_exp(&f, &r, d);
         for k in 0..3 {
-            let (nx, ny) = n[k];
-            let d = nx * rx + ny * ry + c[k];
-            o.d[k][l] = d;
-            let inv = 1.0 / d;
-            let inv2 = inv * inv;
-            let inv3 = inv2 * inv;
-            // (J n_k)·r
-            let dd_dtheta = -ny * rx + nx * ry;
-            phi += inv2;
-            let w = 2.0 * inv3;
-            gpx += nx * w;
-            gpy += ny * w;
-            dth -= 2.0 * inv3 * dd_dtheta;
+            o.d[k][l] = d[k];
         }
-        let qx = -rx + hx * ld;
-        let qy = -ry + hy * ld;
-        o.phi[l] = phi;
-        o.gpx[l] = gpx;
-        o.gpy[l] = gpy;
-        o.dth[l] = dth;
-        o.qx[l] = qx;
-        o.qy[l] = qy;
-        o.arg[l] = -(qx * qx + qy * qy) / two_s2;
+        o.phi[l] = pre.phi;
+        o.gpx[l] = pre.grad_p_phi.x;
+        o.gpy[l] = pre.grad_p_phi.y;
+        o.dth[l] = pre.dtheta_phi;
+        o.qx[l] = pre.q.x;
+        o.qy[l] = pre.q.y;
+        o.arg[l] = pre.exp_arg;
     }
     o
 }
 
-/// The rest of the kernel from $G = \exp$(`pre.arg`): $\Psi = 1 - G$,
-/// $\nabla_{p_i}\Psi = (G/\sigma^2) q$, $\partial_{\theta_i}\Psi = (G/\sigma^2) L_d (J h)\cdot q$, summed
-/// with the barrier terms.
+/// The rest of the kernel from $G = \exp$(`pre.arg`) for every lane:
+/// [`PotentialParams::gradient_after_exp`] in the lane's frame, stored lane by lane.
 #[inline(always)]
 pub(super) fn after_exp(
     pp: &PotentialParams,
@@ -130,8 +101,6 @@ pub(super) fn after_exp(
     pre: &LanesBeforeExp,
     g: &[f64; LANES],
 ) -> LanesGradient {
-    let ld = pp.lookahead_m;
-    let s2 = pp.sigma_sq_m2;
     let mut o = LanesGradient {
         gx: [0.0; LANES],
         gy: [0.0; LANES],
@@ -140,15 +109,22 @@ pub(super) fn after_exp(
         min_delta: [0.0; LANES],
     };
     for l in 0..LANES {
-        let (hx, hy) = (inp.hx[l], inp.hy[l]);
-        let (qx, qy) = (pre.qx[l], pre.qy[l]);
-        let gs = g[l] / s2;
-        let jh_q = -hy * qx + hx * qy;
-        o.gx[l] = pre.gpx[l] + qx * gs;
-        o.gy[l] = pre.gpy[l] + qy * gs;
-        o.gth[l] = pre.dth[l] + gs * ld * jh_q;
-        o.value[l] = pre.phi[l] + (1.0 - g[l]);
-        o.min_delta[l] = pre.d[0][l].min(pre.d[1][l]).min(pre.d[2][l]);
+        let f = pp.frame(Vector2::new(inp.hx[l], inp.hy[l]));
+        let lane = BeforeExp {
+            delta: [pre.d[0][l], pre.d[1][l], pre.d[2][l]],
+            phi: pre.phi[l],
+            grad_p_phi: Vector2::new(pre.gpx[l], pre.gpy[l]),
+            dtheta_phi: pre.dth[l],
+            q: Vector2::new(pre.qx[l], pre.qy[l]),
+            exp_arg: pre.arg[l],
+        };
+        let gr = pp.gradient_after_exp(&f, &lane, g[l]);
+        let gp = gr.grad_p();
+        o.gx[l] = gp.x;
+        o.gy[l] = gp.y;
+        o.gth[l] = gr.dtheta();
+        o.value[l] = gr.value();
+        o.min_delta[l] = gr.min_delta_m();
     }
     o
 }
@@ -194,8 +170,8 @@ const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 /// $e^x$ without branches or calls, for the Gaussian's exponent ($x \le 0$): $x = n\ln 2 + r$
 /// with $n = \mathrm{round}(x / \ln 2)$ and $|r| \le \ln 2 / 2$, $e^r$ by its Taylor polynomial of
 /// degree 13 (truncation below $5\cdot10^{-18}$), scaled by $2^n$ through the exponent bits.
-/// Within a few units in the last place of the C library's `exp` (tests); 0 below $-708$
-/// (where $e^x < 10^{-307}$) and for NaN ... NaN.
+/// Within 2 units in the last place of the C library's `exp` over $[-708, 0]$ (tested; 1
+/// measured); 0 below $-708$ (where $e^x < 10^{-307}$) and for $-\infty$; NaN for NaN.
 #[inline(always)]
 pub fn exp_fast(x: f64) -> f64 {
     // Clamp so that 2^n stays a normal number; below −708 the result is set to 0.
@@ -227,8 +203,8 @@ pub fn exp_fast(x: f64) -> f64 {
 /// $(\cos\theta, \sin\theta)$ without calls: $\theta = k\pi/2 + r$ with $k = \mathrm{round}(2\theta/\pi)$
 /// (Cody–Waite in three parts, exact for $|k| < 2^{20}$), Taylor polynomials of $\sin r$ (degree 15)
 /// and $\cos r$ (degree 16) on $|r| \le \pi/4$, and the quadrant $k \bmod 4$ by selection.
-/// Within a few units in the last place of the C library for $|\theta| < 10^5$ rad (tests); beyond,
-/// the C library's `sin_cos`.
+/// Within $2 \cdot 2^{-52}$ of the C library for $|\theta| < 10^5$ rad (tested; $2^{-53}$
+/// measured); beyond, and for NaN, the C library's `sin_cos`.
 #[inline(always)]
 pub fn heading_fast(theta: f64) -> Vector2<f64> {
     if needs_library(theta) {
