@@ -3,7 +3,8 @@
 //! the edge kernel alone and the sparse Theorem 1 check.
 //!
 //! `turning_monitor_off` is the nominal chain with small heading offsets, so that every
-//! heading changes in every step; the `fast_*` rows take the fast arithmetic (`kernel = "fast"`). Throughput is in robots (robot-steps/s for the steps). Short
+//! heading changes in every step; the `fast_*` rows take the fast arithmetic
+//! (`kernel = "fast"`). Throughput is in robots (robot-steps/s for the steps). Short
 //! runs:
 //! `cargo bench -p fov-benches --bench scale -- --warm-up-time 1 --measurement-time 3 nominal`.
 

@@ -38,14 +38,6 @@ impl KernelKind {
         }
     }
 
-    /// The name in a scenario file.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Exact => "exact",
-            Self::Fast => "fast",
-        }
-    }
-
     /// Whether this is the default (exact).
     pub fn is_exact(&self) -> bool {
         *self == Self::Exact
