@@ -23,6 +23,27 @@ fn chain_config(n: usize, integrator: Integrator) -> (SwarmConfig, formation::Fo
     (cfg, f)
 }
 
+/// Every leader of `f` at the world-frame velocity (`vx_mps`, `vy_mps`), turning at
+/// `yaw_rate_rps`.
+fn velocity_leaders(
+    f: &formation::Formation,
+    vx_mps: f64,
+    vy_mps: f64,
+    yaw_rate_rps: f64,
+) -> Vec<Leader> {
+    f.leaders
+        .iter()
+        .map(|&robot| Leader {
+            robot,
+            motion: LeaderMotion::Velocity {
+                vx_mps,
+                vy_mps,
+                yaw_rate_rps,
+            },
+        })
+        .collect()
+}
+
 /// The kernel called alone reproduces the swarm's step bit for bit, and its Euler step is
 /// x + dt·f(t, x).
 #[test]
@@ -97,18 +118,7 @@ fn fused_step_equals_the_phased_step() {
                 monitor,
                 threads,
                 k_theta: 0.7,
-                leaders: f
-                    .leaders
-                    .iter()
-                    .map(|&robot| Leader {
-                        robot,
-                        motion: LeaderMotion::Velocity {
-                            vx_mps: speed,
-                            vy_mps: 0.03,
-                            yaw_rate_rps: 0.2,
-                        },
-                    })
-                    .collect(),
+                leaders: velocity_leaders(f, speed, 0.03, 0.2),
                 faults: if faults {
                     (0..n)
                         .step_by(2)
@@ -236,18 +246,7 @@ fn the_avx2_build_of_the_fused_step_equals_the_generic_one() {
                 kernel,
                 integrator,
                 threads: 1,
-                leaders: f
-                    .leaders
-                    .iter()
-                    .map(|&robot| Leader {
-                        robot,
-                        motion: LeaderMotion::Velocity {
-                            vx_mps: 0.1,
-                            vy_mps: 0.0,
-                            yaw_rate_rps: 0.1,
-                        },
-                    })
-                    .collect(),
+                leaders: velocity_leaders(&f, 0.1, 0.0, 0.1),
                 ..SwarmConfig::default()
             };
             let run = |generic: bool| {
