@@ -1,21 +1,27 @@
 //! The fast arithmetic ([`Kernel::Fast`]): close to the exact one, really in use, and refused
 //! outside the plain law.
 
-use fov_core::Fov;
 use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
 use fov_core::formation;
 use fov_core::swarm::{Integrator, Kernel, Swarm, SwarmConfig};
+use fov_core::{DiGraph, Fov};
 use fov_sim::scenario::Scenario;
+use nalgebra::Vector3;
 
 /// Runs `steps` steps of the same swarm with both kernels; the largest difference of any state
 /// entry at any step, and of the Lyapunov value V (relative).
-fn fast_vs_exact(cfg: &SwarmConfig, f: &formation::Formation, steps: usize) -> (f64, f64) {
+fn fast_vs_exact(
+    cfg: &SwarmConfig,
+    graph: &DiGraph,
+    poses: &[Vector3<f64>],
+    steps: u64,
+) -> (f64, f64) {
     let mk = |kernel| {
         let c = SwarmConfig {
             kernel,
             ..cfg.clone()
         };
-        Swarm::new(c, f.graph(), &f.poses).unwrap()
+        Swarm::new(c, graph.clone(), poses).unwrap()
     };
     let (mut exact, mut fast) = (mk(Kernel::Exact), mk(Kernel::Fast));
     let (mut dx, mut dv) = (0.0f64, 0.0f64);
@@ -56,7 +62,7 @@ fn fast_kernel_follows_the_exact_one_closely_and_is_really_used() {
             }],
             ..SwarmConfig::default()
         };
-        let (dx, dv) = fast_vs_exact(&cfg, &f, 1_000);
+        let (dx, dv) = fast_vs_exact(&cfg, &f.graph(), &f.poses, 1_000);
         assert!(dx <= 1e-9, "{integrator:?}: states differ by {dx:e} m");
         assert!(dv <= 1e-9, "{integrator:?}: V differs by {dv:e} (relative)");
         assert!(
@@ -66,23 +72,9 @@ fn fast_kernel_follows_the_exact_one_closely_and_is_really_used() {
     }
     // The paper's nominal experiment, whole.
     let b = Scenario::builtin("paper-nominal").unwrap().build().unwrap();
-    let steps = b.steps;
-    let mk = |kernel| {
-        let c = SwarmConfig {
-            kernel,
-            ..b.config.clone()
-        };
-        Swarm::new(c, b.graph.clone(), &b.poses).unwrap()
-    };
-    let (mut exact, mut fast) = (mk(Kernel::Exact), mk(Kernel::Fast));
-    let mut dx = 0.0f64;
-    for _ in 0..steps {
-        assert_eq!(exact.step().unwrap(), fast.step().unwrap());
-        for (a, b) in exact.state().iter().zip(fast.state()) {
-            dx = dx.max((a - b).abs());
-        }
-    }
+    let (dx, dv) = fast_vs_exact(&b.config, &b.graph, &b.poses, b.steps);
     assert!(dx <= 1e-9, "paper-nominal: states differ by {dx:e} m");
+    assert!(dv <= 1e-9, "paper-nominal: V differs by {dv:e} (relative)");
 }
 
 #[test]
