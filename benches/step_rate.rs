@@ -1,6 +1,8 @@
 //! Prints the nominal step rate (robot-steps/s) of the chain benchmark, for `compare_numpy.py`.
 //!
-//! `step-rate ROBOTS STEPS [monitor|no-monitor] [THREADS] [turning] [fast]`
+//! `step-rate ROBOTS STEPS [monitor|no-monitor] [THREADS] [turning] [fast] [full]`
+//!
+//! `full`: the full step of [`fov_benches::full_swarm`] (adaptive gains, observer, faults) instead.
 
 use std::time::Instant;
 
@@ -16,7 +18,10 @@ fn main() {
     } else {
         fov_core::swarm::Kernel::Exact
     };
-    let mut s = if turning {
+    let full = args.iter().skip(5).any(|a| a == "full");
+    let mut s = if full {
+        fov_benches::full_swarm(robots)
+    } else if turning {
         fov_benches::turning_chain_swarm_with(robots, monitor, threads, kernel)
     } else {
         fov_benches::chain_swarm_with(robots, monitor, threads, kernel)

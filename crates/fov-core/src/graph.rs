@@ -83,11 +83,12 @@ impl DiGraph {
         }
         let mut sorted = Vec::with_capacity(edges.len());
         for (k, &(tail, head)) in edges.iter().enumerate() {
-            let field = format!("edges[{k}]");
+            // Built only on error: a graph of 10^5 edges would otherwise format 10^5 names.
+            let field = || format!("edges[{k}]");
             for v in [tail, head] {
                 if v >= robots {
                     return Err(ConfigError::new(
-                        field,
+                        field(),
                         format!("robot numbers between 1 and {robots}"),
                         format!("{}-{} (robot {} does not exist)", tail + 1, head + 1, v + 1),
                     ));
@@ -95,7 +96,7 @@ impl DiGraph {
             }
             if tail == head {
                 return Err(ConfigError::new(
-                    field,
+                    field(),
                     "an edge between two different robots",
                     format!("the self-loop {}-{}", tail + 1, head + 1),
                 ));
