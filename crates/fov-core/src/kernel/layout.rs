@@ -1,0 +1,173 @@
+//! The index layout of the flat state vector ([`Layout`]) and the indices built once from the
+//! configuration: the faults of each robot by target ([`FaultIndex`]), the faults with the same
+//! value ([`fault_twins`]) and the camera faults of each edge ([`CameraIndex`]).
+
+use crate::error::ConfigError;
+use crate::faults::{CameraFault, Fault, FaultTarget};
+use crate::graph::DiGraph;
+use nalgebra::Vector2;
+
+/// Index layout of the flat state vector.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Layout {
+    pub(crate) n: usize,
+    pub(crate) gains: Option<usize>,
+    pub(crate) observer: Option<usize>,
+    pub(crate) len: usize,
+}
+
+impl Layout {
+    pub(super) fn new(n: usize, m: usize, adaptive: bool, observer: bool) -> Self {
+        let mut len = 3 * n;
+        let gains = adaptive.then(|| {
+            let o = len;
+            len += m;
+            o
+        });
+        let observer = observer.then(|| {
+            let o = len;
+            len += 4 * n;
+            o
+        });
+        Self {
+            n,
+            gains,
+            observer,
+            len,
+        }
+    }
+    #[inline]
+    pub(crate) fn pos(&self, x: &[f64], i: usize) -> Vector2<f64> {
+        Vector2::new(x[3 * i], x[3 * i + 1])
+    }
+    #[inline]
+    pub(crate) fn theta(&self, x: &[f64], i: usize) -> f64 {
+        x[3 * i + 2]
+    }
+    #[inline]
+    pub(crate) fn p_bar(&self, x: &[f64], i: usize) -> Option<Vector2<f64>> {
+        self.observer
+            .map(|o| Vector2::new(x[o + 2 * i], x[o + 2 * i + 1]))
+    }
+    #[inline]
+    pub(crate) fn delta_hat(&self, x: &[f64], i: usize) -> Option<Vector2<f64>> {
+        self.observer.map(|o| {
+            let d = o + 2 * self.n;
+            Vector2::new(x[d + 2 * i], x[d + 2 * i + 1])
+        })
+    }
+}
+
+/// Faults of one target grouped by robot (CSR), in the order of the configuration.
+#[derive(Debug, Clone)]
+pub(super) struct FaultIndex {
+    start: Vec<usize>,
+    fault: Vec<usize>,
+}
+
+impl FaultIndex {
+    pub(super) fn new(faults: &[Fault], target: FaultTarget, n: usize) -> Self {
+        let mut start = vec![0; n + 1];
+        for f in faults.iter().filter(|f| f.target == target) {
+            start[f.robot + 1] += 1;
+        }
+        for v in 0..n {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut fault = vec![0; start[n]];
+        for (k, f) in faults.iter().enumerate() {
+            if f.target == target {
+                fault[fill[f.robot]] = k;
+                fill[f.robot] += 1;
+            }
+        }
+        Self { start, fault }
+    }
+
+    /// $\sum_f \delta_f(t)$ over the faults of robot i, in configuration order (the same sum
+    /// as [`crate::faults::total`]).
+    #[inline(always)]
+    pub(super) fn total(&self, faults: &[Fault], i: usize, t_s: f64) -> Vector2<f64> {
+        let mut v = Vector2::zeros();
+        if self.fault.is_empty() {
+            return v;
+        }
+        for &k in &self.fault[self.start[i]..self.start[i + 1]] {
+            v += faults[k].value(t_s);
+        }
+        v
+    }
+
+    /// [`FaultIndex::total`] from the fault values of the stage ([`Dynamics::eval_faults`]):
+    /// the same sum of the same numbers.
+    ///
+    /// [`Dynamics::eval_faults`]: super::Dynamics::eval_faults
+    #[inline(always)]
+    pub(super) fn total_from(&self, values: &[Vector2<f64>], i: usize) -> Vector2<f64> {
+        let mut v = Vector2::zeros();
+        if self.fault.is_empty() {
+            return v;
+        }
+        for &k in &self.fault[self.start[i]..self.start[i + 1]] {
+            v += values[k];
+        }
+        v
+    }
+}
+
+/// For each fault, the first earlier fault with the same value at every time
+/// ([`Fault::value_key`]), whose value the stage copies instead of evaluating the signal
+/// again (the paper's one sine on five followers is one `sin` per stage).
+pub(super) fn fault_twins(faults: &[Fault]) -> Vec<Option<usize>> {
+    let mut first = std::collections::HashMap::new();
+    faults
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let key = f.value_key()?;
+            let k0 = *first.entry(key).or_insert(k);
+            (k0 != k).then_some(k0)
+        })
+        .collect()
+}
+
+/// Camera faults grouped by edge (CSR), in the order of the configuration.
+#[derive(Debug, Clone)]
+pub(super) struct CameraIndex {
+    pub(super) start: Vec<usize>,
+    pub(super) fault: Vec<usize>,
+}
+
+impl CameraIndex {
+    pub(super) fn new(faults: &[CameraFault], graph: &DiGraph) -> Result<Self, ConfigError> {
+        let m = graph.edge_count();
+        let mut edge_of = Vec::with_capacity(faults.len());
+        for (k, f) in faults.iter().enumerate() {
+            let e = graph.edge_index(f.tail, f.head).ok_or_else(|| {
+                ConfigError::new(
+                    format!("camera_faults[{k}].edge"),
+                    "a desired edge of the graph (tail sees head)",
+                    format!("{}-{}", f.tail + 1, f.head + 1),
+                )
+            })?;
+            f.validate()
+                .map_err(|err| err.within(&format!("camera_faults[{k}]")))?;
+            edge_of.push(e);
+        }
+        let mut start = vec![0; m + 1];
+        for &e in &edge_of {
+            start[e + 1] += 1;
+        }
+        for e in 0..m {
+            start[e + 1] += start[e];
+        }
+        let mut fill = start.clone();
+        let mut fault = vec![0; start[m]];
+        for (k, &e) in edge_of.iter().enumerate() {
+            fault[fill[e]] = k;
+            fill[e] += 1;
+        }
+        Ok(Self { start, fault })
+    }
+}
