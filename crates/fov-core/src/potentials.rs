@@ -138,6 +138,20 @@ pub struct BeforeExp {
     pub exp_arg: f64,
 }
 
+/// The Hessian kernel up to its exponential ([`PotentialParams::hessian_before_exp`]): the
+/// gradient's part and the barrier's Hessian blocks.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct HessianBeforeExp {
+    /// The gradient's part, as [`PotentialParams::gradient_before_exp`] gives it.
+    pub grad: BeforeExp,
+    /// $\nabla^2_{p_i p_i}\Phi$.
+    pub hess_pp: Matrix2<f64>,
+    /// $\partial_\theta \nabla_{p_i}\Phi$.
+    pub hess_ptheta: Vector2<f64>,
+    /// $\partial^2_\theta \Phi$.
+    pub hess_tt: f64,
+}
+
 impl PotentialParams {
     /// Values and gradients of V̄_ij at tail state (p_i, θ_i) and head position p_j.
     ///
@@ -287,6 +301,7 @@ impl PotentialParams {
     /// [`PotentialParams::evaluate`] from the tail's unit heading $h_i = (\cos\theta_i, \sin\theta_i)$,
     /// for a caller that has the trigonometry already; its gradient is
     /// [`PotentialParams::gradient_at_heading`] bit for bit.
+    #[inline]
     pub fn evaluate_at_heading(
         &self,
         p_i: &Vector2<f64>,
@@ -294,9 +309,28 @@ impl PotentialParams {
         p_j: &Vector2<f64>,
     ) -> (EdgeGradient, EdgeHessian) {
         let r = p_j - p_i;
-        let n = self.fov.normals_at_heading(h);
-        let c = self.fov.offsets();
-        let mut delta = [0.0; 3];
+        let f = self.frame(h);
+        let delta = self.side_distances_in_frame(&f, &r);
+        let pre = self.hessian_before_exp(&f, &r, delta);
+        self.hessian_after_exp(&f, &pre, pre.grad.exp_arg.exp())
+    }
+
+    /// The part of [`PotentialParams::evaluate_at_heading`] before the exponential, from the
+    /// tail's frame, $r = p_j - p_i$ and its side distances: the barrier terms of the value,
+    /// the gradient ([`PotentialParams::gradient_before_exp`], the same numbers) and the
+    /// Hessian blocks,
+    ///
+    /// $$\nabla^2_{p_i p_i}\Phi = \sum_k 6\delta_k^{-4} n_k n_k^\top, \quad \partial_\theta \nabla_{p_i}\Phi = \sum_k \bigl(-6\delta_k^{-4} ((J n_k)\cdot r)\, n_k + 2\delta_k^{-3} J n_k\bigr), \quad \partial^2_\theta\Phi = \sum_k \bigl(6\delta_k^{-4} ((J n_k)\cdot r)^2 + 2\delta_k^{-3}\, n_k\cdot r\bigr).$$
+    ///
+    /// Split there so that a caller can evaluate many edges' exponentials in a row.
+    #[inline(always)]
+    pub fn hessian_before_exp(
+        &self,
+        f: &HeadingFrame,
+        r: &Vector2<f64>,
+        delta: [f64; 3],
+    ) -> HessianBeforeExp {
+        let n = &f.n;
         let mut phi = 0.0;
         let mut grad_p_phi = Vector2::zeros();
         let mut dtheta_phi = 0.0;
@@ -304,14 +338,13 @@ impl PotentialParams {
         let mut hess_ptheta = Vector2::zeros();
         let mut hess_tt = 0.0;
         for k in 0..3 {
-            let d = n[k].dot(&r) + c[k];
-            delta[k] = d;
+            let d = delta[k];
             let inv = 1.0 / d;
             let inv2 = inv * inv;
             let inv3 = inv2 * inv;
             let inv4 = inv2 * inv2;
             let jn = perp(n[k]);
-            let dd_dtheta = jn.dot(&r);
+            let dd_dtheta = jn.dot(r);
             // Translation weight: the far side carries ½ under the MATLAB switch.
             let wp = if k == 2 && self.matlab_far_side_half {
                 0.5
@@ -324,29 +357,53 @@ impl PotentialParams {
             hess_pp += n[k] * n[k].transpose() * (6.0 * inv4 * wp);
             hess_ptheta += (n[k] * (-6.0 * inv4 * dd_dtheta) + jn * (2.0 * inv3)) * wp;
             // ∂²δ/∂θ² = (J J n)·r = −n·r.
-            hess_tt += 6.0 * inv4 * dd_dtheta * dd_dtheta + 2.0 * inv3 * n[k].dot(&r);
+            hess_tt += 6.0 * inv4 * dd_dtheta * dd_dtheta + 2.0 * inv3 * n[k].dot(r);
         }
+        let q = -r + f.h * self.lookahead_m;
+        HessianBeforeExp {
+            grad: BeforeExp {
+                delta,
+                phi,
+                grad_p_phi,
+                dtheta_phi,
+                q,
+                exp_arg: -q.norm_squared() / (2.0 * self.sigma_sq_m2),
+            },
+            hess_pp,
+            hess_ptheta,
+            hess_tt,
+        }
+    }
 
+    /// The rest of [`PotentialParams::evaluate_at_heading`] from $G = \exp$(`pre.grad.exp_arg`):
+    /// the Gaussian's terms ([`PotentialParams::gradient_after_exp`], the same numbers) and its
+    /// Hessian blocks added to the barrier's.
+    #[inline(always)]
+    pub fn hessian_after_exp(
+        &self,
+        f: &HeadingFrame,
+        pre: &HessianBeforeExp,
+        g: f64,
+    ) -> (EdgeGradient, EdgeHessian) {
+        let h = f.h;
         let jh = perp(h);
         let ld = self.lookahead_m;
         let s2 = self.sigma_sq_m2;
-        let q = -r + h * ld;
-        let g = (-q.norm_squared() / (2.0 * s2)).exp();
+        let q = pre.grad.q;
         let gs = g / s2;
         let jh_q = jh.dot(&q);
         let grad_p_psi = q * gs;
         let dtheta_psi = gs * ld * jh_q;
-        hess_pp += (Matrix2::identity() - q * q.transpose() / s2) * gs;
-        hess_ptheta += (jh * ld - q * (ld * jh_q / s2)) * gs;
-        hess_tt += gs * ld * (ld - h.dot(&q) - ld * jh_q * jh_q / s2);
-
+        let hess_pp = pre.hess_pp + (Matrix2::identity() - q * q.transpose() / s2) * gs;
+        let hess_ptheta = pre.hess_ptheta + (jh * ld - q * (ld * jh_q / s2)) * gs;
+        let hess_tt = pre.hess_tt + gs * ld * (ld - h.dot(&q) - ld * jh_q * jh_q / s2);
         (
             EdgeGradient {
-                delta_m: delta,
-                phi,
+                delta_m: pre.grad.delta,
+                phi: pre.grad.phi,
                 psi: 1.0 - g,
-                grad_p_phi,
-                dtheta_phi,
+                grad_p_phi: pre.grad.grad_p_phi,
+                dtheta_phi: pre.grad.dtheta_phi,
                 grad_p_psi,
                 dtheta_psi,
             },

@@ -9,9 +9,9 @@
 //! branch per lane: lanes of edges that do not act are computed too (their divisions may give
 //! ±∞ or NaN) and their results are discarded by the caller.
 
-use crate::potentials::{BeforeExp, PotentialParams};
+use crate::potentials::{BeforeExp, HessianBeforeExp, PotentialParams};
 use crate::swarm::Kernel;
-use nalgebra::Vector2;
+use nalgebra::{Matrix2, Vector2};
 
 /// Edges per lane group (the fused step's edge sub-block).
 pub(super) const LANES: usize = 8;
@@ -125,6 +125,103 @@ pub(super) fn after_exp(
         o.gth[l] = gr.dtheta();
         o.value[l] = gr.value();
         o.min_delta[l] = gr.min_delta_m();
+    }
+    o
+}
+
+/// The kernel with the Hessian blocks (adaptive gains), per lane.
+#[derive(Clone, Copy)]
+pub(super) struct LanesHessian {
+    /// $\delta_1, \delta_2, \delta_3$.
+    pub(super) d: [[f64; LANES]; 3],
+    /// $\nabla_{p_i}\bar V$.
+    pub(super) gx: [f64; LANES],
+    pub(super) gy: [f64; LANES],
+    /// $\partial\bar V/\partial\theta_i$.
+    pub(super) gth: [f64; LANES],
+    /// $\bar V$.
+    pub(super) value: [f64; LANES],
+    /// $\min_k \delta_k$.
+    pub(super) min_delta: [f64; LANES],
+    /// $\nabla^2_{p_i p_i}\bar V$.
+    pub(super) hess_pp: [Matrix2<f64>; LANES],
+    /// $\partial_\theta \nabla_{p_i}\bar V$.
+    pub(super) hess_ptheta: [Vector2<f64>; LANES],
+}
+
+/// [`PotentialParams::evaluate_at_heading`] of every lane, in three loops (up to the
+/// exponential, the C library's exponentials, the rest) so that the first and the last keep
+/// the lanes in vector registers: the same scalar functions per lane, so the same numbers.
+#[inline(always)]
+pub(super) fn hessian(pp: &PotentialParams, inp: &LaneInput) -> LanesHessian {
+    let mut o = LanesHessian {
+        d: [[0.0; LANES]; 3],
+        gx: [0.0; LANES],
+        gy: [0.0; LANES],
+        gth: [0.0; LANES],
+        value: [0.0; LANES],
+        min_delta: [0.0; LANES],
+        hess_pp: [Matrix2::zeros(); LANES],
+        hess_ptheta: [Vector2::zeros(); LANES],
+    };
+    // The part before the exponential, stored lane by lane.
+    let mut phi = [0.0; LANES];
+    let mut gpx = [0.0; LANES];
+    let mut gpy = [0.0; LANES];
+    let mut dth = [0.0; LANES];
+    let mut qx = [0.0; LANES];
+    let mut qy = [0.0; LANES];
+    let mut arg = [0.0; LANES];
+    let mut hpp = [[0.0; LANES]; 4];
+    let mut hpt = [[0.0; LANES]; 2];
+    let mut htt = [0.0; LANES];
+    for l in 0..LANES {
+        let f = pp.frame(Vector2::new(inp.hx[l], inp.hy[l]));
+        let r = Vector2::new(inp.rx[l], inp.ry[l]);
+        let d = pp.side_distances_in_frame(&f, &r);
+        let pre = pp.hessian_before_exp(&f, &r, d);
+        for k in 0..3 {
+            o.d[k][l] = d[k];
+        }
+        phi[l] = pre.grad.phi;
+        gpx[l] = pre.grad.grad_p_phi.x;
+        gpy[l] = pre.grad.grad_p_phi.y;
+        dth[l] = pre.grad.dtheta_phi;
+        qx[l] = pre.grad.q.x;
+        qy[l] = pre.grad.q.y;
+        arg[l] = pre.grad.exp_arg;
+        for c in 0..4 {
+            hpp[c][l] = pre.hess_pp[c];
+        }
+        hpt[0][l] = pre.hess_ptheta.x;
+        hpt[1][l] = pre.hess_ptheta.y;
+        htt[l] = pre.hess_tt;
+    }
+    let g = exp_lanes(Kernel::Exact, &arg);
+    for l in 0..LANES {
+        let f = pp.frame(Vector2::new(inp.hx[l], inp.hy[l]));
+        let pre = HessianBeforeExp {
+            grad: BeforeExp {
+                delta: [o.d[0][l], o.d[1][l], o.d[2][l]],
+                phi: phi[l],
+                grad_p_phi: Vector2::new(gpx[l], gpy[l]),
+                dtheta_phi: dth[l],
+                q: Vector2::new(qx[l], qy[l]),
+                exp_arg: arg[l],
+            },
+            hess_pp: Matrix2::new(hpp[0][l], hpp[2][l], hpp[1][l], hpp[3][l]),
+            hess_ptheta: Vector2::new(hpt[0][l], hpt[1][l]),
+            hess_tt: htt[l],
+        };
+        let (gr, h) = pp.hessian_after_exp(&f, &pre, g[l]);
+        let gp = gr.grad_p();
+        o.gx[l] = gp.x;
+        o.gy[l] = gp.y;
+        o.gth[l] = gr.dtheta();
+        o.value[l] = gr.value();
+        o.min_delta[l] = gr.min_delta_m();
+        o.hess_pp[l] = h.hess_pp;
+        o.hess_ptheta[l] = h.hess_ptheta;
     }
     o
 }

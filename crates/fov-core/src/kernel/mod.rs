@@ -28,7 +28,8 @@
 //!    kernel [`crate::potentials::PotentialParams::gradient_at_heading`] into struct-of-arrays buffers
 //!    $(\partial_x \bar V_e, \partial_y \bar V_e, \partial_\theta \bar V_e, \bar V_e)$; with
 //!    adaptive gains [`crate::potentials::PotentialParams::evaluate_at_heading`] instead, which
-//!    gives the same gradient and the Hessian blocks in one call.
+//!    gives the same gradient and the Hessian blocks in one call, on 8 edges at a time in
+//!    absolute sensing (`edges_hessian`).
 //! 3. **Per robot** (`nodes`): the gather of $\xi_e = k_e \nabla_{s_{tail}} \bar V_e$ into the
 //!    nodes, $(B_+\xi)_v$ and $(B\xi)_v$, through the CSR adjacency of [`DiGraph`], in a fixed
 //!    order (below), then the robot's input, leader input (from the heading of phase 1), faults
@@ -714,6 +715,9 @@ impl Dynamics {
             &'a mut [f64],
             &'a mut [EdgeModel],
         );
+        if adaptive && !relative {
+            return self.edges_hessian(x, mask, ws);
+        }
         // One edge: returns whether it acts, after writing its outputs.
         let par = ws.parallel && !adaptive;
         let kernel = |e: usize, k: usize, update: Option<&mut bool>, o: &mut Out<'_>| {
@@ -753,27 +757,16 @@ impl Dynamics {
                     return;
                 }
             }
-            // ∇_{p_i}V̄ (world frame), ∂V̄/∂θ_i, V̄, the smallest side distance and, for the
-            // adaptive law in absolute sensing, the Hessian blocks from the same operations.
-            let (gp, dtheta, value, min_delta, hess) = match seen {
+            // ∇_{p_i}V̄ (world frame), ∂V̄/∂θ_i, V̄ and the smallest side distance (the
+            // adaptive law in absolute sensing takes `edges_hessian` instead).
+            let (gp, dtheta, value, min_delta) = match seen {
                 Some(z) => {
                     let g = pp.body_gradient(&z);
-                    (
-                        g.grad_p_world(h),
-                        g.dtheta(&z),
-                        g.value,
-                        g.min_delta_m(),
-                        None,
-                    )
+                    (g.grad_p_world(h), g.dtheta(&z), g.value, g.min_delta_m())
                 }
                 None => {
-                    let (g, hess) = if adaptive {
-                        let (g, hess) = pp.evaluate_at_heading(&p_i, h, &p_j);
-                        (g, Some(hess))
-                    } else {
-                        (pp.gradient_at_heading(&p_i, h, &p_j), None)
-                    };
-                    (g.grad_p(), g.dtheta(), g.value(), g.min_delta_m(), hess)
+                    let g = pp.gradient_at_heading(&p_i, h, &p_j);
+                    (g.grad_p(), g.dtheta(), g.value(), g.min_delta_m())
                 }
             };
             // Inside a stage the head may cross a side: that edge then stops acting.
@@ -795,7 +788,7 @@ impl Dynamics {
                     Some(z) => p_i + body::world_from_body(h, z),
                     None => p_j,
                 };
-                let hess = hess.unwrap_or_else(|| pp.evaluate_at_heading(&p_i, h, &head).1);
+                let hess = pp.evaluate_at_heading(&p_i, h, &head).1;
                 o.5[k] = EdgeModel {
                     active: true,
                     m: -gp * k_p,
@@ -832,6 +825,83 @@ impl Dynamics {
                     }
                 });
             }
+        }
+    }
+
+    /// Phase 2 with adaptive gains in absolute sensing, on [`lanes::LANES`] edges at a time
+    /// ([`lanes::hessian`]): per edge the same numbers as the per-edge kernel of
+    /// [`Dynamics::edges`] (the FOV mask from the same side distances as
+    /// [`crate::geometry::Fov::contains_at_heading`], then
+    /// [`crate::potentials::PotentialParams::evaluate_at_heading`] and the edge model).
+    /// Edges outside the mask are evaluated too and their results dropped. Sequential, as the
+    /// adaptive law is.
+    fn edges_hessian(&self, x: &[f64], mask: Mask<'_>, ws: &mut Workspace) {
+        let plain = self.plain();
+        let m = self.graph.edge_count();
+        let pp = &self.cfg.potentials;
+        let margin = self.cfg.edge_margin_m;
+        let k_p = self.cfg.k_p;
+        let (px, py, hc, hs) = (&ws.px[..], &ws.py[..], &ws.hc[..], &ws.hs[..]);
+        let pos = |v: usize| {
+            if plain {
+                Vector2::new(x[3 * v], x[3 * v + 1])
+            } else {
+                Vector2::new(px[v], py[v])
+            }
+        };
+        let (update, frozen): (&mut [bool], Option<&[bool]>) = match mask {
+            Mask::Update(mk) => (mk, None),
+            Mask::Frozen(mk) => (&mut [], Some(mk)),
+        };
+        let mut s0 = 0;
+        while s0 < m {
+            let ne = lanes::LANES.min(m - s0);
+            // The lanes beyond `ne` repeat the last edge; their results are dropped.
+            let mut lin = lanes::LaneInput::default();
+            for l in 0..lanes::LANES {
+                let e = s0 + l.min(ne - 1);
+                let (i, j) = (self.tail[e], self.head[e]);
+                let r = pos(j) - pos(i);
+                lin.hx[l] = hc[i];
+                lin.hy[l] = hs[i];
+                lin.rx[l] = r.x;
+                lin.ry[l] = r.y;
+            }
+            let k = lanes::hessian(pp, &lin);
+            for l in 0..ne {
+                let e = s0 + l;
+                ws.acting[e] = false;
+                ws.models[e].active = false;
+                let seen = match frozen {
+                    Some(mk) => mk[e],
+                    None => {
+                        let d = [k.d[0][l], k.d[1][l], k.d[2][l]];
+                        let inside = d[0] >= margin && d[1] >= margin && d[2] >= margin;
+                        update[e] = inside;
+                        inside
+                    }
+                };
+                // Inside a stage the head may cross a side: that edge then stops acting.
+                if !seen || k.min_delta[l] <= 0.0 {
+                    continue;
+                }
+                let (i, j) = (self.tail[e], self.head[e]);
+                let gp = Vector2::new(k.gx[l], k.gy[l]);
+                ws.acting[e] = true;
+                ws.gx[e] = gp.x;
+                ws.gy[e] = gp.y;
+                ws.gth[e] = k.gth[l];
+                ws.value[e] = k.value[l];
+                ws.models[e] = EdgeModel {
+                    active: true,
+                    m: -gp * k_p,
+                    dm_dp: -k.hess_pp[l] * k_p,
+                    dm_dtheta: -k.hess_ptheta[l] * k_p,
+                    q: pos(i) - pos(j),
+                    vbar: k.value[l],
+                };
+            }
+            s0 += ne;
         }
     }
 

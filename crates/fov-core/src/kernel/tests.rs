@@ -266,3 +266,98 @@ fn the_avx2_build_of_the_fused_step_equals_the_generic_one() {
         }
     }
 }
+
+/// With adaptive gains the edge phase runs on lanes ([`lanes::hessian`]); per edge it gives the
+/// scalar kernel's numbers bit for bit: the mask of [`Fov::contains_at_heading`], and for every
+/// acting edge the gradient, the value and the edge model of `evaluate_at_heading`; an edge
+/// outside the mask, or whose head has crossed a side, does not act. On the true positions
+/// and, with the observer, on the estimates; with the mask computed and frozen; over 19 edges,
+/// so that the last lane group is partial.
+#[test]
+fn adaptive_edge_lanes_equal_the_scalar_kernel() {
+    use crate::adaptive::AdaptiveConfig;
+    use crate::swarm::ObserverConfig;
+    for observer in [None, Some(ObserverConfig::default())] {
+        let (mut cfg, mut f) = chain_config(20, Integrator::Euler);
+        cfg.adaptive = Some(AdaptiveConfig::default());
+        cfg.observer = observer;
+        // Every fifth robot looks away: its out-edge leaves its FOV.
+        for k in (2..20).step_by(5) {
+            f.poses[k].z += std::f64::consts::PI;
+        }
+        let d = Dynamics::new(cfg, f.graph()).unwrap();
+        let x0 = d.initial_state(&f.poses);
+        let m = d.graph().edge_count();
+        let pp = &d.cfg.potentials;
+        let margin = d.cfg.edge_margin_m;
+        let mut out = vec![0.0; d.state_len()];
+        let mut ws = d.workspace();
+        let check = |mask: &[bool], ws: &Workspace| {
+            let (mut acting, mut idle) = (0, 0);
+            for e in 0..m {
+                let (i, j) = (d.tail[e], d.head[e]);
+                let pos = |v: usize| {
+                    if d.plain() {
+                        Vector2::new(x0[3 * v], x0[3 * v + 1])
+                    } else {
+                        Vector2::new(ws.px[v], ws.py[v])
+                    }
+                };
+                let h = Vector2::new(ws.hc[i], ws.hs[i]);
+                let (g, hess) = pp.evaluate_at_heading(&pos(i), h, &pos(j));
+                let acts = mask[e] && g.min_delta_m() > 0.0;
+                assert_eq!(ws.acting[e], acts, "edge {e}");
+                assert_eq!(ws.models[e].active, acts, "edge {e}");
+                if !acts {
+                    idle += 1;
+                    continue;
+                }
+                acting += 1;
+                let gp = g.grad_p();
+                assert_eq!(
+                    [ws.gx[e], ws.gy[e], ws.gth[e], ws.value[e]].map(f64::to_bits),
+                    [gp.x, gp.y, g.dtheta(), g.value()].map(f64::to_bits),
+                    "edge {e}"
+                );
+                let k_p = d.cfg.k_p;
+                let model = EdgeModel {
+                    active: true,
+                    m: -gp * k_p,
+                    dm_dp: -hess.hess_pp * k_p,
+                    dm_dtheta: -hess.hess_ptheta * k_p,
+                    q: pos(i) - pos(j),
+                    vbar: g.value(),
+                };
+                assert_eq!(ws.models[e], model, "edge {e}");
+            }
+            assert!(acting > 0 && idle > 0, "{acting} acting, {idle} idle edges");
+        };
+        // The mask computed at x0: the scalar FOV test of every edge.
+        let mut mask = vec![false; m];
+        d.rhs(0.0, &x0, &x0, Mask::Update(&mut mask), &mut out, &mut ws)
+            .unwrap();
+        for e in 0..m {
+            let (i, j) = (d.tail[e], d.head[e]);
+            let p = |v: usize| {
+                if d.plain() {
+                    Vector2::new(x0[3 * v], x0[3 * v + 1])
+                } else {
+                    Vector2::new(ws.px[v], ws.py[v])
+                }
+            };
+            let h = Vector2::new(ws.hc[i], ws.hs[i]);
+            assert_eq!(
+                mask[e],
+                pp.fov.contains_at_heading(&p(i), h, &p(j), margin),
+                "edge {e}"
+            );
+        }
+        assert!(mask.iter().any(|&v| !v) && mask.iter().any(|&v| v));
+        check(&mask, &ws);
+        // Frozen all on: the edges whose head is outside stop acting by the side distances.
+        let all = vec![true; m];
+        d.rhs(0.0, &x0, &x0, Mask::Frozen(&all), &mut out, &mut ws)
+            .unwrap();
+        check(&all, &ws);
+    }
+}
