@@ -267,21 +267,37 @@ fn the_avx2_build_of_the_fused_step_equals_the_generic_one() {
     }
 }
 
-/// With adaptive gains the edge phase runs on lanes ([`lanes::hessian`]); per edge it gives the
-/// scalar kernel's numbers bit for bit: the mask of [`Fov::contains_at_heading`], and for every
-/// acting edge the gradient, the value and the edge model of `evaluate_at_heading`; an edge
-/// outside the mask, or whose head has crossed a side, does not act. On the true positions
-/// and, with the observer, on the estimates; with the mask computed and frozen; over 19 edges,
-/// so that the last lane group is partial.
+/// In absolute sensing the edge phase runs on lanes ([`lanes::before_exp`] and
+/// [`lanes::after_exp`]; [`lanes::hessian`] with adaptive gains); per edge it gives the scalar
+/// kernel's numbers bit for bit: the mask of [`Fov::contains_at_heading`], and for every acting
+/// edge the gradient and the value of `gradient_at_heading` (and with adaptive gains the edge
+/// model of `evaluate_at_heading`); an edge outside the mask, or whose head has crossed a
+/// side, does not act. With and without adaptive gains; on the true positions and, with the
+/// observer, on the estimates; with the mask computed and frozen; over 19 edges, so that the
+/// last lane group is partial.
 #[test]
-fn adaptive_edge_lanes_equal_the_scalar_kernel() {
+fn edge_lanes_equal_the_scalar_kernel() {
     use crate::adaptive::AdaptiveConfig;
     use crate::swarm::ObserverConfig;
-    for observer in [None, Some(ObserverConfig::default())] {
+    for (adaptive, observer) in [
+        (None, None),
+        (None, Some(ObserverConfig::default())),
+        (Some(AdaptiveConfig::default()), None),
+        (
+            Some(AdaptiveConfig::default()),
+            Some(ObserverConfig::default()),
+        ),
+    ] {
+        let with_gains = adaptive.is_some();
         let (mut cfg, mut f) = chain_config(20, Integrator::Euler);
-        cfg.adaptive = Some(AdaptiveConfig::default());
+        cfg.adaptive = adaptive;
         cfg.observer = observer;
-        // Every fifth robot looks away: its out-edge leaves its FOV.
+        // Off the straight line (where ∂V̄/∂y and ∂V̄/∂θ vanish); every fifth robot looks
+        // away, so that its out-edge leaves its FOV.
+        for (k, p) in f.poses.iter_mut().enumerate() {
+            p.y += 0.2 * (k as f64).sin();
+            p.z += 0.05 * (k as f64).cos();
+        }
         for k in (2..20).step_by(5) {
             f.poses[k].z += std::f64::consts::PI;
         }
@@ -305,9 +321,12 @@ fn adaptive_edge_lanes_equal_the_scalar_kernel() {
                 };
                 let h = Vector2::new(ws.hc[i], ws.hs[i]);
                 let (g, hess) = pp.evaluate_at_heading(&pos(i), h, &pos(j));
+                assert_eq!(g, pp.gradient_at_heading(&pos(i), h, &pos(j)));
                 let acts = mask[e] && g.min_delta_m() > 0.0;
                 assert_eq!(ws.acting[e], acts, "edge {e}");
-                assert_eq!(ws.models[e].active, acts, "edge {e}");
+                if with_gains {
+                    assert_eq!(ws.models[e].active, acts, "edge {e}");
+                }
                 if !acts {
                     idle += 1;
                     continue;
@@ -319,6 +338,9 @@ fn adaptive_edge_lanes_equal_the_scalar_kernel() {
                     [gp.x, gp.y, g.dtheta(), g.value()].map(f64::to_bits),
                     "edge {e}"
                 );
+                if !with_gains {
+                    continue;
+                }
                 let k_p = d.cfg.k_p;
                 let model = EdgeModel {
                     active: true,
