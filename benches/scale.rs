@@ -64,7 +64,7 @@ fn nominal(c: &mut Criterion) {
 
 fn full(c: &mut Criterion) {
     let mut g = c.benchmark_group("full_step");
-    for n in [6, 1_000, 10_000] {
+    for n in SIZES {
         g.throughput(Throughput::Elements(n as u64));
         let mut s = full_swarm(n);
         g.bench_with_input(

@@ -267,6 +267,15 @@ fn the_avx2_build_of_the_fused_step_equals_the_generic_one() {
     }
 }
 
+/// The position of robot `v` that the law reads: the true one from `x`, or the workspace's.
+fn law_pos(d: &Dynamics, x: &[f64], ws: &Workspace, v: usize) -> Vector2<f64> {
+    if d.plain() {
+        Vector2::new(x[3 * v], x[3 * v + 1])
+    } else {
+        Vector2::new(ws.px[v], ws.py[v])
+    }
+}
+
 /// In absolute sensing the edge phase runs on lanes ([`lanes::before_exp`] and
 /// [`lanes::after_exp`]; [`lanes::hessian`] with adaptive gains); per edge it gives the scalar
 /// kernel's numbers bit for bit: the mask of [`Fov::contains_at_heading`], and for every acting
@@ -312,13 +321,7 @@ fn edge_lanes_equal_the_scalar_kernel() {
             let (mut acting, mut idle) = (0, 0);
             for e in 0..m {
                 let (i, j) = (d.tail[e], d.head[e]);
-                let pos = |v: usize| {
-                    if d.plain() {
-                        Vector2::new(x0[3 * v], x0[3 * v + 1])
-                    } else {
-                        Vector2::new(ws.px[v], ws.py[v])
-                    }
-                };
+                let pos = |v: usize| law_pos(&d, &x0, ws, v);
                 let h = Vector2::new(ws.hc[i], ws.hs[i]);
                 let (g, hess) = pp.evaluate_at_heading(&pos(i), h, &pos(j));
                 assert_eq!(g, pp.gradient_at_heading(&pos(i), h, &pos(j)));
@@ -360,13 +363,7 @@ fn edge_lanes_equal_the_scalar_kernel() {
             .unwrap();
         for e in 0..m {
             let (i, j) = (d.tail[e], d.head[e]);
-            let p = |v: usize| {
-                if d.plain() {
-                    Vector2::new(x0[3 * v], x0[3 * v + 1])
-                } else {
-                    Vector2::new(ws.px[v], ws.py[v])
-                }
-            };
+            let p = |v: usize| law_pos(&d, &x0, &ws, v);
             let h = Vector2::new(ws.hc[i], ws.hs[i]);
             assert_eq!(
                 mask[e],
