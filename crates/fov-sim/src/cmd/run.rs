@@ -287,6 +287,16 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// A time in seconds as `{}` prints it, or in scientific notation when that would run to
+/// dozens of digits (`dt_s = 1e308` printed 309).
+fn seconds(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && (v.abs() >= 1e9 || v.abs() < 1e-6) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 fn print_summary(s: &Summary) {
     println!(
         "scenario {}: {} robots, {} desired edges",
@@ -294,7 +304,10 @@ fn print_summary(s: &Summary) {
     );
     println!(
         "  {} steps of {} s, t = {} s, {:.3} s wall",
-        s.steps, s.dt_s, s.t_final_s, s.wall_s
+        s.steps,
+        seconds(s.dt_s),
+        seconds(s.t_final_s),
+        s.wall_s
     );
     // With the monitor off the side distance and V are not measured: say so, never "NaN".
     let side = if s.monitor {
@@ -340,5 +353,20 @@ fn print_summary(s: &Summary) {
             "  observer: max |e~| {:.4} m, max |p - p_bar| {:.4} m",
             s.max_e_tilde_m, s.max_estimate_error_m
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::seconds;
+
+    #[test]
+    fn seconds_stay_short() {
+        assert_eq!(seconds(0.01), "0.01");
+        assert_eq!(seconds(250.0), "250");
+        assert_eq!(seconds(0.0), "0");
+        assert_eq!(seconds(1e308), "1e308");
+        assert_eq!(seconds(2.5e-7), "2.5e-7");
+        assert_eq!(seconds(f64::INFINITY), "inf");
     }
 }
