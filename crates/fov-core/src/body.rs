@@ -60,8 +60,7 @@ pub fn side_distances(fov: &Fov, z: &Vector2<f64>) -> [f64; 3] {
 /// (`margin_m = 0` counts the boundary as inside, as [`Fov::contains`]).
 #[inline]
 pub fn contains(fov: &Fov, z: &Vector2<f64>, margin_m: f64) -> bool {
-    let d = side_distances(fov, z);
-    d[0] >= margin_m && d[1] >= margin_m && d[2] >= margin_m
+    crate::geometry::inside_by_margin(&side_distances(fov, z), margin_m)
 }
 
 /// Index of the side nearest to a body-frame point (smallest $\delta_k$; the first on ties).

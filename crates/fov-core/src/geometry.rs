@@ -21,6 +21,13 @@ pub fn perp(v: Vector2<f64>) -> Vector2<f64> {
     Vector2::new(-v.y, v.x)
 }
 
+/// Whether side distances δ = (δ1, δ2, δ3) put a point inside a triangle with every side
+/// distance at least `margin_m`: the test of [`Fov::contains`] for a caller that has δ.
+#[inline(always)]
+pub fn inside_by_margin(delta_m: &[f64; 3], margin_m: f64) -> bool {
+    delta_m[0] >= margin_m && delta_m[1] >= margin_m && delta_m[2] >= margin_m
+}
+
 /// Unit heading h(θ) = (cos θ, sin θ).
 #[inline]
 pub fn heading(theta_rad: f64) -> Vector2<f64> {
@@ -163,8 +170,7 @@ impl Fov {
         p_j: &Vector2<f64>,
         margin_m: f64,
     ) -> bool {
-        let d = self.side_distances_at_heading(p_i, h_i, p_j);
-        d[0] >= margin_m && d[1] >= margin_m && d[2] >= margin_m
+        inside_by_margin(&self.side_distances_at_heading(p_i, h_i, p_j), margin_m)
     }
 
     /// World-frame vertices v1 (apex), v2 (right corner), v3 (left corner).

@@ -211,7 +211,7 @@ impl Dynamics {
                     Mask::Frozen(mk) => mk[start + k],
                     Mask::Update(up) => {
                         let d = [pre.d[0][l], pre.d[1][l], pre.d[2][l]];
-                        up[k] = d[0] >= margin && d[1] >= margin && d[2] >= margin;
+                        up[k] = inside_by_margin(&d, margin);
                         up[k]
                     }
                 };
@@ -279,7 +279,7 @@ impl Dynamics {
                     Some(mk) => mk[e],
                     None => {
                         let d = [k.d[0][l], k.d[1][l], k.d[2][l]];
-                        let inside = d[0] >= margin && d[1] >= margin && d[2] >= margin;
+                        let inside = inside_by_margin(&d, margin);
                         update[e] = inside;
                         inside
                     }

@@ -409,7 +409,7 @@ impl Dynamics {
                     let e = s0 + l;
                     cand[l] = if UPDATE {
                         let d = [pre.d[0][l], pre.d[1][l], pre.d[2][l]];
-                        let m = d[0] >= margin && d[1] >= margin && d[2] >= margin;
+                        let m = inside_by_margin(&d, margin);
                         out.mask[e - e0] = m;
                         if fold {
                             let (i, j) = (self.tail[e], self.head[e]);
