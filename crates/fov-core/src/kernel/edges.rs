@@ -138,9 +138,8 @@ impl Dynamics {
     fn edges_gradient(&self, x: &[f64], mask: Mask<'_>, keep: bool, ws: &mut Workspace) {
         let m = self.graph.edge_count();
         let par = ws.parallel;
-        let (px, py, hc, hs) = (&ws.px[..], &ws.py[..], &ws.hc[..], &ws.hs[..]);
-        let pos = (self.plain(), x, px, py);
-        let heads = (hc, hs);
+        let at = law_positions(self.plain(), x, &ws.px, &ws.py);
+        let heads = (&ws.hc[..], &ws.hs[..]);
         let (a, gx, gy, gth, v) = (
             &mut ws.acting[..],
             &mut ws.gx[..],
@@ -152,23 +151,23 @@ impl Dynamics {
             Mask::Update(mk) => for_chunks(par, m, (mk, a, gx, gy, gth, v), &|start, d| {
                 let (mk, a, gx, gy, gth, v) = d;
                 let o = (a, gx, gy, gth, v);
-                self.gradient_chunk(pos, heads, start, Mask::Update(mk), keep, o);
+                self.gradient_chunk(&at, heads, start, Mask::Update(mk), keep, o);
             }),
             Mask::Frozen(mk) => for_chunks(par, m, (a, gx, gy, gth, v), &|start, o| {
-                self.gradient_chunk(pos, heads, start, Mask::Frozen(mk), keep, o);
+                self.gradient_chunk(&at, heads, start, Mask::Frozen(mk), keep, o);
             }),
         }
     }
 
     /// [`Dynamics::edges_gradient`] for the edges `start..start + o.0.len()`: the mask computed
     /// into [`Mask::Update`]'s slice (this chunk's entries) or read from [`Mask::Frozen`]'s (the
-    /// whole mask); `pos` = (the law reads the true positions, `x`, the law's x and y), `heads`
-    /// = (cos, sin) per robot.
-    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    /// whole mask); `at` gives the position the law reads ([`law_positions`]), `heads` the
+    /// (cos, sin) of every robot.
+    #[allow(clippy::type_complexity)]
     #[inline(always)]
     fn gradient_chunk(
         &self,
-        pos: (bool, &[f64], &[f64], &[f64]),
+        at: &impl Fn(usize) -> Vector2<f64>,
         heads: (&[f64], &[f64]),
         start: usize,
         mut mask: Mask<'_>,
@@ -176,45 +175,21 @@ impl Dynamics {
         o: (&mut [bool], &mut [f64], &mut [f64], &mut [f64], &mut [f64]),
     ) {
         let (acting, gx, gy, gth, value) = o;
-        let (plain, x, px, py) = pos;
-        let at = |v: usize| {
-            if plain {
-                Vector2::new(x[3 * v], x[3 * v + 1])
-            } else {
-                Vector2::new(px[v], py[v])
-            }
-        };
         let pp = &self.cfg.potentials;
         let margin = self.cfg.edge_margin_m;
         let len = acting.len();
         let mut s0 = 0;
         while s0 < len {
             let ne = lanes::LANES.min(len - s0);
-            // The lanes beyond `ne` repeat the last edge; their results are dropped.
-            let mut lin = lanes::LaneInput::default();
-            for l in 0..lanes::LANES {
-                let e = start + s0 + l.min(ne - 1);
-                let (i, j) = (self.tail[e], self.head[e]);
-                let r = at(j) - at(i);
-                lin.hx[l] = heads.0[i];
-                lin.hy[l] = heads.1[i];
-                lin.rx[l] = r.x;
-                lin.ry[l] = r.y;
-            }
+            let lin = self.lane_input(start + s0, ne, at, heads);
             let pre = lanes::before_exp(pp, &lin);
             let g = lanes::exp_lanes(self.cfg.kernel, &pre.arg);
             let gr = lanes::after_exp(pp, &lin, &pre, &g);
             for l in 0..ne {
                 let k = s0 + l;
                 acting[k] = false;
-                let seen = match &mut mask {
-                    Mask::Frozen(mk) => mk[start + k],
-                    Mask::Update(up) => {
-                        let d = [pre.d[0][l], pre.d[1][l], pre.d[2][l]];
-                        up[k] = inside_by_margin(&d, margin);
-                        up[k]
-                    }
-                };
+                let d = [pre.d[0][l], pre.d[1][l], pre.d[2][l]];
+                let seen = mask_at(&mut mask, start, k, &d, margin);
                 // Inside a stage the head may cross a side: that edge then stops acting.
                 if !seen || gr.min_delta[l] <= 0.0 {
                     continue;
@@ -238,52 +213,23 @@ impl Dynamics {
     /// [`crate::potentials::PotentialParams::evaluate_at_heading`] and the edge model).
     /// Edges outside the mask are evaluated too and their results dropped. Sequential, as the
     /// adaptive law is.
-    fn edges_hessian(&self, x: &[f64], mask: Mask<'_>, ws: &mut Workspace) {
-        let plain = self.plain();
+    fn edges_hessian(&self, x: &[f64], mut mask: Mask<'_>, ws: &mut Workspace) {
         let m = self.graph.edge_count();
         let pp = &self.cfg.potentials;
         let margin = self.cfg.edge_margin_m;
         let k_p = self.cfg.k_p;
-        let (px, py, hc, hs) = (&ws.px[..], &ws.py[..], &ws.hc[..], &ws.hs[..]);
-        let pos = |v: usize| {
-            if plain {
-                Vector2::new(x[3 * v], x[3 * v + 1])
-            } else {
-                Vector2::new(px[v], py[v])
-            }
-        };
-        let (update, frozen): (&mut [bool], Option<&[bool]>) = match mask {
-            Mask::Update(mk) => (mk, None),
-            Mask::Frozen(mk) => (&mut [], Some(mk)),
-        };
+        let pos = law_positions(self.plain(), x, &ws.px, &ws.py);
+        let heads = (&ws.hc[..], &ws.hs[..]);
         let mut s0 = 0;
         while s0 < m {
             let ne = lanes::LANES.min(m - s0);
-            // The lanes beyond `ne` repeat the last edge; their results are dropped.
-            let mut lin = lanes::LaneInput::default();
-            for l in 0..lanes::LANES {
-                let e = s0 + l.min(ne - 1);
-                let (i, j) = (self.tail[e], self.head[e]);
-                let r = pos(j) - pos(i);
-                lin.hx[l] = hc[i];
-                lin.hy[l] = hs[i];
-                lin.rx[l] = r.x;
-                lin.ry[l] = r.y;
-            }
-            let k = lanes::hessian(pp, &lin);
+            let k = lanes::hessian(pp, &self.lane_input(s0, ne, &pos, heads));
             for l in 0..ne {
                 let e = s0 + l;
                 ws.acting[e] = false;
                 ws.models[e].active = false;
-                let seen = match frozen {
-                    Some(mk) => mk[e],
-                    None => {
-                        let d = [k.d[0][l], k.d[1][l], k.d[2][l]];
-                        let inside = inside_by_margin(&d, margin);
-                        update[e] = inside;
-                        inside
-                    }
-                };
+                let d = [k.d[0][l], k.d[1][l], k.d[2][l]];
+                let seen = mask_at(&mut mask, 0, e, &d, margin);
                 // Inside a stage the head may cross a side: that edge then stops acting.
                 if !seen || k.min_delta[l] <= 0.0 {
                     continue;
@@ -305,6 +251,62 @@ impl Dynamics {
                 };
             }
             s0 += ne;
+        }
+    }
+
+    /// The lane input of the edges `first..first + ne` (`ne` ≥ 1): the tail's heading and
+    /// $r = p_j - p_i$ from the positions `at` gives; the lanes beyond `ne` repeat the last
+    /// edge, and the caller drops their results.
+    #[inline(always)]
+    fn lane_input(
+        &self,
+        first: usize,
+        ne: usize,
+        at: &impl Fn(usize) -> Vector2<f64>,
+        heads: (&[f64], &[f64]),
+    ) -> lanes::LaneInput {
+        let mut lin = lanes::LaneInput::default();
+        for l in 0..lanes::LANES {
+            let e = first + l.min(ne - 1);
+            let (i, j) = (self.tail[e], self.head[e]);
+            let r = at(j) - at(i);
+            lin.hx[l] = heads.0[i];
+            lin.hy[l] = heads.1[i];
+            lin.rx[l] = r.x;
+            lin.ry[l] = r.y;
+        }
+        lin
+    }
+}
+
+/// The position of robot v that the law reads: the true one from `x` when `plain`
+/// ([`Dynamics`]'s `plain`), else the law positions `(px, py)` of phase 1.
+#[inline(always)]
+pub(super) fn law_positions<'a>(
+    plain: bool,
+    x: &'a [f64],
+    px: &'a [f64],
+    py: &'a [f64],
+) -> impl Fn(usize) -> Vector2<f64> + Copy + Sync + 'a {
+    move |v| {
+        if plain {
+            Vector2::new(x[3 * v], x[3 * v + 1])
+        } else {
+            Vector2::new(px[v], py[v])
+        }
+    }
+}
+
+/// Whether the edge at `k` of a part starting at edge `start` acts by the mask: with
+/// [`Mask::Update`] (the part's entries) the FOV test of its side distances `d`, written there;
+/// with [`Mask::Frozen`] (the whole mask) the given entry.
+#[inline(always)]
+fn mask_at(mask: &mut Mask<'_>, start: usize, k: usize, d: &[f64; 3], margin_m: f64) -> bool {
+    match mask {
+        Mask::Frozen(mk) => mk[start + k],
+        Mask::Update(up) => {
+            up[k] = inside_by_margin(d, margin_m);
+            up[k]
         }
     }
 }

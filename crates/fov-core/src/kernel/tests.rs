@@ -269,11 +269,7 @@ fn the_avx2_build_of_the_fused_step_equals_the_generic_one() {
 
 /// The position of robot `v` that the law reads: the true one from `x`, or the workspace's.
 fn law_pos(d: &Dynamics, x: &[f64], ws: &Workspace, v: usize) -> Vector2<f64> {
-    if d.plain() {
-        Vector2::new(x[3 * v], x[3 * v + 1])
-    } else {
-        Vector2::new(ws.px[v], ws.py[v])
-    }
+    edges::law_positions(d.plain(), x, &ws.px, &ws.py)(v)
 }
 
 /// In absolute sensing the edge phase runs on lanes ([`lanes::before_exp`] and
