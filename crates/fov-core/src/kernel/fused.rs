@@ -4,6 +4,7 @@
 
 use super::lanes::{self, LaneInput};
 use super::*;
+use std::mem::take;
 
 /// Robots per block of the fused step (one lane group of headings).
 const BLOCK_ROBOTS: usize = lanes::LANES;
@@ -91,6 +92,110 @@ struct PassIn<'a> {
     inside_now: Option<&'a [bool]>,
     /// The faults' values at `t_s` ([`Dynamics::eval_faults`]).
     fault_v: &'a [Vector2<f64>],
+    /// On the first stage: its edge results at `x`, computed by the step before.
+    cached: Option<CachedEdges<'a>>,
+}
+
+/// The first stage's edge results at the step's state, computed by the last pass of the step
+/// before ([`EdgeCache`]), for every edge: the mask (the FOV test of that state), whether the
+/// edge acts, and its gradient $\xi_e$.
+#[derive(Clone, Copy)]
+struct CachedEdges<'a> {
+    mask: &'a [bool],
+    acting: &'a [bool],
+    gx: &'a [f64],
+    gy: &'a [f64],
+    gth: &'a [f64],
+}
+
+/// Per edge, what the first stage of a step computes from the edge kernel: whether the edge
+/// acts and its gradient $\xi_e$. Without the monitor the last pass of a step computes it at
+/// the next state, together with that state's FOV test (the same side distances, so the same
+/// mask), and the next step reads it instead of evaluating its first stage's edges again.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct EdgeCache {
+    acting: Vec<bool>,
+    gx: Vec<f64>,
+    gy: Vec<f64>,
+    gth: Vec<f64>,
+}
+
+impl EdgeCache {
+    pub(crate) fn new(edges: usize) -> Self {
+        Self {
+            acting: vec![false; edges],
+            gx: vec![0.0; edges],
+            gy: vec![0.0; edges],
+            gth: vec![0.0; edges],
+        }
+    }
+
+    fn view<'a>(&'a self, mask: &'a [bool]) -> CachedEdges<'a> {
+        CachedEdges {
+            mask,
+            acting: &self.acting,
+            gx: &self.gx,
+            gy: &self.gy,
+            gth: &self.gth,
+        }
+    }
+
+    fn slices(&mut self) -> NextEdges<'_> {
+        NextEdges {
+            acting: &mut self.acting,
+            gx: &mut self.gx,
+            gy: &mut self.gy,
+            gth: &mut self.gth,
+        }
+    }
+}
+
+/// Where the last pass writes the next state's [`EdgeCache`] entries (empty slices: nowhere).
+struct NextEdges<'a> {
+    acting: &'a mut [bool],
+    gx: &'a mut [f64],
+    gy: &'a mut [f64],
+    gth: &'a mut [f64],
+}
+
+impl<'a> NextEdges<'a> {
+    fn none() -> Self {
+        Self {
+            acting: &mut [],
+            gx: &mut [],
+            gy: &mut [],
+            gth: &mut [],
+        }
+    }
+
+    fn split(self, at: usize) -> (Self, Self) {
+        let (a0, a1) = split_per(self.acting, at);
+        let (x0, x1) = split_per(self.gx, at);
+        let (y0, y1) = split_per(self.gy, at);
+        let (t0, t1) = split_per(self.gth, at);
+        (
+            Self {
+                acting: a0,
+                gx: x0,
+                gy: y0,
+                gth: t0,
+            },
+            Self {
+                acting: a1,
+                gx: x1,
+                gy: y1,
+                gth: t1,
+            },
+        )
+    }
+}
+
+/// The next state's FOV test and first-stage edge kernel of one lane group
+/// ([`Dynamics::next_lanes`]).
+struct NextLanes {
+    inside: [bool; lanes::LANES],
+    acting: [bool; lanes::LANES],
+    gr: lanes::LanesGradient,
 }
 
 /// The outputs of one pass of the fused step for the robots `first..` of a part, with their
@@ -122,12 +227,34 @@ struct PassOut<'a> {
     /// out-edges are left for the sequential pass after the parts.
     inside_part: &'a mut [bool],
     deferred: &'a mut [bool],
+    /// The next state's [`EdgeCache`] entries, like `inside` (every edge, sequential only)
+    /// and `inside_part` (the part's out-edges).
+    next: Option<NextEdges<'a>>,
+    next_part: NextEdges<'a>,
 }
 
 /// Splits a slice of `s` entries per item at item `at` (an empty slice stays empty).
 fn split_per<T>(v: &mut [T], at: usize) -> (&mut [T], &mut [T]) {
     let at = at.min(v.len());
     v.split_at_mut(at)
+}
+
+/// Calls `f` on the items of `items` in order, in groups of [`lanes::LANES`] (the last may be
+/// shorter).
+fn lane_groups(items: impl Iterator<Item = usize>, mut f: impl FnMut(&[usize])) {
+    let mut group = [0usize; lanes::LANES];
+    let mut len = 0;
+    for item in items {
+        group[len] = item;
+        len += 1;
+        if len == lanes::LANES {
+            f(&group);
+            len = 0;
+        }
+    }
+    if len > 0 {
+        f(&group[..len]);
+    }
 }
 
 impl Split for PassOut<'_> {
@@ -154,6 +281,11 @@ impl Split for PassOut<'_> {
         let (u0, u1) = split_per(self.u_ext, mid);
         let (i0, i1) = split_per(self.inside_part, em);
         let (f0, f1) = split_per(self.deferred, em);
+        debug_assert!(
+            self.next.is_none(),
+            "the sequential cache runs sequentially"
+        );
+        let (n0, n1) = self.next_part.split(em);
         (
             PassOut {
                 first: self.first,
@@ -174,6 +306,8 @@ impl Split for PassOut<'_> {
                 inside: None,
                 inside_part: i0,
                 deferred: f0,
+                next: None,
+                next_part: n0,
             },
             PassOut {
                 first: self.first + mid,
@@ -194,6 +328,8 @@ impl Split for PassOut<'_> {
                 inside: None,
                 inside_part: i1,
                 deferred: f1,
+                next: None,
+                next_part: n1,
             },
         )
     }
@@ -377,8 +513,9 @@ impl Dynamics {
         while b0 < robots {
             let nb = BLOCK_ROBOTS.min(robots - b0);
             let rb = first + b0;
-            // Frames of the block's robots.
-            if inp.y_is_x {
+            // Frames of the block's robots (the cached first stage needs none).
+            if inp.cached.is_some() {
+            } else if inp.y_is_x {
                 hxs[..nb].copy_from_slice(&inp.hx.0[rb..rb + nb]);
                 hys[..nb].copy_from_slice(&inp.hx.1[rb..rb + nb]);
             } else {
@@ -392,6 +529,21 @@ impl Dynamics {
             // Edges of the block, in sub-blocks of BLOCK_EDGES.
             let (ea, eb) = (g.out_edges(rb).start, g.out_edges(rb + nb - 1).end);
             let mut s0 = ea;
+            if let (true, Some(c)) = (UPDATE, inp.cached) {
+                // The first stage's edges, as the step before computed them at this state.
+                debug_assert!(!KEEP, "the cache serves the step without the monitor");
+                let acting = &c.acting[ea..eb];
+                out.mask[ea - e0..eb - e0].copy_from_slice(&c.mask[ea..eb]);
+                out.acting[ea - e0..eb - e0].copy_from_slice(acting);
+                let xi = c.gx[ea..eb].iter().zip(&c.gy[ea..eb]).zip(&c.gth[ea..eb]);
+                for ((&i, &act), ((&gx, &gy), &gth)) in self.tail[ea..eb].iter().zip(acting).zip(xi)
+                {
+                    if act {
+                        bp[i - rb] += Vector3::new(gx, gy, gth);
+                    }
+                }
+                s0 = eb;
+            }
             while s0 < eb {
                 let ne = BLOCK_EDGES.min(eb - s0);
                 // The lanes beyond `ne` repeat the last edge; their results are dropped.
@@ -454,13 +606,16 @@ impl Dynamics {
                 s0 += ne;
             }
             // Inputs and the integrator's update, as in phase 3.
-            for q in 0..nb {
+            let xb = &x[3 * rb..3 * (rb + nb)];
+            let yb = &mut out.y_next[3 * b0..3 * (b0 + nb)];
+            let robots_b = xb.chunks_exact(3).zip(yb.chunks_exact_mut(3));
+            for (q, ((xs, yn), leader)) in robots_b.zip(&self.leader_of[rb..rb + nb]).enumerate() {
                 let k = b0 + q;
                 let i = rb + q;
                 let bp = bp[q];
                 let mut u = Vector3::new(-cfg.k_p * bp.x, -cfg.k_p * bp.y, -cfg.k_theta * bp.z);
                 let mut u_ext = Vector3::zeros();
-                if let Some(l) = self.leader_of[i] {
+                if let Some(l) = *leader {
                     u_ext = cfg.leaders[l].motion.input(inp.t_s, y[3 * i + 2]);
                     u += u_ext;
                 }
@@ -471,8 +626,6 @@ impl Dynamics {
                     out.s_dot[k] = Vector3::new(p_dot.x, p_dot.y, u.z);
                 }
                 let kd = [p_dot.x, p_dot.y, u.z];
-                let xs = &x[3 * i..3 * i + 3];
-                let yn = &mut out.y_next[3 * k..3 * k + 3];
                 match inp.pass {
                     Pass::Euler => {
                         for q in 0..3 {
@@ -500,33 +653,29 @@ impl Dynamics {
                 }
             }
             if last {
-                // Headings of the next state.
-                let mut th = [0.0; BLOCK_ROBOTS];
-                for q in 0..nb {
-                    th[q] = out.y_next[3 * (b0 + q) + 2];
+                // Headings of the next state: those of the step's start where θ keeps its bits.
+                let yb = &out.y_next[3 * b0..3 * (b0 + nb)];
+                let pairs = xb.chunks_exact(3).zip(yb.chunks_exact(3));
+                if pairs.fold(true, |all, (a, b)| all & (a[2].to_bits() == b[2].to_bits())) {
+                    out.hc_next[b0..b0 + nb].copy_from_slice(&inp.hx.0[rb..rb + nb]);
+                    out.hs_next[b0..b0 + nb].copy_from_slice(&inp.hx.1[rb..rb + nb]);
+                } else {
+                    let mut th = [0.0; BLOCK_ROBOTS];
+                    for (t, b) in th.iter_mut().zip(yb.chunks_exact(3)) {
+                        *t = b[2];
+                    }
+                    let (c, s) = self.block_headings(x, inp.hx, rb, nb, &th);
+                    out.hc_next[b0..b0 + nb].copy_from_slice(&c[..nb]);
+                    out.hs_next[b0..b0 + nb].copy_from_slice(&s[..nb]);
                 }
-                let (c, s) = self.block_headings(x, inp.hx, rb, nb, &th);
-                out.hc_next[b0..b0 + nb].copy_from_slice(&c[..nb]);
-                out.hs_next[b0..b0 + nb].copy_from_slice(&s[..nb]);
                 // Every edge whose two robots now have their next state (one thread only).
                 if let (Some(inside), Some(before)) = (out.inside.as_deref_mut(), inp.inside_now) {
-                    let fov = &pp.fov;
-                    let xn = &*out.y_next;
                     let ready = &self.ready_edge[self.ready_start[rb]..self.ready_start[rb + nb]];
-                    for &e in ready {
-                        let (a, b) = (self.tail[e], self.head[e]);
-                        let h = Vector2::new(out.hc_next[a], out.hs_next[a]);
-                        let now = fov.contains_at_heading(
-                            &Vector2::new(xn[3 * a], xn[3 * a + 1]),
-                            h,
-                            &Vector2::new(xn[3 * b], xn[3 * b + 1]),
-                            margin,
-                        );
-                        if before[e] && !now {
-                            res.lost += 1;
-                            res.first_lost = Some(res.first_lost.map_or(e, |f| f.min(e)));
-                        }
-                        inside[e] = now;
+                    let mut none = NextEdges::none();
+                    let next = out.next.as_mut().unwrap_or(&mut none);
+                    for es in ready.chunks(lanes::LANES) {
+                        let (xn, hc, hs) = (&*out.y_next, &*out.hc_next, &*out.hs_next);
+                        self.test_next(es, 0, (xn, hc, hs), before, |e| e, inside, next, &mut res);
                     }
                 }
             }
@@ -548,36 +697,130 @@ impl Dynamics {
         }
         if let (true, Some(before)) = (!out.deferred.is_empty(), inp.inside_now) {
             // In parallel: the out-edges whose head is in this part; the others later.
-            let fov = &pp.fov;
-            let xn = &*out.y_next;
-            for (le, (ins, def)) in out
-                .inside_part
-                .iter_mut()
-                .zip(out.deferred.iter_mut())
-                .enumerate()
-            {
-                let e = e0 + le;
-                let (a, b) = (self.tail[e], self.head[e]);
-                *def = !(first..first + robots).contains(&b);
-                if *def {
-                    continue;
-                }
-                let (a, b) = (a - first, b - first);
-                let h = Vector2::new(out.hc_next[a], out.hs_next[a]);
-                let now = fov.contains_at_heading(
-                    &Vector2::new(xn[3 * a], xn[3 * a + 1]),
-                    h,
-                    &Vector2::new(xn[3 * b], xn[3 * b + 1]),
-                    margin,
-                );
-                if before[e] && !now {
-                    res.lost += 1;
-                    res.first_lost = Some(res.first_lost.map_or(e, |f| f.min(e)));
-                }
-                *ins = now;
+            let part = first..first + robots;
+            for (le, def) in out.deferred.iter_mut().enumerate() {
+                *def = !part.contains(&self.head[e0 + le]);
             }
+            let deferred = &*out.deferred;
+            let next_state = (&*out.y_next, &*out.hc_next, &*out.hs_next);
+            let (inside, next) = (&mut *out.inside_part, &mut out.next_part);
+            let kept = (0..deferred.len()).filter(|&le| !deferred[le]);
+            lane_groups(kept.map(|le| e0 + le), |es| {
+                let slot = |e: usize| e - e0;
+                self.test_next(es, first, next_state, before, slot, inside, next, &mut res);
+            });
         }
         res
+    }
+
+    /// The FOV test at the next state of the edges `es` (at most [`lanes::LANES`], by edge
+    /// index; `next_state`: the positions and headings of the robots from `first` on): each
+    /// edge inside before (`before`) and not now counts as lost in `res`, its test goes to
+    /// `inside[slot(e)]` and, when `next` is not empty, the first stage's edge kernel at that
+    /// state to the same slot of `next` ([`EdgeCache`]). Without `next` the scalar FOV test
+    /// alone, which costs less than the lanes.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn test_next(
+        &self,
+        es: &[usize],
+        first: usize,
+        next_state: (&[f64], &[f64], &[f64]),
+        before: &[bool],
+        slot: impl Fn(usize) -> usize,
+        inside: &mut [bool],
+        next: &mut NextEdges<'_>,
+        res: &mut PassResult,
+    ) {
+        let (xn, hc, hs) = next_state;
+        let n = es.len();
+        if !next.acting.is_empty() && es[n - 1] - es[0] == n - 1 {
+            // Consecutive edges (ascending), so consecutive slots: the kernel, stored by slices.
+            let nl = self.next_lanes(es, first, next_state);
+            let k0 = slot(es[0]);
+            let now = &nl.inside[..n];
+            for (l, (&now, &was)) in now.iter().zip(&before[es[0]..es[0] + n]).enumerate() {
+                if was && !now {
+                    res.lost += 1;
+                    res.first_lost = Some(res.first_lost.map_or(es[l], |f| f.min(es[l])));
+                }
+            }
+            inside[k0..k0 + n].copy_from_slice(now);
+            next.acting[k0..k0 + n].copy_from_slice(&nl.acting[..n]);
+            next.gx[k0..k0 + n].copy_from_slice(&nl.gr.gx[..n]);
+            next.gy[k0..k0 + n].copy_from_slice(&nl.gr.gy[..n]);
+            next.gth[k0..k0 + n].copy_from_slice(&nl.gr.gth[..n]);
+            return;
+        }
+        let kernel = (!next.acting.is_empty()).then(|| self.next_lanes(es, first, next_state));
+        for (l, &e) in es.iter().enumerate() {
+            let now = match &kernel {
+                Some(nl) => nl.inside[l],
+                None => {
+                    let (a, b) = (self.tail[e] - first, self.head[e] - first);
+                    self.cfg.potentials.fov.contains_at_heading(
+                        &Vector2::new(xn[3 * a], xn[3 * a + 1]),
+                        Vector2::new(hc[a], hs[a]),
+                        &Vector2::new(xn[3 * b], xn[3 * b + 1]),
+                        self.cfg.edge_margin_m,
+                    )
+                }
+            };
+            if before[e] && !now {
+                res.lost += 1;
+                res.first_lost = Some(res.first_lost.map_or(e, |f| f.min(e)));
+            }
+            let k = slot(e);
+            inside[k] = now;
+            if let Some(nl) = &kernel {
+                next.acting[k] = nl.acting[l];
+                next.gx[k] = nl.gr.gx[l];
+                next.gy[k] = nl.gr.gy[l];
+                next.gth[k] = nl.gr.gth[l];
+            }
+        }
+    }
+
+    /// The first stage's edge kernel of the edges `es` (at most [`lanes::LANES`]) at the next
+    /// state: the operations of the block loop of [`Dynamics::fused_blocks`] with the mask
+    /// computed, on the same inputs (the next step reads this state and these headings), so the
+    /// same numbers. The FOV test is that mask: the side distances are those of
+    /// [`Fov::side_distances_at_heading`](crate::geometry::Fov::side_distances_at_heading).
+    #[inline(always)]
+    fn next_lanes(
+        &self,
+        es: &[usize],
+        first: usize,
+        (xn, hc, hs): (&[f64], &[f64], &[f64]),
+    ) -> NextLanes {
+        let pp = &self.cfg.potentials;
+        let ne = es.len();
+        // The lanes beyond `ne` repeat the last edge; their results are dropped.
+        let mut lin = LaneInput::default();
+        for l in 0..lanes::LANES {
+            let e = es[l.min(ne - 1)];
+            let (i, j) = (self.tail[e] - first, self.head[e] - first);
+            lin.hx[l] = hc[i];
+            lin.hy[l] = hs[i];
+            lin.rx[l] = xn[3 * j] - xn[3 * i];
+            lin.ry[l] = xn[3 * j + 1] - xn[3 * i + 1];
+        }
+        let pre = lanes::before_exp(pp, &lin);
+        let gexp = lanes::exp_lanes(self.cfg.kernel, &pre.arg);
+        let gr = lanes::after_exp(pp, &lin, &pre, &gexp);
+        let mut nl = NextLanes {
+            inside: [false; lanes::LANES],
+            acting: [false; lanes::LANES],
+            gr,
+        };
+        for l in 0..lanes::LANES {
+            let d = [pre.d[0][l], pre.d[1][l], pre.d[2][l]];
+            nl.inside[l] = inside_by_margin(&d, self.cfg.edge_margin_m);
+            // As the block loop: a candidate stops where min δ ≤ 0.
+            let stops = nl.gr.min_delta[l] <= 0.0;
+            nl.acting[l] = nl.inside[l] && !stops;
+        }
+        nl
     }
 
     /// Robot v's terms of the folded monitor, in [`Dynamics::monitor`]'s operations.
@@ -679,6 +922,7 @@ impl Dynamics {
         t_s: f64,
         x: &[f64],
         headings_fresh: bool,
+        edges_fresh: bool,
         mask: &mut [bool],
         inside_now: &[bool],
         inside_next: &mut [bool],
@@ -695,6 +939,11 @@ impl Dynamics {
             self.headings(x, ws);
         }
         ws.adaptive_stats = None;
+        // Without the monitor the last pass also computes the next step's first-stage edges.
+        let pipelined = !monitor;
+        let (now, mut next) = (take(&mut ws.edges_now), take(&mut ws.edges_next));
+        let cached = (pipelined && edges_fresh).then(|| now.view(inside_now));
+        let mut next_out = pipelined.then_some(&mut next);
         let result = match self.cfg.integrator {
             Integrator::Euler => self.fused_pass(
                 t_s,
@@ -706,6 +955,7 @@ impl Dynamics {
                 Mask::Update(mask),
                 monitor,
                 Some((inside_now, inside_next)),
+                (cached, next_out),
                 ws,
                 after_first,
             ),
@@ -723,6 +973,7 @@ impl Dynamics {
                     Mask::Update(mask),
                     monitor,
                     None,
+                    (cached, None),
                     ws,
                     after_first,
                 );
@@ -737,6 +988,7 @@ impl Dynamics {
                     Mask::Frozen(mask),
                     false,
                     None,
+                    (None, None),
                     ws,
                     none,
                 );
@@ -750,6 +1002,7 @@ impl Dynamics {
                     Mask::Frozen(mask),
                     false,
                     None,
+                    (None, None),
                     ws,
                     none,
                 );
@@ -763,12 +1016,20 @@ impl Dynamics {
                     Mask::Frozen(mask),
                     false,
                     Some((inside_now, inside_next)),
+                    (None, next_out.take()),
                     ws,
                     none,
                 )
             }
         };
-        if !result.finite {
+        // The cache of the next state becomes the cache of the state (the caller commits).
+        let finite = result.finite;
+        (ws.edges_now, ws.edges_next) = if finite && pipelined {
+            (next, now)
+        } else {
+            (now, next)
+        };
+        if !finite {
             return Err(StepError::NonFinite { t_s });
         }
         std::mem::swap(&mut ws.hc, &mut ws.hc_next);
@@ -791,6 +1052,7 @@ impl Dynamics {
         mask: Mask<'_>,
         monitor: bool,
         inside: Option<(&[bool], &mut [bool])>,
+        (cached, mut next): (Option<CachedEdges<'_>>, Option<&mut EdgeCache>),
         ws: &mut Workspace,
         after_first: &mut dyn FnMut(&Self, &Workspace, Option<&FoldedMonitor>),
     ) -> PassResult {
@@ -826,10 +1088,15 @@ impl Dynamics {
             pass,
             inside_now,
             fault_v: &ws.fault_v,
+            cached: cached.filter(|_| first_stage),
         };
         fn kept<T>(keep: bool, v: &mut [T]) -> &mut [T] {
             if keep { v } else { &mut [] }
         }
+        let (next_seq, next_part) = match next.as_deref_mut() {
+            Some(c) if par => (None, c.slices()),
+            c => (c.map(EdgeCache::slices), NextEdges::none()),
+        };
         let out = PassOut {
             first: 0,
             graph: &self.graph,
@@ -849,6 +1116,8 @@ impl Dynamics {
             inside: inside_seq,
             inside_part,
             deferred,
+            next: next_seq,
+            next_part,
         };
         let mut r = map_chunks(
             par,
@@ -859,23 +1128,14 @@ impl Dynamics {
         );
         if let (true, Some(before), Some(inside)) = (par, inside_now, inside_next) {
             // The edges between two parts, now that every robot has its next state.
-            let fov = &self.cfg.potentials.fov;
-            let xn = &*y_next;
-            for (e, _) in ws.deferred.iter().enumerate().filter(|(_, d)| **d) {
-                let (a, b) = (self.tail[e], self.head[e]);
-                let h = Vector2::new(ws.hc_next[a], ws.hs_next[a]);
-                let now = fov.contains_at_heading(
-                    &Vector2::new(xn[3 * a], xn[3 * a + 1]),
-                    h,
-                    &Vector2::new(xn[3 * b], xn[3 * b + 1]),
-                    self.cfg.edge_margin_m,
-                );
-                if before[e] && !now {
-                    r.lost += 1;
-                    r.first_lost = Some(r.first_lost.map_or(e, |f| f.min(e)));
-                }
-                inside[e] = now;
-            }
+            let next_state = (&*y_next, &ws.hc_next[..], &ws.hs_next[..]);
+            let mut none = NextEdges::none();
+            let mut slices = next.map(EdgeCache::slices);
+            let next = slices.as_mut().unwrap_or(&mut none);
+            let deferred = &ws.deferred;
+            lane_groups((0..deferred.len()).filter(|&e| deferred[e]), |es| {
+                self.test_next(es, 0, next_state, before, |e| e, inside, next, &mut r);
+            });
         }
         if keep && !par {
             after_first(self, ws, Some(&r.mon));

@@ -156,6 +156,10 @@ pub struct Workspace {
     /// Edges between two parallel parts of the fused step, tested after the parts.
     deferred: Vec<bool>,
     acting: Vec<bool>,
+    /// The fused step's first-stage edges at the state, and at the next state (without the
+    /// monitor; [`fused::EdgeCache`]).
+    edges_now: fused::EdgeCache,
+    edges_next: fused::EdgeCache,
     gx: Vec<f64>,
     gy: Vec<f64>,
     gth: Vec<f64>,
@@ -502,6 +506,8 @@ impl Dynamics {
             hs_next: vec![0.0; n],
             deferred: vec![false; m],
             acting: vec![false; m],
+            edges_now: fused::EdgeCache::new(m),
+            edges_next: fused::EdgeCache::new(m),
             gx: vec![0.0; m],
             gy: vec![0.0; m],
             gth: vec![0.0; m],

@@ -112,6 +112,12 @@ fn fused_step_equals_the_phased_step() {
             (Integrator::Rk4, false, 2, 0.1, false),
             (Integrator::Euler, true, 1, 40.0, false),
             (Integrator::Rk4, true, 2, 40.0, false),
+            // Without the monitor a step reads the first-stage edges the step before cached.
+            (Integrator::Euler, false, 2, 0.1, true),
+            (Integrator::Euler, false, 1, 40.0, true),
+            (Integrator::Euler, false, 2, 40.0, false),
+            (Integrator::Rk4, false, 1, 40.0, false),
+            (Integrator::Rk4, false, 2, 40.0, true),
         ] {
             let cfg = SwarmConfig {
                 integrator,

@@ -415,6 +415,9 @@ pub struct Swarm {
     stages: Stages,
     /// Whether the workspace's headings are those of `x`.
     headings_fresh: bool,
+    /// Whether the workspace's cache of the fused step's first-stage edges is that of `x`
+    /// (the last change of the swarm was a fused step without the monitor).
+    edges_fresh: bool,
     /// Worker threads of the parallel step, if any.
     pool: Option<Arc<rayon::ThreadPool>>,
     threads: usize,
@@ -506,6 +509,7 @@ impl Swarm {
             ws,
             stages,
             headings_fresh: false,
+            edges_fresh: false,
             pool,
             threads,
             detector,
@@ -689,6 +693,7 @@ impl Swarm {
         if self.dynamics.fused() {
             return self.step_fused();
         }
+        self.edges_fresh = false;
         let t = self.t_s();
         let Self {
             dynamics,
@@ -782,6 +787,7 @@ impl Swarm {
             ws,
             stages,
             headings_fresh,
+            edges_fresh,
             detector,
             ..
         } = self;
@@ -807,11 +813,14 @@ impl Swarm {
             }
         };
         let fresh = *headings_fresh;
+        let cached = *edges_fresh;
         *headings_fresh = false;
+        *edges_fresh = false;
         let (lost, first) = d.fused_step(
             t,
             x_now,
             fresh,
+            cached,
             mask,
             inside_true,
             inside_next,
@@ -828,6 +837,7 @@ impl Swarm {
             ..StepOutcome::default()
         };
         *headings_fresh = true;
+        *edges_fresh = !monitor_on;
         std::mem::swap(inside_true, inside_next);
         outcome.edges_lost = lost;
         outcome.first_lost_edge = first;
@@ -845,6 +855,7 @@ impl Swarm {
     /// Replaces the camera faults from the next step on (validated as in [`Swarm::new`]); on
     /// error the swarm is unchanged.
     pub fn set_camera_faults(&mut self, faults: Vec<CameraFault>) -> Result<(), ConfigError> {
+        self.edges_fresh = false;
         self.dynamics.set_camera_faults(faults)
     }
 
@@ -861,12 +872,14 @@ impl Swarm {
         leader_robot: usize,
         motion: LeaderMotion,
     ) -> Result<(), ConfigError> {
+        self.edges_fresh = false;
         self.dynamics.set_leader_motion(leader_robot, motion)
     }
 
     /// Replaces every fault from the next step on (e.g. an attack chosen online). Each fault is
     /// validated as in [`Swarm::new`]; on error the swarm is unchanged.
     pub fn set_faults(&mut self, faults: Vec<Fault>) -> Result<(), ConfigError> {
+        self.edges_fresh = false;
         self.dynamics.set_faults(faults)?;
         self.ws.fit_faults(self.dynamics.config().faults.len());
         Ok(())
