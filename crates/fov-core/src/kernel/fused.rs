@@ -645,12 +645,14 @@ impl Dynamics {
                         }
                     }
                 }
-                if cfg.kernel == Kernel::Fast {
-                    lanes::flush_subnormals(yn);
-                }
-                if last {
-                    res.finite &= yn.iter().all(|v| v.abs() < STATE_LIMIT);
-                }
+            }
+            // The block's entries at once (no branch per entry, so in vector registers).
+            let yb = &mut out.y_next[3 * b0..3 * (b0 + nb)];
+            if cfg.kernel == Kernel::Fast {
+                lanes::flush_subnormals(yb);
+            }
+            if last {
+                res.finite &= yb.iter().fold(true, |all, v| all & (v.abs() < STATE_LIMIT));
             }
             if last {
                 // Headings of the next state: those of the step's start where θ keeps its bits.

@@ -252,9 +252,7 @@ pub(super) fn exp_lanes(kernel: Kernel, a: &[f64; LANES]) -> [f64; LANES] {
 #[inline(always)]
 pub(super) fn flush_subnormals(v: &mut [f64]) {
     for x in v {
-        if x.abs() < f64::MIN_POSITIVE {
-            *x = 0.0;
-        }
+        *x = if x.abs() < f64::MIN_POSITIVE { 0.0 } else { *x };
     }
 }
 
