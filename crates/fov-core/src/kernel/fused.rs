@@ -96,37 +96,54 @@ struct PassIn<'a> {
     cached: Option<CachedEdges<'a>>,
 }
 
-/// The first stage's edge results at the step's state, computed by the last pass of the step
-/// before ([`EdgeCache`]), for every edge: the mask (the FOV test of that state), whether the
-/// edge acts, and its gradient $\xi_e$.
+/// The numbers [`EdgeCache`] keeps per edge, by index: the gradient $\xi_e$ and, with the
+/// monitor, what its fold reads.
+const GX: usize = 0;
+const GY: usize = 1;
+const GTH: usize = 2;
+/// $\bar V_e$ (monitor).
+const VALUE: usize = 3;
+/// $\delta_1, \delta_2, \delta_3$ at `SIDE..SIDE + 3` (monitor).
+const SIDE: usize = 4;
+/// $\lVert p_i + L_d h_i - p_j \rVert$ (monitor).
+const FORMATION: usize = 7;
+/// How many numbers per edge: without the monitor the first [`PLAIN_NUMS`].
+const NUMS: usize = 8;
+const PLAIN_NUMS: usize = 3;
+
+/// The first stage's edge results at the step's state ([`EdgeCache`]), for every edge, and
+/// the mask (the FOV test of that state).
 #[derive(Clone, Copy)]
 struct CachedEdges<'a> {
     mask: &'a [bool],
     acting: &'a [bool],
-    gx: &'a [f64],
-    gy: &'a [f64],
-    gth: &'a [f64],
+    num: [&'a [f64]; NUMS],
 }
 
 /// Per edge, what the first stage of a step computes from the edge kernel: whether the edge
-/// acts and its gradient $\xi_e$. Without the monitor the last pass of a step computes it at
-/// the next state, together with that state's FOV test (the same side distances, so the same
-/// mask), and the next step reads it instead of evaluating its first stage's edges again.
+/// acts, its gradient $\xi_e$ and, with the monitor, the terms the monitor folds. The last pass
+/// of a step computes them at the next state together with that state's FOV test (from the
+/// same side distances, so that test is the next mask), and the next step reads them instead
+/// of evaluating its first stage's edges again.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct EdgeCache {
     acting: Vec<bool>,
-    gx: Vec<f64>,
-    gy: Vec<f64>,
-    gth: Vec<f64>,
+    /// By [`GX`] … [`FORMATION`]; the monitor's entries are empty without the monitor.
+    num: [Vec<f64>; NUMS],
 }
 
 impl EdgeCache {
-    pub(crate) fn new(edges: usize) -> Self {
+    pub(crate) fn new(edges: usize, monitor: bool) -> Self {
+        let used = if monitor { NUMS } else { PLAIN_NUMS };
         Self {
             acting: vec![false; edges],
-            gx: vec![0.0; edges],
-            gy: vec![0.0; edges],
-            gth: vec![0.0; edges],
+            num: std::array::from_fn(|k| {
+                if k < used {
+                    vec![0.0; edges]
+                } else {
+                    Vec::new()
+                }
+            }),
         }
     }
 
@@ -134,68 +151,82 @@ impl EdgeCache {
         CachedEdges {
             mask,
             acting: &self.acting,
-            gx: &self.gx,
-            gy: &self.gy,
-            gth: &self.gth,
+            num: std::array::from_fn(|k| &self.num[k][..]),
         }
     }
 
     fn slices(&mut self) -> NextEdges<'_> {
+        let mut num: [&mut [f64]; NUMS] = Default::default();
+        for (k, v) in self.num.iter_mut().enumerate() {
+            num[k] = v;
+        }
         NextEdges {
             acting: &mut self.acting,
-            gx: &mut self.gx,
-            gy: &mut self.gy,
-            gth: &mut self.gth,
+            num,
         }
     }
 }
 
-/// Where the last pass writes the next state's [`EdgeCache`] entries (empty slices: nowhere).
+/// Where the last pass writes the next state's [`EdgeCache`] entries.
 struct NextEdges<'a> {
     acting: &'a mut [bool],
-    gx: &'a mut [f64],
-    gy: &'a mut [f64],
-    gth: &'a mut [f64],
+    num: [&'a mut [f64]; NUMS],
 }
 
-impl<'a> NextEdges<'a> {
+impl NextEdges<'_> {
+    /// Nowhere (every slice empty).
     fn none() -> Self {
-        Self {
+        NextEdges {
             acting: &mut [],
-            gx: &mut [],
-            gy: &mut [],
-            gth: &mut [],
+            num: Default::default(),
         }
     }
 
     fn split(self, at: usize) -> (Self, Self) {
         let (a0, a1) = split_per(self.acting, at);
-        let (x0, x1) = split_per(self.gx, at);
-        let (y0, y1) = split_per(self.gy, at);
-        let (t0, t1) = split_per(self.gth, at);
+        let mut n0: [&mut [f64]; NUMS] = Default::default();
+        let mut n1: [&mut [f64]; NUMS] = Default::default();
+        for (k, v) in self.num.into_iter().enumerate() {
+            (n0[k], n1[k]) = split_per(v, at);
+        }
         (
-            Self {
+            NextEdges {
                 acting: a0,
-                gx: x0,
-                gy: y0,
-                gth: t0,
+                num: n0,
             },
-            Self {
+            NextEdges {
                 acting: a1,
-                gx: x1,
-                gy: y1,
-                gth: t1,
+                num: n1,
             },
         )
     }
 }
 
 /// The next state's FOV test and first-stage edge kernel of one lane group
-/// ([`Dynamics::next_lanes`]).
+/// ([`Dynamics::next_lanes`]): the [`EdgeCache`] numbers by index, lane by lane.
 struct NextLanes {
     inside: [bool; lanes::LANES],
     acting: [bool; lanes::LANES],
     gr: lanes::LanesGradient,
+    /// $\delta_1, \delta_2, \delta_3$.
+    side: [[f64; lanes::LANES]; 3],
+    /// $\lVert p_i + L_d h_i - p_j \rVert$ (with the monitor only).
+    formation: [f64; lanes::LANES],
+}
+
+impl NextLanes {
+    /// The lanes of [`EdgeCache`] number `k` ([`GX`] … [`FORMATION`]).
+    #[inline(always)]
+    fn num(&self, k: usize) -> &[f64; lanes::LANES] {
+        match k {
+            GX => &self.gr.gx,
+            GY => &self.gr.gy,
+            GTH => &self.gr.gth,
+            VALUE => &self.gr.value,
+            FORMATION => &self.formation,
+            _ => &self.side[k - SIDE],
+        }
+    }
 }
 
 /// The outputs of one pass of the fused step for the robots `first..` of a part, with their
@@ -407,10 +438,13 @@ impl PassResult {
 /// update of the robot's entries. On the pass that produces the next state the robot's next
 /// heading follows (the heading of the step's start when θ keeps its bits), and every edge whose
 /// two robots are done is tested against the FOV (in parallel, each part tests the edges it
-/// holds both robots of, and the edges between parts follow). On one thread the monitor's sums
-/// are folded into the first pass in their sequential orders. Each value is computed by the same
-/// operations in the same order as in the phases above, so the trajectory, the masks, the FOV
-/// tests and the monitor are the same bit for bit.
+/// holds both robots of, and the edges between parts follow). That test is the next step's mask:
+/// the same side distances at the same state. So the edge kernel of the next step's first stage
+/// is evaluated there, with it, and kept per edge ([`EdgeCache`]); the next step's first stage
+/// reads it (when nothing changed the swarm in between) instead of evaluating its edges. On one
+/// thread the monitor's sums are folded into the first pass in their sequential orders. Each
+/// value is computed by the same operations in the same order as in the phases above, so the
+/// trajectory, the masks, the FOV tests and the monitor are the same bit for bit.
 impl Dynamics {
     /// Whether [`Swarm::step`](crate::swarm::Swarm::step) takes the fused step: absolute
     /// sensing of the true positions (no observer, no sensor faults), no adaptive gains and no
@@ -531,15 +565,41 @@ impl Dynamics {
             let mut s0 = ea;
             if let (true, Some(c)) = (UPDATE, inp.cached) {
                 // The first stage's edges, as the step before computed them at this state.
-                debug_assert!(!KEEP, "the cache serves the step without the monitor");
                 let acting = &c.acting[ea..eb];
                 out.mask[ea - e0..eb - e0].copy_from_slice(&c.mask[ea..eb]);
                 out.acting[ea - e0..eb - e0].copy_from_slice(acting);
-                let xi = c.gx[ea..eb].iter().zip(&c.gy[ea..eb]).zip(&c.gth[ea..eb]);
+                let num = |k: usize| &c.num[k][ea..eb];
+                let xi = num(GX).iter().zip(num(GY)).zip(num(GTH));
                 for ((&i, &act), ((&gx, &gy), &gth)) in self.tail[ea..eb].iter().zip(acting).zip(xi)
                 {
                     if act {
                         bp[i - rb] += Vector3::new(gx, gy, gth);
+                    }
+                }
+                if KEEP {
+                    // The monitor's terms, in the block loop's order.
+                    for e in ea..eb {
+                        let le = e - e0;
+                        let num = |k: usize| c.num[k][e];
+                        if fold {
+                            let mon = &mut res.mon;
+                            mon.min_side_distance_m = mon
+                                .min_side_distance_m
+                                .min(num(SIDE))
+                                .min(num(SIDE + 1))
+                                .min(num(SIDE + 2));
+                            mon.max_formation_error_m =
+                                mon.max_formation_error_m.max(num(FORMATION));
+                        }
+                        if c.acting[e] {
+                            out.gx[le] = num(GX);
+                            out.gy[le] = num(GY);
+                            out.gth[le] = num(GTH);
+                            out.value[le] = num(VALUE);
+                            if fold {
+                                res.mon.v += num(VALUE);
+                            }
+                        }
                     }
                 }
                 s0 = eb;
@@ -671,10 +731,10 @@ impl Dynamics {
                     out.hs_next[b0..b0 + nb].copy_from_slice(&s[..nb]);
                 }
                 // Every edge whose two robots now have their next state (one thread only).
-                if let (Some(inside), Some(before)) = (out.inside.as_deref_mut(), inp.inside_now) {
+                if let (Some(inside), Some(next), Some(before)) =
+                    (out.inside.as_deref_mut(), out.next.as_mut(), inp.inside_now)
+                {
                     let ready = &self.ready_edge[self.ready_start[rb]..self.ready_start[rb + nb]];
-                    let mut none = NextEdges::none();
-                    let next = out.next.as_mut().unwrap_or(&mut none);
                     for es in ready.chunks(lanes::LANES) {
                         let (xn, hc, hs) = (&*out.y_next, &*out.hc_next, &*out.hs_next);
                         self.test_next(es, 0, (xn, hc, hs), before, |e| e, inside, next, &mut res);
@@ -715,12 +775,11 @@ impl Dynamics {
         res
     }
 
-    /// The FOV test at the next state of the edges `es` (at most [`lanes::LANES`], by edge
-    /// index; `next_state`: the positions and headings of the robots from `first` on): each
-    /// edge inside before (`before`) and not now counts as lost in `res`, its test goes to
-    /// `inside[slot(e)]` and, when `next` is not empty, the first stage's edge kernel at that
-    /// state to the same slot of `next` ([`EdgeCache`]). Without `next` the scalar FOV test
-    /// alone, which costs less than the lanes.
+    /// The FOV test at the next state of the edges `es` (at most [`lanes::LANES`], ascending
+    /// edge indices; `next_state`: the positions and headings of the robots from `first` on)
+    /// and the first stage's edge kernel there ([`Dynamics::next_lanes`]): each edge inside
+    /// before (`before`) and not now counts as lost in `res`; the test goes to
+    /// `inside[slot(e)]` and the kernel to the same slot of `next` ([`EdgeCache`]).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn test_next(
@@ -734,51 +793,59 @@ impl Dynamics {
         next: &mut NextEdges<'_>,
         res: &mut PassResult,
     ) {
-        let (xn, hc, hs) = next_state;
+        if self.cfg.monitor {
+            self.test_next_with::<true>(es, first, next_state, before, slot, inside, next, res);
+        } else {
+            self.test_next_with::<false>(es, first, next_state, before, slot, inside, next, res);
+        }
+    }
+
+    /// [`Dynamics::test_next`] with the monitor's terms (`MONITOR`) or without.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn test_next_with<const MONITOR: bool>(
+        &self,
+        es: &[usize],
+        first: usize,
+        next_state: (&[f64], &[f64], &[f64]),
+        before: &[bool],
+        slot: impl Fn(usize) -> usize,
+        inside: &mut [bool],
+        next: &mut NextEdges<'_>,
+        res: &mut PassResult,
+    ) {
+        let nl = self.next_lanes::<MONITOR>(es, first, next_state);
         let n = es.len();
-        if !next.acting.is_empty() && es[n - 1] - es[0] == n - 1 {
-            // Consecutive edges (ascending), so consecutive slots: the kernel, stored by slices.
-            let nl = self.next_lanes(es, first, next_state);
-            let k0 = slot(es[0]);
+        let used = if MONITOR { NUMS } else { PLAIN_NUMS };
+        if es[n - 1] - es[0] == n - 1 {
+            // Consecutive edges, so consecutive slots: stored by slices.
+            let (e0, k0) = (es[0], slot(es[0]));
             let now = &nl.inside[..n];
-            for (l, (&now, &was)) in now.iter().zip(&before[es[0]..es[0] + n]).enumerate() {
+            for (l, (&now, &was)) in now.iter().zip(&before[e0..e0 + n]).enumerate() {
                 if was && !now {
                     res.lost += 1;
-                    res.first_lost = Some(res.first_lost.map_or(es[l], |f| f.min(es[l])));
+                    res.first_lost = Some(res.first_lost.map_or(e0 + l, |f| f.min(e0 + l)));
                 }
             }
             inside[k0..k0 + n].copy_from_slice(now);
             next.acting[k0..k0 + n].copy_from_slice(&nl.acting[..n]);
-            next.gx[k0..k0 + n].copy_from_slice(&nl.gr.gx[..n]);
-            next.gy[k0..k0 + n].copy_from_slice(&nl.gr.gy[..n]);
-            next.gth[k0..k0 + n].copy_from_slice(&nl.gr.gth[..n]);
-            return;
-        }
-        let kernel = (!next.acting.is_empty()).then(|| self.next_lanes(es, first, next_state));
-        for (l, &e) in es.iter().enumerate() {
-            let now = match &kernel {
-                Some(nl) => nl.inside[l],
-                None => {
-                    let (a, b) = (self.tail[e] - first, self.head[e] - first);
-                    self.cfg.potentials.fov.contains_at_heading(
-                        &Vector2::new(xn[3 * a], xn[3 * a + 1]),
-                        Vector2::new(hc[a], hs[a]),
-                        &Vector2::new(xn[3 * b], xn[3 * b + 1]),
-                        self.cfg.edge_margin_m,
-                    )
-                }
-            };
-            if before[e] && !now {
-                res.lost += 1;
-                res.first_lost = Some(res.first_lost.map_or(e, |f| f.min(e)));
+            for (k, v) in next.num[..used].iter_mut().enumerate() {
+                v[k0..k0 + n].copy_from_slice(&nl.num(k)[..n]);
             }
-            let k = slot(e);
-            inside[k] = now;
-            if let Some(nl) = &kernel {
+        } else {
+            for (l, &e) in es.iter().enumerate() {
+                if before[e] && !nl.inside[l] {
+                    res.lost += 1;
+                    res.first_lost = Some(res.first_lost.map_or(e, |f| f.min(e)));
+                }
+                let k = slot(e);
+                inside[k] = nl.inside[l];
                 next.acting[k] = nl.acting[l];
-                next.gx[k] = nl.gr.gx[l];
-                next.gy[k] = nl.gr.gy[l];
-                next.gth[k] = nl.gr.gth[l];
+            }
+            for (k, v) in next.num[..used].iter_mut().enumerate() {
+                for (l, &e) in es.iter().enumerate() {
+                    v[slot(e)] = nl.num(k)[l];
+                }
             }
         }
     }
@@ -786,10 +853,11 @@ impl Dynamics {
     /// The first stage's edge kernel of the edges `es` (at most [`lanes::LANES`]) at the next
     /// state: the operations of the block loop of [`Dynamics::fused_blocks`] with the mask
     /// computed, on the same inputs (the next step reads this state and these headings), so the
-    /// same numbers. The FOV test is that mask: the side distances are those of
+    /// same numbers; with `MONITOR` also the terms the monitor's fold reads, by its operations.
+    /// The FOV test is that mask: the side distances are those of
     /// [`Fov::side_distances_at_heading`](crate::geometry::Fov::side_distances_at_heading).
     #[inline(always)]
-    fn next_lanes(
+    fn next_lanes<const MONITOR: bool>(
         &self,
         es: &[usize],
         first: usize,
@@ -799,9 +867,11 @@ impl Dynamics {
         let ne = es.len();
         // The lanes beyond `ne` repeat the last edge; their results are dropped.
         let mut lin = LaneInput::default();
+        let mut ends = [(0, 0); lanes::LANES];
         for l in 0..lanes::LANES {
             let e = es[l.min(ne - 1)];
             let (i, j) = (self.tail[e] - first, self.head[e] - first);
+            ends[l] = (i, j);
             lin.hx[l] = hc[i];
             lin.hy[l] = hs[i];
             lin.rx[l] = xn[3 * j] - xn[3 * i];
@@ -814,6 +884,8 @@ impl Dynamics {
             inside: [false; lanes::LANES],
             acting: [false; lanes::LANES],
             gr,
+            side: pre.d,
+            formation: [0.0; lanes::LANES],
         };
         for l in 0..lanes::LANES {
             let d = [pre.d[0][l], pre.d[1][l], pre.d[2][l]];
@@ -821,6 +893,15 @@ impl Dynamics {
             // As the block loop: a candidate stops where min δ ≤ 0.
             let stops = nl.gr.min_delta[l] <= 0.0;
             nl.acting[l] = nl.inside[l] && !stops;
+        }
+        if MONITOR {
+            let ld = pp.lookahead_m;
+            for (l, &(i, j)) in ends.iter().enumerate() {
+                let h = Vector2::new(lin.hx[l], lin.hy[l]);
+                let p_i = Vector2::new(xn[3 * i], xn[3 * i + 1]);
+                let p_j = Vector2::new(xn[3 * j], xn[3 * j + 1]);
+                nl.formation[l] = (p_i + h * ld - p_j).norm();
+            }
         }
         nl
     }
@@ -941,11 +1022,9 @@ impl Dynamics {
             self.headings(x, ws);
         }
         ws.adaptive_stats = None;
-        // Without the monitor the last pass also computes the next step's first-stage edges.
-        let pipelined = !monitor;
+        // The last pass also computes the next step's first-stage edges.
         let (now, mut next) = (take(&mut ws.edges_now), take(&mut ws.edges_next));
-        let cached = (pipelined && edges_fresh).then(|| now.view(inside_now));
-        let mut next_out = pipelined.then_some(&mut next);
+        let cached = edges_fresh.then(|| now.view(inside_now));
         let result = match self.cfg.integrator {
             Integrator::Euler => self.fused_pass(
                 t_s,
@@ -956,8 +1035,8 @@ impl Dynamics {
                 Pass::Euler,
                 Mask::Update(mask),
                 monitor,
-                Some((inside_now, inside_next)),
-                (cached, next_out),
+                Some((inside_now, inside_next, &mut next)),
+                cached,
                 ws,
                 after_first,
             ),
@@ -975,7 +1054,7 @@ impl Dynamics {
                     Mask::Update(mask),
                     monitor,
                     None,
-                    (cached, None),
+                    cached,
                     ws,
                     after_first,
                 );
@@ -990,7 +1069,7 @@ impl Dynamics {
                     Mask::Frozen(mask),
                     false,
                     None,
-                    (None, None),
+                    None,
                     ws,
                     none,
                 );
@@ -1004,7 +1083,7 @@ impl Dynamics {
                     Mask::Frozen(mask),
                     false,
                     None,
-                    (None, None),
+                    None,
                     ws,
                     none,
                 );
@@ -1017,8 +1096,8 @@ impl Dynamics {
                     Pass::Last { k1, k2, k3 },
                     Mask::Frozen(mask),
                     false,
-                    Some((inside_now, inside_next)),
-                    (None, next_out.take()),
+                    Some((inside_now, inside_next, &mut next)),
+                    None,
                     ws,
                     none,
                 )
@@ -1026,11 +1105,7 @@ impl Dynamics {
         };
         // The cache of the next state becomes the cache of the state (the caller commits).
         let finite = result.finite;
-        (ws.edges_now, ws.edges_next) = if finite && pipelined {
-            (next, now)
-        } else {
-            (now, next)
-        };
+        (ws.edges_now, ws.edges_next) = if finite { (next, now) } else { (now, next) };
         if !finite {
             return Err(StepError::NonFinite { t_s });
         }
@@ -1053,8 +1128,8 @@ impl Dynamics {
         pass: Pass<'_>,
         mask: Mask<'_>,
         monitor: bool,
-        inside: Option<(&[bool], &mut [bool])>,
-        (cached, mut next): (Option<CachedEdges<'_>>, Option<&mut EdgeCache>),
+        inside: Option<(&[bool], &mut [bool], &mut EdgeCache)>,
+        cached: Option<CachedEdges<'_>>,
         ws: &mut Workspace,
         after_first: &mut dyn FnMut(&Self, &Workspace, Option<&FoldedMonitor>),
     ) -> PassResult {
@@ -1068,9 +1143,9 @@ impl Dynamics {
         };
         let first_stage = frozen.is_none();
         let keep = monitor && first_stage;
-        let (inside_now, inside_next) = match inside {
-            Some((a, b)) => (Some(a), Some(b)),
-            None => (None, None),
+        let (inside_now, inside_next, mut next) = match inside {
+            Some((a, b, c)) => (Some(a), Some(b), Some(c)),
+            None => (None, None, None),
         };
         let mut inside_next = inside_next;
         let (inside_seq, inside_part, deferred): (Option<&mut [bool]>, &mut [bool], &mut [bool]) =
@@ -1128,12 +1203,11 @@ impl Dynamics {
             &|_, o: PassOut<'_>| self.fused_range(&inp, o),
             &PassResult::join,
         );
-        if let (true, Some(before), Some(inside)) = (par, inside_now, inside_next) {
+        if let (true, Some(before), Some(inside), Some(next)) = (par, inside_now, inside_next, next)
+        {
             // The edges between two parts, now that every robot has its next state.
             let next_state = (&*y_next, &ws.hc_next[..], &ws.hs_next[..]);
-            let mut none = NextEdges::none();
-            let mut slices = next.map(EdgeCache::slices);
-            let next = slices.as_mut().unwrap_or(&mut none);
+            let next = &mut next.slices();
             let deferred = &ws.deferred;
             lane_groups((0..deferred.len()).filter(|&e| deferred[e]), |es| {
                 self.test_next(es, 0, next_state, before, |e| e, inside, next, &mut r);

@@ -156,8 +156,8 @@ pub struct Workspace {
     /// Edges between two parallel parts of the fused step, tested after the parts.
     deferred: Vec<bool>,
     acting: Vec<bool>,
-    /// The fused step's first-stage edges at the state, and at the next state (without the
-    /// monitor; [`fused::EdgeCache`]).
+    /// The fused step's first-stage edges at the state, and at the next state
+    /// ([`fused::EdgeCache`]).
     edges_now: fused::EdgeCache,
     edges_next: fused::EdgeCache,
     gx: Vec<f64>,
@@ -506,8 +506,8 @@ impl Dynamics {
             hs_next: vec![0.0; n],
             deferred: vec![false; m],
             acting: vec![false; m],
-            edges_now: fused::EdgeCache::new(m),
-            edges_next: fused::EdgeCache::new(m),
+            edges_now: fused::EdgeCache::new(m, self.cfg.monitor),
+            edges_next: fused::EdgeCache::new(m, self.cfg.monitor),
             gx: vec![0.0; m],
             gy: vec![0.0; m],
             gth: vec![0.0; m],

@@ -416,7 +416,7 @@ pub struct Swarm {
     /// Whether the workspace's headings are those of `x`.
     headings_fresh: bool,
     /// Whether the workspace's cache of the fused step's first-stage edges is that of `x`
-    /// (the last change of the swarm was a fused step without the monitor).
+    /// (the last change of the swarm was a fused step).
     edges_fresh: bool,
     /// Worker threads of the parallel step, if any.
     pool: Option<Arc<rayon::ThreadPool>>,
@@ -837,7 +837,7 @@ impl Swarm {
             ..StepOutcome::default()
         };
         *headings_fresh = true;
-        *edges_fresh = !monitor_on;
+        *edges_fresh = true;
         std::mem::swap(inside_true, inside_next);
         outcome.edges_lost = lost;
         outcome.first_lost_edge = first;
