@@ -577,27 +577,24 @@ impl Dynamics {
                     }
                 }
                 if KEEP {
-                    // The monitor's terms, in the block loop's order.
-                    for e in ea..eb {
-                        let le = e - e0;
-                        let num = |k: usize| c.num[k][e];
-                        if fold {
-                            let mon = &mut res.mon;
-                            mon.min_side_distance_m = mon
-                                .min_side_distance_m
-                                .min(num(SIDE))
-                                .min(num(SIDE + 1))
-                                .min(num(SIDE + 2));
-                            mon.max_formation_error_m =
-                                mon.max_formation_error_m.max(num(FORMATION));
+                    // What the monitor reads (where an edge acts, so every edge's numbers can
+                    // go), and its sums in the block loop's order.
+                    let (la, lb) = (ea - e0, eb - e0);
+                    out.gx[la..lb].copy_from_slice(num(GX));
+                    out.gy[la..lb].copy_from_slice(num(GY));
+                    out.gth[la..lb].copy_from_slice(num(GTH));
+                    out.value[la..lb].copy_from_slice(num(VALUE));
+                    if fold {
+                        let mon = &mut res.mon;
+                        let sides = num(SIDE).iter().zip(num(SIDE + 1)).zip(num(SIDE + 2));
+                        for (((&d0, &d1), &d2), &f) in sides.zip(num(FORMATION)) {
+                            mon.min_side_distance_m =
+                                mon.min_side_distance_m.min(d0).min(d1).min(d2);
+                            mon.max_formation_error_m = mon.max_formation_error_m.max(f);
                         }
-                        if c.acting[e] {
-                            out.gx[le] = num(GX);
-                            out.gy[le] = num(GY);
-                            out.gth[le] = num(GTH);
-                            out.value[le] = num(VALUE);
-                            if fold {
-                                res.mon.v += num(VALUE);
+                        for (&act, &v) in acting.iter().zip(num(VALUE)) {
+                            if act {
+                                mon.v += v;
                             }
                         }
                     }
@@ -967,9 +964,8 @@ impl Dynamics {
         let xi = |e: usize| Vector3::new(gx[e], gy[e], gth[e]);
         let mut b = Vector3::zeros();
         let out_e = g.out_edges(v);
-        let ins = g.in_edges(v);
-        let split = ins.partition_point(|&e| e < out_e.start);
-        for &e in &ins[..split] {
+        let (before, after) = g.in_edges(v).split_at(self.in_before_out[v]);
+        for &e in before {
             if acting[e] {
                 let xi = xi(e);
                 b -= Vector3::new(xi.x, xi.y, 0.0);
@@ -980,7 +976,7 @@ impl Dynamics {
                 b += xi(e);
             }
         }
-        for &e in &ins[split..] {
+        for &e in after {
             if acting[e] {
                 let xi = xi(e);
                 b -= Vector3::new(xi.x, xi.y, 0.0);

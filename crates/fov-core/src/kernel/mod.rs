@@ -137,6 +137,9 @@ pub struct Dynamics {
     /// For the folded monitor: `mon_ready[v]` is the largest robot index among robots 0..=v and
     /// the tails of their in-edges, so robot v's terms are due once that robot is done.
     mon_ready: Vec<usize>,
+    /// `in_before_out[v]`: how many in-edges of v come before its out-edges in the sorted edge
+    /// order (those with a tail below v), for the gather's fixed order.
+    in_before_out: Vec<usize>,
 }
 
 /// Caller-owned buffers of one evaluation of the vector field, sized once by
@@ -356,6 +359,12 @@ impl Dynamics {
             upto = graph.in_neighbors(v).fold(upto.max(v), usize::max);
             mon_ready.push(upto);
         }
+        let in_before_out = (0..n)
+            .map(|v| {
+                let start = graph.out_edges(v).start;
+                graph.in_edges(v).partition_point(|&e| e < start)
+            })
+            .collect();
         let d = Self {
             cfg: config,
             graph,
@@ -372,6 +381,7 @@ impl Dynamics {
             ready_start,
             ready_edge,
             mon_ready,
+            in_before_out,
         };
         d.check_kernel(has_sensor_faults)?;
         Ok(d)
