@@ -163,8 +163,9 @@ impl Dynamics {
             Integrator::Euler => {
                 let k1 = &stages.k[0];
                 for_chunks(par, len, &mut x_next[..], &|s, y: &mut [f64]| {
-                    for (q, y) in y.iter_mut().enumerate() {
-                        *y = x[s + q] + dt * k1[s + q];
+                    let (x, k1) = (&x[s..s + y.len()], &k1[s..s + y.len()]);
+                    for ((y, &x), &k) in y.iter_mut().zip(x).zip(k1) {
+                        *y = x + dt * k;
                     }
                 });
             }
@@ -173,8 +174,9 @@ impl Dynamics {
                     let (done, todo) = stages.k.split_at_mut(stage);
                     let prev = &done[stage - 1];
                     for_chunks(par, len, &mut stages.y[..], &|s, y: &mut [f64]| {
-                        for (q, y) in y.iter_mut().enumerate() {
-                            *y = x[s + q] + c * dt * prev[s + q];
+                        let (x, prev) = (&x[s..s + y.len()], &prev[s..s + y.len()]);
+                        for ((y, &x), &k) in y.iter_mut().zip(x).zip(prev) {
+                            *y = x + c * dt * k;
                         }
                     });
                     self.rhs_inner(
@@ -197,11 +199,16 @@ impl Dynamics {
                 });
             }
         }
+        // Without a branch per entry (`&`), so in vector registers; NaN compares false.
+        let below = |all: bool, v: &f64| all & (v.abs() < STATE_LIMIT);
         let finite = if par {
             use rayon::prelude::*;
-            x_next.par_iter().all(|v| v.abs() < STATE_LIMIT)
+            x_next
+                .par_iter()
+                .fold(|| true, below)
+                .reduce(|| true, |a, b| a & b)
         } else {
-            x_next.iter().all(|v| v.abs() < STATE_LIMIT)
+            x_next.iter().fold(true, below)
         };
         if !finite {
             return Err(StepError::NonFinite { t_s });
