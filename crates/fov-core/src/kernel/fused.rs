@@ -772,8 +772,8 @@ impl Dynamics {
         res
     }
 
-    /// The FOV test at the next state of the edges `es` (at most [`lanes::LANES`], ascending
-    /// edge indices; `next_state`: the positions and headings of the robots from `first` on)
+    /// The FOV test at the next state of the edges `es` (at most [`lanes::LANES`], by edge
+    /// index; `next_state`: the positions and headings of the robots from `first` on)
     /// and the first stage's edge kernel there ([`Dynamics::next_lanes`]): each edge inside
     /// before (`before`) and not now counts as lost in `res`; the test goes to
     /// `inside[slot(e)]` and the kernel to the same slot of `next` ([`EdgeCache`]).
@@ -814,7 +814,8 @@ impl Dynamics {
         let nl = self.next_lanes::<MONITOR>(es, first, next_state);
         let n = es.len();
         let used = if MONITOR { NUMS } else { PLAIN_NUMS };
-        if es[n - 1] - es[0] == n - 1 {
+        // A block's ready edges come robot by robot, so they need not ascend.
+        if es.iter().enumerate().all(|(l, &e)| e == es[0] + l) {
             // Consecutive edges, so consecutive slots: stored by slices.
             let (e0, k0) = (es[0], slot(es[0]));
             let now = &nl.inside[..n];

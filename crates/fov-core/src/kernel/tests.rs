@@ -100,6 +100,18 @@ fn fused_step_equals_the_phased_step() {
         formation::chain(7, 3.85, &fov, 0.5).unwrap(),
         formation::chain(3_000, 4.0, &fov, 0.5).unwrap(),
         formation::tree(40, 3, 3.0, &fov, 0.5).unwrap(),
+        // Edges 0..4 sorted as (0,1), (0,3), (1,0), (2,3): the FOV test's ready list of the one
+        // block is 0, 2 (both robots ≤ 1) then 1, 3 (robot 3), not ascending.
+        formation::Formation {
+            poses: vec![
+                Vector3::new(0.0, 0.0, 0.0),
+                Vector3::new(4.0, 0.5, std::f64::consts::PI),
+                Vector3::new(0.0, -3.0, 0.0),
+                Vector3::new(4.0, -1.0, 0.0),
+            ],
+            edges: vec![(0, 1), (0, 3), (1, 0), (2, 3)],
+            leaders: vec![3],
+        },
     ];
     for f in &shapes {
         let n = f.poses.len();
