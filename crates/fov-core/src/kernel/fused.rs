@@ -3,6 +3,9 @@
 //! "The fused step" below).
 
 use super::lanes::{self, LaneInput};
+use super::next::{
+    CachedEdges, EdgeCache, FORMATION, GTH, GX, GY, NextEdges, SIDE, VALUE, lane_groups,
+};
 use super::*;
 use std::mem::take;
 
@@ -96,139 +99,6 @@ struct PassIn<'a> {
     cached: Option<CachedEdges<'a>>,
 }
 
-/// The numbers [`EdgeCache`] keeps per edge, by index: the gradient $\xi_e$ and, with the
-/// monitor, what its fold reads.
-const GX: usize = 0;
-const GY: usize = 1;
-const GTH: usize = 2;
-/// $\bar V_e$ (monitor).
-const VALUE: usize = 3;
-/// $\delta_1, \delta_2, \delta_3$ at `SIDE..SIDE + 3` (monitor).
-const SIDE: usize = 4;
-/// $\lVert p_i + L_d h_i - p_j \rVert$ (monitor).
-const FORMATION: usize = 7;
-/// How many numbers per edge: without the monitor the first [`PLAIN_NUMS`].
-const NUMS: usize = 8;
-const PLAIN_NUMS: usize = 3;
-
-/// The first stage's edge results at the step's state ([`EdgeCache`]), for every edge, and
-/// the mask (the FOV test of that state).
-#[derive(Clone, Copy)]
-struct CachedEdges<'a> {
-    mask: &'a [bool],
-    acting: &'a [bool],
-    num: [&'a [f64]; NUMS],
-}
-
-/// Per edge, what the first stage of a step computes from the edge kernel: whether the edge
-/// acts, its gradient $\xi_e$ and, with the monitor, the terms the monitor folds. The last pass
-/// of a step computes them at the next state together with that state's FOV test (from the
-/// same side distances, so that test is the next mask), and the next step reads them instead
-/// of evaluating its first stage's edges again.
-#[derive(Debug, Clone, Default)]
-pub(crate) struct EdgeCache {
-    acting: Vec<bool>,
-    /// By [`GX`] … [`FORMATION`]; the monitor's entries are empty without the monitor.
-    num: [Vec<f64>; NUMS],
-}
-
-impl EdgeCache {
-    pub(crate) fn new(edges: usize, monitor: bool) -> Self {
-        let used = if monitor { NUMS } else { PLAIN_NUMS };
-        Self {
-            acting: vec![false; edges],
-            num: std::array::from_fn(|k| {
-                if k < used {
-                    vec![0.0; edges]
-                } else {
-                    Vec::new()
-                }
-            }),
-        }
-    }
-
-    fn view<'a>(&'a self, mask: &'a [bool]) -> CachedEdges<'a> {
-        CachedEdges {
-            mask,
-            acting: &self.acting,
-            num: std::array::from_fn(|k| &self.num[k][..]),
-        }
-    }
-
-    fn slices(&mut self) -> NextEdges<'_> {
-        let mut num: [&mut [f64]; NUMS] = Default::default();
-        for (k, v) in self.num.iter_mut().enumerate() {
-            num[k] = v;
-        }
-        NextEdges {
-            acting: &mut self.acting,
-            num,
-        }
-    }
-}
-
-/// Where the last pass writes the next state's [`EdgeCache`] entries.
-struct NextEdges<'a> {
-    acting: &'a mut [bool],
-    num: [&'a mut [f64]; NUMS],
-}
-
-impl NextEdges<'_> {
-    /// Nowhere (every slice empty).
-    fn none() -> Self {
-        NextEdges {
-            acting: &mut [],
-            num: Default::default(),
-        }
-    }
-
-    fn split(self, at: usize) -> (Self, Self) {
-        let (a0, a1) = split_per(self.acting, at);
-        let mut n0: [&mut [f64]; NUMS] = Default::default();
-        let mut n1: [&mut [f64]; NUMS] = Default::default();
-        for (k, v) in self.num.into_iter().enumerate() {
-            (n0[k], n1[k]) = split_per(v, at);
-        }
-        (
-            NextEdges {
-                acting: a0,
-                num: n0,
-            },
-            NextEdges {
-                acting: a1,
-                num: n1,
-            },
-        )
-    }
-}
-
-/// The next state's FOV test and first-stage edge kernel of one lane group
-/// ([`Dynamics::next_lanes`]): the [`EdgeCache`] numbers by index, lane by lane.
-struct NextLanes {
-    inside: [bool; lanes::LANES],
-    acting: [bool; lanes::LANES],
-    gr: lanes::LanesGradient,
-    /// $\delta_1, \delta_2, \delta_3$.
-    side: [[f64; lanes::LANES]; 3],
-    /// $\lVert p_i + L_d h_i - p_j \rVert$ (with the monitor only).
-    formation: [f64; lanes::LANES],
-}
-
-impl NextLanes {
-    /// The lanes of [`EdgeCache`] number `k` ([`GX`] … [`FORMATION`]).
-    #[inline(always)]
-    fn num(&self, k: usize) -> &[f64; lanes::LANES] {
-        match k {
-            GX => &self.gr.gx,
-            GY => &self.gr.gy,
-            GTH => &self.gr.gth,
-            VALUE => &self.gr.value,
-            FORMATION => &self.formation,
-            _ => &self.side[k - SIDE],
-        }
-    }
-}
-
 /// The outputs of one pass of the fused step for the robots `first..` of a part, with their
 /// out-edges (contiguous in the sorted edge order). Unused outputs are empty slices.
 struct PassOut<'a> {
@@ -265,27 +135,9 @@ struct PassOut<'a> {
 }
 
 /// Splits a slice of `s` entries per item at item `at` (an empty slice stays empty).
-fn split_per<T>(v: &mut [T], at: usize) -> (&mut [T], &mut [T]) {
+pub(super) fn split_per<T>(v: &mut [T], at: usize) -> (&mut [T], &mut [T]) {
     let at = at.min(v.len());
     v.split_at_mut(at)
-}
-
-/// Calls `f` on the items of `items` in order, in groups of [`lanes::LANES`] (the last may be
-/// shorter).
-fn lane_groups(items: impl Iterator<Item = usize>, mut f: impl FnMut(&[usize])) {
-    let mut group = [0usize; lanes::LANES];
-    let mut len = 0;
-    for item in items {
-        group[len] = item;
-        len += 1;
-        if len == lanes::LANES {
-            f(&group);
-            len = 0;
-        }
-    }
-    if len > 0 {
-        f(&group[..len]);
-    }
 }
 
 impl Split for PassOut<'_> {
@@ -369,10 +221,10 @@ impl Split for PassOut<'_> {
 /// What a pass reports: whether every entry it wrote to the next state is below
 /// [`STATE_LIMIT`], and the edge losses of the fused FOV test.
 #[derive(Debug, Clone, Copy)]
-struct PassResult {
+pub(super) struct PassResult {
     finite: bool,
-    lost: usize,
-    first_lost: Option<usize>,
+    pub(super) lost: usize,
+    pub(super) first_lost: Option<usize>,
     /// The monitor's sums, when folded into the pass.
     mon: FoldedMonitor,
 }
@@ -770,138 +622,6 @@ impl Dynamics {
             });
         }
         res
-    }
-
-    /// The FOV test at the next state of the edges `es` (at most [`lanes::LANES`], by edge
-    /// index; `next_state`: the positions and headings of the robots from `first` on)
-    /// and the first stage's edge kernel there ([`Dynamics::next_lanes`]): each edge inside
-    /// before (`before`) and not now counts as lost in `res`; the test goes to
-    /// `inside[slot(e)]` and the kernel to the same slot of `next` ([`EdgeCache`]).
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn test_next(
-        &self,
-        es: &[usize],
-        first: usize,
-        next_state: (&[f64], &[f64], &[f64]),
-        before: &[bool],
-        slot: impl Fn(usize) -> usize,
-        inside: &mut [bool],
-        next: &mut NextEdges<'_>,
-        res: &mut PassResult,
-    ) {
-        if self.cfg.monitor {
-            self.test_next_with::<true>(es, first, next_state, before, slot, inside, next, res);
-        } else {
-            self.test_next_with::<false>(es, first, next_state, before, slot, inside, next, res);
-        }
-    }
-
-    /// [`Dynamics::test_next`] with the monitor's terms (`MONITOR`) or without.
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn test_next_with<const MONITOR: bool>(
-        &self,
-        es: &[usize],
-        first: usize,
-        next_state: (&[f64], &[f64], &[f64]),
-        before: &[bool],
-        slot: impl Fn(usize) -> usize,
-        inside: &mut [bool],
-        next: &mut NextEdges<'_>,
-        res: &mut PassResult,
-    ) {
-        let nl = self.next_lanes::<MONITOR>(es, first, next_state);
-        let n = es.len();
-        let used = if MONITOR { NUMS } else { PLAIN_NUMS };
-        // A block's ready edges come robot by robot, so they need not ascend.
-        if es.iter().enumerate().all(|(l, &e)| e == es[0] + l) {
-            // Consecutive edges, so consecutive slots: stored by slices.
-            let (e0, k0) = (es[0], slot(es[0]));
-            let now = &nl.inside[..n];
-            for (l, (&now, &was)) in now.iter().zip(&before[e0..e0 + n]).enumerate() {
-                if was && !now {
-                    res.lost += 1;
-                    res.first_lost = Some(res.first_lost.map_or(e0 + l, |f| f.min(e0 + l)));
-                }
-            }
-            inside[k0..k0 + n].copy_from_slice(now);
-            next.acting[k0..k0 + n].copy_from_slice(&nl.acting[..n]);
-            for (k, v) in next.num[..used].iter_mut().enumerate() {
-                v[k0..k0 + n].copy_from_slice(&nl.num(k)[..n]);
-            }
-        } else {
-            for (l, &e) in es.iter().enumerate() {
-                if before[e] && !nl.inside[l] {
-                    res.lost += 1;
-                    res.first_lost = Some(res.first_lost.map_or(e, |f| f.min(e)));
-                }
-                let k = slot(e);
-                inside[k] = nl.inside[l];
-                next.acting[k] = nl.acting[l];
-            }
-            for (k, v) in next.num[..used].iter_mut().enumerate() {
-                for (l, &e) in es.iter().enumerate() {
-                    v[slot(e)] = nl.num(k)[l];
-                }
-            }
-        }
-    }
-
-    /// The first stage's edge kernel of the edges `es` (at most [`lanes::LANES`]) at the next
-    /// state: the operations of the block loop of [`Dynamics::fused_blocks`] with the mask
-    /// computed, on the same inputs (the next step reads this state and these headings), so the
-    /// same numbers; with `MONITOR` also the terms the monitor's fold reads, by its operations.
-    /// The FOV test is that mask: the side distances are those of
-    /// [`Fov::side_distances_at_heading`](crate::geometry::Fov::side_distances_at_heading).
-    #[inline(always)]
-    fn next_lanes<const MONITOR: bool>(
-        &self,
-        es: &[usize],
-        first: usize,
-        (xn, hc, hs): (&[f64], &[f64], &[f64]),
-    ) -> NextLanes {
-        let pp = &self.cfg.potentials;
-        let ne = es.len();
-        // The lanes beyond `ne` repeat the last edge; their results are dropped.
-        let mut lin = LaneInput::default();
-        let mut ends = [(0, 0); lanes::LANES];
-        for l in 0..lanes::LANES {
-            let e = es[l.min(ne - 1)];
-            let (i, j) = (self.tail[e] - first, self.head[e] - first);
-            ends[l] = (i, j);
-            lin.hx[l] = hc[i];
-            lin.hy[l] = hs[i];
-            lin.rx[l] = xn[3 * j] - xn[3 * i];
-            lin.ry[l] = xn[3 * j + 1] - xn[3 * i + 1];
-        }
-        let pre = lanes::before_exp(pp, &lin);
-        let gexp = lanes::exp_lanes(self.cfg.kernel, &pre.arg);
-        let gr = lanes::after_exp(pp, &lin, &pre, &gexp);
-        let mut nl = NextLanes {
-            inside: [false; lanes::LANES],
-            acting: [false; lanes::LANES],
-            gr,
-            side: pre.d,
-            formation: [0.0; lanes::LANES],
-        };
-        for l in 0..lanes::LANES {
-            let d = [pre.d[0][l], pre.d[1][l], pre.d[2][l]];
-            nl.inside[l] = inside_by_margin(&d, self.cfg.edge_margin_m);
-            // As the block loop: a candidate stops where min δ ≤ 0.
-            let stops = nl.gr.min_delta[l] <= 0.0;
-            nl.acting[l] = nl.inside[l] && !stops;
-        }
-        if MONITOR {
-            let ld = pp.lookahead_m;
-            for (l, &(i, j)) in ends.iter().enumerate() {
-                let h = Vector2::new(lin.hx[l], lin.hy[l]);
-                let p_i = Vector2::new(xn[3 * i], xn[3 * i + 1]);
-                let p_j = Vector2::new(xn[3 * j], xn[3 * j + 1]);
-                nl.formation[l] = (p_i + h * ld - p_j).norm();
-            }
-        }
-        nl
     }
 
     /// Robot v's terms of the folded monitor, in [`Dynamics::monitor`]'s operations.

@@ -46,7 +46,8 @@
 //!
 //! This file holds [`Dynamics`], [`Workspace`], [`Stages`] and phases 0, 1, 3 and 4;
 //! `edges.rs` phase 2; `layout.rs` the layout of the state vector and the fault and camera
-//! indices; `fused.rs` the fused step; `lanes.rs` the edge kernel on 8 lanes (of the fused step
+//! indices; `fused.rs` the fused step, and `next.rs` its cache of the next step's first-stage
+//! edges, evaluated with the FOV test of the next state; `lanes.rs` the edge kernel on 8 lanes (of the fused step
 //! and of phase 2) and the fast arithmetic ([`exp_fast`], [`heading_fast`]); `integrate.rs` the
 //! monitor and the integrators; `chunks.rs` the parallel chunking; `tests.rs` the tests.
 //!
@@ -76,6 +77,7 @@ mod fused;
 mod integrate;
 mod lanes;
 mod layout;
+mod next;
 #[cfg(test)]
 mod tests;
 
@@ -160,9 +162,9 @@ pub struct Workspace {
     deferred: Vec<bool>,
     acting: Vec<bool>,
     /// The fused step's first-stage edges at the state, and at the next state
-    /// ([`fused::EdgeCache`]).
-    edges_now: fused::EdgeCache,
-    edges_next: fused::EdgeCache,
+    /// ([`next::EdgeCache`]).
+    edges_now: next::EdgeCache,
+    edges_next: next::EdgeCache,
     gx: Vec<f64>,
     gy: Vec<f64>,
     gth: Vec<f64>,
@@ -516,8 +518,8 @@ impl Dynamics {
             hs_next: vec![0.0; n],
             deferred: vec![false; m],
             acting: vec![false; m],
-            edges_now: fused::EdgeCache::new(m, self.cfg.monitor),
-            edges_next: fused::EdgeCache::new(m, self.cfg.monitor),
+            edges_now: next::EdgeCache::new(m, self.cfg.monitor),
+            edges_next: next::EdgeCache::new(m, self.cfg.monitor),
             gx: vec![0.0; m],
             gy: vec![0.0; m],
             gth: vec![0.0; m],
