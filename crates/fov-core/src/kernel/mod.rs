@@ -47,9 +47,10 @@
 //! This file holds [`Dynamics`], [`Workspace`], [`Stages`] and phases 0, 1, 3 and 4;
 //! `edges.rs` phase 2; `layout.rs` the layout of the state vector and the fault and camera
 //! indices; `fused.rs` the fused step, and `next.rs` its cache of the next step's first-stage
-//! edges, evaluated with the FOV test of the next state; `lanes.rs` the edge kernel on 8 lanes (of the fused step
-//! and of phase 2) and the fast arithmetic ([`exp_fast`], [`heading_fast`]); `integrate.rs` the
-//! monitor and the integrators; `chunks.rs` the parallel chunking; `tests.rs` the tests.
+//! edges, evaluated with the FOV test of the next state; `lanes.rs` the edge kernel on 8 lanes
+//! (of the fused step and of phase 2) and the fast arithmetic ([`exp_fast`], [`heading_fast`]);
+//! `integrate.rs` the monitor and the integrators; `chunks.rs` the parallel chunking; `tests.rs`
+//! the tests.
 //!
 //! # Order of accumulation
 //!
