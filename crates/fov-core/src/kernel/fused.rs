@@ -243,10 +243,9 @@ pub(crate) struct FoldedMonitor {
     pub(crate) p_ext: f64,
     /// $\sum_v (B\xi)_v^{xy} \cdot (B_+\xi)_v^{xy} + ((B_+\xi)_v^\theta)^2$.
     pub(crate) dissipation: f64,
-    /// $\min_e \min_k \delta_{e,k}$ over every desired edge.
-    pub(crate) min_side_distance_m: f64,
-    /// $\max_e \lVert p_i + L_d h_i - p_j \rVert$.
-    pub(crate) max_formation_error_m: f64,
+    /// $\min_e \min_k \delta_{e,k}$ and $\max_e \lVert p_i + L_d h_i - p_j \rVert$ over every
+    /// desired edge.
+    pub(crate) extremes: EdgeExtremes,
 }
 
 impl Default for FoldedMonitor {
@@ -256,8 +255,7 @@ impl Default for FoldedMonitor {
             v_dot: 0.0,
             p_ext: 0.0,
             dissipation: 0.0,
-            min_side_distance_m: f64::INFINITY,
-            max_formation_error_m: 0.0,
+            extremes: EdgeExtremes::default(),
         }
     }
 }
@@ -440,9 +438,7 @@ impl Dynamics {
                         let mon = &mut res.mon;
                         let sides = num(SIDE).iter().zip(num(SIDE + 1)).zip(num(SIDE + 2));
                         for (((&d0, &d1), &d2), &f) in sides.zip(num(FORMATION)) {
-                            mon.min_side_distance_m =
-                                mon.min_side_distance_m.min(d0).min(d1).min(d2);
-                            mon.max_formation_error_m = mon.max_formation_error_m.max(f);
+                            mon.extremes.add(&[d0, d1, d2], f);
                         }
                         for (&act, &v) in acting.iter().zip(num(VALUE)) {
                             if act {
@@ -474,14 +470,10 @@ impl Dynamics {
                         out.mask[e - e0] = m;
                         if fold {
                             let (i, j) = (self.tail[e], self.head[e]);
-                            let mon = &mut res.mon;
-                            mon.min_side_distance_m =
-                                mon.min_side_distance_m.min(d[0]).min(d[1]).min(d[2]);
                             let h = Vector2::new(lin.hx[l], lin.hy[l]);
                             let p_i = Vector2::new(y[3 * i], y[3 * i + 1]);
                             let p_j = Vector2::new(y[3 * j], y[3 * j + 1]);
-                            mon.max_formation_error_m =
-                                mon.max_formation_error_m.max((p_i + h * ld - p_j).norm());
+                            res.mon.extremes.add(&d, (p_i + h * ld - p_j).norm());
                         }
                         m
                     } else {

@@ -219,53 +219,53 @@ impl Dynamics {
     /// Whether each desired edge has its head inside the tail's FOV by the true positions of
     /// `x` (headings from the workspace, [`Dynamics::headings`]), written to `inside`; returns
     /// the number of edges that were inside before and are not now, and the first of them.
+    ///
+    /// With the monitor on, it also folds the state monitor's extremes over the edges from the
+    /// same side distances $\delta_k$: $\min_e \min_k \delta_k$ and
+    /// $\max_e \lVert p_i + L_d h_i - p_j \rVert$, kept for the monitor of the next step,
+    /// which describes this state ([`Workspace::state_extremes`]).
     pub(crate) fn update_inside(
         &self,
         x: &[f64],
-        ws: &Workspace,
+        ws: &mut Workspace,
         inside: &mut [bool],
     ) -> (usize, Option<usize>) {
         let fov = &self.cfg.potentials.fov;
         let margin = self.cfg.edge_margin_m;
+        let ld = self.cfg.potentials.lookahead_m;
+        let keep = self.cfg.monitor;
         let lay = self.layout;
-        let check = |start: usize, ins: &mut [bool]| -> (usize, Option<usize>) {
-            let mut lost = 0;
-            let mut first = None;
+        let (hc, hs) = (&ws.hc[..], &ws.hs[..]);
+        let check = |start: usize, ins: &mut [bool]| {
+            let mut t = InsideTest::default();
             for (k, slot) in ins.iter_mut().enumerate() {
                 let e = start + k;
                 let (i, j) = (self.tail[e], self.head[e]);
-                let h = Vector2::new(ws.hc[i], ws.hs[i]);
-                let now = fov.contains_at_heading(&lay.pos(x, i), h, &lay.pos(x, j), margin);
+                let h = Vector2::new(hc[i], hs[i]);
+                let (p_i, p_j) = (lay.pos(x, i), lay.pos(x, j));
+                let dist = fov.side_distances_at_heading(&p_i, h, &p_j);
+                let now = inside_by_margin(&dist, margin);
+                if keep {
+                    t.extremes.add(&dist, (p_i + h * ld - p_j).norm());
+                }
                 if *slot && !now {
-                    lost += 1;
-                    first.get_or_insert(e);
+                    t.lost += 1;
+                    t.first.get_or_insert(e);
                 }
                 *slot = now;
             }
-            (lost, first)
+            t
         };
-        let m = inside.len();
-        if ws.parallel && m > CHUNK {
-            use rayon::prelude::*;
-            inside
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .map(|(c, ins)| check(c * CHUNK, ins))
-                .reduce(
-                    || (0, None),
-                    |a, b| {
-                        (
-                            a.0 + b.0,
-                            match (a.1, b.1) {
-                                (Some(p), Some(q)) => Some(p.min(q)),
-                                (p, q) => p.or(q),
-                            },
-                        )
-                    },
-                )
-        } else {
-            check(0, inside)
-        }
+        let m = self.graph.edge_count();
+        let t = map_chunks(
+            ws.parallel && m > CHUNK,
+            m,
+            inside,
+            &check,
+            &InsideTest::join,
+        );
+        ws.state_extremes = keep.then_some(t.extremes);
+        (t.lost, t.first)
     }
 
     /// The lagged MATLAB mask: edges whose head is inside the tail's FOV at the poses
@@ -281,6 +281,25 @@ impl Dynamics {
                 &Vector2::new(p[3 * j], p[3 * j + 1]),
                 self.cfg.edge_margin_m,
             );
+        }
+    }
+}
+
+/// What [`Dynamics::update_inside`] finds over a range of edges.
+#[derive(Debug, Clone, Copy, Default)]
+struct InsideTest {
+    lost: usize,
+    first: Option<usize>,
+    extremes: EdgeExtremes,
+}
+
+impl InsideTest {
+    /// The test of two consecutive ranges, `self` first (exact: counts and index order).
+    fn join(self, later: Self) -> Self {
+        Self {
+            lost: self.lost + later.lost,
+            first: self.first.or(later.first),
+            extremes: self.extremes.join(later.extremes),
         }
     }
 }

@@ -100,6 +100,63 @@ fn unit_heading(theta: f64) -> Vector2<f64> {
     Vector2::new(c, s)
 }
 
+/// The state monitor's extremes over a run of edges: the smallest side distance
+/// $\min_e \min_k \delta_k$ and the largest formation error
+/// $\max_e \lVert p_i + L_d h_i - p_j \rVert$ (true positions).
+///
+/// The folds compare explicitly, so a tie (±0) keeps the earlier value and NaN is skipped: the
+/// fold over a range equals the [`EdgeExtremes::join`] of the folds over its parts, for any
+/// split.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct EdgeExtremes {
+    pub(crate) min_side_distance_m: f64,
+    pub(crate) max_formation_error_m: f64,
+}
+
+impl Default for EdgeExtremes {
+    /// Over no edges: +∞ and 0.
+    fn default() -> Self {
+        Self {
+            min_side_distance_m: f64::INFINITY,
+            max_formation_error_m: 0.0,
+        }
+    }
+}
+
+impl EdgeExtremes {
+    /// Adds one edge's side distances and formation error.
+    #[inline(always)]
+    pub(crate) fn add(&mut self, side_m: &[f64; 3], formation_m: f64) {
+        for &d in side_m {
+            self.min_side_distance_m = fold_min(self.min_side_distance_m, d);
+        }
+        self.max_formation_error_m = fold_max(self.max_formation_error_m, formation_m);
+    }
+
+    /// The extremes of two consecutive runs, `self` first.
+    pub(crate) fn join(self, later: Self) -> Self {
+        Self {
+            min_side_distance_m: fold_min(self.min_side_distance_m, later.min_side_distance_m),
+            max_formation_error_m: fold_max(
+                self.max_formation_error_m,
+                later.max_formation_error_m,
+            ),
+        }
+    }
+}
+
+/// `v` if it is below `acc`, else `acc` (a running minimum: ties keep `acc`, NaN is skipped).
+#[inline(always)]
+pub(crate) fn fold_min(acc: f64, v: f64) -> f64 {
+    if v < acc { v } else { acc }
+}
+
+/// `v` if it is above `acc`, else `acc` (a running maximum: ties keep `acc`, NaN is skipped).
+#[inline(always)]
+pub(crate) fn fold_max(acc: f64, v: f64) -> f64 {
+    if v > acc { v } else { acc }
+}
+
 /// Which desired edges act during an evaluation.
 #[derive(Debug)]
 pub enum Mask<'a> {
@@ -166,6 +223,10 @@ pub struct Workspace {
     /// ([`next::EdgeCache`]).
     edges_now: next::EdgeCache,
     edges_next: next::EdgeCache,
+    /// The state monitor's extremes over the edges at the swarm's state, found by the phased
+    /// step's FOV test at its end ([`Dynamics::update_inside`]) and read by the next monitor
+    /// ([`crate::swarm::state_monitor`]) instead of being computed again; `None` when not known.
+    pub(crate) state_extremes: Option<EdgeExtremes>,
     gx: Vec<f64>,
     gy: Vec<f64>,
     gth: Vec<f64>,
@@ -521,6 +582,7 @@ impl Dynamics {
             acting: vec![false; m],
             edges_now: next::EdgeCache::new(m, self.cfg.monitor),
             edges_next: next::EdgeCache::new(m, self.cfg.monitor),
+            state_extremes: None,
             gx: vec![0.0; m],
             gy: vec![0.0; m],
             gth: vec![0.0; m],

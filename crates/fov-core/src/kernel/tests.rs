@@ -167,7 +167,7 @@ fn fused_step_equals_the_phased_step() {
             let mut mask = vec![false; m];
             let mut inside = vec![false; m];
             d.headings(&x, &mut ws);
-            d.update_inside(&x, &ws, &mut inside);
+            d.update_inside(&x, &mut ws, &mut inside);
             assert_eq!(inside, swarm.inside());
             let mut x1 = vec![0.0; d.state_len()];
             let mut lost_any = false;
@@ -191,7 +191,7 @@ fn fused_step_equals_the_phased_step() {
                 .unwrap();
                 std::mem::swap(&mut x, &mut x1);
                 d.headings(&x, &mut ws);
-                let (lost, first) = d.update_inside(&x, &ws, &mut inside);
+                let (lost, first) = d.update_inside(&x, &mut ws, &mut inside);
                 lost_any |= lost > 0;
                 let out = swarm.step().unwrap();
                 assert_eq!(bits(&x), bits(swarm.state()), "step {k}");
@@ -392,5 +392,42 @@ fn edge_lanes_equal_the_scalar_kernel() {
         d.rhs(0.0, &x0, &x0, Mask::Frozen(&all), &mut out, &mut ws)
             .unwrap();
         check(&all, &ws);
+    }
+}
+
+/// The fold of [`EdgeExtremes`] over a run equals the join of its folds over the two parts of
+/// any split, bit for bit, with signed zeros (a tie keeps the earlier one) and NaN (skipped).
+#[test]
+fn edge_extremes_join_as_the_fold_over_the_whole() {
+    let sides = [
+        [0.5, 0.0, 2.0],
+        [f64::NAN, -0.0, 3.0],
+        [0.0, 1.0, -0.0],
+        [4.0, f64::NAN, 0.25],
+        [-0.0, 0.0, 9.0],
+    ];
+    let forms = [0.0, 1.5, f64::NAN, 1.5, 0.5];
+    let fold = |r: std::ops::Range<usize>| {
+        let mut x = EdgeExtremes::default();
+        for e in r {
+            x.add(&sides[e], forms[e]);
+        }
+        x
+    };
+    let whole = fold(0..sides.len());
+    assert_eq!(whole.min_side_distance_m.to_bits(), 0.0f64.to_bits());
+    assert_eq!(whole.max_formation_error_m, 1.5);
+    for at in 0..=sides.len() {
+        let joined = fold(0..at).join(fold(at..sides.len()));
+        assert_eq!(
+            joined.min_side_distance_m.to_bits(),
+            whole.min_side_distance_m.to_bits(),
+            "split at {at}"
+        );
+        assert_eq!(
+            joined.max_formation_error_m.to_bits(),
+            whole.max_formation_error_m.to_bits(),
+            "split at {at}"
+        );
     }
 }

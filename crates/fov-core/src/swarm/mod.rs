@@ -775,6 +775,8 @@ impl Swarm {
     /// ([`crate::kernel`], "The fused step"): the same trajectory, masks, monitor and losses.
     fn step_fused(&mut self) -> Result<StepOutcome, StepError> {
         let t = self.t_s();
+        // The fused step keeps its own cache of the next state's edges.
+        self.ws.state_extremes = None;
         let Self {
             dynamics,
             x,
@@ -804,8 +806,8 @@ impl Swarm {
                     monitor.v_dot = f.v_dot;
                     monitor.p_ext = f.p_ext;
                     monitor.dissipation = f.dissipation;
-                    monitor.min_side_distance_m = f.min_side_distance_m;
-                    monitor.max_formation_error_m = f.max_formation_error_m;
+                    monitor.min_side_distance_m = f.extremes.min_side_distance_m;
+                    monitor.max_formation_error_m = f.extremes.max_formation_error_m;
                     monitor.max_e_tilde_m = 0.0;
                     monitor.max_estimate_error_m = 0.0;
                 }

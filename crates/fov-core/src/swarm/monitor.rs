@@ -3,7 +3,7 @@
 //! the first stage of a step ([`both_monitors`]); the vector-field part is
 //! [`Dynamics::monitor`].
 
-use crate::kernel::{Dynamics, Workspace};
+use crate::kernel::{Dynamics, EdgeExtremes, Workspace};
 use nalgebra::Vector2;
 
 /// Values of the Lyapunov monitor at the start of the last step (analytic, not differenced).
@@ -84,22 +84,24 @@ pub(super) fn both_monitors(
 /// desired edges (true positions) and the observer's largest residual and estimate error.
 ///
 /// `ws` holds the headings of `x` and the fault values at its time: the first stage of the step
-/// has just been evaluated.
+/// has just been evaluated. The edges' extremes come from the workspace when the FOV test that
+/// ended the last step found them ([`Workspace::state_extremes`]).
 pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], ws: &Workspace, mon: &mut Monitor) {
     let fov = &d.cfg.potentials.fov;
     let lay = d.layout;
     let ld = d.cfg.potentials.lookahead_m;
-    let mut min_d = f64::INFINITY;
-    let mut form = 0.0f64;
-    for edge in d.graph.edges() {
-        let (p_i, p_j) = (lay.pos(x, edge.tail), lay.pos(x, edge.head));
-        let h = ws.heading(edge.tail);
-        let dist = fov.side_distances_at_heading(&p_i, h, &p_j);
-        min_d = min_d.min(dist[0]).min(dist[1]).min(dist[2]);
-        form = form.max((p_i + h * ld - p_j).norm());
-    }
-    mon.min_side_distance_m = min_d;
-    mon.max_formation_error_m = form;
+    let ext = ws.state_extremes.unwrap_or_else(|| {
+        let mut ext = EdgeExtremes::default();
+        for edge in d.graph.edges() {
+            let (p_i, p_j) = (lay.pos(x, edge.tail), lay.pos(x, edge.head));
+            let h = ws.heading(edge.tail);
+            let dist = fov.side_distances_at_heading(&p_i, h, &p_j);
+            ext.add(&dist, (p_i + h * ld - p_j).norm());
+        }
+        ext
+    });
+    mon.min_side_distance_m = ext.min_side_distance_m;
+    mon.max_formation_error_m = ext.max_formation_error_m;
     let (mut et, mut ee) = (0.0f64, 0.0f64);
     if lay.observer.is_some() {
         for i in 0..lay.n {
@@ -112,4 +114,67 @@ pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], ws: &Workspace, mon: &mut M
     }
     mon.max_e_tilde_m = et;
     mon.max_estimate_error_m = ee;
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::formation;
+    use crate::geometry::Fov;
+    use crate::swarm::{Leader, LeaderMotion, ObserverConfig, Swarm, SwarmConfig};
+
+    /// The extremes the phased step's last FOV test keeps for the next monitor are the ones the
+    /// monitor computes itself, bit for bit, on one and on three threads (a chain long enough
+    /// to be split).
+    #[test]
+    fn the_kept_edge_extremes_are_the_computed_ones() {
+        let n = 5000;
+        let f = formation::chain(n, 3.9, &Fov::default(), 0.5).unwrap();
+        let mut found = Vec::new();
+        for threads in [1, 3] {
+            let cfg = SwarmConfig {
+                threads,
+                observer: Some(ObserverConfig::default()),
+                leaders: vec![Leader {
+                    robot: n - 1,
+                    motion: LeaderMotion::Velocity {
+                        vx_mps: -3.0,
+                        vy_mps: 1.0,
+                        yaw_rate_rps: 0.05,
+                    },
+                }],
+                ..SwarmConfig::default()
+            };
+            let mut swarm = Swarm::new(cfg, f.graph(), &f.poses).unwrap();
+            assert_eq!(
+                swarm.ws.state_extremes, None,
+                "nothing is known before a step"
+            );
+            let mut per_step = Vec::new();
+            for _ in 0..3 {
+                swarm.step().unwrap();
+                let kept = swarm
+                    .ws
+                    .state_extremes
+                    .expect("kept by the step's FOV test");
+                let mut fresh = swarm.clone();
+                fresh.ws.state_extremes = None;
+                let m = *fresh.evaluate_monitor().unwrap();
+                assert_eq!(
+                    kept.min_side_distance_m.to_bits(),
+                    m.min_side_distance_m.to_bits()
+                );
+                assert_eq!(
+                    kept.max_formation_error_m.to_bits(),
+                    m.max_formation_error_m.to_bits()
+                );
+                let read = *swarm.evaluate_monitor().unwrap();
+                assert_eq!(read, m);
+                per_step.push(kept.max_formation_error_m);
+            }
+            found.push(per_step);
+        }
+        assert_eq!(found[0], found[1], "one thread and three");
+        // The leader comes back toward its follower, whose formation error grows every step.
+        assert!(found[0].windows(2).all(|w| w[0] < w[1]), "{:?}", found[0]);
+    }
 }
