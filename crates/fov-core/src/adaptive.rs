@@ -189,14 +189,15 @@ pub fn cost(graph: &DiGraph, edges: &[EdgeModel], k: &[f64]) -> f64 {
     assert_eq!(edges.len(), m, "one edge model per edge");
     assert_eq!(k.len(), m, "one gain per edge");
     let mut f = 0.0;
-    for_each_tail(graph, |_, range| {
+    for i in 0..graph.robots() {
+        let range = graph.out_edges(i);
         let u = u_bar(edges, k, range.clone());
         for e in range {
             if edges[e].active {
                 f += 0.5 * projected(&edges[e].q, &u, &edges[e].m).r.norm_squared();
             }
         }
-    });
+    }
     f
 }
 
@@ -318,36 +319,37 @@ impl AdaptiveWorkspace {
             self.df_dk.len() == m && self.grad_s_f.len() == n,
             "workspace sized for another graph"
         );
-        self.df_dk.fill(0.0);
-        self.grad_s_f.fill(Vector3::zeros());
-        self.cost_by_robot.fill(0.0);
-        self.cost_by_edge.fill(0.0);
-        self.u_bar.fill(Vector2::zeros());
-        self.degree.fill(0);
         let topo = graph.edges();
         let mut stats = AdaptiveStats::default();
 
-        for (e, ed) in topo.iter().enumerate() {
-            if edges[e].active {
+        self.degree.fill(0);
+        for (ed, me) in topo.iter().zip(edges) {
+            if me.active {
                 self.degree[ed.tail] += 1;
                 self.degree[ed.head] += 1;
             }
         }
 
-        // F, ∂F/∂k and ∇_s F, one tail robot (one contiguous edge range) at a time.
-        for_each_tail(graph, |i, range| {
+        // F, ∂F/∂k and ∇_s F, one tail robot (one contiguous edge range, CSR) at a time; every
+        // sum in the order of the edges.
+        self.df_dk.fill(0.0);
+        self.grad_s_f.fill(Vector3::zeros());
+        for i in 0..n {
+            let range = graph.out_edges(i);
             let u = u_bar(edges, k, range.clone());
             self.u_bar[i] = u;
+            let mut cost_i = 0.0;
             for eh in range.clone() {
                 let mh = &edges[eh];
                 if !mh.active {
+                    self.cost_by_edge[eh] = 0.0;
                     continue;
                 }
                 let h = topo[eh].head;
                 let Projected { r, rho, g_a } = projected(&mh.q, &u, &mh.m);
                 let f = 0.5 * r.norm_squared();
                 self.cost_by_edge[eh] = f;
-                self.cost_by_robot[i] += f;
+                cost_i += f;
                 stats.cost_f += f;
                 // ρ = A(A ū − m_h) = A(ū − m_h): the reducible part of r.
                 stats.cost_f_reducible += 0.5 * rho.norm_squared();
@@ -374,7 +376,8 @@ impl AdaptiveWorkspace {
                 self.grad_s_f[h].y += g_h.y;
                 self.grad_s_f[i] += Vector3::new(g_pi.x, g_pi.y, g_th);
             }
-        });
+            self.cost_by_robot[i] = cost_i;
+        }
 
         for v in 0..n {
             self.beta[v] = if self.degree[v] > 0 {
@@ -433,22 +436,6 @@ impl AdaptiveWorkspace {
             Some(err) => Err(err),
             None => Ok(stats),
         }
-    }
-}
-
-/// Calls `f(tail, edge_range)` for every run of edges with the same tail (edges are sorted by
-/// (tail, head), so each robot's out-edges are contiguous).
-fn for_each_tail(graph: &DiGraph, mut f: impl FnMut(usize, std::ops::Range<usize>)) {
-    let topo = graph.edges();
-    let mut start = 0;
-    while start < topo.len() {
-        let tail = topo[start].tail;
-        let mut end = start + 1;
-        while end < topo.len() && topo[end].tail == tail {
-            end += 1;
-        }
-        f(tail, start..end);
-        start = end;
     }
 }
 
