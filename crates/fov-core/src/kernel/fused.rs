@@ -261,6 +261,13 @@ impl Default for FoldedMonitor {
 }
 
 impl PassResult {
+    /// Counts edge `e` as lost (the first lost is the smallest index).
+    #[inline(always)]
+    pub(super) fn lose(&mut self, e: usize) {
+        self.lost += 1;
+        self.first_lost = Some(self.first_lost.map_or(e, |f| f.min(e)));
+    }
+
     fn join(a: Self, b: Self) -> Self {
         debug_assert!(
             a.mon.v == 0.0 && b.mon.v == 0.0,

@@ -177,6 +177,8 @@ impl Dynamics {
         next: &mut NextEdges<'_>,
         res: &mut PassResult,
     ) {
+        // Monomorphised on the monitor: a runtime test in the lanes cost 2 % of the monitored
+        // step (546 against 535 instructions per robot-step).
         if self.cfg.monitor {
             self.test_next_with::<true>(es, first, next_state, before, slot, inside, next, res);
         } else {
@@ -208,8 +210,7 @@ impl Dynamics {
             let now = &nl.inside[..n];
             for (l, (&now, &was)) in now.iter().zip(&before[e0..e0 + n]).enumerate() {
                 if was && !now {
-                    res.lost += 1;
-                    res.first_lost = Some(res.first_lost.map_or(e0 + l, |f| f.min(e0 + l)));
+                    res.lose(e0 + l);
                 }
             }
             inside[k0..k0 + n].copy_from_slice(now);
@@ -220,8 +221,7 @@ impl Dynamics {
         } else {
             for (l, &e) in es.iter().enumerate() {
                 if before[e] && !nl.inside[l] {
-                    res.lost += 1;
-                    res.first_lost = Some(res.first_lost.map_or(e, |f| f.min(e)));
+                    res.lose(e);
                 }
                 let k = slot(e);
                 inside[k] = nl.inside[l];
