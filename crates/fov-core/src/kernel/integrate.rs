@@ -303,3 +303,60 @@ impl InsideTest {
         }
     }
 }
+
+/// The state monitor's extremes over a run of edges: the smallest side distance
+/// $\min_e \min_k \delta_k$ and the largest formation error
+/// $\max_e \lVert p_i + L_d h_i - p_j \rVert$ (true positions).
+///
+/// The folds compare explicitly, so a tie (±0) keeps the earlier value and NaN is skipped: the
+/// fold over a range equals the [`EdgeExtremes::join`] of the folds over its parts, for any
+/// split.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct EdgeExtremes {
+    pub(crate) min_side_distance_m: f64,
+    pub(crate) max_formation_error_m: f64,
+}
+
+impl Default for EdgeExtremes {
+    /// Over no edges: +∞ and 0.
+    fn default() -> Self {
+        Self {
+            min_side_distance_m: f64::INFINITY,
+            max_formation_error_m: 0.0,
+        }
+    }
+}
+
+impl EdgeExtremes {
+    /// Adds one edge's side distances and formation error.
+    #[inline(always)]
+    pub(crate) fn add(&mut self, side_m: &[f64; 3], formation_m: f64) {
+        for &d in side_m {
+            self.min_side_distance_m = fold_min(self.min_side_distance_m, d);
+        }
+        self.max_formation_error_m = fold_max(self.max_formation_error_m, formation_m);
+    }
+
+    /// The extremes of two consecutive runs, `self` first.
+    pub(crate) fn join(self, later: Self) -> Self {
+        Self {
+            min_side_distance_m: fold_min(self.min_side_distance_m, later.min_side_distance_m),
+            max_formation_error_m: fold_max(
+                self.max_formation_error_m,
+                later.max_formation_error_m,
+            ),
+        }
+    }
+}
+
+/// `v` if it is below `acc`, else `acc` (a running minimum: ties keep `acc`, NaN is skipped).
+#[inline(always)]
+fn fold_min(acc: f64, v: f64) -> f64 {
+    if v < acc { v } else { acc }
+}
+
+/// `v` if it is above `acc`, else `acc` (a running maximum: ties keep `acc`, NaN is skipped).
+#[inline(always)]
+fn fold_max(acc: f64, v: f64) -> f64 {
+    if v > acc { v } else { acc }
+}

@@ -44,13 +44,13 @@
 //!
 //! # Files
 //!
-//! This file holds [`Dynamics`], [`Workspace`], [`Stages`] and phases 0, 1, 3 and 4;
-//! `edges.rs` phase 2; `layout.rs` the layout of the state vector and the fault and camera
-//! indices; `fused.rs` the fused step, and `next.rs` its cache of the next step's first-stage
-//! edges, evaluated with the FOV test of the next state; `lanes.rs` the edge kernel on 8 lanes
-//! (of the fused step and of phase 2) and the fast arithmetic ([`exp_fast`], [`heading_fast`]);
-//! `integrate.rs` the monitor and the integrators; `chunks.rs` the parallel chunking; `tests.rs`
-//! the tests.
+//! This file holds [`Dynamics`], [`Workspace`], [`Stages`] and phases 0, 1 and 4;
+//! `edges.rs` phase 2; `nodes.rs` phase 3; `layout.rs` the layout of the state vector and the
+//! fault and camera indices; `fused.rs` the fused step, and `next.rs` its cache of the next
+//! step's first-stage edges, evaluated with the FOV test of the next state; `lanes.rs` the edge
+//! kernel on 8 lanes (of the fused step and of phase 2) and the fast arithmetic ([`exp_fast`],
+//! [`heading_fast`]); `integrate.rs` the monitor, its folds over the edges, the integrators and
+//! the FOV tests of a step's end; `chunks.rs` the parallel chunking; `tests.rs` the tests.
 //!
 //! # Order of accumulation
 //!
@@ -79,6 +79,7 @@ mod integrate;
 mod lanes;
 mod layout;
 mod next;
+mod nodes;
 #[cfg(test)]
 mod tests;
 
@@ -89,6 +90,7 @@ pub use lanes::{exp_fast, heading_fast};
 
 pub(crate) use fused::FoldedMonitor;
 use fused::ready_lists;
+pub(crate) use integrate::EdgeExtremes;
 
 /// Robots (or edges) per parallel chunk.
 const CHUNK: usize = 2048;
@@ -98,63 +100,6 @@ const CHUNK: usize = 2048;
 fn unit_heading(theta: f64) -> Vector2<f64> {
     let (s, c) = theta.sin_cos();
     Vector2::new(c, s)
-}
-
-/// The state monitor's extremes over a run of edges: the smallest side distance
-/// $\min_e \min_k \delta_k$ and the largest formation error
-/// $\max_e \lVert p_i + L_d h_i - p_j \rVert$ (true positions).
-///
-/// The folds compare explicitly, so a tie (±0) keeps the earlier value and NaN is skipped: the
-/// fold over a range equals the [`EdgeExtremes::join`] of the folds over its parts, for any
-/// split.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct EdgeExtremes {
-    pub(crate) min_side_distance_m: f64,
-    pub(crate) max_formation_error_m: f64,
-}
-
-impl Default for EdgeExtremes {
-    /// Over no edges: +∞ and 0.
-    fn default() -> Self {
-        Self {
-            min_side_distance_m: f64::INFINITY,
-            max_formation_error_m: 0.0,
-        }
-    }
-}
-
-impl EdgeExtremes {
-    /// Adds one edge's side distances and formation error.
-    #[inline(always)]
-    pub(crate) fn add(&mut self, side_m: &[f64; 3], formation_m: f64) {
-        for &d in side_m {
-            self.min_side_distance_m = fold_min(self.min_side_distance_m, d);
-        }
-        self.max_formation_error_m = fold_max(self.max_formation_error_m, formation_m);
-    }
-
-    /// The extremes of two consecutive runs, `self` first.
-    pub(crate) fn join(self, later: Self) -> Self {
-        Self {
-            min_side_distance_m: fold_min(self.min_side_distance_m, later.min_side_distance_m),
-            max_formation_error_m: fold_max(
-                self.max_formation_error_m,
-                later.max_formation_error_m,
-            ),
-        }
-    }
-}
-
-/// `v` if it is below `acc`, else `acc` (a running minimum: ties keep `acc`, NaN is skipped).
-#[inline(always)]
-pub(crate) fn fold_min(acc: f64, v: f64) -> f64 {
-    if v < acc { v } else { acc }
-}
-
-/// `v` if it is above `acc`, else `acc` (a running maximum: ties keep `acc`, NaN is skipped).
-#[inline(always)]
-pub(crate) fn fold_max(acc: f64, v: f64) -> f64 {
-    if v > acc { v } else { acc }
 }
 
 /// Which desired edges act during an evaluation.
@@ -769,13 +714,6 @@ impl Dynamics {
         });
     }
 
-    /// The k-weighted tail gradient $\xi_e = k_e (\partial_x \bar V_e, \partial_y \bar V_e, \partial_\theta \bar V_e)$.
-    #[inline]
-    fn xi(&self, ws: &Workspace, gains: Option<&[f64]>, e: usize) -> Vector3<f64> {
-        let k = gains.map_or(1.0, |g| g[e]);
-        Vector3::new(ws.gx[e], ws.gy[e], ws.gth[e]) * k
-    }
-
     /// Evaluates the vector field $\dot x = f(t, x)$ into `out` (module docs give the phases).
     ///
     /// `prev_pose` is the pose part of the state one step earlier, read only by the MATLAB
@@ -886,156 +824,5 @@ impl Dynamics {
             ws.adaptive_stats = Some(st);
         }
         Ok(())
-    }
-
-    /// Phase 3 for the robots `start..start + len` of the chunk.
-    #[allow(clippy::type_complexity)]
-    fn nodes(
-        &self,
-        t_s: f64,
-        x: &[f64],
-        prev_pose: &[f64],
-        gains: Option<&[f64]>,
-        ws: &Workspace,
-        keep: bool,
-        start: usize,
-        d: (
-            &mut [Vector3<f64>],
-            &mut [Vector3<f64>],
-            &mut [Vector3<f64>],
-            &mut [Vector3<f64>],
-            Strided<'_, 3>,
-            Strided<'_, 2>,
-            Strided<'_, 2>,
-        ),
-    ) {
-        let (node_b, node_bp, s_dot, u_ext_out, pose_out, pbar_out, dhat_out) = d;
-        let (pose_out, pbar_out, dhat_out) = (pose_out.0, pbar_out.0, dhat_out.0);
-        let cfg = &self.cfg;
-        let lay = self.layout;
-        let g = &self.graph;
-        for k in 0..node_b.len() {
-            let i = start + k;
-            // Gather in the sorted edge order (module docs).
-            let mut b = Vector3::zeros();
-            let mut bp = Vector3::zeros();
-            let out_e = g.out_edges(i);
-            let ins = g.in_edges(i);
-            if keep {
-                let split = ins.partition_point(|&e| e < out_e.start);
-                for &e in &ins[..split] {
-                    if ws.acting[e] {
-                        let xi = self.xi(ws, gains, e);
-                        b -= Vector3::new(xi.x, xi.y, 0.0);
-                    }
-                }
-                for e in out_e {
-                    if ws.acting[e] {
-                        let xi = self.xi(ws, gains, e);
-                        bp += xi;
-                        b += xi;
-                    }
-                }
-                for &e in &ins[split..] {
-                    if ws.acting[e] {
-                        let xi = self.xi(ws, gains, e);
-                        b -= Vector3::new(xi.x, xi.y, 0.0);
-                    }
-                }
-            } else {
-                for e in out_e {
-                    if ws.acting[e] {
-                        bp += self.xi(ws, gains, e);
-                    }
-                }
-            }
-            if keep {
-                node_b[k] = b;
-                node_bp[k] = bp;
-            }
-
-            // Commanded input: ū_i (translation), ω_i.
-            let mut u = Vector3::new(-cfg.k_p * bp.x, -cfg.k_p * bp.y, -cfg.k_theta * bp.z);
-            let mut u_ext = Vector3::zeros();
-            if let Some(l) = self.leader_of[i] {
-                u_ext = cfg.leaders[l]
-                    .motion
-                    .input_at_heading(t_s, Vector2::new(ws.hc[i], ws.hs[i]));
-                u += u_ext;
-                match cfg.compat.leader_feedforward {
-                    LeaderFeedforward::Off => {}
-                    LeaderFeedforward::InEdgeDescent => {
-                        for &e in ins {
-                            if ws.acting[e] {
-                                u.x += ws.gx[e];
-                                u.y += ws.gy[e];
-                            }
-                        }
-                    }
-                    LeaderFeedforward::MatlabCumulative => {
-                        for &e in ins {
-                            u.x -= ws.ff_c[e].x;
-                            u.y -= ws.ff_c[e].y;
-                        }
-                    }
-                }
-            }
-            if keep {
-                u_ext_out[k] = u_ext;
-            }
-            if let Some(r) = cfg.compat.spring_rest_length_m {
-                let pi = self.spring_pos(prev_pose, x, i);
-                for j in 0..lay.n {
-                    if j != i {
-                        let s = pi - self.spring_pos(prev_pose, x, j);
-                        let dist = s.norm();
-                        let f = s * (1.0 / dist - r / (dist * dist));
-                        u.x -= f.x;
-                        u.y -= f.y;
-                    }
-                }
-            }
-            // Applied velocity: commanded + actuator fault (+ W under reading (a)).
-            let mut p_dot = Vector2::new(u.x, u.y) + self.actuator.total_from(&ws.fault_v, i);
-            let mut law_rate = p_dot;
-            if let (Some(obs), Some(o)) = (&cfg.observer, lay.observer) {
-                let p = lay.pos(x, i);
-                let p_hat = p + self.sensor.total_from(&ws.fault_v, i);
-                let p_bar = Vector2::new(x[o + 2 * i], x[o + 2 * i + 1]);
-                let dd = o + 2 * lay.n;
-                let d_hat = Vector2::new(x[dd + 2 * i], x[dd + 2 * i + 1]);
-                let e_tilde = p_hat - p_bar - d_hat;
-                let w = (obs.f1 + obs.f2) * e_tilde;
-                if obs.drive_with_w {
-                    p_dot += w;
-                }
-                let p_bar_dot = Vector2::new(u.x, u.y) + w;
-                let d_hat_dot = -(obs.f1 * e_tilde);
-                pbar_out[2 * k] = p_bar_dot.x;
-                pbar_out[2 * k + 1] = p_bar_dot.y;
-                dhat_out[2 * k] = d_hat_dot.x;
-                dhat_out[2 * k + 1] = d_hat_dot.y;
-                // The law reads p̄ with absolute sensing; with relative sensing it reads the
-                // true relative positions, whose rate is the applied velocity.
-                if !self.relative {
-                    law_rate = p_bar_dot;
-                }
-            }
-            pose_out[3 * k] = p_dot.x;
-            pose_out[3 * k + 1] = p_dot.y;
-            pose_out[3 * k + 2] = u.z;
-            if keep {
-                s_dot[k] = Vector3::new(law_rate.x, law_rate.y, u.z);
-            }
-        }
-    }
-
-    #[inline]
-    fn spring_pos(&self, prev: &[f64], x: &[f64], i: usize) -> Vector2<f64> {
-        if self.cfg.compat.lagged_mask_and_spring {
-            Vector2::new(prev[3 * i], prev[3 * i + 1])
-        } else {
-            self.layout.pos(x, i)
-        }
     }
 }
