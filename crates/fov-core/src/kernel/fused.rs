@@ -232,7 +232,8 @@ pub(super) struct PassResult {
 /// The monitor's sums at the first stage, folded into the sequential fused pass in the orders
 /// of [`Dynamics::monitor`] and the state monitor: V, $\min_k \delta_k$ and the formation error
 /// over the edges in index order, $\dot V$, the leaders' power and the dissipation over the
-/// robots in index order (each robot as soon as every edge touching it is done).
+/// robots in index order (each robot as soon as every edge touching it is done). The edges'
+/// extremes are folded by the parallel parts too, and joined ([`EdgeExtremes::join`]).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct FoldedMonitor {
     /// $V = \sum_e \bar V_e$ over the acting edges.
@@ -271,10 +272,13 @@ impl PassResult {
     fn join(a: Self, b: Self) -> Self {
         debug_assert!(
             a.mon.v == 0.0 && b.mon.v == 0.0,
-            "the monitor folds on one thread"
+            "the monitor's sums fold on one thread"
         );
         Self {
-            mon: a.mon,
+            mon: FoldedMonitor {
+                extremes: a.mon.extremes.join(b.mon.extremes),
+                ..a.mon
+            },
             finite: a.finite && b.finite,
             lost: a.lost + b.lost,
             first_lost: match (a.first_lost, b.first_lost) {
@@ -441,12 +445,13 @@ impl Dynamics {
                     out.gy[la..lb].copy_from_slice(num(GY));
                     out.gth[la..lb].copy_from_slice(num(GTH));
                     out.value[la..lb].copy_from_slice(num(VALUE));
+                    // The extremes on every thread (they join exactly), the sums on one.
+                    let mon = &mut res.mon;
+                    let sides = num(SIDE).iter().zip(num(SIDE + 1)).zip(num(SIDE + 2));
+                    for (((&d0, &d1), &d2), &f) in sides.zip(num(FORMATION)) {
+                        mon.extremes.add(&[d0, d1, d2], f);
+                    }
                     if fold {
-                        let mon = &mut res.mon;
-                        let sides = num(SIDE).iter().zip(num(SIDE + 1)).zip(num(SIDE + 2));
-                        for (((&d0, &d1), &d2), &f) in sides.zip(num(FORMATION)) {
-                            mon.extremes.add(&[d0, d1, d2], f);
-                        }
                         for (&act, &v) in acting.iter().zip(num(VALUE)) {
                             if act {
                                 mon.v += v;
@@ -475,7 +480,7 @@ impl Dynamics {
                         let d = [pre.d[0][l], pre.d[1][l], pre.d[2][l]];
                         let m = inside_by_margin(&d, margin);
                         out.mask[e - e0] = m;
-                        if fold {
+                        if KEEP {
                             let (i, j) = (self.tail[e], self.head[e]);
                             let h = Vector2::new(lin.hx[l], lin.hy[l]);
                             let p_i = Vector2::new(y[3 * i], y[3 * i + 1]);
@@ -578,14 +583,35 @@ impl Dynamics {
                     out.hc_next[b0..b0 + nb].copy_from_slice(&c[..nb]);
                     out.hs_next[b0..b0 + nb].copy_from_slice(&s[..nb]);
                 }
-                // Every edge whose two robots now have their next state (one thread only).
+                // Every edge whose two robots now have their next state.
+                let ready = &self.ready_edge[self.ready_start[rb]..self.ready_start[rb + nb]];
                 if let (Some(inside), Some(next), Some(before)) =
                     (out.inside.as_deref_mut(), out.next.as_mut(), inp.inside_now)
                 {
-                    let ready = &self.ready_edge[self.ready_start[rb]..self.ready_start[rb + nb]];
+                    // One thread: every edge.
                     for es in ready.chunks(lanes::LANES) {
                         let (xn, hc, hs) = (&*out.y_next, &*out.hc_next, &*out.hs_next);
                         self.test_next(es, 0, (xn, hc, hs), before, |e| e, inside, next, &mut res);
+                    }
+                } else if let (false, Some(before)) = (out.deferred.is_empty(), inp.inside_now) {
+                    // A parallel part: the edges with both robots in the part (the others
+                    // follow the parts), by the part's slots.
+                    let next_state = (&*out.y_next, &*out.hc_next, &*out.hs_next);
+                    let (inside, next) = (&mut *out.inside_part, &mut out.next_part);
+                    let slot = |e: usize| e - e0;
+                    let within = |e: &usize| self.tail[*e] >= first && self.head[*e] >= first;
+                    if ready.iter().all(within) {
+                        for es in ready.chunks(lanes::LANES) {
+                            self.test_next(
+                                es, first, next_state, before, slot, inside, next, &mut res,
+                            );
+                        }
+                    } else {
+                        lane_groups(ready.iter().copied().filter(within), |es| {
+                            self.test_next(
+                                es, first, next_state, before, slot, inside, next, &mut res,
+                            );
+                        });
                     }
                 }
             }
@@ -605,20 +631,13 @@ impl Dynamics {
                 due += 1;
             }
         }
-        if let (true, Some(before)) = (!out.deferred.is_empty(), inp.inside_now) {
-            // In parallel: the out-edges whose head is in this part; the others later.
+        if !out.deferred.is_empty() && inp.inside_now.is_some() {
+            // In parallel: the part's out-edges whose head is in another part were not tested
+            // above; they are after the parts.
             let part = first..first + robots;
             for (le, def) in out.deferred.iter_mut().enumerate() {
                 *def = !part.contains(&self.head[e0 + le]);
             }
-            let deferred = &*out.deferred;
-            let next_state = (&*out.y_next, &*out.hc_next, &*out.hs_next);
-            let (inside, next) = (&mut *out.inside_part, &mut out.next_part);
-            let kept = (0..deferred.len()).filter(|&le| !deferred[le]);
-            lane_groups(kept.map(|le| e0 + le), |es| {
-                let slot = |e: usize| e - e0;
-                self.test_next(es, first, next_state, before, slot, inside, next, &mut res);
-            });
         }
         res
     }
@@ -946,7 +965,10 @@ impl Dynamics {
                 &|(), ()| (),
             );
             ws.node_b = node_b;
+            // The parts folded the edges' extremes, so the state monitor reads them.
+            ws.state_extremes = Some(r.mon.extremes);
             after_first(self, ws, None);
+            ws.state_extremes = None;
         }
         r
     }

@@ -142,6 +142,7 @@ impl NextLanes {
 
 /// Calls `f` on the items of `items` in order, in groups of [`lanes::LANES`] (the last may be
 /// shorter).
+#[inline(always)]
 pub(super) fn lane_groups(items: impl Iterator<Item = usize>, mut f: impl FnMut(&[usize])) {
     let mut group = [0usize; lanes::LANES];
     let mut len = 0;
