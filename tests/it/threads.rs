@@ -27,7 +27,15 @@ fn digest(f: &Formation, cfg: &SwarmConfig, threads: usize, steps: usize) -> u64
         }
         if s.config().monitor {
             let m = s.monitor();
-            for v in [m.v, m.v_dot, m.p_ext, m.dissipation, m.min_side_distance_m] {
+            let fields = [
+                m.v,
+                m.v_dot,
+                m.p_ext,
+                m.dissipation,
+                m.min_side_distance_m,
+                m.max_formation_error_m,
+            ];
+            for v in fields {
                 eat(v.to_bits());
             }
         }

@@ -775,7 +775,7 @@ impl Swarm {
     /// ([`crate::kernel`], "The fused step"): the same trajectory, masks, monitor and losses.
     fn step_fused(&mut self) -> Result<StepOutcome, StepError> {
         let t = self.t_s();
-        // The fused step keeps its own cache of the next state's edges.
+        // What a phased step's FOV test kept describes the state only until this step moves it.
         self.ws.state_extremes = None;
         let Self {
             dynamics,
@@ -796,23 +796,18 @@ impl Swarm {
         let d = &*dynamics;
         let monitor_on = d.cfg.monitor;
         let x_now: &[f64] = x;
-        // Without adaptive gains the per-robot costs F_i stay 0, as `cost_at_monitor` is.
-        let mut after_first = |d: &Dynamics, w: &Workspace, folded: Option<&FoldedMonitor>| {
-            match folded {
-                // The same sums, folded into the pass on one thread.
-                Some(f) => {
-                    monitor.t_s = t;
-                    monitor.v = f.v;
-                    monitor.v_dot = f.v_dot;
-                    monitor.p_ext = f.p_ext;
-                    monitor.dissipation = f.dissipation;
-                    monitor.min_side_distance_m = f.extremes.min_side_distance_m;
-                    monitor.max_formation_error_m = f.extremes.max_formation_error_m;
-                    monitor.max_e_tilde_m = 0.0;
-                    monitor.max_estimate_error_m = 0.0;
-                }
-                None => both_monitors(d, t, x_now, &[], w, monitor),
-            }
+        // The monitor's sums, folded into the pass (on any number of threads); without adaptive
+        // gains the per-robot costs F_i stay 0, as `cost_at_monitor` is.
+        let mut after_first = |f: &FoldedMonitor| {
+            monitor.t_s = t;
+            monitor.v = f.v;
+            monitor.v_dot = f.v_dot;
+            monitor.p_ext = f.p_ext;
+            monitor.dissipation = f.dissipation;
+            monitor.min_side_distance_m = f.extremes.min_side_distance_m;
+            monitor.max_formation_error_m = f.extremes.max_formation_error_m;
+            monitor.max_e_tilde_m = 0.0;
+            monitor.max_estimate_error_m = 0.0;
         };
         let fresh = *headings_fresh;
         let cached = *edges_fresh;
