@@ -7,7 +7,6 @@ use super::next::{
     CachedEdges, EdgeCache, FORMATION, GTH, GX, GY, NextEdges, SIDE, VALUE, lane_groups,
 };
 use super::*;
-use std::mem::take;
 
 /// Robots per block of the fused step (one lane group of headings).
 const BLOCK_ROBOTS: usize = lanes::LANES;
@@ -769,7 +768,16 @@ impl Dynamics {
         }
         ws.adaptive_stats = None;
         // The last pass also computes the next step's first-stage edges.
-        let (now, mut next) = (take(&mut ws.edges_now), take(&mut ws.edges_next));
+        let mut caches = ws
+            .edge_caches
+            .take()
+            .expect("the workspace holds its edge caches");
+        let (lo, hi) = caches.split_at_mut(1);
+        let (now, next) = if ws.edges_now == 0 {
+            (&lo[0], &mut hi[0])
+        } else {
+            (&hi[0], &mut lo[0])
+        };
         let cached = edges_fresh.then(|| now.view(inside_now));
         let result = match self.cfg.integrator {
             Integrator::Euler => self.fused_pass(
@@ -781,7 +789,7 @@ impl Dynamics {
                 Pass::Euler,
                 Mask::Update(mask),
                 monitor,
-                Some((inside_now, inside_next, &mut next)),
+                Some((inside_now, inside_next, &mut *next)),
                 cached,
                 ws,
                 after_first,
@@ -842,7 +850,7 @@ impl Dynamics {
                     Pass::Last { k1, k2, k3 },
                     Mask::Frozen(mask),
                     false,
-                    Some((inside_now, inside_next, &mut next)),
+                    Some((inside_now, inside_next, &mut *next)),
                     None,
                     ws,
                     none,
@@ -851,7 +859,10 @@ impl Dynamics {
         };
         // The cache of the next state becomes the cache of the state (the caller commits).
         let finite = result.finite;
-        (ws.edges_now, ws.edges_next) = if finite { (next, now) } else { (now, next) };
+        ws.edge_caches = Some(caches);
+        if finite {
+            ws.edges_now = 1 - ws.edges_now;
+        }
         if !finite {
             return Err(StepError::NonFinite { t_s });
         }

@@ -164,10 +164,11 @@ pub struct Workspace {
     /// Edges between two parallel parts of the fused step, tested after the parts.
     deferred: Vec<bool>,
     acting: Vec<bool>,
-    /// The fused step's first-stage edges at the state, and at the next state
-    /// ([`next::EdgeCache`]).
-    edges_now: next::EdgeCache,
-    edges_next: next::EdgeCache,
+    /// The fused step's first-stage edges ([`next::EdgeCache`]): `[edges_now]` at the state,
+    /// the other at the next state. Boxed, so that the step takes them out of the workspace by
+    /// moving a pointer, and the two swap roles by `edges_now` alone.
+    edge_caches: Option<Box<[next::EdgeCache; 2]>>,
+    edges_now: usize,
     /// The state monitor's extremes over the edges at the swarm's state, found by the phased
     /// step's FOV test at its end ([`Dynamics::update_inside`]) and read by the next monitor
     /// ([`crate::swarm::state_monitor`]) instead of being computed again; `None` when not known.
@@ -525,8 +526,10 @@ impl Dynamics {
             hs_next: vec![0.0; n],
             deferred: vec![false; m],
             acting: vec![false; m],
-            edges_now: next::EdgeCache::new(m, self.cfg.monitor),
-            edges_next: next::EdgeCache::new(m, self.cfg.monitor),
+            edge_caches: Some(Box::new(std::array::from_fn(|_| {
+                next::EdgeCache::new(m, self.cfg.monitor)
+            }))),
+            edges_now: 0,
             state_extremes: None,
             gx: vec![0.0; m],
             gy: vec![0.0; m],
