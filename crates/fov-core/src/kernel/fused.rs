@@ -486,7 +486,9 @@ impl Dynamics {
                             let h = Vector2::new(lin.hx[l], lin.hy[l]);
                             let p_i = Vector2::new(y[3 * i], y[3 * i + 1]);
                             let p_j = Vector2::new(y[3 * j], y[3 * j + 1]);
-                            res.mon.extremes.add(&d, (p_i + h * ld - p_j).norm());
+                            res.mon
+                                .extremes
+                                .add(&d, formation_error_m(&p_i, h, &p_j, ld));
                         }
                         m
                     } else {
@@ -857,15 +859,12 @@ impl Dynamics {
                 )
             }
         };
-        // The cache of the next state becomes the cache of the state (the caller commits).
-        let finite = result.finite;
         ws.edge_caches = Some(caches);
-        if finite {
-            ws.edges_now = 1 - ws.edges_now;
-        }
-        if !finite {
+        if !result.finite {
             return Err(StepError::NonFinite { t_s });
         }
+        // The cache of the next state becomes the cache of the state (the caller commits).
+        ws.edges_now = 1 - ws.edges_now;
         std::mem::swap(&mut ws.hc, &mut ws.hc_next);
         std::mem::swap(&mut ws.hs, &mut ws.hs_next);
         Ok((result.lost, result.first_lost))

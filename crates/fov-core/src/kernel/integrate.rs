@@ -246,7 +246,7 @@ impl Dynamics {
                 let dist = fov.side_distances_at_heading(&p_i, h, &p_j);
                 let now = inside_by_margin(&dist, margin);
                 if keep {
-                    t.extremes.add(&dist, (p_i + h * ld - p_j).norm());
+                    t.extremes.add(&dist, formation_error_m(&p_i, h, &p_j, ld));
                 }
                 if *slot && !now {
                     t.lost += 1;
@@ -347,6 +347,18 @@ impl EdgeExtremes {
             ),
         }
     }
+}
+
+/// The formation error of an edge, $\lVert p_i + L_d h_i - p_j \rVert$: the distance of the head
+/// from the centre of the tail's quality map (true positions), as the monitor reports it.
+#[inline(always)]
+pub(crate) fn formation_error_m(
+    p_i: &Vector2<f64>,
+    h_i: Vector2<f64>,
+    p_j: &Vector2<f64>,
+    lookahead_m: f64,
+) -> f64 {
+    (p_i + h_i * lookahead_m - p_j).norm()
 }
 
 /// `v` if it is below `acc`, else `acc` (a running minimum: ties keep `acc`, NaN is skipped).

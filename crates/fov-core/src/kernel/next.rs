@@ -286,7 +286,7 @@ impl Dynamics {
                 let h = Vector2::new(lin.hx[l], lin.hy[l]);
                 let p_i = Vector2::new(xn[3 * i], xn[3 * i + 1]);
                 let p_j = Vector2::new(xn[3 * j], xn[3 * j + 1]);
-                nl.formation[l] = (p_i + h * ld - p_j).norm();
+                nl.formation[l] = formation_error_m(&p_i, h, &p_j, ld);
             }
         }
         nl

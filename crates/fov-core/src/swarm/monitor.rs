@@ -3,7 +3,7 @@
 //! the first stage of a step ([`both_monitors`]); the vector-field part is
 //! [`Dynamics::monitor`].
 
-use crate::kernel::{Dynamics, EdgeExtremes, Workspace};
+use crate::kernel::{Dynamics, EdgeExtremes, Workspace, formation_error_m};
 use nalgebra::Vector2;
 
 /// Values of the Lyapunov monitor at the start of the last step (analytic, not differenced).
@@ -96,7 +96,7 @@ pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], ws: &Workspace, mon: &mut M
             let (p_i, p_j) = (lay.pos(x, edge.tail), lay.pos(x, edge.head));
             let h = ws.heading(edge.tail);
             let dist = fov.side_distances_at_heading(&p_i, h, &p_j);
-            ext.add(&dist, (p_i + h * ld - p_j).norm());
+            ext.add(&dist, formation_error_m(&p_i, h, &p_j, ld));
         }
         ext
     });
