@@ -141,15 +141,29 @@ fn write_log(path: &Path, scenario: &Scenario, rr: &RunResult) -> Result<McapSta
 // ------------------------------------------------------------------------------------------
 // One run
 
-/// Run `run`'s row, or `None` when `interrupt` stopped it before its end.
+/// The scenario of a run as a campaign with `workers` workers steps it. With more than one
+/// worker, a scenario that leaves its step's threads to the size (`threads = 0`) steps on one
+/// thread: the campaign already keeps every core busy with whole runs, and a step pool per run
+/// would only compete with them. A trajectory is the same bit for bit on any number of
+/// threads, so the run's row is too. An explicit `threads` is kept.
+fn campaign_scenario(mut scenario: Scenario, workers: usize) -> Scenario {
+    if workers > 1 && scenario.threads == 0 {
+        scenario.threads = 1;
+    }
+    scenario
+}
+
+/// Run `run`'s row on one of `workers` campaign workers ([`campaign_scenario`]), or `None`
+/// when `interrupt` stopped it before its end.
 fn run_row(
     plan: &Plan,
     run: u64,
+    workers: usize,
     interrupt: Option<&Interrupt>,
 ) -> Result<Option<RunRow>, CampaignError> {
     let t0 = Instant::now();
     let inputs = plan.inputs(run);
-    let scenario = plan.scenario(&inputs)?;
+    let scenario = campaign_scenario(plan.scenario(&inputs)?, workers);
     let result = simulate(&plan.spec.origin, run, &scenario, 0, interrupt)?;
     if unfinished(&result.summary, interrupt) {
         return Ok(None);
@@ -378,7 +392,7 @@ pub(super) fn execute(
                         continue;
                     }
                     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        run_row(plan, run, interrupt)
+                        run_row(plan, run, threads, interrupt)
                     }))
                     .unwrap_or_else(|p| {
                         let msg = p
@@ -505,13 +519,24 @@ mod tests {
     }
 
     #[test]
+    fn parallel_campaigns_step_each_run_on_one_thread_unless_the_scenario_says_otherwise() {
+        let base = Scenario::builtin("paper").unwrap();
+        assert_eq!(base.threads, 0);
+        assert_eq!(campaign_scenario(base.clone(), 2).threads, 1);
+        assert_eq!(campaign_scenario(base.clone(), 1).threads, 0);
+        let mut explicit = base;
+        explicit.threads = 2;
+        assert_eq!(campaign_scenario(explicit, 4).threads, 2);
+    }
+
+    #[test]
     fn a_run_interrupted_mid_way_is_not_a_row() {
         let s = spec("base = \"paper-nominal\"\nt_final_s = 20.0\nruns = 2\n");
         let plan = Plan::new(&s).unwrap();
         let i = Interrupt::new();
-        assert!(run_row(&plan, 0, Some(&i)).unwrap().is_some());
+        assert!(run_row(&plan, 0, 1, Some(&i)).unwrap().is_some());
         i.request(SIGTERM);
-        assert!(run_row(&plan, 0, Some(&i)).unwrap().is_none());
+        assert!(run_row(&plan, 0, 1, Some(&i)).unwrap().is_none());
     }
 
     #[test]
