@@ -4,6 +4,18 @@
 
 use super::*;
 
+/// The per-robot outputs of phase 3 for one chunk: (B ξ), (B₊ ξ), ṡ, u_ext, and the pose,
+/// p̄ and δ̂ parts of the derivative.
+pub(super) type NodeOut<'a> = (
+    &'a mut [Vector3<f64>],
+    &'a mut [Vector3<f64>],
+    &'a mut [Vector3<f64>],
+    &'a mut [Vector3<f64>],
+    Strided<'a, 3>,
+    Strided<'a, 2>,
+    Strided<'a, 2>,
+);
+
 impl Dynamics {
     /// The k-weighted tail gradient $\xi_e = k_e (\partial_x \bar V_e, \partial_y \bar V_e, \partial_\theta \bar V_e)$.
     #[inline]
@@ -12,8 +24,11 @@ impl Dynamics {
         Vector3::new(ws.gx[e], ws.gy[e], ws.gth[e]) * k
     }
 
-    /// Phase 3 for the robots `start..start + len` of the chunk.
+    /// Phase 3 for the robots `start..start + len` of the chunk: [`Dynamics::nodes_as`]
+    /// compiled for `keep` and for whether there is an observer, so that neither is tested
+    /// per robot.
     #[allow(clippy::type_complexity)]
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn nodes(
         &self,
         t_s: f64,
@@ -23,16 +38,31 @@ impl Dynamics {
         ws: &Workspace,
         keep: bool,
         start: usize,
-        d: (
-            &mut [Vector3<f64>],
-            &mut [Vector3<f64>],
-            &mut [Vector3<f64>],
-            &mut [Vector3<f64>],
-            Strided<'_, 3>,
-            Strided<'_, 2>,
-            Strided<'_, 2>,
-        ),
+        d: NodeOut<'_>,
     ) {
+        let observer = self.cfg.observer.is_some() && self.layout.observer.is_some();
+        match (keep, observer) {
+            (true, true) => self.nodes_as::<true, true>(t_s, x, prev_pose, gains, ws, start, d),
+            (true, false) => self.nodes_as::<true, false>(t_s, x, prev_pose, gains, ws, start, d),
+            (false, true) => self.nodes_as::<false, true>(t_s, x, prev_pose, gains, ws, start, d),
+            (false, false) => self.nodes_as::<false, false>(t_s, x, prev_pose, gains, ws, start, d),
+        }
+    }
+
+    /// [`Dynamics::nodes`] with `KEEP` = `keep` and `OBSERVER` = whether the observer runs.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn nodes_as<const KEEP: bool, const OBSERVER: bool>(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        prev_pose: &[f64],
+        gains: Option<&[f64]>,
+        ws: &Workspace,
+        start: usize,
+        d: NodeOut<'_>,
+    ) {
+        let keep = KEEP;
         let (node_b, node_bp, s_dot, u_ext_out, pose_out, pbar_out, dhat_out) = d;
         let (pose_out, pbar_out, dhat_out) = (pose_out.0, pbar_out.0, dhat_out.0);
         let cfg = &self.cfg;
@@ -122,7 +152,7 @@ impl Dynamics {
             // Applied velocity: commanded + actuator fault (+ W under reading (a)).
             let mut p_dot = Vector2::new(u.x, u.y) + self.actuator.total_from(&ws.fault_v, i);
             let mut law_rate = p_dot;
-            if let (Some(obs), Some(o)) = (&cfg.observer, lay.observer) {
+            if OBSERVER && let (Some(obs), Some(o)) = (&cfg.observer, lay.observer) {
                 let p = lay.pos(x, i);
                 let p_hat = p + self.sensor.total_from(&ws.fault_v, i);
                 let p_bar = Vector2::new(x[o + 2 * i], x[o + 2 * i + 1]);
