@@ -46,8 +46,9 @@
 //!
 //! This file holds [`Dynamics`], [`Workspace`], [`Stages`] and phases 0, 1 and 4;
 //! `edges.rs` phase 2; `nodes.rs` phase 3; `layout.rs` the layout of the state vector and the
-//! fault and camera indices; `fused.rs` the fused step, and `next.rs` its cache of the next
-//! step's first-stage edges, evaluated with the FOV test of the next state; `lanes.rs` the edge
+//! fault and camera indices; `fused/` the fused step (the step and its passes, one pass in
+//! blocks of robots, the monitor's folds), and `next.rs` its cache of the next step's
+//! first-stage edges, evaluated with the FOV test of the next state; `lanes.rs` the edge
 //! kernel on 8 lanes (of the fused step and of phase 2) and the fast arithmetic ([`exp_fast`],
 //! [`heading_fast`]); `integrate.rs` the monitor, its folds over the edges, the integrators and
 //! the FOV tests of a step's end; `chunks.rs` the parallel chunking; `tests.rs` the tests.
