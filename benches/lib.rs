@@ -52,7 +52,12 @@ pub fn turning_chain_swarm_with(n: usize, monitor: bool, threads: usize, kernel:
 /// The full benchmark: the same chain with adaptive gains, the resilient observer, a sensor ramp
 /// on every 10th robot and a 1 Hz actuator sine on every follower (the paper's faults).
 pub fn full_swarm(n: usize) -> Swarm {
-    let mut s = chain_swarm(n, true, 1);
+    full_swarm_with(n, true)
+}
+
+/// [`full_swarm`] with the Lyapunov monitor on or off.
+pub fn full_swarm_with(n: usize, monitor: bool) -> Swarm {
+    let mut s = chain_swarm(n, monitor, 1);
     let mut config = s.config().clone();
     let mut faults = Vec::new();
     for robot in 0..n - 1 {

@@ -2,7 +2,8 @@
 //!
 //! `step-rate ROBOTS STEPS [monitor|no-monitor] [THREADS] [turning] [fast] [full] [outside]`
 //!
-//! `full`: the full step of [`fov_benches::full_swarm`] (adaptive gains, observer, faults) instead.
+//! `full`: the full step of [`fov_benches::full_swarm`] (adaptive gains, observer, faults) instead
+//! (with `no-monitor`, without the monitor).
 //! The steps run in [`fov_core::swarm::Swarm::in_pool`] (as `fov run` takes them); `outside`:
 //! each step is called from the main thread instead.
 
@@ -22,7 +23,7 @@ fn main() {
     };
     let full = args.iter().skip(5).any(|a| a == "full");
     let mut s = if full {
-        fov_benches::full_swarm(robots)
+        fov_benches::full_swarm_with(robots, monitor)
     } else if turning {
         fov_benches::turning_chain_swarm_with(robots, monitor, threads, kernel)
     } else {
