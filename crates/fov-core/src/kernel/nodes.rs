@@ -27,7 +27,6 @@ impl Dynamics {
     /// Phase 3 for the robots `start..start + len` of the chunk: [`Dynamics::nodes_as`]
     /// compiled for `keep` and for whether there is an observer, so that neither is tested
     /// per robot.
-    #[allow(clippy::type_complexity)]
     #[allow(clippy::too_many_arguments)]
     pub(super) fn nodes(
         &self,

@@ -302,10 +302,7 @@ impl Swarm {
     /// Evaluates the monitor at the current state without stepping (whatever
     /// [`SwarmConfig::monitor`] says).
     pub fn evaluate_monitor(&mut self) -> Result<&Monitor, StepError> {
-        match self.pool.clone() {
-            Some(pool) => pool.install(|| self.evaluate_monitor_here())?,
-            None => self.evaluate_monitor_here()?,
-        }
+        self.in_pool(Self::evaluate_monitor_here)?;
         Ok(&self.monitor)
     }
 
@@ -343,10 +340,7 @@ impl Swarm {
     /// blocks until it is done, and the workers sleep between steps; inside, the other workers
     /// stay awake while steps come ([`StepPool`]). The result is the same bit for bit.
     pub fn in_pool<R: Send>(&mut self, f: impl FnOnce(&mut Self) -> R + Send) -> R {
-        match self.pool() {
-            Some(pool) => pool.install(|| f(self)),
-            None => f(self),
-        }
+        StepPool::install_on(self.pool(), || f(self))
     }
 
     /// The worker pool of the parallel step, if any (shared by every swarm with the same
@@ -363,10 +357,7 @@ impl Swarm {
     /// outcome; a lost edge stops acting as soon as the law's own FOV test fails. The result is
     /// the same bit for bit whatever the number of threads.
     pub fn step(&mut self) -> Result<StepOutcome, StepError> {
-        match self.pool.clone() {
-            Some(pool) => pool.install(|| self.step_here()),
-            None => self.step_here(),
-        }
+        self.in_pool(Self::step_here)
     }
 
     fn step_here(&mut self) -> Result<StepOutcome, StepError> {

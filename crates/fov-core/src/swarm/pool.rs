@@ -79,6 +79,15 @@ impl StepPool {
         }
     }
 
+    /// Runs `f` on a worker of `pool` ([`StepPool::install`]), or on this thread when there is
+    /// no pool (a swarm that steps sequentially).
+    pub fn install_on<R: Send>(pool: Option<Arc<Self>>, f: impl FnOnce() -> R + Send) -> R {
+        match pool {
+            Some(pool) => pool.install(f),
+            None => f(),
+        }
+    }
+
     /// Whether the pool has more spinners (or is about to) than workers no loop holds.
     fn too_many(&self, spinners: usize) -> bool {
         spinners + self.loops.load(Ordering::Acquire) > self.threads

@@ -13,7 +13,7 @@
 pub use crate::detect::{AlarmRecord, DetectorReport};
 use crate::interrupt::Interrupt;
 use crate::scenario::{Built, Scenario, ScenarioError};
-use fov_core::swarm::{Monitor, Sensing, Swarm};
+use fov_core::swarm::{Monitor, Sensing, StepPool, Swarm};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -362,10 +362,8 @@ impl Runner {
             // The steps up to the next recorded one run on a worker of the swarm's pool, if it
             // has one, so that its other workers stay awake from step to step; the sinks run
             // here.
-            let (more, recorded) = match self.swarm.pool() {
-                Some(pool) => pool.install(|| self.steps_to_record(n - taken)),
-                None => self.steps_to_record(n - taken),
-            };
+            let pool = self.swarm.pool();
+            let (more, recorded) = StepPool::install_on(pool, || self.steps_to_record(n - taken));
             taken += more;
             if recorded {
                 let t_out = Instant::now();
