@@ -166,6 +166,8 @@ pub fn tree(
 /// A platoon on a lattice of `rows` rows along +x, all heading 0: column c (back to front) at
 /// x = c s, row r at y = r s / 2; the back column holds the robots left over when `robots` is not a
 /// multiple of `rows`. Every robot sees the robot ahead in its row, (s, 0) in its frame.
+/// `rows` is between 1 and `robots - 1` (at least two columns; 1 for one robot), else a
+/// [`ConfigError`] on `rows`.
 ///
 /// * `cross_links = false`: the rows are independent chains, each led by its front robot.
 ///   Theorem 1 holds (the blocks are directed paths), but no robot is reached from all
@@ -187,10 +189,16 @@ pub fn lattice(
     margin_m: f64,
 ) -> Result<Formation, ConfigError> {
     common(robots, spacing_m, margin_m)?;
-    if rows == 0 {
-        return Err(ConfigError::new("rows", "at least 1 row", 0));
+    // Two columns at least, so that the platoon has edges (`rows` = `robots` would make every
+    // robot a leader of its own); one robot is one row.
+    let most = robots.saturating_sub(1).max(1);
+    if rows == 0 || rows > most {
+        return Err(ConfigError::new(
+            "rows",
+            format!("between 1 and robots - 1 = {most} rows (two columns at least)"),
+            rows,
+        ));
     }
-    let rows = rows.min(robots);
     let cols = robots.div_ceil(rows);
     let back = robots - rows * (cols - 1);
     // (column, row) of every index; rows descending within a column.
@@ -325,6 +333,20 @@ mod tests {
     #[test]
     fn lattices_start_inside_with_the_stated_theorem1_outcome() {
         let fov = Fov::default();
+        for (rows, n) in [(0, 10), (10, 10), (2, 1), (2, 2)] {
+            let err = lattice(n, rows, 4.0, false, &fov, MARGIN).unwrap_err();
+            assert_eq!(err.field, "rows", "{rows} rows of {n}: {err}");
+        }
+        assert_eq!(
+            lattice(1, 1, 4.0, false, &fov, MARGIN).unwrap().edges.len(),
+            0
+        );
+        // The most rows: a back column of one robot, the others in the front column.
+        for (n, rows, edges) in [(10, 9, 1), (3, 2, 1)] {
+            let f = lattice(n, rows, 4.0, false, &fov, MARGIN).unwrap();
+            assert_eq!(f.edges.len(), edges, "{n} robots, {rows} rows");
+            assert!(inside_all(&f, &fov));
+        }
         for (n, rows) in [(40, 4), (43, 4), (10, 1), (7, 3)] {
             let f = lattice(n, rows, 4.0, false, &fov, MARGIN).unwrap();
             assert_eq!(f.poses.len(), n);

@@ -146,7 +146,8 @@ pub struct GraphReport {
     pub spanning_tree: bool,
     /// That robot's number.
     pub root: Option<usize>,
-    /// B (n × E); only for graphs of at most [`DENSE_REPORT_EDGES`] edges.
+    /// B (n × E); only for graphs of at most [`DENSE_REPORT_EDGES`] edges and
+    /// [`DENSE_REPORT_ROBOTS`] robots.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub incidence: Option<Vec<Vec<f64>>>,
     /// B₊ (n × E); as `incidence`.
@@ -159,13 +160,13 @@ pub struct GraphReport {
 
 /// Graphs of at most this many edges get their dense matrices in the report.
 pub const DENSE_REPORT_EDGES: usize = 1_000;
-/// ... and at most this many n·E entries.
-pub const DENSE_REPORT_ENTRIES: usize = 20_000_000;
+/// ... and at most this many robots (B has a row per robot: a graph of 10^7 robots and one edge
+/// printed 250 MB of it).
+pub const DENSE_REPORT_ROBOTS: usize = 1_000;
 
 /// Whether the report of `g` includes its dense matrices.
 pub fn dense_report(g: &DiGraph) -> bool {
-    g.edge_count() <= DENSE_REPORT_EDGES
-        && g.robots().saturating_mul(g.edge_count()) <= DENSE_REPORT_ENTRIES
+    g.edge_count() <= DENSE_REPORT_EDGES && g.robots() <= DENSE_REPORT_ROBOTS
 }
 
 impl From<&DiGraph> for GraphReport {

@@ -112,9 +112,10 @@ struct CampaignMergeArgs {
     json: bool,
 }
 
-/// A closed stdout (`fov ... | head`) ends the command quietly, as for any Unix tool, instead of
-/// a panic trace from `println!`.
-fn quiet_on_broken_pipe() {
+/// A closed pipe on stdout (`fov ... | head`) ends the command quietly, as for any Unix tool,
+/// instead of a panic trace from `println!`; any other failure to write stdout (a full disk, a
+/// file size limit) is an error with exit status 1, since what the command printed is lost.
+fn stdout_failures_are_errors() {
     let default = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
         let text = info
@@ -123,15 +124,19 @@ fn quiet_on_broken_pipe() {
             .map(String::as_str)
             .or_else(|| info.payload().downcast_ref::<&str>().copied())
             .unwrap_or("");
-        if text.contains("failed printing to stdout") && text.contains("Broken pipe") {
-            std::process::exit(141);
+        if let Some(reason) = text.strip_prefix("failed printing to stdout: ") {
+            if reason.contains("Broken pipe") {
+                std::process::exit(141);
+            }
+            eprintln!("error: cannot write to standard output: {reason}");
+            std::process::exit(1);
         }
         default(info);
     }));
 }
 
 fn main() -> ExitCode {
-    quiet_on_broken_pipe();
+    stdout_failures_are_errors();
     let cli = Cli::parse();
     match dispatch(cli.command) {
         Ok(code) => code,

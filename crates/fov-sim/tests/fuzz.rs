@@ -779,6 +779,12 @@ fn fault(c: Chaos, n: usize) -> BoxedStrategy<Value> {
             )| {
                 let mut t = Table::new();
                 t.insert("target".into(), target);
+                let mut robots = robots;
+                if c.0 == 0 {
+                    // Each robot at most once per fault.
+                    let mut seen = std::collections::BTreeSet::new();
+                    robots.retain(|r| seen.insert(r.as_integer()));
+                }
                 t.insert("robots".into(), Value::Array(robots));
                 if let Some(a) = axes {
                     t.insert("axes".into(), a);

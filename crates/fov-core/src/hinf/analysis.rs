@@ -51,11 +51,11 @@ pub fn closed_loop(a: &DMatrix<f64>, gains: &ObserverGains) -> Result<DMatrix<f6
 pub fn gamma_lower_bound(spec: &HinfSpec) -> Result<f64, HinfError> {
     let n = validate_spec(spec)?;
     check_detectable(&spec.a)?;
-    let a_inv = spec
-        .a
-        .clone()
-        .try_inverse()
-        .ok_or(HinfError::Undetectable { sigma_min_a: 0.0 })?;
+    // An A whose inverse overflows (a = 1e-300) passes the relative test above.
+    let a_inv = spec.a.clone().try_inverse().ok_or_else(|| {
+        let sigma_min_a = singular_values(&spec.a, "A").map_or(0.0, |s| s.min());
+        HinfError::Undetectable { sigma_min_a }
+    })?;
     let q22 = spec.q.view((n, n), (n, n)).into_owned();
     // σmax(Q22^{1/2} A⁻¹)² = λmax(A⁻ᵀ Q22 A⁻¹).
     let gram = a_inv.transpose() * q22 * &a_inv;
@@ -395,6 +395,14 @@ pub fn certify(spec: &HinfSpec, gains: &ObserverGains) -> Result<Certificate, Hi
     if residual_riccati.is_nan() || residual_riccati > 1e-6 * equation_scale {
         return Err(HinfError::Riccati(format!(
             "Lemma 1 Riccati residual {residual_riccati:e} is too large"
+        )));
+    }
+    // K̄C̄ − R̄⁻¹(P + M) vanishes identically; what is left is the rounding of P + M = R̄K̄C̄,
+    // which a badly scaled R̄ turns into a certificate with no correct digit.
+    if residual_gain_eq.is_nan() || residual_gain_eq > 1e-6 * (1.0 + kc.norm()) {
+        return Err(HinfError::Riccati(format!(
+            "Lemma 1 gain-equation residual {residual_gain_eq:e} is too large for ‖K̄C̄‖ = {:e}",
+            kc.norm()
         )));
     }
     let p_min_eig = min_eigenvalue_sym(&p, "P")?;

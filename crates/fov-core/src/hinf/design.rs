@@ -117,9 +117,12 @@ impl DesignError {
                 "no certified design meets the target: best certified γ = {achieved}, target γ = \
                  {target} (the R̄ term keeps the achievable γ above the lower bound; raise γ or lower r)"
             ),
-            Self::Numerical(error) => format!("numerical failure of the H∞ design: {error}"),
+            Self::Numerical(error) => format!(
+                "numerical failure of the H∞ design: {error} (the solver is reliable for A, γ and \
+                 r within a few decades of 1: rescale the observer model, e.g. its time unit)"
+            ),
         };
-        prefix + &body
+        prefix + &crate::error::tidy_numbers(&body)
     }
 
     /// The parameter to blame, when one is: the parameter of
@@ -177,17 +180,25 @@ pub struct ObserverDesign {
     pub gamma_lower_bound: f64,
 }
 
-/// Checks the planar design parameters: A finite, γ and r finite and positive.
+/// Largest magnitude of an entry of A that [`design_observer`] takes.
+pub const DESIGN_A_MAX: f64 = 1e6;
+/// Largest target γ that [`design_observer`] takes.
+pub const DESIGN_GAMMA_MAX: f64 = 1e12;
+/// Range of the input-penalty scale r that [`design_observer`] takes.
+pub const DESIGN_R_RANGE: (f64, f64) = (1e-10, 1e12);
+
+/// Checks the planar design parameters: the entries of A finite and at most [`DESIGN_A_MAX`] in
+/// magnitude, γ in (0, [`DESIGN_GAMMA_MAX`]] and r in [`DESIGN_R_RANGE`].
 #[cfg(feature = "sdp")]
 pub(super) fn validate_design_params(
     a: &Matrix2<f64>,
     gamma: f64,
     r: f64,
 ) -> Result<(), DesignError> {
-    if !a.iter().all(|x| x.is_finite()) {
+    if !a.iter().all(|x| x.is_finite() && x.abs() <= DESIGN_A_MAX) {
         return Err(DesignError::InvalidParameter {
             param: DesignParam::A,
-            expected: "a 2×2 matrix with finite entries",
+            expected: "a 2×2 matrix with finite entries of magnitude at most 1e6",
             found: format!(
                 "[[{}, {}], [{}, {}]]",
                 a[(0, 0)],
@@ -197,17 +208,18 @@ pub(super) fn validate_design_params(
             ),
         });
     }
-    if !(gamma.is_finite() && gamma > 0.0) {
+    if !(gamma.is_finite() && gamma > 0.0 && gamma <= DESIGN_GAMMA_MAX) {
         return Err(DesignError::InvalidParameter {
             param: DesignParam::Gamma,
-            expected: "a finite number > 0",
+            expected: "a number > 0 and at most 1e12",
             found: gamma.to_string(),
         });
     }
-    if !(r.is_finite() && r > 0.0) {
+    if !(r.is_finite() && (DESIGN_R_RANGE.0..=DESIGN_R_RANGE.1).contains(&r)) {
         return Err(DesignError::InvalidParameter {
             param: DesignParam::R,
-            expected: "a finite number > 0 (Lemma 1 needs R̄ = r·I ≻ 0)",
+            expected: "a number between 1e-10 and 1e12 (Lemma 1 needs R̄ = r·I ≻ 0; below about 1e-10 \
+                       its equations, which divide by R̄, lose their digits to cancellation)",
             found: r.to_string(),
         });
     }

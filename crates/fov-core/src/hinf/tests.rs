@@ -216,6 +216,24 @@ fn certificate_reference_values_a1() {
     assert!(cert.meets_target());
 }
 
+/// With R̄ = 1e-20 the Lemma 1 gain equation K̄C̄ = R̄⁻¹(P + M) is computed from P + M = R̄K̄C̄,
+/// whose rounding R̄⁻¹ blows up to order 1: the certificate is refused rather than returned
+/// with no correct digit (`fov design-observer --r 1e-20` had printed a residual of 5.1).
+#[test]
+fn a_certificate_whose_gain_equation_lost_its_digits_is_refused() {
+    let spec = scalar_spec(1.0, 2.0)
+        .with_weights(DMatrix::identity(2, 2), DMatrix::identity(2, 2) * 1e-20);
+    let err = certify(&spec, &scalar_gains(1.56298093, 3.22458842)).unwrap_err();
+    assert!(
+        matches!(&err, HinfError::Riccati(m) if m.contains("gain-equation residual")),
+        "{err}"
+    );
+    // The same gains certify at a sane scale.
+    let ok =
+        scalar_spec(1.0, 2.0).with_weights(DMatrix::identity(2, 2), DMatrix::identity(2, 2) * 0.1);
+    assert!(certify(&ok, &scalar_gains(1.56298093, 3.22458842)).is_ok());
+}
+
 #[test]
 fn invalid_specs_are_refused() {
     let mut spec = HinfSpec::isotropic(1.0, 2.0);
@@ -442,26 +460,39 @@ mod sdp {
             ),
             "{e:?}"
         );
-        for gamma in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        for gamma in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e13] {
             match design_observer(&id, gamma, 0.1) {
                 Err(DesignError::InvalidParameter {
                     param: DesignParam::Gamma,
                     expected,
                     found,
                 }) => {
-                    assert_eq!(expected, "a finite number > 0");
+                    assert_eq!(expected, "a number > 0 and at most 1e12");
                     assert_eq!(found, gamma.to_string());
                 }
                 other => panic!("γ = {gamma}: {other:?}"),
             }
         }
-        for r in [0.0, -0.1, f64::NAN] {
+        for r in [0.0, -0.1, f64::NAN, 1e-20, 1e13] {
             let e = design_observer(&id, 2.0, r).unwrap_err();
             assert_eq!(e.param(), Some(DesignParam::R), "{e:?}");
             assert!(
-                e.to_string().starts_with("r: expected a finite number > 0"),
+                e.to_string()
+                    .starts_with("r: expected a number between 1e-10 and 1e12"),
                 "{e}"
             );
+        }
+        // Entries of A beyond 1e6 are refused with the value in exponent form.
+        let e = design_observer(&(id * 1e300), 2.0, 0.1).unwrap_err();
+        assert_eq!(e.param(), Some(DesignParam::A), "{e:?}");
+        assert!(
+            e.to_string().contains("found [[1e300, 0], [0, 1e300]]"),
+            "{e}"
+        );
+        // An A whose inverse overflows is singular in practice, with its σmin reported.
+        match design_observer(&(id * 1e-300), 2.0, 0.1) {
+            Err(DesignError::Undetectable { sigma_min_a }) => assert_eq!(sigma_min_a, 1e-300),
+            other => panic!("{other:?}"),
         }
         // γ at the bound σmax(A⁻¹) = 1/3 for A = 3I.
         match design_observer(&(id * 3.0), 1.0 / 3.0, 0.1) {

@@ -299,6 +299,18 @@ impl<'a> Plan<'a> {
                     ),
                 ));
             }
+            for (l, level) in g.levels.iter().enumerate() {
+                if let Some(d) = g.levels[..l].iter().position(|o| o == level) {
+                    return Err(spec_err(
+                        origin,
+                        format!(
+                            "grid[{k}].levels[{l}]: expected levels that differ (they name the cells of `{}`), found {} again, the value of levels[{d}]",
+                            g.path,
+                            level_text(level)
+                        ),
+                    ));
+                }
+            }
             all.push((k, format!("grid[{k}].path"), segs.clone()));
             grid.push(FactorPlan::Path(segs));
         }

@@ -36,6 +36,8 @@ fn from_flags(robots: usize, edges: &str) -> Result<DiGraph> {
             "--robots: expected a number of robots between 1 and {MAX_ROBOTS}, found {robots}"
         );
     }
+    fov_sim::scenario::check_memory("--robots", robots)
+        .map_err(|e| anyhow::anyhow!("--robots: expected {}, found {}", e.expected, e.found))?;
     DiGraph::parse(robots, edges).map_err(|e| {
         let flag = if e.field == "robots" {
             "--robots".to_string()

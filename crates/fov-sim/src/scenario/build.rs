@@ -269,7 +269,7 @@ impl Scenario {
         // The core checks everything again; `validate` has named the fields already, so an
         // error here is one the file-level checks do not cover.
         let swarm = Swarm::new(config.clone(), graph.clone(), &poses).map_err(invalid)?;
-        let warnings = graph
+        let mut warnings: Vec<String> = graph
             .edges()
             .iter()
             .zip(swarm.inside())
@@ -284,13 +284,28 @@ impl Scenario {
                 )
             })
             .collect();
+        // The horizon the run takes, when it is not the `t_final_s` the file gives.
+        let steps = self.step_count();
+        let end_s = steps as f64 * self.dt_s;
+        if (end_s - self.t_final_s).abs() > 1e-9 * self.t_final_s.abs().max(self.dt_s) {
+            let t_final_s = self.t_final_s;
+            warnings.push(match self.steps {
+                Some(s) => format!(
+                    "steps = {s} overrides t_final_s = {t_final_s} s: the run ends at t = {end_s} s"
+                ),
+                None => format!(
+                    "t_final_s = {t_final_s} s is not a whole number of steps of dt_s = {} s: the run takes {steps} steps and ends at t = {end_s} s",
+                    self.dt_s
+                ),
+            });
+        }
         Ok(Built {
             name: self.name.clone(),
             scenario: self.clone(),
             config,
             graph,
             poses,
-            steps: self.step_count(),
+            steps,
             observer,
             warnings,
         })

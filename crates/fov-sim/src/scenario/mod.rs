@@ -24,7 +24,9 @@ mod validate;
 pub use build::{Built, ObserverGains};
 pub use builtins::{BUILTINS, builtin_list, builtin_text};
 pub use sections::*;
-pub use validate::{DEFAULT_MAX_STEPS, MAX_FORMATION_ROBOTS, MAX_THREADS};
+pub use validate::{
+    BYTES_PER_ROBOT, DEFAULT_MAX_STEPS, MAX_FORMATION_ROBOTS, MAX_THREADS, check_memory,
+};
 
 use fov_core::ConfigError;
 use serde::{Deserialize, Serialize};

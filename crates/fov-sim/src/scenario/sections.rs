@@ -543,7 +543,7 @@ pub struct FormationSection {
     /// `tree`: children per robot (default 2).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub branching: Option<usize>,
-    /// `lattice`: rows (default 2).
+    /// `lattice`: rows, between 1 and `robots - 1` (default 2, or 1 for 1 or 2 robots).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rows: Option<usize>,
     /// `lattice`: link the rows toward one leader (default false).

@@ -21,8 +21,33 @@ pub const DEFAULT_LEADER_SPEED_MPS: f64 = 0.1;
 pub const MAX_THREADS: usize = 1024;
 /// The largest `formation.robots`.
 pub const MAX_FORMATION_ROBOTS: usize = 10_000_000;
+/// Memory a run takes per robot, as [`check_memory`] reckons it (bytes; measured: about 700 for
+/// a chain of 10^7 robots, 650 for 10^5 with the process's fixed part).
+pub const BYTES_PER_ROBOT: usize = 800;
 /// The largest seed (TOML integers are i64).
 pub const MAX_SEED: u64 = i64::MAX as u64;
+
+/// Refuses `robots` robots when this process cannot allocate their memory (about
+/// [`BYTES_PER_ROBOT`] each) before anything is built: an allocation that fails later ends the
+/// process with an abort and no message. The probe reserves address space only (no page is
+/// touched), so it fails where the address-space limit (`ulimit -v`) or the system's
+/// overcommit rule would refuse the run's allocations.
+pub fn check_memory(field: &str, robots: usize) -> Result<(), ConfigError> {
+    let bytes = robots.saturating_mul(BYTES_PER_ROBOT);
+    let mut probe = Vec::<u8>::new();
+    if probe.try_reserve_exact(bytes).is_ok() {
+        return Ok(());
+    }
+    Err(ConfigError::new(
+        field,
+        format!(
+            "a swarm this process can allocate (about {BYTES_PER_ROBOT} bytes per robot: \
+             {:.1} GB here, which could not be reserved)",
+            bytes as f64 / 1e9
+        ),
+        robots,
+    ))
+}
 
 fn positive(field: impl Into<String>, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v > 0.0 {
@@ -57,6 +82,20 @@ fn finite_all(field: impl Into<String>, v: &[f64]) -> Result<(), ConfigError> {
             "a finite number",
             v[k],
         )),
+    }
+}
+
+/// Refuses a field that was given but does not apply: `given` names it as written, `applies`
+/// says where it does (`motion = "unicycle"`), `here` what the section is (`motion = "velocity"`).
+fn not_here(field: String, given: bool, applies: &str, here: &str) -> Result<(), ConfigError> {
+    if given {
+        Err(ConfigError::new(
+            field,
+            format!("no such field with {here} (it applies to {applies} only)"),
+            "a value",
+        ))
+    } else {
+        Ok(())
     }
 }
 
@@ -104,6 +143,22 @@ impl Scenario {
             }
             if let Some(v) = f.leader_speed_mps {
                 finite("formation.leader_speed_mps", v)?;
+            }
+            check_memory("formation.robots", f.robots)?;
+            let at = |name: &str| format!("formation.{name}");
+            let (chain, tree, lattice) =
+                ("kind = \"chain\"", "kind = \"tree\"", "kind = \"lattice\"");
+            let here = match f.kind {
+                FormationKind::Chain => chain,
+                FormationKind::Tree => tree,
+                FormationKind::Lattice => lattice,
+            };
+            if f.kind != FormationKind::Tree {
+                not_here(at("branching"), f.branching.is_some(), tree, here)?;
+            }
+            if f.kind != FormationKind::Lattice {
+                not_here(at("rows"), f.rows.is_some(), lattice, here)?;
+                not_here(at("cross_links"), f.cross_links, lattice, here)?;
             }
             // The generator checks the geometry (every edge inside its FOV, with the margin).
             self.generate_formation(f)?;
@@ -202,6 +257,10 @@ impl Scenario {
                         )
                     })?;
                     finite_all(at("velocity"), &v)?;
+                    let unicycle = "motion = \"unicycle\"";
+                    let here = "motion = \"velocity\"";
+                    not_here(at("speed_mps"), l.speed_mps.is_some(), unicycle, here)?;
+                    not_here(at("turns"), !l.turns.is_empty(), unicycle, here)?;
                 }
                 MotionKind::Unicycle => {
                     let s = l.speed_mps.ok_or_else(|| {
@@ -212,6 +271,12 @@ impl Scenario {
                         )
                     })?;
                     finite(at("speed_mps"), s)?;
+                    not_here(
+                        at("velocity"),
+                        l.velocity.is_some(),
+                        "motion = \"velocity\"",
+                        "motion = \"unicycle\"",
+                    )?;
                 }
             }
             for (q, t) in l.turns.iter().enumerate() {
@@ -298,8 +363,16 @@ impl Scenario {
         }
         if let Some(o) = &self.observer {
             let at = |f: &str| format!("observer.{f}");
+            let (fixed, hinf) = ("gains = \"fixed\"", "gains = \"hinf\"");
             match o.gains {
                 GainsKind::Fixed => {
+                    for (name, given) in [
+                        ("design_a", o.design_a.is_some()),
+                        ("design_gamma", o.design_gamma.is_some()),
+                        ("design_r", o.design_r.is_some()),
+                    ] {
+                        not_here(at(name), given, hinf, fixed)?;
+                    }
                     if let Some(f) = o.f {
                         finite(at("f"), f)?;
                     }
@@ -312,6 +385,13 @@ impl Scenario {
                     }
                 }
                 GainsKind::Hinf => {
+                    for (name, given) in [
+                        ("f", o.f.is_some()),
+                        ("f1", o.f1.is_some()),
+                        ("f2", o.f2.is_some()),
+                    ] {
+                        not_here(at(name), given, fixed, hinf)?;
+                    }
                     if let Some(a) = o.design_a {
                         finite(at("design_a"), a)?;
                     }
@@ -384,7 +464,8 @@ impl Scenario {
             ),
             FormationKind::Lattice => formation::lattice(
                 f.robots,
-                f.rows.unwrap_or(2),
+                // Two rows unless the swarm is too small for two columns of them.
+                f.rows.unwrap_or(2.min(f.robots.saturating_sub(1).max(1))),
                 f.spacing_m,
                 f.cross_links,
                 &fov,
@@ -528,6 +609,13 @@ fn validate_fault(
         }
         for (q, &r) in f.robots.iter().enumerate() {
             robot_number(format!("robots[{q}]"), r, n)?;
+            if f.robots[..q].contains(&r) {
+                return Err(ConfigError::new(
+                    format!("robots[{q}]"),
+                    "each robot at most once (list a second fault for a second signal)",
+                    format!("robot {r} a second time"),
+                ));
+            }
         }
         if matches!(f.signal, SignalKind::Dropout | SignalKind::Spoof) {
             return Err(ConfigError::new(

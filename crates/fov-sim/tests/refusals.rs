@@ -1,0 +1,283 @@
+//! Bad input found by a sweep of the command line, each a regression test: a full standard
+//! output, a swarm larger than the process may allocate, dense matrices of a graph with many
+//! robots, a design with no correct digit, fields that do not apply or repeat, and numbers
+//! printed as hundreds of digits.
+
+#[allow(dead_code)]
+mod common;
+
+use common::fov_in;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fov-refusals-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// `fov show NAME` with `edit` applied, written to `dir/file`.
+fn builtin_with(dir: &Path, file: &str, name: &str, edit: impl Fn(String) -> String) -> String {
+    let (code, text, err) = fov_in(dir, &["show", name]);
+    assert_eq!(code, 0, "{err}");
+    let edited = edit(text.clone());
+    assert_ne!(edited, text, "the edit of {file} changed nothing");
+    let path = dir.join(file);
+    std::fs::write(&path, edited).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+/// Exit 1, nothing on stdout, no panic, and every needle in the message.
+fn refused(dir: &Path, args: &[&str], needles: &[&str]) -> String {
+    let (code, out, err) = fov_in(dir, args);
+    assert_eq!(code, 1, "{args:?}: expected a refusal, got {code}: {err}");
+    assert!(out.is_empty(), "{args:?}: nothing on stdout, found {out}");
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: expected `{n}` in: {err}");
+    }
+    err
+}
+
+/// `script` in `sh` with `$FOV` the binary: (exit status, stdout, stderr).
+#[cfg(unix)]
+fn sh(dir: &Path, script: &str) -> (i32, String, String) {
+    let out = Command::new("sh")
+        .arg("-c")
+        .arg(script)
+        .current_dir(dir)
+        .env("FOV", env!("CARGO_BIN_EXE_fov"))
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[cfg(unix)]
+#[test]
+fn a_stdout_that_cannot_be_written_is_an_error_not_a_panic() {
+    let d = scratch("stdout");
+    // A file size limit of 0 makes every write to the redirected stdout fail (EFBIG).
+    for cmd in [
+        "show paper",
+        "scenarios",
+        "run paper-nominal --no-log --json",
+    ] {
+        let (code, _, err) = sh(
+            &d,
+            &format!("trap '' XFSZ; ulimit -f 0; \"$FOV\" {cmd} > out.txt"),
+        );
+        assert_eq!(code, 1, "{cmd}: {err}");
+        assert!(!err.contains("panicked"), "{cmd}: {err}");
+        assert!(
+            err.contains("error: cannot write to standard output"),
+            "{cmd}: {err}"
+        );
+    }
+    // A closed pipe stays quiet (exit 141, as a Unix tool killed by SIGPIPE).
+    let (code, _, err) = sh(&d, "\"$FOV\" show paper | head -c 1 > /dev/null; exit 0");
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn a_swarm_larger_than_the_address_space_allows_is_refused_before_it_is_built() {
+    let d = scratch("memory");
+    let f = d.join("big.toml");
+    std::fs::write(
+        &f,
+        "name = \"big\"\nt_final_s = 0.01\n[formation]\nkind = \"chain\"\nrobots = 10000000\nspacing_m = 3.85\n",
+    )
+    .unwrap();
+    // 3 GB of address space: 10^7 robots need about 8 GB.
+    for cmd in ["run big.toml --no-log", "check-graph big.toml"] {
+        let (code, out, err) = sh(&d, &format!("ulimit -v 3000000; \"$FOV\" {cmd}"));
+        assert_eq!(code, 1, "{cmd}: {err}");
+        assert!(out.is_empty(), "{cmd}: {out}");
+        assert!(!err.contains("memory allocation"), "{cmd}: {err}");
+        assert!(err.contains("field `formation.robots`"), "{cmd}: {err}");
+        assert!(err.contains("could not be reserved"), "{cmd}: {err}");
+    }
+    let (code, _, err) = sh(
+        &d,
+        "ulimit -v 3000000; \"$FOV\" check-graph --robots 10000000 --edges 1-2",
+    );
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("--robots") && err.contains("could not be reserved"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn check_graph_of_many_robots_and_few_edges_prints_no_dense_matrices() {
+    let d = scratch("dense");
+    let (code, out, err) = fov_in(&d, &["check-graph", "--robots", "200000", "--edges", "1-2"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.len() < 2000, "{} bytes", out.len());
+    assert!(!out.contains("incidence B"), "{out}");
+    assert!(out.contains("lambda_min"), "{out}");
+    // A small graph keeps them.
+    let (code, out, err) = fov_in(&d, &["check-graph", "--robots", "3", "--edges", "1-2,2-3"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("incidence B"), "{out}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn observer_designs_outside_the_reliable_scale_are_refused_by_name() {
+    let d = scratch("design");
+    refused(
+        &d,
+        &["design-observer", "--a", "1", "--r", "1e-20"],
+        &[
+            "--r: expected a number between 1e-10 and 1e12",
+            "found 1e-20",
+        ],
+    );
+    refused(
+        &d,
+        &["design-observer", "--a", "1e300"],
+        &["--a:", "found [[1e300, 0], [0, 1e300]]"],
+    );
+    refused(
+        &d,
+        &["design-observer", "--a", "1", "--gamma", "1e300"],
+        &["--gamma:", "found 1e300"],
+    );
+    let err = refused(
+        &d,
+        &["design-observer", "--a", "1", "--gamma", "1e-300"],
+        &["--gamma:", "γ = 1e-300"],
+    );
+    assert!(err.len() < 400, "{err}");
+    // The scenario fields take the same refusal.
+    let f = builtin_with(&d, "hinf.toml", "paper", |t| {
+        t.replace(
+            "gains = \"fixed\"\nf = 2.0",
+            "gains = \"hinf\"\ndesign_a = 1.0\ndesign_r = 1e-20",
+        )
+    });
+    refused(&d, &["run", &f, "--no-log"], &["observer.design_r"]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn fields_that_do_not_apply_or_repeat_are_refused() {
+    let d = scratch("fields");
+    let formation = |kind: &str, extra: &str| {
+        format!(
+            "name = \"f\"\nt_final_s = 0.1\n[formation]\nkind = \"{kind}\"\nrobots = 10\nspacing_m = 3.85\n{extra}"
+        )
+    };
+    for (file, text, needles) in [
+        (
+            "rows.toml",
+            formation("lattice", "rows = 11\n"),
+            &["field `formation.rows`", "robots - 1 = 9", "found 11"][..],
+        ),
+        (
+            "branching.toml",
+            formation("chain", "branching = 2\n"),
+            &["field `formation.branching`", "kind = \"tree\""][..],
+        ),
+        (
+            "cross.toml",
+            formation("tree", "cross_links = true\n"),
+            &["field `formation.cross_links`", "kind = \"lattice\""][..],
+        ),
+        (
+            "spacing.toml",
+            formation("chain", "").replace("3.85", "1e-300"),
+            &["field `formation.spacing_m`", "7.07106781186547"][..],
+        ),
+    ] {
+        std::fs::write(d.join(file), text).unwrap();
+        let err = refused(&d, &["run", file, "--no-log"], needles);
+        assert!(err.len() < 400, "{err}");
+    }
+    let twice = builtin_with(&d, "twice.toml", "paper", |t| {
+        t.replace("robots = [3]", "robots = [3, 3]")
+    });
+    refused(
+        &d,
+        &["run", &twice, "--no-log"],
+        &["field `faults[0].robots[1]`", "robot 3 a second time"],
+    );
+    let leader = builtin_with(&d, "leader.toml", "paper", |t| {
+        t.replace(
+            "speed_mps = 0.1",
+            "speed_mps = 0.1\nvelocity = [0.1, 0.0, 0.0]",
+        )
+    });
+    refused(
+        &d,
+        &["run", &leader, "--no-log"],
+        &["field `leaders[0].velocity`", "motion = \"unicycle\""],
+    );
+    let fixed = builtin_with(&d, "fixed.toml", "paper", |t| {
+        t.replace("gains = \"fixed\"", "gains = \"fixed\"\ndesign_gamma = 3.0")
+    });
+    refused(
+        &d,
+        &["run", &fixed, "--no-log"],
+        &["field `observer.design_gamma`", "gains = \"hinf\" only"],
+    );
+    let hinf = builtin_with(&d, "hinf.toml", "paper", |t| {
+        t.replace("gains = \"fixed\"", "gains = \"hinf\"\ndesign_a = 1.0")
+    });
+    refused(
+        &d,
+        &["run", &hinf, "--no-log"],
+        &["field `observer.f`", "gains = \"fixed\" only"],
+    );
+    std::fs::write(
+        d.join("levels.toml"),
+        "base = \"paper-nominal\"\nt_final_s = 0.1\nruns = 1\nseed = 1\n[[grid]]\npath = \"control.k_p\"\nlevels = [1.5, 2.0, 1.5]\n",
+    )
+    .unwrap();
+    refused(
+        &d,
+        &["campaign", "levels.toml", "--out", "out"],
+        &["grid[0].levels[2]", "the value of levels[0]"],
+    );
+    assert!(!d.join("out").exists(), "a refused campaign writes nothing");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_horizon_other_than_t_final_s_is_said() {
+    let d = scratch("horizon");
+    for (file, edit, needle) in [
+        (
+            "coarse.toml",
+            "dt_s = 100.0",
+            "t_final_s = 250 s is not a whole number of steps of dt_s = 100 s: the run takes 3 steps and ends at t = 300 s",
+        ),
+        (
+            "steps.toml",
+            "steps = 5\ndt_s = 0.01",
+            "steps = 5 overrides t_final_s = 250 s: the run ends at t = 0.05 s",
+        ),
+    ] {
+        let f = builtin_with(&d, file, "paper-nominal", |t| {
+            t.replace("dt_s = 0.01", edit)
+        });
+        let (code, _, err) = fov_in(&d, &["run", &f, "--no-log"]);
+        assert_eq!(code, 0, "{err}");
+        assert!(err.contains(&format!("warning: {f}: {needle}")), "{err}");
+    }
+    // A horizon of whole steps says nothing.
+    let (code, _, err) = fov_in(&d, &["run", "matlab-n3", "--no-log"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("warning"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
