@@ -3,41 +3,26 @@
 //! robots, a design with no correct digit, fields that do not apply or repeat, and numbers
 //! printed as hundreds of digits.
 
-#[allow(dead_code)]
 mod common;
 
-use common::fov_in;
-use std::path::{Path, PathBuf};
+use common::{Scratch, builtin_with, fov_in, refused, scratch_in};
+use std::path::Path;
 use std::process::Command;
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fov-refusals-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn scratch(name: &str) -> Scratch {
+    scratch_in("refusals", name)
 }
 
-/// `fov show NAME` with `edit` applied, written to `dir/file`.
-fn builtin_with(dir: &Path, file: &str, name: &str, edit: impl Fn(String) -> String) -> String {
-    let (code, text, err) = fov_in(dir, &["show", name]);
-    assert_eq!(code, 0, "{err}");
-    let edited = edit(text.clone());
-    assert_ne!(edited, text, "the edit of {file} changed nothing");
-    let path = dir.join(file);
-    std::fs::write(&path, edited).unwrap();
+/// The path of [`builtin_with`]'s file, as an argument; the edit must change the text.
+fn edited(dir: &Path, file: &str, name: &str, edit: impl Fn(String) -> String) -> String {
+    let (_, before, _) = fov_in(dir, &["show", name]);
+    let path = builtin_with(dir, file, name, edit);
+    assert_ne!(
+        std::fs::read_to_string(&path).unwrap(),
+        before,
+        "{file}: the edit changed nothing"
+    );
     path.to_str().unwrap().to_string()
-}
-
-/// Exit 1, nothing on stdout, no panic, and every needle in the message.
-fn refused(dir: &Path, args: &[&str], needles: &[&str]) -> String {
-    let (code, out, err) = fov_in(dir, args);
-    assert_eq!(code, 1, "{args:?}: expected a refusal, got {code}: {err}");
-    assert!(out.is_empty(), "{args:?}: nothing on stdout, found {out}");
-    assert!(!err.contains("panicked"), "{args:?}: {err}");
-    for n in needles {
-        assert!(err.contains(n), "{args:?}: expected `{n}` in: {err}");
-    }
-    err
 }
 
 /// `script` in `sh` with `$FOV` the binary: (exit status, stdout, stderr).
@@ -83,7 +68,6 @@ fn a_stdout_that_cannot_be_written_is_an_error_not_a_panic() {
     let (code, _, err) = sh(&d, "\"$FOV\" show paper | head -c 1 > /dev/null; exit 0");
     assert_eq!(code, 0, "{err}");
     assert!(!err.contains("panicked"), "{err}");
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[cfg(target_os = "linux")]
@@ -114,7 +98,6 @@ fn a_swarm_larger_than_the_address_space_allows_is_refused_before_it_is_built() 
         err.contains("--robots") && err.contains("could not be reserved"),
         "{err}"
     );
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
@@ -129,7 +112,6 @@ fn check_graph_of_many_robots_and_few_edges_prints_no_dense_matrices() {
     let (code, out, err) = fov_in(&d, &["check-graph", "--robots", "3", "--edges", "1-2,2-3"]);
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("incidence B"), "{out}");
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
@@ -160,14 +142,13 @@ fn observer_designs_outside_the_reliable_scale_are_refused_by_name() {
     );
     assert!(err.len() < 400, "{err}");
     // The scenario fields take the same refusal.
-    let f = builtin_with(&d, "hinf.toml", "paper", |t| {
+    let f = edited(&d, "hinf.toml", "paper", |t| {
         t.replace(
             "gains = \"fixed\"\nf = 2.0",
             "gains = \"hinf\"\ndesign_a = 1.0\ndesign_r = 1e-20",
         )
     });
     refused(&d, &["run", &f, "--no-log"], &["observer.design_r"]);
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
@@ -204,7 +185,7 @@ fn fields_that_do_not_apply_or_repeat_are_refused() {
         let err = refused(&d, &["run", file, "--no-log"], needles);
         assert!(err.len() < 400, "{err}");
     }
-    let twice = builtin_with(&d, "twice.toml", "paper", |t| {
+    let twice = edited(&d, "twice.toml", "paper", |t| {
         t.replace("robots = [3]", "robots = [3, 3]")
     });
     refused(
@@ -212,7 +193,7 @@ fn fields_that_do_not_apply_or_repeat_are_refused() {
         &["run", &twice, "--no-log"],
         &["field `faults[0].robots[1]`", "robot 3 a second time"],
     );
-    let leader = builtin_with(&d, "leader.toml", "paper", |t| {
+    let leader = edited(&d, "leader.toml", "paper", |t| {
         t.replace(
             "speed_mps = 0.1",
             "speed_mps = 0.1\nvelocity = [0.1, 0.0, 0.0]",
@@ -223,7 +204,7 @@ fn fields_that_do_not_apply_or_repeat_are_refused() {
         &["run", &leader, "--no-log"],
         &["field `leaders[0].velocity`", "motion = \"unicycle\""],
     );
-    let fixed = builtin_with(&d, "fixed.toml", "paper", |t| {
+    let fixed = edited(&d, "fixed.toml", "paper", |t| {
         t.replace("gains = \"fixed\"", "gains = \"fixed\"\ndesign_gamma = 3.0")
     });
     refused(
@@ -231,7 +212,7 @@ fn fields_that_do_not_apply_or_repeat_are_refused() {
         &["run", &fixed, "--no-log"],
         &["field `observer.design_gamma`", "gains = \"hinf\" only"],
     );
-    let hinf = builtin_with(&d, "hinf.toml", "paper", |t| {
+    let hinf = edited(&d, "hinf.toml", "paper", |t| {
         t.replace("gains = \"fixed\"", "gains = \"hinf\"\ndesign_a = 1.0")
     });
     refused(
@@ -250,7 +231,6 @@ fn fields_that_do_not_apply_or_repeat_are_refused() {
         &["grid[0].levels[2]", "the value of levels[0]"],
     );
     assert!(!d.join("out").exists(), "a refused campaign writes nothing");
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
@@ -268,7 +248,7 @@ fn a_horizon_other_than_t_final_s_is_said() {
             "steps = 5 overrides t_final_s = 250 s: the run ends at t = 0.05 s",
         ),
     ] {
-        let f = builtin_with(&d, file, "paper-nominal", |t| {
+        let f = edited(&d, file, "paper-nominal", |t| {
             t.replace("dt_s = 0.01", edit)
         });
         let (code, _, err) = fov_in(&d, &["run", &f, "--no-log"]);
@@ -279,5 +259,4 @@ fn a_horizon_other_than_t_final_s_is_said() {
     let (code, _, err) = fov_in(&d, &["run", "matlab-n3", "--no-log"]);
     assert_eq!(code, 0, "{err}");
     assert!(!err.contains("warning"), "{err}");
-    let _ = std::fs::remove_dir_all(&d);
 }

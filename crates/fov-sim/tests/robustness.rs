@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{fov_in, json};
+use common::{builtin_with, fov_in, json, refused};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -13,33 +13,6 @@ fn scratch(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn builtin_with(dir: &Path, file: &str, name: &str, edit: impl Fn(String) -> String) -> PathBuf {
-    let (code, text, err) = fov_in(dir, &["show", name]);
-    assert_eq!(code, 0, "{err}");
-    let path = dir.join(file);
-    std::fs::write(&path, edit(text)).unwrap();
-    path
-}
-
-fn refused(dir: &Path, args: &[&str], needles: &[&str]) {
-    let t0 = Instant::now();
-    let (code, out, err) = fov_in(dir, args);
-    assert_eq!(
-        code, 1,
-        "{args:?}: expected a refusal (exit 1), got {code}: {err}"
-    );
-    assert!(out.is_empty(), "{args:?}: nothing on stdout, found {out}");
-    assert!(!err.contains("panicked"), "{args:?}: {err}");
-    for n in needles {
-        assert!(err.contains(n), "{args:?}: expected `{n}` in: {err}");
-    }
-    assert!(
-        t0.elapsed() < Duration::from_secs(20),
-        "{args:?}: refused only after {:?}",
-        t0.elapsed()
-    );
 }
 
 #[test]

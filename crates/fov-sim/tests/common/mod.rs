@@ -18,6 +18,7 @@ pub fn fov_in(cwd: &Path, args: &[&str]) -> (i32, String, String) {
 }
 
 /// Parses stdout that must be exactly one JSON object.
+#[allow(dead_code)]
 pub fn json(text: &str) -> serde_json::Value {
     serde_json::from_str(text.trim())
         .unwrap_or_else(|e| panic!("not one JSON object ({e}): {text}"))
@@ -49,4 +50,42 @@ pub fn scratch_in(prefix: &str, name: &str) -> Scratch {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     Scratch(d)
+}
+
+/// `fov show NAME` with `edit` applied, written to `dir/file`.
+#[allow(dead_code)]
+pub fn builtin_with(
+    dir: &Path,
+    file: &str,
+    name: &str,
+    edit: impl Fn(String) -> String,
+) -> PathBuf {
+    let (code, text, err) = fov_in(dir, &["show", name]);
+    assert_eq!(code, 0, "{err}");
+    let path = dir.join(file);
+    std::fs::write(&path, edit(text)).unwrap();
+    path
+}
+
+/// Asserts a refusal: exit 1 within 20 s, nothing on stdout, no panic, every needle in the
+/// message (returned).
+#[allow(dead_code)]
+pub fn refused(dir: &Path, args: &[&str], needles: &[&str]) -> String {
+    let t0 = std::time::Instant::now();
+    let (code, out, err) = fov_in(dir, args);
+    assert_eq!(
+        code, 1,
+        "{args:?}: expected a refusal (exit 1), got {code}: {err}"
+    );
+    assert!(out.is_empty(), "{args:?}: nothing on stdout, found {out}");
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: expected `{n}` in: {err}");
+    }
+    assert!(
+        t0.elapsed() < std::time::Duration::from_secs(20),
+        "{args:?}: refused only after {:?}",
+        t0.elapsed()
+    );
+    err
 }
