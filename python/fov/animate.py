@@ -90,11 +90,21 @@ def read_mcap(path: str | os.PathLike[str]) -> Frames:
                     title = meta.metadata["name"]
     except FileNotFoundError:
         raise FovError(f"{os.fspath(path)}: no such file") from None
-    except (OSError, ValueError, KeyError) as e:
-        raise FovError(f"{os.fspath(path)}: cannot read the MCAP log: {e}") from None
+    except Exception as e:
+        # The mcap package raises its own classes (EndOfFile, InvalidMagic, ...) and
+        # struct.error on a file that is not MCAP at all.
+        raise FovError(f"{os.fspath(path)}: cannot read the MCAP log ({type(e).__name__}: {e})") from None
     complete = [rows[k] for k in sorted(rows) if {"/scene", "/estimates", "/gains"} <= rows[k].keys()]
     if not complete:
         raise FovError(f"{os.fspath(path)}: no rows with /scene, /estimates and /gains messages (not a fov log?)")
+    try:
+        return _frames(complete, title)
+    except (KeyError, TypeError, ValueError, IndexError) as e:
+        raise FovError(f"{os.fspath(path)}: not a fov log (its messages lack {e})") from None
+
+
+def _frames(complete: list[dict[str, Any]], title: str) -> Frames:
+    """The frames of the complete rows of a fov log (read by :func:`read_mcap`)."""
     edge_keys = sorted(complete[0]["/gains"]["active"], key=_edge_key)
     edges = np.array([_edge_key(k) for k in edge_keys], dtype=np.int64).reshape(-1, 2)
     t, truth, estimate, triangles, acting = [], [], [], [], []

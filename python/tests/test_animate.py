@@ -1,5 +1,6 @@
 """python -m fov animate: frames from a scenario and from a recorded MCAP log."""
 
+import re
 import shutil
 import subprocess
 import sys
@@ -96,6 +97,11 @@ def test_animate_errors_name_the_argument(tmp_path):
         animate("paper-nominal", tmp_path / "x.gif", every=0)
     with pytest.raises(fov.FovError, match=r"nope\.mcap: no such file"):
         animate(tmp_path / "nope.mcap", tmp_path / "x.gif")
+    # Files that are not MCAP, or not a fov log: a FovError naming the file, not the reader's own.
+    for name, content in [("text.mcap", b"hello"), ("empty.mcap", b""), ("png.mcap", b"\x89PNG\r\n\x1a\n" * 4)]:
+        (tmp_path / name).write_bytes(content)
+        with pytest.raises(fov.FovError, match=rf"{re.escape(name)}: (cannot read the MCAP log|no rows with)"):
+            animate(tmp_path / name, tmp_path / "x.gif")
     r = subprocess.run(
         [sys.executable, "-m", "fov", "animate", "nope", "--out", str(tmp_path / "x.gif")], capture_output=True, text=True
     )

@@ -134,6 +134,16 @@ def test_wrong_types_name_the_field_and_numpy_values_are_accepted():
         _edited("paper", "edges[0][0]", 2**70).to_toml()
     with pytest.raises(fov.ScenarioError, match=r"field `dt_s`: expected a number, a string, a bool, a list or a dict"):
         _edited("paper", "dt_s", object()).to_toml()
+    # A list or dict that contains itself, or absurd nesting, is refused (it had crashed the
+    # interpreter with a stack overflow).
+    cyclic: dict[str, object] = {}
+    cyclic["a"] = cyclic
+    deep: object = 1.0
+    for _ in range(20_000):
+        deep = [deep]
+    for value in (cyclic, deep):
+        with pytest.raises(fov.ScenarioError, match=r"field `fov(\.a|\[0\])+`: expected at most 32 levels of nested lists and dicts"):
+            _edited("paper", "fov", value).to_toml()
     sc = _edited("paper-nominal", "robots[2].position_m", np.array([1.25, -0.5]))
     sc.t_final_s = np.float32(2.0)
     sc.edges = np.array(sc.edges)
@@ -224,6 +234,36 @@ def test_design_observer_errors_name_the_python_arguments():
 def test_hinf_scenario_design_errors_name_the_observer_fields():
     with pytest.raises(fov.ScenarioError, match=r"^paper-seed-observer: field `observer\.design_gamma`: expected a finite number > 0, found -1$"):
         _edited("paper-seed-observer", "observer.design_gamma", -1.0).to_toml()
+
+
+def test_rows_that_no_longer_fit_in_memory_raise_naming_record_every():
+    # Under a 2.5 GB address-space limit, 1000 robots recorded every step fill it within about
+    # 25 000 steps: the step raises (it had aborted the interpreter) and the Sim stays usable.
+    code = textwrap.dedent(
+        """
+        import resource
+        import fov
+        resource.setrlimit(resource.RLIMIT_AS, (2_500_000_000, 2_500_000_000))
+        sc = fov.Scenario.from_toml(
+            'name = "rows"\\nt_final_s = 1000.0\\n[formation]\\nkind = "chain"\\n'
+            'robots = 1000\\nspacing_m = 3.85\\n'
+        )
+        s = fov.Sim(sc)
+        try:
+            s.step(100_000)
+            print("NO ERROR")
+        except fov.FovError as e:
+            print("ERROR", e)
+            s.reset()
+            s.step(10)
+            print("USABLE", s.steps)
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "ERROR" in out.stdout and "NO ERROR" not in out.stdout, out.stdout
+    assert "record_every" in out.stdout and "keep_rows" in out.stdout, out.stdout
+    assert "USABLE 10" in out.stdout, out.stdout
 
 
 # --- runs that stop, runs that are interrupted ---------------------------------------------------

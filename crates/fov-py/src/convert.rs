@@ -45,9 +45,28 @@ pub fn utf8(s: &Bound<'_, PyString>, what: &str) -> Result<String, String> {
     })
 }
 
+/// Deepest nesting of lists and tables [`to_toml`] converts (a scenario needs 4; a list that
+/// contains itself would otherwise recurse until the stack overflows).
+pub const MAX_DEPTH: usize = 32;
+
 /// The TOML value of a Python object at `path`; `None` for Python's `None` (an absent field).
 /// Errors name the field: "field `robots[2].position_m[0]`: expected ..., found ...".
 pub fn to_toml(obj: &Bound<'_, PyAny>, path: &str) -> Result<Option<toml::Value>, String> {
+    to_toml_at(obj, path, 0)
+}
+
+fn to_toml_at(
+    obj: &Bound<'_, PyAny>,
+    path: &str,
+    depth: usize,
+) -> Result<Option<toml::Value>, String> {
+    if depth > MAX_DEPTH {
+        return Err(field_error(
+            path,
+            &format!("at most {MAX_DEPTH} levels of nested lists and dicts"),
+            "deeper nesting (or a list or dict that contains itself)",
+        ));
+    }
     if obj.is_none() {
         return Ok(None);
     }
@@ -87,7 +106,7 @@ pub fn to_toml(obj: &Bound<'_, PyAny>, path: &str) -> Result<Option<toml::Value>
                 }
             };
             let p = child(path, &key);
-            if let Some(value) = to_toml(&v, &p)? {
+            if let Some(value) = to_toml_at(&v, &p, depth + 1)? {
                 table.insert(key, value);
             }
         }
@@ -98,7 +117,7 @@ pub fn to_toml(obj: &Bound<'_, PyAny>, path: &str) -> Result<Option<toml::Value>
         for (k, item) in obj.try_iter().map_err(|e| e.to_string())?.enumerate() {
             let item = item.map_err(|e| e.to_string())?;
             let p = format!("{path}[{k}]");
-            match to_toml(&item, &p)? {
+            match to_toml_at(&item, &p, depth + 1)? {
                 Some(v) => items.push(v),
                 None => return Err(field_error(&p, "a value", "None")),
             }
@@ -110,7 +129,7 @@ pub fn to_toml(obj: &Bound<'_, PyAny>, path: &str) -> Result<Option<toml::Value>
         && let Ok(plain) = tolist.call0()
         && !plain.is(obj)
     {
-        return to_toml(&plain, path);
+        return to_toml_at(&plain, path, depth + 1);
     }
     Err(field_error(
         path,

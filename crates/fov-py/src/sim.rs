@@ -72,7 +72,7 @@ fn advance_chunked(
         let want = CHUNK.min(n - taken);
         let got = match live.as_deref_mut() {
             Some(l) => runner.advance(want, &mut [l as &mut dyn RowSink]),
-            // No sink: nothing can fail.
+            // No sink: only keeping the rows can fail (memory).
             None => runner.advance(want, &mut []),
         };
         match got {

@@ -8,9 +8,46 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-/// Creates a temporary file in `target`'s folder, named `.<file name>.<random>.part`, which
-/// [`commit`] renames over `target`. Dropping the returned path deletes the file.
+/// The file an output at `target` replaces: `target`, or the file a symbolic link there points
+/// to (the link stays a link). Refuses an existing target that is not a regular file (a device
+/// such as `/dev/null`, a FIFO, a socket): the output is renamed over its path when complete,
+/// which would put a regular file in the place of the device.
+pub fn replaced_file(target: &Path) -> std::io::Result<PathBuf> {
+    let Ok(meta) = target.symlink_metadata() else {
+        return Ok(target.to_path_buf());
+    };
+    let real = if meta.file_type().is_symlink() {
+        target.canonicalize().map_err(|_| {
+            std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                "expected a file path, found a symbolic link to nothing",
+            )
+        })?
+    } else {
+        target.to_path_buf()
+    };
+    let meta = real.metadata()?;
+    if meta.is_dir() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::IsADirectory,
+            "expected a file path, found a directory",
+        ));
+    }
+    if !meta.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "expected a regular file path, found a device, FIFO or socket (the finished output \
+             is renamed over its path, which would replace it; leave the output out instead)",
+        ));
+    }
+    Ok(real)
+}
+
+/// Creates a temporary file beside [`replaced_file`]`(target)`, named
+/// `.<file name>.<random>.part`, which [`commit`] renames over it. Dropping the returned path
+/// deletes the file.
 pub fn temp_beside(target: &Path) -> std::io::Result<(File, tempfile::TempPath)> {
+    let target = &replaced_file(target)?;
     let dir = match target.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -47,11 +84,11 @@ pub fn temp_beside(target: &Path) -> std::io::Result<(File, tempfile::TempPath)>
     Ok(tmp.into_parts())
 }
 
-/// Flushes `file` to disk and renames `temp` over `target`.
+/// Flushes `file` to disk and renames `temp` over [`replaced_file`]`(target)`.
 pub fn commit(file: File, temp: tempfile::TempPath, target: &Path) -> std::io::Result<()> {
     file.sync_all()?;
     drop(file);
-    temp.persist(target).map_err(|e| e.error)?;
+    temp.persist(replaced_file(target)?).map_err(|e| e.error)?;
     Ok(())
 }
 

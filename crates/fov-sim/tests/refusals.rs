@@ -260,3 +260,45 @@ fn a_horizon_other_than_t_final_s_is_said() {
     assert_eq!(code, 0, "{err}");
     assert!(!err.contains("warning"), "{err}");
 }
+
+#[cfg(unix)]
+#[test]
+fn outputs_follow_symbolic_links_and_leave_devices_and_fifos_alone() {
+    let d = scratch("special");
+    // A FIFO (as a device such as /dev/null) would be replaced by the renamed output.
+    let (code, _, err) = sh(&d, "mkfifo fifo && \"$FOV\" run paper-nominal --out fifo");
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("found a device, FIFO or socket"), "{err}");
+    use std::os::unix::fs::FileTypeExt;
+    assert!(
+        std::fs::symlink_metadata(d.join("fifo"))
+            .unwrap()
+            .file_type()
+            .is_fifo()
+    );
+    // A link stays a link; the file it points to gets the output.
+    std::fs::write(d.join("real.csv"), "old").unwrap();
+    std::os::unix::fs::symlink("real.csv", d.join("link.csv")).unwrap();
+    let (code, _, err) = fov_in(
+        &d,
+        &["run", "paper-nominal", "--no-log", "--csv", "link.csv"],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        std::fs::symlink_metadata(d.join("link.csv"))
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert!(
+        std::fs::read_to_string(d.join("real.csv"))
+            .unwrap()
+            .starts_with("t,x1,y1,th1")
+    );
+    std::os::unix::fs::symlink("missing.mcap", d.join("dangling.mcap")).unwrap();
+    refused(
+        &d,
+        &["run", "paper-nominal", "--out", "dangling.mcap"],
+        &["a symbolic link to nothing"],
+    );
+}

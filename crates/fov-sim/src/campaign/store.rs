@@ -28,6 +28,7 @@ pub(super) struct Sidecar {
 /// Replaces `path` by `bytes` atomically: written to a temporary file beside it, synced, and
 /// renamed over it (the folder is synced too where the platform allows).
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CampaignError> {
+    let path = &crate::output::replaced_file(path).map_err(io_err(path, "replace"))?;
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())

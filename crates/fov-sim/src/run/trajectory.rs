@@ -138,6 +138,27 @@ impl Trajectory {
         }
     }
 
+    /// Reserves room for the rows of `other` (same shape), amortized as a push is, or fails
+    /// where the allocation would (so that a caller keeping rows can report it instead of the
+    /// process aborting).
+    pub fn try_reserve_rows_of(
+        &mut self,
+        other: &Self,
+    ) -> Result<(), std::collections::TryReserveError> {
+        self.t_s.try_reserve(other.t_s.len())?;
+        self.pose.try_reserve(other.pose.len())?;
+        self.estimate.try_reserve(other.estimate.len())?;
+        self.measured.try_reserve(other.measured.len())?;
+        self.e_tilde.try_reserve(other.e_tilde.len())?;
+        self.gains.try_reserve(other.gains.len())?;
+        self.cost.try_reserve(other.cost.len())?;
+        self.active.try_reserve(other.active.len())?;
+        self.lyapunov.try_reserve(other.lyapunov.len())?;
+        self.alarm_flags.try_reserve(other.alarm_flags.len())?;
+        self.alarm_events.try_reserve(other.alarm_events.len())?;
+        Ok(())
+    }
+
     /// Appends the rows of `other` (same shape).
     pub fn append(&mut self, other: &Self) {
         self.t_s.extend_from_slice(&other.t_s);
