@@ -80,7 +80,13 @@ class Scenario:
     _data: dict[str, Any]
 
     def __init__(self, data: dict[str, Any]):
+        if not isinstance(data, dict):
+            raise TypeError(f"data: expected a dict of scenario fields, found {type(data).__name__}")
         object.__setattr__(self, "_data", data)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # copy.copy shares the fields, copy.deepcopy and pickle copy them.
+        return (Scenario, (self._data,))
 
     @classmethod
     def builtin(cls, name: str) -> "Scenario":
@@ -115,6 +121,9 @@ class Scenario:
         return copy.deepcopy(self._data)
 
     def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):
+            # `_data` itself before __init__ (copy and pickle probe attributes of a bare object).
+            raise AttributeError(name)
         try:
             return self._data[name]
         except KeyError:
@@ -124,7 +133,9 @@ class Scenario:
         self._data[name] = value
 
     def __repr__(self) -> str:
-        return f"Scenario(name={self._data.get('name')!r}, robots={len(self._data.get('robots', []))})"
+        robots = self._data.get("robots", [])
+        count = len(robots) if isinstance(robots, list) else robots
+        return f"Scenario(name={self._data.get('name')!r}, robots={count!r})"
 
 
 def _as_scenario(scenario: Scenario | Source) -> Scenario:

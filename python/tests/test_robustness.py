@@ -236,6 +236,21 @@ def test_hinf_scenario_design_errors_name_the_observer_fields():
         _edited("paper-seed-observer", "observer.design_gamma", -1.0).to_toml()
 
 
+def test_scenarios_copy_pickle_and_refuse_what_is_not_a_dict():
+    sc = fov.Scenario.builtin("paper")
+    shallow, deep, again = copy.copy(sc), copy.deepcopy(sc), pickle.loads(pickle.dumps(sc))
+    for other in (shallow, deep, again):
+        assert other.to_toml() == sc.to_toml()
+    deep.robots[0]["position_m"] = [5.0, 5.0]
+    assert sc.robots[0]["position_m"] != [5.0, 5.0], "deepcopy copies the fields"
+    shallow.t_final_s = 1.0
+    assert sc.t_final_s == 1.0, "copy.copy shares them"
+    assert not hasattr(fov.Scenario.__new__(fov.Scenario), "t_final_s")
+    with pytest.raises(TypeError, match=r"^data: expected a dict of scenario fields, found int$"):
+        fov.Scenario(5)
+    assert "robots=5" in repr(fov.Scenario({"robots": 5}))
+
+
 def test_rows_that_no_longer_fit_in_memory_raise_naming_record_every():
     # Under a 2.5 GB address-space limit, 1000 robots recorded every step fill it within about
     # 25 000 steps: the step raises (it had aborted the interpreter) and the Sim stays usable.
