@@ -167,16 +167,18 @@ def simulate(
     ``raise_on_stop=False`` returns that Run instead, as earlier versions did. Ctrl-C stops the
     run and raises ``KeyboardInterrupt`` (no log is written then).
     """
-    if isinstance(log_every, bool) or not isinstance(log_every, (int, np.integer)) or log_every < 1:
-        raise FovError(f"log_every: expected an integer >= 1, found {log_every!r}")
+    from ._sim import _bool_arg, _int_arg
+
+    every = _int_arg("log_every", log_every, 1)
+    stop_raises = _bool_arg("raise_on_stop", raise_on_stop)
     scenario = _as_scenario(scenario)
     text = scenario.to_toml()
     log_path = None if log is None else os.fspath(log)
-    summary_json, arrays = _fov.simulate(text, scenario._origin(), int(log_every), log_path)
+    summary_json, arrays = _fov.simulate(text, scenario._origin(), every, log_path)
     edges = np.array(sorted(tuple(e) for e in scenario.edges), dtype=np.int64).reshape(-1, 2)
     run = run_of(summary_json, arrays, edges)
     stopped = run.summary.get("stopped")
-    if stopped and raise_on_stop:
+    if stopped and stop_raises:
         # The text of `fov run`, which writes what was computed; here it is the exception's `.run`.
         err = RunStopped(
             f"{scenario._origin()}: the run stopped at t = {stopped['t_s']} s: {stopped['reason']} "

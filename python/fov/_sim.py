@@ -30,6 +30,14 @@ def _int_arg(name: str, v: Any, minimum: int) -> int:
     return i
 
 
+def _bool_arg(name: str, v: Any) -> bool:
+    """``v`` as a bool (``True``, ``False`` or a numpy bool), or FovError naming ``name``: a
+    string such as ``'no'`` is truthy, so anything else is refused rather than read as True."""
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    raise FovError(f"{name}: expected True or False, found {v!r}")
+
+
 def _vector_arg(name: str, v: Any, size: int, what: str) -> list[float]:
     """``v`` as ``size`` finite floats, or FovError naming ``name`` (and the entry)."""
     if isinstance(v, (str, bytes)):
@@ -111,7 +119,7 @@ class Sim:
         sc = _as_scenario(scenario)
         every = _int_arg("record_every", record_every, 0)
         self._scenario = sc
-        self._native = _fov.Runner(sc.to_toml(), sc._origin(), every, bool(keep_rows))
+        self._native = _fov.Runner(sc.to_toml(), sc._origin(), every, _bool_arg("keep_rows", keep_rows))
         self._edges: IntArray = np.array(self._native.edges, dtype=np.int64).reshape(-1, 2)
         self._leaders: list[int] = list(self._native.leaders)
         self._robots = int(self._native.pose.shape[0])
@@ -163,7 +171,7 @@ class Sim:
             raise FovError(f"port: expected an integer between 0 and 65535 (0: any free port), found {p}")
         rate = _float_arg("rate_hz", rate_hz)
         wait = _float_arg("wait_s", wait_s)
-        url = str(self._native.start_live(p, bool(realtime), rate))
+        url = str(self._native.start_live(p, _bool_arg("realtime", realtime), rate))
         deadline = time.monotonic() + wait
         while wait > 0 and not self._native.live_subscribed and time.monotonic() < deadline:
             time.sleep(0.02)

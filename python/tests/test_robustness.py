@@ -251,6 +251,20 @@ def test_scenarios_copy_pickle_and_refuse_what_is_not_a_dict():
     assert "robots=5" in repr(fov.Scenario({"robots": 5}))
 
 
+def test_flags_take_only_bools_and_counts_too_big_name_their_argument():
+    # 'no' is truthy: it had been read as True.
+    with pytest.raises(fov.FovError, match=r"^raise_on_stop: expected True or False, found 'no'$"):
+        fov.simulate("paper-nominal", raise_on_stop="no")
+    with pytest.raises(fov.FovError, match=r"^keep_rows: expected True or False, found 'no'$"):
+        fov.Sim("paper-nominal", keep_rows="no")
+    with pytest.raises(fov.FovError, match=r"^realtime: expected True or False, found 'no'$"):
+        fov.Sim("paper-nominal").live(0, realtime="no")
+    # It had been a bare OverflowError from the native call.
+    with pytest.raises(fov.FovError, match=r"^log_every: expected an integer >= 1, found 18446744073709551616$"):
+        fov.simulate("paper-nominal", log_every=2**64)
+    assert fov.Sim("paper-nominal", keep_rows=np.bool_(False)).step(3) == 3
+
+
 def test_rows_that_no_longer_fit_in_memory_raise_naming_record_every():
     # Under a 2.5 GB address-space limit, 1000 robots recorded every step fill it within about
     # 25 000 steps: the step raises (it had aborted the interpreter) and the Sim stays usable.
