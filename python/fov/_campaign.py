@@ -49,6 +49,9 @@ def _opt_int(name: str, v: Any, minimum: int) -> int | None:
         return None
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum:
         raise FovError(f"{name}: expected an integer >= {minimum}, found {v!r}")
+    if v >= 2**64:
+        # The native side takes 64-bit unsigned integers (and names its own narrower ranges).
+        raise FovError(f"{name}: expected an integer between {minimum} and 2**64 - 1, found {v}")
     return int(v)
 
 

@@ -18,6 +18,10 @@ from ._results import BoolArray, FloatArray, IntArray, Run
 __all__ = ["Sim"]
 
 
+#: The largest integer argument (the native side takes signed or unsigned 64-bit integers).
+INT_ARG_MAX = 2**63 - 1
+
+
 def _int_arg(name: str, v: Any, minimum: int) -> int:
     if isinstance(v, (bool, np.bool_)):
         raise FovError(f"{name}: expected an integer >= {minimum}, found {v!r}")
@@ -25,8 +29,11 @@ def _int_arg(name: str, v: Any, minimum: int) -> int:
         i = operator.index(v)
     except TypeError:
         raise FovError(f"{name}: expected an integer >= {minimum}, found {v!r}") from None
-    if i < minimum or i >= 2**64:
+    if i < minimum:
         raise FovError(f"{name}: expected an integer >= {minimum}, found {i}")
+    if i > INT_ARG_MAX:
+        # The native side takes 64-bit integers: a bigger one would be a bare OverflowError.
+        raise FovError(f"{name}: expected an integer between {minimum} and 2**63 - 1, found {i}")
     return i
 
 

@@ -260,8 +260,14 @@ def test_flags_take_only_bools_and_counts_too_big_name_their_argument():
     with pytest.raises(fov.FovError, match=r"^realtime: expected True or False, found 'no'$"):
         fov.Sim("paper-nominal").live(0, realtime="no")
     # It had been a bare OverflowError from the native call.
-    with pytest.raises(fov.FovError, match=r"^log_every: expected an integer >= 1, found 18446744073709551616$"):
-        fov.simulate("paper-nominal", log_every=2**64)
+    for call, name in [
+        (lambda: fov.simulate("paper-nominal", log_every=2**64), "log_every"),
+        (lambda: fov.Sim("paper-nominal").set_leader_input(2**63, [0.0, 0.0, 0.0]), "robot"),
+        (lambda: fov.campaign("base = 'paper-nominal'\nruns = 1\n", runs=2**64), "runs"),
+        (lambda: fov.campaign("base = 'paper-nominal'\nruns = 1\n", seed=2**70), "seed"),
+    ]:
+        with pytest.raises(fov.FovError, match=rf"^{name}: expected an integer between \d+ and 2\*\*6[34] - 1, found \d+$"):
+            call()
     assert fov.Sim("paper-nominal", keep_rows=np.bool_(False)).step(3) == 3
 
 
