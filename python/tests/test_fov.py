@@ -175,6 +175,23 @@ def test_potentials_vectorised_and_match_finite_differences():
         P.evaluate(p_i[:, :1], th, p_j)
     with pytest.raises(fov.FovError, match="half_aperture_deg"):
         P.evaluate(p_i, th, p_j, half_aperture_deg=100.0)
+    # Arguments that numpy would convert, truncate or reject in its own words name themselves.
+    for kwargs, pattern in [
+        (dict(p_i="ab"), r"^p_i: expected an array of real numbers, found 'ab'$"),
+        (dict(p_i=None), r"^p_i: expected an array of real numbers, found None$"),
+        (dict(p_i=[[0.0, 0.0], [1.0]]), r"^p_i: expected an array of real numbers, found list"),
+        (dict(p_j=np.array([[1j, 0.0]])), r"^p_j: expected real numbers, found a complex array$"),
+        (dict(range_m="10"), r"^range_m: expected a number, found '10'$"),
+        (dict(sigma_sq_m2=True), r"^sigma_sq_m2: expected a number, found True$"),
+        (dict(matlab_far_side_half="no"), r"^matlab_far_side_half: expected True or False, found 'no'$"),
+    ]:
+        args = dict(p_i=p_i[:1], theta_i=th[:1], p_j=p_j[:1])
+        args.update(kwargs)
+        with pytest.raises(fov.FovError, match=pattern):
+            P.evaluate(**args)
+    # A head on the tail (outside its triangle) is the barrier: Φ = +∞, as documented.
+    at_tail = P.evaluate([[0.0, 0.0]], [0.0], [[0.0, 0.0]])
+    assert at_tail["delta"].min() <= 0 and np.isinf(at_tail["phi"][0])
 
 
 def test_figures_written(tmp_path):
