@@ -236,9 +236,10 @@ def animate(
         raise FovError(f"out: expected a .gif or .mp4 file name, found {out_path!r}")
     if ext == ".mp4" and shutil.which("ffmpeg") is None:
         raise FovError("out: writing .mp4 needs ffmpeg on the PATH (not found); write a .gif instead")
-    for name, v in (("every", every), ("fps", fps), ("dpi", dpi)):
-        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
-            raise FovError(f"{name}: expected an integer >= 1, found {v!r}")
+    # Bounds that keep the drawing in memory: a frame at dpi 10^5 would need terabytes.
+    for name, v, most in (("every", every, 2**63 - 1), ("fps", fps, 1000), ("dpi", dpi, 1200)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= most):
+            raise FovError(f"{name}: expected an integer between 1 and {most}, found {v!r}")
     is_log = not isinstance(source, Scenario) and os.fspath(source).lower().endswith(".mcap")
     if is_log:
         frames = read_mcap(os.fspath(source))

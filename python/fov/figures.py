@@ -48,9 +48,14 @@ def _labels(run: Run) -> list[str]:
 
 def write_figures(run: Run, scenario: Scenario, out_dir: str | os.PathLike[str], *, snapshots: int = 5) -> list[str]:
     """Writes the figures of ``run`` as PNG files in ``out_dir``; returns their paths."""
+    if isinstance(snapshots, bool) or not isinstance(snapshots, int) or not 2 <= snapshots <= 100:
+        raise FovError(f"snapshots: expected an integer between 2 and 100, found {snapshots!r}")
     plt = _pyplot()
     out = os.fspath(out_dir)
-    os.makedirs(out, exist_ok=True)
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as made:
+        raise FovError(f"out_dir: cannot create the folder {out!r}: {made.strerror or made}") from None
     fov_cfg: dict[str, Any] = scenario.to_dict().get("fov", {})
     range_m = float(fov_cfg.get("range_m", 10.0))
     half_deg = float(fov_cfg.get("half_aperture_deg", 45.0))
@@ -96,7 +101,7 @@ def write_figures(run: Run, scenario: Scenario, out_dir: str | os.PathLike[str],
 
     fig, ax = plt.subplots(figsize=(7, 5))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    rows = np.linspace(0, len(run.t) - 1, max(2, snapshots)).round().astype(int)
+    rows = np.linspace(0, len(run.t) - 1, snapshots).round().astype(int)
     for i in range(n):
         c = colors[i % len(colors)]
         ax.plot(run.pose[:, i, 0], run.pose[:, i, 1], color=c, lw=1, label=f"robot {i + 1}")

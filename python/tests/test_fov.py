@@ -210,6 +210,18 @@ def test_figures_written(tmp_path):
     assert all((out / n).read_bytes().startswith(b"\x89PNG") for n in names)
     r = subprocess.run([sys.executable, "-m", "fov", "figures", "nope", "--out", str(out)], capture_output=True, text=True)
     assert r.returncode == 1 and "unknown scenario" in r.stderr and "Traceback" not in r.stderr
+    # The folder or the snapshot count at fault is named (a file in the way had been a raw
+    # FileExistsError; snapshots=-5 had silently drawn 2, 10**9 had run out of memory).
+    from fov.figures import write_figures
+
+    run = fov.simulate(s)
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    with pytest.raises(fov.FovError, match=r"^out_dir: cannot create the folder .*a-file"):
+        write_figures(run, s, blocker)
+    for bad in (-5, 1, 10**9, 2.5):
+        with pytest.raises(fov.FovError, match=rf"^snapshots: expected an integer between 2 and 100, found {bad!r}$"):
+            write_figures(run, s, out, snapshots=bad)
 
 
 CAMPAIGN = """
