@@ -58,6 +58,31 @@ def _episode_scenario(scenario: Any, steps: int) -> Scenario:
     return sc
 
 
+#: Most environments one vector environment holds (each is a simulation of its own).
+MAX_NUM_ENVS = 10_000
+
+
+def _number(name: str, v: Any, *, positive: bool) -> float:
+    """A finite real number (numpy scalars included, bools not), > 0 when ``positive``, or
+    FovError naming ``name``."""
+    ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+    if not ok or not math.isfinite(float(v)) or (positive and float(v) <= 0):
+        want = "a finite number > 0" if positive else "a finite number"
+        raise FovError(f"{name}: expected {want}, found {v!r}")
+    return float(v)
+
+
+def _check_options(options: dict[str, Any] | None, known: tuple[str, ...]) -> None:
+    """Refuses a reset option this environment does not read (a misspelt key was ignored)."""
+    if options is None:
+        return
+    if not isinstance(options, dict):
+        raise FovError(f"options: expected None or a dict, found {options!r}")
+    for key in options:
+        if key not in known:
+            raise FovError(f"options: expected keys among {list(known)}, found {key!r}")
+
+
 class _FovEnv(gymnasium.Env[ObsArray, ObsArray]):
     """What both environments share: the Sim, the action repeat, the time limit, rendering."""
 
@@ -78,6 +103,8 @@ class _FovEnv(gymnasium.Env[ObsArray, ObsArray]):
         self.n_edges = len(self.sim.edges)
         self._k = 0
         self._inside = self.sim.inside
+        # Set by reset: a step before it would score a goal that was never drawn.
+        self._started = False
 
     # The vector environments call these three around one batched advance.
     def _apply(self, action: Any) -> None:
@@ -111,9 +138,16 @@ class _FovEnv(gymnasium.Env[ObsArray, ObsArray]):
         self.sim.reset()
         self._k = 0
         self._inside = self.sim.inside
-        return self._start(options)
+        out = self._start(options)
+        self._started = True
+        return out
+
+    def _require_reset(self) -> None:
+        if not self._started:
+            raise FovError("step: expected reset() first (the episode has not started)")
 
     def step(self, action: ObsArray) -> tuple[ObsArray, SupportsFloat, bool, bool, dict[str, Any]]:
+        self._require_reset()
         self._apply(action)
         self.sim.step(self.substeps)
         return self._after_step()
@@ -173,20 +207,28 @@ class FovLeaderEnv(_FovEnv):
             raise FovError("scenario: expected a scenario with a leader, found none")
         if leader is None:
             leader = leaders[0]
-        if leader not in leaders:
+        integer = isinstance(leader, (int, np.integer)) and not isinstance(leader, (bool, np.bool_))
+        if not integer or leader not in leaders:
             raise FovError(f"leader: expected one of the scenario's leaders {leaders}, found {leader!r}")
-        for name, v in (("max_speed", max_speed), ("max_yaw_rate", max_yaw_rate), ("goal_radius", goal_radius)):
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise FovError(f"{name}: expected a finite number > 0, found {v!r}")
-        lo, hi = goal_distance
-        if not (0 <= lo <= hi and math.isfinite(hi)):
-            raise FovError(f"goal_distance: expected (low, high) with 0 <= low <= high, found {goal_distance!r}")
-        self.leader = leader
-        self.scale = np.array([max_speed, max_speed, max_yaw_rate])
-        self.goal_distance = (float(lo), float(hi))
-        self.goal_radius = float(goal_radius)
-        self.edge_penalty = float(edge_penalty)
-        self.goal_bonus = float(goal_bonus)
+        speed, yaw_rate, radius = (
+            _number(name, v, positive=True)
+            for name, v in (("max_speed", max_speed), ("max_yaw_rate", max_yaw_rate), ("goal_radius", goal_radius))
+        )
+        bad_range = FovError(f"goal_distance: expected (low, high) with 0 <= low <= high, found {goal_distance!r}")
+        if isinstance(goal_distance, (str, bytes)) or not hasattr(goal_distance, "__len__") or len(goal_distance) != 2:
+            raise bad_range
+        try:
+            lo, hi = (_number("goal_distance", v, positive=False) for v in goal_distance)
+        except FovError:
+            raise bad_range from None
+        if not 0 <= lo <= hi:
+            raise bad_range
+        self.leader = int(leader)
+        self.scale = np.array([speed, speed, yaw_rate])
+        self.goal_distance = (lo, hi)
+        self.goal_radius = radius
+        self.edge_penalty = _number("edge_penalty", edge_penalty, positive=False)
+        self.goal_bonus = _number("goal_bonus", goal_bonus, positive=False)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         size = 3 * self.n + 2 + self.n_edges
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
@@ -214,6 +256,7 @@ class FovLeaderEnv(_FovEnv):
         }
 
     def _start(self, options: dict[str, Any] | None) -> tuple[ObsArray, dict[str, Any]]:
+        _check_options(options, ("goal",))
         p = self._leader_xy()
         if options and "goal" in options:
             g = np.asarray(options["goal"], dtype=np.float64)
@@ -285,17 +328,17 @@ class FovAttackEnv(_FovEnv):
         render_mode: str | None = None,
     ):
         super().__init__(scenario, substeps, max_episode_steps, render_mode)
-        if robot is not None and (isinstance(robot, bool) or not isinstance(robot, int) or not 1 <= robot <= self.n):
+        if robot is not None and (
+            isinstance(robot, (bool, np.bool_)) or not isinstance(robot, (int, np.integer)) or not 1 <= robot <= self.n
+        ):
             raise FovError(f"robot: expected None or a robot number between 1 and {self.n}, found {robot!r}")
         if target not in ("actuator", "sensor"):
             raise FovError(f'target: expected "actuator" or "sensor", found {target!r}')
-        if not (isinstance(max_offset, (int, float)) and math.isfinite(max_offset) and max_offset > 0):
-            raise FovError(f"max_offset: expected a finite number > 0, found {max_offset!r}")
-        self.fixed_robot = robot
-        self.robot = robot if robot is not None else 1
+        self.fixed_robot = None if robot is None else int(robot)
+        self.robot = self.fixed_robot if self.fixed_robot is not None else 1
         self.target = target
-        self.max_offset = float(max_offset)
-        self.loss_bonus = float(loss_bonus)
+        self.max_offset = _number("max_offset", max_offset, positive=True)
+        self.loss_bonus = _number("loss_bonus", loss_bonus, positive=False)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         size = 4 * self.n + self.n_edges + 1
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
@@ -319,6 +362,7 @@ class FovAttackEnv(_FovEnv):
         }
 
     def _start(self, options: dict[str, Any] | None) -> tuple[ObsArray, dict[str, Any]]:
+        _check_options(options, ("robot",))
         if options and "robot" in options:
             r = options["robot"]
             if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or not 1 <= r <= self.n:
@@ -349,8 +393,8 @@ class _FovVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
     env_class: type[_FovEnv] = _FovEnv
 
     def __init__(self, num_envs: int, *, threads: int | None = None, **kwargs: Any):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise FovError(f"num_envs: expected an integer >= 1, found {num_envs!r}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or not 1 <= num_envs <= MAX_NUM_ENVS:
+            raise FovError(f"num_envs: expected an integer between 1 and {MAX_NUM_ENVS}, found {num_envs!r}")
         if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
             raise FovError(f"threads: expected None or an integer >= 1, found {threads!r}")
         self.envs = [self.env_class(**kwargs) for _ in range(num_envs)]
@@ -370,12 +414,14 @@ class _FovVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
     ) -> tuple[ObsArray, dict[str, Any]]:
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, int):
-            seeds = [seed + i for i in range(self.num_envs)]
-        else:
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        elif isinstance(seed, (list, tuple, np.ndarray)):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise FovError(f"seed: expected {self.num_envs} seeds, found {len(seeds)}")
+        else:
+            raise FovError(f"seed: expected None, an integer or {self.num_envs} seeds, found {seed!r}")
         obs: list[ObsArray] = []
         infos: dict[str, Any] = {}
         for i, (env, s) in enumerate(zip(self.envs, seeds)):
@@ -387,8 +433,11 @@ class _FovVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
 
     def step(self, actions: ObsArray) -> tuple[ObsArray, Any, Any, Any, dict[str, Any]]:
         actions = np.asarray(actions)
-        if actions.shape[0] != self.num_envs:
-            raise FovError(f"actions: expected {self.num_envs} actions, found {actions.shape[0]}")
+        if actions.ndim == 0 or actions.shape[0] != self.num_envs:
+            found = "a scalar" if actions.ndim == 0 else f"{actions.shape[0]}"
+            raise FovError(f"actions: expected {self.num_envs} actions, found {found}")
+        for env in self.envs:
+            env._require_reset()
         stepping = [i for i in range(self.num_envs) if not self._needs_reset[i]]
         for i in stepping:
             self.envs[i]._apply(actions[i])

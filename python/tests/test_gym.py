@@ -172,3 +172,41 @@ def test_the_batch_refuses_the_same_sim_twice_and_gives_every_sim_back():
     assert fov._fov.advance_batch([a._native, b._native], 5, 2) == [5, 5]
     assert fov._fov.advance_batch([b._native, a._native], 5, 2) == [5, 5]  # the pool is kept
     assert a.step(1) == 1 and b.step(1) == 1 and np.array_equal(a.pose, b.pose) and a.steps == 21
+
+
+def test_bad_arguments_name_themselves_and_a_step_needs_a_reset():
+    from fov.gym import FovAttackEnv, FovAttackVectorEnv, FovLeaderEnv, FovLeaderVectorEnv
+
+    for kwargs, pattern in [
+        (dict(edge_penalty=float("nan")), r"^edge_penalty: expected a finite number, found nan$"),
+        (dict(goal_bonus=float("inf")), r"^goal_bonus: expected a finite number, found inf$"),
+        (dict(max_speed=True), r"^max_speed: expected a finite number > 0, found True$"),
+        (dict(leader=4.0), r"^leader: expected one of the scenario's leaders \[4\], found 4\.0$"),
+        (dict(goal_distance=("a", "b")), r"^goal_distance: expected \(low, high\)"),
+        (dict(goal_distance=(1, 2, 3)), r"^goal_distance: expected \(low, high\)"),
+        (dict(goal_distance=None), r"^goal_distance: expected \(low, high\)"),
+    ]:
+        with pytest.raises(fov.FovError, match=pattern):
+            FovLeaderEnv(**kwargs)
+    with pytest.raises(fov.FovError, match=r"^loss_bonus: expected a finite number, found 'x'$"):
+        FovAttackEnv(loss_bonus="x")
+    # numpy scalars are numbers.
+    FovLeaderEnv(max_speed=np.float32(0.5))
+    FovAttackEnv(robot=np.int64(2))
+    env = FovLeaderEnv()
+    with pytest.raises(fov.FovError, match=r"^step: expected reset\(\) first"):
+        env.step(np.zeros(3))
+    with pytest.raises(fov.FovError, match=r"^options: expected keys among \['goal'\], found 'gaol'$"):
+        env.reset(options={"gaol": [1.0, 0.0]})
+    with pytest.raises(fov.FovError, match=r"^options: expected keys among \['robot'\], found 'robt'$"):
+        FovAttackEnv().reset(options={"robt": 2})
+    vec = FovLeaderVectorEnv(2)
+    with pytest.raises(fov.FovError, match=r"^step: expected reset\(\) first"):
+        vec.step(np.zeros((2, 3)))
+    vec.reset(seed=np.int64(3))
+    with pytest.raises(fov.FovError, match=r"^actions: expected 2 actions, found a scalar$"):
+        vec.step(0.0)
+    with pytest.raises(fov.FovError, match=r"^seed: expected None, an integer or 2 seeds, found 'x'$"):
+        vec.reset(seed="x")
+    with pytest.raises(fov.FovError, match=r"^num_envs: expected an integer between 1 and 10000, found 10000000$"):
+        FovAttackVectorEnv(10**7)
