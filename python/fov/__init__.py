@@ -259,7 +259,10 @@ MAX_GRAPH_EDGES: int = _fov.MAX_GRAPH_EDGES
 def _positive_number(name: str, v: Any) -> float:
     if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
         raise DesignError(f"{name}: expected a finite number > 0, found {v!r}")
-    return float(v)
+    try:
+        return float(v)
+    except OverflowError:
+        raise DesignError(f"{name}: expected a finite number > 0, found an integer too large for a float") from None
 
 
 def design_observer(a: float | np.ndarray, *, gamma: float = 2.0, r: float = 0.1) -> ObserverDesign:
@@ -270,8 +273,12 @@ def design_observer(a: float | np.ndarray, *, gamma: float = 2.0, r: float = 0.1
     try:
         if isinstance(a, (str, bytes, bool, np.bool_)):
             raise TypeError
-        arr = np.asarray(a, dtype=float)
-    except (TypeError, ValueError):
+        raw = np.asarray(a)
+        # Complex entries would lose their imaginary parts with only a warning, bools become 0/1.
+        if np.iscomplexobj(raw) or raw.dtype == np.bool_:
+            raise TypeError
+        arr = raw.astype(float)
+    except (TypeError, ValueError, OverflowError):
         raise DesignError(f"a: expected a number or a 2×2 array, found {a!r}") from None
     if arr.shape not in ((), (2, 2)):
         raise DesignError(f"a: expected a number or a 2×2 array, found shape {arr.shape}")

@@ -222,6 +222,12 @@ def test_design_observer_errors_name_the_python_arguments():
         (dict(a="abc"), r"^a: expected a number or a 2×2 array, found 'abc'$"),
         (dict(a=np.zeros(3)), r"^a: expected a number or a 2×2 array, found shape \(3,\)$"),
         (dict(a=0.0), r"^a: A is singular .*not detectable"),
+        # Values numpy or float() would refuse in their own words, or convert silently.
+        (dict(a=10**400), r"^a: expected a number or a 2×2 array, found 1000"),
+        (dict(a=np.eye(2) * 1j), r"^a: expected a number or a 2×2 array, found array"),
+        (dict(a=[[True, False], [False, True]]), r"^a: expected a number or a 2×2 array, found \[\[True"),
+        (dict(a=1.0, gamma=10**400), r"^gamma: expected a finite number > 0, found an integer too large for a float$"),
+        (dict(a=1.0, r=1e-20), r"^r: expected a number between 1e-10 and 1e12"),
     ]
     for kwargs, pattern in cases:
         a = kwargs.pop("a")
