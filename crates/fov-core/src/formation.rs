@@ -163,6 +163,13 @@ pub fn tree(
     .checked(fov, margin_m, "tree")
 }
 
+/// The most rows [`lattice`] takes for `robots` robots: two columns at least, so that the
+/// platoon has edges (`rows` = `robots` would make every robot a leader of its own); one robot
+/// is one row.
+pub fn lattice_max_rows(robots: usize) -> usize {
+    robots.saturating_sub(1).max(1)
+}
+
 /// A platoon on a lattice of `rows` rows along +x, all heading 0: column c (back to front) at
 /// x = c s, row r at y = r s / 2; the back column holds the robots left over when `robots` is not a
 /// multiple of `rows`. Every robot sees the robot ahead in its row, (s, 0) in its frame.
@@ -189,9 +196,7 @@ pub fn lattice(
     margin_m: f64,
 ) -> Result<Formation, ConfigError> {
     common(robots, spacing_m, margin_m)?;
-    // Two columns at least, so that the platoon has edges (`rows` = `robots` would make every
-    // robot a leader of its own); one robot is one row.
-    let most = robots.saturating_sub(1).max(1);
+    let most = lattice_max_rows(robots);
     if rows == 0 || rows > most {
         return Err(ConfigError::new(
             "rows",

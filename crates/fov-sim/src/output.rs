@@ -16,17 +16,18 @@ pub fn replaced_file(target: &Path) -> std::io::Result<PathBuf> {
     let Ok(meta) = target.symlink_metadata() else {
         return Ok(target.to_path_buf());
     };
-    let real = if meta.file_type().is_symlink() {
-        target.canonicalize().map_err(|_| {
+    let (real, meta) = if meta.file_type().is_symlink() {
+        let real = target.canonicalize().map_err(|_| {
             std::io::Error::new(
                 std::io::ErrorKind::NotFound,
                 "expected a file path, found a symbolic link to nothing",
             )
-        })?
+        })?;
+        let meta = real.metadata()?;
+        (real, meta)
     } else {
-        target.to_path_buf()
+        (target.to_path_buf(), meta)
     };
-    let meta = real.metadata()?;
     if meta.is_dir() {
         return Err(std::io::Error::new(
             std::io::ErrorKind::IsADirectory,
@@ -56,12 +57,6 @@ pub fn temp_beside(target: &Path) -> std::io::Result<(File, tempfile::TempPath)>
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "output".into());
-    if target.is_dir() {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::IsADirectory,
-            "expected a file path, found a directory",
-        ));
-    }
     if !dir.is_dir() {
         return Err(std::io::Error::new(
             std::io::ErrorKind::NotFound,

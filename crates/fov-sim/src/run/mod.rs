@@ -210,18 +210,17 @@ impl Recorder {
 
     fn emit(&mut self, sinks: &mut [&mut dyn RowSink]) -> Result<(), SinkError> {
         let out = sinks.iter_mut().try_for_each(|s| s.row(&self.row));
-        if let Some(kept) = &mut self.kept {
-            if kept.try_reserve_rows_of(&self.row).is_err() {
-                let rows = kept.len();
-                self.row.clear();
-                return Err(format!(
-                    "the {rows} rows kept in memory leave no room for another: keep fewer \
+        if let Some(kept) = &mut self.kept
+            && kept.try_append(&self.row).is_err()
+        {
+            let rows = kept.len();
+            self.row.clear();
+            return Err(format!(
+                "the {rows} rows kept in memory leave no room for another: keep fewer \
                      (record_every = N keeps every N-th step) or none (keep_rows = False, or \
                      record_every = 0), and stream them to a log instead"
-                )
-                .into());
-            }
-            kept.append(&self.row);
+            )
+            .into());
         }
         self.row.clear();
         out

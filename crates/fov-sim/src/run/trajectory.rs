@@ -138,13 +138,10 @@ impl Trajectory {
         }
     }
 
-    /// Reserves room for the rows of `other` (same shape), amortized as a push is, or fails
-    /// where the allocation would (so that a caller keeping rows can report it instead of the
-    /// process aborting).
-    pub fn try_reserve_rows_of(
-        &mut self,
-        other: &Self,
-    ) -> Result<(), std::collections::TryReserveError> {
+    /// Appends the rows of `other` (same shape), or fails where an allocation would, before
+    /// anything is appended (so that a caller keeping rows can report it instead of the process
+    /// aborting). The room is reserved amortized, as a push does.
+    pub fn try_append(&mut self, other: &Self) -> Result<(), std::collections::TryReserveError> {
         self.t_s.try_reserve(other.t_s.len())?;
         self.pose.try_reserve(other.pose.len())?;
         self.estimate.try_reserve(other.estimate.len())?;
@@ -156,11 +153,6 @@ impl Trajectory {
         self.lyapunov.try_reserve(other.lyapunov.len())?;
         self.alarm_flags.try_reserve(other.alarm_flags.len())?;
         self.alarm_events.try_reserve(other.alarm_events.len())?;
-        Ok(())
-    }
-
-    /// Appends the rows of `other` (same shape).
-    pub fn append(&mut self, other: &Self) {
         self.t_s.extend_from_slice(&other.t_s);
         self.pose.extend_from_slice(&other.pose);
         self.estimate.extend_from_slice(&other.estimate);
@@ -178,6 +170,7 @@ impl Trajectory {
                 .iter()
                 .map(|(r, a)| (base + r, a.clone())),
         );
+        Ok(())
     }
 
     /// Removes every row, keeping the capacity.

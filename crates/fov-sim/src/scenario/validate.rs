@@ -186,6 +186,7 @@ impl Scenario {
                 "nothing",
             ));
         }
+        check_memory("robots", self.robots.len())?;
         for (k, r) in self.robots.iter().enumerate() {
             finite_all(format!("robots[{k}].position_m"), &r.position_m)?;
             match (r.heading_rad, r.heading_deg) {
@@ -465,7 +466,8 @@ impl Scenario {
             FormationKind::Lattice => formation::lattice(
                 f.robots,
                 // Two rows unless the swarm is too small for two columns of them.
-                f.rows.unwrap_or(2.min(f.robots.saturating_sub(1).max(1))),
+                f.rows
+                    .unwrap_or(2.min(formation::lattice_max_rows(f.robots))),
                 f.spacing_m,
                 f.cross_links,
                 &fov,
