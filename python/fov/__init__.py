@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import copy
 import json
-import numbers
 import operator
 import os
 from typing import Any
@@ -257,7 +256,9 @@ MAX_GRAPH_EDGES: int = _fov.MAX_GRAPH_EDGES
 
 
 def _positive_number(name: str, v: Any) -> float:
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+    from ._sim import _is_real
+
+    if not _is_real(v):
         raise DesignError(f"{name}: expected a finite number > 0, found {v!r}")
     try:
         return float(v)

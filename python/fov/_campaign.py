@@ -47,12 +47,10 @@ def _spec_source(spec: str | os.PathLike[str]) -> tuple[str, str, str]:
 def _opt_int(name: str, v: Any, minimum: int) -> int | None:
     if v is None:
         return None
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum:
-        raise FovError(f"{name}: expected an integer >= {minimum}, found {v!r}")
-    if v >= 2**64:
-        # The native side takes 64-bit unsigned integers (and names its own narrower ranges).
-        raise FovError(f"{name}: expected an integer between {minimum} and 2**64 - 1, found {v}")
-    return int(v)
+    from ._sim import _int_arg
+
+    # The native side takes 64-bit unsigned integers (and names its own narrower ranges).
+    return _int_arg(name, v, minimum, most=2**64 - 1)
 
 
 def _result(out: tuple[str, dict[str, tuple[str, Any]], str]) -> CampaignResult:

@@ -22,7 +22,14 @@ __all__ = ["Sim"]
 INT_ARG_MAX = 2**63 - 1
 
 
-def _int_arg(name: str, v: Any, minimum: int) -> int:
+def _is_real(v: Any) -> bool:
+    """Whether ``v`` is a real number (numpy scalars included), bools excepted."""
+    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+
+
+def _int_arg(name: str, v: Any, minimum: int, most: int = INT_ARG_MAX) -> int:
+    """``v`` as an integer between ``minimum`` and ``most`` (``2**k - 1``), or FovError naming
+    ``name``."""
     if isinstance(v, (bool, np.bool_)):
         raise FovError(f"{name}: expected an integer >= {minimum}, found {v!r}")
     try:
@@ -31,9 +38,9 @@ def _int_arg(name: str, v: Any, minimum: int) -> int:
         raise FovError(f"{name}: expected an integer >= {minimum}, found {v!r}") from None
     if i < minimum:
         raise FovError(f"{name}: expected an integer >= {minimum}, found {i}")
-    if i > INT_ARG_MAX:
+    if i > most:
         # The native side takes 64-bit integers: a bigger one would be a bare OverflowError.
-        raise FovError(f"{name}: expected an integer between {minimum} and 2**63 - 1, found {i}")
+        raise FovError(f"{name}: expected an integer between {minimum} and 2**{most.bit_length()} - 1, found {i}")
     return i
 
 
@@ -57,7 +64,7 @@ def _vector_arg(name: str, v: Any, size: int, what: str) -> list[float]:
         raise FovError(f"{name}: expected {what}, found {v!r}")
     out = []
     for k, x in enumerate(items):
-        if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
+        if not _is_real(x):
             raise FovError(f"{name}[{k}]: expected a finite number, found {x!r}")
         f = float(x)
         if not math.isfinite(f):
@@ -68,7 +75,7 @@ def _vector_arg(name: str, v: Any, size: int, what: str) -> list[float]:
 
 def _float_arg(name: str, v: Any) -> float:
     """``v`` as a finite float >= 0, or FovError naming ``name``."""
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+    if not _is_real(v):
         raise FovError(f"{name}: expected a finite number >= 0, found {v!r}")
     f = float(v)
     if not (math.isfinite(f) and f >= 0):

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from . import FovError, Scenario, _as_scenario, simulate
+from ._sim import INT_ARG_MAX
 from ._results import BoolArray, FloatArray, IntArray
 
 __all__ = ["Frames", "read_mcap", "frames_of_scenario", "animate", "render_state"]
@@ -237,7 +238,7 @@ def animate(
     if ext == ".mp4" and shutil.which("ffmpeg") is None:
         raise FovError("out: writing .mp4 needs ffmpeg on the PATH (not found); write a .gif instead")
     # Bounds that keep the drawing in memory: a frame at dpi 10^5 would need terabytes.
-    for name, v, most in (("every", every, 2**63 - 1), ("fps", fps, 1000), ("dpi", dpi, 1200)):
+    for name, v, most in (("every", every, INT_ARG_MAX), ("fps", fps, 1000), ("dpi", dpi, 1200)):
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= most):
             raise FovError(f"{name}: expected an integer between 1 and {most}, found {v!r}")
     is_log = not isinstance(source, Scenario) and os.fspath(source).lower().endswith(".mcap")

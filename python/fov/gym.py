@@ -36,6 +36,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from . import Scenario, Sim, _as_scenario, _fov
+from ._sim import _is_real
 from ._fov import FovError
 from ._results import FloatArray
 
@@ -65,8 +66,7 @@ MAX_NUM_ENVS = 10_000
 def _number(name: str, v: Any, *, positive: bool) -> float:
     """A finite real number (numpy scalars included, bools not), > 0 when ``positive``, or
     FovError naming ``name``."""
-    ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
-    if not ok or not math.isfinite(float(v)) or (positive and float(v) <= 0):
+    if not _is_real(v) or not math.isfinite(float(v)) or (positive and float(v) <= 0):
         want = "a finite number > 0" if positive else "a finite number"
         raise FovError(f"{name}: expected {want}, found {v!r}")
     return float(v)

@@ -98,7 +98,9 @@ def _atleast(x: Any, ndim: int) -> Any:
 def _real(name: str, v: Any) -> float:
     """A real-number keyword as a float (the native side checks its range), or FovError naming
     it: a string or a bool is refused rather than converted."""
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+    from ._sim import _is_real
+
+    if not _is_real(v):
         raise FovError(f"{name}: expected a number, found {v!r}")
     return float(v)
 
