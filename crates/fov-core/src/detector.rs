@@ -44,76 +44,37 @@
 //! An alarm is raised when its condition starts to hold at the end of a window.
 
 use crate::body;
-use crate::error::{ConfigError, positive};
-use crate::kernel::Dynamics;
-use crate::swarm::Integrator;
+use crate::config::Integrator;
+use crate::error::ConfigError;
+use crate::graph::DiGraph;
 use nalgebra::Vector2;
 
-/// Parameters of the detector.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DetectorConfig {
-    /// Window of the χ² test T_w (s).
-    pub window_s: f64,
-    /// Design false-alarm rate of the whole swarm λ (per hour of simulated time).
-    pub false_alarms_per_hour: f64,
-    /// Standard deviation σ_p of the absolute position measurement per axis (m).
-    pub sensor_sigma_m: f64,
-    /// Standard deviation σ_c of the FOV measurement per body axis (m).
-    pub camera_sigma_m: f64,
-    /// Time constant τ of the dead-reckoning filter of the motion residual (s).
-    pub motion_time_constant_s: f64,
-    /// A fixed χ² threshold per test instead of the one derived from λ (must be positive).
-    pub threshold: Option<f64>,
-}
+pub use crate::config::DetectorConfig;
 
-impl Default for DetectorConfig {
-    /// 1 s windows, 0.01 false alarms per hour, σ_p = σ_c = 0.01 m, τ = 1 s.
-    fn default() -> Self {
-        Self {
-            window_s: 1.0,
-            false_alarms_per_hour: 0.01,
-            sensor_sigma_m: 0.01,
-            camera_sigma_m: 0.01,
-            motion_time_constant_s: 1.0,
-            threshold: None,
-        }
-    }
-}
+/// What the detector reads of the closed loop it watches: the desired graph, the step, the
+/// faults' offsets at a time and the FOV measurements. The swarm's
+/// [`Dynamics`](crate::kernel::Dynamics) is one; the detector knows nothing else of the law.
+pub trait ClosedLoop {
+    /// The desired graph: one edge residual per edge, the incidence for isolation.
+    fn graph(&self) -> &DiGraph;
 
-impl DetectorConfig {
-    /// Checks every field against the step `dt_s`.
-    pub fn validate(&self, dt_s: f64) -> Result<(), ConfigError> {
-        positive("window_s", self.window_s)?;
-        positive("false_alarms_per_hour", self.false_alarms_per_hour)?;
-        positive("sensor_sigma_m", self.sensor_sigma_m)?;
-        positive("camera_sigma_m", self.camera_sigma_m)?;
-        positive("motion_time_constant_s", self.motion_time_constant_s)?;
-        if let Some(t) = self.threshold {
-            positive("threshold", t)?;
-        }
-        if self.window_s < dt_s {
-            return Err(ConfigError::new(
-                "window_s",
-                format!("at least one step (dt_s = {dt_s} s)"),
-                self.window_s,
-            ));
-        }
-        if self.window_s / dt_s > 1e6 {
-            return Err(ConfigError::new(
-                "window_s",
-                format!("at most 10^6 steps of dt_s = {dt_s} s"),
-                self.window_s,
-            ));
-        }
-        if self.motion_time_constant_s < dt_s {
-            return Err(ConfigError::new(
-                "motion_time_constant_s",
-                format!("at least one step (dt_s = {dt_s} s)"),
-                self.motion_time_constant_s,
-            ));
-        }
-        Ok(())
-    }
+    /// The step Δt (s).
+    fn dt_s(&self) -> f64;
+
+    /// The integration scheme, by which the detector integrates the actuator faults' offsets
+    /// over a step.
+    fn integrator(&self) -> Integrator;
+
+    /// The sum $\delta^p_i(t)$ of the sensor faults of robot i at `t_s` (world frame, m).
+    fn sensor_offset_m(&self, i: usize, t_s: f64) -> Vector2<f64>;
+
+    /// The sum $\delta^u_i(t)$ of the actuator faults of robot i at `t_s` (world frame, m/s).
+    fn actuator_offset_mps(&self, i: usize, t_s: f64) -> Vector2<f64>;
+
+    /// The FOV measurement $z_{ij}$ of edge `e` (tail i, head j) at `t_s` in the state `x`
+    /// (poses first, 3 entries per robot), for the tail heading `h` (world unit vector); `None`
+    /// when the tail has no measurement of its head.
+    fn measurement(&self, e: usize, t_s: f64, x: &[f64], h: Vector2<f64>) -> Option<Vector2<f64>>;
 }
 
 /// What an alarm names as faulty.
@@ -208,13 +169,13 @@ pub struct Detector {
 
 impl Detector {
     /// A detector for the system `d` at the state `x` (its first sample).
-    pub fn new(
+    pub fn new<L: ClosedLoop + ?Sized>(
         cfg: DetectorConfig,
-        d: &Dynamics,
+        d: &L,
         t_s: f64,
         x: &[f64],
     ) -> Result<Self, ConfigError> {
-        let dt = d.config().dt_s;
+        let dt = d.dt_s();
         cfg.validate(dt).map_err(|e| e.within("detector"))?;
         let (n, m) = (d.graph().robots(), d.graph().edge_count());
         let window_steps = ((cfg.window_s / dt).round() as u64).max(1);
@@ -262,11 +223,11 @@ impl Detector {
     }
 
     /// Restarts the detector at the state `x` (no alarms, empty windows).
-    pub fn reset(&mut self, d: &Dynamics, t_s: f64, x: &[f64]) {
+    pub fn reset<L: ClosedLoop + ?Sized>(&mut self, d: &L, t_s: f64, x: &[f64]) {
         for i in 0..self.x_hat.len() {
             let p = Vector2::new(x[3 * i], x[3 * i + 1]);
             self.p_prev[i] = p;
-            self.x_hat[i] = p + d.sensor_total(i, t_s);
+            self.x_hat[i] = p + d.sensor_offset_m(i, t_s);
         }
         self.clear_window();
         self.sensor_on.iter_mut().for_each(|v| *v = false);
@@ -324,7 +285,7 @@ impl Detector {
     }
 
     /// Whether an alarm of `kind` is standing on robot `i` (for camera alarms: on any out-edge).
-    pub fn standing(&self, i: usize, kind: AlarmKind, d: &Dynamics) -> bool {
+    pub fn standing<L: ClosedLoop + ?Sized>(&self, i: usize, kind: AlarmKind, d: &L) -> bool {
         match kind {
             AlarmKind::Sensor => self.sensor_on[i],
             AlarmKind::Actuator => self.actuator_on[i],
@@ -344,8 +305,8 @@ impl Detector {
 
     /// Samples the residuals after the step that ended at `t_s` with state `x`, and closes the
     /// window if it is full. `t_prev_s` is the start of the step.
-    pub fn sample(&mut self, d: &Dynamics, t_prev_s: f64, t_s: f64, x: &[f64]) {
-        let cfg = d.config();
+    pub fn sample<L: ClosedLoop + ?Sized>(&mut self, d: &L, t_prev_s: f64, t_s: f64, x: &[f64]) {
+        let integrator = d.integrator();
         let dt = t_s - t_prev_s;
         let n = self.x_hat.len();
         self.samples += 1;
@@ -354,19 +315,19 @@ impl Detector {
         // faults added, integrated by the same scheme.
         for i in 0..n {
             let p = Vector2::new(x[3 * i], x[3 * i + 1]);
-            let fault_disp = match cfg.integrator {
-                Integrator::Euler => d.actuator_total(i, t_prev_s) * dt,
+            let fault_disp = match integrator {
+                Integrator::Euler => d.actuator_offset_mps(i, t_prev_s) * dt,
                 Integrator::Rk4 => {
-                    (d.actuator_total(i, t_prev_s)
-                        + d.actuator_total(i, t_prev_s + 0.5 * dt) * 4.0
-                        + d.actuator_total(i, t_s))
+                    (d.actuator_offset_mps(i, t_prev_s)
+                        + d.actuator_offset_mps(i, t_prev_s + 0.5 * dt) * 4.0
+                        + d.actuator_offset_mps(i, t_s))
                         * (dt / 6.0)
                 }
             };
             let commanded = p - self.p_prev[i] - fault_disp;
             self.p_prev[i] = p;
             let predicted = self.x_hat[i] + commanded;
-            let nu = p + d.sensor_total(i, t_s) - predicted;
+            let nu = p + d.sensor_offset_m(i, t_s) - predicted;
             self.x_hat[i] = predicted + nu * gain;
             self.m_sq[i] += nu.norm_squared();
             self.m_sum[i] += nu;
@@ -377,8 +338,8 @@ impl Detector {
             let (i, j) = (edge.tail, edge.head);
             let h = crate::geometry::heading(x[3 * i + 2]);
             if let Some(z) = d.measurement(e, t_s, x, h) {
-                let pi = Vector2::new(x[3 * i], x[3 * i + 1]) + d.sensor_total(i, t_s);
-                let pj = Vector2::new(x[3 * j], x[3 * j + 1]) + d.sensor_total(j, t_s);
+                let pi = Vector2::new(x[3 * i], x[3 * i + 1]) + d.sensor_offset_m(i, t_s);
+                let pj = Vector2::new(x[3 * j], x[3 * j + 1]) + d.sensor_offset_m(j, t_s);
                 let r = z - body::body_from_world(h, pj - pi);
                 self.e_sq[e] += r.norm_squared();
                 self.e_sum[e] += r;
@@ -387,7 +348,7 @@ impl Detector {
         }
         self.in_window += 1;
         if self.in_window >= self.window_steps {
-            self.close_window(d, t_s, x);
+            self.close_window(d.graph(), t_s, x);
         }
     }
 
@@ -401,8 +362,7 @@ impl Detector {
         }
     }
 
-    fn close_window(&mut self, d: &Dynamics, t_s: f64, x: &[f64]) {
-        let g = d.graph();
+    fn close_window(&mut self, g: &DiGraph, t_s: f64, x: &[f64]) {
         let (n, m) = (g.robots(), g.edge_count());
         for e in 0..m {
             let c = self.e_count[e];

@@ -33,6 +33,7 @@
 
 pub mod adaptive;
 pub mod body;
+mod config;
 pub mod detector;
 pub mod error;
 pub mod faults;

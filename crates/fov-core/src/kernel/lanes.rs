@@ -9,8 +9,8 @@
 //! branch per lane: lanes of edges that do not act are computed too (their divisions may give
 //! ±∞ or NaN) and their results are discarded by the caller.
 
+use crate::config::Kernel;
 use crate::potentials::{BeforeExp, HessianBeforeExp, PotentialParams};
-use crate::swarm::Kernel;
 use nalgebra::{Matrix2, Vector2};
 
 /// Edges per lane group (the fused step's edge sub-block).

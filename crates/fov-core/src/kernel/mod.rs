@@ -64,14 +64,14 @@
 
 use crate::adaptive::{AdaptiveError, AdaptiveStats, AdaptiveWorkspace, EdgeModel};
 use crate::body;
+use crate::config::{
+    Integrator, Kernel, LeaderFeedforward, LeaderMotion, Monitor, STATE_LIMIT, Sensing, StepError,
+    SwarmConfig,
+};
 use crate::error::{ConfigError, non_negative, positive};
 use crate::faults::{CameraEffect, CameraFault, Fault, FaultTarget};
 use crate::geometry::inside_by_margin;
 use crate::graph::DiGraph;
-use crate::swarm::{
-    Integrator, Kernel, LeaderFeedforward, LeaderMotion, Monitor, STATE_LIMIT, Sensing, StepError,
-    SwarmConfig,
-};
 use nalgebra::{Vector2, Vector3};
 
 mod build;

@@ -16,9 +16,12 @@
 //! and its integrators are in [`crate::kernel`]; [`Swarm`] owns the state, the discrete parts
 //! (FOV mask, edge-loss bookkeeping, gain projection) and the monitor.
 //!
-//! This file holds [`Swarm`]; `config.rs` the configuration ([`SwarmConfig`] and its parts) and
-//! the step's error and outcome; `monitor.rs` the [`Monitor`] and the functions that evaluate
-//! it after the first stage of a step; `pool.rs` the worker pool of the parallel step.
+//! This file holds [`Swarm`]; `monitor.rs` the functions that evaluate the [`Monitor`] after
+//! the first stage of a step; `closed_loop.rs` what the [`Detector`] reads of the closed loop
+//! ([`ClosedLoop`](crate::detector::ClosedLoop) for [`Dynamics`]); `pool.rs` the worker pool of the parallel step. The
+//! configuration ([`SwarmConfig`] and its parts), the step's error and outcome and the
+//! [`Monitor`] are plain data defined below the law, in the crate's `config` module, and
+//! re-exported here.
 
 use crate::adaptive::AdaptiveWorkspace;
 use crate::detector::Detector;
@@ -30,16 +33,14 @@ use crate::kernel::{Dynamics, FoldedMonitor, Mask, Stages, Workspace};
 use nalgebra::{Vector2, Vector3};
 use std::sync::Arc;
 
-mod config;
+mod closed_loop;
 mod monitor;
 mod pool;
 
-pub use config::{
-    Integrator, Kernel, Leader, LeaderFeedforward, LeaderMotion, MatlabCompat, ObserverConfig,
-    STATE_LIMIT, Sensing, StepError, StepOutcome, SwarmConfig, Turn,
+pub use crate::config::{
+    Integrator, Kernel, Leader, LeaderFeedforward, LeaderMotion, MatlabCompat, Monitor,
+    ObserverConfig, STATE_LIMIT, Sensing, StepError, StepOutcome, SwarmConfig, Turn,
 };
-
-pub use monitor::Monitor;
 
 use monitor::both_monitors;
 #[cfg(test)]

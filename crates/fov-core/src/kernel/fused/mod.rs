@@ -336,7 +336,7 @@ impl Dynamics {
             Some("a sensor fault")
         } else if cfg.adaptive.is_some() {
             Some("[adaptive] gains")
-        } else if cfg.compat != crate::swarm::MatlabCompat::default()
+        } else if cfg.compat != crate::config::MatlabCompat::default()
             || cfg.potentials.matlab_far_side_half
         {
             Some("a MATLAB switch")

@@ -1,13 +1,13 @@
-//! The swarm's configuration ([`SwarmConfig`] and its parts), and what a step reports: its
-//! error ([`StepError`]) and its outcome ([`StepOutcome`]).
+//! The configuration of the closed loop ([`SwarmConfig`]) and its switches: the integrator,
+//! the arithmetic of the step, what the law reads, the resilient observer and the MATLAB
+//! compatibility switches.
 
+use super::detector::DetectorConfig;
+use super::leader::Leader;
 use crate::adaptive::AdaptiveConfig;
-use crate::detector::DetectorConfig;
-use crate::error::{ConfigError, non_negative};
 use crate::faults::{CameraFault, Fault};
-use crate::geometry::heading;
 use crate::potentials::PotentialParams;
-use nalgebra::{Matrix2, Vector2, Vector3};
+use nalgebra::Matrix2;
 
 /// Time integration scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -32,107 +32,6 @@ pub enum Kernel {
     /// same bits on any thread count), but not the same bits as [`Kernel::Exact`]; it applies
     /// to the plain law (the fused step), and other configurations are refused.
     Fast,
-}
-
-/// A turn of a unicycle leader: yaw rate `yaw_rate_rps` on `start_s ≤ t < end_s`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Turn {
-    /// Start (s).
-    pub start_s: f64,
-    /// End (s).
-    pub end_s: f64,
-    /// Yaw rate (rad/s).
-    pub yaw_rate_rps: f64,
-}
-
-/// The exogenous input of a leader.
-#[derive(Debug, Clone, PartialEq)]
-pub enum LeaderMotion {
-    /// Constant world-frame velocity and yaw rate.
-    Velocity {
-        /// ẋ (m/s).
-        vx_mps: f64,
-        /// ẏ (m/s).
-        vy_mps: f64,
-        /// θ̇ (rad/s).
-        yaw_rate_rps: f64,
-    },
-    /// Unicycle: ṗ = speed·h(θ), θ̇ = the yaw rate of the turn active at t (0 between turns).
-    Unicycle {
-        /// Forward speed (m/s).
-        speed_mps: f64,
-        /// Turns, in any order (they must not overlap).
-        turns: Vec<Turn>,
-    },
-}
-
-impl LeaderMotion {
-    /// The input (ẋ, ẏ, θ̇) at time `t_s` for heading `theta_rad`.
-    #[inline]
-    pub fn input(&self, t_s: f64, theta_rad: f64) -> Vector3<f64> {
-        self.input_at_heading(t_s, heading(theta_rad))
-    }
-
-    /// [`LeaderMotion::input`] from the unit heading $h = (\cos\theta, \sin\theta)$, for a
-    /// caller that has the trigonometry already.
-    #[inline]
-    pub fn input_at_heading(&self, t_s: f64, h: Vector2<f64>) -> Vector3<f64> {
-        match self {
-            Self::Velocity {
-                vx_mps,
-                vy_mps,
-                yaw_rate_rps,
-            } => Vector3::new(*vx_mps, *vy_mps, *yaw_rate_rps),
-            Self::Unicycle { speed_mps, turns } => {
-                let h = h * *speed_mps;
-                let w = turns
-                    .iter()
-                    .find(|tr| t_s >= tr.start_s && t_s < tr.end_s)
-                    .map_or(0.0, |tr| tr.yaw_rate_rps);
-                Vector3::new(h.x, h.y, w)
-            }
-        }
-    }
-
-    pub(crate) fn validate(&self) -> Result<(), ConfigError> {
-        let finite = |name: &str, v: f64| crate::error::finite(name, v).map(|_| ());
-        match self {
-            Self::Velocity {
-                vx_mps,
-                vy_mps,
-                yaw_rate_rps,
-            } => {
-                finite("vx_mps", *vx_mps)?;
-                finite("vy_mps", *vy_mps)?;
-                finite("yaw_rate_rps", *yaw_rate_rps)
-            }
-            Self::Unicycle { speed_mps, turns } => {
-                finite("speed_mps", *speed_mps)?;
-                for (k, tr) in turns.iter().enumerate() {
-                    let f = |e: ConfigError| e.within(&format!("turns[{k}]"));
-                    non_negative("start_s", tr.start_s).map_err(f)?;
-                    finite("yaw_rate_rps", tr.yaw_rate_rps).map_err(f)?;
-                    if tr.end_s.is_nan() || tr.end_s <= tr.start_s {
-                        return Err(f(ConfigError::new(
-                            "end_s",
-                            "an end after start_s",
-                            tr.end_s,
-                        )));
-                    }
-                }
-                Ok(())
-            }
-        }
-    }
-}
-
-/// A leader and its exogenous motion.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Leader {
-    /// Robot (0-based).
-    pub robot: usize,
-    /// Its exogenous input.
-    pub motion: LeaderMotion,
 }
 
 /// How a leader reacts to the robots that see it.
@@ -248,14 +147,14 @@ pub struct SwarmConfig {
     pub detector: Option<DetectorConfig>,
     /// Adaptive gains, if any.
     pub adaptive: Option<AdaptiveConfig>,
-    /// Whether [`Swarm::step`](super::Swarm::step) evaluates the Lyapunov monitor
-    /// ([`Monitor`](super::Monitor): V, V̇, the dissipation, the smallest side distance, ...)
-    /// at the start of every step (default true). Off, the step skips that work and
-    /// [`Swarm::monitor`](super::Swarm::monitor) is not updated; the trajectory is the same bit
-    /// for bit.
+    /// Whether [`Swarm::step`](crate::swarm::Swarm::step) evaluates the Lyapunov monitor
+    /// ([`Monitor`](crate::swarm::Monitor): V, V̇, the dissipation, the smallest side
+    /// distance, ...) at the start of every step (default true). Off, the step skips that work
+    /// and [`Swarm::monitor`](crate::swarm::Swarm::monitor) is not updated; the trajectory is
+    /// the same bit for bit.
     pub monitor: bool,
     /// Threads of the step: 0 (default) chooses automatically (one thread below
-    /// [`PARALLEL_MIN_ROBOTS`](super::PARALLEL_MIN_ROBOTS) robots, else one per available
+    /// [`PARALLEL_MIN_ROBOTS`](crate::swarm::PARALLEL_MIN_ROBOTS) robots, else one per available
     /// core); 1 steps sequentially; k ≥ 2 uses a pool of k workers. Every choice gives the
     /// same trajectory bit for bit.
     pub threads: usize,
@@ -285,57 +184,4 @@ impl Default for SwarmConfig {
             kernel: Kernel::Exact,
         }
     }
-}
-
-/// Largest magnitude a state entry may reach before a step is refused as diverged. Far beyond any
-/// physical value, and far enough below `f64::MAX` that norms and squares stay finite.
-pub const STATE_LIMIT: f64 = 1e15;
-
-/// Why a step could not be taken. The state is left as it was before the step.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum StepError {
-    /// The state became NaN or infinite, or exceeded [`STATE_LIMIT`].
-    NonFinite {
-        /// Time at the start of the failed step.
-        t_s: f64,
-    },
-    /// The paper's w = c/α met α ≈ 0.
-    AdaptiveSingular {
-        /// Time.
-        t_s: f64,
-        /// Edge index.
-        edge: usize,
-        /// α at that edge.
-        alpha: f64,
-    },
-}
-
-impl std::fmt::Display for StepError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::NonFinite { t_s } => write!(
-                f,
-                "the state diverged (non-finite, or beyond {STATE_LIMIT:e} in magnitude) in the step starting at t = {t_s} s"
-            ),
-            Self::AdaptiveSingular { t_s, edge, alpha } => write!(
-                f,
-                "adaptive law (mode `paper`): α = {alpha:e} on edge index {edge} at t = {t_s} s; w = c/α is singular (use mode `regularized`)"
-            ),
-        }
-    }
-}
-
-impl std::error::Error for StepError {}
-
-/// What a step reports besides the new state.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct StepOutcome {
-    /// Time at the end of the step (s), when the losses below were observed.
-    pub t_s: f64,
-    /// Desired edges whose head left the tail's FOV (true positions) during this step.
-    pub edges_lost: usize,
-    /// The first of them (edge index), if any.
-    pub first_lost_edge: Option<usize>,
-    /// Gains clipped by the projection onto [k_min, k_max] in this step.
-    pub gains_projected: usize,
 }

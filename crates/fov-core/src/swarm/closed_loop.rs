@@ -1,0 +1,40 @@
+//! The closed loop as the [`Detector`](crate::detector::Detector) reads it: [`ClosedLoop`] for
+//! [`Dynamics`], from its configuration, its fault indices and its FOV measurements.
+
+use crate::config::Integrator;
+use crate::detector::ClosedLoop;
+use crate::graph::DiGraph;
+use crate::kernel::Dynamics;
+use nalgebra::Vector2;
+
+impl ClosedLoop for Dynamics {
+    #[inline]
+    fn graph(&self) -> &DiGraph {
+        Dynamics::graph(self)
+    }
+
+    #[inline]
+    fn dt_s(&self) -> f64 {
+        self.config().dt_s
+    }
+
+    #[inline]
+    fn integrator(&self) -> Integrator {
+        self.config().integrator
+    }
+
+    #[inline]
+    fn sensor_offset_m(&self, i: usize, t_s: f64) -> Vector2<f64> {
+        self.sensor_total(i, t_s)
+    }
+
+    #[inline]
+    fn actuator_offset_mps(&self, i: usize, t_s: f64) -> Vector2<f64> {
+        self.actuator_total(i, t_s)
+    }
+
+    #[inline]
+    fn measurement(&self, e: usize, t_s: f64, x: &[f64], h: Vector2<f64>) -> Option<Vector2<f64>> {
+        Dynamics::measurement(self, e, t_s, x, h)
+    }
+}
