@@ -14,6 +14,25 @@
 //!
 //! The crate does no I/O. [`swarm::Swarm::step`] allocates nothing.
 //!
+//! # Layers
+//!
+//! The modules form floors, bottom first; a module imports only from the floors below its own
+//! (tests excepted), so no two modules import each other:
+//!
+//! 1. [`error`]: the error types; imports nothing of the crate.
+//! 2. [`geometry`], [`faults`], [`graph`], [`hinf`]: plain math over floor 1.
+//! 3. [`potentials`]: $\Phi$, $\Psi$ and their derivatives, over the triangle of [`geometry`].
+//! 4. [`body`], [`formation`], [`adaptive`]: the body frame, formation generators, the
+//!    adaptive gains' per-edge model and their configuration.
+//! 5. `config` (private): every configuration type of the closed loop and what a step reports,
+//!    as plain data with the checks that need no graph; [`swarm`] and [`detector`] re-export
+//!    them where users meet them ([`swarm::SwarmConfig`], [`detector::DetectorConfig`], ...).
+//! 6. [`kernel`] (the law as an ODE, its phases, the fused step and the integrators) and
+//!    [`detector`] (residuals and tests, which read the loop through
+//!    [`detector::ClosedLoop`]): each over floors 1–5, neither imports the other.
+//! 7. [`swarm`]: the state, the public step, the monitor, and [`detector::ClosedLoop`] for
+//!    [`kernel::Dynamics`]; it may import every floor.
+//!
 //! # Formulas in these docs
 //!
 //! Formulas are written in LaTeX between `$...$` (inline) and `$$...$$` (display) and rendered
