@@ -25,9 +25,8 @@ from __future__ import annotations
 
 import copy
 import json
-import operator
 import os
-from typing import Any
+from typing import Any, Union
 
 import numpy as np
 
@@ -36,7 +35,9 @@ from ._fov import DesignError, FovError, GraphError, RunStopped, ScenarioError
 from ._campaign import CampaignResult, campaign
 from ._results import GraphReport, ObserverDesign, Run
 from ._sim import Sim, run_of
-from ._source import Source, as_text, read_source
+
+#: A scenario or campaign argument: TOML text, UTF-8 bytes or the path of a .toml file.
+Source = Union[str, bytes, bytearray, "os.PathLike[str]"]
 
 __all__ = [
     "FovError",
@@ -96,13 +97,12 @@ class Scenario:
     def from_toml(cls, text_or_path: Source, origin: str | None = None) -> "Scenario":
         """Parses TOML text, or reads a ``.toml`` file when given a path (bytes are decoded as
         UTF-8). Raises :class:`ScenarioError` naming the file and the field."""
-        text = as_text(text_or_path, "scenario", ScenarioError)
-        if "\n" not in text and "=" not in text and not text.endswith(".toml") and not os.path.exists(text):
+        body, path = _fov.read_source(text_or_path, "scenario")
+        if path is None and "\n" not in body and "=" not in body:
             raise ScenarioError(
-                f"unknown scenario `{text}`: expected a built-in name ({', '.join(builtin_scenarios())}), "
+                f"unknown scenario `{body}`: expected a built-in name ({', '.join(builtin_scenarios())}), "
                 "a path to a .toml file, or TOML text"
             )
-        body, path = read_source(text, "scenario", ScenarioError)
         return cls(_fov.scenario_to_dict(body, origin or path or "<string>"))
 
     def _origin(self) -> str:
@@ -166,14 +166,11 @@ def simulate(
     ``raise_on_stop=False`` returns that Run instead, as earlier versions did. Ctrl-C stops the
     run and raises ``KeyboardInterrupt`` (no log is written then).
     """
-    from ._sim import _bool_arg, _int_arg
-
-    every = _int_arg("log_every", log_every, 1)
-    stop_raises = _bool_arg("raise_on_stop", raise_on_stop)
+    stop_raises = _fov.flag_arg("raise_on_stop", raise_on_stop)
     scenario = _as_scenario(scenario)
     text = scenario.to_toml()
     log_path = None if log is None else os.fspath(log)
-    summary_json, arrays = _fov.simulate(text, scenario._origin(), every, log_path)
+    summary_json, arrays = _fov.simulate(text, scenario._origin(), log_every, log_path)
     edges = np.array(sorted(tuple(e) for e in scenario.edges), dtype=np.int64).reshape(-1, 2)
     run = run_of(summary_json, arrays, edges)
     stopped = run.summary.get("stopped")
@@ -188,56 +185,6 @@ def simulate(
     return run
 
 
-def _robot_number_error(k: int, a: int, b: int, n: int) -> GraphError:
-    missing = a if not 1 <= a <= n else b
-    return GraphError(
-        f"edges[{k}]: expected robot numbers between 1 and {n}, found ({a}, {b}) (robot {missing} does not exist)"
-    )
-
-
-def _graph_args(n: Any, edges: Any) -> tuple[int, list[tuple[int, int]]]:
-    """``n`` and ``edges`` checked exactly: integers only (no silent truncation), within range."""
-    if isinstance(n, (bool, np.bool_)):
-        raise GraphError(f"n: expected an integer number of robots >= 1, found {n!r}")
-    try:
-        count = operator.index(n)
-    except TypeError:
-        raise GraphError(f"n: expected an integer number of robots >= 1, found {n!r}") from None
-    if count < 1:
-        raise GraphError(f"n: expected an integer number of robots >= 1, found {count}")
-    if count > _fov.MAX_GRAPH_ROBOTS:
-        raise GraphError(
-            f"n: expected at most {_fov.MAX_GRAPH_ROBOTS} robots, found {count}"
-        )
-    if isinstance(edges, (str, bytes)) or not hasattr(edges, "__iter__"):
-        raise GraphError(f"edges: expected a list of pairs (i, j) of robot numbers, found {edges!r}")
-    items = list(edges)
-    if len(items) > _fov.MAX_GRAPH_EDGES:
-        raise GraphError(
-            f"edges: expected at most {_fov.MAX_GRAPH_EDGES} edges (Theorem 1 is checked on a dense "
-            f"3|E| × 3|E| matrix), found {len(items)}"
-        )
-    pairs: list[tuple[int, int]] = []
-    for k, item in enumerate(items):
-        shown = item.tolist() if isinstance(item, np.ndarray) else item
-        try:
-            a, b = item
-        except (TypeError, ValueError):
-            raise GraphError(f"edges[{k}]: expected a pair (i, j) of robot numbers, found {shown!r}") from None
-        try:
-            if isinstance(a, (bool, np.bool_)) or isinstance(b, (bool, np.bool_)):
-                raise TypeError
-            i, j = operator.index(a), operator.index(b)
-        except TypeError:
-            raise GraphError(
-                f"edges[{k}]: expected a pair (i, j) of integer robot numbers, found {tuple(shown)!r}"
-            ) from None
-        if not (1 <= i <= count and 1 <= j <= count):
-            raise _robot_number_error(k, i, j, count)
-        pairs.append((i, j))
-    return count, pairs
-
-
 def check_graph(n: int, edges: list[tuple[int, int]] | np.ndarray) -> GraphReport:
     """The graph report of ``fov check-graph --json`` as a :class:`GraphReport` (also a mapping
     with the JSON keys, ``report["theorem1"]``); robots numbered from 1.
@@ -247,23 +194,11 @@ def check_graph(n: int, edges: list[tuple[int, int]] | np.ndarray) -> GraphRepor
     (10 000) robots and ``fov.MAX_GRAPH_EDGES`` (300) edges: the report is dense (n × |E|
     incidence matrices, Theorem 1 decided on a 3|E| × 3|E| eigenproblem).
     """
-    count, pairs = _graph_args(n, edges)
-    return GraphReport.from_json(json.loads(_fov.check_graph(count, pairs)))
+    return GraphReport.from_json(json.loads(_fov.check_graph(n, edges)))
 
 
 MAX_GRAPH_ROBOTS: int = _fov.MAX_GRAPH_ROBOTS
 MAX_GRAPH_EDGES: int = _fov.MAX_GRAPH_EDGES
-
-
-def _positive_number(name: str, v: Any) -> float:
-    from ._sim import _is_real
-
-    if not _is_real(v):
-        raise DesignError(f"{name}: expected a finite number > 0, found {v!r}")
-    try:
-        return float(v)
-    except OverflowError:
-        raise DesignError(f"{name}: expected a finite number > 0, found an integer too large for a float") from None
 
 
 def design_observer(a: float | np.ndarray, *, gamma: float = 2.0, r: float = 0.1) -> ObserverDesign:
@@ -271,21 +206,5 @@ def design_observer(a: float | np.ndarray, *, gamma: float = 2.0, r: float = 0.1
     certificate, as an :class:`ObserverDesign` (also a mapping with the JSON keys,
     ``design["f1"]``); F1 and F2 are 2×2 arrays. Raises :class:`DesignError` naming ``a``,
     ``gamma`` or ``r``, or saying why the synthesis failed."""
-    try:
-        if isinstance(a, (str, bytes, bool, np.bool_)):
-            raise TypeError
-        raw = np.asarray(a)
-        # Complex entries would lose their imaginary parts with only a warning, bools become 0/1.
-        if np.iscomplexobj(raw) or raw.dtype == np.bool_:
-            raise TypeError
-        arr = raw.astype(float)
-    except (TypeError, ValueError, OverflowError):
-        raise DesignError(f"a: expected a number or a 2×2 array, found {a!r}") from None
-    if arr.shape not in ((), (2, 2)):
-        raise DesignError(f"a: expected a number or a 2×2 array, found shape {arr.shape}")
-    report = json.loads(
-        _fov.design_observer(
-            [float(x) for x in arr.ravel()], _positive_number("gamma", gamma), _positive_number("r", r)
-        )
-    )
+    report = json.loads(_fov.design_observer(a, gamma, r))
     return ObserverDesign.from_json(report)

@@ -11,7 +11,6 @@ import numpy as np
 
 from . import _fov
 from ._fov import FovError
-from ._source import read_source
 
 if TYPE_CHECKING:
     import pandas
@@ -38,33 +37,14 @@ class CampaignResult:
 
 def _spec_source(spec: str | os.PathLike[str]) -> tuple[str, str, str]:
     """(TOML text, origin, folder that relative base paths are resolved against)."""
-    text, path = read_source(spec, "campaign")
+    text, path = _fov.read_source(spec, "campaign")
     if path is None:
         return text, "<campaign>", os.getcwd()
     return text, path, os.path.dirname(os.path.abspath(path))
 
 
-def _opt_int(name: str, v: Any, minimum: int) -> int | None:
-    if v is None:
-        return None
-    from ._sim import _int_arg
-
-    # The native side takes 64-bit unsigned integers (and names its own narrower ranges).
-    return _int_arg(name, v, minimum, most=2**64 - 1)
-
-
-def _result(out: tuple[str, dict[str, tuple[str, Any]], str]) -> CampaignResult:
-    summary_json, cols, csv = out
-    table: dict[str, np.ndarray] = {}
-    for name, (kind, payload) in cols.items():
-        if kind == "f8":
-            table[name] = np.frombuffer(payload, dtype="<f8").copy()
-        elif kind == "u8":
-            table[name] = np.frombuffer(payload, dtype="<u8").copy()
-        elif kind == "bool":
-            table[name] = np.array(payload, dtype=bool)
-        else:
-            table[name] = np.array(payload, dtype=object)
+def _result(out: tuple[str, dict[str, np.ndarray], str]) -> CampaignResult:
+    summary_json, table, csv = out
     return CampaignResult(table=table, summary=json.loads(summary_json), csv=csv)
 
 
@@ -81,8 +61,4 @@ def campaign(
     depend on ``threads``.
     """
     text, origin, base = _spec_source(spec)
-    return _result(
-        _fov.campaign(
-            text, origin, base, _opt_int("runs", runs, 1), _opt_int("threads", threads, 1), _opt_int("seed", seed, 0)
-        )
-    )
+    return _result(_fov.campaign(text, origin, base, runs, threads, seed))

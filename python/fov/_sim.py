@@ -3,84 +3,14 @@
 from __future__ import annotations
 
 import json
-import math
-import numbers
-import operator
-import time
 from typing import Any
 
 import numpy as np
 
 from . import _fov
-from ._fov import FovError
 from ._results import BoolArray, FloatArray, IntArray, Run
 
 __all__ = ["Sim"]
-
-
-#: The largest integer argument (the native side takes signed or unsigned 64-bit integers).
-INT_ARG_MAX = 2**63 - 1
-
-
-def _is_real(v: Any) -> bool:
-    """Whether ``v`` is a real number (numpy scalars included), bools excepted."""
-    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
-
-
-def _int_arg(name: str, v: Any, minimum: int, most: int = INT_ARG_MAX) -> int:
-    """``v`` as an integer between ``minimum`` and ``most`` (``2**k - 1``), or FovError naming
-    ``name``."""
-    if isinstance(v, (bool, np.bool_)):
-        raise FovError(f"{name}: expected an integer >= {minimum}, found {v!r}")
-    try:
-        i = operator.index(v)
-    except TypeError:
-        raise FovError(f"{name}: expected an integer >= {minimum}, found {v!r}") from None
-    if i < minimum:
-        raise FovError(f"{name}: expected an integer >= {minimum}, found {i}")
-    if i > most:
-        # The native side takes 64-bit integers: a bigger one would be a bare OverflowError.
-        raise FovError(f"{name}: expected an integer between {minimum} and 2**{most.bit_length()} - 1, found {i}")
-    return i
-
-
-def _bool_arg(name: str, v: Any) -> bool:
-    """``v`` as a bool (``True``, ``False`` or a numpy bool), or FovError naming ``name``: a
-    string such as ``'no'`` is truthy, so anything else is refused rather than read as True."""
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    raise FovError(f"{name}: expected True or False, found {v!r}")
-
-
-def _vector_arg(name: str, v: Any, size: int, what: str) -> list[float]:
-    """``v`` as ``size`` finite floats, or FovError naming ``name`` (and the entry)."""
-    if isinstance(v, (str, bytes)):
-        raise FovError(f"{name}: expected {what}, found {v!r}")
-    try:
-        items = list(np.asarray(v, dtype=object).ravel()) if np.ndim(v) else None
-    except (TypeError, ValueError):
-        items = None
-    if items is None or np.shape(v) != (size,):
-        raise FovError(f"{name}: expected {what}, found {v!r}")
-    out = []
-    for k, x in enumerate(items):
-        if not _is_real(x):
-            raise FovError(f"{name}[{k}]: expected a finite number, found {x!r}")
-        f = float(x)
-        if not math.isfinite(f):
-            raise FovError(f"{name}[{k}]: expected a finite number, found {f}")
-        out.append(f)
-    return out
-
-
-def _float_arg(name: str, v: Any) -> float:
-    """``v`` as a finite float >= 0, or FovError naming ``name``."""
-    if not _is_real(v):
-        raise FovError(f"{name}: expected a finite number >= 0, found {v!r}")
-    f = float(v)
-    if not (math.isfinite(f) and f >= 0):
-        raise FovError(f"{name}: expected a finite number >= 0, found {f}")
-    return f
 
 
 def run_of(summary_json: str, arrays: dict[str, Any], edges: IntArray) -> Run:
@@ -131,9 +61,8 @@ class Sim:
         from . import _as_scenario
 
         sc = _as_scenario(scenario)
-        every = _int_arg("record_every", record_every, 0)
         self._scenario = sc
-        self._native = _fov.Runner(sc.to_toml(), sc._origin(), every, _bool_arg("keep_rows", keep_rows))
+        self._native = _fov.Runner(sc.to_toml(), sc._origin(), record_every, keep_rows)
         self._edges: IntArray = np.array(self._native.edges, dtype=np.int64).reshape(-1, 2)
         self._leaders: list[int] = list(self._native.leaders)
         self._robots = int(self._native.pose.shape[0])
@@ -148,7 +77,7 @@ class Sim:
 
         The GIL is released while stepping; Ctrl-C stops within a fraction of a second and raises
         ``KeyboardInterrupt``, the simulation staying usable where it stopped."""
-        return int(self._native.advance(_int_arg("n", n, 0)))
+        return self._native.advance(n)
 
     def reset(self) -> None:
         """Back to t = 0, with the scenario's own leader inputs and faults. A live view goes on
@@ -180,56 +109,35 @@ class Sim:
         of the Sim. Steps taken by ``fov.gym``'s vector environments are sent too.
         ``record_every=0`` records nothing and is refused here.
         """
-        p = _int_arg("port", port, 0)
-        if p > 65535:
-            raise FovError(f"port: expected an integer between 0 and 65535 (0: any free port), found {p}")
-        rate = _float_arg("rate_hz", rate_hz)
-        wait = _float_arg("wait_s", wait_s)
-        url = str(self._native.start_live(p, _bool_arg("realtime", realtime), rate))
-        deadline = time.monotonic() + wait
-        while wait > 0 and not self._native.live_subscribed and time.monotonic() < deadline:
-            time.sleep(0.02)
-        return url
+        return self._native.start_live(port, realtime, rate_hz, wait_s)
 
     def stop_live(self, *, grace_s: float = 0.0) -> None:
         """Stops the live view (nothing if there is none), after up to ``grace_s`` seconds while a
         viewer is still connected (so that it receives what is queued)."""
-        grace = _float_arg("grace_s", grace_s)
-        deadline = time.monotonic() + grace
-        while self._native.live_clients > 0 and time.monotonic() < deadline:
-            time.sleep(0.02)
-        self._native.stop_live()
+        self._native.stop_live(grace_s)
 
     @property
     def live_subscribed(self) -> bool:
         """True while a viewer is subscribed to a live topic (rows are sent only then)."""
-        return bool(self._native.live_subscribed)
+        return self._native.live_subscribed
 
     @property
     def live_url(self) -> str | None:
         """The live view's ``ws://127.0.0.1:PORT``, or None when there is none."""
-        url: str | None = self._native.live_url
-        return url
+        return self._native.live_url
 
     def set_leader_input(self, robot: int, velocity: Any) -> None:
         """Drives leader ``robot`` (numbered from 1) with the constant world-frame ``velocity``
         ``[vx, vy, yaw_rate]`` (m/s, m/s, rad/s) from the next step on, replacing its scripted
         motion until :meth:`reset`. A robot that is not a leader is refused."""
-        r = _int_arg("robot", robot, 1)
-        v = _vector_arg("velocity", velocity, 3, "[vx, vy, yaw_rate] (3 finite numbers)")
-        # The swarm refuses a robot that is not a leader, naming it.
-        self._native.set_leader_velocity(r, *v)
+        self._native.set_leader_input(robot, velocity)
 
     def set_fault(self, robot: int, offset: Any, *, target: str = "actuator") -> None:
         """A constant additive fault on ``robot`` (numbered from 1) from now on, replacing the
         one set before by this method: ``target="actuator"`` adds ``offset`` (m/s) to its planar
         velocity, ``"sensor"`` adds ``offset`` (m) to its measured position. ``[0, 0]`` removes
         it. The scenario's own faults stay."""
-        r = _int_arg("robot", robot, 1)
-        dx, dy = _vector_arg("offset", offset, 2, "[dx, dy] (2 finite numbers)")
-        if target not in ("actuator", "sensor"):
-            raise FovError(f'target: expected "actuator" or "sensor", found {target!r}')
-        self._native.set_fault(r, dx, dy, target)
+        self._native.set_fault(robot, offset, target)
 
     def set_camera_fault(self, edge: Any, offset: Any = (0.0, 0.0), *, dropout: bool = False) -> None:
         """A fault on robot i's FOV measurement of robot j, ``edge = (i, j)`` (a desired edge,
@@ -238,16 +146,7 @@ class Sim:
         or, with ``dropout=True``, no measurement. ``[0, 0]`` without dropout removes it. It acts
         on the law with ``sensing.model = "relative"`` and on the detector's residuals in both
         models."""
-        try:
-            i, j = edge
-        except (TypeError, ValueError):
-            raise FovError(f"edge: expected (i, j), two robot numbers, found {edge!r}") from None
-        ti = _int_arg("edge[0]", i, 1)
-        hj = _int_arg("edge[1]", j, 1)
-        dx, dy = _vector_arg("offset", offset, 2, "[dx, dy] (2 finite numbers)")
-        if not isinstance(dropout, bool):
-            raise FovError(f"dropout: expected True or False, found {dropout!r}")
-        self._native.set_camera_fault(ti, hj, dx, dy, dropout)
+        self._native.set_camera_fault(edge, offset, dropout)
 
     @property
     def alarms(self) -> list[dict[str, Any]]:
@@ -271,22 +170,22 @@ class Sim:
     @property
     def t(self) -> float:
         """Current time, s."""
-        return float(self._native.t)
+        return self._native.t
 
     @property
     def dt(self) -> float:
         """Integration step, s."""
-        return float(self._native.dt)
+        return self._native.dt
 
     @property
     def steps(self) -> int:
         """Steps taken since t = 0."""
-        return int(self._native.steps_taken)
+        return self._native.steps_taken
 
     @property
     def steps_left(self) -> int:
         """Steps left to the horizon (0 after a stop)."""
-        return int(self._native.steps_left)
+        return self._native.steps_left
 
     @property
     def done(self) -> bool:
@@ -296,8 +195,7 @@ class Sim:
     @property
     def stopped(self) -> tuple[float, str] | None:
         """``(t_s, reason)`` when the run stopped early (diverged state), else None."""
-        s = self._native.stopped
-        return None if s is None else (float(s[0]), str(s[1]))
+        return self._native.stopped
 
     @property
     def robots(self) -> int:
@@ -317,62 +215,52 @@ class Sim:
     @property
     def fov(self) -> tuple[float, float]:
         """FOV range (m) and half-aperture (rad)."""
-        r, a = self._native.fov
-        return float(r), float(a)
+        return self._native.fov
 
     @property
     def pose(self) -> FloatArray:
         """(n, 3) true x, y (m) and θ (rad)."""
-        out: FloatArray = self._native.pose
-        return out
+        return self._native.pose
 
     @property
     def pose_estimate(self) -> FloatArray:
         """(n, 2) estimated positions p̄, m."""
-        out: FloatArray = self._native.pose_estimate
-        return out
+        return self._native.pose_estimate
 
     @property
     def measured(self) -> FloatArray:
         """(n, 2) measured positions p̂, m."""
-        out: FloatArray = self._native.measured
-        return out
+        return self._native.measured
 
     @property
     def e_tilde(self) -> FloatArray:
         """(n, 2) observer residuals ẽ, m."""
-        out: FloatArray = self._native.e_tilde
-        return out
+        return self._native.e_tilde
 
     @property
     def gains(self) -> FloatArray:
         """(E,) gains k_ij."""
-        out: FloatArray = self._native.gains
-        return out
+        return self._native.gains
 
     @property
     def cost(self) -> FloatArray:
         """(n,) per-robot model-fit costs F_i."""
-        out: FloatArray = self._native.cost
-        return out
+        return self._native.cost
 
     @property
     def acting(self) -> BoolArray:
         """(E,) edges acting in the control law at the current state."""
-        out: BoolArray = self._native.acting
-        return out
+        return self._native.acting
 
     @property
     def inside(self) -> BoolArray:
         """(E,) desired edges inside their FOV by true positions."""
-        out: BoolArray = self._native.inside
-        return out
+        return self._native.inside
 
     @property
     def triangles(self) -> FloatArray:
         """(n, 3, 2) FOV triangles at the true poses (apex, far corners), m."""
-        out: FloatArray = self._native.triangles
-        return out
+        return self._native.triangles
 
     @property
     def monitor(self) -> dict[str, float]:

@@ -20,8 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from . import FovError, Scenario, _as_scenario, simulate
-from ._sim import INT_ARG_MAX
+from . import FovError, Scenario, _as_scenario, _fov, simulate
 from ._results import BoolArray, FloatArray, IntArray
 
 __all__ = ["Frames", "read_mcap", "frames_of_scenario", "animate", "render_state"]
@@ -237,10 +236,9 @@ def animate(
         raise FovError(f"out: expected a .gif or .mp4 file name, found {out_path!r}")
     if ext == ".mp4" and shutil.which("ffmpeg") is None:
         raise FovError("out: writing .mp4 needs ffmpeg on the PATH (not found); write a .gif instead")
+    every = None if every is None else _fov.integer_arg("every", every, 1)
     # Bounds that keep the drawing in memory: a frame at dpi 10^5 would need terabytes.
-    for name, v, most in (("every", every, INT_ARG_MAX), ("fps", fps, 1000), ("dpi", dpi, 1200)):
-        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= most):
-            raise FovError(f"{name}: expected an integer between 1 and {most}, found {v!r}")
+    fps, dpi = _fov.integer_arg("fps", fps, 1, 1000), _fov.integer_arg("dpi", dpi, 1, 1200)
     is_log = not isinstance(source, Scenario) and os.fspath(source).lower().endswith(".mcap")
     if is_log:
         frames = read_mcap(os.fspath(source))

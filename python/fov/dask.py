@@ -15,7 +15,7 @@ import time
 from typing import Any
 
 from . import _fov
-from ._campaign import CampaignResult, _opt_int, _result, _spec_source
+from ._campaign import CampaignResult, _result, _spec_source
 from ._fov import FovError
 
 
@@ -35,10 +35,7 @@ def campaign(
     seed: int | None = None,
 ) -> CampaignResult:
     """Runs the campaign ``spec`` (path or TOML text) as ``shards`` tasks on ``client``."""
-    n = _opt_int("shards", shards, 1)
-    assert n is not None  # shards is required
-    runs = _opt_int("runs", runs, 1)
-    seed = _opt_int("seed", seed, 0)
+    n = _fov.integer_arg("shards", shards, 1)
     text, origin, base = _spec_source(spec)
     # Validate on the client first, so that a bad spec fails here and not on every worker.
     _fov.campaign_check(text, origin, base, runs, seed)

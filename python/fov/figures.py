@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from . import FovError, Run, Scenario, simulate
+from . import FovError, Run, Scenario, _fov
 
 
 def _pyplot() -> Any:
@@ -48,8 +48,7 @@ def _labels(run: Run) -> list[str]:
 
 def write_figures(run: Run, scenario: Scenario, out_dir: str | os.PathLike[str], *, snapshots: int = 5) -> list[str]:
     """Writes the figures of ``run`` as PNG files in ``out_dir``; returns their paths."""
-    if isinstance(snapshots, bool) or not isinstance(snapshots, int) or not 2 <= snapshots <= 100:
-        raise FovError(f"snapshots: expected an integer between 2 and 100, found {snapshots!r}")
+    snapshots = _fov.integer_arg("snapshots", snapshots, 2, 100)
     plt = _pyplot()
     out = os.fspath(out_dir)
     try:

@@ -36,7 +36,6 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from . import Scenario, Sim, _as_scenario, _fov
-from ._sim import _is_real
 from ._fov import FovError
 from ._results import FloatArray
 
@@ -63,15 +62,6 @@ def _episode_scenario(scenario: Any, steps: int) -> Scenario:
 MAX_NUM_ENVS = 10_000
 
 
-def _number(name: str, v: Any, *, positive: bool) -> float:
-    """A finite real number (numpy scalars included, bools not), > 0 when ``positive``, or
-    FovError naming ``name``."""
-    if not _is_real(v) or not math.isfinite(float(v)) or (positive and float(v) <= 0):
-        want = "a finite number > 0" if positive else "a finite number"
-        raise FovError(f"{name}: expected {want}, found {v!r}")
-    return float(v)
-
-
 def _check_options(options: dict[str, Any] | None, known: tuple[str, ...]) -> None:
     """Refuses a reset option this environment does not read (a misspelt key was ignored)."""
     if options is None:
@@ -89,10 +79,8 @@ class _FovEnv(gymnasium.Env[ObsArray, ObsArray]):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, scenario: Any, substeps: int, max_episode_steps: int, render_mode: str | None):
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-            raise FovError(f"substeps: expected an integer >= 1, found {substeps!r}")
-        if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1:
-            raise FovError(f"max_episode_steps: expected an integer >= 1, found {max_episode_steps!r}")
+        substeps = _fov.integer_arg("substeps", substeps, 1)
+        max_episode_steps = _fov.integer_arg("max_episode_steps", max_episode_steps, 1)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise FovError(f"render_mode: expected None or 'rgb_array', found {render_mode!r}")
         self.substeps = substeps
@@ -123,11 +111,8 @@ class _FovEnv(gymnasium.Env[ObsArray, ObsArray]):
         return lost
 
     def _action(self, action: Any) -> FloatArray:
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != self.action_space.shape or not np.isfinite(a).all():
-            raise FovError(
-                f"action: expected {self.action_space.shape[0]} finite numbers in [-1, 1], found {action!r}"  # type: ignore[index]
-            )
+        size = self.action_space.shape[0]  # type: ignore[index]
+        a = _fov.vector_arg("action", action, size, f"{size} finite numbers in [-1, 1]")
         clipped: FloatArray = np.clip(a, -1.0, 1.0)
         return clipped
 
@@ -202,33 +187,20 @@ class FovLeaderEnv(_FovEnv):
         render_mode: str | None = None,
     ):
         super().__init__(scenario, substeps, max_episode_steps, render_mode)
-        leaders = self.sim.leaders
-        if not leaders:
-            raise FovError("scenario: expected a scenario with a leader, found none")
-        if leader is None:
-            leader = leaders[0]
-        integer = isinstance(leader, (int, np.integer)) and not isinstance(leader, (bool, np.bool_))
-        if not integer or leader not in leaders:
-            raise FovError(f"leader: expected one of the scenario's leaders {leaders}, found {leader!r}")
+        self.leader = self.sim._native.leader_number(leader)
         speed, yaw_rate, radius = (
-            _number(name, v, positive=True)
+            _fov.number_arg(name, v, positive=True)
             for name, v in (("max_speed", max_speed), ("max_yaw_rate", max_yaw_rate), ("goal_radius", goal_radius))
         )
-        bad_range = FovError(f"goal_distance: expected (low, high) with 0 <= low <= high, found {goal_distance!r}")
-        if isinstance(goal_distance, (str, bytes)) or not hasattr(goal_distance, "__len__") or len(goal_distance) != 2:
-            raise bad_range
-        try:
-            lo, hi = (_number("goal_distance", v, positive=False) for v in goal_distance)
-        except FovError:
-            raise bad_range from None
+        interval = "(low, high) with 0 <= low <= high"
+        lo, hi = _fov.vector_arg("goal_distance", goal_distance, 2, interval)
         if not 0 <= lo <= hi:
-            raise bad_range
-        self.leader = int(leader)
+            raise FovError(f"goal_distance: expected {interval}, found {goal_distance!r}")
         self.scale = np.array([speed, speed, yaw_rate])
         self.goal_distance = (lo, hi)
         self.goal_radius = radius
-        self.edge_penalty = _number("edge_penalty", edge_penalty, positive=False)
-        self.goal_bonus = _number("goal_bonus", goal_bonus, positive=False)
+        self.edge_penalty = _fov.number_arg("edge_penalty", edge_penalty)
+        self.goal_bonus = _fov.number_arg("goal_bonus", goal_bonus)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         size = 3 * self.n + 2 + self.n_edges
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
@@ -259,10 +231,7 @@ class FovLeaderEnv(_FovEnv):
         _check_options(options, ("goal",))
         p = self._leader_xy()
         if options and "goal" in options:
-            g = np.asarray(options["goal"], dtype=np.float64)
-            if g.shape != (2,) or not np.isfinite(g).all():
-                raise FovError(f"options['goal']: expected [x, y] (2 finite numbers), found {options['goal']!r}")
-            self.goal = g.copy()
+            self.goal = np.array(_fov.vector_arg("options['goal']", options["goal"], 2, "[x, y] (2 finite numbers)"))
         else:
             heading = float(self.sim.pose[self.leader - 1, 2])
             r = self.np_random.uniform(*self.goal_distance)
@@ -328,17 +297,11 @@ class FovAttackEnv(_FovEnv):
         render_mode: str | None = None,
     ):
         super().__init__(scenario, substeps, max_episode_steps, render_mode)
-        if robot is not None and (
-            isinstance(robot, (bool, np.bool_)) or not isinstance(robot, (int, np.integer)) or not 1 <= robot <= self.n
-        ):
-            raise FovError(f"robot: expected None or a robot number between 1 and {self.n}, found {robot!r}")
-        if target not in ("actuator", "sensor"):
-            raise FovError(f'target: expected "actuator" or "sensor", found {target!r}')
-        self.fixed_robot = None if robot is None else int(robot)
+        self.fixed_robot = None if robot is None else _fov.robot_arg("robot", robot, self.n)
         self.robot = self.fixed_robot if self.fixed_robot is not None else 1
-        self.target = target
-        self.max_offset = _number("max_offset", max_offset, positive=True)
-        self.loss_bonus = _number("loss_bonus", loss_bonus, positive=False)
+        self.target = _fov.choice_arg("target", target, ["actuator", "sensor"])
+        self.max_offset = _fov.number_arg("max_offset", max_offset, positive=True)
+        self.loss_bonus = _fov.number_arg("loss_bonus", loss_bonus)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         size = 4 * self.n + self.n_edges + 1
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
@@ -364,10 +327,7 @@ class FovAttackEnv(_FovEnv):
     def _start(self, options: dict[str, Any] | None) -> tuple[ObsArray, dict[str, Any]]:
         _check_options(options, ("robot",))
         if options and "robot" in options:
-            r = options["robot"]
-            if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or not 1 <= r <= self.n:
-                raise FovError(f"options['robot']: expected a robot number between 1 and {self.n}, found {r!r}")
-            self.robot = int(r)
+            self.robot = _fov.robot_arg("options['robot']", options["robot"], self.n)
         elif self.fixed_robot is None:
             self.robot = int(self.np_random.integers(1, self.n + 1))
         self._side = float(self.sim.monitor["min_side_distance_m"])
@@ -393,10 +353,8 @@ class _FovVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
     env_class: type[_FovEnv] = _FovEnv
 
     def __init__(self, num_envs: int, *, threads: int | None = None, **kwargs: Any):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or not 1 <= num_envs <= MAX_NUM_ENVS:
-            raise FovError(f"num_envs: expected an integer between 1 and {MAX_NUM_ENVS}, found {num_envs!r}")
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
-            raise FovError(f"threads: expected None or an integer >= 1, found {threads!r}")
+        num_envs = _fov.integer_arg("num_envs", num_envs, 1, MAX_NUM_ENVS)
+        threads = None if threads is None else _fov.integer_arg("threads", threads, 1, _fov.MAX_THREADS)
         self.envs = [self.env_class(**kwargs) for _ in range(num_envs)]
         self.num_envs = num_envs
         self.threads = threads

@@ -13,28 +13,8 @@ from typing import Any
 import numpy as np
 
 from . import _fov
-from ._fov import FovError
 
 __all__ = ["evaluate", "phi", "psi", "value"]
-
-
-def _as(name: str, x: Any, tail: tuple[int, ...]) -> np.ndarray:
-    if x is None or isinstance(x, (str, bytes)):
-        raise FovError(f"{name}: expected an array of real numbers, found {x!r}")
-    try:
-        raw = np.asarray(x)
-        if np.iscomplexobj(raw):
-            # numpy would drop the imaginary parts with only a warning.
-            raise FovError(f"{name}: expected real numbers, found a complex array")
-        a = np.ascontiguousarray(raw.astype("<f8"))
-    except (TypeError, ValueError) as e:
-        raise FovError(f"{name}: expected an array of real numbers, found {type(x).__name__} ({e})") from None
-    if a.shape[1:] != tail or a.ndim != 1 + len(tail):
-        want = "(N" + "".join(f", {t}" for t in tail) + ")"
-        raise FovError(f"{name}: expected an array of shape {want}, found shape {a.shape}")
-    if not np.isfinite(a).all():
-        raise FovError(f"{name}: expected finite values, found NaN or infinity")
-    return a
 
 
 def evaluate(
@@ -58,51 +38,9 @@ def evaluate(
     A head on or outside the tail's triangle (some ``delta`` ≤ 0) has Φ = +∞, the barrier, and
     non-finite derivatives: select the edges with ``delta.min(axis=1) > 0`` before using them.
     """
-    from ._sim import _bool_arg
-
-    pi = _as("p_i", _atleast(p_i, 2), (2,))
-    th = _as("theta_i", _atleast(theta_i, 1), ())
-    pj = _as("p_j", _atleast(p_j, 2), (2,))
-    params = {
-        name: _real(name, v)
-        for name, v in [
-            ("range_m", range_m),
-            ("half_aperture_deg", half_aperture_deg),
-            ("lookahead_m", lookahead_m),
-            ("sigma_sq_m2", sigma_sq_m2),
-        ]
-    }
-    far_side_half = _bool_arg("matlab_far_side_half", matlab_far_side_half)
-    n = pi.shape[0]
-    if th.shape[0] != n or pj.shape[0] != n:
-        raise FovError(f"p_i, theta_i, p_j: expected the same N, found {n}, {th.shape[0]}, {pj.shape[0]}")
-    out = _fov.potentials(
-        pi.tobytes(), th.tobytes(), pj.tobytes(), n,
-        params["range_m"], params["half_aperture_deg"], params["lookahead_m"], params["sigma_sq_m2"],
-        far_side_half,
+    return _fov.potentials(
+        p_i, theta_i, p_j, range_m, half_aperture_deg, lookahead_m, sigma_sq_m2, matlab_far_side_half
     )
-    return {k: np.frombuffer(b, dtype="<f8").reshape(shape).copy() for k, (b, shape) in out.items()}
-
-
-def _atleast(x: Any, ndim: int) -> Any:
-    """``x`` with leading axes added up to ``ndim`` (left alone when it is not array-like, for
-    :func:`_as` to refuse by name)."""
-    if x is None or isinstance(x, (str, bytes)):
-        return x
-    try:
-        return np.atleast_2d(x) if ndim == 2 else np.atleast_1d(x)
-    except (TypeError, ValueError):
-        return x
-
-
-def _real(name: str, v: Any) -> float:
-    """A real-number keyword as a float (the native side checks its range), or FovError naming
-    it: a string or a bool is refused rather than converted."""
-    from ._sim import _is_real
-
-    if not _is_real(v):
-        raise FovError(f"{name}: expected a number, found {v!r}")
-    return float(v)
 
 
 def phi(p_i: Any, theta_i: Any, p_j: Any, **params: Any) -> np.ndarray:

@@ -93,9 +93,9 @@ def test_animate_errors_name_the_argument(tmp_path):
 
     with pytest.raises(fov.FovError, match=r"^out: expected a \.gif or \.mp4 file name"):
         animate("paper-nominal", tmp_path / "x.png")
-    with pytest.raises(fov.FovError, match=r"^every: expected an integer between 1 and \d+, found 0$"):
+    with pytest.raises(fov.FovError, match=r"^every: expected an integer >= 1, found 0$"):
         animate("paper-nominal", tmp_path / "x.gif", every=0)
-    with pytest.raises(fov.FovError, match=r"^every: expected an integer between 1 and \d+, found 10{30}$"):
+    with pytest.raises(fov.FovError, match=r"^every: expected an integer between 1 and 2\*\*63 - 1, found 10{30}$"):
         animate("paper-nominal", tmp_path / "x.gif", every=10**30)
     with pytest.raises(fov.FovError, match=r"^dpi: expected an integer between 1 and 1200, found 100000$"):
         animate("paper-nominal", tmp_path / "x.gif", dpi=10**5)

@@ -90,8 +90,10 @@ def test_leader_env_goal_option_and_truncation():
         assert not term and trunc == (k == 4)
     with pytest.raises(fov.FovError, match=r"^leader: expected one of the scenario's leaders \[4\], found 2$"):
         fov.gym.FovLeaderEnv(leader=2)
-    with pytest.raises(fov.FovError, match=r"^action: expected 3 finite numbers"):
+    with pytest.raises(fov.FovError, match=r"^action\[0\]: expected a finite number, found nan$"):
         env.step(np.array([np.nan, 0, 0]))
+    with pytest.raises(fov.FovError, match=r"^action: expected 3 finite numbers in \[-1, 1\], found 'up'$"):
+        env.step("up")
 
 
 def test_attack_env_rewards_breaking_an_edge():
@@ -182,7 +184,8 @@ def test_bad_arguments_name_themselves_and_a_step_needs_a_reset():
         (dict(goal_bonus=float("inf")), r"^goal_bonus: expected a finite number, found inf$"),
         (dict(max_speed=True), r"^max_speed: expected a finite number > 0, found True$"),
         (dict(leader=4.0), r"^leader: expected one of the scenario's leaders \[4\], found 4\.0$"),
-        (dict(goal_distance=("a", "b")), r"^goal_distance: expected \(low, high\)"),
+        (dict(goal_distance=("a", "b")), r"^goal_distance\[0\]: expected a finite number, found 'a'$"),
+        (dict(goal_distance=(3, 2)), r"^goal_distance: expected \(low, high\) with 0 <= low <= high, found \(3, 2\)$"),
         (dict(goal_distance=(1, 2, 3)), r"^goal_distance: expected \(low, high\)"),
         (dict(goal_distance=None), r"^goal_distance: expected \(low, high\)"),
     ]:
@@ -210,3 +213,11 @@ def test_bad_arguments_name_themselves_and_a_step_needs_a_reset():
         vec.reset(seed="x")
     with pytest.raises(fov.FovError, match=r"^num_envs: expected an integer between 1 and 10000, found 10000000$"):
         FovAttackVectorEnv(10**7)
+    with pytest.raises(fov.FovError, match=r"^threads: expected an integer between 1 and 1024, found 0$"):
+        FovLeaderVectorEnv(2, threads=0)
+    with pytest.raises(fov.FovError, match=r"^robot: expected a robot number between 1 and 6, found 7$"):
+        FovAttackEnv(robot=7)
+    with pytest.raises(fov.FovError, match=r'^target: expected "actuator" or "sensor", found \'gps\'$'):
+        FovAttackEnv(target="gps")
+    with pytest.raises(fov.FovError, match=r"^substeps: expected an integer >= 1, found 0$"):
+        FovLeaderEnv(substeps=0)

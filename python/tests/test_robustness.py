@@ -268,13 +268,55 @@ def test_flags_take_only_bools_and_counts_too_big_name_their_argument():
     # It had been a bare OverflowError from the native call.
     for call, name in [
         (lambda: fov.simulate("paper-nominal", log_every=2**64), "log_every"),
-        (lambda: fov.Sim("paper-nominal").set_leader_input(2**63, [0.0, 0.0, 0.0]), "robot"),
         (lambda: fov.campaign("base = 'paper-nominal'\nruns = 1\n", runs=2**64), "runs"),
         (lambda: fov.campaign("base = 'paper-nominal'\nruns = 1\n", seed=2**70), "seed"),
     ]:
         with pytest.raises(fov.FovError, match=rf"^{name}: expected an integer between \d+ and 2\*\*6[34] - 1, found \d+$"):
             call()
+    with pytest.raises(fov.FovError, match=r"^robot: expected a robot number between 1 and 6, found 9223372036854775808$"):
+        fov.Sim("paper-nominal").set_leader_input(2**63, [0.0, 0.0, 0.0])
     assert fov.Sim("paper-nominal", keep_rows=np.bool_(False)).step(3) == 3
+
+
+def test_the_extensions_argument_conversions_name_what_they_refuse():
+    # The conversions fov.gym, fov.figures, fov.animate and fov.dask call for their own arguments.
+    for call, pattern in [
+        (lambda: _fov.number_arg("x", True), r"^x: expected a finite number, found True$"),
+        (lambda: _fov.number_arg("x", np.bool_(True)), r"^x: expected a finite number, found np\.True_$"),
+        (lambda: _fov.number_arg("x", 1 + 0j), r"^x: expected a finite number, found \(1\+0j\)$"),
+        (lambda: _fov.number_arg("x", "1"), r"^x: expected a finite number, found '1'$"),
+        (lambda: _fov.number_arg("x", 10**400), r"^x: expected a finite number, found an integer too large for a float$"),
+        (lambda: _fov.number_arg("x", 0.0, positive=True), r"^x: expected a finite number > 0, found 0\.0$"),
+        (lambda: _fov.integer_arg("x", 2.0, 1), r"^x: expected an integer >= 1, found 2\.0$"),
+        (lambda: _fov.integer_arg("x", np.bool_(True), 0), r"^x: expected an integer >= 0, found np\.True_$"),
+        (lambda: _fov.integer_arg("x", 5, 1, 4), r"^x: expected an integer between 1 and 4, found 5$"),
+        (lambda: _fov.integer_arg("x", -(2**70), 0), r"^x: expected an integer >= 0, found -1180591620717411303424$"),
+        (lambda: _fov.vector_arg("v", "ab", 2, "[x, y]"), r"^v: expected \[x, y\], found 'ab'$"),
+        (lambda: _fov.vector_arg("v", np.zeros((1, 2)), 2, "[x, y]"), r"^v: expected \[x, y\], found array"),
+        (lambda: _fov.vector_arg("v", [0.0, [1.0]], 2, "[x, y]"), r"^v\[1\]: expected a finite number, found \[1\.0\]$"),
+        (lambda: _fov.flag_arg("f", 1), r"^f: expected True or False, found 1$"),
+        (lambda: _fov.robot_arg("r", 0, 3), r"^r: expected a robot number between 1 and 3, found 0$"),
+        (lambda: _fov.choice_arg("c", 1, ["a", "b", "c"]), r'^c: expected "a", "b" or "c", found 1$'),
+    ]:
+        with pytest.raises(fov.FovError, match=pattern):
+            call()
+    assert _fov.number_arg("x", np.float32(0.5)) == 0.5 and _fov.number_arg("x", 3) == 3.0
+    assert _fov.integer_arg("x", np.int64(7), 1) == 7 and _fov.integer_arg("x", 2**64 - 1, 0, 2**64 - 1) == 2**64 - 1
+    assert _fov.vector_arg("v", np.array([1, 2]), 2, "") == [1.0, 2.0] and _fov.flag_arg("f", np.False_) is False
+    assert _fov.robot_arg("r", np.int32(3), 3) == 3 and _fov.choice_arg("c", "b", ["a", "b"]) == "b"
+
+
+def test_sources_are_read_or_refused_naming_the_file(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('name = "x"\n')
+    assert _fov.read_source(path, "scenario") == ('name = "x"\n', str(path))
+    assert _fov.read_source(b"a = 1", "campaign") == ("a = 1", None)
+    with pytest.raises(fov.ScenarioError, match=r"missing\.toml: cannot read the scenario file: No such file"):
+        _fov.read_source(tmp_path / "missing.toml", "scenario")
+    with pytest.raises(fov.FovError, match=r"^campaign: expected TOML text, a path or UTF-8 bytes, found 5$"):
+        fov.campaign(5)
+    with pytest.raises(fov.ScenarioError, match=r"^unknown scenario `nope`"):
+        fov.Scenario.from_toml("nope")
 
 
 def test_rows_that_no_longer_fit_in_memory_raise_naming_record_every():

@@ -107,10 +107,12 @@ def test_leader_input_refuses_followers_and_bad_velocities():
         sim.set_leader_input(2, [0.1, 0, 0])
     with pytest.raises(fov.FovError, match=r"^robot: expected a robot number between 1 and 6, found 7$"):
         sim.set_leader_input(7, [0.1, 0, 0])
-    with pytest.raises(fov.FovError, match=r"^robot: expected an integer >= 1, found 0$"):
+    with pytest.raises(fov.FovError, match=r"^robot: expected a robot number between 1 and 6, found 0$"):
         sim.set_leader_input(0, [0.1, 0, 0])
-    with pytest.raises(fov.FovError, match=r"^robot: expected an integer >= 1, found 4.0$"):
+    with pytest.raises(fov.FovError, match=r"^robot: expected a robot number between 1 and 6, found 4\.0$"):
         sim.set_leader_input(4.0, [0.1, 0, 0])
+    with pytest.raises(fov.FovError, match=r"^robot: expected a robot number between 1 and 6, found True$"):
+        sim.set_leader_input(True, [0.1, 0, 0])
     with pytest.raises(fov.FovError, match=r"^velocity: expected \[vx, vy, yaw_rate\]"):
         sim.set_leader_input(4, [0.1, 0])
     with pytest.raises(fov.FovError, match=r"^velocity\[1\]: expected a finite number, found nan$"):
@@ -123,12 +125,19 @@ def test_leader_input_refuses_followers_and_bad_velocities():
     assert sim.t == 0.0
 
 
-def test_the_native_layer_checks_the_velocity_too():
+def test_the_native_layer_checks_the_arguments_itself():
+    # fov.Sim hands its arguments over as given: the extension converts and names them.
     sim = fov.Sim(short("paper-nominal", 1.0))
     with pytest.raises(fov.FovError, match=r"^velocity\[0\]: expected a finite number, found inf$"):
-        sim._native.set_leader_velocity(4, float("inf"), 0.0, 0.0)
+        sim._native.set_leader_input(4, [float("inf"), 0.0, 0.0])
+    with pytest.raises(fov.FovError, match=r"^velocity\[0\]: expected a finite number, found 1j$"):
+        sim._native.set_leader_input(4, [1j, 0.0, 0.0])
     with pytest.raises(fov.FovError, match=r"^robot: expected a robot number between 1 and 6, found 0$"):
-        sim._native.set_leader_velocity(0, 0.0, 0.0, 0.0)
+        sim._native.set_leader_input(0, [0.0, 0.0, 0.0])
+    with pytest.raises(fov.FovError, match=r"^n: expected an integer >= 0, found 2\.5$"):
+        sim._native.advance(2.5)
+    sim.set_leader_input(np.int64(4), np.array([0.1, 0.0, 0.0], dtype=np.float32))
+    assert sim.step(np.uint8(3)) == 3
 
 
 def test_an_actuator_fault_adds_to_the_velocity_and_a_sensor_fault_to_the_measurement():

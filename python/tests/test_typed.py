@@ -36,7 +36,7 @@ def test_observer_design_is_typed_and_still_a_mapping():
     assert d.f1.shape == (2, 2) and d.f2.shape == (2, 2) and d["f1"] is d.f1
     assert d.gamma == d["gamma"] and d.gamma <= 2.0 and d.gamma >= d.gamma_lower_bound
     assert d.closed_loop_eigs.dtype == np.complex128 and (d.closed_loop_eigs.real < 0).all()
-    cli = json.loads(fov._fov.design_observer([1.0], 2.0, 0.1))
+    cli = json.loads(fov._fov.design_observer(1.0, 2.0, 0.1))
     assert set(d.to_dict()) == set(cli)
     assert d["solver_status"] == cli["solver_status"] == d.extra["solver_status"]
 

@@ -4,14 +4,18 @@
 //! hand the recorded series back as numpy arrays that own the Rust buffers (no copy); `sim`
 //! holds the runs stepped on demand (`fov.Sim`, `fov.gym`).
 
+mod args;
 mod convert;
 mod errors;
 mod interruptible;
 mod sim;
+mod source;
 
+use args::{Int, Number, PositiveCount, arg, is_text, optional, repr};
 use errors::{Kind, error, guard};
+use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyString};
+use pyo3::types::{PyDict, PyString};
 
 fn err(e: impl std::fmt::Display) -> PyErr {
     errors::fov(e)
@@ -102,14 +106,6 @@ fn scenario_from_dict(data: &Bound<'_, PyAny>, origin: &str) -> PyResult<String>
     })
 }
 
-fn f64_bytes<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyBytes> {
-    let mut out = Vec::with_capacity(v.len() * 8);
-    for x in v {
-        out.extend_from_slice(&x.to_le_bytes());
-    }
-    PyBytes::new(py, &out)
-}
-
 /// What the simulation worker hands back.
 enum Simulated {
     Done(Box<fov_sim::RunResult>),
@@ -121,15 +117,16 @@ enum Simulated {
 /// name -> numpy array). Ctrl-C stops the run within a fraction of a second and raises
 /// `KeyboardInterrupt` (an interrupted run writes no log).
 #[pyfunction]
-#[pyo3(signature = (toml_text, origin, log_every = 1, log = None))]
+#[pyo3(signature = (toml_text, origin, log_every, log = None))]
 fn simulate<'py>(
     py: Python<'py>,
     toml_text: &Bound<'py, PyString>,
     origin: &str,
-    log_every: u64,
+    log_every: &Bound<'py, PyAny>,
     log: Option<std::path::PathBuf>,
 ) -> PyResult<(String, Bound<'py, PyDict>)> {
     guard("simulate", || {
+        let log_every = arg::<PositiveCount>(log_every, "log_every")?.0;
         simulate_body(py, toml_text, origin, log_every, log)
     })
 }
@@ -141,9 +138,6 @@ fn simulate_body<'py>(
     log_every: u64,
     log: Option<std::path::PathBuf>,
 ) -> PyResult<(String, Bound<'py, PyDict>)> {
-    if log_every == 0 {
-        return Err(err("log_every: expected an integer >= 1, found 0"));
-    }
     let text = self::toml_text(toml_text, origin)?;
     let sc = parse_scenario(&text, origin)?;
     let built = sc.build().map_err(scenario_err)?;
@@ -182,47 +176,102 @@ pub const MAX_GRAPH_ROBOTS: u64 = 10_000;
 /// Largest |E| of [`check_graph`]: Theorem 1 is decided on a dense 3|E| × 3|E| matrix.
 pub const MAX_GRAPH_EDGES: usize = 300;
 
-/// The first reason why `n` robots and `edges` edges are too large to check, if any.
-fn graph_too_large(n: u64, edges: usize) -> Option<String> {
-    if n > MAX_GRAPH_ROBOTS {
-        return Some(format!(
-            "n: expected at most {MAX_GRAPH_ROBOTS} robots, found {n}"
-        ));
+fn graph_err(message: String) -> PyErr {
+    error(Kind::Graph, message)
+}
+
+/// `n` of [`check_graph`]: an integer 1 ..= [`MAX_GRAPH_ROBOTS`] (1.5 is refused, not
+/// truncated).
+fn graph_robots(n: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let low = |found: String| {
+        graph_err(format!(
+            "n: expected an integer number of robots >= 1, found {found}"
+        ))
+    };
+    let Some((value, text)) = args::integer(n) else {
+        return Err(low(repr(n)));
+    };
+    if value < 1 {
+        return Err(low(text));
     }
-    if edges > MAX_GRAPH_EDGES {
-        return Some(format!(
+    if value > i128::from(MAX_GRAPH_ROBOTS) {
+        return Err(graph_err(format!(
+            "n: expected at most {MAX_GRAPH_ROBOTS} robots, found {text}"
+        )));
+    }
+    usize::try_from(value).map_err(|_| graph_err(format!("n: too large: {text}")))
+}
+
+/// `edges` of [`check_graph`]: at most [`MAX_GRAPH_EDGES`] pairs of integer robot numbers
+/// 1 ..= n, as 0-based indices; errors name `edges[k]`.
+fn graph_edges(edges: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<(usize, usize)>> {
+    let not_a_list = || {
+        graph_err(format!(
+            "edges: expected a list of pairs (i, j) of robot numbers, found {}",
+            repr(edges)
+        ))
+    };
+    if is_text(edges) {
+        return Err(not_a_list());
+    }
+    let items: Vec<Bound<'_, PyAny>> = edges
+        .try_iter()
+        .map_err(|_| not_a_list())?
+        .collect::<PyResult<_>>()?;
+    if items.len() > MAX_GRAPH_EDGES {
+        return Err(graph_err(format!(
             "edges: expected at most {MAX_GRAPH_EDGES} edges (Theorem 1 is checked on a dense \
-             3|E| × 3|E| matrix), found {edges}"
-        ));
+             3|E| × 3|E| matrix), found {}",
+            items.len()
+        )));
     }
-    None
+    let mut pairs = Vec::with_capacity(items.len());
+    for (k, item) in items.iter().enumerate() {
+        // A row of a numpy array is shown (and read) as the plain list it holds.
+        let is_array = item
+            .get_type()
+            .fully_qualified_name()
+            .is_ok_and(|t| t == "numpy.ndarray");
+        let item = if is_array {
+            item.call_method0("tolist")?
+        } else {
+            item.clone()
+        };
+        let pair = args::entries(&item, 2, "").map_err(|_| {
+            graph_err(format!(
+                "edges[{k}]: expected a pair (i, j) of robot numbers, found {}",
+                repr(&item)
+            ))
+        })?;
+        let (Some((a, a_text)), Some((b, b_text))) =
+            (args::integer(&pair[0]), args::integer(&pair[1]))
+        else {
+            return Err(graph_err(format!(
+                "edges[{k}]: expected a pair (i, j) of integer robot numbers, found {}",
+                args::pair_text(&pair[0], &pair[1])
+            )));
+        };
+        let within = |v: i128| usize::try_from(v).is_ok_and(|v| (1..=n).contains(&v));
+        if !(within(a) && within(b)) {
+            let missing = if within(a) { &b_text } else { &a_text };
+            return Err(graph_err(format!(
+                "edges[{k}]: expected robot numbers between 1 and {n}, found ({a_text}, {b_text}) \
+                 (robot {missing} does not exist)"
+            )));
+        }
+        // Both are within 1 ..= n.
+        pairs.push((a as usize - 1, b as usize - 1));
+    }
+    Ok(pairs)
 }
 
 /// Graph algebra report as JSON (the `fov check-graph --json` object). Robots are numbered from
 /// 1; errors name the Python arguments `n` and `edges[k]`.
 #[pyfunction]
-fn check_graph(n: u64, edges: Vec<(u64, u64)>) -> PyResult<String> {
+fn check_graph(n: &Bound<'_, PyAny>, edges: &Bound<'_, PyAny>) -> PyResult<String> {
     guard("check_graph", || {
-        let graph_err = |e: String| error(Kind::Graph, e);
-        if n == 0 {
-            return Err(graph_err("n: expected at least 1 robot, found 0".into()));
-        }
-        if let Some(why) = graph_too_large(n, edges.len()) {
-            return Err(graph_err(why));
-        }
-        let robots = usize::try_from(n).map_err(|_| graph_err(format!("n: too large: {n}")))?;
-        let mut pairs = Vec::with_capacity(edges.len());
-        for (k, &(a, b)) in edges.iter().enumerate() {
-            if a < 1 || b < 1 || a > n || b > n {
-                let missing = if a < 1 || a > n { a } else { b };
-                return Err(graph_err(format!(
-                    "edges[{k}]: expected robot numbers between 1 and {n}, found ({a}, {b}) \
-                     (robot {missing} does not exist)"
-                )));
-            }
-            // Both are at most n, which fits in usize.
-            pairs.push((a as usize - 1, b as usize - 1));
-        }
+        let robots = graph_robots(n)?;
+        let pairs = graph_edges(edges, robots)?;
         let g = fov_core::DiGraph::new(robots, &pairs).map_err(|e| {
             let field = if e.field == "robots" { "n" } else { &e.field };
             graph_err(format!(
@@ -247,39 +296,118 @@ fn f64_vec(name: &str, data: &[u8], len: usize) -> PyResult<Vec<f64>> {
         .collect())
 }
 
-/// Φ, Ψ and their derivatives for N configurations given as little-endian float64 bytes:
-/// `p_i` (N×2), `theta_i` (N), `p_j` (N×2). Returns name -> (bytes, shape).
+/// `x` as float64 values of shape (N, *tail), N >= 1 added in front of an array with one axis
+/// too few: the values row by row and N. Errors name `name`: no text, no complex numbers (numpy
+/// would drop their imaginary parts with only a warning), no NaN or infinity.
+fn f64_array(name: &str, x: &Bound<'_, PyAny>, tail: &[usize]) -> PyResult<(Vec<f64>, usize)> {
+    let py = x.py();
+    let np = py.import("numpy")?;
+    if x.is_none() || is_text(x) {
+        return Err(err(format!(
+            "{name}: expected an array of real numbers, found {}",
+            repr(x)
+        )));
+    }
+    let at_least = if tail.is_empty() {
+        "atleast_1d"
+    } else {
+        "atleast_2d"
+    };
+    // Left as it is when numpy cannot read it, for the conversion below to refuse by name.
+    let x = np
+        .call_method1(at_least, (x,))
+        .unwrap_or_else(|_| x.clone());
+    let unreadable = |e: PyErr| {
+        let why = e
+            .value(py)
+            .str()
+            .map_or_else(|_| "?".to_string(), |s| s.to_string());
+        err(format!(
+            "{name}: expected an array of real numbers, found {} ({why})",
+            args::type_name(&x)
+        ))
+    };
+    let raw = np.call_method1("asarray", (&x,)).map_err(unreadable)?;
+    if np.call_method1("iscomplexobj", (&raw,))?.is_truthy()? {
+        return Err(err(format!(
+            "{name}: expected real numbers, found a complex array"
+        )));
+    }
+    let a = np
+        .call_method1(
+            "ascontiguousarray",
+            (raw.call_method1("astype", ("<f8",)).map_err(unreadable)?,),
+        )
+        .map_err(unreadable)?;
+    let shape: Vec<usize> = a.getattr("shape")?.extract()?;
+    if shape.len() != 1 + tail.len() || shape[1..] != *tail {
+        let want: String = tail.iter().map(|t| format!(", {t}")).collect();
+        return Err(err(format!(
+            "{name}: expected an array of shape (N{want}), found shape {}",
+            repr(&a.getattr("shape")?)
+        )));
+    }
+    if !np
+        .call_method1("isfinite", (&a,))?
+        .call_method0("all")?
+        .is_truthy()?
+    {
+        return Err(err(format!(
+            "{name}: expected finite values, found NaN or infinity"
+        )));
+    }
+    let bytes: Vec<u8> = a.call_method0("tobytes")?.extract()?;
+    let n = shape[0];
+    let values = f64_vec(name, &bytes, n * tail.iter().product::<usize>())?;
+    Ok((values, n))
+}
+
+/// Φ, Ψ and their derivatives for N configurations: `p_i` (N, 2), `theta_i` (N,), `p_j`
+/// (N, 2), array-likes (one configuration may be given without its leading axis). Returns
+/// name -> numpy array. Errors name the argument.
 #[pyfunction]
-#[pyo3(signature = (p_i, theta_i, p_j, n, range_m, half_aperture_deg, lookahead_m, sigma_sq_m2, matlab_far_side_half))]
+#[pyo3(signature = (p_i, theta_i, p_j, range_m, half_aperture_deg, lookahead_m, sigma_sq_m2, matlab_far_side_half))]
 fn potentials<'py>(
     py: Python<'py>,
-    p_i: &[u8],
-    theta_i: &[u8],
-    p_j: &[u8],
-    n: usize,
-    range_m: f64,
-    half_aperture_deg: f64,
-    lookahead_m: f64,
-    sigma_sq_m2: f64,
-    matlab_far_side_half: bool,
+    p_i: &Bound<'py, PyAny>,
+    theta_i: &Bound<'py, PyAny>,
+    p_j: &Bound<'py, PyAny>,
+    range_m: &Bound<'py, PyAny>,
+    half_aperture_deg: &Bound<'py, PyAny>,
+    lookahead_m: &Bound<'py, PyAny>,
+    sigma_sq_m2: &Bound<'py, PyAny>,
+    matlab_far_side_half: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
     guard("potentials", || {
+        let (pi, n) = f64_array("p_i", p_i, &[2])?;
+        let (th, n_theta) = f64_array("theta_i", theta_i, &[])?;
+        let (pj, n_head) = f64_array("p_j", p_j, &[2])?;
+        let range_m = arg::<Number>(range_m, "range_m")?.0;
+        let half_aperture_deg = arg::<Number>(half_aperture_deg, "half_aperture_deg")?.0;
+        let lookahead_m = arg::<Number>(lookahead_m, "lookahead_m")?.0;
+        let sigma_sq_m2 = arg::<Number>(sigma_sq_m2, "sigma_sq_m2")?.0;
+        let far_side_half = arg::<args::Flag>(matlab_far_side_half, "matlab_far_side_half")?.0;
+        if n_theta != n || n_head != n {
+            return Err(err(format!(
+                "p_i, theta_i, p_j: expected the same N, found {n}, {n_theta}, {n_head}"
+            )));
+        }
         potentials_body(
             py,
-            [p_i, theta_i, p_j],
+            [&pi, &th, &pj],
             n,
             range_m,
             half_aperture_deg,
             lookahead_m,
             sigma_sq_m2,
-            matlab_far_side_half,
+            far_side_half,
         )
     })
 }
 
 fn potentials_body<'py>(
     py: Python<'py>,
-    [p_i, theta_i, p_j]: [&[u8]; 3],
+    [pi, th, pj]: [&[f64]; 3],
     n: usize,
     range_m: f64,
     half_aperture_deg: f64,
@@ -306,11 +434,7 @@ fn potentials_body<'py>(
         matlab_far_side_half,
     };
     pp.validate().map_err(err)?;
-    let (pi, th, pj) = (
-        f64_vec("p_i", p_i, two_n)?,
-        f64_vec("theta_i", theta_i, n)?,
-        f64_vec("p_j", p_j, two_n)?,
-    );
+    debug_assert!(pi.len() == two_n && th.len() == n && pj.len() == two_n);
     let mut cols: Vec<(&str, Vec<f64>, Vec<usize>)> = vec![
         ("delta", Vec::with_capacity(3 * n), vec![n, 3]),
         ("phi", Vec::with_capacity(n), vec![n]),
@@ -344,7 +468,7 @@ fn potentials_body<'py>(
     }
     let d = PyDict::new(py);
     for (name, data, shape) in cols {
-        d.set_item(name, (f64_bytes(py, &data), shape))?;
+        d.set_item(name, PyArray1::from_vec(py, data).reshape(shape)?)?;
     }
     Ok(d)
 }
@@ -352,9 +476,22 @@ fn potentials_body<'py>(
 /// H∞ observer gain design as JSON (the `fov design-observer --json` object). `a` holds one
 /// number (A = a·I) or the four entries of A row by row; errors name `a`, `gamma` and `r`.
 #[pyfunction]
-fn design_observer(py: Python<'_>, a: Vec<f64>, gamma: f64, r: f64) -> PyResult<String> {
+fn design_observer(
+    py: Python<'_>,
+    a: &Bound<'_, PyAny>,
+    gamma: &Bound<'_, PyAny>,
+    r: &Bound<'_, PyAny>,
+) -> PyResult<String> {
     guard("design_observer", || {
         let design_err = |e: String| error(Kind::Design, e);
+        let a = observer_a(a)?;
+        // A number of any value here: the range is checked below, as `fov design-observer` does.
+        let number = |v: &Bound<'_, PyAny>, name: &str| {
+            v.extract::<Number>()
+                .map(|x| x.0)
+                .map_err(|r| r.expecting("a finite number > 0").named(Kind::Design, name))
+        };
+        let (gamma, r) = (number(gamma, "gamma")?, number(r, "r")?);
         let a = match a.as_slice() {
             [x] if x.is_finite() => nalgebra::Matrix2::identity() * *x,
             [a11, a12, a21, a22] if a.iter().all(|x| x.is_finite()) => {
@@ -385,9 +522,50 @@ fn design_observer(py: Python<'_>, a: Vec<f64>, gamma: f64, r: f64) -> PyResult<
     })
 }
 
-/// Most worker threads `campaign` accepts (more only costs stacks, and a huge number never
-/// finishes starting).
-pub const MAX_CAMPAIGN_THREADS: usize = 1024;
+/// `a` of [`design_observer`]: one number or a 2×2 array (row by row), not text, bools or
+/// complex numbers (numpy would read `True` as 1 and drop imaginary parts with a warning).
+fn observer_a(a: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    let refused = || {
+        error(
+            Kind::Design,
+            format!("a: expected a number or a 2×2 array, found {}", repr(a)),
+        )
+    };
+    if is_text(a) || args::is_bool(a) {
+        return Err(refused());
+    }
+    let np = a.py().import("numpy")?;
+    let raw = np.call_method1("asarray", (a,)).map_err(|_| refused())?;
+    let kind: String = raw.getattr("dtype")?.getattr("kind")?.extract()?;
+    if kind == "c" || kind == "b" {
+        return Err(refused());
+    }
+    let arr = raw
+        .call_method1("astype", ("float64",))
+        .map_err(|_| refused())?;
+    let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
+    if !(shape.is_empty() || shape == [2, 2]) {
+        return Err(error(
+            Kind::Design,
+            format!(
+                "a: expected a number or a 2×2 array, found shape {}",
+                repr(&arr.getattr("shape")?)
+            ),
+        ));
+    }
+    arr.call_method0("ravel")?.call_method0("tolist")?.extract()
+}
+
+/// Most worker threads `campaign` and `advance_batch` accept (more only costs stacks, and a
+/// huge number never finishes starting).
+pub const MAX_CAMPAIGN_THREADS: u64 = 1024;
+
+/// A number of worker threads, 1 ..= [`MAX_CAMPAIGN_THREADS`].
+pub type Threads = Int<1, MAX_CAMPAIGN_THREADS>;
+/// A number of runs per grid cell.
+type Runs = Int<1, { u64::MAX }>;
+/// A campaign seed (the spec names its own narrower range).
+type Seed = Int<0, { u64::MAX }>;
 
 /// A campaign error, with the CLI flag it names (`--seed: ...`) turned into the Python argument
 /// (`seed: ...`).
@@ -421,6 +599,7 @@ fn campaign_spec(
     .map_err(campaign_err)
 }
 
+/// Column name -> numpy array of the runs.csv table.
 type Columns<'py> = Bound<'py, PyDict>;
 
 fn campaign_output<'py>(
@@ -429,18 +608,17 @@ fn campaign_output<'py>(
 ) -> PyResult<(String, Columns<'py>, String)> {
     use fov_sim::campaign::Column;
     let d = PyDict::new(py);
+    let np = py.import("numpy")?;
     for (name, col) in result.columns() {
         match col {
-            Column::F64(v) => d.set_item(name, ("f8", f64_bytes(py, &v)))?,
-            Column::U64(v) => {
-                let mut out = Vec::with_capacity(v.len() * 8);
-                for x in v {
-                    out.extend_from_slice(&x.to_le_bytes());
-                }
-                d.set_item(name, ("u8", PyBytes::new(py, &out)))?
+            Column::F64(v) => d.set_item(name, PyArray1::from_vec(py, v))?,
+            Column::U64(v) => d.set_item(name, PyArray1::from_vec(py, v))?,
+            Column::Bool(v) => d.set_item(name, PyArray1::from_vec(py, v))?,
+            Column::Str(v) => {
+                let kw = PyDict::new(py);
+                kw.set_item("dtype", "object")?;
+                d.set_item(name, np.getattr("array")?.call((v,), Some(&kw))?)?
             }
-            Column::Bool(v) => d.set_item(name, ("bool", v))?,
-            Column::Str(v) => d.set_item(name, ("str", v))?,
         }
     }
     let summary = serde_json::to_string(&result.summary).map_err(err)?;
@@ -455,20 +633,17 @@ fn campaign<'py>(
     text: &str,
     origin: &str,
     base_dir: &str,
-    runs: Option<u64>,
-    threads: Option<usize>,
-    seed: Option<u64>,
+    runs: Option<&Bound<'py, PyAny>>,
+    threads: Option<&Bound<'py, PyAny>>,
+    seed: Option<&Bound<'py, PyAny>>,
     shard: Option<(u64, u64)>,
 ) -> PyResult<(String, Columns<'py>, String)> {
     guard("campaign", || {
         use fov_sim::campaign::{CampaignOptions, run_campaign};
-        if let Some(t) = threads
-            && !(1..=MAX_CAMPAIGN_THREADS).contains(&t)
-        {
-            return Err(err(format!(
-                "threads: expected an integer between 1 and {MAX_CAMPAIGN_THREADS}, found {t}"
-            )));
-        }
+        let runs = optional::<Runs>(runs, "runs")?.map(|r| r.0);
+        let threads = optional::<Threads>(threads, "threads")?
+            .map(|t| usize::try_from(t.0).unwrap_or(usize::MAX));
+        let seed = optional::<Seed>(seed, "seed")?.map(|s| s.0);
         if let Some((i, n)) = shard
             && (n == 0 || i >= n)
         {
@@ -498,10 +673,12 @@ fn campaign_check(
     text: &str,
     origin: &str,
     base_dir: &str,
-    runs: Option<u64>,
-    seed: Option<u64>,
+    runs: Option<&Bound<'_, PyAny>>,
+    seed: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<u64> {
     guard("campaign_check", || {
+        let runs = optional::<Runs>(runs, "runs")?.map(|r| r.0);
+        let seed = optional::<Seed>(seed, "seed")?.map(|s| s.0);
         Ok(campaign_spec(text, origin, base_dir, runs, seed)?.total_runs())
     })
 }
@@ -516,10 +693,12 @@ fn campaign_merge<'py>(
     base_dir: &str,
     parts: Vec<String>,
     wall_s: f64,
-    runs: Option<u64>,
-    seed: Option<u64>,
+    runs: Option<&Bound<'py, PyAny>>,
+    seed: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(String, Columns<'py>, String)> {
     guard("campaign_merge", || {
+        let runs = optional::<Runs>(runs, "runs")?.map(|r| r.0);
+        let seed = optional::<Seed>(seed, "seed")?.map(|s| s.0);
         let spec = campaign_spec(text, origin, base_dir, runs, seed)?;
         let result = fov_sim::campaign::merge_csv(&spec, &parts, wall_s).map_err(campaign_err)?;
         campaign_output(py, &result)
@@ -533,6 +712,9 @@ fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     m.add("MAX_GRAPH_ROBOTS", MAX_GRAPH_ROBOTS)?;
     m.add("MAX_GRAPH_EDGES", MAX_GRAPH_EDGES)?;
+    m.add("MAX_THREADS", MAX_CAMPAIGN_THREADS)?;
+    args::register(m)?;
+    m.add_function(wrap_pyfunction!(source::read_source, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_toml, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_to_dict, m)?)?;

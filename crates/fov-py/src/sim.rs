@@ -6,6 +6,7 @@
 //! the recorded series are handed over without a copy, the current state is gathered from the
 //! swarm once (one copy) per read.
 
+use crate::args::{self, Count, Flag, NonNegative, Vector, arg, arg_expecting};
 use crate::errors::{self, guard};
 use crate::interruptible::run_interruptible;
 use fov_core::error::ConfigError;
@@ -20,6 +21,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 /// Steps advanced between two looks at the interrupt flag (the run loop itself only polls the
 /// flag it was built with, which a step-by-step run does not have).
@@ -173,14 +175,15 @@ impl Runner {
     /// A run of the scenario TOML text at t = 0; `record_every` as in `simulate` (0 records
     /// nothing), `keep_rows` keeps the recorded rows for `record`.
     #[new]
-    #[pyo3(signature = (toml_text, origin, record_every = 1, keep_rows = true))]
     fn new(
         toml_text: &Bound<'_, PyString>,
         origin: &str,
-        record_every: u64,
-        keep_rows: bool,
+        record_every: &Bound<'_, PyAny>,
+        keep_rows: &Bound<'_, PyAny>,
     ) -> PyResult<Self> {
         guard("Sim", || {
+            let record_every = arg::<Count>(record_every, "record_every")?.0;
+            let keep_rows = arg::<Flag>(keep_rows, "keep_rows")?.0;
             let text = crate::convert::utf8(toml_text, origin).map_err(crate::scenario_err)?;
             let sc = crate::parse_scenario(&text, origin)?;
             let built = sc.build().map_err(crate::scenario_err)?;
@@ -203,8 +206,9 @@ impl Runner {
     /// Takes up to `n` steps (fewer at the horizon or after a stop) without the GIL; returns the
     /// number taken. Ctrl-C stops within a few hundred steps and raises `KeyboardInterrupt`,
     /// the run staying usable where it stopped.
-    fn advance(&mut self, py: Python<'_>, n: u64) -> PyResult<u64> {
+    fn advance(&mut self, py: Python<'_>, n: &Bound<'_, PyAny>) -> PyResult<u64> {
         guard("Sim.step", || {
+            let n = arg::<Count>(n, "n")?.0;
             self.view = None;
             let runner = self.inner.as_mut().ok_or_else(busy)?;
             let live = self.live.as_mut();
@@ -282,6 +286,33 @@ impl Runner {
             .iter()
             .map(|l| l.robot + 1)
             .collect()
+    }
+
+    /// The leader robot number `value` (None: the first leader), one of the scenario's leaders.
+    #[pyo3(signature = (value = None))]
+    fn leader_number(&self, value: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
+        let leaders = self.leaders();
+        let Some(&first) = leaders.first() else {
+            return Err(err(
+                "scenario: expected a scenario with a leader, found none",
+            ));
+        };
+        let Some(v) = value.filter(|v| !v.is_none()) else {
+            return Ok(first);
+        };
+        match args::integer(v) {
+            Some((k, _)) if leaders.iter().any(|&l| i128::try_from(l) == Ok(k)) => {
+                Ok(usize::try_from(k).unwrap_or(first))
+            }
+            _ => {
+                let listed: Vec<String> = leaders.iter().map(ToString::to_string).collect();
+                Err(err(format!(
+                    "leader: expected one of the scenario's leaders [{}], found {}",
+                    listed.join(", "),
+                    args::repr(v)
+                )))
+            }
+        }
     }
 
     /// FOV range (m) and half-aperture (rad).
@@ -389,17 +420,20 @@ impl Runner {
         Ok(d)
     }
 
-    /// Sets the world-frame velocity (vx, vy in m/s, yaw rate in rad/s) of leader `robot`
+    /// Sets the world-frame `velocity` `[vx, vy, yaw_rate]` (m/s, m/s, rad/s) of leader `robot`
     /// (numbered from 1) for the next steps.
-    fn set_leader_velocity(
+    fn set_leader_input(
         &mut self,
-        robot: i64,
-        vx_mps: f64,
-        vy_mps: f64,
-        yaw_rate_rps: f64,
+        robot: &Bound<'_, PyAny>,
+        velocity: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
         guard("Sim.set_leader_input", || {
-            let index = robot_index(robot, self.built.graph.robots())?;
+            let index = args::robot(robot, "robot", self.built.graph.robots())?;
+            let Vector([vx_mps, vy_mps, yaw_rate_rps]) = arg_expecting::<Vector<3>>(
+                velocity,
+                "velocity",
+                "[vx, vy, yaw_rate] (3 finite numbers)",
+            )?;
             let motion = LeaderMotion::Velocity {
                 vx_mps,
                 vy_mps,
@@ -421,21 +455,26 @@ impl Runner {
         })
     }
 
-    /// Sets a constant additive fault on robot `robot` (numbered from 1) from now on, replacing
-    /// the one set before this way: `target` is "actuator" (m/s on the planar velocity) or
-    /// "sensor" (m on the measured position). (0, 0) removes it. The scenario's own faults
-    /// stay.
-    fn set_fault(&mut self, robot: i64, dx: f64, dy: f64, target: &str) -> PyResult<()> {
+    /// Sets a constant additive fault `offset` `[dx, dy]` on robot `robot` (numbered from 1)
+    /// from now on, replacing the one set before this way: `target` is "actuator" (m/s on the
+    /// planar velocity) or "sensor" (m on the measured position). (0, 0) removes it. The
+    /// scenario's own faults stay.
+    fn set_fault(
+        &mut self,
+        robot: &Bound<'_, PyAny>,
+        offset: &Bound<'_, PyAny>,
+        target: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
         guard("Sim.set_fault", || {
-            let index = robot_index(robot, self.built.graph.robots())?;
-            let target = match target {
+            let index = args::robot(robot, "robot", self.built.graph.robots())?;
+            let Vector([dx, dy]) =
+                arg_expecting::<Vector<2>>(offset, "offset", "[dx, dy] (2 finite numbers)")?;
+            let target = match args::choice(target, &["actuator", "sensor"])
+                .map_err(|r| r.named(errors::Kind::Fov, "target"))?
+                .as_str()
+            {
                 "actuator" => FaultTarget::Actuator,
-                "sensor" => FaultTarget::Sensor,
-                other => {
-                    return Err(err(format!(
-                        "target: expected \"actuator\" or \"sensor\", found {other:?}"
-                    )));
-                }
+                _ => FaultTarget::Sensor,
             };
             let start_s = self.swarm()?.t_s();
             let attack: Vec<Fault> = [(Axes::X, dx), (Axes::Y, dy)]
@@ -461,24 +500,27 @@ impl Runner {
         })
     }
 
-    /// Sets a fault on robot `tail`'s FOV measurement of robot `head` (numbers from 1; a desired
-    /// edge) from now on, replacing the one set before this way: a constant body-frame offset
-    /// (dx forward, dy left, m) or, with `dropout`, no measurement at all. (0, 0) without dropout
-    /// removes it. The scenario's own camera faults stay.
+    /// Sets a fault on robot i's FOV measurement of robot j, `edge = (i, j)` (numbers from 1; a
+    /// desired edge) from now on, replacing the one set before this way: a constant body-frame
+    /// `offset` `[dx, dy]` (dx forward, dy left, m) or, with `dropout`, no measurement at all.
+    /// (0, 0) without dropout removes it. The scenario's own camera faults stay.
     fn set_camera_fault(
         &mut self,
-        tail: i64,
-        head: i64,
-        dx: f64,
-        dy: f64,
-        dropout: bool,
+        edge: &Bound<'_, PyAny>,
+        offset: &Bound<'_, PyAny>,
+        dropout: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
         guard("Sim.set_camera_fault", || {
             let n = self.built.graph.robots();
-            let (i, j) = (robot_index(tail, n)?, robot_index(head, n)?);
+            let (pair, (i, j)) = args::edge(edge, "edge", n)?;
+            let Vector([dx, dy]) =
+                arg_expecting::<Vector<2>>(offset, "offset", "[dx, dy] (2 finite numbers)")?;
+            let dropout = arg::<Flag>(dropout, "dropout")?.0;
             if self.built.graph.edge_index(i, j).is_none() {
                 return Err(err(format!(
-                    "edge: expected a desired edge (robot i sees robot j), found ({tail}, {head})"
+                    "edge: expected a desired edge (robot i sees robot j), found ({}, {})",
+                    pair.0.text(),
+                    pair.1.text()
                 )));
             }
             let start_s = self.swarm()?.t_s();
@@ -526,25 +568,31 @@ impl Runner {
     }
 
     /// Starts serving the live view on 127.0.0.1:`port` (0: a free one), replacing a live view
-    /// already served; returns its `ws://` URL.
+    /// already served, then waits up to `wait_s` seconds for a viewer to subscribe (Ctrl-C ends
+    /// the wait); returns its `ws://` URL.
     fn start_live(
         &mut self,
         py: Python<'_>,
-        port: i64,
-        realtime: bool,
-        rate_hz: f64,
+        port: &Bound<'_, PyAny>,
+        realtime: &Bound<'_, PyAny>,
+        rate_hz: &Bound<'_, PyAny>,
+        wait_s: &Bound<'_, PyAny>,
     ) -> PyResult<String> {
         guard("Sim.live", || {
-            let port = u16::try_from(port).map_err(|_| {
-                err(format!(
-                    "port: expected an integer between 0 and 65535 (0: any free port), found {port}"
-                ))
-            })?;
-            if !(rate_hz.is_finite() && rate_hz >= 0.0) {
-                return Err(err(format!(
-                    "rate_hz: expected a finite number >= 0 (0: every recorded row), found {rate_hz}"
-                )));
-            }
+            let port = args::bounded(port, 0, u64::from(u16::MAX))
+                .map_err(|r| {
+                    r.expecting("an integer between 0 and 65535 (0: any free port)")
+                        .named(errors::Kind::Fov, "port")
+                })
+                .map(|p| u16::try_from(p).unwrap_or(u16::MAX))?;
+            let rate_hz = arg_expecting::<NonNegative>(
+                rate_hz,
+                "rate_hz",
+                "a finite number >= 0 (0: every recorded row)",
+            )?
+            .0;
+            let wait_s = arg::<NonNegative>(wait_s, "wait_s")?.0;
+            let realtime = arg::<Flag>(realtime, "realtime")?.0;
             if self.opts.record_every == 0 {
                 return Err(err(
                     "record_every: expected at least 1 for a live view (it streams the recorded rows), found 0",
@@ -571,14 +619,20 @@ impl Runner {
                     other => err(other),
                 })?;
             let url = sink.url();
-            self.live = Some(sink);
+            let sink = self.live.insert(sink);
+            wait_while(py, wait_s, || !sink.subscribed())?;
             Ok(url)
         })
     }
 
-    /// Stops the live view (if any) at once.
-    fn stop_live(&mut self, py: Python<'_>) -> PyResult<()> {
+    /// Stops the live view (if any), after up to `grace_s` seconds while a viewer is still
+    /// connected (so that it receives what is queued).
+    fn stop_live(&mut self, py: Python<'_>, grace_s: &Bound<'_, PyAny>) -> PyResult<()> {
         guard("Sim.stop_live", || {
+            let grace_s = arg::<NonNegative>(grace_s, "grace_s")?.0;
+            if let Some(l) = &self.live {
+                wait_while(py, grace_s, || l.clients() > 0)?;
+            }
             if let Some(mut l) = self.live.take() {
                 py.detach(|| l.shutdown(std::time::Duration::ZERO));
             }
@@ -612,6 +666,23 @@ impl Runner {
     }
 }
 
+/// Waits while `busy` holds, up to `seconds` (a wait too long for a `Duration` has no end),
+/// looking every 20 ms; a Python signal handler that raises (Ctrl-C) ends the wait with its
+/// exception.
+fn wait_while(py: Python<'_>, seconds: f64, busy: impl Fn() -> bool) -> PyResult<()> {
+    if seconds <= 0.0 {
+        return Ok(());
+    }
+    let deadline = Duration::try_from_secs_f64(seconds)
+        .ok()
+        .and_then(|d| Instant::now().checked_add(d));
+    while busy() && deadline.is_none_or(|d| Instant::now() < d) {
+        py.check_signals()?;
+        py.detach(|| std::thread::sleep(Duration::from_millis(20)));
+    }
+    Ok(())
+}
+
 /// A thread pool of `threads` threads, built once per size and kept (a vector environment asks
 /// for one at every step).
 fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, String> {
@@ -637,18 +708,13 @@ fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, String> {
 pub fn advance_batch(
     py: Python<'_>,
     runners: Vec<Bound<'_, Runner>>,
-    n: u64,
-    threads: Option<usize>,
+    n: &Bound<'_, PyAny>,
+    threads: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Vec<u64>> {
     guard("advance_batch", || {
-        if let Some(t) = threads
-            && !(1..=crate::MAX_CAMPAIGN_THREADS).contains(&t)
-        {
-            return Err(err(format!(
-                "threads: expected an integer between 1 and {}, found {t}",
-                crate::MAX_CAMPAIGN_THREADS
-            )));
-        }
+        let n = arg::<Count>(n, "n")?.0;
+        let threads = args::optional::<crate::Threads>(threads, "threads")?
+            .map(|t| usize::try_from(t.0).unwrap_or(usize::MAX));
         // Take every runner out of its Python object for the time of the batch.
         let mut taken: Vec<(SimRunner, Option<LiveSink>)> = Vec::with_capacity(runners.len());
         let mut failed = None;
@@ -700,17 +766,4 @@ pub fn advance_batch(
         }
         out
     })
-}
-
-/// The 0-based index of robot number `robot` (1 ..= n); the error names the argument `robot`.
-fn robot_index(robot: i64, n: usize) -> PyResult<usize> {
-    usize::try_from(robot)
-        .ok()
-        .and_then(|r| r.checked_sub(1))
-        .filter(|&i| i < n)
-        .ok_or_else(|| {
-            err(format!(
-                "robot: expected a robot number between 1 and {n}, found {robot}"
-            ))
-        })
 }
