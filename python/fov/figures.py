@@ -297,10 +297,3 @@ def campaign_figure(
     fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return path
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m fov ...`` (kept here for callers of ``fov.figures.main``)."""
-    from ._cli import main as cli_main
-
-    return cli_main(argv)
