@@ -297,7 +297,7 @@ class FovAttackEnv(_FovEnv):
         render_mode: str | None = None,
     ):
         super().__init__(scenario, substeps, max_episode_steps, render_mode)
-        self.fixed_robot = None if robot is None else _fov.robot_arg("robot", robot, self.n)
+        self.fixed_robot = None if robot is None else _fov.robot_arg("robot", robot, self.n, or_none=True)
         self.robot = self.fixed_robot if self.fixed_robot is not None else 1
         self.target = _fov.choice_arg("target", target, ["actuator", "sensor"])
         self.max_offset = _fov.number_arg("max_offset", max_offset, positive=True)
@@ -354,7 +354,7 @@ class _FovVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
 
     def __init__(self, num_envs: int, *, threads: int | None = None, **kwargs: Any):
         num_envs = _fov.integer_arg("num_envs", num_envs, 1, MAX_NUM_ENVS)
-        threads = None if threads is None else _fov.integer_arg("threads", threads, 1, _fov.MAX_THREADS)
+        threads = None if threads is None else _fov.integer_arg("threads", threads, 1, _fov.MAX_THREADS, or_none=True)
         self.envs = [self.env_class(**kwargs) for _ in range(num_envs)]
         self.num_envs = num_envs
         self.threads = threads

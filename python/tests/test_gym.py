@@ -213,9 +213,9 @@ def test_bad_arguments_name_themselves_and_a_step_needs_a_reset():
         vec.reset(seed="x")
     with pytest.raises(fov.FovError, match=r"^num_envs: expected an integer between 1 and 10000, found 10000000$"):
         FovAttackVectorEnv(10**7)
-    with pytest.raises(fov.FovError, match=r"^threads: expected an integer between 1 and 1024, found 0$"):
+    with pytest.raises(fov.FovError, match=r"^threads: expected None or an integer between 1 and 1024, found 0$"):
         FovLeaderVectorEnv(2, threads=0)
-    with pytest.raises(fov.FovError, match=r"^robot: expected a robot number between 1 and 6, found 7$"):
+    with pytest.raises(fov.FovError, match=r"^robot: expected None or a robot number between 1 and 6, found 7$"):
         FovAttackEnv(robot=7)
     with pytest.raises(fov.FovError, match=r'^target: expected "actuator" or "sensor", found \'gps\'$'):
         FovAttackEnv(target="gps")

@@ -67,6 +67,18 @@ impl Refused {
         )
     }
 
+    /// The same refusal saying that `None` is accepted too, when it is about the whole argument
+    /// (for a caller that takes `None` itself).
+    #[must_use]
+    pub fn or_none(self, or_none: bool) -> Self {
+        if or_none && self.at.is_empty() {
+            let expected = format!("None or {}", self.expected);
+            self.expecting(expected)
+        } else {
+            self
+        }
+    }
+
     /// The exception of class `kind` naming the argument `name`.
     pub fn named(&self, kind: Kind, name: &str) -> PyErr {
         error(kind, self.message(name))
@@ -421,10 +433,7 @@ impl<'a, 'py> FromPyObject<'a, 'py> for RobotNumber {
 
 /// The 0-based index of robot `obj` (numbered 1 ..= n), or `fov.FovError` naming `name`.
 pub fn robot(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<usize> {
-    obj.extract::<RobotNumber>()
-        .map_err(|r| r.expecting(robot_range(n)))
-        .and_then(|r| r.index(n))
-        .map_err(|r| r.named(Kind::Fov, name))
+    robot_arg(name, obj, n, false).map(|r| r - 1)
 }
 
 /// An edge `(i, j)`: two robot numbers (robot i sees robot j).
@@ -501,16 +510,18 @@ pub fn pair_text(a: &Bound<'_, PyAny>, b: &Bound<'_, PyAny>) -> String {
 // for their own arguments, so that no check is written a second time in Python.
 
 /// An integer between `minimum` and `maximum` (default 2**63 - 1); raises `fov.FovError`
-/// naming `name`.
+/// naming `name` (saying that None is accepted too when `or_none`: the caller takes it).
 #[pyfunction]
-#[pyo3(signature = (name, value, minimum, maximum = None))]
+#[pyo3(signature = (name, value, minimum, maximum = None, or_none = false))]
 pub fn integer_arg(
     name: &str,
     value: &Bound<'_, PyAny>,
     minimum: u64,
     maximum: Option<u64>,
+    or_none: bool,
 ) -> PyResult<u64> {
-    bounded(value, minimum, maximum.unwrap_or(INT_MAX)).map_err(|r| r.named(Kind::Fov, name))
+    bounded(value, minimum, maximum.unwrap_or(INT_MAX))
+        .map_err(|r| r.or_none(or_none).named(Kind::Fov, name))
 }
 
 /// A finite real number (> 0 when `positive`); raises `fov.FovError` naming `name`.
@@ -542,10 +553,22 @@ pub fn flag_arg(name: &str, value: &Bound<'_, PyAny>) -> PyResult<bool> {
     arg::<Flag>(value, name).map(|f| f.0)
 }
 
-/// A robot number 1 ..= `robots`; raises `fov.FovError` naming `name`.
+/// A robot number 1 ..= `robots`; raises `fov.FovError` naming `name` (saying that None is
+/// accepted too when `or_none`: the caller takes it).
 #[pyfunction]
-pub fn robot_arg(name: &str, value: &Bound<'_, PyAny>, robots: usize) -> PyResult<usize> {
-    robot(value, name, robots).map(|i| i + 1)
+#[pyo3(signature = (name, value, robots, or_none = false))]
+pub fn robot_arg(
+    name: &str,
+    value: &Bound<'_, PyAny>,
+    robots: usize,
+    or_none: bool,
+) -> PyResult<usize> {
+    value
+        .extract::<RobotNumber>()
+        .map_err(|r| r.expecting(robot_range(robots)))
+        .and_then(|r| r.index(robots))
+        .map(|i| i + 1)
+        .map_err(|r| r.or_none(or_none).named(Kind::Fov, name))
 }
 
 /// One of the strings `choices`; raises `fov.FovError` naming `name`.

@@ -110,6 +110,11 @@ fn input_err(e: &ConfigError, rename: &[(&str, &str)]) -> PyErr {
     ))
 }
 
+/// The `offset` argument of a fault, `[dx, dy]`.
+fn offset_arg(offset: &Bound<'_, PyAny>) -> PyResult<[f64; 2]> {
+    arg_expecting::<Vector<2>>(offset, "offset", "[dx, dy] (2 finite numbers)").map(|v| v.0)
+}
+
 /// A run in progress, stepped on demand (wrapped by `fov.Sim`).
 #[pyclass(module = "fov._fov", name = "Runner")]
 pub struct Runner {
@@ -467,8 +472,7 @@ impl Runner {
     ) -> PyResult<()> {
         guard("Sim.set_fault", || {
             let index = args::robot(robot, "robot", self.built.graph.robots())?;
-            let Vector([dx, dy]) =
-                arg_expecting::<Vector<2>>(offset, "offset", "[dx, dy] (2 finite numbers)")?;
+            let [dx, dy] = offset_arg(offset)?;
             let target = match args::choice(target, &["actuator", "sensor"])
                 .map_err(|r| r.named(errors::Kind::Fov, "target"))?
                 .as_str()
@@ -513,8 +517,7 @@ impl Runner {
         guard("Sim.set_camera_fault", || {
             let n = self.built.graph.robots();
             let (pair, (i, j)) = args::edge(edge, "edge", n)?;
-            let Vector([dx, dy]) =
-                arg_expecting::<Vector<2>>(offset, "offset", "[dx, dy] (2 finite numbers)")?;
+            let [dx, dy] = offset_arg(offset)?;
             let dropout = arg::<Flag>(dropout, "dropout")?.0;
             if self.built.graph.edge_index(i, j).is_none() {
                 return Err(err(format!(
