@@ -1,61 +1,23 @@
-//! Running campaigns: the worker pool, and every call the campaign module makes into the
-//! scenario, run and log API (loading the base scenario, validating, building and simulating a
-//! run's scenario, writing a replay log), gathered in the first section of this file.
+//! Running campaigns: the worker pool, and the calls the campaign module makes into the run and
+//! log API (building and simulating a run's scenario, writing a replay log), gathered in the
+//! first section of this file.
 
 use super::plan::Plan;
-use super::spec::{CampaignOptions, CampaignSpec, check_shard, check_threads};
+use super::spec::{CampaignOptions, CampaignSpec, check_shard, check_threads, scenario_text};
 use super::stats::{Timing, summarize};
-use super::table::{CampaignResult, KINDS, Resilience, RunMetrics, RunRow};
-use super::{CampaignError, MAX_RUNS, io_err, option_err, shard_len, spec_err};
+use super::table::{KINDS, Resilience, RunMetrics, RunRow};
+use super::{CampaignError, CampaignResult, MAX_RUNS, io_err, option_err, shard_len, spec_err};
 use crate::interrupt::Interrupt;
 use crate::log::McapStats;
 use crate::run::{RunOptions, RunResult, Summary};
-use crate::scenario::{BUILTINS, Scenario, ScenarioError, builtin_text};
+use crate::scenario::Scenario;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 // ------------------------------------------------------------------------------------------
-// The scenario / run / log API: every call into it is here.
-
-/// A scenario error without its `origin:` prefix (the campaign error adds its own context).
-fn scenario_text(e: &ScenarioError) -> String {
-    match e {
-        ScenarioError::Invalid { error, .. } => error.to_string(),
-        ScenarioError::Design { message, .. } => format!("observer gain design failed: {message}"),
-        other => other.to_string(),
-    }
-}
-
-/// The base scenario a spec names: a built-in, or a scenario file relative to `base_dir`.
-pub(super) fn load_base(
-    base: &str,
-    origin: &str,
-    base_dir: &Path,
-) -> Result<Scenario, CampaignError> {
-    let wrap = |e: ScenarioError| spec_err(origin, format!("field `base` (`{base}`): {e}"));
-    if builtin_text(base).is_some() {
-        return Scenario::builtin(base).map_err(wrap);
-    }
-    let path = base_dir.join(base);
-    if !path.is_file() {
-        return Err(spec_err(
-            origin,
-            format!(
-                "field `base`: expected a built-in scenario ({}) or a path to a scenario .toml, found `{base}` (no file {})",
-                BUILTINS.iter().map(|b| b.0).collect::<Vec<_>>().join(", "),
-                path.display()
-            ),
-        ));
-    }
-    Scenario::from_path(&path).map_err(wrap)
-}
-
-/// Checks that a scenario builds; the error is the scenario's complaint.
-pub(super) fn validate(s: &Scenario) -> Result<(), String> {
-    s.build().map(|_| ()).map_err(|e| scenario_text(&e))
-}
+// The run / log API: every call into it is here.
 
 /// Builds and simulates run `run`'s scenario, recording every `record_every`-th step in memory
 /// (0: nothing), stopped early by `interrupt`.

@@ -4,8 +4,8 @@ use super::plan::Plan;
 use super::spec::CampaignSpec;
 use super::stats::{Timing, summarize};
 use super::store::{read_outputs, read_timing};
-use super::table::{CampaignResult, RunRow, parse_rows};
-use super::{CampaignError, MAX_RUNS, shard_len};
+use super::table::{RunRow, parse_rows};
+use super::{CampaignError, CampaignResult, MAX_RUNS, shard_len};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 

@@ -167,10 +167,13 @@
 //! [`resume`] is its shorthand, [`read_outputs`] loads a folder, [`merge`] joins shard folders,
 //! [`replay`] and [`write_run_logs`] re-run single runs with full recording.
 //!
-//! The module's parts: `spec` (the spec file and the options), `path` (field paths), `plan`
-//! (runs from their index), `exec` (the workers, and every call into the scenario and run API),
-//! `table` (`runs.csv` and the typed columns), `stats` (Wilson intervals, rates, summaries),
-//! `store` (the output folder, `campaign.toml`, resume) and `merge`.
+//! The module's parts, each using only those listed before it: this file (the error type,
+//! [`CampaignResult`], the shared constants and shard arithmetic), `path` (field paths), `spec`
+//! (the spec file, the options, loading the base scenario), `plan` (runs from their index, and
+//! [`CampaignSpec::from_toml_str`], which checks a spec by building its plan), `table`
+//! (`runs.csv` and the typed columns), `stats` (Wilson intervals, rates, summaries), `exec` (the
+//! workers, and every call into the run and log API), `store` (the output folder,
+//! `campaign.toml`, resume) and `merge`.
 
 mod exec;
 mod merge;
@@ -193,8 +196,9 @@ pub use stats::{
     summarize, wilson95,
 };
 pub use store::{DirMode, read_outputs, resume, run_in_dir, write_outputs};
-pub use table::{CampaignResult, Column, Resilience, RunMetrics, RunRow, level_text};
+pub use table::{Column, Resilience, RunMetrics, RunRow};
 
+use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 /// z for a two-sided 95 % interval.
@@ -238,6 +242,43 @@ pub const METRIC_COLUMNS: [&str; 9] = [
     "stopped",
     "wall_s",
 ];
+
+/// A campaign's rows (sorted by run) and summary.
+#[derive(Debug, Clone)]
+pub struct CampaignResult {
+    /// The resolved spec (overrides applied).
+    pub spec: CampaignSpec,
+    /// The shard, if the result is one.
+    pub shard: Option<(u64, u64)>,
+    /// One row per run, sorted by run.
+    pub rows: Vec<RunRow>,
+    /// The statistics.
+    pub summary: CampaignSummary,
+}
+
+/// A number in shortest round-trip form (Rust's `{:?}` of `f64`), as `runs.csv` writes it.
+pub(super) fn fmt_f64(x: f64) -> String {
+    format!("{x:?}")
+}
+
+/// A grid level as written in `runs.csv` (before CSV quoting): numbers in shortest round-trip
+/// form, strings unquoted, other values as JSON.
+pub fn level_text(v: &Value) -> String {
+    match v {
+        Value::Number(n) => {
+            if let Some(i) = n.as_i64() {
+                i.to_string()
+            } else if let Some(u) = n.as_u64() {
+                u.to_string()
+            } else {
+                fmt_f64(n.as_f64().unwrap_or(f64::NAN))
+            }
+        }
+        Value::String(s) if !s.chars().any(char::is_control) => s.clone(),
+        Value::Bool(b) => b.to_string(),
+        other => other.to_string(),
+    }
+}
 
 // ------------------------------------------------------------------------------------------
 // Errors

@@ -1,15 +1,16 @@
 //! The plan: a validated spec, ready to produce any run's inputs and scenario from its index
-//! alone (nothing is generated ahead of time).
+//! alone (nothing is generated ahead of time); and the spec constructors that check a spec by
+//! building its plan ([`CampaignSpec::from_toml_str`], [`CampaignSpec::load`]).
 
 use super::path::{Seg, number, parse_path, path_text, remove_path, set_path, within};
-use super::spec::{CampaignSpec, GridFactor, quoted_key};
-use super::table::level_text;
-use super::{CampaignError, MAX_RUNS, MAX_SEED, METRIC_COLUMNS, spec_err};
+use super::spec::{CampaignSpec, GridFactor, quoted_key, validate};
+use super::{CampaignError, MAX_RUNS, MAX_SEED, METRIC_COLUMNS, level_text, spec_err};
 use crate::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::Value;
 use std::collections::BTreeSet;
+use std::path::Path;
 
 /// What a run takes from its stream and its cell.
 #[derive(Debug, Clone, PartialEq)]
@@ -618,10 +619,36 @@ impl<'a> Plan<'a> {
     }
 }
 
+impl CampaignSpec {
+    /// Parses a spec and checks it against its base scenario by building its [`Plan`]: every
+    /// grid level and case is applied to the base and validated, and so is a sample of every
+    /// distribution, before anything runs. `origin` names the file in errors (and gives the
+    /// default name); `base_dir` resolves a relative `base` path.
+    pub fn from_toml_str(text: &str, origin: &str, base_dir: &Path) -> Result<Self, CampaignError> {
+        let spec = Self::parse(text, origin, base_dir)?;
+        Plan::new(&spec)?;
+        Ok(spec)
+    }
+
+    /// Reads a spec file (a relative `base` is resolved against its folder).
+    pub fn load(path: &Path) -> Result<Self, CampaignError> {
+        let text = std::fs::read_to_string(path).map_err(|cause| CampaignError::Read {
+            path: path.display().to_string(),
+            cause,
+        })?;
+        let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
+        Self::from_toml_str(
+            &text,
+            &path.display().to_string(),
+            dir.unwrap_or(Path::new(".")),
+        )
+    }
+}
+
 /// Reads a JSON tree as a scenario and validates it.
 fn check_scenario(v: Value) -> Result<(), String> {
     let s: Scenario = serde_json::from_value(v).map_err(|e| e.to_string())?;
-    super::exec::validate(&s)
+    validate(&s)
 }
 
 #[cfg(test)]

@@ -1,10 +1,10 @@
 //! The spec file, its resolution with the command-line overrides, its canonical hash, and the
-//! options of a campaign.
+//! options of a campaign; loading the base scenario and validating a scenario (the calls into
+//! the scenario API that a spec needs).
 
-use super::plan::Plan;
 use super::{CampaignError, MAX_SEED, option_err, spec_err};
 use crate::interrupt::Interrupt;
-use crate::scenario::Scenario;
+use crate::scenario::{BUILTINS, Scenario, ScenarioError, builtin_text};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -238,9 +238,11 @@ impl PartialEq for CampaignSpec {
 }
 
 impl CampaignSpec {
-    /// Parses a spec. `origin` names the file in errors (and gives the default name);
-    /// `base_dir` resolves a relative `base` path.
-    pub fn from_toml_str(text: &str, origin: &str, base_dir: &Path) -> Result<Self, CampaignError> {
+    /// Parses a spec: its fields, finite numbers in its levels and `set` tables, and the base
+    /// scenario (`load_base`). `origin` names the file in errors (and gives the default name);
+    /// `base_dir` resolves a relative `base` path. The levels and cases are checked against the
+    /// base by [`CampaignSpec::from_toml_str`], which builds the spec's plan.
+    pub(super) fn parse(text: &str, origin: &str, base_dir: &Path) -> Result<Self, CampaignError> {
         let file: SpecFile = toml::from_str(text)
             .map_err(|e| spec_err(origin, e.to_string().trim_end().replace('\n', "\n  ")))?;
         // JSON levels cannot hold NaN or infinities (they would silently become null, i.e. the
@@ -282,7 +284,7 @@ impl CampaignSpec {
                 }
             }
         }
-        let scenario = super::exec::load_base(&file.base, origin, base_dir)?;
+        let scenario = load_base(&file.base, origin, base_dir)?;
         let name = file.name.unwrap_or_else(|| {
             Path::new(origin)
                 .file_stem()
@@ -303,22 +305,7 @@ impl CampaignSpec {
             scenario,
             origin: origin.to_string(),
         };
-        Plan::new(&spec)?;
         Ok(spec)
-    }
-
-    /// Reads a spec file (a relative `base` is resolved against its folder).
-    pub fn load(path: &Path) -> Result<Self, CampaignError> {
-        let text = std::fs::read_to_string(path).map_err(|cause| CampaignError::Read {
-            path: path.display().to_string(),
-            cause,
-        })?;
-        let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
-        Self::from_toml_str(
-            &text,
-            &path.display().to_string(),
-            dir.unwrap_or(Path::new(".")),
-        )
     }
 
     /// The spec with `--runs` / `--seed` applied.
@@ -397,6 +384,40 @@ impl CampaignSpec {
         }
         v
     }
+}
+
+/// A scenario error without its `origin:` prefix (the campaign error adds its own context).
+pub(super) fn scenario_text(e: &ScenarioError) -> String {
+    match e {
+        ScenarioError::Invalid { error, .. } => error.to_string(),
+        ScenarioError::Design { message, .. } => format!("observer gain design failed: {message}"),
+        other => other.to_string(),
+    }
+}
+
+/// The base scenario a spec names: a built-in, or a scenario file relative to `base_dir`.
+fn load_base(base: &str, origin: &str, base_dir: &Path) -> Result<Scenario, CampaignError> {
+    let wrap = |e: ScenarioError| spec_err(origin, format!("field `base` (`{base}`): {e}"));
+    if builtin_text(base).is_some() {
+        return Scenario::builtin(base).map_err(wrap);
+    }
+    let path = base_dir.join(base);
+    if !path.is_file() {
+        return Err(spec_err(
+            origin,
+            format!(
+                "field `base`: expected a built-in scenario ({}) or a path to a scenario .toml, found `{base}` (no file {})",
+                BUILTINS.iter().map(|b| b.0).collect::<Vec<_>>().join(", "),
+                path.display()
+            ),
+        ));
+    }
+    Scenario::from_path(&path).map_err(wrap)
+}
+
+/// Checks that a scenario builds; the error is the scenario's complaint.
+pub(super) fn validate(s: &Scenario) -> Result<(), String> {
+    s.build().map(|_| ()).map_err(|e| scenario_text(&e))
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {

@@ -5,10 +5,10 @@ use super::exec::{Ran, check, execute};
 use super::plan::Plan;
 use super::spec::{CampaignOptions, CampaignSpec, check_shard};
 use super::stats::{Timing, summarize};
-use super::table::{CampaignResult, RunRow, csv_text, parse_rows, write_rows};
+use super::table::{RunRow, csv_text, parse_rows, write_rows};
 use super::{
-    CampaignError, RUNS_CSV, SIDECAR_TOML, SUMMARY_JSON, data_err, in_shard, io_err, shard_text,
-    spec_err,
+    CampaignError, CampaignResult, RUNS_CSV, SIDECAR_TOML, SUMMARY_JSON, data_err, in_shard,
+    io_err, shard_text, spec_err,
 };
 use serde::{Deserialize, Serialize};
 use serde_json::Value;

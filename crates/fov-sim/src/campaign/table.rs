@@ -3,8 +3,10 @@
 
 use super::plan::Plan;
 use super::spec::CampaignSpec;
-use super::stats::CampaignSummary;
-use super::{CampaignError, METRIC_COLUMNS, RESILIENCE_COLUMNS, data_err};
+use super::{
+    CampaignError, CampaignResult, METRIC_COLUMNS, RESILIENCE_COLUMNS, data_err, fmt_f64,
+    level_text,
+};
 use serde_json::Value;
 use std::path::Path;
 
@@ -115,10 +117,6 @@ pub struct RunRow {
     pub wall_s: f64,
 }
 
-pub(super) fn fmt_f64(x: f64) -> String {
-    format!("{x:?}")
-}
-
 /// A metric cell: empty where the run did not measure it (NaN: the Lyapunov monitor was
 /// switched off), so that `runs.csv` never holds the text `NaN`; read back as NaN.
 fn fmt_measured(x: f64) -> String {
@@ -131,25 +129,6 @@ fn fmt_measured(x: f64) -> String {
 
 fn bit(b: bool) -> String {
     if b { "1" } else { "0" }.into()
-}
-
-/// A grid level as written in `runs.csv` (before CSV quoting): numbers in shortest round-trip
-/// form, strings unquoted, other values as JSON.
-pub fn level_text(v: &Value) -> String {
-    match v {
-        Value::Number(n) => {
-            if let Some(i) = n.as_i64() {
-                i.to_string()
-            } else if let Some(u) = n.as_u64() {
-                u.to_string()
-            } else {
-                fmt_f64(n.as_f64().unwrap_or(f64::NAN))
-            }
-        }
-        Value::String(s) if !s.chars().any(char::is_control) => s.clone(),
-        Value::Bool(b) => b.to_string(),
-        other => other.to_string(),
-    }
 }
 
 /// The column names.
@@ -394,19 +373,6 @@ pub(super) fn parse_rows(
         return Err(data_err(path, format!("run {} appears twice", w[0].run)));
     }
     Ok(rows)
-}
-
-/// A campaign's rows (sorted by run) and summary.
-#[derive(Debug, Clone)]
-pub struct CampaignResult {
-    /// The resolved spec (overrides applied).
-    pub spec: CampaignSpec,
-    /// The shard, if the result is one.
-    pub shard: Option<(u64, u64)>,
-    /// One row per run, sorted by run.
-    pub rows: Vec<RunRow>,
-    /// The statistics.
-    pub summary: CampaignSummary,
 }
 
 /// A column of the per-run table.
