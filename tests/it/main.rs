@@ -1,6 +1,7 @@
 //! Cross-crate integration tests: scenarios run through fov-sim, checked with fov-core's algebra.
 
 mod adaptive;
+mod import_cycles;
 mod inputs;
 mod integrators;
 mod kernel;
