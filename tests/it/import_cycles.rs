@@ -199,9 +199,8 @@ fn use_tree(t: &[Tok], i: &mut usize, prefix: Vec<String>, out: &mut Vec<Vec<Str
                 while *i < t.len() && t[*i] != Tok::Punct('}') {
                     let before = *i;
                     use_tree(t, i, segs.clone(), out);
-                    if t.get(*i) == Some(&Tok::Punct(',')) {
-                        *i += 1;
-                    } else if *i == before {
+                    // Past the comma, or past a token no leaf starts with.
+                    if t.get(*i) == Some(&Tok::Punct(',')) || *i == before {
                         *i += 1;
                     }
                 }

@@ -620,7 +620,7 @@ impl<'a> Plan<'a> {
 }
 
 impl CampaignSpec {
-    /// Parses a spec and checks it against its base scenario by building its [`Plan`]: every
+    /// Parses a spec and checks it against its base scenario by building its plan: every
     /// grid level and case is applied to the base and validated, and so is a sample of every
     /// distribution, before anything runs. `origin` names the file in errors (and gives the
     /// default name); `base_dir` resolves a relative `base` path.
