@@ -1,22 +1,24 @@
 //! The detector on small inputs: each arrow form, and each thing that is not an arrow.
 
 use super::{circles, python, rust};
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 
-fn rust_files(files: &[(&str, &str)]) -> BTreeSet<Vec<String>> {
-    let files = files
+/// The files as the readers take them: path → text.
+fn owned(files: &[(&str, &str)]) -> BTreeMap<String, String> {
+    files
         .iter()
         .map(|(p, t)| (p.to_string(), t.to_string()))
-        .collect();
-    circles(&rust::graph(&files, ""))
+        .collect()
 }
 
+/// The circles of a crate made of `files` (paths relative to `src`).
+fn rust_files(files: &[(&str, &str)]) -> BTreeSet<Vec<String>> {
+    circles(&rust::graph(&owned(files), ""))
+}
+
+/// The circles of a package made of `files` (file names).
 fn python_files(files: &[(&str, &str)]) -> BTreeSet<Vec<String>> {
-    let files = files
-        .iter()
-        .map(|(p, t)| (p.to_string(), t.to_string()))
-        .collect();
-    circles(&python::graph(&files, ""))
+    circles(&python::graph(&owned(files), ""))
 }
 
 fn one(files: &[&str]) -> BTreeSet<Vec<String>> {
