@@ -42,11 +42,11 @@ fn grouped_imports_and_super_paths_are_arrows() {
         ("lib.rs", "pub mod a;\n"),
         (
             "a/mod.rs",
-            "mod x;\nmod y;\nuse self::{y::Y, x::{X, helper}};\n",
+            "mod x;\nmod y;\nuse self::{y::Y, x::{X, make}};\n",
         ),
         (
             "a/x.rs",
-            "pub struct X;\npub fn helper() -> super::Error { todo!() }\n",
+            "pub struct X;\npub fn make() -> super::Error { todo!() }\n",
         ),
         ("a/y.rs", "pub struct Y;\n"),
     ]);
@@ -129,7 +129,7 @@ fn a_binary_root_has_its_own_module_tree() {
             "main.rs",
             "mod cmd;\nuse cmd::x;\nfn main() { crate::cmd::x(); }\n",
         ),
-        ("cmd/mod.rs", "pub fn x() { let _ = crate::main_helper; }\n"),
+        ("cmd/mod.rs", "pub fn x() { let _ = crate::main_item; }\n"),
     ]);
     assert_eq!(found, one(&["cmd/mod.rs", "main.rs"]));
 }
