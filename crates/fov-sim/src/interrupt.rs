@@ -1,5 +1,5 @@
-//! Cooperative interruption of long loops (runs, campaigns), and the `fov` command's SIGINT and
-//! SIGTERM handlers.
+//! Cooperative interruption of long loops (runs, campaigns), and the `fov` command's SIGINT,
+//! SIGTERM and SIGHUP handlers.
 //!
 //! An [`Interrupt`] is a shared flag holding the number of the signal that asked the work to
 //! stop (0: none). The `fov` command sets it from SIGINT/SIGTERM handlers, the Python layer
@@ -7,12 +7,16 @@
 //! that every output is finished (summary written, files closed) before the process exits.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// SIGINT's number (exit status 128 + 2 = 130).
 pub const SIGINT: i32 = 2;
 /// SIGTERM's number (exit status 128 + 15 = 143).
 pub const SIGTERM: i32 = 15;
+/// SIGHUP's number (a closed terminal; exit status 128 + 1 = 129).
+pub const SIGHUP: i32 = 1;
+/// The signals the `fov` command handles.
+pub const HANDLED: [i32; 3] = [SIGINT, SIGTERM, SIGHUP];
 
 /// A stop request shared between threads; cloning shares the same flag.
 #[derive(Debug, Clone, Default)]
@@ -53,15 +57,63 @@ impl Interrupt {
     }
 }
 
-/// Routes SIGINT and SIGTERM into `interrupt` (the work then stops cleanly and finishes its
-/// outputs); a second signal of either kind ends the process at once, with status 128 + its
-/// number.
+/// The process's handlers: the interrupt they raise, and whether a signal ends the process at
+/// once (true until [`cooperative`] is called, and again after a first signal).
+struct Handlers {
+    interrupt: Interrupt,
+    exit_at_once: Arc<AtomicBool>,
+}
+
+static HANDLERS: std::sync::OnceLock<Handlers> = std::sync::OnceLock::new();
+
+/// Installs the process's SIGINT, SIGTERM and SIGHUP handlers, in the mode where a signal ends
+/// the process at once with status 128 + its number: the `fov` command calls this first, so
+/// that a signal is honoured from its first instruction (while it reads its input, say), when
+/// nothing needs finishing yet. [`cooperative`] switches to the mode of a running command.
+/// Calling it again does nothing.
+pub fn install_early() -> std::io::Result<()> {
+    handlers().map(|_| ())
+}
+
+/// Switches the handlers (installing them first if needed) to the mode of a command whose
+/// outputs must be finished: the first signal raises the returned [`Interrupt`] (the run or
+/// the campaign stops at its next boundary and finishes every output), a second signal ends
+/// the process at once. Call it before creating the first output.
+pub fn cooperative() -> std::io::Result<Interrupt> {
+    let h = handlers()?;
+    if h.interrupt.requested().is_none() {
+        h.exit_at_once.store(false, Ordering::SeqCst);
+    }
+    Ok(h.interrupt.clone())
+}
+
+fn handlers() -> std::io::Result<&'static Handlers> {
+    if let Some(h) = HANDLERS.get() {
+        return Ok(h);
+    }
+    let h = Handlers {
+        interrupt: Interrupt::new(),
+        exit_at_once: Arc::new(AtomicBool::new(true)),
+    };
+    use signal_hook::flag;
+    for sig in HANDLED {
+        // Handlers run in registration order: the shutdown one sees the flag as the previous
+        // signal (or the early mode) left it.
+        flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&h.exit_at_once))?;
+        flag::register(sig, Arc::clone(&h.exit_at_once))?;
+        flag::register_usize(sig, Arc::clone(h.interrupt.flag()), sig as usize)?;
+    }
+    Ok(HANDLERS.get_or_init(|| h))
+}
+
+/// Routes SIGINT, SIGTERM and SIGHUP into `interrupt` (the work then stops cleanly and finishes
+/// its outputs); a second signal of any of them ends the process at once, with status 128 + its
+/// number. For library users that own their interrupt; the `fov` command uses
+/// [`install_early`] and [`cooperative`].
 pub fn install_signal_handlers(interrupt: &Interrupt) -> std::io::Result<()> {
     use signal_hook::flag;
-    let seen = Arc::new(std::sync::atomic::AtomicBool::new(false));
-    for sig in [SIGINT, SIGTERM] {
-        // Handlers run in registration order: the shutdown one sees the flag set by the
-        // previous signal only.
+    let seen = Arc::new(AtomicBool::new(false));
+    for sig in HANDLED {
         flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&seen))?;
         flag::register(sig, Arc::clone(&seen))?;
         flag::register_usize(sig, Arc::clone(interrupt.flag()), sig as usize)?;

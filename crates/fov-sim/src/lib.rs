@@ -6,6 +6,7 @@
 pub mod campaign;
 pub mod design;
 pub mod detect;
+pub mod input;
 pub mod interrupt;
 pub mod log;
 pub mod output;

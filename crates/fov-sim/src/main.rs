@@ -137,6 +137,11 @@ fn stdout_failures_are_errors() {
 
 fn main() -> ExitCode {
     stdout_failures_are_errors();
+    // A signal ends the process at once until a command has outputs to finish.
+    if let Err(e) = fov_sim::interrupt::install_early() {
+        eprintln!("error: cannot install the SIGINT/SIGTERM/SIGHUP handlers: {e}");
+        return ExitCode::FAILURE;
+    }
     let cli = Cli::parse();
     match dispatch(cli.command) {
         Ok(code) => code,

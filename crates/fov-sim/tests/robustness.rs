@@ -271,8 +271,8 @@ fn csv_rows_complete(path: &Path) -> usize {
 }
 
 #[test]
-fn sigint_and_sigterm_finish_every_output_and_exit_with_128_plus_the_signal() {
-    for (sig, code) in [("-INT", 130), ("-TERM", 143)] {
+fn sigint_sigterm_and_sighup_finish_every_output_and_exit_with_128_plus_the_signal() {
+    for (sig, code) in [("-INT", 130), ("-TERM", 143), ("-HUP", 129)] {
         let d = scratch(&format!("sig{code}"));
         // An existing good file is replaced only by a complete one.
         std::fs::write(d.join("l.mcap"), b"an earlier good log").unwrap();

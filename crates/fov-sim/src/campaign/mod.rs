@@ -246,14 +246,10 @@ pub const METRIC_COLUMNS: [&str; 9] = [
 /// spec field or the flag at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum CampaignError {
-    /// The spec file cannot be read.
-    #[error("{path}: cannot read the campaign file: {cause}")]
-    Read {
-        /// Path.
-        path: String,
-        /// Cause.
-        cause: std::io::Error,
-    },
+    /// The spec file could not be read (missing, a folder, too large, not UTF-8, a pipe that
+    /// never ends, ...).
+    #[error(transparent)]
+    Input(#[from] crate::input::InputError),
     /// The spec is malformed or a field is invalid.
     #[error("{origin}: {message}")]
     Spec {

@@ -309,10 +309,8 @@ impl CampaignSpec {
 
     /// Reads a spec file (a relative `base` is resolved against its folder).
     pub fn load(path: &Path) -> Result<Self, CampaignError> {
-        let text = std::fs::read_to_string(path).map_err(|cause| CampaignError::Read {
-            path: path.display().to_string(),
-            cause,
-        })?;
+        let limits = crate::input::InputLimits::from_env()?;
+        let text = crate::input::read_text(path, limits)?;
         let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
         Self::from_toml_str(
             &text,

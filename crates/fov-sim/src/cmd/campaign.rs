@@ -8,7 +8,6 @@
 use crate::{CampaignArgs, CampaignMergeArgs};
 use anyhow::{Result, bail};
 use fov_sim::campaign::{self, CampaignError, CampaignOptions, CampaignResult, DirMode};
-use fov_sim::interrupt::Interrupt;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -17,8 +16,6 @@ use std::time::{Duration, Instant};
 
 /// `fov campaign`.
 pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
-    let interrupt = Interrupt::new();
-    fov_sim::interrupt::install_signal_handlers(&interrupt)?;
     let opts = CampaignOptions {
         runs: args.runs,
         threads: args.threads,
@@ -28,7 +25,7 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
             .as_deref()
             .map(campaign::parse_shard)
             .transpose()?,
-        interrupt: Some(interrupt.clone()),
+        interrupt: None,
     };
     let mode = if args.resume {
         DirMode::Resume
@@ -39,6 +36,10 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
     };
     let out = Path::new(&args.out);
     let spec = campaign::CampaignSpec::load(Path::new(&args.spec))?;
+    // Until here a signal ends the process at once (nothing is written yet); from here the
+    // first one stops the campaign after the runs in flight and keeps every finished row.
+    let mut opts = opts;
+    opts.interrupt = Some(fov_sim::interrupt::cooperative()?);
     let total = spec.resolved(&opts)?.total_runs();
     if let Some(&bad) = args.log_runs.iter().find(|&&r| r >= total) {
         bail!(

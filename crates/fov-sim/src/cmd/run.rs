@@ -1,7 +1,7 @@
 //! `fov run`: one scenario, its outputs streamed while it runs, finished on SIGINT/SIGTERM.
 
 use anyhow::{Context, Result};
-use fov_sim::interrupt::{Interrupt, install_signal_handlers};
+use fov_sim::interrupt::cooperative;
 use fov_sim::log::{LiveError, LiveOptions, LiveSink, LogOptions, McapSink};
 use fov_sim::output::{CsvKind, CsvSink, Named, check_distinct};
 use fov_sim::run::{RowSink, RunOptions, run_built};
@@ -132,9 +132,12 @@ fn live_flags(args: &RunArgs) -> Result<Option<LiveFlags>> {
 }
 
 /// Runs the scenario. Exit status: 0, 3 when the run stopped on a numerical failure, 128 + the
-/// signal's number after SIGINT/SIGTERM (every output finished first).
+/// signal's number after SIGINT/SIGTERM/SIGHUP (every output finished first).
 pub fn command(args: RunArgs) -> Result<ExitCode> {
     let live_flags = live_flags(&args)?;
+    if let Some(w) = Scenario::shadowed_file(&args.scenario) {
+        eprintln!("warning: {w}");
+    }
     let mut sc = Scenario::load(&args.scenario)?;
     if let Some(t) = args.threads {
         // As for campaigns: more workers than 4 × the CPUs only cost stacks and wake-ups.
@@ -192,6 +195,9 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     }
     check_distinct(&inputs, &outputs).map_err(anyhow::Error::msg)?;
 
+    // From here on a first signal stops the run and finishes every output (before, it ends
+    // the process at once: there is nothing to finish).
+    let interrupt = cooperative().context("cannot install the SIGINT/SIGTERM/SIGHUP handlers")?;
     // Every output is created (beside its target) before the run, so that a bad path fails
     // fast and a long run is never lost to it.
     let n = built.graph.robots();
@@ -214,8 +220,6 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
         .map(|p| csv_sink(p, CsvKind::Observer))
         .transpose()?;
 
-    let interrupt = Interrupt::new();
-    install_signal_handlers(&interrupt).context("cannot install the SIGINT/SIGTERM handlers")?;
     let mut live = match &live_flags {
         Some(f) => {
             let mut sink = LiveSink::start(&built, &f.opts).map_err(|e| match e {

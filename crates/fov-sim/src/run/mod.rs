@@ -5,7 +5,8 @@
 //! (MCAP and CSV writers stream it to disk) and kept in memory only when
 //! [`RunOptions::keep_rows`] asks for it, so a long run needs memory independent of its length.
 //! The summary statistics are folded in at every step. An [`Interrupt`] stops the loop within
-//! [`INTERRUPT_POLL_STEPS`] steps; the result then says so in [`Summary::stopped`].
+//! [`INTERRUPT_POLL_STEPS`] steps or at the next recorded step, whichever comes first; the
+//! result then says so in [`Summary::stopped`].
 //!
 //! This file holds the loop ([`Runner`]), its options and outputs and the summary;
 //! `trajectory.rs` the recorded rows ([`Trajectory`]).
@@ -21,7 +22,7 @@ mod trajectory;
 
 pub use trajectory::{ALARM_ACTUATOR, ALARM_CAMERA, ALARM_SENSOR, Trajectory};
 
-/// The run loop looks at its [`Interrupt`] every this many steps.
+/// The run loop looks at its [`Interrupt`] every this many steps, and at every recorded step.
 pub const INTERRUPT_POLL_STEPS: u64 = 256;
 
 /// Options of a run.
@@ -398,7 +399,10 @@ impl Runner {
         let mut taken = 0;
         while taken < n && self.stopped.is_none() && self.k < self.built.steps {
             let k = self.k;
-            if k.is_multiple_of(INTERRUPT_POLL_STEPS)
+            let record = self.rec.records(k);
+            // A recorded step may cost far more than a step (a large swarm's row to the log):
+            // it looks at the interrupt too, so a signal is seen within one row's output.
+            if (record || k.is_multiple_of(INTERRUPT_POLL_STEPS))
                 && let Some(sig) = self.interrupt.as_ref().and_then(Interrupt::requested)
             {
                 self.stopped = Some(Stopped {
@@ -407,7 +411,6 @@ impl Runner {
                 });
                 break;
             }
-            let record = self.rec.records(k);
             let t_start = self.swarm.t_s();
             if record {
                 self.rec.push_state(&self.swarm, &self.built);
@@ -662,11 +665,12 @@ fn is_true(b: &bool) -> bool {
     *b
 }
 
-/// `SIGINT`, `SIGTERM` or `signal N`.
+/// `SIGINT`, `SIGTERM`, `SIGHUP` or `signal N`.
 pub fn signal_name(sig: i32) -> String {
     match sig {
         crate::interrupt::SIGINT => "SIGINT".into(),
         crate::interrupt::SIGTERM => "SIGTERM".into(),
+        crate::interrupt::SIGHUP => "SIGHUP".into(),
         s => format!("signal {s}"),
     }
 }

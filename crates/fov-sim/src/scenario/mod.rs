@@ -28,6 +28,7 @@ pub use validate::{
     BYTES_PER_ROBOT, DEFAULT_MAX_STEPS, MAX_FORMATION_ROBOTS, MAX_THREADS, check_memory,
 };
 
+use crate::input::{InputError, InputLimits};
 use fov_core::ConfigError;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -136,22 +137,10 @@ fn is_default_max_steps(v: &u64) -> bool {
 /// Scenario-level errors: a field that failed validation, or a file that could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
-    /// Cannot read the file.
-    #[error("{path}: cannot read the scenario file: {cause}")]
-    Io {
-        /// Path.
-        path: String,
-        /// Cause (printed in the message, so not chained as a source).
-        cause: std::io::Error,
-    },
-    /// The file is not UTF-8 text.
-    #[error("{path}: expected a UTF-8 TOML text, found bytes that are not UTF-8 (at byte {at})")]
-    NotText {
-        /// Path.
-        path: String,
-        /// Offset of the first invalid byte.
-        at: usize,
-    },
+    /// The file could not be read: missing, a folder, too large, not UTF-8, a pipe that
+    /// never ends, ...
+    #[error(transparent)]
+    Input(#[from] InputError),
     /// TOML syntax or type error.
     #[error("{origin}: {message}")]
     Parse {
@@ -169,7 +158,7 @@ pub enum ScenarioError {
         error: ConfigError,
     },
     /// Unknown built-in name.
-    #[error("unknown scenario `{0}`: expected a built-in name ({names}) or a path to a .toml file", names = BUILTINS.iter().map(|b| b.0).collect::<Vec<_>>().join(", "))]
+    #[error("unknown scenario `{0}`: expected a built-in name ({names}) or a path to a .toml file (no file `{0}` here)", names = BUILTINS.iter().map(|b| b.0).collect::<Vec<_>>().join(", "))]
     Unknown(String),
     /// The H∞ design of the observer gains failed.
     #[error("{origin}: field `observer`: the H∞ design of the observer gains failed: {message}")]
@@ -191,8 +180,9 @@ impl ScenarioError {
     }
 }
 
-/// Files larger than this are refused before they are parsed.
-pub const MAX_SCENARIO_BYTES: u64 = 64 << 20;
+/// Files larger than this are refused before they are parsed (the default of
+/// [`crate::input::InputLimits`]; `FOV_MAX_INPUT_BYTES` changes it).
+pub const MAX_SCENARIO_BYTES: u64 = crate::input::DEFAULT_MAX_INPUT_BYTES;
 
 impl Scenario {
     /// Parses and validates TOML text; `origin` names the file or built-in in errors.
@@ -246,40 +236,42 @@ impl Scenario {
         Self::from_toml_str(text, name)
     }
 
-    /// Reads, parses and validates a scenario file.
+    /// Reads, parses and validates a scenario file, within the input limits of the
+    /// environment ([`crate::input`]: size, and the wait for a pipe or device); `-` reads
+    /// standard input.
     pub fn from_path(path: &Path) -> Result<Self, ScenarioError> {
-        let shown = path.display().to_string();
-        let io = |cause| ScenarioError::Io {
-            path: shown.clone(),
-            cause,
-        };
-        let len = std::fs::metadata(path).map_err(io)?.len();
-        if len > MAX_SCENARIO_BYTES {
-            return Err(ScenarioError::Parse {
-                origin: shown,
-                message: format!(
-                    "expected a scenario file of at most {MAX_SCENARIO_BYTES} bytes, found {len} bytes"
-                ),
-            });
-        }
-        let bytes = std::fs::read(path).map_err(io)?;
-        let text = String::from_utf8(bytes).map_err(|e| ScenarioError::NotText {
-            path: shown.clone(),
-            at: e.utf8_error().valid_up_to(),
-        })?;
-        Self::from_toml_str(&text, &shown)
+        let limits = InputLimits::from_env()?;
+        let text = crate::input::read_text(path, limits)?;
+        Self::from_toml_str(&text, &path.display().to_string())
     }
 
-    /// A built-in name, or else a path to a TOML file.
+    /// A built-in name, or else a path to a TOML file (`-`: standard input). A name that is
+    /// neither a built-in nor looks like a path (no `/`, no extension) and names no file is
+    /// [`ScenarioError::Unknown`]; anything that looks like a path is read as one, so a missing
+    /// file is named as such.
     pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
         if let Some(text) = builtin_text(name_or_path) {
             return Self::from_toml_str(text, name_or_path);
         }
         let path = Path::new(name_or_path);
-        if path.extension().is_some_and(|e| e == "toml") || path.exists() {
+        let looks_like_path = name_or_path == "-"
+            || name_or_path.contains(std::path::MAIN_SEPARATOR)
+            || name_or_path.contains('/')
+            || path.extension().is_some();
+        if looks_like_path || path.exists() {
             return Self::from_path(path);
         }
         Err(ScenarioError::Unknown(name_or_path.to_string()))
+    }
+
+    /// When `name` is a built-in and also a file in the working folder, the warning to print:
+    /// the built-in wins, and `./name` reads the file.
+    pub fn shadowed_file(name: &str) -> Option<String> {
+        (builtin_text(name).is_some() && Path::new(name).is_file()).then(|| {
+            format!(
+                "`{name}` is a built-in scenario: the file `{name}` in this folder is not read (write `./{name}` to run the file)"
+            )
+        })
     }
 
     /// The scenario as TOML.
