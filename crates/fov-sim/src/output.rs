@@ -9,9 +9,11 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 /// The file an output at `target` replaces: `target`, or the file a symbolic link there points
-/// to (the link stays a link). Refuses an existing target that is not a regular file (a device
-/// such as `/dev/null`, a FIFO, a socket): the output is renamed over its path when complete,
-/// which would put a regular file in the place of the device.
+/// to (the link stays a link). Refuses a folder, and an existing target that is not a regular
+/// file (a device such as `/dev/null`, a FIFO, a socket): the output is renamed over its path
+/// when complete, which would put a regular file in the place of the device (see [`Where`] for
+/// the outputs that are written in place instead). Refuses a regular file with more than one
+/// hard link: the renamed output would leave its other names on the old content.
 pub fn replaced_file(target: &Path) -> std::io::Result<PathBuf> {
     let Ok(meta) = target.symlink_metadata() else {
         return Ok(target.to_path_buf());
@@ -41,13 +43,113 @@ pub fn replaced_file(target: &Path) -> std::io::Result<PathBuf> {
              is renamed over its path, which would replace it; leave the output out instead)",
         ));
     }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if meta.nlink() > 1 {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                format!(
+                    "expected a file with one name, found a file with {} hard links (the \
+                     finished output is renamed over this name, which would leave the other \
+                     names on the old content; remove the other links or choose another path)",
+                    meta.nlink()
+                ),
+            ));
+        }
+    }
     Ok(real)
 }
 
-/// Creates a temporary file beside [`replaced_file`]`(target)`, named
-/// `.<file name>.<random>.part`, which [`commit`] renames over it. Dropping the returned path
-/// deletes the file.
-pub fn temp_beside(target: &Path) -> std::io::Result<(File, tempfile::TempPath)> {
+/// Where an output goes: renamed over its target when complete, or written in place.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Where {
+    /// Only beside the target, renamed over it when complete (a log that needs a seekable
+    /// regular file).
+    Beside,
+    /// Beside a regular (or missing) target as [`Where::Beside`]; written in place when the
+    /// target is a stream: a path such as `/dev/stdout` or `/proc/self/fd/1` (appended to, so
+    /// that `--csv /dev/stdout >> f.txt` appends as the shell asked), a FIFO or a character
+    /// device.
+    BesideOrStream,
+}
+
+/// An output being written: renamed over its target by [`commit`], or written in place.
+#[derive(Debug)]
+pub struct Pending(Pend);
+
+#[derive(Debug)]
+enum Pend {
+    Rename {
+        temp: tempfile::TempPath,
+        target: PathBuf,
+        /// The owner of the file replaced, to give back to its replacement.
+        owner: Option<(u32, u32)>,
+    },
+    InPlace,
+}
+
+impl Pending {
+    /// Whether the output is written in place (a stream), not beside its target.
+    pub fn in_place(&self) -> bool {
+        matches!(self.0, Pend::InPlace)
+    }
+}
+
+/// Whether `target` names a stream to write in place: a standard stream's path, a FIFO or a
+/// character device (after following links).
+fn is_stream(target: &Path) -> bool {
+    let text = target.to_string_lossy();
+    let std_path = ["/dev/stdout", "/dev/stderr", "/dev/fd/", "/proc/self/fd/"]
+        .iter()
+        .any(|p| text == p.trim_end_matches('/') || text.starts_with(p));
+    if std_path {
+        return true;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if let Ok(m) = target.metadata() {
+            let t = m.file_type();
+            return t.is_fifo() || t.is_char_device();
+        }
+    }
+    false
+}
+
+/// The process's umask, from `/proc/self/status` (022 where it cannot be read).
+#[cfg(unix)]
+fn umask() -> u32 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("Umask:"))
+                .and_then(|v| u32::from_str_radix(v.trim(), 8).ok())
+        })
+        .unwrap_or(0o022)
+}
+
+/// The mode a finished output gets: that of the file it replaces, else what `open` would give
+/// a new file (0666 less the umask).
+#[cfg(unix)]
+fn output_mode(replaced: &Path) -> (u32, Option<(u32, u32)>) {
+    use std::os::unix::fs::MetadataExt;
+    match replaced.metadata() {
+        Ok(m) if m.is_file() => (m.mode() & 0o7777, Some((m.uid(), m.gid()))),
+        _ => (0o666 & !umask(), None),
+    }
+}
+
+/// Opens the output at `target`: a temporary file beside [`replaced_file`]`(target)`, named
+/// `.<file name>.<random>.part`, which [`commit`] renames over it (dropping the [`Pending`]
+/// before deletes it), or the target itself when it is a stream and `place` allows it. The
+/// finished file has the mode of the file it replaces, or 0666 less the umask for a new one.
+pub fn open_output(target: &Path, place: Where) -> std::io::Result<(File, Pending)> {
+    if place == Where::BesideOrStream && is_stream(target) {
+        let file = std::fs::OpenOptions::new().append(true).open(target)?;
+        return Ok((file, Pending(Pend::InPlace)));
+    }
     let target = &replaced_file(target)?;
     let dir = match target.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -64,27 +166,63 @@ pub fn temp_beside(target: &Path) -> std::io::Result<(File, tempfile::TempPath)>
         ));
     }
     let prefix = format!(".{name}.");
-    let mut builder = tempfile::Builder::new();
-    builder.prefix(&prefix).suffix(".part");
-    // A finished output is an ordinary file (tempfile's default would be 0600).
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        builder.permissions(std::fs::Permissions::from_mode(0o644));
-    }
-    let tmp = builder
+    let tmp = tempfile::Builder::new()
+        .prefix(&prefix)
+        .suffix(".part")
         .tempfile_in(dir)
         // The temporary name would only confuse: report the kind of failure.
         .map_err(|e| std::io::Error::new(e.kind(), e.kind().to_string()))?;
-    Ok(tmp.into_parts())
+    #[cfg(unix)]
+    let owner = {
+        // fchmod is not masked by the umask (as the mode given to open would be).
+        use std::os::unix::fs::PermissionsExt;
+        let (mode, owner) = output_mode(target);
+        tmp.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(mode))?;
+        owner
+    };
+    #[cfg(not(unix))]
+    let owner = None;
+    let (file, temp) = tmp.into_parts();
+    Ok((
+        file,
+        Pending(Pend::Rename {
+            temp,
+            target: target.clone(),
+            owner,
+        }),
+    ))
 }
 
-/// Flushes `file` to disk and renames `temp` over [`replaced_file`]`(target)`.
-pub fn commit(file: File, temp: tempfile::TempPath, target: &Path) -> std::io::Result<()> {
-    file.sync_all()?;
-    drop(file);
-    temp.persist(replaced_file(target)?).map_err(|e| e.error)?;
-    Ok(())
+/// Finishes an output of [`open_output`]: flushes `file` to disk and renames it over its
+/// target (giving it the replaced file's owner where the process may), or, in place, flushes
+/// what the stream accepts.
+pub fn commit(file: File, pending: Pending) -> std::io::Result<()> {
+    match pending.0 {
+        Pend::InPlace => {
+            // A pipe or a terminal cannot be synced; what was written is theirs.
+            let _ = file.sync_all();
+            Ok(())
+        }
+        Pend::Rename {
+            temp,
+            target,
+            owner,
+        } => {
+            file.sync_all()?;
+            drop(file);
+            #[cfg(unix)]
+            if let Some((uid, gid)) = owner {
+                // Only a privileged process may give a file away; otherwise the replacement
+                // is the process's own, as any rewritten file would be.
+                let _ = std::os::unix::fs::chown(&temp, Some(uid), Some(gid));
+            }
+            #[cfg(not(unix))]
+            let _ = owner;
+            temp.persist(&target).map_err(|e| e.error)?;
+            Ok(())
+        }
+    }
 }
 
 /// One output of a command: the flag that named it and its path.
@@ -165,14 +303,15 @@ pub struct CsvSink {
     kind: CsvKind,
     path: PathBuf,
     writer: Option<csv::Writer<BufWriter<File>>>,
-    temp: Option<tempfile::TempPath>,
+    pending: Option<Pending>,
     cell: String,
 }
 
 impl CsvSink {
-    /// Creates the temporary file beside `path` and writes the header.
+    /// Creates the temporary file beside `path` (or opens the stream `path` names, such as
+    /// `/dev/stdout`) and writes the header.
     pub fn create(path: &Path, kind: CsvKind, robots: usize) -> std::io::Result<Self> {
-        let (file, temp) = temp_beside(path)?;
+        let (file, pending) = open_output(path, Where::BesideOrStream)?;
         let mut writer = csv::WriterBuilder::new()
             .has_headers(false)
             .from_writer(BufWriter::with_capacity(1 << 16, file));
@@ -181,7 +320,7 @@ impl CsvSink {
             kind,
             path: path.to_path_buf(),
             writer: Some(writer),
-            temp: Some(temp),
+            pending: Some(pending),
             cell: String::with_capacity(32),
         })
     }
@@ -235,11 +374,11 @@ impl CsvSink {
             .map_err(|e| std::io::Error::other(e.to_string()))?
             .into_inner()
             .map_err(|e| e.into_error())?;
-        let temp = self
-            .temp
+        let pending = self
+            .pending
             .take()
-            .expect("the temporary file lives until close");
-        commit(file, temp, &self.path)
+            .expect("the output is pending until close");
+        commit(file, pending)
     }
 
     fn context(&self, e: std::io::Error) -> SinkError {

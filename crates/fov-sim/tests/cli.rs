@@ -210,7 +210,7 @@ fn bad_scenarios_name_the_field() {
     assert!(err.contains("unknown scenario `no-such-scenario`"), "{err}");
     let (code, _, err) = fov(&["run", "/nonexistent/x.toml"]);
     assert_ne!(code, 0);
-    assert!(err.contains("cannot read"), "{err}");
+    assert!(err.contains("/nonexistent/x.toml: no such file"), "{err}");
     let (code, out, err) = fov(&[
         "run",
         "paper-nominal",

@@ -26,25 +26,18 @@ pub(super) struct Sidecar {
 }
 
 /// Replaces `path` by `bytes` atomically: written to a temporary file beside it, synced, and
-/// renamed over it (the folder is synced too where the platform allows).
+/// renamed over it (the folder is synced too where the platform allows). The file gets the mode
+/// of the one it replaces, or 0666 less the umask when new ([`crate::output::open_output`]).
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CampaignError> {
-    let path = &crate::output::replaced_file(path).map_err(io_err(path, "replace"))?;
+    let (mut file, pending) = crate::output::open_output(path, crate::output::Where::Beside)
+        .map_err(io_err(path, "create a temporary file beside"))?;
+    file.write_all(bytes).map_err(io_err(path, "write"))?;
+    crate::output::commit(file, pending).map_err(io_err(path, "replace"))?;
+    // Make the rename itself durable (a folder cannot be opened for syncing everywhere).
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".fov-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(io_err(path, "create a temporary file beside"))?;
-    tmp.write_all(bytes)
-        .and_then(|()| tmp.as_file().sync_all())
-        .map_err(io_err(path, "write"))?;
-    tmp.persist(path)
-        .map_err(|e| e.error)
-        .map_err(io_err(path, "replace"))?;
-    // Make the rename itself durable (a folder cannot be opened for syncing everywhere).
     if let Ok(d) = std::fs::File::open(dir) {
         let _ = d.sync_all();
     }

@@ -201,23 +201,31 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     // Every output is created (beside its target) before the run, so that a bad path fails
     // fast and a long run is never lost to it.
     let n = built.graph.robots();
+    let log_flag = if args.out.is_some() {
+        "--out"
+    } else {
+        "the default log"
+    };
     let mut mcap = match &log_path {
-        Some(p) => Some(McapSink::create(p, &built, &LogOptions::default())?),
+        Some(p) => Some(
+            McapSink::create(p, &built, &LogOptions::default())
+                .with_context(|| log_flag.to_string())?,
+        ),
         None => None,
     };
-    let csv_sink = |p: &PathBuf, kind| {
+    let csv_sink = |flag: &str, p: &PathBuf, kind| {
         CsvSink::create(p, kind, n)
-            .with_context(|| format!("{}: cannot create the CSV file", p.display()))
+            .with_context(|| format!("{flag} {}: cannot create the CSV file", p.display()))
     };
     let mut poses = args
         .csv
         .as_ref()
-        .map(|p| csv_sink(p, CsvKind::Poses))
+        .map(|p| csv_sink("--csv", p, CsvKind::Poses))
         .transpose()?;
     let mut observer = args
         .csv_observer
         .as_ref()
-        .map(|p| csv_sink(p, CsvKind::Observer))
+        .map(|p| csv_sink("--csv-observer", p, CsvKind::Observer))
         .transpose()?;
 
     let mut live = match &live_flags {

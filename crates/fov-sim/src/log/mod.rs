@@ -205,7 +205,7 @@ pub fn write_mcap_with(
 pub struct McapSink {
     path: PathBuf,
     writer: Option<McapWriter>,
-    temp: Option<tempfile::TempPath>,
+    pending: Option<crate::output::Pending>,
     keys: Keys,
     channels: Channels,
     buf: Vec<u8>,
@@ -217,10 +217,12 @@ pub struct McapSink {
 impl McapSink {
     /// Creates the temporary file beside `path` and writes the header, metadata and channels.
     pub fn create(path: &Path, built: &Built, opts: &LogOptions) -> Result<Self, LogError> {
-        let (file, temp) = crate::output::temp_beside(path).map_err(|cause| LogError::Create {
-            path: path.to_path_buf(),
-            cause,
-        })?;
+        let place = crate::output::Where::Beside;
+        let (file, pending) =
+            crate::output::open_output(path, place).map_err(|cause| LogError::Create {
+                path: path.to_path_buf(),
+                cause,
+            })?;
         let mcap_err = |cause: McapError| LogError::Mcap {
             path: path.to_path_buf(),
             cause,
@@ -244,7 +246,7 @@ impl McapSink {
         Ok(Self {
             path: path.to_path_buf(),
             writer: Some(writer),
-            temp: Some(temp),
+            pending: Some(pending),
             keys: keys_of(built),
             channels,
             buf: Vec::with_capacity(16 * 1024),
@@ -340,11 +342,11 @@ impl McapSink {
             path: self.path.clone(),
             cause: e.into_error(),
         })?;
-        let temp = self
-            .temp
+        let pending = self
+            .pending
             .take()
-            .expect("the temporary file lives until close");
-        crate::output::commit(file, temp, &self.path).map_err(|cause| LogError::Io {
+            .expect("the output is pending until close");
+        crate::output::commit(file, pending).map_err(|cause| LogError::Io {
             path: self.path.clone(),
             cause,
         })?;
