@@ -551,7 +551,7 @@ fn spec_errors_name_the_file_and_the_field() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("missing.toml") && e.contains("cannot read"),
+        e.contains("missing.toml") && e.contains("no such file"),
         "{e}"
     );
     // Shards are validated and named.
@@ -752,7 +752,7 @@ fn cli_reports_bad_input_without_panicking() {
     );
     check(
         &["campaign", "missing.toml"],
-        &["missing.toml", "cannot read"],
+        &["missing.toml", "no such file"],
     );
     check(
         &["campaign", "ok.toml", "--shard", "2/2"],

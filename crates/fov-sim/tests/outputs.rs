@@ -122,3 +122,38 @@ fn a_hard_linked_output_is_refused_and_both_names_keep_their_content() {
     assert_eq!(std::fs::read_to_string(d.join("a.csv")).unwrap(), "old");
     assert_eq!(std::fs::read_to_string(d.join("b.csv")).unwrap(), "old");
 }
+
+#[test]
+fn a_newcomers_run_names_its_log_after_the_file_lists_its_outputs_and_shows_progress() {
+    let d = scratch_in("outputs", "newcomer");
+    let (code, _, err) = sh(
+        &d,
+        &format!(
+            "{SHORT} && mkdir sub && mv s.toml sub/mine.toml && \
+             FOV_PROGRESS_AFTER_S=0 FOV_PROGRESS_EVERY_S=0 \"$FOV\" run sub/mine.toml --csv p.csv 2> err.txt > out.txt"
+        ),
+    );
+    assert_eq!(code, 0, "{err}");
+    // The log is named after the file (not its `name` field), in the working folder.
+    assert!(d.join("mine.mcap").is_file());
+    assert!(!d.join("paper-nominal.mcap").exists());
+    let out = std::fs::read_to_string(d.join("out.txt")).unwrap();
+    assert!(
+        out.contains("  log: mine.mcap (") && out.contains("  csv: p.csv"),
+        "{out}"
+    );
+    let err = std::fs::read_to_string(d.join("err.txt")).unwrap();
+    assert!(
+        err.lines()
+            .any(|l| l.starts_with("fov run: 5/5 steps (100.0%), ") && l.ends_with("done")),
+        "{err}"
+    );
+    // --quiet: no progress; a built-in's log keeps the built-in's name.
+    let (code, _, err) = sh(
+        &d,
+        "FOV_PROGRESS_AFTER_S=0 FOV_PROGRESS_EVERY_S=0 \"$FOV\" run matlab-n3 --quiet > /dev/null",
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("fov run:"), "{err}");
+    assert!(d.join("matlab-n3.mcap").is_file());
+}

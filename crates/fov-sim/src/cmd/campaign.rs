@@ -5,14 +5,13 @@
 //! plain line every `FOV_PROGRESS_EVERY_S` seconds (default 5), so that CI logs and `2>log`
 //! see it too. stdout holds only the result (with `--json`, exactly one JSON object).
 
+use super::progress::Progress;
 use crate::{CampaignArgs, CampaignMergeArgs};
 use anyhow::{Result, bail};
 use fov_sim::campaign::{self, CampaignError, CampaignOptions, CampaignResult, DirMode};
-use indicatif::{ProgressBar, ProgressStyle};
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// `fov campaign`.
 pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
@@ -46,7 +45,7 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
             "--log-runs: expected run indices below {total} (runs are numbered from 0), found {bad}"
         );
     }
-    let mut progress = Progress::new();
+    let mut progress = Progress::new("fov campaign", "runs", Duration::ZERO, false);
     let outcome = campaign::run_in_dir(&spec, &opts, out, mode, &mut |done, of| {
         progress.update(done, of)
     });
@@ -132,93 +131,6 @@ pub fn merge(args: &CampaignMergeArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Progress on stderr: an indicatif bar on a terminal, else a plain line every few seconds.
-struct Progress {
-    bar: Option<ProgressBar>,
-    start: Instant,
-    /// Rows present before this invocation ran anything (from the first report).
-    base: Option<u64>,
-    every: Duration,
-    last_line: Instant,
-}
-
-impl Progress {
-    fn new() -> Self {
-        let bar = std::io::stderr().is_terminal().then(|| {
-            let bar = ProgressBar::new(0);
-            bar.set_style(
-                ProgressStyle::with_template("{bar:32} {pos}/{len} runs  {msg}")
-                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
-            );
-            bar
-        });
-        let every = std::env::var("FOV_PROGRESS_EVERY_S")
-            .ok()
-            .and_then(|v| v.trim().parse::<f64>().ok())
-            .filter(|s| s.is_finite() && *s >= 0.0)
-            .map_or(Duration::from_secs(5), Duration::from_secs_f64);
-        let now = Instant::now();
-        Self {
-            bar,
-            start: now,
-            base: None,
-            every,
-            last_line: now,
-        }
-    }
-
-    fn update(&mut self, done: u64, total: u64) {
-        let base = *self.base.get_or_insert(done);
-        let elapsed = self.start.elapsed().as_secs_f64();
-        let new = done.saturating_sub(base);
-        let rate = if elapsed > 0.0 {
-            new as f64 / elapsed
-        } else {
-            0.0
-        };
-        let left = total.saturating_sub(done);
-        let eta = if left == 0 {
-            "done".to_string()
-        } else if rate > 0.0 {
-            format!("ETA {}", duration_text(left as f64 / rate))
-        } else {
-            "ETA unknown".to_string()
-        };
-        let msg = format!("{rate:.1} runs/s, {eta}");
-        if let Some(bar) = &self.bar {
-            bar.set_length(total);
-            bar.set_position(done);
-            bar.set_message(msg);
-        } else if new > 0 && self.last_line.elapsed() >= self.every {
-            let pct = if total > 0 {
-                100.0 * done as f64 / total as f64
-            } else {
-                100.0
-            };
-            eprintln!("fov campaign: {done}/{total} runs ({pct:.1}%), {msg}");
-            self.last_line = Instant::now();
-        }
-    }
-
-    fn finish(&mut self) {
-        if let Some(bar) = self.bar.take() {
-            bar.finish_and_clear();
-        }
-    }
-}
-
-/// `42 s`, `3 min 20 s`, `2 h 05 min`.
-fn duration_text(s: f64) -> String {
-    let s = s.round().max(0.0) as u64;
-    if s < 60 {
-        format!("{s} s")
-    } else if s < 3600 {
-        format!("{} min {:02} s", s / 60, s % 60)
-    } else {
-        format!("{} h {:02} min", s / 3600, (s % 3600) / 60)
-    }
-}
-
 /// A rate with its Wilson interval, or `—` without runs.
 fn rate_text(rate: Option<f64>, w: [f64; 2]) -> String {
     match rate {
@@ -301,10 +213,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn durations_and_empty_rates_read_well() {
-        assert_eq!(duration_text(42.4), "42 s");
-        assert_eq!(duration_text(200.0), "3 min 20 s");
-        assert_eq!(duration_text(7500.0), "2 h 05 min");
+    fn empty_rates_read_well() {
         assert_eq!(rate_text(None, [0.0, 1.0]), "—");
         assert_eq!(rate_text(Some(0.5), [0.25, 0.75]), "0.500 [0.250, 0.750]");
     }

@@ -3,5 +3,6 @@
 pub mod campaign;
 pub mod design;
 pub mod graph;
+pub mod progress;
 pub mod run;
 pub mod scenarios;

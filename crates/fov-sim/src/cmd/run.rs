@@ -1,14 +1,15 @@
 //! `fov run`: one scenario, its outputs streamed while it runs, finished on SIGINT/SIGTERM.
 
+use super::progress::Progress;
 use anyhow::{Context, Result};
 use fov_sim::interrupt::cooperative;
 use fov_sim::log::{LiveError, LiveOptions, LiveSink, LogOptions, McapSink};
 use fov_sim::output::{CsvKind, CsvSink, Named, check_distinct};
-use fov_sim::run::{RowSink, RunOptions, run_built};
+use fov_sim::run::{RowSink, RunOptions, Runner};
 use fov_sim::{Scenario, Summary};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// The flags of `fov run`.
 #[derive(clap::Args)]
@@ -42,6 +43,9 @@ pub struct RunArgs {
     /// Print exactly one JSON object (the summary) on stdout.
     #[arg(long)]
     pub json: bool,
+    /// No progress on stderr (shown otherwise for runs longer than about 2 s).
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
     /// Serve the run to the Foxglove app while it simulates (Foxglove WebSocket protocol on
     /// 127.0.0.1, the topics of the MCAP log); composes with --out, --csv and --no-log.
     #[arg(long)]
@@ -131,6 +135,67 @@ fn live_flags(args: &RunArgs) -> Result<Option<LiveFlags>> {
     }))
 }
 
+/// The default log: named after the scenario file (`dir/mine.toml` → `mine.mcap` in the working
+/// folder), or the built-in's (or standard input's scenario's) name.
+fn default_log(scenario: &str, name: &str) -> PathBuf {
+    let path = Path::new(scenario);
+    let stem = (scenario != "-" && path.is_file())
+        .then(|| path.file_stem())
+        .flatten()
+        .map(|s| s.to_string_lossy().into_owned())
+        .filter(|s| !s.is_empty() && !s.starts_with('.'));
+    PathBuf::from(format!("{}.mcap", stem.as_deref().unwrap_or(name)))
+}
+
+/// [`run_built`] with progress on stderr: the steps are taken in slices of about a fifth of a
+/// second each (the trajectory does not depend on the slicing), and a run that lasts longer
+/// than [`PROGRESS_AFTER`] reports its percentage, rate and ETA.
+fn run_with_progress(
+    built: &fov_sim::scenario::Built,
+    opts: &RunOptions,
+    sinks: &mut [&mut dyn RowSink],
+    quiet: bool,
+) -> Result<fov_sim::RunResult, fov_sim::run::SinkError> {
+    let after = std::env::var("FOV_PROGRESS_AFTER_S")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s >= 0.0)
+        .map_or(PROGRESS_AFTER, Duration::from_secs_f64);
+    let mut progress = Progress::new("fov run", "steps", after, quiet);
+    let mut runner = Runner::new(built.clone(), opts);
+    let total = built.steps;
+    let mut slice = 1u64;
+    let advanced = loop {
+        let t0 = Instant::now();
+        match runner.advance(slice, sinks) {
+            Ok(0) => break Ok(()),
+            Ok(_) => {}
+            Err(e) => break Err(e),
+        }
+        progress.update(runner.steps_taken(), total);
+        if runner.steps_left() == 0 || runner.stopped().is_some() {
+            break Ok(());
+        }
+        // Aim at slices of about 0.2 s.
+        let took = t0.elapsed().as_secs_f64().max(1e-6);
+        let aim = (slice as f64 * 0.2 / took).clamp(1.0, 1e6) as u64;
+        slice = aim.clamp(slice / 2, slice.saturating_mul(4)).max(1);
+    };
+    progress.finish();
+    match advanced {
+        Ok(()) => runner.finish(sinks),
+        Err(e) => {
+            // Finish the other outputs; the first error is the one reported.
+            let _ = runner.finish(sinks);
+            Err(e)
+        }
+    }
+}
+
+/// Runs that last longer than this show their progress (`FOV_PROGRESS_AFTER_S` sets another
+/// delay, `FOV_PROGRESS_EVERY_S` the interval of the plain lines).
+const PROGRESS_AFTER: Duration = Duration::from_secs(2);
+
 /// Runs the scenario. Exit status: 0, 3 when the run stopped on a numerical failure, 128 + the
 /// signal's number after SIGINT/SIGTERM/SIGHUP (every output finished first).
 pub fn command(args: RunArgs) -> Result<ExitCode> {
@@ -159,7 +224,7 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     let log_path = (!args.no_log).then(|| {
         args.out
             .clone()
-            .unwrap_or_else(|| PathBuf::from(format!("{}.mcap", sc.name)))
+            .unwrap_or_else(|| default_log(&args.scenario, &sc.name))
     });
     let input = Path::new(&args.scenario);
     let inputs: Vec<Named<'_>> = if input.exists() {
@@ -264,7 +329,8 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     // Rows nobody reads are not recorded.
     let every = if sinks.is_empty() { 0 } else { args.log_every };
     let opts = RunOptions::streaming(every).with_interrupt(interrupt.clone());
-    let result = run_built(&built, &opts, &mut sinks).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let result = run_with_progress(&built, &opts, &mut sinks, args.quiet)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let s = &result.summary;
     if args.json {
         println!("{}", serde_json::to_string(s)?);
@@ -276,6 +342,11 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
                 stats.path.display(),
                 stats.messages
             );
+        }
+        for (what, path) in [("csv", &args.csv), ("csv-observer", &args.csv_observer)] {
+            if let Some(p) = path {
+                println!("  {what}: {}", p.display());
+            }
         }
     }
     if let (Some(sink), Some(f)) = (live.as_mut(), &live_flags) {
