@@ -12,6 +12,7 @@ pub mod log;
 pub mod output;
 pub mod run;
 pub mod scenario;
+pub mod words;
 
 pub use run::{RunOptions, RunResult, Summary, run};
 pub use scenario::{Scenario, ScenarioError};

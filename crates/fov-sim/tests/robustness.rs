@@ -152,13 +152,13 @@ fn minor_input_errors_name_the_field_once() {
         &["run", bad_enum.to_str().unwrap(), "--no-log"],
         &["integrator", "rk5", "`euler`", "`rk4`"],
     );
-    // An I/O error prints its cause once.
+    // A missing file is said once, in one line.
     let (code, _, err) = fov_in(&d, &["run", "/no/such/dir/x.toml"]);
     assert_eq!(code, 1);
-    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    assert_eq!(err, "error: /no/such/dir/x.toml: no such file\n");
     let (code, _, err) = fov_in(&d, &["campaign", "/no/such/spec.toml", "--out", "x"]);
     assert_eq!(code, 1);
-    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    assert_eq!(err, "error: /no/such/spec.toml: no such file\n");
     // Negative numbers are values, not flags.
     refused(
         &d,

@@ -23,7 +23,10 @@ pub fn command(
             anyhow::bail!("check-graph: expected a SCENARIO or --robots with --edges, found both")
         }
         (None, Some(n), e) => from_flags(n, e.unwrap_or(""))?,
-        (None, None, _) => anyhow::bail!(
+        (None, None, Some(_)) => anyhow::bail!(
+            "--edges: expected --robots N beside it (the number of robots), found --edges alone"
+        ),
+        (None, None, None) => anyhow::bail!(
             "check-graph: expected a SCENARIO (built-in name or .toml file) or --robots N --edges 1-2,..., found neither"
         ),
     };

@@ -380,35 +380,59 @@ fn seconds(v: f64) -> String {
     }
 }
 
+/// `v` with `decimals` decimals, or in exponent form when that would be long (|v| ≥ 1e6) or
+/// lose everything (0 < |v| < 1e-3): a summary line stays short for any value.
+fn fixed(v: f64, decimals: usize) -> String {
+    if v.is_finite() && v != 0.0 && (v.abs() >= 1e6 || v.abs() < 1e-3) {
+        format!("{v:.3e}")
+    } else {
+        format!("{v:.decimals$}")
+    }
+}
+
+/// `1 robot`, `6 robots`.
+fn count(n: impl std::fmt::Display + PartialEq<u64> + Copy, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
 fn print_summary(s: &Summary) {
     println!(
-        "scenario {}: {} robots, {} desired edges",
-        s.scenario, s.robots, s.edges
+        "scenario {}: {}, {}",
+        s.scenario,
+        count(s.robots as u64, "robot", "robots"),
+        count(s.edges as u64, "desired edge", "desired edges")
     );
     println!(
-        "  {} steps of {} s, t = {} s, {:.3} s wall",
-        s.steps,
+        "  {} of {} s, t = {} s, {:.3} s wall",
+        count(s.steps, "step", "steps"),
         seconds(s.dt_s),
         seconds(s.t_final_s),
         s.wall_s
     );
-    // With the monitor off the side distance and V are not measured: say so, never "NaN".
-    let side = if s.monitor {
-        format!("; min side distance {:.4} m", s.min_side_distance_m)
+    // With the monitor off the side distance and V are not measured: say so, never "NaN"; a
+    // swarm without edges has no side distance at all.
+    let side = if s.monitor && s.edges > 0 {
+        format!("; min side distance {} m", fixed(s.min_side_distance_m, 4))
     } else {
         String::new()
     };
     match &s.first_edge_loss {
+        None if s.edges == 0 => println!("  no desired edges"),
         None => println!("  every edge kept{side}"),
         Some(l) => println!(
             "  edge {}-{} lost at t = {} s{side}",
-            l.edge[0], l.edge[1], l.t_s
+            l.edge[0],
+            l.edge[1],
+            seconds(l.t_s)
         ),
     }
     if s.monitor {
         println!(
-            "  V: {:.6} -> {:.6}; steps with V' above the leaders' power: {}; min dissipation {:.3e}",
-            s.lyapunov_initial, s.lyapunov_final, s.lyapunov_increase_steps, s.dissipation_min
+            "  V: {} -> {}; steps with V' above the leaders' power: {}; min dissipation {:.3e}",
+            fixed(s.lyapunov_initial, 6),
+            fixed(s.lyapunov_final, 6),
+            s.lyapunov_increase_steps,
+            s.dissipation_min
         );
     } else {
         println!(
@@ -417,9 +441,9 @@ fn print_summary(s: &Summary) {
     }
     if s.gains_final.iter().any(|g| g.2 != 1.0) || s.cost_F_final != 0.0 {
         println!(
-            "  F final {:.6} (reducible {:.6}); gain projections {}; w clamped on {} steps; max cancellation residual {:.3e}",
-            s.cost_F_final,
-            s.cost_F_reducible_final,
+            "  F final {} (reducible {}); gain projections {}; w clamped on {} steps; max cancellation residual {:.3e}",
+            fixed(s.cost_F_final, 6),
+            fixed(s.cost_F_reducible_final, 6),
             s.gain_projections,
             s.w_clamp_steps,
             s.cancellation_residual_max
@@ -427,21 +451,33 @@ fn print_summary(s: &Summary) {
         let g: Vec<String> = s
             .gains_final
             .iter()
-            .map(|(i, j, k)| format!("k{i}{j}={k:.4}"))
+            .map(|(i, j, k)| format!("k{i}{j}={}", fixed(*k, 4)))
             .collect();
         println!("  gains: {}", g.join(" "));
     }
     if s.max_e_tilde_m > 0.0 {
         println!(
-            "  observer: max |e~| {:.4} m, max |p - p_bar| {:.4} m",
-            s.max_e_tilde_m, s.max_estimate_error_m
+            "  observer: max |e~| {} m, max |p - p_bar| {} m",
+            fixed(s.max_e_tilde_m, 4),
+            fixed(s.max_estimate_error_m, 4)
         );
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::seconds;
+    use super::{count, fixed, seconds};
+
+    #[test]
+    fn summary_numbers_stay_short_and_counts_agree() {
+        assert_eq!(fixed(2.171_93, 4), "2.1719");
+        assert_eq!(fixed(-1e300, 4), "-1.000e300");
+        assert_eq!(fixed(7.0e-7, 6), "7.000e-7");
+        assert_eq!(fixed(0.0, 6), "0.000000");
+        assert_eq!(fixed(f64::INFINITY, 4), "inf");
+        assert_eq!(count(1u64, "robot", "robots"), "1 robot");
+        assert_eq!(count(200u64, "step", "steps"), "200 steps");
+    }
 
     #[test]
     fn seconds_stay_short() {

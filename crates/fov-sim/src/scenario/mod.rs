@@ -134,6 +134,21 @@ fn is_default_max_steps(v: &u64) -> bool {
     *v == DEFAULT_MAX_STEPS
 }
 
+/// The 1-based line and column of byte `at` of `text`.
+fn line_column(text: &str, at: usize) -> (usize, usize) {
+    let before = &text[..at.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+/// Whether TOML `text` is a campaign spec rather than a scenario: a top-level `base` (the
+/// campaign's base scenario; no scenario has that field).
+fn campaign_like(text: &str) -> bool {
+    text.parse::<toml::Table>()
+        .is_ok_and(|table| table.contains_key("base"))
+}
+
 /// Scenario-level errors: a field that failed validation, or a file that could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
@@ -195,32 +210,53 @@ impl Scenario {
         Ok(s)
     }
 
-    /// Parses TOML text without validating the values.
+    /// Parses TOML text without validating the values. A message is one line: the field path,
+    /// where it is (`line L, column C`) and what was expected, in plain words
+    /// ([`crate::words::plain`]).
     pub fn parse_toml(text: &str, origin: &str) -> Result<Self, ScenarioError> {
         let parse_err = |message: String| ScenarioError::Parse {
             origin: origin.to_string(),
-            message: message.trim_end().replace('\n', "\n  "),
+            message,
         };
-        let de = toml::Deserializer::parse(text).map_err(|e| parse_err(e.to_string()))?;
+        // `field `x` (line L, column C): ...`, or `line L, column C: ...` without a field.
+        let toml_err = |field: Option<&str>, e: &toml::de::Error| {
+            let at = e.span().map(|sp| line_column(text, sp.start));
+            let words = crate::words::plain(e.message().trim_end());
+            match (field, at) {
+                (Some(f), Some((l, c))) => format!("field `{f}` (line {l}, column {c}): {words}"),
+                (Some(f), None) => format!("field `{f}`: {words}"),
+                (None, Some((l, c))) => format!("line {l}, column {c}: {words}"),
+                (None, None) => words,
+            }
+        };
+        let de = toml::Deserializer::parse(text).map_err(|e| parse_err(toml_err(None, &e)))?;
         serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
-            let inner = e.into_inner().to_string();
-            if path.is_empty() || path == "." {
-                parse_err(inner)
-            } else {
-                parse_err(format!("field `{path}`: {inner}"))
+            if campaign_like(text) {
+                return parse_err(
+                    "expected a scenario, found a campaign spec (it has `base`): run it with \
+                     `fov campaign FILE`, or give a scenario here"
+                        .to_string(),
+                );
             }
+            let field = Some(path.as_str()).filter(|p| !p.is_empty() && *p != ".");
+            parse_err(toml_err(field, e.inner()))
         })
     }
 
     /// Parses and validates the same fields given as JSON (the Python layer's form).
+    ///
+    /// Serde's messages are put in plain words ([`crate::words::plain`]).
     pub fn from_json_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
         let de = &mut serde_json::Deserializer::from_str(text);
         let s: Self = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
             ScenarioError::Parse {
                 origin: origin.to_string(),
-                message: format!("field `{path}`: {}", e.into_inner()),
+                message: format!(
+                    "field `{path}`: {}",
+                    crate::words::plain(&e.into_inner().to_string())
+                ),
             }
         })?;
         s.validate().map_err(|error| ScenarioError::Invalid {
