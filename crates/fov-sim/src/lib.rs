@@ -6,11 +6,13 @@
 pub mod campaign;
 pub mod design;
 pub mod detect;
+pub mod input;
 pub mod interrupt;
 pub mod log;
 pub mod output;
 pub mod run;
 pub mod scenario;
+pub mod words;
 
 pub use run::{RunOptions, RunResult, Summary, run};
 pub use scenario::{Scenario, ScenarioError};

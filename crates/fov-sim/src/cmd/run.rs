@@ -1,14 +1,15 @@
 //! `fov run`: one scenario, its outputs streamed while it runs, finished on SIGINT/SIGTERM.
 
+use super::progress::Progress;
 use anyhow::{Context, Result};
-use fov_sim::interrupt::{Interrupt, install_signal_handlers};
+use fov_sim::interrupt::cooperative;
 use fov_sim::log::{LiveError, LiveOptions, LiveSink, LogOptions, McapSink};
 use fov_sim::output::{CsvKind, CsvSink, Named, check_distinct};
-use fov_sim::run::{RowSink, RunOptions, run_built};
+use fov_sim::run::{RowSink, RunOptions, Runner};
 use fov_sim::{Scenario, Summary};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// The flags of `fov run`.
 #[derive(clap::Args)]
@@ -42,6 +43,9 @@ pub struct RunArgs {
     /// Print exactly one JSON object (the summary) on stdout.
     #[arg(long)]
     pub json: bool,
+    /// No progress on stderr (shown otherwise for runs longer than about 2 s).
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
     /// Serve the run to the Foxglove app while it simulates (Foxglove WebSocket protocol on
     /// 127.0.0.1, the topics of the MCAP log); composes with --out, --csv and --no-log.
     #[arg(long)]
@@ -131,10 +135,74 @@ fn live_flags(args: &RunArgs) -> Result<Option<LiveFlags>> {
     }))
 }
 
+/// The default log: named after the scenario file (`dir/mine.toml` → `mine.mcap` in the working
+/// folder), or the built-in's (or standard input's scenario's) name.
+fn default_log(scenario: &str, name: &str) -> PathBuf {
+    let path = Path::new(scenario);
+    let stem = (scenario != "-" && path.is_file())
+        .then(|| path.file_stem())
+        .flatten()
+        .map(|s| s.to_string_lossy().into_owned())
+        .filter(|s| !s.is_empty() && !s.starts_with('.'));
+    PathBuf::from(format!("{}.mcap", stem.as_deref().unwrap_or(name)))
+}
+
+/// [`run_built`] with progress on stderr: the steps are taken in slices of about a fifth of a
+/// second each (the trajectory does not depend on the slicing), and a run that lasts longer
+/// than [`PROGRESS_AFTER`] reports its percentage, rate and ETA.
+fn run_with_progress(
+    built: &fov_sim::scenario::Built,
+    opts: &RunOptions,
+    sinks: &mut [&mut dyn RowSink],
+    quiet: bool,
+) -> Result<fov_sim::RunResult, fov_sim::run::SinkError> {
+    let after = std::env::var("FOV_PROGRESS_AFTER_S")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s >= 0.0)
+        .map_or(PROGRESS_AFTER, Duration::from_secs_f64);
+    let mut progress = Progress::new("fov run", "steps", after, quiet);
+    let mut runner = Runner::new(built.clone(), opts);
+    let total = built.steps;
+    let mut slice = 1u64;
+    let advanced = loop {
+        let t0 = Instant::now();
+        match runner.advance(slice, sinks) {
+            Ok(0) => break Ok(()),
+            Ok(_) => {}
+            Err(e) => break Err(e),
+        }
+        progress.update(runner.steps_taken(), total);
+        if runner.steps_left() == 0 || runner.stopped().is_some() {
+            break Ok(());
+        }
+        // Aim at slices of about 0.2 s.
+        let took = t0.elapsed().as_secs_f64().max(1e-6);
+        let aim = (slice as f64 * 0.2 / took).clamp(1.0, 1e6) as u64;
+        slice = aim.clamp(slice / 2, slice.saturating_mul(4)).max(1);
+    };
+    progress.finish();
+    match advanced {
+        Ok(()) => runner.finish(sinks),
+        Err(e) => {
+            // Finish the other outputs; the first error is the one reported.
+            let _ = runner.finish(sinks);
+            Err(e)
+        }
+    }
+}
+
+/// Runs that last longer than this show their progress (`FOV_PROGRESS_AFTER_S` sets another
+/// delay, `FOV_PROGRESS_EVERY_S` the interval of the plain lines).
+const PROGRESS_AFTER: Duration = Duration::from_secs(2);
+
 /// Runs the scenario. Exit status: 0, 3 when the run stopped on a numerical failure, 128 + the
-/// signal's number after SIGINT/SIGTERM (every output finished first).
+/// signal's number after SIGINT/SIGTERM/SIGHUP (every output finished first).
 pub fn command(args: RunArgs) -> Result<ExitCode> {
     let live_flags = live_flags(&args)?;
+    if let Some(w) = Scenario::shadowed_file(&args.scenario) {
+        eprintln!("warning: {w}");
+    }
     let mut sc = Scenario::load(&args.scenario)?;
     if let Some(t) = args.threads {
         // As for campaigns: more workers than 4 × the CPUs only cost stacks and wake-ups.
@@ -156,7 +224,7 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     let log_path = (!args.no_log).then(|| {
         args.out
             .clone()
-            .unwrap_or_else(|| PathBuf::from(format!("{}.mcap", sc.name)))
+            .unwrap_or_else(|| default_log(&args.scenario, &sc.name))
     });
     let input = Path::new(&args.scenario);
     let inputs: Vec<Named<'_>> = if input.exists() {
@@ -192,30 +260,39 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     }
     check_distinct(&inputs, &outputs).map_err(anyhow::Error::msg)?;
 
+    // From here on a first signal stops the run and finishes every output (before, it ends
+    // the process at once: there is nothing to finish).
+    let interrupt = cooperative().context("cannot install the SIGINT/SIGTERM/SIGHUP handlers")?;
     // Every output is created (beside its target) before the run, so that a bad path fails
     // fast and a long run is never lost to it.
     let n = built.graph.robots();
+    let log_flag = if args.out.is_some() {
+        "--out"
+    } else {
+        "the default log"
+    };
     let mut mcap = match &log_path {
-        Some(p) => Some(McapSink::create(p, &built, &LogOptions::default())?),
+        Some(p) => Some(
+            McapSink::create(p, &built, &LogOptions::default())
+                .with_context(|| log_flag.to_string())?,
+        ),
         None => None,
     };
-    let csv_sink = |p: &PathBuf, kind| {
+    let csv_sink = |flag: &str, p: &PathBuf, kind| {
         CsvSink::create(p, kind, n)
-            .with_context(|| format!("{}: cannot create the CSV file", p.display()))
+            .with_context(|| format!("{flag} {}: cannot create the CSV file", p.display()))
     };
     let mut poses = args
         .csv
         .as_ref()
-        .map(|p| csv_sink(p, CsvKind::Poses))
+        .map(|p| csv_sink("--csv", p, CsvKind::Poses))
         .transpose()?;
     let mut observer = args
         .csv_observer
         .as_ref()
-        .map(|p| csv_sink(p, CsvKind::Observer))
+        .map(|p| csv_sink("--csv-observer", p, CsvKind::Observer))
         .transpose()?;
 
-    let interrupt = Interrupt::new();
-    install_signal_handlers(&interrupt).context("cannot install the SIGINT/SIGTERM handlers")?;
     let mut live = match &live_flags {
         Some(f) => {
             let mut sink = LiveSink::start(&built, &f.opts).map_err(|e| match e {
@@ -252,7 +329,8 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     // Rows nobody reads are not recorded.
     let every = if sinks.is_empty() { 0 } else { args.log_every };
     let opts = RunOptions::streaming(every).with_interrupt(interrupt.clone());
-    let result = run_built(&built, &opts, &mut sinks).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let result = run_with_progress(&built, &opts, &mut sinks, args.quiet)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let s = &result.summary;
     if args.json {
         println!("{}", serde_json::to_string(s)?);
@@ -264,6 +342,11 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
                 stats.path.display(),
                 stats.messages
             );
+        }
+        for (what, path) in [("csv", &args.csv), ("csv-observer", &args.csv_observer)] {
+            if let Some(p) = path {
+                println!("  {what}: {}", p.display());
+            }
         }
     }
     if let (Some(sink), Some(f)) = (live.as_mut(), &live_flags) {
@@ -297,35 +380,59 @@ fn seconds(v: f64) -> String {
     }
 }
 
+/// `v` with `decimals` decimals, or in exponent form when that would be long (|v| ≥ 1e6) or
+/// lose everything (0 < |v| < 1e-3): a summary line stays short for any value.
+fn fixed(v: f64, decimals: usize) -> String {
+    if v.is_finite() && v != 0.0 && (v.abs() >= 1e6 || v.abs() < 1e-3) {
+        format!("{v:.3e}")
+    } else {
+        format!("{v:.decimals$}")
+    }
+}
+
+/// `1 robot`, `6 robots`.
+fn count(n: impl std::fmt::Display + PartialEq<u64> + Copy, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
 fn print_summary(s: &Summary) {
     println!(
-        "scenario {}: {} robots, {} desired edges",
-        s.scenario, s.robots, s.edges
+        "scenario {}: {}, {}",
+        s.scenario,
+        count(s.robots as u64, "robot", "robots"),
+        count(s.edges as u64, "desired edge", "desired edges")
     );
     println!(
-        "  {} steps of {} s, t = {} s, {:.3} s wall",
-        s.steps,
+        "  {} of {} s, t = {} s, {:.3} s wall",
+        count(s.steps, "step", "steps"),
         seconds(s.dt_s),
         seconds(s.t_final_s),
         s.wall_s
     );
-    // With the monitor off the side distance and V are not measured: say so, never "NaN".
-    let side = if s.monitor {
-        format!("; min side distance {:.4} m", s.min_side_distance_m)
+    // With the monitor off the side distance and V are not measured: say so, never "NaN"; a
+    // swarm without edges has no side distance at all.
+    let side = if s.monitor && s.edges > 0 {
+        format!("; min side distance {} m", fixed(s.min_side_distance_m, 4))
     } else {
         String::new()
     };
     match &s.first_edge_loss {
+        None if s.edges == 0 => println!("  no desired edges"),
         None => println!("  every edge kept{side}"),
         Some(l) => println!(
             "  edge {}-{} lost at t = {} s{side}",
-            l.edge[0], l.edge[1], l.t_s
+            l.edge[0],
+            l.edge[1],
+            seconds(l.t_s)
         ),
     }
     if s.monitor {
         println!(
-            "  V: {:.6} -> {:.6}; steps with V' above the leaders' power: {}; min dissipation {:.3e}",
-            s.lyapunov_initial, s.lyapunov_final, s.lyapunov_increase_steps, s.dissipation_min
+            "  V: {} -> {}; steps with V' above the leaders' power: {}; min dissipation {:.3e}",
+            fixed(s.lyapunov_initial, 6),
+            fixed(s.lyapunov_final, 6),
+            s.lyapunov_increase_steps,
+            s.dissipation_min
         );
     } else {
         println!(
@@ -334,9 +441,9 @@ fn print_summary(s: &Summary) {
     }
     if s.gains_final.iter().any(|g| g.2 != 1.0) || s.cost_F_final != 0.0 {
         println!(
-            "  F final {:.6} (reducible {:.6}); gain projections {}; w clamped on {} steps; max cancellation residual {:.3e}",
-            s.cost_F_final,
-            s.cost_F_reducible_final,
+            "  F final {} (reducible {}); gain projections {}; w clamped on {} steps; max cancellation residual {:.3e}",
+            fixed(s.cost_F_final, 6),
+            fixed(s.cost_F_reducible_final, 6),
             s.gain_projections,
             s.w_clamp_steps,
             s.cancellation_residual_max
@@ -344,21 +451,33 @@ fn print_summary(s: &Summary) {
         let g: Vec<String> = s
             .gains_final
             .iter()
-            .map(|(i, j, k)| format!("k{i}{j}={k:.4}"))
+            .map(|(i, j, k)| format!("k{i}{j}={}", fixed(*k, 4)))
             .collect();
         println!("  gains: {}", g.join(" "));
     }
     if s.max_e_tilde_m > 0.0 {
         println!(
-            "  observer: max |e~| {:.4} m, max |p - p_bar| {:.4} m",
-            s.max_e_tilde_m, s.max_estimate_error_m
+            "  observer: max |e~| {} m, max |p - p_bar| {} m",
+            fixed(s.max_e_tilde_m, 4),
+            fixed(s.max_estimate_error_m, 4)
         );
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::seconds;
+    use super::{count, fixed, seconds};
+
+    #[test]
+    fn summary_numbers_stay_short_and_counts_agree() {
+        assert_eq!(fixed(2.171_93, 4), "2.1719");
+        assert_eq!(fixed(-1e300, 4), "-1.000e300");
+        assert_eq!(fixed(7.0e-7, 6), "7.000e-7");
+        assert_eq!(fixed(0.0, 6), "0.000000");
+        assert_eq!(fixed(f64::INFINITY, 4), "inf");
+        assert_eq!(count(1u64, "robot", "robots"), "1 robot");
+        assert_eq!(count(200u64, "step", "steps"), "200 steps");
+    }
 
     #[test]
     fn seconds_stay_short() {
