@@ -435,11 +435,10 @@ fn mutated_campaign_specs_load_or_name_a_spec_field() {
     );
 }
 
-/// Found by the fuzzing, in campaign.rs (not fixed here: its owner is refactoring it): a grid
-/// level `nan` is read into a JSON value as `null`, which for an optional field means "the
-/// default", so the spec loads; then `to_toml` / `hash_hex` (needed to write `campaign.toml`)
-/// fail with "cannot serialise the spec: unsupported unit type". Expected: the level is
-/// refused, naming `grid[0].levels[0]`.
+/// Found by the fuzzing: a grid level `nan` had been read into a JSON value as `null`, which for
+/// an optional field means "the default", so the spec loaded; then `to_toml` / `hash_hex`
+/// (needed to write `campaign.toml`) failed with "cannot serialise the spec: unsupported unit
+/// type". The level is refused, naming `grid[0].levels[0]`.
 #[test]
 fn campaign_nan_level_is_refused() {
     let text = "base = \"paper\"\n[[grid]]\npath = \"observer.f\"\nlevels = [nan, 2.0]\n";
