@@ -32,15 +32,9 @@ use std::path::{Path, PathBuf};
 /// soon as one of them no longer exists, so the list cannot go stale.
 const KNOWN_CIRCLES: &[&[&str]] = &[
     &[
-        "crates/fov-core/src/detector.rs",
-        "crates/fov-core/src/kernel/mod.rs",
-        "crates/fov-core/src/swarm/mod.rs",
-    ],
-    &[
         "crates/fov-core/src/kernel/fused/mod.rs",
         "crates/fov-core/src/kernel/next.rs",
     ],
-    &["python/fov/_cli.py", "python/fov/figures.py"],
 ];
 
 /// Files (repository-relative, `/`-separated) → the files they import.
