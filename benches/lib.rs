@@ -1,10 +1,13 @@
-//! Shared set-ups of the benchmarks and of `step-rate`: the swarms they time.
+//! Shared set-ups of the benchmarks and of `step-rate`: the swarms they time; and the
+//! generator of `docs/reproduction.md` ([`reproduction`], the `reproduction` bin).
 
 use fov_core::Fov;
 use fov_core::adaptive::AdaptiveConfig;
 use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
 use fov_core::formation;
 use fov_core::swarm::{Kernel, Leader, LeaderMotion, ObserverConfig, Swarm, SwarmConfig};
+
+pub mod reproduction;
 
 /// The nominal benchmark: a chain of `n` robots 4 m apart along +x, robot k seeing k + 1, the
 /// last one leading at 0.1 m/s; K = I, explicit Euler, dt = 0.01 s.
