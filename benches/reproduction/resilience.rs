@@ -58,6 +58,15 @@ fn preservation(stats: &Value) -> Result<String, String> {
     Ok(out)
 }
 
+/// A distance with 2 decimals, in exponent form from 10 km (a swarm that fell apart).
+fn metres(v: f64) -> String {
+    if v.abs() >= 1e4 {
+        format!("{v:.1e}")
+    } else {
+        fixed(v, 2)
+    }
+}
+
 /// A kind's detection figures: the mean fraction named, the median and largest delay.
 fn named(kind: &Value) -> Result<String, String> {
     if count(kind, "runs")? == 0 {
@@ -180,7 +189,7 @@ pub fn sections(summary: &str, origin: &str) -> Result<Vec<Section>, String> {
                 named(&d["actuator"])?,
                 named(&d["camera"])?,
                 count(d, "false_alarms").map_err(|e| bad(&e))?.to_string(),
-                fixed(num(d, "max_formation_error_m_max"), 2),
+                metres(num(d, "max_formation_error_m_max")),
             ]);
         }
     }
