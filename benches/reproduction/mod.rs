@@ -56,6 +56,37 @@ pub struct Section {
     pub text: String,
 }
 
+/// `f` applied to every item on its own thread, the results in the items' order; the first
+/// error (or a panic) is the result. Every run here is sequential and deterministic, so running
+/// them side by side changes nothing but the time.
+fn side_by_side<I: Sync, T: Send>(
+    items: &[I],
+    f: impl Fn(&I) -> Result<T, String> + Sync,
+) -> Result<Vec<T>, String> {
+    std::thread::scope(|scope| {
+        let f = &f;
+        let handles: Vec<_> = items.iter().map(|i| scope.spawn(move || f(i))).collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|_| Err("a run panicked".into())))
+            .collect()
+    })
+}
+
+/// The header of a CSV text split at its commas, and its other lines.
+fn csv_header<'a>(
+    text: &'a str,
+    what: &str,
+) -> Result<(Vec<&'a str>, std::str::Lines<'a>), String> {
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .ok_or_else(|| format!("{what} is empty"))?
+        .split(',')
+        .collect();
+    Ok((header, lines))
+}
+
 fn read(path: &Path) -> Result<String, String> {
     std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))
 }

@@ -234,12 +234,7 @@ fn metric_columns() -> Vec<&'static str> {
 /// The rows of [`SAMPLE_RUNS`] from the text of a campaign's `runs.csv`, without its timing
 /// column, as the CSV kept beside the summary.
 pub fn sample_rows(runs_csv: &str) -> Result<String, String> {
-    let mut lines = runs_csv.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or("runs.csv is empty")?
-        .split(',')
-        .collect();
+    let (header, lines) = super::csv_header(runs_csv, "runs.csv")?;
     let keep: Vec<usize> = (0..header.len())
         .filter(|&k| header[k] != "wall_s")
         .collect();
@@ -274,12 +269,7 @@ pub fn replay_sample(root: &Path) -> Result<Vec<String>, String> {
     let spec = CampaignSpec::load(&root.join(super::SPEC))
         .and_then(|s| s.resolved(&CampaignOptions::default()))
         .map_err(|e| e.to_string())?;
-    let mut lines = kept.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or("the kept rows are empty")?
-        .split(',')
-        .collect();
+    let (header, lines) = super::csv_header(&kept, "the kept rows")?;
     let column = |name: &str| {
         header
             .iter()
@@ -298,32 +288,17 @@ pub fn replay_sample(root: &Path) -> Result<Vec<String>, String> {
             rows.len()
         ));
     }
-    let replayed = std::thread::scope(|scope| {
-        let handles: Vec<_> = rows
-            .iter()
-            .map(|cells| {
-                let spec = &spec;
-                scope.spawn(move || -> Result<(u64, Vec<String>), String> {
-                    let run: u64 = cells[0]
-                        .parse()
-                        .map_err(|_| format!("a run index `{}`", cells[0]))?;
-                    let (_, _, m) =
-                        fov_sim::campaign::replay(spec, run).map_err(|e| e.to_string())?;
-                    let mut now: Vec<String> = m.cells().to_vec();
-                    match &m.resilience {
-                        Some(r) => now.extend(r.cells()),
-                        None => {
-                            now.extend(std::iter::repeat_n(String::new(), RESILIENCE_COLUMNS.len()))
-                        }
-                    }
-                    Ok((run, now))
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|_| Err("a replay panicked".into())))
-            .collect::<Result<Vec<_>, String>>()
+    let replayed = super::side_by_side(&rows, |cells| {
+        let run: u64 = cells[0]
+            .parse()
+            .map_err(|_| format!("a run index `{}`", cells[0]))?;
+        let (_, _, m) = fov_sim::campaign::replay(&spec, run).map_err(|e| e.to_string())?;
+        let mut now: Vec<String> = m.cells().to_vec();
+        match &m.resilience {
+            Some(r) => now.extend(r.cells()),
+            None => now.extend(std::iter::repeat_n(String::new(), RESILIENCE_COLUMNS.len())),
+        }
+        Ok((run, now))
     })?;
     let mut differ = Vec::new();
     for (cells, (run, now)) in rows.iter().zip(&replayed) {

@@ -309,18 +309,8 @@ pub fn sections(root: &Path) -> Result<Vec<Section>, String> {
         scenarios.push((*name, Scenario::builtin(name).map_err(|e| e.to_string())?));
     }
     scenarios.push(("", diamond_paper_mode()?));
-    // Side by side: each run is sequential and deterministic, so the order of the threads
-    // changes nothing but the time.
-    let mut summaries = std::thread::scope(|scope| {
-        let handles: Vec<_> = scenarios
-            .iter()
-            .map(|(name, sc)| scope.spawn(move || summary_of(sc).map(|s| (*name, s))))
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|_| Err("a run panicked".into())))
-            .collect::<Result<Vec<_>, String>>()
-    })?;
+    let mut summaries =
+        super::side_by_side(&scenarios, |(name, sc)| summary_of(sc).map(|s| (*name, s)))?;
     let (_, diamond_paper) = summaries.pop().ok_or("no runs")?;
     Ok(vec![
         Section {
