@@ -35,6 +35,13 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
     };
     let out = Path::new(&args.out);
     let spec = campaign::CampaignSpec::load(Path::new(&args.spec))?;
+    // The base scenario's warnings (edges lost at t = 0, parts that cannot act, ...), once:
+    // every run shares them unless a factor changes what they are about.
+    if let Ok(base) = spec.scenario.build() {
+        for w in &base.warnings {
+            eprintln!("warning: {}: base `{}`: {w}", args.spec, spec.base);
+        }
+    }
     // Until here a signal ends the process at once (nothing is written yet); from here the
     // first one stops the campaign after the runs in flight and keeps every finished row.
     let mut opts = opts;

@@ -299,6 +299,15 @@ impl Scenario {
                 ),
             });
         }
+        // Values the file gives may be long (1e300): short forms in messages.
+        warnings.extend(
+            self.inert_parts(end_s)
+                .iter()
+                .map(|w| fov_core::error::tidy_numbers(w)),
+        );
+        if let Some(w) = first_step_speed(&swarm, self.dt_s) {
+            warnings.push(w);
+        }
         Ok(Built {
             name: self.name.clone(),
             scenario: self.clone(),
@@ -309,6 +318,95 @@ impl Scenario {
             observer,
             warnings,
         })
+    }
+}
+
+/// Robots faster than this in the first step are announced ([`first_step_speed`]).
+pub const FIRST_STEP_SPEED_WARN_MPS: f64 = 100.0;
+
+/// The swarms whose first step is taken on a copy to look at its speeds (larger ones are not:
+/// the copy would double their memory).
+const FIRST_STEP_CHECK_MAX_ROBOTS: usize = 10_000;
+
+/// A warning when the first step moves some robot faster than
+/// [`FIRST_STEP_SPEED_WARN_MPS`]: a neighbour placed almost on top of it, or on a side of its
+/// triangle, makes the barrier's gradient huge (robot 4 placed 1 cm ahead of robot 3 moves robot
+/// 3 at 8e6 m/s). The step is taken on a copy of the swarm; the run starts from the state given.
+fn first_step_speed(swarm: &Swarm, dt_s: f64) -> Option<String> {
+    let n = swarm.graph().robots();
+    if n > FIRST_STEP_CHECK_MAX_ROBOTS {
+        return None;
+    }
+    let mut probe = swarm.clone();
+    probe.step().ok()?;
+    let (robot, speed) = (0..n)
+        .map(|i| {
+            let (a, b) = (swarm.pose(i), probe.pose(i));
+            (i, ((b.x - a.x).hypot(b.y - a.y)) / dt_s)
+        })
+        .fold((0, 0.0f64), |best, c| if c.1 > best.1 { c } else { best });
+    (speed > FIRST_STEP_SPEED_WARN_MPS).then(|| {
+        format!(
+            "robot {} moves at {speed:.2e} m/s in the first step (more than {FIRST_STEP_SPEED_WARN_MPS} m/s): a neighbour that starts almost on top of it or on a side of a field of view makes the barrier's gradient huge; start the robots farther apart",
+            robot + 1
+        )
+    })
+}
+
+impl Scenario {
+    /// Warnings for the parts of the scenario that cannot act in this run: a fault or a leader
+    /// turn that starts after the run's end (`end_s`), a sine at or above the sampling rate's
+    /// Nyquist frequency 1/(2·dt_s) (sampled at its zeros or aliased), a detector window longer
+    /// than the run, and a camera fault that nothing reads (absolute sensing without a
+    /// detector).
+    fn inert_parts(&self, end_s: f64) -> Vec<String> {
+        let mut out = Vec::new();
+        let nyquist_hz = 0.5 / self.dt_s;
+        for (k, f) in self.faults.iter().enumerate() {
+            if f.start_s >= end_s {
+                out.push(format!(
+                    "faults[{k}] starts at t = {} s, at or after the run's end at {end_s} s: it never acts",
+                    f.start_s
+                ));
+            }
+            if f.signal == SignalKind::Sine
+                && let Some(hz) = f.frequency_hz
+                && hz >= nyquist_hz
+            {
+                out.push(format!(
+                    "faults[{k}]: a sine of {hz} Hz is at or above the Nyquist frequency of the step, 1/(2 dt_s) = {nyquist_hz} Hz: the run sees only an alias of it"
+                ));
+            }
+            if f.target == TargetKind::Camera
+                && self
+                    .sensing
+                    .as_ref()
+                    .is_none_or(|s| s.model != SensingModel::Relative)
+                && self.detector.is_none()
+            {
+                out.push(format!(
+                    "faults[{k}] (target = \"camera\") changes the body-frame measurements, which nothing reads here (absolute sensing and no [detector]): it has no effect"
+                ));
+            }
+        }
+        for (l, leader) in self.leaders.iter().enumerate() {
+            for (t, turn) in leader.turns.iter().enumerate() {
+                if turn.start_s >= end_s {
+                    out.push(format!(
+                        "leaders[{l}].turns[{t}] starts at t = {} s, at or after the run's end at {end_s} s: it never acts",
+                        turn.start_s
+                    ));
+                }
+            }
+        }
+        if let Some(w) = self.detector.as_ref().and_then(|d| d.window_s)
+            && w > end_s
+        {
+            out.push(format!(
+                "detector.window_s = {w} s is longer than the run ({end_s} s): no window ends, so no alarm can be raised"
+            ));
+        }
+        out
     }
 }
 
