@@ -101,7 +101,7 @@ impl Dynamics {
             if let Some(field) = quirk {
                 return Err(ConfigError::new(
                     field,
-                    "its default with sensing.model = \"relative\" (the MATLAB behaviours are defined on absolute positions)",
+                    "its default with relative sensing (the MATLAB behaviours are defined on absolute positions)",
                     "a MATLAB switch",
                 ));
             }
@@ -165,13 +165,16 @@ impl Dynamics {
             return Ok(());
         }
         match self.not_fused_because(sensor_faults) {
-            Some(why) => Err(ConfigError::new(
-                "kernel",
-                "\"exact\" here (\"fast\" covers the plain law: absolute sensing, no observer, no sensor faults, no adaptive gains, no MATLAB switch)",
-                format!("\"fast\" with {why}"),
-            )),
+            Some(why) => Err(fast_kernel_refused(why)),
             None => Ok(()),
         }
+    }
+
+    /// What keeps the configuration from the fused step, with sensor faults present when
+    /// `sensor_faults` (so that a fault set can be judged before it is installed): `None` when
+    /// the fused step applies, else the first obstacle.
+    pub(super) fn not_fused_because(&self, sensor_faults: bool) -> Option<FusedObstacle> {
+        fused_obstacle_with(&self.cfg, sensor_faults)
     }
 
     /// The configuration.
@@ -237,4 +240,70 @@ impl Dynamics {
         self.cfg.camera_faults = faults;
         Ok(())
     }
+}
+
+/// What keeps a configuration from the fused step of the plain law (the law reads the true
+/// positions in absolute sensing, without adaptive gains or MATLAB switches), and so from
+/// [`Kernel::Fast`], whose arithmetic is defined for that step only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FusedObstacle {
+    /// [`Sensing::Relative`]: the law reads body-frame measurements.
+    RelativeSensing,
+    /// [`SwarmConfig::observer`]: the law reads the observer's estimates.
+    Observer,
+    /// A [`FaultTarget::Sensor`] fault: the law reads measured positions.
+    SensorFault,
+    /// [`SwarmConfig::adaptive`] gains.
+    AdaptiveGains,
+    /// A MATLAB switch ([`SwarmConfig::compat`] or the far side's half weight).
+    MatlabSwitch,
+}
+
+impl std::fmt::Display for FusedObstacle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::RelativeSensing => "relative sensing",
+            Self::Observer => "an observer",
+            Self::SensorFault => "a sensor fault",
+            Self::AdaptiveGains => "adaptive gains",
+            Self::MatlabSwitch => "a MATLAB switch",
+        })
+    }
+}
+
+/// The first [`FusedObstacle`] of `cfg` (sensor faults from `cfg.faults`), `None` when its step
+/// is the fused step; in the order relative sensing, observer, sensor fault, adaptive gains,
+/// MATLAB switch.
+pub fn fused_obstacle(cfg: &SwarmConfig) -> Option<FusedObstacle> {
+    let sensor_faults = cfg.faults.iter().any(|f| f.target == FaultTarget::Sensor);
+    fused_obstacle_with(cfg, sensor_faults)
+}
+
+/// [`fused_obstacle`] with sensor faults present when `sensor_faults`.
+fn fused_obstacle_with(cfg: &SwarmConfig, sensor_faults: bool) -> Option<FusedObstacle> {
+    if cfg.sensing == Sensing::Relative {
+        Some(FusedObstacle::RelativeSensing)
+    } else if cfg.observer.is_some() {
+        Some(FusedObstacle::Observer)
+    } else if sensor_faults {
+        Some(FusedObstacle::SensorFault)
+    } else if cfg.adaptive.is_some() {
+        Some(FusedObstacle::AdaptiveGains)
+    } else if cfg.compat != crate::swarm::MatlabCompat::default()
+        || cfg.potentials.matlab_far_side_half
+    {
+        Some(FusedObstacle::MatlabSwitch)
+    } else {
+        None
+    }
+}
+
+/// The refusal of [`Kernel::Fast`] where `obstacle` (its description, e.g. a
+/// [`FusedObstacle`]) keeps the step from the fused step.
+pub fn fast_kernel_refused(obstacle: impl std::fmt::Display) -> ConfigError {
+    ConfigError::new(
+        "kernel",
+        "\"exact\" here (\"fast\" covers the plain law: absolute sensing, no observer, no sensor faults, no adaptive gains, no MATLAB switch)",
+        format!("\"fast\" with {obstacle}"),
+    )
 }

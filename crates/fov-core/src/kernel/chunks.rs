@@ -15,6 +15,13 @@ impl<T: Send> Split for &mut [T] {
     }
 }
 
+/// Splits a slice at item `at` (an empty slice stays empty).
+#[inline(always)]
+pub(super) fn split_per<T>(v: &mut [T], at: usize) -> (&mut [T], &mut [T]) {
+    let at = at.min(v.len());
+    v.split_at_mut(at)
+}
+
 /// A slice of `S` values per robot; an empty slice stays empty.
 pub(super) struct Strided<'a, const S: usize>(pub(super) &'a mut [f64]);
 
@@ -40,6 +47,8 @@ macro_rules! split_tuple {
     };
 }
 split_tuple!(A 0, B 1);
+split_tuple!(A 0, B 1, C 2);
+split_tuple!(A 0, B 1, C 2, D 3);
 split_tuple!(A 0, B 1, C 2, D 3, E 4);
 split_tuple!(A 0, B 1, C 2, D 3, E 4, F 5);
 split_tuple!(A 0, B 1, C 2, D 3, E 4, F 5, G 6);

@@ -2,6 +2,7 @@
 //! on lanes of 8 edges in absolute sensing ([`super::lanes`]) and edge by edge, from the
 //! measurement, in relative sensing.
 
+use super::law::{edge_acts, edge_model};
 use super::*;
 
 impl Dynamics {
@@ -29,23 +30,13 @@ impl Dynamics {
         }
         let m = self.graph.edge_count();
         let (hc, hs) = (&ws.hc[..], &ws.hs[..]);
-        let out = (
-            &mut ws.acting[..],
-            &mut ws.gx[..],
-            &mut ws.gy[..],
-            &mut ws.gth[..],
-            &mut ws.value[..],
-            &mut ws.models[..],
-        );
+        let out = (&mut ws.acting[..], ws.terms.view_mut(), &mut ws.models[..]);
         let pp = &self.cfg.potentials;
         let margin = self.cfg.edge_margin_m;
         let k_p = self.cfg.k_p;
         type Out<'a> = (
             &'a mut [bool],
-            &'a mut [f64],
-            &'a mut [f64],
-            &'a mut [f64],
-            &'a mut [f64],
+            EdgeTerms<&'a mut [f64]>,
             &'a mut [EdgeModel],
         );
         // One edge: returns whether it acts, after writing its outputs.
@@ -56,7 +47,7 @@ impl Dynamics {
             let h = Vector2::new(hc[i], hs[i]);
             o.0[k] = false;
             if adaptive {
-                o.5[k].active = false;
+                o.2[k].active = false;
             }
             // Everything from the measurement z_ij (module docs); no measurement, no action.
             let Some(z) = self.measurement(e, t_s, x, h) else {
@@ -75,37 +66,25 @@ impl Dynamics {
             let g = pp.body_gradient(&z);
             let (gp, dtheta, value) = (g.grad_p_world(h), g.dtheta(&z), g.value);
             // Inside a stage the head may cross a side: that edge then stops acting.
-            if g.min_delta_m() <= 0.0 {
+            if !edge_acts(true, g.min_delta_m()) {
                 return;
             }
             o.0[k] = true;
-            o.1[k] = gp.x;
-            o.2[k] = gp.y;
-            o.3[k] = dtheta;
-            if keep || adaptive {
-                o.4[k] = value;
-            }
+            o.1.set(k, Vector3::new(gp.x, gp.y, dtheta), value, keep || adaptive);
             if adaptive {
                 // The head as the law perceives it, in the world frame: V̄ at (p_i, θ_i, p̃_j)
                 // is V̄(z), and its p_i-derivatives with p̃_j held are those of V̄(z(p_i)).
                 let head = p_i + body::world_from_body(h, z);
                 let hess = pp.evaluate_at_heading(&p_i, h, &head).1;
-                o.5[k] = EdgeModel {
-                    active: true,
-                    m: -gp * k_p,
-                    dm_dp: -hess.hess_pp * k_p,
-                    dm_dtheta: -hess.hess_ptheta * k_p,
-                    q: p_i - head,
-                    vbar: value,
-                };
+                o.2[k] = edge_model(k_p, gp, hess.hess_pp, hess.hess_ptheta, p_i - head, value);
             }
         };
         match mask {
             Mask::Update(mk) => {
-                let data = (mk, out.0, out.1, out.2, out.3, out.4, out.5);
+                let data = (mk, out.0, out.1, out.2);
                 for_chunks(par, m, data, &|start, d| {
-                    let (mk, a, b, c, dd, v, md) = d;
-                    let mut o = (a, b, c, dd, v, md);
+                    let (mk, a, t, md) = d;
+                    let mut o = (a, t, md);
                     for k in 0..mk.len() {
                         kernel(start + k, k, Some(&mut mk[k]), &mut o);
                     }
@@ -120,7 +99,7 @@ impl Dynamics {
                         } else {
                             o.0[k] = false;
                             if adaptive {
-                                o.5[k].active = false;
+                                o.2[k].active = false;
                             }
                         }
                     }
@@ -130,40 +109,32 @@ impl Dynamics {
     }
 
     /// Phase 2 without adaptive gains in absolute sensing, on [`lanes::LANES`] edges at a time
-    /// ([`lanes::before_exp`], [`lanes::after_exp`]) in the chunks of [`for_chunks`]: per edge
-    /// the same numbers as the per-edge kernel of [`Dynamics::edges`] (the FOV mask from the
-    /// same side distances as [`crate::geometry::Fov::contains_at_heading`], then
+    /// ([`lanes::gradient`]) in the chunks of [`for_chunks`]: per edge the same numbers as the
+    /// per-edge kernel (the FOV mask from the same side distances as
+    /// [`crate::geometry::Fov::contains_at_heading`], then
     /// [`crate::potentials::PotentialParams::gradient_at_heading`]). Edges outside the mask are
     /// evaluated too and their results dropped.
     fn edges_gradient(&self, x: &[f64], mask: Mask<'_>, keep: bool, ws: &mut Workspace) {
         let m = self.graph.edge_count();
         let par = ws.parallel;
-        let at = law_positions(self.plain(), x, &ws.px, &ws.py);
+        let at = law_positions(self.reads_true_positions(), x, &ws.px, &ws.py);
         let heads = (&ws.hc[..], &ws.hs[..]);
-        let (a, gx, gy, gth, v) = (
-            &mut ws.acting[..],
-            &mut ws.gx[..],
-            &mut ws.gy[..],
-            &mut ws.gth[..],
-            &mut ws.value[..],
-        );
+        let (a, t) = (&mut ws.acting[..], ws.terms.view_mut());
         match mask {
-            Mask::Update(mk) => for_chunks(par, m, (mk, a, gx, gy, gth, v), &|start, d| {
-                let (mk, a, gx, gy, gth, v) = d;
-                let o = (a, gx, gy, gth, v);
-                self.gradient_chunk(&at, heads, start, Mask::Update(mk), keep, o);
+            Mask::Update(mk) => for_chunks(par, m, (mk, a, t), &|start, (mk, a, t)| {
+                self.gradient_chunk(&at, heads, start, Mask::Update(mk), keep, a, t);
             }),
-            Mask::Frozen(mk) => for_chunks(par, m, (a, gx, gy, gth, v), &|start, o| {
-                self.gradient_chunk(&at, heads, start, Mask::Frozen(mk), keep, o);
+            Mask::Frozen(mk) => for_chunks(par, m, (a, t), &|start, (a, t)| {
+                self.gradient_chunk(&at, heads, start, Mask::Frozen(mk), keep, a, t);
             }),
         }
     }
 
-    /// [`Dynamics::edges_gradient`] for the edges `start..start + o.0.len()`: the mask computed
-    /// into [`Mask::Update`]'s slice (this chunk's entries) or read from [`Mask::Frozen`]'s (the
-    /// whole mask); `at` gives the position the law reads ([`law_positions`]), `heads` the
-    /// (cos, sin) of every robot.
-    #[allow(clippy::type_complexity)]
+    /// [`Dynamics::edges_gradient`] for the edges `start..start + acting.len()`: the mask
+    /// computed into [`Mask::Update`]'s slice (this chunk's entries) or read from
+    /// [`Mask::Frozen`]'s (the whole mask); `at` gives the position the law reads
+    /// ([`law_positions`]), `heads` the (cos, sin) of every robot.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn gradient_chunk(
         &self,
@@ -172,34 +143,26 @@ impl Dynamics {
         start: usize,
         mut mask: Mask<'_>,
         keep: bool,
-        o: (&mut [bool], &mut [f64], &mut [f64], &mut [f64], &mut [f64]),
+        acting: &mut [bool],
+        mut terms: EdgeTerms<&mut [f64]>,
     ) {
-        let (acting, gx, gy, gth, value) = o;
         let pp = &self.cfg.potentials;
         let margin = self.cfg.edge_margin_m;
         let len = acting.len();
         let mut s0 = 0;
         while s0 < len {
             let ne = lanes::LANES.min(len - s0);
-            let lin = self.lane_input(start + s0, ne, at, heads);
-            let pre = lanes::before_exp(pp, &lin);
-            let g = lanes::exp_lanes(self.cfg.kernel, &pre.arg);
-            let gr = lanes::after_exp(pp, &lin, &pre, &g);
+            let ends = |l: usize| self.ends(start + s0 + l.min(ne - 1));
+            let lin = Self::lane_input(ends, |i| (heads.0[i], heads.1[i]), at);
+            let gr = lanes::gradient(pp, self.cfg.kernel, &lin, |_| {});
             for l in 0..ne {
                 let k = s0 + l;
-                acting[k] = false;
-                let d = [pre.d[0][l], pre.d[1][l], pre.d[2][l]];
-                let seen = mask_at(&mut mask, start, k, &d, margin);
+                let seen = mask_at(&mut mask, start, k, &gr.side(l), margin);
                 // Inside a stage the head may cross a side: that edge then stops acting.
-                if !seen || gr.min_delta[l] <= 0.0 {
-                    continue;
-                }
-                acting[k] = true;
-                gx[k] = gr.gx[l];
-                gy[k] = gr.gy[l];
-                gth[k] = gr.gth[l];
-                if keep {
-                    value[k] = gr.value[l];
+                let act = edge_acts(seen, gr.min_delta[l]);
+                acting[k] = act;
+                if act {
+                    terms.set(k, gr.grad(l), gr.terms.value[l], keep);
                 }
             }
             s0 += ne;
@@ -218,78 +181,76 @@ impl Dynamics {
         let pp = &self.cfg.potentials;
         let margin = self.cfg.edge_margin_m;
         let k_p = self.cfg.k_p;
-        let pos = law_positions(self.plain(), x, &ws.px, &ws.py);
+        let pos = law_positions(self.reads_true_positions(), x, &ws.px, &ws.py);
         let heads = (&ws.hc[..], &ws.hs[..]);
+        let mut terms = ws.terms.view_mut();
         let mut s0 = 0;
         while s0 < m {
             let ne = lanes::LANES.min(m - s0);
-            let k = lanes::hessian(pp, &self.lane_input(s0, ne, &pos, heads));
+            let ends = |l: usize| self.ends(s0 + l.min(ne - 1));
+            let lin = Self::lane_input(ends, |i| (heads.0[i], heads.1[i]), pos);
+            let k = lanes::hessian(pp, &lin);
             for l in 0..ne {
                 let e = s0 + l;
-                ws.acting[e] = false;
-                ws.models[e].active = false;
-                let d = [k.d[0][l], k.d[1][l], k.d[2][l]];
-                let seen = mask_at(&mut mask, 0, e, &d, margin);
+                let seen = mask_at(&mut mask, 0, e, &k.grad.side(l), margin);
                 // Inside a stage the head may cross a side: that edge then stops acting.
-                if !seen || k.min_delta[l] <= 0.0 {
+                let act = edge_acts(seen, k.grad.min_delta[l]);
+                ws.acting[e] = act;
+                ws.models[e].active = false;
+                if !act {
                     continue;
                 }
                 let (i, j) = (self.tail[e], self.head[e]);
-                let gp = Vector2::new(k.gx[l], k.gy[l]);
-                ws.acting[e] = true;
-                ws.gx[e] = gp.x;
-                ws.gy[e] = gp.y;
-                ws.gth[e] = k.gth[l];
-                ws.value[e] = k.value[l];
-                ws.models[e] = EdgeModel {
-                    active: true,
-                    m: -gp * k_p,
-                    dm_dp: -k.hess_pp[l] * k_p,
-                    dm_dtheta: -k.hess_ptheta[l] * k_p,
-                    q: pos(i) - pos(j),
-                    vbar: k.value[l],
-                };
+                let g = k.grad.grad(l);
+                let value = k.grad.terms.value[l];
+                terms.set(e, g, value, true);
+                let gp = Vector2::new(g.x, g.y);
+                let q = pos(i) - pos(j);
+                ws.models[e] = edge_model(k_p, gp, k.hess_pp[l], k.hess_ptheta[l], q, value);
             }
             s0 += ne;
         }
     }
 
-    /// The lane input of the edges `first..first + ne` (`ne` ≥ 1): the tail's heading and
-    /// $r = p_j - p_i$ from the positions `at` gives; the lanes beyond `ne` repeat the last
-    /// edge, and the caller drops their results.
+    /// The lane input of one lane group: lane l holds the edge with robots `ends(l)` = (tail,
+    /// head), the tail's unit heading `heading(tail)` $= (\cos\theta_i, \sin\theta_i)$ and
+    /// $r = p_j - p_i$ from the positions `at` gives. A caller with fewer edges than lanes
+    /// repeats the last and drops its results.
     #[inline(always)]
-    fn lane_input(
-        &self,
-        first: usize,
-        ne: usize,
-        at: &impl Fn(usize) -> Vector2<f64>,
-        heads: (&[f64], &[f64]),
+    pub(super) fn lane_input(
+        ends: impl Fn(usize) -> (usize, usize),
+        heading: impl Fn(usize) -> (f64, f64),
+        at: impl Fn(usize) -> Vector2<f64>,
     ) -> lanes::LaneInput {
         let mut lin = lanes::LaneInput::default();
         for l in 0..lanes::LANES {
-            let e = first + l.min(ne - 1);
-            let (i, j) = (self.tail[e], self.head[e]);
-            let r = at(j) - at(i);
-            lin.hx[l] = heads.0[i];
-            lin.hy[l] = heads.1[i];
-            lin.rx[l] = r.x;
-            lin.ry[l] = r.y;
+            let (i, j) = ends(l);
+            (lin.hx[l], lin.hy[l]) = heading(i);
+            let (p_i, p_j) = (at(i), at(j));
+            lin.rx[l] = p_j.x - p_i.x;
+            lin.ry[l] = p_j.y - p_i.y;
         }
         lin
     }
+
+    /// The (tail, head) of edge e.
+    #[inline(always)]
+    pub(super) fn ends(&self, e: usize) -> (usize, usize) {
+        (self.tail[e], self.head[e])
+    }
 }
 
-/// The position of robot v that the law reads: the true one from `x` when `plain`
-/// ([`Dynamics`]'s `plain`), else the law positions `(px, py)` of phase 1.
+/// The position of robot v that the law reads: the true one from `x` when `true_positions`
+/// ([`Dynamics`]'s `reads_true_positions`), else the law positions `(px, py)` of phase 1.
 #[inline(always)]
 pub(super) fn law_positions<'a>(
-    plain: bool,
+    true_positions: bool,
     x: &'a [f64],
     px: &'a [f64],
     py: &'a [f64],
 ) -> impl Fn(usize) -> Vector2<f64> + Copy + Sync + 'a {
     move |v| {
-        if plain {
+        if true_positions {
             Vector2::new(x[3 * v], x[3 * v + 1])
         } else {
             Vector2::new(px[v], py[v])

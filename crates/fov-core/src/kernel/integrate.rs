@@ -2,6 +2,7 @@
 //! [`Dynamics::rhs`], and the FOV tests of a step's end (edge losses, the MATLAB lagged mask).
 
 use super::lanes::LANES;
+use super::law::{advance, below_state_limit, rk4_combine};
 use super::*;
 
 impl Dynamics {
@@ -22,7 +23,7 @@ impl Dynamics {
         for e in 0..m {
             if ws.acting[e] {
                 let k = gains.map_or(1.0, |g| g[e]);
-                v_hat += k * ws.value[e];
+                v_hat += k * ws.terms.value[e];
             }
         }
         let mut v_dot = 0.0;
@@ -33,13 +34,11 @@ impl Dynamics {
             if adaptive {
                 grad += ws.adaptive.grad_s_f[v];
             }
-            v_dot += grad.dot(&ws.s_dot[v]);
-            // Only the potential part: the F part of a leader's motion enters β_L, which the
-            // adaptive law's w cancels.
-            p_ext += ws.node_b[v].dot(&ws.u_ext[v]);
-            let b = ws.node_b[v];
-            let bp = ws.node_bp[v];
-            diss += b.x * bp.x + b.y * bp.y + bp.z * bp.z;
+            let [vd, pe, di] =
+                robot_monitor_terms(grad, ws.node_b[v], ws.node_bp[v], ws.s_dot[v], ws.u_ext[v]);
+            v_dot += vd;
+            p_ext += pe;
+            diss += di;
         }
         let mut v_total = v_hat;
         if let (Some(st), Some(o)) = (ws.adaptive_stats, lay.gains) {
@@ -47,7 +46,7 @@ impl Dynamics {
             for (e, &acting) in ws.acting.iter().enumerate() {
                 if acting {
                     let kd = x_dot[o + e];
-                    v_dot += (ws.value[e] + ws.adaptive.df_dk[e]) * kd;
+                    v_dot += (ws.terms.value[e] + ws.adaptive.df_dk[e]) * kd;
                     gk2 += ws.adaptive.df_dk[e] * ws.adaptive.df_dk[e];
                 }
             }
@@ -166,7 +165,7 @@ impl Dynamics {
                 for_chunks(par, len, &mut x_next[..], &|s, y: &mut [f64]| {
                     let (x, k1) = (&x[s..s + y.len()], &k1[s..s + y.len()]);
                     for ((y, &x), &k) in y.iter_mut().zip(x).zip(k1) {
-                        *y = x + dt * k;
+                        *y = advance(x, dt, k);
                     }
                 });
             }
@@ -174,10 +173,11 @@ impl Dynamics {
                 for (stage, c) in [(1usize, 0.5), (2, 0.5), (3, 1.0)] {
                     let (done, todo) = stages.k.split_at_mut(stage);
                     let prev = &done[stage - 1];
+                    let c_dt = c * dt;
                     for_chunks(par, len, &mut stages.y[..], &|s, y: &mut [f64]| {
                         let (x, prev) = (&x[s..s + y.len()], &prev[s..s + y.len()]);
                         for ((y, &x), &k) in y.iter_mut().zip(x).zip(prev) {
-                            *y = x + c * dt * k;
+                            *y = advance(x, c_dt, k);
                         }
                     });
                     self.rhs_inner(
@@ -192,24 +192,23 @@ impl Dynamics {
                     )?;
                 }
                 let s = &stages.k;
+                let dt6 = dt / 6.0;
                 for_chunks(par, len, &mut x_next[..], &|o, y: &mut [f64]| {
                     for (q, y) in y.iter_mut().enumerate() {
                         let i = o + q;
-                        *y = x[i] + dt / 6.0 * (s[0][i] + 2.0 * s[1][i] + 2.0 * s[2][i] + s[3][i]);
+                        *y = rk4_combine(x[i], dt6, s[0][i], s[1][i], s[2][i], s[3][i]);
                     }
                 });
             }
         }
-        // Without a branch per entry (`&`), so in vector registers; NaN compares false.
-        let below = |all: bool, v: &f64| all & (v.abs() < STATE_LIMIT);
         let finite = if par {
             use rayon::prelude::*;
             x_next
                 .par_iter()
-                .fold(|| true, below)
+                .fold(|| true, below_state_limit)
                 .reduce(|| true, |a, b| a & b)
         } else {
-            x_next.iter().fold(true, below)
+            x_next.iter().fold(true, below_state_limit)
         };
         if !finite {
             return Err(StepError::NonFinite { t_s });
@@ -284,6 +283,26 @@ impl Dynamics {
             );
         }
     }
+}
+
+/// Robot v's terms of the monitor's sums, $(\nabla_{s_v} V \cdot \dot s_v,\ (B\xi)_v \cdot
+/// u^{ext}_v,\ (B\xi)_v^{xy} \cdot (B_+\xi)_v^{xy} + ((B_+\xi)_v^\theta)^2)$, from `grad`
+/// $= \nabla_{s_v} V$ ($(B\xi)_v$, plus $\nabla_{s_v} F$ with adaptive gains) and `b`
+/// $= (B\xi)_v$. Only the potential part enters the leaders' power: the F part of a leader's
+/// motion enters $\beta_L$, which the adaptive law's w cancels.
+#[inline(always)]
+pub(super) fn robot_monitor_terms(
+    grad: Vector3<f64>,
+    b: Vector3<f64>,
+    bp: Vector3<f64>,
+    s_dot: Vector3<f64>,
+    u_ext: Vector3<f64>,
+) -> [f64; 3] {
+    [
+        grad.dot(&s_dot),
+        b.dot(&u_ext),
+        b.x * bp.x + b.y * bp.y + bp.z * bp.z,
+    ]
 }
 
 /// What [`Dynamics::update_inside`] finds over a range of edges.

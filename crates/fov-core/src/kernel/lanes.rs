@@ -1,17 +1,17 @@
-//! The edge kernel of the fused step on [`LANES`] edges at once, stored as struct-of-arrays so
+//! The edge kernel on [`LANES`] edges at once (of the fused step and of phase 2), stored as struct-of-arrays so
 //! that the compiler can keep the lanes in vector registers; and the two kinds of arithmetic the
 //! step can use for $\exp$ and $(\cos, \sin)$ ([`Kernel`]).
 //!
 //! Each lane calls the scalar kernel itself
-//! ([`PotentialParams::gradient_before_exp`](crate::potentials::PotentialParams::gradient_before_exp),
-//! [`PotentialParams::gradient_after_exp`](crate::potentials::PotentialParams::gradient_after_exp)),
+//! ([`PotentialParams::gradient_before_exp`], [`PotentialParams::gradient_after_exp`]),
 //! so a lane's numbers are those of the scalar kernel bit for bit by construction. There is no
 //! branch per lane: lanes of edges that do not act are computed too (their divisions may give
 //! ±∞ or NaN) and their results are discarded by the caller.
 
-use crate::potentials::{BeforeExp, HessianBeforeExp, PotentialParams};
+use super::law::EdgeTerms;
+use crate::potentials::{BeforeExp, EdgeGradient, HessianBeforeExp, PotentialParams};
 use crate::swarm::Kernel;
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::{Matrix2, Vector2, Vector3};
 
 /// Edges per lane group (the fused step's edge sub-block).
 pub(super) const LANES: usize = 8;
@@ -72,9 +72,7 @@ pub(super) struct LaneInput {
 
 /// The kernel up to the exponential, per lane.
 #[derive(Clone, Copy)]
-pub(super) struct LanesBeforeExp {
-    /// $\delta_1, \delta_2, \delta_3$.
-    pub(super) d: [[f64; LANES]; 3],
+struct LanesBeforeExp {
     /// $\Phi$.
     phi: [f64; LANES],
     /// $\nabla_{p_i}\Phi$.
@@ -86,90 +84,131 @@ pub(super) struct LanesBeforeExp {
     qx: [f64; LANES],
     qy: [f64; LANES],
     /// $-\lVert q\rVert^2 / (2\sigma^2)$.
-    pub(super) arg: [f64; LANES],
+    arg: [f64; LANES],
+}
+
+impl LanesBeforeExp {
+    #[inline(always)]
+    fn new() -> Self {
+        Self {
+            phi: [0.0; LANES],
+            gpx: [0.0; LANES],
+            gpy: [0.0; LANES],
+            dth: [0.0; LANES],
+            qx: [0.0; LANES],
+            qy: [0.0; LANES],
+            arg: [0.0; LANES],
+        }
+    }
+
+    /// Stores lane l (but its side distances, which [`LanesGradient`] keeps).
+    #[inline(always)]
+    fn set(&mut self, l: usize, pre: &BeforeExp) {
+        self.phi[l] = pre.phi;
+        self.gpx[l] = pre.grad_p_phi.x;
+        self.gpy[l] = pre.grad_p_phi.y;
+        self.dth[l] = pre.dtheta_phi;
+        self.qx[l] = pre.q.x;
+        self.qy[l] = pre.q.y;
+        self.arg[l] = pre.exp_arg;
+    }
+
+    /// Lane l, with its side distances `delta`.
+    #[inline(always)]
+    fn get(&self, l: usize, delta: [f64; 3]) -> BeforeExp {
+        BeforeExp {
+            delta,
+            phi: self.phi[l],
+            grad_p_phi: Vector2::new(self.gpx[l], self.gpy[l]),
+            dtheta_phi: self.dth[l],
+            q: Vector2::new(self.qx[l], self.qy[l]),
+            exp_arg: self.arg[l],
+        }
+    }
 }
 
 /// The kernel's results per lane.
 #[derive(Clone, Copy)]
 pub(super) struct LanesGradient {
-    /// $\nabla_{p_i}\bar V$.
-    pub(super) gx: [f64; LANES],
-    pub(super) gy: [f64; LANES],
-    /// $\partial\bar V/\partial\theta_i$.
-    pub(super) gth: [f64; LANES],
-    /// $\bar V = \Phi + \Psi$.
-    pub(super) value: [f64; LANES],
+    /// $\delta_1, \delta_2, \delta_3$ (the FOV test's side distances).
+    pub(super) d: [[f64; LANES]; 3],
+    /// $\nabla_{p_i}\bar V$, $\partial\bar V/\partial\theta_i$ and $\bar V = \Phi + \Psi$.
+    pub(super) terms: EdgeTerms<[f64; LANES]>,
     /// $\min_k \delta_k$.
     pub(super) min_delta: [f64; LANES],
 }
 
-/// Side distances, barrier terms, $q$ and the exponent for every lane:
-/// [`PotentialParams::side_distances_in_frame`] and [`PotentialParams::gradient_before_exp`]
-/// in the lane's frame, stored lane by lane.
+impl LanesGradient {
+    /// Zeros, for [`gradient`] to fill.
+    #[inline(always)]
+    pub(super) fn new() -> Self {
+        Self {
+            d: [[0.0; LANES]; 3],
+            terms: EdgeTerms {
+                gx: [0.0; LANES],
+                gy: [0.0; LANES],
+                gth: [0.0; LANES],
+                value: [0.0; LANES],
+            },
+            min_delta: [0.0; LANES],
+        }
+    }
+
+    /// Stores lane l.
+    #[inline(always)]
+    fn set(&mut self, l: usize, gr: &EdgeGradient) {
+        let gp = gr.grad_p();
+        self.terms.gx[l] = gp.x;
+        self.terms.gy[l] = gp.y;
+        self.terms.gth[l] = gr.dtheta();
+        self.terms.value[l] = gr.value();
+        self.min_delta[l] = gr.min_delta_m();
+    }
+
+    /// Lane l's side distances $\delta_1, \delta_2, \delta_3$.
+    #[inline(always)]
+    pub(super) fn side(&self, l: usize) -> [f64; 3] {
+        [self.d[0][l], self.d[1][l], self.d[2][l]]
+    }
+
+    /// Lane l's gradient $(\partial_x \bar V, \partial_y \bar V, \partial_\theta \bar V)$.
+    #[inline(always)]
+    pub(super) fn grad(&self, l: usize) -> Vector3<f64> {
+        Vector3::new(self.terms.gx[l], self.terms.gy[l], self.terms.gth[l])
+    }
+}
+
+/// The edge kernel of every lane in [`Kernel`]'s arithmetic: the side distances
+/// ([`PotentialParams::side_distances_in_frame`]) and $\bar V$ with its gradient
+/// ([`PotentialParams::gradient_before_exp`], $\exp$, [`PotentialParams::gradient_after_exp`])
+/// in the lane's frame, in three loops (up to the exponential, the exponentials, the rest) so
+/// that the first and the last keep the lanes in vector registers. `with_sides` runs between
+/// the first loop and the exponentials, on the side distances (`[k][l]`: $\delta_{k+1}$ of
+/// lane l), so that a caller's FOV test overlaps the exponentials' latencies.
 #[inline(always)]
-pub(super) fn before_exp(pp: &PotentialParams, inp: &LaneInput) -> LanesBeforeExp {
-    let mut o = LanesBeforeExp {
-        d: [[0.0; LANES]; 3],
-        phi: [0.0; LANES],
-        gpx: [0.0; LANES],
-        gpy: [0.0; LANES],
-        dth: [0.0; LANES],
-        qx: [0.0; LANES],
-        qy: [0.0; LANES],
-        arg: [0.0; LANES],
-    };
+pub(super) fn gradient(
+    pp: &PotentialParams,
+    kernel: Kernel,
+    inp: &LaneInput,
+    with_sides: impl FnOnce(&[[f64; LANES]; 3]),
+) -> LanesGradient {
+    let mut o = LanesGradient::new();
+    let mut pre = LanesBeforeExp::new();
     for l in 0..LANES {
         let f = pp.frame(Vector2::new(inp.hx[l], inp.hy[l]));
         let r = Vector2::new(inp.rx[l], inp.ry[l]);
         let d = pp.side_distances_in_frame(&f, &r);
-        let pre = pp.gradient_before_exp(&f, &r, d);
         for k in 0..3 {
             o.d[k][l] = d[k];
         }
-        o.phi[l] = pre.phi;
-        o.gpx[l] = pre.grad_p_phi.x;
-        o.gpy[l] = pre.grad_p_phi.y;
-        o.dth[l] = pre.dtheta_phi;
-        o.qx[l] = pre.q.x;
-        o.qy[l] = pre.q.y;
-        o.arg[l] = pre.exp_arg;
+        pre.set(l, &pp.gradient_before_exp(&f, &r, d));
     }
-    o
-}
-
-/// The rest of the kernel from $G = \exp$(`pre.arg`) for every lane:
-/// [`PotentialParams::gradient_after_exp`] in the lane's frame, stored lane by lane.
-#[inline(always)]
-pub(super) fn after_exp(
-    pp: &PotentialParams,
-    inp: &LaneInput,
-    pre: &LanesBeforeExp,
-    g: &[f64; LANES],
-) -> LanesGradient {
-    let mut o = LanesGradient {
-        gx: [0.0; LANES],
-        gy: [0.0; LANES],
-        gth: [0.0; LANES],
-        value: [0.0; LANES],
-        min_delta: [0.0; LANES],
-    };
+    with_sides(&o.d);
+    let g = exp_lanes(kernel, &pre.arg);
     for l in 0..LANES {
         let f = pp.frame(Vector2::new(inp.hx[l], inp.hy[l]));
-        let lane = BeforeExp {
-            delta: [pre.d[0][l], pre.d[1][l], pre.d[2][l]],
-            phi: pre.phi[l],
-            grad_p_phi: Vector2::new(pre.gpx[l], pre.gpy[l]),
-            dtheta_phi: pre.dth[l],
-            q: Vector2::new(pre.qx[l], pre.qy[l]),
-            exp_arg: pre.arg[l],
-        };
-        let gr = pp.gradient_after_exp(&f, &lane, g[l]);
-        let gp = gr.grad_p();
-        o.gx[l] = gp.x;
-        o.gy[l] = gp.y;
-        o.gth[l] = gr.dtheta();
-        o.value[l] = gr.value();
-        o.min_delta[l] = gr.min_delta_m();
+        let gr = pp.gradient_after_exp(&f, &pre.get(l, o.side(l)), g[l]);
+        o.set(l, &gr);
     }
     o
 }
@@ -177,46 +216,25 @@ pub(super) fn after_exp(
 /// The kernel with the Hessian blocks (adaptive gains), per lane.
 #[derive(Clone, Copy)]
 pub(super) struct LanesHessian {
-    /// $\delta_1, \delta_2, \delta_3$.
-    pub(super) d: [[f64; LANES]; 3],
-    /// $\nabla_{p_i}\bar V$.
-    pub(super) gx: [f64; LANES],
-    pub(super) gy: [f64; LANES],
-    /// $\partial\bar V/\partial\theta_i$.
-    pub(super) gth: [f64; LANES],
-    /// $\bar V$.
-    pub(super) value: [f64; LANES],
-    /// $\min_k \delta_k$.
-    pub(super) min_delta: [f64; LANES],
+    /// The gradient's part, as [`gradient`] gives it.
+    pub(super) grad: LanesGradient,
     /// $\nabla^2_{p_i p_i}\bar V$.
     pub(super) hess_pp: [Matrix2<f64>; LANES],
     /// $\partial_\theta \nabla_{p_i}\bar V$.
     pub(super) hess_ptheta: [Vector2<f64>; LANES],
 }
 
-/// [`PotentialParams::evaluate_at_heading`] of every lane, in three loops (up to the
-/// exponential, the C library's exponentials, the rest) so that the first and the last keep
-/// the lanes in vector registers: the same scalar functions per lane, so the same numbers.
+/// [`PotentialParams::evaluate_at_heading`] of every lane, in the three loops of [`gradient`]:
+/// the same scalar functions per lane, so the same numbers.
 #[inline(always)]
 pub(super) fn hessian(pp: &PotentialParams, inp: &LaneInput) -> LanesHessian {
+    // The part before the exponential, stored lane by lane.
     let mut o = LanesHessian {
-        d: [[0.0; LANES]; 3],
-        gx: [0.0; LANES],
-        gy: [0.0; LANES],
-        gth: [0.0; LANES],
-        value: [0.0; LANES],
-        min_delta: [0.0; LANES],
+        grad: LanesGradient::new(),
         hess_pp: [Matrix2::zeros(); LANES],
         hess_ptheta: [Vector2::zeros(); LANES],
     };
-    // The part before the exponential, stored lane by lane.
-    let mut phi = [0.0; LANES];
-    let mut gpx = [0.0; LANES];
-    let mut gpy = [0.0; LANES];
-    let mut dth = [0.0; LANES];
-    let mut qx = [0.0; LANES];
-    let mut qy = [0.0; LANES];
-    let mut arg = [0.0; LANES];
+    let mut pre = LanesBeforeExp::new();
     let mut hpp = [[0.0; LANES]; 4];
     let mut hpt = [[0.0; LANES]; 2];
     let mut htt = [0.0; LANES];
@@ -224,56 +242,38 @@ pub(super) fn hessian(pp: &PotentialParams, inp: &LaneInput) -> LanesHessian {
         let f = pp.frame(Vector2::new(inp.hx[l], inp.hy[l]));
         let r = Vector2::new(inp.rx[l], inp.ry[l]);
         let d = pp.side_distances_in_frame(&f, &r);
-        let pre = pp.hessian_before_exp(&f, &r, d);
         for k in 0..3 {
-            o.d[k][l] = d[k];
+            o.grad.d[k][l] = d[k];
         }
-        phi[l] = pre.grad.phi;
-        gpx[l] = pre.grad.grad_p_phi.x;
-        gpy[l] = pre.grad.grad_p_phi.y;
-        dth[l] = pre.grad.dtheta_phi;
-        qx[l] = pre.grad.q.x;
-        qy[l] = pre.grad.q.y;
-        arg[l] = pre.grad.exp_arg;
+        let h = pp.hessian_before_exp(&f, &r, d);
+        pre.set(l, &h.grad);
         for c in 0..4 {
-            hpp[c][l] = pre.hess_pp[c];
+            hpp[c][l] = h.hess_pp[c];
         }
-        hpt[0][l] = pre.hess_ptheta.x;
-        hpt[1][l] = pre.hess_ptheta.y;
-        htt[l] = pre.hess_tt;
+        hpt[0][l] = h.hess_ptheta.x;
+        hpt[1][l] = h.hess_ptheta.y;
+        htt[l] = h.hess_tt;
     }
-    let g = exp_lanes(Kernel::Exact, &arg);
+    let g = exp_lanes(Kernel::Exact, &pre.arg);
     for l in 0..LANES {
         let f = pp.frame(Vector2::new(inp.hx[l], inp.hy[l]));
-        let pre = HessianBeforeExp {
-            grad: BeforeExp {
-                delta: [o.d[0][l], o.d[1][l], o.d[2][l]],
-                phi: phi[l],
-                grad_p_phi: Vector2::new(gpx[l], gpy[l]),
-                dtheta_phi: dth[l],
-                q: Vector2::new(qx[l], qy[l]),
-                exp_arg: arg[l],
-            },
+        let h = HessianBeforeExp {
+            grad: pre.get(l, o.grad.side(l)),
             hess_pp: Matrix2::new(hpp[0][l], hpp[2][l], hpp[1][l], hpp[3][l]),
             hess_ptheta: Vector2::new(hpt[0][l], hpt[1][l]),
             hess_tt: htt[l],
         };
-        let (gr, h) = pp.hessian_after_exp(&f, &pre, g[l]);
-        let gp = gr.grad_p();
-        o.gx[l] = gp.x;
-        o.gy[l] = gp.y;
-        o.gth[l] = gr.dtheta();
-        o.value[l] = gr.value();
-        o.min_delta[l] = gr.min_delta_m();
-        o.hess_pp[l] = h.hess_pp;
-        o.hess_ptheta[l] = h.hess_ptheta;
+        let (gr, hess) = pp.hessian_after_exp(&f, &h, g[l]);
+        o.grad.set(l, &gr);
+        o.hess_pp[l] = hess.hess_pp;
+        o.hess_ptheta[l] = hess.hess_ptheta;
     }
     o
 }
 
 /// $\exp$ of every lane, with the C library's `exp` ([`Kernel::Exact`]) or with [`exp_fast`].
 #[inline(always)]
-pub(super) fn exp_lanes(kernel: Kernel, a: &[f64; LANES]) -> [f64; LANES] {
+fn exp_lanes(kernel: Kernel, a: &[f64; LANES]) -> [f64; LANES] {
     let mut g = [0.0; LANES];
     match kernel {
         Kernel::Exact => {

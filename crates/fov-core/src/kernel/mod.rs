@@ -45,14 +45,18 @@
 //! # Files
 //!
 //! This file holds [`Dynamics`], [`Workspace`], [`Stages`] and phases 0, 1 and 4;
+//! `law.rs` the law once, as both evaluation orders call it (the per-edge terms and whether an
+//! edge acts, the gather, the commanded input and applied velocity, the integrators' updates);
 //! `build.rs` the validation of a configuration and the indices built from it (and the
-//! setters that rebuild them); `edges.rs` phase 2; `nodes.rs` phase 3; `layout.rs` the layout of the state vector and the
+//! setters that rebuild them, and what keeps a configuration from the fused step);
+//! `edges.rs` phase 2; `nodes.rs` phase 3; `layout.rs` the layout of the state vector and the
 //! fault and camera indices; `fused/` the fused step (the step and its passes, one pass in
 //! blocks of robots, the monitor's folds), and `next.rs` its cache of the next step's
-//! first-stage edges, evaluated with the FOV test of the next state; `lanes.rs` the edge
-//! kernel on 8 lanes (of the fused step and of phase 2) and the fast arithmetic ([`exp_fast`],
-//! [`heading_fast`]); `integrate.rs` the monitor, its folds over the edges, the integrators and
-//! the FOV tests of a step's end; `chunks.rs` the parallel chunking; `tests.rs` the tests.
+//! first-stage edges, evaluated with the FOV test of the next state (the fused step uses it,
+//! not the reverse); `lanes.rs` the edge kernel on 8 lanes (of the fused step and of phase 2)
+//! and the fast arithmetic ([`exp_fast`], [`heading_fast`]); `integrate.rs` the monitor, its
+//! folds over the edges, the integrators and the FOV tests of a step's end; `chunks.rs` the
+//! parallel chunking; `tests.rs` the tests.
 //!
 //! # Order of accumulation
 //!
@@ -80,6 +84,7 @@ mod edges;
 mod fused;
 mod integrate;
 mod lanes;
+mod law;
 mod layout;
 mod next;
 mod nodes;
@@ -87,12 +92,14 @@ mod nodes;
 mod tests;
 
 use chunks::{Split, Strided, for_chunks, map_chunks};
+use law::EdgeTerms;
 use layout::{CameraIndex, FaultIndex, Layout, fault_twins};
 
+pub use build::{FusedObstacle, fast_kernel_refused, fused_obstacle};
 pub use lanes::{exp_fast, heading_fast};
 
-pub(crate) use fused::FoldedMonitor;
 use fused::ready_lists;
+pub(crate) use fused::{FoldedMonitor, FusedStepIn, FusedStepOut};
 pub(crate) use integrate::{EdgeExtremes, LaneExtremes, formation_error_m};
 
 /// Robots (or edges) per parallel chunk.
@@ -186,12 +193,9 @@ pub struct Workspace {
     /// step's FOV test at its end ([`Dynamics::update_inside`]) and read by the next monitor
     /// ([`crate::swarm::state_monitor`]) instead of being computed again; `None` when not known.
     pub(crate) state_extremes: Option<EdgeExtremes>,
-    /// ξ_e and V̄_e of the acting edges (a fused step that reads the edge cache leaves them
-    /// there and does not write these).
-    gx: Vec<f64>,
-    gy: Vec<f64>,
-    gth: Vec<f64>,
-    value: Vec<f64>,
+    /// The gradients and $\bar V_e$ of the acting edges (a fused step that reads the edge cache
+    /// leaves them there and does not write these).
+    terms: EdgeTerms<Vec<f64>>,
     models: Vec<EdgeModel>,
     // Per robot results of the gather.
     /// (B ξ)_v in xy, (B₊ ξ)_v in θ.
@@ -319,10 +323,7 @@ impl Dynamics {
             }))),
             edges_now: 0,
             state_extremes: None,
-            gx: vec![0.0; m],
-            gy: vec![0.0; m],
-            gth: vec![0.0; m],
-            value: vec![0.0; m],
+            terms: EdgeTerms::zeros(m, true),
             models: vec![EdgeModel::default(); m],
             node_b: vec![Vector3::zeros(); n],
             node_bp: vec![Vector3::zeros(); n],
@@ -395,10 +396,11 @@ impl Dynamics {
         }
     }
 
-    /// Whether the law reads the true positions (no observer, no sensor faults), or, with
-    /// relative sensing, computes its own measurements from them.
+    /// Whether the positions the law reads are the true ones of the state, so that phase 1
+    /// computes none: no observer and no sensor faults, or relative sensing (whose
+    /// measurements are computed from the true positions).
     #[inline]
-    fn plain(&self) -> bool {
+    fn reads_true_positions(&self) -> bool {
         self.relative || (self.layout.observer.is_none() && !self.has_sensor_faults)
     }
 
@@ -482,8 +484,7 @@ impl Dynamics {
             self.headings(x, ws);
         }
         let n = self.layout.n;
-        let plain = self.plain();
-        if plain {
+        if self.reads_true_positions() {
             return;
         }
         let fault_v = &ws.fault_v[..];
@@ -559,7 +560,7 @@ impl Dynamics {
                 let mut running = Vector2::zeros();
                 for e in self.graph.out_edges(v) {
                     if ws.acting[e] {
-                        running -= Vector2::new(ws.gx[e], ws.gy[e]);
+                        running -= Vector2::new(ws.terms.gx[e], ws.terms.gy[e]);
                         ws.ff_c[e] = running;
                     }
                 }

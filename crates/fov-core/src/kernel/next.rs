@@ -1,23 +1,13 @@
 //! The fused step's cache of the next step's first-stage edges ([`EdgeCache`]): the FOV test
 //! of the next state, which counts a step's lost edges, compares the same side distances at the
 //! same state as the next step's mask, so the last pass of a step evaluates the first stage's edge
-//! kernel there with it ([`Dynamics::test_next`]) and the next step reads it.
+//! kernel there with it ([`Dynamics::test_next`]) and the next step reads it. The fused pass
+//! (`fused/`) calls this file; this file uses none of it.
 
-use super::fused::{PassResult, split_per};
-use super::lanes::{self, LaneInput};
+use super::chunks::split_per;
+use super::lanes;
+use super::law::{EdgeTerms, edge_acts};
 use super::*;
-
-/// The numbers [`EdgeCache`] keeps per edge, by index: the gradient $\xi_e$ and, with the
-/// monitor, $\bar V_e$ (summed in edge order by the next step; the edges' extremes, whose fold
-/// does not depend on the order, are folded as they are computed and kept whole).
-pub(super) const GX: usize = 0;
-pub(super) const GY: usize = 1;
-pub(super) const GTH: usize = 2;
-/// $\bar V_e$ (monitor).
-pub(super) const VALUE: usize = 3;
-/// How many numbers per edge: without the monitor the first [`PLAIN_NUMS`].
-const NUMS: usize = 4;
-const PLAIN_NUMS: usize = 3;
 
 /// The first stage's edge results at the step's state ([`EdgeCache`]), for every edge, and
 /// the mask (the FOV test of that state).
@@ -25,21 +15,23 @@ const PLAIN_NUMS: usize = 3;
 pub(super) struct CachedEdges<'a> {
     pub(super) mask: &'a [bool],
     pub(super) acting: &'a [bool],
-    pub(super) num: [&'a [f64]; NUMS],
+    /// The gradients $\xi_e$, and $\bar V_e$ with the monitor.
+    pub(super) terms: EdgeTerms<&'a [f64]>,
     /// With the monitor: the extremes of the edges at that state.
     pub(super) extremes: EdgeExtremes,
 }
 
 /// Per edge, what the first stage of a step computes from the edge kernel: whether the edge
-/// acts, its gradient $\xi_e$ and, with the monitor, the terms the monitor folds. The last pass
-/// of a step computes them at the next state together with that state's FOV test (from the
-/// same side distances, so that test is the next mask), and the next step reads them instead
-/// of evaluating its first stage's edges again.
+/// acts, its gradient $\xi_e$ and, with the monitor, $\bar V_e$ (summed in edge order by the
+/// next step; the edges' extremes, whose fold does not depend on the order, are folded as they
+/// are computed and kept whole). The last pass of a step computes them at the next state
+/// together with that state's FOV test (from the same side distances, so that test is the next
+/// mask), and the next step reads them instead of evaluating its first stage's edges again.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct EdgeCache {
     acting: Vec<bool>,
-    /// By [`GX`] … [`VALUE`]; the monitor's entries are empty without the monitor.
-    num: [Vec<f64>; NUMS],
+    /// $\xi_e$; $\bar V_e$ is empty without the monitor.
+    terms: EdgeTerms<Vec<f64>>,
     /// With the monitor: $\min_e \min_k \delta_{e,k}$ and the largest formation error over every
     /// edge at the cache's state.
     pub(super) extremes: EdgeExtremes,
@@ -47,16 +39,9 @@ pub(crate) struct EdgeCache {
 
 impl EdgeCache {
     pub(crate) fn new(edges: usize, monitor: bool) -> Self {
-        let used = if monitor { NUMS } else { PLAIN_NUMS };
         Self {
             acting: vec![false; edges],
-            num: std::array::from_fn(|k| {
-                if k < used {
-                    vec![0.0; edges]
-                } else {
-                    Vec::new()
-                }
-            }),
+            terms: EdgeTerms::zeros(edges, monitor),
             extremes: EdgeExtremes::default(),
         }
     }
@@ -65,19 +50,15 @@ impl EdgeCache {
         CachedEdges {
             mask,
             acting: &self.acting,
-            num: std::array::from_fn(|k| &self.num[k][..]),
+            terms: self.terms.view(),
             extremes: self.extremes,
         }
     }
 
     pub(super) fn slices(&mut self) -> NextEdges<'_> {
-        let mut num: [&mut [f64]; NUMS] = Default::default();
-        for (k, v) in self.num.iter_mut().enumerate() {
-            num[k] = v;
-        }
         NextEdges {
             acting: &mut self.acting,
-            num,
+            terms: self.terms.view_mut(),
         }
     }
 }
@@ -85,7 +66,7 @@ impl EdgeCache {
 /// Where the last pass writes the next state's [`EdgeCache`] entries.
 pub(super) struct NextEdges<'a> {
     acting: &'a mut [bool],
-    num: [&'a mut [f64]; NUMS],
+    terms: EdgeTerms<&'a mut [f64]>,
 }
 
 impl NextEdges<'_> {
@@ -93,53 +74,65 @@ impl NextEdges<'_> {
     pub(super) fn none() -> Self {
         NextEdges {
             acting: &mut [],
-            num: Default::default(),
+            terms: EdgeTerms::none(),
         }
     }
 
     pub(super) fn split(self, at: usize) -> (Self, Self) {
         let (a0, a1) = split_per(self.acting, at);
-        let mut n0: [&mut [f64]; NUMS] = Default::default();
-        let mut n1: [&mut [f64]; NUMS] = Default::default();
-        for (k, v) in self.num.into_iter().enumerate() {
-            (n0[k], n1[k]) = split_per(v, at);
-        }
+        let (t0, t1) = self.terms.split(at);
         (
             NextEdges {
                 acting: a0,
-                num: n0,
+                terms: t0,
             },
             NextEdges {
                 acting: a1,
-                num: n1,
+                terms: t1,
             },
         )
     }
 }
 
+/// What the FOV test of the next state finds over the edges it tested: how many edges inside
+/// before are not now and the first of them (the smallest index), and with the monitor the
+/// extremes of the edges at the next state.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct NextTest {
+    pub(super) lost: usize,
+    pub(super) first_lost: Option<usize>,
+    pub(super) extremes: LaneExtremes,
+}
+
+impl NextTest {
+    /// Counts edge `e` as lost (the first lost is the smallest index).
+    #[inline(always)]
+    fn lose(&mut self, e: usize) {
+        self.lost += 1;
+        self.first_lost = Some(self.first_lost.map_or(e, |f| f.min(e)));
+    }
+
+    /// The test of two sets of edges.
+    pub(super) fn join(a: Self, b: Self) -> Self {
+        Self {
+            lost: a.lost + b.lost,
+            first_lost: match (a.first_lost, b.first_lost) {
+                (Some(p), Some(q)) => Some(p.min(q)),
+                (p, q) => p.or(q),
+            },
+            extremes: a.extremes.join(b.extremes),
+        }
+    }
+}
+
 /// The next state's FOV test and first-stage edge kernel of one lane group
-/// ([`Dynamics::next_lanes`]): the [`EdgeCache`] numbers by index, lane by lane.
+/// ([`Dynamics::next_lanes`]), lane by lane.
 pub(super) struct NextLanes {
     inside: [bool; lanes::LANES],
     acting: [bool; lanes::LANES],
     gr: lanes::LanesGradient,
-    /// $\delta_1, \delta_2, \delta_3$.
-    side: [[f64; lanes::LANES]; 3],
     /// $\lVert p_i + L_d h_i - p_j \rVert$ (with the monitor only).
     formation: [f64; lanes::LANES],
-}
-
-impl NextLanes {
-    /// The lanes of [`EdgeCache`] number `k` ([`GX`] … [`VALUE`]).
-    #[inline(always)]
-    fn num(&self, k: usize) -> &[f64; lanes::LANES] {
-        match k {
-            GX => &self.gr.gx,
-            GY => &self.gr.gy,
-            GTH => &self.gr.gth,
-            _ => &self.gr.value,
-        }
-    }
 }
 
 /// Calls `f` on the items of `items` in order, in groups of [`lanes::LANES`] (the last may be
@@ -206,7 +199,7 @@ impl Dynamics {
         slot: impl Fn(usize) -> usize,
         inside: &mut [bool],
         next: &mut NextEdges<'_>,
-        res: &mut PassResult,
+        res: &mut NextTest,
     ) {
         // Monomorphised on the monitor: a runtime test in the lanes cost 2 % of the monitored
         // step (546 against 535 instructions per robot-step).
@@ -229,15 +222,16 @@ impl Dynamics {
         slot: impl Fn(usize) -> usize,
         inside: &mut [bool],
         next: &mut NextEdges<'_>,
-        res: &mut PassResult,
+        res: &mut NextTest,
     ) {
         let nl = self.next_lanes::<MONITOR>(es, first, next_state);
         let n = es.len();
-        let used = if MONITOR { NUMS } else { PLAIN_NUMS };
         if MONITOR {
             // Every lane: those beyond `n` repeat an edge of the group.
-            res.next_extremes.add(&nl.side, &nl.formation);
+            res.extremes.add(&nl.gr.d, &nl.formation);
         }
+        let t = &nl.gr.terms;
+        let next_terms = &mut next.terms;
         // A block's ready edges come robot by robot, so they need not ascend.
         if es.iter().enumerate().all(|(l, &e)| e == es[0] + l) {
             // Consecutive edges, so consecutive slots: stored by slices.
@@ -250,8 +244,14 @@ impl Dynamics {
             }
             lanes::copy_lanes(&mut inside[k0..k0 + n], now);
             lanes::copy_lanes(&mut next.acting[k0..k0 + n], &nl.acting[..n]);
-            for (k, v) in next.num[..used].iter_mut().enumerate() {
-                lanes::copy_lanes(&mut v[k0..k0 + n], &nl.num(k)[..n]);
+            let copy = |v: &mut [f64], lanes: &[f64; lanes::LANES]| {
+                lanes::copy_lanes(&mut v[k0..k0 + n], &lanes[..n]);
+            };
+            copy(next_terms.gx, &t.gx);
+            copy(next_terms.gy, &t.gy);
+            copy(next_terms.gth, &t.gth);
+            if MONITOR {
+                copy(next_terms.value, &t.value);
             }
         } else {
             for (l, &e) in es.iter().enumerate() {
@@ -262,10 +262,16 @@ impl Dynamics {
                 inside[k] = nl.inside[l];
                 next.acting[k] = nl.acting[l];
             }
-            for (k, v) in next.num[..used].iter_mut().enumerate() {
+            let scatter = |v: &mut [f64], lanes: &[f64; lanes::LANES]| {
                 for (l, &e) in es.iter().enumerate() {
-                    v[slot(e)] = nl.num(k)[l];
+                    v[slot(e)] = lanes[l];
                 }
+            };
+            scatter(next_terms.gx, &t.gx);
+            scatter(next_terms.gy, &t.gy);
+            scatter(next_terms.gth, &t.gth);
+            if MONITOR {
+                scatter(next_terms.value, &t.value);
             }
         }
     }
@@ -286,41 +292,31 @@ impl Dynamics {
         let pp = &self.cfg.potentials;
         let ne = es.len();
         // The lanes beyond `ne` repeat the last edge; their results are dropped.
-        let mut lin = LaneInput::default();
-        let mut ends = [(0, 0); lanes::LANES];
-        for l in 0..lanes::LANES {
-            let e = es[l.min(ne - 1)];
-            let (i, j) = (self.tail[e] - first, self.head[e] - first);
-            ends[l] = (i, j);
-            lin.hx[l] = hc[i];
-            lin.hy[l] = hs[i];
-            lin.rx[l] = xn[3 * j] - xn[3 * i];
-            lin.ry[l] = xn[3 * j + 1] - xn[3 * i + 1];
-        }
-        let pre = lanes::before_exp(pp, &lin);
-        let gexp = lanes::exp_lanes(self.cfg.kernel, &pre.arg);
-        let gr = lanes::after_exp(pp, &lin, &pre, &gexp);
+        // Robots from `first` on, so from 0 in `next_state`.
+        let ends = |l: usize| {
+            let (i, j) = self.ends(es[l.min(ne - 1)]);
+            (i - first, j - first)
+        };
+        let at = |v: usize| Vector2::new(xn[3 * v], xn[3 * v + 1]);
+        let lin = Self::lane_input(ends, |i| (hc[i], hs[i]), at);
+        let gr = lanes::gradient(pp, self.cfg.kernel, &lin, |_| {});
         let mut nl = NextLanes {
             inside: [false; lanes::LANES],
             acting: [false; lanes::LANES],
             gr,
-            side: pre.d,
             formation: [0.0; lanes::LANES],
         };
         for l in 0..lanes::LANES {
-            let d = [pre.d[0][l], pre.d[1][l], pre.d[2][l]];
-            nl.inside[l] = inside_by_margin(&d, self.cfg.edge_margin_m);
+            nl.inside[l] = inside_by_margin(&nl.gr.side(l), self.cfg.edge_margin_m);
             // As the block loop: a candidate stops where min δ ≤ 0.
-            let stops = nl.gr.min_delta[l] <= 0.0;
-            nl.acting[l] = nl.inside[l] && !stops;
+            nl.acting[l] = edge_acts(nl.inside[l], nl.gr.min_delta[l]);
         }
         if MONITOR {
             let ld = pp.lookahead_m;
-            for (l, &(i, j)) in ends.iter().enumerate() {
+            for l in 0..lanes::LANES {
+                let (i, j) = ends(l);
                 let h = Vector2::new(lin.hx[l], lin.hy[l]);
-                let p_i = Vector2::new(xn[3 * i], xn[3 * i + 1]);
-                let p_j = Vector2::new(xn[3 * j], xn[3 * j + 1]);
-                nl.formation[l] = formation_error_m(&p_i, h, &p_j, ld);
+                nl.formation[l] = formation_error_m(&at(i), h, &at(j), ld);
             }
         }
         nl

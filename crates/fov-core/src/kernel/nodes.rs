@@ -17,13 +17,6 @@ pub(super) type NodeOut<'a> = (
 );
 
 impl Dynamics {
-    /// The k-weighted tail gradient $\xi_e = k_e (\partial_x \bar V_e, \partial_y \bar V_e, \partial_\theta \bar V_e)$.
-    #[inline]
-    fn xi(&self, ws: &Workspace, gains: Option<&[f64]>, e: usize) -> Vector3<f64> {
-        let k = gains.map_or(1.0, |g| g[e]);
-        Vector3::new(ws.gx[e], ws.gy[e], ws.gth[e]) * k
-    }
-
     /// Phase 3 for the robots `start..start + len` of the chunk: [`Dynamics::nodes_as`]
     /// compiled for `keep` and for whether there is an observer, so that neither is tested
     /// per robot.
@@ -61,67 +54,34 @@ impl Dynamics {
         start: usize,
         d: NodeOut<'_>,
     ) {
-        let keep = KEEP;
         let (node_b, node_bp, s_dot, u_ext_out, pose_out, pbar_out, dhat_out) = d;
         let (pose_out, pbar_out, dhat_out) = (pose_out.0, pbar_out.0, dhat_out.0);
         let cfg = &self.cfg;
         let lay = self.layout;
         let g = &self.graph;
+        let terms = ws.terms.view();
         for k in 0..node_b.len() {
             let i = start + k;
-            // Gather in the sorted edge order (module docs).
-            let mut b = Vector3::zeros();
-            let mut bp = Vector3::zeros();
-            let out_e = g.out_edges(i);
-            let ins = g.in_edges(i);
-            if keep {
-                let split = self.in_before_out[i];
-                for &e in &ins[..split] {
-                    if ws.acting[e] {
-                        let xi = self.xi(ws, gains, e);
-                        b -= Vector3::new(xi.x, xi.y, 0.0);
-                    }
-                }
-                for e in out_e {
-                    if ws.acting[e] {
-                        let xi = self.xi(ws, gains, e);
-                        bp += xi;
-                        b += xi;
-                    }
-                }
-                for &e in &ins[split..] {
-                    if ws.acting[e] {
-                        let xi = self.xi(ws, gains, e);
-                        b -= Vector3::new(xi.x, xi.y, 0.0);
-                    }
-                }
-            } else {
-                for e in out_e {
-                    if ws.acting[e] {
-                        bp += self.xi(ws, gains, e);
-                    }
-                }
-            }
-            if keep {
+            // Gather in the sorted edge order (module docs): (B ξ) too only with `KEEP`.
+            let (b, bp) = self.gather::<KEEP>(&ws.acting, &terms, gains, i);
+            if KEEP {
                 node_b[k] = b;
                 node_bp[k] = bp;
             }
 
             // Commanded input: ū_i (translation), ω_i.
-            let mut u = Vector3::new(-cfg.k_p * bp.x, -cfg.k_p * bp.y, -cfg.k_theta * bp.z);
-            let mut u_ext = Vector3::zeros();
-            if let Some(l) = self.leader_of[i] {
-                u_ext = cfg.leaders[l]
-                    .motion
-                    .input_at_heading(t_s, Vector2::new(ws.hc[i], ws.hs[i]));
-                u += u_ext;
+            let heading = || Vector2::new(ws.hc[i], ws.hs[i]);
+            let leader = self.leader_input(self.leader_of[i], t_s, heading);
+            let mut u = self.commanded_input(bp, leader);
+            if leader.is_some() {
+                let ins = g.in_edges(i);
                 match cfg.compat.leader_feedforward {
                     LeaderFeedforward::Off => {}
                     LeaderFeedforward::InEdgeDescent => {
                         for &e in ins {
                             if ws.acting[e] {
-                                u.x += ws.gx[e];
-                                u.y += ws.gy[e];
+                                u.x += ws.terms.gx[e];
+                                u.y += ws.terms.gy[e];
                             }
                         }
                     }
@@ -133,8 +93,8 @@ impl Dynamics {
                     }
                 }
             }
-            if keep {
-                u_ext_out[k] = u_ext;
+            if KEEP {
+                u_ext_out[k] = leader.unwrap_or_else(Vector3::zeros);
             }
             if let Some(r) = cfg.compat.spring_rest_length_m {
                 let pi = self.spring_pos(prev_pose, x, i);
@@ -149,7 +109,7 @@ impl Dynamics {
                 }
             }
             // Applied velocity: commanded + actuator fault (+ W under reading (a)).
-            let mut p_dot = Vector2::new(u.x, u.y) + self.actuator.total_from(&ws.fault_v, i);
+            let mut p_dot = self.applied_velocity(&u, &ws.fault_v, i);
             let mut law_rate = p_dot;
             if OBSERVER && let (Some(obs), Some(o)) = (&cfg.observer, lay.observer) {
                 let p = lay.pos(x, i);
@@ -177,7 +137,7 @@ impl Dynamics {
             pose_out[3 * k] = p_dot.x;
             pose_out[3 * k + 1] = p_dot.y;
             pose_out[3 * k + 2] = u.z;
-            if keep {
+            if KEEP {
                 s_dot[k] = Vector3::new(law_rate.x, law_rate.y, u.z);
             }
         }

@@ -1,4 +1,4 @@
-//! Tests of the kernel: the fused step against the phased one, the integrators alone against
+//! Tests of the step: the fused step against the phased one, the integrators alone against
 //! the swarm's step, and the parallel evaluation against the sequential one.
 
 use super::*;
@@ -44,7 +44,7 @@ fn velocity_leaders(
         .collect()
 }
 
-/// The kernel called alone reproduces the swarm's step bit for bit, and its Euler step is
+/// [`Dynamics::integrate`] called alone reproduces the swarm's step bit for bit, and its Euler step is
 /// x + dt·f(t, x).
 #[test]
 fn integrate_alone_is_the_swarm_step() {
@@ -317,12 +317,11 @@ fn the_avx2_build_of_the_fused_step_equals_the_generic_one() {
 
 /// The position of robot `v` that the law reads: the true one from `x`, or the workspace's.
 fn law_pos(d: &Dynamics, x: &[f64], ws: &Workspace, v: usize) -> Vector2<f64> {
-    edges::law_positions(d.plain(), x, &ws.px, &ws.py)(v)
+    edges::law_positions(d.reads_true_positions(), x, &ws.px, &ws.py)(v)
 }
 
-/// In absolute sensing the edge phase runs on lanes ([`lanes::before_exp`] and
-/// [`lanes::after_exp`]; [`lanes::hessian`] with adaptive gains); per edge it gives the scalar
-/// kernel's numbers bit for bit: the mask of [`Fov::contains_at_heading`], and for every acting
+/// In absolute sensing the edge phase runs on lanes ([`lanes::gradient`]; [`lanes::hessian`]
+/// with adaptive gains); per edge it gives the scalar kernel's numbers bit for bit: the mask of [`Fov::contains_at_heading`], and for every acting
 /// edge the gradient and the value of `gradient_at_heading` (and with adaptive gains the edge
 /// model of `evaluate_at_heading`); an edge outside the mask, or whose head has crossed a
 /// side, does not act. With and without adaptive gains; on the true positions and, with the
@@ -381,7 +380,13 @@ fn edge_lanes_equal_the_scalar_kernel() {
                 acting += 1;
                 let gp = g.grad_p();
                 assert_eq!(
-                    [ws.gx[e], ws.gy[e], ws.gth[e], ws.value[e]].map(f64::to_bits),
+                    [
+                        ws.terms.gx[e],
+                        ws.terms.gy[e],
+                        ws.terms.gth[e],
+                        ws.terms.value[e]
+                    ]
+                    .map(f64::to_bits),
                     [gp.x, gp.y, g.dtheta(), g.value()].map(f64::to_bits),
                     "edge {e}"
                 );

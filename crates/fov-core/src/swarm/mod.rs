@@ -26,7 +26,7 @@ use crate::error::ConfigError;
 use crate::faults::{CameraFault, Fault};
 use crate::geometry::heading;
 use crate::graph::DiGraph;
-use crate::kernel::{Dynamics, FoldedMonitor, Mask, Stages, Workspace};
+use crate::kernel::{Dynamics, FoldedMonitor, FusedStepIn, FusedStepOut, Mask, Stages, Workspace};
 use nalgebra::{Vector2, Vector3};
 use std::sync::Arc;
 
@@ -484,20 +484,20 @@ impl Swarm {
         let cached = *edges_fresh;
         *headings_fresh = false;
         *edges_fresh = false;
-        let (lost, first) = d.fused_step(
-            t,
-            x_now,
-            fresh,
-            cached,
+        let inp = FusedStepIn {
+            t_s: t,
+            x: x_now,
+            headings_fresh: fresh,
+            edges_fresh: cached,
+            inside_now: inside_true,
+            monitor: monitor_on,
+        };
+        let out = FusedStepOut {
             mask,
-            inside_true,
             inside_next,
-            tmp,
-            stages,
-            ws,
-            monitor_on,
-            &mut after_first,
-        )?;
+            x_next: tmp,
+        };
+        let (lost, first) = d.fused_step(inp, out, stages, ws, &mut after_first)?;
         std::mem::swap(x, tmp);
         *step_index += 1;
         let mut outcome = StepOutcome {

@@ -266,6 +266,15 @@ impl Scenario {
             threads: self.threads,
             kernel: self.kernel.core(),
         };
+        // `kernel = "fast"` applies to the plain law only; the refusal names what the file set
+        // that keeps it out, in the file's words.
+        if config.kernel == fov_core::swarm::Kernel::Fast
+            && let Some(obstacle) = fov_core::kernel::fused_obstacle(&config)
+        {
+            return Err(invalid(fov_core::kernel::fast_kernel_refused(
+                scenario_words(obstacle),
+            )));
+        }
         // The core checks everything again; `validate` has named the fields already, so an
         // error here is one the file-level checks do not cover.
         let swarm = Swarm::new(config.clone(), graph.clone(), &poses).map_err(invalid)?;
@@ -411,4 +420,16 @@ fn cached_design(a: f64, gamma: f64, r: f64) -> Result<ObserverDesign, hinf::Des
         map.insert(key, d.clone());
     }
     d
+}
+
+/// What a scenario file sets that keeps its step from the fused step (and `kernel = "fast"`).
+fn scenario_words(obstacle: fov_core::kernel::FusedObstacle) -> &'static str {
+    use fov_core::kernel::FusedObstacle;
+    match obstacle {
+        FusedObstacle::RelativeSensing => "sensing.model = \"relative\"",
+        FusedObstacle::Observer => "an [observer]",
+        FusedObstacle::SensorFault => "a sensor fault",
+        FusedObstacle::AdaptiveGains => "[adaptive] gains",
+        FusedObstacle::MatlabSwitch => "a MATLAB switch",
+    }
 }

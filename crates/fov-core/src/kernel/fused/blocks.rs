@@ -2,6 +2,7 @@
 //! [`BLOCK_ROBOTS`] robots and their out-edges.
 
 use super::*;
+use crate::geometry::heading;
 
 impl Dynamics {
     /// One pass of the fused step over the robots of `out` (module docs, "The fused step").
@@ -61,10 +62,8 @@ impl Dynamics {
         let last = inp.pass.last();
         let mut res = PassResult {
             finite: true,
-            lost: 0,
-            first_lost: None,
+            next: NextTest::default(),
             mon: FoldedMonitor::default(),
-            next_extremes: LaneExtremes::default(),
         };
         let fold = KEEP && inp.fold;
         // Where robot k's monitor intermediates go: a ring of slots when folded on one thread
@@ -103,12 +102,12 @@ impl Dynamics {
                 let acting = &c.acting[ea..eb];
                 lanes::copy_lanes(&mut out.mask[ea - e0..eb - e0], &c.mask[ea..eb]);
                 lanes::copy_lanes(&mut out.acting[ea - e0..eb - e0], acting);
-                let num = |k: usize| &c.num[k][ea..eb];
-                let xi = num(GX).iter().zip(num(GY)).zip(num(GTH));
+                let t = &c.terms;
+                let xi = t.gx[ea..eb].iter().zip(&t.gy[ea..eb]).zip(&t.gth[ea..eb]);
                 for ((&i, &act), ((&gx, &gy), &gth)) in self.tail[ea..eb].iter().zip(acting).zip(xi)
                 {
                     if act {
-                        bp[i - rb] += Vector3::new(gx, gy, gth);
+                        gather_out(&mut bp[i - rb], Vector3::new(gx, gy, gth));
                     }
                 }
                 if KEEP {
@@ -116,7 +115,7 @@ impl Dynamics {
                     // copied to the workspace); V in the block loop's order on one thread
                     // (the edges' extremes come with the cache).
                     if fold {
-                        for (&act, &v) in acting.iter().zip(num(VALUE)) {
+                        for (&act, &v) in acting.iter().zip(&t.value[ea..eb]) {
                             if act {
                                 res.mon.v += v;
                             }
@@ -128,55 +127,44 @@ impl Dynamics {
             while s0 < eb {
                 let ne = BLOCK_EDGES.min(eb - s0);
                 // The lanes beyond `ne` repeat the last edge; their results are dropped.
-                let mut lin = LaneInput::default();
-                for l in 0..BLOCK_EDGES {
-                    let e = s0 + l.min(ne - 1);
-                    let (i, j) = (self.tail[e], self.head[e]);
-                    lin.hx[l] = hxs[i - rb];
-                    lin.hy[l] = hys[i - rb];
-                    lin.rx[l] = y[3 * j] - y[3 * i];
-                    lin.ry[l] = y[3 * j + 1] - y[3 * i + 1];
-                }
-                let pre = lanes::before_exp(pp, &lin);
-                for l in 0..ne {
-                    let e = s0 + l;
-                    cand[l] = if UPDATE {
-                        let d = [pre.d[0][l], pre.d[1][l], pre.d[2][l]];
-                        let m = inside_by_margin(&d, margin);
-                        out.mask[e - e0] = m;
-                        if KEEP {
-                            let (i, j) = (self.tail[e], self.head[e]);
-                            let h = Vector2::new(lin.hx[l], lin.hy[l]);
-                            let p_i = Vector2::new(y[3 * i], y[3 * i + 1]);
-                            let p_j = Vector2::new(y[3 * j], y[3 * j + 1]);
-                            res.mon
-                                .extremes
-                                .add(&d, formation_error_m(&p_i, h, &p_j, ld));
-                        }
-                        m
-                    } else {
-                        inp.frozen.is_some_and(|mk| mk[e])
-                    };
-                }
-                let gexp = lanes::exp_lanes(cfg.kernel, &pre.arg);
-                let gr = lanes::after_exp(pp, &lin, &pre, &gexp);
+                let ends = |l: usize| self.ends(s0 + l.min(ne - 1));
+                let at = |v: usize| Vector2::new(y[3 * v], y[3 * v + 1]);
+                let lin = Self::lane_input(ends, |i| (hxs[i - rb], hys[i - rb]), at);
+                // The FOV test (the mask) while the exponentials run.
+                let test_fov = |d: &[[f64; lanes::LANES]; 3]| {
+                    for l in 0..ne {
+                        let e = s0 + l;
+                        cand[l] = if UPDATE {
+                            let d = [d[0][l], d[1][l], d[2][l]];
+                            let m = inside_by_margin(&d, margin);
+                            out.mask[e - e0] = m;
+                            if KEEP {
+                                let (i, j) = (self.tail[e], self.head[e]);
+                                let h = Vector2::new(lin.hx[l], lin.hy[l]);
+                                res.mon
+                                    .extremes
+                                    .add(&d, formation_error_m(&at(i), h, &at(j), ld));
+                            }
+                            m
+                        } else {
+                            inp.frozen.is_some_and(|mk| mk[e])
+                        };
+                    }
+                };
+                let gr = lanes::gradient(pp, cfg.kernel, &lin, test_fov);
                 for l in 0..ne {
                     let e = s0 + l;
                     let le = e - e0;
                     // Inside a stage the head may cross a side: that edge then stops acting.
                     // (As phase 2: stop where min δ ≤ 0, so a NaN side distance acts.)
-                    let stops = gr.min_delta[l] <= 0.0;
-                    let act = cand[l] && !stops;
+                    let act = edge_acts(cand[l], gr.min_delta[l]);
                     if act {
                         let i = self.tail[e];
-                        bp[i - rb] += Vector3::new(gr.gx[l], gr.gy[l], gr.gth[l]);
+                        gather_out(&mut bp[i - rb], gr.grad(l));
                         if KEEP {
-                            out.gx[le] = gr.gx[l];
-                            out.gy[le] = gr.gy[l];
-                            out.gth[le] = gr.gth[l];
-                            out.value[le] = gr.value[l];
+                            out.terms.set(le, gr.grad(l), gr.terms.value[l], true);
                             if fold {
-                                res.mon.v += gr.value[l];
+                                res.mon.v += gr.terms.value[l];
                             }
                         }
                     }
@@ -188,40 +176,36 @@ impl Dynamics {
             let xb = &x[3 * rb..3 * (rb + nb)];
             let yb = &mut out.y_next[3 * b0..3 * (b0 + nb)];
             let robots_b = xb.chunks_exact(3).zip(yb.chunks_exact_mut(3));
-            for (q, ((xs, yn), leader)) in robots_b.zip(&self.leader_of[rb..rb + nb]).enumerate() {
+            for (q, ((xs, yn), &leader)) in robots_b.zip(&self.leader_of[rb..rb + nb]).enumerate() {
                 let k = b0 + q;
                 let i = rb + q;
                 let bp = bp[q];
-                let mut u = Vector3::new(-cfg.k_p * bp.x, -cfg.k_p * bp.y, -cfg.k_theta * bp.z);
-                let mut u_ext = Vector3::zeros();
-                if let Some(l) = *leader {
-                    u_ext = cfg.leaders[l].motion.input(inp.t_s, y[3 * i + 2]);
-                    u += u_ext;
-                }
-                let p_dot = Vector2::new(u.x, u.y) + self.actuator.total_from(inp.fault_v, i);
+                let leader = self.leader_input(leader, inp.t_s, || heading(y[3 * i + 2]));
+                let u = self.commanded_input(bp, leader);
+                let p_dot = self.applied_velocity(&u, inp.fault_v, i);
                 if KEEP {
                     let k = k & slot_mask;
                     out.node_bp[k] = bp;
-                    out.u_ext[k] = u_ext;
+                    out.u_ext[k] = leader.unwrap_or_else(Vector3::zeros);
                     out.s_dot[k] = Vector3::new(p_dot.x, p_dot.y, u.z);
                 }
                 let kd = [p_dot.x, p_dot.y, u.z];
                 match inp.pass {
                     Pass::Euler => {
                         for q in 0..3 {
-                            yn[q] = xs[q] + dt * kd[q];
+                            yn[q] = advance(xs[q], dt, kd[q]);
                         }
                     }
                     Pass::Stage { c_dt } => {
                         out.k[3 * k..3 * k + 3].copy_from_slice(&kd);
                         for q in 0..3 {
-                            yn[q] = xs[q] + c_dt * kd[q];
+                            yn[q] = advance(xs[q], c_dt, kd[q]);
                         }
                     }
                     Pass::Last { k1, k2, k3 } => {
                         for q in 0..3 {
                             let a = 3 * i + q;
-                            yn[q] = xs[q] + dt6 * (k1[a] + 2.0 * k2[a] + 2.0 * k3[a] + kd[q]);
+                            yn[q] = rk4_combine(xs[q], dt6, k1[a], k2[a], k3[a], kd[q]);
                         }
                     }
                 }
@@ -232,7 +216,7 @@ impl Dynamics {
                 lanes::flush_subnormals(yb);
             }
             if last {
-                res.finite &= yb.iter().fold(true, |all, v| all & (v.abs() < STATE_LIMIT));
+                res.finite &= yb.iter().fold(true, below_state_limit);
             }
             if last {
                 // Headings of the next state: those of the step's start where θ keeps its bits.
@@ -258,7 +242,8 @@ impl Dynamics {
                     // One thread: every edge.
                     for es in ready.chunks(lanes::LANES) {
                         let (xn, hc, hs) = (&*out.y_next, &*out.hc_next, &*out.hs_next);
-                        self.test_next(es, 0, (xn, hc, hs), before, |e| e, inside, next, &mut res);
+                        let res = &mut res.next;
+                        self.test_next(es, 0, (xn, hc, hs), before, |e| e, inside, next, res);
                     }
                 } else if let (false, Some(before)) = (out.deferred.is_empty(), inp.inside_now) {
                     // A parallel part: the edges with both robots in the part (the others
@@ -269,15 +254,13 @@ impl Dynamics {
                     let within = |e: &usize| self.tail[*e] >= first && self.head[*e] >= first;
                     if ready.iter().all(within) {
                         for es in ready.chunks(lanes::LANES) {
-                            self.test_next(
-                                es, first, next_state, before, slot, inside, next, &mut res,
-                            );
+                            let res = &mut res.next;
+                            self.test_next(es, first, next_state, before, slot, inside, next, res);
                         }
                     } else {
                         lane_groups(ready.iter().copied().filter(within), |es| {
-                            self.test_next(
-                                es, first, next_state, before, slot, inside, next, &mut res,
-                            );
+                            let res = &mut res.next;
+                            self.test_next(es, first, next_state, before, slot, inside, next, res);
                         });
                     }
                 }

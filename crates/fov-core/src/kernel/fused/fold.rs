@@ -1,12 +1,13 @@
 //! The monitor's terms of one robot, folded into the fused pass on one thread or summed after
-//! the parallel parts, by the operations of [`Dynamics::monitor`].
+//! the parallel parts, by the operations of [`Dynamics::monitor`] ([`robot_monitor_terms`]).
 
+use super::super::integrate::robot_monitor_terms;
 use super::*;
 
 impl Dynamics {
-    /// Robot v's terms of the folded monitor, in [`Dynamics::monitor`]'s operations (those of
-    /// [`monitor_terms`], written out: through it the pass measured 548 against 541
-    /// instructions per robot-step).
+    /// Robot v's terms of the folded monitor added to `mon`: [`robot_monitor_terms`] of
+    /// $(B\xi)_v$ (gathered from the pass's edges, or from the cache of the first stage's
+    /// edges when the pass read it) and of the pass's per-robot intermediates.
     #[inline(always)]
     pub(super) fn fold_robot(
         &self,
@@ -16,14 +17,15 @@ impl Dynamics {
         mon: &mut FoldedMonitor,
     ) {
         let b = match from_cache {
-            Some(c) => self.gather_b_cached(c, v),
-            None => self.gather_b_from(out.acting, out.gx, out.gy, out.gth, v),
+            Some(c) => self.gather_b(c.acting, &c.terms, v),
+            None => self.gather_b(out.acting, &out.terms.view(), v),
         };
         let slot = v & self.mon_slot_mask;
-        let bp = out.node_bp[slot];
-        mon.v_dot += b.dot(&out.s_dot[slot]);
-        mon.p_ext += b.dot(&out.u_ext[slot]);
-        mon.dissipation += b.x * bp.x + b.y * bp.y + bp.z * bp.z;
+        let [vd, pe, di] =
+            robot_monitor_terms(b, b, out.node_bp[slot], out.s_dot[slot], out.u_ext[slot]);
+        mon.v_dot += vd;
+        mon.p_ext += pe;
+        mon.dissipation += di;
     }
 
     /// [`Dynamics::fold_robot`]'s terms of robot v from the workspace, and from the cache of
@@ -34,75 +36,18 @@ impl Dynamics {
         ws: &Workspace,
         from_cache: Option<CachedEdges<'_>>,
         v: usize,
-    ) -> Vector3<f64> {
+    ) -> [f64; 3] {
         let b = match from_cache {
-            Some(c) => self.gather_b_cached(c, v),
-            None => self.gather_b(ws, v),
+            Some(c) => self.gather_b(c.acting, &c.terms, v),
+            None => self.gather_b(&ws.acting, &ws.terms.view(), v),
         };
-        monitor_terms(b, ws.node_bp[v], ws.s_dot[v], ws.u_ext[v])
+        robot_monitor_terms(b, b, ws.node_bp[v], ws.s_dot[v], ws.u_ext[v])
     }
 
-    /// $(B\xi)_v$ from the stored edge gradients, in the sorted edge order (module docs).
-    #[inline]
-    fn gather_b(&self, ws: &Workspace, v: usize) -> Vector3<f64> {
-        self.gather_b_from(&ws.acting, &ws.gx, &ws.gy, &ws.gth, v)
-    }
-
-    /// [`Dynamics::gather_b`] from the cache of the first stage's edges.
+    /// $(B\xi)_v$ of the plain law (gains 1) from per-edge slices (whole, by edge index):
+    /// [`Dynamics::gather`].
     #[inline(always)]
-    fn gather_b_cached(&self, c: CachedEdges<'_>, v: usize) -> Vector3<f64> {
-        self.gather_b_from(c.acting, c.num[GX], c.num[GY], c.num[GTH], v)
+    fn gather_b(&self, acting: &[bool], terms: &EdgeTerms<&[f64]>, v: usize) -> Vector3<f64> {
+        self.gather::<true>(acting, terms, None, v).0
     }
-
-    /// [`Dynamics::gather_b`] from the given per-edge slices (whole, by edge index).
-    #[inline(always)]
-    fn gather_b_from(
-        &self,
-        acting: &[bool],
-        gx: &[f64],
-        gy: &[f64],
-        gth: &[f64],
-        v: usize,
-    ) -> Vector3<f64> {
-        let g = &self.graph;
-        let xi = |e: usize| Vector3::new(gx[e], gy[e], gth[e]);
-        let mut b = Vector3::zeros();
-        let out_e = g.out_edges(v);
-        let (before, after) = g.in_edges(v).split_at(self.in_before_out[v]);
-        for &e in before {
-            if acting[e] {
-                let xi = xi(e);
-                b -= Vector3::new(xi.x, xi.y, 0.0);
-            }
-        }
-        for e in out_e {
-            if acting[e] {
-                b += xi(e);
-            }
-        }
-        for &e in after {
-            if acting[e] {
-                let xi = xi(e);
-                b -= Vector3::new(xi.x, xi.y, 0.0);
-            }
-        }
-        b
-    }
-}
-
-/// A robot's terms of the monitor's sums, $((B\xi)_v \cdot \dot s_v,\ (B\xi)_v \cdot u^{ext}_v,\
-/// (B\xi)_v^{xy} \cdot (B_+\xi)_v^{xy} + ((B_+\xi)_v^\theta)^2)$, by the operations of
-/// [`Dynamics::monitor`].
-#[inline(always)]
-fn monitor_terms(
-    b: Vector3<f64>,
-    bp: Vector3<f64>,
-    s_dot: Vector3<f64>,
-    u_ext: Vector3<f64>,
-) -> Vector3<f64> {
-    Vector3::new(
-        b.dot(&s_dot),
-        b.dot(&u_ext),
-        b.x * bp.x + b.y * bp.y + bp.z * bp.z,
-    )
 }

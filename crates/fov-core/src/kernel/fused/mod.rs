@@ -6,8 +6,10 @@
 //! in parts on the worker pool); `blocks.rs` one pass over a range of robots, in blocks of
 //! [`BLOCK_ROBOTS`]; `fold.rs` the monitor's terms, folded into the pass or summed after it.
 
-use super::lanes::{self, LaneInput};
-use super::next::{CachedEdges, EdgeCache, GTH, GX, GY, NextEdges, VALUE, lane_groups, set_flags};
+use super::chunks::split_per;
+use super::lanes;
+use super::law::{EdgeTerms, advance, below_state_limit, edge_acts, gather_out, rk4_combine};
+use super::next::{CachedEdges, EdgeCache, NextEdges, NextTest, lane_groups, set_flags};
 use super::*;
 
 mod blocks;
@@ -76,6 +78,75 @@ impl Pass<'_> {
     }
 }
 
+/// The inputs of one fused step ([`Dynamics::fused_step`]).
+pub(crate) struct FusedStepIn<'a> {
+    /// Time of the state.
+    pub(crate) t_s: f64,
+    /// The state.
+    pub(crate) x: &'a [f64],
+    /// The workspace already holds the headings of `x`.
+    pub(crate) headings_fresh: bool,
+    /// The workspace's edge cache holds the first stage's edges at `x` (the step before
+    /// computed them and nothing changed the swarm since).
+    pub(crate) edges_fresh: bool,
+    /// The FOV test of every edge at `x`.
+    pub(crate) inside_now: &'a [bool],
+    /// Fold the monitor's sums into the first stage.
+    pub(crate) monitor: bool,
+}
+
+/// The outputs of one fused step ([`Dynamics::fused_step`]).
+pub(crate) struct FusedStepOut<'a> {
+    /// The FOV mask at the state.
+    pub(crate) mask: &'a mut [bool],
+    /// The FOV test of every edge at the next state.
+    pub(crate) inside_next: &'a mut [bool],
+    /// The next state.
+    pub(crate) x_next: &'a mut [f64],
+}
+
+/// One pass of the fused step ([`Dynamics::fused_pass`]): a stage at time `t_s` on the stage
+/// input `y` into `y_next` (and its derivative into `k`, RK4 stages 1–3).
+struct PassSpec<'a> {
+    t_s: f64,
+    y: &'a [f64],
+    y_next: &'a mut [f64],
+    k: &'a mut [f64],
+    pass: Pass<'a>,
+    mask: Mask<'a>,
+    /// Keep the monitor's intermediates (first stage only).
+    monitor: bool,
+    /// On the last pass: the FOV test of the state before, the FOV test of the next state and
+    /// the next state's edge cache.
+    inside: Option<(&'a [bool], &'a mut [bool], &'a mut EdgeCache)>,
+    /// On the first stage: its edge results at `x`, computed by the step before.
+    cached: Option<CachedEdges<'a>>,
+}
+
+impl<'a> PassSpec<'a> {
+    /// RK4 stage 1–3 at `t_s` on `y`: $y_{s+1} = x + $ `c_dt` $k_s$ into `y_next`, $k_s$ into `k`.
+    fn stage(
+        t_s: f64,
+        y: &'a [f64],
+        y_next: &'a mut [f64],
+        k: &'a mut [f64],
+        c_dt: f64,
+        mask: Mask<'a>,
+    ) -> Self {
+        Self {
+            t_s,
+            y,
+            y_next,
+            k,
+            pass: Pass::Stage { c_dt },
+            mask,
+            monitor: false,
+            inside: None,
+            cached: None,
+        }
+    }
+}
+
 /// The read-only inputs of one pass of the fused step.
 struct PassIn<'a> {
     /// Time of the stage.
@@ -118,10 +189,7 @@ struct PassOut<'a> {
     /// Per out-edge.
     mask: &'a mut [bool],
     acting: &'a mut [bool],
-    gx: &'a mut [f64],
-    gy: &'a mut [f64],
-    gth: &'a mut [f64],
-    value: &'a mut [f64],
+    terms: EdgeTerms<&'a mut [f64]>,
     /// Per robot (monitor).
     node_bp: &'a mut [Vector3<f64>],
     s_dot: &'a mut [Vector3<f64>],
@@ -136,12 +204,6 @@ struct PassOut<'a> {
     /// and `inside_part` (the part's out-edges).
     next: Option<NextEdges<'a>>,
     next_part: NextEdges<'a>,
-}
-
-/// Splits a slice of `s` entries per item at item `at` (an empty slice stays empty).
-pub(super) fn split_per<T>(v: &mut [T], at: usize) -> (&mut [T], &mut [T]) {
-    let at = at.min(v.len());
-    v.split_at_mut(at)
 }
 
 impl Split for PassOut<'_> {
@@ -159,10 +221,7 @@ impl Split for PassOut<'_> {
         let (s0, s1) = split_per(self.hs_next, mid);
         let (m0, m1) = split_per(self.mask, em);
         let (a0, a1) = split_per(self.acting, em);
-        let (gx0, gx1) = split_per(self.gx, em);
-        let (gy0, gy1) = split_per(self.gy, em);
-        let (gt0, gt1) = split_per(self.gth, em);
-        let (v0, v1) = split_per(self.value, em);
+        let (t0, t1) = self.terms.split(em);
         let (b0, b1) = split_per(self.node_bp, mid);
         let (d0, d1) = split_per(self.s_dot, mid);
         let (u0, u1) = split_per(self.u_ext, mid);
@@ -183,10 +242,7 @@ impl Split for PassOut<'_> {
                 hs_next: s0,
                 mask: m0,
                 acting: a0,
-                gx: gx0,
-                gy: gy0,
-                gth: gt0,
-                value: v0,
+                terms: t0,
                 node_bp: b0,
                 s_dot: d0,
                 u_ext: u0,
@@ -205,10 +261,7 @@ impl Split for PassOut<'_> {
                 hs_next: s1,
                 mask: m1,
                 acting: a1,
-                gx: gx1,
-                gy: gy1,
-                gth: gt1,
-                value: v1,
+                terms: t1,
                 node_bp: b1,
                 s_dot: d1,
                 u_ext: u1,
@@ -225,14 +278,13 @@ impl Split for PassOut<'_> {
 /// What a pass reports: whether every entry it wrote to the next state is below
 /// [`STATE_LIMIT`], and the edge losses of the fused FOV test.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct PassResult {
+struct PassResult {
     finite: bool,
-    pub(super) lost: usize,
-    pub(super) first_lost: Option<usize>,
+    /// The FOV test of the next state (last pass), with the monitor the extremes of the edges
+    /// tested there.
+    next: NextTest,
     /// The monitor's sums, when folded into the pass.
     mon: FoldedMonitor,
-    /// With the monitor, on the last pass: the extremes of the edges tested at the next state.
-    pub(super) next_extremes: LaneExtremes,
 }
 
 /// The monitor's sums at the first stage, folded into the sequential fused pass in the orders
@@ -268,13 +320,6 @@ impl Default for FoldedMonitor {
 }
 
 impl PassResult {
-    /// Counts edge `e` as lost (the first lost is the smallest index).
-    #[inline(always)]
-    pub(super) fn lose(&mut self, e: usize) {
-        self.lost += 1;
-        self.first_lost = Some(self.first_lost.map_or(e, |f| f.min(e)));
-    }
-
     fn join(a: Self, b: Self) -> Self {
         debug_assert!(
             a.mon.v == 0.0 && b.mon.v == 0.0,
@@ -285,13 +330,8 @@ impl PassResult {
                 extremes: a.mon.extremes.join(b.mon.extremes),
                 ..a.mon
             },
-            next_extremes: a.next_extremes.join(b.next_extremes),
+            next: NextTest::join(a.next, b.next),
             finite: a.finite && b.finite,
-            lost: a.lost + b.lost,
-            first_lost: match (a.first_lost, b.first_lost) {
-                (Some(p), Some(q)) => Some(p.min(q)),
-                (p, q) => p.or(q),
-            },
         }
     }
 }
@@ -323,54 +363,36 @@ impl Dynamics {
         self.not_fused_because(self.has_sensor_faults).is_none()
     }
 
-    /// What keeps the configuration from the fused step, with sensor faults present when
-    /// `sensor_faults` (so that a fault set can be judged before it is installed): `None` when
-    /// the fused step applies, else the first obstacle as a scenario names it.
-    pub(super) fn not_fused_because(&self, sensor_faults: bool) -> Option<&'static str> {
-        let cfg = &self.cfg;
-        if self.relative {
-            Some("sensing.model = \"relative\"")
-        } else if self.layout.observer.is_some() {
-            Some("an [observer]")
-        } else if sensor_faults {
-            Some("a sensor fault")
-        } else if cfg.adaptive.is_some() {
-            Some("[adaptive] gains")
-        } else if cfg.compat != crate::swarm::MatlabCompat::default()
-            || cfg.potentials.matlab_far_side_half
-        {
-            Some("a MATLAB switch")
-        } else {
-            None
-        }
-    }
-
-    /// The fused step of [`Dynamics::fused`] configurations from `(t_s, x)` into `x_next`.
+    /// The fused step of [`Dynamics::fused`] configurations from `(inp.t_s, inp.x)` into
+    /// `out.x_next`.
     ///
-    /// `mask` receives the FOV mask at `x` (the law reads the true positions); with
-    /// `headings_fresh` the workspace already holds the headings of `x`. With `monitor`,
-    /// `after_first` runs after the first stage, with the folded monitor's sums on one thread,
-    /// else with the workspace describing $f(t, x)$ as [`Dynamics::integrate`] leaves it. On
-    /// success the workspace holds the headings of `x_next` and `inside_next` the FOV test of
-    /// every edge at `x_next`; the edges inside before (`inside_now`) and not now are counted
-    /// and the first of them returned. On error nothing but `mask`, `x_next`, `inside_next` and
-    /// scratch buffers has changed. Allocates nothing.
-    #[allow(clippy::too_many_arguments)]
+    /// `out.mask` receives the FOV mask at `x` (the law reads the true positions). With
+    /// `inp.monitor`, `after_first` runs after the first stage, with the folded monitor's sums.
+    /// On success the workspace holds the headings of `x_next` and `out.inside_next` the FOV
+    /// test of every edge at `x_next`; the edges inside before (`inp.inside_now`) and not now
+    /// are counted and the first of them returned. On error nothing but `out` and scratch
+    /// buffers has changed. Allocates nothing.
     pub(crate) fn fused_step(
         &self,
-        t_s: f64,
-        x: &[f64],
-        headings_fresh: bool,
-        edges_fresh: bool,
-        mask: &mut [bool],
-        inside_now: &[bool],
-        inside_next: &mut [bool],
-        x_next: &mut [f64],
+        inp: FusedStepIn<'_>,
+        out: FusedStepOut<'_>,
         stages: &mut Stages,
         ws: &mut Workspace,
-        monitor: bool,
         after_first: &mut dyn FnMut(&FoldedMonitor),
     ) -> Result<(usize, Option<usize>), StepError> {
+        let FusedStepIn {
+            t_s,
+            x,
+            headings_fresh,
+            edges_fresh,
+            inside_now,
+            monitor,
+        } = inp;
+        let FusedStepOut {
+            mask,
+            inside_next,
+            x_next,
+        } = out;
         debug_assert!(self.fused());
         assert_eq!(x.len(), self.layout.len, "state sized for this system");
         let dt = self.cfg.dt_s;
@@ -392,16 +414,18 @@ impl Dynamics {
         let cached = edges_fresh.then(|| now.view(inside_now));
         let result = match self.cfg.integrator {
             Integrator::Euler => self.fused_pass(
-                t_s,
                 x,
-                x,
-                x_next,
-                &mut [],
-                Pass::Euler,
-                Mask::Update(mask),
-                monitor,
-                Some((inside_now, inside_next, &mut *next)),
-                cached,
+                PassSpec {
+                    t_s,
+                    y: x,
+                    y_next: x_next,
+                    k: &mut [],
+                    pass: Pass::Euler,
+                    mask: Mask::Update(mask),
+                    monitor,
+                    inside: Some((inside_now, inside_next, &mut *next)),
+                    cached,
+                },
                 ws,
                 after_first,
             ),
@@ -409,67 +433,33 @@ impl Dynamics {
                 let Stages { k, y, y2 } = stages;
                 let [k1, k2, k3, _] = k;
                 let half = 0.5 * dt;
-                self.fused_pass(
-                    t_s,
-                    x,
-                    x,
-                    y,
-                    k1,
-                    Pass::Stage { c_dt: half },
-                    Mask::Update(mask),
+                let first = PassSpec {
                     monitor,
-                    None,
                     cached,
-                    ws,
-                    after_first,
-                );
+                    ..PassSpec::stage(t_s, x, y, k1, half, Mask::Update(mask))
+                };
+                self.fused_pass(x, first, ws, after_first);
                 let none = &mut |_: &FoldedMonitor| {};
-                self.fused_pass(
-                    t_s + half,
-                    x,
+                let second = PassSpec::stage(t_s + half, y, y2, k2, half, Mask::Frozen(mask));
+                self.fused_pass(x, second, ws, none);
+                let third = PassSpec::stage(t_s + half, y2, y, k3, 1.0 * dt, Mask::Frozen(mask));
+                self.fused_pass(x, third, ws, none);
+                let last = PassSpec {
+                    t_s: t_s + 1.0 * dt,
                     y,
-                    y2,
-                    k2,
-                    Pass::Stage { c_dt: half },
-                    Mask::Frozen(mask),
-                    false,
-                    None,
-                    None,
-                    ws,
-                    none,
-                );
-                self.fused_pass(
-                    t_s + half,
-                    x,
-                    y2,
-                    y,
-                    k3,
-                    Pass::Stage { c_dt: 1.0 * dt },
-                    Mask::Frozen(mask),
-                    false,
-                    None,
-                    None,
-                    ws,
-                    none,
-                );
-                self.fused_pass(
-                    t_s + 1.0 * dt,
-                    x,
-                    y,
-                    x_next,
-                    &mut [],
-                    Pass::Last { k1, k2, k3 },
-                    Mask::Frozen(mask),
-                    false,
-                    Some((inside_now, inside_next, &mut *next)),
-                    None,
-                    ws,
-                    none,
-                )
+                    y_next: x_next,
+                    k: &mut [],
+                    pass: Pass::Last { k1, k2, k3 },
+                    mask: Mask::Frozen(mask),
+                    monitor: false,
+                    inside: Some((inside_now, inside_next, &mut *next)),
+                    cached: None,
+                };
+                self.fused_pass(x, last, ws, none)
             }
         };
         if monitor {
-            next.extremes = result.next_extremes.total();
+            next.extremes = result.next.extremes.total();
         }
         ws.edge_caches = Some(caches);
         if !result.finite {
@@ -479,28 +469,30 @@ impl Dynamics {
         ws.edges_now = 1 - ws.edges_now;
         std::mem::swap(&mut ws.hc, &mut ws.hc_next);
         std::mem::swap(&mut ws.hs, &mut ws.hs_next);
-        Ok((result.lost, result.first_lost))
+        Ok((result.next.lost, result.next.first_lost))
     }
 
-    /// One pass of [`Dynamics::fused_step`] at the stage time `t_s` on the stage input `y`,
-    /// in parallel parts when the workspace says so; the first stage (with [`Mask::Update`])
+    /// One pass of [`Dynamics::fused_step`] from the step's state `x` ([`PassSpec`]), in
+    /// parallel parts when the workspace says so; the first stage (with [`Mask::Update`])
     /// reads the workspace's headings, the others compute them.
-    #[allow(clippy::too_many_arguments)]
     fn fused_pass(
         &self,
-        t_s: f64,
         x: &[f64],
-        y: &[f64],
-        y_next: &mut [f64],
-        k: &mut [f64],
-        pass: Pass<'_>,
-        mask: Mask<'_>,
-        monitor: bool,
-        inside: Option<(&[bool], &mut [bool], &mut EdgeCache)>,
-        cached: Option<CachedEdges<'_>>,
+        spec: PassSpec<'_>,
         ws: &mut Workspace,
         after_first: &mut dyn FnMut(&FoldedMonitor),
     ) -> PassResult {
+        let PassSpec {
+            t_s,
+            y,
+            y_next,
+            k,
+            pass,
+            mask,
+            monitor,
+            inside,
+            cached,
+        } = spec;
         self.eval_faults(t_s, ws);
         let n = self.layout.n;
         let par = ws.parallel;
@@ -551,10 +543,11 @@ impl Dynamics {
             hs_next: kept(last, &mut ws.hs_next),
             mask: mask_out,
             acting: &mut ws.acting,
-            gx: kept(keep, &mut ws.gx),
-            gy: kept(keep, &mut ws.gy),
-            gth: kept(keep, &mut ws.gth),
-            value: kept(keep, &mut ws.value),
+            terms: if keep {
+                ws.terms.view_mut()
+            } else {
+                EdgeTerms::none()
+            },
             node_bp: kept(keep, &mut ws.node_bp),
             s_dot: kept(keep, &mut ws.s_dot),
             u_ext: kept(keep, &mut ws.u_ext),
@@ -588,7 +581,7 @@ impl Dynamics {
             let next = &mut next.slices();
             let deferred = &ws.deferred;
             lane_groups(set_flags(deferred), |es| {
-                self.test_next(es, 0, next_state, before, |e| e, inside, next, &mut r);
+                self.test_next(es, 0, next_state, before, |e| e, inside, next, &mut r.next);
             });
         }
         if keep && !par {
@@ -605,7 +598,8 @@ impl Dynamics {
                 &mut terms[..],
                 &|start, t: &mut [Vector3<f64>]| {
                     for (q, t) in t.iter_mut().enumerate() {
-                        *t = self.robot_terms(ro, inp.cached, start + q);
+                        let [vd, pe, di] = self.robot_terms(ro, inp.cached, start + q);
+                        *t = Vector3::new(vd, pe, di);
                     }
                 },
                 &|(), ()| (),
@@ -614,7 +608,7 @@ impl Dynamics {
                 extremes: r.mon.extremes,
                 ..FoldedMonitor::default()
             };
-            let values = inp.cached.map_or(&ws.value[..], |c| c.num[VALUE]);
+            let values = inp.cached.map_or(&ws.terms.value[..], |c| c.terms.value);
             for (&act, &v) in ws.acting.iter().zip(values) {
                 if act {
                     mon.v += v;
