@@ -30,12 +30,7 @@ use std::path::{Path, PathBuf};
 
 /// Circles that exist today, each as its files sorted. Remove when fixed: the test fails as
 /// soon as one of them no longer exists, so the list cannot go stale.
-const KNOWN_CIRCLES: &[&[&str]] = &[
-    &[
-        "crates/fov-core/src/kernel/fused/mod.rs",
-        "crates/fov-core/src/kernel/next.rs",
-    ],
-];
+const KNOWN_CIRCLES: &[&[&str]] = &[];
 
 /// Files (repository-relative, `/`-separated) → the files they import.
 type Graph = BTreeMap<String, BTreeSet<String>>;
