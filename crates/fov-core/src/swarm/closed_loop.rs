@@ -8,32 +8,32 @@ use crate::kernel::Dynamics;
 use nalgebra::Vector2;
 
 impl ClosedLoop for Dynamics {
-    #[inline]
+    #[inline(always)]
     fn graph(&self) -> &DiGraph {
         Dynamics::graph(self)
     }
 
-    #[inline]
+    #[inline(always)]
     fn dt_s(&self) -> f64 {
         self.config().dt_s
     }
 
-    #[inline]
+    #[inline(always)]
     fn integrator(&self) -> Integrator {
         self.config().integrator
     }
 
-    #[inline]
+    #[inline(always)]
     fn sensor_offset_m(&self, i: usize, t_s: f64) -> Vector2<f64> {
         self.sensor_total(i, t_s)
     }
 
-    #[inline]
+    #[inline(always)]
     fn actuator_offset_mps(&self, i: usize, t_s: f64) -> Vector2<f64> {
         self.actuator_total(i, t_s)
     }
 
-    #[inline]
+    #[inline(always)]
     fn measurement(&self, e: usize, t_s: f64, x: &[f64], h: Vector2<f64>) -> Option<Vector2<f64>> {
         Dynamics::measurement(self, e, t_s, x, h)
     }
