@@ -53,7 +53,7 @@ pub use crate::config::DetectorConfig;
 
 /// What the detector reads of the closed loop it watches: the desired graph, the step, the
 /// faults' offsets at a time and the FOV measurements. The swarm's
-/// [`Dynamics`](crate::kernel::Dynamics) is one; the detector knows nothing else of the law.
+/// [`Dynamics`](crate::step::Dynamics) is one; the detector knows nothing else of the law.
 pub trait ClosedLoop {
     /// The desired graph: one edge residual per edge, the incidence for isolation.
     fn graph(&self) -> &DiGraph;

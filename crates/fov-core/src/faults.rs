@@ -277,7 +277,7 @@ pub enum CameraEffect {
     /// $z \leftarrow z + \delta(t)$ on the chosen body axes (bias, drift, oscillation, noise).
     Offset(Signal),
     /// No measurement over the window: the edge does not act (module docs of
-    /// [`crate::kernel`] say why it is not held at its last value).
+    /// [`crate::step`] say why it is not held at its last value).
     Dropout,
     /// Spoofing: the perceived neighbour is pushed toward the FOV side nearest to its true
     /// position, $z \leftarrow z - \min(\rho\tau, d_{max})\, n_k(z)$, with $n_k$ the inward unit

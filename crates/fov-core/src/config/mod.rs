@@ -7,7 +7,7 @@
 //! swarm's configuration and the step's report, [`crate::detector`] re-exports
 //! [`DetectorConfig`]. This module uses only the modules below it ([`crate::error`],
 //! [`crate::geometry`], [`crate::faults`], [`crate::potentials`] and the adaptive gains'
-//! [`AdaptiveConfig`](crate::adaptive::AdaptiveConfig)), so the law ([`crate::kernel`]), the
+//! [`AdaptiveConfig`](crate::adaptive::AdaptiveConfig)), so the law ([`crate::step`]), the
 //! detector and the swarm all import their configuration from below.
 //!
 //! `swarm.rs` holds [`SwarmConfig`] and its switches; `leader.rs` the leaders and their

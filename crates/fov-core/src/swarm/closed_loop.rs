@@ -4,7 +4,7 @@
 use crate::config::Integrator;
 use crate::detector::ClosedLoop;
 use crate::graph::DiGraph;
-use crate::kernel::Dynamics;
+use crate::step::Dynamics;
 use nalgebra::Vector2;
 
 impl ClosedLoop for Dynamics {

@@ -13,7 +13,7 @@
 //!
 //! The state is one flat vector `[poses (3n) | gains (|E|, adaptive only) | p̄ (2n) | δ̂ (2n)
 //! (observer only)]`, so Euler and RK4 share one code path. The vector field itself, its phases
-//! and its integrators are in [`crate::kernel`]; [`Swarm`] owns the state, the discrete parts
+//! and its integrators are in [`crate::step`]; [`Swarm`] owns the state, the discrete parts
 //! (FOV mask, edge-loss bookkeeping, gain projection) and the monitor.
 //!
 //! This file holds [`Swarm`]; `monitor.rs` the functions that evaluate the [`Monitor`] after
@@ -29,7 +29,7 @@ use crate::error::ConfigError;
 use crate::faults::{CameraFault, Fault};
 use crate::geometry::heading;
 use crate::graph::DiGraph;
-use crate::kernel::{Dynamics, FoldedMonitor, FusedStepIn, FusedStepOut, Mask, Stages, Workspace};
+use crate::step::{Dynamics, FoldedMonitor, FusedStepIn, FusedStepOut, Mask, Stages, Workspace};
 use nalgebra::{Vector2, Vector3};
 use std::sync::Arc;
 
@@ -194,7 +194,7 @@ impl Swarm {
     pub fn dynamics(&self) -> &Dynamics {
         &self.dynamics
     }
-    /// The flat state `[poses (3n) | gains | p̄ (2n) | δ̂ (2n)]` ([`crate::kernel`]).
+    /// The flat state `[poses (3n) | gains | p̄ (2n) | δ̂ (2n)]` ([`crate::step`]).
     pub fn state(&self) -> &[f64] {
         &self.x
     }
@@ -444,7 +444,7 @@ impl Swarm {
     }
 
     /// [`Swarm::step_here`] by the fused step of [`Dynamics::fused`] configurations
-    /// ([`crate::kernel`], "The fused step"): the same trajectory, masks, monitor and losses.
+    /// ([`crate::step`], "The fused step"): the same trajectory, masks, monitor and losses.
     fn step_fused(&mut self) -> Result<StepOutcome, StepError> {
         let t = self.t_s();
         // What a phased step's FOV test kept describes the state only until this step moves it.

@@ -4,7 +4,7 @@
 //! [`Dynamics::monitor`].
 
 use crate::config::Monitor;
-use crate::kernel::{Dynamics, EdgeExtremes, Workspace, formation_error_m};
+use crate::step::{Dynamics, EdgeExtremes, Workspace, formation_error_m};
 use nalgebra::Vector2;
 
 /// [`Dynamics::monitor`] and [`state_monitor`] after the first stage of a step. On a parallel

@@ -269,9 +269,9 @@ impl Scenario {
         // `kernel = "fast"` applies to the plain law only; the refusal names what the file set
         // that keeps it out, in the file's words.
         if config.kernel == fov_core::swarm::Kernel::Fast
-            && let Some(obstacle) = fov_core::kernel::fused_obstacle(&config)
+            && let Some(obstacle) = fov_core::step::fused_obstacle(&config)
         {
-            return Err(invalid(fov_core::kernel::fast_kernel_refused(
+            return Err(invalid(fov_core::step::fast_kernel_refused(
                 scenario_words(obstacle),
             )));
         }
@@ -521,8 +521,8 @@ fn cached_design(a: f64, gamma: f64, r: f64) -> Result<ObserverDesign, hinf::Des
 }
 
 /// What a scenario file sets that keeps its step from the fused step (and `kernel = "fast"`).
-fn scenario_words(obstacle: fov_core::kernel::FusedObstacle) -> &'static str {
-    use fov_core::kernel::FusedObstacle;
+fn scenario_words(obstacle: fov_core::step::FusedObstacle) -> &'static str {
+    use fov_core::step::FusedObstacle;
     match obstacle {
         FusedObstacle::RelativeSensing => "sensing.model = \"relative\"",
         FusedObstacle::Observer => "an [observer]",

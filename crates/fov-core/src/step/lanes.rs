@@ -9,8 +9,8 @@
 //! ±∞ or NaN) and their results are discarded by the caller.
 
 use super::law::EdgeTerms;
-use crate::potentials::{BeforeExp, EdgeGradient, HessianBeforeExp, PotentialParams};
 use crate::config::Kernel;
+use crate::potentials::{BeforeExp, EdgeGradient, HessianBeforeExp, PotentialParams};
 use nalgebra::{Matrix2, Vector2, Vector3};
 
 /// Edges per lane group (the fused step's edge sub-block).

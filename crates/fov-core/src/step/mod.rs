@@ -1,5 +1,6 @@
-//! The closed loop as an explicit ODE $\dot x = f(t, x)$, its integrators, and the data layout
-//! of the hot loop.
+//! The step: the closed loop as an explicit ODE $\dot x = f(t, x)$, its two evaluation orders
+//! (the phased [`Dynamics::rhs`] and the fused step, both over the one law of `law.rs`), its
+//! integrators, and the data layout of the hot loop.
 //!
 //! # The vector field
 //!
