@@ -13,6 +13,18 @@ fn scratch(name: &str) -> common::Scratch {
     scratch_in("inputs", name)
 }
 
+/// Sends SIGTERM to `child` and waits for it: its output and how long it took to end.
+fn terminate(child: std::process::Child) -> (std::process::Output, Duration) {
+    let t0 = Instant::now();
+    let sent = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    (out, t0.elapsed())
+}
+
 fn mkfifo(path: &Path) -> bool {
     Command::new("mkfifo")
         .arg(path)
@@ -106,16 +118,8 @@ fn a_named_pipe_nobody_writes_is_refused_after_the_timeout_and_a_signal_ends_the
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(500));
-    let t0 = Instant::now();
-    assert!(
-        Command::new("kill")
-            .args(["-TERM", &child.id().to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
-    let out = child.wait_with_output().unwrap();
-    assert!(t0.elapsed() < Duration::from_secs(3), "{:?}", t0.elapsed());
+    let (out, waited) = terminate(child);
+    assert!(waited < Duration::from_secs(3), "{waited:?}");
     // Killed by the signal's own exit (143), not by the timeout's refusal (1).
     assert_eq!(
         out.status.code(),
@@ -228,16 +232,7 @@ fn sigterm_ends_a_large_swarm_run_that_logs_every_step_within_a_few_seconds() {
         assert!(t0.elapsed() < Duration::from_secs(120), "no rows written");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let t0 = Instant::now();
-    assert!(
-        Command::new("kill")
-            .args(["-TERM", &child.id().to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
-    let out = child.wait_with_output().unwrap();
-    let waited = t0.elapsed();
+    let (out, waited) = terminate(child);
     assert_eq!(
         out.status.code(),
         Some(143),
