@@ -147,7 +147,7 @@ fn default_log(scenario: &str, name: &str) -> PathBuf {
     PathBuf::from(format!("{}.mcap", stem.as_deref().unwrap_or(name)))
 }
 
-/// [`run_built`] with progress on stderr: the steps are taken in slices of about a fifth of a
+/// [`run_built`](fov_sim::run::run_built) with progress on stderr: the steps are taken in slices of about a fifth of a
 /// second each (the trajectory does not depend on the slicing), and a run that lasts longer
 /// than [`PROGRESS_AFTER`] reports its percentage, rate and ETA.
 fn run_with_progress(
