@@ -124,7 +124,7 @@ def test_nan_in_a_toml_file_names_the_field():
 
 
 def test_wrong_types_name_the_field_and_numpy_values_are_accepted():
-    with pytest.raises(fov.ScenarioError, match=r"^paper: field `robots\[1\]\.position_m\[0\]`: invalid type: string \"a\", expected f64$"):
+    with pytest.raises(fov.ScenarioError, match=r"^paper: field `robots\[1\]\.position_m\[0\]`: expected a number, found \"a\"$"):
         _edited("paper", "robots[1].position_m", ["a", 1.0]).to_toml()
     with pytest.raises(fov.ScenarioError, match=r"field `robots\[1\]\.position_m`: invalid length 1"):
         _edited("paper", "robots[1].position_m", [1.0]).to_toml()

@@ -87,7 +87,8 @@ fn scenario_of_dict(data: &Bound<'_, PyAny>, origin: &str) -> PyResult<fov_sim::
     let sc: fov_sim::Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
         let path = e.path().to_string();
         let inner = e.into_inner();
-        let inner = inner.message().trim_end();
+        // In the words of a scenario file, as the command line's (no Rust type names).
+        let inner = fov_sim::words::plain(inner.message().trim_end());
         if path == "." {
             scenario_err(format!("{origin}: {inner}"))
         } else {

@@ -301,7 +301,12 @@ impl<'a> Plan<'a> {
                 ));
             }
             for (l, level) in g.levels.iter().enumerate() {
-                if let Some(d) = g.levels[..l].iter().position(|o| o == level) {
+                // 1 and 1.0 are the same number, so the same cell.
+                let same = |o: &Value| {
+                    o == level
+                        || matches!((o.as_f64(), level.as_f64()), (Some(a), Some(b)) if a == b)
+                };
+                if let Some(d) = g.levels[..l].iter().position(same) {
                     return Err(spec_err(
                         origin,
                         format!(

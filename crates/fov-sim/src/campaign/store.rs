@@ -184,6 +184,21 @@ pub fn run_in_dir(
     let plan = Plan::new(spec)?;
     let runs_path = dir.join(RUNS_CSV);
     let side_path = dir.join(SIDECAR_TOML);
+    // The spec itself must not be one of the files the campaign writes (with --force it would
+    // be replaced, without it the folder would look like an earlier campaign's).
+    if let Ok(spec_file) = Path::new(&spec.origin).canonicalize() {
+        for f in [SIDECAR_TOML, RUNS_CSV, SUMMARY_JSON] {
+            if dir.join(f).canonicalize().is_ok_and(|p| p == spec_file) {
+                return Err(data_err(
+                    &dir.join(f),
+                    format!(
+                        "this is the campaign's spec, and the campaign writes {f} in its output folder: choose another --out (or move the spec out of {})",
+                        dir.display()
+                    ),
+                ));
+            }
+        }
+    }
     let occupied = [SIDECAR_TOML, RUNS_CSV, SUMMARY_JSON]
         .iter()
         .find(|f| dir.join(f).exists());

@@ -47,6 +47,17 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
     let mut opts = opts;
     opts.interrupt = Some(fov_sim::interrupt::cooperative()?);
     let total = spec.resolved(&opts)?.total_runs();
+    if let Some((k, &twice)) = args
+        .log_runs
+        .iter()
+        .enumerate()
+        .find(|(k, r)| args.log_runs[..*k].contains(r))
+    {
+        bail!(
+            "--log-runs: expected each run once, found run {twice} again (entry {})",
+            k + 1
+        );
+    }
     if let Some(&bad) = args.log_runs.iter().find(|&&r| r >= total) {
         bail!(
             "--log-runs: expected run indices below {total} (runs are numbered from 0), found {bad}"

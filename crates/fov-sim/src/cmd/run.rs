@@ -200,6 +200,16 @@ const PROGRESS_AFTER: Duration = Duration::from_secs(2);
 /// signal's number after SIGINT/SIGTERM/SIGHUP (every output finished first).
 pub fn command(args: RunArgs) -> Result<ExitCode> {
     let live_flags = live_flags(&args)?;
+    if args.log_every != 1
+        && args.no_log
+        && args.csv.is_none()
+        && args.csv_observer.is_none()
+        && !args.live
+    {
+        anyhow::bail!(
+            "--log-every: expected an output whose rows it decimates (the log, --csv, --csv-observer or --live), found --no-log and no other output"
+        );
+    }
     if let Some(w) = Scenario::shadowed_file(&args.scenario) {
         eprintln!("warning: {w}");
     }

@@ -393,14 +393,48 @@ impl Scenario {
                     ] {
                         not_here(at(name), given, fixed, hinf)?;
                     }
+                    // The ranges the H∞ design is reliable for (as `fov design-observer`'s),
+                    // so that a value beyond them is refused here, naming its one field,
+                    // instead of by the design at build time.
+                    use fov_core::hinf::{DESIGN_A_MAX, DESIGN_GAMMA_MAX, DESIGN_R_RANGE};
                     if let Some(a) = o.design_a {
                         finite(at("design_a"), a)?;
+                    }
+                    if let Some(a) = o.design_a
+                        && a.abs() > DESIGN_A_MAX
+                    {
+                        return Err(ConfigError::new(
+                            at("design_a"),
+                            format!("a number of magnitude at most {DESIGN_A_MAX:e}"),
+                            a,
+                        ));
                     }
                     if let Some(g) = o.design_gamma {
                         positive(at("design_gamma"), g)?;
                     }
+                    if let Some(g) = o.design_gamma
+                        && g > DESIGN_GAMMA_MAX
+                    {
+                        return Err(ConfigError::new(
+                            at("design_gamma"),
+                            format!("a number > 0 and at most {DESIGN_GAMMA_MAX:e}"),
+                            g,
+                        ));
+                    }
                     if let Some(r) = o.design_r {
                         positive(at("design_r"), r)?;
+                    }
+                    if let Some(r) = o.design_r
+                        && !(DESIGN_R_RANGE.0..=DESIGN_R_RANGE.1).contains(&r)
+                    {
+                        return Err(ConfigError::new(
+                            at("design_r"),
+                            format!(
+                                "a number between {:e} and {:e}",
+                                DESIGN_R_RANGE.0, DESIGN_R_RANGE.1
+                            ),
+                            r,
+                        ));
                     }
                 }
             }
@@ -642,7 +676,16 @@ fn validate_fault(
         SignalKind::Ramp => finite("slope_per_s", need(f.slope_per_s, "slope_per_s", s)?)?,
         SignalKind::Sine => {
             finite("amplitude", need(f.amplitude, "amplitude", s)?)?;
-            non_negative("frequency_hz", need(f.frequency_hz, "frequency_hz", s)?)?;
+            let hz = need(f.frequency_hz, "frequency_hz", s)?;
+            non_negative("frequency_hz", hz)?;
+            // 2π·f must stay finite (1e308 Hz had overflowed and been blamed on the state).
+            if !(2.0 * PI * hz).is_finite() {
+                return Err(ConfigError::new(
+                    "frequency_hz",
+                    "a frequency whose angular rate 2π·f is finite (at most about 2.8e307 Hz)",
+                    hz,
+                ));
+            }
             if let Some(p) = f.phase_rad {
                 finite("phase_rad", p)?;
             }
