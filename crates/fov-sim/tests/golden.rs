@@ -3,7 +3,8 @@
 //!
 //! Timing fields (`wall_s`) are removed before hashing; everything else must stay bit-identical
 //! across refactors. A deliberate change of a number is re-pinned with
-//! `FOV_BLESS=1 cargo test -p fov-sim --test golden` and explained in docs/reproduction.md.
+//! `FOV_BLESS=1 cargo test -p fov-sim --test golden` and explained in CHANGELOG.md (and in
+//! docs/reproduction.md when a table there changes).
 
 mod common;
 
