@@ -166,6 +166,9 @@ pub const PARSE_BYTES_PER_BYTE: usize = 48;
 pub fn read_text(path: &Path, limits: InputLimits) -> Result<String, InputError> {
     let shown = path.display().to_string();
     let bytes = read_bytes(path, &shown, limits)?;
+    if bytes.len() as u64 > limits.max_bytes {
+        return Err(too_large(&shown, limits, "more".to_string()));
+    }
     let need = bytes.len().saturating_mul(PARSE_BYTES_PER_BYTE);
     if Vec::<u8>::new().try_reserve_exact(need).is_err() {
         return Err(InputError::Memory {
@@ -180,15 +183,19 @@ pub fn read_text(path: &Path, limits: InputLimits) -> Result<String, InputError>
     })
 }
 
+fn too_large(shown: &str, limits: InputLimits, found: String) -> InputError {
+    InputError::TooLarge {
+        path: shown.to_string(),
+        limit: limits.max_bytes,
+        found,
+    }
+}
+
+/// The bytes of `path`, at most one past the limit (which [`read_text`] refuses).
 fn read_bytes(path: &Path, shown: &str, limits: InputLimits) -> Result<Vec<u8>, InputError> {
     let io = |cause: std::io::Error| InputError::Io {
         path: shown.to_string(),
         cause,
-    };
-    let too_large = |found: String| InputError::TooLarge {
-        path: shown.to_string(),
-        limit: limits.max_bytes,
-        found: found.to_string(),
     };
     let stdin = path.as_os_str() == "-";
     if !stdin {
@@ -208,16 +215,12 @@ fn read_bytes(path: &Path, shown: &str, limits: InputLimits) -> Result<Vec<u8>, 
         }
         if meta.is_file() {
             if meta.len() > limits.max_bytes {
-                return Err(too_large(format!("{} bytes", meta.len())));
+                return Err(too_large(shown, limits, format!("{} bytes", meta.len())));
             }
             // The file may grow between the size check and the read: read one byte past the
             // limit at most.
             let file = std::fs::File::open(path).map_err(io)?;
-            let bytes = take_at_most(file, limits.max_bytes).map_err(io)?;
-            if bytes.len() as u64 > limits.max_bytes {
-                return Err(too_large("more".to_string()));
-            }
-            return Ok(bytes);
+            return take_at_most(file, limits.max_bytes).map_err(io);
         }
     }
     // A pipe, a device, a socket or standard input: read in a worker, so that a source that
@@ -238,7 +241,6 @@ fn read_bytes(path: &Path, shown: &str, limits: InputLimits) -> Result<Vec<u8>, 
         })
         .map_err(io)?;
     match rx.recv_timeout(limits.timeout) {
-        Ok(Ok(bytes)) if bytes.len() as u64 > limits.max_bytes => Err(too_large("more".into())),
         Ok(Ok(bytes)) => Ok(bytes),
         Ok(Err(e)) => Err(io(e)),
         Err(_) => Err(InputError::Timeout {

@@ -106,21 +106,6 @@ fn handlers() -> std::io::Result<&'static Handlers> {
     Ok(HANDLERS.get_or_init(|| h))
 }
 
-/// Routes SIGINT, SIGTERM and SIGHUP into `interrupt` (the work then stops cleanly and finishes
-/// its outputs); a second signal of any of them ends the process at once, with status 128 + its
-/// number. For library users that own their interrupt; the `fov` command uses
-/// [`install_early`] and [`cooperative`].
-pub fn install_signal_handlers(interrupt: &Interrupt) -> std::io::Result<()> {
-    use signal_hook::flag;
-    let seen = Arc::new(AtomicBool::new(false));
-    for sig in HANDLED {
-        flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&seen))?;
-        flag::register(sig, Arc::clone(&seen))?;
-        flag::register_usize(sig, Arc::clone(interrupt.flag()), sig as usize)?;
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

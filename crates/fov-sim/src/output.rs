@@ -89,20 +89,14 @@ enum Pend {
     InPlace,
 }
 
-impl Pending {
-    /// Whether the output is written in place (a stream), not beside its target.
-    pub fn in_place(&self) -> bool {
-        matches!(self.0, Pend::InPlace)
-    }
-}
-
 /// Whether `target` names a stream to write in place: a standard stream's path, a FIFO or a
 /// character device (after following links).
 fn is_stream(target: &Path) -> bool {
     let text = target.to_string_lossy();
-    let std_path = ["/dev/stdout", "/dev/stderr", "/dev/fd/", "/proc/self/fd/"]
-        .iter()
-        .any(|p| text == p.trim_end_matches('/') || text.starts_with(p));
+    let std_path = ["/dev/stdout", "/dev/stderr"].contains(&text.as_ref())
+        || ["/dev/fd/", "/proc/self/fd/"]
+            .iter()
+            .any(|p| text.starts_with(p));
     if std_path {
         return true;
     }

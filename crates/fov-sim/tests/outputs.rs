@@ -6,25 +6,9 @@
 
 mod common;
 
-use common::{refused, scratch_in};
+use common::{refused, scratch_in, sh};
 use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
-use std::process::Command;
-
-fn sh(dir: &Path, script: &str) -> (i32, String, String) {
-    let out = Command::new("sh")
-        .current_dir(dir)
-        .env("FOV", env!("CARGO_BIN_EXE_fov"))
-        .arg("-c")
-        .arg(script)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8(out.stdout).unwrap(),
-        String::from_utf8(out.stderr).unwrap(),
-    )
-}
 
 fn mode(p: &Path) -> u32 {
     std::fs::metadata(p).unwrap().permissions().mode() & 0o7777

@@ -5,9 +5,8 @@
 
 mod common;
 
-use common::{Scratch, builtin_with, fov_in, refused, scratch_in};
+use common::{Scratch, builtin_with, fov_in, refused, scratch_in, sh};
 use std::path::Path;
-use std::process::Command;
 
 fn scratch(name: &str) -> Scratch {
     scratch_in("refusals", name)
@@ -23,24 +22,6 @@ fn edited(dir: &Path, file: &str, name: &str, edit: impl Fn(String) -> String) -
         "{file}: the edit changed nothing"
     );
     path.to_str().unwrap().to_string()
-}
-
-/// `script` in `sh` with `$FOV` the binary: (exit status, stdout, stderr).
-#[cfg(unix)]
-fn sh(dir: &Path, script: &str) -> (i32, String, String) {
-    let out = Command::new("sh")
-        .arg("-c")
-        .arg(script)
-        .current_dir(dir)
-        .env("FOV", env!("CARGO_BIN_EXE_fov"))
-        .env("RUST_BACKTRACE", "1")
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 #[cfg(unix)]

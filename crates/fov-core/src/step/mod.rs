@@ -530,7 +530,6 @@ impl Dynamics {
         self.rhs_inner(t_s, x, prev_pose, mask, false, true, out, ws)
     }
 
-    #[allow(clippy::too_many_arguments)]
     /// [`Dynamics::rhs`]; `headings_fresh`: the workspace already holds the headings of `x`;
     /// `keep`: store the per-robot intermediates (B ξ, B₊ ξ, ṡ, u_ext) the monitor and the
     /// adaptive law read; without, the gather adds the out-edges only.

@@ -5,6 +5,7 @@
 //! plain line every `FOV_PROGRESS_EVERY_S` seconds (default 5), so that CI logs and `2>log`
 //! see it too. stdout holds only the result (with `--json`, exactly one JSON object).
 
+use super::plural;
 use super::progress::Progress;
 use crate::{CampaignArgs, CampaignMergeArgs};
 use anyhow::{Result, bail};
@@ -38,7 +39,7 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
     // The base scenario's warnings (edges lost at t = 0, parts that cannot act, ...), once:
     // every run shares them unless a factor changes what they are about.
     if let Ok(base) = spec.scenario.build() {
-        for w in &base.warnings {
+        for w in base.warnings.iter().chain(&base.first_step_warning()) {
             eprintln!("warning: {}: base `{}`: {w}", args.spec, spec.base);
         }
     }
@@ -155,10 +156,6 @@ fn rate_text(rate: Option<f64>, w: [f64; 2]) -> String {
         Some(r) => format!("{r:.3} [{:.3}, {:.3}]", w[0], w[1]),
         None => "—".to_string(),
     }
-}
-
-fn plural(n: u64, one: &str, many: &str) -> String {
-    format!("{n} {}", if n == 1 { one } else { many })
 }
 
 /// The human summary of a result.

@@ -27,11 +27,7 @@ pub struct Progress {
 impl Progress {
     /// Progress for `who`, counted in `unit`, shown once `show_after` has passed.
     pub fn new(who: &'static str, unit: &'static str, show_after: Duration, quiet: bool) -> Self {
-        let every = std::env::var("FOV_PROGRESS_EVERY_S")
-            .ok()
-            .and_then(|v| v.trim().parse::<f64>().ok())
-            .filter(|s| s.is_finite() && *s >= 0.0)
-            .map_or(Duration::from_secs(5), Duration::from_secs_f64);
+        let every = env_seconds("FOV_PROGRESS_EVERY_S").unwrap_or(Duration::from_secs(5));
         let now = Instant::now();
         Self {
             who,
@@ -101,6 +97,16 @@ impl Progress {
             bar.finish_and_clear();
         }
     }
+}
+
+/// A duration in seconds from the environment variable `var`, when it holds a finite number
+/// ≥ 0 (anything else leaves the default).
+pub fn env_seconds(var: &str) -> Option<Duration> {
+    std::env::var(var)
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s >= 0.0 && *s <= 1e9)
+        .map(Duration::from_secs_f64)
 }
 
 /// `3.4`, `340`, `3.4e4`: a rate in at most about four characters of digits.

@@ -1,15 +1,16 @@
 //! `fov run`: one scenario, its outputs streamed while it runs, finished on SIGINT/SIGTERM.
 
-use super::progress::Progress;
+use super::plural;
+use super::progress::{Progress, env_seconds};
 use anyhow::{Context, Result};
 use fov_sim::interrupt::cooperative;
 use fov_sim::log::{LiveError, LiveOptions, LiveSink, LogOptions, McapSink};
 use fov_sim::output::{CsvKind, CsvSink, Named, check_distinct};
-use fov_sim::run::{RowSink, RunOptions, Runner};
+use fov_sim::run::{RowSink, RunOptions, run_built_with};
 use fov_sim::{Scenario, Summary};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// The flags of `fov run`.
 #[derive(clap::Args)]
@@ -147,51 +148,6 @@ fn default_log(scenario: &str, name: &str) -> PathBuf {
     PathBuf::from(format!("{}.mcap", stem.as_deref().unwrap_or(name)))
 }
 
-/// [`run_built`](fov_sim::run::run_built) with progress on stderr: the steps are taken in slices of about a fifth of a
-/// second each (the trajectory does not depend on the slicing), and a run that lasts longer
-/// than [`PROGRESS_AFTER`] reports its percentage, rate and ETA.
-fn run_with_progress(
-    built: &fov_sim::scenario::Built,
-    opts: &RunOptions,
-    sinks: &mut [&mut dyn RowSink],
-    quiet: bool,
-) -> Result<fov_sim::RunResult, fov_sim::run::SinkError> {
-    let after = std::env::var("FOV_PROGRESS_AFTER_S")
-        .ok()
-        .and_then(|v| v.trim().parse::<f64>().ok())
-        .filter(|s| s.is_finite() && *s >= 0.0)
-        .map_or(PROGRESS_AFTER, Duration::from_secs_f64);
-    let mut progress = Progress::new("fov run", "steps", after, quiet);
-    let mut runner = Runner::new(built.clone(), opts);
-    let total = built.steps;
-    let mut slice = 1u64;
-    let advanced = loop {
-        let t0 = Instant::now();
-        match runner.advance(slice, sinks) {
-            Ok(0) => break Ok(()),
-            Ok(_) => {}
-            Err(e) => break Err(e),
-        }
-        progress.update(runner.steps_taken(), total);
-        if runner.steps_left() == 0 || runner.stopped().is_some() {
-            break Ok(());
-        }
-        // Aim at slices of about 0.2 s.
-        let took = t0.elapsed().as_secs_f64().max(1e-6);
-        let aim = (slice as f64 * 0.2 / took).clamp(1.0, 1e6) as u64;
-        slice = aim.clamp(slice / 2, slice.saturating_mul(4)).max(1);
-    };
-    progress.finish();
-    match advanced {
-        Ok(()) => runner.finish(sinks),
-        Err(e) => {
-            // Finish the other outputs; the first error is the one reported.
-            let _ = runner.finish(sinks);
-            Err(e)
-        }
-    }
-}
-
 /// Runs that last longer than this show their progress (`FOV_PROGRESS_AFTER_S` sets another
 /// delay, `FOV_PROGRESS_EVERY_S` the interval of the plain lines).
 const PROGRESS_AFTER: Duration = Duration::from_secs(2);
@@ -228,7 +184,7 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
         sc.kernel = k;
     }
     let built = sc.build()?;
-    for w in &built.warnings {
+    for w in built.warnings.iter().chain(&built.first_step_warning()) {
         eprintln!("warning: {}: {w}", args.scenario);
     }
     let log_path = (!args.no_log).then(|| {
@@ -245,14 +201,15 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     } else {
         Vec::new()
     };
+    let log_flag = if args.out.is_some() {
+        "--out"
+    } else {
+        "the default log"
+    };
     let mut outputs = Vec::new();
     if let Some(p) = &log_path {
         outputs.push(Named {
-            flag: if args.out.is_some() {
-                "--out"
-            } else {
-                "the default log"
-            },
+            flag: log_flag,
             path: p,
         });
     }
@@ -276,11 +233,6 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     // Every output is created (beside its target) before the run, so that a bad path fails
     // fast and a long run is never lost to it.
     let n = built.graph.robots();
-    let log_flag = if args.out.is_some() {
-        "--out"
-    } else {
-        "the default log"
-    };
     let mut mcap = match &log_path {
         Some(p) => Some(
             McapSink::create(p, &built, &LogOptions::default())
@@ -339,8 +291,17 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     // Rows nobody reads are not recorded.
     let every = if sinks.is_empty() { 0 } else { args.log_every };
     let opts = RunOptions::streaming(every).with_interrupt(interrupt.clone());
-    let result = run_with_progress(&built, &opts, &mut sinks, args.quiet)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let after = env_seconds("FOV_PROGRESS_AFTER_S").unwrap_or(PROGRESS_AFTER);
+    let mut progress = Progress::new("fov run", "steps", after, args.quiet);
+    let result = run_built_with(
+        &built,
+        &opts,
+        &mut sinks,
+        Some(&mut |done, total| progress.update(done, total)),
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"));
+    progress.finish();
+    let result = result?;
     let s = &result.summary;
     if args.json {
         println!("{}", serde_json::to_string(s)?);
@@ -400,21 +361,16 @@ fn fixed(v: f64, decimals: usize) -> String {
     }
 }
 
-/// `1 robot`, `6 robots`.
-fn count(n: impl std::fmt::Display + PartialEq<u64> + Copy, one: &str, many: &str) -> String {
-    format!("{n} {}", if n == 1 { one } else { many })
-}
-
 fn print_summary(s: &Summary) {
     println!(
         "scenario {}: {}, {}",
         s.scenario,
-        count(s.robots as u64, "robot", "robots"),
-        count(s.edges as u64, "desired edge", "desired edges")
+        plural(s.robots as u64, "robot", "robots"),
+        plural(s.edges as u64, "desired edge", "desired edges")
     );
     println!(
         "  {} of {} s, t = {} s, {:.3} s wall",
-        count(s.steps, "step", "steps"),
+        plural(s.steps, "step", "steps"),
         seconds(s.dt_s),
         seconds(s.t_final_s),
         s.wall_s
@@ -476,7 +432,7 @@ fn print_summary(s: &Summary) {
 
 #[cfg(test)]
 mod tests {
-    use super::{count, fixed, seconds};
+    use super::{fixed, plural, seconds};
 
     #[test]
     fn summary_numbers_stay_short_and_counts_agree() {
@@ -485,8 +441,8 @@ mod tests {
         assert_eq!(fixed(7.0e-7, 6), "7.000e-7");
         assert_eq!(fixed(0.0, 6), "0.000000");
         assert_eq!(fixed(f64::INFINITY, 4), "inf");
-        assert_eq!(count(1u64, "robot", "robots"), "1 robot");
-        assert_eq!(count(200u64, "step", "steps"), "200 steps");
+        assert_eq!(plural(1, "robot", "robots"), "1 robot");
+        assert_eq!(plural(200, "step", "steps"), "200 steps");
     }
 
     #[test]

@@ -650,14 +650,56 @@ pub fn run_built(
     opts: &RunOptions,
     sinks: &mut [&mut dyn RowSink],
 ) -> Result<RunResult, SinkError> {
+    run_built_with(built, opts, sinks, None)
+}
+
+/// [`run_built`], calling `progress(steps taken, steps of the run)` as it goes: the steps are
+/// then taken in slices of about [`PROGRESS_SLICE_S`] each (the trajectory does not depend on
+/// the slicing). Without `progress`, one call takes every step.
+pub fn run_built_with(
+    built: &Built,
+    opts: &RunOptions,
+    sinks: &mut [&mut dyn RowSink],
+    progress: Option<&mut dyn FnMut(u64, u64)>,
+) -> Result<RunResult, SinkError> {
     let mut runner = Runner::new(built.clone(), opts);
-    match runner.advance(built.steps, sinks) {
-        Ok(_) => runner.finish(sinks),
+    let advanced = match progress {
+        None => runner.advance(built.steps, sinks).map(|_| ()),
+        Some(report) => advance_in_slices(&mut runner, sinks, report),
+    };
+    match advanced {
+        Ok(()) => runner.finish(sinks),
         Err(e) => {
             // Finish the other outputs; the first error is the one reported.
             let _ = runner.finish(sinks);
             Err(e)
         }
+    }
+}
+
+/// The wall-clock length [`run_built_with`] aims its slices of steps at.
+pub const PROGRESS_SLICE_S: f64 = 0.2;
+
+/// Takes every step of `runner` in slices of about [`PROGRESS_SLICE_S`], reporting after each.
+fn advance_in_slices(
+    runner: &mut Runner,
+    sinks: &mut [&mut dyn RowSink],
+    report: &mut dyn FnMut(u64, u64),
+) -> Result<(), SinkError> {
+    let total = runner.built().steps;
+    let mut slice = 1u64;
+    loop {
+        let t0 = Instant::now();
+        if runner.advance(slice, sinks)? == 0 {
+            return Ok(());
+        }
+        report(runner.steps_taken(), total);
+        if runner.steps_left() == 0 || runner.stopped().is_some() {
+            return Ok(());
+        }
+        let took = t0.elapsed().as_secs_f64().max(1e-6);
+        let aim = (slice as f64 * PROGRESS_SLICE_S / took).clamp(1.0, 1e6) as u64;
+        slice = aim.clamp(slice / 2, slice.saturating_mul(4)).max(1);
     }
 }
 

@@ -314,9 +314,6 @@ impl Scenario {
                 .iter()
                 .map(|w| fov_core::error::tidy_numbers(w)),
         );
-        if let Some(w) = first_step_speed(&swarm, self.dt_s) {
-            warnings.push(w);
-        }
         Ok(Built {
             name: self.name.clone(),
             scenario: self.clone(),
@@ -330,36 +327,41 @@ impl Scenario {
     }
 }
 
-/// Robots faster than this in the first step are announced ([`first_step_speed`]).
-pub const FIRST_STEP_SPEED_WARN_MPS: f64 = 100.0;
+/// Robots faster than this in the first step are announced ([`Built::first_step_warning`]).
+const FIRST_STEP_SPEED_WARN_MPS: f64 = 100.0;
 
-/// The swarms whose first step is taken on a copy to look at its speeds (larger ones are not:
-/// the copy would double their memory).
+/// The swarms whose first step [`Built::first_step_warning`] takes (larger ones are not looked
+/// at: one step of theirs is a run's worth of work for a quick check).
 const FIRST_STEP_CHECK_MAX_ROBOTS: usize = 10_000;
 
-/// A warning when the first step moves some robot faster than
-/// [`FIRST_STEP_SPEED_WARN_MPS`]: a neighbour placed almost on top of it, or on a side of its
-/// triangle, makes the barrier's gradient huge (robot 4 placed 1 cm ahead of robot 3 moves robot
-/// 3 at 8e6 m/s). The step is taken on a copy of the swarm; the run starts from the state given.
-fn first_step_speed(swarm: &Swarm, dt_s: f64) -> Option<String> {
-    let n = swarm.graph().robots();
-    if n > FIRST_STEP_CHECK_MAX_ROBOTS {
-        return None;
-    }
-    let mut probe = swarm.clone();
-    probe.step().ok()?;
-    let (robot, speed) = (0..n)
-        .map(|i| {
-            let (a, b) = (swarm.pose(i), probe.pose(i));
-            (i, ((b.x - a.x).hypot(b.y - a.y)) / dt_s)
+impl Built {
+    /// A warning when the first step moves some robot faster than 100 m/s
+    /// (`FIRST_STEP_SPEED_WARN_MPS`): a neighbour placed almost on top of it, or on a side of
+    /// its triangle, makes the barrier's gradient huge (robot 4 placed 1 cm ahead of robot 3
+    /// moves robot 3 at 8e6 m/s). The step is taken on a swarm of its own, for up to
+    /// 10⁴ robots; the command line asks before a run (a campaign's runs and the Python layer
+    /// do not pay for it), and the run starts from the state given.
+    pub fn first_step_warning(&self) -> Option<String> {
+        let n = self.graph.robots();
+        if n > FIRST_STEP_CHECK_MAX_ROBOTS {
+            return None;
+        }
+        let mut probe = Swarm::new(self.config.clone(), self.graph.clone(), &self.poses).ok()?;
+        probe.step().ok()?;
+        let dt_s = self.config.dt_s;
+        let (robot, speed) = (0..n)
+            .map(|i| {
+                let (a, b) = (self.poses[i], probe.pose(i));
+                (i, ((b.x - a.x).hypot(b.y - a.y)) / dt_s)
+            })
+            .fold((0, 0.0f64), |best, c| if c.1 > best.1 { c } else { best });
+        (speed > FIRST_STEP_SPEED_WARN_MPS).then(|| {
+            format!(
+                "robot {} moves at {speed:.2e} m/s in the first step (more than {FIRST_STEP_SPEED_WARN_MPS} m/s): a neighbour that starts almost on top of it or on a side of a field of view makes the barrier's gradient huge; start the robots farther apart",
+                robot + 1
+            )
         })
-        .fold((0, 0.0f64), |best, c| if c.1 > best.1 { c } else { best });
-    (speed > FIRST_STEP_SPEED_WARN_MPS).then(|| {
-        format!(
-            "robot {} moves at {speed:.2e} m/s in the first step (more than {FIRST_STEP_SPEED_WARN_MPS} m/s): a neighbour that starts almost on top of it or on a side of a field of view makes the barrier's gradient huge; start the robots farther apart",
-            robot + 1
-        )
-    })
+    }
 }
 
 impl Scenario {

@@ -89,3 +89,21 @@ pub fn refused(dir: &Path, args: &[&str], needles: &[&str]) -> String {
     );
     err
 }
+
+/// `script` in `sh` in `dir`, with `$FOV` the binary: (exit status, stdout, stderr).
+#[allow(dead_code)]
+pub fn sh(dir: &Path, script: &str) -> (i32, String, String) {
+    let out = Command::new("sh")
+        .arg("-c")
+        .arg(script)
+        .current_dir(dir)
+        .env("FOV", env!("CARGO_BIN_EXE_fov"))
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .expect("sh runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
