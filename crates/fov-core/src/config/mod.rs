@@ -11,15 +11,20 @@
 //! detector and the swarm all import their configuration from below.
 //!
 //! `swarm.rs` holds [`SwarmConfig`] and its switches; `leader.rs` the leaders and their
-//! motions; `detector.rs` [`DetectorConfig`]; `report.rs` what a step reports.
+//! motions; `detector.rs` [`DetectorConfig`]; `reaction.rs` the reactions to its alarms
+//! ([`ReactionConfig`]); `network.rs` the network between the robots ([`NetworkConfig`]); `report.rs` what a step reports.
 
 mod detector;
 mod leader;
+mod network;
+mod reaction;
 mod report;
 mod swarm;
 
 pub use detector::DetectorConfig;
 pub use leader::{Leader, LeaderMotion, Turn};
+pub use network::NetworkConfig;
+pub use reaction::{CameraReaction, ReactionConfig, SensorReaction};
 pub use report::{Monitor, STATE_LIMIT, StepError, StepOutcome};
 pub use swarm::{
     Integrator, Kernel, LeaderFeedforward, MatlabCompat, ObserverConfig, Sensing, SwarmConfig,

@@ -4,6 +4,8 @@
 
 use super::detector::DetectorConfig;
 use super::leader::Leader;
+use super::network::NetworkConfig;
+use super::reaction::ReactionConfig;
 use crate::adaptive::AdaptiveConfig;
 use crate::faults::{CameraFault, Fault};
 use crate::potentials::PotentialParams;
@@ -145,6 +147,11 @@ pub struct SwarmConfig {
     pub observer: Option<ObserverConfig>,
     /// Fault and attack detector, if any ([`crate::detector`]); it observes and never acts.
     pub detector: Option<DetectorConfig>,
+    /// Reactions to the detector's alarms, if any (needs a detector).
+    pub reaction: Option<ReactionConfig>,
+    /// The network the detector's and the reactions' messages cross; `None` is the ideal
+    /// exchange (every message at once, none lost).
+    pub network: Option<NetworkConfig>,
     /// Adaptive gains, if any.
     pub adaptive: Option<AdaptiveConfig>,
     /// Whether [`Swarm::step`](crate::swarm::Swarm::step) evaluates the Lyapunov monitor
@@ -178,6 +185,8 @@ impl Default for SwarmConfig {
             camera_faults: Vec::new(),
             observer: None,
             detector: None,
+            reaction: None,
+            network: None,
             adaptive: None,
             monitor: true,
             threads: 0,

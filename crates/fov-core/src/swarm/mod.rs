@@ -38,8 +38,9 @@ mod monitor;
 mod pool;
 
 pub use crate::config::{
-    Integrator, Kernel, Leader, LeaderFeedforward, LeaderMotion, MatlabCompat, Monitor,
-    ObserverConfig, STATE_LIMIT, Sensing, StepError, StepOutcome, SwarmConfig, Turn,
+    CameraReaction, Integrator, Kernel, Leader, LeaderFeedforward, LeaderMotion, MatlabCompat,
+    Monitor, NetworkConfig, ObserverConfig, ReactionConfig, STATE_LIMIT, Sensing, SensorReaction,
+    StepError, StepOutcome, SwarmConfig, Turn,
 };
 
 use monitor::both_monitors;

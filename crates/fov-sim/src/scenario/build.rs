@@ -1,14 +1,15 @@
 //! [`Scenario::build`]: the validated scenario turned, once, into what a run needs.
 
 use super::{
-    AdaptiveMode, AxesKind, FeedforwardKind, GainsKind, IntegratorKind, MotionKind,
-    ObserverSection, Scenario, ScenarioError, SensingModel, SignalKind, TargetKind,
+    AdaptiveMode, AxesKind, CameraReactionKind, FeedforwardKind, GainsKind, IntegratorKind,
+    MotionKind, ObserverSection, Scenario, ScenarioError, SensingModel, SensorReactionKind,
+    SignalKind, TargetKind,
 };
 use fov_core::adaptive::{AdaptiveConfig, WMode};
 use fov_core::detector::DetectorConfig;
 use fov_core::faults::{Axes, CameraEffect, CameraFault, Fault, FaultTarget, Signal};
 use fov_core::hinf::{self, ObserverDesign};
-use fov_core::swarm::Sensing;
+use fov_core::swarm::{CameraReaction, ReactionConfig, Sensing, SensorReaction};
 use fov_core::swarm::{
     Integrator, Leader, LeaderFeedforward, LeaderMotion, MatlabCompat, ObserverConfig, Swarm,
     SwarmConfig, Turn,
@@ -256,6 +257,21 @@ impl Scenario {
                     threshold: d.threshold,
                 }
             }),
+            reaction: self.reaction.map(|r| {
+                let base = ReactionConfig::default();
+                ReactionConfig {
+                    camera: match r.camera.unwrap_or_default() {
+                        CameraReactionKind::Broadcast => CameraReaction::Broadcast,
+                        CameraReactionKind::Off => CameraReaction::Off,
+                    },
+                    sensor: match r.sensor.unwrap_or_default() {
+                        SensorReactionKind::Distrust => SensorReaction::Distrust,
+                        SensorReactionKind::Off => SensorReaction::Off,
+                    },
+                    hold_s: r.hold_s.unwrap_or(base.hold_s),
+                }
+            }),
+            network: None,
             observer: observer.as_ref().map(|g| ObserverConfig {
                 f1: g.f1,
                 f2: g.f2,

@@ -110,6 +110,9 @@ pub struct Scenario {
     /// The fault and attack detector (present = on).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub detector: Option<DetectorSection>,
+    /// Reactions to the detector's alarms (present = on; needs `[detector]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reaction: Option<ReactionSection>,
     /// MATLAB compatibility switches.
     #[serde(default)]
     pub compat: CompatSection,

@@ -441,6 +441,43 @@ pub struct DetectorSection {
     pub threshold: Option<f64>,
 }
 
+/// `reaction.camera`: what the tail of an edge under a camera alarm reads instead of its camera.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CameraReactionKind {
+    /// R(θ_i)ᵀ(p̂_j − p̂_i) from the broadcast absolute measurements (default).
+    #[default]
+    Broadcast,
+    /// Keep the camera.
+    Off,
+}
+
+/// `reaction.sensor`: what the others do with the broadcasts of a robot under a sensor alarm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SensorReactionKind {
+    /// Stop using them while the alarm stands (default).
+    #[default]
+    Distrust,
+    /// Keep using them.
+    Off,
+}
+
+/// `[reaction]` (present = on; needs `[detector]`); every field has a default.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReactionSection {
+    /// `broadcast` (default) or `off`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<CameraReactionKind>,
+    /// `distrust` (default) or `off`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<SensorReactionKind>,
+    /// Quiet time before a reaction ends (s; default 3).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold_s: Option<f64>,
+}
+
 /// `[compat]`: the authors' MATLAB quirks (all off by default).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

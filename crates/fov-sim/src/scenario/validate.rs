@@ -324,6 +324,18 @@ impl Scenario {
                 ));
             }
         }
+        if let Some(r) = &self.reaction {
+            if self.detector.is_none() {
+                return Err(ConfigError::new(
+                    "reaction",
+                    "a [detector] section (the reactions answer its alarms)",
+                    "[reaction] without [detector]",
+                ));
+            }
+            if let Some(h) = r.hold_s {
+                positive("reaction.hold_s", h)?;
+            }
+        }
         if let Some(d) = &self.detector {
             let at = |f: &str| format!("detector.{f}");
             for (name, v) in [
