@@ -168,6 +168,24 @@ pub struct Detector {
     windows: u64,
     alarms: Vec<Alarm>,
     dropped: u64,
+    /// Whether the robots' broadcasts are kept for the reactions ([`Detector::received`]).
+    keep_broadcasts: bool,
+    /// Per robot: its last broadcast (p̂, commanded velocity) and when it was sent.
+    p_hat_sent: Vec<Vector2<f64>>,
+    u_sent: Vec<Vector2<f64>>,
+    sent_s: f64,
+}
+
+/// A robot's broadcast as a neighbour holds it: its absolute measurement, its commanded planar
+/// velocity over the step before, and when it sent them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Broadcast {
+    /// $\hat p_j = p_j + \delta^p_j$ at `sent_s` (world frame, m).
+    pub p_hat_m: Vector2<f64>,
+    /// The commanded planar velocity of the step that ended at `sent_s` (world frame, m/s).
+    pub u_mps: Vector2<f64>,
+    /// When it was sent (s).
+    pub sent_s: f64,
 }
 
 impl Detector {
@@ -220,6 +238,10 @@ impl Detector {
             windows: 0,
             alarms: Vec::with_capacity(256),
             dropped: 0,
+            keep_broadcasts: false,
+            p_hat_sent: vec![Vector2::zeros(); n],
+            u_sent: vec![Vector2::zeros(); n],
+            sent_s: t_s,
         };
         det.reset(d, t_s, x);
         Ok(det)
@@ -231,7 +253,10 @@ impl Detector {
             let p = Vector2::new(x[3 * i], x[3 * i + 1]);
             self.p_prev[i] = p;
             self.x_hat[i] = p + d.sensor_offset_m(i, t_s);
+            self.p_hat_sent[i] = self.x_hat[i];
+            self.u_sent[i] = Vector2::zeros();
         }
+        self.sent_s = t_s;
         self.clear_window();
         self.sensor_on.iter_mut().for_each(|v| *v = false);
         self.actuator_on.iter_mut().for_each(|v| *v = false);
@@ -296,6 +321,38 @@ impl Detector {
         }
     }
 
+    /// Whether a sensor alarm stands on robot `k`.
+    pub fn sensor_standing(&self, k: usize) -> bool {
+        self.sensor_on[k]
+    }
+
+    /// Whether a camera alarm stands on edge `e`.
+    pub fn camera_standing(&self, e: usize) -> bool {
+        self.camera_on[e]
+    }
+
+    /// Whether the last completed window fired edge `e`'s residual, and whether it had a
+    /// sample of it (the tail saw its head).
+    pub fn edge_window(&self, e: usize) -> (bool, bool) {
+        (self.e_fired[e], self.e_thr[e] > 0.0)
+    }
+
+    /// Keeps every robot's broadcast from the next sample on, for [`Detector::received`].
+    pub fn keep_broadcasts(&mut self) {
+        self.keep_broadcasts = true;
+    }
+
+    /// The newest broadcast of `sender` that `receiver` holds (with the ideal exchange, the one
+    /// of the last sample); `None` when it holds none. Needs [`Detector::keep_broadcasts`].
+    pub fn received(&self, receiver: usize, sender: usize) -> Option<Broadcast> {
+        let _ = receiver;
+        self.keep_broadcasts.then(|| Broadcast {
+            p_hat_m: self.p_hat_sent[sender],
+            u_mps: self.u_sent[sender],
+            sent_s: self.sent_s,
+        })
+    }
+
     fn clear_window(&mut self) {
         self.in_window = 0;
         self.m_sq.iter_mut().for_each(|v| *v = 0.0);
@@ -330,8 +387,13 @@ impl Detector {
             let commanded = p - self.p_prev[i] - fault_disp;
             self.p_prev[i] = p;
             let predicted = self.x_hat[i] + commanded;
-            let nu = p + d.sensor_offset_m(i, t_s) - predicted;
+            let p_hat = p + d.sensor_offset_m(i, t_s);
+            let nu = p_hat - predicted;
             self.x_hat[i] = predicted + nu * gain;
+            if self.keep_broadcasts {
+                self.p_hat_sent[i] = p_hat;
+                self.u_sent[i] = commanded / dt;
+            }
             self.m_sq[i] += nu.norm_squared();
             self.m_sum[i] += nu;
             self.m_count[i] += 1;
@@ -349,6 +411,7 @@ impl Detector {
                 self.e_count[e] += 1;
             }
         }
+        self.sent_s = t_s;
         self.in_window += 1;
         if self.in_window >= self.window_steps {
             self.close_window(d.graph(), t_s, x);

@@ -153,6 +153,8 @@ impl Dynamics {
             mon_ready,
             mon_slot_mask,
             in_before_out,
+            substitute: vec![None; m],
+            substitutes_on: 0,
         };
         d.check_kernel(has_sensor_faults)?;
         Ok(d)
@@ -239,6 +241,24 @@ impl Dynamics {
         self.camera = CameraIndex::new(&faults, &self.graph)?;
         self.cfg.camera_faults = faults;
         Ok(())
+    }
+
+    /// Replaces what the law of edge `e` reads, from the next evaluation on: the broadcast form
+    /// of [`Substitute`] with `Some`, the camera with `None` ([`Dynamics::law_measurement`]).
+    /// Only relative sensing reads it. `e` must be an edge of the graph.
+    pub fn set_substitute(&mut self, e: usize, substitute: Option<Substitute>) {
+        let slot = &mut self.substitute[e];
+        match (slot.is_some(), substitute.is_some()) {
+            (false, true) => self.substitutes_on += 1,
+            (true, false) => self.substitutes_on -= 1,
+            _ => {}
+        }
+        *slot = substitute;
+    }
+
+    /// What edge `e`'s law reads instead of its camera, if anything.
+    pub fn substitute(&self, e: usize) -> Option<&Substitute> {
+        self.substitute[e].as_ref()
     }
 }
 

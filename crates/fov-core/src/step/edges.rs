@@ -50,7 +50,7 @@ impl Dynamics {
                 o.2[k].active = false;
             }
             // Everything from the measurement z_ij (module docs); no measurement, no action.
-            let Some(z) = self.measurement(e, t_s, x, h) else {
+            let Some(z) = self.law_measurement(e, t_s, x, h) else {
                 if let Some(slot) = update {
                     *slot = false;
                 }

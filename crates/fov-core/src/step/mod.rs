@@ -166,6 +166,27 @@ pub struct Dynamics {
     /// `in_before_out[v]`: how many in-edges of v come before its out-edges in the sorted edge
     /// order (those with a tail below v), for the gather's fixed order.
     in_before_out: Vec<usize>,
+    /// Per edge: the broadcast form the law reads instead of the camera under a reaction
+    /// ([`Dynamics::set_substitute`]), and how many edges have one.
+    substitute: Vec<Option<Substitute>>,
+    substitutes_on: usize,
+}
+
+/// What the tail i of an edge reads instead of its camera under a camera reaction: the head's
+/// broadcast absolute measurement $\hat p_j(t_s)$ sent at $t_s$ with its commanded velocity
+/// $\hat u_j$, propagated to the time t of the evaluation and compared with the tail's own
+/// measurement,
+///
+/// $$\hat z_{ij}(t) = R(\theta_i)^\top\big(\hat p_j(t_s) + (t - t_s)\,\hat u_j - \hat p_i(t)\big),
+/// \qquad \hat p_i(t) = p_i + \delta^p_i(t).$$
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Substitute {
+    /// The head's broadcast absolute measurement $\hat p_j$ (world frame, m).
+    pub head_m: Vector2<f64>,
+    /// The head's broadcast commanded planar velocity $\hat u_j$ (world frame, m/s).
+    pub head_mps: Vector2<f64>,
+    /// When the head sent them (s).
+    pub sent_s: f64,
 }
 
 /// Caller-owned buffers of one evaluation of the vector field, sized once by
@@ -450,6 +471,30 @@ impl Dynamics {
             }
         }
         Some(z)
+    }
+
+    /// What the law of edge `e` reads at `t_s`: the camera's [`Dynamics::measurement`], or under
+    /// a reaction the broadcast form of its [`Substitute`], `None` when that lies outside the
+    /// FOV (the law has no neighbour there).
+    #[inline]
+    pub(crate) fn law_measurement(
+        &self,
+        e: usize,
+        t_s: f64,
+        x: &[f64],
+        h: Vector2<f64>,
+    ) -> Option<Vector2<f64>> {
+        if self.substitutes_on > 0
+            && let Some(s) = &self.substitute[e]
+        {
+            let i = self.tail[e];
+            let own = Vector2::new(x[3 * i], x[3 * i + 1]) + self.sensor_total(i, t_s);
+            let head = s.head_m + s.head_mps * (t_s - s.sent_s);
+            let z = body::body_from_world(h, head - own);
+            let d = body::side_distances(&self.cfg.potentials.fov, &z);
+            return (d[0] > 0.0 && d[1] > 0.0 && d[2] > 0.0).then_some(z);
+        }
+        self.measurement(e, t_s, x, h)
     }
 
     /// The unit heading $h(\theta)$ in the arithmetic of [`SwarmConfig::kernel`]:

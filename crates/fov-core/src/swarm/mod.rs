@@ -36,6 +36,7 @@ use std::sync::Arc;
 mod closed_loop;
 mod monitor;
 mod pool;
+mod reaction;
 
 pub use crate::config::{
     CameraReaction, Integrator, Kernel, Leader, LeaderFeedforward, LeaderMotion, MatlabCompat,
@@ -47,6 +48,7 @@ use monitor::both_monitors;
 #[cfg(test)]
 pub(crate) use monitor::state_monitor;
 pub use pool::StepPool;
+pub use reaction::{MAX_REACTIONS, Reaction, ReactionKind, Reactions};
 
 /// The swarm: configuration, graph, state and workspace.
 ///
@@ -103,6 +105,7 @@ pub struct Swarm {
     pool: Option<Arc<StepPool>>,
     threads: usize,
     detector: Option<Detector>,
+    reactions: Option<Reactions>,
 }
 
 /// Below this many robots [`SwarmConfig::threads`] = 0 (automatic) steps on one thread: the
@@ -156,9 +159,25 @@ impl Swarm {
         ws.set_parallel(pool.is_some());
         let stages = dynamics.stages();
         let prev_pose = x[..3 * n].to_vec();
-        let detector = match dynamics.cfg.detector {
+        let mut detector = match dynamics.cfg.detector {
             Some(dc) => Some(Detector::new(dc, &dynamics, 0.0, &x)?),
             None => None,
+        };
+        let reactions = match (dynamics.cfg.reaction, &mut detector) {
+            (Some(rc), Some(det)) => {
+                rc.validate().map_err(|e| e.within("reaction"))?;
+                det.keep_broadcasts();
+                let window_s = det.window_steps() as f64 * dynamics.cfg.dt_s;
+                Some(Reactions::new(rc, dynamics.cfg.sensing, n, m, window_s))
+            }
+            (Some(_), None) => {
+                return Err(ConfigError::new(
+                    "reaction",
+                    "a detector (the reactions answer its alarms)",
+                    "reactions without a detector",
+                ));
+            }
+            (None, _) => None,
         };
         let mut swarm = Self {
             tmp: vec![0.0; x.len()],
@@ -177,6 +196,7 @@ impl Swarm {
             pool,
             threads,
             detector,
+            reactions,
             dynamics,
         };
         swarm.initial_masks();
@@ -359,7 +379,11 @@ impl Swarm {
     /// outcome; a lost edge stops acting as soon as the law's own FOV test fails. The result is
     /// the same bit for bit whatever the number of threads.
     pub fn step(&mut self) -> Result<StepOutcome, StepError> {
-        self.in_pool(Self::step_here)
+        let outcome = self.in_pool(Self::step_here)?;
+        if let (Some(r), Some(det)) = (&mut self.reactions, &self.detector) {
+            r.update(det, &mut self.dynamics, outcome.t_s);
+        }
+        Ok(outcome)
     }
 
     fn step_here(&mut self) -> Result<StepOutcome, StepError> {
@@ -520,6 +544,11 @@ impl Swarm {
     /// The detector, if the configuration has one.
     pub fn detector(&self) -> Option<&Detector> {
         self.detector.as_ref()
+    }
+
+    /// The reactions to the detector's alarms, if the configuration has them.
+    pub fn reactions(&self) -> Option<&Reactions> {
+        self.reactions.as_ref()
     }
 
     /// Replaces the camera faults from the next step on (validated as in [`Swarm::new`]); on
