@@ -4,6 +4,7 @@
 use crate::scenario::Built;
 use fov_core::detector::{Alarm, AlarmKind, Detector};
 use fov_core::faults::{CameraEffect, FaultTarget, Signal, signal_is_zero};
+use fov_core::swarm::Reactions;
 use serde::Serialize;
 
 /// One alarm in the run summary.
@@ -28,6 +29,41 @@ pub struct AlarmRecord {
     /// Sensor: estimated offset of the robot's measurement (world, m); camera: mean edge
     /// residual (tail's body frame, m); actuator: mean motion innovation (world, m).
     pub residual_m: [f64; 2],
+}
+
+/// One reaction in the run summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReactionRecord {
+    /// The robot that reacts (the tail, for `broadcast`) or whose broadcasts are distrusted
+    /// (1-based).
+    pub robot: usize,
+    /// `broadcast` reactions: the edge `[i, j]` whose camera robot i stopped reading.
+    pub edge: Option<[usize; 2]>,
+    /// `broadcast` (the tail reads R(θ_i)ᵀ(p̂_j − p̂_i) instead of its camera) or `distrust`
+    /// (nobody uses the robot's broadcasts).
+    pub kind: &'static str,
+    /// When it started (s).
+    pub t_start_s: f64,
+    /// When it ended (s); `null` if it stood at the end of the run.
+    pub t_end_s: Option<f64>,
+}
+
+/// The reactions of a run with robot numbers from 1.
+pub fn reaction_records(r: &Reactions, built: &Built) -> Vec<ReactionRecord> {
+    let g = &built.graph;
+    r.records()
+        .iter()
+        .map(|x| ReactionRecord {
+            robot: x.robot + 1,
+            edge: x.edge.map(|e| {
+                let ed = g.edges()[e];
+                [ed.tail + 1, ed.head + 1]
+            }),
+            kind: x.kind.name(),
+            t_start_s: x.t_start_s,
+            t_end_s: x.t_end_s,
+        })
+        .collect()
 }
 
 /// A fault the scenario injected, and when the detector named it.

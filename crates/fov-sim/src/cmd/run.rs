@@ -421,6 +421,37 @@ fn print_summary(s: &Summary) {
             .collect();
         println!("  gains: {}", g.join(" "));
     }
+    if let Some(reactions) = &s.reactions {
+        let listed: Vec<String> = reactions
+            .iter()
+            .take(6)
+            .map(|r| {
+                let what = match r.edge {
+                    Some([i, j]) => format!("{} {i}-{j}", r.kind),
+                    None => format!("{} {}", r.kind, r.robot),
+                };
+                match r.t_end_s {
+                    Some(end) => format!("{what} {}-{} s", seconds(r.t_start_s), seconds(end)),
+                    None => format!("{what} from {} s", seconds(r.t_start_s)),
+                }
+            })
+            .collect();
+        let more = reactions.len().saturating_sub(listed.len());
+        println!(
+            "  {}{}{}",
+            plural(reactions.len() as u64, "reaction", "reactions"),
+            if listed.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", listed.join(", "))
+            },
+            if more > 0 {
+                format!(" and {more} more")
+            } else {
+                String::new()
+            }
+        );
+    }
     if s.max_e_tilde_m > 0.0 {
         println!(
             "  observer: max |e~| {} m, max |p - p_bar| {} m",

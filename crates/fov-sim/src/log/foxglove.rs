@@ -193,6 +193,14 @@ const TEXT_COLOR: Color = Color::rgba(1.0, 1.0, 1.0, 1.0);
 const ACTING_EDGE_COLOR: Color = Color::rgba(0.20, 0.75, 0.30, 0.9);
 const IDLE_EDGE_COLOR: Color = Color::rgba(0.90, 0.10, 0.10, 0.9);
 const ALARM_COLOR: Color = Color::rgba(1.0, 0.05, 0.05, 0.35);
+/// A reaction standing at a row of `/detector`.
+#[derive(Serialize)]
+pub(super) struct StandingReaction {
+    robot: usize,
+    edge: Option<[usize; 2]>,
+    kind: &'static str,
+}
+
 /// Diameter of the halo marking a robot with a standing alarm (m).
 const ALARM_SIZE_M: f64 = 1.6;
 
@@ -550,6 +558,28 @@ impl<'a> Layout<'a> {
             .unwrap_or(0)
     }
 
+    /// The reactions standing at row `r` (`{robot, edge, kind}` as in the run summary).
+    fn reactions_at(&self, r: usize) -> impl Iterator<Item = StandingReaction> + '_ {
+        let (n, m) = (self.n(), self.edge_labels.len());
+        let row = &self.traj.reacting[r * (m + n)..(r + 1) * (m + n)];
+        let edges = (0..m).filter(move |&e| row[e]).map(move |e| {
+            let ed = self.edges[e];
+            StandingReaction {
+                robot: ed.tail + 1,
+                edge: Some([ed.tail + 1, ed.head + 1]),
+                kind: "broadcast",
+            }
+        });
+        let robots = (0..n)
+            .filter(move |&k| row[m + k])
+            .map(|k| StandingReaction {
+                robot: k + 1,
+                edge: None,
+                kind: "distrust",
+            });
+        edges.chain(robots)
+    }
+
     /// `/detector`: `t`, `standing` (`[{robot, kind}]` for every robot with a standing alarm),
     /// `alarms` (the alarms raised since the previous row, as in the run summary), `count` (how
     /// many robots have one) and per robot I the scalar `aI` (its flags: 1 sensor, 2 actuator,
@@ -591,6 +621,9 @@ impl<'a> Layout<'a> {
             m.serialize_entry("count", &flagged().count())?;
             for i in 0..n {
                 m.serialize_entry(&self.alarm_keys[i], &self.alarm_flag(r, i))?;
+            }
+            if !self.traj.reacting.is_empty() {
+                m.serialize_entry("reactions", &SeqOf(|| self.reactions_at(r)))?;
             }
             Ok(())
         })

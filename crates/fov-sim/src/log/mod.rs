@@ -19,7 +19,7 @@
 //! | `/costs` | `t`, `F_i` (by robot), `F` (their sum), per robot I the scalar `rI` = F_I |
 //! | `/residuals` | `t`, `e_tilde` (`[[x, y], ...]`), `norm` (‖ẽ_i‖ by robot), `max`, per robot I the scalar `rI` = ‖ẽ_I‖ |
 //! | `/lyapunov` | `t`, `V` |
-//! | `/detector` | with a `[detector]` only: `t`, `standing` (`[{robot, kind}]`), `alarms` (raised since the previous row, as in the summary's `alarms`), `count`, per robot I the scalar `aI` (flags: 1 sensor, 2 actuator, 4 camera); the scene then has an entity `alarms` (a red halo and the kind over every robot with a standing alarm) |
+//! | `/detector` | with a `[detector]` only: `t`, `standing` (`[{robot, kind}]`), `alarms` (raised since the previous row, as in the summary's `alarms`), `count`, per robot I the scalar `aI` (flags: 1 sensor, 2 actuator, 4 camera), and with a `[reaction]` `reactions` (`[{robot, edge, kind}]` standing at the row, as in the summary's `reactions`); the scene then has an entity `alarms` (a red halo and the kind over every robot with a standing alarm) |
 //! | `/summary` | one message at the last row's time: the `fov run --json` object |
 //!
 //! Robots are numbered 1..n and edges written `i-j`, as everywhere in `fov`. Times are in

@@ -11,7 +11,7 @@
 //! This file holds the loop ([`Runner`]), its options and outputs and the summary;
 //! `trajectory.rs` the recorded rows ([`Trajectory`]).
 
-pub use crate::detect::{AlarmRecord, DetectorReport};
+pub use crate::detect::{AlarmRecord, DetectorReport, ReactionRecord};
 use crate::interrupt::Interrupt;
 use crate::scenario::{Built, Scenario, ScenarioError};
 use fov_core::swarm::{Monitor, Sensing, StepPool, Swarm};
@@ -160,6 +160,10 @@ pub struct Summary {
     pub alarms: Vec<AlarmRecord>,
     /// The detector's figures against the scenario's faults (`null` without a detector).
     pub detector: Option<DetectorReport>,
+    /// The reactions to the detector's alarms, in the order they started (written only with a
+    /// `[reaction]` section).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reactions: Option<Vec<ReactionRecord>>,
     /// Why the run stopped early, if it did; results up to then are kept.
     pub stopped: Option<Stopped>,
     /// Whether the Lyapunov monitor ran (written only when it did not: then every field it
@@ -577,6 +581,10 @@ impl Runner {
                 .swarm
                 .detector()
                 .map(|d| crate::detect::report(d, &self.built)),
+            reactions: self
+                .swarm
+                .reactions()
+                .map(|r| crate::detect::reaction_records(r, &self.built)),
             stopped,
             monitor: true,
             wall_s: self.wall_s,

@@ -35,6 +35,10 @@ pub struct Trajectory {
     pub alarm_flags: Vec<u8>,
     /// Alarms raised since the previous row, with the index of the row that first shows them.
     pub alarm_events: Vec<(usize, AlarmRecord)>,
+    /// Reactions standing at each row, T × (E + n): per edge whether its tail reads the
+    /// broadcast form instead of its camera, then per robot whether its broadcasts are
+    /// distrusted; empty without reactions.
+    pub reacting: Vec<bool>,
 }
 
 /// [`Trajectory::alarm_flags`] bit of a sensor alarm.
@@ -66,6 +70,11 @@ impl Trajectory {
         if !other.alarm_flags.is_empty() {
             self.alarm_flags
                 .extend_from_slice(&other.alarm_flags[r * n..(r + 1) * n]);
+        }
+        if !other.reacting.is_empty() {
+            let w = m + n;
+            self.reacting
+                .extend_from_slice(&other.reacting[r * w..(r + 1) * w]);
         }
         let row = self.t_s.len() - 1;
         self.alarm_events.extend(
@@ -106,6 +115,11 @@ impl Trajectory {
                 self.alarm_flags.push(f);
             }
         }
+        if let Some(r) = s.reactions() {
+            let m = s.graph().edge_count();
+            self.reacting.extend((0..m).map(|e| r.substituted(e)));
+            self.reacting.extend((0..n).map(|k| r.distrusted(k)));
+        }
     }
 
     /// Records the monitor part of a row: V, costs and the FOV mask evaluated at the row's state.
@@ -126,6 +140,9 @@ impl Trajectory {
         self.gains.truncate(r * m);
         if !self.alarm_flags.is_empty() {
             self.alarm_flags.truncate(r * n);
+        }
+        if !self.reacting.is_empty() {
+            self.reacting.truncate(r * (m + n));
         }
     }
 
@@ -153,6 +170,7 @@ impl Trajectory {
         self.lyapunov.try_reserve(other.lyapunov.len())?;
         self.alarm_flags.try_reserve(other.alarm_flags.len())?;
         self.alarm_events.try_reserve(other.alarm_events.len())?;
+        self.reacting.try_reserve(other.reacting.len())?;
         self.t_s.extend_from_slice(&other.t_s);
         self.pose.extend_from_slice(&other.pose);
         self.estimate.extend_from_slice(&other.estimate);
@@ -163,6 +181,7 @@ impl Trajectory {
         self.active.extend_from_slice(&other.active);
         self.lyapunov.extend_from_slice(&other.lyapunov);
         self.alarm_flags.extend_from_slice(&other.alarm_flags);
+        self.reacting.extend_from_slice(&other.reacting);
         let base = self.t_s.len() - other.t_s.len();
         self.alarm_events.extend(
             other
@@ -186,6 +205,7 @@ impl Trajectory {
         self.lyapunov.clear();
         self.alarm_flags.clear();
         self.alarm_events.clear();
+        self.reacting.clear();
     }
 
     /// Number of recorded rows.
