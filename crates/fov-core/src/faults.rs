@@ -376,7 +376,7 @@ pub fn total(faults: &[Fault], target: FaultTarget, robot: usize, t_s: f64) -> V
 
 /// SplitMix64 finaliser: a bijective 64-bit mixer.
 #[inline]
-fn mix(mut z: u64) -> u64 {
+pub(crate) fn mix(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
@@ -385,7 +385,7 @@ fn mix(mut z: u64) -> u64 {
 
 /// Uniform in (0, 1) from 53 random bits.
 #[inline]
-fn unit(bits: u64) -> f64 {
+pub(crate) fn unit(bits: u64) -> f64 {
     ((bits >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64)
 }
 

@@ -27,12 +27,15 @@
 //! 5. `config` (private): every configuration type of the closed loop and what a step reports,
 //!    as plain data with the checks that need no graph; [`swarm`] and [`detector`] re-export
 //!    them where users meet them ([`swarm::SwarmConfig`], [`detector::DetectorConfig`], ...).
-//! 6. [`step`] (the law as an ODE and its two evaluation orders: the phased f(t, x) and the
+//! 6. [`network`]: the delivery model of the messages between the robots (send steps, loss,
+//!    latency, what a receiver holds, the senders' histories), over `config` and [`faults`]'
+//!    hash.
+//! 7. [`step`] (the law as an ODE and its two evaluation orders: the phased f(t, x) and the
 //!    fused step, the integrators; "kernel" in this crate means only the per-edge potential
 //!    kernel of `step/lanes.rs`, whose arithmetic `SwarmConfig::kernel` chooses) and
 //!    [`detector`] (residuals and tests, which read the loop through
-//!    [`detector::ClosedLoop`]): each over floors 1–5, neither imports the other.
-//! 7. [`swarm`]: the state, the public step, the monitor, and [`detector::ClosedLoop`] for
+//!    [`detector::ClosedLoop`]): each over floors 1–6, neither imports the other.
+//! 8. [`swarm`]: the state, the public step, the monitor, and [`detector::ClosedLoop`] for
 //!    [`step::Dynamics`]; it may import every floor.
 //!
 //! # Formulas in these docs
@@ -62,6 +65,7 @@ pub mod formation;
 pub mod geometry;
 pub mod graph;
 pub mod hinf;
+pub mod network;
 pub mod potentials;
 pub mod step;
 pub mod swarm;

@@ -23,7 +23,8 @@ mod swarm;
 
 pub use detector::DetectorConfig;
 pub use leader::{Leader, LeaderMotion, Turn};
-pub use network::NetworkConfig;
+pub(crate) use network::first_step_at;
+pub use network::{MAX_HISTORY_STEPS, NetworkConfig, RATE_TOLERANCE, STEP_TOLERANCE};
 pub use reaction::{CameraReaction, ReactionConfig, SensorReaction};
 pub use report::{Monitor, STATE_LIMIT, StepError, StepOutcome};
 pub use swarm::{
