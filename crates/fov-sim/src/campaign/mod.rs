@@ -11,7 +11,7 @@
 //! t_final_s = 60.0               # optional horizon override (it also clears the base's `steps`)
 //! runs = 16                      # runs PER GRID CELL (default 1); `--runs N` overrides it
 //! seed = 2024                    # master seed, 0 ..= 2^63-1 (default 0); `--seed S` overrides it
-//! reseed_noise = true            # give every noise fault a fresh seed in each run (default true)
+//! reseed_noise = true            # give every noise fault and the network a fresh seed in each run (default true)
 //!
 //! [[grid]]                       # grid factors: the cartesian product of their levels is the
 //! path = "faults[0].slope_per_s" # set of cells
@@ -82,7 +82,10 @@
 //! u in [0, 1)) and two per `normal` factor (Box–Muller: `mean + std·√(−2 ln(1−u₁))·cos(2πu₂)`),
 //! in declaration order. With `reseed_noise`, the k-th noise fault of the scenario (k = 0, 1, ...
 //! over `[[faults]]` with `signal = "noise"`, in file order) gets `seed = derived seed + k`,
-//! unless a factor sets that fault's `seed` itself. Grid levels are applied first, then the
+//! unless a factor sets that fault's `seed` itself; a scenario with a `[network]` gets
+//! `network.seed = derived seed` (its draws hash with domains of their own, apart from the noise
+//! faults'), unless a factor sets `network.seed`, or a case sets a `network` table with a
+//! `seed`. Grid levels are applied first, then the
 //! random draws, then the noise seeds. `fov run` on the scenario so obtained reproduces the run
 //! exactly (`--log-runs` writes it into each MCAP log).
 //!

@@ -64,6 +64,18 @@ struct CasePlan {
     steps: Vec<Step>,
     /// Fault indices whose `seed` the case sets explicitly.
     explicit_seeds: BTreeSet<usize>,
+    /// Whether the case sets `network.seed` (or a `network` table with a seed).
+    explicit_network_seed: bool,
+}
+
+/// Whether setting `value` at `segs` sets the network's seed: `network.seed`, or a `network`
+/// table with a `seed` (`value` `None`: any value at that path, for a factor's levels).
+fn sets_network_seed(segs: &[Seg], value: Option<&Value>) -> bool {
+    match segs {
+        [Seg::Key(n), Seg::Key(k)] => n == "network" && k == "seed",
+        [Seg::Key(n)] => n == "network" && value.is_some_and(|v| v.get("seed").is_some()),
+        _ => false,
+    }
 }
 
 /// `faults[i].seed` → i.
@@ -165,10 +177,14 @@ fn parse_cases(k: usize, g: &GridFactor) -> Result<Vec<CasePlan>, String> {
             .iter()
             .filter_map(|s| fault_seed_index(&s.segs))
             .collect();
+        let explicit_network_seed = sets
+            .iter()
+            .any(|s| sets_network_seed(&s.segs, s.value.as_ref()));
         steps.extend(sets);
         out.push(CasePlan {
             steps,
             explicit_seeds,
+            explicit_network_seed,
         });
     }
     Ok(out)
@@ -185,6 +201,8 @@ pub(super) struct Plan<'a> {
     pub(super) total: u64,
     /// Fault indices whose `seed` a factor sets explicitly.
     explicit_seeds: BTreeSet<usize>,
+    /// Whether a path or random factor sets the network's seed.
+    explicit_network_seed: bool,
 }
 
 impl<'a> Plan<'a> {
@@ -387,6 +405,10 @@ impl<'a> Plan<'a> {
             .filter(|(f, _, _)| spec.grid.get(*f).is_none_or(|g| !g.is_cases()))
             .filter_map(|(_, _, s)| fault_seed_index(s))
             .collect();
+        let explicit_network_seed = spec.grid.iter().zip(&grid).any(|(g, f)| match f {
+            FactorPlan::Path(segs) => g.levels.iter().any(|l| sets_network_seed(segs, Some(l))),
+            FactorPlan::Cases(_) => false,
+        }) || random.iter().any(|segs| sets_network_seed(segs, None));
         let radix: Vec<u64> = spec.grid.iter().map(|g| g.len() as u64).collect();
         let cells = radix
             .iter()
@@ -427,6 +449,7 @@ impl<'a> Plan<'a> {
             cells,
             total,
             explicit_seeds,
+            explicit_network_seed,
         };
         // Validate every level, every case and a sample of every distribution, one factor at a
         // time.
@@ -557,6 +580,7 @@ impl<'a> Plan<'a> {
         let mut v = self.base.clone();
         let mut what = Vec::new();
         let mut explicit = self.explicit_seeds.clone();
+        let mut explicit_network = self.explicit_network_seed;
         for (k, g) in self.spec.grid.iter().enumerate() {
             let l = inp.levels[k];
             match &self.grid[k] {
@@ -581,6 +605,7 @@ impl<'a> Plan<'a> {
                         })?;
                     }
                     explicit.extend(cases[l].explicit_seeds.iter().copied());
+                    explicit_network |= cases[l].explicit_network_seed;
                 }
             }
         }
@@ -607,6 +632,14 @@ impl<'a> Plan<'a> {
                     k += 1;
                 }
             }
+        }
+        // The network's draws use hash domains of their own, so the derived seed itself does
+        // not tie them to the noise faults'.
+        if self.spec.reseed_noise
+            && !explicit_network
+            && let Some(Value::Object(net)) = v.get_mut("network")
+        {
+            net.insert("seed".into(), Value::from(inp.seed & MAX_SEED));
         }
         let mut s: Scenario =
             serde_json::from_value(v).map_err(|e| err(format!("{} ({})", e, what.join(", "))))?;

@@ -207,7 +207,7 @@ pub struct CampaignSpec {
     pub runs: u64,
     /// Master seed.
     pub seed: u64,
-    /// Give every noise fault a fresh seed in each run.
+    /// Give every noise fault and the network a fresh seed in each run.
     pub reseed_noise: bool,
     /// Grid factors.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]

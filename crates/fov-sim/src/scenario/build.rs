@@ -271,7 +271,7 @@ impl Scenario {
                     hold_s: r.hold_s.unwrap_or(base.hold_s),
                 }
             }),
-            network: None,
+            network: self.network.map(|n| n.config(self.dt_s)),
             observer: observer.as_ref().map(|g| ObserverConfig {
                 f1: g.f1,
                 f2: g.f2,
@@ -384,8 +384,8 @@ impl Scenario {
     /// Warnings for the parts of the scenario that cannot act in this run: a fault or a leader
     /// turn that starts after the run's end (`end_s`), a sine at or above the sampling rate's
     /// Nyquist frequency 1/(2·dt_s) (sampled at its zeros or aliased), a detector window longer
-    /// than the run, and a camera fault that nothing reads (absolute sensing without a
-    /// detector).
+    /// than the run, a camera fault that nothing reads (absolute sensing without a
+    /// detector), and a `[network]` without a detector (no messages to carry).
     fn inert_parts(&self, end_s: f64) -> Vec<String> {
         let mut out = Vec::new();
         let nyquist_hz = 0.5 / self.dt_s;
@@ -425,6 +425,12 @@ impl Scenario {
                     ));
                 }
             }
+        }
+        if self.network.is_some() && self.detector.is_none() {
+            out.push(
+                "[network] carries the detector's messages, and there is no [detector]: it has no effect"
+                    .to_string(),
+            );
         }
         if let Some(w) = self.detector.as_ref().and_then(|d| d.window_s)
             && w > end_s

@@ -113,6 +113,9 @@ pub struct Scenario {
     /// Reactions to the detector's alarms (present = on; needs `[detector]`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reaction: Option<ReactionSection>,
+    /// The network between the robots (present = on; carries the detector's messages).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub network: Option<NetworkSection>,
     /// MATLAB compatibility switches.
     #[serde(default)]
     pub compat: CompatSection,

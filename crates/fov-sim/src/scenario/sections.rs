@@ -2,6 +2,7 @@
 //! enumerated field (an unknown value is refused by the parser, which lists the choices).
 
 use fov_core::adaptive::AdaptiveConfig;
+use fov_core::swarm::NetworkConfig;
 use serde::{Deserialize, Serialize};
 
 /// `integrator`: the ODE scheme of a step.
@@ -476,6 +477,43 @@ pub struct ReactionSection {
     /// Quiet time before a reaction ends (s; default 3).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hold_s: Option<f64>,
+}
+
+/// `[network]` (present = on): the network the detector's and the reactions' messages cross;
+/// every field has a default (absent: the ideal network, every message at once).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkSection {
+    /// Messages per second per robot, in (0, 1/dt_s] (Hz; default 1/dt_s, one per step).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_hz: Option<f64>,
+    /// Smallest latency (s; default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delay_s: Option<f64>,
+    /// Width of the uniform jitter added to the latency (s; default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jitter_s: Option<f64>,
+    /// Probability that a message is lost on a link, in [0, 1) (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss: Option<f64>,
+    /// Seed of the loss and jitter draws (default 0; a campaign gives each run its own).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+}
+
+impl NetworkSection {
+    /// The core's network at the step `dt_s`, the defaults filled in (`rate_hz` = 1/dt_s,
+    /// no delay, no jitter, no loss, seed 0).
+    pub fn config(&self, dt_s: f64) -> NetworkConfig {
+        let ideal = NetworkConfig::ideal(dt_s);
+        NetworkConfig {
+            rate_hz: self.rate_hz.unwrap_or(ideal.rate_hz),
+            delay_s: self.delay_s.unwrap_or(ideal.delay_s),
+            jitter_s: self.jitter_s.unwrap_or(ideal.jitter_s),
+            loss: self.loss.unwrap_or(ideal.loss),
+            seed: self.seed.unwrap_or(ideal.seed),
+        }
+    }
 }
 
 /// `[compat]`: the authors' MATLAB quirks (all off by default).

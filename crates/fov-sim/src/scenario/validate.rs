@@ -336,6 +336,27 @@ impl Scenario {
                 positive("reaction.hold_s", h)?;
             }
         }
+        if let Some(net) = &self.network {
+            if let Some(seed) = net.seed
+                && seed > MAX_SEED
+            {
+                return Err(ConfigError::new(
+                    "network.seed",
+                    format!("a seed between 0 and {MAX_SEED}"),
+                    seed,
+                ));
+            }
+            if net.rate_hz.is_none() && !(1.0 / self.dt_s).is_finite() {
+                return Err(ConfigError::new(
+                    "dt_s",
+                    "a step whose inverse (the default network.rate_hz) is finite",
+                    self.dt_s,
+                ));
+            }
+            net.config(self.dt_s)
+                .validate(self.dt_s)
+                .map_err(|e| e.within("network"))?;
+        }
         if let Some(d) = &self.detector {
             let at = |f: &str| format!("detector.{f}");
             for (name, v) in [

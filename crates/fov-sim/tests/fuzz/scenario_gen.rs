@@ -463,17 +463,20 @@ pub(crate) fn sections(c: Chaos, hinf: bool) -> BoxedStrategy<Vec<(&'static str,
         ],
     );
     (
-        opt(60, fov),
-        opt(60, potentials),
-        opt(60, control),
-        opt(30, compat),
+        (
+            opt(60, fov),
+            opt(60, potentials),
+            opt(60, control),
+            opt(30, compat),
+        ),
         observer(c, hinf),
         adaptive(c),
         opt(40, word(c, &["euler", "rk4"])),
+        resilience(c),
     )
         .prop_map(
-            |(fov, potentials, control, compat, observer, adaptive, integrator)| {
-                vec![
+            |((fov, potentials, control, compat), observer, adaptive, integrator, resilience)| {
+                let mut v = vec![
                     ("fov", fov),
                     ("potentials", potentials),
                     ("control", control),
@@ -481,9 +484,56 @@ pub(crate) fn sections(c: Chaos, hinf: bool) -> BoxedStrategy<Vec<(&'static str,
                     ("observer", observer),
                     ("adaptive", adaptive),
                     ("integrator", integrator),
-                ]
+                ];
+                v.extend(resilience);
+                v
             },
         )
+        .boxed()
+}
+
+/// `[detector]`, `[reaction]` and `[network]`: each absent or with random fields; at chaos 0
+/// a reaction only with a detector, and every value in range for any generated `dt_s`
+/// (at least 1 ms, at most 50 ms: a rate of at most 20 Hz is at most one message per step).
+pub(crate) fn resilience(c: Chaos) -> BoxedStrategy<Vec<(&'static str, Option<Value>)>> {
+    let detector = table(
+        c,
+        vec![
+            ("window_s", opt(50, float(c, 0.05..2.0))),
+            ("false_alarms_per_hour", opt(30, float(c, 1e-3..10.0))),
+            ("sensor_sigma_m", opt(30, float(c, 1e-3..0.1))),
+            ("camera_sigma_m", opt(30, float(c, 1e-3..0.1))),
+            ("motion_time_constant_s", opt(30, float(c, 0.05..3.0))),
+            ("threshold", opt(10, float(c, 1.0..100.0))),
+        ],
+    );
+    let reaction = table(
+        c,
+        vec![
+            ("camera", opt(50, word(c, &["broadcast", "off"]))),
+            ("sensor", opt(50, word(c, &["distrust", "off"]))),
+            ("hold_s", opt(50, float(c, 0.05..5.0))),
+        ],
+    );
+    let network = table(
+        c,
+        vec![
+            ("rate_hz", opt(60, float(c, 1.0..20.0))),
+            ("delay_s", opt(60, float(c, 0.0..0.2))),
+            ("jitter_s", opt(60, float(c, 0.0..0.2))),
+            ("loss", opt(60, float(c, 0.0..0.9))),
+            ("seed", opt(40, integer(c, 0..1_000_000i64))),
+        ],
+    );
+    (opt(30, detector), opt(30, reaction), opt(30, network))
+        .prop_map(move |(detector, reaction, network)| {
+            let reaction = reaction.filter(|_| c.0 > 0 || detector.is_some());
+            vec![
+                ("detector", detector),
+                ("reaction", reaction),
+                ("network", network),
+            ]
+        })
         .boxed()
 }
 
