@@ -44,12 +44,14 @@
 //! An alarm is raised when its condition starts to hold at the end of a window.
 
 use crate::body;
-use crate::config::Integrator;
+use crate::config::{Integrator, NetworkConfig};
 use crate::error::ConfigError;
 use crate::graph::DiGraph;
+use exchange::{Exchange, Own, Payload};
 use nalgebra::Vector2;
 
 mod chi2;
+mod exchange;
 pub use chi2::{chi2_log_sf, chi2_threshold};
 
 pub use crate::config::DetectorConfig;
@@ -78,6 +80,11 @@ pub trait ClosedLoop {
     /// (poses first, 3 entries per robot), for the tail heading `h` (world unit vector); `None`
     /// when the tail has no measurement of its head.
     fn measurement(&self, e: usize, t_s: f64, x: &[f64], h: Vector2<f64>) -> Option<Vector2<f64>>;
+
+    /// The network the detector's messages cross; `None` (the default) is the ideal exchange.
+    fn network(&self) -> Option<NetworkConfig> {
+        None
+    }
 }
 
 /// What an alarm names as faulty.
@@ -174,6 +181,8 @@ pub struct Detector {
     p_hat_sent: Vec<Vector2<f64>>,
     u_sent: Vec<Vector2<f64>>,
     sent_s: f64,
+    /// The messages over a network, if the loop has one ([`exchange`]).
+    exchange: Option<Box<Exchange>>,
 }
 
 /// A robot's broadcast as a neighbour holds it: its absolute measurement, its commanded planar
@@ -242,7 +251,12 @@ impl Detector {
             p_hat_sent: vec![Vector2::zeros(); n],
             u_sent: vec![Vector2::zeros(); n],
             sent_s: t_s,
+            exchange: None,
         };
+        if let Some(nc) = d.network() {
+            det.exchange = Some(Box::new(Exchange::new(nc, dt, d.graph(), window_steps)?));
+            det.keep_broadcasts = true;
+        }
         det.reset(d, t_s, x);
         Ok(det)
     }
@@ -257,6 +271,29 @@ impl Detector {
             self.u_sent[i] = Vector2::zeros();
         }
         self.sent_s = t_s;
+        if let Some(ex) = &mut self.exchange {
+            ex.clear(d.graph());
+            ex.step = (t_s / d.dt_s()).round() as u64;
+            for (i, h) in ex.payload.iter_mut().enumerate() {
+                while h.steps() <= ex.step {
+                    h.push(Payload {
+                        p_hat_m: self.x_hat[i],
+                        u_mps: Vector2::zeros(),
+                    });
+                }
+            }
+            for (e, edge) in d.graph().edges().iter().enumerate() {
+                let heading = crate::geometry::heading(x[3 * edge.tail + 2]);
+                let own = Own {
+                    z: d.measurement(e, t_s, x, heading),
+                    p_hat_m: self.x_hat[edge.tail],
+                    heading,
+                };
+                while ex.own[e].steps() <= ex.step {
+                    ex.own[e].push(own);
+                }
+            }
+        }
         self.clear_window();
         self.sensor_on.iter_mut().for_each(|v| *v = false);
         self.actuator_on.iter_mut().for_each(|v| *v = false);
@@ -342,15 +379,24 @@ impl Detector {
         self.keep_broadcasts = true;
     }
 
-    /// The newest broadcast of `sender` that `receiver` holds (with the ideal exchange, the one
-    /// of the last sample); `None` when it holds none. Needs [`Detector::keep_broadcasts`].
-    pub fn received(&self, receiver: usize, sender: usize) -> Option<Broadcast> {
-        let _ = receiver;
+    /// The newest broadcast of edge `e`'s head that its tail holds (with the ideal exchange,
+    /// the one of the last sample); `None` when it holds none. Needs
+    /// [`Detector::keep_broadcasts`].
+    pub fn received(&self, e: usize, g: &DiGraph) -> Option<Broadcast> {
+        if let Some(ex) = &self.exchange {
+            return ex.received[e];
+        }
+        let head = g.edges()[e].head;
         self.keep_broadcasts.then(|| Broadcast {
-            p_hat_m: self.p_hat_sent[sender],
-            u_mps: self.u_sent[sender],
+            p_hat_m: self.p_hat_sent[head],
+            u_mps: self.u_sent[head],
             sent_s: self.sent_s,
         })
+    }
+
+    /// The network's delivery model, if the detector's messages cross one.
+    pub fn network(&self) -> Option<&crate::network::Network> {
+        self.exchange.as_deref().map(|ex| &ex.net)
     }
 
     fn clear_window(&mut self) {
@@ -398,6 +444,10 @@ impl Detector {
             self.m_sum[i] += nu;
             self.m_count[i] += 1;
         }
+        if self.exchange.is_some() {
+            self.sample_edges_over_network(d, t_s, x);
+            return;
+        }
         // Edge residuals, where the tail sees its head.
         for (e, edge) in d.graph().edges().iter().enumerate() {
             let (i, j) = (edge.tail, edge.head);
@@ -415,6 +465,93 @@ impl Detector {
         self.in_window += 1;
         if self.in_window >= self.window_steps {
             self.close_window(d.graph(), t_s, x);
+        }
+    }
+
+    /// The edge residuals of a step over the network ([`exchange`]): the tails keep their own
+    /// samples, and compare each broadcast that arrives with their samples of its send step; a
+    /// closed window waits for its rounds.
+    fn sample_edges_over_network<L: ClosedLoop + ?Sized>(&mut self, d: &L, t_s: f64, x: &[f64]) {
+        let Some(ex) = self.exchange.as_deref_mut() else {
+            return;
+        };
+        ex.step += 1;
+        let k = ex.step;
+        for (i, h) in ex.payload.iter_mut().enumerate() {
+            h.push(Payload {
+                p_hat_m: self.p_hat_sent[i],
+                u_mps: self.u_sent[i],
+            });
+        }
+        let dt = d.dt_s();
+        for (e, edge) in d.graph().edges().iter().enumerate() {
+            let heading = crate::geometry::heading(x[3 * edge.tail + 2]);
+            ex.own[e].push(Own {
+                z: d.measurement(e, t_s, x, heading),
+                p_hat_m: self.p_hat_sent[edge.tail],
+                heading,
+            });
+            let Some(got) = ex.links[e].poll(&ex.net, k) else {
+                continue;
+            };
+            let (Some(pay), Some(own)) = (
+                ex.payload[edge.head].get(got.send_step),
+                ex.own[e].get(got.send_step),
+            ) else {
+                continue;
+            };
+            ex.received[e] = Some(Broadcast {
+                p_hat_m: pay.p_hat_m,
+                u_mps: pay.u_mps,
+                sent_s: got.send_step as f64 * dt,
+            });
+            if let Some(z) = own.z {
+                let r = z - body::body_from_world(own.heading, pay.p_hat_m - own.p_hat_m);
+                self.e_sq[e] += r.norm_squared();
+                self.e_sum[e] += r;
+                self.e_count[e] += 1;
+            }
+        }
+        self.sent_s = t_s;
+        self.in_window += 1;
+        let g = d.graph();
+        if self.in_window >= self.window_steps {
+            let ex = self.exchange.as_deref_mut().expect("checked above");
+            ex.pending = Some(k);
+            if ex.round_steps > 0 {
+                // Hold the closed window's sums; the next window starts empty.
+                swap_sums(self, true);
+                self.clear_window();
+            }
+        }
+        let ex = self.exchange.as_deref_mut().expect("checked above");
+        if let Some(close) = ex.pending
+            && k >= close + 2 * ex.round_steps
+        {
+            ex.pending = None;
+            ex.decide_rounds(g, close);
+            let deferred = ex.round_steps > 0;
+            if deferred {
+                swap_sums(self, false);
+            }
+            let in_window = self.in_window;
+            self.close_window(g, t_s, x);
+            if deferred {
+                // The sums of the window in progress come back.
+                swap_sums(self, false);
+                self.in_window = in_window;
+            }
+        }
+    }
+
+    /// Whether the decider of a window knows the test of edge `e`: its head, from the tail
+    /// (`by_head`), or its tail, the head's decision (`!by_head`).
+    #[inline]
+    fn knows(&self, e: usize, by_head: bool) -> bool {
+        match &self.exchange {
+            None => true,
+            Some(ex) if by_head => ex.known_by_head[e],
+            Some(ex) => ex.known_by_tail[e],
         }
     }
 
@@ -449,8 +586,15 @@ impl Detector {
             let (mut best, mut best_thr) = (0.0f64, 0.0f64);
             let mut offset = Vector2::zeros();
             let mut mask = 0u64;
+            let mut unknown = false;
             let incident = g.out_edges(k).chain(g.in_edges(k).iter().copied());
             for (q, e) in incident.enumerate() {
+                // k's own tests, and those of its in-neighbours that reached it; without one
+                // of those, k keeps its decision of the window before.
+                if edges[e].head == k && !self.knows(e, true) {
+                    unknown = true;
+                    continue;
+                }
                 if self.e_count[e] == 0 {
                     continue;
                 }
@@ -472,7 +616,11 @@ impl Detector {
                     offset += if tail == k { w } else { -w };
                 }
             }
-            let on = measured > 0 && fired == measured && (measured >= 2 || self.m_fired[k]);
+            let on = if unknown {
+                self.sensor_on[k]
+            } else {
+                measured > 0 && fired == measured && (measured >= 2 || self.m_fired[k])
+            };
             if on && !self.sensor_on[k] {
                 self.push(Alarm {
                     t_s,
@@ -492,12 +640,24 @@ impl Detector {
         }
         // Camera isolation.
         for (e, edge) in edges.iter().enumerate() {
-            let on = self.e_fired[e] && !self.sensor_on[edge.tail] && !self.sensor_on[edge.head];
+            // Without the head's decision of this window the tail keeps its own of the window
+            // before (the head may have a sensor alarm that explains the edge).
+            let on = if self.knows(e, false) {
+                self.e_fired[e] && !self.sensor_on[edge.tail] && !self.sensor_on[edge.head]
+            } else {
+                self.camera_on[e]
+            };
             if on && !self.camera_on[e] {
+                // v has a quiet measured edge other than e, among the tests v holds; the
+                // head's answer reaches the tail with its decision.
                 let quiet_other = |v: usize| {
-                    g.out_edges(v)
-                        .chain(g.in_edges(v).iter().copied())
-                        .any(|f| f != e && self.e_count[f] > 0 && !self.e_fired[f])
+                    (v == edge.tail || self.knows(e, false))
+                        && g.out_edges(v).chain(g.in_edges(v).iter().copied()).any(|f| {
+                            f != e
+                                && self.e_count[f] > 0
+                                && !self.e_fired[f]
+                                && (edges[f].head != v || self.knows(f, true))
+                        })
                 };
                 self.push(Alarm {
                     t_s,
@@ -522,7 +682,7 @@ impl Detector {
                 let seen = g
                     .out_edges(k)
                     .chain(g.in_edges(k).iter().copied())
-                    .any(|e| self.e_count[e] > 0);
+                    .any(|e| self.e_count[e] > 0 && (edges[e].head != k || self.knows(e, true)));
                 self.push(Alarm {
                     t_s,
                     robot: k,
@@ -550,4 +710,20 @@ impl Detector {
             self.dropped += 1;
         }
     }
+}
+
+/// Swaps the detector's window sums with the exchange's held copy (`into_held`: before the held
+/// window's rounds; otherwise to bring either back).
+fn swap_sums(det: &mut Detector, into_held: bool) {
+    let _ = into_held;
+    let Some(ex) = det.exchange.as_deref_mut() else {
+        return;
+    };
+    let h = &mut ex.held;
+    std::mem::swap(&mut det.e_sq, &mut h.e_sq);
+    std::mem::swap(&mut det.e_sum, &mut h.e_sum);
+    std::mem::swap(&mut det.e_count, &mut h.e_count);
+    std::mem::swap(&mut det.m_sq, &mut h.m_sq);
+    std::mem::swap(&mut det.m_sum, &mut h.m_sum);
+    std::mem::swap(&mut det.m_count, &mut h.m_count);
 }

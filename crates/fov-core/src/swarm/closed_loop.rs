@@ -37,4 +37,9 @@ impl ClosedLoop for Dynamics {
     fn measurement(&self, e: usize, t_s: f64, x: &[f64], h: Vector2<f64>) -> Option<Vector2<f64>> {
         Dynamics::measurement(self, e, t_s, x, h)
     }
+
+    #[inline(always)]
+    fn network(&self) -> Option<crate::config::NetworkConfig> {
+        self.config().network
+    }
 }

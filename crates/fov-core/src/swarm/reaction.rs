@@ -146,8 +146,7 @@ impl Reactions {
                 if open.is_none() {
                     continue;
                 }
-                let edge = d.graph().edges()[e];
-                if let Some(b) = det.received(edge.tail, edge.head) {
+                if let Some(b) = det.received(e, d.graph()) {
                     d.set_substitute(
                         e,
                         Some(Substitute {

@@ -1,0 +1,180 @@
+//! The detector's messages over a [`Network`]: the broadcasts $(\hat p_j, \hat u_j)$ the tails
+//! compare with their cameras, and the rounds of test results and alarms isolation needs.
+//!
+//! **Edge residuals from delayed broadcasts.** The tail i keeps its own samples (its camera's
+//! $z_{ij}$, its $\hat p_i$ and heading) for as long as a message can be in flight. When the
+//! head's message sent at step $k_s$ arrives, it forms the residual of that instant,
+//!
+//! $$r_{ij}(k_s) = z_{ij}(k_s) - R(\theta_i(k_s))^\top\big(\hat p_j(k_s) - \hat p_i(k_s)\big),$$
+//!
+//! so a stale broadcast is never compared with a fresh measurement: the residual has the same
+//! law as without a network, only fewer samples (one per message received).
+//!
+//! **Isolation in rounds.** A window closed at step $k_c$ is decided in two rounds of
+//! $w = \lceil p \rceil - 1 + L$ steps each ($p$ steps per message, $L$ the largest latency in
+//! steps): by $k_c + w$ every head has the tests its in-neighbours sent about it (a test whose
+//! every message of the round was lost is left out, as if the edge had not been measured), and
+//! decides its sensor alarm; by $k_c + 2w$ every tail has its head's decision (a lost one leaves
+//! the tail with the head's previous one) and decides its camera alarms. The alarms are stamped
+//! $k_c + 2w$, when the robots acting on them know them. With the ideal network ($w = 0$) this is
+//! the detector without a network, bit for bit.
+
+use super::Broadcast;
+use crate::error::ConfigError;
+use crate::graph::DiGraph;
+use crate::network::{History, Link, Network};
+use nalgebra::Vector2;
+
+pub use crate::config::NetworkConfig;
+
+/// What a robot broadcasts at a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Payload {
+    pub p_hat_m: Vector2<f64>,
+    pub u_mps: Vector2<f64>,
+}
+
+/// What the tail of an edge keeps of a step for its later comparison.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Own {
+    /// The camera's measurement, if it saw its head.
+    pub z: Option<Vector2<f64>>,
+    /// The tail's $\hat p_i$.
+    pub p_hat_m: Vector2<f64>,
+    /// The tail's heading (world unit vector).
+    pub heading: Vector2<f64>,
+}
+
+/// The per-window sums of the residuals (a copy held while a window's rounds run).
+#[derive(Debug, Clone, Default)]
+pub(super) struct Sums {
+    pub e_sq: Vec<f64>,
+    pub e_sum: Vec<Vector2<f64>>,
+    pub e_count: Vec<u32>,
+    pub m_sq: Vec<f64>,
+    pub m_sum: Vec<Vector2<f64>>,
+    pub m_count: Vec<u32>,
+}
+
+/// The network state of the detector (allocated once).
+#[derive(Debug, Clone)]
+pub(super) struct Exchange {
+    pub net: Network,
+    /// The step of the last sample.
+    pub step: u64,
+    /// Per robot: its broadcasts by step.
+    pub payload: Vec<History<Payload>>,
+    /// Per edge: the tail's own samples by step.
+    pub own: Vec<History<Own>>,
+    /// Per edge: the link from its head to its tail.
+    pub links: Vec<Link>,
+    /// Per edge: the newest broadcast of its head its tail holds.
+    pub received: Vec<Option<Broadcast>>,
+    /// Steps of one round, w.
+    pub round_steps: u64,
+    /// A closed window waiting for its rounds: its close step, and its sums.
+    pub pending: Option<u64>,
+    pub held: Sums,
+    /// Per edge, for the window being decided: whether the head has the tail's test (round 1),
+    /// and whether the tail has the head's decision (round 2).
+    pub known_by_head: Vec<bool>,
+    pub known_by_tail: Vec<bool>,
+}
+
+impl Exchange {
+    /// The exchange of a swarm with graph `g` over `cfg` at the step `dt_s`, for windows of
+    /// `window_steps` steps.
+    pub fn new(
+        cfg: NetworkConfig,
+        dt_s: f64,
+        g: &DiGraph,
+        window_steps: u64,
+    ) -> Result<Self, ConfigError> {
+        let net = Network::new(cfg, dt_s).map_err(|e| e.within("network"))?;
+        let (n, m) = (g.robots(), g.edge_count());
+        let round_steps = (net.period_steps().ceil() as u64).saturating_sub(1) + net.max_latency_steps();
+        if 2 * round_steps >= window_steps {
+            return Err(ConfigError::new(
+                "network.delay_s",
+                format!(
+                    "a latency such that the two rounds of isolation, 2 × (one message period + delay_s + jitter_s) = {} s, fit in a detector window (detector.window_s = {} s)",
+                    (2 * round_steps) as f64 * dt_s,
+                    window_steps as f64 * dt_s
+                ),
+                cfg.delay_s,
+            ));
+        }
+        let depth = net.max_age_steps();
+        let zero = Vector2::zeros();
+        let payload = History::new(depth, Payload {
+            p_hat_m: zero,
+            u_mps: zero,
+        });
+        let own = History::new(depth, Own {
+            z: None,
+            p_hat_m: zero,
+            heading: zero,
+        });
+        Ok(Self {
+            net,
+            step: 0,
+            payload: vec![payload; n],
+            own: vec![own; m],
+            links: g.edges().iter().map(|e| Link::new(e.head, e.tail)).collect(),
+            received: vec![None; m],
+            round_steps,
+            pending: None,
+            held: Sums {
+                e_sq: vec![0.0; m],
+                e_sum: vec![zero; m],
+                e_count: vec![0; m],
+                m_sq: vec![0.0; n],
+                m_sum: vec![zero; n],
+                m_count: vec![0; n],
+            },
+            known_by_head: vec![true; m],
+            known_by_tail: vec![true; m],
+        })
+    }
+
+    /// Forgets every message (the histories keep their memory).
+    pub fn clear(&mut self, g: &DiGraph) {
+        self.step = 0;
+        self.payload.iter_mut().for_each(History::clear);
+        self.own.iter_mut().for_each(History::clear);
+        for (l, e) in self.links.iter_mut().zip(g.edges()) {
+            *l = Link::new(e.head, e.tail);
+        }
+        self.received.iter_mut().for_each(|v| *v = None);
+        self.pending = None;
+    }
+
+    /// Whether a message of the round sent by `from` to `to` at a step in `[first, deadline]`
+    /// arrives by `deadline`.
+    fn delivered(&self, from: usize, to: usize, first: u64, deadline: u64) -> bool {
+        let net = &self.net;
+        let mut s = if first == 0 {
+            0
+        } else {
+            net.newest_sent_by(first - 1) + 1
+        };
+        while net.send_step(s) <= deadline {
+            if net.delivery_step(from, to, s).is_some_and(|d| d <= deadline) {
+                return true;
+            }
+            s += 1;
+        }
+        false
+    }
+
+    /// Who knows what of the window closed at `close_step` (module docs).
+    pub fn decide_rounds(&mut self, g: &DiGraph, close_step: u64) {
+        let w = self.round_steps;
+        for (e, edge) in g.edges().iter().enumerate() {
+            self.known_by_head[e] =
+                self.delivered(edge.tail, edge.head, close_step, close_step + w);
+            self.known_by_tail[e] =
+                self.delivered(edge.head, edge.tail, close_step + w, close_step + 2 * w);
+        }
+    }
+}
