@@ -165,3 +165,66 @@ fn half_aperture_whose_radians_leave_the_range_is_refused_naming_it() {
         }
     }
 }
+
+/// Every wild number in every numeric field of `[detector]`, `[reaction]` and `[network]`,
+/// at two steps: the scenario runs, or it is refused naming that very field.
+#[test]
+fn wild_resilience_values_run_or_are_refused_naming_their_field() {
+    use crate::values::WILD_F64;
+    let fields = [
+        ("detector", "window_s"),
+        ("detector", "camera_sigma_m"),
+        ("detector", "threshold"),
+        ("reaction", "hold_s"),
+        ("network", "rate_hz"),
+        ("network", "delay_s"),
+        ("network", "jitter_s"),
+        ("network", "loss"),
+    ];
+    let mut refusals = 0;
+    for dt in ["0.01", "0.003"] {
+        for (table, key) in fields {
+            for x in WILD_F64
+                .iter()
+                .chain(&[0.5, 0.99, 1.0, 333.3333333, 100.0, 101.0])
+            {
+                let value = if x.is_nan() {
+                    "nan".to_string()
+                } else if x.is_infinite() {
+                    if *x > 0.0 { "inf" } else { "-inf" }.to_string()
+                } else {
+                    format!("{x:?}")
+                };
+                let mut tail = String::new();
+                for t in ["detector", "reaction", "network"] {
+                    tail.push_str(&format!("[{t}]\n"));
+                    if t == table {
+                        tail.push_str(&format!("{key} = {value}\n"));
+                    }
+                }
+                let text = small(&format!("dt_s = {dt}\nt_final_s = 0.1"), &tail);
+                let out = check_toml(&text, "reg.toml").unwrap_or_else(|m| panic!("{m}\n{text}"));
+                if out == Outcome::Invalid {
+                    let e = refused(&text);
+                    let path = format!("{table}.{key}");
+                    assert_eq!(e.field(), Some(path.as_str()), "{e}\n{text}");
+                    refusals += 1;
+                }
+            }
+        }
+    }
+    // Each field refuses zero or negative numbers and NaN, at the least.
+    assert!(refusals >= 2 * fields.len() * 4, "{refusals}");
+}
+
+#[test]
+fn network_at_one_message_per_step_written_rounded_is_valid() {
+    let tail = "[detector]\n[network]\nrate_hz = 333.3333333\nloss = 0.2\njitter_s = 0.05\n";
+    let text = small("dt_s = 0.003\nt_final_s = 0.1", tail);
+    assert_eq!(check_toml(&text, "reg.toml"), Ok(Outcome::Ran));
+    let e = refused(&small(
+        "dt_s = 0.003\nt_final_s = 0.1",
+        "[network]\nrate_hz = 334.0\n",
+    ));
+    assert_eq!(e.field(), Some("network.rate_hz"), "{e}");
+}
