@@ -185,3 +185,46 @@ fn the_counter_counts() {
     assert!(count() > before);
     drop(v);
 }
+
+#[test]
+fn the_network_allocates_nothing_after_construction() {
+    use fov_core::network::{History, Link, Network};
+    use fov_core::swarm::NetworkConfig;
+    let config = NetworkConfig {
+        rate_hz: 30.0,
+        delay_s: 0.04,
+        jitter_s: 0.1,
+        loss: 0.3,
+        seed: 4,
+    };
+    let net = Network::new(config, 0.01).unwrap();
+    let mut links: Vec<Link> = (0..6)
+        .flat_map(|i| {
+            (0..6)
+                .filter(move |&j| j != i)
+                .map(move |j| Link::new(i, j))
+        })
+        .collect();
+    let mut history: Vec<History<[f64; 2]>> = (0..6)
+        .map(|_| History::new(net.max_age_steps(), [0.0; 2]))
+        .collect();
+    let before = count();
+    let mut read = 0.0;
+    for k in 0..5000u64 {
+        for (i, h) in history.iter_mut().enumerate() {
+            h.push([k as f64, i as f64]);
+        }
+        for link in &mut links {
+            link.poll(&net, k);
+            // With losses the held message may be older than the history (then `None`).
+            if let Some(v) = link
+                .held(k)
+                .and_then(|d| history[link.sender()].get(d.send_step))
+            {
+                read += v[0];
+            }
+        }
+    }
+    assert_eq!(count() - before, 0, "allocations in 5000 polled steps");
+    assert!(read > 0.0);
+}
