@@ -159,6 +159,10 @@ impl Swarm {
         ws.set_parallel(pool.is_some());
         let stages = dynamics.stages();
         let prev_pose = x[..3 * n].to_vec();
+        if let Some(nc) = &dynamics.cfg.network {
+            nc.validate(dynamics.cfg.dt_s)
+                .map_err(|e| e.within("network"))?;
+        }
         let mut detector = match dynamics.cfg.detector {
             Some(dc) => Some(Detector::new(dc, &dynamics, 0.0, &x)?),
             None => None,
