@@ -122,3 +122,62 @@ fn reactions_need_a_detector_and_a_positive_hold() {
         &["camera", "broadcast"],
     );
 }
+
+/// `text` with a `[network]` section.
+fn with_network(text: &str, section: &str) -> String {
+    format!("{text}\n[network]\n{section}\n")
+}
+
+#[test]
+fn an_ideal_network_is_the_ideal_exchange_bit_for_bit() {
+    let d = scratch_in("reactions", "ideal");
+    let plain = builtin_with(&d, "plain.toml", "paper-detector", |t| t);
+    let ideal = builtin_with(&d, "ideal.toml", "paper-detector", |t| {
+        with_network(&t, "rate_hz = 100.0\ndelay_s = 0.0\nloss = 0.0")
+    });
+    let strip = |mut s: serde_json::Value| {
+        s.as_object_mut().unwrap().remove("wall_s");
+        s
+    };
+    let a = strip(run(&d, plain.to_str().unwrap()));
+    let b = strip(run(&d, ideal.to_str().unwrap()));
+    assert_eq!(a, b);
+    // And with reactions and relative sensing, where the law reads the broadcasts.
+    let f = spoofed(&d, [2, 3], 0.05, true);
+    let text = std::fs::read_to_string(&f).unwrap();
+    let g = d.join("spoof-ideal.toml");
+    std::fs::write(&g, with_network(&text, "rate_hz = 100.0")).unwrap();
+    let a = strip(run(&d, &f));
+    let b = strip(run(&d, g.to_str().unwrap()));
+    assert_eq!(a, b);
+}
+
+#[test]
+fn over_a_lossy_network_spoofs_are_kept_and_the_paper_attack_isolated() {
+    let d = scratch_in("reactions", "lossy");
+    let lossy = "rate_hz = 10.0\ndelay_s = 0.1\njitter_s = 0.03\nloss = 0.2\nseed = 3";
+    for (edge, rate) in [([6, 5], 0.02), ([2, 3], 0.05)] {
+        let f = spoofed(&d, edge, rate, true);
+        let text = std::fs::read_to_string(&f).unwrap();
+        let g = d.join(format!("lossy-{}-{}.toml", edge[0], edge[1]));
+        std::fs::write(&g, with_network(&text, lossy)).unwrap();
+        let s = run(&d, g.to_str().unwrap());
+        assert_eq!(s["edges_kept"], true, "{edge:?}");
+        let r = s["reactions"].as_array().unwrap();
+        assert_eq!(r.len(), 1, "{r:?}");
+        // Two rounds of 22 steps after the window's end.
+        let start = r[0]["t_start_s"].as_f64().unwrap();
+        assert!(((start - 0.44) % 1.0).abs() < 1e-6, "{start}");
+    }
+    let f = builtin_with(&d, "paper-lossy.toml", "paper-detector", |t| {
+        with_network(&t, lossy)
+    });
+    let s = run(&d, f.to_str().unwrap());
+    let alarms = s["alarms"].as_array().unwrap();
+    let sensor: Vec<_> = alarms.iter().filter(|a| a["kind"] == "sensor").collect();
+    assert_eq!(sensor.len(), 1, "{alarms:?}");
+    assert_eq!(sensor[0]["robot"], 3);
+    assert_eq!(sensor[0]["isolated"], true);
+    assert!(sensor[0]["t_s"].as_f64().unwrap() <= 5.0);
+    assert_eq!(s["detector"]["false_alarms"], 0, "{alarms:?}");
+}
