@@ -165,9 +165,9 @@ fn over_a_lossy_network_spoofs_are_kept_and_the_paper_attack_isolated() {
         assert_eq!(s["edges_kept"], true, "{edge:?}");
         let r = s["reactions"].as_array().unwrap();
         assert_eq!(r.len(), 1, "{r:?}");
-        // Two rounds of 22 steps after the window's end.
+        // Two rounds of 42 steps after the window's end (three broadcasts of 10 steps, 13 of latency).
         let start = r[0]["t_start_s"].as_f64().unwrap();
-        assert!(((start - 0.44) % 1.0).abs() < 1e-6, "{start}");
+        assert!(((start - 0.84) % 1.0).abs() < 1e-6, "{start}");
     }
     let f = builtin_with(&d, "paper-lossy.toml", "paper-detector", |t| {
         with_network(&t, lossy)

@@ -11,13 +11,15 @@
 //! law as without a network, only fewer samples (one per message received).
 //!
 //! **Isolation in rounds.** A window closed at step $k_c$ is decided in two rounds of
-//! $w = \lceil p \rceil - 1 + L$ steps each ($p$ steps per message, $L$ the largest latency in
-//! steps): by $k_c + w$ every head has the tests its in-neighbours sent about it (a test whose
-//! every message of the round was lost is left out, as if the edge had not been measured), and
-//! decides its sensor alarm; by $k_c + 2w$ every tail has its head's decision (a lost one leaves
-//! the tail with the head's previous one) and decides its camera alarms. The alarms are stamped
-//! $k_c + 2w$, when the robots acting on them know them. With the ideal network ($w = 0$) this is
-//! the detector without a network, bit for bit.
+//! $w = \lceil q p \rceil - 1 + L$ steps each ($p$ steps per message, $L$ the largest latency
+//! in steps, q the broadcasts a round repeats its message in: 1 on a network that loses nothing,
+//! else as many as fit, up to three, with $2w$ shorter than a window, so that a round is lost
+//! with probability $\text{loss}^q$): by $k_c + w$ every head has the tests its in-neighbours
+//! sent about it and decides its sensor alarm; by $k_c + 2w$ every tail has its head's decision
+//! and decides its camera alarms. A robot that misses a message of its round keeps its
+//! decision of the window before (a test it does not have might explain what it sees). The
+//! alarms are stamped $k_c + 2w$, when the robots acting on them know them. With the ideal
+//! network ($w = 0$) this is the detector without a network, bit for bit.
 
 use super::Broadcast;
 use crate::error::ConfigError;
@@ -26,6 +28,9 @@ use crate::network::{History, Link, Network};
 use nalgebra::Vector2;
 
 pub use crate::config::NetworkConfig;
+
+/// The most broadcasts a round of isolation repeats its message in.
+pub(super) const MAX_REPEATS: u64 = 3;
 
 /// What a robot broadcasts at a step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -92,12 +97,25 @@ impl Exchange {
     ) -> Result<Self, ConfigError> {
         let net = Network::new(cfg, dt_s).map_err(|e| e.within("network"))?;
         let (n, m) = (g.robots(), g.edge_count());
-        let round_steps = (net.period_steps().ceil() as u64).saturating_sub(1) + net.max_latency_steps();
+        // A round carries its message in `repeats` consecutive broadcasts: one on a network
+        // that loses nothing, else as many as fit (up to three) with two rounds in a window.
+        let round = |repeats: u64| {
+            (repeats as f64 * net.period_steps()).ceil() as u64 - 1 + net.max_latency_steps()
+        };
+        let repeats = if cfg.loss == 0.0 {
+            1
+        } else {
+            (1..=MAX_REPEATS)
+                .rev()
+                .find(|&r| 2 * round(r) < window_steps)
+                .unwrap_or(1)
+        };
+        let round_steps = round(repeats);
         if 2 * round_steps >= window_steps {
             return Err(ConfigError::new(
                 "network.delay_s",
                 format!(
-                    "a latency such that the two rounds of isolation, 2 × (one message period + delay_s + jitter_s) = {} s, fit in a detector window (detector.window_s = {} s)",
+                    "a latency such that the two rounds of isolation, 2 × (one message period + delay_s + jitter_s) at least = {} s, fit in a detector window (detector.window_s = {} s)",
                     (2 * round_steps) as f64 * dt_s,
                     window_steps as f64 * dt_s
                 ),
