@@ -43,7 +43,10 @@ fn a_spoofed_leaf_and_a_spoofed_first_edge_are_kept_with_reactions_and_lost_with
     for (edge, rate) in [([6, 5], 0.02), ([2, 3], 0.05)] {
         let without = run(&d, &spoofed(&d, edge, rate, false));
         assert_eq!(without["edges_kept"], false, "{edge:?} without reactions");
-        assert!(without.get("reactions").is_none(), "no [reaction], no field");
+        assert!(
+            without.get("reactions").is_none(),
+            "no [reaction], no field"
+        );
         let with = run(&d, &spoofed(&d, edge, rate, true));
         assert_eq!(with["edges_kept"], true, "{edge:?} with reactions");
         assert!(with["min_side_distance_m"].as_f64().unwrap() > 1.0);

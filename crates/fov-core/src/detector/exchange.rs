@@ -124,21 +124,31 @@ impl Exchange {
         }
         let depth = net.max_age_steps();
         let zero = Vector2::zeros();
-        let payload = History::new(depth, Payload {
-            p_hat_m: zero,
-            u_mps: zero,
-        });
-        let own = History::new(depth, Own {
-            z: None,
-            p_hat_m: zero,
-            heading: zero,
-        });
+        let payload = History::new(
+            depth,
+            Payload {
+                p_hat_m: zero,
+                u_mps: zero,
+            },
+        );
+        let own = History::new(
+            depth,
+            Own {
+                z: None,
+                p_hat_m: zero,
+                heading: zero,
+            },
+        );
         Ok(Self {
             net,
             step: 0,
             payload: vec![payload; n],
             own: vec![own; m],
-            links: g.edges().iter().map(|e| Link::new(e.head, e.tail)).collect(),
+            links: g
+                .edges()
+                .iter()
+                .map(|e| Link::new(e.head, e.tail))
+                .collect(),
             received: vec![None; m],
             round_steps,
             pending: None,
@@ -177,7 +187,10 @@ impl Exchange {
             net.newest_sent_by(first - 1) + 1
         };
         while net.send_step(s) <= deadline {
-            if net.delivery_step(from, to, s).is_some_and(|d| d <= deadline) {
+            if net
+                .delivery_step(from, to, s)
+                .is_some_and(|d| d <= deadline)
+            {
                 return true;
             }
             s += 1;

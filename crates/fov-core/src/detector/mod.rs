@@ -652,12 +652,14 @@ impl Detector {
                 // head's answer reaches the tail with its decision.
                 let quiet_other = |v: usize| {
                     (v == edge.tail || self.knows(e, false))
-                        && g.out_edges(v).chain(g.in_edges(v).iter().copied()).any(|f| {
-                            f != e
-                                && self.e_count[f] > 0
-                                && !self.e_fired[f]
-                                && (edges[f].head != v || self.knows(f, true))
-                        })
+                        && g.out_edges(v)
+                            .chain(g.in_edges(v).iter().copied())
+                            .any(|f| {
+                                f != e
+                                    && self.e_count[f] > 0
+                                    && !self.e_fired[f]
+                                    && (edges[f].head != v || self.knows(f, true))
+                            })
                 };
                 self.push(Alarm {
                     t_s,

@@ -244,7 +244,7 @@ impl Dynamics {
     }
 
     /// Replaces what the law of edge `e` reads, from the next evaluation on: the broadcast form
-    /// of [`Substitute`] with `Some`, the camera with `None` ([`Dynamics::law_measurement`]).
+    /// of [`Substitute`] with `Some`, the camera with `None`.
     /// Only relative sensing reads it. `e` must be an edge of the graph.
     pub fn set_substitute(&mut self, e: usize, substitute: Option<Substitute>) {
         let slot = &mut self.substitute[e];
