@@ -4,33 +4,61 @@
 //! cargo run --release -p fov-benches --bin reproduction                  # rewrite the file
 //! cargo run --release -p fov-benches --bin reproduction -- --check       # exit 1 and print a diff if stale
 //! cargo run --release -p fov-benches --bin reproduction -- --campaign DIR
+//! cargo run --release -p fov-benches --bin reproduction -- --reactions DIR --noise-model DIR
 //! ```
 //!
 //! `--campaign DIR` first copies `DIR/summary.json` of a finished `resilience` campaign to
 //! `docs/data/resilience-summary.json` (its `table` named `runs.csv`) and keeps the sample rows of `DIR/runs.csv` in
-//! `docs/data/resilience-runs-sample.csv`, then regenerates.
+//! `docs/data/resilience-runs-sample.csv`, then regenerates. `--reactions DIR` and
+//! `--noise-model DIR` copy the summaries of those campaigns to `docs/data/` the same way.
 
-use fov_benches::reproduction::{self as repro, DOC, SAMPLE, SUMMARY};
-use std::path::PathBuf;
+use fov_benches::reproduction::{
+    self as repro, DOC, NOISE_SUMMARY, REACTIONS_SUMMARY, SAMPLE, SUMMARY,
+};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 fn usage() -> ExitCode {
-    eprintln!("usage: reproduction [--check] [--campaign DIR]");
+    eprintln!(
+        "usage: reproduction [--check] [--campaign DIR] [--reactions DIR] [--noise-model DIR]"
+    );
     ExitCode::from(2)
 }
 
 fn main() -> ExitCode {
     let mut check = false;
     let mut campaign: Option<PathBuf> = None;
+    let mut others: Vec<(PathBuf, &'static str)> = Vec::new();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
-        match a.as_str() {
-            "--check" => check = true,
-            "--campaign" => match args.next() {
-                Some(dir) => campaign = Some(PathBuf::from(dir)),
-                None => return usage(),
-            },
+        let target = match a.as_str() {
+            "--check" => {
+                check = true;
+                continue;
+            }
+            "--campaign" => None,
+            "--reactions" => Some(REACTIONS_SUMMARY),
+            "--noise-model" => Some(NOISE_SUMMARY),
             _ => return usage(),
+        };
+        let Some(dir) = args.next() else {
+            return usage();
+        };
+        match target {
+            None => campaign = Some(PathBuf::from(dir)),
+            Some(rel) => others.push((PathBuf::from(dir), rel)),
+        }
+    }
+    if check && !others.is_empty() {
+        eprintln!("error: --reactions and --noise-model write docs/data/: they do not go with --check");
+        return ExitCode::from(1);
+    }
+    let root = repro::workspace_root();
+    for (dir, rel) in &others {
+        let copied = summary_of(dir).and_then(|text| write(&root, rel, text));
+        if let Err(e) = copied {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
         }
     }
     match run(check, campaign) {
@@ -48,30 +76,10 @@ fn run(check: bool, campaign: Option<PathBuf>) -> Result<ExitCode, String> {
         if check {
             return Err("--campaign writes docs/data/: it does not go with --check".into());
         }
-        let read = |name: &str| {
-            let p = dir.join(name);
-            std::fs::read_to_string(&p).map_err(|e| format!("{}: cannot read: {e}", p.display()))
-        };
-        // The summary names its table by the path it was written to; the kept copy names it
-        // by its file name, so that it carries no path of the machine that ran it.
-        let summary = read("summary.json")?;
-        let written = serde_json::from_str::<serde_json::Value>(&summary)
-            .map_err(|e| format!("summary.json: not JSON: {e}"))?;
-        let summary = match written.get("table").and_then(|t| t.as_str()) {
-            Some(path) => summary.replacen(
-                &serde_json::Value::from(path).to_string(),
-                "\"runs.csv\"",
-                1,
-            ),
-            None => summary,
-        };
-        let sample = repro::sample_rows(&read("runs.csv")?)?;
+        let summary = summary_of(&dir)?;
+        let sample = repro::sample_rows(&read_in(&dir, "runs.csv")?)?;
         for (rel, text) in [(SUMMARY, summary), (SAMPLE, sample)] {
-            let p = root.join(rel);
-            std::fs::create_dir_all(p.parent().expect("a file in docs/data"))
-                .and_then(|()| std::fs::write(&p, text))
-                .map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
-            eprintln!("wrote {rel}");
+            write(&root, rel, text)?;
         }
     }
     let path = root.join(DOC);
@@ -111,4 +119,34 @@ fn run(check: bool, campaign: Option<PathBuf>) -> Result<ExitCode, String> {
         eprintln!("rewrote {DOC}");
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn read_in(dir: &Path, name: &str) -> Result<String, String> {
+    let p = dir.join(name);
+    std::fs::read_to_string(&p).map_err(|e| format!("{}: cannot read: {e}", p.display()))
+}
+
+/// `DIR/summary.json` with its table named by its file name: the summary names it by the path
+/// it was written to, and the kept copy carries no path of the machine that ran it.
+fn summary_of(dir: &Path) -> Result<String, String> {
+    let summary = read_in(dir, "summary.json")?;
+    let written = serde_json::from_str::<serde_json::Value>(&summary)
+        .map_err(|e| format!("{}/summary.json: not JSON: {e}", dir.display()))?;
+    Ok(match written.get("table").and_then(|t| t.as_str()) {
+        Some(path) => summary.replacen(
+            &serde_json::Value::from(path).to_string(),
+            "\"runs.csv\"",
+            1,
+        ),
+        None => summary,
+    })
+}
+
+fn write(root: &Path, rel: &str, text: String) -> Result<(), String> {
+    let p = root.join(rel);
+    std::fs::create_dir_all(p.parent().expect("a file in docs/data"))
+        .and_then(|()| std::fs::write(&p, text))
+        .map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+    eprintln!("wrote {rel}");
+    Ok(())
 }

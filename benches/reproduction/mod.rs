@@ -1,5 +1,5 @@
 //! The generated parts of `docs/reproduction.md`: what each built-in prints, and the tables of
-//! the `resilience` campaign.
+//! the `resilience`, `reactions` and `noise-model` campaigns.
 //!
 //! Each generated part sits between two marker comments,
 //!
@@ -17,11 +17,13 @@
 //! campaign's runs and compares them with the rows kept beside it.
 
 pub mod format;
+mod reactions;
 mod resilience;
 mod runs;
 
 use std::path::{Path, PathBuf};
 
+pub use reactions::{NOISE_SUMMARY, REACTIONS_SUMMARY};
 pub use resilience::{SAMPLE_RUNS, replay_sample, sample_rows};
 
 /// The command that regenerates the file, as the markers name it.
@@ -96,6 +98,10 @@ pub fn sections(root: &Path) -> Result<Vec<Section>, String> {
     let mut out = runs::sections(root)?;
     let summary = read(&root.join(SUMMARY))?;
     out.extend(resilience::sections(&summary, SUMMARY)?);
+    let summary = read(&root.join(REACTIONS_SUMMARY))?;
+    out.extend(reactions::reaction_sections(&summary, REACTIONS_SUMMARY)?);
+    let summary = read(&root.join(NOISE_SUMMARY))?;
+    out.extend(reactions::noise_sections(&summary, NOISE_SUMMARY)?);
     Ok(out)
 }
 
