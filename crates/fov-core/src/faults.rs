@@ -5,8 +5,9 @@
 //!
 //! Each fault is a signal on one robot and one or both planar axes, active on the window
 //! `start_s ≤ t < end_s`. Signals are pure functions of time (noise included: it is a
-//! counter-based hash of the seed, the robot, the axis and the sample index), so a run is
-//! reproducible bit for bit and evaluating a fault never allocates.
+//! counter-based hash of the seed, the robot, the axis and the sample index; Gauss–Markov
+//! noise is a function of such hashes along a path of conditional midpoints, [`gauss_markov`]),
+//! so a run is reproducible bit for bit and evaluating a fault never allocates.
 
 use crate::error::{ConfigError, finite, non_negative, positive};
 use nalgebra::Vector2;
@@ -65,6 +66,21 @@ pub enum Signal {
         /// Seed of the noise stream.
         seed: u64,
         /// Sample period of the hold.
+        period_s: f64,
+    },
+    /// Zero-mean first-order Gauss–Markov noise (exponentially correlated), sampled every
+    /// `period_s` and held in between: the stationary AR(1) sequence
+    /// $x_{k+1} = a x_k + \sqrt{1 - a^2}\, w_k$, $a = e^{-T/\tau}$, scaled by `std_dev`, so
+    /// that $\operatorname{Var} x_k = \sigma^2$ and $\operatorname{corr}(x_k, x_{k+d}) = a^d$
+    /// (see [`gauss_markov`] for how a sample is a pure function of its index).
+    GaussMarkov {
+        /// Standard deviation σ of the stationary process.
+        std_dev: f64,
+        /// Correlation time τ (s), positive.
+        tau_s: f64,
+        /// Seed of the noise stream.
+        seed: u64,
+        /// Sample period T of the hold (s).
         period_s: f64,
     },
 }
@@ -126,6 +142,16 @@ impl Fault {
                 non_negative("std_dev", std_dev)?;
                 positive("period_s", period_s)?;
             }
+            Signal::GaussMarkov {
+                std_dev,
+                tau_s,
+                period_s,
+                ..
+            } => {
+                non_negative("std_dev", std_dev)?;
+                positive("tau_s", tau_s)?;
+                positive("period_s", period_s)?;
+            }
         }
         Ok(())
     }
@@ -157,8 +183,8 @@ impl Fault {
     }
 
     /// A key that two faults share exactly when they have the same value at every time: the
-    /// same signal, axes and window, bit for bit. `None` for noise, whose stream depends on the
-    /// robot. The kernel evaluates the signal of faults with one key once per stage.
+    /// same signal, axes and window, bit for bit. `None` for noise (white or Gauss–Markov), whose
+    /// stream depends on the robot. The kernel evaluates the signal of faults with one key once per stage.
     pub(crate) fn value_key(&self) -> Option<[u64; 6]> {
         let (kind, a, b, c) = match self.signal {
             Signal::Ramp { slope_per_s } => (0, slope_per_s.to_bits(), 0, 0),
@@ -174,7 +200,7 @@ impl Fault {
             ),
             Signal::Step { value } => (2, value.to_bits(), 0, 0),
             Signal::Constant { value } => (3, value.to_bits(), 0, 0),
-            Signal::Noise { .. } => return None,
+            Signal::Noise { .. } | Signal::GaussMarkov { .. } => return None,
         };
         let axes = match self.axes {
             Axes::X => 0,
@@ -201,7 +227,7 @@ fn signal_planar(
     key: u64,
     t_s: f64,
 ) -> Vector2<f64> {
-    if matches!(signal, Signal::Noise { .. }) {
+    if matches!(signal, Signal::Noise { .. } | Signal::GaussMarkov { .. }) {
         return Vector2::new(
             signal_on_axis(signal, axes, window, key, t_s, 0),
             signal_on_axis(signal, axes, window, key, t_s, 1),
@@ -252,6 +278,88 @@ fn signal_on_axis(
             let sample = ((tau / period_s) + 1e-9).floor() as u64;
             std_dev * gaussian(seed, key, axis as u64, sample)
         }
+        Signal::GaussMarkov {
+            std_dev,
+            tau_s,
+            seed,
+            period_s,
+        } => {
+            let sample = ((tau / period_s) + 1e-9).floor() as u64;
+            std_dev * gauss_markov(seed, key, axis as u64, period_s / tau_s, sample)
+        }
+    }
+}
+
+/// Levels of the Gauss–Markov construction: anchors every $2^L$ samples, $L \le$ this.
+pub const GAUSS_MARKOV_MAX_LEVEL: u32 = 40;
+
+/// Tag that keeps the Gauss–Markov streams apart from the white-noise streams of one seed.
+const GAUSS_MARKOV_STREAM: u64 = 0x474D_0000;
+
+/// Sample k of a unit-variance stationary AR(1) sequence with lag-one correlation
+/// $a = e^{-r}$, $r = T/\tau$ (`ratio` = period / time constant), as a pure function of k:
+/// no state, no allocation, about $\log_2(\tau/T)$ hashed normals per evaluation.
+///
+/// **Construction.** Let L be the smallest level with $2^L r \ge 40$, so that anchors
+/// $2^L$ samples apart correlate by $a^{2^L} \le e^{-40} \approx 4\cdot10^{-18}$, below double
+/// precision: the anchors $x_{b 2^L}$ are independent standard normals. Between two anchors the
+/// samples are drawn by conditional midpoints (the Markov bridge of AR(1)): for endpoints
+/// $x_l, x_r$ that are 2m samples apart, the midpoint given them is Gaussian with
+/// $$\mathbb E = \frac{a^m (x_l + x_r)}{1 + a^{2m}}, \qquad
+///   \operatorname{Var} = \frac{1 - a^{2m}}{1 + a^{2m}},$$
+/// and, by the Markov property, independent of every sample outside $[l, r]$ given them. Every
+/// sample index is the anchor or the midpoint of exactly one interval, so one hashed normal
+/// [`gaussian`] keyed by the sample index itself (with the level implied) draws it; k is found
+/// by descending from its two anchors, halving the interval, until k is a midpoint. The joint
+/// law of any set of samples is then exactly that of the AR(1) sequence (up to the $e^{-40}$
+/// neglected between anchors).
+///
+/// **Long correlation times.** L is capped at [`GAUSS_MARKOV_MAX_LEVEL`] (at most 41 draws per
+/// evaluation): when $\tau/T > 2^{40}/40 \approx 2.7\cdot10^{10}$ the anchors, $2^{40}$ samples
+/// apart, are still taken independent, so the variance and the correlation inside a block of
+/// $2^{40}$ samples stay exact while the correlation across a block boundary drops to zero
+/// instead of $a^{2^{40}}$ (at dt = 0.01 s a block lasts 348 years).
+pub fn gauss_markov(seed: u64, key: u64, axis: u64, ratio: f64, sample: u64) -> f64 {
+    let axis = axis | GAUSS_MARKOV_STREAM;
+    let draw = |k: u64| gaussian(seed, key, axis, k);
+    // Smallest L with 2^L r ≥ 40 (L = 0: white noise).
+    let mut level = 0u32;
+    while level < GAUSS_MARKOV_MAX_LEVEL && ratio * ((1u64 << level) as f64) < 40.0 {
+        level += 1;
+    }
+    let block = sample >> level;
+    let lo0 = block << level;
+    if sample == lo0 {
+        return draw(lo0);
+    }
+    let (mut lo, mut xl) = (lo0, draw(lo0));
+    let mut xr = draw(lo0.wrapping_add(1u64 << level));
+    let mut half = 1u64 << (level - 1);
+    loop {
+        let mid = lo + half;
+        // a^m and 1 − a^{2m} without cancellation for a near 1.
+        let am = (-(half as f64) * ratio).exp();
+        let one_minus = -(-2.0 * half as f64 * ratio).exp_m1();
+        let one_plus = 1.0 + am * am;
+        let xm = am * (xl + xr) / one_plus + (one_minus / one_plus).sqrt() * draw(mid);
+        if sample == mid {
+            return xm;
+        }
+        if sample < mid {
+            xr = xm;
+        } else {
+            lo = mid;
+            xl = xm;
+        }
+        half >>= 1;
+    }
+}
+
+impl Signal {
+    /// Whether the signal is random noise (white or Gauss–Markov): measurement noise rather than
+    /// a fault a detector should name.
+    pub fn is_noise(&self) -> bool {
+        matches!(self, Self::Noise { .. } | Self::GaussMarkov { .. })
     }
 }
 
@@ -266,7 +374,7 @@ pub fn signal_is_zero(signal: &Signal) -> bool {
             phase_rad,
         } => amplitude == 0.0 || (frequency_hz == 0.0 && phase_rad.sin() == 0.0),
         Signal::Step { value } | Signal::Constant { value } => value == 0.0,
-        Signal::Noise { std_dev, .. } => std_dev == 0.0,
+        Signal::Noise { std_dev, .. } | Signal::GaussMarkov { std_dev, .. } => std_dev == 0.0,
     }
 }
 
@@ -274,7 +382,8 @@ pub fn signal_is_zero(signal: &Signal) -> bool {
 /// x forward, y to the left).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum CameraEffect {
-    /// $z \leftarrow z + \delta(t)$ on the chosen body axes (bias, drift, oscillation, noise).
+    /// $z \leftarrow z + \delta(t)$ on the chosen body axes (bias, drift, oscillation, noise,
+    /// Gauss–Markov noise).
     Offset(Signal),
     /// No measurement over the window: the edge does not act (module docs of
     /// [`crate::step`] say why it is not held at its last value).
@@ -399,6 +508,9 @@ pub fn gaussian(seed: u64, robot: u64, axis: u64, sample: u64) -> f64 {
     let (u1, u2) = (unit(a), unit(b));
     (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
 }
+
+#[cfg(test)]
+mod gauss_markov_tests;
 
 #[cfg(test)]
 mod tests {

@@ -3,7 +3,7 @@
 
 use crate::scenario::Built;
 use fov_core::detector::{Alarm, AlarmKind, Detector};
-use fov_core::faults::{CameraEffect, FaultTarget, Signal, signal_is_zero};
+use fov_core::faults::{CameraEffect, FaultTarget, signal_is_zero};
 use serde::Serialize;
 
 /// One alarm in the run summary.
@@ -138,14 +138,14 @@ fn injected(built: &Built) -> Vec<(AlarmKind, usize, Option<usize>, f64)> {
     let cfg = &built.config;
     let mut out = Vec::new();
     for f in &cfg.faults {
-        if matches!(f.signal, Signal::Noise { .. }) || signal_is_zero(&f.signal) {
+        if f.signal.is_noise() || signal_is_zero(&f.signal) {
             continue;
         }
         out.push((kind_of(f.target), f.robot, None, f.start_s));
     }
     for f in &cfg.camera_faults {
         let counts = match f.effect {
-            CameraEffect::Offset(s) => !matches!(s, Signal::Noise { .. }) && !signal_is_zero(&s),
+            CameraEffect::Offset(s) => !s.is_noise() && !signal_is_zero(&s),
             CameraEffect::Dropout => false,
             CameraEffect::Spoof { rate_mps, .. } => rate_mps > 0.0,
         };

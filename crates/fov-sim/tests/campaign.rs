@@ -188,6 +188,32 @@ fn noise_reseeding_changes_runs_that_share_every_other_input() {
 }
 
 #[test]
+fn gauss_markov_faults_are_reseeded_in_the_sequence_of_noise_faults() {
+    let dir = scratch("reseed-gm");
+    // The second noise fault made Gauss–Markov: it still takes derived seed + 1.
+    let base = NOISY_BASE.replace(
+        "signal = \"noise\"\nstd_dev = 0.5\n",
+        "signal = \"gauss_markov\"\nstd_dev = 0.5\ntau_s = 0.05\n",
+    );
+    assert_ne!(base, NOISY_BASE);
+    std::fs::write(dir.join("noisy.toml"), &base).unwrap();
+    let p = dir.join("spec.toml");
+    std::fs::write(
+        &p,
+        "base = \"noisy.toml\"\nt_final_s = 3.0\nruns = 2\nseed = 4\n",
+    )
+    .unwrap();
+    let spec = CampaignSpec::load(&p).unwrap();
+    let r = campaign::run_campaign(&spec, &opts(2)).unwrap();
+    assert_ne!(r.rows[0].metrics.cells(), r.rows[1].metrics.cells());
+    let (sc, _, metrics) = campaign::replay(&r.spec, 1).unwrap();
+    assert_eq!(sc.faults[2].signal.name(), "gauss_markov");
+    assert_eq!(sc.faults[0].seed, Some(r.rows[1].seed));
+    assert_eq!(sc.faults[2].seed, Some(r.rows[1].seed + 1));
+    assert_eq!(metrics.cells(), r.rows[1].metrics.cells());
+}
+
+#[test]
 fn same_seed_same_rows_different_seed_different_draws() {
     let dir = scratch("seeds");
     let spec = noisy_spec(&dir);

@@ -283,3 +283,44 @@ fn outputs_follow_symbolic_links_and_leave_devices_and_fifos_alone() {
         &["a symbolic link to nothing"],
     );
 }
+
+#[test]
+fn gauss_markov_faults_without_a_positive_time_constant_are_refused_by_name() {
+    let d = scratch("gauss-markov");
+    for (file, tail, needles) in [
+        (
+            "zero.toml",
+            "std_dev = 0.01\ntau_s = 0.0",
+            &["field `faults[0].tau_s`", "found 0"][..],
+        ),
+        (
+            "absent.toml",
+            "std_dev = 0.01",
+            &["field `faults[0].tau_s`", "signal = \"gauss_markov\""][..],
+        ),
+        (
+            "period.toml",
+            "std_dev = 0.01\ntau_s = 0.1\nperiod_s = -1.0",
+            &["field `faults[0].period_s`", "found -1"][..],
+        ),
+    ] {
+        let f = edited(&d, file, "paper", |t| {
+            t.replace(
+                "signal = \"ramp\"\nslope_per_s = 0.2",
+                &format!("signal = \"gauss_markov\"\n{tail}"),
+            )
+        });
+        refused(&d, &["run", &f, "--no-log"], needles);
+    }
+    let white = edited(&d, "white.toml", "paper", |t| {
+        t.replace(
+            "signal = \"ramp\"\nslope_per_s = 0.2",
+            "signal = \"noise\"\nstd_dev = 0.01\ntau_s = 0.1",
+        )
+    });
+    refused(
+        &d,
+        &["run", &white, "--no-log"],
+        &["field `faults[0].tau_s`", "signal = \"gauss_markov\""],
+    );
+}

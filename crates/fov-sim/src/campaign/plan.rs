@@ -595,7 +595,10 @@ impl<'a> Plan<'a> {
         {
             let mut k = 0u64;
             for (fi, f) in faults.iter_mut().enumerate() {
-                if f.get("signal").and_then(Value::as_str) == Some("noise") {
+                if matches!(
+                    f.get("signal").and_then(Value::as_str),
+                    Some("noise" | "gauss_markov")
+                ) {
                     if !explicit.contains(&fi)
                         && let Value::Object(obj) = f
                     {

@@ -414,13 +414,13 @@ pub fn log_time_ns(t_s: f64) -> u64 {
     LOG_TIME_OFFSET_NS.saturating_add((t_s * 1e9).round() as u64)
 }
 
-/// The seeds of the scenario's noise faults (file order), as MCAP metadata text: a JSON list
+/// The seeds of the scenario's noise faults (white and Gauss–Markov, file order), as MCAP metadata text: a JSON list
 /// such as `[7,9]`, or `none` when the scenario has no random fault.
 pub fn seed_text(scenario: &Scenario) -> String {
     let seeds: Vec<u64> = scenario
         .faults
         .iter()
-        .filter(|f| f.signal == crate::scenario::SignalKind::Noise)
+        .filter(|f| f.signal.is_noise())
         // The default seed of a noise fault is 0 (Scenario::build).
         .map(|f| f.seed.unwrap_or(0))
         .collect();

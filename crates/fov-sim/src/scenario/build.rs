@@ -456,6 +456,12 @@ fn fault_signal(fs: &super::FaultSection, dt_s: f64) -> Signal {
             seed: fs.seed.unwrap_or(0),
             period_s: fs.period_s.unwrap_or(dt_s),
         },
+        SignalKind::GaussMarkov => Signal::GaussMarkov {
+            std_dev: v(fs.std_dev),
+            tau_s: v(fs.tau_s),
+            seed: fs.seed.unwrap_or(0),
+            period_s: fs.period_s.unwrap_or(dt_s),
+        },
         // Camera effects without a signal (converted apart); a zero value keeps this total.
         SignalKind::Dropout | SignalKind::Spoof => Signal::Constant { value: 0.0 },
     }

@@ -93,6 +93,10 @@ pub enum SignalKind {
     Constant,
     /// Gaussian, std_dev, held for period_s, from seed.
     Noise,
+    /// First-order Gauss–Markov (exponentially correlated) noise: std_dev, correlation time
+    /// tau_s, sampled every period_s and held, from seed.
+    #[serde(rename = "gauss_markov")]
+    GaussMarkov,
     /// Camera only: no measurement over the window.
     Dropout,
     /// Camera only: the perceived neighbour pushed toward its nearest FOV side at `rate_mps`
@@ -101,6 +105,12 @@ pub enum SignalKind {
 }
 
 impl SignalKind {
+    /// Whether the signal is random noise (`noise` or `gauss_markov`), whose seed a campaign
+    /// draws afresh per run.
+    pub fn is_noise(self) -> bool {
+        matches!(self, Self::Noise | Self::GaussMarkov)
+    }
+
     /// The name used in files.
     pub fn name(self) -> &'static str {
         match self {
@@ -109,6 +119,7 @@ impl SignalKind {
             Self::Step => "step",
             Self::Constant => "constant",
             Self::Noise => "noise",
+            Self::GaussMarkov => "gauss_markov",
             Self::Dropout => "dropout",
             Self::Spoof => "spoof",
         }
@@ -280,7 +291,8 @@ pub struct FaultSection {
     /// `x`, `y` or `both` (default).
     #[serde(default)]
     pub axes: AxesKind,
-    /// `ramp`, `sine`, `step`, `constant` or `noise`.
+    /// `ramp`, `sine`, `step`, `constant`, `noise` or `gauss_markov` (camera faults also
+    /// `dropout`, `spoof`).
     pub signal: SignalKind,
     /// Ramp slope (per s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -306,6 +318,9 @@ pub struct FaultSection {
     /// Noise hold period (s; default dt).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub period_s: Option<f64>,
+    /// Correlation time of Gauss–Markov noise (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tau_s: Option<f64>,
     /// Spoofing rate (m/s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rate_mps: Option<f64>,

@@ -668,7 +668,7 @@ fn validate_fault(
         if matches!(f.signal, SignalKind::Dropout | SignalKind::Spoof) {
             return Err(ConfigError::new(
                 "signal",
-                "ramp, sine, step, constant or noise (dropout and spoof act on camera faults only)",
+                "ramp, sine, step, constant, noise or gauss_markov (dropout and spoof act on camera faults only)",
                 format!("\"{}\"", f.signal.name()),
             ));
         }
@@ -684,6 +684,13 @@ fn validate_fault(
         ));
     }
     let s = f.signal;
+    if f.tau_s.is_some() && s != SignalKind::GaussMarkov {
+        return Err(ConfigError::new(
+            "tau_s",
+            "no tau_s unless signal = \"gauss_markov\"",
+            format!("signal = \"{}\" with tau_s", s.name()),
+        ));
+    }
     match s {
         SignalKind::Ramp => finite("slope_per_s", need(f.slope_per_s, "slope_per_s", s)?)?,
         SignalKind::Sine => {
@@ -703,8 +710,11 @@ fn validate_fault(
             }
         }
         SignalKind::Step | SignalKind::Constant => finite("value", need(f.value, "value", s)?)?,
-        SignalKind::Noise => {
+        SignalKind::Noise | SignalKind::GaussMarkov => {
             non_negative("std_dev", need(f.std_dev, "std_dev", s)?)?;
+            if s == SignalKind::GaussMarkov {
+                positive("tau_s", need(f.tau_s, "tau_s", s)?)?;
+            }
             if let Some(p) = f.period_s {
                 positive("period_s", p)?;
             }
