@@ -3,6 +3,22 @@
 
 use crate::error::{ConfigError, positive};
 
+/// The noise model of the detector's tests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DetectorNoise {
+    /// White noise of the configured σ_p and σ_c: S ~ χ²_{2c} (default).
+    #[default]
+    Given,
+    /// Every residual estimates its own level and lag-one correlation online from the windows
+    /// that did not fire, and is tested against a scaled χ² with the matching degrees of
+    /// freedom (`detector/estimate.rs`).
+    Estimated,
+}
+
+/// Samples a window needs at least for the noise estimate (the mean-removed statistics of a
+/// shorter window say too little).
+pub const ESTIMATE_MIN_WINDOW_STEPS: f64 = 10.0;
+
 /// Parameters of the detector.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DetectorConfig {
@@ -18,6 +34,8 @@ pub struct DetectorConfig {
     pub motion_time_constant_s: f64,
     /// A fixed χ² threshold per test instead of the one derived from λ (must be positive).
     pub threshold: Option<f64>,
+    /// The noise model: given (white, σ_p and σ_c) or estimated per residual.
+    pub noise: DetectorNoise,
 }
 
 impl Default for DetectorConfig {
@@ -30,6 +48,7 @@ impl Default for DetectorConfig {
             camera_sigma_m: 0.01,
             motion_time_constant_s: 1.0,
             threshold: None,
+            noise: DetectorNoise::Given,
         }
     }
 }
@@ -58,6 +77,24 @@ impl DetectorConfig {
                 format!("at most 10^6 steps of dt_s = {dt_s} s"),
                 self.window_s,
             ));
+        }
+        if self.noise == DetectorNoise::Estimated {
+            if self.threshold.is_some() {
+                return Err(ConfigError::new(
+                    "threshold",
+                    "no fixed threshold with noise = \"estimated\" (its thresholds follow the estimate)",
+                    format!("threshold = {}", self.threshold.unwrap_or_default()),
+                ));
+            }
+            if self.window_s / dt_s < ESTIMATE_MIN_WINDOW_STEPS - 1e-9 {
+                return Err(ConfigError::new(
+                    "window_s",
+                    format!(
+                        "at least {ESTIMATE_MIN_WINDOW_STEPS} steps of dt_s = {dt_s} s with noise = \"estimated\""
+                    ),
+                    self.window_s,
+                ));
+            }
         }
         if self.motion_time_constant_s < dt_s {
             return Err(ConfigError::new(

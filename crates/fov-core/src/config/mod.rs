@@ -21,7 +21,7 @@ mod reaction;
 mod report;
 mod swarm;
 
-pub use detector::DetectorConfig;
+pub use detector::{DetectorConfig, DetectorNoise, ESTIMATE_MIN_WINDOW_STEPS};
 pub use leader::{Leader, LeaderMotion, Turn};
 pub use network::NetworkConfig;
 pub use reaction::{CameraReaction, ReactionConfig, SensorReaction};

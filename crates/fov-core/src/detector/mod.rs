@@ -52,7 +52,7 @@ use nalgebra::Vector2;
 mod chi2;
 pub use chi2::{chi2_log_sf, chi2_threshold};
 
-pub use crate::config::DetectorConfig;
+pub use crate::config::{DetectorConfig, DetectorNoise, ESTIMATE_MIN_WINDOW_STEPS};
 
 /// What the detector reads of the closed loop it watches: the desired graph, the step, the
 /// faults' offsets at a time and the FOV measurements. The swarm's

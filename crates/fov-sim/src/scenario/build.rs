@@ -1,12 +1,12 @@
 //! [`Scenario::build`]: the validated scenario turned, once, into what a run needs.
 
 use super::{
-    AdaptiveMode, AxesKind, CameraReactionKind, FeedforwardKind, GainsKind, IntegratorKind,
-    MotionKind, ObserverSection, Scenario, ScenarioError, SensingModel, SensorReactionKind,
-    SignalKind, TargetKind,
+    AdaptiveMode, AxesKind, CameraReactionKind, DetectorNoiseKind, FeedforwardKind, GainsKind,
+    IntegratorKind, MotionKind, ObserverSection, Scenario, ScenarioError, SensingModel,
+    SensorReactionKind, SignalKind, TargetKind,
 };
 use fov_core::adaptive::{AdaptiveConfig, WMode};
-use fov_core::detector::DetectorConfig;
+use fov_core::detector::{DetectorConfig, DetectorNoise};
 use fov_core::faults::{Axes, CameraEffect, CameraFault, Fault, FaultTarget, Signal};
 use fov_core::hinf::{self, ObserverDesign};
 use fov_core::swarm::{CameraReaction, ReactionConfig, Sensing, SensorReaction};
@@ -255,6 +255,10 @@ impl Scenario {
                         .motion_time_constant_s
                         .unwrap_or(base.motion_time_constant_s),
                     threshold: d.threshold,
+                    noise: match d.noise.unwrap_or_default() {
+                        DetectorNoiseKind::Given => DetectorNoise::Given,
+                        DetectorNoiseKind::Estimated => DetectorNoise::Estimated,
+                    },
                 }
             }),
             reaction: self.reaction.map(|r| {

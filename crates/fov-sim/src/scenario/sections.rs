@@ -454,6 +454,20 @@ pub struct DetectorSection {
     /// A fixed χ² threshold per test (instead of the one derived from the rate).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub threshold: Option<f64>,
+    /// `given` (default) or `estimated`: the noise model of the tests.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise: Option<DetectorNoiseKind>,
+}
+
+/// `detector.noise`: the noise model of the detector's tests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DetectorNoiseKind {
+    /// White noise of the stated `sensor_sigma_m` and `camera_sigma_m` (default).
+    #[default]
+    Given,
+    /// Each residual estimates its noise level and correlation online.
+    Estimated,
 }
 
 /// `reaction.camera`: what the tail of an edge under a camera alarm reads instead of its camera.

@@ -2,10 +2,11 @@
 //! path as written in the file (`control.k_p`, `faults[1].amplitude`, `robots[2].position_m`).
 
 use super::{
-    FaultSection, FeedforwardKind, FormationKind, FormationSection, GainsKind, IntegratorKind,
-    MotionKind, Scenario, SensingModel, SignalKind, TargetKind,
+    DetectorNoiseKind, FaultSection, FeedforwardKind, FormationKind, FormationSection, GainsKind,
+    IntegratorKind, MotionKind, Scenario, SensingModel, SignalKind, TargetKind,
 };
 use fov_core::ConfigError;
+use fov_core::detector::{DetectorConfig, ESTIMATE_MIN_WINDOW_STEPS};
 use std::collections::BTreeSet;
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -361,6 +362,26 @@ impl Scenario {
                         at(name),
                         format!("at least one step (dt_s = {} s)", self.dt_s),
                         v,
+                    ));
+                }
+            }
+            if d.noise == Some(DetectorNoiseKind::Estimated) {
+                if let Some(t) = d.threshold {
+                    return Err(ConfigError::new(
+                        at("threshold"),
+                        "no fixed threshold with noise = \"estimated\" (its thresholds follow the estimate)",
+                        t,
+                    ));
+                }
+                let w = d.window_s.unwrap_or(DetectorConfig::default().window_s);
+                if w / self.dt_s < ESTIMATE_MIN_WINDOW_STEPS - 1e-9 {
+                    return Err(ConfigError::new(
+                        at("window_s"),
+                        format!(
+                            "at least {ESTIMATE_MIN_WINDOW_STEPS} steps of dt_s = {} s with noise = \"estimated\"",
+                            self.dt_s
+                        ),
+                        w,
                     ));
                 }
             }
