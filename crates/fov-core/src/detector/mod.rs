@@ -27,6 +27,12 @@
 //! over the tests of a window). The survival function of χ² with an even number of degrees of
 //! freedom is exact: $Q(x; 2c) = e^{-x/2} \sum_{k<c} (x/2)^k / k!$.
 //!
+//! **Estimated noise** (`noise = "estimated"`): each residual instead estimates its own noise
+//! level σ̂² and lag-one correlation ρ̂ online from the windows that did not fire (mean-removed,
+//! frozen while an alarm on it stands, growth-bounded, a conservative prior until warmed up)
+//! and tests $S = \sum \lVert r\rVert^2/\hat\sigma^2$ against the scaled χ² of the matching
+//! mean and variance, with real degrees of freedom ([`NoiseEstimate`], `estimate.rs`).
+//!
 //! **Isolation** (one fault at a time, one-hop information: each robot combines its own tests
 //! with those its in-neighbours broadcast about it):
 //!
@@ -50,9 +56,14 @@ use crate::graph::DiGraph;
 use nalgebra::Vector2;
 
 mod chi2;
-pub use chi2::{chi2_log_sf, chi2_threshold};
+mod estimate;
+pub use chi2::{
+    chi2_log_sf, chi2_log_sf_real, chi2_threshold, chi2_threshold_real, gamma_log_q, ln_gamma,
+    scaled_chi2_threshold,
+};
 
 pub use crate::config::{DetectorConfig, DetectorNoise, ESTIMATE_MIN_WINDOW_STEPS};
+pub use estimate::NoiseEstimate;
 
 /// What the detector reads of the closed loop it watches: the desired graph, the step, the
 /// faults' offsets at a time and the FOV measurements. The swarm's
@@ -163,6 +174,11 @@ pub struct Detector {
     e_stat: Vec<f64>,
     e_thr: Vec<f64>,
     camera_on: Vec<bool>,
+    // The noise estimates (empty for the given noise): per edge (with the sample index of the
+    // edge's last sample, for gaps) and per robot.
+    e_est: Vec<NoiseEstimate>,
+    e_last: Vec<u64>,
+    m_est: Vec<NoiseEstimate>,
     in_window: u64,
     samples: u64,
     windows: u64,
@@ -190,12 +206,19 @@ impl Detector {
         let threshold_full = cfg
             .threshold
             .unwrap_or_else(|| chi2_threshold(full, p_test));
+        let var_edge = cfg.camera_sigma_m * cfg.camera_sigma_m + 2.0 * sp2;
+        let var_motion = 2.0 * sp2 / (2.0 - gain);
+        let estimated = cfg.noise == DetectorNoise::Estimated;
+        let est = |var: f64, count: usize| {
+            let e = NoiseEstimate::new(var.sqrt(), dt, window_steps);
+            vec![e; if estimated { count } else { 0 }]
+        };
         let mut det = Self {
             cfg,
             window_steps,
             gain,
-            var_edge: cfg.camera_sigma_m * cfg.camera_sigma_m + 2.0 * sp2,
-            var_motion: 2.0 * sp2 / (2.0 - gain),
+            var_edge,
+            var_motion,
             p_test,
             threshold_full,
             x_hat: vec![Vector2::zeros(); n],
@@ -215,6 +238,9 @@ impl Detector {
             e_stat: vec![0.0; m],
             e_thr: vec![0.0; m],
             camera_on: vec![false; m],
+            e_est: est(var_edge, m),
+            e_last: vec![u64::MAX; if estimated { m } else { 0 }],
+            m_est: est(var_motion, n),
             in_window: 0,
             samples: 0,
             windows: 0,
@@ -236,6 +262,9 @@ impl Detector {
         self.sensor_on.iter_mut().for_each(|v| *v = false);
         self.actuator_on.iter_mut().for_each(|v| *v = false);
         self.camera_on.iter_mut().for_each(|v| *v = false);
+        self.e_est.iter_mut().for_each(NoiseEstimate::reset);
+        self.m_est.iter_mut().for_each(NoiseEstimate::reset);
+        self.e_last.iter_mut().for_each(|v| *v = u64::MAX);
         self.windows = 0;
         self.samples = 0;
         self.alarms.clear();
@@ -335,6 +364,9 @@ impl Detector {
             self.m_sq[i] += nu.norm_squared();
             self.m_sum[i] += nu;
             self.m_count[i] += 1;
+            if let Some(est) = self.m_est.get_mut(i) {
+                est.push(nu, true);
+            }
         }
         // Edge residuals, where the tail sees its head.
         for (e, edge) in d.graph().edges().iter().enumerate() {
@@ -347,6 +379,11 @@ impl Detector {
                 self.e_sq[e] += r.norm_squared();
                 self.e_sum[e] += r;
                 self.e_count[e] += 1;
+                if let Some(est) = self.e_est.get_mut(e) {
+                    let follows = self.e_last[e].wrapping_add(1) == self.samples;
+                    self.e_last[e] = self.samples;
+                    est.push(r, follows);
+                }
             }
         }
         self.in_window += 1;
@@ -369,14 +406,32 @@ impl Detector {
         let (n, m) = (g.robots(), g.edge_count());
         for e in 0..m {
             let c = self.e_count[e];
-            self.e_stat[e] = self.e_sq[e] / self.var_edge;
-            self.e_thr[e] = if c > 0 { self.threshold_for(c) } else { 0.0 };
+            if let Some(est) = self.e_est.get(e) {
+                self.e_stat[e] = self.e_sq[e] / est.variance();
+                self.e_thr[e] = if c > 0 {
+                    est.threshold(c, self.p_test)
+                } else {
+                    0.0
+                };
+            } else {
+                self.e_stat[e] = self.e_sq[e] / self.var_edge;
+                self.e_thr[e] = if c > 0 { self.threshold_for(c) } else { 0.0 };
+            }
             self.e_fired[e] = c > 0 && self.e_stat[e] > self.e_thr[e];
         }
         for i in 0..n {
             let c = self.m_count[i];
-            self.m_stat[i] = self.m_sq[i] / self.var_motion;
-            self.m_thr[i] = if c > 0 { self.threshold_for(c) } else { 0.0 };
+            if let Some(est) = self.m_est.get(i) {
+                self.m_stat[i] = self.m_sq[i] / est.variance();
+                self.m_thr[i] = if c > 0 {
+                    est.threshold(c, self.p_test)
+                } else {
+                    0.0
+                };
+            } else {
+                self.m_stat[i] = self.m_sq[i] / self.var_motion;
+                self.m_thr[i] = if c > 0 { self.threshold_for(c) } else { 0.0 };
+            }
             self.m_fired[i] = c > 0 && self.m_stat[i] > self.m_thr[i];
         }
         let edges = g.edges();
@@ -476,8 +531,23 @@ impl Detector {
             }
             self.actuator_on[k] = on;
         }
+        self.learn_noise(g);
         self.windows += 1;
         self.clear_window();
+    }
+
+    /// Closes the noise estimates' windows: a residual is frozen while an alarm that involves
+    /// it stands (its edge's camera or either endpoint's sensor; its robot's actuator or sensor).
+    fn learn_noise(&mut self, g: &DiGraph) {
+        for (e, est) in self.e_est.iter_mut().enumerate() {
+            let edge = &g.edges()[e];
+            let frozen =
+                self.camera_on[e] || self.sensor_on[edge.tail] || self.sensor_on[edge.head];
+            est.close(self.e_fired[e], frozen);
+        }
+        for (k, est) in self.m_est.iter_mut().enumerate() {
+            est.close(self.m_fired[k], self.actuator_on[k] || self.sensor_on[k]);
+        }
     }
 
     fn push(&mut self, alarm: Alarm) {
