@@ -185,3 +185,29 @@ fn the_counter_counts() {
     assert!(count() > before);
     drop(v);
 }
+
+#[test]
+fn gauss_markov_noise_and_the_estimated_detector_allocate_nothing() {
+    // paper-detector with its faults replaced by Gauss–Markov noise on every sensor and camera
+    // and the noise estimate on: past its warm-up (1500 steps, 15 windows) nothing allocates.
+    let mut sc = Scenario::builtin("paper-detector").unwrap();
+    let text = toml::to_string(&sc).unwrap();
+    let i = text.find("[[faults]]").unwrap();
+    let j = text[i..].find("[adaptive]").map(|j| i + j).unwrap();
+    let text = format!(
+        "{}{}{}",
+        &text[..i],
+        "[[faults]]\ntarget = \"sensor\"\nrobots = [1, 2, 3, 4, 5, 6]\nsignal = \"gauss_markov\"\nstd_dev = 0.01\ntau_s = 0.1\n\n[[faults]]\ntarget = \"camera\"\nedges = [[1, 2], [2, 3], [3, 4], [5, 1], [6, 5]]\nsignal = \"gauss_markov\"\nstd_dev = 0.01\ntau_s = 0.05\nperiod_s = 0.02\n\n",
+        &text[j..]
+    )
+    .replace("[detector]", "[sensing]\nmodel = \"relative\"\n\n[detector]\nnoise = \"estimated\"");
+    sc = toml::from_str(&text).unwrap();
+    sc.integrator = serde_json::from_value(serde_json::json!("rk4")).unwrap();
+    let b = sc.build().unwrap();
+    assert!(b.config.faults.iter().all(|f| f.signal.is_noise()));
+    let mut s = Swarm::new(b.config, b.graph, &b.poses).unwrap();
+    for _ in 0..1500 {
+        s.step().unwrap();
+    }
+    assert_eq!(allocations_of(s, 500), 0);
+}
