@@ -194,13 +194,17 @@ fn paper_log_reads_back_with_channels_counts_times_scene_and_metadata() {
 #[test]
 fn noise_fault_seeds_are_recorded() {
     let (mut scenario, _) = short_paper().expect("paper runs");
-    for seed in [7u64, 9] {
+    // A white and a Gauss–Markov noise fault: both seeds are recorded.
+    for (seed, signal, tau_s) in [
+        (7u64, fov_sim::scenario::SignalKind::Noise, None),
+        (9, fov_sim::scenario::SignalKind::GaussMarkov, Some(0.05)),
+    ] {
         scenario.faults.push(FaultSection {
             target: fov_sim::scenario::TargetKind::Sensor,
             robots: vec![1],
             edges: vec![],
             axes: fov_sim::scenario::AxesKind::Both,
-            signal: fov_sim::scenario::SignalKind::Noise,
+            signal,
             slope_per_s: None,
             amplitude: None,
             frequency_hz: None,
@@ -209,6 +213,7 @@ fn noise_fault_seeds_are_recorded() {
             std_dev: Some(0.01),
             seed: Some(seed),
             period_s: None,
+            tau_s,
             rate_mps: None,
             max_m: None,
             start_s: 0.0,

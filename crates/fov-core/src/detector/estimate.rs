@@ -8,7 +8,7 @@
 //! * **Per window** (c samples, P of them following their predecessor without a gap), the
 //!   mean-removed moments per axis sample
 //!   $$v_w = \frac{1}{2c}\sum_k \lVert r_k - \bar r\rVert^2, \qquad
-//!     \gamma_w = \frac{1}{2P}\sum_{k\ \mathrm{follows}\ k-1} (r_k - \bar r)\cdot(r_{k-1} - \bar r),$$
+//!   \gamma_w = \frac{1}{2P}\sum_{k\ \mathrm{follows}\ k-1} (r_k - \bar r)\cdot(r_{k-1} - \bar r),$$
 //!   so that a bias or a drift slow against the window does not enter the level. Their
 //!   expectations for AR(1) are $\sigma^2(1 - V/c)$ and $\sigma^2(\rho - V/c)$, with
 //!   $V(\rho, c) = 1 + 2\sum_{d=1}^{c-1}(1 - d/c)\rho^d
