@@ -128,27 +128,43 @@ pub fn chi2_log_sf_real(x: f64, dof: f64) -> f64 {
     gamma_log_q(0.5 * dof, 0.5 * x)
 }
 
-/// The threshold x with $Q_\nu(x) = p$ for real ν > 0 (bisection on [`chi2_log_sf_real`]).
+/// The threshold x with $Q_\nu(x) = p$ for real ν > 0: Newton's method on
+/// $g(x) = \ln Q_\nu(x) - \ln p$, whose derivative is $-f_\nu(x)/Q_\nu(x)$ with the density
+/// $f_\nu(x) = x^{\nu/2-1}e^{-x/2}/(2^{\nu/2}\Gamma(\nu/2))$, safeguarded by a bracket (a step
+/// that leaves it bisects instead).
 pub fn chi2_threshold_real(dof: f64, p: f64) -> f64 {
     let target = p.ln();
+    let a = 0.5 * dof;
+    let log_norm = a * std::f64::consts::LN_2 + ln_gamma(a);
     let mut lo = 0.0;
     let mut hi = 2.0 * dof + 10.0;
     while chi2_log_sf_real(hi, dof) > target {
         lo = hi;
         hi *= 2.0;
     }
+    let mut x = 0.5 * (lo + hi);
     for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if chi2_log_sf_real(mid, dof) > target {
-            lo = mid;
+        let lq = chi2_log_sf_real(x, dof);
+        let g = lq - target;
+        if g > 0.0 {
+            lo = x;
         } else {
-            hi = mid;
+            hi = x;
         }
-        if hi - lo <= 1e-12 * hi {
-            break;
+        let log_f = (a - 1.0) * x.ln() - 0.5 * x - log_norm;
+        let slope = -(log_f - lq).exp();
+        let newton = x - g / slope;
+        let next = if newton.is_finite() && newton > lo && newton < hi {
+            newton
+        } else {
+            0.5 * (lo + hi)
+        };
+        if (next - x).abs() <= 1e-13 * x || hi - lo <= 1e-12 * hi {
+            return next;
         }
+        x = next;
     }
-    hi
+    x
 }
 
 /// The threshold of a statistic S approximated by a scaled χ², $S \approx g\,\chi^2_\nu$, with

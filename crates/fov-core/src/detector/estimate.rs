@@ -107,12 +107,16 @@ pub struct NoiseEstimate {
     rho: f64,
     /// Independent axis samples behind σ̂² (∞ for the prior).
     n_eff: f64,
+    /// The per-test false-alarm probability and the threshold of a full window at it.
+    p_test: f64,
+    threshold_full: f64,
 }
 
 impl NoiseEstimate {
     /// An estimate for a residual of configured per-axis standard deviation `sigma0`, sampled
-    /// every `dt_s`, tested over windows of `window_steps` samples.
-    pub fn new(sigma0: f64, dt_s: f64, window_steps: u64) -> Self {
+    /// every `dt_s`, tested over windows of `window_steps` samples at the per-test false-alarm
+    /// probability `p_test`.
+    pub fn new(sigma0: f64, dt_s: f64, window_steps: u64, p_test: f64) -> Self {
         let mut e = Self {
             prior_var: (PRIOR_SIGMA_FACTOR * sigma0).powi(2),
             floor_var: (FLOOR_SIGMA_FACTOR * sigma0).powi(2),
@@ -135,6 +139,8 @@ impl NoiseEstimate {
             var: 0.0,
             rho: 0.0,
             n_eff: f64::INFINITY,
+            p_test,
+            threshold_full: 0.0,
         };
         e.reset();
         e
@@ -156,6 +162,7 @@ impl NoiseEstimate {
         self.var = self.prior_var;
         self.rho = self.rho_max;
         self.n_eff = f64::INFINITY;
+        self.threshold_full = self.compute_threshold(self.window_steps, self.p_test);
         self.clear_window();
     }
 
@@ -242,6 +249,7 @@ impl NoiseEstimate {
             self.rho = rho;
             let q = rho * rho;
             self.n_eff = 2.0 * self.pool.samples * (1.0 - q) / (1.0 + q);
+            self.threshold_full = self.compute_threshold(self.window_steps, self.p_test);
         }
     }
 
@@ -295,9 +303,17 @@ impl NoiseEstimate {
     }
 
     /// The threshold on $S = \sum\lVert r\rVert^2/\hat\sigma^2$ of a window of `c` samples at the
-    /// per-test false-alarm probability `p` (module docs).
+    /// per-test false-alarm probability `p` (module docs); a full window at the configured
+    /// probability reads the value computed when the estimate last changed.
     pub fn threshold(&self, c: u32, p: f64) -> f64 {
         let c = f64::from(c.max(1));
+        if c == self.window_steps && p == self.p_test {
+            return self.threshold_full;
+        }
+        self.compute_threshold(c, p)
+    }
+
+    fn compute_threshold(&self, c: f64, p: f64) -> f64 {
         let q = self.rho * self.rho;
         let sum = if q > 0.0 {
             c * (1.0 + q) / (1.0 - q) - 2.0 * q * (1.0 - q.powf(c)) / ((1.0 - q) * (1.0 - q))

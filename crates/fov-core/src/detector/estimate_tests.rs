@@ -41,7 +41,7 @@ const C: u64 = 100;
 
 /// Runs `windows` quiet windows of AR(1) through a fresh estimate of configured σ₀ = 0.01.
 fn learn(rho: f64, sigma: f64, windows: u32, seed: u64) -> NoiseEstimate {
-    let mut e = NoiseEstimate::new(0.01, DT, C);
+    let mut e = NoiseEstimate::new(0.01, DT, C, 0.01);
     let mut src = Ar1::new(rho, sigma, seed);
     for _ in 0..windows {
         for _ in 0..C {
@@ -76,7 +76,7 @@ fn level_and_correlation_of_ar1_inputs_are_recovered() {
 
 #[test]
 fn the_prior_holds_until_enough_quiet_windows_and_loud_windows_teach_nothing() {
-    let mut e = NoiseEstimate::new(0.01, DT, C);
+    let mut e = NoiseEstimate::new(0.01, DT, C, 0.01);
     assert_eq!(e.variance(), (PRIOR_SIGMA_FACTOR * 0.01f64).powi(2));
     assert_eq!(e.correlation(), (-DT / CORRELATION_TIME_MAX_S).exp());
     let mut src = Ar1::new(0.0, 0.01, 3);
@@ -140,7 +140,7 @@ fn a_bias_does_not_enter_the_level_and_growth_is_bounded() {
 #[test]
 fn gaps_count_no_pair_and_leave_the_correlation_estimate_consistent() {
     // Every third sample missing (a gap before the next): only consecutive pairs count.
-    let mut e = NoiseEstimate::new(0.01, DT, C);
+    let mut e = NoiseEstimate::new(0.01, DT, C, 0.01);
     let mut src = Ar1::new(0.8, 0.01, 21);
     for _ in 0..300 {
         let mut follows = false;

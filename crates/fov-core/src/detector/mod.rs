@@ -210,7 +210,7 @@ impl Detector {
         let var_motion = 2.0 * sp2 / (2.0 - gain);
         let estimated = cfg.noise == DetectorNoise::Estimated;
         let est = |var: f64, count: usize| {
-            let e = NoiseEstimate::new(var.sqrt(), dt, window_steps);
+            let e = NoiseEstimate::new(var.sqrt(), dt, window_steps, p_test);
             vec![e; if estimated { count } else { 0 }]
         };
         let mut det = Self {
@@ -286,7 +286,8 @@ impl Detector {
         self.p_test
     }
 
-    /// The χ² threshold of a full window.
+    /// The χ² threshold of a full window under the given noise model (with the estimated one
+    /// each residual has its own, reported with its alarms).
     pub fn threshold(&self) -> f64 {
         self.threshold_full
     }
