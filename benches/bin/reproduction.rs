@@ -50,7 +50,9 @@ fn main() -> ExitCode {
         }
     }
     if check && !others.is_empty() {
-        eprintln!("error: --reactions and --noise-model write docs/data/: they do not go with --check");
+        eprintln!(
+            "error: --reactions and --noise-model write docs/data/: they do not go with --check"
+        );
         return ExitCode::from(1);
     }
     let root = repro::workspace_root();

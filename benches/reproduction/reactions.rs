@@ -124,7 +124,10 @@ pub fn reaction_sections(summary: &str, origin: &str) -> Result<Vec<Section>, St
     let header_refs: Vec<&str> = header.iter().map(String::as_str).collect();
     let kept_table = table(&header_refs, &rows);
 
-    let on: Vec<&Cell> = cells.iter().filter(|c| c.level("reaction") == "on").collect();
+    let on: Vec<&Cell> = cells
+        .iter()
+        .filter(|c| c.level("reaction") == "on")
+        .collect();
     let on_lost: u64 = on
         .iter()
         .map(|c| count(c.stats, "lost"))

@@ -1,12 +1,12 @@
 //! [`Scenario::build`]: the validated scenario turned, once, into what a run needs.
 
 use super::{
-    AdaptiveMode, AxesKind, CameraReactionKind, FeedforwardKind, GainsKind, IntegratorKind,
-    MotionKind, ObserverSection, Scenario, ScenarioError, SensingModel, SensorReactionKind,
-    SignalKind, TargetKind,
+    AdaptiveMode, AxesKind, CameraReactionKind, DetectorNoiseKind, FeedforwardKind, GainsKind,
+    IntegratorKind, MotionKind, ObserverSection, Scenario, ScenarioError, SensingModel,
+    SensorReactionKind, SignalKind, TargetKind,
 };
 use fov_core::adaptive::{AdaptiveConfig, WMode};
-use fov_core::detector::DetectorConfig;
+use fov_core::detector::{DetectorConfig, DetectorNoise};
 use fov_core::faults::{Axes, CameraEffect, CameraFault, Fault, FaultTarget, Signal};
 use fov_core::hinf::{self, ObserverDesign};
 use fov_core::swarm::{CameraReaction, ReactionConfig, Sensing, SensorReaction};
@@ -255,6 +255,10 @@ impl Scenario {
                         .motion_time_constant_s
                         .unwrap_or(base.motion_time_constant_s),
                     threshold: d.threshold,
+                    noise: match d.noise.unwrap_or_default() {
+                        DetectorNoiseKind::Given => DetectorNoise::Given,
+                        DetectorNoiseKind::Estimated => DetectorNoise::Estimated,
+                    },
                 }
             }),
             reaction: self.reaction.map(|r| {
@@ -459,6 +463,12 @@ fn fault_signal(fs: &super::FaultSection, dt_s: f64) -> Signal {
         SignalKind::Constant => Signal::Constant { value: v(fs.value) },
         SignalKind::Noise => Signal::Noise {
             std_dev: v(fs.std_dev),
+            seed: fs.seed.unwrap_or(0),
+            period_s: fs.period_s.unwrap_or(dt_s),
+        },
+        SignalKind::GaussMarkov => Signal::GaussMarkov {
+            std_dev: v(fs.std_dev),
+            tau_s: v(fs.tau_s),
             seed: fs.seed.unwrap_or(0),
             period_s: fs.period_s.unwrap_or(dt_s),
         },

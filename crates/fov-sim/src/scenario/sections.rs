@@ -94,6 +94,10 @@ pub enum SignalKind {
     Constant,
     /// Gaussian, std_dev, held for period_s, from seed.
     Noise,
+    /// First-order Gauss–Markov (exponentially correlated) noise: std_dev, correlation time
+    /// tau_s, sampled every period_s and held, from seed.
+    #[serde(rename = "gauss_markov")]
+    GaussMarkov,
     /// Camera only: no measurement over the window.
     Dropout,
     /// Camera only: the perceived neighbour pushed toward its nearest FOV side at `rate_mps`
@@ -102,6 +106,12 @@ pub enum SignalKind {
 }
 
 impl SignalKind {
+    /// Whether the signal is random noise (`noise` or `gauss_markov`), whose seed a campaign
+    /// draws afresh per run.
+    pub fn is_noise(self) -> bool {
+        matches!(self, Self::Noise | Self::GaussMarkov)
+    }
+
     /// The name used in files.
     pub fn name(self) -> &'static str {
         match self {
@@ -110,6 +120,7 @@ impl SignalKind {
             Self::Step => "step",
             Self::Constant => "constant",
             Self::Noise => "noise",
+            Self::GaussMarkov => "gauss_markov",
             Self::Dropout => "dropout",
             Self::Spoof => "spoof",
         }
@@ -281,7 +292,8 @@ pub struct FaultSection {
     /// `x`, `y` or `both` (default).
     #[serde(default)]
     pub axes: AxesKind,
-    /// `ramp`, `sine`, `step`, `constant` or `noise`.
+    /// `ramp`, `sine`, `step`, `constant`, `noise` or `gauss_markov` (camera faults also
+    /// `dropout`, `spoof`).
     pub signal: SignalKind,
     /// Ramp slope (per s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -307,6 +319,9 @@ pub struct FaultSection {
     /// Noise hold period (s; default dt).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub period_s: Option<f64>,
+    /// Correlation time of Gauss–Markov noise (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tau_s: Option<f64>,
     /// Spoofing rate (m/s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rate_mps: Option<f64>,
@@ -440,6 +455,20 @@ pub struct DetectorSection {
     /// A fixed χ² threshold per test (instead of the one derived from the rate).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub threshold: Option<f64>,
+    /// `given` (default) or `estimated`: the noise model of the tests.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise: Option<DetectorNoiseKind>,
+}
+
+/// `detector.noise`: the noise model of the detector's tests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DetectorNoiseKind {
+    /// White noise of the stated `sensor_sigma_m` and `camera_sigma_m` (default).
+    #[default]
+    Given,
+    /// Each residual estimates its noise level and correlation online.
+    Estimated,
 }
 
 /// `reaction.camera`: what the tail of an edge under a camera alarm reads instead of its camera.

@@ -2,10 +2,11 @@
 //! path as written in the file (`control.k_p`, `faults[1].amplitude`, `robots[2].position_m`).
 
 use super::{
-    FaultSection, FeedforwardKind, FormationKind, FormationSection, GainsKind, IntegratorKind,
-    MotionKind, Scenario, SensingModel, SignalKind, TargetKind,
+    DetectorNoiseKind, FaultSection, FeedforwardKind, FormationKind, FormationSection, GainsKind,
+    IntegratorKind, MotionKind, Scenario, SensingModel, SignalKind, TargetKind,
 };
 use fov_core::ConfigError;
+use fov_core::detector::{DetectorConfig, ESTIMATE_MIN_WINDOW_STEPS};
 use std::collections::BTreeSet;
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -385,6 +386,26 @@ impl Scenario {
                     ));
                 }
             }
+            if d.noise == Some(DetectorNoiseKind::Estimated) {
+                if let Some(t) = d.threshold {
+                    return Err(ConfigError::new(
+                        at("threshold"),
+                        "no fixed threshold with noise = \"estimated\" (its thresholds follow the estimate)",
+                        t,
+                    ));
+                }
+                let w = d.window_s.unwrap_or(DetectorConfig::default().window_s);
+                if w / self.dt_s < ESTIMATE_MIN_WINDOW_STEPS - 1e-9 {
+                    return Err(ConfigError::new(
+                        at("window_s"),
+                        format!(
+                            "at least {ESTIMATE_MIN_WINDOW_STEPS} steps of dt_s = {} s with noise = \"estimated\"",
+                            self.dt_s
+                        ),
+                        w,
+                    ));
+                }
+            }
             if let Some(w) = d.window_s
                 && w / self.dt_s > 1e6
             {
@@ -689,7 +710,7 @@ fn validate_fault(
         if matches!(f.signal, SignalKind::Dropout | SignalKind::Spoof) {
             return Err(ConfigError::new(
                 "signal",
-                "ramp, sine, step, constant or noise (dropout and spoof act on camera faults only)",
+                "ramp, sine, step, constant, noise or gauss_markov (dropout and spoof act on camera faults only)",
                 format!("\"{}\"", f.signal.name()),
             ));
         }
@@ -705,6 +726,13 @@ fn validate_fault(
         ));
     }
     let s = f.signal;
+    if f.tau_s.is_some() && s != SignalKind::GaussMarkov {
+        return Err(ConfigError::new(
+            "tau_s",
+            "no tau_s unless signal = \"gauss_markov\"",
+            format!("signal = \"{}\" with tau_s", s.name()),
+        ));
+    }
     match s {
         SignalKind::Ramp => finite("slope_per_s", need(f.slope_per_s, "slope_per_s", s)?)?,
         SignalKind::Sine => {
@@ -724,8 +752,11 @@ fn validate_fault(
             }
         }
         SignalKind::Step | SignalKind::Constant => finite("value", need(f.value, "value", s)?)?,
-        SignalKind::Noise => {
+        SignalKind::Noise | SignalKind::GaussMarkov => {
             non_negative("std_dev", need(f.std_dev, "std_dev", s)?)?;
+            if s == SignalKind::GaussMarkov {
+                positive("tau_s", need(f.tau_s, "tau_s", s)?)?;
+            }
             if let Some(p) = f.period_s {
                 positive("period_s", p)?;
             }
