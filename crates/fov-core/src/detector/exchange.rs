@@ -30,7 +30,7 @@ use nalgebra::Vector2;
 pub use crate::config::NetworkConfig;
 
 /// The most broadcasts a round of isolation repeats its message in.
-pub(super) const MAX_REPEATS: u64 = 3;
+pub const MAX_REPEATS: u64 = 3;
 
 /// What a robot broadcasts at a step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -59,6 +59,52 @@ pub(super) struct Sums {
     pub m_sq: Vec<f64>,
     pub m_sum: Vec<Vector2<f64>>,
     pub m_count: Vec<u32>,
+}
+
+/// The steps w of one round of isolation over `net` for windows of `window_steps` steps
+/// (module docs): a round carries its message in q consecutive broadcasts, one on a network
+/// that loses nothing, else as many as fit (up to [`MAX_REPEATS`]) with two rounds shorter
+/// than a window. Refused when not even one broadcast per round fits, naming `network.rate_hz`
+/// when the message period alone does not, else the larger of `network.delay_s` and
+/// `network.jitter_s`.
+pub fn round_steps(net: &Network, window_steps: u64) -> Result<u64, ConfigError> {
+    let round = |repeats: u64| {
+        (repeats as f64 * net.period_steps()).ceil() as u64 - 1 + net.max_latency_steps()
+    };
+    let repeats = if net.config().loss == 0.0 {
+        1
+    } else {
+        (1..=MAX_REPEATS)
+            .rev()
+            .find(|&r| 2 * round(r) < window_steps)
+            .unwrap_or(1)
+    };
+    let w = round(repeats);
+    if 2 * w >= window_steps {
+        let c = net.config();
+        let dt_s = net.dt_s();
+        // Blame the rate when its period alone does not fit, else the larger latency term.
+        let field = if 2 * round(1).saturating_sub(net.max_latency_steps()) >= window_steps {
+            "network.rate_hz"
+        } else if c.jitter_s > c.delay_s {
+            "network.jitter_s"
+        } else {
+            "network.delay_s"
+        };
+        return Err(ConfigError::new(
+            field,
+            format!(
+                "messages fast enough for the detector's two rounds of isolation to fit in its window: 2 × (1/rate_hz − dt_s + delay_s + jitter_s) = {} s shorter than detector.window_s = {} s",
+                (2 * w) as f64 * dt_s,
+                window_steps as f64 * dt_s
+            ),
+            format!(
+                "rate_hz = {}, delay_s = {}, jitter_s = {}",
+                c.rate_hz, c.delay_s, c.jitter_s
+            ),
+        ));
+    }
+    Ok(w)
 }
 
 /// The network state of the detector (allocated once).
@@ -97,31 +143,7 @@ impl Exchange {
     ) -> Result<Self, ConfigError> {
         let net = Network::new(cfg, dt_s).map_err(|e| e.within("network"))?;
         let (n, m) = (g.robots(), g.edge_count());
-        // A round carries its message in `repeats` consecutive broadcasts: one on a network
-        // that loses nothing, else as many as fit (up to three) with two rounds in a window.
-        let round = |repeats: u64| {
-            (repeats as f64 * net.period_steps()).ceil() as u64 - 1 + net.max_latency_steps()
-        };
-        let repeats = if cfg.loss == 0.0 {
-            1
-        } else {
-            (1..=MAX_REPEATS)
-                .rev()
-                .find(|&r| 2 * round(r) < window_steps)
-                .unwrap_or(1)
-        };
-        let round_steps = round(repeats);
-        if 2 * round_steps >= window_steps {
-            return Err(ConfigError::new(
-                "network.delay_s",
-                format!(
-                    "a latency such that the two rounds of isolation, 2 × (one message period + delay_s + jitter_s) at least = {} s, fit in a detector window (detector.window_s = {} s)",
-                    (2 * round_steps) as f64 * dt_s,
-                    window_steps as f64 * dt_s
-                ),
-                cfg.delay_s,
-            ));
-        }
+        let round_steps = round_steps(&net, window_steps)?;
         let depth = net.max_age_steps();
         let zero = Vector2::zeros();
         let payload = History::new(

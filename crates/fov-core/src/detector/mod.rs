@@ -63,6 +63,7 @@ pub use chi2::{
     chi2_log_sf, chi2_log_sf_real, chi2_threshold, chi2_threshold_real, gamma_log_q, ln_gamma,
     scaled_chi2_threshold,
 };
+pub use exchange::{MAX_REPEATS, round_steps};
 
 pub use crate::config::{DetectorConfig, DetectorNoise, ESTIMATE_MIN_WINDOW_STEPS};
 pub use estimate::NoiseEstimate;

@@ -6,7 +6,8 @@ use super::{
     IntegratorKind, MotionKind, Scenario, SensingModel, SignalKind, TargetKind,
 };
 use fov_core::ConfigError;
-use fov_core::detector::{DetectorConfig, ESTIMATE_MIN_WINDOW_STEPS};
+use fov_core::detector::{DetectorConfig, ESTIMATE_MIN_WINDOW_STEPS, round_steps};
+use fov_core::network::Network;
 use std::collections::BTreeSet;
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -406,14 +407,23 @@ impl Scenario {
                     ));
                 }
             }
-            if let Some(w) = d.window_s
-                && w / self.dt_s > 1e6
-            {
-                return Err(ConfigError::new(
-                    at("window_s"),
-                    format!("at most 10^6 steps of dt_s = {} s", self.dt_s),
-                    w,
-                ));
+            // The default window counts too (a tiny step makes even 1 s too many steps).
+            let w = d.window_s.unwrap_or(DetectorConfig::default().window_s);
+            if w / self.dt_s > 1e6 {
+                return Err(match d.window_s {
+                    Some(_) => ConfigError::new(
+                        at("window_s"),
+                        format!("at most 10^6 steps of dt_s = {} s", self.dt_s),
+                        w,
+                    ),
+                    None => ConfigError::new(
+                        "dt_s",
+                        format!(
+                            "a step of at least 10^-6 of the detector's window (detector.window_s, default {w} s)"
+                        ),
+                        self.dt_s,
+                    ),
+                });
             }
         }
         if let Some(o) = &self.observer {
@@ -522,6 +532,14 @@ impl Scenario {
                 "`euler` when compat.lagged_mask_and_spring is on (the MATLAB lag is defined per Euler step)",
                 "`rk4`",
             ));
+        }
+        if let (Some(net), Some(d)) = (&self.network, &self.detector) {
+            // The detector's rounds of isolation must fit in its window (as `Swarm::new` checks).
+            let window_s = d.window_s.unwrap_or(DetectorConfig::default().window_s);
+            let window_steps = ((window_s / self.dt_s).round() as u64).max(1);
+            let net =
+                Network::new(net.config(self.dt_s), self.dt_s).map_err(|e| e.within("network"))?;
+            round_steps(&net, window_steps)?;
         }
         Ok(())
     }

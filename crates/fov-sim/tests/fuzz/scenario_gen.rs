@@ -528,6 +528,15 @@ pub(crate) fn resilience(c: Chaos) -> BoxedStrategy<Vec<(&'static str, Option<Va
     (opt(30, detector), opt(30, reaction), opt(30, network))
         .prop_map(move |(detector, reaction, network)| {
             let reaction = reaction.filter(|_| c.0 > 0 || detector.is_some());
+            // At chaos 0 the detector's window holds its two rounds of isolation over any
+            // generated network (2 × (1 s + 0.2 s + 0.2 s) at the slowest).
+            let mut detector = detector;
+            if c.0 == 0
+                && network.is_some()
+                && let Some(Value::Table(d)) = detector.as_mut()
+            {
+                d.insert("window_s".into(), Value::Float(3.0));
+            }
             vec![
                 ("detector", detector),
                 ("reaction", reaction),
