@@ -70,6 +70,17 @@ class Run:
         alarms: list[dict[str, Any]] = self.summary.get("alarms", [])
         return alarms
 
+    @property
+    def reactions(self) -> list[dict[str, Any]]:
+        """The reactions to the detector's alarms (``summary["reactions"]``, in the order they
+        started: ``kind`` ``"broadcast"`` (robot i of ``edge`` ``[i, j]`` reads R(θ_i)ᵀ(p̂_j − p̂_i)
+        from the broadcast positions instead of its camera of j) or ``"distrust"`` (nobody uses
+        robot ``robot``'s broadcasts; ``edge`` None); ``robot`` from 1, the tail for
+        ``broadcast``; ``t_start_s``; ``t_end_s``, None if it stood at the end); empty without a
+        ``[reaction]``."""
+        reactions: list[dict[str, Any]] = self.summary.get("reactions") or []
+        return reactions
+
     def __len__(self) -> int:
         """Number of recorded rows T."""
         return int(self.t.shape[0])

@@ -155,6 +155,15 @@ class Sim:
         alarms: list[dict[str, Any]] = self.summary.get("alarms", [])
         return alarms
 
+    @property
+    def reactions(self) -> list[dict[str, Any]]:
+        """The reactions to the detector's alarms so far (``summary["reactions"]``: ``robot``,
+        ``edge`` (None for ``distrust``), ``kind`` ``"broadcast"``/``"distrust"``, ``t_start_s``,
+        ``t_end_s``, None while it stands), as :attr:`fov.Run.reactions`; empty without a
+        ``[reaction]``."""
+        reactions: list[dict[str, Any]] = self.summary.get("reactions") or []
+        return reactions
+
     def record(self) -> Run:
         """The run so far as a :class:`fov.Run`, exactly what :func:`fov.simulate` returns for
         the same inputs (the current state is its last row). Stepping can go on afterwards."""
