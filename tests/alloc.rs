@@ -228,3 +228,74 @@ fn the_network_allocates_nothing_after_construction() {
     assert_eq!(count() - before, 0, "allocations in 5000 polled steps");
     assert!(read > 0.0);
 }
+
+/// `paper-detector` with relative sensing, 1 cm noise on every measurement, a camera bias of
+/// 0.3 m on edge 5-1 from 10 s to 20 s instead of the paper's faults, `[reaction]` and a lossy
+/// `[network]` (10 Hz, 0.1 s delay, 0.03 s jitter, 20 % loss).
+fn reacting_over_a_lossy_network() -> Swarm {
+    let t = fov_sim::scenario::builtin_text("paper-detector").unwrap();
+    let i = t.find("# Section VI").unwrap();
+    let j = t.find("[adaptive]").unwrap();
+    let mut s = t[..i].replace("t_final_s = 250.0", "t_final_s = 40.0");
+    s.push_str(
+        "[[faults]]\ntarget = \"camera\"\nedges = [[5, 1]]\nsignal = \"constant\"\naxes = \"y\"\n\
+         value = 0.3\nstart_s = 10.0\nend_s = 20.0\n\n\
+         [[faults]]\ntarget = \"sensor\"\nrobots = [1, 2, 3, 4, 5, 6]\nsignal = \"noise\"\n\
+         std_dev = 0.01\nseed = 11\n\n\
+         [[faults]]\ntarget = \"camera\"\nedges = [[1, 2], [2, 3], [3, 4], [5, 1], [6, 5]]\n\
+         signal = \"noise\"\nstd_dev = 0.01\nseed = 12\n\n\
+         [sensing]\nmodel = \"relative\"\n\n",
+    );
+    s.push_str(&t[j..]);
+    s.push_str(
+        "\n[reaction]\nhold_s = 3.0\n\n[network]\nrate_hz = 10.0\ndelay_s = 0.1\n\
+         jitter_s = 0.03\nloss = 0.2\nseed = 5\n",
+    );
+    let b = Scenario::from_toml_str(&s, "reacting-lossy")
+        .unwrap()
+        .build()
+        .unwrap();
+    Swarm::new(b.config, b.graph, &b.poses).unwrap()
+}
+
+#[test]
+fn detector_reactions_and_a_lossy_network_allocate_nothing_per_step_even_when_recording() {
+    let mut s = reacting_over_a_lossy_network();
+    // Warm-up: the first windows, every link has delivered.
+    for _ in 0..300 {
+        s.step().unwrap();
+    }
+    let alarms_before = s.detector().unwrap().alarms().len();
+    let mut allocating_steps = Vec::new();
+    let mut recording_steps = 0;
+    while s.t_s() < 40.0 - 1e-9 {
+        let records = |s: &Swarm| {
+            let r = s.reactions().unwrap().records();
+            let ended = r.iter().filter(|x| x.t_end_s.is_some()).count();
+            (s.detector().unwrap().alarms().len(), r.len(), ended)
+        };
+        let was = records(&s);
+        let before = count();
+        s.step().unwrap();
+        let made = count() - before;
+        // An alarm raised, a reaction started or one ended in this step.
+        let recorded = records(&s) != was;
+        recording_steps += usize::from(recorded);
+        if made > 0 {
+            allocating_steps.push((s.t_s(), made, recorded));
+        }
+    }
+    // The bias raised an alarm over the lossy network, and the reaction started and ended.
+    let r = s.reactions().unwrap().records();
+    assert_eq!(r.len(), 1, "{r:?}");
+    assert!(r[0].t_end_s.is_some(), "{r:?}");
+    assert!(s.detector().unwrap().alarms().len() > alarms_before);
+    // At least the step that raised the alarm and started the reaction, and the one that ended
+    // it.
+    assert!(recording_steps >= 2, "{recording_steps} steps recorded");
+    // Records go into preallocated vectors: not even the recording steps allocate.
+    assert!(
+        allocating_steps.is_empty(),
+        "(t_s, allocations, recorded) of the steps that allocated: {allocating_steps:?}"
+    );
+}
