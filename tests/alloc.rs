@@ -299,3 +299,74 @@ fn detector_reactions_and_a_lossy_network_allocate_nothing_per_step_even_when_re
         "(t_s, allocations, recorded) of the steps that allocated: {allocating_steps:?}"
     );
 }
+
+/// Whether a record vector that starts with `first` slots and doubles grew between lengths
+/// `before` and `after` (a push at length = capacity reallocates).
+fn grew(first: usize, before: usize, after: usize) -> bool {
+    let mut cap = first;
+    while cap < after {
+        if cap >= before {
+            return true;
+        }
+        cap *= 2;
+    }
+    false
+}
+
+#[test]
+fn many_alarms_and_reactions_allocate_only_when_their_record_vectors_grow() {
+    // 1 cm noise on every measurement (the detector's sigmas) and tests that fire in about
+    // half the windows (p = 0.5 per test and window): alarms and reactions start and end all
+    // the time.
+    let t = fov_sim::scenario::builtin_text("paper-detector").unwrap();
+    let text = format!(
+        "{}\n[reaction]\nhold_s = 1.0\n\n\
+         [[faults]]\ntarget = \"sensor\"\nrobots = [1, 2, 3, 4, 5, 6]\nsignal = \"noise\"\n\
+         std_dev = 0.01\nseed = 11\n\n\
+         [[faults]]\ntarget = \"camera\"\nedges = [[1, 2], [2, 3], [3, 4], [5, 1], [6, 5]]\n\
+         signal = \"noise\"\nstd_dev = 0.01\nseed = 12\n",
+        t.replace("t_final_s = 250.0", "t_final_s = 400.0").replace(
+            "false_alarms_per_hour = 0.01",
+            "false_alarms_per_hour = 1e12"
+        )
+    );
+    let b = Scenario::from_toml_str(&text, "alarming")
+        .unwrap()
+        .build()
+        .unwrap();
+    let mut s = Swarm::new(b.config, b.graph, &b.poses).unwrap();
+    for _ in 0..300 {
+        s.step().unwrap();
+    }
+    let lens = |s: &Swarm| {
+        (
+            s.detector().unwrap().alarms().len(),
+            s.reactions().unwrap().records().len(),
+        )
+    };
+    let mut unexplained = Vec::new();
+    let mut growth_allocations = 0;
+    while s.t_s() < 400.0 - 1e-9 {
+        let was = lens(&s);
+        let before = count();
+        s.step().unwrap();
+        let made = count() - before;
+        let now = lens(&s);
+        // The detector's alarms start with 256 slots, the reactions' records with 64.
+        if grew(256, was.0, now.0) || grew(64, was.1, now.1) {
+            growth_allocations += made;
+        } else if made > 0 {
+            unexplained.push((s.t_s(), made, was, now));
+        }
+    }
+    let (alarms, reactions) = lens(&s);
+    assert!(
+        alarms > 512 && reactions > 128,
+        "{alarms} alarms, {reactions} reactions"
+    );
+    assert!(unexplained.is_empty(), "{unexplained:?}");
+    // At most one reallocation per doubling of each vector. The vectors are not sized to their
+    // caps (`MAX_ALARMS`, `MAX_REACTIONS`: 10 000 each), so past 256 alarms or 64 reactions
+    // the step that records one more reallocates (here 849 alarms and 495 reactions: 5 times).
+    assert!(growth_allocations <= 12, "{growth_allocations}");
+}
