@@ -319,6 +319,7 @@ const GAUSS_MARKOV_STREAM: u64 = 0x474D_0000;
 /// apart, are still taken independent, so the variance and the correlation inside a block of
 /// $2^{40}$ samples stay exact while the correlation across a block boundary drops to zero
 /// instead of $a^{2^{40}}$ (at dt = 0.01 s a block lasts 348 years).
+#[inline(never)]
 pub fn gauss_markov(seed: u64, key: u64, axis: u64, ratio: f64, sample: u64) -> f64 {
     let axis = axis | GAUSS_MARKOV_STREAM;
     let draw = |k: u64| gaussian(seed, key, axis, k);

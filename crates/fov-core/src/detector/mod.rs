@@ -449,6 +449,29 @@ impl Detector {
     /// Samples the residuals after the step that ended at `t_s` with state `x`, and closes the
     /// window if it is full. `t_prev_s` is the start of the step.
     pub fn sample<L: ClosedLoop + ?Sized>(&mut self, d: &L, t_prev_s: f64, t_s: f64, x: &[f64]) {
+        // The stated noise model over the ideal exchange (the paper's detector) samples with
+        // none of the extra work compiled in.
+        let plain = !self.keep_broadcasts
+            && self.exchange.is_none()
+            && self.e_est.is_empty()
+            && self.m_est.is_empty();
+        if plain {
+            self.sample_with::<true, L>(d, t_prev_s, t_s, x);
+        } else {
+            self.sample_with::<false, L>(d, t_prev_s, t_s, x);
+        }
+    }
+
+    /// [`Detector::sample`]; `PLAIN` when nothing but the stated test runs (no broadcasts kept,
+    /// no network, no noise estimates).
+    #[inline(never)]
+    fn sample_with<const PLAIN: bool, L: ClosedLoop + ?Sized>(
+        &mut self,
+        d: &L,
+        t_prev_s: f64,
+        t_s: f64,
+        x: &[f64],
+    ) {
         let integrator = d.integrator();
         let dt = t_s - t_prev_s;
         let n = self.x_hat.len();
@@ -473,18 +496,18 @@ impl Detector {
             let p_hat = p + d.sensor_offset_m(i, t_s);
             let nu = p_hat - predicted;
             self.x_hat[i] = predicted + nu * gain;
-            if self.keep_broadcasts {
+            if !PLAIN && self.keep_broadcasts {
                 self.p_hat_sent[i] = p_hat;
                 self.u_sent[i] = commanded / dt;
             }
             self.m_sq[i] += nu.norm_squared();
             self.m_sum[i] += nu;
             self.m_count[i] += 1;
-            if let Some(est) = self.m_est.get_mut(i) {
+            if !PLAIN && let Some(est) = self.m_est.get_mut(i) {
                 est.push(nu, true);
             }
         }
-        if self.exchange.is_some() {
+        if !PLAIN && self.exchange.is_some() {
             self.sample_edges_over_network(d, t_s, x);
             return;
         }
@@ -499,7 +522,7 @@ impl Detector {
                 self.e_sq[e] += r.norm_squared();
                 self.e_sum[e] += r;
                 self.e_count[e] += 1;
-                if let Some(est) = self.e_est.get_mut(e) {
+                if !PLAIN && let Some(est) = self.e_est.get_mut(e) {
                     let follows = self.e_last[e].wrapping_add(1) == self.samples;
                     self.e_last[e] = self.samples;
                     est.push(r, follows);
@@ -516,6 +539,7 @@ impl Detector {
     /// The edge residuals of a step over the network ([`exchange`]): the tails keep their own
     /// samples, and compare each broadcast that arrives with their samples of its send step; a
     /// closed window waits for its rounds.
+    #[inline(never)]
     fn sample_edges_over_network<L: ClosedLoop + ?Sized>(&mut self, d: &L, t_s: f64, x: &[f64]) {
         let Some(ex) = self.exchange.as_deref_mut() else {
             return;

@@ -382,12 +382,22 @@ impl Swarm {
     /// On error the state is unchanged. Edge losses (true positions) are reported in the
     /// outcome; a lost edge stops acting as soon as the law's own FOV test fails. The result is
     /// the same bit for bit whatever the number of threads.
+    #[inline(always)]
     pub fn step(&mut self) -> Result<StepOutcome, StepError> {
         let outcome = self.in_pool(Self::step_here)?;
-        if let (Some(r), Some(det)) = (&mut self.reactions, &self.detector) {
-            r.update(det, &mut self.dynamics, outcome.t_s);
+        if self.reactions.is_some() {
+            self.react(outcome.t_s);
         }
         Ok(outcome)
+    }
+
+    /// The reactions' update after the step that ended at `t_s` (out of line: the step without
+    /// reactions stays as small as it was).
+    #[inline(never)]
+    fn react(&mut self, t_s: f64) {
+        if let (Some(r), Some(det)) = (&mut self.reactions, &self.detector) {
+            r.update(det, &mut self.dynamics, t_s);
+        }
     }
 
     fn step_here(&mut self) -> Result<StepOutcome, StepError> {
