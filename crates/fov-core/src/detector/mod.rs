@@ -150,6 +150,9 @@ pub struct Alarm {
     pub motion_fired: bool,
 }
 
+/// Partial-window sample counts whose χ² thresholds a detector keeps once computed.
+pub const THRESHOLD_CACHE: usize = 4096;
+
 /// Alarms kept per run; later ones are counted in [`Detector::alarms_dropped`].
 pub const MAX_ALARMS: usize = 10_000;
 
@@ -198,6 +201,9 @@ pub struct Detector {
     p_hat_sent: Vec<Vector2<f64>>,
     u_sent: Vec<Vector2<f64>>,
     sent_s: f64,
+    /// The χ² thresholds of partial windows by sample count, computed when first needed (NaN
+    /// until then; at most [`THRESHOLD_CACHE`] counts).
+    thr_by_count: Vec<f64>,
     /// The messages over a network, if the loop has one ([`exchange`]).
     exchange: Option<Box<Exchange>>,
 }
@@ -284,6 +290,7 @@ impl Detector {
             p_hat_sent: vec![Vector2::zeros(); n],
             u_sent: vec![Vector2::zeros(); n],
             sent_s: t_s,
+            thr_by_count: vec![f64::NAN; (window_steps as usize).min(THRESHOLD_CACHE)],
             exchange: None,
         };
         if let Some(nc) = d.network() {
@@ -632,11 +639,18 @@ impl Detector {
         }
     }
 
-    fn threshold_for(&self, count: u32) -> f64 {
+    fn threshold_for(&mut self, count: u32) -> f64 {
         if let Some(t) = self.cfg.threshold {
             t
         } else if u64::from(count) == self.window_steps {
             self.threshold_full
+        } else if let Some(slot) = self.thr_by_count.get_mut(count as usize) {
+            // Windows with fewer samples (an edge out of view, messages lost) come back with
+            // the same few counts: each threshold is computed once.
+            if slot.is_nan() {
+                *slot = chi2_threshold(count, self.p_test);
+            }
+            *slot
         } else {
             chi2_threshold(count, self.p_test)
         }
