@@ -63,6 +63,14 @@ pub fn contains(fov: &Fov, z: &Vector2<f64>, margin_m: f64) -> bool {
     crate::geometry::inside_by_margin(&side_distances(fov, z), margin_m)
 }
 
+/// Whether a body-frame point is strictly inside $T_i$ (every $\delta_k > 0$): where a camera
+/// sees its neighbour.
+#[inline]
+pub fn strictly_inside(fov: &Fov, z: &Vector2<f64>) -> bool {
+    let d = side_distances(fov, z);
+    d[0] > 0.0 && d[1] > 0.0 && d[2] > 0.0
+}
+
 /// Index of the side nearest to a body-frame point (smallest $\delta_k$; the first on ties).
 #[inline]
 pub fn nearest_side(fov: &Fov, z: &Vector2<f64>) -> usize {

@@ -91,6 +91,18 @@ struct WindowSums {
     sum_prev: Vector2<f64>,
 }
 
+impl WindowSums {
+    const EMPTY: Self = Self {
+        count: 0,
+        sum: Vector2::new(0.0, 0.0),
+        sq: 0.0,
+        pairs: 0,
+        lag: 0.0,
+        sum_cur: Vector2::new(0.0, 0.0),
+        sum_prev: Vector2::new(0.0, 0.0),
+    };
+}
+
 /// The noise estimate of one residual.
 #[derive(Debug, Clone)]
 pub struct NoiseEstimate {
@@ -98,14 +110,8 @@ pub struct NoiseEstimate {
     floor_var: f64,
     rho_max: f64,
     window_steps: f64,
-    // The open window.
-    count: u32,
-    sum: Vector2<f64>,
-    sq: f64,
-    pairs: u32,
-    lag: f64,
-    sum_cur: Vector2<f64>,
-    sum_prev: Vector2<f64>,
+    /// The open window's sums.
+    open: WindowSums,
     prev: Vector2<f64>,
     has_prev: bool,
     /// A window whose decision waits (over a network), set aside by [`NoiseEstimate::set_aside`].
@@ -136,13 +142,7 @@ impl NoiseEstimate {
             floor_var: (FLOOR_SIGMA_FACTOR * sigma0).powi(2),
             rho_max: (-dt_s / CORRELATION_TIME_MAX_S).exp(),
             window_steps: window_steps as f64,
-            count: 0,
-            sum: Vector2::zeros(),
-            sq: 0.0,
-            pairs: 0,
-            lag: 0.0,
-            sum_cur: Vector2::zeros(),
-            sum_prev: Vector2::zeros(),
+            open: WindowSums::EMPTY,
             prev: Vector2::zeros(),
             has_prev: false,
             aside: None,
@@ -182,32 +182,10 @@ impl NoiseEstimate {
         self.clear_window();
     }
 
-    fn sums(&self) -> WindowSums {
-        WindowSums {
-            count: self.count,
-            sum: self.sum,
-            sq: self.sq,
-            pairs: self.pairs,
-            lag: self.lag,
-            sum_cur: self.sum_cur,
-            sum_prev: self.sum_prev,
-        }
-    }
-
-    fn load(&mut self, w: WindowSums) {
-        self.count = w.count;
-        self.sum = w.sum;
-        self.sq = w.sq;
-        self.pairs = w.pairs;
-        self.lag = w.lag;
-        self.sum_cur = w.sum_cur;
-        self.sum_prev = w.sum_prev;
-    }
-
     /// Ends the open window without deciding it (its test's outcome is known later, over a
     /// network) and opens an empty one; [`NoiseEstimate::close_aside`] decides it.
     pub fn set_aside(&mut self) {
-        self.aside = Some(self.sums());
+        self.aside = Some(self.open);
         self.clear_window();
     }
 
@@ -217,22 +195,16 @@ impl NoiseEstimate {
         let Some(aside) = self.aside.take() else {
             return self.close(fired, frozen);
         };
-        let (open, prev, has_prev) = (self.sums(), self.prev, self.has_prev);
-        self.load(aside);
+        let (open, prev, has_prev) = (self.open, self.prev, self.has_prev);
+        self.open = aside;
         self.close(fired, frozen);
-        self.load(open);
+        self.open = open;
         self.prev = prev;
         self.has_prev = has_prev;
     }
 
     fn clear_window(&mut self) {
-        self.count = 0;
-        self.sum = Vector2::zeros();
-        self.sq = 0.0;
-        self.pairs = 0;
-        self.lag = 0.0;
-        self.sum_cur = Vector2::zeros();
-        self.sum_prev = Vector2::zeros();
+        self.open = WindowSums::EMPTY;
         self.has_prev = false;
     }
 
@@ -241,14 +213,14 @@ impl NoiseEstimate {
     #[inline]
     pub fn push(&mut self, r: Vector2<f64>, follows: bool) {
         if follows && self.has_prev {
-            self.pairs += 1;
-            self.lag += r.dot(&self.prev);
-            self.sum_cur += r;
-            self.sum_prev += self.prev;
+            self.open.pairs += 1;
+            self.open.lag += r.dot(&self.prev);
+            self.open.sum_cur += r;
+            self.open.sum_prev += self.prev;
         }
-        self.count += 1;
-        self.sum += r;
-        self.sq += r.norm_squared();
+        self.open.count += 1;
+        self.open.sum += r;
+        self.open.sq += r.norm_squared();
         self.prev = r;
         self.has_prev = true;
     }
@@ -259,12 +231,13 @@ impl NoiseEstimate {
     pub fn close(&mut self, fired: bool, frozen: bool) {
         if fired || frozen {
             self.pending_len = 0;
-        } else if self.count >= MIN_SAMPLES && self.pairs >= MIN_SAMPLES / 2 {
-            let n = f64::from(self.count);
-            let p = f64::from(self.pairs);
-            let m = self.sum / n;
-            let var = (self.sq - self.sum.norm_squared() / n).max(0.0) / (2.0 * n);
-            let cov = (self.lag - m.dot(&(self.sum_cur + self.sum_prev)) + p * m.norm_squared())
+        } else if self.open.count >= MIN_SAMPLES && self.open.pairs >= MIN_SAMPLES / 2 {
+            let n = f64::from(self.open.count);
+            let p = f64::from(self.open.pairs);
+            let m = self.open.sum / n;
+            let var = (self.open.sq - self.open.sum.norm_squared() / n).max(0.0) / (2.0 * n);
+            let cov = (self.open.lag - m.dot(&(self.open.sum_cur + self.open.sum_prev))
+                + p * m.norm_squared())
                 / (2.0 * p);
             if self.pending_len == HOLD_WINDOWS {
                 let oldest = self.pending[0];

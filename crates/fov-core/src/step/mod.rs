@@ -447,8 +447,7 @@ impl Dynamics {
         let r = Vector2::new(x[3 * j] - x[3 * i], x[3 * j + 1] - x[3 * i + 1]);
         let z_true = body::body_from_world(h, r);
         let fov = &self.cfg.potentials.fov;
-        let d = body::side_distances(fov, &z_true);
-        if !(d[0] > 0.0 && d[1] > 0.0 && d[2] > 0.0) {
+        if !body::strictly_inside(fov, &z_true) {
             return None;
         }
         let mut z = z_true;
@@ -491,8 +490,7 @@ impl Dynamics {
             let own = Vector2::new(x[3 * i], x[3 * i + 1]) + self.sensor_total(i, t_s);
             let head = s.head_m + s.head_mps * (t_s - s.sent_s);
             let z = body::body_from_world(h, head - own);
-            let d = body::side_distances(&self.cfg.potentials.fov, &z);
-            return (d[0] > 0.0 && d[1] > 0.0 && d[2] > 0.0).then_some(z);
+            return body::strictly_inside(&self.cfg.potentials.fov, &z).then_some(z);
         }
         self.measurement(e, t_s, x, h)
     }
