@@ -226,7 +226,7 @@ impl NoiseEstimate {
     }
 
     /// Closes the window: `fired` if its test fired, `frozen` if an alarm on the residual
-    /// stands. Quiet windows are learnt from once [`HOLD_WINDOWS`] quiet windows followed them;
+    /// stands. Quiet windows are learnt from once `HOLD_WINDOWS` (2) quiet windows followed them;
     /// a loud one discards the waiting ones.
     pub fn close(&mut self, fired: bool, frozen: bool) {
         if fired || frozen {
