@@ -49,16 +49,17 @@ fn scratch(name: &str) -> PathBuf {
 /// Summary keys added after the first pin (relative sensing and the detector). The digest
 /// `run/NAME/summary` leaves them out, so that it still proves every earlier field unchanged;
 /// `run/NAME/summary-full` covers them too.
-const ADDED_KEYS: [&str; 5] = [
+const ADDED_KEYS: [&str; 6] = [
     "max_formation_error_m",
     "sensing",
     "alarms",
     "detector",
     "kernel",
+    "warnings",
 ];
 
 /// Summary keys added after the pin of `summary-full` (the step's arithmetic); checked by value.
-const LATER_KEYS: [&str; 1] = ["kernel"];
+const LATER_KEYS: [&str; 2] = ["kernel", "warnings"];
 
 /// The summary without its timing field (and without `drop`), keys sorted.
 fn summary_text(v: &serde_json::Value, drop: &[&str]) -> String {
@@ -122,6 +123,11 @@ fn compute() -> BTreeMap<String, String> {
         assert_eq!(
             summary["kernel"], "exact",
             "fov run {name}: the default arithmetic"
+        );
+        assert_eq!(
+            summary["warnings"],
+            serde_json::json!([]),
+            "fov run {name}: a built-in has nothing to warn about"
         );
         for csv in ["poses", "observer"] {
             let bytes = std::fs::read(dir.join(format!("{csv}.csv"))).unwrap();

@@ -41,6 +41,27 @@ fn parts_that_cannot_act_are_announced() {
     );
     has("leaders[0].turns[1] starts at t = 260 s");
     assert_eq!(w.len(), 4, "{w:#?}");
+    // The JSON summary carries the same warnings, each with a stable code.
+    let (code, out, err) = fov_in(
+        &d,
+        &["run", f.to_str().unwrap(), "--no-log", "--quiet", "--json"],
+    );
+    assert_eq!(code, 0, "{err}");
+    let s: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let listed = s["warnings"].as_array().unwrap();
+    let codes: Vec<&str> = listed.iter().map(|x| x["code"].as_str().unwrap()).collect();
+    assert_eq!(
+        codes,
+        [
+            "fault-after-end",
+            "sine-above-nyquist",
+            "camera-fault-unread",
+            "turn-after-end"
+        ]
+    );
+    for (x, line) in listed.iter().zip(&w) {
+        assert!(line.ends_with(x["text"].as_str().unwrap()), "{line} / {x}");
+    }
     // With a detector the camera fault is read; a window longer than the run is announced.
     let f = builtin_with(&d, "win.toml", "paper-detector", |t| {
         t.replace("window_s = 1.0", "window_s = 300.0")
@@ -70,6 +91,12 @@ fn a_robot_thrown_by_its_first_step_is_announced_and_a_campaign_says_its_bases_w
         err.contains("robot 3 moves at 8.00e6 m/s in the first step (more than 100 m/s)"),
         "{err}"
     );
+    let (_, out, _) = fov_in(
+        &d,
+        &["run", f.to_str().unwrap(), "--no-log", "--quiet", "--json"],
+    );
+    let s: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(s["warnings"][0]["code"], "first-step-too-fast", "{s}");
     std::fs::write(
         d.join("c.toml"),
         "base = \"close.toml\"\nt_final_s = 0.1\nruns = 1\n",

@@ -183,8 +183,13 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     if let Some(k) = args.kernel {
         sc.kernel = k;
     }
-    let built = sc.build()?;
-    for w in built.warnings.iter().chain(&built.first_step_warning()) {
+    let mut built = sc.build()?;
+    // The first-step check is the command's own (a run's cost for a campaign or Python); its
+    // warning joins the others in the summary too.
+    if let Some(w) = built.first_step_warning() {
+        built.warnings.push(w);
+    }
+    for w in &built.warnings {
         eprintln!("warning: {}: {w}", args.scenario);
     }
     let log_path = (!args.no_log).then(|| {

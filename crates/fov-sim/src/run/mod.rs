@@ -164,6 +164,9 @@ pub struct Summary {
     /// `[reaction]` section).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reactions: Option<Vec<ReactionRecord>>,
+    /// What the user should know about the scenario (`code`, `text`), as `fov run` prints them
+    /// on stderr; empty for every built-in.
+    pub warnings: Vec<crate::scenario::Warning>,
     /// Why the run stopped early, if it did; results up to then are kept.
     pub stopped: Option<Stopped>,
     /// Whether the Lyapunov monitor ran (written only when it did not: then every field it
@@ -585,6 +588,7 @@ impl Runner {
                 .swarm
                 .reactions()
                 .map(|r| crate::detect::reaction_records(r, &self.built)),
+            warnings: self.built.warnings.clone(),
             stopped,
             monitor: true,
             wall_s: self.wall_s,

@@ -49,7 +49,7 @@ pub struct Built {
     pub observer: Option<ObserverGains>,
     /// Things the user should know before the run starts (e.g. an edge that starts outside
     /// its FOV and is lost at t = 0).
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 impl Scenario {
@@ -298,19 +298,19 @@ impl Scenario {
         // The core checks everything again; `validate` has named the fields already, so an
         // error here is one the file-level checks do not cover.
         let swarm = Swarm::new(config.clone(), graph.clone(), &poses).map_err(invalid)?;
-        let mut warnings: Vec<String> = graph
+        let mut warnings: Vec<Warning> = graph
             .edges()
             .iter()
             .zip(swarm.inside())
             .filter(|(_, inside)| !**inside)
             .map(|(e, _)| {
-                format!(
+                Warning::new("edge-lost-at-start", format!(
                     "edge {}-{}: robot {} starts outside robot {}'s field of view, so the edge counts as lost at t = 0 s",
                     e.tail + 1,
                     e.head + 1,
                     e.head + 1,
                     e.tail + 1
-                )
+                ))
             })
             .collect();
         // The horizon the run takes, when it is not the `t_final_s` the file gives.
@@ -319,20 +319,26 @@ impl Scenario {
         if (end_s - self.t_final_s).abs() > 1e-9 * self.t_final_s.abs().max(self.dt_s) {
             let t_final_s = self.t_final_s;
             warnings.push(match self.steps {
-                Some(s) => format!(
-                    "steps = {s} overrides t_final_s = {t_final_s} s: the run ends at t = {end_s} s"
+                Some(s) => Warning::new(
+                    "steps-override-t-final",
+                    format!(
+                        "steps = {s} overrides t_final_s = {t_final_s} s: the run ends at t = {end_s} s"
+                    ),
                 ),
-                None => format!(
-                    "t_final_s = {t_final_s} s is not a whole number of steps of dt_s = {} s: the run takes {steps} steps and ends at t = {end_s} s",
-                    self.dt_s
+                None => Warning::new(
+                    "t-final-not-whole-steps",
+                    format!(
+                        "t_final_s = {t_final_s} s is not a whole number of steps of dt_s = {} s: the run takes {steps} steps and ends at t = {end_s} s",
+                        self.dt_s
+                    ),
                 ),
             });
         }
         // Values the file gives may be long (1e300): short forms in messages.
         warnings.extend(
             self.inert_parts(end_s)
-                .iter()
-                .map(|w| fov_core::error::tidy_numbers(w)),
+                .into_iter()
+                .map(|(code, w)| Warning::new(code, fov_core::error::tidy_numbers(&w))),
         );
         Ok(Built {
             name: self.name.clone(),
@@ -344,6 +350,32 @@ impl Scenario {
             observer,
             warnings,
         })
+    }
+}
+
+/// Something the user should know about a scenario before its run: a stable `code` for
+/// scripts (`edge-lost-at-start`, `steps-override-t-final`, `t-final-not-whole-steps`,
+/// `fault-after-end`, `sine-above-nyquist`, `camera-fault-unread`, `turn-after-end`,
+/// `network-without-detector`, `detector-window-longer-than-run`, `first-step-too-fast`) and the
+/// sentence the command prints.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct Warning {
+    /// What it is about, in a stable word.
+    pub code: &'static str,
+    /// What `fov` prints after `warning: `.
+    pub text: String,
+}
+
+impl Warning {
+    /// A warning of `code` saying `text`.
+    pub fn new(code: &'static str, text: String) -> Self {
+        Self { code, text }
+    }
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.text)
     }
 }
 
@@ -361,7 +393,7 @@ impl Built {
     /// moves robot 3 at 8e6 m/s). The step is taken on a swarm of its own, for up to
     /// 10⁴ robots; the command line asks before a run (a campaign's runs and the Python layer
     /// do not pay for it), and the run starts from the state given.
-    pub fn first_step_warning(&self) -> Option<String> {
+    pub fn first_step_warning(&self) -> Option<Warning> {
         let n = self.graph.robots();
         if n > FIRST_STEP_CHECK_MAX_ROBOTS {
             return None;
@@ -376,10 +408,10 @@ impl Built {
             })
             .fold((0, 0.0f64), |best, c| if c.1 > best.1 { c } else { best });
         (speed > FIRST_STEP_SPEED_WARN_MPS).then(|| {
-            format!(
+            Warning::new("first-step-too-fast", format!(
                 "robot {} moves at {speed:.2e} m/s in the first step (more than {FIRST_STEP_SPEED_WARN_MPS} m/s): a neighbour that starts almost on top of it or on a side of a field of view makes the barrier's gradient huge; start the robots farther apart",
                 robot + 1
-            )
+            ))
         })
     }
 }
@@ -390,23 +422,23 @@ impl Scenario {
     /// Nyquist frequency 1/(2·dt_s) (sampled at its zeros or aliased), a detector window longer
     /// than the run, a camera fault that nothing reads (absolute sensing without a
     /// detector), and a `[network]` without a detector (no messages to carry).
-    fn inert_parts(&self, end_s: f64) -> Vec<String> {
+    fn inert_parts(&self, end_s: f64) -> Vec<(&'static str, String)> {
         let mut out = Vec::new();
         let nyquist_hz = 0.5 / self.dt_s;
         for (k, f) in self.faults.iter().enumerate() {
             if f.start_s >= end_s {
-                out.push(format!(
+                out.push(("fault-after-end", format!(
                     "faults[{k}] starts at t = {} s, at or after the run's end at {end_s} s: it never acts",
                     f.start_s
-                ));
+                )));
             }
             if f.signal == SignalKind::Sine
                 && let Some(hz) = f.frequency_hz
                 && hz >= nyquist_hz
             {
-                out.push(format!(
+                out.push(("sine-above-nyquist", format!(
                     "faults[{k}]: a sine of {hz} Hz is at or above the Nyquist frequency of the step, 1/(2 dt_s) = {nyquist_hz} Hz: the run sees only an alias of it"
-                ));
+                )));
             }
             if f.target == TargetKind::Camera
                 && self
@@ -415,33 +447,33 @@ impl Scenario {
                     .is_none_or(|s| s.model != SensingModel::Relative)
                 && self.detector.is_none()
             {
-                out.push(format!(
+                out.push(("camera-fault-unread", format!(
                     "faults[{k}] (target = \"camera\") changes the body-frame measurements, which nothing reads here (absolute sensing and no [detector]): it has no effect"
-                ));
+                )));
             }
         }
         for (l, leader) in self.leaders.iter().enumerate() {
             for (t, turn) in leader.turns.iter().enumerate() {
                 if turn.start_s >= end_s {
-                    out.push(format!(
+                    out.push(("turn-after-end", format!(
                         "leaders[{l}].turns[{t}] starts at t = {} s, at or after the run's end at {end_s} s: it never acts",
                         turn.start_s
-                    ));
+                    )));
                 }
             }
         }
         if self.network.is_some() && self.detector.is_none() {
-            out.push(
+            out.push(("network-without-detector", 
                 "[network] carries the detector's messages, and there is no [detector]: it has no effect"
                     .to_string(),
-            );
+            ));
         }
         if let Some(w) = self.detector.as_ref().and_then(|d| d.window_s)
             && w > end_s
         {
-            out.push(format!(
+            out.push(("detector-window-longer-than-run", format!(
                 "detector.window_s = {w} s is longer than the run ({end_s} s): no window ends, so no alarm can be raised"
-            ));
+            )));
         }
         out
     }

@@ -21,7 +21,7 @@ mod builtins;
 mod sections;
 mod validate;
 
-pub use build::{Built, ObserverGains};
+pub use build::{Built, ObserverGains, Warning};
 pub use builtins::{BUILTINS, builtin_list, builtin_text};
 pub use sections::*;
 pub use validate::{
