@@ -21,7 +21,8 @@
 //! alarms are stamped $k_c + 2w$, when the robots acting on them know them. With the ideal
 //! network ($w = 0$) this is the detector without a network, bit for bit.
 
-use super::Broadcast;
+use super::{Broadcast, ClosedLoop, Detector, NoiseEstimate};
+use crate::body;
 use crate::error::ConfigError;
 use crate::graph::DiGraph;
 use crate::network::{History, Link, Network};
@@ -230,4 +231,109 @@ impl Exchange {
                 self.delivered(edge.head, edge.tail, close_step + w, close_step + 2 * w);
         }
     }
+}
+
+impl Detector {
+    /// The edge residuals of a step over the network (module docs): the tails keep their own
+    /// samples and compare each broadcast that arrives with their samples of its send step; a
+    /// closed window waits for its rounds.
+    #[inline(never)]
+    pub(super) fn sample_edges_over_network<L: ClosedLoop + ?Sized>(
+        &mut self,
+        d: &L,
+        t_s: f64,
+        x: &[f64],
+    ) {
+        // Out of the detector while its samples are added (a pointer's move, no allocation).
+        let Some(mut ex) = self.exchange.take() else {
+            return;
+        };
+        ex.step += 1;
+        let k = ex.step;
+        for (i, h) in ex.payload.iter_mut().enumerate() {
+            h.push(Payload {
+                p_hat_m: self.p_hat_sent[i],
+                u_mps: self.u_sent[i],
+            });
+        }
+        let g = d.graph();
+        let dt = d.dt_s();
+        for (e, edge) in g.edges().iter().enumerate() {
+            let heading = crate::geometry::heading(x[3 * edge.tail + 2]);
+            ex.own[e].push(Own {
+                z: d.measurement(e, t_s, x, heading),
+                p_hat_m: self.p_hat_sent[edge.tail],
+                heading,
+            });
+            let Some(got) = ex.links[e].poll(&ex.net, k) else {
+                continue;
+            };
+            let (Some(pay), Some(own)) = (
+                ex.payload[edge.head].get(got.send_step),
+                ex.own[e].get(got.send_step),
+            ) else {
+                continue;
+            };
+            ex.received[e] = Some(Broadcast {
+                p_hat_m: pay.p_hat_m,
+                u_mps: pay.u_mps,
+                sent_s: got.send_step as f64 * dt,
+            });
+            if let Some(z) = own.z {
+                let r = z - body::body_from_world(own.heading, pay.p_hat_m - own.p_hat_m);
+                // Consecutive messages are consecutive samples of the residual.
+                self.add_edge_sample::<false>(e, r, got.seq);
+            }
+        }
+        self.sent_s = t_s;
+        self.in_window += 1;
+        let round = ex.round_steps;
+        let closed = self.in_window >= self.window_steps;
+        if closed {
+            ex.pending = Some(k);
+        }
+        let due = match ex.pending {
+            Some(close) if k >= close + 2 * round => {
+                ex.pending = None;
+                ex.decide_rounds(g, close);
+                true
+            }
+            _ => false,
+        };
+        self.exchange = Some(ex);
+        if closed && round > 0 {
+            // Hold the closed window's sums; the next window starts empty.
+            swap_sums(self);
+            self.clear_window();
+            self.e_est.iter_mut().for_each(NoiseEstimate::set_aside);
+            self.m_est.iter_mut().for_each(NoiseEstimate::set_aside);
+        }
+        if due {
+            if round > 0 {
+                swap_sums(self);
+            }
+            let in_window = self.in_window;
+            self.close_window(g, t_s, x);
+            if round > 0 {
+                // The sums of the window in progress come back.
+                swap_sums(self);
+                self.in_window = in_window;
+            }
+        }
+    }
+}
+
+/// Swaps the detector's window sums with the exchange's held copy: the closed window goes aside
+/// while its rounds run, and comes back (and leaves again) for its decision.
+fn swap_sums(det: &mut Detector) {
+    let Some(ex) = det.exchange.as_deref_mut() else {
+        return;
+    };
+    let h = &mut ex.held;
+    std::mem::swap(&mut det.e_sq, &mut h.e_sq);
+    std::mem::swap(&mut det.e_sum, &mut h.e_sum);
+    std::mem::swap(&mut det.e_count, &mut h.e_count);
+    std::mem::swap(&mut det.m_sq, &mut h.m_sq);
+    std::mem::swap(&mut det.m_sum, &mut h.m_sum);
+    std::mem::swap(&mut det.m_count, &mut h.m_count);
 }

@@ -59,6 +59,7 @@ use nalgebra::Vector2;
 mod chi2;
 mod estimate;
 mod exchange;
+mod window;
 pub use chi2::{
     chi2_log_sf, chi2_log_sf_real, chi2_threshold, chi2_threshold_real, gamma_log_q, ln_gamma,
     scaled_chi2_threshold,
@@ -526,14 +527,7 @@ impl Detector {
                 let pi = Vector2::new(x[3 * i], x[3 * i + 1]) + d.sensor_offset_m(i, t_s);
                 let pj = Vector2::new(x[3 * j], x[3 * j + 1]) + d.sensor_offset_m(j, t_s);
                 let r = z - body::body_from_world(h, pj - pi);
-                self.e_sq[e] += r.norm_squared();
-                self.e_sum[e] += r;
-                self.e_count[e] += 1;
-                if !PLAIN && let Some(est) = self.e_est.get_mut(e) {
-                    let follows = self.e_last[e].wrapping_add(1) == self.samples;
-                    self.e_last[e] = self.samples;
-                    est.push(r, follows);
-                }
+                self.add_edge_sample::<PLAIN>(e, r, self.samples);
             }
         }
         self.sent_s = t_s;
@@ -543,313 +537,18 @@ impl Detector {
         }
     }
 
-    /// The edge residuals of a step over the network ([`exchange`]): the tails keep their own
-    /// samples, and compare each broadcast that arrives with their samples of its send step; a
-    /// closed window waits for its rounds.
-    #[inline(never)]
-    fn sample_edges_over_network<L: ClosedLoop + ?Sized>(&mut self, d: &L, t_s: f64, x: &[f64]) {
-        let Some(ex) = self.exchange.as_deref_mut() else {
-            return;
-        };
-        ex.step += 1;
-        let k = ex.step;
-        for (i, h) in ex.payload.iter_mut().enumerate() {
-            h.push(Payload {
-                p_hat_m: self.p_hat_sent[i],
-                u_mps: self.u_sent[i],
-            });
-        }
-        let dt = d.dt_s();
-        for (e, edge) in d.graph().edges().iter().enumerate() {
-            let heading = crate::geometry::heading(x[3 * edge.tail + 2]);
-            ex.own[e].push(Own {
-                z: d.measurement(e, t_s, x, heading),
-                p_hat_m: self.p_hat_sent[edge.tail],
-                heading,
-            });
-            let Some(got) = ex.links[e].poll(&ex.net, k) else {
-                continue;
-            };
-            let (Some(pay), Some(own)) = (
-                ex.payload[edge.head].get(got.send_step),
-                ex.own[e].get(got.send_step),
-            ) else {
-                continue;
-            };
-            ex.received[e] = Some(Broadcast {
-                p_hat_m: pay.p_hat_m,
-                u_mps: pay.u_mps,
-                sent_s: got.send_step as f64 * dt,
-            });
-            if let Some(z) = own.z {
-                let r = z - body::body_from_world(own.heading, pay.p_hat_m - own.p_hat_m);
-                self.e_sq[e] += r.norm_squared();
-                self.e_sum[e] += r;
-                self.e_count[e] += 1;
-                if let Some(est) = self.e_est.get_mut(e) {
-                    // Consecutive messages are consecutive samples of the residual.
-                    let follows = self.e_last[e].wrapping_add(1) == got.seq;
-                    self.e_last[e] = got.seq;
-                    est.push(r, follows);
-                }
-            }
-        }
-        self.sent_s = t_s;
-        self.in_window += 1;
-        let g = d.graph();
-        if self.in_window >= self.window_steps {
-            let ex = self.exchange.as_deref_mut().expect("checked above");
-            ex.pending = Some(k);
-            if ex.round_steps > 0 {
-                // Hold the closed window's sums; the next window starts empty.
-                swap_sums(self, true);
-                self.clear_window();
-                self.e_est.iter_mut().for_each(NoiseEstimate::set_aside);
-                self.m_est.iter_mut().for_each(NoiseEstimate::set_aside);
-            }
-        }
-        let ex = self.exchange.as_deref_mut().expect("checked above");
-        if let Some(close) = ex.pending
-            && k >= close + 2 * ex.round_steps
-        {
-            ex.pending = None;
-            ex.decide_rounds(g, close);
-            let deferred = ex.round_steps > 0;
-            if deferred {
-                swap_sums(self, false);
-            }
-            let in_window = self.in_window;
-            self.close_window(g, t_s, x);
-            if deferred {
-                // The sums of the window in progress come back.
-                swap_sums(self, false);
-                self.in_window = in_window;
-            }
+    /// Adds the residual `r` of edge `e` to its window and, unless `PLAIN`, to its noise
+    /// estimate; `index` numbers the edge's samples (the step, or the message over a network),
+    /// so that the estimate sees which samples follow each other.
+    #[inline(always)]
+    fn add_edge_sample<const PLAIN: bool>(&mut self, e: usize, r: Vector2<f64>, index: u64) {
+        self.e_sq[e] += r.norm_squared();
+        self.e_sum[e] += r;
+        self.e_count[e] += 1;
+        if !PLAIN && let Some(est) = self.e_est.get_mut(e) {
+            let follows = self.e_last[e].wrapping_add(1) == index;
+            self.e_last[e] = index;
+            est.push(r, follows);
         }
     }
-
-    /// Whether the decider of a window knows the test of edge `e`: its head, from the tail
-    /// (`by_head`), or its tail, the head's decision (`!by_head`).
-    #[inline]
-    fn knows(&self, e: usize, by_head: bool) -> bool {
-        match &self.exchange {
-            None => true,
-            Some(ex) if by_head => ex.known_by_head[e],
-            Some(ex) => ex.known_by_tail[e],
-        }
-    }
-
-    fn threshold_for(&mut self, count: u32) -> f64 {
-        if let Some(t) = self.cfg.threshold {
-            t
-        } else if u64::from(count) == self.window_steps {
-            self.threshold_full
-        } else if let Some(slot) = self.thr_by_count.get_mut(count as usize) {
-            // Windows with fewer samples (an edge out of view, messages lost) come back with
-            // the same few counts: each threshold is computed once.
-            if slot.is_nan() {
-                *slot = chi2_threshold(count, self.p_test);
-            }
-            *slot
-        } else {
-            chi2_threshold(count, self.p_test)
-        }
-    }
-
-    fn close_window(&mut self, g: &DiGraph, t_s: f64, x: &[f64]) {
-        let (n, m) = (g.robots(), g.edge_count());
-        for e in 0..m {
-            let c = self.e_count[e];
-            if let Some(est) = self.e_est.get(e) {
-                self.e_stat[e] = self.e_sq[e] / est.variance();
-                self.e_thr[e] = if c > 0 {
-                    est.threshold(c, self.p_test)
-                } else {
-                    0.0
-                };
-            } else {
-                self.e_stat[e] = self.e_sq[e] / self.var_edge;
-                self.e_thr[e] = if c > 0 { self.threshold_for(c) } else { 0.0 };
-            }
-            self.e_fired[e] = c > 0 && self.e_stat[e] > self.e_thr[e];
-        }
-        for i in 0..n {
-            let c = self.m_count[i];
-            if let Some(est) = self.m_est.get(i) {
-                self.m_stat[i] = self.m_sq[i] / est.variance();
-                self.m_thr[i] = if c > 0 {
-                    est.threshold(c, self.p_test)
-                } else {
-                    0.0
-                };
-            } else {
-                self.m_stat[i] = self.m_sq[i] / self.var_motion;
-                self.m_thr[i] = if c > 0 { self.threshold_for(c) } else { 0.0 };
-            }
-            self.m_fired[i] = c > 0 && self.m_stat[i] > self.m_thr[i];
-        }
-        let edges = g.edges();
-        // Sensor isolation.
-        for k in 0..n {
-            let (mut measured, mut fired) = (0usize, 0usize);
-            let (mut best, mut best_thr) = (0.0f64, 0.0f64);
-            let mut offset = Vector2::zeros();
-            let mut mask = 0u64;
-            let mut unknown = false;
-            let incident = g.out_edges(k).chain(g.in_edges(k).iter().copied());
-            for (q, e) in incident.enumerate() {
-                // k's own tests, and those of its in-neighbours that reached it; without one
-                // of those, k keeps its decision of the window before.
-                if edges[e].head == k && !self.knows(e, true) {
-                    unknown = true;
-                    continue;
-                }
-                if self.e_count[e] == 0 {
-                    continue;
-                }
-                measured += 1;
-                if self.e_fired[e] {
-                    fired += 1;
-                    if q < 64 {
-                        mask |= 1 << q;
-                    }
-                    if self.e_stat[e] / self.e_thr[e] > best / best_thr.max(f64::MIN_POSITIVE) {
-                        best = self.e_stat[e];
-                        best_thr = self.e_thr[e];
-                    }
-                    // r = −R(θ_i)ᵀ(δ_j − δ_i): k as tail gives δ_k ≈ R(θ_k) r̄, as head −R(θ_i) r̄.
-                    let tail = edges[e].tail;
-                    let h = crate::geometry::heading(x[3 * tail + 2]);
-                    let mean = self.e_sum[e] / f64::from(self.e_count[e]);
-                    let w = body::world_from_body(h, mean);
-                    offset += if tail == k { w } else { -w };
-                }
-            }
-            let on = if unknown {
-                self.sensor_on[k]
-            } else {
-                measured > 0 && fired == measured && (measured >= 2 || self.m_fired[k])
-            };
-            if on && !self.sensor_on[k] {
-                self.push(Alarm {
-                    t_s,
-                    robot: k,
-                    kind: AlarmKind::Sensor,
-                    edge: None,
-                    isolated: true,
-                    statistic: best,
-                    threshold: best_thr,
-                    residual_m: offset / fired as f64,
-                    edges_fired: fired,
-                    incident_fired: mask,
-                    motion_fired: self.m_fired[k],
-                });
-            }
-            self.sensor_on[k] = on;
-        }
-        // Camera isolation.
-        for (e, edge) in edges.iter().enumerate() {
-            // Without the head's decision of this window the tail keeps its own of the window
-            // before (the head may have a sensor alarm that explains the edge).
-            let on = if self.knows(e, false) {
-                self.e_fired[e] && !self.sensor_on[edge.tail] && !self.sensor_on[edge.head]
-            } else {
-                self.camera_on[e]
-            };
-            if on && !self.camera_on[e] {
-                // v has a quiet measured edge other than e, among the tests v holds; the
-                // head's answer reaches the tail with its decision.
-                let quiet_other = |v: usize| {
-                    (v == edge.tail || self.knows(e, false))
-                        && g.out_edges(v)
-                            .chain(g.in_edges(v).iter().copied())
-                            .any(|f| {
-                                f != e
-                                    && self.e_count[f] > 0
-                                    && !self.e_fired[f]
-                                    && (edges[f].head != v || self.knows(f, true))
-                            })
-                };
-                self.push(Alarm {
-                    t_s,
-                    robot: edge.tail,
-                    kind: AlarmKind::Camera,
-                    edge: Some(e),
-                    isolated: quiet_other(edge.tail) && quiet_other(edge.head),
-                    statistic: self.e_stat[e],
-                    threshold: self.e_thr[e],
-                    residual_m: self.e_sum[e] / f64::from(self.e_count[e]),
-                    edges_fired: 1,
-                    incident_fired: 0,
-                    motion_fired: false,
-                });
-            }
-            self.camera_on[e] = on;
-        }
-        // Actuator isolation.
-        for k in 0..n {
-            let on = self.m_fired[k] && !self.sensor_on[k];
-            if on && !self.actuator_on[k] {
-                let seen = g
-                    .out_edges(k)
-                    .chain(g.in_edges(k).iter().copied())
-                    .any(|e| self.e_count[e] > 0 && (edges[e].head != k || self.knows(e, true)));
-                self.push(Alarm {
-                    t_s,
-                    robot: k,
-                    kind: AlarmKind::Actuator,
-                    edge: None,
-                    isolated: seen,
-                    statistic: self.m_stat[k],
-                    threshold: self.m_thr[k],
-                    residual_m: self.m_sum[k] / f64::from(self.m_count[k]),
-                    edges_fired: 0,
-                    incident_fired: 0,
-                    motion_fired: true,
-                });
-            }
-            self.actuator_on[k] = on;
-        }
-        self.learn_noise(g);
-        self.windows += 1;
-        self.clear_window();
-    }
-
-    /// Closes the noise estimates' windows: a residual is frozen while an alarm that involves
-    /// it stands (its edge's camera or either endpoint's sensor; its robot's actuator or sensor).
-    fn learn_noise(&mut self, g: &DiGraph) {
-        for (e, est) in self.e_est.iter_mut().enumerate() {
-            let edge = &g.edges()[e];
-            let frozen =
-                self.camera_on[e] || self.sensor_on[edge.tail] || self.sensor_on[edge.head];
-            est.close_aside(self.e_fired[e], frozen);
-        }
-        for (k, est) in self.m_est.iter_mut().enumerate() {
-            est.close_aside(self.m_fired[k], self.actuator_on[k] || self.sensor_on[k]);
-        }
-    }
-
-    fn push(&mut self, alarm: Alarm) {
-        if self.alarms.len() < MAX_ALARMS {
-            self.alarms.push(alarm);
-        } else {
-            self.dropped += 1;
-        }
-    }
-}
-
-/// Swaps the detector's window sums with the exchange's held copy (`into_held`: before the held
-/// window's rounds; otherwise to bring either back).
-fn swap_sums(det: &mut Detector, into_held: bool) {
-    let _ = into_held;
-    let Some(ex) = det.exchange.as_deref_mut() else {
-        return;
-    };
-    let h = &mut ex.held;
-    std::mem::swap(&mut det.e_sq, &mut h.e_sq);
-    std::mem::swap(&mut det.e_sum, &mut h.e_sum);
-    std::mem::swap(&mut det.e_count, &mut h.e_count);
-    std::mem::swap(&mut det.m_sq, &mut h.m_sq);
-    std::mem::swap(&mut det.m_sum, &mut h.m_sum);
-    std::mem::swap(&mut det.m_count, &mut h.m_count);
 }
