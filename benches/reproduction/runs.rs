@@ -151,7 +151,7 @@ fn details_table(summaries: &[(&str, Value)], diamond_paper: &Value) -> Result<S
     let built = Scenario::builtin("adaptive-diamond")
         .and_then(|s| s.build())
         .map_err(|e| e.to_string())?;
-    let graph = fov_sim::design::graph_report(&built.graph);
+    let graph = fov_sim::design::graph_report(&built.graph).map_err(|e| e.to_string())?;
     row(
         "`adaptive-diamond`",
         "λ_min of sym(L̄) (`fov check-graph`)",

@@ -72,5 +72,5 @@ pub mod swarm;
 
 pub use error::ConfigError;
 pub use geometry::Fov;
-pub use graph::{DiGraph, Edge};
+pub use graph::{DiGraph, Edge, GraphTooLarge};
 pub use potentials::PotentialParams;

@@ -280,7 +280,13 @@ fn check_graph(n: &Bound<'_, PyAny>, edges: &Bound<'_, PyAny>) -> PyResult<Strin
                 e.expected, e.found
             ))
         })?;
-        Ok(fov_sim::design::graph_report(&g).to_string())
+        let report = fov_sim::design::graph_report(&g).map_err(|e| {
+            graph_err(format!(
+                "edges: expected a graph whose Theorem 1 test fits in memory and time, found {} edges: {e}",
+                g.edge_count()
+            ))
+        })?;
+        Ok(report.to_string())
     })
 }
 

@@ -3,8 +3,9 @@
 //! The design itself, (A, γ, r) → (F1, F2, certificate), is
 //! [`fov_core::hinf::design_observer`].
 
-use fov_core::DiGraph;
+use fov_core::graph::WORK_MAX;
 use fov_core::hinf::{self, DesignError, ObserverDesign};
+use fov_core::{DiGraph, GraphTooLarge};
 use nalgebra::{DMatrix, Matrix2};
 use serde::Serialize;
 
@@ -169,25 +170,42 @@ pub fn dense_report(g: &DiGraph) -> bool {
     g.edge_count() <= DENSE_REPORT_EDGES && g.robots() <= DENSE_REPORT_ROBOTS
 }
 
-impl From<&DiGraph> for GraphReport {
-    fn from(g: &DiGraph) -> Self {
+impl GraphReport {
+    /// The report of `g`, its Theorem 1 test within `budget_bytes` of memory and
+    /// `budget_operations` of work (refused with the estimate before an allocation or the
+    /// work would pass them: a dense graph's factor fills in).
+    pub fn within(
+        g: &DiGraph,
+        budget_bytes: u64,
+        budget_operations: u64,
+    ) -> Result<Self, GraphTooLarge> {
+        let theorem1 = g.theorem1_within(budget_bytes, budget_operations)?;
+        let lambda_min = g.lambda_min_within(budget_bytes, budget_operations)?;
         let root = g.spanning_tree_root().map(|r| r + 1);
         let dense = dense_report(g);
-        Self {
+        Ok(Self {
             robots: g.robots(),
             edges: g.edges().iter().map(|e| [e.tail + 1, e.head + 1]).collect(),
-            lambda_min: g.lambda_min(),
-            theorem1: g.theorem1(),
+            lambda_min,
+            theorem1,
             spanning_tree: root.is_some(),
             root,
             incidence: dense.then(|| matrix_rows(&g.incidence())),
             incidence_plus: dense.then(|| matrix_rows(&g.incidence_plus())),
             edge_laplacian: dense.then(|| matrix_rows(&g.edge_laplacian())),
-        }
+        })
+    }
+
+    /// The report of `g` within the memory this process may still take
+    /// ([`crate::memory::available_bytes`]; no limit where that cannot be read) and
+    /// [`WORK_MAX`] operations.
+    pub fn new(g: &DiGraph) -> Result<Self, GraphTooLarge> {
+        let bytes = crate::memory::available_bytes().unwrap_or(u64::MAX);
+        Self::within(g, bytes, WORK_MAX)
     }
 }
 
-/// The `fov check-graph --json` object as JSON.
-pub fn graph_report(g: &DiGraph) -> serde_json::Value {
-    serde_json::to_value(GraphReport::from(g)).expect("a graph report serialises")
+/// The `fov check-graph --json` object as JSON, as [`GraphReport::new`].
+pub fn graph_report(g: &DiGraph) -> Result<serde_json::Value, GraphTooLarge> {
+    Ok(serde_json::to_value(GraphReport::new(g)?).expect("a graph report serialises"))
 }

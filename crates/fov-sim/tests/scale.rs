@@ -282,3 +282,49 @@ fn check_graph_of_a_large_scenario_is_sparse_and_omits_dense_matrices() {
     assert!(err.contains("found both"), "{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// A dense graph whose Theorem 1 test cannot fit the process's memory is refused with the
+/// estimate before the allocation (which would abort the process with no message).
+#[test]
+fn check_graph_of_a_dense_graph_too_large_for_memory_is_refused_with_the_estimate() {
+    let d = scratch("dense");
+    // Every ordered pair of 400 robots: 159 600 edges, about 1 197 entries in each row of
+    // sym(BᵀB₊), so 3.1 GB for that matrix alone (and a factor that fills in completely).
+    let n = 400;
+    let mut text = String::from("name = \"all-pairs\"\ndt_s = 0.01\nt_final_s = 1.0\nedges = [");
+    for i in 1..=n {
+        for j in 1..=n {
+            if i != j {
+                text.push_str(&format!("[{i},{j}],"));
+            }
+        }
+    }
+    text.push_str("]\n");
+    for i in 0..n {
+        text.push_str(&format!(
+            "[[robots]]\nposition_m = [{}.0, 0.0]\nheading_rad = 0.0\n",
+            3 * i
+        ));
+    }
+    let f = write(&d, "all-pairs.toml", &text);
+    let fov = env!("CARGO_BIN_EXE_fov");
+    // Under a 2 GB address-space limit the matrix alone does not fit.
+    let out = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 2000000; exec \"$0\" check-graph \"$1\" --json")
+        .arg(fov)
+        .arg(&f)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(out.stdout.is_empty());
+    assert!(
+        err.contains("all-pairs.toml: edges: expected a graph whose Theorem 1 test fits in memory and time, found 159600 edges")
+            && err.contains("GB for the symmetric edge matrix"),
+        "{err}"
+    );
+    assert!(!err.contains("memory allocation"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -9,9 +9,106 @@
 use super::{DiGraph, Edge, THEOREM1_TOL};
 use nalgebra::DMatrix;
 
+/// The sparse Theorem 1 test of a graph would pass a limit: refused before the allocation or
+/// the work, with what was known to be needed when the limit was passed. A dense graph's
+/// factor fills in: its memory grows as the square and its work as the cube of its edges.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GraphTooLarge {
+    /// What is known to be needed at that point (a lower bound of the whole need).
+    pub need: u64,
+    /// The limit given.
+    pub limit: u64,
+    /// Bytes of memory, or operations of work.
+    pub resource: Resource,
+    /// The part of the test that passed the limit.
+    pub stage: &'static str,
+}
+
+/// The resource a [`GraphTooLarge`] counts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Resource {
+    /// Bytes of memory.
+    Bytes,
+    /// Arithmetic and index operations.
+    Operations,
+}
+
+/// The most operations the sparse Theorem 1 test takes on (about 20 s here): the
+/// fill-reducing order's merges, and the numeric factorisations' multiply-adds (times the
+/// bisection's number of factorisations for λ_min).
+pub const WORK_MAX: u64 = 10_000_000_000;
+
+impl std::fmt::Display for GraphTooLarge {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.resource {
+            Resource::Bytes => write!(
+                f,
+                "the Theorem 1 test needs at least {:.3} GB for {}, more than the {:.3} GB this \
+                 process may use",
+                self.need as f64 / 1e9,
+                self.stage,
+                self.limit as f64 / 1e9
+            ),
+            Resource::Operations => write!(
+                f,
+                "the Theorem 1 test needs at least {:.1e} operations for {}, more than the \
+                 {:.0e} it takes on (the factor of a graph this dense fills in)",
+                self.need as f64, self.stage, self.limit as f64
+            ),
+        }
+    }
+}
+
+impl std::error::Error for GraphTooLarge {}
+
+/// Bytes of one `usize` or `f64`.
+const WORD: u64 = 8;
+
+/// Limits of memory (bytes) and work (operations), checked before each large allocation and
+/// as the work of the sparse path accumulates.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Budget {
+    pub(crate) bytes: u64,
+    pub(crate) operations: u64,
+}
+
+impl Budget {
+    /// No limit: the infallible entry points.
+    pub(crate) const UNLIMITED: Budget = Budget {
+        bytes: u64::MAX,
+        operations: u64::MAX,
+    };
+
+    fn check(self, bytes: u64, stage: &'static str) -> Result<(), GraphTooLarge> {
+        if bytes > self.bytes {
+            Err(GraphTooLarge {
+                need: bytes,
+                limit: self.bytes,
+                resource: Resource::Bytes,
+                stage,
+            })
+        } else {
+            Ok(())
+        }
+    }
+
+    fn check_work(self, operations: u64, stage: &'static str) -> Result<(), GraphTooLarge> {
+        if operations > self.operations {
+            Err(GraphTooLarge {
+                need: operations,
+                limit: self.operations,
+                resource: Resource::Operations,
+                stage,
+            })
+        } else {
+            Ok(())
+        }
+    }
+}
+
 /// Weakly connected components with at most this many edges get a dense eigenvalue solve of
 /// their block in [`DiGraph::lambda_min_sparse`]; larger ones the sparse inertia bisection.
-const DENSE_BLOCK_MAX: usize = 64;
+pub(crate) const DENSE_BLOCK_MAX: usize = 64;
 
 /// The symmetric edge matrix $S = \operatorname{sym}(B^\top B_+)$ of one weakly connected
 /// component, in compressed rows over local edge indices (diagonal included).
@@ -23,13 +120,54 @@ struct SymBlock {
 }
 
 impl SymBlock {
+    /// Upper bounds of the entries of the block and of its widest row: a row has at most
+    /// $d^+_{t_e} + d^+_{h_e} + d^-_{t_e}$ entries.
+    fn entries_bound(g: &DiGraph, edges: &[usize]) -> (usize, usize) {
+        let mut entries: usize = 0;
+        let mut widest: usize = 0;
+        for &e in edges {
+            let Edge { tail, head } = g.edges[e];
+            let row = g.out_degree(tail) + g.out_degree(head) + g.in_degree(tail);
+            entries = entries.saturating_add(row);
+            widest = widest.max(row);
+        }
+        (entries, widest)
+    }
+
+    /// An upper bound of the bytes [`SymBlock::new`] allocates for these edges (a column index
+    /// and a value per entry, the row starts, the widest row's scratch).
+    fn bytes_bound(g: &DiGraph, edges: &[usize]) -> u64 {
+        let (entries, widest) = Self::entries_bound(g, edges);
+        (entries as u64)
+            .saturating_add(widest as u64)
+            .saturating_mul(2 * WORD)
+            .saturating_add((edges.len() as u64 + 1) * WORD)
+    }
+
+    /// The bytes this block holds.
+    fn bytes(&self) -> u64 {
+        (self.start.capacity() + self.col.capacity() + self.val.capacity()) as u64 * WORD
+    }
+
     /// $S_{ef} = [t_e = t_f] - \tfrac12([h_e = t_f] + [h_f = t_e])$ over the edges `edges` (global
-    /// indices, ascending) of one component; `local` maps global to local indices.
-    fn new(g: &DiGraph, edges: &[usize], local: &[usize]) -> Self {
+    /// indices, ascending) of one component; `local` maps global to local indices. Refused
+    /// before any allocation when [`SymBlock::bytes_bound`] passes the budget.
+    fn new(
+        g: &DiGraph,
+        edges: &[usize],
+        local: &[usize],
+        budget: Budget,
+    ) -> Result<Self, GraphTooLarge> {
+        budget.check(
+            Self::bytes_bound(g, edges),
+            "the symmetric edge matrix sym(B^T B+)",
+        )?;
+        let (entries, widest) = Self::entries_bound(g, edges);
         let mut start = Vec::with_capacity(edges.len() + 1);
-        let mut col = Vec::new();
-        let mut val = Vec::new();
-        let mut row: Vec<(usize, f64)> = Vec::new();
+        // Reserved whole: growth by doubling would hold the old and the new buffer at once.
+        let mut col = Vec::with_capacity(entries);
+        let mut val = Vec::with_capacity(entries);
+        let mut row: Vec<(usize, f64)> = Vec::with_capacity(widest);
         start.push(0);
         for &e in edges {
             let Edge { tail, head } = g.edges[e];
@@ -50,7 +188,7 @@ impl SymBlock {
             }
             start.push(col.len());
         }
-        Self { start, col, val }
+        Ok(Self { start, col, val })
     }
 
     fn len(&self) -> usize {
@@ -84,18 +222,19 @@ impl SymBlock {
 }
 
 /// A fill-reducing elimination order of the block's pattern: minimum degree, with the fill
-/// edges added explicitly (no fill at all on chains and trees).
-fn minimum_degree(b: &SymBlock) -> Vec<usize> {
+/// edges added explicitly (no fill at all on chains and trees). The adjacency lists and the
+/// heap are counted against `budget` (beside `held` bytes already in use) as they grow.
+fn minimum_degree(b: &SymBlock, held: u64, budget: Budget) -> Result<Vec<usize>, GraphTooLarge> {
+    const STAGE: &str = "the fill-reducing order (the fill of the factor)";
     use std::cmp::Reverse;
     use std::collections::BinaryHeap;
     let m = b.len();
     let mut adj: Vec<Vec<usize>> = (0..m)
         .map(|r| {
-            b.col[b.start[r]..b.start[r + 1]]
-                .iter()
-                .copied()
-                .filter(|&c| c != r)
-                .collect()
+            let row = &b.col[b.start[r]..b.start[r + 1]];
+            let mut a = Vec::with_capacity(row.len());
+            a.extend(row.iter().copied().filter(|&c| c != r));
+            a
         })
         .collect();
     let mut gone = vec![false; m];
@@ -103,6 +242,15 @@ fn minimum_degree(b: &SymBlock) -> Vec<usize> {
         (0..m).map(|v| Reverse((adj[v].len(), v))).collect();
     let mut order = Vec::with_capacity(m);
     let mut merged = Vec::new();
+    // Words held by the adjacency lists (their capacities), `gone`, `order` and the heap.
+    let mut adj_words: u64 = adj.iter().map(|a| a.capacity() as u64).sum::<u64>() + 3 * m as u64;
+    let held_bytes =
+        |adj_words: u64, heap: &BinaryHeap<Reverse<(usize, usize)>>, merged: &Vec<usize>| {
+            held + (adj_words + 2 * heap.capacity() as u64 + merged.capacity() as u64) * WORD
+        };
+    budget.check(held_bytes(adj_words, &heap, &merged), STAGE)?;
+    // Words read by the merges so far.
+    let mut work: u64 = 0;
     while let Some(Reverse((deg, v))) = heap.pop() {
         if gone[v] || deg != adj[v].len() {
             continue;
@@ -110,8 +258,11 @@ fn minimum_degree(b: &SymBlock) -> Vec<usize> {
         gone[v] = true;
         order.push(v);
         let nbrs = std::mem::take(&mut adj[v]);
+        adj_words -= nbrs.capacity() as u64;
         for &u in &nbrs {
             // adj[u] ← (adj[u] ∪ nbrs) \ {u, v}, kept sorted.
+            work += (adj[u].len() + nbrs.len()) as u64;
+            budget.check_work(work, STAGE)?;
             merged.clear();
             let (a, c) = (&adj[u], &nbrs);
             let (mut i, mut j) = (0, 0);
@@ -145,10 +296,12 @@ fn minimum_degree(b: &SymBlock) -> Vec<usize> {
                 }
             }
             std::mem::swap(&mut adj[u], &mut merged);
+            adj_words = adj_words + adj[u].capacity() as u64 - merged.capacity() as u64;
             heap.push(Reverse((adj[u].len(), u)));
+            budget.check(held_bytes(adj_words, &heap, &merged), STAGE)?;
         }
     }
-    order
+    Ok(order)
 }
 
 /// LDLᵀ of $P (S - \sigma I) P^\top$ without pivoting, for inertia counts (Sylvester's law:
@@ -171,10 +324,12 @@ struct Ldl {
 }
 
 impl Ldl {
-    fn new(b: &SymBlock) -> Self {
+    /// The symbolic factorisation; refused before the factor's allocation when the block, its
+    /// permuted upper triangle and the factor pass `budget`.
+    fn new(b: &SymBlock, factorisations: u64, budget: Budget) -> Result<Self, GraphTooLarge> {
         const NONE: usize = usize::MAX;
         let m = b.len();
-        let order = minimum_degree(b);
+        let order = minimum_degree(b, b.bytes(), budget)?;
         let mut inv = vec![0; m];
         for (k, &v) in order.iter().enumerate() {
             inv[v] = k;
@@ -218,7 +373,24 @@ impl Ldl {
             lp[k + 1] = lp[k] + lnz[k];
         }
         let nnz = lp[m];
-        Self {
+        // The block, its permuted upper triangle (ap, ai, ax), eight vectors of length m (inv,
+        // parent, flag, lnz, lp, d, y, pattern) and the factor's indices and values.
+        let need = b.bytes()
+            + (ap.len() + ai.len() + ax.len()) as u64 * WORD
+            + 8 * m as u64 * WORD
+            + 2 * nnz as u64 * WORD;
+        budget.check(need, "the LDL^T factor")?;
+        // A column k of L with c_k entries costs about c_k² multiply-adds (the up-looking
+        // solve touches each of its entries' columns).
+        let per_factorisation = lnz
+            .iter()
+            .map(|&c| (c as u64).saturating_mul(c as u64))
+            .fold(0u64, u64::saturating_add);
+        budget.check_work(
+            per_factorisation.saturating_mul(factorisations),
+            "the LDL^T factorisations",
+        )?;
+        Ok(Self {
             ap,
             ai,
             ax,
@@ -231,7 +403,7 @@ impl Ldl {
             y: vec![0.0; m],
             pattern: vec![0; m],
             flag,
-        }
+        })
     }
 
     /// Whether S has an eigenvalue below σ (a zero pivot counts as below): whether the
@@ -316,13 +488,24 @@ impl DiGraph {
     /// eigenvalue solve, a larger one bisection on Sylvester inertia counts of sparse LDLᵀ
     /// factorisations of $S - \sigma I$ (minimum-degree order: no fill on chains and trees), to
     /// 1e-13 absolute, starting from Gershgorin's bound. 0 for a graph without edges.
+    ///
+    /// Its memory grows with the fill of the factor (none on chains and trees, quadratic in
+    /// the edges of a dense graph); [`DiGraph::lambda_min_within`] refuses before it allocates
+    /// past a budget.
     pub fn lambda_min_sparse(&self) -> f64 {
-        self.lambda_min_sparse_with(DENSE_BLOCK_MAX)
+        match self.lambda_min_sparse_with(DENSE_BLOCK_MAX, Budget::UNLIMITED) {
+            Ok(l) => l,
+            Err(e) => unreachable!("an unlimited budget is never passed: {e}"),
+        }
     }
 
-    pub(crate) fn lambda_min_sparse_with(&self, dense_block_max: usize) -> f64 {
+    pub(crate) fn lambda_min_sparse_with(
+        &self,
+        dense_block_max: usize,
+        budget: Budget,
+    ) -> Result<f64, GraphTooLarge> {
         if self.edges.is_empty() {
-            return 0.0;
+            return Ok(0.0);
         }
         let gram = if (0..self.robots).any(|v| self.out_degree(v) >= 2) {
             0.0
@@ -335,11 +518,12 @@ impl DiGraph {
             for (k, &e) in comp.iter().enumerate() {
                 local[e] = k;
             }
-            let block = SymBlock::new(self, &comp, &local);
+            let block = SymBlock::new(self, &comp, &local, budget)?;
             let l = if block.len() <= dense_block_max {
                 block.dense().symmetric_eigenvalues().min()
             } else {
-                let mut ldl = Ldl::new(&block);
+                // The bisection from Gershgorin's bound to 1e-13 halves at most 60 times.
+                let mut ldl = Ldl::new(&block, 60, budget)?;
                 let (mut lo, mut hi) = (block.gershgorin_lower() - 1e-3, 1.0);
                 while hi - lo > 1e-13 {
                     let mid = 0.5 * (lo + hi);
@@ -353,20 +537,30 @@ impl DiGraph {
             };
             lam = lam.min(l);
         }
-        lam
+        Ok(lam)
     }
 
     /// Theorem 1 without dense matrices: whether $S + 10^{-9} I$ has no negative pivot (one
     /// sparse LDLᵀ per weakly connected component; the Gram block is always ⪰ 0).
     pub fn theorem1_sparse(&self) -> bool {
+        match self.theorem1_sparse_with(Budget::UNLIMITED) {
+            Ok(t) => t,
+            Err(e) => unreachable!("an unlimited budget is never passed: {e}"),
+        }
+    }
+
+    pub(crate) fn theorem1_sparse_with(&self, budget: Budget) -> Result<bool, GraphTooLarge> {
         let mut local = vec![0; self.edges.len()];
-        self.edge_components().iter().all(|comp| {
+        for comp in self.edge_components() {
             for (k, &e) in comp.iter().enumerate() {
                 local[e] = k;
             }
-            let block = SymBlock::new(self, comp, &local);
-            !Ldl::new(&block).any_below(-THEOREM1_TOL)
-        })
+            let block = SymBlock::new(self, &comp, &local, budget)?;
+            if Ldl::new(&block, 1, budget)?.any_below(-THEOREM1_TOL) {
+                return Ok(false);
+            }
+        }
+        Ok(true)
     }
 }
 
@@ -384,7 +578,7 @@ mod tests {
         fn sparse_lambda_min_matches_dense(g in small_graph()) {
             let dense = g.lambda_min_dense();
             let sparse = g.lambda_min_sparse();
-            let ldl = g.lambda_min_sparse_with(0);
+            let ldl = g.lambda_min_sparse_with(0, Budget::UNLIMITED).unwrap();
             prop_assert!((dense - sparse).abs() < 1e-9, "dense {} vs sparse {}", dense, sparse);
             prop_assert!((dense - ldl).abs() < 1e-9, "dense {} vs LDLᵀ bisection {}", dense, ldl);
             if (dense + THEOREM1_TOL).abs() > 1e-10 {
@@ -416,5 +610,69 @@ mod tests {
         assert_eq!(g.edge_components().len(), 200);
         assert!((g.lambda_min() - (1.0 - 5f64.sqrt() / 2.0)).abs() < 1e-12);
         assert!(!g.theorem1());
+    }
+
+    /// All ordered pairs of n robots: S has about 3(n−1) entries in each of its n(n−1) rows.
+    fn complete(n: usize) -> DiGraph {
+        let e: Vec<(usize, usize)> = (0..n)
+            .flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j)))
+            .collect();
+        DiGraph::new(n, &e).unwrap()
+    }
+
+    #[test]
+    fn a_budget_refuses_before_allocating_and_names_the_stage() {
+        let g = complete(25);
+        let m = g.edge_count() as u64;
+        // The matrix alone: every row has 3·24 entries bound (the diagonal counted once).
+        let bound = SymBlock::bytes_bound(&g, &(0..g.edge_count()).collect::<Vec<_>>());
+        assert!(bound >= m * 3 * 24 * 16, "{bound}");
+        let e = g.lambda_min_within(bound / 2, u64::MAX).unwrap_err();
+        assert_eq!(e.stage, "the symmetric edge matrix sym(B^T B+)");
+        assert_eq!(
+            (e.need, e.limit, e.resource),
+            (bound, bound / 2, Resource::Bytes)
+        );
+        assert!(g.theorem1_within(bound / 2, u64::MAX).is_err());
+        // Room for the matrix but not for its fill: the complete graph's factor is dense.
+        let e = g.lambda_min_within(2 * bound, u64::MAX).unwrap_err();
+        assert!(e.stage.starts_with("the fill-reducing order") || e.stage == "the LDL^T factor");
+        assert!(e.need > 2 * bound);
+        // With room it agrees with the unlimited path, which agrees with the dense solve.
+        let l = g.lambda_min_within(1 << 33, WORK_MAX).unwrap();
+        assert_eq!(l.to_bits(), g.lambda_min().to_bits());
+        assert_eq!(g.theorem1_within(1 << 33, WORK_MAX).unwrap(), g.theorem1());
+        assert!(e.to_string().contains("GB"), "{e}");
+    }
+
+    #[test]
+    fn a_work_limit_refuses_a_dense_graph_before_its_factorisations() {
+        let g = complete(40);
+        // The order's merges alone pass 10⁶ word reads.
+        let e = g.lambda_min_within(u64::MAX, 1_000_000).unwrap_err();
+        assert_eq!(e.resource, Resource::Operations);
+        assert!(e.stage.starts_with("the fill-reducing order"), "{e}");
+        assert!(e.to_string().contains("operations"), "{e}");
+        // λ_min's 60 factorisations cost 60 times Theorem 1's one.
+        let theorem1 = g.theorem1_within(u64::MAX, u64::MAX).unwrap();
+        let mut limit = 1u64 << 20;
+        while g.theorem1_within(u64::MAX, limit).is_err() {
+            limit *= 2;
+        }
+        assert_eq!(g.theorem1_within(u64::MAX, limit).unwrap(), theorem1);
+        let e = g.lambda_min_within(u64::MAX, limit).unwrap_err();
+        assert_eq!(e.stage, "the LDL^T factorisations", "{e}");
+    }
+
+    #[test]
+    fn a_chain_fits_a_budget_linear_in_its_edges() {
+        // No fill on a path: about a hundred words per edge cover the whole test.
+        let g = path(20_000);
+        let budget = 100 * 8 * g.edge_count() as u64;
+        assert_eq!(
+            g.lambda_min_within(budget, 1 << 30).unwrap().to_bits(),
+            g.lambda_min().to_bits()
+        );
+        assert!(g.theorem1_within(budget, 1 << 30).unwrap());
     }
 }

@@ -21,6 +21,8 @@ use nalgebra::DMatrix;
 
 mod ldl;
 
+pub use ldl::{GraphTooLarge, Resource, WORK_MAX};
+
 /// A directed edge (tail, head), 0-based robot indices.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct Edge {
@@ -273,6 +275,43 @@ impl DiGraph {
             self.lambda_min_dense()
         } else {
             self.lambda_min_sparse()
+        }
+    }
+
+    /// [`DiGraph::lambda_min`] within a memory budget (bytes) and a work budget (operations):
+    /// the same number, or [`GraphTooLarge`] before an allocation or the work would pass them
+    /// (the sparse path's fill; the dense path of at most [`DENSE_EDGES_MAX`] edges needs under
+    /// 2 MB and 10⁸ operations).
+    pub fn lambda_min_within(
+        &self,
+        budget_bytes: u64,
+        budget_operations: u64,
+    ) -> Result<f64, GraphTooLarge> {
+        if self.edges.len() <= DENSE_EDGES_MAX {
+            Ok(self.lambda_min_dense())
+        } else {
+            let budget = ldl::Budget {
+                bytes: budget_bytes,
+                operations: budget_operations,
+            };
+            self.lambda_min_sparse_with(ldl::DENSE_BLOCK_MAX, budget)
+        }
+    }
+
+    /// [`DiGraph::theorem1`] within budgets, as [`DiGraph::lambda_min_within`].
+    pub fn theorem1_within(
+        &self,
+        budget_bytes: u64,
+        budget_operations: u64,
+    ) -> Result<bool, GraphTooLarge> {
+        if self.edges.len() <= DENSE_EDGES_MAX {
+            Ok(self.lambda_min_dense() >= -THEOREM1_TOL)
+        } else {
+            let budget = ldl::Budget {
+                bytes: budget_bytes,
+                operations: budget_operations,
+            };
+            self.theorem1_sparse_with(budget)
         }
     }
 

@@ -17,6 +17,10 @@ pub fn command(
     edges: Option<&str>,
     json: bool,
 ) -> Result<ExitCode> {
+    let what = match scenario {
+        Some(s) => format!("{s}: edges"),
+        None => "--edges".to_string(),
+    };
     let g = match (scenario, robots, edges) {
         (Some(s), None, None) => Scenario::load(s)?.build()?.graph,
         (Some(_), _, _) => {
@@ -30,7 +34,7 @@ pub fn command(
             "check-graph: expected a SCENARIO (built-in name or .toml file) or --robots N --edges 1-2,..., found neither"
         ),
     };
-    report(&g, json)
+    report(&g, &what, json)
 }
 
 fn from_flags(robots: usize, edges: &str) -> Result<DiGraph> {
@@ -51,8 +55,13 @@ fn from_flags(robots: usize, edges: &str) -> Result<DiGraph> {
     })
 }
 
-fn report(g: &DiGraph, json: bool) -> Result<ExitCode> {
-    let r = GraphReport::from(g);
+fn report(g: &DiGraph, what: &str, json: bool) -> Result<ExitCode> {
+    let r = GraphReport::new(g).map_err(|e| {
+        anyhow::anyhow!(
+            "{what}: expected a graph whose Theorem 1 test fits in memory and time, found {} edges: {e}",
+            g.edge_count()
+        )
+    })?;
     if json {
         println!("{}", serde_json::to_string(&r)?);
         return Ok(ExitCode::SUCCESS);
