@@ -10,6 +10,7 @@ pub mod input;
 pub mod interrupt;
 pub mod log;
 pub mod output;
+pub mod recover;
 pub mod run;
 pub mod scenario;
 pub mod words;

@@ -59,6 +59,9 @@ enum Command {
     Campaign(CampaignArgs),
     /// Join the output folders of `fov campaign --shard` into the unsharded result.
     CampaignMerge(CampaignMergeArgs),
+    /// Make the temporary file a killed run left (`.<name>.<random>.part`) into the complete
+    /// MCAP log or CSV it stands for.
+    Recover(cmd::recover::RecoverArgs),
 }
 
 // The arguments of `fov campaign` (implemented in `cmd::campaign`).
@@ -166,5 +169,6 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         Command::DesignObserver { a, gamma, r, json } => cmd::design::command(&a, gamma, r, json),
         Command::Campaign(args) => cmd::campaign::run(&args),
         Command::CampaignMerge(args) => cmd::campaign::merge(&args),
+        Command::Recover(args) => cmd::recover::command(&args),
     }
 }

@@ -135,8 +135,183 @@ fn output_mode(replaced: &Path) -> (u32, Option<(u32, u32)>) {
     }
 }
 
+/// The suffix of a temporary output's name.
+pub const PART_SUFFIX: &str = ".part";
+/// The number of random characters (ASCII letters and digits) in a temporary output's name.
+pub const PART_RANDOM_LEN: usize = 6;
+/// The longest file name (bytes) that the common file systems accept.
+const NAME_MAX: usize = 255;
+/// The longest visible part of a target's name in a temporary name: 255 bytes less the leading
+/// `.`, the `.` before the random characters, those and `.part` (255 − 13 = 242).
+const PART_VISIBLE_MAX: usize = NAME_MAX - 2 - PART_RANDOM_LEN - PART_SUFFIX.len();
+/// What ends the visible part of a temporary name cut to fit: `…` (three bytes).
+pub const PART_CUT_MARK: &str = "\u{2026}";
+
+/// The start of the temporary name of an output named `name`: `.<name>.`, with `name` cut (at
+/// a character boundary, to at most 239 bytes, then marked with [`PART_CUT_MARK`]) when the
+/// whole temporary name `.<name>.<random>.part` would exceed 255 bytes, which the file system
+/// would refuse. A cut name no longer tells the target: `fov recover` then needs `--out`.
+pub fn part_prefix(name: &str) -> String {
+    if name.len() <= PART_VISIBLE_MAX {
+        return format!(".{name}.");
+    }
+    let mut end = PART_VISIBLE_MAX - PART_CUT_MARK.len();
+    while !name.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!(".{}{PART_CUT_MARK}.", &name[..end])
+}
+
+/// What the name of a temporary output tells about its target.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PartName {
+    /// `.<name>.<random>.part`: the target `<name>` in the same folder.
+    Target(PathBuf),
+    /// A temporary name whose visible part was cut to fit ([`part_prefix`]): the target is a
+    /// longer name starting with this one (without the mark).
+    Cut(String),
+    /// Not a temporary output's name.
+    Other,
+}
+
+/// Reads the name of a temporary output `part` (see [`part_prefix`]): the target it stands
+/// for, in the same folder.
+pub fn part_name(part: &Path) -> PartName {
+    let Some(file) = part.file_name().and_then(|f| f.to_str()) else {
+        return PartName::Other;
+    };
+    let Some(inner) = file
+        .strip_prefix('.')
+        .and_then(|f| f.strip_suffix(PART_SUFFIX))
+    else {
+        return PartName::Other;
+    };
+    let Some((visible, random)) = inner.rsplit_once('.') else {
+        return PartName::Other;
+    };
+    if visible.is_empty()
+        || random.len() != PART_RANDOM_LEN
+        || !random.bytes().all(|b| b.is_ascii_alphanumeric())
+    {
+        return PartName::Other;
+    }
+    // A cut keeps at least 239 − 3 bytes (a character boundary) and adds the mark.
+    if let Some(cut) = visible.strip_suffix(PART_CUT_MARK)
+        && visible.len() >= PART_VISIBLE_MAX - 3
+    {
+        return PartName::Cut(cut.to_string());
+    }
+    let dir = part.parent().unwrap_or(Path::new(""));
+    PartName::Target(dir.join(visible))
+}
+
+/// The temporary outputs of `target` left in its folder, oldest first: files named
+/// `.<name>.<random>.part` ([`part_prefix`]) beside the file [`replaced_file`]`(target)`, as
+/// an earlier run that was killed (or is still running) leaves them.
+pub fn leftover_parts(target: &Path) -> Vec<PathBuf> {
+    let target = replaced_file(target).unwrap_or_else(|_| target.to_path_buf());
+    let Some(name) = target.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return Vec::new();
+    };
+    let dir = match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let prefix = part_prefix(&name);
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut found: Vec<(std::time::SystemTime, PathBuf)> = entries
+        .filter_map(Result::ok)
+        .filter(|e| {
+            let n = e.file_name();
+            let Some(n) = n.to_str() else { return false };
+            n.strip_prefix(prefix.as_str())
+                .and_then(|rest| rest.strip_suffix(PART_SUFFIX))
+                .is_some_and(|r| {
+                    r.len() == PART_RANDOM_LEN && r.bytes().all(|b| b.is_ascii_alphanumeric())
+                })
+        })
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
+        .map(|e| {
+            let when = e
+                .metadata()
+                .and_then(|m| m.modified())
+                .unwrap_or(std::time::UNIX_EPOCH);
+            (when, target.with_file_name(e.file_name()))
+        })
+        .collect();
+    found.sort();
+    found.into_iter().map(|(_, p)| p).collect()
+}
+
+/// A one-line note for an output about to be written whose folder holds temporary files of it
+/// left by runs that did not finish ([`leftover_parts`]): names them and the `fov recover`
+/// command that makes them complete files (with `--out`, since this run is about to replace
+/// the target). `None` when there are none.
+pub fn leftover_note(output: &Named<'_>) -> Option<String> {
+    let parts = leftover_parts(output.path);
+    let first = parts.first()?;
+    let name = output
+        .path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".into());
+    let suggestion = match name.rsplit_once('.') {
+        Some((stem, ext)) if !stem.is_empty() => format!("{stem}.recovered.{ext}"),
+        _ => format!("{name}.recovered"),
+    };
+    let suggestion = output.path.with_file_name(suggestion);
+    let q = |p: &Path| p.display().to_string();
+    Some(if parts.len() == 1 {
+        format!(
+            "{} {}: `{}` was left by a run that did not finish (killed?); `fov recover {} --out \
+             {}` makes it a complete file",
+            output.flag,
+            q(output.path),
+            q(first),
+            q(first),
+            q(&suggestion)
+        )
+    } else {
+        let names: Vec<String> = parts.iter().map(|p| format!("`{}`", q(p))).collect();
+        format!(
+            "{} {}: {} were left by runs that did not finish (killed?); `fov recover FILE --out \
+             PATH` makes each a complete file",
+            output.flag,
+            q(output.path),
+            names.join(", ")
+        )
+    })
+}
+
+/// The error of a folder that refused the temporary file of an output, in the user's words.
+fn folder_refused(dir: &Path, e: &std::io::Error) -> std::io::Error {
+    use std::io::ErrorKind as K;
+    let why = match e.kind() {
+        K::PermissionDenied => "where this user may not create files".to_string(),
+        K::ReadOnlyFilesystem => "on a read-only file system".to_string(),
+        K::StorageFull => "on a full disk".to_string(),
+        K::QuotaExceeded => "over this user's disk quota".to_string(),
+        K::InvalidFilename => "which refuses the name".to_string(),
+        // /proc, /sys and the like: no new files at all.
+        K::NotFound | K::Unsupported | K::InvalidInput => {
+            "which does not accept new files".to_string()
+        }
+        other => format!("which refused it ({other})"),
+    };
+    std::io::Error::new(
+        e.kind(),
+        format!(
+            "expected a folder where files can be created (an output is written beside its \
+             target, then renamed), found `{}`, {why}",
+            dir.display()
+        ),
+    )
+}
+
 /// Opens the output at `target`: a temporary file beside [`replaced_file`]`(target)`, named
-/// `.<file name>.<random>.part`, which [`commit`] renames over it (dropping the [`Pending`]
+/// `.<file name>.<random>.part` ([`part_prefix`]), which [`commit`] renames over it (dropping the [`Pending`]
 /// before deletes it), or the target itself when it is a stream and `place` allows it. The
 /// finished file has the mode of the file it replaces, or 0666 less the umask for a new one.
 pub fn open_output(target: &Path, place: Where) -> std::io::Result<(File, Pending)> {
@@ -159,13 +334,14 @@ pub fn open_output(target: &Path, place: Where) -> std::io::Result<(File, Pendin
             format!("the folder `{}` does not exist", dir.display()),
         ));
     }
-    let prefix = format!(".{name}.");
+    let prefix = part_prefix(&name);
     let tmp = tempfile::Builder::new()
         .prefix(&prefix)
-        .suffix(".part")
+        .rand_bytes(PART_RANDOM_LEN)
+        .suffix(PART_SUFFIX)
         .tempfile_in(dir)
-        // The temporary name would only confuse: report the kind of failure.
-        .map_err(|e| std::io::Error::new(e.kind(), e.kind().to_string()))?;
+        // The temporary name would only confuse: say what the folder refused.
+        .map_err(|e| folder_refused(dir, &e))?;
     #[cfg(unix)]
     let owner = {
         // fchmod is not masked by the umask (as the mode given to open would be).
@@ -291,10 +467,20 @@ impl CsvKind {
     }
 }
 
+/// How often a streamed output hands what it has written to the operating system (at the
+/// first row after this much wall-clock time since the last time): a run killed by SIGKILL
+/// loses at most about this much of its CSV rows and MCAP messages (besides the chunk or
+/// buffer size, whichever comes first). A power loss can lose more: the file is synced to disk
+/// only when complete.
+pub const FLUSH_INTERVAL: std::time::Duration = std::time::Duration::from_secs(1);
+
 /// A trajectory CSV written row by row while the run goes, into a temporary file renamed over
-/// the target when the run ends. Numbers are printed exactly (shortest round-trip form).
+/// the target when the run ends. Numbers are printed exactly (shortest round-trip form). The
+/// rows are flushed to the file at least every [`FLUSH_INTERVAL`], so that the temporary file
+/// of a killed run holds its rows up to then (`fov recover` turns it into the CSV).
 pub struct CsvSink {
     kind: CsvKind,
+    last_flush: std::time::Instant,
     path: PathBuf,
     writer: Option<csv::Writer<BufWriter<File>>>,
     pending: Option<Pending>,
@@ -312,6 +498,7 @@ impl CsvSink {
         writer.write_record(kind.header(robots))?;
         Ok(Self {
             kind,
+            last_flush: std::time::Instant::now(),
             path: path.to_path_buf(),
             writer: Some(writer),
             pending: Some(pending),
@@ -382,7 +569,14 @@ impl CsvSink {
 
 impl RowSink for CsvSink {
     fn row(&mut self, row: &Trajectory) -> Result<(), SinkError> {
-        self.write_rows(row).map_err(|e| self.context(e))
+        self.write_rows(row).map_err(|e| self.context(e))?;
+        if self.last_flush.elapsed() >= FLUSH_INTERVAL {
+            self.last_flush = std::time::Instant::now();
+            if let Some(Err(e)) = self.writer.as_mut().map(|w| w.flush()) {
+                return Err(self.context(e));
+            }
+        }
+        Ok(())
     }
 
     fn finish(&mut self, _: &Summary) -> Result<(), SinkError> {

@@ -4,6 +4,7 @@ pub mod campaign;
 pub mod design;
 pub mod graph;
 pub mod progress;
+pub mod recover;
 pub mod run;
 pub mod scenarios;
 

@@ -231,6 +231,11 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
         });
     }
     check_distinct(&inputs, &outputs).map_err(anyhow::Error::msg)?;
+    for o in &outputs {
+        if let Some(note) = fov_sim::output::leftover_note(o) {
+            eprintln!("note: {note}");
+        }
+    }
 
     // From here on a first signal stops the run and finishes every output (before, it ends
     // the process at once: there is nothing to finish).

@@ -35,8 +35,11 @@
 mod encode;
 mod foxglove;
 mod live;
+mod recover;
 
 pub use live::{LIVE_HOST, LiveError, LiveOptions, LiveSink};
+pub(crate) use recover::describe_start;
+pub use recover::{McapRecovery, RecoverError, recover_mcap};
 
 use self::foxglove::{Keys, Layout, RowEncoder};
 use crate::run::{RowSink, RunResult, SinkError, Summary, Trajectory};
@@ -89,6 +92,12 @@ pub struct LogOptions {
     pub compression_threads: u32,
     /// Target uncompressed chunk size (bytes).
     pub chunk_size: u64,
+    /// Finish the current chunk and hand it to the operating system at the first row after
+    /// this much wall-clock time (default [`crate::output::FLUSH_INTERVAL`], 1 s; `None`: only
+    /// at `chunk_size`). A run killed by SIGKILL loses at most the chunk being written: the
+    /// last `chunk_size` bytes or this much time, whichever is less. Only where chunks end
+    /// depends on it, not what the log holds.
+    pub flush_interval: Option<std::time::Duration>,
 }
 
 impl Default for LogOptions {
@@ -96,6 +105,7 @@ impl Default for LogOptions {
         Self {
             compression_threads: 0,
             chunk_size: 1 << 20,
+            flush_interval: Some(crate::output::FLUSH_INTERVAL),
         }
     }
 }
@@ -201,7 +211,8 @@ pub fn write_mcap_with(
 /// the target that [`McapSink::close`] finishes (summary message, summary section, footer),
 /// syncs and renames over the target. Until then an existing file at the target is untouched;
 /// after a SIGKILL the temporary file (`.<name>.<random>.part`) is readable up to its last
-/// complete chunk.
+/// complete chunk (chunks end at `chunk_size` bytes or [`LogOptions::flush_interval`]), and
+/// [`recover_mcap`] (`fov recover`) turns it into a complete, indexed log.
 pub struct McapSink {
     path: PathBuf,
     writer: Option<McapWriter>,
@@ -212,6 +223,8 @@ pub struct McapSink {
     rows: u64,
     last_ns: u64,
     stats: Option<McapStats>,
+    flush_interval: Option<std::time::Duration>,
+    last_flush: std::time::Instant,
 }
 
 impl McapSink {
@@ -253,6 +266,8 @@ impl McapSink {
             rows: 0,
             last_ns: LOG_TIME_OFFSET_NS,
             stats: None,
+            flush_interval: opts.flush_interval,
+            last_flush: std::time::Instant::now(),
         })
     }
 
@@ -307,6 +322,19 @@ impl McapSink {
             }
             self.rows += 1;
             self.last_ns = t_ns;
+        }
+        if self
+            .flush_interval
+            .is_some_and(|every| self.last_flush.elapsed() >= every)
+        {
+            self.last_flush = std::time::Instant::now();
+            // Ends the chunk: the messages so far are on file as a complete chunk.
+            if let Err(e) = writer.flush() {
+                return Err(LogError::Mcap {
+                    path: self.path.clone(),
+                    cause: e,
+                });
+            }
         }
         Ok(())
     }
