@@ -69,7 +69,7 @@ pub enum RecoverError {
         found: String,
     },
     /// The input could not be read.
-    #[error("{}: cannot read it: {cause}", path.display())]
+    #[error("{}: cannot read it: {}", path.display(), io_words(cause))]
     Read {
         /// The input.
         path: PathBuf,
@@ -84,6 +84,16 @@ pub enum RecoverError {
         /// Cause, in words.
         cause: String,
     },
+}
+
+/// An I/O error in words (no "entity not found").
+fn io_words(e: &std::io::Error) -> String {
+    match e.kind() {
+        std::io::ErrorKind::NotFound => "no such file".into(),
+        std::io::ErrorKind::PermissionDenied => "permission denied".into(),
+        std::io::ErrorKind::IsADirectory => "it is a folder".into(),
+        _ => e.to_string(),
+    }
 }
 
 /// Why the linear reader stopped, in words.
