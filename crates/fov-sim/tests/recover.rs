@@ -366,3 +366,28 @@ fn an_output_in_a_folder_that_refuses_new_files_names_the_flag_the_path_and_the_
         assert!(err.lines().count() == 1 && err.len() < 240, "{err}");
     }
 }
+
+#[test]
+fn a_campaign_names_the_unfinished_logs_of_its_logged_runs() {
+    let s = scratch_in("recover", "campaign");
+    let d: &Path = &s;
+    std::fs::write(
+        d.join("ok.toml"),
+        "base = \"paper-nominal\"\nt_final_s = 1.0\nruns = 2\n",
+    )
+    .unwrap();
+    std::fs::create_dir_all(d.join("out")).unwrap();
+    let part = ".run-1.mcap.aB3xYz.part";
+    std::fs::write(d.join("out").join(part), b"\x89MCAP0\r\n").unwrap();
+    let (code, _, err) = fov_in(
+        d,
+        &["campaign", "ok.toml", "--out", "out", "--log-runs", "1"],
+    );
+    assert_eq!(code, 0, "{err}");
+    let note = err
+        .lines()
+        .find(|l| l.starts_with("note: --log-runs") && l.contains(part))
+        .unwrap_or_else(|| panic!("no note: {err}"));
+    assert!(note.contains("fov recover"), "{note}");
+    assert!(d.join("out/run-1.mcap").is_file());
+}

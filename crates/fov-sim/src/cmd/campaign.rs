@@ -64,6 +64,17 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
             "--log-runs: expected run indices below {total} (runs are numbered from 0), found {bad}"
         );
     }
+    // The logs of --log-runs that a killed replay left unfinished.
+    for &r in &args.log_runs {
+        let path = out.join(format!("run-{r}.mcap"));
+        let named = fov_sim::output::Named {
+            flag: "--log-runs",
+            path: &path,
+        };
+        if let Some(note) = fov_sim::output::leftover_note(&named) {
+            eprintln!("note: {note}");
+        }
+    }
     let mut progress = Progress::new("fov campaign", "runs", Duration::ZERO, false);
     let outcome = campaign::run_in_dir(&spec, &opts, out, mode, &mut |done, of| {
         progress.update(done, of)
