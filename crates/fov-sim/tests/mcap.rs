@@ -1,7 +1,8 @@
 //! MCAP logs: written by `fov_sim::log::write_mcap`, read back with the `mcap` crate's reader.
 
 use fov_sim::log::{
-    LOG_TIME_OFFSET_NS, ROW_TOPICS, TOPIC_SCENE, TOPIC_SUMMARY, write_mcap, write_mcap_with,
+    LOG_TIME_OFFSET_NS, LogOptions, ROW_TOPICS, TOPIC_SCENE, TOPIC_SUMMARY, write_mcap,
+    write_mcap_with,
 };
 use fov_sim::run::{RunOptions, RunResult, run};
 use fov_sim::scenario::FaultSection;
@@ -341,4 +342,73 @@ fn detector_log_has_the_alarm_channel_and_scene_markers() {
     let bytes = std::fs::read(&p).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     assert!(summary.channels.values().all(|c| c.topic != "/detector"));
+}
+
+/// Every message (topic, sequence, times, data) and metadata record of an MCAP file, and its
+/// number of chunks.
+type Content = (
+    Vec<(String, u32, u64, u64, Vec<u8>)>,
+    Vec<(String, BTreeMap<String, String>)>,
+    usize,
+);
+
+fn content(path: &std::path::Path) -> Content {
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let messages = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            (
+                m.channel.topic.clone(),
+                m.sequence,
+                m.log_time,
+                m.publish_time,
+                m.data.into_owned(),
+            )
+        })
+        .collect();
+    let metadata = summary
+        .metadata_indexes
+        .iter()
+        .map(|i| {
+            let m = mcap::read::metadata(&bytes, i).unwrap();
+            (m.name, m.metadata)
+        })
+        .collect();
+    (messages, metadata, summary.chunk_indexes.len())
+}
+
+#[test]
+fn chunks_ended_by_the_flush_interval_change_only_where_chunks_end() {
+    let (scenario, result) = short_paper().unwrap();
+    let built = scenario.build().unwrap();
+    let dir = temp_dir("flush");
+    let (every_row, only_by_size) = (dir.join("every-row.mcap"), dir.join("by-size.mcap"));
+    let at = |flush_interval| LogOptions {
+        flush_interval,
+        ..LogOptions::default()
+    };
+    // A zero interval ends the chunk after every row; none: only at 1 MiB (one chunk here).
+    write_mcap_with(
+        &every_row,
+        &built,
+        &result,
+        &at(Some(std::time::Duration::ZERO)),
+    )
+    .unwrap();
+    write_mcap_with(&only_by_size, &built, &result, &at(None)).unwrap();
+    let (a, b) = (content(&every_row), content(&only_by_size));
+    assert_eq!(a.0, b.0, "messages differ");
+    assert_eq!(a.1, b.1, "metadata differs");
+    assert_eq!(b.2, 1);
+    assert_eq!(
+        a.2,
+        result.trajectory.len() + 1,
+        "a chunk per row and the summary's"
+    );
+    assert_eq!(
+        LogOptions::default().flush_interval,
+        Some(fov_sim::output::FLUSH_INTERVAL)
+    );
 }

@@ -1,12 +1,13 @@
 //! Outputs and the files they replace: a stream (`/dev/stdout`, a FIFO) is written in place, a
 //! new file follows the umask, a replaced file keeps its mode, and a hard-linked file is refused
-//! instead of being split from its other names.
+//! instead of being split from its other names. The rows of a slow run reach its temporary
+//! files within seconds, not only when a buffer or a chunk is full.
 
 #![cfg(unix)]
 
 mod common;
 
-use common::{refused, scratch_in, sh};
+use common::{builtin_with, fov_in, refused, scratch_in, sh};
 use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 
@@ -140,4 +141,67 @@ fn a_newcomers_run_names_its_log_after_the_file_lists_its_outputs_and_shows_prog
     assert_eq!(code, 0, "{err}");
     assert!(!err.contains("fov run:"), "{err}");
     assert!(d.join("matlab-n3.mcap").is_file());
+}
+
+/// The temporary file `.<target>.<random>.part` in `dir`, if there is one.
+fn part_of(dir: &Path, target: &str) -> Option<std::path::PathBuf> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .find(|p| {
+            let n = p.file_name().unwrap().to_string_lossy().into_owned();
+            n.starts_with(&format!(".{target}.")) && n.ends_with(".part")
+        })
+}
+
+#[test]
+fn a_slow_runs_rows_reach_its_temporary_files_within_seconds() {
+    let d = scratch_in("outputs", "slow");
+    let long = builtin_with(&d, "long.toml", "paper-nominal", |t| {
+        t.replace("t_final_s = 250.0", "t_final_s = 100000.0")
+    });
+    // One row every 10^5 steps, about a second apart: the CSV's 64 KiB buffer would take
+    // minutes to fill and the log's 1 MiB chunk (some 14 KiB a row) about half a minute.
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
+        .current_dir(&*d)
+        .arg("run")
+        .arg(&long)
+        .args(["--out", "x.mcap", "--csv", "x.csv", "--log-every", "100000"])
+        .args(["--quiet"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    let (mut csv_rows, mut log_rows) = (0, 0);
+    while (csv_rows < 2 || log_rows < 2) && t0.elapsed() < std::time::Duration::from_secs(25) {
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        if let Some(p) = part_of(&d, "x.csv") {
+            let text = std::fs::read_to_string(&p).unwrap_or_default();
+            csv_rows = text.matches('\n').count().saturating_sub(1);
+        }
+        if let Some(p) = part_of(&d, "x.mcap") {
+            // A snapshot of the part as a kill would leave it, recovered.
+            if std::fs::copy(&p, d.join("snap.bin")).is_ok() {
+                let (code, _, err) = fov_in(
+                    &d,
+                    &["recover", "snap.bin", "--out", "snap.mcap", "--force"],
+                );
+                assert_eq!(code, 0, "{err}");
+                let bytes = std::fs::read(d.join("snap.mcap")).unwrap();
+                log_rows = mcap::MessageStream::new(&bytes)
+                    .unwrap()
+                    .filter(|m| m.as_ref().unwrap().channel.topic == "/lyapunov")
+                    .count();
+            }
+        }
+    }
+    child.kill().unwrap();
+    let _ = child.wait();
+    assert!(
+        csv_rows >= 2 && log_rows >= 2,
+        "after {:?}: {csv_rows} CSV rows and {log_rows} logged rows on file",
+        t0.elapsed()
+    );
 }
