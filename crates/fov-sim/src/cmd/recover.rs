@@ -13,8 +13,8 @@ pub struct RecoverArgs {
     /// MCAP log or a trajectory CSV; the kind is read from the content).
     #[arg(value_name = "FILE.part")]
     pub part: PathBuf,
-    /// Where to write the recovered file [default: the name the part stands for, `<name>` in
-    /// its folder].
+    /// Where to write the recovered file (default: the name the part stands for, `<name>` in
+    /// its folder).
     #[arg(long, value_name = "PATH")]
     pub out: Option<PathBuf>,
     /// Replace an existing file at the target.
