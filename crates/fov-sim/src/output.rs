@@ -207,7 +207,8 @@ pub fn part_name(part: &Path) -> PartName {
 
 /// The temporary outputs of `target` left in its folder, oldest first: files named
 /// `.<name>.<random>.part` ([`part_prefix`]) beside the file [`replaced_file`]`(target)`, as
-/// an earlier run that was killed (or is still running) leaves them.
+/// an earlier run that was killed leaves them (not those still being written,
+/// [`is_being_written`]).
 pub fn leftover_parts(target: &Path) -> Vec<PathBuf> {
     let target = replaced_file(target).unwrap_or_else(|_| target.to_path_buf());
     let Some(name) = target.file_name().map(|n| n.to_string_lossy().into_owned()) else {
@@ -233,6 +234,7 @@ pub fn leftover_parts(target: &Path) -> Vec<PathBuf> {
                 })
         })
         .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
+        .filter(|e| !is_being_written(&e.path()))
         .map(|e| {
             let when = e
                 .metadata()
@@ -243,6 +245,13 @@ pub fn leftover_parts(target: &Path) -> Vec<PathBuf> {
         .collect();
     found.sort();
     found.into_iter().map(|(_, p)| p).collect()
+}
+
+/// Whether the temporary output `part` is still being written: a running process holds the
+/// lock that [`open_output`] takes on it.
+pub fn is_being_written(part: &Path) -> bool {
+    File::open(part)
+        .is_ok_and(|f| matches!(f.try_lock_shared(), Err(std::fs::TryLockError::WouldBlock)))
 }
 
 /// A one-line note for an output about to be written whose folder holds temporary files of it
@@ -354,6 +363,10 @@ pub fn open_output(target: &Path, place: Where) -> std::io::Result<(File, Pendin
     #[cfg(not(unix))]
     let owner = None;
     let (file, temp) = tmp.into_parts();
+    // Held until the file is closed (or the process dies): tells `fov recover` and the note of
+    // a later run that the file is still being written. Advisory; a file system without locks
+    // goes without.
+    let _ = file.try_lock();
     Ok((
         file,
         Pending(Pend::Rename {

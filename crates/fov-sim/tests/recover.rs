@@ -103,6 +103,19 @@ fn a_killed_runs_log_and_csv_are_recovered_whole_indexed_and_equal_to_a_complete
     // Several chunks of the log, and rows of the CSV on file.
     let log_part = wait_for_part(d, "x.mcap", 200 * 1024);
     let csv_part = wait_for_part(d, "x.csv", 4 * 1024);
+    // Still being written: refused, and not named by another run.
+    refused(
+        d,
+        &["recover", log_part.to_str().unwrap(), "--out", "early.mcap"],
+        &["still being written"],
+    );
+    let (code, _, err) = fov_in(
+        d,
+        &["run", "paper", "--no-log", "--csv", "x.csv", "--quiet"],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("note:"), "{err}");
+    std::fs::remove_file(d.join("x.csv")).unwrap();
     child.kill().unwrap(); // SIGKILL
     let _ = child.wait();
     assert!(!d.join("x.mcap").exists() && !d.join("x.csv").exists());

@@ -62,6 +62,15 @@ fn same_file(a: &Path, b: &Path) -> bool {
 pub fn command(args: &RecoverArgs) -> Result<ExitCode> {
     let part = &args.part;
     let kind = kind_of(part)?;
+    // Held while recovering: a second `fov recover` of the same part waits its turn.
+    let lock = std::fs::File::open(part)?;
+    if let Err(std::fs::TryLockError::WouldBlock) = lock.try_lock() {
+        bail!(
+            "{}: expected the file of a run that stopped, found one still being written by a \
+             running process: let the run finish (or stop it), then recover what it leaves",
+            part.display()
+        );
+    }
     let target = match &args.out {
         Some(p) => p.clone(),
         None => default_target(part).map_err(anyhow::Error::msg)?,
