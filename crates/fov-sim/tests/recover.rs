@@ -404,3 +404,65 @@ fn a_campaign_names_the_unfinished_logs_of_its_logged_runs() {
     assert!(note.contains("fov recover"), "{note}");
     assert!(d.join("out/run-1.mcap").is_file());
 }
+
+#[test]
+fn a_log_cut_anywhere_or_damaged_recovers_to_a_prefix_of_its_messages_without_a_panic() {
+    let s = scratch_in("recover", "cuts");
+    let d: &Path = &s;
+    let mut scenario = fov_sim::Scenario::builtin("paper").unwrap();
+    scenario.t_final_s = 3.0;
+    let result = fov_sim::run(&scenario, fov_sim::RunOptions::every(1)).unwrap();
+    let built = scenario.build().unwrap();
+    // Small chunks: many chunk boundaries to cut at.
+    let opts = fov_sim::log::LogOptions {
+        chunk_size: 16 * 1024,
+        ..Default::default()
+    };
+    let whole = d.join("whole.mcap");
+    fov_sim::log::write_mcap_with(&whole, &built, &result, &opts).unwrap();
+    let bytes = std::fs::read(&whole).unwrap();
+    let (all, _, _) = read_indexed(&whole);
+    let prefix_of_all = |got: &BTreeMap<String, Vec<Vec<u8>>>| {
+        got.iter()
+            .all(|(topic, msgs)| msgs[..] == all[topic][..msgs.len()])
+    };
+    let mut last = 0usize;
+    let cut_at: Vec<usize> = (1..40).map(|k| k * bytes.len() / 40).collect();
+    for &len in &cut_at {
+        let part = d.join("cut.part");
+        std::fs::write(&part, &bytes[..len]).unwrap();
+        let out = d.join("cut.mcap");
+        let _ = std::fs::remove_file(&out);
+        match fov_sim::log::recover_mcap(&part, &out) {
+            Ok(got) => {
+                let (msgs, times, _) = read_indexed(&out);
+                assert_eq!(got.messages as usize, times.len());
+                assert!(prefix_of_all(&msgs), "cut at {len}: not a prefix");
+                assert!(
+                    times.len() >= last,
+                    "cut at {len}: fewer than a shorter cut"
+                );
+                last = times.len();
+                // A cut in the summary section leaves the data section whole.
+                let total: usize = all.values().map(Vec::len).sum();
+                assert!(got.cut.is_some() || times.len() == total, "cut at {len}");
+            }
+            // Only a cut inside the first records (before the header is whole) is refused.
+            Err(e) => assert!(len < 64, "cut at {len}: {e}"),
+        }
+    }
+    assert!(last > all.values().map(Vec::len).sum::<usize>() / 2);
+    // Zeros over the middle of the file, as a power loss can leave: a chunk's CRC stops the
+    // reading there, and what comes before is kept.
+    let mut damaged = bytes.clone();
+    let mid = bytes.len() / 2;
+    damaged[mid..mid + 512].fill(0);
+    let part = d.join("zeros.part");
+    std::fs::write(&part, &damaged).unwrap();
+    let out = d.join("zeros.mcap");
+    let got = fov_sim::log::recover_mcap(&part, &out).unwrap();
+    let (msgs, times, _) = read_indexed(&out);
+    assert!(prefix_of_all(&msgs));
+    assert!(!times.is_empty() && times.len() < all.values().map(Vec::len).sum::<usize>());
+    assert!(got.cut.is_some());
+}
