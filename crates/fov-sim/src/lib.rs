@@ -11,6 +11,7 @@ pub mod interrupt;
 pub mod log;
 pub mod memory;
 pub mod output;
+pub mod recover;
 pub mod run;
 pub mod scenario;
 pub mod words;
