@@ -98,13 +98,16 @@ fn opts(threads: usize) -> CampaignOptions {
     }
 }
 
-/// The CSV without its timing column (`wall_s`, the last one).
+/// The CSV without its timing column (`wall_s`; no cell of these tables holds a comma).
 fn without_wall(csv: &str) -> String {
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let w = header.iter().position(|h| *h == "wall_s").unwrap();
     let mut out = String::new();
     for line in csv.lines() {
-        assert!(line.ends_with(|c: char| c.is_ascii_alphanumeric() || c == '_'));
-        let (head, _) = line.rsplit_once(',').unwrap();
-        out.push_str(head);
+        let mut cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells.len(), header.len(), "{line}");
+        cells.remove(w);
+        out.push_str(&cells.join(","));
         out.push('\n');
     }
     out
@@ -586,16 +589,27 @@ fn spec_errors_name_the_file_and_the_field() {
         assert!(e.starts_with("--shard:") && e.contains(bad), "{e}");
     }
     assert_eq!(campaign::parse_shard("3/4").unwrap(), (3, 4));
-    // A random draw invalid for its field fails the run, naming it.
+    // A random draw invalid for its field makes the run an invalid row, naming the field.
     let spec = CampaignSpec::from_toml_str(
         "base = \"paper-nominal\"\nt_final_s = 1.0\nruns = 8\n[[random]]\npath = \"dt_s\"\nnormal = { mean = 0.01, std = 1.0 }\n",
         "neg.toml",
         &dir,
     )
     .unwrap();
-    let e = campaign::run_campaign(&spec, &opts(2)).unwrap_err();
-    assert!(matches!(e, CampaignError::Run { .. }), "{e}");
-    assert!(e.to_string().contains("dt_s"), "{e}");
+    let r = campaign::run_campaign(&spec, &opts(2)).unwrap();
+    for row in &r.rows {
+        let draw = row.draws[0];
+        match &row.invalid {
+            Some(m) => assert!(draw <= 0.0 && m.starts_with("field `dt_s`"), "{m}"),
+            None => assert!(draw > 0.0, "{draw}"),
+        }
+    }
+    let invalid = r.rows.iter().filter(|x| !x.is_valid()).count() as u64;
+    assert!(invalid > 0 && r.summary.invalid == invalid);
+    assert_eq!(
+        r.summary.preserved_rate,
+        Some(r.summary.preserved as f64 / (8 - invalid) as f64)
+    );
 }
 
 #[test]
@@ -689,7 +703,7 @@ fn cli_campaign_shards_merge_and_logs() {
     assert!(dir.join("full/run-1.mcap").is_file() && dir.join("full/run-2.mcap").is_file());
     let full_csv = std::fs::read_to_string(dir.join("full/runs.csv")).unwrap();
     assert!(full_csv.starts_with(
-        "run,seed,faults[1].frequency_hz,control.k_p,faults[1].amplitude,leaders[0].speed_mps,edges_kept,first_loss_t_s,min_side_distance_m,max_e_tilde_m,max_estimate_error_m,lyapunov_increase_steps,cost_F_final,stopped,wall_s\n"
+        "run,seed,faults[1].frequency_hz,control.k_p,faults[1].amplitude,leaders[0].speed_mps,edges_kept,first_loss_t_s,min_side_distance_m,max_e_tilde_m,max_estimate_error_m,lyapunov_increase_steps,cost_F_final,stopped,wall_s,invalid,error\n"
     ));
     for k in 0..2 {
         let shard = format!("{k}/2");

@@ -31,10 +31,17 @@ fn opts(threads: usize) -> CampaignOptions {
     }
 }
 
-/// runs.csv without its timing column (`wall_s`, the last one).
+/// runs.csv without its timing column `wall_s` (found by the header; in a piece without the
+/// header, the cell before `invalid` and `error`). No cell of these tables holds a comma.
 fn without_wall(csv: &str) -> String {
+    let first: Vec<&str> = csv.lines().next().unwrap_or("").split(',').collect();
+    let w = first.iter().position(|h| *h == "wall_s");
     csv.lines()
-        .map(|l| l.rsplit_once(',').unwrap().0.to_string() + "\n")
+        .map(|l| {
+            let mut cells: Vec<&str> = l.split(',').collect();
+            cells.remove(w.unwrap_or(cells.len() - 3));
+            cells.join(",") + "\n"
+        })
         .collect()
 }
 
@@ -743,7 +750,7 @@ cases = [
     let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     assert_eq!(
-        &header[header.len() - 9..],
+        &header[header.len() - 11..header.len() - 2],
         &campaign::RESILIENCE_COLUMNS[..]
     );
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
@@ -803,7 +810,7 @@ fn the_shipped_resilience_campaign_runs_short() {
     s.t_final_s = Some(5.0);
     let r = campaign::run_campaign(&s, &opts(2)).unwrap();
     assert_eq!(
-        &r.header()[r.header().len() - 9..],
+        &r.header()[r.header().len() - 11..r.header().len() - 2],
         &campaign::RESILIENCE_COLUMNS[..]
     );
     let v = serde_json::to_value(&r.summary).unwrap();

@@ -72,18 +72,27 @@ fn summary_text(v: &serde_json::Value, drop: &[&str]) -> String {
     serde_json::to_string(&v).unwrap()
 }
 
-/// runs.csv without its timing column.
-fn runs_without_timing(text: &str) -> String {
+/// The columns `runs.csv` gained after the first pin (the invalid runs). The digest
+/// `campaign/NAME/runs.csv` leaves them out, so that it still proves every earlier cell
+/// unchanged; `campaign/NAME/runs-full.csv` covers them too.
+const ADDED_COLUMNS: [&str; 2] = ["invalid", "error"];
+
+/// runs.csv without its timing column and the columns `drop`. No cell of a shipped campaign
+/// holds a comma (the golden campaigns have no invalid run, so every `error` cell is empty).
+fn runs_without(text: &str, drop: &[&str]) -> String {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let drop = header.iter().position(|h| *h == "wall_s").unwrap();
+    let dropped: Vec<usize> = (0..header.len())
+        .filter(|&k| header[k] == "wall_s" || drop.contains(&header[k]))
+        .collect();
     let mut out = String::new();
     for line in std::iter::once(header.join(",")).chain(lines.map(str::to_string)) {
         let cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells.len(), header.len(), "{line}");
         let kept: Vec<&str> = cells
             .iter()
             .enumerate()
-            .filter(|(k, _)| *k != drop)
+            .filter(|(k, _)| !dropped.contains(k))
             .map(|(_, c)| *c)
             .collect();
         out.push_str(&kept.join(","));
@@ -152,10 +161,20 @@ fn compute() -> BTreeMap<String, String> {
         );
         assert_eq!(code, 0, "fov campaign {name}: {err}");
         let text = std::fs::read_to_string(dir.join("out/runs.csv")).unwrap();
+        assert!(
+            text.lines().skip(1).all(|l| l.ends_with(",0,")),
+            "fov campaign {name}: every shipped run is valid"
+        );
         got.insert(
             format!("campaign/{name}/runs.csv"),
-            sha256(runs_without_timing(&text).as_bytes()),
+            sha256(runs_without(&text, &ADDED_COLUMNS).as_bytes()),
         );
+        got.insert(
+            format!("campaign/{name}/runs-full.csv"),
+            sha256(runs_without(&text, &[]).as_bytes()),
+        );
+        let summary = json(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap());
+        assert_eq!(summary["invalid"], 0, "fov campaign {name}");
         let _ = std::fs::remove_dir_all(&dir);
     }
     got

@@ -10,7 +10,7 @@ use super::{CampaignError, CampaignResult, MAX_RUNS, io_err, option_err, shard_l
 use crate::interrupt::Interrupt;
 use crate::log::McapStats;
 use crate::run::{RunOptions, RunResult, Summary};
-use crate::scenario::Scenario;
+use crate::scenario::{Built, Scenario};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -19,25 +19,20 @@ use std::time::{Duration, Instant};
 // ------------------------------------------------------------------------------------------
 // The run / log API: every call into it is here.
 
-/// Builds and simulates run `run`'s scenario, recording every `record_every`-th step in memory
+/// Simulates run `run`'s built scenario, recording every `record_every`-th step in memory
 /// (0: nothing), stopped early by `interrupt`.
 fn simulate(
     origin: &str,
     run: u64,
-    scenario: &Scenario,
+    built: &Built,
     record_every: u64,
     interrupt: Option<&Interrupt>,
 ) -> Result<RunResult, CampaignError> {
-    let built = scenario.build().map_err(|e| CampaignError::Run {
-        origin: origin.to_string(),
-        run,
-        message: format!("{} ({})", scenario_text(&e), scenario.description),
-    })?;
     let mut opts = RunOptions::every(record_every);
     if let Some(i) = interrupt {
         opts = opts.with_interrupt(i.clone());
     }
-    crate::run::run_built(&built, &opts, &mut []).map_err(|e| CampaignError::Run {
+    crate::run::run_built(built, &opts, &mut []).map_err(|e| CampaignError::Run {
         origin: origin.to_string(),
         run,
         message: format!("internal: a run without outputs failed: {e}"),
@@ -116,7 +111,9 @@ fn campaign_scenario(mut scenario: Scenario, workers: usize) -> Scenario {
 }
 
 /// Run `run`'s row on one of `workers` campaign workers ([`campaign_scenario`]), or `None`
-/// when `interrupt` stopped it before its end.
+/// when `interrupt` stopped it before its end. A run whose scenario is invalid (a random draw
+/// outside a field's range, a combination of levels the scenario refuses) is a row too, marked
+/// invalid with the validation message and not simulated.
 fn run_row(
     plan: &Plan,
     run: u64,
@@ -125,18 +122,30 @@ fn run_row(
 ) -> Result<Option<RunRow>, CampaignError> {
     let t0 = Instant::now();
     let inputs = plan.inputs(run);
-    let scenario = campaign_scenario(plan.scenario(&inputs)?, workers);
-    let result = simulate(&plan.spec.origin, run, &scenario, 0, interrupt)?;
-    if unfinished(&result.summary, interrupt) {
-        return Ok(None);
-    }
+    let built = plan.build(&inputs, |s| campaign_scenario(s, workers));
+    let (metrics, invalid, warnings) = match built {
+        Ok(built) => {
+            let result = simulate(&plan.spec.origin, run, &built, 0, interrupt)?;
+            if unfinished(&result.summary, interrupt) {
+                return Ok(None);
+            }
+            (
+                RunMetrics::from_summary(&result.summary),
+                None,
+                built.warnings,
+            )
+        }
+        Err(message) => (RunMetrics::NONE, Some(message), Vec::new()),
+    };
     Ok(Some(RunRow {
         run,
         seed: inputs.seed,
         levels: inputs.levels,
         draws: inputs.draws,
-        metrics: RunMetrics::from_summary(&result.summary),
+        metrics,
         wall_s: t0.elapsed().as_secs_f64(),
+        invalid,
+        warnings,
     }))
 }
 
@@ -157,8 +166,14 @@ pub fn replay(
             ),
         ));
     }
-    let scenario = plan.scenario(&plan.inputs(run))?;
-    let result = simulate(&spec.origin, run, &scenario, 1, None)?;
+    let invalid = |message: String| CampaignError::Run {
+        origin: spec.origin.clone(),
+        run,
+        message,
+    };
+    let scenario = plan.scenario(&plan.inputs(run)).map_err(invalid)?;
+    let built = scenario.build().map_err(|e| invalid(scenario_text(&e)))?;
+    let result = simulate(&spec.origin, run, &built, 1, None)?;
     let m = RunMetrics::from_summary(&result.summary);
     Ok((scenario, result, m))
 }

@@ -246,6 +246,11 @@ pub const METRIC_COLUMNS: [&str; 9] = [
     "wall_s",
 ];
 
+/// The last two columns of `runs.csv` (after the metric and resilience columns, so that every
+/// earlier column keeps its place): `invalid` (0/1: the run's scenario failed validation, so it
+/// was not simulated) and `error` (the validation message of an invalid run, empty otherwise).
+pub const OUTCOME_COLUMNS: [&str; 2] = ["invalid", "error"];
+
 /// A campaign's rows (sorted by run) and summary.
 #[derive(Debug, Clone)]
 pub struct CampaignResult {

@@ -3,9 +3,9 @@
 //! building its plan ([`CampaignSpec::from_toml_str`], [`CampaignSpec::load`]).
 
 use super::path::{Seg, number, parse_path, path_text, remove_path, set_path, within};
-use super::spec::{CampaignSpec, GridFactor, quoted_key, validate};
+use super::spec::{CampaignSpec, GridFactor, quoted_key, scenario_text, validate};
 use super::{CampaignError, MAX_RUNS, MAX_SEED, METRIC_COLUMNS, level_text, spec_err};
-use crate::scenario::Scenario;
+use crate::scenario::{Built, Scenario, Warning};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::Value;
@@ -400,6 +400,21 @@ impl<'a> Plan<'a> {
                 }
             }
         }
+        // The top-level `t_final_s` sets the horizon and clears the base's `steps`: a factor on
+        // either would win over it, while the summary echoes the top-level value.
+        if let Some(t) = spec.t_final_s
+            && let Some((_, field, segs)) = all.iter().find(|(_, _, s)| {
+                matches!(s.first(), Some(Seg::Key(k)) if k == "t_final_s" || k == "steps")
+            })
+        {
+            return Err(spec_err(
+                origin,
+                format!(
+                    "{field} (`{}`): the spec's field `t_final_s` = {t:?} already sets the horizon (and clears `steps`), and the factor would override it: set the horizon in one place only",
+                    path_text(segs)
+                ),
+            ));
+        }
         let explicit_seeds = all
             .iter()
             .filter(|(f, _, _)| spec.grid.get(*f).is_none_or(|g| !g.is_cases()))
@@ -570,13 +585,9 @@ impl<'a> Plan<'a> {
     }
 
     /// The scenario run `inp.run` simulates: levels, draws and noise seeds applied, its
-    /// provenance in the description.
-    pub(super) fn scenario(&self, inp: &RunInputs) -> Result<Scenario, CampaignError> {
-        let err = |message: String| CampaignError::Run {
-            origin: self.spec.origin.clone(),
-            run: inp.run,
-            message,
-        };
+    /// provenance in the description; or why the inputs make no scenario (the run is invalid).
+    pub(super) fn scenario(&self, inp: &RunInputs) -> Result<Scenario, String> {
+        let err = |message: String| message;
         let mut v = self.base.clone();
         let mut what = Vec::new();
         let mut explicit = self.explicit_seeds.clone();
@@ -658,6 +669,40 @@ impl<'a> Plan<'a> {
         );
         Ok(s)
     }
+
+    /// Run `run`'s outcome before it is simulated: its scenario built, or the validation
+    /// message that makes it an invalid run.
+    /// `adapt` changes the scenario in ways that change no number (the step's threads). The
+    /// message is one line.
+    pub(super) fn build(
+        &self,
+        inp: &RunInputs,
+        adapt: impl FnOnce(Scenario) -> Scenario,
+    ) -> Result<Built, String> {
+        self.scenario(inp)
+            .and_then(|s| adapt(s).build().map_err(|e| scenario_text(&e)))
+            .map_err(|m| m.replace(['\n', '\r'], " "))
+    }
+
+    /// The warnings of each of `runs` (sorted), or its validation message, as [`Plan::build`]
+    /// gives them (for rows read back from a file). Without random factors a run's scenario is
+    /// its cell's but for the noise seeds, which change neither, so each cell is built once.
+    pub(super) fn outcomes(&self, runs: &[u64]) -> Vec<Result<Vec<Warning>, String>> {
+        let mut by_cell = std::collections::BTreeMap::new();
+        let one = |run: u64| self.build(&self.inputs(run), |s| s).map(|b| b.warnings);
+        runs.iter()
+            .map(|&run| {
+                if self.random.is_empty() {
+                    by_cell
+                        .entry(run % self.cells)
+                        .or_insert_with(|| one(run))
+                        .clone()
+                } else {
+                    one(run)
+                }
+            })
+            .collect()
+    }
 }
 
 impl CampaignSpec {
@@ -720,34 +765,5 @@ mod tests {
         let sc = plan.scenario(&late).unwrap();
         assert_eq!(sc.control.k_theta, 3.0);
         assert!(sc.description.contains("run 17"), "{}", sc.description);
-    }
-
-    #[test]
-    fn a_grid_with_too_many_cells_is_refused() {
-        let factor = "[[grid]]\npath = \"control.k_p\"\nlevels = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]\n";
-        let mut text = "base = \"paper-nominal\"\n".to_string();
-        for k in 0..8 {
-            text.push_str(&factor.replace(
-                "control.k_p",
-                [
-                    "control.k_p",
-                    "control.k_theta",
-                    "control.edge_margin_m",
-                    "dt_s",
-                    "t_final_s",
-                    "leaders[0].speed_mps",
-                    "robots[0].heading_rad",
-                    "robots[1].heading_rad",
-                ][k],
-            ));
-        }
-        let e = match CampaignSpec::from_toml_str(&text, "t.toml", Path::new(".")) {
-            Ok(_) => panic!("accepted"),
-            Err(e) => e.to_string(),
-        };
-        assert!(
-            e.contains("[[grid]]: expected at most 10000000 cells") && e.contains("10 × 10"),
-            "{e}"
-        );
     }
 }

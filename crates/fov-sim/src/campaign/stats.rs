@@ -4,6 +4,7 @@
 use super::spec::CampaignSpec;
 use super::table::RunRow;
 use super::{CampaignError, Z95, shard_len};
+use crate::scenario::Warning;
 use serde::ser::SerializeMap;
 use serde::{Serialize, Serializer};
 use serde_json::Value;
@@ -33,36 +34,45 @@ pub fn wilson95(k: u64, n: u64) -> [f64; 2] {
 }
 
 /// The outcomes of a set of runs: preserved (every edge kept to the horizon), stopped early,
-/// and the rate of preserved runs.
+/// invalid (not simulated), and the rate of preserved runs among the valid ones.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Rate {
-    /// Runs.
+    /// Runs (invalid ones included).
     pub runs: u64,
     /// Runs with every edge kept to the horizon (stopped runs never count).
     pub preserved: u64,
     /// Runs that ended early on a numerical failure.
     pub stopped: u64,
-    /// preserved / runs; `None` (JSON null) when there are no runs.
+    /// preserved / (runs − invalid): the valid runs are the denominator; `None` (JSON null)
+    /// when there is no valid run.
     pub preserved_rate: Option<f64>,
-    /// Wilson 95 % interval of the rate (`[0, 1]` when there are no runs).
+    /// Wilson 95 % interval of the rate over the valid runs (`[0, 1]` when there is none).
     pub preserved_wilson95: [f64; 2],
+    /// Runs whose scenario failed validation (not simulated, counted in no rate).
+    pub invalid: u64,
 }
 
 impl Rate {
     /// The rate of `rows`.
     pub fn of<'a>(rows: impl IntoIterator<Item = &'a RunRow>) -> Self {
-        let (mut runs, mut preserved, mut stopped) = (0u64, 0u64, 0u64);
+        let (mut runs, mut preserved, mut stopped, mut invalid) = (0u64, 0u64, 0u64, 0u64);
         for r in rows {
             runs += 1;
+            if !r.is_valid() {
+                invalid += 1;
+                continue;
+            }
             preserved += u64::from(r.metrics.preserved());
             stopped += u64::from(r.metrics.stopped);
         }
+        let valid = runs - invalid;
         Self {
             runs,
             preserved,
             stopped,
-            preserved_rate: (runs > 0).then(|| preserved as f64 / runs as f64),
-            preserved_wilson95: wilson95(preserved, runs),
+            preserved_rate: (valid > 0).then(|| preserved as f64 / valid as f64),
+            preserved_wilson95: wilson95(preserved, valid),
+            invalid,
         }
     }
 }
@@ -248,6 +258,50 @@ pub struct CellStats {
     /// `[detector]`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub detection: Option<DetectionStats>,
+    /// Every distinct warning (`{code, text}`, as `fov run` gives them) that building the
+    /// cell's runs gave, in the order of the first run that gave it.
+    pub warnings: Vec<Warning>,
+}
+
+/// The most distinct texts of one warning code a cell lists (random factors can make every
+/// run's text differ, e.g. a drawn horizon in each `t-final-not-whole-steps`).
+pub const CELL_WARNINGS_PER_CODE: usize = 8;
+
+/// The distinct warnings of `rows`, in the order they first appear: at most
+/// [`CELL_WARNINGS_PER_CODE`] texts per code, then one entry of that code saying how many more
+/// distinct texts it had.
+fn distinct_warnings<'a>(rows: impl IntoIterator<Item = &'a RunRow>) -> Vec<Warning> {
+    let mut out: Vec<Warning> = Vec::new();
+    let mut more: Vec<(&'static str, u64)> = Vec::new();
+    let mut extra: Vec<&Warning> = Vec::new();
+    for w in rows.into_iter().flat_map(|r| &r.warnings) {
+        if out.contains(w) || extra.contains(&w) {
+            continue;
+        }
+        if out.iter().filter(|o| o.code == w.code).count() < CELL_WARNINGS_PER_CODE {
+            out.push(w.clone());
+            continue;
+        }
+        extra.push(w);
+        match more.iter_mut().find(|(c, _)| *c == w.code) {
+            Some((_, n)) => *n += 1,
+            None => more.push((w.code, 1)),
+        }
+    }
+    for (code, n) in more {
+        let at = out
+            .iter()
+            .rposition(|o| o.code == code)
+            .map_or(out.len(), |k| k + 1);
+        out.insert(
+            at,
+            Warning::new(
+                code,
+                format!("and {n} more distinct `{code}` warnings in this cell's runs"),
+            ),
+        );
+    }
+    out
 }
 
 fn ordered_map<S: Serializer>(v: &[(String, Value)], s: S) -> Result<S::Ok, S::Error> {
@@ -288,12 +342,15 @@ pub struct CampaignSummary {
     pub runs: u64,
     /// Runs with every edge kept to the horizon (stopped runs never count).
     pub preserved: u64,
-    /// preserved / runs (null without runs).
+    /// preserved / (runs − invalid) (null without valid runs).
     pub preserved_rate: Option<f64>,
     /// Wilson 95 % interval of the rate.
     pub preserved_wilson95: [f64; 2],
     /// Runs that ended early on a numerical failure.
     pub stopped: u64,
+    /// Runs whose scenario failed validation: rows with `invalid = 1`, simulated and counted
+    /// in no rate (the rates' denominators are the valid runs).
+    pub invalid: u64,
     /// Path of the per-run CSV (null for a result not written to a folder).
     pub table: Option<String>,
     /// For each grid factor (by path), the statistics of each level.
@@ -377,6 +434,7 @@ pub fn summarize(
                 idx[f] = (rest % r) as usize;
                 rest /= r;
             }
+            let valid = || rs.iter().copied().filter(|r| r.is_valid());
             CellStats {
                 levels: spec
                     .grid
@@ -386,10 +444,11 @@ pub fn summarize(
                     .collect(),
                 rate: Rate::of(rs.iter().copied()),
                 cell: c as u64,
-                extremes: Extremes::of(rs.iter().copied()),
+                extremes: Extremes::of(valid()),
                 detection: spec
                     .resilience_columns()
-                    .then(|| DetectionStats::of(rs.iter().copied(), horizon_s)),
+                    .then(|| DetectionStats::of(valid(), horizon_s)),
+                warnings: distinct_warnings(rs.iter().copied()),
             }
         })
         .collect();
@@ -401,6 +460,7 @@ pub fn summarize(
         preserved_rate: all.preserved_rate,
         preserved_wilson95: all.preserved_wilson95,
         stopped: all.stopped,
+        invalid: all.invalid,
         table: None,
         by_factor,
         by_cell,
@@ -448,6 +508,8 @@ mod tests {
                 resilience: None,
             },
             wall_s: 0.0,
+            invalid: None,
+            warnings: Vec::new(),
         }
     }
 

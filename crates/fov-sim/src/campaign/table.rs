@@ -4,9 +4,10 @@
 use super::plan::Plan;
 use super::spec::CampaignSpec;
 use super::{
-    CampaignError, CampaignResult, METRIC_COLUMNS, RESILIENCE_COLUMNS, data_err, fmt_f64,
-    level_text,
+    CampaignError, CampaignResult, METRIC_COLUMNS, OUTCOME_COLUMNS, RESILIENCE_COLUMNS, data_err,
+    fmt_f64, level_text,
 };
+use crate::scenario::Warning;
 use serde_json::Value;
 use std::path::Path;
 
@@ -80,6 +81,20 @@ impl Resilience {
 }
 
 impl RunMetrics {
+    /// The metrics of a run that was not simulated (an invalid run): nothing measured, never
+    /// preserved; `runs.csv` leaves its cells empty.
+    pub const NONE: Self = Self {
+        edges_kept: false,
+        first_loss_t_s: None,
+        min_side_distance_m: f64::NAN,
+        max_e_tilde_m: f64::NAN,
+        max_estimate_error_m: f64::NAN,
+        lyapunov_increase_steps: 0,
+        cost_F_final: f64::NAN,
+        stopped: false,
+        resilience: None,
+    };
+
     /// Whether the run counts as preserved: every edge kept, to the horizon.
     pub fn preserved(&self) -> bool {
         self.edges_kept && !self.stopped
@@ -115,6 +130,19 @@ pub struct RunRow {
     pub metrics: RunMetrics,
     /// Seconds spent on the run (timing column).
     pub wall_s: f64,
+    /// For an invalid run (its scenario failed validation, so it was not simulated and its
+    /// metrics mean nothing): the validation message. `None` for a simulated run.
+    pub invalid: Option<String>,
+    /// What building the run's scenario warned about (`fov run` prints the same), in the
+    /// scenario's order; not a column (rows read back from a file are built again for it).
+    pub warnings: Vec<Warning>,
+}
+
+impl RunRow {
+    /// Whether the run was simulated (its scenario is valid): only those count in the rates.
+    pub fn is_valid(&self) -> bool {
+        self.invalid.is_none()
+    }
 }
 
 /// A metric cell: empty where the run did not measure it (NaN: the Lyapunov monitor was
@@ -140,6 +168,7 @@ pub(super) fn header(spec: &CampaignSpec) -> Vec<String> {
     if spec.resilience_columns() {
         h.extend(RESILIENCE_COLUMNS.iter().map(|s| s.to_string()));
     }
+    h.extend(OUTCOME_COLUMNS.iter().map(|s| s.to_string()));
     h
 }
 
@@ -164,14 +193,19 @@ fn input_cells(
 /// The cells of one row (unquoted).
 pub(super) fn record(spec: &CampaignSpec, r: &RunRow) -> Vec<String> {
     let mut cells = input_cells(spec, r.run, r.seed, &r.levels, &r.draws);
-    cells.extend(r.metrics.cells());
+    match r.invalid {
+        None => cells.extend(r.metrics.cells()),
+        Some(_) => cells.extend(std::iter::repeat_n(String::new(), METRIC_COLUMNS.len() - 1)),
+    }
     cells.push(fmt_f64(r.wall_s));
     if spec.resilience_columns() {
-        match &r.metrics.resilience {
-            Some(x) => cells.extend(x.cells()),
-            None => cells.extend(std::iter::repeat_n(String::new(), RESILIENCE_COLUMNS.len())),
+        match (&r.metrics.resilience, &r.invalid) {
+            (Some(x), None) => cells.extend(x.cells()),
+            _ => cells.extend(std::iter::repeat_n(String::new(), RESILIENCE_COLUMNS.len())),
         }
     }
+    cells.push(bit(r.invalid.is_some()));
+    cells.push(r.invalid.clone().unwrap_or_default());
     cells
 }
 
@@ -210,7 +244,9 @@ pub(super) fn csv_text(spec: &CampaignSpec, rows: &[RunRow]) -> String {
 
 /// Parses the rows of a `runs.csv` written for `plan`, checking every input cell against the
 /// plan. A last line without its newline (an interrupted write) is ignored. `path` names the
-/// file in errors.
+/// file in errors. A table written before the `invalid` and `error` columns existed (its header
+/// ends at the metric columns) is read as one whose runs are all valid. Each run's scenario is
+/// built again for its warnings, and must be invalid exactly when the row says so.
 pub(super) fn parse_rows(
     plan: &Plan,
     path: &Path,
@@ -232,7 +268,9 @@ pub(super) fn parse_rows(
         Ok(r) => r.iter().map(str::to_string).collect(),
         Err(e) => vec![format!("<unreadable: {e}>")],
     };
-    if found != header {
+    let legacy = found.len() + OUTCOME_COLUMNS.len() == header.len() && header.starts_with(&found);
+    let width = found.len();
+    if found != header && !legacy {
         return Err(data_err(
             path,
             format!(
@@ -254,12 +292,8 @@ pub(super) fn parse_rows(
         if rec.len() == 1 && rec[0].is_empty() {
             continue;
         }
-        if rec.len() != header.len() {
-            return Err(at(format!(
-                "expected {} cells, found {}",
-                header.len(),
-                rec.len()
-            )));
+        if rec.len() != width {
+            return Err(at(format!("expected {width} cells, found {}", rec.len())));
         }
         let run: u64 = rec[0].parse().map_err(|_| {
             at(format!(
@@ -283,6 +317,20 @@ pub(super) fn parse_rows(
                 )));
             }
         }
+        let invalid = if legacy {
+            None
+        } else {
+            match &rec[width - 2] {
+                "0" if rec[width - 1].is_empty() => None,
+                "1" if !rec[width - 1].is_empty() => Some(rec[width - 1].to_string()),
+                flag => {
+                    return Err(at(format!(
+                        "columns `invalid`, `error`: expected 0 and no message, or 1 and the validation message, found {flag} and `{}`",
+                        &rec[width - 1]
+                    )));
+                }
+            }
+        };
         let m: Vec<&str> = rec.iter().skip(ni).collect();
         let f = |j: usize| -> Result<f64, CampaignError> {
             if m[j].is_empty() {
@@ -305,6 +353,26 @@ pub(super) fn parse_rows(
                 ))),
             }
         };
+        let wall_s = f(8)?;
+        if invalid.is_some() {
+            if let Some(c) = (0..8).find(|&j| !m[j].is_empty()) {
+                return Err(at(format!(
+                    "column `{}`: expected an empty cell for an invalid run, found `{}`",
+                    METRIC_COLUMNS[c], m[c]
+                )));
+            }
+            rows.push(RunRow {
+                run,
+                seed: inp.seed,
+                levels: inp.levels,
+                draws: inp.draws,
+                metrics: RunMetrics::NONE,
+                wall_s,
+                invalid,
+                warnings: Vec::new(),
+            });
+            continue;
+        }
         let stopped = b(7)?;
         let metrics = RunMetrics {
             // Older tables could mark a stopped run as kept; a stopped run is never kept.
@@ -365,12 +433,39 @@ pub(super) fn parse_rows(
             levels: inp.levels,
             draws: inp.draws,
             metrics,
-            wall_s: f(8)?,
+            wall_s,
+            invalid: None,
+            warnings: Vec::new(),
         });
     }
     rows.sort_by_key(|r| r.run);
     if let Some(w) = rows.windows(2).find(|w| w[0].run == w[1].run) {
         return Err(data_err(path, format!("run {} appears twice", w[0].run)));
+    }
+    let runs: Vec<u64> = rows.iter().map(|r| r.run).collect();
+    for (r, outcome) in rows.iter_mut().zip(plan.outcomes(&runs)) {
+        match (outcome, &r.invalid) {
+            (Ok(w), None) => r.warnings = w,
+            (Err(_), Some(_)) => {}
+            (Ok(_), Some(_)) => {
+                return Err(data_err(
+                    path,
+                    format!(
+                        "run {} is marked invalid, but its scenario is valid: the file belongs to another campaign or version of fov (rerun with --force)",
+                        r.run
+                    ),
+                ));
+            }
+            (Err(m), None) => {
+                return Err(data_err(
+                    path,
+                    format!(
+                        "run {} has results, but its scenario is invalid ({m}): the file belongs to another campaign or version of fov (rerun with --force)",
+                        r.run
+                    ),
+                ));
+            }
+        }
     }
     Ok(rows)
 }
@@ -499,6 +594,18 @@ impl CampaignResult {
                 out.push((RESILIENCE_COLUMNS[4 + 2 * k].into(), x(&|r| r.delay_s[k])));
             }
         }
+        out.push((
+            OUTCOME_COLUMNS[0].into(),
+            Column::Bool(rows.iter().map(|r| !r.is_valid()).collect()),
+        ));
+        out.push((
+            OUTCOME_COLUMNS[1].into(),
+            Column::Str(
+                rows.iter()
+                    .map(|r| r.invalid.clone().unwrap_or_default())
+                    .collect(),
+            ),
+        ));
         out
     }
 }
@@ -535,6 +642,8 @@ mod tests {
                 resilience: None,
             },
             wall_s: 0.5,
+            invalid: None,
+            warnings: Vec::new(),
         }
     }
 
@@ -551,7 +660,7 @@ mod tests {
         let text = csv_text(&spec, std::slice::from_ref(&r));
         assert!(!text.contains("NaN"), "{text}");
         let line = text.lines().nth(1).unwrap();
-        assert!(line.ends_with(",1,,,,,7,,0,0.5"), "{line}");
+        assert!(line.ends_with(",1,,,,,7,,0,0.5,0,"), "{line}");
         let back = parse_rows(&plan, Path::new("runs.csv"), &text).unwrap();
         let m = &back[0].metrics;
         assert!(m.min_side_distance_m.is_nan() && m.max_e_tilde_m.is_nan());
@@ -568,17 +677,17 @@ mod tests {
         let mut lines = text.lines();
         assert_eq!(
             lines.next().unwrap(),
-            "run,seed,adaptive.mode,robots[0].position_m,control.k_p,edges_kept,first_loss_t_s,min_side_distance_m,max_e_tilde_m,max_estimate_error_m,lyapunov_increase_steps,cost_F_final,stopped,wall_s"
+            "run,seed,adaptive.mode,robots[0].position_m,control.k_p,edges_kept,first_loss_t_s,min_side_distance_m,max_e_tilde_m,max_estimate_error_m,lyapunov_increase_steps,cost_F_final,stopped,wall_s,invalid,error"
         );
         let first = lines.next().unwrap();
         // The list level holds a comma, so it is quoted; numbers are in `{:?}` form.
         assert!(
             first.contains(",paper,\"[-1.55,0.0]\",")
-                && first.ends_with(",1,,0.1,1e-300,1e16,7,-0.0,0,0.5"),
+                && first.ends_with(",1,,0.1,1e-300,1e16,7,-0.0,0,0.5,0,"),
             "{first}"
         );
         assert!(
-            text.ends_with(",0,0.25,0.10000000000000003,1e-300,1e16,7,-0.0,1,0.5\n"),
+            text.ends_with(",0,0.25,0.10000000000000003,1e-300,1e16,7,-0.0,1,0.5,0,\n"),
             "{text}"
         );
         let back = parse_rows(&plan, Path::new("runs.csv"), &text).unwrap();

@@ -36,12 +36,15 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
     };
     let out = Path::new(&args.out);
     let spec = campaign::CampaignSpec::load(Path::new(&args.spec))?;
-    // The base scenario's warnings (edges lost at t = 0, parts that cannot act, ...), once:
-    // every run shares them unless a factor changes what they are about.
-    if let Ok(base) = spec.scenario.build() {
-        for w in base.warnings.iter().chain(&base.first_step_warning()) {
-            eprintln!("warning: {}: base `{}`: {w}", args.spec, spec.base);
-        }
+    // The first step of the base, as `fov run` checks it (the runs themselves do not pay for
+    // it); what building the runs warns about comes with the cells, after the campaign.
+    if let Some(w) = spec
+        .scenario
+        .build()
+        .ok()
+        .and_then(|b| b.first_step_warning())
+    {
+        eprintln!("warning: {}: base `{}`: {w}", args.spec, spec.base);
     }
     // Until here a signal ends the process at once (nothing is written yet); from here the
     // first one stops the campaign after the runs in flight and keeps every finished row.
@@ -81,8 +84,21 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
         }
         Err(e) => return Err(e.into()),
     };
+    report_warnings(&args.spec, &result);
+    report_invalid(&args.spec, &result);
+    // An invalid run was not simulated: there is nothing to replay.
+    let (valid, invalid): (Vec<u64>, Vec<u64>) = args.log_runs.iter().partition(|&&r| {
+        result
+            .rows
+            .iter()
+            .find(|x| x.run == r)
+            .is_none_or(|x| x.is_valid())
+    });
+    for r in invalid {
+        eprintln!("warning: --log-runs: run {r} is invalid (not simulated), so it has no log");
+    }
     let logs = if stop.is_none() {
-        campaign::write_run_logs(out, &result, &args.log_runs)?
+        campaign::write_run_logs(out, &result, &valid)?
     } else {
         Vec::new()
     };
@@ -142,12 +158,82 @@ pub fn merge(args: &CampaignMergeArgs) -> Result<ExitCode> {
     }
     let mut result = campaign::merge(&dirs)?;
     campaign::write_outputs(out, &mut result)?;
+    report_warnings(&args.out, &result);
+    report_invalid(&args.out, &result);
     if args.json {
         println!("{}", serde_json::to_string(&result.summary)?);
     } else {
         print_campaign(&result);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Prints each distinct warning of the cells once on stderr, with the cells it concerns when
+/// not all of them.
+fn report_warnings(spec: &str, r: &CampaignResult) {
+    let cells = &r.summary.by_cell;
+    /// The most lines printed; the others are in summary.json.
+    const LINES: usize = 20;
+    let mut seen: Vec<&fov_sim::scenario::Warning> = Vec::new();
+    let mut unprinted = 0u64;
+    for w in cells.iter().flat_map(|c| &c.warnings) {
+        if seen.contains(&w) {
+            continue;
+        }
+        seen.push(w);
+        if seen.len() > LINES {
+            unprinted += 1;
+            continue;
+        }
+        let with: Vec<u64> = cells
+            .iter()
+            .filter(|c| c.warnings.contains(w))
+            .map(|c| c.cell)
+            .collect();
+        let which = if with.len() == cells.len() {
+            String::new()
+        } else {
+            let mut list: Vec<String> = with.iter().take(8).map(u64::to_string).collect();
+            if with.len() > 8 {
+                list.push("...".into());
+            }
+            format!(
+                " ({} {} of {})",
+                if with.len() == 1 { "cell" } else { "cells" },
+                list.join(", "),
+                cells.len()
+            )
+        };
+        eprintln!("warning: {spec}: {w}{which}");
+    }
+    if unprinted > 0 {
+        eprintln!(
+            "warning: {spec}: and {unprinted} more distinct warnings: see `warnings` in each cell of {}",
+            r.summary
+                .table
+                .as_deref()
+                .map_or("the summary".to_string(), |t| {
+                    Path::new(t)
+                        .with_file_name(campaign::SUMMARY_JSON)
+                        .display()
+                        .to_string()
+                })
+        );
+    }
+}
+
+/// One line on stderr for the invalid runs: how many, and the first one's message.
+fn report_invalid(spec: &str, r: &CampaignResult) {
+    let s = &r.summary;
+    if let Some(first) = r.rows.iter().find(|x| !x.is_valid()) {
+        eprintln!(
+            "warning: {spec}: {} of {} invalid, not simulated and counted in no rate (rows with invalid = 1); the first, run {}: {}",
+            s.invalid,
+            plural(s.runs, "run", "runs"),
+            first.run,
+            first.invalid.as_deref().unwrap_or("")
+        );
+    }
 }
 
 /// A rate with its Wilson interval, or `—` without runs.
@@ -177,7 +263,11 @@ pub fn print_campaign(r: &CampaignResult) {
     println!(
         "  every edge kept to the end in {} of {}: {}{}",
         s.preserved,
-        plural(s.runs, "run", "runs"),
+        if s.invalid > 0 {
+            plural(s.runs - s.invalid, "valid run", "valid runs")
+        } else {
+            plural(s.runs, "run", "runs")
+        },
         rate_text(s.preserved_rate, s.preserved_wilson95),
         if s.preserved_rate.is_some() {
             " (Wilson 95%)"
@@ -185,6 +275,13 @@ pub fn print_campaign(r: &CampaignResult) {
             ""
         }
     );
+    if s.invalid > 0 {
+        println!(
+            "  {} of {} invalid (not simulated; see the `error` column of the table)",
+            s.invalid,
+            plural(s.runs, "run", "runs")
+        );
+    }
     if s.stopped > 0 {
         println!(
             "  {} of {} stopped early (numerical failure), counted as not kept",
