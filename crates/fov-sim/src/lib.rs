@@ -9,6 +9,7 @@ pub mod detect;
 pub mod input;
 pub mod interrupt;
 pub mod log;
+pub mod memory;
 pub mod output;
 pub mod run;
 pub mod scenario;

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{builtin_with, fov_in, json, refused, scratch_in};
+use common::{builtin_with, fov_in, json, refused, scratch_in, sh};
 use fov_sim::campaign::CampaignSpec;
 use serde_json::Value;
 use std::path::Path;
@@ -365,4 +365,82 @@ fn a_grid_with_too_many_cells_is_refused() {
         e.contains("[[grid]]: expected at most 10000000 cells") && e.contains("10 × 10"),
         "{e}"
     );
+}
+
+#[test]
+fn the_threads_are_lowered_to_the_runs_the_memory_holds() {
+    let d = scratch_in("outcomes", "memory");
+    // A run of 2·10^5 robots touches about 160 MB and takes about 390 MB of address space with
+    // its worker; four at once do not fit in 1.2 GB of address space, one does.
+    std::fs::write(
+        d.join("big.toml"),
+        "name = \"big\"\ndt_s = 0.01\nt_final_s = 0.02\n[formation]\nkind = \"chain\"\nrobots = 200000\nspacing_m = 3.0\n",
+    )
+    .unwrap();
+    std::fs::write(d.join("c.toml"), "base = \"big.toml\"\nruns = 4\n").unwrap();
+    let (code, out, err) = sh(
+        &d,
+        "ulimit -v 1200000 && exec \"$FOV\" campaign c.toml --threads 4 --out low --json",
+    );
+    assert_eq!(code, 0, "{err}");
+    let s = json(&out);
+    let threads = s["threads"].as_u64().unwrap();
+    assert!((1..4).contains(&threads), "{threads}: {err}");
+    let note: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("note: c.toml: "))
+        .collect();
+    assert_eq!(note.len(), 1, "{err}");
+    assert!(
+        note[0].contains(&format!("{} runs at once: about ", threads + 1))
+            && note[0].contains("(the address space this process may still reserve, ulimit -v)")
+            && note[0].contains(&format!("running on {threads} thread"))
+            && note[0].contains("instead of 4 (each run: 200000 robots, about 160 MB)"),
+        "{err}"
+    );
+    assert_eq!(
+        (s["runs"].as_u64(), s["complete"].as_bool()),
+        (Some(4), Some(true))
+    );
+    // Without the limit the four threads run, and the rows are the same.
+    let (code, out, err) = fov_in(
+        &d,
+        &[
+            "campaign",
+            "c.toml",
+            "--threads",
+            "4",
+            "--out",
+            "all",
+            "--json",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(json(&out)["threads"], 4);
+    assert!(!err.contains("note:"), "{err}");
+    let rows = |p: &str| {
+        let recs = records(&d.join(p));
+        let w = col(&recs[0], "wall_s");
+        recs.into_iter()
+            .map(|mut r| {
+                r.remove(w);
+                r
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(rows("low/runs.csv"), rows("all/runs.csv"));
+    // A replay records every step: one that cannot be held is refused before anything runs.
+    std::fs::write(
+        d.join("long.toml"),
+        "base = \"big.toml\"\nt_final_s = 100.0\nruns = 1\n",
+    )
+    .unwrap();
+    let err = refused(
+        &d,
+        &["campaign", "long.toml", "--out", "long", "--log-runs", "0"],
+        &[
+            "--log-runs: a replay records each of its run's 10000 steps of 200000 robots: about 200.2 GB needed, but",
+        ],
+    );
+    assert!(!d.join("long").exists(), "{err}");
 }

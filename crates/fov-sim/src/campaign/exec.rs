@@ -10,7 +10,7 @@ use super::{CampaignError, CampaignResult, MAX_RUNS, io_err, option_err, shard_l
 use crate::interrupt::Interrupt;
 use crate::log::McapStats;
 use crate::run::{RunOptions, RunResult, Summary};
-use crate::scenario::{Built, Scenario};
+use crate::scenario::{BYTES_PER_ROBOT, Built, Scenario};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -220,6 +220,7 @@ pub(super) struct Checked {
     pub(super) threads: usize,
 }
 
+/// Resolves and checks a spec with its options (memory aside: [`fit`]).
 pub(super) fn check(spec: &CampaignSpec, opts: &CampaignOptions) -> Result<Checked, CampaignError> {
     let spec = spec.resolved(opts)?;
     let shard = check_shard(opts.shard)?;
@@ -249,8 +250,93 @@ pub(super) fn check(spec: &CampaignSpec, opts: &CampaignOptions) -> Result<Check
     })
 }
 
+/// Address space a worker takes beside its run's memory: its stack (the standard library's
+/// default, 2 MiB) and the allocator's arena for its thread (64 MiB reserved).
+const WORKER_ADDRESS_BYTES: u64 = 66 << 20;
+
+/// Address space a run takes per robot: about twice the memory it touches (capacity reserved
+/// ahead of use; measured: 264 MB of address space for a chain of 2·10^5 robots that touches
+/// 170 MB).
+const ADDRESS_BYTES_PER_ROBOT: u64 = 2 * BYTES_PER_ROBOT as u64;
+
+/// Bytes one recorded step of a replay takes per robot (the trajectory's poses, estimates,
+/// measurements, residuals, costs, gains and flags: about 82 bytes per robot and 10 per edge).
+const RECORDED_BYTES_PER_ROBOT: u64 = 100;
+
+/// The memory a campaign's runs take, and the worker threads that fit in what the machine has
+/// ([`crate::memory`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MemoryPlan {
+    /// Worker threads asked for (`--threads`, or the default).
+    pub requested: usize,
+    /// Worker threads whose runs fit together: `requested`, or fewer when memory is short.
+    pub threads: usize,
+    /// The most robots of a run (over the base and each grid level).
+    pub robots: usize,
+    /// The most steps of a run.
+    pub steps: u64,
+    /// Bytes a run takes on its worker: robots × [`BYTES_PER_ROBOT`] (the swarm, as the
+    /// scenario's own memory check reckons it). A campaign's runs record nothing per step.
+    pub run_bytes: u64,
+    /// Address space a worker and its run take: robots × 2 · [`BYTES_PER_ROBOT`] plus 66 MiB
+    /// (the worker's stack and allocator arena); bounded by `ulimit -v`.
+    pub address_bytes: u64,
+    /// Bytes the replay of one run (`--log-runs`) takes: `run_bytes` plus every step recorded,
+    /// steps × (16 + 100 × robots).
+    pub replay_bytes: u64,
+    /// What keeps `threads` below `requested`: the need of one more run at once, and the
+    /// limit it exceeds.
+    pub limited_by: Option<crate::memory::Shortfall>,
+    /// The memory the system states available ([`crate::memory::available_bytes`]), if known.
+    pub available_bytes: Option<u64>,
+}
+
+/// The worker threads of `plan` that fit: at most `requested`, each holding one run of
+/// [`MemoryPlan::run_bytes`]; refused when not even one run fits.
+pub(super) fn fit(plan: &Plan, requested: usize) -> Result<MemoryPlan, CampaignError> {
+    let (robots, steps) = plan.largest_run();
+    let run_bytes = (robots as u64).saturating_mul(BYTES_PER_ROBOT as u64);
+    let address_bytes = (robots as u64)
+        .saturating_mul(ADDRESS_BYTES_PER_ROBOT)
+        .saturating_add(WORKER_ADDRESS_BYTES);
+    let replay_bytes = steps
+        .saturating_mul(16 + RECORDED_BYTES_PER_ROBOT.saturating_mul(robots as u64))
+        .saturating_add(run_bytes);
+    crate::memory::check(run_bytes).map_err(|short| {
+        spec_err(
+            &plan.spec.origin,
+            format!(
+                "a run of this campaign ({robots} robots, about {BYTES_PER_ROBOT} bytes each) does not fit: {short}: use fewer robots, or free memory"
+            ),
+        )
+    })?;
+    let (threads, limited_by) = crate::memory::how_many(run_bytes, address_bytes, requested);
+    Ok(MemoryPlan {
+        requested,
+        threads,
+        limited_by,
+        robots,
+        steps,
+        run_bytes,
+        address_bytes,
+        replay_bytes,
+        available_bytes: crate::memory::available_bytes(),
+    })
+}
+
+/// The memory plan of a campaign ([`MemoryPlan`]): the threads that [`run_campaign`] and
+/// [`super::run_in_dir`] will use, or the refusal they will give when not even one run fits.
+pub fn memory_plan(
+    spec: &CampaignSpec,
+    opts: &CampaignOptions,
+) -> Result<MemoryPlan, CampaignError> {
+    let c = check(spec, opts)?;
+    fit(&Plan::new(&c.spec)?, c.threads)
+}
+
 /// Runs a campaign in memory (no file system): the runs of the shard, in parallel on
-/// `threads` threads.
+/// `threads` threads (fewer when the machine's memory holds fewer runs at once:
+/// [`memory_plan`]; the summary's `threads` says how many).
 pub fn run_campaign(
     spec: &CampaignSpec,
     opts: &CampaignOptions,
@@ -277,10 +363,11 @@ pub fn run_campaign_with(
 ) -> Result<CampaignResult, CampaignError> {
     let c = check(spec, opts)?;
     let plan = Plan::new(&c.spec)?;
+    let threads = fit(&plan, c.threads)?.threads;
     let ran = execute(
         &plan,
         c.shard,
-        c.threads,
+        threads,
         opts.interrupt.as_ref(),
         done,
         on_rows,

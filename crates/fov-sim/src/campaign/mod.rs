@@ -172,12 +172,13 @@
 //!
 //! The module's parts, each using only those listed before it: this file (the error type,
 //! [`CampaignResult`], the shared constants and shard arithmetic), `path` (field paths), `spec`
-//! (the spec file, the options, loading the base scenario), `plan` (runs from their index, and
+//! (the spec file, the options, loading the base scenario), `case` (case factors parsed), `plan` (runs from their index, and
 //! [`CampaignSpec::from_toml_str`], which checks a spec by building its plan), `table`
 //! (`runs.csv` and the typed columns), `stats` (Wilson intervals, rates, summaries), `exec` (the
 //! workers, and every call into the run and log API), `store` (the output folder,
 //! `campaign.toml`, resume) and `merge`.
 
+mod case;
 mod exec;
 mod merge;
 mod path;
@@ -187,7 +188,9 @@ mod stats;
 mod store;
 mod table;
 
-pub use exec::{RowSink, replay, run_campaign, run_campaign_with, write_run_logs};
+pub use exec::{
+    MemoryPlan, RowSink, memory_plan, replay, run_campaign, run_campaign_with, write_run_logs,
+};
 pub use merge::{merge, merge_csv};
 pub use plan::RunInputs;
 pub use spec::{

@@ -2,8 +2,9 @@
 //! alone (nothing is generated ahead of time); and the spec constructors that check a spec by
 //! building its plan ([`CampaignSpec::from_toml_str`], [`CampaignSpec::load`]).
 
-use super::path::{Seg, number, parse_path, path_text, remove_path, set_path, within};
-use super::spec::{CampaignSpec, GridFactor, quoted_key, scenario_text, validate};
+use super::case::{CasePlan, Step, check_text, fault_seed_index, parse_cases, sets_network_seed};
+use super::path::{Seg, number, parse_path, path_text, set_path, within};
+use super::spec::{CampaignSpec, quoted_key, scenario_text, validate};
 use super::{CampaignError, MAX_RUNS, MAX_SEED, METRIC_COLUMNS, level_text, spec_err};
 use crate::scenario::{Built, Scenario, Warning};
 use rand::{Rng, SeedableRng};
@@ -31,163 +32,6 @@ enum FactorPlan {
     Path(Vec<Seg>),
     /// A case factor's cases.
     Cases(Vec<CasePlan>),
-}
-
-/// One step of a case: a removal, or a value set.
-struct Step {
-    /// The spec field that holds it (`grid[1].cases[0].set."observer.f"`).
-    field: String,
-    segs: Vec<Seg>,
-    /// `None` for a removal.
-    value: Option<Value>,
-}
-
-impl Step {
-    /// What the step does, for messages: `` `observer.f` = 2.0 `` or `` removing `observer` ``.
-    fn what(&self) -> String {
-        match &self.value {
-            Some(v) => format!("`{}` = {}", path_text(&self.segs), level_text(v)),
-            None => format!("removing `{}`", path_text(&self.segs)),
-        }
-    }
-
-    fn apply(&self, v: &mut Value) -> Result<(), String> {
-        match &self.value {
-            Some(x) => set_path(v, &self.segs, x.clone()),
-            None => remove_path(v, &self.segs),
-        }
-    }
-}
-
-/// A case, parsed: its steps in application order (removals, then sets, shorter paths first).
-struct CasePlan {
-    steps: Vec<Step>,
-    /// Fault indices whose `seed` the case sets explicitly.
-    explicit_seeds: BTreeSet<usize>,
-    /// Whether the case sets `network.seed` (or a `network` table with a seed).
-    explicit_network_seed: bool,
-}
-
-/// Whether setting `value` at `segs` sets the network's seed: `network.seed`, or a `network`
-/// table with a `seed` (`value` `None`: any value at that path, for a factor's levels).
-fn sets_network_seed(segs: &[Seg], value: Option<&Value>) -> bool {
-    match segs {
-        [Seg::Key(n), Seg::Key(k)] => n == "network" && k == "seed",
-        [Seg::Key(n)] => n == "network" && value.is_some_and(|v| v.get("seed").is_some()),
-        _ => false,
-    }
-}
-
-/// `faults[i].seed` → i.
-fn fault_seed_index(segs: &[Seg]) -> Option<usize> {
-    match segs {
-        [Seg::Key(f), Seg::Index(i), Seg::Key(k)] if f == "faults" && k == "seed" => Some(*i),
-        _ => None,
-    }
-}
-
-/// A name or label: non-empty, without control characters.
-fn check_text(field: &str, what: &str, text: &str) -> Result<(), String> {
-    if text.trim().is_empty() || text.chars().any(char::is_control) {
-        return Err(format!(
-            "{field}: expected a non-empty {what} without control characters, found {}",
-            quoted_key(text)
-        ));
-    }
-    Ok(())
-}
-
-/// Parses and checks case factor `k` (its name is checked by the caller).
-fn parse_cases(k: usize, g: &GridFactor) -> Result<Vec<CasePlan>, String> {
-    let name = g.column();
-    if g.cases.is_empty() {
-        return Err(format!(
-            "grid[{k}].cases: expected at least one case for factor `{name}`, found []"
-        ));
-    }
-    let mut out = Vec::new();
-    for (c, case) in g.cases.iter().enumerate() {
-        let at = format!("grid[{k}].cases[{c}]");
-        check_text(&format!("{at}.label"), "case label", &case.label)?;
-        if let Some(d) = g.cases[..c].iter().position(|o| o.label == case.label) {
-            return Err(format!(
-                "{at}.label: the label {} of factor `{name}` is already the label of grid[{k}].cases[{d}] (labels name the levels, so they must differ)",
-                quoted_key(&case.label)
-            ));
-        }
-        let ctx = |field: &str, m: String| {
-            format!(
-                "{field} (factor `{name}`, case {}): {m}",
-                quoted_key(&case.label)
-            )
-        };
-        let mut steps = Vec::new();
-        for (r, path) in case.remove.iter().enumerate() {
-            let field = format!("{at}.remove[{r}]");
-            let segs = parse_path(path).map_err(|m| ctx(&field, m))?;
-            if matches!(segs.last(), Some(Seg::Index(_))) {
-                return Err(ctx(
-                    &field,
-                    format!(
-                        "`{path}` is a list entry: only table fields can be removed (set the list `{}` instead)",
-                        path_text(&segs[..segs.len() - 1])
-                    ),
-                ));
-            }
-            steps.push(Step {
-                field,
-                segs,
-                value: None,
-            });
-        }
-        let mut sets: Vec<Step> = Vec::new();
-        for (key, value) in &case.set {
-            let field = format!("{at}.set.{}", quoted_key(key));
-            let segs = parse_path(key).map_err(|m| ctx(&field, m))?;
-            if let Some(o) = sets.iter().find(|o| o.segs == segs) {
-                return Err(ctx(
-                    &field,
-                    format!(
-                        "`{key}` is the same field as {}: each field is set once per case",
-                        o.field
-                    ),
-                ));
-            }
-            sets.push(Step {
-                field,
-                segs,
-                value: Some(value.clone()),
-            });
-        }
-        for rm in &steps {
-            if let Some(o) = sets.iter().find(|o| within(&rm.segs, &o.segs)) {
-                return Err(ctx(
-                    &rm.field,
-                    format!(
-                        "`{}` lies inside {}, which is set after the removals, so removing it has no effect",
-                        path_text(&rm.segs),
-                        o.field
-                    ),
-                ));
-            }
-        }
-        // A table before the fields inside it; the map already orders equal depths by key.
-        sets.sort_by_key(|s| s.segs.len());
-        let explicit_seeds = sets
-            .iter()
-            .filter_map(|s| fault_seed_index(&s.segs))
-            .collect();
-        let explicit_network_seed = sets
-            .iter()
-            .any(|s| sets_network_seed(&s.segs, s.value.as_ref()));
-        steps.extend(sets);
-        out.push(CasePlan {
-            steps,
-            explicit_seeds,
-            explicit_network_seed,
-        });
-    }
-    Ok(out)
 }
 
 pub(super) struct Plan<'a> {
@@ -557,6 +401,39 @@ impl<'a> Plan<'a> {
                     .join(", ")
             }
         ))
+    }
+
+    /// The most robots and the most steps of a run, over the base and each grid level (each
+    /// case) applied alone: a field that one factor sets is set by no other. Random factors
+    /// are not looked at.
+    pub(super) fn largest_run(&self) -> (usize, u64) {
+        let mut trees = vec![self.base.clone()];
+        for (k, g) in self.grid.iter().enumerate() {
+            match g {
+                FactorPlan::Path(segs) => {
+                    for level in &self.spec.grid[k].levels {
+                        let mut v = self.base.clone();
+                        if set_path(&mut v, segs, level.clone()).is_ok() {
+                            trees.push(v);
+                        }
+                    }
+                }
+                FactorPlan::Cases(cases) => {
+                    for case in cases {
+                        let mut v = self.base.clone();
+                        if case.steps.iter().all(|st| st.apply(&mut v).is_ok()) {
+                            trees.push(v);
+                        }
+                    }
+                }
+            }
+        }
+        trees
+            .into_iter()
+            .filter_map(|v| serde_json::from_value::<Scenario>(v).ok())
+            .fold((0, 0), |(r, n), s| {
+                (r.max(s.robot_count()), n.max(s.step_count()))
+            })
     }
 
     /// The level index of each grid factor in run `run`'s cell.

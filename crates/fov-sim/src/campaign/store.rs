@@ -1,7 +1,7 @@
 //! The output folder: `campaign.toml` (the sidecar), `runs.csv`, `summary.json`, atomic
 //! replacement, progressive writes and resume.
 
-use super::exec::{Ran, check, execute};
+use super::exec::{Ran, check, execute, fit};
 use super::plan::Plan;
 use super::spec::{CampaignOptions, CampaignSpec, check_shard};
 use super::stats::{Timing, summarize};
@@ -182,6 +182,7 @@ pub fn run_in_dir(
     let c = check(spec, opts)?;
     let (spec, shard) = (&c.spec, c.shard);
     let plan = Plan::new(spec)?;
+    let threads = fit(&plan, c.threads)?.threads;
     let runs_path = dir.join(RUNS_CSV);
     let side_path = dir.join(SIDECAR_TOML);
     // The spec itself must not be one of the files the campaign writes (with --force it would
@@ -267,7 +268,7 @@ pub fn run_in_dir(
     let ran = execute(
         &plan,
         shard,
-        c.threads,
+        threads,
         opts.interrupt.as_ref(),
         done,
         &mut |rows, finished, total| {

@@ -67,6 +67,30 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
             "--log-runs: expected run indices below {total} (runs are numbered from 0), found {bad}"
         );
     }
+    // Memory, known before the work starts: the runs that fit at once set the threads, and a
+    // replay must fit with every step recorded.
+    let mem = campaign::memory_plan(&spec, &opts)?;
+    if let Some(short) = mem.limited_by {
+        eprintln!(
+            "note: {}: {} at once: {short}: running on {} instead of {} (each run: {} robots, about {})",
+            args.spec,
+            plural(mem.threads as u64 + 1, "run", "runs"),
+            plural(mem.threads as u64, "thread", "threads"),
+            mem.requested,
+            mem.robots,
+            fov_sim::memory::gb(mem.run_bytes),
+        );
+        opts.threads = Some(mem.threads);
+    }
+    if !args.log_runs.is_empty()
+        && let Err(short) = fov_sim::memory::check(mem.replay_bytes)
+    {
+        bail!(
+            "--log-runs: a replay records each of its run's {} steps of {} robots: {short}: log fewer runs of a shorter or smaller campaign, or none",
+            mem.steps,
+            mem.robots
+        );
+    }
     let mut progress = Progress::new("fov campaign", "runs", Duration::ZERO, false);
     let outcome = campaign::run_in_dir(&spec, &opts, out, mode, &mut |done, of| {
         progress.update(done, of)
