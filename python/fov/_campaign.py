@@ -19,7 +19,11 @@ if TYPE_CHECKING:
 @dataclass
 class CampaignResult:
     """``table``: the runs.csv columns as numpy arrays (``first_loss_t_s`` is NaN where no edge was
-    lost); ``summary``: the ``fov campaign --json`` object; ``csv``: the runs.csv text."""
+    lost; ``invalid`` is True for a run whose scenario failed validation, ``error`` holds its
+    message, and its metrics are NaN, or False/0, and mean nothing: every rate of ``summary``
+    counts only the valid runs); ``summary``: the ``fov campaign --json`` object (``invalid``
+    counts those runs, and each ``by_cell`` entry lists its ``warnings``); ``csv``: the runs.csv
+    text."""
 
     table: dict[str, np.ndarray]
     summary: dict[str, Any]

@@ -8,6 +8,7 @@ mod common;
 use common::{builtin_with, fov_in, json, refused, scratch_in, sh};
 use fov_sim::campaign::CampaignSpec;
 use serde_json::Value;
+use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 
 /// The spec of the invalid-draw campaign: `control.k_p` must be > 0, and a normal of mean 1 and
@@ -335,7 +336,43 @@ fn a_spec_named_like_an_output_is_never_replaced() {
         assert_eq!(std::fs::read_to_string(&path).unwrap(), spec);
         std::fs::remove_file(&path).unwrap();
     }
-    assert_eq!(std::fs::read_dir(d.join("dir")).unwrap().count(), 0);
+    // A replay log the campaign would write over the spec.
+    let path = d.join("dir/run-0.mcap");
+    std::fs::write(&path, spec).unwrap();
+    refused(
+        &d,
+        &[
+            "campaign",
+            "dir/run-0.mcap",
+            "--out",
+            "dir",
+            "--log-runs",
+            "0",
+        ],
+        &["dir/run-0.mcap: this is the campaign's spec, and the campaign writes run-0.mcap"],
+    );
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), spec);
+    assert_eq!(std::fs::read_dir(d.join("dir")).unwrap().count(), 1);
+    // A spec elsewhere in the folder is not replaced, so the refusal of an occupied folder
+    // offers --force; the files the campaign creates follow the umask.
+    let (code, _, err) = sh(
+        &d,
+        "umask 077 && exec \"$FOV\" campaign dir/run-0.mcap --out dir --threads 1",
+    );
+    assert_eq!(code, 0, "{err}");
+    for f in ["campaign.toml", "runs.csv", "summary.json"] {
+        let mode = std::fs::metadata(d.join("dir").join(f))
+            .unwrap()
+            .permissions()
+            .mode();
+        assert_eq!(mode & 0o777, 0o600, "{f}");
+    }
+    refused(
+        &d,
+        &["campaign", "dir/run-0.mcap", "--out", "dir"],
+        &["already holds a campaign: pass --resume to continue it, --force to replace it"],
+    );
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), spec);
 }
 
 #[test]

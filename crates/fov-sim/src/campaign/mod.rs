@@ -105,7 +105,20 @@
 //! failure (a non-finite state, a singular solve). A stopped run is its own outcome: its row
 //! has `stopped = 1` and `edges_kept = 0` (it did not reach the horizon, so nothing was
 //! preserved), and every statistic counts it under `stopped`, never under `preserved`; the
-//! preserved rate stays preserved / runs, so stopped runs count against it.
+//! preserved rate stays preserved / valid runs, so stopped runs count against it.
+//!
+//! A run whose scenario fails validation (a random draw outside its field's range, grid levels
+//! the scenario refuses together) is *invalid*: it is not simulated, and its row has
+//! `invalid = 1`, the validation message in `error` and empty metric cells. It counts in
+//! `invalid` only: every rate is over the valid runs (preserved / (runs − invalid)), and so are
+//! the cell extremes and detection figures. The campaign goes on.
+//!
+//! Each cell lists the distinct warnings building its runs gave ([`crate::scenario::Warning`],
+//! the ones `fov run` prints), at most [`CELL_WARNINGS_PER_CODE`] texts per code. Before the
+//! runs start, the workers are bounded by memory ([`memory_plan`]): as many as hold one run
+//! each in what [`crate::memory`] finds available, and a run that alone does not fit is
+//! refused. A spec whose top-level `t_final_s` and a factor both set the horizon (`t_final_s`
+//! or `steps`) is refused.
 //!
 //! # Output folder
 //!
@@ -116,22 +129,26 @@
 //!   before the end or the stop), `min_side_distance_m`, `max_e_tilde_m`,
 //!   `max_estimate_error_m`, `lyapunov_increase_steps`, `cost_F_final`, `stopped` (0/1: the run
 //!   ended early on a numerical failure) and `wall_s` (seconds spent on the run: the only
-//!   timing column). Numbers are printed in shortest round-trip form (Rust's `{:?}` of `f64`);
+//!   timing column), the detector's columns ([`RESILIENCE_COLUMNS`]) when the base has a
+//!   `[detector]`, and last `invalid` (0/1) and `error` ([`OUTCOME_COLUMNS`]; empty for a
+//!   simulated run). A table without the last two (written by an earlier version) reads as
+//!   one of valid runs. Numbers are printed in shortest round-trip form (Rust's `{:?}` of `f64`);
 //!   a cell holding `,` or `"` is quoted as CSV (RFC 4180) requires.
 //! - `summary.json`: the [`CampaignSummary`] object (`fov campaign --json`): `runs`,
 //!   `preserved` (runs with every edge kept to the horizon), `preserved_rate` (null when there
-//!   are no runs), `preserved_wilson95` (Wilson score interval, z = 1.959963984540054),
-//!   `stopped`, `table` (the CSV's path), `by_factor` (`{path: [{level, runs, preserved,
-//!   stopped, preserved_rate, preserved_wilson95}, ...]}`, levels in the spec's order; the rate
+//!   is no valid run), `preserved_wilson95` (Wilson score interval, z = 1.959963984540054),
+//!   `stopped`, `invalid`, `table` (the CSV's path), `by_factor` (`{path: [{level, runs,
+//!   preserved, stopped, preserved_rate, preserved_wilson95, invalid}, ...]}`, levels in the spec's order; the rate
 //!   of a level without runs is null), `by_cell` (per grid cell, in cell order: `levels`
 //!   (`{column: level or label}`), the same rate fields, `cell` (its number), and the cell's
 //!   [`Extremes`]: `lost` (runs that lost an edge), `first_loss_t_s_median`, `_min`, `_max`
 //!   over those runs, `min_side_distance_m_min`, `max_e_tilde_m_max`,
 //!   `max_estimate_error_m_max`, `lyapunov_increase_steps_max`; non-finite values are skipped
-//!   and a figure no run has is null), `complete`,
+//!   and a figure no run has is null; and `warnings`, `[{code, text}]`), `complete`,
 //!   `interrupted` (the invocation was stopped by a signal before its last run), `total_runs`,
 //!   `runs_per_cell`, `shard` (`[I, N]` or null), `seed`, `spec_hash`, `spec` (the spec's fields
-//!   without the base scenario), and the timing fields `threads`, `runs_simulated`, `wall_s`
+//!   without the base scenario), and the timing fields `threads` (the workers used: fewer than
+//!   asked when memory is short), `runs_simulated`, `wall_s`
 //!   (wall-clock seconds of this invocation's simulations; summed over shards by a merge),
 //!   `cpu_s` (sum of the rows' `wall_s`) and `runs_per_s` (= runs_simulated / wall_s).
 //! - `campaign.toml`: the resolved spec (base scenario included), its hash and the shard, which
@@ -198,10 +215,10 @@ pub use spec::{
     parse_shard,
 };
 pub use stats::{
-    CampaignSummary, CellStats, Extremes, FactorStats, LevelStats, Rate, TIMING_FIELDS, Timing,
-    summarize, wilson95,
+    CELL_WARNINGS_PER_CODE, CampaignSummary, CellStats, Extremes, FactorStats, LevelStats, Rate,
+    TIMING_FIELDS, Timing, summarize, wilson95,
 };
-pub use store::{DirMode, read_outputs, resume, run_in_dir, write_outputs};
+pub use store::{DirMode, check_spec_not_among, read_outputs, resume, run_in_dir, write_outputs};
 pub use table::{Column, Resilience, RunMetrics, RunRow};
 
 use serde_json::Value;

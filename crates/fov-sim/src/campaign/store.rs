@@ -152,6 +152,31 @@ pub fn read_outputs(dir: &Path) -> Result<CampaignResult, CampaignError> {
     })
 }
 
+/// Refuses when the spec file is one of `files` in `dir` (through any name: the paths are
+/// compared after resolving links): with `--force` it would be replaced, without it the folder
+/// would look like an earlier campaign's. The message never suggests `--force`.
+pub fn check_spec_not_among(
+    spec: &CampaignSpec,
+    dir: &Path,
+    files: &[&str],
+) -> Result<(), CampaignError> {
+    let Ok(spec_file) = Path::new(&spec.origin).canonicalize() else {
+        return Ok(());
+    };
+    for f in files {
+        if dir.join(f).canonicalize().is_ok_and(|p| p == spec_file) {
+            return Err(data_err(
+                &dir.join(f),
+                format!(
+                    "this is the campaign's spec, and the campaign writes {f} in its output folder: choose another --out (or move the spec out of {})",
+                    dir.display()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// What to do with an output folder that already holds a campaign.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum DirMode {
@@ -185,21 +210,7 @@ pub fn run_in_dir(
     let threads = fit(&plan, c.threads)?.threads;
     let runs_path = dir.join(RUNS_CSV);
     let side_path = dir.join(SIDECAR_TOML);
-    // The spec itself must not be one of the files the campaign writes (with --force it would
-    // be replaced, without it the folder would look like an earlier campaign's).
-    if let Ok(spec_file) = Path::new(&spec.origin).canonicalize() {
-        for f in [SIDECAR_TOML, RUNS_CSV, SUMMARY_JSON] {
-            if dir.join(f).canonicalize().is_ok_and(|p| p == spec_file) {
-                return Err(data_err(
-                    &dir.join(f),
-                    format!(
-                        "this is the campaign's spec, and the campaign writes {f} in its output folder: choose another --out (or move the spec out of {})",
-                        dir.display()
-                    ),
-                ));
-            }
-        }
-    }
+    check_spec_not_among(spec, dir, &[SIDECAR_TOML, RUNS_CSV, SUMMARY_JSON])?;
     let occupied = [SIDECAR_TOML, RUNS_CSV, SUMMARY_JSON]
         .iter()
         .find(|f| dir.join(f).exists());

@@ -91,6 +91,17 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
             mem.robots
         );
     }
+    // The replay logs are written into the folder too: none of them may be the spec.
+    let logs: Vec<String> = args
+        .log_runs
+        .iter()
+        .map(|r| format!("run-{r}.mcap"))
+        .collect();
+    campaign::check_spec_not_among(
+        &spec,
+        out,
+        &logs.iter().map(String::as_str).collect::<Vec<_>>(),
+    )?;
     let mut progress = Progress::new("fov campaign", "runs", Duration::ZERO, false);
     let outcome = campaign::run_in_dir(&spec, &opts, out, mode, &mut |done, of| {
         progress.update(done, of)
