@@ -481,3 +481,53 @@ fn the_threads_are_lowered_to_the_runs_the_memory_holds() {
     );
     assert!(!d.join("long").exists(), "{err}");
 }
+
+#[test]
+fn levels_that_are_one_cell_once_numbers_are_compared_as_numbers_are_refused() {
+    let d = scratch_in("outcomes", "levels");
+    for (path, levels, at, found) in [
+        (
+            "control.k_p",
+            "[1, 1.0]",
+            1,
+            "found 1.0 again, the value of levels[0]",
+        ),
+        (
+            "robots[0].position_m",
+            "[[-1.55, 0], [2.0, 1.0], [-1.55, 0.0]]",
+            2,
+            "found [-1.55,0.0] again, the value of levels[0]",
+        ),
+        (
+            "observer",
+            "[{ gains = \"fixed\", f = 2 }, { f = 2.0, gains = \"fixed\" }]",
+            1,
+            "the value of levels[0]",
+        ),
+    ] {
+        std::fs::write(
+            d.join("c.toml"),
+            format!("base = \"paper-nominal\"\nt_final_s = 0.1\n[[grid]]\npath = \"{path}\"\nlevels = {levels}\n"),
+        )
+        .unwrap();
+        refused(
+            &d,
+            &["campaign", "c.toml", "--out", "out"],
+            &[
+                &format!(
+                    "c.toml: grid[0].levels[{at}]: expected levels that differ (they name the cells of `{path}`)"
+                ),
+                found,
+            ],
+        );
+        assert!(!d.join("out").exists());
+    }
+    // Different values in a list are different cells.
+    std::fs::write(
+        d.join("c.toml"),
+        "base = \"paper-nominal\"\nt_final_s = 0.1\n[[grid]]\npath = \"robots[0].position_m\"\nlevels = [[-1.55, 0], [-1.55, 0.5]]\n",
+    )
+    .unwrap();
+    let (code, _, err) = fov_in(&d, &["campaign", "c.toml", "--out", "out"]);
+    assert_eq!(code, 0, "{err}");
+}

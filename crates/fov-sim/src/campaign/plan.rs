@@ -163,11 +163,8 @@ impl<'a> Plan<'a> {
                 ));
             }
             for (l, level) in g.levels.iter().enumerate() {
-                // 1 and 1.0 are the same number, so the same cell.
-                let same = |o: &Value| {
-                    o == level
-                        || matches!((o.as_f64(), level.as_f64()), (Some(a), Some(b)) if a == b)
-                };
+                // 1 and 1.0 are the same number, so the same cell (inside lists and tables too).
+                let same = |o: &Value| same_value(o, level);
                 if let Some(d) = g.levels[..l].iter().position(same) {
                     return Err(spec_err(
                         origin,
@@ -603,6 +600,23 @@ impl CampaignSpec {
             &path.display().to_string(),
             dir.unwrap_or(Path::new(".")),
         )
+    }
+}
+
+/// Whether two levels are the same value once numbers are compared as numbers (1 = 1.0), in
+/// lists element by element and in tables key by key.
+fn same_value(a: &Value, b: &Value) -> bool {
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => x == y || x.as_f64() == y.as_f64(),
+        (Value::Array(x), Value::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(p, q)| same_value(p, q))
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            x.len() == y.len()
+                && x.iter()
+                    .all(|(k, p)| y.get(k).is_some_and(|q| same_value(p, q)))
+        }
+        _ => a == b,
     }
 }
 
