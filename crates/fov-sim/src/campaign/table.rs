@@ -707,6 +707,40 @@ mod tests {
     }
 
     #[test]
+    fn invalid_rows_round_trip_with_their_message_quoted() {
+        let spec = spec();
+        let plan = Plan::new(&spec).unwrap();
+        let mut r = row(&plan, 1, false);
+        // A message holding a comma and quotes is quoted as RFC 4180 asks.
+        r.invalid = Some("field `x`: expected a, b or \"c\", found d".into());
+        r.metrics = RunMetrics::NONE;
+        let text = csv_text(&spec, std::slice::from_ref(&r));
+        let line = text.lines().nth(1).unwrap();
+        assert!(
+            line.ends_with(",,,,,,,,,0.5,1,\"field `x`: expected a, b or \"\"c\"\", found d\""),
+            "{line}"
+        );
+        // The scenario of run 1 is valid, so a row calling it invalid belongs elsewhere.
+        let e = parse_rows(&plan, Path::new("r.csv"), &text)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("run 1 is marked invalid, but its scenario is valid"),
+            "{e}"
+        );
+        // A flag without its message (or the reverse) is refused, naming both columns.
+        let ok = csv_text(&spec, &[row(&plan, 1, false)]);
+        let bad = ok.replace(",0.5,0,\n", ",0.5,1,\n");
+        let e = parse_rows(&plan, Path::new("r.csv"), &bad)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("r.csv: line 2: columns `invalid`, `error`"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn a_stopped_row_is_never_kept_even_if_an_old_file_says_so() {
         let spec = spec();
         let plan = Plan::new(&spec).unwrap();
