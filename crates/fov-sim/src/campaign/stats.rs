@@ -273,16 +273,15 @@ pub const CELL_WARNINGS_PER_CODE: usize = 8;
 fn distinct_warnings<'a>(rows: impl IntoIterator<Item = &'a RunRow>) -> Vec<Warning> {
     let mut out: Vec<Warning> = Vec::new();
     let mut more: Vec<(&'static str, u64)> = Vec::new();
-    let mut extra: Vec<&Warning> = Vec::new();
+    let mut seen: std::collections::HashSet<(&str, &str)> = std::collections::HashSet::new();
     for w in rows.into_iter().flat_map(|r| &r.warnings) {
-        if out.contains(w) || extra.contains(&w) {
+        if !seen.insert((w.code, w.text.as_str())) {
             continue;
         }
         if out.iter().filter(|o| o.code == w.code).count() < CELL_WARNINGS_PER_CODE {
             out.push(w.clone());
             continue;
         }
-        extra.push(w);
         match more.iter_mut().find(|(c, _)| *c == w.code) {
             Some((_, n)) => *n += 1,
             None => more.push((w.code, 1)),
@@ -540,6 +539,30 @@ mod tests {
         let v = serde_json::to_value(none).unwrap();
         assert_eq!(v["first_loss_t_s_median"], Value::Null);
         assert_eq!(v["lost"], 0);
+    }
+
+    #[test]
+    fn a_cell_lists_each_warning_once_and_at_most_eight_texts_per_code() {
+        let w = |code: &'static str, text: String| Warning::new(code, text);
+        let rows: Vec<RunRow> = (0..20)
+            .map(|r| {
+                let mut x = row(r, vec![], true, false);
+                x.warnings = vec![
+                    w("edge-lost-at-start", "edge 1-2".into()),
+                    w("t-final-not-whole-steps", format!("run {r}")),
+                ];
+                x
+            })
+            .collect();
+        let got = distinct_warnings(&rows);
+        let texts: Vec<&str> = got.iter().map(|x| x.text.as_str()).collect();
+        let mut want = vec!["edge 1-2".to_string()];
+        want.extend((0..8).map(|r| format!("run {r}")));
+        want.push(
+            "and 12 more distinct `t-final-not-whole-steps` warnings in this cell's runs".into(),
+        );
+        assert_eq!(texts, want);
+        assert_eq!(got[9].code, "t-final-not-whole-steps");
     }
 
     #[test]

@@ -209,13 +209,12 @@ fn report_warnings(spec: &str, r: &CampaignResult) {
     let cells = &r.summary.by_cell;
     /// The most lines printed; the others are in summary.json.
     const LINES: usize = 20;
-    let mut seen: Vec<&fov_sim::scenario::Warning> = Vec::new();
+    let mut seen: std::collections::HashSet<(&str, &str)> = std::collections::HashSet::new();
     let mut unprinted = 0u64;
     for w in cells.iter().flat_map(|c| &c.warnings) {
-        if seen.contains(&w) {
+        if !seen.insert((w.code, w.text.as_str())) {
             continue;
         }
-        seen.push(w);
         if seen.len() > LINES {
             unprinted += 1;
             continue;
