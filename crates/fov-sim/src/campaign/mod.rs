@@ -327,7 +327,9 @@ pub enum CampaignError {
         /// Which field, what was expected, what was found.
         message: String,
     },
-    /// One run's scenario is invalid (e.g. a random draw outside a field's range).
+    /// One run failed for a reason of its own: the simulation of a valid scenario failed or
+    /// panicked (a bug), or a run asked to be replayed is invalid. (A run whose scenario fails
+    /// validation during a campaign is a row, not an error: [`RunRow::invalid`].)
     #[error("{origin}: run {run}: {message}")]
     Run {
         /// Spec file.
