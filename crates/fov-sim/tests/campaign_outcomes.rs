@@ -466,6 +466,14 @@ fn the_threads_are_lowered_to_the_runs_the_memory_holds() {
             .collect::<Vec<_>>()
     };
     assert_eq!(rows("low/runs.csv"), rows("all/runs.csv"));
+    // One run is never simulated beside another: it needs no room for a second.
+    let (code, out, err) = sh(
+        &d,
+        "ulimit -v 1200000 && exec \"$FOV\" campaign c.toml --runs 1 --threads 4 --out one --json",
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("note:"), "{err}");
+    assert_eq!(json(&out)["runs"], 1);
     // A replay records every step: one that cannot be held is refused before anything runs.
     std::fs::write(
         d.join("long.toml"),

@@ -292,8 +292,9 @@ pub struct MemoryPlan {
 }
 
 /// The worker threads of `plan` that fit: at most `requested`, each holding one run of
-/// [`MemoryPlan::run_bytes`]; refused when not even one run fits.
-pub(super) fn fit(plan: &Plan, requested: usize) -> Result<MemoryPlan, CampaignError> {
+/// [`MemoryPlan::run_bytes`]; refused when not even one run fits. Only as many runs as the
+/// invocation holds (`runs`) are ever simulated at once, so only those must fit.
+pub(super) fn fit(plan: &Plan, requested: usize, runs: u64) -> Result<MemoryPlan, CampaignError> {
     let (robots, steps) = plan.largest_run();
     let run_bytes = (robots as u64).saturating_mul(BYTES_PER_ROBOT as u64);
     let address_bytes = (robots as u64)
@@ -310,7 +311,15 @@ pub(super) fn fit(plan: &Plan, requested: usize) -> Result<MemoryPlan, CampaignE
             ),
         )
     })?;
-    let (threads, limited_by) = crate::memory::how_many(run_bytes, address_bytes, requested);
+    let at_once = requested
+        .min(usize::try_from(runs).unwrap_or(usize::MAX))
+        .max(1);
+    let (fitting, limited_by) = crate::memory::how_many(run_bytes, address_bytes, at_once);
+    let threads = if limited_by.is_some() {
+        fitting
+    } else {
+        requested
+    };
     Ok(MemoryPlan {
         requested,
         threads,
@@ -331,7 +340,8 @@ pub fn memory_plan(
     opts: &CampaignOptions,
 ) -> Result<MemoryPlan, CampaignError> {
     let c = check(spec, opts)?;
-    fit(&Plan::new(&c.spec)?, c.threads)
+    let plan = Plan::new(&c.spec)?;
+    fit(&plan, c.threads, shard_len(plan.total, c.shard))
 }
 
 /// Runs a campaign in memory (no file system): the runs of the shard, in parallel on
@@ -363,7 +373,7 @@ pub fn run_campaign_with(
 ) -> Result<CampaignResult, CampaignError> {
     let c = check(spec, opts)?;
     let plan = Plan::new(&c.spec)?;
-    let threads = fit(&plan, c.threads)?.threads;
+    let threads = fit(&plan, c.threads, shard_len(plan.total, c.shard))?.threads;
     let ran = execute(
         &plan,
         c.shard,

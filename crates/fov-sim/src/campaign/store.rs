@@ -8,7 +8,7 @@ use super::stats::{Timing, summarize};
 use super::table::{RunRow, csv_text, parse_rows, write_rows};
 use super::{
     CampaignError, CampaignResult, RUNS_CSV, SIDECAR_TOML, SUMMARY_JSON, data_err, in_shard,
-    io_err, shard_text, spec_err,
+    io_err, shard_len, shard_text, spec_err,
 };
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -207,7 +207,7 @@ pub fn run_in_dir(
     let c = check(spec, opts)?;
     let (spec, shard) = (&c.spec, c.shard);
     let plan = Plan::new(spec)?;
-    let threads = fit(&plan, c.threads)?.threads;
+    let threads = fit(&plan, c.threads, shard_len(plan.total, shard))?.threads;
     let runs_path = dir.join(RUNS_CSV);
     let side_path = dir.join(SIDECAR_TOML);
     check_spec_not_among(spec, dir, &[SIDECAR_TOML, RUNS_CSV, SUMMARY_JSON])?;
