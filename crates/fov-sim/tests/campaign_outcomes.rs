@@ -128,8 +128,8 @@ fn invalid_draws_become_rows_counted_in_no_rate() {
 }
 
 #[test]
-fn the_briefest_invalid_campaign_exits_as_a_successful_one() {
-    let d = scratch_in("outcomes", "brief");
+fn a_campaign_with_invalid_runs_exits_as_a_successful_one() {
+    let d = scratch_in("outcomes", "exit");
     std::fs::write(d.join("c.toml"), DRAWS).unwrap();
     let (code, out, err) = fov_in(
         &d,
