@@ -197,11 +197,9 @@ impl GraphReport {
     }
 
     /// The report of `g` within the memory this process may still take
-    /// ([`crate::memory::available_bytes`]; no limit where that cannot be read) and
-    /// [`WORK_MAX`] operations.
+    /// ([`crate::memory::usable_bytes`]) and [`WORK_MAX`] operations.
     pub fn new(g: &DiGraph) -> Result<Self, GraphTooLarge> {
-        let bytes = crate::memory::available_bytes().unwrap_or(u64::MAX);
-        Self::within(g, bytes, WORK_MAX)
+        Self::within(g, crate::memory::usable_bytes(), WORK_MAX)
     }
 }
 

@@ -10,7 +10,7 @@ use super::{CampaignError, CampaignResult, MAX_RUNS, io_err, option_err, shard_l
 use crate::interrupt::Interrupt;
 use crate::log::McapStats;
 use crate::run::{RunOptions, RunResult, Summary};
-use crate::scenario::Scenario;
+use crate::scenario::{BYTES_PER_ROBOT, Built, Scenario};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -19,25 +19,20 @@ use std::time::{Duration, Instant};
 // ------------------------------------------------------------------------------------------
 // The run / log API: every call into it is here.
 
-/// Builds and simulates run `run`'s scenario, recording every `record_every`-th step in memory
+/// Simulates run `run`'s built scenario, recording every `record_every`-th step in memory
 /// (0: nothing), stopped early by `interrupt`.
 fn simulate(
     origin: &str,
     run: u64,
-    scenario: &Scenario,
+    built: &Built,
     record_every: u64,
     interrupt: Option<&Interrupt>,
 ) -> Result<RunResult, CampaignError> {
-    let built = scenario.build().map_err(|e| CampaignError::Run {
-        origin: origin.to_string(),
-        run,
-        message: format!("{} ({})", scenario_text(&e), scenario.description),
-    })?;
     let mut opts = RunOptions::every(record_every);
     if let Some(i) = interrupt {
         opts = opts.with_interrupt(i.clone());
     }
-    crate::run::run_built(&built, &opts, &mut []).map_err(|e| CampaignError::Run {
+    crate::run::run_built(built, &opts, &mut []).map_err(|e| CampaignError::Run {
         origin: origin.to_string(),
         run,
         message: format!("internal: a run without outputs failed: {e}"),
@@ -116,7 +111,9 @@ fn campaign_scenario(mut scenario: Scenario, workers: usize) -> Scenario {
 }
 
 /// Run `run`'s row on one of `workers` campaign workers ([`campaign_scenario`]), or `None`
-/// when `interrupt` stopped it before its end.
+/// when `interrupt` stopped it before its end. A run whose scenario is invalid (a random draw
+/// outside a field's range, a combination of levels the scenario refuses) is a row too, marked
+/// invalid with the validation message and not simulated.
 fn run_row(
     plan: &Plan,
     run: u64,
@@ -125,18 +122,30 @@ fn run_row(
 ) -> Result<Option<RunRow>, CampaignError> {
     let t0 = Instant::now();
     let inputs = plan.inputs(run);
-    let scenario = campaign_scenario(plan.scenario(&inputs)?, workers);
-    let result = simulate(&plan.spec.origin, run, &scenario, 0, interrupt)?;
-    if unfinished(&result.summary, interrupt) {
-        return Ok(None);
-    }
+    let built = plan.build(&inputs, |s| campaign_scenario(s, workers));
+    let (metrics, invalid, warnings) = match built {
+        Ok(built) => {
+            let result = simulate(&plan.spec.origin, run, &built, 0, interrupt)?;
+            if unfinished(&result.summary, interrupt) {
+                return Ok(None);
+            }
+            (
+                RunMetrics::from_summary(&result.summary),
+                None,
+                built.warnings,
+            )
+        }
+        Err(message) => (RunMetrics::NONE, Some(message), Vec::new()),
+    };
     Ok(Some(RunRow {
         run,
         seed: inputs.seed,
         levels: inputs.levels,
         draws: inputs.draws,
-        metrics: RunMetrics::from_summary(&result.summary),
+        metrics,
         wall_s: t0.elapsed().as_secs_f64(),
+        invalid,
+        warnings,
     }))
 }
 
@@ -157,8 +166,14 @@ pub fn replay(
             ),
         ));
     }
-    let scenario = plan.scenario(&plan.inputs(run))?;
-    let result = simulate(&spec.origin, run, &scenario, 1, None)?;
+    let invalid = |message: String| CampaignError::Run {
+        origin: spec.origin.clone(),
+        run,
+        message,
+    };
+    let scenario = plan.scenario(&plan.inputs(run)).map_err(invalid)?;
+    let built = scenario.build().map_err(|e| invalid(scenario_text(&e)))?;
+    let result = simulate(&spec.origin, run, &built, 1, None)?;
     let m = RunMetrics::from_summary(&result.summary);
     Ok((scenario, result, m))
 }
@@ -205,6 +220,7 @@ pub(super) struct Checked {
     pub(super) threads: usize,
 }
 
+/// Resolves and checks a spec with its options (memory aside: [`fit`]).
 pub(super) fn check(spec: &CampaignSpec, opts: &CampaignOptions) -> Result<Checked, CampaignError> {
     let spec = spec.resolved(opts)?;
     let shard = check_shard(opts.shard)?;
@@ -234,8 +250,103 @@ pub(super) fn check(spec: &CampaignSpec, opts: &CampaignOptions) -> Result<Check
     })
 }
 
+/// Address space a worker takes beside its run's memory: its stack (the standard library's
+/// default, 2 MiB) and the allocator's arena for its thread (64 MiB reserved).
+const WORKER_ADDRESS_BYTES: u64 = 66 << 20;
+
+/// Address space a run takes per robot: about twice the memory it touches (capacity reserved
+/// ahead of use; measured: 264 MB of address space for a chain of 2·10^5 robots that touches
+/// 170 MB).
+const ADDRESS_BYTES_PER_ROBOT: u64 = 2 * BYTES_PER_ROBOT as u64;
+
+/// Bytes one recorded step of a replay takes per robot (the trajectory's poses, estimates,
+/// measurements, residuals, costs, gains and flags: about 82 bytes per robot and 10 per edge).
+const RECORDED_BYTES_PER_ROBOT: u64 = 100;
+
+/// The memory a campaign's runs take, and the worker threads that fit in what the machine has
+/// ([`crate::memory`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MemoryPlan {
+    /// Worker threads asked for (`--threads`, or the default).
+    pub requested: usize,
+    /// Worker threads whose runs fit together: `requested`, or fewer when memory is short.
+    pub threads: usize,
+    /// The most robots of a run (over the base and each grid level).
+    pub robots: usize,
+    /// The most steps of a run.
+    pub steps: u64,
+    /// Bytes a run takes on its worker: robots × [`BYTES_PER_ROBOT`] (the swarm, as the
+    /// scenario's own memory check reckons it). A campaign's runs record nothing per step.
+    pub run_bytes: u64,
+    /// Address space a worker and its run take: robots × 2 · [`BYTES_PER_ROBOT`] plus 66 MiB
+    /// (the worker's stack and allocator arena); bounded by `ulimit -v`.
+    pub address_bytes: u64,
+    /// Bytes the replay of one run (`--log-runs`) takes: `run_bytes` plus every step recorded,
+    /// steps × (16 + 100 × robots).
+    pub replay_bytes: u64,
+    /// What keeps `threads` below `requested`: the need of one more run at once, and the
+    /// limit it exceeds.
+    pub limited_by: Option<crate::memory::Shortfall>,
+    /// The memory the system states available ([`crate::memory::available_bytes`]), if known.
+    pub available_bytes: Option<u64>,
+}
+
+/// The worker threads of `plan` that fit: at most `requested`, each holding one run of
+/// [`MemoryPlan::run_bytes`]; refused when not even one run fits. Only as many runs as the
+/// invocation holds (`runs`) are ever simulated at once, so only those must fit.
+pub(super) fn fit(plan: &Plan, requested: usize, runs: u64) -> Result<MemoryPlan, CampaignError> {
+    let (robots, steps) = plan.largest_run();
+    let run_bytes = (robots as u64).saturating_mul(BYTES_PER_ROBOT as u64);
+    let address_bytes = (robots as u64)
+        .saturating_mul(ADDRESS_BYTES_PER_ROBOT)
+        .saturating_add(WORKER_ADDRESS_BYTES);
+    let replay_bytes = steps
+        .saturating_mul(16 + RECORDED_BYTES_PER_ROBOT.saturating_mul(robots as u64))
+        .saturating_add(run_bytes);
+    crate::memory::check(run_bytes).map_err(|short| {
+        spec_err(
+            &plan.spec.origin,
+            format!(
+                "a run of this campaign ({robots} robots, about {BYTES_PER_ROBOT} bytes each) does not fit: {short}: use fewer robots, or free memory"
+            ),
+        )
+    })?;
+    let at_once = requested
+        .min(usize::try_from(runs).unwrap_or(usize::MAX))
+        .max(1);
+    let (fitting, limited_by) = crate::memory::how_many(run_bytes, address_bytes, at_once);
+    let threads = if limited_by.is_some() {
+        fitting
+    } else {
+        requested
+    };
+    Ok(MemoryPlan {
+        requested,
+        threads,
+        limited_by,
+        robots,
+        steps,
+        run_bytes,
+        address_bytes,
+        replay_bytes,
+        available_bytes: crate::memory::available_bytes(),
+    })
+}
+
+/// The memory plan of a campaign ([`MemoryPlan`]): the threads that [`run_campaign`] and
+/// [`super::run_in_dir`] will use, or the refusal they will give when not even one run fits.
+pub fn memory_plan(
+    spec: &CampaignSpec,
+    opts: &CampaignOptions,
+) -> Result<MemoryPlan, CampaignError> {
+    let c = check(spec, opts)?;
+    let plan = Plan::new(&c.spec)?;
+    fit(&plan, c.threads, shard_len(plan.total, c.shard))
+}
+
 /// Runs a campaign in memory (no file system): the runs of the shard, in parallel on
-/// `threads` threads.
+/// `threads` threads (fewer when the machine's memory holds fewer runs at once:
+/// [`memory_plan`]; the summary's `threads` says how many).
 pub fn run_campaign(
     spec: &CampaignSpec,
     opts: &CampaignOptions,
@@ -262,10 +373,11 @@ pub fn run_campaign_with(
 ) -> Result<CampaignResult, CampaignError> {
     let c = check(spec, opts)?;
     let plan = Plan::new(&c.spec)?;
+    let threads = fit(&plan, c.threads, shard_len(plan.total, c.shard))?.threads;
     let ran = execute(
         &plan,
         c.shard,
-        c.threads,
+        threads,
         opts.interrupt.as_ref(),
         done,
         on_rows,

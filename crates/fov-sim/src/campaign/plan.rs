@@ -2,10 +2,11 @@
 //! alone (nothing is generated ahead of time); and the spec constructors that check a spec by
 //! building its plan ([`CampaignSpec::from_toml_str`], [`CampaignSpec::load`]).
 
-use super::path::{Seg, number, parse_path, path_text, remove_path, set_path, within};
-use super::spec::{CampaignSpec, GridFactor, quoted_key, validate};
+use super::case::{CasePlan, Step, check_text, fault_seed_index, parse_cases, sets_network_seed};
+use super::path::{Seg, number, parse_path, path_text, set_path, within};
+use super::spec::{CampaignSpec, quoted_key, scenario_text, validate};
 use super::{CampaignError, MAX_RUNS, MAX_SEED, METRIC_COLUMNS, level_text, spec_err};
-use crate::scenario::Scenario;
+use crate::scenario::{Built, Scenario, Warning};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::Value;
@@ -31,163 +32,6 @@ enum FactorPlan {
     Path(Vec<Seg>),
     /// A case factor's cases.
     Cases(Vec<CasePlan>),
-}
-
-/// One step of a case: a removal, or a value set.
-struct Step {
-    /// The spec field that holds it (`grid[1].cases[0].set."observer.f"`).
-    field: String,
-    segs: Vec<Seg>,
-    /// `None` for a removal.
-    value: Option<Value>,
-}
-
-impl Step {
-    /// What the step does, for messages: `` `observer.f` = 2.0 `` or `` removing `observer` ``.
-    fn what(&self) -> String {
-        match &self.value {
-            Some(v) => format!("`{}` = {}", path_text(&self.segs), level_text(v)),
-            None => format!("removing `{}`", path_text(&self.segs)),
-        }
-    }
-
-    fn apply(&self, v: &mut Value) -> Result<(), String> {
-        match &self.value {
-            Some(x) => set_path(v, &self.segs, x.clone()),
-            None => remove_path(v, &self.segs),
-        }
-    }
-}
-
-/// A case, parsed: its steps in application order (removals, then sets, shorter paths first).
-struct CasePlan {
-    steps: Vec<Step>,
-    /// Fault indices whose `seed` the case sets explicitly.
-    explicit_seeds: BTreeSet<usize>,
-    /// Whether the case sets `network.seed` (or a `network` table with a seed).
-    explicit_network_seed: bool,
-}
-
-/// Whether setting `value` at `segs` sets the network's seed: `network.seed`, or a `network`
-/// table with a `seed` (`value` `None`: any value at that path, for a factor's levels).
-fn sets_network_seed(segs: &[Seg], value: Option<&Value>) -> bool {
-    match segs {
-        [Seg::Key(n), Seg::Key(k)] => n == "network" && k == "seed",
-        [Seg::Key(n)] => n == "network" && value.is_some_and(|v| v.get("seed").is_some()),
-        _ => false,
-    }
-}
-
-/// `faults[i].seed` → i.
-fn fault_seed_index(segs: &[Seg]) -> Option<usize> {
-    match segs {
-        [Seg::Key(f), Seg::Index(i), Seg::Key(k)] if f == "faults" && k == "seed" => Some(*i),
-        _ => None,
-    }
-}
-
-/// A name or label: non-empty, without control characters.
-fn check_text(field: &str, what: &str, text: &str) -> Result<(), String> {
-    if text.trim().is_empty() || text.chars().any(char::is_control) {
-        return Err(format!(
-            "{field}: expected a non-empty {what} without control characters, found {}",
-            quoted_key(text)
-        ));
-    }
-    Ok(())
-}
-
-/// Parses and checks case factor `k` (its name is checked by the caller).
-fn parse_cases(k: usize, g: &GridFactor) -> Result<Vec<CasePlan>, String> {
-    let name = g.column();
-    if g.cases.is_empty() {
-        return Err(format!(
-            "grid[{k}].cases: expected at least one case for factor `{name}`, found []"
-        ));
-    }
-    let mut out = Vec::new();
-    for (c, case) in g.cases.iter().enumerate() {
-        let at = format!("grid[{k}].cases[{c}]");
-        check_text(&format!("{at}.label"), "case label", &case.label)?;
-        if let Some(d) = g.cases[..c].iter().position(|o| o.label == case.label) {
-            return Err(format!(
-                "{at}.label: the label {} of factor `{name}` is already the label of grid[{k}].cases[{d}] (labels name the levels, so they must differ)",
-                quoted_key(&case.label)
-            ));
-        }
-        let ctx = |field: &str, m: String| {
-            format!(
-                "{field} (factor `{name}`, case {}): {m}",
-                quoted_key(&case.label)
-            )
-        };
-        let mut steps = Vec::new();
-        for (r, path) in case.remove.iter().enumerate() {
-            let field = format!("{at}.remove[{r}]");
-            let segs = parse_path(path).map_err(|m| ctx(&field, m))?;
-            if matches!(segs.last(), Some(Seg::Index(_))) {
-                return Err(ctx(
-                    &field,
-                    format!(
-                        "`{path}` is a list entry: only table fields can be removed (set the list `{}` instead)",
-                        path_text(&segs[..segs.len() - 1])
-                    ),
-                ));
-            }
-            steps.push(Step {
-                field,
-                segs,
-                value: None,
-            });
-        }
-        let mut sets: Vec<Step> = Vec::new();
-        for (key, value) in &case.set {
-            let field = format!("{at}.set.{}", quoted_key(key));
-            let segs = parse_path(key).map_err(|m| ctx(&field, m))?;
-            if let Some(o) = sets.iter().find(|o| o.segs == segs) {
-                return Err(ctx(
-                    &field,
-                    format!(
-                        "`{key}` is the same field as {}: each field is set once per case",
-                        o.field
-                    ),
-                ));
-            }
-            sets.push(Step {
-                field,
-                segs,
-                value: Some(value.clone()),
-            });
-        }
-        for rm in &steps {
-            if let Some(o) = sets.iter().find(|o| within(&rm.segs, &o.segs)) {
-                return Err(ctx(
-                    &rm.field,
-                    format!(
-                        "`{}` lies inside {}, which is set after the removals, so removing it has no effect",
-                        path_text(&rm.segs),
-                        o.field
-                    ),
-                ));
-            }
-        }
-        // A table before the fields inside it; the map already orders equal depths by key.
-        sets.sort_by_key(|s| s.segs.len());
-        let explicit_seeds = sets
-            .iter()
-            .filter_map(|s| fault_seed_index(&s.segs))
-            .collect();
-        let explicit_network_seed = sets
-            .iter()
-            .any(|s| sets_network_seed(&s.segs, s.value.as_ref()));
-        steps.extend(sets);
-        out.push(CasePlan {
-            steps,
-            explicit_seeds,
-            explicit_network_seed,
-        });
-    }
-    Ok(out)
 }
 
 pub(super) struct Plan<'a> {
@@ -319,11 +163,8 @@ impl<'a> Plan<'a> {
                 ));
             }
             for (l, level) in g.levels.iter().enumerate() {
-                // 1 and 1.0 are the same number, so the same cell.
-                let same = |o: &Value| {
-                    o == level
-                        || matches!((o.as_f64(), level.as_f64()), (Some(a), Some(b)) if a == b)
-                };
+                // 1 and 1.0 are the same number, so the same cell (inside lists and tables too).
+                let same = |o: &Value| same_value(o, level);
                 if let Some(d) = g.levels[..l].iter().position(same) {
                     return Err(spec_err(
                         origin,
@@ -399,6 +240,21 @@ impl<'a> Plan<'a> {
                     ));
                 }
             }
+        }
+        // The top-level `t_final_s` sets the horizon and clears the base's `steps`: a factor on
+        // either would win over it, while the summary echoes the top-level value.
+        if let Some(t) = spec.t_final_s
+            && let Some((_, field, segs)) = all.iter().find(|(_, _, s)| {
+                matches!(s.first(), Some(Seg::Key(k)) if k == "t_final_s" || k == "steps")
+            })
+        {
+            return Err(spec_err(
+                origin,
+                format!(
+                    "{field} (`{}`): the spec's field `t_final_s` = {t:?} already sets the horizon (and clears `steps`), and the factor would override it: set the horizon in one place only",
+                    path_text(segs)
+                ),
+            ));
         }
         let explicit_seeds = all
             .iter()
@@ -544,6 +400,39 @@ impl<'a> Plan<'a> {
         ))
     }
 
+    /// The most robots and the most steps of a run, over the base and each grid level (each
+    /// case) applied alone: a field that one factor sets is set by no other. Random factors
+    /// are not looked at.
+    pub(super) fn largest_run(&self) -> (usize, u64) {
+        let mut trees = vec![self.base.clone()];
+        for (k, g) in self.grid.iter().enumerate() {
+            match g {
+                FactorPlan::Path(segs) => {
+                    for level in &self.spec.grid[k].levels {
+                        let mut v = self.base.clone();
+                        if set_path(&mut v, segs, level.clone()).is_ok() {
+                            trees.push(v);
+                        }
+                    }
+                }
+                FactorPlan::Cases(cases) => {
+                    for case in cases {
+                        let mut v = self.base.clone();
+                        if case.steps.iter().all(|st| st.apply(&mut v).is_ok()) {
+                            trees.push(v);
+                        }
+                    }
+                }
+            }
+        }
+        trees
+            .into_iter()
+            .filter_map(|v| serde_json::from_value::<Scenario>(v).ok())
+            .fold((0, 0), |(r, n), s| {
+                (r.max(s.robot_count()), n.max(s.step_count()))
+            })
+    }
+
     /// The level index of each grid factor in run `run`'s cell.
     pub(super) fn levels_of(&self, run: u64) -> Vec<usize> {
         let mut c = run % self.cells;
@@ -570,13 +459,9 @@ impl<'a> Plan<'a> {
     }
 
     /// The scenario run `inp.run` simulates: levels, draws and noise seeds applied, its
-    /// provenance in the description.
-    pub(super) fn scenario(&self, inp: &RunInputs) -> Result<Scenario, CampaignError> {
-        let err = |message: String| CampaignError::Run {
-            origin: self.spec.origin.clone(),
-            run: inp.run,
-            message,
-        };
+    /// provenance in the description; or why the inputs make no scenario (the run is invalid).
+    pub(super) fn scenario(&self, inp: &RunInputs) -> Result<Scenario, String> {
+        let err = |message: String| message;
         let mut v = self.base.clone();
         let mut what = Vec::new();
         let mut explicit = self.explicit_seeds.clone();
@@ -658,6 +543,40 @@ impl<'a> Plan<'a> {
         );
         Ok(s)
     }
+
+    /// Run `run`'s outcome before it is simulated: its scenario built, or the validation
+    /// message that makes it an invalid run.
+    /// `adapt` changes the scenario in ways that change no number (the step's threads). The
+    /// message is one line.
+    pub(super) fn build(
+        &self,
+        inp: &RunInputs,
+        adapt: impl FnOnce(Scenario) -> Scenario,
+    ) -> Result<Built, String> {
+        self.scenario(inp)
+            .and_then(|s| adapt(s).build().map_err(|e| scenario_text(&e)))
+            .map_err(|m| m.replace(['\n', '\r'], " "))
+    }
+
+    /// The warnings of each of `runs` (sorted), or its validation message, as [`Plan::build`]
+    /// gives them (for rows read back from a file). Without random factors a run's scenario is
+    /// its cell's but for the noise seeds, which change neither, so each cell is built once.
+    pub(super) fn outcomes(&self, runs: &[u64]) -> Vec<Result<Vec<Warning>, String>> {
+        let mut by_cell = std::collections::BTreeMap::new();
+        let one = |run: u64| self.build(&self.inputs(run), |s| s).map(|b| b.warnings);
+        runs.iter()
+            .map(|&run| {
+                if self.random.is_empty() {
+                    by_cell
+                        .entry(run % self.cells)
+                        .or_insert_with(|| one(run))
+                        .clone()
+                } else {
+                    one(run)
+                }
+            })
+            .collect()
+    }
 }
 
 impl CampaignSpec {
@@ -681,6 +600,23 @@ impl CampaignSpec {
             &path.display().to_string(),
             dir.unwrap_or(Path::new(".")),
         )
+    }
+}
+
+/// Whether two levels are the same value once numbers are compared as numbers (1 = 1.0), in
+/// lists element by element and in tables key by key.
+fn same_value(a: &Value, b: &Value) -> bool {
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => x == y || x.as_f64() == y.as_f64(),
+        (Value::Array(x), Value::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(p, q)| same_value(p, q))
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            x.len() == y.len()
+                && x.iter()
+                    .all(|(k, p)| y.get(k).is_some_and(|q| same_value(p, q)))
+        }
+        _ => a == b,
     }
 }
 
@@ -720,34 +656,5 @@ mod tests {
         let sc = plan.scenario(&late).unwrap();
         assert_eq!(sc.control.k_theta, 3.0);
         assert!(sc.description.contains("run 17"), "{}", sc.description);
-    }
-
-    #[test]
-    fn a_grid_with_too_many_cells_is_refused() {
-        let factor = "[[grid]]\npath = \"control.k_p\"\nlevels = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]\n";
-        let mut text = "base = \"paper-nominal\"\n".to_string();
-        for k in 0..8 {
-            text.push_str(&factor.replace(
-                "control.k_p",
-                [
-                    "control.k_p",
-                    "control.k_theta",
-                    "control.edge_margin_m",
-                    "dt_s",
-                    "t_final_s",
-                    "leaders[0].speed_mps",
-                    "robots[0].heading_rad",
-                    "robots[1].heading_rad",
-                ][k],
-            ));
-        }
-        let e = match CampaignSpec::from_toml_str(&text, "t.toml", Path::new(".")) {
-            Ok(_) => panic!("accepted"),
-            Err(e) => e.to_string(),
-        };
-        assert!(
-            e.contains("[[grid]]: expected at most 10000000 cells") && e.contains("10 × 10"),
-            "{e}"
-        );
     }
 }

@@ -36,12 +36,15 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
     };
     let out = Path::new(&args.out);
     let spec = campaign::CampaignSpec::load(Path::new(&args.spec))?;
-    // The base scenario's warnings (edges lost at t = 0, parts that cannot act, ...), once:
-    // every run shares them unless a factor changes what they are about.
-    if let Ok(base) = spec.scenario.build() {
-        for w in base.warnings.iter().chain(&base.first_step_warning()) {
-            eprintln!("warning: {}: base `{}`: {w}", args.spec, spec.base);
-        }
+    // The first step of the base, as `fov run` checks it (the runs themselves do not pay for
+    // it); what building the runs warns about comes with the cells, after the campaign.
+    if let Some(w) = spec
+        .scenario
+        .build()
+        .ok()
+        .and_then(|b| b.first_step_warning())
+    {
+        eprintln!("warning: {}: base `{}`: {w}", args.spec, spec.base);
     }
     // Until here a signal ends the process at once (nothing is written yet); from here the
     // first one stops the campaign after the runs in flight and keeps every finished row.
@@ -75,6 +78,41 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
             eprintln!("note: {note}");
         }
     }
+    // Memory, known before the work starts: the runs that fit at once set the threads, and a
+    // replay must fit with every step recorded.
+    let mem = campaign::memory_plan(&spec, &opts)?;
+    if let Some(short) = mem.limited_by {
+        eprintln!(
+            "note: {}: {} at once: {short}: running on {} instead of {} (each run: {} robots, about {})",
+            args.spec,
+            plural(mem.threads as u64 + 1, "run", "runs"),
+            plural(mem.threads as u64, "thread", "threads"),
+            mem.requested,
+            mem.robots,
+            fov_sim::memory::gb(mem.run_bytes),
+        );
+        opts.threads = Some(mem.threads);
+    }
+    if !args.log_runs.is_empty()
+        && let Err(short) = fov_sim::memory::check(mem.replay_bytes)
+    {
+        bail!(
+            "--log-runs: a replay records each of its run's {} steps of {} robots: {short}: log fewer runs of a shorter or smaller campaign, or none",
+            mem.steps,
+            mem.robots
+        );
+    }
+    // The replay logs are written into the folder too: none of them may be the spec.
+    let logs: Vec<String> = args
+        .log_runs
+        .iter()
+        .map(|r| format!("run-{r}.mcap"))
+        .collect();
+    campaign::check_spec_not_among(
+        &spec,
+        out,
+        &logs.iter().map(String::as_str).collect::<Vec<_>>(),
+    )?;
     let mut progress = Progress::new("fov campaign", "runs", Duration::ZERO, false);
     let outcome = campaign::run_in_dir(&spec, &opts, out, mode, &mut |done, of| {
         progress.update(done, of)
@@ -92,8 +130,21 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
         }
         Err(e) => return Err(e.into()),
     };
+    report_warnings(&args.spec, &result);
+    report_invalid(&args.spec, &result);
+    // An invalid run was not simulated: there is nothing to replay.
+    let (valid, invalid): (Vec<u64>, Vec<u64>) = args.log_runs.iter().partition(|&&r| {
+        result
+            .rows
+            .iter()
+            .find(|x| x.run == r)
+            .is_none_or(|x| x.is_valid())
+    });
+    for r in invalid {
+        eprintln!("warning: --log-runs: run {r} is invalid (not simulated), so it has no log");
+    }
     let logs = if stop.is_none() {
-        campaign::write_run_logs(out, &result, &args.log_runs)?
+        campaign::write_run_logs(out, &result, &valid)?
     } else {
         Vec::new()
     };
@@ -153,12 +204,81 @@ pub fn merge(args: &CampaignMergeArgs) -> Result<ExitCode> {
     }
     let mut result = campaign::merge(&dirs)?;
     campaign::write_outputs(out, &mut result)?;
+    report_warnings(&args.out, &result);
+    report_invalid(&args.out, &result);
     if args.json {
         println!("{}", serde_json::to_string(&result.summary)?);
     } else {
         print_campaign(&result);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Prints each distinct warning of the cells once on stderr, with the cells it concerns when
+/// not all of them.
+fn report_warnings(spec: &str, r: &CampaignResult) {
+    let cells = &r.summary.by_cell;
+    /// The most lines printed; the others are in summary.json.
+    const LINES: usize = 20;
+    let mut seen: std::collections::HashSet<(&str, &str)> = std::collections::HashSet::new();
+    let mut unprinted = 0u64;
+    for w in cells.iter().flat_map(|c| &c.warnings) {
+        if !seen.insert((w.code, w.text.as_str())) {
+            continue;
+        }
+        if seen.len() > LINES {
+            unprinted += 1;
+            continue;
+        }
+        let with: Vec<u64> = cells
+            .iter()
+            .filter(|c| c.warnings.contains(w))
+            .map(|c| c.cell)
+            .collect();
+        let which = if with.len() == cells.len() {
+            String::new()
+        } else {
+            let mut list: Vec<String> = with.iter().take(8).map(u64::to_string).collect();
+            if with.len() > 8 {
+                list.push("...".into());
+            }
+            format!(
+                " ({} {} of {})",
+                if with.len() == 1 { "cell" } else { "cells" },
+                list.join(", "),
+                cells.len()
+            )
+        };
+        eprintln!("warning: {spec}: {w}{which}");
+    }
+    if unprinted > 0 {
+        eprintln!(
+            "warning: {spec}: and {unprinted} more distinct warnings: see `warnings` in each cell of {}",
+            r.summary
+                .table
+                .as_deref()
+                .map_or("the summary".to_string(), |t| {
+                    Path::new(t)
+                        .with_file_name(campaign::SUMMARY_JSON)
+                        .display()
+                        .to_string()
+                })
+        );
+    }
+}
+
+/// One line on stderr for the invalid runs: how many, and the first one's message.
+fn report_invalid(spec: &str, r: &CampaignResult) {
+    let s = &r.summary;
+    if let Some(first) = r.rows.iter().find(|x| !x.is_valid()) {
+        eprintln!(
+            "warning: {spec}: {} of {} invalid, not simulated and counted in no rate (rows with invalid = 1); the first, run {}: {}",
+            s.invalid,
+            plural(s.runs, "run", "runs"),
+            first.run,
+            first.invalid.as_deref().unwrap_or("")
+        );
+    }
 }
 
 /// A rate with its Wilson interval, or `—` without runs.
@@ -188,7 +308,11 @@ pub fn print_campaign(r: &CampaignResult) {
     println!(
         "  every edge kept to the end in {} of {}: {}{}",
         s.preserved,
-        plural(s.runs, "run", "runs"),
+        if s.invalid > 0 {
+            plural(s.runs - s.invalid, "valid run", "valid runs")
+        } else {
+            plural(s.runs, "run", "runs")
+        },
         rate_text(s.preserved_rate, s.preserved_wilson95),
         if s.preserved_rate.is_some() {
             " (Wilson 95%)"
@@ -196,6 +320,13 @@ pub fn print_campaign(r: &CampaignResult) {
             ""
         }
     );
+    if s.invalid > 0 {
+        println!(
+            "  {} of {} invalid (not simulated; see the `error` column of the table)",
+            s.invalid,
+            plural(s.runs, "run", "runs")
+        );
+    }
     if s.stopped > 0 {
         println!(
             "  {} of {} stopped early (numerical failure), counted as not kept",
