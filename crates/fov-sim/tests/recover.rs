@@ -454,9 +454,22 @@ fn a_log_cut_anywhere_or_damaged_recovers_to_a_prefix_of_its_messages_without_a_
     assert!(last > all.values().map(Vec::len).sum::<usize>() / 2);
     // Zeros over the middle of the file, as a power loss can leave: a chunk's CRC stops the
     // reading there, and what comes before is kept.
+    // The zeros go into the body of the chunk that holds the middle of the file (records are
+    // an opcode byte, a u64 length and the body; a chunk's opcode is 0x06): zeros over a
+    // message index between chunks would take nothing from the linear reading.
     let mut damaged = bytes.clone();
     let mid = bytes.len() / 2;
-    damaged[mid..mid + 512].fill(0);
+    let mut pos = 8;
+    let (start, len) = loop {
+        let op = bytes[pos];
+        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        if op == 0x06 && pos + 9 + len > mid {
+            break (pos + 9, len);
+        }
+        pos += 9 + len;
+    };
+    let zeros = (len / 4).min(512);
+    damaged[start + len / 2..start + len / 2 + zeros].fill(0);
     let part = d.join("zeros.part");
     std::fs::write(&part, &damaged).unwrap();
     let out = d.join("zeros.mcap");

@@ -201,6 +201,74 @@ fn fields_that_do_not_apply_or_repeat_are_refused() {
         &["run", &hinf, "--no-log"],
         &["field `observer.f`", "gains = \"fixed\" only"],
     );
+    // A signal field the signal does not read, for each signal that reads some other field.
+    for (k, from, to, needles) in [
+        (
+            "ramp",
+            "slope_per_s = 0.2",
+            "slope_per_s = 0.2\namplitude = 3.0",
+            &[
+                "field `faults[0].amplitude`",
+                "no amplitude for signal = \"ramp\" (it reads slope_per_s)",
+                "found amplitude = 3",
+            ][..],
+        ),
+        (
+            "sine",
+            "frequency_hz = 1.0",
+            "frequency_hz = 1.0\nslope_per_s = 1e300",
+            &[
+                "field `faults[1].slope_per_s`",
+                "(it reads amplitude, frequency_hz, phase_rad)",
+                "found slope_per_s = 1e300",
+            ][..],
+        ),
+    ] {
+        let f = edited(&d, &format!("{k}.toml"), "paper", |t| t.replace(from, to));
+        refused(&d, &["run", &f, "--no-log"], needles);
+    }
+    let constant = edited(&d, "constant.toml", "paper", |t| {
+        t.replace(
+            "signal = \"ramp\"\nslope_per_s = 0.2",
+            "signal = \"constant\"\nvalue = 0.2\nseed = 7",
+        )
+    });
+    refused(
+        &d,
+        &["run", &constant, "--no-log"],
+        &[
+            "field `faults[0].seed`",
+            "no seed for signal = \"constant\" (it reads value)",
+        ],
+    );
+    let edge_twice = edited(&d, "edge-twice.toml", "paper", |t| {
+        format!(
+            "{t}\n[[faults]]\ntarget = \"camera\"\nedges = [[2, 3], [1, 2], [2, 3]]\nsignal = \"dropout\"\n"
+        )
+    });
+    refused(
+        &d,
+        &["run", &edge_twice, "--no-log"],
+        &[
+            "field `faults[2].edges[2]`",
+            "each edge at most once",
+            "edge [2, 3] a second time",
+        ],
+    );
+    std::fs::write(
+        d.join("speed.toml"),
+        formation("chain", "leader_speed_mps = 0.2\n[[leaders]]\nrobot = 10\nmotion = \"unicycle\"\nspeed_mps = 0.1\n"),
+    )
+    .unwrap();
+    refused(
+        &d,
+        &["run", "speed.toml", "--no-log"],
+        &[
+            "field `formation.leader_speed_mps`",
+            "beside [[leaders]]",
+            "found leader_speed_mps = 0.2 and 1 [[leaders]]",
+        ],
+    );
     std::fs::write(
         d.join("levels.toml"),
         "base = \"paper-nominal\"\nt_final_s = 0.1\nruns = 1\nseed = 1\n[[grid]]\npath = \"control.k_p\"\nlevels = [1.5, 2.0, 1.5]\n",

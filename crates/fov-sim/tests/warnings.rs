@@ -112,3 +112,42 @@ fn a_robot_thrown_by_its_first_step_is_announced_and_a_campaign_says_its_bases_w
         "{err}"
     );
 }
+
+/// A file's `threads` beyond 4 per CPU runs on 4 per CPU, with a warning (a file travels
+/// between machines; the flag refuses it), and the trajectory is that of any thread count.
+#[test]
+fn threads_beyond_the_machine_run_on_its_limit_with_a_warning() {
+    let d = scratch_in("warnings", "threads");
+    let many = builtin_with(&d, "many.toml", "paper-nominal", |t| {
+        format!("threads = 1024\n{t}")
+    });
+    let one = builtin_with(&d, "one.toml", "paper-nominal", |t| {
+        format!("threads = 1\n{t}")
+    });
+    let run = |f: &std::path::Path| {
+        let (code, out, err) = fov_in(
+            &d,
+            &["run", f.to_str().unwrap(), "--no-log", "--quiet", "--json"],
+        );
+        assert_eq!(code, 0, "{err}");
+        (
+            serde_json::from_str::<serde_json::Value>(&out).unwrap(),
+            err,
+        )
+    };
+    let (s_many, err) = run(&many);
+    let cpus = std::thread::available_parallelism().map_or(1, usize::from);
+    let limit = (4 * cpus).min(1024);
+    assert!(
+        warnings_of(&err).iter().any(|l| l.contains(&format!(
+            "threads = 1024 is more than 4 threads per CPU here: the step runs on {limit}"
+        ))),
+        "{err}"
+    );
+    assert_eq!(s_many["warnings"][0]["code"], "threads-above-cpus");
+    let (s_one, err) = run(&one);
+    assert!(warnings_of(&err).is_empty(), "{err}");
+    for key in ["min_side_distance_m", "cost_F_final", "lyapunov_final"] {
+        assert_eq!(s_many[key], s_one[key], "{key}");
+    }
+}

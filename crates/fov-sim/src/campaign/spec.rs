@@ -490,8 +490,7 @@ pub struct CampaignOptions {
 
 /// The largest `--threads` accepted: 4 per CPU, at most 1024.
 pub fn max_threads() -> usize {
-    let cpus = std::thread::available_parallelism().map_or(1, usize::from);
-    cpus.saturating_mul(4).min(1024)
+    crate::scenario::max_threads()
 }
 
 /// The worker count: `threads` checked against 1 ..= [`max_threads`], or the default

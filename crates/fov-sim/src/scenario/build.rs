@@ -283,7 +283,7 @@ impl Scenario {
             }),
             adaptive,
             monitor: self.monitor,
-            threads: self.threads,
+            threads: self.threads.min(super::max_threads()),
             kernel: self.kernel.core(),
         };
         // `kernel = "fast"` applies to the plain law only; the refusal names what the file set
@@ -356,7 +356,8 @@ impl Scenario {
 /// Something the user should know about a scenario before its run: a stable `code` for
 /// scripts (`edge-lost-at-start`, `steps-override-t-final`, `t-final-not-whole-steps`,
 /// `fault-after-end`, `sine-above-nyquist`, `camera-fault-unread`, `turn-after-end`,
-/// `network-without-detector`, `detector-window-longer-than-run`, `first-step-too-fast`) and the
+/// `network-without-detector`, `detector-window-longer-than-run`, `first-step-too-fast`,
+/// `threads-above-cpus`) and the
 /// sentence the command prints.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
 pub struct Warning {
@@ -461,6 +462,13 @@ impl Scenario {
                     )));
                 }
             }
+        }
+        if self.threads > super::max_threads() {
+            out.push(("threads-above-cpus", format!(
+                "threads = {} is more than 4 threads per CPU here: the step runs on {} (the trajectory is the same for every thread count)",
+                self.threads,
+                super::max_threads()
+            )));
         }
         if self.network.is_some() && self.detector.is_none() {
             out.push(("network-without-detector", 

@@ -21,6 +21,14 @@ pub const DEFAULT_FORMATION_MARGIN_M: f64 = 0.1;
 pub const DEFAULT_LEADER_SPEED_MPS: f64 = 0.1;
 /// The largest `threads`.
 pub const MAX_THREADS: usize = 1024;
+
+/// The most threads a run or a campaign starts here: 4 per CPU, at most [`MAX_THREADS`]. A
+/// file's larger `threads` runs on this many, with a warning (`threads-above-cpus`): the
+/// trajectory is the same for every thread count, and a file travels between machines.
+pub fn max_threads() -> usize {
+    let cpus = std::thread::available_parallelism().map_or(1, usize::from);
+    cpus.saturating_mul(4).min(MAX_THREADS)
+}
 /// The largest `formation.robots`.
 pub const MAX_FORMATION_ROBOTS: usize = 10_000_000;
 /// Memory a run takes per robot, as [`check_memory`] reckons it (bytes; measured: about 700 for
@@ -145,6 +153,17 @@ impl Scenario {
             }
             if let Some(v) = f.leader_speed_mps {
                 finite("formation.leader_speed_mps", v)?;
+                if !self.leaders.is_empty() {
+                    return Err(ConfigError::new(
+                        "formation.leader_speed_mps",
+                        "no leader_speed_mps beside [[leaders]] (the [[leaders]] set the \
+                         leaders' motion)",
+                        format!(
+                            "leader_speed_mps = {v} and {} [[leaders]]",
+                            self.leaders.len()
+                        ),
+                    ));
+                }
             }
             check_memory("formation.robots", f.robots)?;
             let at = |name: &str| format!("formation.{name}");
@@ -691,6 +710,13 @@ fn validate_fault(
                     format!("[{}, {}]", e[0], e[1]),
                 ));
             }
+            if f.edges[..q].contains(e) {
+                return Err(ConfigError::new(
+                    format!("edges[{q}]"),
+                    "each edge at most once (list a second fault for a second signal)",
+                    format!("edge [{}, {}] a second time", e[0], e[1]),
+                ));
+            }
         }
     } else {
         if !f.edges.is_empty() {
@@ -751,6 +777,7 @@ fn validate_fault(
             format!("signal = \"{}\" with tau_s", s.name()),
         ));
     }
+    signal_fields_apply(f)?;
     match s {
         SignalKind::Ramp => finite("slope_per_s", need(f.slope_per_s, "slope_per_s", s)?)?,
         SignalKind::Sine => {
@@ -797,4 +824,58 @@ fn validate_fault(
         }
     }
     Ok(())
+}
+
+/// The signal fields of a fault that its `signal` reads: any other one is refused, so that a
+/// value given to a field the signal ignores (a ramp's `amplitude`) cannot pass unnoticed.
+fn signal_fields_apply(f: &FaultSection) -> Result<(), ConfigError> {
+    let reads: &[&str] = match f.signal {
+        SignalKind::Ramp => &["slope_per_s"],
+        SignalKind::Sine => &["amplitude", "frequency_hz", "phase_rad"],
+        SignalKind::Step | SignalKind::Constant => &["value"],
+        SignalKind::Noise => &["std_dev", "seed", "period_s"],
+        SignalKind::GaussMarkov => &["std_dev", "seed", "period_s", "tau_s"],
+        SignalKind::Dropout => &[],
+        SignalKind::Spoof => &["rate_mps", "max_m"],
+    };
+    let num = |v: Option<f64>| v.map(|x| x.to_string());
+    let given = [
+        ("slope_per_s", num(f.slope_per_s)),
+        ("amplitude", num(f.amplitude)),
+        ("frequency_hz", num(f.frequency_hz)),
+        ("phase_rad", num(f.phase_rad)),
+        ("value", num(f.value)),
+        ("std_dev", num(f.std_dev)),
+        ("seed", f.seed.map(|x| x.to_string())),
+        ("period_s", num(f.period_s)),
+        ("tau_s", num(f.tau_s)),
+        ("rate_mps", num(f.rate_mps)),
+        ("max_m", num(f.max_m)),
+    ];
+    match given
+        .iter()
+        .find(|(name, set)| set.is_some() && !reads.contains(name))
+    {
+        None => Ok(()),
+        Some((name, value)) => {
+            let expected = if reads.is_empty() {
+                format!(
+                    "no {name} for signal = \"{}\" (it reads no signal field)",
+                    f.signal.name()
+                )
+            } else {
+                format!(
+                    "no {name} for signal = \"{}\" (it reads {})",
+                    f.signal.name(),
+                    reads.join(", ")
+                )
+            };
+            let value = value.as_deref().unwrap_or_default();
+            Err(ConfigError::new(
+                *name,
+                expected,
+                format!("{name} = {value}"),
+            ))
+        }
+    }
 }
