@@ -68,7 +68,10 @@ fn a_swarm_larger_than_the_address_space_allows_is_refused_before_it_is_built() 
         assert!(out.is_empty(), "{cmd}: {out}");
         assert!(!err.contains("memory allocation"), "{cmd}: {err}");
         assert!(err.contains("field `formation.robots`"), "{cmd}: {err}");
-        assert!(err.contains("could not be reserved"), "{cmd}: {err}");
+        assert!(
+            err.contains("the address space this process may still reserve, ulimit -v"),
+            "{cmd}: {err}"
+        );
     }
     let (code, _, err) = sh(
         &d,
@@ -76,7 +79,7 @@ fn a_swarm_larger_than_the_address_space_allows_is_refused_before_it_is_built() 
     );
     assert_eq!(code, 1, "{err}");
     assert!(
-        err.contains("--robots") && err.contains("could not be reserved"),
+        err.contains("--robots") && err.contains("ulimit -v"),
         "{err}"
     );
 }

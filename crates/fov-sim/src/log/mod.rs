@@ -96,8 +96,23 @@ pub struct LogOptions {
     /// this much wall-clock time (default [`crate::output::FLUSH_INTERVAL`], 1 s; `None`: only
     /// at `chunk_size`). A run killed by SIGKILL loses at most the chunk being written: the
     /// last `chunk_size` bytes or this much time, whichever is less. Only where chunks end
-    /// depends on it, not what the log holds.
+    /// depends on it, not what the log holds. The default reads `FOV_LOG_FLUSH_S` (seconds;
+    /// `0`: chunks end only at `chunk_size`, so that the log's bytes, not only its records, are
+    /// the same on every machine).
     pub flush_interval: Option<std::time::Duration>,
+}
+
+/// The default [`LogOptions::flush_interval`]: `FOV_LOG_FLUSH_S` seconds when it is set to a
+/// finite number ≥ 0 (0: none), else [`crate::output::FLUSH_INTERVAL`].
+pub fn default_flush_interval() -> Option<std::time::Duration> {
+    match std::env::var("FOV_LOG_FLUSH_S")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+    {
+        Some(s) if s == 0.0 => None,
+        Some(s) if s.is_finite() && s > 0.0 => std::time::Duration::try_from_secs_f64(s).ok(),
+        _ => Some(crate::output::FLUSH_INTERVAL),
+    }
 }
 
 impl Default for LogOptions {
@@ -105,7 +120,7 @@ impl Default for LogOptions {
         Self {
             compression_threads: 0,
             chunk_size: 1 << 20,
-            flush_interval: Some(crate::output::FLUSH_INTERVAL),
+            flush_interval: default_flush_interval(),
         }
     }
 }

@@ -153,8 +153,9 @@ pub(crate) const SIGNALS: &[&str] = &["ramp", "sine", "step", "constant", "noise
 pub(crate) fn fault(c: Chaos, n: usize) -> BoxedStrategy<Value> {
     // The signal's own fields are present unless chaos drops one.
     let need = if c.0 == 0 { 100 } else { 100 - c.wild() };
-    // Fields of other signals are allowed and ignored.
-    let other = if c.0 == 0 { 10 } else { 20 };
+    // Fields of other signals are refused: valid documents have none, chaotic ones sometimes.
+    let other = if c.0 == 0 { 0 } else { 20 };
+
     (
         word(c, &["sensor", "actuator"]),
         prop::collection::vec(robot_numbers(c, n), if c.0 == 0 { 1..=3 } else { 0..=3 }),
@@ -208,14 +209,15 @@ pub(crate) fn fault(c: Chaos, n: usize) -> BoxedStrategy<Value> {
                 own("frequency_hz", freq, &["sine"]);
                 own("value", value, &["step", "constant"]);
                 own("std_dev", std_dev, &["noise"]);
+                // Optional fields: only where the signal reads them (or as chaos's extras).
                 if let Some(p) = phase {
-                    t.insert("phase_rad".into(), p);
+                    own("phase_rad", p, &["sine"]);
                 }
                 if let Some(s) = seed {
-                    t.insert("seed".into(), s);
+                    own("seed", s, &["noise", "gauss_markov"]);
                 }
                 if let Some(p) = period {
-                    t.insert("period_s".into(), p);
+                    own("period_s", p, &["noise", "gauss_markov"]);
                 }
                 if let Some(s) = start {
                     t.insert("start_s".into(), s);
