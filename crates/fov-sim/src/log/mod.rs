@@ -109,7 +109,7 @@ pub fn default_flush_interval() -> Option<std::time::Duration> {
         .ok()
         .and_then(|v| v.trim().parse::<f64>().ok())
     {
-        Some(s) if s == 0.0 => None,
+        Some(0.0) => None,
         Some(s) if s.is_finite() && s > 0.0 => std::time::Duration::try_from_secs_f64(s).ok(),
         _ => Some(crate::output::FLUSH_INTERVAL),
     }
