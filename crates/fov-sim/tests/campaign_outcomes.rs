@@ -26,6 +26,18 @@ fn records(path: &Path) -> Vec<Vec<String>> {
         .collect()
 }
 
+/// The records of a runs.csv without its `wall_s` column (the one that differs between runs).
+fn records_without_wall(path: &Path) -> Vec<Vec<String>> {
+    let recs = records(path);
+    let w = col(&recs[0], "wall_s");
+    recs.into_iter()
+        .map(|mut r| {
+            r.remove(w);
+            r
+        })
+        .collect()
+}
+
 fn col(header: &[String], name: &str) -> usize {
     header.iter().position(|h| h == name).unwrap()
 }
@@ -100,16 +112,7 @@ fn invalid_draws_become_rows_counted_in_no_rate() {
     let (code, out, err) = fov_in(&d, &["campaign-merge", "s0", "s1", "--out", "m", "--json"]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(json(&out)["invalid"], n_inv);
-    let without_wall = |p: &str| {
-        let recs = records(&d.join(p));
-        let w = col(&recs[0], "wall_s");
-        recs.into_iter()
-            .map(|mut r| {
-                r.remove(w);
-                r
-            })
-            .collect::<Vec<_>>()
-    };
+    let without_wall = |p: &str| records_without_wall(&d.join(p));
     assert_eq!(without_wall("m/runs.csv"), without_wall("out/runs.csv"));
     let (code, out, err) = fov_in(
         &d,
@@ -455,16 +458,7 @@ fn the_threads_are_lowered_to_the_runs_the_memory_holds() {
     assert_eq!(code, 0, "{err}");
     assert_eq!(json(&out)["threads"], 4);
     assert!(!err.contains("note:"), "{err}");
-    let rows = |p: &str| {
-        let recs = records(&d.join(p));
-        let w = col(&recs[0], "wall_s");
-        recs.into_iter()
-            .map(|mut r| {
-                r.remove(w);
-                r
-            })
-            .collect::<Vec<_>>()
-    };
+    let rows = |p: &str| records_without_wall(&d.join(p));
     assert_eq!(rows("low/runs.csv"), rows("all/runs.csv"));
     // One run is never simulated beside another: it needs no room for a second.
     let (code, out, err) = sh(

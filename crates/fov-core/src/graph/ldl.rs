@@ -80,29 +80,30 @@ impl Budget {
     };
 
     fn check(self, bytes: u64, stage: &'static str) -> Result<(), GraphTooLarge> {
-        if bytes > self.bytes {
-            Err(GraphTooLarge {
-                need: bytes,
-                limit: self.bytes,
-                resource: Resource::Bytes,
-                stage,
-            })
-        } else {
-            Ok(())
-        }
+        within(bytes, self.bytes, Resource::Bytes, stage)
     }
 
     fn check_work(self, operations: u64, stage: &'static str) -> Result<(), GraphTooLarge> {
-        if operations > self.operations {
-            Err(GraphTooLarge {
-                need: operations,
-                limit: self.operations,
-                resource: Resource::Operations,
-                stage,
-            })
-        } else {
-            Ok(())
-        }
+        within(operations, self.operations, Resource::Operations, stage)
+    }
+}
+
+/// `need` against `limit`, the refusal naming `resource` and `stage`.
+fn within(
+    need: u64,
+    limit: u64,
+    resource: Resource,
+    stage: &'static str,
+) -> Result<(), GraphTooLarge> {
+    if need > limit {
+        Err(GraphTooLarge {
+            need,
+            limit,
+            resource,
+            stage,
+        })
+    } else {
+        Ok(())
     }
 }
 
