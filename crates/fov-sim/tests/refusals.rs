@@ -68,10 +68,7 @@ fn a_swarm_larger_than_the_address_space_allows_is_refused_before_it_is_built() 
         assert!(out.is_empty(), "{cmd}: {out}");
         assert!(!err.contains("memory allocation"), "{cmd}: {err}");
         assert!(err.contains("field `formation.robots`"), "{cmd}: {err}");
-        assert!(
-            err.contains("the address space this process may still reserve, ulimit -v"),
-            "{cmd}: {err}"
-        );
+        assert!(err.contains("could not be reserved"), "{cmd}: {err}");
     }
     let (code, _, err) = sh(
         &d,
@@ -79,7 +76,7 @@ fn a_swarm_larger_than_the_address_space_allows_is_refused_before_it_is_built() 
     );
     assert_eq!(code, 1, "{err}");
     assert!(
-        err.contains("--robots") && err.contains("ulimit -v"),
+        err.contains("--robots") && err.contains("could not be reserved"),
         "{err}"
     );
 }
@@ -393,5 +390,28 @@ fn gauss_markov_faults_without_a_positive_time_constant_are_refused_by_name() {
         &d,
         &["run", &white, "--no-log"],
         &["field `faults[0].tau_s`", "signal = \"gauss_markov\""],
+    );
+}
+
+/// `fov run` checks the room a run takes beside the swarm's own bytes (address space for
+/// reserved capacity, thread stacks and arenas): a chain of 2·10⁵ robots under a 500 MB
+/// address-space limit aborted before.
+#[test]
+fn a_run_checks_its_address_space_before_it_is_built() {
+    let d = scratch("room");
+    std::fs::write(
+        d.join("chain.toml"),
+        "name = \"c\"\nt_final_s = 0.05\n[formation]\nkind = \"chain\"\nrobots = 200000\nspacing_m = 3.85\n",
+    )
+    .unwrap();
+    let (code, out, err) = sh(&d, "ulimit -v 500000; \"$FOV\" run chain.toml --no-log");
+    assert_eq!(code, 1, "{err}");
+    assert!(out.is_empty(), "{out}");
+    assert!(!err.contains("memory allocation"), "{err}");
+    assert!(
+        err.contains(
+            "chain.toml: field `formation.robots`: expected a swarm this process can hold"
+        ) && err.contains("the address space this process may still reserve, ulimit -v"),
+        "{err}"
     );
 }

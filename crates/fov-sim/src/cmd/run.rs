@@ -183,6 +183,13 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     if let Some(k) = args.kernel {
         sc.kernel = k;
     }
+    let field = if sc.formation.is_some() {
+        "formation.robots"
+    } else {
+        "robots"
+    };
+    fov_sim::scenario::check_room(field, sc.robot_count())
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.scenario))?;
     let mut built = sc.build()?;
     // The first-step check is the command's own (a run's cost for a campaign or Python); its
     // warning joins the others in the summary too.

@@ -26,7 +26,7 @@ pub use builtins::{BUILTINS, builtin_list, builtin_text};
 pub use sections::*;
 pub use validate::{
     BYTES_PER_ROBOT, DEFAULT_MAX_STEPS, MAX_FORMATION_ROBOTS, MAX_THREADS, check_memory,
-    max_threads,
+    check_room, max_threads,
 };
 
 use crate::input::{InputError, InputLimits};

@@ -37,15 +37,38 @@ pub const BYTES_PER_ROBOT: usize = 800;
 /// The largest seed (TOML integers are i64).
 pub const MAX_SEED: u64 = i64::MAX as u64;
 
-/// Refuses `robots` robots when this process cannot hold their memory (about
+/// Refuses `robots` robots when this process cannot allocate their memory (about
 /// [`BYTES_PER_ROBOT`] each) before anything is built: an allocation that fails later ends the
-/// process with an abort and no message. The memory is checked against what the system states
-/// available ([`crate::memory::available_bytes`]) and the address space, about twice as much
-/// plus 66 MiB (capacity reserved ahead of use, a thread's stack and allocator arena), by
-/// reserving it ([`crate::memory::check_with`]: no page is touched), so that it fails where the
-/// address-space limit (`ulimit -v`) or the system's overcommit rule would refuse the run's
-/// allocations.
+/// process with an abort and no message. The probe reserves address space only (no page is
+/// touched), so it fails where the address-space limit (`ulimit -v`) or the system's
+/// overcommit rule would refuse the run's allocations. Part of [`Scenario::validate`], so it
+/// asks only for the swarm's own bytes: a campaign's runs are validated beside other runs,
+/// whose memory its plan has counted already. A command about to run one scenario alone asks
+/// [`check_room`] as well.
 pub fn check_memory(field: &str, robots: usize) -> Result<(), ConfigError> {
+    let bytes = robots.saturating_mul(BYTES_PER_ROBOT);
+    let mut probe = Vec::<u8>::new();
+    if probe.try_reserve_exact(bytes).is_ok() {
+        return Ok(());
+    }
+    Err(ConfigError::new(
+        field,
+        format!(
+            "a swarm this process can allocate (about {BYTES_PER_ROBOT} bytes per robot: \
+             {:.1} GB here, which could not be reserved)",
+            bytes as f64 / 1e9
+        ),
+        robots,
+    ))
+}
+
+/// The whole room a run of `robots` robots takes in this process, checked before it is built:
+/// the swarm's memory against what the system states available
+/// ([`crate::memory::available_bytes`]) and about twice as much address space plus 66 MiB
+/// (capacity reserved ahead of use, the step threads' stacks and allocator arenas) by
+/// reserving it ([`crate::memory::check_with`]; no page is touched). A chain of 2·10⁵ robots
+/// under `ulimit -v 500000` passed [`check_memory`] and then aborted.
+pub fn check_room(field: &str, robots: usize) -> Result<(), ConfigError> {
     let bytes = (robots as u64).saturating_mul(BYTES_PER_ROBOT as u64);
     let address = bytes.saturating_mul(2).saturating_add(66 << 20);
     crate::memory::check_with(bytes, address).map_err(|short| {
