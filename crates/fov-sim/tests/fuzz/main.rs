@@ -8,15 +8,18 @@
 //!
 //! The exact regressions (`regressions`) pin individual inputs the fuzzing is built around. The
 //! other modules: `watchdog` (hang and panic guards), `fields` (field paths in a parsed
-//! document), `contract` (what every input must satisfy), `values` and `scenario_gen`
-//! (generators), and the properties `structured`, `mutated` and `campaign_specs`.
+//! document), `contract` (what every input must satisfy), `values`, `scenario_gen`,
+//! `mutations` and `spec_gen` (generators, shared with the command-line fuzz of
+//! `tests/cli_fuzz/`), and the properties `structured`, `mutated` and `campaign_specs`.
 
 mod campaign_specs;
 mod contract;
 mod fields;
 mod mutated;
+mod mutations;
 mod regressions;
 mod scenario_gen;
+mod spec_gen;
 mod structured;
 mod values;
 mod watchdog;
