@@ -146,7 +146,11 @@ fn main() -> ExitCode {
     match dispatch(cli.command) {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            // Numbers in short form (`1e300`, not 301 digits), whichever layer wrote them.
+            eprintln!(
+                "error: {}",
+                fov_core::error::tidy_numbers(&format!("{err:#}"))
+            );
             ExitCode::FAILURE
         }
     }

@@ -15,20 +15,85 @@ pub fn plain(msg: &str) -> String {
         if let Some(rest) = out.strip_prefix(head)
             && let Some((found, expected)) = rest.split_once(", expected ")
         {
+            // An integer beyond 64 bits is `integer `X` as i128`.
             let found = found
                 .trim_start_matches("integer ")
                 .trim_start_matches("floating point ")
                 .trim_start_matches("string ")
+                .trim_end_matches(" as i128")
                 .trim_matches('`');
             out = format!("expected {}, found {found}", words(expected));
             return out;
         }
+    }
+    if let Some((head, list)) = out.split_once(", expected one of ") {
+        return format!("{head}, expected {}", one_of(head, list));
     }
     if let Some(i) = out.find("expected ") {
         let (a, b) = out.split_at(i + "expected ".len());
         out = format!("{a}{}", words(b));
     }
     out
+}
+
+/// Longest list of names a message spells out in full.
+const LIST_CHARS: usize = 100;
+
+/// `one of `a`, `b`` for serde's list of the names a table may hold, kept short: a long list
+/// (the 25 top-level fields of a scenario) becomes the names close to the unknown one in
+/// `head` (``unknown field `x` ``) and the number of the others.
+fn one_of(head: &str, list: &str) -> String {
+    // serde_json's position (` at line L column C`) stays at the end.
+    let (list, at) = match list.rfind(" at line ") {
+        Some(i) => list.split_at(i),
+        None => (list, ""),
+    };
+    if list.len() <= LIST_CHARS {
+        return format!("one of {list}{at}");
+    }
+    let names: Vec<&str> = list.split(", ").map(|n| n.trim_matches('`')).collect();
+    let unknown = head
+        .rsplit_once(" `")
+        .map_or("", |(_, u)| u.trim_end_matches('`'));
+    let close: Vec<String> = names
+        .iter()
+        .filter(|n| close_to(unknown, n))
+        .map(|n| format!("`{n}`"))
+        .collect();
+    if close.is_empty() {
+        format!("one of {} names (none close to it){at}", names.len())
+    } else {
+        format!(
+            "one of {} names, such as {}{at}",
+            names.len(),
+            close.join(", ")
+        )
+    }
+}
+
+/// Whether two names are close: one holds the other, or they differ by at most a third of
+/// their letters (edit distance).
+fn close_to(a: &str, b: &str) -> bool {
+    if a.is_empty() {
+        return false;
+    }
+    if a.contains(b) || b.contains(a) {
+        return true;
+    }
+    let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.iter().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let next = (prev + usize::from(ca != cb))
+                .min(row[j] + 1)
+                .min(row[j + 1] + 1);
+            prev = row[j + 1];
+            row[j + 1] = next;
+        }
+    }
+    row[b.len()] <= a.len().max(b.len()) / 3
 }
 
 /// The words for the deserializer's description of an expected type (the rest of the text kept).
@@ -87,6 +152,34 @@ mod tests {
         assert_eq!(
             plain("unknown field `x`, expected one of `a`, `b`"),
             "unknown field `x`, expected one of `a`, `b`"
+        );
+        assert_eq!(
+            plain("invalid type: integer `18446744073709551616` as i128, expected a sequence"),
+            "expected a sequence, found 18446744073709551616"
+        );
+        // A long list of names becomes those close to the unknown one.
+        let fields = "`name`, `description`, `dt_s`, `t_final_s`, `steps`, `max_steps`, \
+                      `integrator`, `fov`, `potentials`, `control`, `robots`, `formation`, \
+                      `monitor`, `threads`, `kernel`, `edges`";
+        assert_eq!(
+            plain(&format!("unknown field `step`, expected one of {fields}")),
+            "unknown field `step`, expected one of 16 names, such as `steps`, `max_steps`"
+        );
+        assert_eq!(
+            plain(&format!(
+                "unknown field `robot_s`, expected one of {fields}"
+            )),
+            "unknown field `robot_s`, expected one of 16 names, such as `robots`"
+        );
+        assert_eq!(
+            plain(&format!("unknown field `zzz`, expected one of {fields}")),
+            "unknown field `zzz`, expected one of 16 names (none close to it)"
+        );
+        assert_eq!(
+            plain(&format!(
+                "unknown field `zzz`, expected one of {fields} at line 1 column 9"
+            )),
+            "unknown field `zzz`, expected one of 16 names (none close to it) at line 1 column 9"
         );
         assert_eq!(
             plain("missing field `spacing_m`"),

@@ -525,7 +525,7 @@ fn spec_errors_name_the_file_and_the_field() {
     assert!(e.starts_with("bad.toml:") && e.contains("rnus"), "{e}");
     let e = spec_error("base = \"nope\"\n", &dir);
     assert!(
-        e.contains("field `base`") && e.contains("paper-nominal"),
+        e.contains("field `base`") && e.contains("`fov scenarios` lists them"),
         "{e}"
     );
     let g = |path: &str, levels: &str| {
@@ -543,7 +543,7 @@ fn spec_errors_name_the_file_and_the_field() {
     assert!(e.contains("unknown field `kp`"), "{e}");
     let e = g("control.k_p", "[1.0, \"fast\"]");
     assert!(
-        e.contains("grid[0].levels[1]") && e.contains("invalid type"),
+        e.contains("grid[0].levels[1]") && e.contains("expected a number, found \"fast\""),
         "{e}"
     );
     let e = g("adaptive.mode", "[\"paper\", \"bogus\"]");

@@ -610,7 +610,7 @@ fn case_factor_errors_name_the_factor_the_case_and_the_field() {
         &[
             "grid[0].cases[0].set.\"control.k_p\"",
             "case \"fast\"",
-            "invalid type",
+            "expected a number, found \"fast\"",
         ],
     );
     let e = spec_error(&grid(

@@ -101,10 +101,9 @@ impl DesignError {
                 expected, found, ..
             } => format!("expected {expected}, found {found}"),
             Self::Undetectable { sigma_min_a } => format!(
-                "A is singular (σmin(A) = {sigma_min_a:e}), so the design pair (Ā, C̄) is not detectable: \
-                 the closed loop [A − F2, −A; F1, 0] keeps an eigenvalue at 0 for every F1, F2 and no H∞ \
-                 observer gains exist (the paper's single integrators, A = 0, are this case); use a \
-                 nonsingular observer model A"
+                "A is singular (σmin(A) = {sigma_min_a:e}), so the design pair (Ā, C̄) is not detectable \
+                 and no H∞ observer gains exist (the paper's single integrators, A = 0, are this case); \
+                 use a nonsingular observer model A"
             ),
             Self::GammaBelowBound { gamma, bound } => format!(
                 "the target γ = {gamma} is at or below the lower bound σmax(A⁻¹) = {bound} that no gains \

@@ -516,7 +516,7 @@ impl<'a> Plan<'a> {
                 && let Err(e) = serde_json::from_value::<Scenario>(probe)
                 && e.to_string().contains("unknown field")
             {
-                return Err(ctx(st, e.to_string()));
+                return Err(ctx(st, crate::words::plain(&e.to_string())));
             }
         }
         let Err(m) = check_scenario(v) else {
@@ -686,7 +686,7 @@ impl CampaignSpec {
 
 /// Reads a JSON tree as a scenario and validates it.
 fn check_scenario(v: Value) -> Result<(), String> {
-    let s: Scenario = serde_json::from_value(v).map_err(|e| e.to_string())?;
+    let s: Scenario = serde_json::from_value(v).map_err(|e| crate::words::plain(&e.to_string()))?;
     validate(&s)
 }
 

@@ -4,7 +4,7 @@
 
 use super::{CampaignError, MAX_SEED, option_err, spec_err};
 use crate::interrupt::Interrupt;
-use crate::scenario::{BUILTINS, Scenario, ScenarioError, builtin_text};
+use crate::scenario::{Scenario, ScenarioError, builtin_text};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -244,7 +244,7 @@ impl CampaignSpec {
     /// base by [`CampaignSpec::from_toml_str`], which builds the spec's plan.
     pub(super) fn parse(text: &str, origin: &str, base_dir: &Path) -> Result<Self, CampaignError> {
         let file: SpecFile = toml::from_str(text)
-            .map_err(|e| spec_err(origin, e.to_string().trim_end().replace('\n', "\n  ")))?;
+            .map_err(|e| spec_err(origin, crate::scenario::toml_error_line(text, &e)))?;
         // JSON levels cannot hold NaN or infinities (they would silently become null, i.e. the
         // field's default): find them in the TOML itself and refuse them by name.
         if let Ok(toml::Value::Table(doc)) = toml::from_str::<toml::Value>(text)
@@ -406,8 +406,7 @@ fn load_base(base: &str, origin: &str, base_dir: &Path) -> Result<Scenario, Camp
         return Err(spec_err(
             origin,
             format!(
-                "field `base`: expected a built-in scenario ({}) or a path to a scenario .toml, found `{base}` (no file {})",
-                BUILTINS.iter().map(|b| b.0).collect::<Vec<_>>().join(", "),
+                "field `base`: expected a built-in scenario (`fov scenarios` lists them) or a path to a scenario .toml, found `{base}` (no file {})",
                 path.display()
             ),
         ));

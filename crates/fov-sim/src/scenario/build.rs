@@ -367,8 +367,9 @@ pub struct Warning {
 }
 
 impl Warning {
-    /// A warning of `code` saying `text`.
+    /// A warning of `code` saying `text` (its numbers in short form: `3e300`, not 301 digits).
     pub fn new(code: &'static str, text: String) -> Self {
+        let text = fov_core::error::tidy_numbers(&text);
         Self { code, text }
     }
 }

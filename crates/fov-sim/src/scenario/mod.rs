@@ -148,6 +148,16 @@ fn line_column(text: &str, at: usize) -> (usize, usize) {
     (line, column)
 }
 
+/// A TOML parse error of `text` in one line: `line L, column C: ` and the message in plain
+/// words ([`crate::words::plain`]).
+pub(crate) fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
+    let words = crate::words::plain(e.message().trim_end());
+    match e.span().map(|sp| line_column(text, sp.start)) {
+        Some((l, c)) => format!("line {l}, column {c}: {words}"),
+        None => words,
+    }
+}
+
 /// Whether TOML `text` is a campaign spec rather than a scenario: a top-level `base` (the
 /// campaign's base scenario; no scenario has that field).
 fn campaign_like(text: &str) -> bool {
@@ -179,7 +189,9 @@ pub enum ScenarioError {
         error: ConfigError,
     },
     /// Unknown built-in name.
-    #[error("unknown scenario `{0}`: expected a built-in name ({names}) or a path to a .toml file (no file `{0}` here)", names = BUILTINS.iter().map(|b| b.0).collect::<Vec<_>>().join(", "))]
+    #[error(
+        "unknown scenario `{0}`: expected a built-in name (`fov scenarios` lists them) or a path to a .toml file (no file `{0}` here)"
+    )]
     Unknown(String),
     /// The H∞ design of the observer gains failed.
     #[error("{origin}: field `observer`: the H∞ design of the observer gains failed: {message}")]

@@ -594,8 +594,13 @@ impl Scenario {
         if bad {
             return Err(ConfigError::new(
                 "name",
-                "a non-empty name of at most 200 characters, not starting with `.`, without `/`, `\\` or control characters (it is the default log file's name)",
-                format!("{name:?}"),
+                "a non-empty name of at most 200 characters, not starting with `.`, without `/`, `\\` or control characters (it names the default log)",
+                // A long name is said by its length: the message stays one short line.
+                if name.chars().count() > 40 {
+                    format!("a name of {} characters", name.chars().count())
+                } else {
+                    format!("{name:?}")
+                },
             ));
         }
         Ok(())
