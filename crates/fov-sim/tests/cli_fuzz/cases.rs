@@ -381,8 +381,11 @@ fn spec_mutated_case(g: &mut Gen, st: &Strategies) -> Case {
         })
         .collect::<Vec<_>>()
         .join("\n");
-    for m in g.draw(&st.spec_mutations).unwrap_or_default() {
-        text = apply(&text, &m);
+    // A third as shipped (with a short horizon), the others mutated.
+    if g.chance(67) {
+        for m in g.draw(&st.spec_mutations).unwrap_or_default() {
+            text = apply(&text, &m);
+        }
     }
     // A horizon the mutations made long is made short again.
     if let Ok(doc) = toml::from_str::<Table>(&text) {
@@ -526,6 +529,38 @@ const NUMBERS: &[&str] = &[
 ];
 
 fn design_case(g: &mut Gen) -> Case {
+    // Half the cases a design that exists (a nonsingular A, γ above its bound, r > 0).
+    if g.chance(50) {
+        let a = g.pick(&[
+            "1",
+            "2",
+            "0.5",
+            "-1",
+            "1,0,0,1",
+            "2,0,0,3",
+            "-2,0,0,-3",
+            "1,0.5,0,2",
+        ]);
+        let mut args = vec![s("design-observer"), format!("--a={a}")];
+        if g.chance(70) {
+            args.push(format!("--gamma={}", g.pick(&["3", "5", "10", "20"])));
+        }
+        if g.chance(50) {
+            args.push(format!("--r={}", g.pick(&["0.1", "0.5", "1", "0.01"])));
+        }
+        let json = g.chance(50);
+        if json {
+            args.push(s("--json"));
+        }
+        return Case {
+            kind: "design",
+            args,
+            files: Vec::new(),
+            env: Vec::new(),
+            stdout: if json { Stdout::Json } else { Stdout::Text },
+            limit: Duration::from_secs(30),
+        };
+    }
     let a = if g.chance(50) {
         g.pick(NUMBERS).to_string()
     } else {
