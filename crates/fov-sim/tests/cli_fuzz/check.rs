@@ -254,3 +254,43 @@ pub(crate) fn check(
         }
     }
 }
+
+/// For a `fov run` that wrote its summary (exit 0 or 3): the CSV outputs hold one row per
+/// `--log-every` steps plus the final state, and the MCAP log's `/summary` has the same steps.
+pub(crate) fn run_outputs_agree(args: &[String], e: &Ended, dir: &Path) -> Result<(), String> {
+    if !matches!(e.code, Some(0 | 3)) || args.first().is_none_or(|c| c != "run") {
+        return Ok(());
+    }
+    let summary: serde_json::Value = serde_json::from_slice(&e.stdout)
+        .map_err(|err| format!("stdout is not one JSON value ({err})"))?;
+    let steps = summary["steps"]
+        .as_u64()
+        .ok_or("the summary has no steps")?;
+    let value = |flag: &str| {
+        args.iter()
+            .position(|a| a == flag)
+            .and_then(|i| args.get(i + 1))
+    };
+    let every: u64 = value("--log-every")
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1);
+    for flag in ["--csv", "--csv-observer"] {
+        if let Some(f) = value(flag) {
+            let rows = csv_complete(&dir.join(f))? as u64;
+            if rows != steps.div_ceil(every) + 1 {
+                return Err(format!(
+                    "{flag} {f}: {rows} rows after {steps} steps recorded every {every}"
+                ));
+            }
+        }
+    }
+    if let Some(f) = value("--out") {
+        let logged = mcap_complete(&dir.join(f))?;
+        if logged != steps {
+            return Err(format!(
+                "{f}: its summary has {logged} steps, stdout {steps}"
+            ));
+        }
+    }
+    Ok(())
+}

@@ -134,7 +134,11 @@ fn run_case(case: &Case, dir: &Path) -> (Result<Outcome, String>, exec::Ended) {
         inputs.push(p);
     }
     let ended = exec::run(dir, &case.args, &case.env, case.limit);
-    (check(&ended, case.stdout, dir, &inputs), ended)
+    let mut r = check(&ended, case.stdout, dir, &inputs);
+    if r.is_ok() && matches!(case.kind, "scenario" | "mutated") {
+        r = check::run_outputs_agree(&case.args, &ended, dir).and(r);
+    }
+    (r, ended)
 }
 
 fn describe(f: &Failure) -> String {
