@@ -92,16 +92,26 @@ pub fn round_steps(net: &Network, window_steps: u64) -> Result<u64, ConfigError>
         } else {
             "network.delay_s"
         };
+        // Four significant digits: the message stays one short line.
+        let g = |x: f64| {
+            if x == 0.0 || !x.is_finite() {
+                return x;
+            }
+            let p = 10f64.powi(3 - x.abs().log10().floor() as i32);
+            (x * p).round() / p
+        };
         return Err(ConfigError::new(
             field,
             format!(
-                "messages fast enough for the detector's two rounds of isolation to fit in its window: 2 × (1/rate_hz − dt_s + delay_s + jitter_s) = {} s shorter than detector.window_s = {} s",
-                (2 * w) as f64 * dt_s,
-                window_steps as f64 * dt_s
+                "the two rounds of isolation, 2 × (1/rate_hz − dt_s + delay_s + jitter_s) = {} s, within detector.window_s = {} s",
+                g((2 * w) as f64 * dt_s),
+                g(window_steps as f64 * dt_s)
             ),
             format!(
                 "rate_hz = {}, delay_s = {}, jitter_s = {}",
-                c.rate_hz, c.delay_s, c.jitter_s
+                g(c.rate_hz),
+                g(c.delay_s),
+                g(c.jitter_s)
             ),
         ));
     }
