@@ -95,11 +95,9 @@ pub(crate) fn run(dir: &Path, args: &[String], env: &[(String, String)], limit: 
 
 /// Sends `signal` (`INT`, `TERM`, `HUP`) to the process `pid`.
 pub(crate) fn kill(pid: u32, signal: &str) {
-    let ok = Command::new("kill")
+    // The process may have ended already (`kill` then fails): the caller judges its status.
+    let _ = Command::new("kill")
         .args([format!("-{signal}"), pid.to_string()])
         .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    // The process may have ended already: that is the caller's to judge from its status.
-    let _ = ok;
+        .status();
 }
