@@ -37,11 +37,14 @@ pub fn plain(msg: &str) -> String {
 }
 
 /// Longest list of names a message spells out in full.
-const LIST_CHARS: usize = 100;
+const LIST_CHARS: usize = 60;
+
+/// Most names a shortened list suggests.
+const SUGGESTIONS: usize = 3;
 
 /// `one of `a`, `b`` for serde's list of the names a table may hold, kept short: a long list
-/// (the 25 top-level fields of a scenario) becomes the names close to the unknown one in
-/// `head` (``unknown field `x` ``) and the number of the others.
+/// (the 25 top-level fields of a scenario) becomes the number of names and the (at most three)
+/// closest to the unknown one in `head` (``unknown field `x` ``).
 fn one_of(head: &str, list: &str) -> String {
     // serde_json's position (` at line L column C`) stays at the end.
     let (list, at) = match list.rfind(" at line ") {
@@ -55,10 +58,16 @@ fn one_of(head: &str, list: &str) -> String {
     let unknown = head
         .rsplit_once(" `")
         .map_or("", |(_, u)| u.trim_end_matches('`'));
-    let close: Vec<String> = names
+    let mut close: Vec<(usize, &str)> = names
         .iter()
-        .filter(|n| close_to(unknown, n))
-        .map(|n| format!("`{n}`"))
+        .filter_map(|n| distance_if_close(unknown, n).map(|d| (d, *n)))
+        .collect();
+    // Closest first; equally close ones in the table's order.
+    close.sort_by_key(|(d, _)| *d);
+    let close: Vec<String> = close
+        .iter()
+        .take(SUGGESTIONS)
+        .map(|(_, n)| format!("`{n}`"))
         .collect();
     if close.is_empty() {
         format!("one of {} names (none close to it){at}", names.len())
@@ -71,16 +80,13 @@ fn one_of(head: &str, list: &str) -> String {
     }
 }
 
-/// Whether two names are close: one holds the other, or they differ by at most a third of
-/// their letters (edit distance).
-fn close_to(a: &str, b: &str) -> bool {
-    if a.is_empty() {
-        return false;
-    }
-    if a.contains(b) || b.contains(a) {
-        return true;
-    }
+/// The edit distance of two names when they are close: one holds the other (and the shorter
+/// has at least 3 letters), or they differ by at most a third of their letters.
+fn distance_if_close(a: &str, b: &str) -> Option<usize> {
     let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+    if a.is_empty() || b.is_empty() {
+        return None;
+    }
     let mut row: Vec<usize> = (0..=b.len()).collect();
     for (i, ca) in a.iter().enumerate() {
         let mut prev = row[0];
@@ -93,7 +99,14 @@ fn close_to(a: &str, b: &str) -> bool {
             row[j + 1] = next;
         }
     }
-    row[b.len()] <= a.len().max(b.len()) / 3
+    let d = row[b.len()];
+    let (short, long) = if a.len() <= b.len() {
+        (&a, &b)
+    } else {
+        (&b, &a)
+    };
+    let holds = short.len() >= 3 && long.windows(short.len()).any(|w| w == short.as_slice());
+    (holds || d <= long.len() / 3).then_some(d)
 }
 
 /// The words for the deserializer's description of an expected type (the rest of the text kept).
@@ -174,6 +187,17 @@ mod tests {
         assert_eq!(
             plain(&format!("unknown field `zzz`, expected one of {fields}")),
             "unknown field `zzz`, expected one of 16 names (none close to it)"
+        );
+        // A letter is close to no name; a long name to at most three.
+        assert_eq!(
+            plain(&format!("unknown field `s`, expected one of {fields}")),
+            "unknown field `s`, expected one of 16 names (none close to it)"
+        );
+        assert_eq!(
+            plain(&format!(
+                "unknown field `stepsteps_t_final_s`, expected one of {fields}"
+            )),
+            "unknown field `stepsteps_t_final_s`, expected one of 16 names, such as `t_final_s`, `steps`"
         );
         assert_eq!(
             plain(&format!(
