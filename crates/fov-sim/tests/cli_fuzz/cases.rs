@@ -529,8 +529,9 @@ const NUMBERS: &[&str] = &[
 ];
 
 fn design_case(g: &mut Gen) -> Case {
-    // Half the cases a design that exists (a nonsingular A, γ above its bound, r > 0).
-    if g.chance(50) {
+    // A third of the cases a design that exists (a nonsingular A, γ above its bound, r > 0):
+    // its SDPs take about 0.1 s each.
+    if g.chance(35) {
         let a = g.pick(&[
             "1",
             "2",
