@@ -119,6 +119,13 @@ fn run_json_and_csv() {
     }
     assert_eq!(v["steps"], 2999);
     assert_eq!(v["edges_kept"], true);
+    // The files written: the default log, named after the built-in, and the CSV as given.
+    assert_eq!(
+        v["outputs"],
+        serde_json::json!({"log": "matlab-n3.mcap", "csv": csv.to_str().unwrap()})
+    );
+    let cwd = std::env::temp_dir().join(format!("fov-cli-cwd-{}", std::process::id()));
+    assert!(cwd.join("matlab-n3.mcap").is_file());
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
     assert_eq!(lines.next().unwrap(), "t,x1,y1,th1,x2,y2,th2,x3,y3,th3");

@@ -49,17 +49,18 @@ fn scratch(name: &str) -> PathBuf {
 /// Summary keys added after the first pin (relative sensing and the detector). The digest
 /// `run/NAME/summary` leaves them out, so that it still proves every earlier field unchanged;
 /// `run/NAME/summary-full` covers them too.
-const ADDED_KEYS: [&str; 6] = [
+const ADDED_KEYS: [&str; 7] = [
     "max_formation_error_m",
     "sensing",
     "alarms",
     "detector",
     "kernel",
     "warnings",
+    "outputs",
 ];
 
 /// Summary keys added after the pin of `summary-full` (the step's arithmetic); checked by value.
-const LATER_KEYS: [&str; 2] = ["kernel", "warnings"];
+const LATER_KEYS: [&str; 3] = ["kernel", "warnings", "outputs"];
 
 /// The summary without its timing field (and without `drop`), keys sorted.
 fn summary_text(v: &serde_json::Value, drop: &[&str]) -> String {
@@ -132,6 +133,11 @@ fn compute() -> BTreeMap<String, String> {
         assert_eq!(
             summary["kernel"], "exact",
             "fov run {name}: the default arithmetic"
+        );
+        assert_eq!(
+            summary["outputs"],
+            serde_json::json!({"csv": "poses.csv", "csv_observer": "observer.csv"}),
+            "fov run {name}: the files written (no log)"
         );
         assert_eq!(
             summary["warnings"],

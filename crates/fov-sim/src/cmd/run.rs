@@ -321,7 +321,25 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     let result = result?;
     let s = &result.summary;
     if args.json {
-        println!("{}", serde_json::to_string(s)?);
+        // The summary, then the files the run wrote (`outputs`: `log`, `csv`, `csv_observer`,
+        // as given), appended last so that the summary's own fields keep their order.
+        let mut outputs = std::collections::BTreeMap::new();
+        if let Some(stats) = mcap.as_ref().and_then(|m| m.stats()) {
+            outputs.insert("log", stats.path.display().to_string());
+        }
+        for (key, path) in [("csv", &args.csv), ("csv_observer", &args.csv_observer)] {
+            if let Some(p) = path {
+                outputs.insert(key, p.display().to_string());
+            }
+        }
+        let mut text = serde_json::to_string(s)?;
+        if text.ends_with('}') {
+            text.pop();
+            text.push_str(",\"outputs\":");
+            text.push_str(&serde_json::to_string(&outputs)?);
+            text.push('}');
+        }
+        println!("{text}");
     } else {
         print_summary(s);
         if let Some(stats) = mcap.as_ref().and_then(|m| m.stats()) {
