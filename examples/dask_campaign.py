@@ -62,7 +62,9 @@ def main() -> int:
         spread = fov.dask.campaign(SPEC, client, shards=args.shards)
     local = fov.campaign(SPEC, threads=1)
     same = all(
-        np.array_equal(local.table[k], spread.table[k], equal_nan=True) for k in local.table if k != "wall_s"
+        np.array_equal(local.table[k], spread.table[k], equal_nan=local.table[k].dtype.kind == "f")
+        for k in local.table
+        if k != "wall_s"
     )
     print(f"{spread.summary['runs']} runs on {args.workers} worker processes in {args.shards} shards; "
           f"preserved rate {spread.summary['preserved_rate']:.2f}, Wilson 95% {spread.summary['preserved_wilson95']}")

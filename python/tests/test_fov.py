@@ -248,7 +248,7 @@ def test_campaign_local_is_thread_independent():
     assert list(a.table["run"]) == list(range(6))
     for k in a.table:
         if k != "wall_s":
-            assert np.array_equal(a.table[k], b.table[k], equal_nan=True), k
+            assert np.array_equal(a.table[k], b.table[k], equal_nan=a.table[k].dtype.kind == "f"), k
     by = a.summary["by_factor"]["leaders[0].speed_mps"]
     assert [lv["preserved_rate"] for lv in by] == [1.0, 0.0]
     assert a.table["control.k_p"].min() >= 0.8 and a.table["control.k_p"].max() <= 1.2
@@ -260,6 +260,24 @@ def test_campaign_local_is_thread_independent():
         fov.campaign(CAMPAIGN.replace("control.k_p", "control.nope"))
 
 
+def test_campaign_keeps_invalid_draws_as_rows():
+    spec = CAMPAIGN.replace("uniform = { low = 0.8, high = 1.2 }", "normal = { mean = 0.2, std = 1.0 }")
+    r = fov.campaign(spec, threads=2)
+    invalid = np.asarray(r.table["invalid"], dtype=bool)
+    assert r.summary["runs"] == 6 and r.summary["invalid"] == int(invalid.sum())
+    assert 0 < int(invalid.sum()) < 6, "the seed gives valid and invalid draws"
+    for k, bad in enumerate(invalid):
+        error = str(r.table["error"][k])
+        if bad:
+            assert "control.k_p" in error and "expected a finite number > 0" in error, error
+            assert r.table["control.k_p"][k] <= 0.0
+        else:
+            assert error == "" and r.table["control.k_p"][k] > 0.0
+    # The rates count the valid runs only.
+    valid = int((~invalid).sum())
+    assert sum(c["runs"] - c["invalid"] for c in r.summary["by_cell"]) == valid
+
+
 def test_dask_campaign_equals_local():
     distributed = pytest.importorskip("distributed")
     import fov.dask
@@ -269,7 +287,7 @@ def test_dask_campaign_equals_local():
         spread = fov.dask.campaign(CAMPAIGN, client, shards=4)
     for k in local.table:
         if k != "wall_s":
-            assert np.array_equal(local.table[k], spread.table[k], equal_nan=True), k
+            assert np.array_equal(local.table[k], spread.table[k], equal_nan=local.table[k].dtype.kind == "f"), k
     timing = {"threads", "runs_simulated", "wall_s", "cpu_s", "runs_per_s", "table"}
     assert {k: v for k, v in local.summary.items() if k not in timing} == {
         k: v for k, v in spread.summary.items() if k not in timing
