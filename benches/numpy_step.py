@@ -1,82 +1,267 @@
-"""The nominal chain step of `benches/lib.rs` (`chain_swarm`) in vectorised NumPy.
+"""The nominal step of the plain law in vectorised NumPy, written for speed, with the same
+numbers as the Rust step.
 
-Chain of n robots 4 m apart along +x, robot k sees robot k + 1, the last leads at 0.1 m/s; FOV
-R = 10 m, alpha = 45 deg, L_d = 5 m, sigma^2 = 5 m^2, K = I, explicit Euler, dt = 0.01 s. Per step:
-headings once per robot, every edge's side distances, mask, barrier and Gaussian gradients as
-whole-array operations, and the scatter into the tails with np.bincount. The FOV test after the
-step (edge losses) is included, as in the Rust step.
+The benchmark of `benches/lib.rs` (`chain_swarm`): a chain of n robots 4 m apart along +x,
+robot k seeing robot k + 1, the last leading at 0.1 m/s; FOV R = 10 m, alpha = 45 deg,
+L_d = 5 m, sigma^2 = 5 m^2, K = I, edge margin 1e-6 m, explicit Euler, dt = 0.01 s. Any graph
+whose edges are sorted by (tail, head) runs (`Swarm`), with velocity or unicycle leaders
+(`lattice` builds the platoon of `fov_core::formation::lattice`).
 
-    python3 benches/numpy_step.py [ROBOTS] [STEPS]
+Per step, every operation on whole preallocated arrays (`out=`, no temporaries): the headings
+once per robot, each edge's side distances, the FOV mask, the barrier weights as products
+(2 inv^3 with inv = 1/delta, inv^3 = (inv inv) inv, as the Rust kernel computes them), the
+Gaussian, the sum into the tails with np.bincount (np.add.at and, for one out-edge per robot,
+a plain scatter are the measured alternatives: `--scatter`), the leaders' inputs and the Euler
+update. Each operation is the one of `crates/fov-core/src/potentials.rs`, in the same order, so
+the trajectory is the Rust one bit for bit (`compare_peers.py` checks it).
+
+The FOV test after a step (edge losses, by true positions) is the mask of the next step at the
+same state: it is computed once, at the start of each step, and counted there for the step
+before (the Rust step likewise keeps the next step's first edge evaluation from its FOV test);
+the last step's test is taken after the loop.
+
+    python3 benches/numpy_step.py [ROBOTS] [STEPS] [--scatter bincount|add.at|assign]
 """
 
+import math
 import sys
 import time
 
 import numpy as np
 
-R, ALPHA, LD, S2, DT, MARGIN = 10.0, np.pi / 4, 5.0, 5.0, 0.01, 1e-6
-SA, CA = np.sin(ALPHA), np.cos(ALPHA)
-DEPTH = R * CA
+RANGE_M, ALPHA = 10.0, math.pi / 4
+LD, S2, DT, MARGIN, KP, KTH = 5.0, 5.0, 0.01, 1e-6, 1.0, 1.0
+SA, CA = math.sin(ALPHA), math.cos(ALPHA)
+DEPTH = RANGE_M * CA
 
 
-def chain(n):
-    x = np.arange(n, dtype=float) * 4.0
-    return x, np.zeros(n), np.zeros(n), np.arange(n - 1), np.arange(1, n)
+class Leader:
+    """A leader: `velocity` (vx, vy, yaw rate) or `unicycle` (speed along the heading, turns
+    [(start_s, end_s, yaw_rate)] active on start <= t < end)."""
+
+    def __init__(self, robot, velocity=None, speed=None, turns=()):
+        self.robot, self.velocity, self.speed, self.turns = robot, velocity, speed, list(turns)
+
+    def input(self, t_s, c, s):
+        """(x dot, y dot, theta dot) at t for the unit heading (c, s)."""
+        if self.velocity is not None:
+            return self.velocity
+        w = next((r for a, b, r in self.turns if a <= t_s < b), 0.0)
+        return c * self.speed, s * self.speed, w
 
 
-def step(x, y, th, tail, head, n):
-    c, s = np.cos(th), np.sin(th)
-    ct, st = c[tail], s[tail]
-    rx, ry = x[head] - x[tail], y[head] - y[tail]
-    # Inward normals n1, n2, n3 = R(theta)[sa, ca], R(theta)[sa, -ca], -h and their distances.
-    n1x, n1y = ct * SA - st * CA, st * SA + ct * CA
-    n2x, n2y = ct * SA + st * CA, st * SA - ct * CA
-    d1 = n1x * rx + n1y * ry
-    d2 = n2x * rx + n2y * ry
-    d3 = DEPTH - (ct * rx + st * ry)
-    act = (d1 > MARGIN) & (d2 > MARGIN) & (d3 > MARGIN)
-    w1, w2, w3 = 2.0 / d1**3, 2.0 / d2**3, 2.0 / d3**3
-    gx = w1 * n1x + w2 * n2x - w3 * ct
-    gy = w1 * n1y + w2 * n2y - w3 * st
-    # d delta_k / d theta = (J n_k) . r
-    gth = -(w1 * (-n1y * rx + n1x * ry) + w2 * (-n2y * rx + n2x * ry) + w3 * (st * rx - ct * ry))
-    qx, qy = -rx + LD * ct, -ry + LD * st
-    gs = np.exp(-(qx * qx + qy * qy) / (2.0 * S2)) / S2
-    gx += gs * qx
-    gy += gs * qy
-    gth += gs * LD * (-st * qx + ct * qy)
-    gx, gy, gth = gx * act, gy * act, gth * act
-    ux = -np.bincount(tail, gx, minlength=n)
-    uy = -np.bincount(tail, gy, minlength=n)
-    uw = -np.bincount(tail, gth, minlength=n)
-    ux[n - 1] += 0.1
-    x += DT * ux
-    y += DT * uy
-    th += DT * uw
-    # Edge losses at the new state, by true positions.
-    c, s = np.cos(th[tail]), np.sin(th[tail])
-    rx, ry = x[head] - x[tail], y[head] - y[tail]
-    a = c * rx + s * ry
-    b = -s * rx + c * ry
-    inside = (a * SA + b * CA > MARGIN) & (a * SA - b * CA > MARGIN) & (DEPTH - a > MARGIN)
-    return int((~inside).sum())
+def chain(n, spacing=4.0):
+    """Poses (x, y, theta), edges (tail, head) and the leader of the benchmark chain."""
+    x = np.arange(n, dtype=float) * spacing
+    tail, head = np.arange(n - 1), np.arange(1, n)
+    return (x, np.zeros(n), np.zeros(n)), (tail, head), [Leader(n - 1, velocity=(0.1, 0.0, 0.0))]
 
 
-def rate(n, steps):
-    x, y, th, tail, head = chain(n)
-    for _ in range(max(1, steps // 10)):
-        step(x, y, th, tail, head, n)
+def lattice(n, rows, spacing, leader):
+    """`fov_core::formation::lattice(n, rows, spacing, cross_links = true)`: poses and edges
+    (the leader, the front robot of row 0, is robot n - 1; `leader` gives its motion)."""
+    cols = -(-n // rows)
+    back = n - rows * (cols - 1)
+    cell = [(c, r) for c in range(cols) for r in reversed(range(back if c == 0 else rows))]
+
+    def index(c, r):
+        return back - 1 - r if c == 0 else back + (c - 1) * rows + (rows - 1 - r)
+
+    front = cols - 1
+    x = np.array([c * spacing for c, _ in cell])
+    y = np.array([r * spacing / 2.0 for _, r in cell])
+    th = np.array([-math.pi / 2 if (c == front and r >= 1 and cols > 1) else 0.0 for c, r in cell])
+    edges = []
+    for i, (c, r) in enumerate(cell):
+        if c < front:
+            edges.append((i, index(c + 1, r)))
+            if r >= 1:
+                edges.append((i, index(c + 1, r - 1)))
+        elif r >= 1 and cols > 1:
+            edges.append((i, index(c, r - 1)))
+    edges.sort()
+    tail = np.array([e[0] for e in edges])
+    head = np.array([e[1] for e in edges])
+    leader.robot = n - 1
+    return (x, y, th), (tail, head), [leader]
+
+
+class Swarm:
+    """The state and every buffer of the step, allocated once."""
+
+    def __init__(self, poses, edges, leaders, scatter="bincount"):
+        x, y, th = poses
+        self.x, self.y, self.th = (np.array(a, dtype=float) for a in (x, y, th))
+        self.tail, self.head = (np.ascontiguousarray(a, dtype=np.intp) for a in edges)
+        self.n, self.m = len(self.x), len(self.tail)
+        self.leaders, self.k, self.lost = leaders, 0, 0
+        if scatter == "assign" and len(np.unique(self.tail)) != self.m:
+            raise ValueError("--scatter assign needs one out-edge per robot")
+        self.scatter = scatter
+        e = lambda: np.empty(self.m)  # noqa: E731
+        self.c, self.s = np.empty(self.n), np.empty(self.n)
+        (self.ct, self.st, self.rx, self.ry, self.t1, self.t2, self.n1x, self.n1y, self.n2x,
+         self.n2y, self.d1, self.d2, self.d3, self.gx, self.gy, self.gth) = (e() for _ in range(16))
+        self.act, self.b1 = np.empty(self.m, bool), np.empty(self.m, bool)
+        self.u = [np.zeros(self.n) for _ in range(3)]
+
+    def _sides(self):
+        """Frames, r = p_head - p_tail and the side distances at the current state; the mask."""
+        np.cos(self.th, out=self.c)
+        np.sin(self.th, out=self.s)
+        ct, st, rx, ry, t1, t2 = self.ct, self.st, self.rx, self.ry, self.t1, self.t2
+        np.take(self.c, self.tail, out=ct)
+        np.take(self.s, self.tail, out=st)
+        np.take(self.x, self.head, out=rx)
+        np.take(self.x, self.tail, out=t1)
+        rx -= t1
+        np.take(self.y, self.head, out=ry)
+        np.take(self.y, self.tail, out=t1)
+        ry -= t1
+        # n1 = sa h + ca Jh, n2 = sa h - ca Jh (Jh = (-s, c)); delta_k = n_k . r (+ R ca for n3 = -h).
+        n1x, n1y, n2x, n2y, d1, d2, d3 = self.n1x, self.n1y, self.n2x, self.n2y, self.d1, self.d2, self.d3
+        np.multiply(ct, SA, out=t1)
+        np.multiply(st, CA, out=t2)
+        np.subtract(t1, t2, out=n1x)
+        np.add(t1, t2, out=n2x)
+        np.multiply(st, SA, out=t1)
+        np.multiply(ct, CA, out=t2)
+        np.add(t1, t2, out=n1y)
+        np.subtract(t1, t2, out=n2y)
+        for nx, ny, d in ((n1x, n1y, d1), (n2x, n2y, d2)):
+            np.multiply(nx, rx, out=d)
+            np.multiply(ny, ry, out=t1)
+            d += t1
+        np.multiply(ct, rx, out=d3)
+        np.multiply(st, ry, out=t1)
+        d3 += t1
+        np.subtract(DEPTH, d3, out=d3)
+        act, b1 = self.act, self.b1
+        np.greater_equal(d1, MARGIN, out=act)
+        np.greater_equal(d2, MARGIN, out=b1)
+        act &= b1
+        np.greater_equal(d3, MARGIN, out=b1)
+        act &= b1
+        return int(self.m - np.count_nonzero(act))
+
+    def _gradient(self):
+        """The tail gradients (gx, gy, gth) of every edge, zero where the edge does not act."""
+        ct, st, rx, ry, t1, t2 = self.ct, self.st, self.rx, self.ry, self.t1, self.t2
+        gx, gy, gth = self.gx, self.gy, self.gth
+        gx.fill(0.0)
+        gy.fill(0.0)
+        gth.fill(0.0)
+        # Side k: w = 2 inv^3 (inv = 1/delta); grad_p += w n_k, dtheta -= w (J n_k) . r.
+        sides = ((self.n1x, self.n1y, self.d1), (self.n2x, self.n2y, self.d2), (None, None, self.d3))
+        for nx, ny, d in sides:
+            np.divide(1.0, d, out=t1)
+            np.multiply(t1, t1, out=t2)
+            t2 *= t1
+            t2 *= 2.0
+            if nx is None:  # n3 = -h, J n3 = (s, -c)
+                np.multiply(ct, t2, out=d)
+                gx -= d
+                np.multiply(st, t2, out=d)
+                gy -= d
+                np.multiply(st, rx, out=t1)
+                np.multiply(ct, ry, out=d)
+                t1 -= d
+            else:  # J n = (-ny, nx)
+                np.multiply(nx, t2, out=t1)
+                gx += t1
+                np.multiply(ny, t2, out=t1)
+                gy += t1
+                np.multiply(nx, ry, out=t1)
+                np.multiply(ny, rx, out=d)
+                t1 -= d
+            t1 *= t2
+            gth -= t1
+        # q = L_d h - r, G = exp(-|q|^2 / 2 sigma^2), grad_p += (G / sigma^2) q,
+        # dtheta += (G / sigma^2) L_d (Jh . q). The side distances' buffers are free now.
+        qx, qy, gs = self.d1, self.d2, self.d3
+        np.multiply(ct, LD, out=qx)
+        qx -= rx
+        np.multiply(st, LD, out=qy)
+        qy -= ry
+        np.multiply(qx, qx, out=gs)
+        np.multiply(qy, qy, out=t1)
+        gs += t1
+        np.divide(gs, -2.0 * S2, out=gs)
+        np.exp(gs, out=gs)
+        gs /= S2
+        np.multiply(ct, qy, out=t1)
+        np.multiply(st, qx, out=t2)
+        t1 -= t2
+        qx *= gs
+        gx += qx
+        qy *= gs
+        gy += qy
+        gs *= LD
+        gs *= t1
+        gth += gs
+        gx *= self.act
+        gy *= self.act
+        gth *= self.act
+
+    def _update(self):
+        """u = -K sum of the out-edges' gradients (+ the leaders' inputs); Euler."""
+        t = self.k * DT
+        for g, u, k in zip((self.gx, self.gy, self.gth), self.u, (KP, KP, KTH)):
+            if self.scatter == "bincount":
+                u[:] = np.bincount(self.tail, g, minlength=self.n)
+            elif self.scatter == "add.at":
+                u.fill(0.0)
+                np.add.at(u, self.tail, g)
+            else:
+                u.fill(0.0)
+                u[self.tail] = g
+            u *= -k
+        for ld in self.leaders:
+            i = ld.robot
+            for u, v in zip(self.u, ld.input(t, self.c[i], self.s[i])):
+                u[i] += v
+        for a, u in zip((self.x, self.y, self.th), self.u):
+            u *= DT
+            a += u
+        self.k += 1
+
+    def step(self):
+        lost = self._sides()
+        if self.k > 0:
+            self.lost += lost
+        self._gradient()
+        self._update()
+
+    def run(self, steps):
+        for _ in range(steps):
+            self.step()
+        return self
+
+    def finish(self):
+        """The last step's FOV test; the edge losses so far."""
+        self.lost += self._sides()
+        return self.lost
+
+    def poses(self):
+        return np.stack([self.x, self.y, self.th], axis=1)
+
+
+def rate(n, steps, scatter="bincount"):
+    """Robot-steps/s of `steps` steps of the n-robot chain (after steps/10 warm-up steps)."""
+    sw = Swarm(*chain(n), scatter=scatter).run(max(1, steps // 10))
     t0 = time.perf_counter()
-    lost = 0
-    for _ in range(steps):
-        lost += step(x, y, th, tail, head, n)
+    sw.run(steps)
     wall = time.perf_counter() - t0
-    assert lost == 0
-    return n * steps / wall, x
+    assert sw.finish() == 0
+    return n * steps / wall, sw.x
 
 
 if __name__ == "__main__":
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 10_000
-    steps = int(sys.argv[2]) if len(sys.argv) > 2 else 200
-    r, _ = rate(n, steps)
-    print(f"robots={n} steps={steps} numpy robot_steps_per_s={r:.4e}")
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    scatter = sys.argv[sys.argv.index("--scatter") + 1] if "--scatter" in sys.argv else "bincount"
+    if scatter in args:
+        args.remove(scatter)
+    n = int(args[0]) if args else 10_000
+    steps = int(args[1]) if len(args) > 1 else 200
+    r, _ = rate(n, steps, scatter)
+    print(f"robots={n} steps={steps} scatter={scatter} numpy robot_steps_per_s={r:.4e}")
