@@ -57,6 +57,14 @@ def chain(n, spacing=4.0):
     return (x, np.zeros(n), np.zeros(n)), (tail, head), [Leader(n - 1, velocity=(0.1, 0.0, 0.0))]
 
 
+def turning_chain(n, spacing=4.0):
+    """`turning_chain_swarm` of `benches/lib.rs`: the chain with robot k turned by 0.05 sin k rad,
+    so that every heading changes in every step."""
+    (x, y, _), edges, leaders = chain(n, spacing)
+    th = np.array([0.05 * math.sin(k) for k in range(n)])
+    return (x, y, th), edges, leaders
+
+
 def lattice(n, rows, spacing, leader):
     """`fov_core::formation::lattice(n, rows, spacing, cross_links = true)`: poses and edges
     (the leader, the front robot of row 0, is robot n - 1; `leader` gives its motion)."""
