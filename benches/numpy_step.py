@@ -12,7 +12,9 @@ once per robot, each edge's side distances, the FOV mask, the barrier weights as
 (2 inv^3 with inv = 1/delta, inv^3 = (inv inv) inv, as the Rust kernel computes them), the
 Gaussian, the sum into the tails with np.bincount (np.add.at and, for one out-edge per robot,
 a plain scatter are the measured alternatives: `--scatter`), the leaders' inputs and the Euler
-update. Each operation is the one of `crates/fov-core/src/potentials.rs`, in the same order, so
+update. Where the tails and the heads are each a run of consecutive robots (the chain), the
+edges read the robots' arrays through views instead of gathering them with np.take (`--gather`
+keeps the gathers). Each operation is the one of `crates/fov-core/src/potentials.rs`, in the same order, so
 the trajectory is the Rust one bit for bit (`compare_peers.py` checks it).
 
 The FOV test after a step (edge losses, by true positions) is the mask of the next step at the
@@ -20,7 +22,7 @@ same state: it is computed once, at the start of each step, and counted there fo
 before (the Rust step likewise keeps the next step's first edge evaluation from its FOV test);
 the last step's test is taken after the loop.
 
-    python3 benches/numpy_step.py [ROBOTS] [STEPS] [--scatter bincount|add.at|assign]
+    python3 benches/numpy_step.py [ROBOTS] [STEPS] [--scatter bincount|add.at|assign] [--gather]
 """
 
 import math
@@ -97,7 +99,7 @@ def lattice(n, rows, spacing, leader):
 class Swarm:
     """The state and every buffer of the step, allocated once."""
 
-    def __init__(self, poses, edges, leaders, scatter="bincount"):
+    def __init__(self, poses, edges, leaders, scatter="bincount", gather=False):
         x, y, th = poses
         self.x, self.y, self.th = (np.array(a, dtype=float) for a in (x, y, th))
         self.tail, self.head = (np.ascontiguousarray(a, dtype=np.intp) for a in edges)
@@ -111,6 +113,14 @@ class Swarm:
         (self.ct, self.st, self.rx, self.ry, self.t1, self.t2, self.n1x, self.n1y, self.n2x,
          self.n2y, self.d1, self.d2, self.d3, self.gx, self.gy, self.gth) = (e() for _ in range(16))
         self.act, self.b1 = np.empty(self.m, bool), np.empty(self.m, bool)
+        # Tails and heads that are each a run of consecutive robots (the chain): views instead
+        # of gathers (`slices`, on unless `gather`).
+        self.slices = None
+        m, t0, h0 = self.m, self.tail[0] if self.m else 0, self.head[0] if self.m else 0
+        if (not gather and m and np.array_equal(self.tail, np.arange(t0, t0 + m))
+                and np.array_equal(self.head, np.arange(h0, h0 + m))):
+            self.slices = (slice(t0, t0 + m), slice(h0, h0 + m))
+            self.ct, self.st = self.c[self.slices[0]], self.s[self.slices[0]]
         self.u = [np.zeros(self.n) for _ in range(3)]
 
     def _sides(self):
@@ -118,14 +128,19 @@ class Swarm:
         np.cos(self.th, out=self.c)
         np.sin(self.th, out=self.s)
         ct, st, rx, ry, t1, t2 = self.ct, self.st, self.rx, self.ry, self.t1, self.t2
-        np.take(self.c, self.tail, out=ct)
-        np.take(self.s, self.tail, out=st)
-        np.take(self.x, self.head, out=rx)
-        np.take(self.x, self.tail, out=t1)
-        rx -= t1
-        np.take(self.y, self.head, out=ry)
-        np.take(self.y, self.tail, out=t1)
-        ry -= t1
+        if self.slices:
+            ts, hs = self.slices
+            np.subtract(self.x[hs], self.x[ts], out=rx)
+            np.subtract(self.y[hs], self.y[ts], out=ry)
+        else:
+            np.take(self.c, self.tail, out=ct)
+            np.take(self.s, self.tail, out=st)
+            np.take(self.x, self.head, out=rx)
+            np.take(self.x, self.tail, out=t1)
+            rx -= t1
+            np.take(self.y, self.head, out=ry)
+            np.take(self.y, self.tail, out=t1)
+            ry -= t1
         # n1 = sa h + ca Jh, n2 = sa h - ca Jh (Jh = (-s, c)); delta_k = n_k . r (+ R ca for n3 = -h).
         n1x, n1y, n2x, n2y, d1, d2, d3 = self.n1x, self.n1y, self.n2x, self.n2y, self.d1, self.d2, self.d3
         np.multiply(ct, SA, out=t1)
@@ -220,6 +235,9 @@ class Swarm:
             elif self.scatter == "add.at":
                 u.fill(0.0)
                 np.add.at(u, self.tail, g)
+            elif self.slices:
+                u.fill(0.0)
+                u[self.slices[0]] = g
             else:
                 u.fill(0.0)
                 u[self.tail] = g
@@ -254,9 +272,9 @@ class Swarm:
         return np.stack([self.x, self.y, self.th], axis=1)
 
 
-def rate(n, steps, scatter="bincount"):
+def rate(n, steps, scatter="bincount", gather=False):
     """Robot-steps/s of `steps` steps of the n-robot chain (after steps/10 warm-up steps)."""
-    sw = Swarm(*chain(n), scatter=scatter).run(max(1, steps // 10))
+    sw = Swarm(*chain(n), scatter=scatter, gather=gather).run(max(1, steps // 10))
     t0 = time.perf_counter()
     sw.run(steps)
     wall = time.perf_counter() - t0
@@ -271,5 +289,7 @@ if __name__ == "__main__":
         args.remove(scatter)
     n = int(args[0]) if args else 10_000
     steps = int(args[1]) if len(args) > 1 else 200
-    r, _ = rate(n, steps, scatter)
-    print(f"robots={n} steps={steps} scatter={scatter} numpy robot_steps_per_s={r:.4e}")
+    gather = "--gather" in sys.argv
+    r, _ = rate(n, steps, scatter, gather)
+    print(f"robots={n} steps={steps} scatter={scatter} gather={gather} numpy"
+          f" robot_steps_per_s={r:.4e}")
