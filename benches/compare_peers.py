@@ -23,6 +23,7 @@ swarm's pool, as `fov run` takes them); that of the lattice is `wall_s` of
 
     python3 benches/compare_peers.py [ROUNDS] [SECONDS]
 
+The Numba threads run with `OMP_WAIT_POLICY=passive` unless the environment sets it.
 ROUNDS (default 9) rounds of about SECONDS (default 1.5) per variant (0: the agreement only).
 Each measurement starts from the swarm's initial poses (the peers after 5 steps, which compile
 nothing: Numba compiles at the first check). Needs numpy and numba;
@@ -31,6 +32,7 @@ builds `step-rate` and `fov` (release).
 
 import json
 import math
+import os
 import pathlib
 import re
 import statistics
@@ -40,6 +42,9 @@ import sys
 import tempfile
 import time
 
+# Numba's OpenMP threads sleep between steps instead of spinning: on a machine whose cores are
+# shared, the spinning policy made the two-thread step 5-15x slower than one thread (measured).
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
@@ -168,15 +173,17 @@ def peer_rate(sw, steps):
 
 
 def main():
-    rounds = int(sys.argv[1]) if len(sys.argv) > 1 else 9
-    seconds = float(sys.argv[2]) if len(sys.argv) > 2 else 1.5
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    rounds = int(args[0]) if args else 9
+    seconds = float(args[1]) if len(args) > 1 else 1.5
     subprocess.run(["cargo", "build", "--release", "-q", "-p", "fov-benches", "--bin", "step-rate",
                     "-p", "fov-sim", "--bin", "fov"], check=True, cwd=ROOT)
     print(f"numpy {np.__version__}, numba {numba.__version__}, {N} robots")
     print("agreement with the Rust step:")
-    if not check():
+    if "--no-check" in sys.argv:
+        print("  (not checked: --no-check; timings of a dry run only)")
+    elif not check():
         sys.exit("a peer disagrees with the Rust step: no timings")
-    print(f"numba's threading layer: {numba.threading_layer()}")
     if rounds == 0:
         return
     # Steps per measurement for about `seconds` each, from rough rates (robot-steps/s).
@@ -201,6 +208,9 @@ def main():
             for k in order:
                 rates[k].append(variants[k]())
         results[kind] = rates
+        if kind == "chain":
+            print(f"\nnumba's threading layer: {numba.threading_layer()},"
+                  f" OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}")
         print(f"\n{kind}: robot-steps/s, median of {rounds} rounds [smallest, largest]")
         for k, v in rates.items():
             print(f"  {k:9} {statistics.median(v):.3e} [{min(v):.2e}, {max(v):.2e}]")

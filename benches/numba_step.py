@@ -14,7 +14,10 @@ The FOV test after a step (edge losses) is the mask of the next pass at the same
 pass counts the edges outside for the step before, and `finish` tests the last state.
 `parallel=True` (`prange` over the robots, Numba's threads) is the two-thread variant.
 
-    python3 benches/numba_step.py [ROBOTS] [STEPS] [THREADS]
+    OMP_WAIT_POLICY=passive python3 benches/numba_step.py [ROBOTS] [STEPS] [THREADS]
+
+(`OMP_WAIT_POLICY=passive`: on shared cores the default spinning made two threads 5-15x slower
+than one here.)
 """
 
 import math
