@@ -170,7 +170,7 @@ pub fn read_text(path: &Path, limits: InputLimits) -> Result<String, InputError>
         return Err(too_large(&shown, limits, "more".to_string()));
     }
     let need = bytes.len().saturating_mul(PARSE_BYTES_PER_BYTE);
-    if Vec::<u8>::new().try_reserve_exact(need).is_err() {
+    if !crate::memory::reservable(need as u64) {
         return Err(InputError::Memory {
             path: shown,
             bytes: bytes.len(),

@@ -143,8 +143,9 @@ fn cgroup_headroom() -> Option<u64> {
 }
 
 /// Whether `bytes` of address space can be reserved now (nothing is touched; the reservation
-/// is given back at once).
-fn reservable(bytes: u64) -> bool {
+/// is given back at once). The probe behind [`check_with`], and the one the scenario's and
+/// the parser's own checks ask.
+pub fn reservable(bytes: u64) -> bool {
     let Ok(n) = usize::try_from(bytes) else {
         return false;
     };

@@ -51,8 +51,7 @@ pub const MAX_SEED: u64 = i64::MAX as u64;
 /// [`check_room`] as well.
 pub fn check_memory(field: &str, robots: usize) -> Result<(), ConfigError> {
     let bytes = robots.saturating_mul(BYTES_PER_ROBOT);
-    let mut probe = Vec::<u8>::new();
-    if probe.try_reserve_exact(bytes).is_ok() {
+    if crate::memory::reservable(bytes as u64) {
         return Ok(());
     }
     Err(ConfigError::new(
