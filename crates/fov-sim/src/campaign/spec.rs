@@ -487,10 +487,8 @@ pub struct CampaignOptions {
     pub interrupt: Option<Interrupt>,
 }
 
-/// The largest `--threads` accepted: 4 per CPU, at most 1024.
-pub fn max_threads() -> usize {
-    crate::scenario::max_threads()
-}
+/// The largest `--threads` accepted: 4 per CPU, at most 1024 (the scenario's bound, shared).
+pub use crate::scenario::max_threads;
 
 /// The worker count: `threads` checked against 1 ..= [`max_threads`], or the default
 /// (`RAYON_NUM_THREADS` if set to a positive number, else the number of CPUs).

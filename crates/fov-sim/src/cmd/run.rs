@@ -172,7 +172,7 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     let mut sc = Scenario::load(&args.scenario)?;
     if let Some(t) = args.threads {
         // As for campaigns: more workers than 4 × the CPUs only cost stacks and wake-ups.
-        let max = fov_sim::campaign::max_threads();
+        let max = fov_sim::scenario::max_threads();
         if t > max {
             anyhow::bail!(
                 "--threads: expected 0 (automatic) or at most {max} threads (4 × the CPUs), found {t}"
