@@ -68,16 +68,17 @@ const WORD: u64 = 8;
 /// as the work of the sparse path accumulates.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Budget {
-    pub(crate) bytes: u64,
-    pub(crate) operations: u64,
+    bytes: u64,
+    operations: u64,
 }
 
 impl Budget {
     /// No limit: the infallible entry points.
-    pub(crate) const UNLIMITED: Budget = Budget {
-        bytes: u64::MAX,
-        operations: u64::MAX,
-    };
+    pub(crate) const UNLIMITED: Budget = Budget::new(u64::MAX, u64::MAX);
+
+    pub(crate) const fn new(bytes: u64, operations: u64) -> Self {
+        Self { bytes, operations }
+    }
 
     fn check(self, bytes: u64, stage: &'static str) -> Result<(), GraphTooLarge> {
         within(bytes, self.bytes, Resource::Bytes, stage)

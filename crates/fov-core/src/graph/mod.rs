@@ -271,10 +271,9 @@ impl DiGraph {
     /// Up to [`DENSE_EDGES_MAX`] edges this is [`DiGraph::lambda_min_dense`], beyond it
     /// [`DiGraph::lambda_min_sparse`] (equal to 1e-9).
     pub fn lambda_min(&self) -> f64 {
-        if self.edges.len() <= DENSE_EDGES_MAX {
-            self.lambda_min_dense()
-        } else {
-            self.lambda_min_sparse()
+        match self.lambda_min_within(u64::MAX, u64::MAX) {
+            Ok(l) => l,
+            Err(e) => unreachable!("an unlimited budget is never passed: {e}"),
         }
     }
 
@@ -290,11 +289,10 @@ impl DiGraph {
         if self.edges.len() <= DENSE_EDGES_MAX {
             Ok(self.lambda_min_dense())
         } else {
-            let budget = ldl::Budget {
-                bytes: budget_bytes,
-                operations: budget_operations,
-            };
-            self.lambda_min_sparse_with(ldl::DENSE_BLOCK_MAX, budget)
+            self.lambda_min_sparse_with(
+                ldl::DENSE_BLOCK_MAX,
+                ldl::Budget::new(budget_bytes, budget_operations),
+            )
         }
     }
 
@@ -307,11 +305,7 @@ impl DiGraph {
         if self.edges.len() <= DENSE_EDGES_MAX {
             Ok(self.lambda_min_dense() >= -THEOREM1_TOL)
         } else {
-            let budget = ldl::Budget {
-                bytes: budget_bytes,
-                operations: budget_operations,
-            };
-            self.theorem1_sparse_with(budget)
+            self.theorem1_sparse_with(ldl::Budget::new(budget_bytes, budget_operations))
         }
     }
 
@@ -329,10 +323,9 @@ impl DiGraph {
     /// λ_min ≥ −[`THEOREM1_TOL`]: densely up to [`DENSE_EDGES_MAX`] edges, else by
     /// [`DiGraph::theorem1_sparse`].
     pub fn theorem1(&self) -> bool {
-        if self.edges.len() <= DENSE_EDGES_MAX {
-            self.lambda_min_dense() >= -THEOREM1_TOL
-        } else {
-            self.theorem1_sparse()
+        match self.theorem1_within(u64::MAX, u64::MAX) {
+            Ok(t) => t,
+            Err(e) => unreachable!("an unlimited budget is never passed: {e}"),
         }
     }
 
