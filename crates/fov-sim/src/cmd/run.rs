@@ -332,13 +332,16 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
                 outputs.insert(key, p.display().to_string());
             }
         }
-        let mut text = serde_json::to_string(s)?;
-        if text.ends_with('}') {
-            text.pop();
-            text.push_str(",\"outputs\":");
-            text.push_str(&serde_json::to_string(&outputs)?);
-            text.push('}');
+        #[derive(serde::Serialize)]
+        struct WithOutputs<'a> {
+            #[serde(flatten)]
+            summary: &'a Summary,
+            outputs: std::collections::BTreeMap<&'static str, String>,
         }
+        let text = serde_json::to_string(&WithOutputs {
+            summary: s,
+            outputs,
+        })?;
         println!("{text}");
     } else {
         print_summary(s);
