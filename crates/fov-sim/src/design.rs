@@ -179,8 +179,8 @@ impl GraphReport {
         budget_bytes: u64,
         budget_operations: u64,
     ) -> Result<Self, GraphTooLarge> {
-        let theorem1 = g.theorem1_within(budget_bytes, budget_operations)?;
-        let lambda_min = g.lambda_min_within(budget_bytes, budget_operations)?;
+        let (lambda_min, theorem1) =
+            g.lambda_min_and_theorem1_within(budget_bytes, budget_operations)?;
         let root = g.spanning_tree_root().map(|r| r + 1);
         let dense = dense_report(g);
         Ok(Self {

@@ -526,16 +526,7 @@ impl DiGraph {
             } else {
                 // The bisection from Gershgorin's bound to 1e-13 halves at most 60 times.
                 let mut ldl = Ldl::new(&block, 60, budget)?;
-                let (mut lo, mut hi) = (block.gershgorin_lower() - 1e-3, 1.0);
-                while hi - lo > 1e-13 {
-                    let mid = 0.5 * (lo + hi);
-                    if ldl.any_below(mid) {
-                        hi = mid;
-                    } else {
-                        lo = mid;
-                    }
-                }
-                0.5 * (lo + hi)
+                bisect(&mut ldl, &block)
             };
             lam = lam.min(l);
         }
@@ -564,6 +555,57 @@ impl DiGraph {
         }
         Ok(true)
     }
+
+    /// λ_min and Theorem 1 together, each the number its own function gives
+    /// ([`DiGraph::lambda_min_sparse`], [`DiGraph::theorem1_sparse`]), from one symmetric block,
+    /// one fill-reducing order and one symbolic factorisation per component instead of two.
+    pub(crate) fn lambda_min_and_theorem1_sparse_with(
+        &self,
+        budget: Budget,
+    ) -> Result<(f64, bool), GraphTooLarge> {
+        if self.edges.is_empty() {
+            return Ok((0.0, true));
+        }
+        let gram = if (0..self.robots).any(|v| self.out_degree(v) >= 2) {
+            0.0
+        } else {
+            1.0
+        };
+        let mut local = vec![0; self.edges.len()];
+        let (mut lam, mut theorem1): (f64, bool) = (gram, true);
+        for comp in self.edge_components() {
+            for (k, &e) in comp.iter().enumerate() {
+                local[e] = k;
+            }
+            let block = SymBlock::new(self, &comp, &local, budget)?;
+            let small = block.len() <= DENSE_BLOCK_MAX;
+            // Theorem 1's one factorisation, and λ_min's bisection on a larger block.
+            let mut ldl = Ldl::new(&block, if small { 1 } else { 60 }, budget)?;
+            theorem1 &= !ldl.any_below(-THEOREM1_TOL);
+            let l = if small {
+                block.dense().symmetric_eigenvalues().min()
+            } else {
+                bisect(&mut ldl, &block)
+            };
+            lam = lam.min(l);
+        }
+        Ok((lam, theorem1))
+    }
+}
+
+/// λ_min of a block by bisection on the inertia of `ldl` (its factorisation), from
+/// Gershgorin's bound to 1e-13 absolute.
+fn bisect(ldl: &mut Ldl, block: &SymBlock) -> f64 {
+    let (mut lo, mut hi) = (block.gershgorin_lower() - 1e-3, 1.0);
+    while hi - lo > 1e-13 {
+        let mid = 0.5 * (lo + hi);
+        if ldl.any_below(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    0.5 * (lo + hi)
 }
 
 #[cfg(test)]
@@ -664,6 +706,33 @@ mod tests {
         assert_eq!(g.theorem1_within(u64::MAX, limit).unwrap(), theorem1);
         let e = g.lambda_min_within(u64::MAX, limit).unwrap_err();
         assert_eq!(e.stage, "the LDL^T factorisations", "{e}");
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 100, ..ProptestConfig::default() })]
+
+        /// λ_min and Theorem 1 from one factorisation per block equal their own functions'.
+        #[test]
+        fn together_equal_apart(g in small_graph()) {
+            let (l, t) = g.lambda_min_and_theorem1_sparse_with(Budget::UNLIMITED).unwrap();
+            prop_assert_eq!(l.to_bits(), g.lambda_min_sparse().to_bits());
+            prop_assert_eq!(t, g.theorem1_sparse());
+        }
+    }
+
+    #[test]
+    fn together_equal_apart_on_blocks_that_bisect() {
+        // Blocks beyond 64 edges take the LDLᵀ bisection: a path, a complete graph (fails
+        // Theorem 1) and a path beside a five-way in-star into a relay.
+        let mut e: Vec<(usize, usize)> = (0..300).map(|i| (i, i + 1)).collect();
+        e.extend((0..5).map(|t| (302 + t, 307)));
+        e.push((307, 308));
+        for g in [path(500), complete(12), DiGraph::new(309, &e).unwrap()] {
+            let (l, t) = g.lambda_min_and_theorem1_within(u64::MAX, u64::MAX).unwrap();
+            assert_eq!(l.to_bits(), g.lambda_min().to_bits());
+            assert_eq!(t, g.theorem1());
+        }
+        assert!(!complete(12).theorem1());
     }
 
     #[test]

@@ -309,6 +309,26 @@ impl DiGraph {
         }
     }
 
+    /// ([`DiGraph::lambda_min`], [`DiGraph::theorem1`]) within budgets, as
+    /// [`DiGraph::lambda_min_within`]: the same two answers, with one eigenvalue solve (dense
+    /// path) or one fill-reducing order and symbolic factorisation per component (sparse path)
+    /// where the two functions apart take two.
+    pub fn lambda_min_and_theorem1_within(
+        &self,
+        budget_bytes: u64,
+        budget_operations: u64,
+    ) -> Result<(f64, bool), GraphTooLarge> {
+        if self.edges.len() <= DENSE_EDGES_MAX {
+            let l = self.lambda_min_dense();
+            Ok((l, l >= -THEOREM1_TOL))
+        } else {
+            self.lambda_min_and_theorem1_sparse_with(ldl::Budget::new(
+                budget_bytes,
+                budget_operations,
+            ))
+        }
+    }
+
     /// λ_min of the dense 3|E| × 3|E| matrix sym(L̄): O(|E|³), the reference for the sparse path.
     pub fn lambda_min_dense(&self) -> f64 {
         if self.edges.is_empty() {
