@@ -728,7 +728,9 @@ mod tests {
         e.extend((0..5).map(|t| (302 + t, 307)));
         e.push((307, 308));
         for g in [path(500), complete(12), DiGraph::new(309, &e).unwrap()] {
-            let (l, t) = g.lambda_min_and_theorem1_within(u64::MAX, u64::MAX).unwrap();
+            let (l, t) = g
+                .lambda_min_and_theorem1_within(u64::MAX, u64::MAX)
+                .unwrap();
             assert_eq!(l.to_bits(), g.lambda_min().to_bits());
             assert_eq!(t, g.theorem1());
         }

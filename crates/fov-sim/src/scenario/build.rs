@@ -464,11 +464,11 @@ impl Scenario {
                 }
             }
         }
-        if self.threads > super::max_threads() {
+        let max_threads = super::max_threads();
+        if self.threads > max_threads {
             out.push(("threads-above-cpus", format!(
-                "threads = {} is more than 4 threads per CPU here: the step runs on {} (the trajectory is the same for every thread count)",
+                "threads = {} is more than 4 threads per CPU here: the step runs on {max_threads} (the trajectory is the same for every thread count)",
                 self.threads,
-                super::max_threads()
             )));
         }
         if self.network.is_some() && self.detector.is_none() {
