@@ -37,10 +37,11 @@ pub fn world_from_body(h: Vector2<f64>, v: Vector2<f64>) -> Vector2<f64> {
 }
 
 /// Inward unit normals of the three sides in the body frame:
-/// $n_1 = (\sin\alpha, \cos\alpha)$, $n_2 = (\sin\alpha, -\cos\alpha)$, $n_3 = (-1, 0)$.
+/// $n_1 = (\sin\alpha, \cos\alpha)$, $n_2 = (\sin\alpha, -\cos\alpha)$, $n_3 = (-1, 0)$
+/// (from the sine and cosine the FOV keeps, so no trigonometry per call).
 #[inline]
 pub fn body_normals(fov: &Fov) -> [Vector2<f64>; 3] {
-    let (s, c) = fov.half_aperture_rad().sin_cos();
+    let (s, c) = fov.sin_cos_half_aperture();
     [
         Vector2::new(s, c),
         Vector2::new(s, -c),

@@ -86,6 +86,13 @@ impl Fov {
         self.half_aperture_rad
     }
 
+    /// $(\sin\alpha, \cos\alpha)$, computed once when the FOV is built (the same numbers as
+    /// `half_aperture_rad().sin_cos()`).
+    #[inline]
+    pub fn sin_cos_half_aperture(&self) -> (f64, f64) {
+        (self.sin_a, self.cos_a)
+    }
+
     /// Depth of the triangle along its axis, R cos α (distance of the far side from the apex).
     pub fn depth_m(&self) -> f64 {
         self.range_m * self.cos_a

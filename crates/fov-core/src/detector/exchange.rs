@@ -269,7 +269,7 @@ impl Detector {
         let g = d.graph();
         let dt = d.dt_s();
         for (e, edge) in g.edges().iter().enumerate() {
-            let heading = crate::geometry::heading(x[3 * edge.tail + 2]);
+            let heading = d.heading(edge.tail, x);
             ex.own[e].push(Own {
                 z: d.measurement(e, t_s, x, heading),
                 p_hat_m: self.p_hat_sent[edge.tail],

@@ -94,6 +94,13 @@ pub trait ClosedLoop {
     /// when the tail has no measurement of its head.
     fn measurement(&self, e: usize, t_s: f64, x: &[f64], h: Vector2<f64>) -> Option<Vector2<f64>>;
 
+    /// The unit heading $h_i = (\cos\theta_i, \sin\theta_i)$ of robot i in the state `x`
+    /// (by default [`crate::geometry::heading`] of $\theta_i$; a closed loop that already holds
+    /// it returns the same numbers).
+    fn heading(&self, i: usize, x: &[f64]) -> Vector2<f64> {
+        crate::geometry::heading(x[3 * i + 2])
+    }
+
     /// The network the detector's messages cross; `None` (the default) is the ideal exchange.
     fn network(&self) -> Option<NetworkConfig> {
         None
@@ -324,7 +331,7 @@ impl Detector {
                 }
             }
             for (e, edge) in d.graph().edges().iter().enumerate() {
-                let heading = crate::geometry::heading(x[3 * edge.tail + 2]);
+                let heading = d.heading(edge.tail, x);
                 let own = Own {
                     z: d.measurement(e, t_s, x, heading),
                     p_hat_m: self.x_hat[edge.tail],
@@ -522,7 +529,7 @@ impl Detector {
         // Edge residuals, where the tail sees its head.
         for (e, edge) in d.graph().edges().iter().enumerate() {
             let (i, j) = (edge.tail, edge.head);
-            let h = crate::geometry::heading(x[3 * i + 2]);
+            let h = d.heading(i, x);
             if let Some(z) = d.measurement(e, t_s, x, h) {
                 let pi = Vector2::new(x[3 * i], x[3 * i + 1]) + d.sensor_offset_m(i, t_s);
                 let pj = Vector2::new(x[3 * j], x[3 * j + 1]) + d.sensor_offset_m(j, t_s);

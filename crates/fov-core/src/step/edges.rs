@@ -154,7 +154,7 @@ impl Dynamics {
             let ne = lanes::LANES.min(len - s0);
             let ends = |l: usize| self.ends(start + s0 + l.min(ne - 1));
             let lin = Self::lane_input(ends, |i| (heads.0[i], heads.1[i]), at);
-            let gr = lanes::gradient(pp, self.cfg.kernel, &lin, |_| {});
+            let gr = lanes::gradient(pp, self.cfg.kernel, &lin, ne, |_| {});
             for l in 0..ne {
                 let k = s0 + l;
                 let seen = mask_at(&mut mask, start, k, &gr.side(l), margin);
@@ -189,7 +189,7 @@ impl Dynamics {
             let ne = lanes::LANES.min(m - s0);
             let ends = |l: usize| self.ends(s0 + l.min(ne - 1));
             let lin = Self::lane_input(ends, |i| (heads.0[i], heads.1[i]), pos);
-            let k = lanes::hessian(pp, &lin);
+            let k = lanes::hessian(pp, &lin, ne);
             for l in 0..ne {
                 let e = s0 + l;
                 let seen = mask_at(&mut mask, 0, e, &k.grad.side(l), margin);

@@ -184,12 +184,15 @@ impl LanesGradient {
 /// in the lane's frame, in three loops (up to the exponential, the exponentials, the rest) so
 /// that the first and the last keep the lanes in vector registers. `with_sides` runs between
 /// the first loop and the exponentials, on the side distances (`[k][l]`: $\delta_{k+1}$ of
-/// lane l), so that a caller's FOV test overlaps the exponentials' latencies.
+/// lane l), so that a caller's FOV test overlaps the exponentials' latencies. Only the first
+/// `live` lanes' results are used: the C library's `exp` is called for those alone (the
+/// other lanes repeat an edge of the group and keep $e^{\ldots} = 0$).
 #[inline(always)]
 pub(super) fn gradient(
     pp: &PotentialParams,
     kernel: Kernel,
     inp: &LaneInput,
+    live: usize,
     with_sides: impl FnOnce(&[[f64; LANES]; 3]),
 ) -> LanesGradient {
     let mut o = LanesGradient::new();
@@ -204,7 +207,7 @@ pub(super) fn gradient(
         pre.set(l, &pp.gradient_before_exp(&f, &r, d));
     }
     with_sides(&o.d);
-    let g = exp_lanes(kernel, &pre.arg);
+    let g = exp_lanes(kernel, &pre.arg, live);
     for l in 0..LANES {
         let f = pp.frame(Vector2::new(inp.hx[l], inp.hy[l]));
         let gr = pp.gradient_after_exp(&f, &pre.get(l, o.side(l)), g[l]);
@@ -225,9 +228,10 @@ pub(super) struct LanesHessian {
 }
 
 /// [`PotentialParams::evaluate_at_heading`] of every lane, in the three loops of [`gradient`]:
-/// the same scalar functions per lane, so the same numbers.
+/// the same scalar functions per lane, so the same numbers (the first `live` lanes, as
+/// [`gradient`]'s).
 #[inline(always)]
-pub(super) fn hessian(pp: &PotentialParams, inp: &LaneInput) -> LanesHessian {
+pub(super) fn hessian(pp: &PotentialParams, inp: &LaneInput, live: usize) -> LanesHessian {
     // The part before the exponential, stored lane by lane.
     let mut o = LanesHessian {
         grad: LanesGradient::new(),
@@ -254,7 +258,7 @@ pub(super) fn hessian(pp: &PotentialParams, inp: &LaneInput) -> LanesHessian {
         hpt[1][l] = h.hess_ptheta.y;
         htt[l] = h.hess_tt;
     }
-    let g = exp_lanes(Kernel::Exact, &pre.arg);
+    let g = exp_lanes(Kernel::Exact, &pre.arg, live);
     for l in 0..LANES {
         let f = pp.frame(Vector2::new(inp.hx[l], inp.hy[l]));
         let h = HessianBeforeExp {
@@ -271,14 +275,16 @@ pub(super) fn hessian(pp: &PotentialParams, inp: &LaneInput) -> LanesHessian {
     o
 }
 
-/// $\exp$ of every lane, with the C library's `exp` ([`Kernel::Exact`]) or with [`exp_fast`].
+/// $\exp$ of the lanes, with the C library's `exp` ([`Kernel::Exact`], one call per lane, so
+/// for the first `live` lanes only, the rest 0) or with [`exp_fast`] (every lane at once, in
+/// vector registers).
 #[inline(always)]
-fn exp_lanes(kernel: Kernel, a: &[f64; LANES]) -> [f64; LANES] {
+fn exp_lanes(kernel: Kernel, a: &[f64; LANES], live: usize) -> [f64; LANES] {
     let mut g = [0.0; LANES];
     match kernel {
         Kernel::Exact => {
-            for l in 0..LANES {
-                g[l] = a[l].exp();
+            for (g, a) in g.iter_mut().zip(a).take(live) {
+                *g = a.exp();
             }
         }
         Kernel::Fast => {

@@ -257,6 +257,10 @@ impl Workspace {
     pub(crate) fn heading(&self, i: usize) -> Vector2<f64> {
         Vector2::new(self.hc[i], self.hs[i])
     }
+    /// The unit headings $(\cos\theta_i)_i, (\sin\theta_i)_i$ the workspace holds.
+    pub(crate) fn headings(&self) -> (&[f64], &[f64]) {
+        (&self.hc, &self.hs)
+    }
     /// Which edges acted in the last evaluation (mask, and head strictly inside).
     pub fn acting(&self) -> &[bool] {
         &self.acting
@@ -391,16 +395,35 @@ impl Dynamics {
     /// (twins copy, [`fault_twins`]). Resizes the buffer only after [`Dynamics::set_faults`]
     /// changed the number of faults.
     fn eval_faults(&self, t_s: f64, ws: &mut Workspace) {
+        self.fault_values(t_s, &mut ws.fault_v);
+    }
+
+    /// The value $\delta_f(t)$ of every fault at `t_s` into `values` (resized only when the
+    /// number of faults changed), each signal once: twins copy ([`fault_twins`]).
+    pub(crate) fn fault_values(&self, t_s: f64, values: &mut Vec<Vector2<f64>>) {
         let faults = &self.cfg.faults;
-        if ws.fault_v.len() != faults.len() {
-            ws.fault_v.resize(faults.len(), Vector2::zeros());
+        if values.len() != faults.len() {
+            values.resize(faults.len(), Vector2::zeros());
         }
         for (k, f) in faults.iter().enumerate() {
-            ws.fault_v[k] = match self.fault_twin[k] {
-                Some(k0) => ws.fault_v[k0],
+            values[k] = match self.fault_twin[k] {
+                Some(k0) => values[k0],
                 None => f.value(t_s),
             };
         }
+    }
+
+    /// [`Dynamics::sensor_total`] from fault values of [`Dynamics::fault_values`] at that time.
+    #[inline]
+    pub(crate) fn sensor_total_from(&self, values: &[Vector2<f64>], i: usize) -> Vector2<f64> {
+        self.sensor.total_from(values, i)
+    }
+
+    /// [`Dynamics::actuator_total`] from fault values of [`Dynamics::fault_values`] at that
+    /// time.
+    #[inline]
+    pub(crate) fn actuator_total_from(&self, values: &[Vector2<f64>], i: usize) -> Vector2<f64> {
+        self.actuator.total_from(values, i)
     }
 
     /// The position of robot i the law reads: $\bar p_i$ with the observer, else the

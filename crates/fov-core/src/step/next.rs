@@ -299,7 +299,7 @@ impl Dynamics {
         };
         let at = |v: usize| Vector2::new(xn[3 * v], xn[3 * v + 1]);
         let lin = Self::lane_input(ends, |i| (hc[i], hs[i]), at);
-        let gr = lanes::gradient(pp, self.cfg.kernel, &lin, |_| {});
+        let gr = lanes::gradient(pp, self.cfg.kernel, &lin, ne, |_| {});
         let mut nl = NextLanes {
             inside: [false; lanes::LANES],
             acting: [false; lanes::LANES],

@@ -1,10 +1,10 @@
 //! The closed loop as the [`Detector`](crate::detector::Detector) reads it: [`ClosedLoop`] for
 //! [`Dynamics`], from its configuration, its fault indices and its FOV measurements.
 
-use crate::config::Integrator;
+use crate::config::{Integrator, Kernel};
 use crate::detector::ClosedLoop;
 use crate::graph::DiGraph;
-use crate::step::Dynamics;
+use crate::step::{Dynamics, Workspace};
 use nalgebra::Vector2;
 
 impl ClosedLoop for Dynamics {
@@ -41,5 +41,84 @@ impl ClosedLoop for Dynamics {
     #[inline(always)]
     fn network(&self) -> Option<crate::config::NetworkConfig> {
         self.config().network
+    }
+}
+
+/// The closed loop at the end of a step, as the detector samples it: [`Dynamics`] with what
+/// the step already holds. The faults' values at the two times a sample reads (the step's start
+/// and end, each evaluated once per step instead of once per robot and edge that reads them)
+/// and the headings of the state (the workspace's, when they are the C library's sine and
+/// cosine, as [`crate::geometry::heading`] computes them). Every answer is the same number as
+/// [`Dynamics`]' own: a time other than the two is evaluated as there.
+pub(crate) struct SampledStep<'a> {
+    pub(crate) d: &'a Dynamics,
+    /// Fault values ([`Dynamics::fault_values`]) at the times whose bits are given.
+    pub(crate) faults_at: [(u64, &'a [Vector2<f64>]); 2],
+    /// The workspace whose headings are those of the sampled state.
+    pub(crate) ws: &'a Workspace,
+}
+
+impl SampledStep<'_> {
+    /// The fault values at `t_s`, if they are held.
+    #[inline(always)]
+    fn values_at(&self, t_s: f64) -> Option<&[Vector2<f64>]> {
+        let bits = t_s.to_bits();
+        self.faults_at
+            .iter()
+            .find(|(t, _)| *t == bits)
+            .map(|(_, v)| *v)
+    }
+}
+
+impl ClosedLoop for SampledStep<'_> {
+    #[inline(always)]
+    fn graph(&self) -> &DiGraph {
+        self.d.graph()
+    }
+
+    #[inline(always)]
+    fn dt_s(&self) -> f64 {
+        self.d.config().dt_s
+    }
+
+    #[inline(always)]
+    fn integrator(&self) -> Integrator {
+        self.d.config().integrator
+    }
+
+    #[inline(always)]
+    fn sensor_offset_m(&self, i: usize, t_s: f64) -> Vector2<f64> {
+        match self.values_at(t_s) {
+            Some(v) => self.d.sensor_total_from(v, i),
+            None => self.d.sensor_total(i, t_s),
+        }
+    }
+
+    #[inline(always)]
+    fn actuator_offset_mps(&self, i: usize, t_s: f64) -> Vector2<f64> {
+        match self.values_at(t_s) {
+            Some(v) => self.d.actuator_total_from(v, i),
+            None => self.d.actuator_total(i, t_s),
+        }
+    }
+
+    #[inline(always)]
+    fn measurement(&self, e: usize, t_s: f64, x: &[f64], h: Vector2<f64>) -> Option<Vector2<f64>> {
+        self.d.measurement(e, t_s, x, h)
+    }
+
+    #[inline(always)]
+    fn heading(&self, i: usize, x: &[f64]) -> Vector2<f64> {
+        if self.d.config().kernel == Kernel::Exact {
+            let (hc, hs) = self.ws.headings();
+            Vector2::new(hc[i], hs[i])
+        } else {
+            crate::geometry::heading(x[3 * i + 2])
+        }
+    }
+
+    #[inline(always)]
+    fn network(&self) -> Option<crate::config::NetworkConfig> {
+        self.d.config().network
     }
 }

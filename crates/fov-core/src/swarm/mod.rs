@@ -105,6 +105,9 @@ pub struct Swarm {
     pool: Option<Arc<StepPool>>,
     threads: usize,
     detector: Option<Detector>,
+    /// The faults' values at the start and the end of the step the detector samples
+    /// ([`closed_loop::SampledStep`]), sized with the faults.
+    sample_faults: [Vec<Vector2<f64>>; 2],
     reactions: Option<Reactions>,
 }
 
@@ -157,6 +160,7 @@ impl Swarm {
         let threads = if pool.is_some() { threads } else { 1 };
         let mut ws = dynamics.workspace();
         ws.set_parallel(pool.is_some());
+        let faults = dynamics.cfg.faults.len();
         let stages = dynamics.stages();
         let prev_pose = x[..3 * n].to_vec();
         if let Some(nc) = &dynamics.cfg.network {
@@ -200,6 +204,7 @@ impl Swarm {
             pool,
             threads,
             detector,
+            sample_faults: std::array::from_fn(|_| vec![Vector2::zeros(); faults]),
             reactions,
             dynamics,
         };
@@ -420,6 +425,7 @@ impl Swarm {
             stages,
             headings_fresh,
             detector,
+            sample_faults,
             ..
         } = self;
         let d = &*dynamics;
@@ -477,7 +483,7 @@ impl Swarm {
         outcome.edges_lost = lost;
         outcome.first_lost_edge = first;
         if let Some(det) = detector {
-            det.sample(d, t, outcome.t_s, x);
+            sample_detector(det, d, ws, sample_faults, (t, outcome.t_s), x);
         }
         Ok(outcome)
     }
@@ -502,6 +508,7 @@ impl Swarm {
             headings_fresh,
             edges_fresh,
             detector,
+            sample_faults,
             ..
         } = self;
         let d = &*dynamics;
@@ -550,7 +557,7 @@ impl Swarm {
         outcome.edges_lost = lost;
         outcome.first_lost_edge = first;
         if let Some(det) = detector {
-            det.sample(d, t, outcome.t_s, x);
+            sample_detector(det, d, ws, sample_faults, (t, outcome.t_s), x);
         }
         Ok(outcome)
     }
@@ -594,7 +601,33 @@ impl Swarm {
     pub fn set_faults(&mut self, faults: Vec<Fault>) -> Result<(), ConfigError> {
         self.edges_fresh = false;
         self.dynamics.set_faults(faults)?;
-        self.ws.fit_faults(self.dynamics.config().faults.len());
+        let count = self.dynamics.config().faults.len();
+        self.ws.fit_faults(count);
+        for v in &mut self.sample_faults {
+            v.resize(count, Vector2::zeros());
+        }
         Ok(())
     }
+}
+
+/// The detector's sample after the step from `t_s.0` to `t_s.1` into the state `x`, with the
+/// faults' values at both times evaluated once ([`closed_loop::SampledStep`]) and the
+/// workspace's headings of `x`: the same numbers as sampling [`Dynamics`] itself.
+fn sample_detector(
+    det: &mut Detector,
+    d: &Dynamics,
+    ws: &Workspace,
+    buffers: &mut [Vec<Vector2<f64>>; 2],
+    (t_prev_s, t_s): (f64, f64),
+    x: &[f64],
+) {
+    let [before, after] = buffers;
+    d.fault_values(t_prev_s, before);
+    d.fault_values(t_s, after);
+    let view = closed_loop::SampledStep {
+        d,
+        faults_at: [(t_prev_s.to_bits(), before), (t_s.to_bits(), after)],
+        ws,
+    };
+    det.sample(&view, t_prev_s, t_s, x);
 }

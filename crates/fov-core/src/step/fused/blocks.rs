@@ -151,7 +151,7 @@ impl Dynamics {
                         };
                     }
                 };
-                let gr = lanes::gradient(pp, cfg.kernel, &lin, test_fov);
+                let gr = lanes::gradient(pp, cfg.kernel, &lin, ne, test_fov);
                 for l in 0..ne {
                     let e = s0 + l;
                     let le = e - e0;
