@@ -144,6 +144,7 @@ impl Dynamics {
             sensor,
             actuator,
             fault_twin,
+            faults_id: layout::next_faults_id(),
             camera,
             relative,
             tail,
@@ -231,6 +232,7 @@ impl Dynamics {
         self.sensor = FaultIndex::new(&faults, FaultTarget::Sensor, n);
         self.actuator = FaultIndex::new(&faults, FaultTarget::Actuator, n);
         self.fault_twin = fault_twins(&faults);
+        self.faults_id = layout::next_faults_id();
         self.cfg.faults = faults;
         Ok(())
     }

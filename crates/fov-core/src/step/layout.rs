@@ -116,6 +116,15 @@ impl FaultIndex {
     }
 }
 
+/// A number no other list of faults of this process has: [`super::Dynamics`] takes one when
+/// it is built and whenever its faults are replaced, and a [`super::Workspace`]'s fault values
+/// name the list they were evaluated for by it (clones share the number, and their lists,
+/// until one replaces its faults).
+pub(super) fn next_faults_id() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+}
+
 /// For each fault, the first earlier fault with the same value at every time
 /// ([`Fault::value_key`]), whose value the stage copies instead of evaluating the signal
 /// again (the paper's one sine on five followers is one `sin` per stage).

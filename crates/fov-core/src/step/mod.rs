@@ -143,6 +143,8 @@ pub struct Dynamics {
     actuator: FaultIndex,
     /// [`fault_twins`] of `cfg.faults`.
     fault_twin: Vec<Option<usize>>,
+    /// This list of faults' number ([`layout::next_faults_id`]).
+    faults_id: u64,
     camera: CameraIndex,
     /// Relative sensing: the law reads the body-frame measurements $z_{ij}$.
     pub(crate) relative: bool,
@@ -232,6 +234,9 @@ pub struct Workspace {
     ff_c: Vec<Vector2<f64>>,
     /// Per fault of the configuration: its value δ_f(t) at the stage's time.
     fault_v: Vec<Vector2<f64>>,
+    /// The time (its bits) and the list of faults (its number) of `fault_v`, `None` when not
+    /// known: an evaluation at that time of that list reads them instead.
+    fault_key: Option<(u64, u64)>,
     pub(crate) adaptive: AdaptiveWorkspace,
     adaptive_stats: Option<AdaptiveStats>,
     parallel: bool,
@@ -242,6 +247,7 @@ impl Workspace {
     /// [`Dynamics::set_faults`] allocates nothing.
     pub(crate) fn fit_faults(&mut self, count: usize) {
         self.fault_v.resize(count, Vector2::zeros());
+        self.fault_key = None;
     }
 
     /// Whether the per-robot and per-edge phases run in parallel chunks on the current rayon
@@ -256,6 +262,10 @@ impl Workspace {
     /// Unit headings $(\cos\theta_i, \sin\theta_i)$ of the last evaluation's state.
     pub(crate) fn heading(&self, i: usize) -> Vector2<f64> {
         Vector2::new(self.hc[i], self.hs[i])
+    }
+    /// The faults' values of the last evaluation ([`Dynamics::fault_values`]).
+    pub(crate) fn fault_values(&self) -> &[Vector2<f64>] {
+        &self.fault_v
     }
     /// The unit headings $(\cos\theta_i)_i, (\sin\theta_i)_i$ the workspace holds.
     pub(crate) fn headings(&self) -> (&[f64], &[f64]) {
@@ -357,6 +367,7 @@ impl Dynamics {
             u_ext: vec![Vector3::zeros(); n],
             ff_c: vec![Vector2::zeros(); m],
             fault_v: vec![Vector2::zeros(); self.cfg.faults.len()],
+            fault_key: None,
             adaptive: AdaptiveWorkspace::new(&self.graph),
             adaptive_stats: None,
             parallel: false,
@@ -394,8 +405,35 @@ impl Dynamics {
     /// The value $\delta_f(t)$ of every fault at `t_s` into the workspace, each signal once
     /// (twins copy, [`fault_twins`]). Resizes the buffer only after [`Dynamics::set_faults`]
     /// changed the number of faults.
+    /// The values are not evaluated again when the workspace holds them for this time and
+    /// these faults (the detector's sample after a step evaluates them at the next step's
+    /// time, [`Dynamics::fault_values_around`]).
     fn eval_faults(&self, t_s: f64, ws: &mut Workspace) {
-        self.fault_values(t_s, &mut ws.fault_v);
+        let key = Some((t_s.to_bits(), self.faults_id));
+        if ws.fault_key != key || ws.fault_v.len() != self.cfg.faults.len() {
+            self.fault_values(t_s, &mut ws.fault_v);
+            ws.fault_key = key;
+        }
+    }
+
+    /// The faults' values at the start `t_prev_s` of a step into `before` (moved out of the
+    /// workspace when it holds them) and at its end `t_s` into the workspace, where the next
+    /// step's first stage finds them ([`Workspace::fault_values`]).
+    pub(crate) fn fault_values_around(
+        &self,
+        (t_prev_s, t_s): (f64, f64),
+        ws: &mut Workspace,
+        before: &mut Vec<Vector2<f64>>,
+    ) {
+        if ws.fault_key == Some((t_prev_s.to_bits(), self.faults_id))
+            && before.len() == ws.fault_v.len()
+        {
+            std::mem::swap(before, &mut ws.fault_v);
+            ws.fault_key = None;
+        } else {
+            self.fault_values(t_prev_s, before);
+        }
+        self.eval_faults(t_s, ws);
     }
 
     /// The value $\delta_f(t)$ of every fault at `t_s` into `values` (resized only when the

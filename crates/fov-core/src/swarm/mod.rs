@@ -107,7 +107,7 @@ pub struct Swarm {
     detector: Option<Detector>,
     /// The faults' values at the start and the end of the step the detector samples
     /// ([`closed_loop::SampledStep`]), sized with the faults.
-    sample_faults: [Vec<Vector2<f64>>; 2],
+    sample_faults: Vec<Vector2<f64>>,
     reactions: Option<Reactions>,
 }
 
@@ -204,7 +204,7 @@ impl Swarm {
             pool,
             threads,
             detector,
-            sample_faults: std::array::from_fn(|_| vec![Vector2::zeros(); faults]),
+            sample_faults: vec![Vector2::zeros(); faults],
             reactions,
             dynamics,
         };
@@ -603,31 +603,29 @@ impl Swarm {
         self.dynamics.set_faults(faults)?;
         let count = self.dynamics.config().faults.len();
         self.ws.fit_faults(count);
-        for v in &mut self.sample_faults {
-            v.resize(count, Vector2::zeros());
-        }
+        self.sample_faults.resize(count, Vector2::zeros());
         Ok(())
     }
 }
 
 /// The detector's sample after the step from `t_s.0` to `t_s.1` into the state `x`, with the
-/// faults' values at both times evaluated once ([`closed_loop::SampledStep`]) and the
-/// workspace's headings of `x`: the same numbers as sampling [`Dynamics`] itself.
+/// faults' values at both times evaluated once ([`closed_loop::SampledStep`]; those at the
+/// end stay in the workspace for the next step) and the workspace's headings of `x`: the same
+/// numbers as sampling [`Dynamics`] itself.
 fn sample_detector(
     det: &mut Detector,
     d: &Dynamics,
-    ws: &Workspace,
-    buffers: &mut [Vec<Vector2<f64>>; 2],
-    (t_prev_s, t_s): (f64, f64),
+    ws: &mut Workspace,
+    before: &mut Vec<Vector2<f64>>,
+    times: (f64, f64),
     x: &[f64],
 ) {
-    let [before, after] = buffers;
-    d.fault_values(t_prev_s, before);
-    d.fault_values(t_s, after);
+    d.fault_values_around(times, ws, before);
+    let ws = &*ws;
     let view = closed_loop::SampledStep {
         d,
-        faults_at: [(t_prev_s.to_bits(), before), (t_s.to_bits(), after)],
+        faults_at: [(times.0.to_bits(), before), (times.1.to_bits(), ws.fault_values())],
         ws,
     };
-    det.sample(&view, t_prev_s, t_s, x);
+    det.sample(&view, times.0, times.1, x);
 }
