@@ -125,6 +125,47 @@ fn step_allocates_nothing() {
     }
 }
 
+/// Every built-in scenario, with each integrator it accepts, the monitor on and off, and the
+/// fast arithmetic where its configuration takes it: no step after the first allocates. (The
+/// list above names the modes; this one keeps a new built-in from escaping the test.)
+#[test]
+fn every_builtin_in_every_mode_allocates_nothing() {
+    use fov_sim::scenario::{IntegratorKind, KernelKind};
+    let mut checked = 0;
+    for (name, _) in fov_sim::scenario::BUILTINS {
+        for integrator in [IntegratorKind::Euler, IntegratorKind::Rk4] {
+            for kernel in [KernelKind::Exact, KernelKind::Fast] {
+                for monitor in [true, false] {
+                    let mut sc = Scenario::builtin(name).unwrap();
+                    sc.integrator = integrator;
+                    sc.kernel = kernel;
+                    // A configuration the scenario refuses (the MATLAB lag with RK4, the fast
+                    // arithmetic with the full law) is not a mode of the step.
+                    let Ok(b) = sc.build() else { continue };
+                    let config = SwarmConfig {
+                        monitor,
+                        ..b.config
+                    };
+                    let Ok(s) = Swarm::new(config, b.graph, &b.poses) else {
+                        continue;
+                    };
+                    let n = allocations_of(s, 300);
+                    assert_eq!(
+                        n, 0,
+                        "{name} ({integrator:?}, {kernel:?}, monitor {monitor}): {n} allocations in 300 steps"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+    }
+    // Every built-in runs with Euler, the exact arithmetic and both monitor settings at least.
+    assert!(
+        checked >= 2 * fov_sim::scenario::BUILTINS.len(),
+        "only {checked} modes checked"
+    );
+}
+
 /// A swarm large enough to split into parallel chunks, on `threads` threads.
 fn large(threads: usize, integrator: Integrator, observer: bool) -> Swarm {
     let fov = Fov::default();

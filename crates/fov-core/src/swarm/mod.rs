@@ -624,7 +624,10 @@ fn sample_detector(
     let ws = &*ws;
     let view = closed_loop::SampledStep {
         d,
-        faults_at: [(times.0.to_bits(), before), (times.1.to_bits(), ws.fault_values())],
+        faults_at: [
+            (times.0.to_bits(), before),
+            (times.1.to_bits(), ws.fault_values()),
+        ],
         ws,
     };
     det.sample(&view, times.0, times.1, x);
