@@ -207,6 +207,9 @@ pub struct Detector {
     keep_broadcasts: bool,
     /// Per robot: its last broadcast (p̂, commanded velocity) and when it was sent.
     p_hat_sent: Vec<Vector2<f64>>,
+    /// The absolute measurements $\hat p_i = p_i + \delta^p_i(t)$ of the sample being taken,
+    /// computed once per robot and read by every edge residual.
+    p_hat_now: Vec<Vector2<f64>>,
     u_sent: Vec<Vector2<f64>>,
     sent_s: f64,
     /// The χ² thresholds of partial windows by sample count, computed when first needed (NaN
@@ -296,6 +299,7 @@ impl Detector {
             dropped: 0,
             keep_broadcasts: false,
             p_hat_sent: vec![Vector2::zeros(); n],
+            p_hat_now: vec![Vector2::zeros(); n],
             u_sent: vec![Vector2::zeros(); n],
             sent_s: t_s,
             thr_by_count: vec![f64::NAN; (window_steps as usize).min(THRESHOLD_CACHE)],
@@ -509,6 +513,7 @@ impl Detector {
             self.p_prev[i] = p;
             let predicted = self.x_hat[i] + commanded;
             let p_hat = p + d.sensor_offset_m(i, t_s);
+            self.p_hat_now[i] = p_hat;
             let nu = p_hat - predicted;
             self.x_hat[i] = predicted + nu * gain;
             if !PLAIN && self.keep_broadcasts {
@@ -531,8 +536,8 @@ impl Detector {
             let (i, j) = (edge.tail, edge.head);
             let h = d.heading(i, x);
             if let Some(z) = d.measurement(e, t_s, x, h) {
-                let pi = Vector2::new(x[3 * i], x[3 * i + 1]) + d.sensor_offset_m(i, t_s);
-                let pj = Vector2::new(x[3 * j], x[3 * j + 1]) + d.sensor_offset_m(j, t_s);
+                // p̂ of both ends, as the motion residuals computed them just above.
+                let (pi, pj) = (self.p_hat_now[i], self.p_hat_now[j]);
                 let r = z - body::body_from_world(h, pj - pi);
                 self.add_edge_sample::<PLAIN>(e, r, self.samples);
             }
