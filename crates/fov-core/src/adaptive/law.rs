@@ -3,8 +3,8 @@
 //! docs of [`crate::adaptive`]).
 
 use super::config::{AdaptiveConfig, WMode};
-use super::model::{EdgeModel, Projected, projected, u_bar};
-use crate::graph::DiGraph;
+use super::model::{EdgeModel, Projected, projected};
+use crate::graph::{DiGraph, Edge};
 use nalgebra::{Vector2, Vector3};
 
 /// Scalars the monitor reports for one evaluation.
@@ -61,6 +61,18 @@ pub struct AdaptiveWorkspace {
     pub beta: Vec<f64>,
     /// deg_v: number of active edges touching v (in + out).
     pub degree: Vec<usize>,
+    /// β_v/deg_v, the share of β_v every edge at v takes into c (0 where deg_v = 0).
+    beta_per_degree: Vec<f64>,
+    /// ∇_{s_v}F and deg_v while they are being summed; all zero between evaluations (the
+    /// pass that reads them clears them), so no evaluation clears a buffer first.
+    sums: Vec<RobotSums>,
+}
+
+/// The per-robot sums of one evaluation, kept together: one index check reaches both.
+#[derive(Debug, Clone, Copy, Default)]
+struct RobotSums {
+    grad_s_f: Vector3<f64>,
+    degree: usize,
 }
 
 impl AdaptiveWorkspace {
@@ -80,6 +92,8 @@ impl AdaptiveWorkspace {
             w: vec![0.0; m],
             beta: vec![0.0; n],
             degree: vec![0; n],
+            beta_per_degree: vec![0.0; n],
+            sums: vec![RobotSums::default(); n],
         }
     }
 
@@ -87,6 +101,11 @@ impl AdaptiveWorkspace {
     ///
     /// `edges` and `k` hold one entry per edge of `graph` (sorted order), `s_dot` the applied
     /// rate ṡ_v = (ṗ_x, ṗ_y, θ̇) of every robot. Allocation-free.
+    ///
+    /// Three passes, each writing every entry it owns: ū, F, ∂F/∂k and the sums of ∇_s F
+    /// and deg, one tail robot (one contiguous edge range, CSR) at a time; β_v and β_v/deg_v
+    /// per robot; α, γ, c, w and k̇ per edge. Every sum accumulates its terms in the order of
+    /// the edges.
     ///
     /// # Errors
     /// [`AdaptiveError::Singular`] in [`WMode::Paper`] for the first edge with
@@ -106,126 +125,275 @@ impl AdaptiveWorkspace {
         assert_eq!(edges.len(), m, "one edge model per edge");
         assert_eq!(k.len(), m, "one gain per edge");
         assert_eq!(s_dot.len(), n, "one rate per robot");
+        let per_edge = [
+            &self.df_dk,
+            &self.k_dot,
+            &self.cost_by_edge,
+            &self.alpha,
+            &self.gamma,
+            &self.c,
+            &self.w,
+        ];
+        let per_robot = [&self.cost_by_robot, &self.beta, &self.beta_per_degree];
         assert!(
-            self.df_dk.len() == m && self.grad_s_f.len() == n,
+            per_edge.iter().all(|v| v.len() == m)
+                && per_robot.iter().all(|v| v.len() == n)
+                && [self.grad_s_f.len(), self.u_bar.len()] == [n, n]
+                && [self.degree.len(), self.sums.len()] == [n, n],
             "workspace sized for another graph"
         );
-        let topo = graph.edges();
+        // Cut to their lengths once, the slices share the bounds checks below.
+        let (topo, edges, k) = (&graph.edges()[..m], &edges[..m], &k[..m]);
+        let (df_dk, cost_by_edge) = (&mut self.df_dk[..m], &mut self.cost_by_edge[..m]);
+        let sums = &mut self.sums[..n];
         let mut stats = AdaptiveStats::default();
 
-        self.degree.fill(0);
-        for (ed, me) in topo.iter().zip(edges) {
-            if me.active {
-                self.degree[ed.tail] += 1;
-                self.degree[ed.head] += 1;
-            }
-        }
-
-        // F, ∂F/∂k and ∇_s F, one tail robot (one contiguous edge range, CSR) at a time; every
-        // sum in the order of the edges.
-        self.df_dk.fill(0.0);
-        self.grad_s_f.fill(Vector3::zeros());
-        for i in 0..n {
+        for (i, (u_out, cost_out)) in self.u_bar[..n]
+            .iter_mut()
+            .zip(&mut self.cost_by_robot[..n])
+            .enumerate()
+        {
             let range = graph.out_edges(i);
-            let u = u_bar(edges, k, range.clone());
-            self.u_bar[i] = u;
-            let mut cost_i = 0.0;
-            for eh in range.clone() {
-                let mh = &edges[eh];
-                if !mh.active {
-                    self.cost_by_edge[eh] = 0.0;
-                    continue;
-                }
-                let h = topo[eh].head;
-                let Projected { r, rho, g_a } = projected(&mh.q, &u, &mh.m);
-                let f = 0.5 * r.norm_squared();
-                self.cost_by_edge[eh] = f;
-                cost_i += f;
-                stats.cost_f += f;
-                // ρ = A(A ū − m_h) = A(ū − m_h): the reducible part of r.
-                stats.cost_f_reducible += 0.5 * rho.norm_squared();
-
-                let hr = mh.dm_dp.tr_mul(&r);
-                let mut g_pi = g_a - hr;
-                let mut g_th = -mh.dm_dtheta.dot(&r);
-                for ej in range.clone() {
-                    let mj = &edges[ej];
-                    if !mj.active {
-                        continue;
-                    }
-                    // ∂F_ih/∂k_ij = ρ_ih·m_ij (A symmetric and idempotent).
-                    self.df_dk[ej] += rho.dot(&mj.m);
-                    let t = mj.dm_dp.tr_mul(&rho) * k[ej];
-                    g_pi += t;
-                    let l = topo[ej].head;
-                    self.grad_s_f[l].x -= t.x;
-                    self.grad_s_f[l].y -= t.y;
-                    g_th += k[ej] * mj.dm_dtheta.dot(&rho);
-                }
-                let g_h = hr - g_a;
-                self.grad_s_f[h].x += g_h.x;
-                self.grad_s_f[h].y += g_h.y;
-                self.grad_s_f[i] += Vector3::new(g_pi.x, g_pi.y, g_th);
-            }
-            self.cost_by_robot[i] = cost_i;
-        }
-
-        for v in 0..n {
-            self.beta[v] = if self.degree[v] > 0 {
-                -self.grad_s_f[v].dot(&s_dot[v])
+            let out = Out {
+                models: &edges[range.clone()],
+                k: &k[range.clone()],
+                topo: &topo[range.clone()],
+            };
+            let (df, f) = (&mut df_dk[range.clone()], &mut cost_by_edge[range]);
+            // Out-degree 1 (chains, trees) as its own copy, its loops unrolled.
+            (*u_out, *cost_out) = if let ([mh], [kh], [th], [dh], [fh]) =
+                (out.models, out.k, out.topo, &mut *df, &mut *f)
+            {
+                let one = Out {
+                    models: std::slice::from_ref(mh),
+                    k: std::slice::from_ref(kh),
+                    topo: std::slice::from_ref(th),
+                };
+                one.tail(
+                    i,
+                    std::slice::from_mut(dh),
+                    std::slice::from_mut(fh),
+                    sums,
+                    &mut stats,
+                )
             } else {
-                0.0
+                out.tail(i, df, f, sums, &mut stats)
             };
         }
 
-        let mut singular = None;
-        for (e, ed) in topo.iter().enumerate() {
-            let me = &edges[e];
-            if !me.active {
-                self.alpha[e] = 0.0;
-                self.gamma[e] = 0.0;
-                self.c[e] = 0.0;
-                self.w[e] = 0.0;
-                self.k_dot[e] = 0.0;
-                continue;
-            }
-            let df = self.df_dk[e];
-            let alpha = me.vbar + df;
-            let gamma = me.vbar * df;
-            let c = gamma
-                + self.beta[ed.tail] / self.degree[ed.tail] as f64
-                + self.beta[ed.head] / self.degree[ed.head] as f64;
-            let w = match cfg.mode {
-                WMode::Paper => {
-                    if alpha.abs() <= cfg.alpha_singular_tol {
-                        singular.get_or_insert(AdaptiveError::Singular { edge: e, alpha });
-                        0.0
-                    } else {
-                        c / alpha
-                    }
-                }
-                WMode::Regularized => {
-                    let den = alpha * alpha + cfg.eps_alpha * (1.0 + me.vbar * me.vbar);
-                    let w = if den > 0.0 { c * alpha / den } else { 0.0 };
-                    if w.abs() > cfg.w_max {
-                        stats.clamped += 1;
-                        cfg.w_max.copysign(w)
-                    } else {
-                        w
-                    }
-                }
-                WMode::Off => 0.0,
+        // β_v = −∇_{s_v}F · ṡ_v and its share β_v/deg_v; the sums are handed over and cleared.
+        let robots = self.grad_s_f[..n]
+            .iter_mut()
+            .zip(&mut self.degree[..n])
+            .zip(
+                self.beta[..n]
+                    .iter_mut()
+                    .zip(&mut self.beta_per_degree[..n]),
+            );
+        for ((((g_out, d_out), (b, b_share)), sd), acc) in robots.zip(&s_dot[..n]).zip(sums) {
+            let RobotSums {
+                grad_s_f: g,
+                degree: d,
+            } = std::mem::take(acc);
+            (*g_out, *d_out) = (g, d);
+            (*b, *b_share) = if d > 0 {
+                let beta = -g.dot(sd);
+                (beta, beta / d as f64)
+            } else {
+                (0.0, 0.0)
             };
-            self.alpha[e] = alpha;
-            self.gamma[e] = gamma;
-            self.c[e] = c;
-            self.w[e] = w;
-            self.k_dot[e] = -df + w;
-            stats.cancellation_residual += alpha * w - c;
         }
+
+        let mut per_edge = PerEdge {
+            models: edges,
+            topo,
+            df_dk,
+            beta_per_degree: &self.beta_per_degree[..n],
+            alpha: &mut self.alpha[..m],
+            gamma: &mut self.gamma[..m],
+            c: &mut self.c[..m],
+            w: &mut self.w[..m],
+            k_dot: &mut self.k_dot[..m],
+        };
+        let mut singular = None;
+        stats.cancellation_residual = match cfg.mode {
+            WMode::Paper => per_edge.cancel(|e, alpha, c, _| {
+                if alpha.abs() <= cfg.alpha_singular_tol {
+                    singular.get_or_insert(AdaptiveError::Singular { edge: e, alpha });
+                    0.0
+                } else {
+                    c / alpha
+                }
+            }),
+            WMode::Regularized => per_edge.cancel(|_, alpha, c, vbar| {
+                let den = alpha * alpha + cfg.eps_alpha * (1.0 + vbar * vbar);
+                let w = if den > 0.0 { c * alpha / den } else { 0.0 };
+                if w.abs() > cfg.w_max {
+                    stats.clamped += 1;
+                    cfg.w_max.copysign(w)
+                } else {
+                    w
+                }
+            }),
+            WMode::Off => per_edge.cancel(|_, _, _, _| 0.0),
+        };
         match singular {
             Some(err) => Err(err),
             None => Ok(stats),
         }
+    }
+}
+
+/// The out-edges of one tail robot i: their models, gains and (tail, head) pairs.
+struct Out<'a> {
+    models: &'a [EdgeModel],
+    k: &'a [f64],
+    topo: &'a [Edge],
+}
+
+/// ∇_{p_i}F_ih and ∂F_ih/∂θ_i of one pair (i, h), being accumulated.
+struct Coupled {
+    g_pi: Vector2<f64>,
+    g_th: f64,
+}
+
+impl Out<'_> {
+    /// ū_i and F_i of tail robot i; writes F_ih and ∂F/∂k_ih of its out-edges (`df_dk`,
+    /// `cost_by_edge`), adds its terms to F, F' (`stats`), ∇_s F and deg (`sums`).
+    #[inline(always)]
+    fn tail(
+        &self,
+        i: usize,
+        df_dk: &mut [f64],
+        cost_by_edge: &mut [f64],
+        sums: &mut [RobotSums],
+        stats: &mut AdaptiveStats,
+    ) -> (Vector2<f64>, f64) {
+        let mut u = Vector2::zeros();
+        let mut out_degree = 0;
+        for (me, &ke) in self.models.iter().zip(self.k) {
+            if me.active {
+                u += me.m * ke;
+                out_degree += 1;
+            }
+        }
+        // No self-loops: no head of i is i, so ∇_{s_i}F takes only i's own terms here.
+        let mut acc_i = sums[i];
+        acc_i.degree += out_degree;
+        let mut cost_i = 0.0;
+        let mut first = true;
+        for (a, ((mh, eh), f_out)) in self
+            .models
+            .iter()
+            .zip(self.topo)
+            .zip(cost_by_edge)
+            .enumerate()
+        {
+            if !mh.active {
+                *f_out = 0.0;
+                df_dk[a] = 0.0;
+                continue;
+            }
+            let Projected { r, rho, g_a } = projected(&mh.q, &u, &mh.m);
+            let f = 0.5 * r.norm_squared();
+            *f_out = f;
+            cost_i += f;
+            stats.cost_f += f;
+            // ρ = A(A ū − m_h) = A(ū − m_h): the reducible part of r.
+            stats.cost_f_reducible += 0.5 * rho.norm_squared();
+
+            let hr = mh.dm_dp.tr_mul(&r);
+            let mut g = Coupled {
+                g_pi: g_a - hr,
+                g_th: -mh.dm_dtheta.dot(&r),
+            };
+            // The first active pair of i starts every ∂F/∂k_ij at 0.
+            if first {
+                first = false;
+                self.couple::<true>(&rho, df_dk, sums, &mut g);
+            } else {
+                self.couple::<false>(&rho, df_dk, sums, &mut g);
+            }
+            let g_h = hr - g_a;
+            let acc_h = &mut sums[eh.head];
+            acc_h.degree += 1;
+            acc_h.grad_s_f.x += g_h.x;
+            acc_h.grad_s_f.y += g_h.y;
+            acc_i.grad_s_f += Vector3::new(g.g_pi.x, g.g_pi.y, g.g_th);
+        }
+        sums[i] = acc_i;
+        (u, cost_i)
+    }
+
+    /// The terms of pair (i, h) through every active out-edge (i, j) of i, with ρ = ρ_ih:
+    /// ∂F/∂k_ij += ρ·m_ij (set to 0 + ρ·m_ij if `FIRST`), ∇_{p_i}F_ih += k_ij H_ijᵀρ,
+    /// ∇_{p_j}F −= k_ij H_ijᵀρ, ∂F_ih/∂θ_i += k_ij τ_ij·ρ.
+    #[inline(always)]
+    fn couple<const FIRST: bool>(
+        &self,
+        rho: &Vector2<f64>,
+        df_dk: &mut [f64],
+        sums: &mut [RobotSums],
+        g: &mut Coupled,
+    ) {
+        for (((mj, &kj), ej), df) in self.models.iter().zip(self.k).zip(self.topo).zip(df_dk) {
+            if !mj.active {
+                continue;
+            }
+            // ∂F_ih/∂k_ij = ρ_ih·m_ij (A symmetric and idempotent).
+            let d = rho.dot(&mj.m);
+            *df = if FIRST { 0.0 + d } else { *df + d };
+            let t = mj.dm_dp.tr_mul(rho) * kj;
+            g.g_pi += t;
+            let gl = &mut sums[ej.head].grad_s_f;
+            gl.x -= t.x;
+            gl.y -= t.y;
+            g.g_th += kj * mj.dm_dtheta.dot(rho);
+        }
+    }
+}
+
+/// The per-edge inputs and outputs of the cancellation term.
+struct PerEdge<'a> {
+    models: &'a [EdgeModel],
+    topo: &'a [Edge],
+    df_dk: &'a [f64],
+    beta_per_degree: &'a [f64],
+    alpha: &'a mut [f64],
+    gamma: &'a mut [f64],
+    c: &'a mut [f64],
+    w: &'a mut [f64],
+    k_dot: &'a mut [f64],
+}
+
+impl PerEdge<'_> {
+    /// α_e, γ_e, c_e, w_e = `w_of(e, α_e, c_e, V̄_e)` and k̇_e of every edge (0 on an inactive
+    /// one); returns Σ_e (α_e w_e − c_e) over the active edges.
+    #[inline(always)]
+    fn cancel(&mut self, mut w_of: impl FnMut(usize, f64, f64, f64) -> f64) -> f64 {
+        let mut residual = 0.0;
+        let outputs = self
+            .alpha
+            .iter_mut()
+            .zip(self.gamma.iter_mut())
+            .zip(self.c.iter_mut())
+            .zip(self.w.iter_mut())
+            .zip(self.k_dot.iter_mut());
+        let inputs = self.models.iter().zip(self.topo).zip(self.df_dk);
+        for (e, (((me, ed), &df), ((((a_out, g_out), c_out), w_out), kd_out))) in
+            inputs.zip(outputs).enumerate()
+        {
+            if !me.active {
+                (*a_out, *g_out, *c_out, *w_out, *kd_out) = (0.0, 0.0, 0.0, 0.0, 0.0);
+                continue;
+            }
+            let alpha = me.vbar + df;
+            let gamma = me.vbar * df;
+            let c = gamma + self.beta_per_degree[ed.tail] + self.beta_per_degree[ed.head];
+            let w = w_of(e, alpha, c, me.vbar);
+            (*a_out, *g_out, *c_out, *w_out, *kd_out) = (alpha, gamma, c, w, -df + w);
+            residual += alpha * w - c;
+        }
+        residual
     }
 }

@@ -73,6 +73,8 @@
 mod config;
 mod law;
 mod model;
+#[cfg(test)]
+mod reference;
 
 pub use config::{AdaptiveConfig, WMode};
 pub use law::{AdaptiveError, AdaptiveStats, AdaptiveWorkspace};
