@@ -164,10 +164,12 @@ impl AdaptiveWorkspace {
             (*u_out, *cost_out) = if let ([mh], [kh], [th], [dh], [fh]) =
                 (out.models, out.k, out.topo, &mut *df, &mut *f)
             {
+                // A copy of the pair: its head is then read once, not again after each store.
+                let th = *th;
                 let one = Out {
                     models: std::slice::from_ref(mh),
                     k: std::slice::from_ref(kh),
-                    topo: std::slice::from_ref(th),
+                    topo: std::slice::from_ref(&th),
                 };
                 one.tail(
                     i,
@@ -198,7 +200,9 @@ impl AdaptiveWorkspace {
             (*g_out, *d_out) = (g, d);
             (*b, *b_share) = if d > 0 {
                 let beta = -g.dot(sd);
-                (beta, beta / d as f64)
+                // deg_v ≤ 2·(edge count) < 2^63: through i64 (one conversion instruction) to
+                // the same f64 as from usize.
+                (beta, beta / d as i64 as f64)
             } else {
                 (0.0, 0.0)
             };

@@ -69,6 +69,8 @@
 //! * `config`: [`WMode`] and [`AdaptiveConfig`], the law's parameters.
 //! * `model`: the per-edge model [`EdgeModel`] and the cost F ([`cost`]).
 //! * `law`: [`AdaptiveWorkspace::evaluate`], the gradients of F, the cancellation term and k̇.
+//! * `reference` (tests only): the same law written one buffer and one pass at a time, which
+//!   `evaluate` must reproduce bit for bit.
 
 mod config;
 mod law;
