@@ -273,8 +273,12 @@ mod tests {
                 let g = &input.graph;
                 let mut fast = AdaptiveWorkspace::new(g);
                 let mut direct = AdaptiveWorkspace::new(g);
+                // Stale numbers of an earlier evaluation (other gains and rates, or another
+                // graph of the same size) must not leak into the next one.
+                let k2: Vec<f64> = input.k.iter().map(|k| 2.0 * k - 0.5).collect();
+                let s_dot2: Vec<_> = input.s_dot.iter().rev().copied().collect();
+                let _ = fast.evaluate(&cfg, g, &input.models, &k2, &s_dot2);
                 if other.graph.robots() == g.robots() && other.graph.edge_count() == g.edge_count() {
-                    // Stale numbers from another graph must not leak.
                     let _ = fast.evaluate(&cfg, &other.graph, &other.models, &other.k, &other.s_dot);
                 }
                 let r_fast = fast.evaluate(&cfg, g, &input.models, &input.k, &input.s_dot);
