@@ -282,6 +282,12 @@ pub(super) fn hessian(pp: &PotentialParams, inp: &LaneInput, live: usize) -> Lan
 fn exp_lanes(kernel: Kernel, a: &[f64; LANES], live: usize) -> [f64; LANES] {
     let mut g = [0.0; LANES];
     match kernel {
+        // A full group as a loop of fixed length (unrolled), a short one up to `live`.
+        Kernel::Exact if live >= LANES => {
+            for l in 0..LANES {
+                g[l] = a[l].exp();
+            }
+        }
         Kernel::Exact => {
             for (g, a) in g.iter_mut().zip(a).take(live) {
                 *g = a.exp();

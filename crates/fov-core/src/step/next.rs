@@ -299,7 +299,10 @@ impl Dynamics {
         };
         let at = |v: usize| Vector2::new(xn[3 * v], xn[3 * v + 1]);
         let lin = Self::lane_input(ends, |i| (hc[i], hs[i]), at);
-        let gr = lanes::gradient(pp, self.cfg.kernel, &lin, ne, |_| {});
+        // Every lane's exponential, also in a short group: a lane count the compiler knows
+        // keeps the large swarms' step at its cost (a short group's own count saved 3 M
+        // instructions of the 6-robot `paper-nominal` run and cost 1 % per robot-step at 10⁴).
+        let gr = lanes::gradient(pp, self.cfg.kernel, &lin, lanes::LANES, |_| {});
         let mut nl = NextLanes {
             inside: [false; lanes::LANES],
             acting: [false; lanes::LANES],

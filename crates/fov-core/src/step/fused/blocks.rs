@@ -151,7 +151,8 @@ impl Dynamics {
                         };
                     }
                 };
-                let gr = lanes::gradient(pp, cfg.kernel, &lin, ne, test_fov);
+                // Every lane's exponential (as in `next.rs`).
+                let gr = lanes::gradient(pp, cfg.kernel, &lin, lanes::LANES, test_fov);
                 for l in 0..ne {
                     let e = s0 + l;
                     let le = e - e0;
