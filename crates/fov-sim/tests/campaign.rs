@@ -1130,3 +1130,72 @@ fn sigint_stops_the_command_with_status_130_and_a_resumable_folder() {
     // The rows kept are exactly runs 0..k (one worker takes them in order).
     assert!(back.rows.iter().enumerate().all(|(k, r)| r.run == k as u64));
 }
+
+// ---------------------------------------------------------------------------------------------
+// What runs share
+
+/// Two H∞ designs (γ = 2, the default, and γ = 3), fixed gains and relative sensing, all with
+/// the detector of `paper-detector`.
+const SHARED_BUILD_SPEC: &str = r#"
+name = "shared-build"
+base = "paper-detector"
+t_final_s = 4.0
+runs = 2
+seed = 11
+
+[[grid]]
+name = "observer"
+cases = [
+  { label = "hinf", set = { observer = { gains = "hinf" } } },
+  { label = "hinf gamma 3", set = { observer = { gains = "hinf", design_gamma = 3.0 } } },
+  { label = "fixed", set = { observer = { gains = "fixed", f = 2.0 } } },
+  { label = "relative hinf", set = { "sensing.model" = "relative", observer = { gains = "hinf" } } },
+]
+"#;
+
+/// A campaign's runs share the observer designs and the detector's χ² thresholds through the
+/// process's caches (two workers fill them at once). Each row is the row of its run replayed
+/// alone, and the run's whole summary is that of a fresh `fov run` process of the run's
+/// scenario, where nothing is cached (alarm thresholds included); the two designs keep their
+/// own gains.
+#[test]
+fn runs_that_share_designs_and_thresholds_match_runs_built_one_by_one() {
+    let dir = scratch("shared-build");
+    let spec = CampaignSpec::from_toml_str(SHARED_BUILD_SPEC, "shared.toml", &dir).unwrap();
+    let result = campaign::run_campaign(&spec, &opts(2)).unwrap();
+    assert_eq!(result.rows.len(), 8);
+    let without_wall = |t: &str| t[..t.rfind(",\"wall_s\":").expect("wall_s")].to_string();
+    let mut alarms = 0;
+    for row in &result.rows {
+        let (scenario, rr, m) = campaign::replay(&spec, row.run).unwrap();
+        assert_eq!(m.cells(), row.metrics.cells(), "run {}", row.run);
+        alarms += rr.summary.alarms.len();
+        let file = dir.join(format!("run-{}.toml", row.run));
+        std::fs::write(&file, scenario.to_toml()).unwrap();
+        let name = file.file_name().unwrap().to_str().unwrap();
+        let (code, out, err) = fov(&dir, &["run", name, "--no-log", "--json", "--quiet"]);
+        assert_eq!(code, 0, "{err}");
+        let here = serde_json::to_string(&rr.summary).unwrap();
+        assert_eq!(
+            without_wall(out.trim()),
+            without_wall(&here),
+            "run {}",
+            row.run
+        );
+    }
+    assert!(alarms > 0, "the faults of paper-detector raise alarms");
+    // Runs 0 and 1 are in the cells of γ = 2 and γ = 3: each build has its own design's gains.
+    let gains = |run: u64| {
+        let (scenario, _, _) = campaign::replay(&spec, run).unwrap();
+        scenario.build().unwrap().observer.unwrap()
+    };
+    let (g2, g3) = (gains(0), gains(1));
+    for (g, gamma) in [(&g2, 2.0), (&g3, 3.0)] {
+        let direct =
+            fov_core::hinf::design_observer(&nalgebra::Matrix2::identity(), gamma, 0.1).unwrap();
+        let design = g.design.as_ref().unwrap();
+        assert!((design.f1 - direct.f1).amax() < 1e-6, "γ = {gamma}");
+        assert!((design.f2 - direct.f2).amax() < 1e-6, "γ = {gamma}");
+    }
+    assert!((g2.f1 - g3.f1).amax() > 1e-3 || (g2.f2 - g3.f2).amax() > 1e-3);
+}

@@ -45,6 +45,64 @@ pub fn chi2_threshold(c: u32, p: f64) -> f64 {
     hi
 }
 
+/// Slots of the process-wide table of [`chi2_threshold_shared`] (direct-mapped; 16 bytes of
+/// key and 8 of value each, 6 KiB in all).
+pub const SHARED_THRESHOLD_SLOTS: usize = 256;
+
+/// One slot of the shared table: the inputs `(c, p)` bit for bit and the threshold.
+#[derive(Clone, Copy)]
+struct Slot {
+    c: u32,
+    p_bits: u64,
+    x: f64,
+    used: bool,
+}
+
+static SHARED_THRESHOLDS: std::sync::Mutex<[Slot; SHARED_THRESHOLD_SLOTS]> = std::sync::Mutex::new(
+    [Slot {
+        c: 0,
+        p_bits: 0,
+        x: 0.0,
+        used: false,
+    }; SHARED_THRESHOLD_SLOTS],
+);
+
+/// The slot of `(c, p_bits)`: the top 8 bits of a multiplicative hash of both.
+fn shared_slot(c: u32, p_bits: u64) -> usize {
+    let h = (p_bits ^ u64::from(c).wrapping_mul(0x9e37_79b9_7f4a_7c15))
+        .wrapping_mul(0xff51_afd7_ed55_8ccd);
+    (h >> 56) as usize % SHARED_THRESHOLD_SLOTS
+}
+
+/// [`chi2_threshold`]`(c, p)` through a process-wide table keyed by `c` and the bits of `p`.
+///
+/// Every detector of a campaign with one window length and one false-alarm probability asks
+/// for the same full-window threshold when it is built (about 40 bisection steps over a
+/// c-term sum: 0.8 M instructions for c = 200), and for the same few partial-window counts;
+/// the table computes each once per process. [`chi2_threshold`] is a pure function of its
+/// inputs (IEEE arithmetic and the process's one `ln`/`exp`), so a value from the table is the
+/// one a fresh computation gives, bit for bit. The table is bounded
+/// ([`SHARED_THRESHOLD_SLOTS`], direct-mapped: a key that lands on a used slot replaces it),
+/// allocates nothing (a detector may ask mid-run) and is shared by all threads behind a mutex
+/// held only to read or write a slot; the computation runs outside it.
+pub fn chi2_threshold_shared(c: u32, p: f64) -> f64 {
+    let p_bits = p.to_bits();
+    let k = shared_slot(c, p_bits);
+    let lock = || SHARED_THRESHOLDS.lock().unwrap_or_else(|e| e.into_inner());
+    let hit = lock()[k];
+    if hit.used && hit.c == c && hit.p_bits == p_bits {
+        return hit.x;
+    }
+    let x = chi2_threshold(c, p);
+    lock()[k] = Slot {
+        c,
+        p_bits,
+        x,
+        used: true,
+    };
+    x
+}
+
 /// $\ln\Gamma(x)$ for $x > 0$: the recurrence $\ln\Gamma(x) = \ln\Gamma(x + n) - \ln\prod_{k<n}(x + k)$
 /// up to $x + n \ge 15$, then Stirling's series
 /// $\ln\Gamma(y) = (y - \tfrac12)\ln y - y + \tfrac12\ln 2\pi + \tfrac1{12y} - \tfrac1{360y^3}
@@ -196,6 +254,45 @@ mod tests {
         // Large windows stay finite.
         let t = chi2_threshold(100_000, 1e-9);
         assert!(t.is_finite() && t > 200_000.0 && t < 210_000.0);
+    }
+
+    #[test]
+    fn shared_thresholds_are_the_computed_ones_for_every_key_even_when_slots_collide() {
+        // More keys than slots, each asked twice in two orders (first computed, then read back
+        // or recomputed after an eviction), from four threads at once: always the value a
+        // fresh computation gives, bit for bit; near-equal probabilities are distinct keys.
+        let keys: Vec<(u32, f64)> = (1..=40u32)
+            .flat_map(|c| {
+                [1e-3, f64::from_bits(1e-3f64.to_bits() + 1), 2.5e-7, 0.05]
+                    .into_iter()
+                    .map(move |p| (c * 7, p))
+            })
+            .chain([(1, 0.5), (100_000, 1e-9)])
+            .collect();
+        let slots: std::collections::BTreeSet<usize> = keys
+            .iter()
+            .map(|&(c, p)| shared_slot(c, p.to_bits()))
+            .collect();
+        assert!(slots.len() < keys.len(), "some keys share a slot");
+        std::thread::scope(|s| {
+            for t in 0..4 {
+                let keys = &keys;
+                s.spawn(move || {
+                    for round in 0..2 {
+                        for k in 0..keys.len() {
+                            let (c, p) = keys[(k * (2 * t + 1) + round) % keys.len()];
+                            let want = chi2_threshold(c, p);
+                            assert_eq!(chi2_threshold_shared(c, p).to_bits(), want.to_bits());
+                        }
+                    }
+                });
+            }
+        });
+        let (a, b) = (
+            chi2_threshold_shared(50, 1e-3),
+            chi2_threshold_shared(51, 1e-3),
+        );
+        assert!(b > a, "{a} {b}");
     }
 
     #[test]

@@ -61,8 +61,8 @@ mod estimate;
 mod exchange;
 mod window;
 pub use chi2::{
-    chi2_log_sf, chi2_log_sf_real, chi2_threshold, chi2_threshold_real, gamma_log_q, ln_gamma,
-    scaled_chi2_threshold,
+    SHARED_THRESHOLD_SLOTS, chi2_log_sf, chi2_log_sf_real, chi2_threshold, chi2_threshold_real,
+    chi2_threshold_shared, gamma_log_q, ln_gamma, scaled_chi2_threshold,
 };
 pub use exchange::{MAX_REPEATS, round_steps};
 
@@ -240,7 +240,7 @@ impl Detector {
         let full = u32::try_from(window_steps).unwrap_or(u32::MAX);
         let threshold_full = cfg
             .threshold
-            .unwrap_or_else(|| chi2_threshold(full, p_test));
+            .unwrap_or_else(|| chi2_threshold_shared(full, p_test));
         let var_edge = cfg.camera_sigma_m * cfg.camera_sigma_m + 2.0 * sp2;
         let var_motion = 2.0 * sp2 / (2.0 - gain);
         let estimated = cfg.noise == DetectorNoise::Estimated;

@@ -1,7 +1,7 @@
 //! Closing a window: each residual's test against its threshold, the isolation of the faulty
 //! sensor, camera or actuator (module docs of [`super`]), and the noise estimates' windows.
 
-use super::{Alarm, AlarmKind, Detector, MAX_ALARMS, chi2_threshold};
+use super::{Alarm, AlarmKind, Detector, MAX_ALARMS, chi2_threshold_shared};
 use crate::body;
 use crate::graph::DiGraph;
 use nalgebra::Vector2;
@@ -27,11 +27,11 @@ impl Detector {
             // Windows with fewer samples (an edge out of view, messages lost) come back with
             // the same few counts: each threshold is computed once.
             if slot.is_nan() {
-                *slot = chi2_threshold(count, self.p_test);
+                *slot = chi2_threshold_shared(count, self.p_test);
             }
             *slot
         } else {
-            chi2_threshold(count, self.p_test)
+            chi2_threshold_shared(count, self.p_test)
         }
     }
 

@@ -573,9 +573,23 @@ fn observer_gains(o: &ObserverSection) -> Result<ObserverGains, String> {
     }
 }
 
-/// The H∞ design of (a·I, γ, r), solved once per process: campaign runs and repeated builds of
-/// the same `[observer]` reuse it (the design is a pure function of its inputs, so the result is
-/// the same whether or not it comes from the cache).
+/// Distinct `(design_a, design_gamma, design_r)` whose designs [`cached_design`] keeps; a
+/// design past them is solved for each build that asks for it.
+const DESIGN_CACHE_ENTRIES: usize = 1024;
+
+/// The H∞ design of (a·I, γ, r), solved once per process and distinct inputs: the runs of a
+/// campaign and repeated builds of the same `[observer]` reuse it, on any worker thread.
+///
+/// The key is exactly what determines the design: the bits of a, γ and r (the design model
+/// A = a·I, B = I, C = I is fixed; the graph and the rest of the scenario do not enter it), so
+/// two configurations that differ in any of the three never share an entry. The solve is
+/// deterministic given these inputs *and* the process's BLAS build and thread count (the SDP's
+/// answer moves in its 5th digit with them, see [`round_gains`]); the first solve of a key is
+/// kept and every later build in the process gets that one, so the runs of a process use one
+/// design per key even when two threads solve it at once. A run uses the gains rounded to
+/// [`DESIGN_DIGITS`] digits, which are the same on every machine. At most
+/// [`DESIGN_CACHE_ENTRIES`] keys are kept (a design and its certificate are a few hundred
+/// bytes).
 fn cached_design(a: f64, gamma: f64, r: f64) -> Result<ObserverDesign, hinf::DesignError> {
     use std::collections::HashMap;
     use std::sync::{Mutex, OnceLock};
@@ -586,11 +600,12 @@ fn cached_design(a: f64, gamma: f64, r: f64) -> Result<ObserverDesign, hinf::Des
     if let Some(hit) = cache.lock().unwrap_or_else(|p| p.into_inner()).get(&key) {
         return hit.clone();
     }
-    // Solved outside the lock: two threads may solve the same design once each, never wrongly.
+    // Solved outside the lock (a solve takes 23 M instructions): two threads may solve the
+    // same design once each; the first one stored is the one both return.
     let d = hinf::design_observer(&(Matrix2::identity() * a), gamma, r);
     let mut map = cache.lock().unwrap_or_else(|p| p.into_inner());
-    if map.len() < 1024 {
-        map.insert(key, d.clone());
+    if map.len() < DESIGN_CACHE_ENTRIES || map.contains_key(&key) {
+        return map.entry(key).or_insert(d).clone();
     }
     d
 }
