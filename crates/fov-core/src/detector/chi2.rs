@@ -45,7 +45,7 @@ pub fn chi2_threshold(c: u32, p: f64) -> f64 {
     hi
 }
 
-/// Slots of the process-wide table of [`chi2_threshold_shared`] (direct-mapped; 16 bytes of
+/// Slots of the process-wide table of [`chi2_threshold_shared`]: 128 sets of two (16 bytes of
 /// key and 8 of value each, 6 KiB in all).
 pub const SHARED_THRESHOLD_SLOTS: usize = 256;
 
@@ -58,48 +58,68 @@ struct Slot {
     used: bool,
 }
 
-static SHARED_THRESHOLDS: std::sync::Mutex<[Slot; SHARED_THRESHOLD_SLOTS]> = std::sync::Mutex::new(
-    [Slot {
-        c: 0,
-        p_bits: 0,
-        x: 0.0,
-        used: false,
-    }; SHARED_THRESHOLD_SLOTS],
-);
+impl Slot {
+    fn holds(&self, c: u32, p_bits: u64) -> bool {
+        self.used && self.c == c && self.p_bits == p_bits
+    }
+}
 
-/// The slot of `(c, p_bits)`: the top 8 bits of a multiplicative hash of both.
-fn shared_slot(c: u32, p_bits: u64) -> usize {
+static SHARED_THRESHOLDS: std::sync::Mutex<[[Slot; 2]; SHARED_THRESHOLD_SLOTS / 2]> =
+    std::sync::Mutex::new(
+        [[Slot {
+            c: 0,
+            p_bits: 0,
+            x: 0.0,
+            used: false,
+        }; 2]; SHARED_THRESHOLD_SLOTS / 2],
+    );
+
+/// The set of `(c, p_bits)`: the top 7 bits of a multiplicative hash of both.
+fn shared_set(c: u32, p_bits: u64) -> usize {
     let h = (p_bits ^ u64::from(c).wrapping_mul(0x9e37_79b9_7f4a_7c15))
         .wrapping_mul(0xff51_afd7_ed55_8ccd);
-    (h >> 56) as usize % SHARED_THRESHOLD_SLOTS
+    (h >> 57) as usize % (SHARED_THRESHOLD_SLOTS / 2)
 }
 
 /// [`chi2_threshold`]`(c, p)` through a process-wide table keyed by `c` and the bits of `p`.
 ///
 /// Every detector of a campaign with one window length and one false-alarm probability asks
 /// for the same full-window threshold when it is built (about 40 bisection steps over a
-/// c-term sum: 0.8 M instructions for c = 200), and for the same few partial-window counts;
+/// c-term sum: 0.8 M instructions for c = 100), and for the same few partial-window counts;
 /// the table computes each once per process. [`chi2_threshold`] is a pure function of its
 /// inputs (IEEE arithmetic and the process's one `ln`/`exp`), so a value from the table is the
 /// one a fresh computation gives, bit for bit. The table is bounded
-/// ([`SHARED_THRESHOLD_SLOTS`], direct-mapped: a key that lands on a used slot replaces it),
-/// allocates nothing (a detector may ask mid-run) and is shared by all threads behind a mutex
-/// held only to read or write a slot; the computation runs outside it.
+/// ([`SHARED_THRESHOLD_SLOTS`]; each set keeps the two of its keys used most recently, a new
+/// key replacing the one used less recently), allocates nothing (a detector may ask mid-run) and is
+/// shared by all threads behind a mutex held only to read or write a set; the computation
+/// runs outside it.
 pub fn chi2_threshold_shared(c: u32, p: f64) -> f64 {
     let p_bits = p.to_bits();
-    let k = shared_slot(c, p_bits);
+    let k = shared_set(c, p_bits);
     let lock = || SHARED_THRESHOLDS.lock().unwrap_or_else(|e| e.into_inner());
-    let hit = lock()[k];
-    if hit.used && hit.c == c && hit.p_bits == p_bits {
-        return hit.x;
+    {
+        let mut table = lock();
+        let set = &mut table[k];
+        if set[0].holds(c, p_bits) {
+            return set[0].x;
+        }
+        if set[1].holds(c, p_bits) {
+            set.swap(0, 1);
+            return set[0].x;
+        }
     }
     let x = chi2_threshold(c, p);
-    lock()[k] = Slot {
-        c,
-        p_bits,
-        x,
-        used: true,
-    };
+    let mut table = lock();
+    let set = &mut table[k];
+    if !set[0].holds(c, p_bits) {
+        set[1] = set[0];
+        set[0] = Slot {
+            c,
+            p_bits,
+            x,
+            used: true,
+        };
+    }
     x
 }
 
@@ -257,9 +277,9 @@ mod tests {
     }
 
     #[test]
-    fn shared_thresholds_are_the_computed_ones_for_every_key_even_when_slots_collide() {
-        // More keys than slots, each asked twice in two orders (first computed, then read back
-        // or recomputed after an eviction), from four threads at once: always the value a
+    fn shared_thresholds_are_the_computed_ones_for_every_key_even_when_sets_overflow() {
+        // More keys than some sets hold, each asked twice in two orders (first computed, then
+        // read back or recomputed after an eviction), from four threads at once: always the value a
         // fresh computation gives, bit for bit; near-equal probabilities are distinct keys.
         let keys: Vec<(u32, f64)> = (1..=40u32)
             .flat_map(|c| {
@@ -269,11 +289,14 @@ mod tests {
             })
             .chain([(1, 0.5), (100_000, 1e-9)])
             .collect();
-        let slots: std::collections::BTreeSet<usize> = keys
-            .iter()
-            .map(|&(c, p)| shared_slot(c, p.to_bits()))
-            .collect();
-        assert!(slots.len() < keys.len(), "some keys share a slot");
+        let mut per_set = [0usize; SHARED_THRESHOLD_SLOTS / 2];
+        for &(c, p) in &keys {
+            per_set[shared_set(c, p.to_bits())] += 1;
+        }
+        assert!(
+            per_set.iter().any(|&k| k > 2),
+            "some set has more keys than it holds"
+        );
         std::thread::scope(|s| {
             for t in 0..4 {
                 let keys = &keys;
