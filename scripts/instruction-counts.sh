@@ -3,6 +3,8 @@
 # built-ins, and the step alone per robot-step for the nominal and the full step. Instruction
 # counts are the firm measure on shared machines whose speed moves from minute to minute.
 # Needs valgrind (Debian: apt-get install valgrind). Builds the release binaries first.
+# `--campaign` also counts a sample of the `resilience` campaign (7 of its 84 cells, one run
+# each: `--runs 1 --shard 0/12`) and prints the instructions per run (about two minutes more).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 command -v valgrind >/dev/null || { echo "valgrind not found (apt-get install valgrind)" >&2; exit 1; }
@@ -27,3 +29,11 @@ printf 'step-rate 10000, nominal, monitor off\t%s per robot-step\n' "$(per 10000
 printf 'step-rate 10000, nominal, monitor on\t%s per robot-step\n' "$(per 10000 monitor 1)"
 printf 'step-rate 10000, full step, monitor on\t%s per robot-step\n' "$(per 10000 monitor 1 full)"
 printf 'step-rate 6, nominal, monitor off\t%s per robot-step\n' "$(per 6 no-monitor 1)"
+if [ "${1:-}" = "--campaign" ]; then
+  out=$(mktemp -d)
+  total=$(ir "$bin/fov" campaign crates/fov-sim/campaigns/resilience.toml --runs 1 --shard 0/12 \
+    --threads 1 --out "$out/sample" --force)
+  runs=$(($(wc -l <"$out/sample/runs.csv") - 1))
+  rm -rf "$out"
+  python3 -c "print(f'resilience campaign, sample of {$runs} runs\t{$total / $runs / 1e6:.1f} M per run')"
+fi
