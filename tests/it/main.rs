@@ -9,6 +9,7 @@ mod matlab;
 mod nominal;
 mod observer;
 mod resilience;
+mod reuse;
 mod threads;
 
 /// Every leader of `f` driven at 0.1 m/s along +x, turning at `yaw_rate_rps`.

@@ -145,6 +145,7 @@ impl Dynamics {
             actuator,
             fault_twin,
             faults_id: layout::next_faults_id(),
+            camera_id: layout::next_faults_id(),
             camera,
             relative,
             tail,
@@ -241,6 +242,7 @@ impl Dynamics {
     /// changes.
     pub fn set_camera_faults(&mut self, faults: Vec<CameraFault>) -> Result<(), ConfigError> {
         self.camera = CameraIndex::new(&faults, &self.graph)?;
+        self.camera_id = layout::next_faults_id();
         self.cfg.camera_faults = faults;
         Ok(())
     }

@@ -29,6 +29,12 @@ impl Dynamics {
             };
         }
         let m = self.graph.edge_count();
+        // The camera faults' offsets at this stage's time, once for every edge.
+        let cameras = !self.cfg.camera_faults.is_empty();
+        if cameras {
+            self.camera_offsets(t_s, ws);
+        }
+        let offsets = cameras.then_some(&ws.camera_v[..]);
         let (hc, hs) = (&ws.hc[..], &ws.hs[..]);
         let out = (&mut ws.acting[..], ws.terms.view_mut(), &mut ws.models[..]);
         let pp = &self.cfg.potentials;
@@ -50,7 +56,7 @@ impl Dynamics {
                 o.2[k].active = false;
             }
             // Everything from the measurement z_ij (module docs); no measurement, no action.
-            let Some(z) = self.law_measurement(e, t_s, x, h) else {
+            let Some(z) = self.law_measurement(e, t_s, x, h, offsets) else {
                 if let Some(slot) = update {
                     *slot = false;
                 }

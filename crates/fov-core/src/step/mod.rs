@@ -145,6 +145,8 @@ pub struct Dynamics {
     fault_twin: Vec<Option<usize>>,
     /// This list of faults' number ([`layout::next_faults_id`]).
     faults_id: u64,
+    /// This list of camera faults' number, as `faults_id`.
+    camera_id: u64,
     camera: CameraIndex,
     /// Relative sensing: the law reads the body-frame measurements $z_{ij}$.
     pub(crate) relative: bool,
@@ -237,6 +239,10 @@ pub struct Workspace {
     /// The time (its bits) and the list of faults (its number) of `fault_v`, `None` when not
     /// known: an evaluation at that time of that list reads them instead.
     fault_key: Option<(u64, u64)>,
+    /// Per camera fault: its body-frame offset $c_f(t)$ ([`CameraFault::offset`]; zero for the
+    /// other effects), at the time and for the list of camera faults of `camera_key`.
+    camera_v: Vec<Vector2<f64>>,
+    camera_key: Option<(u64, u64)>,
     pub(crate) adaptive: AdaptiveWorkspace,
     adaptive_stats: Option<AdaptiveStats>,
     parallel: bool,
@@ -248,6 +254,13 @@ impl Workspace {
     pub(crate) fn fit_faults(&mut self, count: usize) {
         self.fault_v.resize(count, Vector2::zeros());
         self.fault_key = None;
+    }
+
+    /// Sizes the per-camera-fault buffer for `count` camera faults, so that the step after
+    /// [`Dynamics::set_camera_faults`] allocates nothing.
+    pub(crate) fn fit_cameras(&mut self, count: usize) {
+        self.camera_v.resize(count, Vector2::zeros());
+        self.camera_key = None;
     }
 
     /// Whether the per-robot and per-edge phases run in parallel chunks on the current rayon
@@ -262,6 +275,11 @@ impl Workspace {
     /// Unit headings $(\cos\theta_i, \sin\theta_i)$ of the last evaluation's state.
     pub(crate) fn heading(&self, i: usize) -> Vector2<f64> {
         Vector2::new(self.hc[i], self.hs[i])
+    }
+    /// The camera faults' offsets of [`Dynamics::camera_offsets`], with the time (its bits) they
+    /// are for, if known.
+    pub(crate) fn camera_offsets(&self) -> Option<(u64, &[Vector2<f64>])> {
+        self.camera_key.map(|(t, _)| (t, &self.camera_v[..]))
     }
     /// The faults' values of the last evaluation ([`Dynamics::fault_values`]).
     pub(crate) fn fault_values(&self) -> &[Vector2<f64>] {
@@ -368,6 +386,8 @@ impl Dynamics {
             ff_c: vec![Vector2::zeros(); m],
             fault_v: vec![Vector2::zeros(); self.cfg.faults.len()],
             fault_key: None,
+            camera_v: vec![Vector2::zeros(); self.cfg.camera_faults.len()],
+            camera_key: None,
             adaptive: AdaptiveWorkspace::new(&self.graph),
             adaptive_stats: None,
             parallel: false,
@@ -413,6 +433,21 @@ impl Dynamics {
         if ws.fault_key != key || ws.fault_v.len() != self.cfg.faults.len() {
             self.fault_values(t_s, &mut ws.fault_v);
             ws.fault_key = key;
+        }
+    }
+
+    /// The camera faults' offsets at `t_s` into the workspace ([`Workspace::camera_offsets`]),
+    /// each evaluated once, unless it holds them for this time and these camera faults (the
+    /// detector's sample evaluates them at the next step's time).
+    pub(crate) fn camera_offsets(&self, t_s: f64, ws: &mut Workspace) {
+        let key = Some((t_s.to_bits(), self.camera_id));
+        let faults = &self.cfg.camera_faults;
+        if ws.camera_key != key || ws.camera_v.len() != faults.len() {
+            ws.camera_v.resize(faults.len(), Vector2::zeros());
+            for (v, f) in ws.camera_v.iter_mut().zip(faults) {
+                *v = f.offset(t_s);
+            }
+            ws.camera_key = key;
         }
     }
 
@@ -504,6 +539,20 @@ impl Dynamics {
         x: &[f64],
         h: Vector2<f64>,
     ) -> Option<Vector2<f64>> {
+        self.measurement_with(e, t_s, x, h, None)
+    }
+
+    /// [`Dynamics::measurement`] with the camera faults' offsets at `t_s` given
+    /// ([`Dynamics::camera_offsets`]; `None`: evaluated here): the same numbers.
+    #[inline]
+    pub(crate) fn measurement_with(
+        &self,
+        e: usize,
+        t_s: f64,
+        x: &[f64],
+        h: Vector2<f64>,
+        offsets: Option<&[Vector2<f64>]>,
+    ) -> Option<Vector2<f64>> {
         let (i, j) = (self.tail[e], self.head[e]);
         let r = Vector2::new(x[3 * j] - x[3 * i], x[3 * j + 1] - x[3 * i + 1]);
         let z_true = body::body_from_world(h, r);
@@ -515,7 +564,12 @@ impl Dynamics {
         for &k in &self.camera.fault[self.camera.start[e]..self.camera.start[e + 1]] {
             let f = &self.cfg.camera_faults[k];
             match f.effect {
-                CameraEffect::Offset(_) => z += f.offset(t_s),
+                CameraEffect::Offset(_) => {
+                    z += match offsets {
+                        Some(v) => v[k],
+                        None => f.offset(t_s),
+                    }
+                }
                 CameraEffect::Dropout => {
                     if f.active(t_s) {
                         return None;
@@ -543,6 +597,7 @@ impl Dynamics {
         t_s: f64,
         x: &[f64],
         h: Vector2<f64>,
+        offsets: Option<&[Vector2<f64>]>,
     ) -> Option<Vector2<f64>> {
         if self.substitutes_on > 0
             && let Some(s) = &self.substitute[e]
@@ -553,7 +608,7 @@ impl Dynamics {
             let z = body::body_from_world(h, head - own);
             return body::strictly_inside(&self.cfg.potentials.fov, &z).then_some(z);
         }
-        self.measurement(e, t_s, x, h)
+        self.measurement_with(e, t_s, x, h, offsets)
     }
 
     /// The unit heading $h(\theta)$ in the arithmetic of [`SwarmConfig::kernel`]:

@@ -46,8 +46,9 @@ impl ClosedLoop for Dynamics {
 
 /// The closed loop at the end of a step, as the detector samples it: [`Dynamics`] with what
 /// the step already holds. The faults' values at the two times a sample reads (the step's start
-/// and end, each evaluated once per step instead of once per robot and edge that reads them)
-/// and the headings of the state (the workspace's, when they are the C library's sine and
+/// and end, each evaluated once per step instead of once per robot and edge that reads them),
+/// the camera faults' offsets at the step's end (the workspace's, which the next step's law
+/// reads too) and the headings of the state (the workspace's, when they are the C library's sine and
 /// cosine, as [`crate::geometry::heading`] computes them). Every answer is the same number as
 /// [`Dynamics`]' own: a time other than the two is evaluated as there.
 pub(crate) struct SampledStep<'a> {
@@ -104,7 +105,12 @@ impl ClosedLoop for SampledStep<'_> {
 
     #[inline(always)]
     fn measurement(&self, e: usize, t_s: f64, x: &[f64], h: Vector2<f64>) -> Option<Vector2<f64>> {
-        self.d.measurement(e, t_s, x, h)
+        let offsets = self
+            .ws
+            .camera_offsets()
+            .filter(|(t, _)| *t == t_s.to_bits())
+            .map(|(_, v)| v);
+        self.d.measurement_with(e, t_s, x, h, offsets)
     }
 
     #[inline(always)]

@@ -576,7 +576,10 @@ impl Swarm {
     /// error the swarm is unchanged.
     pub fn set_camera_faults(&mut self, faults: Vec<CameraFault>) -> Result<(), ConfigError> {
         self.edges_fresh = false;
-        self.dynamics.set_camera_faults(faults)
+        self.dynamics.set_camera_faults(faults)?;
+        self.ws
+            .fit_cameras(self.dynamics.config().camera_faults.len());
+        Ok(())
     }
 
     /// The adaptive law's per-edge and per-robot values at the last evaluation (α, c, w, β, ...).
@@ -621,6 +624,10 @@ fn sample_detector(
     x: &[f64],
 ) {
     d.fault_values_around(times, ws, before);
+    if !d.config().camera_faults.is_empty() {
+        // The camera offsets at the step's end, which the next step's law reads too.
+        d.camera_offsets(times.1, ws);
+    }
     let ws = &*ws;
     let view = closed_loop::SampledStep {
         d,
