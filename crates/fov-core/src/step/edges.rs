@@ -30,11 +30,8 @@ impl Dynamics {
         }
         let m = self.graph.edge_count();
         // The camera faults' offsets at this stage's time, once for every edge.
-        let cameras = !self.cfg.camera_faults.is_empty();
-        if cameras {
-            self.camera_offsets(t_s, ws);
-        }
-        let offsets = cameras.then_some(&ws.camera_v[..]);
+        self.camera_offsets(t_s, ws);
+        let offsets = Some(&ws.camera_v[..]);
         let (hc, hs) = (&ws.hc[..], &ws.hs[..]);
         let out = (&mut ws.acting[..], ws.terms.view_mut(), &mut ws.models[..]);
         let pp = &self.cfg.potentials;

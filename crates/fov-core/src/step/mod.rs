@@ -276,14 +276,15 @@ impl Workspace {
     pub(crate) fn heading(&self, i: usize) -> Vector2<f64> {
         Vector2::new(self.hc[i], self.hs[i])
     }
-    /// The camera faults' offsets of [`Dynamics::camera_offsets`], with the time (its bits) they
-    /// are for, if known.
-    pub(crate) fn camera_offsets(&self) -> Option<(u64, &[Vector2<f64>])> {
-        self.camera_key.map(|(t, _)| (t, &self.camera_v[..]))
+    /// The faults' values the workspace holds ([`Dynamics::fault_values`]) and the time (its
+    /// bits) they are for, if known.
+    pub(crate) fn held_fault_values(&self) -> Option<(u64, &[Vector2<f64>])> {
+        self.fault_key.map(|(t, _)| (t, &self.fault_v[..]))
     }
-    /// The faults' values of the last evaluation ([`Dynamics::fault_values`]).
-    pub(crate) fn fault_values(&self) -> &[Vector2<f64>] {
-        &self.fault_v
+    /// The camera faults' offsets the workspace holds ([`Dynamics::camera_offsets`]) and the
+    /// time (its bits) they are for, if known.
+    pub(crate) fn held_camera_offsets(&self) -> Option<(u64, &[Vector2<f64>])> {
+        self.camera_key.map(|(t, _)| (t, &self.camera_v[..]))
     }
     /// The unit headings $(\cos\theta_i)_i, (\sin\theta_i)_i$ the workspace holds.
     pub(crate) fn headings(&self) -> (&[f64], &[f64]) {
@@ -422,12 +423,10 @@ impl Dynamics {
         self.sensor.total_from(&ws.fault_v, i)
     }
 
-    /// The value $\delta_f(t)$ of every fault at `t_s` into the workspace, each signal once
-    /// (twins copy, [`fault_twins`]). Resizes the buffer only after [`Dynamics::set_faults`]
-    /// changed the number of faults.
-    /// The values are not evaluated again when the workspace holds them for this time and
-    /// these faults (the detector's sample after a step evaluates them at the next step's
-    /// time, [`Dynamics::fault_values_around`]).
+    /// The value $\delta_f(t)$ of every fault at `t_s` into the workspace
+    /// ([`Dynamics::fault_values`]), unless it holds them for this time and these faults: the
+    /// detector's sample after a step evaluates them at the next step's time
+    /// ([`Dynamics::fault_values_around`]).
     fn eval_faults(&self, t_s: f64, ws: &mut Workspace) {
         let key = Some((t_s.to_bits(), self.faults_id));
         if ws.fault_key != key || ws.fault_v.len() != self.cfg.faults.len() {
@@ -436,12 +435,16 @@ impl Dynamics {
         }
     }
 
-    /// The camera faults' offsets at `t_s` into the workspace ([`Workspace::camera_offsets`]),
+    /// The camera faults' offsets at `t_s` into the workspace ([`Workspace::held_camera_offsets`]),
     /// each evaluated once, unless it holds them for this time and these camera faults (the
     /// detector's sample evaluates them at the next step's time).
+    #[inline]
     pub(crate) fn camera_offsets(&self, t_s: f64, ws: &mut Workspace) {
-        let key = Some((t_s.to_bits(), self.camera_id));
         let faults = &self.cfg.camera_faults;
+        if faults.is_empty() {
+            return;
+        }
+        let key = Some((t_s.to_bits(), self.camera_id));
         if ws.camera_key != key || ws.camera_v.len() != faults.len() {
             ws.camera_v.resize(faults.len(), Vector2::zeros());
             for (v, f) in ws.camera_v.iter_mut().zip(faults) {
@@ -453,7 +456,7 @@ impl Dynamics {
 
     /// The faults' values at the start `t_prev_s` of a step into `before` (moved out of the
     /// workspace when it holds them) and at its end `t_s` into the workspace, where the next
-    /// step's first stage finds them ([`Workspace::fault_values`]).
+    /// step's first stage finds them ([`Workspace::held_fault_values`]).
     pub(crate) fn fault_values_around(
         &self,
         (t_prev_s, t_s): (f64, f64),

@@ -52,14 +52,35 @@ impl ClosedLoop for Dynamics {
 /// cosine, as [`crate::geometry::heading`] computes them). Every answer is the same number as
 /// [`Dynamics`]' own: a time other than the two is evaluated as there.
 pub(crate) struct SampledStep<'a> {
-    pub(crate) d: &'a Dynamics,
-    /// Fault values ([`Dynamics::fault_values`]) at the times whose bits are given.
-    pub(crate) faults_at: [(u64, &'a [Vector2<f64>]); 2],
-    /// The workspace whose headings are those of the sampled state.
-    pub(crate) ws: &'a Workspace,
+    d: &'a Dynamics,
+    /// Fault values ([`Dynamics::fault_values`]) at the times whose bits are given: the step's
+    /// start, and what the workspace holds (its end).
+    faults_at: [(u64, &'a [Vector2<f64>]); 2],
+    /// The workspace: the headings of the sampled state and the camera offsets it holds.
+    ws: &'a Workspace,
 }
 
-impl SampledStep<'_> {
+/// The `held` values if they are for the time `t_s` (`held` gives their time's bits).
+#[inline(always)]
+fn held_at(held: Option<(u64, &[Vector2<f64>])>, t_s: f64) -> Option<&[Vector2<f64>]> {
+    held.filter(|(t, _)| *t == t_s.to_bits()).map(|(_, v)| v)
+}
+
+impl<'a> SampledStep<'a> {
+    /// The step of `d` whose start's fault values are `before` (with its time's bits) and
+    /// whose end the workspace `ws` describes.
+    pub(crate) fn new(
+        d: &'a Dynamics,
+        before: (u64, &'a [Vector2<f64>]),
+        ws: &'a Workspace,
+    ) -> Self {
+        Self {
+            d,
+            faults_at: [before, ws.held_fault_values().unwrap_or(before)],
+            ws,
+        }
+    }
+
     /// The fault values at `t_s`, if they are held.
     #[inline(always)]
     fn values_at(&self, t_s: f64) -> Option<&[Vector2<f64>]> {
@@ -105,11 +126,7 @@ impl ClosedLoop for SampledStep<'_> {
 
     #[inline(always)]
     fn measurement(&self, e: usize, t_s: f64, x: &[f64], h: Vector2<f64>) -> Option<Vector2<f64>> {
-        let offsets = self
-            .ws
-            .camera_offsets()
-            .filter(|(t, _)| *t == t_s.to_bits())
-            .map(|(_, v)| v);
+        let offsets = held_at(self.ws.held_camera_offsets(), t_s);
         self.d.measurement_with(e, t_s, x, h, offsets)
     }
 

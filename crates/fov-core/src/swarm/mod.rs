@@ -611,10 +611,10 @@ impl Swarm {
     }
 }
 
-/// The detector's sample after the step from `t_s.0` to `t_s.1` into the state `x`, with the
-/// faults' values at both times evaluated once ([`closed_loop::SampledStep`]; those at the
-/// end stay in the workspace for the next step) and the workspace's headings of `x`: the same
-/// numbers as sampling [`Dynamics`] itself.
+/// The detector's sample after the step from `times.0` to `times.1` into the state `x`, with
+/// the faults' values at both times and the camera offsets at the end evaluated once
+/// ([`closed_loop::SampledStep`]; those at the end stay in the workspace for the next step) and
+/// the workspace's headings of `x`: the same numbers as sampling [`Dynamics`] itself.
 fn sample_detector(
     det: &mut Detector,
     d: &Dynamics,
@@ -624,18 +624,8 @@ fn sample_detector(
     x: &[f64],
 ) {
     d.fault_values_around(times, ws, before);
-    if !d.config().camera_faults.is_empty() {
-        // The camera offsets at the step's end, which the next step's law reads too.
-        d.camera_offsets(times.1, ws);
-    }
-    let ws = &*ws;
-    let view = closed_loop::SampledStep {
-        d,
-        faults_at: [
-            (times.0.to_bits(), before),
-            (times.1.to_bits(), ws.fault_values()),
-        ],
-        ws,
-    };
+    // The camera offsets at the step's end, which the next step's law reads too.
+    d.camera_offsets(times.1, ws);
+    let view = closed_loop::SampledStep::new(d, (times.0.to_bits(), before), ws);
     det.sample(&view, times.0, times.1, x);
 }
