@@ -9,7 +9,8 @@ or edited field that does not validate; the message names the file and the field
 ``faults[0].amplitude``), :class:`GraphError` and :class:`DesignError` (bad arguments of
 :func:`check_graph` and :func:`design_observer`, or a failed design; both are also
 ``ValueError``), and :class:`RunStopped` (a run whose state diverged; ``.run`` holds the partial
-:class:`Run`). Ctrl-C during :func:`simulate` raises ``KeyboardInterrupt`` within a fraction
+:class:`Run`). An input accepted that has no effect in its configuration (or a limited one) is
+said as :class:`FovWarning` (a ``UserWarning``). Ctrl-C during :func:`simulate` raises ``KeyboardInterrupt`` within a fraction
 of a second.
 
 >>> import fov
@@ -31,7 +32,8 @@ from typing import Any, Union
 import numpy as np
 
 from . import _fov, potentials
-from ._fov import DesignError, FovError, GraphError, RunStopped, ScenarioError
+from ._fov import DesignError, FovError, FovWarning, GraphError, RunStopped, ScenarioError
+from ._warnings import emit, scenario_texts
 from ._campaign import CampaignResult, campaign
 from ._results import GraphReport, ObserverDesign, Run
 from ._sim import Sim, run_of
@@ -41,6 +43,7 @@ Source = Union[str, bytes, bytearray, "os.PathLike[str]"]
 
 __all__ = [
     "FovError",
+    "FovWarning",
     "ScenarioError",
     "GraphError",
     "DesignError",
@@ -165,6 +168,10 @@ def simulate(
     :class:`Run` (its ``summary["stopped"]`` says when and why; the log, if any, is written);
     ``raise_on_stop=False`` returns that Run instead, as earlier versions did. Ctrl-C stops the
     run and raises ``KeyboardInterrupt`` (no log is written then).
+
+    The scenario's parts that cannot act in this run (``summary["warnings"]``: a fault after the
+    horizon, a camera fault nothing reads, ...) are said as :class:`FovWarning`, as ``fov run``
+    says them on stderr.
     """
     stop_raises = _fov.flag_arg("raise_on_stop", raise_on_stop)
     scenario = _as_scenario(scenario)
@@ -173,6 +180,7 @@ def simulate(
     summary_json, arrays = _fov.simulate(text, scenario._origin(), log_every, log_path)
     edges = np.array(sorted(tuple(e) for e in scenario.edges), dtype=np.int64).reshape(-1, 2)
     run = run_of(summary_json, arrays, edges)
+    emit(scenario_texts(scenario._origin(), run.summary.get("warnings") or []), stacklevel=2)
     stopped = run.summary.get("stopped")
     if stopped and stop_raises:
         # The text of `fov run`, which writes what was computed; here it is the exception's `.run`.

@@ -11,6 +11,7 @@ import numpy as np
 
 from . import _fov
 from ._fov import FovError
+from ._warnings import campaign_texts, emit
 
 if TYPE_CHECKING:
     import pandas
@@ -47,9 +48,13 @@ def _spec_source(spec: str | os.PathLike[str]) -> tuple[str, str, str]:
     return text, path, os.path.dirname(os.path.abspath(path))
 
 
-def _result(out: tuple[str, dict[str, np.ndarray], str]) -> CampaignResult:
+def _result(out: tuple[str, dict[str, np.ndarray], str], origin: str) -> CampaignResult:
+    """The result of the native call, its cells' warnings and invalid runs said as
+    :class:`fov.FovWarning` at the caller's caller (as ``fov campaign`` says them)."""
     summary_json, table, csv = out
-    return CampaignResult(table=table, summary=json.loads(summary_json), csv=csv)
+    result = CampaignResult(table=table, summary=json.loads(summary_json), csv=csv)
+    emit(campaign_texts(origin, result.summary, result.table), stacklevel=3)
+    return result
 
 
 def campaign(
@@ -62,7 +67,8 @@ def campaign(
     """Runs a campaign given as a spec file path or TOML text, on this machine's cores.
 
     ``runs`` (per grid cell), ``threads`` and ``seed`` override the spec. The result does not
-    depend on ``threads``.
+    depend on ``threads``. The cells' warnings (parts of a run that cannot act) and the invalid
+    runs are said as :class:`fov.FovWarning`.
     """
     text, origin, base = _spec_source(spec)
-    return _result(_fov.campaign(text, origin, base, runs, threads, seed))
+    return _result(_fov.campaign(text, origin, base, runs, threads, seed), origin)

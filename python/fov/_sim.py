@@ -9,6 +9,7 @@ import numpy as np
 
 from . import _fov
 from ._results import BoolArray, FloatArray, IntArray, Run
+from ._warnings import emit, scenario_texts
 
 __all__ = ["Sim"]
 
@@ -43,7 +44,8 @@ class Sim:
     ``scenario`` is a :class:`fov.Scenario`, a built-in name, TOML text or a path. The scenario's
     ``t_final_s`` is the horizon: :meth:`step` takes no step past it (``done`` is then True).
     ``record_every`` records every N-th step for :meth:`record` (0 records nothing, which a long
-    interactive session may want: memory then stays constant).
+    interactive session may want: memory then stays constant); ``keep_rows=False`` sends the
+    recorded rows to the live view only, keeping none for :meth:`record`.
 
     State arrays are read from the current state (one copy per read; index 0 = robot 1, edges
     in ``edges`` order): ``pose`` (n, 3) true x, y (m), θ (rad); ``pose_estimate`` (n, 2) p̄;
@@ -55,14 +57,32 @@ class Sim:
 
     :meth:`live` serves the run to the Foxglove app while it is stepped, as ``fov run --live``
     does.
+
+    Nothing is accepted silently: the scenario's parts that cannot act in this run (a fault
+    that starts after the horizon, a camera fault nothing reads, ...) are said as
+    :class:`fov.FovWarning` when the Sim is made, as ``fov run`` says them; a setter whose
+    input could have no effect raises :class:`fov.FovError` naming what is missing (a camera
+    fault without relative sensing or a detector, any setter when no step is left) or warns
+    where the effect is limited (a sensor fault that only :attr:`measured` shows).
     """
 
-    def __init__(self, scenario: Any, *, record_every: int = 1, keep_rows: bool = True):
+    def __init__(
+        self,
+        scenario: Any,
+        *,
+        record_every: int = 1,
+        keep_rows: bool = True,
+        _quiet: tuple[str, ...] = (),
+    ):
         from . import _as_scenario
 
         sc = _as_scenario(scenario)
         self._scenario = sc
         self._native = _fov.Runner(sc.to_toml(), sc._origin(), record_every, keep_rows)
+        self._record_every = int(record_every)
+        self._keep_rows = bool(keep_rows)
+        items = [{"code": code, "text": text} for code, text in self._native.warnings]
+        emit(scenario_texts(sc._origin(), items, _quiet), stacklevel=2)
         self._edges: IntArray = np.array(self._native.edges, dtype=np.int64).reshape(-1, 2)
         self._leaders: list[int] = list(self._native.leaders)
         self._robots = int(self._native.pose.shape[0])
@@ -129,15 +149,22 @@ class Sim:
     def set_leader_input(self, robot: int, velocity: Any) -> None:
         """Drives leader ``robot`` (numbered from 1) with the constant world-frame ``velocity``
         ``[vx, vy, yaw_rate]`` (m/s, m/s, rad/s) from the next step on, replacing its scripted
-        motion until :meth:`reset`. A robot that is not a leader is refused."""
+        motion until :meth:`reset`. A robot that is not a leader is refused, and so is any call
+        when no step is left (:attr:`done`)."""
         self._native.set_leader_input(robot, velocity)
 
     def set_fault(self, robot: int, offset: Any, *, target: str = "actuator") -> None:
         """A constant additive fault on ``robot`` (numbered from 1) from now on, replacing the
         one set before by this method: ``target="actuator"`` adds ``offset`` (m/s) to its planar
         velocity, ``"sensor"`` adds ``offset`` (m) to its measured position. ``[0, 0]`` removes
-        it. The scenario's own faults stay."""
-        self._native.set_fault(robot, offset, target)
+        it. The scenario's own faults stay.
+
+        Refused when no step is left (:attr:`done`); a sensor fault that nothing in the closed
+        loop reads (relative sensing without a detector, or a robot on no desired edge) warns
+        (:class:`fov.FovWarning`): only :attr:`measured` shows it."""
+        unread = self._native.set_fault(robot, offset, target)
+        if unread is not None:
+            emit([unread], stacklevel=2)
 
     def set_camera_fault(self, edge: Any, offset: Any = (0.0, 0.0), *, dropout: bool = False) -> None:
         """A fault on robot i's FOV measurement of robot j, ``edge = (i, j)`` (a desired edge,
@@ -145,7 +172,8 @@ class Sim:
         constant ``offset`` ``[dx, dy]`` (m) in robot i's body frame (x forward, y to the left)
         or, with ``dropout=True``, no measurement. ``[0, 0]`` without dropout removes it. It acts
         on the law with ``sensing.model = "relative"`` and on the detector's residuals in both
-        models."""
+        models; in absolute sensing without a ``[detector]`` nothing reads the camera, and the
+        call is refused (:class:`fov.FovError`), as it is when no step is left."""
         self._native.set_camera_fault(edge, offset, dropout)
 
     @property
@@ -166,7 +194,17 @@ class Sim:
 
     def record(self) -> Run:
         """The run so far as a :class:`fov.Run`, exactly what :func:`fov.simulate` returns for
-        the same inputs (the current state is its last row). Stepping can go on afterwards."""
+        the same inputs (the current state is its last row). Stepping can go on afterwards.
+
+        With ``record_every=0`` or ``keep_rows=False`` no rows were kept: the Run's arrays are
+        empty and only its summary covers the run, said as :class:`fov.FovWarning` once steps
+        were taken."""
+        if self.steps > 0 and (self._record_every == 0 or not self._keep_rows):
+            why = "record_every=0" if self._record_every == 0 else "keep_rows=False"
+            emit(
+                [f"Sim.record: this Sim keeps no rows ({why}), so the Run's arrays are empty; its summary covers the run to t = {self.t} s"],
+                stacklevel=2,
+            )
         summary_json, arrays = self._native.record()
         return run_of(summary_json, arrays, self._edges.copy())
 

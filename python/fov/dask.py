@@ -50,4 +50,4 @@ def campaign(
         raise FovError(f"dask campaign: a shard failed: {e}") from e
     csvs = [p[0] for p in parts]
     wall = float(sum(p[1] for p in parts))
-    return _result(_fov.campaign_merge(text, origin, base, csvs, wall, runs, seed))
+    return _result(_fov.campaign_merge(text, origin, base, csvs, wall, runs, seed), origin)

@@ -28,6 +28,7 @@ fov; index 0 of an array is robot 1.
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, SupportsFloat
 
 import gymnasium
@@ -36,7 +37,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from . import Scenario, Sim, _as_scenario, _fov
-from ._fov import FovError
+from ._fov import FovError, FovWarning
 from ._results import FloatArray
 
 __all__ = ["FovLeaderEnv", "FovAttackEnv", "FovLeaderVectorEnv", "FovAttackVectorEnv"]
@@ -86,7 +87,10 @@ class _FovEnv(gymnasium.Env[ObsArray, ObsArray]):
         self.substeps = substeps
         self.max_episode_steps = max_episode_steps
         self.render_mode = render_mode
-        self.sim = Sim(_episode_scenario(scenario, substeps * max_episode_steps), record_every=0, keep_rows=False)
+        # The episode's horizon is the environment's, shorter than the scenario's own: that its
+        # scripted turns fall after it is expected, not news (faults after it still warn).
+        episode = _episode_scenario(scenario, substeps * max_episode_steps)
+        self.sim = Sim(episode, record_every=0, keep_rows=False, _quiet=("turn-after-end",))
         self.n = self.sim.robots
         self.n_edges = len(self.sim.edges)
         self._k = 0
@@ -139,6 +143,12 @@ class _FovEnv(gymnasium.Env[ObsArray, ObsArray]):
 
     def render(self) -> Any:
         if self.render_mode != "rgb_array":
+            warnings.warn(
+                "render: this environment was made with render_mode=None, so nothing is drawn; "
+                "make it with render_mode='rgb_array'",
+                FovWarning,
+                stacklevel=2,
+            )
             return None
         from .animate import render_state
 
@@ -300,12 +310,24 @@ class FovAttackEnv(_FovEnv):
         self.fixed_robot = None if robot is None else _fov.robot_arg("robot", robot, self.n, or_none=True)
         self.robot = self.fixed_robot if self.fixed_robot is not None else 1
         self.target = _fov.choice_arg("target", target, ["actuator", "sensor"])
+        if self.target == "sensor":
+            self._require_read_sensors()
         self.max_offset = _fov.number_arg("max_offset", max_offset, positive=True)
         self.loss_bonus = _fov.number_arg("loss_bonus", loss_bonus)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         size = 4 * self.n + self.n_edges + 1
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
         self._side = 0.0
+
+    def _require_read_sensors(self) -> None:
+        """Refuses ``target="sensor"`` where a sensor fault reaches nothing in the closed loop
+        (relative sensing without a detector; or, for a fixed ``robot``, one on no desired edge):
+        every action would then be without effect."""
+        probe = Sim(self.sim.scenario, record_every=0, keep_rows=False, _quiet=("turn-after-end",))
+        robots = [self.fixed_robot] if self.fixed_robot is not None else range(1, self.n + 1)
+        unread = [probe._native.set_fault(r, [1.0, 0.0], "sensor") for r in robots]
+        if all(u is not None for u in unread):
+            raise FovError(f"target: 'sensor' attacks reach nothing here: {str(unread[0]).removeprefix('Sim.set_fault: ')}")
 
     def _obs(self) -> ObsArray:
         pose = self.sim.pose

@@ -6,13 +6,15 @@
 //! ├── GraphError(FovError, ValueError)      bad arguments of check_graph
 //! ├── DesignError(FovError, ValueError)     bad arguments or a failed observer design
 //! └── RunStopped(FovError)                  a run that ended early; `.run` holds what was computed
+//!
+//! FovWarning(UserWarning)                   an input accepted that has no effect (or not yet)
 //! ```
 //!
 //! `FovError` is a static exception type; the subclasses have two bases each, which
 //! `create_exception!` cannot express, so they are built once with `type(...)` and kept.
 
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::exceptions::{PyException, PyUserWarning, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyTuple, PyType};
@@ -23,6 +25,15 @@ create_exception!(
     FovError,
     PyException,
     "Any error reported by fov (bad input, failed design, a run that stopped early)."
+);
+
+create_exception!(
+    fov,
+    FovWarning,
+    PyUserWarning,
+    "An input fov accepted that has no effect in this configuration, or whose effect is limited \
+     (a fault nothing reads, a fault that starts after the run's end, rows not kept); the \
+     message names the input and what is missing."
 );
 
 /// The classes below `FovError`.
@@ -114,6 +125,7 @@ pub fn class(py: Python<'_>, kind: Kind) -> PyResult<Bound<'_, PyType>> {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("FovError", py.get_type::<FovError>())?;
+    m.add("FovWarning", py.get_type::<FovWarning>())?;
     for ((_, name, _, _), (_, c)) in SUBCLASSES.iter().zip(classes(py)?) {
         m.add(*name, c.bind(py))?;
     }

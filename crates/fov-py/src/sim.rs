@@ -11,6 +11,7 @@ use crate::errors::{self, guard};
 use crate::interruptible::run_interruptible;
 use fov_core::error::ConfigError;
 use fov_core::faults::{Axes, CameraEffect, CameraFault, Fault, FaultTarget, Signal};
+use fov_core::swarm::Sensing;
 use fov_core::swarm::{LeaderMotion, Swarm};
 use fov_sim::interrupt::Interrupt;
 use fov_sim::log::{LiveOptions, LiveSink};
@@ -156,6 +157,47 @@ impl Runner {
         Ok(self.runner()?.swarm())
     }
 
+    /// Refuses what `setter` would set when no step is left (the horizon, or a stop): it could
+    /// never act, and [`Runner::reset`] drops it.
+    fn require_steps_left(&self, setter: &str) -> PyResult<()> {
+        let runner = self.runner()?;
+        if runner.steps_left() > 0 {
+            return Ok(());
+        }
+        let t_s = runner.swarm().t_s();
+        let why = match runner.stopped() {
+            Some(s) => format!("the run stopped at t = {} s", s.t_s),
+            None => format!("the run is at its horizon, t = {t_s} s"),
+        };
+        Err(err(format!(
+            "{setter}: {why}, so no step is left for it to act in; call reset() and set it then"
+        )))
+    }
+
+    /// Why a sensor fault on robot `index` would reach nothing in the closed loop, if it would
+    /// not: its measured position p̂ is read by the detector's residuals, by the law in
+    /// absolute sensing (directly, or through the observer's p̄) at the ends of its desired
+    /// edges, and by nothing else (relative sensing reads the body-frame measurements alone).
+    fn sensor_fault_unread(&self, index: usize) -> Option<String> {
+        let cfg = &self.built.config;
+        if cfg.detector.is_some() {
+            return None;
+        }
+        let robot = index + 1;
+        if cfg.sensing == Sensing::Relative {
+            return Some(format!(
+                "Sim.set_fault: a sensor fault on robot {robot} changes only its measured position (Sim.measured) and the observer's estimate: with sensing.model = \"relative\" and no [detector], the law reads the body-frame measurements alone"
+            ));
+        }
+        let graph = &self.built.graph;
+        let touches = graph.out_edges(index).len() + graph.in_edges(index).len();
+        (touches == 0).then(|| {
+            format!(
+                "Sim.set_fault: robot {robot} is at neither end of a desired edge and there is no [detector]: a sensor fault on it changes only Sim.measured"
+            )
+        })
+    }
+
     fn per_robot<'py, const D: usize>(
         &self,
         py: Python<'py>,
@@ -290,6 +332,17 @@ impl Runner {
             .leaders
             .iter()
             .map(|l| l.robot + 1)
+            .collect()
+    }
+
+    /// The scenario's warnings (`code`, `text`): its parts that cannot act in this run, as
+    /// `fov run` prints them and its summary lists them.
+    #[getter]
+    fn warnings(&self) -> Vec<(&'static str, String)> {
+        self.built
+            .warnings
+            .iter()
+            .map(|w| (w.code, w.text.clone()))
             .collect()
     }
 
@@ -434,6 +487,7 @@ impl Runner {
     ) -> PyResult<()> {
         guard("Sim.set_leader_input", || {
             let index = args::robot(robot, "robot", self.built.graph.robots())?;
+            self.require_steps_left("Sim.set_leader_input")?;
             let Vector([vx_mps, vy_mps, yaw_rate_rps]) = arg_expecting::<Vector<3>>(
                 velocity,
                 "velocity",
@@ -469,7 +523,7 @@ impl Runner {
         robot: &Bound<'_, PyAny>,
         offset: &Bound<'_, PyAny>,
         target: &Bound<'_, PyAny>,
-    ) -> PyResult<()> {
+    ) -> PyResult<Option<String>> {
         guard("Sim.set_fault", || {
             let index = args::robot(robot, "robot", self.built.graph.robots())?;
             let [dx, dy] = offset_arg(offset)?;
@@ -480,6 +534,7 @@ impl Runner {
                 "actuator" => FaultTarget::Actuator,
                 _ => FaultTarget::Sensor,
             };
+            self.require_steps_left("Sim.set_fault")?;
             let start_s = self.swarm()?.t_s();
             let attack: Vec<Fault> = [(Axes::X, dx), (Axes::Y, dy)]
                 .into_iter()
@@ -499,8 +554,11 @@ impl Runner {
                 .swarm_mut()
                 .set_faults(faults)
                 .map_err(|e| input_err(&e, &[("value", "offset")]))?;
+            let unread = (target == FaultTarget::Sensor && !attack.is_empty())
+                .then(|| self.sensor_fault_unread(index))
+                .flatten();
             self.attack = attack;
-            Ok(())
+            Ok(unread)
         })
     }
 
@@ -526,6 +584,14 @@ impl Runner {
                     pair.1.text()
                 )));
             }
+            let cfg = &self.built.config;
+            if cfg.sensing != Sensing::Relative && cfg.detector.is_none() {
+                return Err(err(format!(
+                    "Sim.set_camera_fault: nothing reads robot {}'s camera here (absolute sensing and no [detector]), so a fault on it has no effect; use sensing.model = \"relative\" or add a [detector]",
+                    i + 1
+                )));
+            }
+            self.require_steps_left("Sim.set_camera_fault")?;
             let start_s = self.swarm()?.t_s();
             let mut attack = Vec::new();
             let fault = |axes, effect| CameraFault {
