@@ -11,7 +11,7 @@ from . import FovError, Scenario, builtin_scenarios, simulate
 def _campaign_figure(args: argparse.Namespace) -> int:
     from .figures import campaign_figure
 
-    print(campaign_figure(args.scenario, args.out, panel=args.panel or "variant", x=args.x, y=args.y))
+    print(campaign_figure(args.scenario, args.out, panel=args.panel, x=args.x, y=args.y))
     return 0
 
 
@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         "--panel",
         metavar="FACTOR",
         default=None,
-        help="summary.json: one panel per level of this grid factor (default: variant)",
+        help="summary.json: one panel per level of this grid factor (default: the factor with the most levels)",
     )
     fig.add_argument("--x", metavar="FACTOR", default=None, help="summary.json: the factor along x (default: the first other)")
     fig.add_argument("--y", metavar="FACTOR", default=None, help="summary.json: the factor along y (default: the next other)")

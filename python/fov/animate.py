@@ -191,13 +191,12 @@ class _Scene:
         self.est = ax.scatter(
             np.zeros(n), np.zeros(n), facecolors="none", edgecolors=colors, s=60, lw=1.2, zorder=3, label="estimate"
         )
-        self.labels = [ax.text(0, 0, str(i + 1), fontsize=8, zorder=4) for i in range(n)]
+        # Robot numbers for every robot of a small swarm, for the leaders only beyond that.
+        self.labelled = [i for i in range(n) if n <= MAX_LABELS or i + 1 in frames.leaders]
+        self.labels = {i: ax.text(0, 0, str(i + 1), fontsize=8, zorder=4, ha="center", va="center") for i in self.labelled}
+        self.trails = [ax.plot([], [], color=colors[i], lw=0.6, alpha=0.5, zorder=1)[0] for i in range(n)]
         self.clock = ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top", family="monospace")
-        all_pts = np.concatenate([frames.triangles.reshape(-1, 2), frames.estimate.reshape(-1, 2)])
-        lo, hi = all_pts.min(axis=0), all_pts.max(axis=0)
-        pad = 0.05 * max(hi - lo) + 0.5
-        ax.set_xlim(lo[0] - pad, hi[0] + pad)
-        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+        self.centers, self.half = view_windows(frames)
         ax.set_aspect("equal")
         ax.set(xlabel="x [m]", ylabel="y [m]", title=frames.title)
         ax.legend(loc="lower right", fontsize=7)
@@ -205,9 +204,15 @@ class _Scene:
     def draw(self, k: int) -> list[Any]:
         f = self.frames
         truth = f.truth[k]
+        c, h = self.centers[k], self.half
+        self.ax.set_xlim(c[0] - h[0], c[0] + h[0])
+        self.ax.set_ylim(c[1] - h[1], c[1] + h[1])
         for i, poly in enumerate(self.tris):
             poly.set_xy(f.triangles[k, i])
-            self.labels[i].set_position(truth[i] + 0.2)
+            self.trails[i].set_data(f.truth[: k + 1, i, 0], f.truth[: k + 1, i, 1])
+        placed = label_positions(truth, self.labelled, 0.035 * 2.0 * float(min(h)))
+        for i, at in placed.items():
+            self.labels[i].set_position(at)
         seg = np.stack([truth[f.edges[:, 0] - 1], truth[f.edges[:, 1] - 1]], axis=1)
         self.acting.set_segments(list(seg[f.acting[k]]))
         self.lost.set_segments(list(seg[~f.acting[k]]))
@@ -215,7 +220,45 @@ class _Scene:
         self.est.set_offsets(f.estimate[k])
         lost = int(np.count_nonzero(~f.acting[k]))
         self.clock.set_text(f"t = {f.t[k]:8.2f} s   edges acting {len(f.edges) - lost}/{len(f.edges)}")
-        return [*self.tris, self.acting, self.lost, self.truth, self.est, self.clock, *self.labels]
+        return [*self.tris, *self.trails, self.acting, self.lost, self.truth, self.est, self.clock, *self.labels.values()]
+
+
+#: Swarms up to this size have every robot numbered; larger ones only their leaders.
+MAX_LABELS = 60
+
+
+def view_windows(frames: Frames) -> tuple[FloatArray, FloatArray]:
+    """The view of every frame: centres (F, 2) and one half-size (2,) in metres, so that the
+    scale never changes. When the whole run fits in 1.5 times the largest frame's extent the
+    view is the whole run, the same in every frame; otherwise it follows the swarm: each frame
+    is centred on its own extent (FOV triangles and estimates) and sized to the largest one."""
+    pts = np.concatenate([frames.triangles.reshape(len(frames), -1, 2), frames.estimate], axis=1)
+    lo, hi = pts.min(axis=1), pts.max(axis=1)
+    size = (hi - lo).max(axis=0)
+    pad = 0.05 * float(size.max()) + 0.5
+    whole_lo, whole_hi = lo.min(axis=0), hi.max(axis=0)
+    if np.all(whole_hi - whole_lo <= 1.5 * size):
+        centre = 0.5 * (whole_lo + whole_hi)
+        return np.repeat(centre[None], len(frames), axis=0), 0.5 * (whole_hi - whole_lo) + pad
+    return 0.5 * (lo + hi), 0.5 * size + pad
+
+
+def label_positions(points: FloatArray, labelled: list[int], r: float) -> dict[int, FloatArray]:
+    """A position for each labelled robot's number, at distance ``r`` (m) from it in the one of
+    eight directions farthest from every robot and from the numbers placed before it, so that
+    numbers of robots close together do not overlap."""
+    angles = np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False) + math.pi / 4
+    offsets = r * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    placed: dict[int, FloatArray] = {}
+    for i in labelled:
+        cands = points[i] + offsets
+        others = np.concatenate([np.delete(points, i, axis=0), np.array(list(placed.values())).reshape(-1, 2)])
+        if len(others) == 0:
+            placed[i] = cands[0]
+            continue
+        clearance = np.linalg.norm(cands[:, None, :] - others[None, :, :], axis=2).min(axis=1)
+        placed[i] = cands[int(np.argmax(clearance))]
+    return placed
 
 
 def animate(

@@ -46,6 +46,83 @@ def _labels(run: Run) -> list[str]:
     return [f"k{i}{j}" if max(i, j) < 10 else f"k{i}-{j}" for i, j in run.edges]
 
 
+#: Windows of the decimated envelope of a fast-varying series (a 1 Hz fault over 250 s at
+#: 100 Hz has 25 000 samples and 250 periods: drawn sample by sample, it is a solid band).
+ENVELOPE_WINDOWS = 250
+
+#: A series whose per-window maxima span more than this factor is drawn on a log axis.
+LOG_RANGE = 100.0
+
+
+def envelope(t: np.ndarray, y: np.ndarray, windows: int = ENVELOPE_WINDOWS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The decimated envelope of ``y`` (T, k) over time ``t`` (T,): ``windows`` consecutive
+    windows of (nearly) equal sample counts, and per window its middle time, the minimum and the
+    maximum of each column, each (W,) or (W, k). Every sample lies in exactly one window, so no
+    peak is lost; a series shorter than ``windows`` is returned as it is."""
+    y2 = y.reshape(len(t), -1)
+    if len(t) <= windows:
+        return t, y2, y2
+    edges = np.linspace(0, len(t), windows + 1).round().astype(int)
+    starts = edges[:-1]
+    lo = np.minimum.reduceat(y2, starts, axis=0)
+    hi = np.maximum.reduceat(y2, starts, axis=0)
+    mid = 0.5 * (t[starts] + t[edges[1:] - 1])
+    return mid, lo, hi
+
+
+def _clean_ticks(ax: Any) -> None:
+    """A few round ticks on y, small and large values as a power-of-ten offset (×10⁻⁶), not as
+    long decimals."""
+    from matplotlib.ticker import MaxNLocator, ScalarFormatter
+
+    ax.yaxis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 5, 10]))
+    fmt = ScalarFormatter(useMathText=True)
+    fmt.set_powerlimits((-3, 4))
+    ax.yaxis.set_major_formatter(fmt)
+
+
+def _same_line(a: np.ndarray, b: np.ndarray, scale: float) -> bool:
+    """Whether two series draw the same line: everywhere within 0.1 % of ``scale`` (the axis)."""
+    return bool(np.all(np.abs(a - b) <= 1e-3 * scale))
+
+
+def _envelope_figure(plt: Any, t: np.ndarray, y: np.ndarray, ylabel: str, title: str) -> Any:
+    """One solid line per column of ``y`` (T, n), robot 1 first: its per-window maximum, with a
+    thin line of the same colour for the window's minimum; columns whose envelopes are the same
+    line at any resolution (within 0.1 % of the axis; the paper's one sine on five followers)
+    are one line labelled with all of them. On a log
+    axis when the maxima span more than :data:`LOG_RANGE` (minima clipped to the axis)."""
+    mid, lo, hi = envelope(t, y)
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    positive = hi[hi > 0]
+    log = positive.size > 0 and positive.max() / positive.min() > LOG_RANGE
+    scale = float(np.abs(hi).max()) if hi.size else 0.0
+    groups: list[list[int]] = []
+    for i in range(y.shape[1]):
+        for g in groups:
+            if _same_line(hi[:, g[0]], hi[:, i], scale) and _same_line(lo[:, g[0]], lo[:, i], scale):
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    floor = positive.max() * 1e-6 if log else -np.inf
+    for g in groups:
+        label = ", ".join(f"r{i + 1}" for i in g)
+        (line,) = ax.plot(mid, hi[:, g[0]], lw=1.4, label=label)
+        ax.plot(mid, np.maximum(lo[:, g[0]], floor), lw=0.6, color=line.get_color(), alpha=0.7)
+    window_s = (t[-1] - t[0]) / ENVELOPE_WINDOWS if len(t) > ENVELOPE_WINDOWS else 0.0
+    note = f"\n(per {window_s:.3g} s window: maximum, thin: minimum)" if window_s > 0 else ""
+    ax.set(xlabel="t [s]", ylabel=ylabel)
+    ax.set_title(title + note, fontsize=10)
+    if log:
+        ax.set_yscale("log")
+    else:
+        ax.set_ylim(bottom=0.0)
+        _clean_ticks(ax)
+    ax.legend(ncol=min(len(groups), 4), fontsize=8, loc="best")
+    return fig
+
+
 def write_figures(run: Run, scenario: Scenario, out_dir: str | os.PathLike[str], *, snapshots: int = 5) -> list[str]:
     """Writes the figures of ``run`` as PNG files in ``out_dir``; returns their paths."""
     snapshots = _fov.integer_arg("snapshots", snapshots, 2, 100)
@@ -77,26 +154,16 @@ def write_figures(run: Run, scenario: Scenario, out_dir: str | os.PathLike[str],
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for i in range(n):
         ax.plot(run.t, run.cost[:, i], label=f"F{i + 1}")
-    ax.set(xlabel="t [s]", ylabel="F_i", title=f"{scenario.name}: model-fit cost per robot", yscale="symlog")
+    ax.set(xlabel="t [s]", ylabel="F_i", title=f"{scenario.name}: model-fit cost per robot")
+    _clean_ticks(ax)
     ax.legend(ncol=3, fontsize=8)
     save(fig, "costs.png")
 
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    for i in range(n):
-        axes[0].plot(run.t, run.e_tilde[:, i, 0], label=f"r{i + 1}")
-        axes[1].plot(run.t, run.e_tilde[:, i, 1], label=f"r{i + 1}")
-    axes[0].set(ylabel="ẽ_x [m]", title=f"{scenario.name}: observer residuals")
-    axes[1].set(xlabel="t [s]", ylabel="ẽ_y [m]")
-    axes[0].legend(ncol=6, fontsize=8)
-    save(fig, "residuals.png")
-
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    e_tilde = np.linalg.norm(run.e_tilde, axis=2)
+    save(_envelope_figure(plt, run.t, e_tilde, "‖ẽ_i‖ [m]", f"{scenario.name}: observer residuals"), "residuals.png")
     err = np.linalg.norm(run.pose[:, :, :2] - run.pose_estimate, axis=2)
-    for i in range(n):
-        ax.plot(run.t, err[:, i], label=f"r{i + 1}")
-    ax.set(xlabel="t [s]", ylabel="‖p − p̄‖ [m]", title=f"{scenario.name}: true position minus estimate")
-    ax.legend(ncol=6, fontsize=8)
-    save(fig, "estimate_error.png")
+    title = f"{scenario.name}: estimate error, true position minus estimate"
+    save(_envelope_figure(plt, run.t, err, "‖p_i − p̄_i‖ [m]", title), "estimate_error.png")
 
     fig, ax = plt.subplots(figsize=(7, 5))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -146,6 +213,16 @@ def _key(level: Any) -> str:
     return json.dumps(level, sort_keys=True)
 
 
+def default_panel(levels: Mapping[str, Sequence[Any]], x: str | None = None, y: str | None = None) -> str:
+    """The panel factor when none is named: the grid factor with the most levels (the first in
+    the spec's order on a tie), other than the factors chosen for the axes."""
+    free = [f for f in levels if f not in (x, y)]
+    if not free:
+        listed = ", ".join(f"`{f}`" for f in levels) or "none"
+        raise FovError(f"figures: --panel: no grid factor is left for the panels (its grid factors: {listed})")
+    return max(free, key=lambda f: len(levels[f]))
+
+
 def _choose(factors: Sequence[str], panel: str, x: str | None, y: str | None) -> tuple[str | None, str | None]:
     """The factors along x and y (None: no axis), checked against the summary's factors."""
     listed = ", ".join(f"`{f}`" for f in factors) or "none"
@@ -180,17 +257,17 @@ def campaign_figure(
     summary: Mapping[str, Any] | str | os.PathLike[str],
     out: str | os.PathLike[str],
     *,
-    panel: str = "variant",
+    panel: str | None = None,
     x: str | None = None,
     y: str | None = None,
 ) -> str:
     """Draws a campaign's preservation rate per grid cell as PNG file ``out``; returns its path.
 
-    One panel per level of the grid factor ``panel`` (by default the case factor named
-    ``variant``). With two other grid factors, each panel is a heat map of the rate (x = one
-    factor's levels, y = the other's); with one, a bar chart with the Wilson 95 % interval as
-    error bars; with none, one bar per panel level. Every cell is annotated with its rate and,
-    where there is room, the lower end of its Wilson interval. ``x`` and ``y`` choose the axes'
+    One panel per level of the grid factor ``panel`` (by default the grid factor with the most
+    levels, :func:`default_panel`). With two other grid factors, each panel is a heat map of the
+    rate (x = one factor's levels, y = the other's); with one, a bar chart with the Wilson 95 %
+    interval as error bars; with none, one bar per panel level. Every cell is annotated with
+    its rate and, where there is room, its Wilson 95 % interval. ``x`` and ``y`` choose the axes'
     factors (default: the other factors in the spec's order). ``summary`` is the summary object
     or the path of a ``summary.json``. Every number drawn is read from the summary's
     ``by_cell`` entries; nothing is recomputed.
@@ -200,8 +277,13 @@ def campaign_figure(
     by_factor: Mapping[str, Any] = s.get("by_factor") or {}
     cells_in: list[Any] = list(s.get("by_cell") or [])
     factors = list(by_factor)
-    xf, yf = _choose(factors, panel, x, y)
     levels = {f: [entry["level"] for entry in by_factor[f]] for f in factors}
+    if panel is None:
+        for flag, f in (("--x", x), ("--y", y)):
+            if f is not None and f not in factors:
+                _choose(factors, f, None, None)  # the message naming the campaign's factors
+        panel = default_panel(levels, x, y)
+    xf, yf = _choose(factors, panel, x, y)
     cells: dict[tuple[str, ...], Mapping[str, Any]] = {}
     for c in cells_in:
         lv = c.get("levels", {})
@@ -243,12 +325,12 @@ def campaign_figure(
             for j, yl in enumerate(levels[yf]):
                 for i, xl in enumerate(levels[xf]):
                     c = cell({panel: p, xf: xl, yf: yl})
-                    r, lo, _ = rate_of(c)
+                    r, lo, hi = rate_of(c)
                     grid[j, i] = r
                     if math.isnan(r):
                         text = "no runs"
                     elif room:
-                        text = f"{r:.2f}\n≥{lo:.2f}"
+                        text = f"{r:.2f}\n[{lo:.2f}, {hi:.2f}]"
                     else:
                         text = f"{r:.2f}"
                     dark = not math.isnan(r) and (r < 0.2 or r > 0.8)
@@ -289,7 +371,8 @@ def campaign_figure(
         axes[k // ncols][k % ncols].set_visible(False)
     if image is not None:
         fig.colorbar(image, ax=axes.ravel().tolist(), label="preserved rate", shrink=0.9)
-    fig.suptitle(f"{name}: every edge kept to the end (rate, ≥ Wilson 95 % lower bound)", fontsize=11)
+    what = "rate [Wilson 95 % interval]" if xf is not None and yf is not None else "rate, ≥ Wilson 95 % lower bound; bars: the interval"
+    fig.suptitle(f"{name}: every edge kept to the end ({what})", fontsize=11)
     path = os.fspath(out)
     parent = os.path.dirname(path)
     if parent:

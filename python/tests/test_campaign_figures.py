@@ -8,7 +8,7 @@ import sys
 import pytest
 
 import fov
-from fov.figures import campaign_figure, load_summary
+from fov.figures import campaign_figure, default_panel, load_summary
 
 # 2 variants (cases) x 2 fault families (cases) x 2 leader speeds (levels), short runs.
 CASES = """
@@ -106,19 +106,30 @@ def test_one_other_factor_gives_bars_and_none_gives_one_bar_per_panel_level(summ
     assert open(p, "rb").read().startswith(PNG)
 
 
-def test_a_summary_without_the_panel_factor_is_refused_by_name(summary_path, tmp_path):
+def test_the_default_panel_is_the_factor_with_the_most_levels_whatever_its_name(summary_path, tmp_path):
+    assert default_panel({"a": [1, 2], "b": [1, 2, 3], "c": [1, 2, 3]}) == "b"  # first on a tie
+    assert default_panel({"a": [1, 2], "b": [1, 2, 3]}, x="b") == "a"
+    with pytest.raises(fov.FovError, match=r"--panel: no grid factor is left"):
+        default_panel({"a": [1]}, x="a")
     s = load_summary(summary_path)
     s["by_factor"] = {("family" if k == "variant" else k): v for k, v in s["by_factor"].items()}
-    bad = tmp_path / "no-variant.json"
-    bad.write_text(json.dumps(s))
+    s["by_cell"] = [{**c, "levels": {("family" if k == "variant" else k): v for k, v in c["levels"].items()}} for c in s["by_cell"]]
+    renamed = tmp_path / "no-variant.json"
+    renamed.write_text(json.dumps(s))
     out = tmp_path / "x.png"
-    r = figures(str(bad), "--out", str(out))
-    assert r.returncode == 1
-    assert "`variant`" in r.stderr and "--panel" in r.stderr and "`family`" in r.stderr, r.stderr
-    assert "Traceback" not in r.stderr and not out.exists()
+    r = figures(str(renamed), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert out.read_bytes().startswith(PNG)
+
+
+def test_a_summary_without_a_named_factor_is_refused_by_name(summary_path, tmp_path):
+    out = tmp_path / "x.png"
     r = figures(summary_path, "--out", str(out), "--panel", "nope")
+    assert r.returncode == 1 and "`nope`" in r.stderr and "`variant`" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()
+    r = figures(summary_path, "--out", str(out), "--x", "nope")
     assert r.returncode == 1 and "`nope`" in r.stderr and "Traceback" not in r.stderr
-    r = figures(summary_path, "--out", str(out), "--x", "variant")
+    r = figures(summary_path, "--out", str(out), "--panel", "variant", "--x", "variant")
     assert r.returncode == 1 and "panel factor" in r.stderr
     # Three factors besides the panel factor do not fit one heat map.
     s = load_summary(summary_path)
