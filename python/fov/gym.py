@@ -18,7 +18,11 @@ observations, bit for bit. Every step runs ``substeps`` integration steps of the
 (:class:`FovLeaderVectorEnv`, :class:`FovAttackVectorEnv`, also ``gym.make_vec(...,
 vectorization_mode="vector_entry_point")``) advance all their simulations in Rust in parallel
 on a thread pool, without the GIL, and reset finished ones on the next step (Gymnasium's
-``NEXT_STEP`` autoreset).
+``NEXT_STEP`` autoreset). :class:`FovLeaderVectorEnv` does its whole step in one call into
+Rust (actions, integration, observations, rewards, ends and resets of every environment, written
+into numpy arrays), with the same per-environment code as :class:`FovLeaderEnv`: its episodes
+are those of :class:`FovLeaderEnv` with the same seeds and actions, bit for bit.
+:class:`FovAttackVectorEnv` steps its environments' tasks in Python around one batched advance.
 
 Observations and actions are ``float32`` Boxes; actions are normalised to [-1, 1] and scaled by
 the environment's bounds. Robots are numbered from 1 in ``info`` and arguments, as everywhere in
@@ -33,6 +37,7 @@ from typing import Any, SupportsFloat
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from . import Scenario, Sim, _as_scenario, _fov
@@ -206,55 +211,61 @@ class FovLeaderEnv(_FovEnv):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
         self.goal = np.zeros(2)
         self._distance = 0.0
+        self._task = _fov.LeaderTask(
+            self.sim._native,
+            self.leader,
+            self.substeps,
+            self.max_episode_steps,
+            speed,
+            yaw_rate,
+            radius,
+            self.edge_penalty,
+            self.goal_bonus,
+        )
 
-    def _leader_xy(self) -> FloatArray:
-        out: FloatArray = self.sim.pose[self.leader - 1, :2]
-        return out
-
-    def _obs(self) -> ObsArray:
-        pose = self.sim.pose
-        pose[:, 2] = _wrap(pose[:, 2])
-        parts = [pose.ravel(), self.goal - pose[self.leader - 1, :2], self._inside.astype(np.float64)]
-        return np.concatenate(parts).astype(np.float32)
-
-    def _info(self, lost: int) -> dict[str, Any]:
+    def _info(self, values: tuple[float, float, int, int, float, bool]) -> dict[str, Any]:
+        t_s, distance_m, inside, lost, side, success = values
         return {
-            "t_s": self.sim.t,
-            "distance_m": self._distance,
-            "edges_inside": int(np.count_nonzero(self._inside)),
+            "t_s": t_s,
+            "distance_m": distance_m,
+            "edges_inside": inside,
             "edges_lost": lost,
-            "min_side_distance_m": float(self.sim.monitor["min_side_distance_m"]),
-            "success": self._distance < self.goal_radius,
+            "min_side_distance_m": side,
+            "success": success,
         }
 
-    def _start(self, options: dict[str, Any] | None) -> tuple[ObsArray, dict[str, Any]]:
+    def _goal(self, options: dict[str, Any] | None) -> tuple[float, float]:
         _check_options(options, ("goal",))
-        p = self._leader_xy()
         if options and "goal" in options:
-            self.goal = np.array(_fov.vector_arg("options['goal']", options["goal"], 2, "[x, y] (2 finite numbers)"))
-        else:
-            heading = float(self.sim.pose[self.leader - 1, 2])
-            r = self.np_random.uniform(*self.goal_distance)
-            phi = heading + self.np_random.uniform(-math.pi / 3, math.pi / 3)
-            self.goal = p + r * np.array([math.cos(phi), math.sin(phi)])
-        self._distance = float(np.linalg.norm(self.goal - p))
-        return self._obs(), self._info(0)
+            x, y = _fov.vector_arg("options['goal']", options["goal"], 2, "[x, y] (2 finite numbers)")
+            return (x, y)
+        x, y, heading = (float(v) for v in self.sim.pose[self.leader - 1])
+        return _draw_goal(self.np_random, (x, y, heading), self.goal_distance)
 
-    def _apply(self, action: Any) -> None:
-        self.sim.set_leader_input(self.leader, self._action(action) * self.scale)
+    def _start(self, options: dict[str, Any] | None) -> tuple[ObsArray, dict[str, Any]]:
+        goal = self._goal(options)
+        obs, values = self._task.start(self.sim._native, goal)
+        self.goal = np.array(goal)
+        self._distance = values[1]
+        return obs, self._info(values)
 
-    def _after_step(self) -> tuple[ObsArray, float, bool, bool, dict[str, Any]]:
-        self._k += 1
-        lost = self._edges_lost()
-        d = float(np.linalg.norm(self.goal - self._leader_xy()))
-        reward = self._distance - d - self.edge_penalty * lost
-        self._distance = d
-        success = d < self.goal_radius
-        if success:
-            reward += self.goal_bonus
-        terminated = success or lost > 0 or not bool(self._inside.all()) or self.sim.stopped is not None
-        truncated = not terminated and self._k >= self.max_episode_steps
-        return self._obs(), float(reward), bool(terminated), bool(truncated), self._info(lost)
+    def step(self, action: ObsArray) -> tuple[ObsArray, SupportsFloat, bool, bool, dict[str, Any]]:
+        self._require_reset()
+        a = self._action(action)
+        obs, reward, terminated, truncated, values = self._task.step(self.sim._native, a)
+        self._distance = values[1]
+        return obs, reward, terminated, truncated, self._info(values)
+
+
+def _draw_goal(
+    rng: np.random.Generator, leader_pose: tuple[float, float, float], goal_distance: tuple[float, float]
+) -> tuple[float, float]:
+    """The leader task's goal: at a distance drawn in ``goal_distance`` (m) from the leader, in a
+    direction within ±60° of its heading (two draws from ``rng``, distance first)."""
+    x, y, heading = leader_pose
+    r = rng.uniform(*goal_distance)
+    phi = heading + rng.uniform(-math.pi / 3, math.pi / 3)
+    return (x + r * math.cos(phi), y + r * math.sin(phi))
 
 
 class FovAttackEnv(_FovEnv):
@@ -347,6 +358,20 @@ class FovAttackEnv(_FovEnv):
         return self._obs(), float(reward), bool(terminated), bool(truncated), self._info(lost)
 
 
+def _seeds(seed: Any, num_envs: int) -> list[int | None]:
+    """One seed per environment: ``seed + i``, or the list given, or None for each."""
+    if seed is None:
+        return [None] * num_envs
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+        return [int(seed) + i for i in range(num_envs)]
+    if isinstance(seed, (list, tuple, np.ndarray)):
+        seeds = list(seed)
+        if len(seeds) != num_envs:
+            raise FovError(f"seed: expected {num_envs} seeds, found {len(seeds)}")
+        return seeds
+    raise FovError(f"seed: expected None, an integer or {num_envs} seeds, found {seed!r}")
+
+
 class _FovVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
     """``num_envs`` copies of one environment, advanced together in Rust on a thread pool."""
 
@@ -370,16 +395,7 @@ class _FovVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[ObsArray, dict[str, Any]]:
-        if seed is None:
-            seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        elif isinstance(seed, (list, tuple, np.ndarray)):
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise FovError(f"seed: expected {self.num_envs} seeds, found {len(seeds)}")
-        else:
-            raise FovError(f"seed: expected None, an integer or {self.num_envs} seeds, found {seed!r}")
+        seeds = _seeds(seed, self.num_envs)
         obs: list[ObsArray] = []
         infos: dict[str, Any] = {}
         for i, (env, s) in enumerate(zip(self.envs, seeds)):
@@ -419,12 +435,108 @@ class _FovVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
         return obs, rewards, terminated, truncated, infos
 
 
-class FovLeaderVectorEnv(_FovVectorEnv):
+_LEADER_INFO = ("t_s", "distance_m", "edges_inside", "edges_lost", "min_side_distance_m", "success")
+
+
+class FovLeaderVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
     """``num_envs`` :class:`FovLeaderEnv` stepped together in Rust (keyword arguments as
     :class:`FovLeaderEnv`, plus ``threads``: the thread pool's size, default one per core).
-    ``reset(seed=s)`` seeds environment i with ``s + i``."""
+    ``reset(seed=s)`` seeds environment i with ``s + i``.
 
-    env_class = FovLeaderEnv
+    A step is one call into Rust: every environment's action applied, ``substeps`` integration
+    steps, its observation, reward, ends and info written into numpy arrays, in parallel and
+    without the GIL; an environment whose episode ended at the last step is reset instead
+    (Gymnasium's ``NEXT_STEP`` autoreset: that step reports the new episode's first
+    observation, reward 0 and neither end). Only the goals of the environments being reset are
+    drawn in Python, each from its environment's own generator, as :class:`FovLeaderEnv` draws
+    them. Each environment runs the same Rust code as :class:`FovLeaderEnv`: the episodes are
+    the same bit for bit, whatever the number of threads."""
+
+    def __init__(self, num_envs: int, *, threads: int | None = None, **kwargs: Any):
+        num_envs = _fov.integer_arg("num_envs", num_envs, 1, MAX_NUM_ENVS)
+        threads = None if threads is None else _fov.integer_arg("threads", threads, 1, _fov.MAX_THREADS, or_none=True)
+        # One environment checks the arguments and holds the task's parameters and spaces.
+        env = FovLeaderEnv(**kwargs)
+        sc = env.sim.scenario
+        self._env = env
+        self._batch = _fov.LeaderBatch(env._task, sc.to_toml(), sc._origin(), num_envs, threads)
+        self.num_envs = num_envs
+        self.threads = threads
+        self.single_observation_space = env.observation_space
+        self.single_action_space = env.action_space
+        self.observation_space = gymnasium.vector.utils.batch_space(env.observation_space, num_envs)
+        self.action_space = gymnasium.vector.utils.batch_space(env.action_space, num_envs)
+        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+        self.render_mode = None
+        self._rngs: list[np.random.Generator | None] = [None] * num_envs
+        self._leader_pose = tuple(float(v) for v in self._batch.initial_leader_pose)
+        self._goals = np.zeros((num_envs, 2))
+
+    def _rng(self, i: int) -> np.random.Generator:
+        rng = self._rngs[i]
+        if rng is None:
+            rng, _ = seeding.np_random()
+            self._rngs[i] = rng
+        return rng
+
+    def _draw(self, i: int) -> None:
+        self._goals[i] = _draw_goal(self._rng(i), self._leader_pose, self._env.goal_distance)  # type: ignore[arg-type]
+
+    def _outputs(self) -> tuple[Any, ...]:
+        n = self.num_envs
+        return (
+            np.empty((n, self._batch.obs_len), dtype=np.float32),
+            np.empty(n),
+            np.empty(n, dtype=bool),
+            np.empty(n, dtype=bool),
+            np.empty((3, n)),
+            np.empty((2, n), dtype=np.int64),
+            np.empty(n, dtype=bool),
+        )
+
+    def _result(self, out: tuple[Any, ...]) -> tuple[ObsArray, Any, Any, Any, dict[str, Any]]:
+        obs, reward, terminated, truncated, reals, counts, success = out
+        columns = (reals[0], reals[1], counts[0], counts[1], reals[2], success)
+        infos: dict[str, Any] = {}
+        for key, column in zip(_LEADER_INFO, columns):
+            infos[key] = column
+            infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+        return obs, reward, terminated, truncated, infos
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[ObsArray, dict[str, Any]]:
+        seeds = _seeds(seed, self.num_envs)
+        _check_options(options, ("goal",))
+        for i, s in enumerate(seeds):
+            if s is not None:
+                self._rngs[i], _ = seeding.np_random(s)
+        if options and "goal" in options:
+            self._goals[:] = _fov.vector_arg("options['goal']", options["goal"], 2, "[x, y] (2 finite numbers)")
+        else:
+            for i in range(self.num_envs):
+                self._draw(i)
+        out = self._outputs()
+        self._batch.reset(self._goals, *out)
+        obs, _, _, _, infos = self._result(out)
+        return obs, infos
+
+    def step(self, actions: ObsArray) -> tuple[ObsArray, Any, Any, Any, dict[str, Any]]:
+        a = np.asarray(actions)
+        if a.ndim == 0 or a.shape[0] != self.num_envs:
+            found = "a scalar" if a.ndim == 0 else f"{a.shape[0]}"
+            raise FovError(f"actions: expected {self.num_envs} actions, found {found}")
+        try:
+            a = np.ascontiguousarray(a, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise FovError(f"actions: expected {self.num_envs} rows of 3 finite numbers in [-1, 1], found {actions!r}") from None
+        if a.shape != (self.num_envs, 3):
+            raise FovError(f"actions: expected an array of shape ({self.num_envs}, 3), found {a.shape}")
+        for i in np.flatnonzero(self._batch.needs_reset):
+            self._draw(int(i))
+        out = self._outputs()
+        self._batch.step(a, self._goals, *out)
+        return self._result(out)
 
 
 class FovAttackVectorEnv(_FovVectorEnv):
@@ -433,6 +545,64 @@ class FovAttackVectorEnv(_FovVectorEnv):
     ``s + i``."""
 
     env_class = FovAttackEnv
+
+
+class _LoopLeaderEnv(FovLeaderEnv):
+    """The leader task written in Python over :class:`fov.Sim` (the implementation before the
+    Rust one of :class:`FovLeaderEnv`), kept for ``benches/vector_env.py`` and as a cross-check:
+    the same episodes up to the last bits of the heading's wrap and the distance (NumPy's
+    arithmetic instead of Rust's)."""
+
+    def _leader_xy(self) -> FloatArray:
+        out: FloatArray = self.sim.pose[self.leader - 1, :2]
+        return out
+
+    def _obs(self) -> ObsArray:
+        pose = self.sim.pose
+        pose[:, 2] = _wrap(pose[:, 2])
+        parts = [pose.ravel(), self.goal - pose[self.leader - 1, :2], self._inside.astype(np.float64)]
+        return np.concatenate(parts).astype(np.float32)
+
+    def _loop_info(self, lost: int) -> dict[str, Any]:
+        return {
+            "t_s": self.sim.t,
+            "distance_m": self._distance,
+            "edges_inside": int(np.count_nonzero(self._inside)),
+            "edges_lost": lost,
+            "min_side_distance_m": float(self.sim.monitor["min_side_distance_m"]),
+            "success": self._distance < self.goal_radius,
+        }
+
+    def _start(self, options: dict[str, Any] | None) -> tuple[ObsArray, dict[str, Any]]:
+        self.goal = np.array(self._goal(options))
+        self._distance = float(np.linalg.norm(self.goal - self._leader_xy()))
+        return self._obs(), self._loop_info(0)
+
+    def _apply(self, action: Any) -> None:
+        self.sim.set_leader_input(self.leader, self._action(action) * self.scale)
+
+    def _after_step(self) -> tuple[ObsArray, float, bool, bool, dict[str, Any]]:
+        self._k += 1
+        lost = self._edges_lost()
+        d = float(np.linalg.norm(self.goal - self._leader_xy()))
+        reward = self._distance - d - self.edge_penalty * lost
+        self._distance = d
+        success = d < self.goal_radius
+        if success:
+            reward += self.goal_bonus
+        terminated = success or lost > 0 or not bool(self._inside.all()) or self.sim.stopped is not None
+        truncated = not terminated and self._k >= self.max_episode_steps
+        return self._obs(), float(reward), bool(terminated), bool(truncated), self._loop_info(lost)
+
+    def step(self, action: ObsArray) -> tuple[ObsArray, SupportsFloat, bool, bool, dict[str, Any]]:
+        return _FovEnv.step(self, action)
+
+
+class _LoopLeaderVectorEnv(_FovVectorEnv):
+    """:class:`_LoopLeaderEnv` in the Python loop of :class:`FovAttackVectorEnv` (the vector
+    environment before :class:`FovLeaderVectorEnv`), for ``benches/vector_env.py``."""
+
+    env_class = _LoopLeaderEnv
 
 
 def _register() -> None:

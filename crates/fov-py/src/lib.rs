@@ -7,6 +7,7 @@
 mod args;
 mod convert;
 mod errors;
+mod gym;
 mod interruptible;
 mod sim;
 mod source;
@@ -735,5 +736,7 @@ fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(campaign_check, m)?)?;
     m.add_class::<sim::Runner>()?;
     m.add_function(wrap_pyfunction!(sim::advance_batch, m)?)?;
+    m.add_class::<gym::LeaderTask>()?;
+    m.add_class::<gym::LeaderBatch>()?;
     Ok(())
 }

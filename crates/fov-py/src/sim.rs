@@ -131,11 +131,11 @@ pub struct Runner {
 }
 
 impl Runner {
-    fn runner(&self) -> PyResult<&SimRunner> {
+    pub(crate) fn runner(&self) -> PyResult<&SimRunner> {
         self.inner.as_ref().ok_or_else(busy)
     }
 
-    fn runner_mut(&mut self) -> PyResult<&mut SimRunner> {
+    pub(crate) fn runner_mut(&mut self) -> PyResult<&mut SimRunner> {
         self.view = None;
         self.inner.as_mut().ok_or_else(busy)
     }
@@ -688,7 +688,7 @@ fn wait_while(py: Python<'_>, seconds: f64, busy: impl Fn() -> bool) -> PyResult
 
 /// A thread pool of `threads` threads, built once per size and kept (a vector environment asks
 /// for one at every step).
-fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, String> {
+pub(crate) fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, String> {
     static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
     let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());
     if let Some((_, p)) = pools.iter().find(|(t, _)| *t == threads) {

@@ -6,6 +6,7 @@
 pub mod campaign;
 pub mod design;
 pub mod detect;
+pub mod env;
 pub mod input;
 pub mod interrupt;
 pub mod log;

@@ -617,7 +617,7 @@ impl Dynamics {
     /// The unit heading $h(\theta)$ in the arithmetic of [`SwarmConfig::kernel`]:
     /// [`unit_heading`] or [`heading_fast`].
     #[inline(always)]
-    fn unit_heading(&self, theta: f64) -> Vector2<f64> {
+    pub(crate) fn unit_heading(&self, theta: f64) -> Vector2<f64> {
         match self.cfg.kernel {
             Kernel::Exact => unit_heading(theta),
             Kernel::Fast => heading_fast(theta),

@@ -295,6 +295,16 @@ impl Swarm {
         &self.monitor
     }
 
+    /// The smallest side distance $\min_e \min_k \delta_k$ of any desired neighbour to the
+    /// sides of its tail's FOV at the current state (true positions, m; +∞ without edges): the
+    /// `min_side_distance_m` that [`Swarm::evaluate_monitor`] would report here, from the
+    /// geometry alone (no evaluation of the vector field, nothing allocated).
+    pub fn min_side_distance_m(&self) -> f64 {
+        let d = &self.dynamics;
+        let x = &self.x[..];
+        monitor::edge_extremes(d, x, |i| d.unit_heading(d.layout.theta(x, i))).min_side_distance_m
+    }
+
     /// The mask and the true-position FOV test at construction.
     fn initial_masks(&mut self) {
         let d = &self.dynamics;

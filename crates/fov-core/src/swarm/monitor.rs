@@ -41,19 +41,10 @@ pub(super) fn both_monitors(
 /// has just been evaluated. The edges' extremes come from the workspace when the FOV test that
 /// ended the last step found them ([`Workspace::state_extremes`]).
 pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], ws: &Workspace, mon: &mut Monitor) {
-    let fov = &d.cfg.potentials.fov;
     let lay = d.layout;
-    let ld = d.cfg.potentials.lookahead_m;
-    let ext = ws.state_extremes.unwrap_or_else(|| {
-        let mut ext = EdgeExtremes::default();
-        for edge in d.graph.edges() {
-            let (p_i, p_j) = (lay.pos(x, edge.tail), lay.pos(x, edge.head));
-            let h = ws.heading(edge.tail);
-            let dist = fov.side_distances_at_heading(&p_i, h, &p_j);
-            ext.add(&dist, formation_error_m(&p_i, h, &p_j, ld));
-        }
-        ext
-    });
+    let ext = ws
+        .state_extremes
+        .unwrap_or_else(|| edge_extremes(d, x, |i| ws.heading(i)));
     mon.min_side_distance_m = ext.min_side_distance_m;
     mon.max_formation_error_m = ext.max_formation_error_m;
     let (mut et, mut ee) = (0.0f64, 0.0f64);
@@ -68,6 +59,28 @@ pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], ws: &Workspace, mon: &mut M
     }
     mon.max_e_tilde_m = et;
     mon.max_estimate_error_m = ee;
+}
+
+/// The edges' extremes of the state `x` (true positions), the desired edges folded in index
+/// order, with `heading(i)` the unit heading of robot i that the step uses
+/// ([`Dynamics::unit_heading`]): $\min_e \min_k \delta_k(p_i, h_i, p_j)$ and
+/// $\max_e \lVert p_i + L_d h_i - p_j \rVert$.
+pub(super) fn edge_extremes(
+    d: &Dynamics,
+    x: &[f64],
+    heading: impl Fn(usize) -> Vector2<f64>,
+) -> EdgeExtremes {
+    let fov = &d.cfg.potentials.fov;
+    let lay = d.layout;
+    let ld = d.cfg.potentials.lookahead_m;
+    let mut ext = EdgeExtremes::default();
+    for edge in d.graph.edges() {
+        let (p_i, p_j) = (lay.pos(x, edge.tail), lay.pos(x, edge.head));
+        let h = heading(edge.tail);
+        let dist = fov.side_distances_at_heading(&p_i, h, &p_j);
+        ext.add(&dist, formation_error_m(&p_i, h, &p_j, ld));
+    }
+    ext
 }
 
 #[cfg(test)]
@@ -130,5 +143,54 @@ mod tests {
         assert_eq!(found[0], found[1], "one thread and three");
         // The leader comes back toward its follower, whose formation error grows every step.
         assert!(found[0].windows(2).all(|w| w[0] < w[1]), "{:?}", found[0]);
+    }
+
+    /// `Swarm::min_side_distance_m` is the monitor's value at the current state, bit for bit:
+    /// on the fused path (the plain law), the phased one (an observer) and the fast kernel, at
+    /// the start and after steps that move every robot.
+    #[test]
+    fn the_min_side_distance_is_the_monitors() {
+        let f = formation::chain(7, 3.9, &Fov::default(), 0.5).unwrap();
+        let leader = Leader {
+            robot: 6,
+            motion: LeaderMotion::Velocity {
+                vx_mps: -0.8,
+                vy_mps: 0.6,
+                yaw_rate_rps: 0.3,
+            },
+        };
+        let configs = [
+            SwarmConfig::default(),
+            SwarmConfig {
+                observer: Some(ObserverConfig::default()),
+                ..SwarmConfig::default()
+            },
+            SwarmConfig {
+                kernel: crate::swarm::Kernel::Fast,
+                ..SwarmConfig::default()
+            },
+        ];
+        for base in configs {
+            let cfg = SwarmConfig {
+                leaders: vec![leader.clone()],
+                ..base
+            };
+            let mut swarm = Swarm::new(cfg, f.graph(), &f.poses).unwrap();
+            let mut seen = Vec::new();
+            for _ in 0..4 {
+                let direct = swarm.min_side_distance_m();
+                let m = *swarm.clone().evaluate_monitor().unwrap();
+                assert_eq!(direct.to_bits(), m.min_side_distance_m.to_bits());
+                seen.push(direct);
+                for _ in 0..25 {
+                    swarm.step().unwrap();
+                }
+            }
+            assert!(seen.iter().all(|d| d.is_finite()), "{seen:?}");
+            assert!(
+                seen.windows(2).all(|w| w[0] != w[1]),
+                "the state moved: {seen:?}"
+            );
+        }
     }
 }
