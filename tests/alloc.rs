@@ -437,3 +437,49 @@ fn many_alarms_and_reactions_allocate_only_when_their_record_vectors_grow() {
     // the step that records one more reallocates (here 849 alarms and 495 reactions: 5 times).
     assert!(growth_allocations <= 12, "{growth_allocations}");
 }
+
+/// A vector step of the leader task's environments (`fov_sim::env`, the batched
+/// `fov/Leader-v0`) allocates nothing once the batch is made: the action, the integration steps,
+/// the observation and the record; only a reset does (it clones the run at t = 0).
+#[test]
+fn the_leader_tasks_environment_step_allocates_nothing() {
+    use fov_sim::env::{LeaderBatch, LeaderTask};
+    use fov_sim::run::{RunOptions, Runner};
+    let mut sc = Scenario::builtin("paper-nominal").unwrap();
+    sc.monitor = false;
+    sc.t_final_s = 100.0;
+    let initial = Runner::new(sc.build().unwrap(), &RunOptions::streaming(0));
+    let task = LeaderTask {
+        leader: 3,
+        substeps: 10,
+        max_episode_steps: 1_000,
+        max_speed_mps: 0.5,
+        max_yaw_rate_rps: 0.5,
+        goal_radius_m: 0.3,
+        edge_penalty: 1.0,
+        goal_bonus: 10.0,
+    };
+    let mut batch = LeaderBatch::new(task, initial, 4).unwrap();
+    let d = LeaderTask::obs_len(6, 5);
+    let mut obs = vec![0.0f32; 4 * d];
+    let never = || false;
+    let (task, initial, envs) = batch.split();
+    for (env, o) in envs.iter_mut().zip(obs.chunks_mut(d)) {
+        LeaderBatch::reset_env(task, initial, env, [30.0, 0.0], o);
+    }
+    let before = count();
+    for k in 0..50 {
+        let a = [0.3, 0.1 * f64::from(k % 3), -0.2];
+        for (env, o) in envs.iter_mut().zip(obs.chunks_mut(d)) {
+            let r = LeaderBatch::step_env(task, initial, env, a, [0.0; 2], o, &never).unwrap();
+            assert!(!r.unwrap().terminated, "the episode goes on");
+        }
+    }
+    assert_eq!(count() - before, 0);
+    assert!(envs.iter().all(|e| e.runner().steps_taken() == 500));
+    // The counter sees this code's allocations: a reset clones the run.
+    let before = count();
+    LeaderBatch::reset_env(task, initial, &mut envs[0], [30.0, 0.0], &mut obs[..d]);
+    assert!(count() > before);
+    assert_eq!(envs[0].runner().steps_taken(), 0);
+}

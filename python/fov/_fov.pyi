@@ -26,6 +26,8 @@ __all__ = [
     "campaign_check",
     "Runner",
     "advance_batch",
+    "LeaderTask",
+    "LeaderBatch",
     "integer_arg",
     "number_arg",
     "vector_arg",
@@ -143,6 +145,66 @@ class Runner:
     def summary(self) -> str: ...
 
 def advance_batch(runners: list[Runner], n: int, threads: int | None = None) -> list[int]: ...
+@final
+class LeaderTask:
+    def __new__(
+        cls,
+        sim: Runner,
+        leader: int,
+        substeps: int,
+        max_episode_steps: int,
+        max_speed: float,
+        max_yaw_rate: float,
+        goal_radius: float,
+        edge_penalty: float,
+        goal_bonus: float,
+    ) -> LeaderTask: ...
+    def start(
+        self, sim: Runner, goal: tuple[float, float]
+    ) -> tuple[npt.NDArray[np.float32], tuple[float, float, int, int, float, bool]]: ...
+    def step(
+        self, sim: Runner, action: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float32], float, bool, bool, tuple[float, float, int, int, float, bool]]: ...
+    @property
+    def obs_len(self) -> int: ...
+
+@final
+class LeaderBatch:
+    def __new__(
+        cls, task: LeaderTask, toml_text: str, origin: str, num_envs: int, threads: int | None = None
+    ) -> LeaderBatch: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def obs_len(self) -> int: ...
+    @property
+    def initial_leader_pose(self) -> list[float]: ...
+    @property
+    def needs_reset(self) -> npt.NDArray[np.bool_]: ...
+    def reset(
+        self,
+        goals: npt.NDArray[np.float64],
+        obs: npt.NDArray[np.float32],
+        reward: npt.NDArray[np.float64],
+        terminated: npt.NDArray[np.bool_],
+        truncated: npt.NDArray[np.bool_],
+        reals: npt.NDArray[np.float64],
+        counts: npt.NDArray[np.int64],
+        success: npt.NDArray[np.bool_],
+    ) -> None: ...
+    def step(
+        self,
+        actions: npt.NDArray[np.float64],
+        goals: npt.NDArray[np.float64],
+        obs: npt.NDArray[np.float32],
+        reward: npt.NDArray[np.float64],
+        terminated: npt.NDArray[np.bool_],
+        truncated: npt.NDArray[np.bool_],
+        reals: npt.NDArray[np.float64],
+        counts: npt.NDArray[np.int64],
+        success: npt.NDArray[np.bool_],
+    ) -> None: ...
+
 def integer_arg(
     name: str, value: object, minimum: int, maximum: int | None = None, or_none: bool = False
 ) -> int: ...

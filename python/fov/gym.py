@@ -54,10 +54,14 @@ def _wrap(theta: FloatArray) -> FloatArray:
     return out
 
 
-def _episode_scenario(scenario: Any, steps: int) -> Scenario:
-    """A copy of ``scenario`` whose horizon covers ``steps`` integration steps."""
+def _episode_scenario(scenario: Any, steps: int, monitor: bool = False) -> Scenario:
+    """A copy of ``scenario`` whose horizon covers ``steps`` integration steps, with the
+    Lyapunov monitor ``monitor`` (off: the same trajectory bit for bit at about half the cost
+    of a step of a small swarm; what the environments report of the monitor is evaluated when
+    read)."""
     data = _as_scenario(scenario).to_dict()
     data.pop("steps", None)  # an exact step count would override the horizon set here
+    data["monitor"] = monitor
     sc = Scenario(data)
     sc.t_final_s = (steps + 1) * float(sc.dt_s)
     return sc
@@ -82,6 +86,8 @@ class _FovEnv(gymnasium.Env[ObsArray, ObsArray]):
     """What both environments share: the Sim, the action repeat, the time limit, rendering."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    #: Whether the run keeps the Lyapunov monitor on (see ``_episode_scenario``).
+    _monitor = False
 
     def __init__(self, scenario: Any, substeps: int, max_episode_steps: int, render_mode: str | None):
         substeps = _fov.integer_arg("substeps", substeps, 1)
@@ -91,7 +97,8 @@ class _FovEnv(gymnasium.Env[ObsArray, ObsArray]):
         self.substeps = substeps
         self.max_episode_steps = max_episode_steps
         self.render_mode = render_mode
-        self.sim = Sim(_episode_scenario(scenario, substeps * max_episode_steps), record_every=0, keep_rows=False)
+        steps = substeps * max_episode_steps
+        self.sim = Sim(_episode_scenario(scenario, steps, self._monitor), record_every=0, keep_rows=False)
         self.n = self.sim.robots
         self.n_edges = len(self.sim.edges)
         self._k = 0
@@ -469,7 +476,8 @@ class FovLeaderVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
         self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
         self.render_mode = None
         self._rngs: list[np.random.Generator | None] = [None] * num_envs
-        self._leader_pose = tuple(float(v) for v in self._batch.initial_leader_pose)
+        x, y, heading = self._batch.initial_leader_pose
+        self._leader_pose = (x, y, heading)
         self._goals = np.zeros((num_envs, 2))
 
     def _rng(self, i: int) -> np.random.Generator:
@@ -480,7 +488,7 @@ class FovLeaderVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
         return rng
 
     def _draw(self, i: int) -> None:
-        self._goals[i] = _draw_goal(self._rng(i), self._leader_pose, self._env.goal_distance)  # type: ignore[arg-type]
+        self._goals[i] = _draw_goal(self._rng(i), self._leader_pose, self._env.goal_distance)
 
     def _outputs(self) -> tuple[Any, ...]:
         n = self.num_envs
@@ -551,7 +559,9 @@ class _LoopLeaderEnv(FovLeaderEnv):
     """The leader task written in Python over :class:`fov.Sim` (the implementation before the
     Rust one of :class:`FovLeaderEnv`), kept for ``benches/vector_env.py`` and as a cross-check:
     the same episodes up to the last bits of the heading's wrap and the distance (NumPy's
-    arithmetic instead of Rust's)."""
+    arithmetic instead of Rust's). Its runs keep the monitor on, as they did."""
+
+    _monitor = True
 
     def _leader_xy(self) -> FloatArray:
         out: FloatArray = self.sim.pose[self.leader - 1, :2]

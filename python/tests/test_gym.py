@@ -221,3 +221,147 @@ def test_bad_arguments_name_themselves_and_a_step_needs_a_reset():
         FovAttackEnv(target="gps")
     with pytest.raises(fov.FovError, match=r"^substeps: expected an integer >= 1, found 0$"):
         FovLeaderEnv(substeps=0)
+
+
+def single_env_rollout(envs, seed, actions):
+    """What a NEXT_STEP-autoreset vector environment must give: each single env stepped in turn,
+    reset (no seed) at the step after its episode ended."""
+    n = len(envs)
+    first = [e.reset(seed=seed + i) for i, e in enumerate(envs)]
+    obs = [np.stack([o for o, _ in first])]
+    infos = [[info for _, info in first]]
+    rewards, terms, truncs = [], [], []
+    pending = [False] * n
+    for a in actions:
+        row = []
+        for i, e in enumerate(envs):
+            if pending[i]:
+                o, info = e.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, info = e.step(a[i])
+            row.append((o, r, te, tr, info))
+            pending[i] = te or tr
+        obs.append(np.stack([x[0] for x in row]))
+        rewards.append([x[1] for x in row])
+        terms.append([x[2] for x in row])
+        truncs.append([x[3] for x in row])
+        infos.append([x[4] for x in row])
+    return np.array(obs), np.array(rewards), np.array(terms), np.array(truncs), infos
+
+
+def vector_rollout(venv, seed, actions):
+    obs, info = venv.reset(seed=seed)
+    out_obs, infos = [obs], [info]
+    rewards, terms, truncs = [], [], []
+    for a in actions:
+        obs, r, te, tr, info = venv.step(a)
+        out_obs.append(obs)
+        rewards.append(r)
+        terms.append(te)
+        truncs.append(tr)
+        infos.append(info)
+    return np.array(out_obs), np.array(rewards), np.array(terms), np.array(truncs), infos
+
+
+LEADER_INFO = ["t_s", "distance_m", "edges_inside", "edges_lost", "min_side_distance_m", "success"]
+
+
+def test_batched_leader_env_gives_the_single_envs_episodes_bit_for_bit_on_any_thread_count():
+    n, steps = 7, 70
+    # A fast leader loses edges (terminated), near goals are reached (success), other episodes
+    # are truncated after 30 steps: every kind of end and its reset is in the rollout.
+    kwargs = {"max_episode_steps": 30, "max_speed": 20.0, "max_yaw_rate": 5.0, "goal_distance": (0.2, 1.5)}
+    actions = np.random.default_rng(3).uniform(-1, 1, size=(steps, n, 3)).astype(np.float32)
+    actions[:, ::2] *= 0.3  # gentler drivers, to keep some episodes to their end
+    ref = single_env_rollout([fov.gym.FovLeaderEnv(**kwargs) for _ in range(n)], 40, actions)
+    o, r, te, tr, infos = ref
+    lost = np.array([[info["edges_lost"] for info in row] for row in infos[1:]])
+    success = np.array([[info["success"] for info in row] for row in infos[1:]])
+    assert (te & (lost > 0)).sum() >= 3 and (te & success).sum() >= 1 and tr.sum() >= 3
+    for threads in (1, 2):
+        venv = fov.gym.FovLeaderVectorEnv(n, threads=threads, **kwargs)
+        vo, vr, vte, vtr, vinfos = vector_rollout(venv, 40, actions)
+        assert vo.dtype == np.float32 and vo.tobytes() == o.tobytes()
+        assert vr.dtype == np.float64 and vr.tobytes() == r.astype(np.float64).tobytes()
+        assert np.array_equal(vte, te) and np.array_equal(vtr, tr)
+        for vinfo, row in zip(vinfos, infos):
+            assert list(vinfo) == [k for key in LEADER_INFO for k in (key, f"_{key}")]
+            for key in LEADER_INFO:
+                expected = np.array([info[key] for info in row])
+                assert vinfo[key].tobytes() == expected.tobytes(), key
+                assert vinfo[f"_{key}"].all()
+
+
+def test_rust_leader_env_is_the_python_one_it_replaced():
+    kwargs = {"max_episode_steps": 40, "max_speed": 1.0}
+    rng = np.random.default_rng(8)
+    for seed in range(3):
+        new, old = fov.gym.FovLeaderEnv(**kwargs), fov.gym._LoopLeaderEnv(**kwargs)
+        (o1, i1), (o2, i2) = new.reset(seed=seed), old.reset(seed=seed)
+        ends = 0
+        for _ in range(40):
+            assert np.allclose(o1, o2, rtol=0, atol=1e-6) and i1 == pytest.approx(i2, rel=1e-12, abs=1e-12)
+            a = rng.uniform(-1, 1, size=3).astype(np.float32)
+            o1, r1, te1, tr1, i1 = new.step(a)
+            o2, r2, te2, tr2, i2 = old.step(a)
+            assert r1 == pytest.approx(r2, rel=1e-12, abs=1e-12) and (te1, tr1) == (te2, tr2)
+            if te1 or tr1:
+                ends += 1
+                break
+        assert ends == 1
+
+
+def test_make_vec_gives_the_batched_leader_env_by_default():
+    envs = gym.make_vec("fov/Leader-v0", num_envs=3)
+    assert isinstance(envs.unwrapped, fov.gym.FovLeaderVectorEnv)
+    assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    obs, _ = envs.reset(seed=1)
+    assert obs.shape == (3, 25) and envs.observation_space.contains(obs)
+    obs, rewards, term, trunc, infos = envs.step(envs.action_space.sample())
+    assert envs.observation_space.contains(obs) and rewards.shape == (3,) and infos["edges_inside"].dtype == np.int64
+    envs.close()
+
+
+def test_batched_leader_env_refuses_bad_actions_and_goals_and_steps_nothing_then():
+    venv = fov.gym.FovLeaderVectorEnv(3, max_episode_steps=5)
+    with pytest.raises(fov.FovError, match=r"^step: expected reset\(\) first"):
+        venv.step(np.zeros((3, 3)))
+    obs, info = venv.reset(seed=0)
+    bad = np.zeros((3, 3))
+    bad[1, 2] = np.nan
+    with pytest.raises(fov.FovError, match=r"^actions\[1\]\[2\]: expected a finite number, found nan$"):
+        venv.step(bad)
+    with pytest.raises(fov.FovError, match=r"^actions: expected an array of shape \(3, 3\), found \(3, 2\)$"):
+        venv.step(np.zeros((3, 2)))
+    with pytest.raises(fov.FovError, match=r"^actions: expected 3 rows of 3 finite numbers in \[-1, 1\], found"):
+        venv.step([["a", "b", "c"]] * 3)
+    with pytest.raises(fov.FovError, match=r"^options\['goal'\]\[0\]: expected a finite number, found inf$"):
+        venv.reset(options={"goal": [np.inf, 0.0]})
+    goals = np.zeros((3, 2))
+    goals[2, 1] = np.inf
+    with pytest.raises(fov.FovError, match=r"^goals\[2\]\[1\]: expected a finite number, found inf$"):
+        venv._batch.reset(goals, *venv._outputs())
+    # Nothing moved: the first step from the reset above is the one a fresh batch takes.
+    fresh = fov.gym.FovLeaderVectorEnv(3, max_episode_steps=5)
+    fresh.reset(seed=0)
+    a = np.full((3, 3), 0.5, dtype=np.float32)
+    venv.reset(seed=0)
+    assert venv.step(a)[0].tobytes() == fresh.step(a)[0].tobytes()
+    # Actions are clipped to [-1, 1], as the single environment clips them.
+    assert venv.step(a * 7)[0].tobytes() == fresh.step(np.ones((3, 3)))[0].tobytes()
+
+
+def test_long_steps_run_interruptibly_with_the_same_numbers():
+    # 40 000 integration steps per step: the single env's and the batch's (80 000 in all) run on a
+    # worker thread while Python looks for Ctrl-C.
+    kwargs = {"substeps": 40_000, "max_episode_steps": 1, "max_speed": 0.01, "max_yaw_rate": 0.01}
+    single = fov.gym.FovLeaderEnv(**kwargs)
+    o, _ = single.reset(seed=5)
+    a = np.array([0.1, 0.0, 0.0], dtype=np.float32)
+    o1, r1, te1, tr1, i1 = single.step(a)
+    venv = fov.gym.FovLeaderVectorEnv(2, **kwargs)
+    vo, _ = venv.reset(seed=[5, 5])
+    vo1, vr1, vte1, vtr1, vi1 = venv.step(np.stack([a, a]))
+    assert vo.tobytes() == np.stack([o, o]).tobytes() and vo1.tobytes() == np.stack([o1, o1]).tobytes()
+    assert list(vr1) == [r1, r1] and i1["t_s"] == pytest.approx(400.0) and list(vi1["t_s"]) == [i1["t_s"]] * 2

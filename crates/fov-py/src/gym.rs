@@ -4,6 +4,7 @@
 //! caller passes (`fov.gym.FovLeaderVectorEnv`). Both call the same per-environment functions
 //! of [`fov_sim::env::LeaderTask`], so that they give the same episodes bit for bit.
 
+use crate::args::float_text;
 use crate::errors::{self, guard};
 use crate::interruptible::run_interruptible;
 use crate::sim::{Runner, pool};
@@ -138,7 +139,7 @@ impl LeaderTask {
             if let Some(k) = action.iter().position(|a| !a.is_finite()) {
                 return Err(err(format!(
                     "action[{k}]: expected a finite number, found {}",
-                    action[k]
+                    float_text(py, action[k])
                 )));
             }
             let mut sim = sim.borrow_mut();
@@ -415,7 +416,7 @@ impl LeaderBatch {
                     "actions[{}][{}]: expected a finite number, found {}",
                     k / 3,
                     k % 3,
-                    actions[k]
+                    float_text(py, actions[k])
                 )));
             }
             let envs = self.batch.envs();
@@ -516,7 +517,7 @@ fn goals_of<'a>(
             "goals[{}][{}]: expected a finite number, found {}",
             k / 2,
             k % 2,
-            v[k]
+            float_text(goals.py(), v[k])
         )));
     }
     Ok(v)
