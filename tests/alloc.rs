@@ -483,3 +483,64 @@ fn the_leader_tasks_environment_step_allocates_nothing() {
     assert!(count() > before);
     assert_eq!(envs[0].runner().steps_taken(), 0);
 }
+
+/// The formation task's step (every robot's command, the integration steps, the observations,
+/// the rewards and the record of every agent) allocates nothing; only a reset does.
+#[test]
+fn the_formation_tasks_environment_step_allocates_nothing() {
+    use fov_sim::agents::{AgentOutputs, FormationBatch, FormationTask};
+    use fov_sim::run::{RunOptions, Runner};
+    use fov_sim::scenario::{LeaderSection, MotionKind};
+    let mut sc = Scenario::builtin("paper-nominal").unwrap();
+    sc.monitor = false;
+    sc.t_final_s = 100.0;
+    sc.leaders = (1..=6)
+        .map(|robot| LeaderSection {
+            robot,
+            motion: MotionKind::Velocity,
+            velocity: Some([0.0; 3]),
+            speed_mps: None,
+            turns: Vec::new(),
+        })
+        .collect();
+    let initial = Runner::new(sc.build().unwrap(), &RunOptions::streaming(0));
+    let task = FormationTask {
+        substeps: 10,
+        max_cycles: 1_000,
+        max_speed_mps: 0.5,
+        max_yaw_rate_rps: 0.5,
+        edge_penalty: 1.0,
+        formation_weight: 0.5,
+    };
+    let d = FormationTask::obs_len(&initial);
+    let mut batch = FormationBatch::new(task, initial, 3).unwrap();
+    let (mut obs, mut reward, mut error, mut lost) =
+        (vec![0.0f32; 6 * d], vec![0.0; 6], vec![0.0; 6], vec![0u32; 6]);
+    let mut out = AgentOutputs {
+        obs: &mut obs,
+        reward: &mut reward,
+        formation_error_m: &mut error,
+        edges_lost: &mut lost,
+    };
+    let never = || false;
+    let (task, initial, envs) = batch.split();
+    for env in envs.iter_mut() {
+        FormationBatch::reset_env(task, initial, env, &mut out);
+    }
+    let before = count();
+    for k in 0..40 {
+        let a: Vec<f64> = (0..18).map(|c| 0.1 * f64::from((c + k) % 5) - 0.2).collect();
+        let base = count();
+        for env in envs.iter_mut() {
+            let r = FormationBatch::step_env(task, initial, env, &a, &mut out, &never).unwrap();
+            assert!(!r.unwrap().terminated, "the episode goes on");
+        }
+        // The actions vector above is the test's own allocation.
+        assert_eq!(count(), base);
+    }
+    assert!(count() - before <= 40, "only the test's action vectors");
+    assert!(envs.iter().all(|e| e.runner().steps_taken() == 400));
+    let before = count();
+    FormationBatch::reset_env(task, initial, &mut envs[0], &mut out);
+    assert!(count() > before);
+}

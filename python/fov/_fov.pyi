@@ -29,6 +29,8 @@ __all__ = [
     "advance_batch",
     "LeaderTask",
     "LeaderBatch",
+    "FormationTask",
+    "FormationBatch",
     "integer_arg",
     "number_arg",
     "vector_arg",
@@ -207,6 +209,72 @@ class LeaderBatch:
         reals: npt.NDArray[np.float64],
         counts: npt.NDArray[np.int64],
         success: npt.NDArray[np.bool_],
+    ) -> None: ...
+
+@final
+class FormationTask:
+    def __new__(
+        cls,
+        sim: Runner,
+        substeps: int,
+        max_cycles: int,
+        max_speed: float,
+        max_yaw_rate: float,
+        edge_penalty: float,
+        formation_weight: float,
+    ) -> FormationTask: ...
+    def start(
+        self, sim: Runner
+    ) -> tuple[
+        tuple[npt.NDArray[np.float32], npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.int64]],
+        tuple[float, int, int, float],
+    ]: ...
+    def step(
+        self, sim: Runner, actions: npt.NDArray[np.float64]
+    ) -> tuple[
+        tuple[npt.NDArray[np.float32], npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.int64]],
+        bool,
+        bool,
+        tuple[float, int, int, float],
+    ]: ...
+    @property
+    def obs_len(self) -> int: ...
+    @property
+    def slots(self) -> int: ...
+
+@final
+class FormationBatch:
+    def __new__(
+        cls, task: FormationTask, toml_text: str, origin: str, num_envs: int, threads: int | None = None
+    ) -> FormationBatch: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def obs_len(self) -> int: ...
+    @property
+    def needs_reset(self) -> npt.NDArray[np.bool_]: ...
+    def reset(
+        self,
+        obs: npt.NDArray[np.float32],
+        reward: npt.NDArray[np.float64],
+        error: npt.NDArray[np.float64],
+        lost: npt.NDArray[np.int64],
+        terminated: npt.NDArray[np.bool_],
+        truncated: npt.NDArray[np.bool_],
+        reals: npt.NDArray[np.float64],
+        counts: npt.NDArray[np.int64],
+    ) -> None: ...
+    def step(
+        self,
+        actions: npt.NDArray[np.float64],
+        obs: npt.NDArray[np.float32],
+        reward: npt.NDArray[np.float64],
+        error: npt.NDArray[np.float64],
+        lost: npt.NDArray[np.int64],
+        terminated: npt.NDArray[np.bool_],
+        truncated: npt.NDArray[np.bool_],
+        reals: npt.NDArray[np.float64],
+        counts: npt.NDArray[np.int64],
     ) -> None: ...
 
 def integer_arg(

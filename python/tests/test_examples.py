@@ -23,7 +23,7 @@ def run(name, *args, timeout=300):
 
 
 def test_every_example_is_tested():
-    tested = {"drive_leader.py", "campaign_pandas.py", "dask_campaign.py", "gym_vector.py"}
+    tested = {"drive_leader.py", "campaign_pandas.py", "dask_campaign.py", "gym_vector.py", "pettingzoo_shared_policy.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -59,3 +59,14 @@ def test_gym_vector():
     random_line, goal_line = out.splitlines()
     reached = int(goal_line.split(",")[1].split()[0])
     assert random_line.strip().startswith("random:") and reached >= 4
+
+
+def test_pettingzoo_shared_policy_learns():
+    pytest.importorskip("pettingzoo")
+    out = run("pettingzoo_shared_policy.py", "--generations", "6", "--population", "24")
+    last = out.splitlines()[-1]
+    assert last.startswith("return per agent over 100 steps: before ")
+    before, after = (float(x) for x in last.replace(",", "").split()[-3::2])
+    # The law alone keeps the edges; the trained policy brings the neighbours nearer the
+    # centres of the quality maps (the return per step is 1 there).
+    assert after > before + 2.0, last

@@ -23,20 +23,20 @@ use rayon::prelude::*;
 /// thread while the calling thread looks for Ctrl-C; a shorter one (1024 environments of 10
 /// steps: about 5 ms) runs on the calling thread without the GIL, and Ctrl-C is seen when it
 /// returns.
-const INTERRUPTIBLE_STEPS: u64 = 1 << 16;
+pub(crate) const INTERRUPTIBLE_STEPS: u64 = 1 << 16;
 
 fn err(e: impl std::fmt::Display) -> PyErr {
     errors::fov(e)
 }
 
-fn config_err(e: &ConfigError) -> PyErr {
+pub(crate) fn config_err(e: &ConfigError) -> PyErr {
     err(format!(
         "{}: expected {}, found {}",
         e.field, e.expected, e.found
     ))
 }
 
-fn not_started() -> PyErr {
+pub(crate) fn not_started() -> PyErr {
     err("step: expected reset() first (the episode has not started)")
 }
 
@@ -202,7 +202,7 @@ impl Outputs<'_> {
 }
 
 /// A writable C-contiguous array of `shape`, as a slice.
-fn slice_mut<'a, T: numpy::Element, D: numpy::ndarray::Dimension>(
+pub(crate) fn slice_mut<'a, T: numpy::Element, D: numpy::ndarray::Dimension>(
     a: &'a mut numpy::PyReadwriteArray<'_, T, D>,
     name: &str,
     shape: &[usize],

@@ -4,6 +4,7 @@
 //! hand the recorded series back as numpy arrays that own the Rust buffers (no copy); `sim`
 //! holds the runs stepped on demand (`fov.Sim`, `fov.gym`).
 
+mod agents;
 mod args;
 mod convert;
 mod errors;
@@ -738,5 +739,7 @@ fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::advance_batch, m)?)?;
     m.add_class::<gym::LeaderTask>()?;
     m.add_class::<gym::LeaderBatch>()?;
+    m.add_class::<agents::FormationTask>()?;
+    m.add_class::<agents::FormationBatch>()?;
     Ok(())
 }

@@ -3,6 +3,7 @@
 //! Scenarios in TOML, faults, the integrator loop, run summaries and the `fov` command, on top
 //! of [`fov_core`].
 
+pub mod agents;
 pub mod campaign;
 pub mod design;
 pub mod detect;
