@@ -535,15 +535,16 @@ class FovLeaderVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
             found = "a scalar" if a.ndim == 0 else f"{a.shape[0]}"
             raise FovError(f"actions: expected {self.num_envs} actions, found {found}")
         try:
-            a = np.ascontiguousarray(a, dtype=np.float64)
+            a64: FloatArray = np.ascontiguousarray(a, dtype=np.float64)
         except (TypeError, ValueError):
-            raise FovError(f"actions: expected {self.num_envs} rows of 3 finite numbers in [-1, 1], found {actions!r}") from None
-        if a.shape != (self.num_envs, 3):
-            raise FovError(f"actions: expected an array of shape ({self.num_envs}, 3), found {a.shape}")
+            expected = f"{self.num_envs} rows of 3 finite numbers in [-1, 1]"
+            raise FovError(f"actions: expected {expected}, found an array of {a.dtype}") from None
+        if a64.shape != (self.num_envs, 3):
+            raise FovError(f"actions: expected an array of shape ({self.num_envs}, 3), found {a64.shape}")
         for i in np.flatnonzero(self._batch.needs_reset):
             self._draw(int(i))
         out = self._outputs()
-        self._batch.step(a, self._goals, *out)
+        self._batch.step(a64, self._goals, *out)
         return self._result(out)
 
 
