@@ -28,6 +28,8 @@ __all__ = [
     "advance_batch",
     "LeaderTask",
     "LeaderBatch",
+    "AttackTask",
+    "AttackBatch",
     "integer_arg",
     "number_arg",
     "vector_arg",
@@ -203,6 +205,59 @@ class LeaderBatch:
         reals: npt.NDArray[np.float64],
         counts: npt.NDArray[np.int64],
         success: npt.NDArray[np.bool_],
+    ) -> None: ...
+
+@final
+class AttackTask:
+    def __new__(
+        cls,
+        sim: Runner,
+        target: str,
+        max_offset: float,
+        substeps: int,
+        max_episode_steps: int,
+        loss_bonus: float,
+    ) -> AttackTask: ...
+    def start(
+        self, sim: Runner, robot: int
+    ) -> tuple[npt.NDArray[np.float32], tuple[float, int, float, int, int]]: ...
+    def step(
+        self, sim: Runner, action: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float32], float, bool, bool, tuple[float, int, float, int, int]]: ...
+    @property
+    def obs_len(self) -> int: ...
+
+@final
+class AttackBatch:
+    def __new__(
+        cls, task: AttackTask, toml_text: str, origin: str, num_envs: int, threads: int | None = None
+    ) -> AttackBatch: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def obs_len(self) -> int: ...
+    @property
+    def needs_reset(self) -> npt.NDArray[np.bool_]: ...
+    def reset(
+        self,
+        robots: npt.NDArray[np.int64],
+        obs: npt.NDArray[np.float32],
+        reward: npt.NDArray[np.float64],
+        terminated: npt.NDArray[np.bool_],
+        truncated: npt.NDArray[np.bool_],
+        reals: npt.NDArray[np.float64],
+        counts: npt.NDArray[np.int64],
+    ) -> None: ...
+    def step(
+        self,
+        actions: npt.NDArray[np.float64],
+        robots: npt.NDArray[np.int64],
+        obs: npt.NDArray[np.float32],
+        reward: npt.NDArray[np.float64],
+        terminated: npt.NDArray[np.bool_],
+        truncated: npt.NDArray[np.bool_],
+        reals: npt.NDArray[np.float64],
+        counts: npt.NDArray[np.int64],
     ) -> None: ...
 
 def integer_arg(

@@ -18,11 +18,11 @@ observations, bit for bit. Every step runs ``substeps`` integration steps of the
 (:class:`FovLeaderVectorEnv`, :class:`FovAttackVectorEnv`, also ``gym.make_vec(...,
 vectorization_mode="vector_entry_point")``) advance all their simulations in Rust in parallel
 on a thread pool, without the GIL, and reset finished ones on the next step (Gymnasium's
-``NEXT_STEP`` autoreset). :class:`FovLeaderVectorEnv` does its whole step in one call into
-Rust (actions, integration, observations, rewards, ends and resets of every environment, written
-into numpy arrays), with the same per-environment code as :class:`FovLeaderEnv`: its episodes
-are those of :class:`FovLeaderEnv` with the same seeds and actions, bit for bit.
-:class:`FovAttackVectorEnv` steps its environments' tasks in Python around one batched advance.
+``NEXT_STEP`` autoreset). A vector step is one call into Rust (actions, integration,
+observations, rewards, ends and resets of every environment, written into numpy arrays), with
+the same per-environment code as the single environment: the episodes of a vector environment
+are those of its single environments with the same seeds and actions, bit for bit, on any
+number of threads.
 
 Observations and actions are ``float32`` Boxes; actions are normalised to [-1, 1] and scaled by
 the environment's bounds. Robots are numbered from 1 in ``info`` and arguments, as everywhere in
@@ -325,44 +325,40 @@ class FovAttackEnv(_FovEnv):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
         self._side = 0.0
 
-    def _obs(self) -> ObsArray:
-        pose = self.sim.pose
-        pose[:, 2] = _wrap(pose[:, 2])
-        one_hot = np.zeros(self.n)
-        one_hot[self.robot - 1] = 1.0
-        parts = [pose.ravel(), one_hot, self._inside.astype(np.float64), np.array([self._side])]
-        return np.concatenate(parts).astype(np.float32)
+        self._task = _fov.AttackTask(
+            self.sim._native, self.target, self.max_offset, self.substeps, self.max_episode_steps, self.loss_bonus
+        )
 
-    def _info(self, lost: int) -> dict[str, Any]:
+    def _info(self, values: tuple[float, int, float, int, int]) -> dict[str, Any]:
+        t_s, robot, side, inside, lost = values
         return {
-            "t_s": self.sim.t,
-            "robot": self.robot,
-            "min_side_distance_m": self._side,
-            "edges_inside": int(np.count_nonzero(self._inside)),
+            "t_s": t_s,
+            "robot": robot,
+            "min_side_distance_m": side,
+            "edges_inside": inside,
             "edges_lost": lost,
         }
 
-    def _start(self, options: dict[str, Any] | None) -> tuple[ObsArray, dict[str, Any]]:
+    def _victim(self, options: dict[str, Any] | None) -> int:
         _check_options(options, ("robot",))
         if options and "robot" in options:
-            self.robot = _fov.robot_arg("options['robot']", options["robot"], self.n)
-        elif self.fixed_robot is None:
-            self.robot = int(self.np_random.integers(1, self.n + 1))
-        self._side = float(self.sim.monitor["min_side_distance_m"])
-        return self._obs(), self._info(0)
+            return _fov.robot_arg("options['robot']", options["robot"], self.n)
+        if self.fixed_robot is None:
+            return int(self.np_random.integers(1, self.n + 1))
+        return self.robot
 
-    def _apply(self, action: Any) -> None:
-        self.sim.set_fault(self.robot, self._action(action) * self.max_offset, target=self.target)
+    def _start(self, options: dict[str, Any] | None) -> tuple[ObsArray, dict[str, Any]]:
+        self.robot = self._victim(options)
+        obs, values = self._task.start(self.sim._native, self.robot)
+        self._side = values[2]
+        return obs, self._info(values)
 
-    def _after_step(self) -> tuple[ObsArray, float, bool, bool, dict[str, Any]]:
-        self._k += 1
-        lost = self._edges_lost()
-        side = float(self.sim.monitor["min_side_distance_m"])
-        reward = (self._side - side) + self.loss_bonus * lost
-        self._side = side
-        terminated = lost > 0 or not bool(self._inside.all()) or self.sim.stopped is not None
-        truncated = not terminated and self._k >= self.max_episode_steps
-        return self._obs(), float(reward), bool(terminated), bool(truncated), self._info(lost)
+    def step(self, action: ObsArray) -> tuple[ObsArray, SupportsFloat, bool, bool, dict[str, Any]]:
+        self._require_reset()
+        a = self._action(action)
+        obs, reward, terminated, truncated, values = self._task.step(self.sim._native, a)
+        self._side = values[2]
+        return obs, reward, terminated, truncated, self._info(values)
 
 
 def _seeds(seed: Any, num_envs: int) -> list[int | None]:
@@ -380,7 +376,9 @@ def _seeds(seed: Any, num_envs: int) -> list[int | None]:
 
 
 class _FovVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
-    """``num_envs`` copies of one environment, advanced together in Rust on a thread pool."""
+    """``num_envs`` copies of one environment, their tasks in Python around one advance of
+    every simulation in Rust on a thread pool (the vector environment before the batched ones,
+    kept for the comparisons of ``benches/vector_env.py`` and the tests)."""
 
     env_class: type[_FovEnv] = _FovEnv
 
@@ -442,10 +440,118 @@ class _FovVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
         return obs, rewards, terminated, truncated, infos
 
 
-_LEADER_INFO = ("t_s", "distance_m", "edges_inside", "edges_lost", "min_side_distance_m", "success")
+class _BatchedVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
+    """What the batched vector environments share: one environment checks the arguments and
+    holds the task's parameters and spaces, a Rust batch steps the ``num_envs`` environments in
+    one call per step, and each environment's generator draws what its resets need."""
+
+    env_class: type[_FovEnv] = _FovEnv
+    #: The info keys, in the order of the single environment's info.
+    info_keys: tuple[str, ...] = ()
+    #: The reset option that sets what each episode starts from.
+    option_key = ""
+
+    def __init__(self, num_envs: int, *, threads: int | None = None, **kwargs: Any):
+        num_envs = _fov.integer_arg("num_envs", num_envs, 1, MAX_NUM_ENVS)
+        threads = None if threads is None else _fov.integer_arg("threads", threads, 1, _fov.MAX_THREADS, or_none=True)
+        env = self.env_class(**kwargs)
+        self._env = env
+        self.num_envs = num_envs
+        self.threads = threads
+        self._batch = self._make_batch(env, num_envs, threads)
+        self.single_observation_space = env.observation_space
+        self.single_action_space = env.action_space
+        self.observation_space = gymnasium.vector.utils.batch_space(env.observation_space, num_envs)
+        self.action_space = gymnasium.vector.utils.batch_space(env.action_space, num_envs)
+        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+        self.render_mode = None
+        self._rngs: list[np.random.Generator | None] = [None] * num_envs
+
+    # What each task adds.
+    def _make_batch(self, env: Any, num_envs: int, threads: int | None) -> Any:
+        raise NotImplementedError
+
+    def _draw(self, i: int) -> None:
+        """Draws what environment i's next episode starts from into the batch's start array."""
+        raise NotImplementedError
+
+    def _set_all(self, value: Any) -> None:
+        """Every environment's episode starts from the reset option ``value``."""
+        raise NotImplementedError
+
+    def _starts(self) -> Any:
+        raise NotImplementedError
+
+    def _info_arrays(self) -> tuple[Any, ...]:
+        raise NotImplementedError
+
+    def _info_columns(self, arrays: tuple[Any, ...]) -> tuple[Any, ...]:
+        raise NotImplementedError
+
+    def _rng(self, i: int) -> np.random.Generator:
+        rng = self._rngs[i]
+        if rng is None:
+            rng, _ = seeding.np_random()
+            self._rngs[i] = rng
+        return rng
+
+    def _outputs(self) -> tuple[Any, ...]:
+        n = self.num_envs
+        common = (
+            np.empty((n, self._batch.obs_len), dtype=np.float32),
+            np.empty(n),
+            np.empty(n, dtype=bool),
+            np.empty(n, dtype=bool),
+        )
+        return common + self._info_arrays()
+
+    def _result(self, out: tuple[Any, ...]) -> tuple[ObsArray, Any, Any, Any, dict[str, Any]]:
+        obs, reward, terminated, truncated = out[:4]
+        infos: dict[str, Any] = {}
+        for key, column in zip(self.info_keys, self._info_columns(out[4:])):
+            infos[key] = column
+            infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+        return obs, reward, terminated, truncated, infos
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[ObsArray, dict[str, Any]]:
+        seeds = _seeds(seed, self.num_envs)
+        _check_options(options, (self.option_key,))
+        for i, s in enumerate(seeds):
+            if s is not None:
+                self._rngs[i], _ = seeding.np_random(s)
+        if options and self.option_key in options:
+            self._set_all(options[self.option_key])
+        else:
+            for i in range(self.num_envs):
+                self._draw(i)
+        out = self._outputs()
+        self._batch.reset(self._starts(), *out)
+        obs, _, _, _, infos = self._result(out)
+        return obs, infos
+
+    def step(self, actions: ObsArray) -> tuple[ObsArray, Any, Any, Any, dict[str, Any]]:
+        a = np.asarray(actions)
+        if a.ndim == 0 or a.shape[0] != self.num_envs:
+            found = "a scalar" if a.ndim == 0 else f"{a.shape[0]}"
+            raise FovError(f"actions: expected {self.num_envs} actions, found {found}")
+        width = self.single_action_space.shape[0]  # type: ignore[index]
+        try:
+            a64: FloatArray = np.ascontiguousarray(a, dtype=np.float64)
+        except (TypeError, ValueError):
+            expected = f"{self.num_envs} rows of {width} finite numbers in [-1, 1]"
+            raise FovError(f"actions: expected {expected}, found an array of {a.dtype}") from None
+        if a64.shape != (self.num_envs, width):
+            raise FovError(f"actions: expected an array of shape ({self.num_envs}, {width}), found {a64.shape}")
+        for i in np.flatnonzero(self._batch.needs_reset):
+            self._draw(int(i))
+        out = self._outputs()
+        self._batch.step(a64, self._starts(), *out)
+        return self._result(out)
 
 
-class FovLeaderVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
+class FovLeaderVectorEnv(_BatchedVectorEnv):
     """``num_envs`` :class:`FovLeaderEnv` stepped together in Rust (keyword arguments as
     :class:`FovLeaderEnv`, plus ``threads``: the thread pool's size, default one per core).
     ``reset(seed=s)`` seeds environment i with ``s + i``.
@@ -459,101 +565,71 @@ class FovLeaderVectorEnv(VectorEnv[ObsArray, ObsArray, ObsArray]):
     them. Each environment runs the same Rust code as :class:`FovLeaderEnv`: the episodes are
     the same bit for bit, whatever the number of threads."""
 
-    def __init__(self, num_envs: int, *, threads: int | None = None, **kwargs: Any):
-        num_envs = _fov.integer_arg("num_envs", num_envs, 1, MAX_NUM_ENVS)
-        threads = None if threads is None else _fov.integer_arg("threads", threads, 1, _fov.MAX_THREADS, or_none=True)
-        # One environment checks the arguments and holds the task's parameters and spaces.
-        env = FovLeaderEnv(**kwargs)
+    env_class = FovLeaderEnv
+    info_keys = ("t_s", "distance_m", "edges_inside", "edges_lost", "min_side_distance_m", "success")
+    option_key = "goal"
+
+    def _make_batch(self, env: Any, num_envs: int, threads: int | None) -> Any:
         sc = env.sim.scenario
-        self._env = env
-        self._batch = _fov.LeaderBatch(env._task, sc.to_toml(), sc._origin(), num_envs, threads)
-        self.num_envs = num_envs
-        self.threads = threads
-        self.single_observation_space = env.observation_space
-        self.single_action_space = env.action_space
-        self.observation_space = gymnasium.vector.utils.batch_space(env.observation_space, num_envs)
-        self.action_space = gymnasium.vector.utils.batch_space(env.action_space, num_envs)
-        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
-        self.render_mode = None
-        self._rngs: list[np.random.Generator | None] = [None] * num_envs
-        x, y, heading = self._batch.initial_leader_pose
+        batch = _fov.LeaderBatch(env._task, sc.to_toml(), sc._origin(), num_envs, threads)
+        x, y, heading = batch.initial_leader_pose
         self._leader_pose = (x, y, heading)
         self._goals = np.zeros((num_envs, 2))
-
-    def _rng(self, i: int) -> np.random.Generator:
-        rng = self._rngs[i]
-        if rng is None:
-            rng, _ = seeding.np_random()
-            self._rngs[i] = rng
-        return rng
+        return batch
 
     def _draw(self, i: int) -> None:
-        self._goals[i] = _draw_goal(self._rng(i), self._leader_pose, self._env.goal_distance)
+        self._goals[i] = _draw_goal(self._rng(i), self._leader_pose, self._env.goal_distance)  # type: ignore[attr-defined]
 
-    def _outputs(self) -> tuple[Any, ...]:
+    def _set_all(self, value: Any) -> None:
+        self._goals[:] = _fov.vector_arg("options['goal']", value, 2, "[x, y] (2 finite numbers)")
+
+    def _starts(self) -> Any:
+        return self._goals
+
+    def _info_arrays(self) -> tuple[Any, ...]:
         n = self.num_envs
-        return (
-            np.empty((n, self._batch.obs_len), dtype=np.float32),
-            np.empty(n),
-            np.empty(n, dtype=bool),
-            np.empty(n, dtype=bool),
-            np.empty((3, n)),
-            np.empty((2, n), dtype=np.int64),
-            np.empty(n, dtype=bool),
-        )
+        return (np.empty((3, n)), np.empty((2, n), dtype=np.int64), np.empty(n, dtype=bool))
 
-    def _result(self, out: tuple[Any, ...]) -> tuple[ObsArray, Any, Any, Any, dict[str, Any]]:
-        obs, reward, terminated, truncated, reals, counts, success = out
-        columns = (reals[0], reals[1], counts[0], counts[1], reals[2], success)
-        infos: dict[str, Any] = {}
-        for key, column in zip(_LEADER_INFO, columns):
-            infos[key] = column
-            infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
-        return obs, reward, terminated, truncated, infos
-
-    def reset(
-        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[ObsArray, dict[str, Any]]:
-        seeds = _seeds(seed, self.num_envs)
-        _check_options(options, ("goal",))
-        for i, s in enumerate(seeds):
-            if s is not None:
-                self._rngs[i], _ = seeding.np_random(s)
-        if options and "goal" in options:
-            self._goals[:] = _fov.vector_arg("options['goal']", options["goal"], 2, "[x, y] (2 finite numbers)")
-        else:
-            for i in range(self.num_envs):
-                self._draw(i)
-        out = self._outputs()
-        self._batch.reset(self._goals, *out)
-        obs, _, _, _, infos = self._result(out)
-        return obs, infos
-
-    def step(self, actions: ObsArray) -> tuple[ObsArray, Any, Any, Any, dict[str, Any]]:
-        a = np.asarray(actions)
-        if a.ndim == 0 or a.shape[0] != self.num_envs:
-            found = "a scalar" if a.ndim == 0 else f"{a.shape[0]}"
-            raise FovError(f"actions: expected {self.num_envs} actions, found {found}")
-        try:
-            a64: FloatArray = np.ascontiguousarray(a, dtype=np.float64)
-        except (TypeError, ValueError):
-            expected = f"{self.num_envs} rows of 3 finite numbers in [-1, 1]"
-            raise FovError(f"actions: expected {expected}, found an array of {a.dtype}") from None
-        if a64.shape != (self.num_envs, 3):
-            raise FovError(f"actions: expected an array of shape ({self.num_envs}, 3), found {a64.shape}")
-        for i in np.flatnonzero(self._batch.needs_reset):
-            self._draw(int(i))
-        out = self._outputs()
-        self._batch.step(a64, self._goals, *out)
-        return self._result(out)
+    def _info_columns(self, arrays: tuple[Any, ...]) -> tuple[Any, ...]:
+        reals, counts, success = arrays
+        return (reals[0], reals[1], counts[0], counts[1], reals[2], success)
 
 
-class FovAttackVectorEnv(_FovVectorEnv):
+class FovAttackVectorEnv(_BatchedVectorEnv):
     """``num_envs`` :class:`FovAttackEnv` stepped together in Rust (keyword arguments as
     :class:`FovAttackEnv`, plus ``threads``). ``reset(seed=s)`` seeds environment i with
-    ``s + i``."""
+    ``s + i``. A step is one call into Rust, as :class:`FovLeaderVectorEnv`'s; the attacked
+    robots of the environments being reset are drawn in Python from their generators. The
+    episodes are those of :class:`FovAttackEnv` bit for bit."""
 
     env_class = FovAttackEnv
+    info_keys = ("t_s", "robot", "min_side_distance_m", "edges_inside", "edges_lost")
+    option_key = "robot"
+
+    def _make_batch(self, env: Any, num_envs: int, threads: int | None) -> Any:
+        sc = env.sim.scenario
+        batch = _fov.AttackBatch(env._task, sc.to_toml(), sc._origin(), num_envs, threads)
+        self._robots = np.full(num_envs, env.robot, dtype=np.int64)
+        return batch
+
+    def _draw(self, i: int) -> None:
+        env: FovAttackEnv = self._env  # type: ignore[assignment]
+        if env.fixed_robot is None:
+            self._robots[i] = int(self._rng(i).integers(1, env.n + 1))
+
+    def _set_all(self, value: Any) -> None:
+        self._robots[:] = _fov.robot_arg("options['robot']", value, self._env.n)
+
+    def _starts(self) -> Any:
+        return self._robots
+
+    def _info_arrays(self) -> tuple[Any, ...]:
+        n = self.num_envs
+        return (np.empty((2, n)), np.empty((3, n), dtype=np.int64))
+
+    def _info_columns(self, arrays: tuple[Any, ...]) -> tuple[Any, ...]:
+        reals, counts = arrays
+        return (reals[0], counts[0], reals[1], counts[1], counts[2])
 
 
 class _LoopLeaderEnv(FovLeaderEnv):
@@ -610,10 +686,63 @@ class _LoopLeaderEnv(FovLeaderEnv):
 
 
 class _LoopLeaderVectorEnv(_FovVectorEnv):
-    """:class:`_LoopLeaderEnv` in the Python loop of :class:`FovAttackVectorEnv` (the vector
+    """:class:`_LoopLeaderEnv` in the Python loop of :class:`_FovVectorEnv` (the vector
     environment before :class:`FovLeaderVectorEnv`), for ``benches/vector_env.py``."""
 
     env_class = _LoopLeaderEnv
+
+
+class _LoopAttackEnv(FovAttackEnv):
+    """The attack task written in Python over :class:`fov.Sim` (the implementation before the
+    Rust one of :class:`FovAttackEnv`), kept as a cross-check. Its runs keep the monitor on, as
+    they did."""
+
+    _monitor = True
+
+    def _obs(self) -> ObsArray:
+        pose = self.sim.pose
+        pose[:, 2] = _wrap(pose[:, 2])
+        one_hot = np.zeros(self.n)
+        one_hot[self.robot - 1] = 1.0
+        parts = [pose.ravel(), one_hot, self._inside.astype(np.float64), np.array([self._side])]
+        return np.concatenate(parts).astype(np.float32)
+
+    def _loop_info(self, lost: int) -> dict[str, Any]:
+        return {
+            "t_s": self.sim.t,
+            "robot": self.robot,
+            "min_side_distance_m": self._side,
+            "edges_inside": int(np.count_nonzero(self._inside)),
+            "edges_lost": lost,
+        }
+
+    def _start(self, options: dict[str, Any] | None) -> tuple[ObsArray, dict[str, Any]]:
+        self.robot = self._victim(options)
+        self._side = float(self.sim.monitor["min_side_distance_m"])
+        return self._obs(), self._loop_info(0)
+
+    def _apply(self, action: Any) -> None:
+        self.sim.set_fault(self.robot, self._action(action) * self.max_offset, target=self.target)
+
+    def _after_step(self) -> tuple[ObsArray, float, bool, bool, dict[str, Any]]:
+        self._k += 1
+        lost = self._edges_lost()
+        side = float(self.sim.monitor["min_side_distance_m"])
+        reward = (self._side - side) + self.loss_bonus * lost
+        self._side = side
+        terminated = lost > 0 or not bool(self._inside.all()) or self.sim.stopped is not None
+        truncated = not terminated and self._k >= self.max_episode_steps
+        return self._obs(), float(reward), bool(terminated), bool(truncated), self._loop_info(lost)
+
+    def step(self, action: ObsArray) -> tuple[ObsArray, SupportsFloat, bool, bool, dict[str, Any]]:
+        return _FovEnv.step(self, action)
+
+
+class _LoopAttackVectorEnv(_FovVectorEnv):
+    """:class:`_LoopAttackEnv` in the Python loop (the vector environment before
+    :class:`FovAttackVectorEnv`)."""
+
+    env_class = _LoopAttackEnv
 
 
 def _register() -> None:

@@ -265,6 +265,21 @@ def vector_rollout(venv, seed, actions):
 
 
 LEADER_INFO = ["t_s", "distance_m", "edges_inside", "edges_lost", "min_side_distance_m", "success"]
+ATTACK_INFO = ["t_s", "robot", "min_side_distance_m", "edges_inside", "edges_lost"]
+
+
+def assert_same_rollouts(vector_rollout_out, ref, keys):
+    o, r, te, tr, infos = ref
+    vo, vr, vte, vtr, vinfos = vector_rollout_out
+    assert vo.dtype == np.float32 and vo.tobytes() == o.tobytes()
+    assert vr.dtype == np.float64 and vr.tobytes() == r.astype(np.float64).tobytes()
+    assert np.array_equal(vte, te) and np.array_equal(vtr, tr)
+    for vinfo, row in zip(vinfos, infos):
+        assert list(vinfo) == [k for key in keys for k in (key, f"_{key}")]
+        for key in keys:
+            expected = np.array([info[key] for info in row])
+            assert vinfo[key].dtype == expected.dtype and vinfo[key].tobytes() == expected.tobytes(), key
+            assert vinfo[f"_{key}"].all()
 
 
 def test_batched_leader_env_gives_the_single_envs_episodes_bit_for_bit_on_any_thread_count():
@@ -275,36 +290,51 @@ def test_batched_leader_env_gives_the_single_envs_episodes_bit_for_bit_on_any_th
     actions = np.random.default_rng(3).uniform(-1, 1, size=(steps, n, 3)).astype(np.float32)
     actions[:, ::2] *= 0.3  # gentler drivers, to keep some episodes to their end
     ref = single_env_rollout([fov.gym.FovLeaderEnv(**kwargs) for _ in range(n)], 40, actions)
-    o, r, te, tr, infos = ref
+    _, _, te, tr, infos = ref
     lost = np.array([[info["edges_lost"] for info in row] for row in infos[1:]])
     success = np.array([[info["success"] for info in row] for row in infos[1:]])
     assert (te & (lost > 0)).sum() >= 3 and (te & success).sum() >= 1 and tr.sum() >= 3
     for threads in (1, 2):
         venv = fov.gym.FovLeaderVectorEnv(n, threads=threads, **kwargs)
-        vo, vr, vte, vtr, vinfos = vector_rollout(venv, 40, actions)
-        assert vo.dtype == np.float32 and vo.tobytes() == o.tobytes()
-        assert vr.dtype == np.float64 and vr.tobytes() == r.astype(np.float64).tobytes()
-        assert np.array_equal(vte, te) and np.array_equal(vtr, tr)
-        for vinfo, row in zip(vinfos, infos):
-            assert list(vinfo) == [k for key in LEADER_INFO for k in (key, f"_{key}")]
-            for key in LEADER_INFO:
-                expected = np.array([info[key] for info in row])
-                assert vinfo[key].tobytes() == expected.tobytes(), key
-                assert vinfo[f"_{key}"].all()
+        assert_same_rollouts(vector_rollout(venv, 40, actions), ref, LEADER_INFO)
 
 
-def test_rust_leader_env_is_the_python_one_it_replaced():
-    kwargs = {"max_episode_steps": 40, "max_speed": 1.0}
+@pytest.mark.parametrize("target", ["actuator", "sensor"])
+def test_batched_attack_env_gives_the_single_envs_episodes_bit_for_bit_on_any_thread_count(target):
+    n, steps = 6, 60
+    # Steady pushes beyond the bounds (clipped) break edges (terminated), the weak ones of the
+    # odd environments are truncated after 30 steps; every reset draws its victim from the
+    # environment's generator.
+    kwargs = {"max_episode_steps": 30, "max_offset": 4.0, "target": target}
+    rng = np.random.default_rng(4)
+    base = np.sign(rng.uniform(-1, 1, size=(n, 2)))
+    actions = (base + 0.3 * rng.uniform(-1, 1, size=(steps, n, 2))).astype(np.float32)
+    actions[:, 1::2] *= 0.05
+    ref = single_env_rollout([fov.gym.FovAttackEnv(**kwargs) for _ in range(n)], 70, actions)
+    _, _, te, tr, infos = ref
+    assert te.sum() >= 3 and tr.sum() >= 3
+    assert len({info["robot"] for row in infos for info in row}) >= 4
+    for threads in (1, 2):
+        venv = fov.gym.FovAttackVectorEnv(n, threads=threads, **kwargs)
+        assert_same_rollouts(vector_rollout(venv, 70, actions), ref, ATTACK_INFO)
+
+
+@pytest.mark.parametrize("new,old,kwargs,width", [
+    (fov.gym.FovLeaderEnv, fov.gym._LoopLeaderEnv, {"max_episode_steps": 40, "max_speed": 1.0}, 3),
+    (fov.gym.FovAttackEnv, fov.gym._LoopAttackEnv, {"max_episode_steps": 40, "max_offset": 3.0}, 2),
+    (fov.gym.FovAttackEnv, fov.gym._LoopAttackEnv, {"max_episode_steps": 40, "target": "sensor"}, 2),
+])
+def test_rust_tasks_are_the_python_ones_they_replaced(new, old, kwargs, width):
     rng = np.random.default_rng(8)
     for seed in range(3):
-        new, old = fov.gym.FovLeaderEnv(**kwargs), fov.gym._LoopLeaderEnv(**kwargs)
-        (o1, i1), (o2, i2) = new.reset(seed=seed), old.reset(seed=seed)
+        e1, e2 = new(**kwargs), old(**kwargs)
+        (o1, i1), (o2, i2) = e1.reset(seed=seed), e2.reset(seed=seed)
         ends = 0
         for _ in range(40):
             assert np.allclose(o1, o2, rtol=0, atol=1e-6) and i1 == pytest.approx(i2, rel=1e-12, abs=1e-12)
-            a = rng.uniform(-1, 1, size=3).astype(np.float32)
-            o1, r1, te1, tr1, i1 = new.step(a)
-            o2, r2, te2, tr2, i2 = old.step(a)
+            a = rng.uniform(-1, 1, size=width).astype(np.float32)
+            o1, r1, te1, tr1, i1 = e1.step(a)
+            o2, r2, te2, tr2, i2 = e2.step(a)
             assert r1 == pytest.approx(r2, rel=1e-12, abs=1e-12) and (te1, tr1) == (te2, tr2)
             if te1 or tr1:
                 ends += 1
@@ -312,15 +342,36 @@ def test_rust_leader_env_is_the_python_one_it_replaced():
         assert ends == 1
 
 
-def test_make_vec_gives_the_batched_leader_env_by_default():
-    envs = gym.make_vec("fov/Leader-v0", num_envs=3)
-    assert isinstance(envs.unwrapped, fov.gym.FovLeaderVectorEnv)
+@pytest.mark.parametrize("env_id,cls,size", [
+    ("fov/Leader-v0", fov.gym.FovLeaderVectorEnv, 25),
+    ("fov/Attack-v0", fov.gym.FovAttackVectorEnv, 30),
+])
+def test_make_vec_gives_the_batched_env_by_default(env_id, cls, size):
+    envs = gym.make_vec(env_id, num_envs=3)
+    assert isinstance(envs.unwrapped, cls)
     assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
     obs, _ = envs.reset(seed=1)
-    assert obs.shape == (3, 25) and envs.observation_space.contains(obs)
+    assert obs.shape == (3, size) and envs.observation_space.contains(obs)
     obs, rewards, term, trunc, infos = envs.step(envs.action_space.sample())
     assert envs.observation_space.contains(obs) and rewards.shape == (3,) and infos["edges_inside"].dtype == np.int64
     envs.close()
+
+
+def test_batched_attack_env_options_and_a_fixed_victim():
+    venv = fov.gym.FovAttackVectorEnv(3, robot=2, max_episode_steps=2)
+    _, infos = venv.reset(seed=0)
+    assert list(infos["robot"]) == [2, 2, 2]
+    _, infos = venv.reset(options={"robot": 5})
+    assert list(infos["robot"]) == [5, 5, 5]
+    for _ in range(3):  # the episodes end after 2 steps; the resets keep the last victim
+        _, _, _, _, infos = venv.step(np.zeros((3, 2)))
+    assert list(infos["robot"]) == [5, 5, 5] and list(infos["t_s"]) == [0.0] * 3
+    with pytest.raises(fov.FovError, match=r"^options\['robot'\]: expected a robot number between 1 and 6, found 7$"):
+        venv.reset(options={"robot": 7})
+    with pytest.raises(fov.FovError, match=r"^robots\[1\]: expected a robot number between 1 and 6, found 0$"):
+        venv._batch.reset(np.array([1, 0, 1]), *venv._outputs())
+    with pytest.raises(fov.FovError, match=r"^actions: expected an array of shape \(3, 2\), found \(3, 3\)$"):
+        venv.step(np.zeros((3, 3)))
 
 
 def test_batched_leader_env_refuses_bad_actions_and_goals_and_steps_nothing_then():

@@ -738,5 +738,7 @@ fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::advance_batch, m)?)?;
     m.add_class::<gym::LeaderTask>()?;
     m.add_class::<gym::LeaderBatch>()?;
+    m.add_class::<gym::AttackTask>()?;
+    m.add_class::<gym::AttackBatch>()?;
     Ok(())
 }

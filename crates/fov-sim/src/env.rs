@@ -1,7 +1,8 @@
 //! The per-environment logic of the learning environments over a [`Runner`]: the leader task of
-//! `fov.gym` (`fov/Leader-v0`), written once and called by the single environment and by every
-//! environment of the batched vector environment, so that both give the same episodes bit for
-//! bit.
+//! `fov.gym` (`fov/Leader-v0`, [`LeaderTask`]) and its attack task (`fov/Attack-v0`,
+//! [`AttackTask`]), each written once and called by the single environment and by every
+//! environment of the batched vector environment ([`Batch`]), so that both give the same
+//! episodes bit for bit.
 //!
 //! An environment step holds the action for [`LeaderTask::substeps`] integration steps of the
 //! scenario's `dt_s`, then reads the observation, the reward and the episode's end from the
@@ -10,7 +11,44 @@
 
 use crate::run::{INTERRUPT_POLL_STEPS, Runner};
 use fov_core::error::ConfigError;
-use fov_core::swarm::LeaderMotion;
+use fov_core::swarm::{LeaderMotion, Swarm};
+
+mod attack;
+
+pub use attack::{AttackEpisode, AttackRecord, AttackTask};
+
+/// The environments of the attack task.
+pub type AttackBatch = Batch<AttackTask>;
+
+/// Every robot's true $x, y$ (m) and $\operatorname{atan2}(\sin\theta, \cos\theta)$ (rad, in
+/// (−π, π]) as f32, robot 1 first, into `out` (3n long).
+fn observe_poses(swarm: &Swarm, out: &mut [f32]) {
+    for (i, o) in out.chunks_exact_mut(3).enumerate() {
+        let p = swarm.pose(i);
+        o[0] = p.x as f32;
+        o[1] = p.y as f32;
+        o[2] = p.z.sin().atan2(p.z.cos()) as f32;
+    }
+}
+
+/// Takes `substeps` steps of `runner` (fewer at its horizon or after a stop), looking at `stop`
+/// before every [`INTERRUPT_POLL_STEPS`]; false when `stop` cut them short.
+fn advance_until(runner: &mut Runner, substeps: u64, stop: &(dyn Fn() -> bool + Sync)) -> bool {
+    let mut left = substeps;
+    while left > 0 {
+        if stop() {
+            return false;
+        }
+        let want = left.min(INTERRUPT_POLL_STEPS);
+        // No sink: nothing can fail.
+        let taken = runner.advance(want, &mut []).unwrap_or(0);
+        left -= want;
+        if taken < want {
+            break;
+        }
+    }
+    true
+}
 
 /// The leader task: drive the leader to a goal while every desired edge stays in view.
 ///
@@ -214,19 +252,9 @@ impl LeaderTask {
         stop: &(dyn Fn() -> bool + Sync),
     ) -> Result<Option<LeaderRecord>, ConfigError> {
         self.apply(runner, action)?;
-        let mut left = self.substeps;
-        while left > 0 {
-            if stop() {
-                episode.abandon();
-                return Ok(None);
-            }
-            let want = left.min(INTERRUPT_POLL_STEPS);
-            // No sink: nothing can fail.
-            let taken = runner.advance(want, &mut []).unwrap_or(0);
-            left -= want;
-            if taken < want {
-                break;
-            }
+        if !advance_until(runner, self.substeps, stop) {
+            episode.abandon();
+            return Ok(None);
         }
         Ok(Some(self.after_step(episode, runner, obs)))
     }
@@ -286,12 +314,7 @@ impl LeaderTask {
         let swarm = runner.swarm();
         let n = swarm.graph().robots();
         let (poses, rest) = obs.split_at_mut(3 * n);
-        for (i, out) in poses.chunks_exact_mut(3).enumerate() {
-            let p = swarm.pose(i);
-            out[0] = p.x as f32;
-            out[1] = p.y as f32;
-            out[2] = p.z.sin().atan2(p.z.cos()) as f32;
-        }
+        observe_poses(swarm, poses);
         let [x, y, _] = self.leader_pose(runner);
         rest[0] = (episode.goal[0] - x) as f32;
         rest[1] = (episode.goal[1] - y) as f32;
@@ -317,37 +340,118 @@ impl LeaderTask {
     }
 }
 
-/// Environments of one [`LeaderTask`] stepped together: each a run and its episode, with
+/// What a [`Batch`] needs of a task: its episode, how an episode starts, one step, and whether a
+/// record ends the episode.
+pub trait Task: Sync + Clone + std::fmt::Debug {
+    /// The state of one episode that is not the run's.
+    type Episode: Clone + Send + std::fmt::Debug;
+    /// An environment step's action.
+    type Action: Copy + Send + Sync;
+    /// What an episode starts from besides the run at t = 0 (drawn by the caller).
+    type Start: Copy + Send + Sync;
+    /// What a step or a start reports besides the observation.
+    type Record: Copy + Send + Default;
+
+    /// An episode not started yet, for `runner`'s scenario.
+    fn episode(&self, runner: &Runner) -> Self::Episode;
+    /// Checks the task against `runner`'s scenario and its own ranges.
+    fn check(&self, runner: &Runner) -> Result<(), ConfigError>;
+    /// Starts `episode` on `runner` at t = 0; writes the first observation.
+    fn start(
+        &self,
+        episode: &mut Self::Episode,
+        runner: &Runner,
+        start: Self::Start,
+        obs: &mut [f32],
+    ) -> Self::Record;
+    /// One environment step, cut short when `stop` says so (`None`; the episode is abandoned).
+    fn step_until(
+        &self,
+        episode: &mut Self::Episode,
+        runner: &mut Runner,
+        action: Self::Action,
+        obs: &mut [f32],
+        stop: &(dyn Fn() -> bool + Sync),
+    ) -> Result<Option<Self::Record>, ConfigError>;
+    /// Whether `record` ends its episode (terminated or truncated).
+    fn ends(record: &Self::Record) -> bool;
+    /// Integration steps per environment step.
+    fn substeps(&self) -> u64;
+}
+
+impl Task for LeaderTask {
+    type Episode = LeaderEpisode;
+    type Action = [f64; 3];
+    type Start = [f64; 2];
+    type Record = LeaderRecord;
+
+    fn episode(&self, runner: &Runner) -> LeaderEpisode {
+        LeaderEpisode::new(runner.built().graph.edge_count())
+    }
+    fn check(&self, runner: &Runner) -> Result<(), ConfigError> {
+        LeaderTask::check(self, runner)
+    }
+    fn start(
+        &self,
+        episode: &mut LeaderEpisode,
+        runner: &Runner,
+        goal: [f64; 2],
+        obs: &mut [f32],
+    ) -> LeaderRecord {
+        LeaderTask::start(self, episode, runner, goal, obs)
+    }
+    fn step_until(
+        &self,
+        episode: &mut LeaderEpisode,
+        runner: &mut Runner,
+        action: [f64; 3],
+        obs: &mut [f32],
+        stop: &(dyn Fn() -> bool + Sync),
+    ) -> Result<Option<LeaderRecord>, ConfigError> {
+        LeaderTask::step_until(self, episode, runner, action, obs, stop)
+    }
+    fn ends(r: &LeaderRecord) -> bool {
+        r.terminated || r.truncated
+    }
+    fn substeps(&self) -> u64 {
+        self.substeps
+    }
+}
+
+/// Environments of one [`Task`] stepped together: each a run and its episode, with
 /// Gymnasium's next-step autoreset (an environment whose episode ended at one step is reset at
 /// the next, that step reporting the reset's observation, reward 0 and neither end).
 ///
-/// The environments are independent: [`LeaderBatch::step_env`] touches one only, so a caller
-/// may run them on any number of threads and get the same numbers.
+/// The environments are independent: [`Batch::step_env`] touches one only, so a caller may run
+/// them on any number of threads and get the same numbers.
 #[derive(Debug, Clone)]
-pub struct LeaderBatch {
-    task: LeaderTask,
+pub struct Batch<T: Task> {
+    task: T,
     /// The run at t = 0, cloned at every reset.
     initial: Runner,
-    envs: Vec<LeaderEnv>,
+    envs: Vec<Env<T>>,
 }
 
-/// One environment of a [`LeaderBatch`].
+/// The environments of the leader task.
+pub type LeaderBatch = Batch<LeaderTask>;
+
+/// One environment of a [`Batch`].
 #[derive(Debug, Clone)]
-pub struct LeaderEnv {
+pub struct Env<T: Task> {
     runner: Runner,
-    episode: LeaderEpisode,
+    episode: T::Episode,
     /// The episode ended at the last step: the next one resets it.
     needs_reset: bool,
 }
 
-impl LeaderEnv {
+impl<T: Task> Env<T> {
     /// The run.
     pub fn runner(&self) -> &Runner {
         &self.runner
     }
 
     /// The episode.
-    pub fn episode(&self) -> &LeaderEpisode {
+    pub fn episode(&self) -> &T::Episode {
         &self.episode
     }
 
@@ -357,14 +461,13 @@ impl LeaderEnv {
     }
 }
 
-impl LeaderBatch {
+impl<T: Task> Batch<T> {
     /// `count` environments of `task` on runs like `initial` (at t = 0), not started.
-    pub fn new(task: LeaderTask, initial: Runner, count: usize) -> Result<Self, ConfigError> {
+    pub fn new(task: T, initial: Runner, count: usize) -> Result<Self, ConfigError> {
         task.check(&initial)?;
-        let edges = initial.built().graph.edge_count();
-        let env = LeaderEnv {
+        let env = Env {
             runner: initial.clone(),
-            episode: LeaderEpisode::new(edges),
+            episode: task.episode(&initial),
             needs_reset: false,
         };
         Ok(Self {
@@ -375,7 +478,7 @@ impl LeaderBatch {
     }
 
     /// The task.
-    pub fn task(&self) -> &LeaderTask {
+    pub fn task(&self) -> &T {
         &self.task
     }
 
@@ -385,50 +488,50 @@ impl LeaderBatch {
     }
 
     /// The environments.
-    pub fn envs(&self) -> &[LeaderEnv] {
+    pub fn envs(&self) -> &[Env<T>] {
         &self.envs
     }
 
-    /// The environments, to step them in parallel with [`LeaderBatch::step_env`] and
-    /// [`LeaderBatch::reset_env`].
-    pub fn split(&mut self) -> (&LeaderTask, &Runner, &mut [LeaderEnv]) {
+    /// The environments, to step them in parallel with [`Batch::step_env`] and
+    /// [`Batch::reset_env`].
+    pub fn split(&mut self) -> (&T, &Runner, &mut [Env<T>]) {
         (&self.task, &self.initial, &mut self.envs)
     }
 
-    /// Resets `env` to t = 0 with its episode toward `goal`; writes its observation.
+    /// Resets `env` to t = 0 and starts its episode from `start`; writes its observation.
     pub fn reset_env(
-        task: &LeaderTask,
+        task: &T,
         initial: &Runner,
-        env: &mut LeaderEnv,
-        goal: [f64; 2],
+        env: &mut Env<T>,
+        start: T::Start,
         obs: &mut [f32],
-    ) -> LeaderRecord {
+    ) -> T::Record {
         env.runner.clone_from(initial);
         env.needs_reset = false;
-        task.start(&mut env.episode, &env.runner, goal, obs)
+        task.start(&mut env.episode, &env.runner, start, obs)
     }
 
-    /// One vector step of `env`: a reset toward `goal` if its episode ended at the last step,
-    /// else [`LeaderTask::step`] with `action` (finite, checked by the caller for every
-    /// environment before any is stepped).
+    /// One vector step of `env`: a reset from `start` if its episode ended at the last step,
+    /// else the task's step with `action` (checked by the caller for every environment before
+    /// any is stepped).
     ///
-    /// `stop` as in [`LeaderTask::step_until`]: `None` when it cut the step short (then, or
-    /// when it holds before the step, the environment is left as it was or abandoned).
+    /// `stop` as in [`LeaderTask::step_until`]: `None` when it cut the step short (then the
+    /// environment's episode is abandoned).
     pub fn step_env(
-        task: &LeaderTask,
+        task: &T,
         initial: &Runner,
-        env: &mut LeaderEnv,
-        action: [f64; 3],
-        goal: [f64; 2],
+        env: &mut Env<T>,
+        action: T::Action,
+        start: T::Start,
         obs: &mut [f32],
         stop: &(dyn Fn() -> bool + Sync),
-    ) -> Result<Option<LeaderRecord>, ConfigError> {
+    ) -> Result<Option<T::Record>, ConfigError> {
         if env.needs_reset {
-            return Ok(Some(Self::reset_env(task, initial, env, goal, obs)));
+            return Ok(Some(Self::reset_env(task, initial, env, start, obs)));
         }
         let r = task.step_until(&mut env.episode, &mut env.runner, action, obs, stop)?;
         if let Some(r) = &r {
-            env.needs_reset = r.terminated || r.truncated;
+            env.needs_reset = T::ends(r);
         }
         Ok(r)
     }
