@@ -61,7 +61,7 @@ fn advance_until(runner: &mut Runner, substeps: u64, stop: &(dyn Fn() -> bool + 
 /// minus the leader's position (m); 1 for each desired edge inside its FOV (true positions), 0
 /// otherwise.
 ///
-/// **Reward**: $d_{k-1} - d_k - c_e \cdot \text{lost}_k + [d_k < r]\, b$, with $d_k$ the
+/// **Reward**: $d_{k-1} - d_k - c_e \cdot \text{lost}_k + \mathbb{1}(d_k < r)\, b$, with $d_k$ the
 /// leader's distance to the goal (m) after step k, lost the desired edges that left their FOV
 /// during the step, $c_e$ = [`Self::edge_penalty`], $r$ = [`Self::goal_radius_m`], $b$ =
 /// [`Self::goal_bonus`].
