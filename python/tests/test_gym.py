@@ -416,3 +416,24 @@ def test_long_steps_run_interruptibly_with_the_same_numbers():
     vo1, vr1, vte1, vtr1, vi1 = venv.step(np.stack([a, a]))
     assert vo.tobytes() == np.stack([o, o]).tobytes() and vo1.tobytes() == np.stack([o1, o1]).tobytes()
     assert list(vr1) == [r1, r1] and i1["t_s"] == pytest.approx(400.0) and list(vi1["t_s"]) == [i1["t_s"]] * 2
+
+
+@pytest.mark.parametrize("vector", [fov.gym.FovLeaderVectorEnv, fov.gym.FovAttackVectorEnv])
+def test_ctrl_c_stops_a_long_vector_step_and_the_batch_needs_a_reset(vector):
+    import os
+    import signal
+    import threading
+    import time
+
+    venv = vector(2, substeps=10**7, max_episode_steps=1)  # 2e7 steps: 10 s or more
+    venv.reset(seed=0)
+    actions = np.zeros(venv.action_space.shape)
+    threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
+    start = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        venv.step(actions)
+    assert time.monotonic() - start < 5
+    with pytest.raises(fov.FovError, match=r"^step: expected reset\(\) first"):
+        venv.step(actions)
+    obs, infos = venv.reset(seed=0)
+    assert list(infos["t_s"]) == [0.0, 0.0]
