@@ -739,6 +739,8 @@ fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::advance_batch, m)?)?;
     m.add_class::<gym::LeaderTask>()?;
     m.add_class::<gym::LeaderBatch>()?;
+    m.add_class::<gym::AttackTask>()?;
+    m.add_class::<gym::AttackBatch>()?;
     m.add_class::<agents::FormationTask>()?;
     m.add_class::<agents::FormationBatch>()?;
     Ok(())
