@@ -70,9 +70,13 @@ static HANDLERS: std::sync::OnceLock<Handlers> = std::sync::OnceLock::new();
 /// the process at once with status 128 + its number: the `fov` command calls this first, so
 /// that a signal is honoured from its first instruction (while it reads its input, say), when
 /// nothing needs finishing yet. [`cooperative`] switches to the mode of a running command.
-/// Calling it again does nothing.
+/// Calling it again (a process that runs the command more than once, as the Python extension
+/// may) returns the handlers to this mode with no signal pending.
 pub fn install_early() -> std::io::Result<()> {
-    handlers().map(|_| ())
+    let h = handlers()?;
+    h.exit_at_once.store(true, Ordering::SeqCst);
+    h.interrupt.0.store(0, Ordering::SeqCst);
+    Ok(())
 }
 
 /// Switches the handlers (installing them first if needed) to the mode of a command whose

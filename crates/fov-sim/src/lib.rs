@@ -1,9 +1,10 @@
 //! # fov-sim
 //!
-//! Scenarios in TOML, faults, the integrator loop, run summaries and the `fov` command, on top
-//! of [`fov_core`].
+//! Scenarios in TOML, faults, the integrator loop, run summaries and the `fov` command
+//! ([`cli::run`]), on top of [`fov_core`].
 
 pub mod campaign;
+pub mod cli;
 pub mod design;
 pub mod detect;
 pub mod input;

@@ -80,6 +80,17 @@ fn one_of(head: &str, list: &str) -> String {
     }
 }
 
+/// The names of `names` close to `unknown` (see [`distance_if_close`]), closest first (equally
+/// close ones in the order of `names`).
+pub fn close_names<'a>(unknown: &str, names: &[&'a str]) -> Vec<&'a str> {
+    let mut close: Vec<(usize, &str)> = names
+        .iter()
+        .filter_map(|n| distance_if_close(unknown, n).map(|d| (d, *n)))
+        .collect();
+    close.sort_by_key(|(d, _)| *d);
+    close.into_iter().map(|(_, n)| n).collect()
+}
+
 /// The edit distance of two names when they are close: one holds the other (and the shorter
 /// has at least 3 letters), or they differ by at most a third of their letters.
 fn distance_if_close(a: &str, b: &str) -> Option<usize> {

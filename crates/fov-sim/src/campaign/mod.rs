@@ -7,7 +7,8 @@
 //! name = "paper-faults"          # optional; default: the file's stem
 //! description = "..."            # optional
 //! base = "paper"                 # a built-in scenario, or a path to a scenario .toml
-//!                                # (a relative path is resolved against the spec file's folder)
+//!                                # (a relative path is resolved against the spec file's folder),
+//!                                # or the scenario itself as a [base] table (below)
 //! t_final_s = 60.0               # optional horizon override (it also clears the base's `steps`)
 //! runs = 16                      # runs PER GRID CELL (default 1); `--runs N` overrides it
 //! seed = 2024                    # master seed, 0 ..= 2^63-1 (default 0); `--seed S` overrides it
@@ -40,6 +41,15 @@
 //! [`Scenario::build`](crate::scenario::Scenario::build). Every level and a sample of every distribution are
 //! validated before anything runs; an error names the spec field (`grid[0].levels[2]`) and the
 //! path.
+//!
+//! # A base scenario inside the spec
+//!
+//! Instead of a name or a path, `base` may be the scenario itself: a `[base]` table holding a
+//! scenario file's fields (`[base.control]`, `[[base.robots]]`, ...), anywhere in the spec (a
+//! table may follow the `[[grid]]` entries). Errors name its fields `base.control.k_p`. The spec
+//! then records `base` as [`INLINE_BASE`] (`"[base]"`); the spec hash covers the scenario in
+//! either form. `fov show-campaign NAME` prints a shipped campaign whose base is a file this way,
+//! so that the printed spec runs from any folder ([`shipped`]).
 //!
 //! # Case factors
 //!
@@ -193,13 +203,14 @@
 //! [`CampaignSpec::from_toml_str`], which checks a spec by building its plan), `table`
 //! (`runs.csv` and the typed columns), `stats` (Wilson intervals, rates, summaries), `exec` (the
 //! workers, and every call into the run and log API), `store` (the output folder,
-//! `campaign.toml`, resume) and `merge`.
+//! `campaign.toml`, resume), `merge`, and [`shipped`] (the campaigns shipped with fov, by name).
 
 mod case;
 mod exec;
 mod merge;
 mod path;
 mod plan;
+pub mod shipped;
 mod spec;
 mod stats;
 mod store;
@@ -211,8 +222,8 @@ pub use exec::{
 pub use merge::{merge, merge_csv};
 pub use plan::RunInputs;
 pub use spec::{
-    CampaignOptions, CampaignSpec, Case, GridFactor, Normal, RandomFactor, Uniform, max_threads,
-    parse_shard,
+    CampaignOptions, CampaignSpec, Case, GridFactor, INLINE_BASE, Normal, RandomFactor, Uniform,
+    max_threads, parse_shard,
 };
 pub use stats::{
     CELL_WARNINGS_PER_CODE, CampaignSummary, CellStats, Extremes, FactorStats, LevelStats, Rate,

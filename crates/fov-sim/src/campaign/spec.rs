@@ -174,7 +174,8 @@ struct SpecFile {
     name: Option<String>,
     #[serde(default)]
     description: String,
-    base: String,
+    /// A scenario name or path (text), or the scenario itself (a `[base]` table).
+    base: toml::Value,
     t_final_s: Option<f64>,
     #[serde(default = "one")]
     runs: u64,
@@ -198,7 +199,8 @@ pub struct CampaignSpec {
     /// Free text.
     #[serde(default)]
     pub description: String,
-    /// The base scenario as written in the spec (built-in name or path).
+    /// The base scenario as written in the spec (built-in name or path), or [`INLINE_BASE`]
+    /// for a base given as a `[base]` table.
     pub base: String,
     /// Horizon override (s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -284,7 +286,19 @@ impl CampaignSpec {
                 }
             }
         }
-        let scenario = load_base(&file.base, origin, base_dir)?;
+        let (base, scenario) = match &file.base {
+            toml::Value::String(name) => (name.clone(), load_base(name, origin, base_dir)?),
+            toml::Value::Table(_) => (INLINE_BASE.to_string(), inline_base(text, origin)?),
+            other => {
+                return Err(spec_err(
+                    origin,
+                    format!(
+                        "field `base`: expected a built-in scenario name, a path to a scenario .toml or a [base] table, found a {}",
+                        other.type_str()
+                    ),
+                ));
+            }
+        };
         let name = file.name.unwrap_or_else(|| {
             Path::new(origin)
                 .file_stem()
@@ -295,7 +309,7 @@ impl CampaignSpec {
         let spec = Self {
             name,
             description: file.description,
-            base: file.base,
+            base,
             t_final_s: file.t_final_s,
             runs: file.runs,
             seed: file.seed,
@@ -412,6 +426,36 @@ fn load_base(base: &str, origin: &str, base_dir: &Path) -> Result<Scenario, Camp
         ));
     }
     Scenario::from_path(&path).map_err(wrap)
+}
+
+/// What [`CampaignSpec::base`] holds for a base scenario given in the spec as a `[base]` table.
+pub const INLINE_BASE: &str = "[base]";
+
+/// The base scenario given as the `[base]` table of the spec `text`: parsed with the field
+/// paths of the spec (`base.control.k_p`, with the line and column in `text`) and validated.
+fn inline_base(text: &str, origin: &str) -> Result<Scenario, CampaignError> {
+    #[derive(Deserialize)]
+    struct WithBase {
+        base: Scenario,
+    }
+    let parsed = toml::Deserializer::parse(text)
+        .map_err(|e| spec_err(origin, crate::scenario::toml_error_line(text, &e)))?;
+    let with: WithBase = serde_path_to_error::deserialize(parsed).map_err(|e| {
+        let path = e.path().to_string();
+        spec_err(
+            origin,
+            format!(
+                "field `{path}`: {}",
+                crate::scenario::toml_error_line(text, e.inner())
+            ),
+        )
+    })?;
+    let scenario = with.base;
+    scenario.validate().map_err(|mut error| {
+        error.field = format!("base.{}", error.field);
+        spec_err(origin, error.to_string())
+    })?;
+    Ok(scenario)
 }
 
 /// Checks that a scenario builds; the error is the scenario's complaint.

@@ -5,17 +5,16 @@
 //! plain line every `FOV_PROGRESS_EVERY_S` seconds (default 5), so that CI logs and `2>log`
 //! see it too. stdout holds only the result (with `--json`, exactly one JSON object).
 
-use super::plural;
 use super::progress::Progress;
-use crate::{CampaignArgs, CampaignMergeArgs};
+use super::{CampaignArgs, CampaignMergeArgs};
+use super::{Status, plural};
+use crate::campaign::{self, CampaignError, CampaignOptions, CampaignResult, DirMode};
 use anyhow::{Result, bail};
-use fov_sim::campaign::{self, CampaignError, CampaignOptions, CampaignResult, DirMode};
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 use std::time::Duration;
 
 /// `fov campaign`.
-pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
+pub fn run(args: &CampaignArgs) -> Result<Status> {
     let opts = CampaignOptions {
         runs: args.runs,
         threads: args.threads,
@@ -35,7 +34,7 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
         DirMode::New
     };
     let out = Path::new(&args.out);
-    let spec = campaign::CampaignSpec::load(Path::new(&args.spec))?;
+    let spec = load_spec(&args.spec)?;
     // The first step of the base, as `fov run` checks it (the runs themselves do not pay for
     // it); what building the runs warns about comes with the cells, after the campaign.
     if let Some(w) = spec
@@ -49,7 +48,7 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
     // Until here a signal ends the process at once (nothing is written yet); from here the
     // first one stops the campaign after the runs in flight and keeps every finished row.
     let mut opts = opts;
-    opts.interrupt = Some(fov_sim::interrupt::cooperative()?);
+    opts.interrupt = Some(crate::interrupt::cooperative()?);
     let total = spec.resolved(&opts)?.total_runs();
     if let Some((k, &twice)) = args
         .log_runs
@@ -70,11 +69,11 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
     // The logs of --log-runs that a killed replay left unfinished.
     for &r in &args.log_runs {
         let path = out.join(format!("run-{r}.mcap"));
-        let named = fov_sim::output::Named {
+        let named = crate::output::Named {
             flag: "--log-runs",
             path: &path,
         };
-        if let Some(note) = fov_sim::output::leftover_note(&named) {
+        if let Some(note) = crate::output::leftover_note(&named) {
             eprintln!("note: {note}");
         }
     }
@@ -89,12 +88,12 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
             plural(mem.threads as u64, "thread", "threads"),
             mem.requested,
             mem.robots,
-            fov_sim::memory::gb(mem.run_bytes),
+            crate::memory::gb(mem.run_bytes),
         );
         opts.threads = Some(mem.threads);
     }
     if !args.log_runs.is_empty()
-        && let Err(short) = fov_sim::memory::check(mem.replay_bytes)
+        && let Err(short) = crate::memory::check(mem.replay_bytes)
     {
         bail!(
             "--log-runs: a replay records each of its run's {} steps of {} robots: {short}: log fewer runs of a shorter or smaller campaign, or none",
@@ -168,13 +167,31 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode> {
             }
         }
         eprintln!("error: {message}\n  to continue: {again}");
-        return Ok(ExitCode::from(status));
+        return Ok(status);
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
+}
+
+/// The campaign `fov campaign SPEC` names: a shipped campaign by name (it wins over a file of
+/// that name in the working folder, as a built-in scenario does, with a warning), else a spec
+/// file. A bare word that is neither gets the shipped names close to it.
+fn load_spec(spec: &str) -> Result<campaign::CampaignSpec> {
+    if let Some(by_name) = campaign::shipped::spec(spec)? {
+        if Path::new(spec).is_file() {
+            eprintln!(
+                "warning: `{spec}` is a shipped campaign: the file `{spec}` in this folder is not read (write `./{spec}` to run the file)"
+            );
+        }
+        return Ok(by_name);
+    }
+    if campaign::shipped::looks_like_name(spec) && !Path::new(spec).exists() {
+        bail!("{}", campaign::shipped::unknown_message(spec));
+    }
+    Ok(campaign::CampaignSpec::load(Path::new(spec))?)
 }
 
 /// `fov campaign-merge`.
-pub fn merge(args: &CampaignMergeArgs) -> Result<ExitCode> {
+pub fn merge(args: &CampaignMergeArgs) -> Result<Status> {
     let out = Path::new(&args.out);
     let dirs: Vec<PathBuf> = args.dirs.iter().map(PathBuf::from).collect();
     if let Some(d) = dirs.iter().find(|d| {
@@ -211,7 +228,7 @@ pub fn merge(args: &CampaignMergeArgs) -> Result<ExitCode> {
     } else {
         print_campaign(&result);
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }
 
 /// Prints each distinct warning of the cells once on stderr, with the cells it concerns when

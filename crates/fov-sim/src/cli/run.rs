@@ -1,15 +1,14 @@
 //! `fov run`: one scenario, its outputs streamed while it runs, finished on SIGINT/SIGTERM.
 
-use super::plural;
 use super::progress::{Progress, env_seconds};
+use super::{Status, plural};
+use crate::interrupt::cooperative;
+use crate::log::{LiveError, LiveOptions, LiveSink, LogOptions, McapSink};
+use crate::output::{CsvKind, CsvSink, Named, check_distinct};
+use crate::run::{RowSink, RunOptions, run_built_with};
+use crate::{Scenario, Summary};
 use anyhow::{Context, Result};
-use fov_sim::interrupt::cooperative;
-use fov_sim::log::{LiveError, LiveOptions, LiveSink, LogOptions, McapSink};
-use fov_sim::output::{CsvKind, CsvSink, Named, check_distinct};
-use fov_sim::run::{RowSink, RunOptions, run_built_with};
-use fov_sim::{Scenario, Summary};
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 use std::time::Duration;
 
 /// The flags of `fov run`.
@@ -34,7 +33,7 @@ pub struct RunArgs {
     /// The step's arithmetic (overrides the scenario's `kernel`): `exact`, or `fast`
     /// (polynomial exp and (cos, sin): deterministic, not the same bits; plain law only).
     #[arg(long, value_enum, value_name = "KERNEL")]
-    pub kernel: Option<fov_sim::scenario::KernelKind>,
+    pub kernel: Option<crate::scenario::KernelKind>,
     /// Write the true poses, one row per recorded step: t,x1,y1,th1,...
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
@@ -154,7 +153,7 @@ const PROGRESS_AFTER: Duration = Duration::from_secs(2);
 
 /// Runs the scenario. Exit status: 0, 3 when the run stopped on a numerical failure, 128 + the
 /// signal's number after SIGINT/SIGTERM/SIGHUP (every output finished first).
-pub fn command(args: RunArgs) -> Result<ExitCode> {
+pub fn command(args: RunArgs) -> Result<Status> {
     let live_flags = live_flags(&args)?;
     if args.log_every != 1
         && args.no_log
@@ -172,7 +171,7 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     let mut sc = Scenario::load(&args.scenario)?;
     if let Some(t) = args.threads {
         // As for campaigns: more workers than 4 × the CPUs only cost stacks and wake-ups.
-        let max = fov_sim::scenario::max_threads();
+        let max = crate::scenario::max_threads();
         if t > max {
             anyhow::bail!(
                 "--threads: expected 0 (automatic) or at most {max} threads (4 × the CPUs), found {t}"
@@ -188,7 +187,7 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     } else {
         "robots"
     };
-    fov_sim::scenario::check_room(field, sc.robot_count())
+    crate::scenario::check_room(field, sc.robot_count())
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.scenario))?;
     let mut built = sc.build()?;
     // The first-step check is the command's own (a run's cost for a campaign or Python); its
@@ -239,7 +238,7 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
     }
     check_distinct(&inputs, &outputs).map_err(anyhow::Error::msg)?;
     for o in &outputs {
-        if let Some(note) = fov_sim::output::leftover_note(o) {
+        if let Some(note) = crate::output::leftover_note(o) {
             eprintln!("note: {note}");
         }
     }
@@ -367,16 +366,16 @@ pub fn command(args: RunArgs) -> Result<ExitCode> {
             "interrupted at t = {} s: the outputs hold everything up to then",
             s.t_final_s
         );
-        return Ok(ExitCode::from(code));
+        return Ok(code);
     }
     if let Some(stop) = &s.stopped {
         eprintln!(
             "error: the run stopped at t = {} s: {} (results up to then were written)",
             stop.t_s, stop.reason
         );
-        return Ok(ExitCode::from(3));
+        return Ok(3);
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }
 
 /// A time in seconds as `{}` prints it, or in scientific notation when that would run to

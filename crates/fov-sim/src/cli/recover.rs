@@ -1,11 +1,11 @@
 //! `fov recover`: the temporary file of an output that a killed run left behind made into the
 //! complete file it stands for.
 
+use super::Status;
+use crate::log::{LOG_TIME_OFFSET_NS, recover_mcap};
+use crate::recover::{Kind, default_target, kind_of, recover_csv};
 use anyhow::{Result, bail};
-use fov_sim::log::{LOG_TIME_OFFSET_NS, recover_mcap};
-use fov_sim::recover::{Kind, default_target, kind_of, recover_csv};
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 #[derive(clap::Args)]
 pub struct RecoverArgs {
@@ -59,7 +59,7 @@ fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
-pub fn command(args: &RecoverArgs) -> Result<ExitCode> {
+pub fn command(args: &RecoverArgs) -> Result<Status> {
     let part = &args.part;
     let kind = kind_of(part)?;
     // Held while recovering: a second `fov recover` of the same part waits its turn.
@@ -158,5 +158,5 @@ pub fn command(args: &RecoverArgs) -> Result<ExitCode> {
             Err(e) => println!("kept {}: cannot remove it ({})", part.display(), e.kind()),
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }

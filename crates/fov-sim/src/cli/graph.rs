@@ -1,11 +1,11 @@
 //! `fov check-graph`: the graph of a scenario (built-in or file, `[formation]` included), or
 //! one given by `--robots` and `--edges`.
 
+use super::Status;
+use crate::Scenario;
+use crate::design::{GraphReport, dense_report};
 use anyhow::Result;
 use fov_core::DiGraph;
-use fov_sim::Scenario;
-use fov_sim::design::{GraphReport, dense_report};
-use std::process::ExitCode;
 
 /// The largest `--robots`.
 pub const MAX_ROBOTS: usize = 10_000_000;
@@ -16,7 +16,7 @@ pub fn command(
     robots: Option<usize>,
     edges: Option<&str>,
     json: bool,
-) -> Result<ExitCode> {
+) -> Result<Status> {
     let what = match scenario {
         Some(s) => format!("{s}: edges"),
         None => "--edges".to_string(),
@@ -43,7 +43,7 @@ fn from_flags(robots: usize, edges: &str) -> Result<DiGraph> {
             "--robots: expected a number of robots between 1 and {MAX_ROBOTS}, found {robots}"
         );
     }
-    fov_sim::scenario::check_memory("--robots", robots)
+    crate::scenario::check_memory("--robots", robots)
         .map_err(|e| anyhow::anyhow!("--robots: expected {}, found {}", e.expected, e.found))?;
     DiGraph::parse(robots, edges).map_err(|e| {
         let flag = if e.field == "robots" {
@@ -55,7 +55,7 @@ fn from_flags(robots: usize, edges: &str) -> Result<DiGraph> {
     })
 }
 
-fn report(g: &DiGraph, what: &str, json: bool) -> Result<ExitCode> {
+fn report(g: &DiGraph, what: &str, json: bool) -> Result<Status> {
     let r = GraphReport::new(g).map_err(|e| {
         anyhow::anyhow!(
             "{what}: expected a graph whose Theorem 1 test fits in memory and time, found {} edges: {e}",
@@ -64,7 +64,7 @@ fn report(g: &DiGraph, what: &str, json: bool) -> Result<ExitCode> {
     })?;
     if json {
         println!("{}", serde_json::to_string(&r)?);
-        return Ok(ExitCode::SUCCESS);
+        return Ok(0);
     }
     println!("robots: {}", r.robots);
     let shown = 50;
@@ -98,5 +98,5 @@ fn report(g: &DiGraph, what: &str, json: bool) -> Result<ExitCode> {
         Some(root) => println!("spanning tree: yes, root robot {root} (Assumption 1 holds)"),
         None => println!("spanning tree: no (Assumption 1 fails)"),
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }
