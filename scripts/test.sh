@@ -94,6 +94,24 @@ if [ "$status" -ne 0 ]; then
   echo "pytest failed with status $status" >&2
   exit "$status"
 fi
+step "Python package: the fov command of the wheel, from a folder outside the checkout"
+outside="$(mktemp -d)"
+(
+  cd "$outside"
+  set -x
+  fov --version
+  fov campaigns | grep -q "^leader-speed "
+  fov campaign leader-speed --runs 2 --threads 2 --out leader-speed-out
+  test "$(tail -n +2 leader-speed-out/runs.csv | wc -l)" -eq 8
+  fov show-campaign sensor-noise > sensor-noise.toml
+  fov campaign sensor-noise.toml --runs 1 --threads 2 --out sensor-noise-out --json > /dev/null
+  python -m fov run paper-nominal --no-log --json > run.json
+  python -c "import json; s = json.load(open('run.json')); assert s['scenario'] == 'paper-nominal', s"
+) || {
+  echo "the installed fov command failed outside the checkout (in $outside)" >&2
+  exit 1
+}
+rm -rf "$outside"
 (cd python && python -m mypy --strict --no-incremental -p fov)
 python -m mypy.stubtest fov._fov
 deactivate

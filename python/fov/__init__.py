@@ -18,7 +18,12 @@ of a second.
 
 :class:`Sim` steps the same run from Python (``sim.step()``, ``sim.set_leader_input(...)``);
 ``fov.gym`` holds Gymnasium environments (``pip install 'fov[gym]'``), ``python -m fov
-animate`` draws a run as GIF or MP4.
+animate`` draws a run as GIF or MP4. :func:`campaign` runs a Monte-Carlo campaign, shipped
+(:func:`builtin_campaigns`) or from a spec file.
+
+The package installs the ``fov`` command (the console script; ``python -m fov`` is the same):
+every subcommand of the Rust ``fov`` command (``fov run``, ``fov campaign``, ...), run by the
+extension, plus ``fov figures`` and ``fov animate``.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ import numpy as np
 
 from . import _fov, potentials
 from ._fov import DesignError, FovError, GraphError, RunStopped, ScenarioError
-from ._campaign import CampaignResult, campaign
+from ._campaign import CampaignResult, builtin_campaigns, campaign
 from ._results import GraphReport, ObserverDesign, Run
 from ._sim import Sim, run_of
 
@@ -58,6 +63,7 @@ __all__ = [
     "design_observer",
     "potentials",
     "campaign",
+    "builtin_campaigns",
     "CampaignResult",
     "__version__",
 ]

@@ -1,7 +1,12 @@
-"""``python -m fov figures ...`` and ``python -m fov animate ...``."""
+"""``python -m fov ARGS``: the ``fov`` command (every Rust subcommand, plus ``figures`` and
+``animate``), as the ``fov`` console script."""
 
 import sys
 
 from ._cli import main
 
-sys.exit(main())
+try:
+    status = main()
+except KeyboardInterrupt:
+    status = 130
+sys.exit(status)

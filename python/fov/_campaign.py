@@ -39,8 +39,29 @@ class CampaignResult:
         return pd.DataFrame({name: column for name, column in self.table.items()})
 
 
+def builtin_campaigns() -> list[str]:
+    """Names of the campaigns shipped with fov (``fov campaigns`` lists them with their
+    descriptions; ``fov show-campaign NAME`` prints one)."""
+    return [name for name, _ in _fov.builtin_campaigns()]
+
+
+def _looks_like_name(spec: str) -> bool:
+    """A bare word: no line break, folder, ``=`` or extension (what ``fov campaign`` reads as
+    the name of a shipped campaign)."""
+    return (
+        bool(spec)
+        and not any(c in spec for c in "\n=/" + os.sep)
+        and not os.path.splitext(spec)[1]
+        and not os.path.exists(spec)
+    )
+
+
 def _spec_source(spec: str | os.PathLike[str]) -> tuple[str, str, str]:
     """(TOML text, origin, folder that relative base paths are resolved against)."""
+    if isinstance(spec, str) and (spec in builtin_campaigns() or _looks_like_name(spec)):
+        # A shipped campaign (an unknown name raises FovError with the close ones): its text
+        # runs from any folder, as `fov campaign NAME` runs it.
+        return _fov.builtin_campaign_toml(spec), spec, os.getcwd()
     text, path = _fov.read_source(spec, "campaign")
     if path is None:
         return text, "<campaign>", os.getcwd()
@@ -59,7 +80,9 @@ def campaign(
     threads: int | None = None,
     seed: int | None = None,
 ) -> CampaignResult:
-    """Runs a campaign given as a spec file path or TOML text, on this machine's cores.
+    """Runs a campaign given as the name of a shipped campaign (:func:`builtin_campaigns`;
+    a name wins over a file of that name in the working folder, as in ``fov campaign``), a spec
+    file path or TOML text, on this machine's cores.
 
     ``runs`` (per grid cell), ``threads`` and ``seed`` override the spec. The result does not
     depend on ``threads``.

@@ -1,11 +1,25 @@
-"""``python -m fov figures ...`` and ``python -m fov animate ...``."""
+"""The ``fov`` command of the Python package (the ``fov`` console script and ``python -m fov``).
+
+Every subcommand of the Rust ``fov`` command is the same Rust code, run by the extension
+(:func:`fov._fov.cli_main`): the same output, exit status and signal handling as the binary.
+Two subcommands are the package's own, in Python: ``figures`` and ``animate`` (matplotlib).
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
-from . import FovError, Scenario, builtin_scenarios, simulate
+from . import FovError, Scenario, _fov, builtin_scenarios, simulate
+
+#: The subcommands of the Python package (every other name goes to the Rust command).
+PYTHON_COMMANDS = ("figures", "animate")
+
+#: What ``fov --help`` says after the Rust command's subcommands.
+AFTER_HELP = """Commands of the Python package (`fov figures --help`; matplotlib: pip install 'fov[figures]'):
+  figures          Write the paper's figures of a run as PNG, or a campaign's preservation rates per cell
+  animate          Animate a run (robots, FOV triangles, edges, estimates, clock) as GIF or MP4"""
 
 
 def _campaign_figure(args: argparse.Namespace) -> int:
@@ -46,9 +60,36 @@ def _animate(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """The ``python -m fov`` command; returns the exit status."""
-    parser = argparse.ArgumentParser(prog="python -m fov")
+def main(argv: list[str] | None = None, prog: str = "python -m fov") -> int:
+    """The ``fov`` command with the arguments ``argv`` (default: ``sys.argv[1:]``); returns the
+    exit status. ``figures`` and ``animate`` run here; any other argument list goes to the Rust
+    command (``fov --help`` lists both kinds). ``prog`` is the name in usage lines."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    if args[:1] == ["help"] and args[1:2] and args[1] in PYTHON_COMMANDS:
+        args = [args[1], "--help"]
+    if args[:1] and args[0] in PYTHON_COMMANDS:
+        return _python_main(args, prog)
+    # Python's buffered output first, then the command's (Rust writes to the file descriptors
+    # and flushes its own stdout before it returns).
+    sys.stdout.flush()
+    sys.stderr.flush()
+    return _fov.cli_main([prog, *args], AFTER_HELP)
+
+
+def console_main() -> None:
+    """The ``fov`` console script: :func:`main` with ``sys.argv``, exiting with its status."""
+    try:
+        status = main(sys.argv[1:], prog=os.path.basename(sys.argv[0]) or "fov")
+    except KeyboardInterrupt:
+        # Ctrl-C before the command started (while Python imported the package): as the
+        # binary, which has nothing to finish then, the status of SIGINT and no traceback.
+        status = 130
+    sys.exit(status)
+
+
+def _python_main(argv: list[str], prog: str) -> int:
+    """``figures`` and ``animate``."""
+    parser = argparse.ArgumentParser(prog=prog)
     sub = parser.add_subparsers(dest="command", required=True)
     fig = sub.add_parser(
         "figures",

@@ -24,6 +24,9 @@ __all__ = [
     "campaign",
     "campaign_merge",
     "campaign_check",
+    "cli_main",
+    "builtin_campaigns",
+    "builtin_campaign_toml",
     "Runner",
     "advance_batch",
     "integer_arg",
@@ -86,6 +89,9 @@ def campaign_merge(
     seed: int | None = None,
 ) -> tuple[str, dict[str, npt.NDArray[Any]], str]: ...
 def campaign_check(text: str, origin: str, base_dir: str, runs: int | None = None, seed: int | None = None) -> int: ...
+def cli_main(argv: list[str], after_help: str | None = None) -> int: ...
+def builtin_campaigns() -> list[tuple[str, str]]: ...
+def builtin_campaign_toml(name: str) -> str: ...
 @final
 class Runner:
     def __new__(cls, toml_text: str, origin: str, record_every: int, keep_rows: bool) -> Runner: ...

@@ -5,6 +5,7 @@
 //! holds the runs stepped on demand (`fov.Sim`, `fov.gym`).
 
 mod args;
+mod cli;
 mod convert;
 mod errors;
 mod interruptible;
@@ -735,5 +736,8 @@ fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(campaign_check, m)?)?;
     m.add_class::<sim::Runner>()?;
     m.add_function(wrap_pyfunction!(sim::advance_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(cli::cli_main, m)?)?;
+    m.add_function(wrap_pyfunction!(cli::builtin_campaigns, m)?)?;
+    m.add_function(wrap_pyfunction!(cli::builtin_campaign_toml, m)?)?;
     Ok(())
 }

@@ -158,7 +158,7 @@ pub fn unknown_message(name: &str) -> String {
         format!("did you mean {}?", close.join(" or "))
     };
     format!(
-        "unknown campaign `{name}`: expected a shipped campaign (`fov campaigns` lists them) or a path to a campaign .toml (no file `{name}` here): {hint}"
+        "unknown campaign `{name}`: expected a shipped campaign (`fov campaigns` lists them) or a campaign file (no file `{name}` here): {hint}"
     )
 }
 

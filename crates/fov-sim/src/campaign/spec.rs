@@ -293,8 +293,7 @@ impl CampaignSpec {
                 return Err(spec_err(
                     origin,
                     format!(
-                        "field `base`: expected a built-in scenario name, a path to a scenario .toml or a [base] table, found a {}",
-                        other.type_str()
+                        "field `base`: expected a built-in scenario name, a path to a scenario .toml or a [base] table, found {other}"
                     ),
                 ));
             }

@@ -171,7 +171,10 @@ where
     T: Into<OsString> + Clone,
 {
     let previous = stdout_failures_are_errors();
-    let status = run_inner(args, host);
+    // A panic (a bug) has printed its message through the hook; the status is the one Rust
+    // gives a panicking `main`.
+    let status = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_inner(args, host)))
+        .unwrap_or(101);
     // Whatever the subcommand printed is out before the caller goes on (a host process has no
     // runtime that flushes Rust's stdout at its exit).
     let _ = std::io::stdout().flush();
