@@ -80,8 +80,9 @@ fn one_of(head: &str, list: &str) -> String {
     }
 }
 
-/// The names of `names` close to `unknown` (see [`distance_if_close`]), closest first (equally
-/// close ones in the order of `names`).
+/// The names of `names` close to `unknown` (one holds the other, the shorter having at least 3
+/// letters, or their edit distance is at most a third of the longer's letters), closest first
+/// (equally close ones in the order of `names`).
 pub fn close_names<'a>(unknown: &str, names: &[&'a str]) -> Vec<&'a str> {
     let mut close: Vec<(usize, &str)> = names
         .iter()

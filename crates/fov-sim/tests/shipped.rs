@@ -193,8 +193,8 @@ fn a_name_that_is_neither_shipped_nor_a_file_gets_the_close_names() {
     assert!(!dir.join("campaign-out").exists());
 }
 
-/// A `[base]` table's errors name its fields with the `base.` prefix; a `base` of another
-/// type says what it may be.
+/// A `[base]` table's errors name `base` and then the scenario's field, as for a base file; a
+/// `base` of another type says what it may be.
 #[test]
 fn an_inline_base_is_checked_field_by_field() {
     let dir = scratch_in("shipped", "inline");
@@ -209,7 +209,10 @@ fn an_inline_base_is_checked_field_by_field() {
     refused(
         &dir,
         &["campaign", "bad.toml"],
-        &["bad.toml", "field `base.control.k_p`"],
+        &[
+            "bad.toml: field `base`: in the [base] table: field `control.k_p`: expected",
+            "found -1",
+        ],
     );
     let typo = text.replacen(
         "\n[base.control]\nk_p = 1.0\n",
@@ -217,7 +220,14 @@ fn an_inline_base_is_checked_field_by_field() {
         1,
     );
     std::fs::write(dir.join("typo.toml"), typo).unwrap();
-    refused(&dir, &["campaign", "typo.toml"], &["base.control", "k_pp"]);
+    refused(
+        &dir,
+        &["campaign", "typo.toml"],
+        &[
+            "field `base`: in the [base] table: field `control.k_pp`",
+            "unknown field `k_pp`",
+        ],
+    );
     std::fs::write(dir.join("number.toml"), "base = 3\n").unwrap();
     refused(
         &dir,

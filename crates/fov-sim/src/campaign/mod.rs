@@ -46,7 +46,8 @@
 //!
 //! Instead of a name or a path, `base` may be the scenario itself: a `[base]` table holding a
 //! scenario file's fields (`[base.control]`, `[[base.robots]]`, ...), anywhere in the spec (a
-//! table may follow the `[[grid]]` entries). Errors name its fields `base.control.k_p`. The spec
+//! table may follow the `[[grid]]` entries). Errors name `base`, then the scenario's field
+//! (`` field `base`: in the [base] table: field `control.k_p`: ... ``), as for a base file. The spec
 //! then records `base` as [`INLINE_BASE`] (`"[base]"`); the spec hash covers the scenario in
 //! either form. `fov show-campaign NAME` prints a shipped campaign whose base is a file this way,
 //! so that the printed spec runs from any folder ([`shipped`]).

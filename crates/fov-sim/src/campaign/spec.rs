@@ -430,30 +430,30 @@ fn load_base(base: &str, origin: &str, base_dir: &Path) -> Result<Scenario, Camp
 /// What [`CampaignSpec::base`] holds for a base scenario given in the spec as a `[base]` table.
 pub const INLINE_BASE: &str = "[base]";
 
-/// The base scenario given as the `[base]` table of the spec `text`: parsed with the field
-/// paths of the spec (`base.control.k_p`, with the line and column in `text`) and validated.
+/// The base scenario given as the `[base]` table of the spec `text`, parsed and validated.
+/// Errors name `base` and then the scenario's field, as for a base file
+/// (`` field `base`: in the [base] table: field `control.k_p`: ... ``), with the line and column in
+/// `text` for what the parser finds.
 fn inline_base(text: &str, origin: &str) -> Result<Scenario, CampaignError> {
     #[derive(Deserialize)]
     struct WithBase {
         base: Scenario,
     }
+    let wrap = |m: String| spec_err(origin, format!("field `base`: in the [base] table: {m}"));
     let parsed = toml::Deserializer::parse(text)
         .map_err(|e| spec_err(origin, crate::scenario::toml_error_line(text, &e)))?;
     let with: WithBase = serde_path_to_error::deserialize(parsed).map_err(|e| {
         let path = e.path().to_string();
-        spec_err(
-            origin,
-            format!(
-                "field `{path}`: {}",
-                crate::scenario::toml_error_line(text, e.inner())
-            ),
-        )
+        let at = crate::scenario::toml_error_line(text, e.inner());
+        match path.strip_prefix("base.") {
+            Some(field) => wrap(format!("field `{field}`: {at}")),
+            None => wrap(at),
+        }
     })?;
     let scenario = with.base;
-    scenario.validate().map_err(|mut error| {
-        error.field = format!("base.{}", error.field);
-        spec_err(origin, error.to_string())
-    })?;
+    scenario
+        .validate()
+        .map_err(|error| wrap(error.to_string()))?;
     Ok(scenario)
 }
 
