@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -216,3 +217,38 @@ def test_ctrl_c_ends_the_live_wait_and_finishes_the_run(tmp_path: Path) -> None:
     assert "interrupted at t = 0 s" in err, err
     assert out.startswith("scenario paper-nominal: "), out
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("launcher", LAUNCHERS)
+def test_sigterm_stops_a_run_with_its_outputs_finished(launcher: str, tmp_path: Path) -> None:
+    """`fov run` of a long horizon: SIGTERM stops it at the next recorded step, the CSV ends with
+    that step's row, the summary says where, and the status is 143."""
+    sc = fov.Scenario.builtin("paper-nominal")
+    sc.t_final_s = 1e5
+    (tmp_path / "long.toml").write_text(sc.to_toml())
+    env = dict(os.environ, FOV_PROGRESS_AFTER_S="0", FOV_PROGRESS_EVERY_S="0")
+    p = subprocess.Popen(
+        [*LAUNCHERS[launcher], "run", "long.toml", "--no-log", "--csv", "poses.csv", "--log-every", "100", "--json"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert p.stderr is not None
+    first = p.stderr.readline()
+    assert first.startswith("fov run: "), first
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=60)
+    err = first + err
+    assert p.returncode == 143, err
+    assert "Traceback" not in err
+    summary = json.loads(out)
+    assert summary["stopped"]["reason"] == "interrupted (SIGTERM)", summary["stopped"]
+    t_stop = summary["t_final_s"]
+    assert 0 < t_stop < 1e5
+    said = re.search(r"interrupted at t = (\S+) s: the outputs hold everything up to then", err)
+    assert said is not None and float(said.group(1)) == t_stop, err
+    poses = np.loadtxt(tmp_path / "poses.csv", delimiter=",", skiprows=1)
+    assert poses[-1, 0] == pytest.approx(t_stop, abs=1e-9)
+    assert not list(tmp_path.glob(".poses.csv.*.part"))
