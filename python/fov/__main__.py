@@ -5,8 +5,4 @@ import sys
 
 from ._cli import main
 
-try:
-    status = main()
-except KeyboardInterrupt:
-    status = 130
-sys.exit(status)
+sys.exit(main())

@@ -78,13 +78,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m fov") -> int:
 
 def console_main() -> None:
     """The ``fov`` console script: :func:`main` with ``sys.argv``, exiting with its status."""
-    try:
-        status = main(sys.argv[1:], prog=os.path.basename(sys.argv[0]) or "fov")
-    except KeyboardInterrupt:
-        # Ctrl-C before the command started (while Python imported the package): as the
-        # binary, which has nothing to finish then, the status of SIGINT and no traceback.
-        status = 130
-    sys.exit(status)
+    sys.exit(main(sys.argv[1:], prog=os.path.basename(sys.argv[0]) or "fov"))
 
 
 def _python_main(argv: list[str], prog: str) -> int:

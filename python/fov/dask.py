@@ -2,7 +2,7 @@
 
 >>> from dask.distributed import Client
 >>> import fov.dask
->>> result = fov.dask.campaign("campaigns/paper-faults.toml", Client(), shards=8)
+>>> result = fov.dask.campaign("paper-faults", Client(), shards=8)
 
 Each shard runs on a worker (every worker needs the ``fov`` package); the client joins the
 shards' rows into exactly the result of ``fov.campaign`` on one machine, timing columns aside.
@@ -34,7 +34,8 @@ def campaign(
     runs: int | None = None,
     seed: int | None = None,
 ) -> CampaignResult:
-    """Runs the campaign ``spec`` (path or TOML text) as ``shards`` tasks on ``client``."""
+    """Runs the campaign ``spec`` (a shipped name, a path or TOML text) as ``shards`` tasks on
+    ``client``."""
     n = _fov.integer_arg("shards", shards, 1)
     text, origin, base = _spec_source(spec)
     # Validate on the client first, so that a bad spec fails here and not on every worker.

@@ -252,3 +252,39 @@ def test_sigterm_stops_a_run_with_its_outputs_finished(launcher: str, tmp_path: 
     poses = np.loadtxt(tmp_path / "poses.csv", delimiter=",", skiprows=1)
     assert poses[-1, 0] == pytest.approx(t_stop, abs=1e-9)
     assert not list(tmp_path.glob(".poses.csv.*.part"))
+
+
+def _caught_signals(pid: int) -> int:
+    """The mask of signals process ``pid`` catches (``SigCgt`` of /proc/PID/status)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("SigCgt:"):
+            return int(line.split()[1], 16)
+    return 0
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc")
+@pytest.mark.parametrize("launcher", LAUNCHERS)
+def test_a_signal_before_the_command_has_outputs_ends_it_at_once(launcher: str, tmp_path: Path) -> None:
+    """While `fov run -` waits for its scenario on standard input nothing needs finishing: as
+    the binary, SIGINT ends the process at once with status 130 and prints nothing."""
+    env = dict(os.environ, FOV_INPUT_TIMEOUT_S="60")
+    p = subprocess.Popen(
+        [*LAUNCHERS[launcher], "run", "-", "--no-log"],
+        cwd=tmp_path,
+        env=env,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    # The command's handlers are in place once SIGTERM is caught (Python catches only SIGINT).
+    deadline = time.monotonic() + 60
+    while not _caught_signals(p.pid) & (1 << (signal.SIGTERM - 1)):
+        assert time.monotonic() < deadline and p.poll() is None
+        time.sleep(0.02)
+    p.send_signal(signal.SIGINT)
+    assert p.wait(timeout=10) == 130
+    assert p.stdout is not None and p.stderr is not None
+    assert p.stdout.read() == b""
+    assert p.stderr.read() == b""
+    assert p.stdin is not None
+    p.stdin.close()
