@@ -91,7 +91,18 @@ def test_run_prints_the_summary_of_fov_simulate(launcher: str, tmp_path: Path) -
     poses = np.loadtxt(tmp_path / "poses.csv", delimiter=",", skiprows=1)
     assert poses.shape == (len(run.t), 1 + 3 * 6)
     np.testing.assert_array_equal(poses[:, 0], run.t)
-    # The human summary, and the default run of a built-in by name.
+    # A built-in by name, the default log named after it.
+    r = fov_cmd(launcher, "run", "paper-nominal", "--log-every", "50", "--json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    by_name = json.loads(r.stdout)
+    assert by_name["outputs"] == {"log": "paper-nominal.mcap"}
+    assert (tmp_path / "paper-nominal.mcap").stat().st_size > 0
+    want = dict(fov.simulate("paper-nominal").summary)
+    for s in (by_name, want):
+        s.pop("wall_s")
+        s.pop("outputs", None)
+    assert by_name == want
+    # The human summary.
     r = fov_cmd(launcher, "run", str(path), "--no-log", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("scenario paper-nominal: 6 robots, 5 desired edges\n  500 steps of 0.01 s, t = 5 s")
