@@ -1,4 +1,5 @@
-"""``python -m fov figures ...`` and ``python -m fov animate ...``."""
+"""``python -m fov ARGS``: the ``fov`` command (every Rust subcommand, plus ``figures`` and
+``animate``), as the ``fov`` console script."""
 
 import sys
 

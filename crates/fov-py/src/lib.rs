@@ -6,6 +6,7 @@
 
 mod agents;
 mod args;
+mod cli;
 mod convert;
 mod errors;
 mod gym;
@@ -743,5 +744,8 @@ fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<gym::AttackBatch>()?;
     m.add_class::<agents::FormationTask>()?;
     m.add_class::<agents::FormationBatch>()?;
+    m.add_function(wrap_pyfunction!(cli::cli_main, m)?)?;
+    m.add_function(wrap_pyfunction!(cli::builtin_campaigns, m)?)?;
+    m.add_function(wrap_pyfunction!(cli::builtin_campaign_toml, m)?)?;
     Ok(())
 }
