@@ -324,7 +324,6 @@ class FovAttackEnv(_FovEnv):
         size = 4 * self.n + self.n_edges + 1
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
         self._side = 0.0
-
         self._task = _fov.AttackTask(
             self.sim._native, self.target, self.max_offset, self.substeps, self.max_episode_steps, self.loss_bonus
         )
