@@ -471,7 +471,7 @@ fn the_leader_tasks_environment_step_allocates_nothing() {
     for k in 0..50 {
         let a = [0.3, 0.1 * f64::from(k % 3), -0.2];
         for (env, o) in envs.iter_mut().zip(obs.chunks_mut(d)) {
-            let r = LeaderBatch::step_env(task, initial, env, a, [0.0; 2], o, &never).unwrap();
+            let r = LeaderBatch::step_env(task, initial, env, &a, [0.0; 2], o, &never).unwrap();
             assert!(!r.unwrap().terminated, "the episode goes on");
         }
     }
@@ -488,7 +488,7 @@ fn the_leader_tasks_environment_step_allocates_nothing() {
 /// the rewards and the record of every agent) allocates nothing; only a reset does.
 #[test]
 fn the_formation_tasks_environment_step_allocates_nothing() {
-    use fov_sim::agents::{AgentOutputs, FormationBatch, FormationTask};
+    use fov_sim::agents::{FormationBatch, FormationTask};
     use fov_sim::run::{RunOptions, Runner};
     use fov_sim::scenario::{LeaderSection, MotionKind};
     let mut sc = Scenario::builtin("paper-nominal").unwrap();
@@ -512,35 +512,38 @@ fn the_formation_tasks_environment_step_allocates_nothing() {
         edge_penalty: 1.0,
         formation_weight: 0.5,
     };
-    let d = FormationTask::obs_len(&initial);
+    let d = 6 * FormationTask::obs_len(&initial);
     let mut batch = FormationBatch::new(task, initial, 3).unwrap();
-    let (mut obs, mut reward, mut error, mut lost) =
-        (vec![0.0f32; 6 * d], vec![0.0; 6], vec![0.0; 6], vec![0u32; 6]);
-    let mut out = AgentOutputs {
-        obs: &mut obs,
-        reward: &mut reward,
-        formation_error_m: &mut error,
-        edges_lost: &mut lost,
-    };
+    let mut obs = vec![0.0f32; d];
+    let actions: Vec<Vec<f64>> = (0..40)
+        .map(|k| {
+            (0..18)
+                .map(|c| 0.1 * f64::from((c + k) % 5) - 0.2)
+                .collect()
+        })
+        .collect();
     let never = || false;
     let (task, initial, envs) = batch.split();
     for env in envs.iter_mut() {
-        FormationBatch::reset_env(task, initial, env, &mut out);
+        FormationBatch::reset_env(task, initial, env, (), &mut obs);
     }
     let before = count();
-    for k in 0..40 {
-        let a: Vec<f64> = (0..18).map(|c| 0.1 * f64::from((c + k) % 5) - 0.2).collect();
-        let base = count();
+    for a in &actions {
         for env in envs.iter_mut() {
-            let r = FormationBatch::step_env(task, initial, env, &a, &mut out, &never).unwrap();
+            let r = FormationBatch::step_env(task, initial, env, a, (), &mut obs, &never).unwrap();
             assert!(!r.unwrap().terminated, "the episode goes on");
         }
-        // The actions vector above is the test's own allocation.
-        assert_eq!(count(), base);
     }
-    assert!(count() - before <= 40, "only the test's action vectors");
+    assert_eq!(count() - before, 0);
     assert!(envs.iter().all(|e| e.runner().steps_taken() == 400));
+    assert!(
+        envs[0]
+            .episode()
+            .rewards()
+            .iter()
+            .all(|&r| r > 0.0 && r <= 1.0)
+    );
     let before = count();
-    FormationBatch::reset_env(task, initial, &mut envs[0], &mut out);
+    FormationBatch::reset_env(task, initial, &mut envs[0], (), &mut obs);
     assert!(count() > before);
 }

@@ -2,26 +2,22 @@
 //! swarm's episode stepped on a `fov.Sim`'s run (`fov.pettingzoo.parallel_env`), and
 //! `FormationBatch`, many swarms that one call steps together, in parallel and without the GIL,
 //! writing into numpy arrays the caller passes (`fov.pettingzoo.batched_env`). Both call the
-//! same per-swarm functions of [`fov_sim::agents::FormationTask`], so that they give the same
-//! episodes bit for bit.
+//! same per-swarm functions of [`fov_sim::agents::FormationTask`] (through the batch and the
+//! steps of `fov.gym`'s tasks, `crate::gym`), so that they give the same episodes bit for bit.
 
 use crate::args::float_text;
 use crate::errors::guard;
-use crate::gym::{INTERRUPTIBLE_STEPS, config_err, not_started, slice_mut};
-use crate::interruptible::run_interruptible;
-use crate::sim::{Runner, pool};
+use crate::gym::{config_err, initial_run, not_started, reset_all, slice_mut, step_all, step_one};
+use crate::sim::Runner;
 use fov_sim::agents::{
-    AgentOutputs, FormationBatch as Batch, FormationEpisode, FormationRecord, FormationTask as Task,
+    FormationBatch as Batch, FormationEpisode, FormationRecord, FormationTask as Task,
 };
-use fov_sim::interrupt::Interrupt;
-use fov_sim::run::{RunOptions, Runner as SimRunner};
 use numpy::{
     PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyReadwriteArray1,
     PyReadwriteArray2, PyReadwriteArray3, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
 use pyo3::types::PyString;
-use rayon::prelude::*;
 
 fn err(e: impl std::fmt::Display) -> PyErr {
     crate::errors::fov(e)
@@ -34,55 +30,40 @@ fn info(r: &FormationRecord) -> Info {
     (r.t_s, r.edges_inside, r.edges_lost, r.formation_error_m)
 }
 
-/// `actions` as a slice of `rows` × `robots` × 3 finite numbers; the message names the first
-/// entry that is not (`actions[k][i][c]`, or `actions[i][c]` for one swarm).
-fn finite_actions<'a>(
-    py: Python<'_>,
-    actions: &'a [f64],
-    robots: usize,
-    batched: bool,
+/// `actions`, `rows` × `robots` × 3 numbers, finite; the message names the first that is not
+/// (`actions[k][i][c]` in a batch, `actions[i][c]` for one swarm).
+fn finite_actions(py: Python<'_>, actions: &[f64], robots: usize, batched: bool) -> PyResult<()> {
+    let Some(k) = actions.iter().position(|a| !a.is_finite()) else {
+        return Ok(());
+    };
+    let (env, rest) = (k / (3 * robots), k % (3 * robots));
+    let at = if batched {
+        format!("actions[{env}][{}][{}]", rest / 3, rest % 3)
+    } else {
+        format!("actions[{}][{}]", rest / 3, rest % 3)
+    };
+    Err(err(format!(
+        "{at}: expected a finite number, found {}",
+        float_text(py, actions[k])
+    )))
+}
+
+/// `actions` of the expected `shape`, C-contiguous, as a slice.
+fn action_slice<'a, D: numpy::ndarray::Dimension>(
+    actions: &'a numpy::PyReadonlyArray<'_, f64, D>,
+    shape: &[usize],
 ) -> PyResult<&'a [f64]> {
-    if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
-        let (env, rest) = (k / (3 * robots), k % (3 * robots));
-        let at = if batched {
-            format!("actions[{env}][{}][{}]", rest / 3, rest % 3)
-        } else {
-            format!("actions[{}][{}]", rest / 3, rest % 3)
-        };
+    if actions.shape() != shape {
+        let dims: Vec<String> = shape.iter().map(usize::to_string).collect();
         return Err(err(format!(
-            "{at}: expected a finite number, found {}",
-            float_text(py, actions[k])
+            "actions: expected an array of shape ({}), found {:?}",
+            dims.join(", "),
+            actions.shape()
         )));
     }
-    Ok(actions)
-}
-
-/// The per-agent outputs of one swarm, freshly allocated.
-struct Owned {
-    obs: Vec<f32>,
-    reward: Vec<f64>,
-    error_m: Vec<f64>,
-    lost: Vec<u32>,
-}
-
-impl Owned {
-    fn new(robots: usize, obs_len: usize) -> Self {
-        Self {
-            obs: vec![0.0; robots * obs_len],
-            reward: vec![0.0; robots],
-            error_m: vec![0.0; robots],
-            lost: vec![0; robots],
-        }
-    }
-
-    fn view(&mut self) -> AgentOutputs<'_> {
-        AgentOutputs {
-            obs: &mut self.obs,
-            reward: &mut self.reward,
-            formation_error_m: &mut self.error_m,
-            edges_lost: &mut self.lost,
-        }
-    }
+    actions
+        .as_slice()
+        .map_err(|_| err("actions: expected a C-contiguous array"))
 }
 
 /// `(obs (n, D) float32, reward (n,), formation_error_m (n,), edges_lost (n,) int64)`.
@@ -93,13 +74,19 @@ type AgentArrays<'py> = (
     Bound<'py, PyArray1<i64>>,
 );
 
-fn arrays<'py>(py: Python<'py>, o: Owned, obs_len: usize) -> PyResult<AgentArrays<'py>> {
-    let n = o.reward.len();
-    let lost: Vec<i64> = o.lost.iter().map(|&l| i64::from(l)).collect();
+/// The agents' arrays of one swarm: `obs` (n × `obs_len`) and the episode's per-agent values.
+fn arrays<'py>(
+    py: Python<'py>,
+    obs: Vec<f32>,
+    obs_len: usize,
+    episode: &FormationEpisode,
+) -> PyResult<AgentArrays<'py>> {
+    let n = episode.rewards().len();
+    let lost: Vec<i64> = episode.edges_lost().iter().map(|&l| i64::from(l)).collect();
     Ok((
-        PyArray1::from_vec(py, o.obs).reshape([n, obs_len])?,
-        PyArray1::from_vec(py, o.reward),
-        PyArray1::from_vec(py, o.error_m),
+        PyArray1::from_vec(py, obs).reshape([n, obs_len])?,
+        PyArray1::from_slice(py, episode.rewards()),
+        PyArray1::from_slice(py, episode.formation_errors_m()),
         PyArray1::from_vec(py, lost),
     ))
 }
@@ -161,11 +148,9 @@ impl FormationTask {
     ) -> PyResult<(AgentArrays<'py>, Info)> {
         guard("FormationTask.start", || {
             let sim = sim.borrow();
-            let mut o = Owned::new(self.robots, self.obs_len);
-            let r = self
-                .task
-                .start(&mut self.episode, sim.runner()?, &mut o.view());
-            Ok((arrays(py, o, self.obs_len)?, info(&r)))
+            let mut obs = vec![0.0f32; self.robots * self.obs_len];
+            let r = self.task.start(&mut self.episode, sim.runner()?, &mut obs);
+            Ok((arrays(py, obs, self.obs_len, &self.episode)?, info(&r)))
         })
     }
 
@@ -182,36 +167,14 @@ impl FormationTask {
                 return Err(not_started());
             }
             let n = self.robots;
-            if actions.shape() != [n, 3] {
-                return Err(err(format!(
-                    "actions: expected an array of shape ({n}, 3), found {:?}",
-                    actions.shape()
-                )));
-            }
-            let actions = actions
-                .as_slice()
-                .map_err(|_| err("actions: expected a C-contiguous array"))?;
-            let actions = finite_actions(py, actions, n, false)?;
+            let actions = action_slice(&actions, &[n, 3])?;
+            finite_actions(py, actions, n, false)?;
             let mut sim = sim.borrow_mut();
             let runner = sim.runner_mut()?;
-            let mut o = Owned::new(n, self.obs_len);
-            let (task, episode) = (&self.task, &mut self.episode);
-            let r = {
-                let mut out = o.view();
-                if task.substeps > INTERRUPTIBLE_STEPS {
-                    run_interruptible(py, "pettingzoo.step", |interrupt: Interrupt| {
-                        let stop = || interrupt.requested().is_some();
-                        task.step_until(episode, runner, actions, &mut out, &stop)
-                    })?
-                } else {
-                    let never = || false;
-                    py.detach(|| task.step_until(episode, runner, actions, &mut out, &never))
-                }
-            }
-            .map_err(|e| config_err(&e))?;
-            let r = r.ok_or_else(not_started)?;
+            let mut obs = vec![0.0f32; n * self.obs_len];
+            let r = step_one(py, &self.task, &mut self.episode, runner, actions, &mut obs)?;
             Ok((
-                arrays(py, o, self.obs_len)?,
+                arrays(py, obs, self.obs_len, &self.episode)?,
                 r.terminated,
                 r.truncated,
                 info(&r),
@@ -232,91 +195,80 @@ impl FormationTask {
     }
 }
 
-/// The arrays of a batched step from Python, checked and borrowed.
-struct Outputs<'a> {
-    obs: &'a mut [f32],
-    reward: &'a mut [f64],
-    error_m: &'a mut [f64],
-    lost: &'a mut [i64],
-    terminated: &'a mut [bool],
-    truncated: &'a mut [bool],
-    /// Rows `t_s`, `formation_error_m`.
-    reals: &'a mut [f64],
-    /// Rows `edges_inside`, `edges_lost`.
-    counts: &'a mut [i64],
-}
-
-/// The per-swarm scratch of a batched step: its agents' outputs before they are copied.
-#[derive(Clone)]
-struct Scratch {
-    reward: Vec<f64>,
-    error_m: Vec<f64>,
-    lost: Vec<u32>,
-    record: FormationRecord,
-}
-
 /// Many swarms of the formation task stepped together (`fov.pettingzoo.batched_env`).
 #[pyclass(module = "fov._fov", name = "FormationBatch")]
 pub struct FormationBatch {
     batch: Batch,
     threads: Option<usize>,
     started: bool,
-    scratch: Vec<Scratch>,
+    records: Vec<FormationRecord>,
     robots: usize,
     obs_len: usize,
 }
 
-/// Borrows the output arrays with their shapes checked: `obs` (N, n, D), `reward`, `error`
-/// (N, n), `lost` (N, n) int64, `terminated`, `truncated` (N,), `reals` (2, N), `counts`
-/// (2, N) int64.
-#[allow(clippy::too_many_arguments)]
-fn outputs<'a>(
-    envs: usize,
-    robots: usize,
-    d: usize,
-    obs: &'a mut PyReadwriteArray3<'_, f32>,
-    reward: &'a mut PyReadwriteArray2<'_, f64>,
-    error: &'a mut PyReadwriteArray2<'_, f64>,
-    lost: &'a mut PyReadwriteArray2<'_, i64>,
-    terminated: &'a mut PyReadwriteArray1<'_, bool>,
-    truncated: &'a mut PyReadwriteArray1<'_, bool>,
-    reals: &'a mut PyReadwriteArray2<'_, f64>,
-    counts: &'a mut PyReadwriteArray2<'_, i64>,
-) -> PyResult<Outputs<'a>> {
-    Ok(Outputs {
-        obs: slice_mut(obs, "obs", &[envs, robots, d])?,
-        reward: slice_mut(reward, "reward", &[envs, robots])?,
-        error_m: slice_mut(error, "formation_error_m", &[envs, robots])?,
-        lost: slice_mut(lost, "edges_lost", &[envs, robots])?,
-        terminated: slice_mut(terminated, "terminated", &[envs])?,
-        truncated: slice_mut(truncated, "truncated", &[envs])?,
-        reals: slice_mut(reals, "reals", &[2, envs])?,
-        counts: slice_mut(counts, "counts", &[2, envs])?,
-    })
+/// The arrays of a batched step besides the observations, checked and borrowed: `reward`,
+/// `formation_error_m` (N, n), `edges_lost` (N, n) int64, `terminated`, `truncated` (N,),
+/// `reals` (2, N) (`t_s`, the swarm's `formation_error_m`), `counts` (2, N) int64
+/// (`edges_inside`, `edges_lost`).
+struct Outputs<'a> {
+    reward: &'a mut [f64],
+    error_m: &'a mut [f64],
+    lost: &'a mut [i64],
+    terminated: &'a mut [bool],
+    truncated: &'a mut [bool],
+    reals: &'a mut [f64],
+    counts: &'a mut [i64],
+}
+
+/// Python's output arrays of a batched reset or step.
+struct PyOutputs<'py> {
+    obs: PyReadwriteArray3<'py, f32>,
+    reward: PyReadwriteArray2<'py, f64>,
+    error: PyReadwriteArray2<'py, f64>,
+    lost: PyReadwriteArray2<'py, i64>,
+    terminated: PyReadwriteArray1<'py, bool>,
+    truncated: PyReadwriteArray1<'py, bool>,
+    reals: PyReadwriteArray2<'py, f64>,
+    counts: PyReadwriteArray2<'py, i64>,
 }
 
 impl FormationBatch {
-    fn count(&self) -> usize {
-        self.batch.envs().len()
-    }
-
-    /// Copies every swarm's scratch (its agents' rewards, errors, lost edges and its record)
-    /// into the caller's arrays.
-    fn copy_out(&self, out: &mut Outputs<'_>) {
-        let (n, r) = (self.count(), self.robots);
-        for (k, s) in self.scratch.iter().enumerate() {
-            out.reward[k * r..(k + 1) * r].copy_from_slice(&s.reward);
-            out.error_m[k * r..(k + 1) * r].copy_from_slice(&s.error_m);
-            for (o, &l) in out.lost[k * r..(k + 1) * r].iter_mut().zip(&s.lost) {
+    /// Runs `work` (a reset or a step of every swarm, writing the observations) with the
+    /// arrays' shapes checked first, then copies every swarm's record and its agents' values
+    /// into them.
+    fn with_outputs(
+        &mut self,
+        mut a: PyOutputs<'_>,
+        work: impl FnOnce(&mut Self, &mut [f32], usize) -> PyResult<()>,
+    ) -> PyResult<()> {
+        let (n, r, d) = (self.batch.envs().len(), self.robots, self.obs_len);
+        let obs = slice_mut(&mut a.obs, "obs", &[n, r, d])?;
+        let out = Outputs {
+            reward: slice_mut(&mut a.reward, "reward", &[n, r])?,
+            error_m: slice_mut(&mut a.error, "formation_error_m", &[n, r])?,
+            lost: slice_mut(&mut a.lost, "edges_lost", &[n, r])?,
+            terminated: slice_mut(&mut a.terminated, "terminated", &[n])?,
+            truncated: slice_mut(&mut a.truncated, "truncated", &[n])?,
+            reals: slice_mut(&mut a.reals, "reals", &[2, n])?,
+            counts: slice_mut(&mut a.counts, "counts", &[2, n])?,
+        };
+        work(self, obs, r * d)?;
+        for (k, (env, rec)) in self.batch.envs().iter().zip(&self.records).enumerate() {
+            let ep = env.episode();
+            let rows = k * r..(k + 1) * r;
+            out.reward[rows.clone()].copy_from_slice(ep.rewards());
+            out.error_m[rows.clone()].copy_from_slice(ep.formation_errors_m());
+            for (o, &l) in out.lost[rows].iter_mut().zip(ep.edges_lost()) {
                 *o = i64::from(l);
             }
-            out.terminated[k] = s.record.terminated;
-            out.truncated[k] = s.record.truncated;
-            out.reals[k] = s.record.t_s;
-            out.reals[n + k] = s.record.formation_error_m;
-            out.counts[k] = i64::from(s.record.edges_inside);
-            out.counts[n + k] = i64::from(s.record.edges_lost);
+            out.terminated[k] = rec.terminated;
+            out.truncated[k] = rec.truncated;
+            out.reals[k] = rec.t_s;
+            out.reals[n + k] = rec.formation_error_m;
+            out.counts[k] = i64::from(rec.edges_inside);
+            out.counts[n + k] = i64::from(rec.edges_lost);
         }
+        Ok(())
     }
 }
 
@@ -336,26 +288,15 @@ impl FormationBatch {
     ) -> PyResult<Self> {
         guard("FormationBatch", || {
             let task = task.borrow().task.clone();
-            let text = crate::convert::utf8(toml_text, origin).map_err(crate::scenario_err)?;
-            let built = crate::parse_scenario(&text, origin)?
-                .build()
-                .map_err(crate::scenario_err)?;
-            let opts = RunOptions::streaming(0);
-            let initial = SimRunner::new(built, &opts);
+            let initial = initial_run(toml_text, origin)?;
             let robots = initial.built().graph.robots();
             let obs_len = Task::obs_len(&initial);
             let batch = Batch::new(task, initial, num_envs).map_err(|e| config_err(&e))?;
-            let scratch = Scratch {
-                reward: vec![0.0; robots],
-                error_m: vec![0.0; robots],
-                lost: vec![0; robots],
-                record: FormationRecord::default(),
-            };
             Ok(Self {
                 batch,
                 threads,
                 started: false,
-                scratch: vec![scratch; num_envs],
+                records: vec![FormationRecord::default(); num_envs],
                 robots,
                 obs_len,
             })
@@ -365,7 +306,7 @@ impl FormationBatch {
     /// The number of swarms.
     #[getter]
     fn num_envs(&self) -> usize {
-        self.count()
+        self.batch.envs().len()
     }
 
     /// One agent's observation length.
@@ -384,60 +325,33 @@ impl FormationBatch {
     /// Resets every swarm, writing the first observations and infos into the arrays (as
     /// `step`; rewards 0, neither end).
     #[allow(clippy::too_many_arguments)]
-    fn reset(
+    fn reset<'py>(
         &mut self,
-        py: Python<'_>,
-        mut obs: PyReadwriteArray3<'_, f32>,
-        mut reward: PyReadwriteArray2<'_, f64>,
-        mut error: PyReadwriteArray2<'_, f64>,
-        mut lost: PyReadwriteArray2<'_, i64>,
-        mut terminated: PyReadwriteArray1<'_, bool>,
-        mut truncated: PyReadwriteArray1<'_, bool>,
-        mut reals: PyReadwriteArray2<'_, f64>,
-        mut counts: PyReadwriteArray2<'_, i64>,
+        py: Python<'py>,
+        obs: PyReadwriteArray3<'py, f32>,
+        reward: PyReadwriteArray2<'py, f64>,
+        error: PyReadwriteArray2<'py, f64>,
+        lost: PyReadwriteArray2<'py, i64>,
+        terminated: PyReadwriteArray1<'py, bool>,
+        truncated: PyReadwriteArray1<'py, bool>,
+        reals: PyReadwriteArray2<'py, f64>,
+        counts: PyReadwriteArray2<'py, i64>,
     ) -> PyResult<()> {
         guard("FormationBatch.reset", || {
-            let (n, r, d) = (self.count(), self.robots, self.obs_len);
-            let mut out = outputs(
-                n,
-                r,
-                d,
-                &mut obs,
-                &mut reward,
-                &mut error,
-                &mut lost,
-                &mut terminated,
-                &mut truncated,
-                &mut reals,
-                &mut counts,
-            )?;
-            let threads = self.threads;
-            let (task, initial, envs) = self.batch.split();
-            let scratch = &mut self.scratch;
-            let obs_rows = &mut *out.obs;
-            let mut work = || {
-                envs.par_iter_mut()
-                    .zip(obs_rows.par_chunks_mut(r * d))
-                    .zip(scratch.par_iter_mut())
-                    .for_each(|((env, o), s)| {
-                        let mut view = AgentOutputs {
-                            obs: o,
-                            reward: &mut s.reward,
-                            formation_error_m: &mut s.error_m,
-                            edges_lost: &mut s.lost,
-                        };
-                        s.record = Batch::reset_env(task, initial, env, &mut view);
-                    });
+            let arrays = PyOutputs {
+                obs,
+                reward,
+                error,
+                lost,
+                terminated,
+                truncated,
+                reals,
+                counts,
             };
-            py.detach(|| match threads {
-                Some(t) => pool(t).map(|p| p.install(work)),
-                None => {
-                    work();
-                    Ok(())
-                }
-            })
-            .map_err(err)?;
-            self.copy_out(&mut out);
+            self.with_outputs(arrays, |me, obs, d| {
+                let (batch, records) = (&mut me.batch, &mut me.records);
+                reset_all(py, batch, me.threads, records, obs, d, &|_| ())
+            })?;
             self.started = true;
             Ok(())
         })
@@ -450,108 +364,51 @@ impl FormationBatch {
     /// `t_s`, `formation_error_m` of the swarm, `counts` (2, N) int64 `edges_inside`,
     /// `edges_lost`.
     #[allow(clippy::too_many_arguments)]
-    fn step(
+    fn step<'py>(
         &mut self,
-        py: Python<'_>,
-        actions: PyReadonlyArray3<'_, f64>,
-        mut obs: PyReadwriteArray3<'_, f32>,
-        mut reward: PyReadwriteArray2<'_, f64>,
-        mut error: PyReadwriteArray2<'_, f64>,
-        mut lost: PyReadwriteArray2<'_, i64>,
-        mut terminated: PyReadwriteArray1<'_, bool>,
-        mut truncated: PyReadwriteArray1<'_, bool>,
-        mut reals: PyReadwriteArray2<'_, f64>,
-        mut counts: PyReadwriteArray2<'_, i64>,
+        py: Python<'py>,
+        actions: PyReadonlyArray3<'py, f64>,
+        obs: PyReadwriteArray3<'py, f32>,
+        reward: PyReadwriteArray2<'py, f64>,
+        error: PyReadwriteArray2<'py, f64>,
+        lost: PyReadwriteArray2<'py, i64>,
+        terminated: PyReadwriteArray1<'py, bool>,
+        truncated: PyReadwriteArray1<'py, bool>,
+        reals: PyReadwriteArray2<'py, f64>,
+        counts: PyReadwriteArray2<'py, i64>,
     ) -> PyResult<()> {
         guard("FormationBatch.step", || {
             if !self.started {
                 return Err(not_started());
             }
-            let (n, r, d) = (self.count(), self.robots, self.obs_len);
-            if actions.shape() != [n, r, 3] {
-                return Err(err(format!(
-                    "actions: expected an array of shape ({n}, {r}, 3), found {:?}",
-                    actions.shape()
-                )));
-            }
-            let actions = actions
-                .as_slice()
-                .map_err(|_| err("actions: expected a C-contiguous array"))?;
-            let actions = finite_actions(py, actions, r, true)?;
-            let mut out = outputs(
-                n,
-                r,
-                d,
-                &mut obs,
-                &mut reward,
-                &mut error,
-                &mut lost,
-                &mut terminated,
-                &mut truncated,
-                &mut reals,
-                &mut counts,
-            )?;
-            let stepping = self
-                .batch
-                .envs()
-                .iter()
-                .filter(|e| !e.needs_reset())
-                .count();
-            let work_steps = self.batch.task().substeps.saturating_mul(stepping as u64);
-            let threads = self.threads;
-            let (task, initial, envs) = self.batch.split();
-            let scratch = &mut self.scratch;
-            let obs_rows = &mut *out.obs;
-            let mut work = |stop: &(dyn Fn() -> bool + Sync)| {
-                let mut run = || {
-                    envs.par_iter_mut()
-                        .zip(obs_rows.par_chunks_mut(r * d))
-                        .zip(scratch.par_iter_mut())
-                        .zip(actions.par_chunks(3 * r))
-                        .map(|(((env, o), s), a)| {
-                            let mut view = AgentOutputs {
-                                obs: o,
-                                reward: &mut s.reward,
-                                formation_error_m: &mut s.error_m,
-                                edges_lost: &mut s.lost,
-                            };
-                            let rec = Batch::step_env(task, initial, env, a, &mut view, stop)?;
-                            Ok(rec.map(|rec| s.record = rec).is_some())
-                        })
-                        .try_reduce(|| true, |a, b| Ok(a && b))
-                };
-                match threads {
-                    Some(t) => pool(t).map(|p| p.install(run)),
-                    None => Ok(run()),
-                }
+            let (n, r) = (self.batch.envs().len(), self.robots);
+            let actions = action_slice(&actions, &[n, r, 3])?;
+            finite_actions(py, actions, r, true)?;
+            let arrays = PyOutputs {
+                obs,
+                reward,
+                error,
+                lost,
+                terminated,
+                truncated,
+                reals,
+                counts,
             };
-            let outcome = if work_steps > INTERRUPTIBLE_STEPS {
-                run_interruptible(py, "pettingzoo.step", |interrupt: Interrupt| {
-                    let stop = || interrupt.requested().is_some();
-                    work(&stop)
-                })
-            } else {
-                let never = || false;
-                Ok(py.detach(|| work(&never)))
-            };
-            let complete = match outcome {
-                Ok(Ok(Ok(complete))) => complete,
-                Ok(Ok(Err(e))) => {
-                    self.started = false;
-                    return Err(config_err(&e));
-                }
-                Ok(Err(e)) => return Err(err(e)),
-                Err(e) => {
-                    self.started = false;
-                    return Err(e);
-                }
-            };
-            if !complete {
-                self.started = false;
-                return Err(not_started());
-            }
-            self.copy_out(&mut out);
-            Ok(())
+            self.with_outputs(arrays, |me, obs, d| {
+                let action_of = |k: usize| &actions[3 * r * k..3 * r * (k + 1)];
+                let (batch, records) = (&mut me.batch, &mut me.records);
+                step_all(
+                    py,
+                    batch,
+                    me.threads,
+                    &mut me.started,
+                    records,
+                    obs,
+                    d,
+                    &action_of,
+                    &|_| (),
+                )
+            })
         })
     }
 }

@@ -9,6 +9,7 @@
 //! observer and the detector know it as a commanded input, not as a fault. The scenario's own
 //! leader motions are replaced by their agents' commands.
 
+use crate::env::{Batch, Task};
 use crate::run::{INTERRUPT_POLL_STEPS, Runner};
 use fov_core::detector::{AlarmKind, ClosedLoop};
 use fov_core::error::ConfigError;
@@ -82,19 +83,6 @@ pub struct FormationRecord {
     pub formation_error_m: f64,
 }
 
-/// The per-agent outputs of a step, one entry per robot.
-#[derive(Debug)]
-pub struct AgentOutputs<'a> {
-    /// Observations, [`FormationTask::obs_len`] per robot.
-    pub obs: &'a mut [f32],
-    /// Rewards.
-    pub reward: &'a mut [f64],
-    /// The mean formation error of the edges touching the robot (m).
-    pub formation_error_m: &'a mut [f64],
-    /// The edges touching the robot that left their FOV during the step.
-    pub edges_lost: &'a mut [u32],
-}
-
 /// The state of one episode that is not the run's.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FormationEpisode {
@@ -104,8 +92,12 @@ pub struct FormationEpisode {
     alarms_read: usize,
     /// Per robot: an alarm of kind sensor, actuator, camera raised during the episode.
     flags: Vec<[bool; FLAGS]>,
-    /// Per robot: edges touching it lost during the step (scratch).
+    /// Per robot: the edges touching it lost during the last step.
     lost: Vec<u32>,
+    /// Per robot: the reward of the last step (0 at a start).
+    reward: Vec<f64>,
+    /// Per robot: the mean formation error of the edges touching it (m).
+    robot_error_m: Vec<f64>,
     /// Per edge: its formation error (scratch).
     error_m: Vec<f64>,
     started: bool,
@@ -120,9 +112,26 @@ impl FormationEpisode {
             alarms_read: 0,
             flags: vec![[false; FLAGS]; robots],
             lost: vec![0; robots],
+            reward: vec![0.0; robots],
+            robot_error_m: vec![0.0; robots],
             error_m: vec![0.0; edges],
             started: false,
         }
+    }
+
+    /// Each agent's reward of the last step (0 after a start), robot 1 first.
+    pub fn rewards(&self) -> &[f64] {
+        &self.reward
+    }
+
+    /// Each agent's mean formation error of the edges touching its robot (m), robot 1 first.
+    pub fn formation_errors_m(&self) -> &[f64] {
+        &self.robot_error_m
+    }
+
+    /// Each agent's edges that left their FOV during the last step, robot 1 first.
+    pub fn edges_lost(&self) -> &[u32] {
+        &self.lost
     }
 
     /// Whether [`FormationTask::start`] was called since the episode was made or abandoned.
@@ -201,12 +210,12 @@ impl FormationTask {
     }
 
     /// Starts `episode` on `runner`, which the caller has put at t = 0; writes the first
-    /// observations (rewards 0).
+    /// observations into `obs` (every agent's, robot 1 first; rewards 0).
     pub fn start(
         &self,
         episode: &mut FormationEpisode,
         runner: &Runner,
-        out: &mut AgentOutputs<'_>,
+        obs: &mut [f32],
     ) -> FormationRecord {
         let swarm = runner.swarm();
         episode.k = 0;
@@ -215,15 +224,16 @@ impl FormationTask {
         episode.flags.iter_mut().for_each(|f| *f = [false; FLAGS]);
         episode.lost.iter_mut().for_each(|l| *l = 0);
         episode.started = true;
-        let record = self.score(episode, runner, out);
-        out.reward.iter_mut().for_each(|r| *r = 0.0);
-        self.observe(episode, runner, out.obs);
+        let record = self.score(episode, runner);
+        episode.reward.iter_mut().for_each(|r| *r = 0.0);
+        self.observe(episode, runner, obs);
         record
     }
 
     /// One environment step: `actions` (3 per robot, finite; clipped to [−1, 1]) applied,
     /// [`Self::substeps`] integration steps (fewer at the run's horizon or after a stop), the
-    /// outputs written. `stop` is looked at before every [`INTERRUPT_POLL_STEPS`] integration
+    /// observations written into `obs` and the agents' rewards, errors and lost edges into the
+    /// episode. `stop` is looked at before every [`INTERRUPT_POLL_STEPS`] integration
     /// steps: when it says so the step ends there, the episode is abandoned and the result is
     /// `None`.
     pub fn step_until(
@@ -231,7 +241,7 @@ impl FormationTask {
         episode: &mut FormationEpisode,
         runner: &mut Runner,
         actions: &[f64],
-        out: &mut AgentOutputs<'_>,
+        obs: &mut [f32],
         stop: &(dyn Fn() -> bool + Sync),
     ) -> Result<Option<FormationRecord>, ConfigError> {
         self.apply(runner, actions)?;
@@ -249,7 +259,7 @@ impl FormationTask {
                 break;
             }
         }
-        Ok(Some(self.after_step(episode, runner, out)))
+        Ok(Some(self.after_step(episode, runner, obs)))
     }
 
     /// Sets every robot's input from its row of `actions`, turned into the world frame by its
@@ -277,7 +287,7 @@ impl FormationTask {
         &self,
         episode: &mut FormationEpisode,
         runner: &Runner,
-        out: &mut AgentOutputs<'_>,
+        obs: &mut [f32],
     ) -> FormationRecord {
         episode.k += 1;
         let swarm = runner.swarm();
@@ -309,21 +319,17 @@ impl FormationTask {
             }
             episode.alarms_read = alarms.len();
         }
-        let mut record = self.score(episode, runner, out);
+        let mut record = self.score(episode, runner);
         record.terminated = lost > 0 || !all_inside || runner.stopped().is_some();
         record.truncated = !record.terminated && episode.k >= self.max_cycles;
         record.edges_lost = lost;
-        self.observe(episode, runner, out.obs);
+        self.observe(episode, runner, obs);
         record
     }
 
-    /// The rewards, the per-agent errors and lost edges (from `episode.lost`), and the record.
-    fn score(
-        &self,
-        episode: &mut FormationEpisode,
-        runner: &Runner,
-        out: &mut AgentOutputs<'_>,
-    ) -> FormationRecord {
+    /// The agents' rewards and errors (their lost edges from `episode.lost`) into the episode,
+    /// and the swarm's record.
+    fn score(&self, episode: &mut FormationEpisode, runner: &Runner) -> FormationRecord {
         let swarm = runner.swarm();
         let g = swarm.graph();
         let ld = swarm.config().potentials.lookahead_m;
@@ -349,10 +355,9 @@ impl FormationTask {
                 count += 1;
             }
             let own = if count == 0 { 0.0 } else { sum / count as f64 };
-            out.formation_error_m[i] = own;
-            out.edges_lost[i] = episode.lost[i];
+            episode.robot_error_m[i] = own;
             let w = self.formation_weight;
-            out.reward[i] = 1.0
+            episode.reward[i] = 1.0
                 - (1.0 - w) * (own / ld).min(1.0)
                 - w * (team / ld).min(1.0)
                 - self.edge_penalty * f64::from(episode.lost[i]);
@@ -395,104 +400,48 @@ impl FormationTask {
     }
 }
 
-/// Environments of one [`FormationTask`] stepped together: each a run and its episode, with
-/// next-step autoreset (an environment whose episode ended at one step is reset at the next,
-/// that step reporting the reset's observations, rewards 0 and neither end). The environments
-/// are independent, so a caller may step them on any number of threads with the same numbers.
-#[derive(Debug, Clone)]
-pub struct FormationBatch {
-    task: FormationTask,
-    /// The run at t = 0, cloned at every reset.
-    initial: Runner,
-    envs: Vec<FormationEnv>,
-}
+impl Task for FormationTask {
+    type Episode = FormationEpisode;
+    /// Three numbers per robot, robot 1 first.
+    type Action = [f64];
+    /// Nothing: every episode starts from the scenario's initial poses.
+    type Start = ();
+    type Record = FormationRecord;
 
-/// One environment of a [`FormationBatch`].
-#[derive(Debug, Clone)]
-pub struct FormationEnv {
-    runner: Runner,
-    episode: FormationEpisode,
-    needs_reset: bool,
-}
-
-impl FormationEnv {
-    /// Whether the next step resets this environment.
-    pub fn needs_reset(&self) -> bool {
-        self.needs_reset
+    fn episode(&self, runner: &Runner) -> FormationEpisode {
+        let g = &runner.built().graph;
+        FormationEpisode::new(g.robots(), g.edge_count())
     }
-
-    /// The run.
-    pub fn runner(&self) -> &Runner {
-        &self.runner
+    fn check(&self, runner: &Runner) -> Result<(), ConfigError> {
+        FormationTask::check(self, runner)
     }
-}
-
-impl FormationBatch {
-    /// `count` environments of `task` on runs like `initial` (at t = 0), not started.
-    pub fn new(task: FormationTask, initial: Runner, count: usize) -> Result<Self, ConfigError> {
-        task.check(&initial)?;
-        let g = &initial.built().graph;
-        let env = FormationEnv {
-            runner: initial.clone(),
-            episode: FormationEpisode::new(g.robots(), g.edge_count()),
-            needs_reset: false,
-        };
-        Ok(Self {
-            envs: vec![env; count],
-            task,
-            initial,
-        })
-    }
-
-    /// The task.
-    pub fn task(&self) -> &FormationTask {
-        &self.task
-    }
-
-    /// The run at t = 0.
-    pub fn initial(&self) -> &Runner {
-        &self.initial
-    }
-
-    /// The environments.
-    pub fn envs(&self) -> &[FormationEnv] {
-        &self.envs
-    }
-
-    /// The parts, to step the environments in parallel with [`FormationBatch::step_env`].
-    pub fn split(&mut self) -> (&FormationTask, &Runner, &mut [FormationEnv]) {
-        (&self.task, &self.initial, &mut self.envs)
-    }
-
-    /// Resets `env` to t = 0 and starts its episode.
-    pub fn reset_env(
-        task: &FormationTask,
-        initial: &Runner,
-        env: &mut FormationEnv,
-        out: &mut AgentOutputs<'_>,
+    fn start(
+        &self,
+        episode: &mut FormationEpisode,
+        runner: &Runner,
+        _start: (),
+        obs: &mut [f32],
     ) -> FormationRecord {
-        env.runner.clone_from(initial);
-        env.needs_reset = false;
-        task.start(&mut env.episode, &env.runner, out)
+        FormationTask::start(self, episode, runner, obs)
     }
-
-    /// One vector step of `env`: a reset if its episode ended at the last step, else
-    /// [`FormationTask::step_until`] with `actions` (3 per robot, finite).
-    pub fn step_env(
-        task: &FormationTask,
-        initial: &Runner,
-        env: &mut FormationEnv,
+    fn step_until(
+        &self,
+        episode: &mut FormationEpisode,
+        runner: &mut Runner,
         actions: &[f64],
-        out: &mut AgentOutputs<'_>,
+        obs: &mut [f32],
         stop: &(dyn Fn() -> bool + Sync),
     ) -> Result<Option<FormationRecord>, ConfigError> {
-        if env.needs_reset {
-            return Ok(Some(Self::reset_env(task, initial, env, out)));
-        }
-        let r = task.step_until(&mut env.episode, &mut env.runner, actions, out, stop)?;
-        if let Some(r) = &r {
-            env.needs_reset = r.terminated || r.truncated;
-        }
-        Ok(r)
+        FormationTask::step_until(self, episode, runner, actions, obs, stop)
+    }
+    fn ends(r: &FormationRecord) -> bool {
+        r.terminated || r.truncated
+    }
+    fn substeps(&self) -> u64 {
+        self.substeps
     }
 }
+
+/// Swarms of the formation task stepped together, with next-step autoreset; the agents'
+/// rewards, errors and lost edges of environment k are in `batch.envs()[k].episode()`.
+pub type FormationBatch = Batch<FormationTask>;

@@ -345,8 +345,8 @@ impl LeaderTask {
 pub trait Task: Sync + Clone + std::fmt::Debug {
     /// The state of one episode that is not the run's.
     type Episode: Clone + Send + std::fmt::Debug;
-    /// An environment step's action.
-    type Action: Copy + Send + Sync;
+    /// An environment step's action (a fixed-size array, or a slice of one row per agent).
+    type Action: ?Sized + Sync;
     /// What an episode starts from besides the run at t = 0 (drawn by the caller).
     type Start: Copy + Send + Sync;
     /// What a step or a start reports besides the observation.
@@ -369,7 +369,7 @@ pub trait Task: Sync + Clone + std::fmt::Debug {
         &self,
         episode: &mut Self::Episode,
         runner: &mut Runner,
-        action: Self::Action,
+        action: &Self::Action,
         obs: &mut [f32],
         stop: &(dyn Fn() -> bool + Sync),
     ) -> Result<Option<Self::Record>, ConfigError>;
@@ -404,11 +404,11 @@ impl Task for LeaderTask {
         &self,
         episode: &mut LeaderEpisode,
         runner: &mut Runner,
-        action: [f64; 3],
+        action: &[f64; 3],
         obs: &mut [f32],
         stop: &(dyn Fn() -> bool + Sync),
     ) -> Result<Option<LeaderRecord>, ConfigError> {
-        LeaderTask::step_until(self, episode, runner, action, obs, stop)
+        LeaderTask::step_until(self, episode, runner, *action, obs, stop)
     }
     fn ends(r: &LeaderRecord) -> bool {
         r.terminated || r.truncated
@@ -521,7 +521,7 @@ impl<T: Task> Batch<T> {
         task: &T,
         initial: &Runner,
         env: &mut Env<T>,
-        action: T::Action,
+        action: &T::Action,
         start: T::Start,
         obs: &mut [f32],
         stop: &(dyn Fn() -> bool + Sync),

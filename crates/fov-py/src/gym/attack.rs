@@ -130,7 +130,7 @@ impl AttackTask {
             let mut sim = sim.borrow_mut();
             let runner = sim.runner_mut()?;
             let mut obs = vec![0.0f32; self.obs_len];
-            let r = step_one(py, &self.task, &mut self.episode, runner, action, &mut obs)?;
+            let r = step_one(py, &self.task, &mut self.episode, runner, &action, &mut obs)?;
             Ok((
                 PyArray1::from_vec(py, obs),
                 r.reward,
@@ -328,7 +328,8 @@ impl AttackBatch {
             let robots = robots_of(&robots, n, self.robots, |i| envs[i].needs_reset())?;
             let mut c = common(n, d, &mut obs, &mut reward, &mut terminated, &mut truncated)?;
             let mut x = infos(n, &mut reals, &mut counts)?;
-            let action_of = |i: usize| [actions[2 * i], actions[2 * i + 1]];
+            let rows = actions.as_chunks::<2>().0;
+            let action_of = |i: usize| &rows[i];
             let start_of = |i: usize| index_of(robots[i]);
             let (batch, records) = (&mut self.batch, &mut self.records);
             step_all(

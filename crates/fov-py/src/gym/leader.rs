@@ -115,7 +115,7 @@ impl LeaderTask {
             let mut sim = sim.borrow_mut();
             let runner = sim.runner_mut()?;
             let mut obs = vec![0.0f32; self.obs_len];
-            let r = step_one(py, &self.task, &mut self.episode, runner, action, &mut obs)?;
+            let r = step_one(py, &self.task, &mut self.episode, runner, &action, &mut obs)?;
             Ok((
                 PyArray1::from_vec(py, obs),
                 r.reward,
@@ -299,7 +299,8 @@ impl LeaderBatch {
             let goals = goals_of(&goals, n, |i| envs[i].needs_reset())?;
             let mut c = common(n, d, &mut obs, &mut reward, &mut terminated, &mut truncated)?;
             let mut x = infos(n, &mut reals, &mut counts, &mut success)?;
-            let action_of = |i: usize| [actions[3 * i], actions[3 * i + 1], actions[3 * i + 2]];
+            let rows = actions.as_chunks::<3>().0;
+            let action_of = |i: usize| &rows[i];
             let start_of = |i: usize| [goals[2 * i], goals[2 * i + 1]];
             let (batch, records) = (&mut self.batch, &mut self.records);
             step_all(

@@ -50,7 +50,7 @@ pub(crate) fn not_started() -> PyErr {
 
 /// The run at t = 0 of the scenario TOML text, as `fov.Sim(..., record_every=0,
 /// keep_rows=False)` makes it and resets it.
-fn initial_run(toml_text: &Bound<'_, PyString>, origin: &str) -> PyResult<SimRunner> {
+pub(crate) fn initial_run(toml_text: &Bound<'_, PyString>, origin: &str) -> PyResult<SimRunner> {
     let text = crate::convert::utf8(toml_text, origin).map_err(crate::scenario_err)?;
     let built = crate::parse_scenario(&text, origin)?
         .build()
@@ -128,7 +128,7 @@ fn actions_of<'a>(
 }
 
 /// `action` of one environment, finite.
-fn check_action(py: Python<'_>, action: &[f64]) -> PyResult<()> {
+pub(crate) fn check_action(py: Python<'_>, action: &[f64]) -> PyResult<()> {
     match action.iter().position(|a| !a.is_finite()) {
         Some(k) => Err(err(format!(
             "action[{k}]: expected a finite number, found {}",
@@ -140,12 +140,12 @@ fn check_action(py: Python<'_>, action: &[f64]) -> PyResult<()> {
 
 /// One environment step of `task` on `runner` (a `fov.Sim`'s), without the GIL; on a worker
 /// thread that Ctrl-C stops when the step is long.
-fn step_one<T: Task>(
+pub(crate) fn step_one<T: Task>(
     py: Python<'_>,
     task: &T,
     episode: &mut T::Episode,
     runner: &mut SimRunner,
-    action: T::Action,
+    action: &T::Action,
     obs: &mut [f32],
 ) -> PyResult<T::Record> {
     let r = if task.substeps() > INTERRUPTIBLE_STEPS {
@@ -163,7 +163,10 @@ fn step_one<T: Task>(
 }
 
 /// Runs `work` on `threads` threads (None: rayon's global pool, one per core).
-pub(crate) fn on_threads<R: Send>(threads: Option<usize>, work: impl FnOnce() -> R + Send) -> PyResult<R> {
+pub(crate) fn on_threads<R: Send>(
+    threads: Option<usize>,
+    work: impl FnOnce() -> R + Send,
+) -> PyResult<R> {
     match threads {
         Some(t) => pool(t).map(|p| p.install(work)).map_err(err),
         None => Ok(work()),
@@ -172,7 +175,7 @@ pub(crate) fn on_threads<R: Send>(threads: Option<usize>, work: impl FnOnce() ->
 
 /// Resets every environment of `batch` in parallel, environment i from `start_of(i)`; its
 /// record into `records[i]`, its observation into row i of `obs` (rows of `d`).
-fn reset_all<T: Task>(
+pub(crate) fn reset_all<T: Task>(
     py: Python<'_>,
     batch: &mut Batch<T>,
     threads: Option<usize>,
@@ -200,7 +203,7 @@ fn reset_all<T: Task>(
 /// [`reset_all`]. When the step is cut short (Ctrl-C) or fails, `started` is cleared: the
 /// environments are no longer at one step of their episodes.
 #[allow(clippy::too_many_arguments)]
-fn step_all<T: Task>(
+pub(crate) fn step_all<'a, T: Task>(
     py: Python<'_>,
     batch: &mut Batch<T>,
     threads: Option<usize>,
@@ -208,7 +211,7 @@ fn step_all<T: Task>(
     records: &mut [T::Record],
     obs: &mut [f32],
     d: usize,
-    action_of: &(dyn Fn(usize) -> T::Action + Sync),
+    action_of: &(dyn Fn(usize) -> &'a T::Action + Sync),
     start_of: &(dyn Fn(usize) -> T::Start + Sync),
 ) -> PyResult<()> {
     if !*started {

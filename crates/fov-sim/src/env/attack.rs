@@ -239,11 +239,11 @@ impl Task for AttackTask {
         &self,
         episode: &mut AttackEpisode,
         runner: &mut Runner,
-        action: [f64; 2],
+        action: &[f64; 2],
         obs: &mut [f32],
         stop: &(dyn Fn() -> bool + Sync),
     ) -> Result<Option<AttackRecord>, ConfigError> {
-        self.apply(episode, runner, action)?;
+        self.apply(episode, runner, *action)?;
         if !advance_until(runner, self.substeps, stop) {
             episode.started = false;
             return Ok(None);
