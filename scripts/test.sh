@@ -85,10 +85,15 @@ python -m pip install --quiet --upgrade pip
 python -m pip install --quiet "${wheel}[test]"
 # The tests must see the installed wheel, not the source folder.
 python -c "import fov, sys; f = fov._fov.__file__; print('fov from', f); sys.exit('site-packages' not in f)"
+# From a folder outside the checkout, so that nothing of the source tree is importable; the
+# command-line tests run the wheel's `fov` (FOV_BIN), not a binary of the Cargo target folder.
+repo="$(pwd)"
+pytest_dir="$(mktemp -d)"
 set +e
-python -m pytest -q python/tests
+(cd "$pytest_dir" && FOV_BIN="$(command -v fov)" python -m pytest -q -p no:cacheprovider "$repo/python/tests")
 status=$?
 set -e
+rm -rf "$pytest_dir"
 # pytest exits 5 when it collects no tests: that is a failure here too.
 if [ "$status" -ne 0 ]; then
   echo "pytest failed with status $status" >&2
@@ -107,6 +112,30 @@ outside="$(mktemp -d)"
   fov campaign sensor-noise.toml --runs 1 --threads 2 --out sensor-noise-out --json > /dev/null
   python -m fov run paper-nominal --no-log --json > run.json
   python -c "import json; s = json.load(open('run.json')); assert s['scenario'] == 'paper-nominal', s"
+  fov figures paper --out figs
+  test "$(ls figs/*.png | wc -l)" -eq 5
+  fov animate paper-nominal --out run.gif --every 2500
+  test -s run.gif
+  python - <<'PY'
+import gymnasium as gym
+import numpy as np
+import fov.gym  # noqa: F401  (registers the environments)
+import fov.pettingzoo
+from pettingzoo.test import parallel_api_test
+
+envs = gym.make_vec("fov/Leader-v0", num_envs=64)
+assert type(envs).__name__ == "FovLeaderVectorEnv", type(envs)
+envs.reset(seed=0)
+for _ in range(20):
+    obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
+assert obs.shape == (64, envs.single_observation_space.shape[0]) and np.isfinite(reward).all()
+parallel_api_test(fov.pettingzoo.parallel_env("paper-nominal", max_cycles=20), num_cycles=40)
+batch = fov.pettingzoo.batched_env("paper-nominal", 8)
+batch.reset()
+obs, rewards, *_ = batch.step(np.zeros((8, 6, 3)))
+assert obs.shape == (8, 6, batch.obs_len) and ((rewards > 0) & (rewards <= 1)).all()
+print("vector env, PettingZoo API test and batched swarms: ok")
+PY
 ) || {
   echo "the installed fov command failed outside the checkout (in $outside)" >&2
   exit 1
