@@ -9,8 +9,8 @@
 //! observer and the detector know it as a commanded input, not as a fault. The scenario's own
 //! leader motions are replaced by their agents' commands.
 
-use crate::env::{Batch, Task};
-use crate::run::{INTERRUPT_POLL_STEPS, Runner};
+use crate::env::{Batch, Task, advance_until, fold_inside};
+use crate::run::Runner;
 use fov_core::detector::{AlarmKind, ClosedLoop};
 use fov_core::error::ConfigError;
 use fov_core::swarm::LeaderMotion;
@@ -233,7 +233,7 @@ impl FormationTask {
     /// One environment step: `actions` (3 per robot, finite; clipped to [−1, 1]) applied,
     /// [`Self::substeps`] integration steps (fewer at the run's horizon or after a stop), the
     /// observations written into `obs` and the agents' rewards, errors and lost edges into the
-    /// episode. `stop` is looked at before every [`INTERRUPT_POLL_STEPS`] integration
+    /// episode. `stop` is looked at before every [`crate::run::INTERRUPT_POLL_STEPS`] integration
     /// steps: when it says so the step ends there, the episode is abandoned and the result is
     /// `None`.
     pub fn step_until(
@@ -245,19 +245,9 @@ impl FormationTask {
         stop: &(dyn Fn() -> bool + Sync),
     ) -> Result<Option<FormationRecord>, ConfigError> {
         self.apply(runner, actions)?;
-        let mut left = self.substeps;
-        while left > 0 {
-            if stop() {
-                episode.abandon();
-                return Ok(None);
-            }
-            let want = left.min(INTERRUPT_POLL_STEPS);
-            // No sink: nothing can fail.
-            let taken = runner.advance(want, &mut []).unwrap_or(0);
-            left -= want;
-            if taken < want {
-                break;
-            }
+        if !advance_until(runner, self.substeps, stop) {
+            episode.abandon();
+            return Ok(None);
         }
         Ok(Some(self.after_step(episode, runner, obs)))
     }
@@ -293,18 +283,12 @@ impl FormationTask {
         let swarm = runner.swarm();
         let g = swarm.graph();
         episode.lost.iter_mut().for_each(|l| *l = 0);
-        let mut lost = 0u32;
-        let mut all_inside = true;
-        for (e, (before, &now)) in episode.inside.iter_mut().zip(swarm.inside()).enumerate() {
-            if *before && !now {
-                lost += 1;
-                let edge = g.edges()[e];
-                episode.lost[edge.tail] += 1;
-                episode.lost[edge.head] += 1;
-            }
-            all_inside &= now;
-            *before = now;
-        }
+        let per_robot = &mut episode.lost;
+        let (lost, all_inside) = fold_inside(&mut episode.inside, swarm.inside(), |e| {
+            let edge = g.edges()[e];
+            per_robot[edge.tail] += 1;
+            per_robot[edge.head] += 1;
+        });
         if let Some(det) = swarm.detector() {
             let alarms = det.alarms();
             for a in &alarms[episode.alarms_read.min(alarms.len())..] {

@@ -33,7 +33,11 @@ fn observe_poses(swarm: &Swarm, out: &mut [f32]) {
 
 /// Takes `substeps` steps of `runner` (fewer at its horizon or after a stop), looking at `stop`
 /// before every [`INTERRUPT_POLL_STEPS`]; false when `stop` cut them short.
-fn advance_until(runner: &mut Runner, substeps: u64, stop: &(dyn Fn() -> bool + Sync)) -> bool {
+pub(crate) fn advance_until(
+    runner: &mut Runner,
+    substeps: u64,
+    stop: &(dyn Fn() -> bool + Sync),
+) -> bool {
     let mut left = substeps;
     while left > 0 {
         if stop() {
@@ -48,6 +52,27 @@ fn advance_until(runner: &mut Runner, substeps: u64, stop: &(dyn Fn() -> bool + 
         }
     }
     true
+}
+
+/// The FOV test of the desired edges after a step against the one before it: `inside` (the
+/// test before, overwritten with `now`), `on_lost(e)` for each edge e that left its FOV;
+/// returns how many left and whether every edge is inside now.
+pub(crate) fn fold_inside(
+    inside: &mut [bool],
+    now: &[bool],
+    mut on_lost: impl FnMut(usize),
+) -> (u32, bool) {
+    let mut lost = 0u32;
+    let mut all_inside = true;
+    for (e, (before, &now)) in inside.iter_mut().zip(now).enumerate() {
+        if *before && !now {
+            lost += 1;
+            on_lost(e);
+        }
+        all_inside &= now;
+        *before = now;
+    }
+    (lost, all_inside)
 }
 
 /// The leader task: drive the leader to a goal while every desired edge stays in view.
@@ -278,13 +303,7 @@ impl LeaderTask {
         obs: &mut [f32],
     ) -> LeaderRecord {
         episode.k += 1;
-        let mut lost = 0u32;
-        let mut all_inside = true;
-        for (before, &now) in episode.inside.iter_mut().zip(runner.swarm().inside()) {
-            lost += u32::from(*before && !now);
-            all_inside &= now;
-            *before = now;
-        }
+        let (lost, all_inside) = fold_inside(&mut episode.inside, runner.swarm().inside(), |_| {});
         let d = self.distance_m(episode, runner);
         let mut reward = (episode.distance_m - d) - self.edge_penalty * f64::from(lost);
         episode.distance_m = d;

@@ -1,7 +1,7 @@
 //! The attack task of `fov.gym` (`fov/Attack-v0`): a bounded constant fault on one robot,
 //! rewarded for the damage it does to the sensing topology.
 
-use super::{Task, advance_until, observe_poses};
+use super::{Task, advance_until, fold_inside, observe_poses};
 use crate::run::Runner;
 use fov_core::error::ConfigError;
 use fov_core::faults::{Axes, Fault, FaultTarget, Signal};
@@ -120,13 +120,7 @@ impl AttackTask {
         obs: &mut [f32],
     ) -> AttackRecord {
         episode.k += 1;
-        let mut lost = 0u32;
-        let mut all_inside = true;
-        for (before, &now) in episode.inside.iter_mut().zip(runner.swarm().inside()) {
-            lost += u32::from(*before && !now);
-            all_inside &= now;
-            *before = now;
-        }
+        let (lost, all_inside) = fold_inside(&mut episode.inside, runner.swarm().inside(), |_| {});
         let side = runner.swarm().min_side_distance_m();
         let reward = (episode.side_m - side) + self.loss_bonus * f64::from(lost);
         episode.side_m = side;
