@@ -123,8 +123,6 @@ pub struct Runner {
     opts: RunOptions,
     /// `None` while a batch holds it (on a worker thread, the GIL released).
     inner: Option<SimRunner>,
-    /// The faults of the attack set from Python (added to the scenario's own faults).
-    attack: Vec<Fault>,
     /// The swarm at the current state with its monitor evaluated there (cached per state).
     view: Option<Swarm>,
     /// The live view, fed the recorded rows as the run is stepped.
@@ -243,7 +241,6 @@ impl Runner {
                 inner: Some(SimRunner::new(built.clone(), &opts)),
                 built,
                 opts,
-                attack: Vec::new(),
                 view: None,
                 live: None,
             })
@@ -273,7 +270,6 @@ impl Runner {
                 return Err(busy());
             }
             self.inner = Some(SimRunner::new(self.built.clone(), &self.opts));
-            self.attack.clear();
             self.view = None;
             if let Some(l) = &mut self.live {
                 // The viewers drop the old run's messages.
@@ -557,7 +553,6 @@ impl Runner {
             let unread = (target == FaultTarget::Sensor && !attack.is_empty())
                 .then(|| self.sensor_fault_unread(index))
                 .flatten();
-            self.attack = attack;
             Ok(unread)
         })
     }
