@@ -10,6 +10,7 @@ mod nominal;
 mod observer;
 mod resilience;
 mod reuse;
+mod robot_split;
 mod threads;
 
 /// Every leader of `f` driven at 0.1 m/s along +x, turning at `yaw_rate_rps`.

@@ -37,6 +37,9 @@
 //!    [`detector::ClosedLoop`]): each over floors 1–6, neither imports the other.
 //! 8. [`swarm`]: the state, the public step, the monitor, and [`detector::ClosedLoop`] for
 //!    [`step::Dynamics`]; it may import every floor.
+//! 9. [`robot`]: the closed loop split by robot, a world that integrates the true poses and
+//!    renders the measurements and one controller per robot, over the per-robot functions of
+//!    [`step`]; the same numbers as [`swarm::Swarm::step`], which it does not import.
 //!
 //! # Formulas in these docs
 //!
@@ -67,6 +70,7 @@ pub mod graph;
 pub mod hinf;
 pub mod network;
 pub mod potentials;
+pub mod robot;
 pub mod step;
 pub mod swarm;
 

@@ -70,9 +70,164 @@ pub struct AdaptiveWorkspace {
 
 /// The per-robot sums of one evaluation, kept together: one index check reaches both.
 #[derive(Debug, Clone, Copy, Default)]
-struct RobotSums {
-    grad_s_f: Vector3<f64>,
-    degree: usize,
+pub(crate) struct RobotSums {
+    /// $\nabla_{s_v} F$ so far.
+    pub(crate) grad_s_f: Vector3<f64>,
+    /// deg_v so far.
+    pub(crate) degree: usize,
+}
+
+/// Where one tail's pass puts its terms of $\nabla_s F$ and of the degrees
+/// ([`tail_pass`]): the whole swarm's sums (`[RobotSums]`, [`AdaptiveWorkspace::evaluate`]),
+/// or one robot's record of what it sends to its heads (the per-robot controller of
+/// [`crate::robot`]). Every term is handed over in the order the evaluation adds it, so a
+/// receiver that adds them in that order gets the same sums bit for bit.
+pub(crate) trait SumSink {
+    /// Tail i's accumulator at the start of its pass (the sums of the tails before it).
+    fn begin(&mut self, i: usize) -> RobotSums;
+    /// Adds one of tail i's own terms $(\nabla_{p_i} F_{ih}, \partial F_{ih}/\partial\theta_i)$.
+    fn own(&mut self, acc: &mut RobotSums, term: Vector3<f64>);
+    /// Tail i's accumulator at the end of its pass.
+    fn end(&mut self, i: usize, acc: RobotSums);
+    /// $\nabla_{p_l} F \mathrel{-}= t$ for the head l of tail i's out-edge at position `slot`.
+    fn head_sub(&mut self, slot: usize, head: usize, t: Vector2<f64>);
+    /// The pair (i, h) at position `slot` closes: $\deg_h \mathrel{+}= 1$,
+    /// $\nabla_{p_h} F \mathrel{+}= g_h$.
+    fn head_close(&mut self, slot: usize, head: usize, g_h: Vector2<f64>);
+}
+
+impl SumSink for [RobotSums] {
+    #[inline(always)]
+    fn begin(&mut self, i: usize) -> RobotSums {
+        self[i]
+    }
+    #[inline(always)]
+    fn own(&mut self, acc: &mut RobotSums, term: Vector3<f64>) {
+        acc.grad_s_f += term;
+    }
+    #[inline(always)]
+    fn end(&mut self, i: usize, acc: RobotSums) {
+        self[i] = acc;
+    }
+    #[inline(always)]
+    fn head_sub(&mut self, _slot: usize, head: usize, t: Vector2<f64>) {
+        let gl = &mut self[head].grad_s_f;
+        gl.x -= t.x;
+        gl.y -= t.y;
+    }
+    #[inline(always)]
+    fn head_close(&mut self, _slot: usize, head: usize, g_h: Vector2<f64>) {
+        let acc_h = &mut self[head];
+        acc_h.degree += 1;
+        acc_h.grad_s_f.x += g_h.x;
+        acc_h.grad_s_f.y += g_h.y;
+    }
+}
+
+/// Pass 1 of [`AdaptiveWorkspace::evaluate`] for one tail robot i alone: ū_i and F_i, with
+/// F_ih and ∂F/∂k_ih of its out-edges written to `df_dk` and `cost_by_edge` (its out-edges'
+/// entries only, in edge order), F and F' added to `stats`, and its terms of ∇_s F and the
+/// degrees handed to `sink`. `edges` and `k` hold one entry per edge of `graph`; only tail i's
+/// out-edges are read.
+#[inline(always)]
+pub(crate) fn tail_pass<S: SumSink + ?Sized>(
+    graph: &DiGraph,
+    edges: &[EdgeModel],
+    k: &[f64],
+    i: usize,
+    df_dk: &mut [f64],
+    cost_by_edge: &mut [f64],
+    sink: &mut S,
+    stats: &mut AdaptiveStats,
+) -> (Vector2<f64>, f64) {
+    let range = graph.out_edges(i);
+    let out = Out {
+        models: &edges[range.clone()],
+        k: &k[range.clone()],
+        topo: &graph.edges()[range],
+    };
+    out.tail(i, df_dk, cost_by_edge, sink, stats)
+}
+
+/// Pass 2 of [`AdaptiveWorkspace::evaluate`] for one robot v: $\beta_v = -\nabla_{s_v} F \cdot
+/// \dot s_v$ and its share $\beta_v / \deg_v$ from the robot's finished sums `g`, `d`
+/// ((0, 0) for a robot without active edges).
+#[inline(always)]
+pub(crate) fn beta_share(g: Vector3<f64>, d: usize, s_dot: &Vector3<f64>) -> (f64, f64) {
+    if d > 0 {
+        let beta = -g.dot(s_dot);
+        // deg_v ≤ 2·(edge count) < 2^63: through i64 (one conversion instruction) to
+        // the same f64 as from usize.
+        (beta, beta / d as i64 as f64)
+    } else {
+        (0.0, 0.0)
+    }
+}
+
+/// Pass 3 of [`AdaptiveWorkspace::evaluate`] for one active edge e = (i, j) up to w:
+/// $(\alpha_e, \gamma_e, c_e) = (\bar V_e + \partial F/\partial k_e,\ \bar V_e\, \partial F/\partial k_e,\
+/// \gamma_e + \beta_i/\deg_i + \beta_j/\deg_j)$ from the shares of its tail and its head.
+#[inline(always)]
+pub(crate) fn cancel_terms(
+    vbar: f64,
+    df: f64,
+    share_tail: f64,
+    share_head: f64,
+) -> (f64, f64, f64) {
+    let alpha = vbar + df;
+    let gamma = vbar * df;
+    let c = gamma + share_tail + share_head;
+    (alpha, gamma, c)
+}
+
+/// The cancellation term $w_e$ of edge e by the law's [`WMode`] (module docs), with the count of
+/// clamped edges in `clamped` and the first singular edge in `singular` ([`WMode::Paper`]).
+#[inline(always)]
+pub(crate) fn cancellation_w(
+    cfg: &AdaptiveConfig,
+    e: usize,
+    alpha: f64,
+    c: f64,
+    vbar: f64,
+    clamped: &mut usize,
+    singular: &mut Option<AdaptiveError>,
+) -> f64 {
+    match cfg.mode {
+        WMode::Paper => w_paper(cfg, e, alpha, c, singular),
+        WMode::Regularized => w_regularized(cfg, alpha, c, vbar, clamped),
+        WMode::Off => 0.0,
+    }
+}
+
+/// [`WMode::Paper`]: w = c/α, 0 and the first singular edge noted where |α| is at or below
+/// the tolerance.
+#[inline(always)]
+fn w_paper(
+    cfg: &AdaptiveConfig,
+    e: usize,
+    alpha: f64,
+    c: f64,
+    singular: &mut Option<AdaptiveError>,
+) -> f64 {
+    if alpha.abs() <= cfg.alpha_singular_tol {
+        singular.get_or_insert(AdaptiveError::Singular { edge: e, alpha });
+        0.0
+    } else {
+        c / alpha
+    }
+}
+
+/// [`WMode::Regularized`]: w = c α/(α² + ε), then |w| ≤ w_max (counted in `clamped`).
+#[inline(always)]
+fn w_regularized(cfg: &AdaptiveConfig, alpha: f64, c: f64, vbar: f64, clamped: &mut usize) -> f64 {
+    let den = alpha * alpha + cfg.eps_alpha * (1.0 + vbar * vbar);
+    let w = if den > 0.0 { c * alpha / den } else { 0.0 };
+    if w.abs() > cfg.w_max {
+        *clamped += 1;
+        cfg.w_max.copysign(w)
+    } else {
+        w
+    }
 }
 
 impl AdaptiveWorkspace {
@@ -198,14 +353,7 @@ impl AdaptiveWorkspace {
                 degree: d,
             } = std::mem::take(acc);
             (*g_out, *d_out) = (g, d);
-            (*b, *b_share) = if d > 0 {
-                let beta = -g.dot(sd);
-                // deg_v ≤ 2·(edge count) < 2^63: through i64 (one conversion instruction) to
-                // the same f64 as from usize.
-                (beta, beta / d as i64 as f64)
-            } else {
-                (0.0, 0.0)
-            };
+            (*b, *b_share) = beta_share(g, d, sd);
         }
 
         let mut per_edge = PerEdge {
@@ -221,24 +369,11 @@ impl AdaptiveWorkspace {
         };
         let mut singular = None;
         stats.cancellation_residual = match cfg.mode {
-            WMode::Paper => per_edge.cancel(|e, alpha, c, _| {
-                if alpha.abs() <= cfg.alpha_singular_tol {
-                    singular.get_or_insert(AdaptiveError::Singular { edge: e, alpha });
-                    0.0
-                } else {
-                    c / alpha
-                }
-            }),
-            WMode::Regularized => per_edge.cancel(|_, alpha, c, vbar| {
-                let den = alpha * alpha + cfg.eps_alpha * (1.0 + vbar * vbar);
-                let w = if den > 0.0 { c * alpha / den } else { 0.0 };
-                if w.abs() > cfg.w_max {
-                    stats.clamped += 1;
-                    cfg.w_max.copysign(w)
-                } else {
-                    w
-                }
-            }),
+            WMode::Paper => {
+                per_edge.cancel(|e, alpha, c, _| w_paper(cfg, e, alpha, c, &mut singular))
+            }
+            WMode::Regularized => per_edge
+                .cancel(|_, alpha, c, vbar| w_regularized(cfg, alpha, c, vbar, &mut stats.clamped)),
             WMode::Off => per_edge.cancel(|_, _, _, _| 0.0),
         };
         match singular {
@@ -265,12 +400,12 @@ impl Out<'_> {
     /// ū_i and F_i of tail robot i; writes F_ih and ∂F/∂k_ih of its out-edges (`df_dk`,
     /// `cost_by_edge`), adds its terms to F, F' (`stats`), ∇_s F and deg (`sums`).
     #[inline(always)]
-    fn tail(
+    fn tail<S: SumSink + ?Sized>(
         &self,
         i: usize,
         df_dk: &mut [f64],
         cost_by_edge: &mut [f64],
-        sums: &mut [RobotSums],
+        sums: &mut S,
         stats: &mut AdaptiveStats,
     ) -> (Vector2<f64>, f64) {
         let mut u = Vector2::zeros();
@@ -282,7 +417,7 @@ impl Out<'_> {
             }
         }
         // No self-loops: no head of i is i, so ∇_{s_i}F takes only i's own terms here.
-        let mut acc_i = sums[i];
+        let mut acc_i = sums.begin(i);
         acc_i.degree += out_degree;
         let mut cost_i = 0.0;
         let mut first = true;
@@ -314,18 +449,15 @@ impl Out<'_> {
             // The first active pair of i starts every ∂F/∂k_ij at 0.
             if first {
                 first = false;
-                self.couple::<true>(&rho, df_dk, sums, &mut g);
+                self.couple::<true, S>(&rho, df_dk, sums, &mut g);
             } else {
-                self.couple::<false>(&rho, df_dk, sums, &mut g);
+                self.couple::<false, S>(&rho, df_dk, sums, &mut g);
             }
             let g_h = hr - g_a;
-            let acc_h = &mut sums[eh.head];
-            acc_h.degree += 1;
-            acc_h.grad_s_f.x += g_h.x;
-            acc_h.grad_s_f.y += g_h.y;
-            acc_i.grad_s_f += Vector3::new(g.g_pi.x, g.g_pi.y, g.g_th);
+            sums.head_close(a, eh.head, g_h);
+            sums.own(&mut acc_i, Vector3::new(g.g_pi.x, g.g_pi.y, g.g_th));
         }
-        sums[i] = acc_i;
+        sums.end(i, acc_i);
         (u, cost_i)
     }
 
@@ -333,14 +465,15 @@ impl Out<'_> {
     /// ∂F/∂k_ij += ρ·m_ij (set to 0 + ρ·m_ij if `FIRST`), ∇_{p_i}F_ih += k_ij H_ijᵀρ,
     /// ∇_{p_j}F −= k_ij H_ijᵀρ, ∂F_ih/∂θ_i += k_ij τ_ij·ρ.
     #[inline(always)]
-    fn couple<const FIRST: bool>(
+    fn couple<const FIRST: bool, S: SumSink + ?Sized>(
         &self,
         rho: &Vector2<f64>,
         df_dk: &mut [f64],
-        sums: &mut [RobotSums],
+        sums: &mut S,
         g: &mut Coupled,
     ) {
-        for (((mj, &kj), ej), df) in self.models.iter().zip(self.k).zip(self.topo).zip(df_dk) {
+        let pairs = self.models.iter().zip(self.k).zip(self.topo).zip(df_dk);
+        for (b, (((mj, &kj), ej), df)) in pairs.enumerate() {
             if !mj.active {
                 continue;
             }
@@ -349,9 +482,7 @@ impl Out<'_> {
             *df = if FIRST { 0.0 + d } else { *df + d };
             let t = mj.dm_dp.tr_mul(rho) * kj;
             g.g_pi += t;
-            let gl = &mut sums[ej.head].grad_s_f;
-            gl.x -= t.x;
-            gl.y -= t.y;
+            sums.head_sub(b, ej.head, t);
             g.g_th += kj * mj.dm_dtheta.dot(rho);
         }
     }
@@ -391,9 +522,12 @@ impl PerEdge<'_> {
                 (*a_out, *g_out, *c_out, *w_out, *kd_out) = (0.0, 0.0, 0.0, 0.0, 0.0);
                 continue;
             }
-            let alpha = me.vbar + df;
-            let gamma = me.vbar * df;
-            let c = gamma + self.beta_per_degree[ed.tail] + self.beta_per_degree[ed.head];
+            let (alpha, gamma, c) = cancel_terms(
+                me.vbar,
+                df,
+                self.beta_per_degree[ed.tail],
+                self.beta_per_degree[ed.head],
+            );
             let w = w_of(e, alpha, c, me.vbar);
             (*a_out, *g_out, *c_out, *w_out, *kd_out) = (alpha, gamma, c, w, -df + w);
             residual += alpha * w - c;

@@ -80,6 +80,7 @@ mod reference;
 
 pub use config::{AdaptiveConfig, WMode};
 pub use law::{AdaptiveError, AdaptiveStats, AdaptiveWorkspace};
+pub(crate) use law::{RobotSums, SumSink, beta_share, cancel_terms, cancellation_w, tail_pass};
 pub use model::{
     EdgeModel, Q_NORM_MIN_M, cost, cost_from_poses, edge_model, edge_models_from_poses,
 };

@@ -34,53 +34,19 @@ impl Dynamics {
         let offsets = Some(&ws.camera_v[..]);
         let (hc, hs) = (&ws.hc[..], &ws.hs[..]);
         let out = (&mut ws.acting[..], ws.terms.view_mut(), &mut ws.models[..]);
-        let pp = &self.cfg.potentials;
-        let margin = self.cfg.edge_margin_m;
-        let k_p = self.cfg.k_p;
         type Out<'a> = (
             &'a mut [bool],
             EdgeTerms<&'a mut [f64]>,
             &'a mut [EdgeModel],
         );
-        // One edge: returns whether it acts, after writing its outputs.
+        // One edge: its outputs ([`Dynamics::relative_edge`]).
         let par = ws.parallel && !adaptive;
         let kernel = |e: usize, k: usize, update: Option<&mut bool>, o: &mut Out<'_>| {
             let i = self.tail[e];
             let p_i = Vector2::new(x[3 * i], x[3 * i + 1]);
             let h = Vector2::new(hc[i], hs[i]);
-            o.0[k] = false;
-            if adaptive {
-                o.2[k].active = false;
-            }
-            // Everything from the measurement z_ij (module docs); no measurement, no action.
-            let Some(z) = self.law_measurement(e, t_s, x, h, offsets) else {
-                if let Some(slot) = update {
-                    *slot = false;
-                }
-                return;
-            };
-            if let Some(slot) = update {
-                *slot = body::contains(&pp.fov, &z, margin);
-                if !*slot {
-                    return;
-                }
-            }
-            // ∇_{p_i}V̄ (world frame), ∂V̄/∂θ_i, V̄ and the smallest side distance.
-            let g = pp.body_gradient(&z);
-            let (gp, dtheta, value) = (g.grad_p_world(h), g.dtheta(&z), g.value);
-            // Inside a stage the head may cross a side: that edge then stops acting.
-            if !edge_acts(true, g.min_delta_m()) {
-                return;
-            }
-            o.0[k] = true;
-            o.1.set(k, Vector3::new(gp.x, gp.y, dtheta), value, keep || adaptive);
-            if adaptive {
-                // The head as the law perceives it, in the world frame: V̄ at (p_i, θ_i, p̃_j)
-                // is V̄(z), and its p_i-derivatives with p̃_j held are those of V̄(z(p_i)).
-                let head = p_i + body::world_from_body(h, z);
-                let hess = pp.evaluate_at_heading(&p_i, h, &head).1;
-                o.2[k] = edge_model(k_p, gp, hess.hess_pp, hess.hess_ptheta, p_i - head, value);
-            }
+            let z = self.law_measurement(e, t_s, x, h, offsets);
+            self.relative_edge(z, p_i, h, k, update, keep, o);
         };
         match mask {
             Mask::Update(mk) => {
@@ -108,6 +74,67 @@ impl Dynamics {
                     }
                 });
             }
+        }
+    }
+
+    /// One edge of phase 2 in relative sensing, from what its law reads, `z` (the measurement
+    /// $z_{ij}$ or its substitute; `None`: no neighbour there), the tail's position `p_i` (read
+    /// by the adaptive gains' Hessian blocks) and unit heading `h`: writes entry `k` of `o`
+    /// (acting flag, edge terms, and with adaptive gains the edge model) and, with `update`, the
+    /// mask's entry ($z$ inside the FOV by the margin).
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    pub(super) fn relative_edge(
+        &self,
+        z: Option<Vector2<f64>>,
+        p_i: Vector2<f64>,
+        h: Vector2<f64>,
+        k: usize,
+        update: Option<&mut bool>,
+        keep: bool,
+        o: &mut (&mut [bool], EdgeTerms<&mut [f64]>, &mut [EdgeModel]),
+    ) {
+        let adaptive = self.cfg.adaptive.is_some();
+        let pp = &self.cfg.potentials;
+        o.0[k] = false;
+        if adaptive {
+            o.2[k].active = false;
+        }
+        // Everything from the measurement z_ij (module docs); no measurement, no action.
+        let Some(z) = z else {
+            if let Some(slot) = update {
+                *slot = false;
+            }
+            return;
+        };
+        if let Some(slot) = update {
+            *slot = body::contains(&pp.fov, &z, self.cfg.edge_margin_m);
+            if !*slot {
+                return;
+            }
+        }
+        // ∇_{p_i}V̄ (world frame), ∂V̄/∂θ_i, V̄ and the smallest side distance.
+        let g = pp.body_gradient(&z);
+        let (gp, dtheta, value) = (g.grad_p_world(h), g.dtheta(&z), g.value);
+        // Inside a stage the head may cross a side: that edge then stops acting.
+        if !edge_acts(true, g.min_delta_m()) {
+            return;
+        }
+        o.0[k] = true;
+        o.1.set(k, Vector3::new(gp.x, gp.y, dtheta), value, keep || adaptive);
+        if adaptive {
+            // The head as the law perceives it, in the world frame: V̄ at (p_i, θ_i, p̃_j)
+            // is V̄(z), and its p_i-derivatives with p̃_j held are those of V̄(z(p_i)).
+            let head = p_i + body::world_from_body(h, z);
+            let hess = pp.evaluate_at_heading(&p_i, h, &head).1;
+            o.2[k] = edge_model(
+                self.cfg.k_p,
+                gp,
+                hess.hess_pp,
+                hess.hess_ptheta,
+                p_i - head,
+                value,
+            );
         }
     }
 
@@ -139,7 +166,7 @@ impl Dynamics {
     /// ([`law_positions`]), `heads` the (cos, sin) of every robot.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn gradient_chunk(
+    pub(super) fn gradient_chunk(
         &self,
         at: &impl Fn(usize) -> Vector2<f64>,
         heads: (&[f64], &[f64]),
@@ -179,27 +206,46 @@ impl Dynamics {
     /// [`crate::potentials::PotentialParams::evaluate_at_heading`] and the edge model).
     /// Edges outside the mask are evaluated too and their results dropped. Sequential, as the
     /// adaptive law is.
-    fn edges_hessian(&self, x: &[f64], mut mask: Mask<'_>, ws: &mut Workspace) {
+    fn edges_hessian(&self, x: &[f64], mask: Mask<'_>, ws: &mut Workspace) {
         let m = self.graph.edge_count();
+        let pos = law_positions(self.reads_true_positions(), x, &ws.px, &ws.py);
+        let heads = (&ws.hc[..], &ws.hs[..]);
+        let out = (&mut ws.acting[..], &mut ws.models[..], ws.terms.view_mut());
+        self.hessian_range(0..m, pos, heads, mask, out);
+    }
+
+    /// [`Dynamics::edges_hessian`] for the edges of `range` (every edge, or one robot's
+    /// out-edges): lane groups from `range.start` on, the mask computed into [`Mask::Update`]'s
+    /// slice (the range's entries) or read from [`Mask::Frozen`]'s (the whole mask); `pos` gives
+    /// the position the law reads, `heads` the (cos, sin) of every tail of the range; `out` the
+    /// acting flags, edge models and edge terms, indexed by edge. A lane's numbers do not depend
+    /// on its group ([`lanes`]), so an edge gets the same numbers in either call.
+    pub(super) fn hessian_range(
+        &self,
+        range: std::ops::Range<usize>,
+        pos: impl Fn(usize) -> Vector2<f64> + Copy,
+        heads: (&[f64], &[f64]),
+        mut mask: Mask<'_>,
+        out: (&mut [bool], &mut [EdgeModel], EdgeTerms<&mut [f64]>),
+    ) {
+        let (acting, models, mut terms) = out;
         let pp = &self.cfg.potentials;
         let margin = self.cfg.edge_margin_m;
         let k_p = self.cfg.k_p;
-        let pos = law_positions(self.reads_true_positions(), x, &ws.px, &ws.py);
-        let heads = (&ws.hc[..], &ws.hs[..]);
-        let mut terms = ws.terms.view_mut();
-        let mut s0 = 0;
-        while s0 < m {
-            let ne = lanes::LANES.min(m - s0);
+        let (start, end) = (range.start, range.end);
+        let mut s0 = start;
+        while s0 < end {
+            let ne = lanes::LANES.min(end - s0);
             let ends = |l: usize| self.ends(s0 + l.min(ne - 1));
             let lin = Self::lane_input(ends, |i| (heads.0[i], heads.1[i]), pos);
             let k = lanes::hessian(pp, &lin, ne);
             for l in 0..ne {
                 let e = s0 + l;
-                let seen = mask_at(&mut mask, 0, e, &k.grad.side(l), margin);
+                let seen = mask_at(&mut mask, start, e - start, &k.grad.side(l), margin);
                 // Inside a stage the head may cross a side: that edge then stops acting.
                 let act = edge_acts(seen, k.grad.min_delta[l]);
-                ws.acting[e] = act;
-                ws.models[e].active = false;
+                acting[e] = act;
+                models[e].active = false;
                 if !act {
                     continue;
                 }
@@ -209,7 +255,7 @@ impl Dynamics {
                 terms.set(e, g, value, true);
                 let gp = Vector2::new(g.x, g.y);
                 let q = pos(i) - pos(j);
-                ws.models[e] = edge_model(k_p, gp, k.hess_pp[l], k.hess_ptheta[l], q, value);
+                models[e] = edge_model(k_p, gp, k.hess_pp[l], k.hess_ptheta[l], q, value);
             }
             s0 += ne;
         }

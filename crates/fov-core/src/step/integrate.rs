@@ -2,7 +2,7 @@
 //! [`Dynamics::rhs`], and the FOV tests of a step's end (edge losses, the MATLAB lagged mask).
 
 use super::lanes::LANES;
-use super::law::{advance, below_state_limit, rk4_combine};
+use super::law::{RK4_LATER_STAGES, advance, below_state_limit, rk4_combine};
 use super::*;
 
 impl Dynamics {
@@ -170,7 +170,7 @@ impl Dynamics {
                 });
             }
             Integrator::Rk4 => {
-                for (stage, c) in [(1usize, 0.5), (2, 0.5), (3, 1.0)] {
+                for (stage, c) in RK4_LATER_STAGES {
                     let (done, todo) = stages.k.split_at_mut(stage);
                     let prev = &done[stage - 1];
                     let c_dt = c * dt;

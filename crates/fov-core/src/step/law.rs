@@ -253,9 +253,53 @@ impl Dynamics {
         fault_v: &[Vector2<f64>],
         i: usize,
     ) -> Vector2<f64> {
-        Vector2::new(u.x, u.y) + self.actuator.total_from(fault_v, i)
+        applied_velocity_with(u, self.actuator.total_from(fault_v, i))
     }
 }
+
+/// The applied velocity $\dot p_i = \bar u_i + \delta^u_i$ from the commanded input `u` and the
+/// sum `delta_u_mps` of the robot's actuator faults ([`Dynamics::applied_velocity`]).
+#[inline(always)]
+pub(super) fn applied_velocity_with(u: &Vector3<f64>, delta_u_mps: Vector2<f64>) -> Vector2<f64> {
+    Vector2::new(u.x, u.y) + delta_u_mps
+}
+
+/// The resilient observer's terms of one robot (paper `eq:new_dyn`, [`ObserverConfig`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ObserverRates {
+    /// $W = (F_1 + F_2)\tilde e$ (m/s).
+    pub(super) w: Vector2<f64>,
+    /// $\dot{\bar p} = \bar u + W$ (m/s).
+    pub(super) p_bar_dot: Vector2<f64>,
+    /// $\dot{\hat\delta} = -F_1 \tilde e$ (m/s).
+    pub(super) d_hat_dot: Vector2<f64>,
+}
+
+/// The observer of one robot with commanded input `u`, measurement $\hat p$ = `p_hat`,
+/// estimate $\bar p$ = `p_bar` and fault estimate $\hat\delta$ = `d_hat`:
+/// $\tilde e = \hat p - \bar p - \hat\delta$, then [`ObserverRates`].
+#[inline(always)]
+pub(super) fn observer_rates(
+    obs: &crate::config::ObserverConfig,
+    u: &Vector3<f64>,
+    p_hat: Vector2<f64>,
+    p_bar: Vector2<f64>,
+    d_hat: Vector2<f64>,
+) -> ObserverRates {
+    let e_tilde = p_hat - p_bar - d_hat;
+    let w = (obs.f1 + obs.f2) * e_tilde;
+    let p_bar_dot = Vector2::new(u.x, u.y) + w;
+    let d_hat_dot = -(obs.f1 * e_tilde);
+    ObserverRates {
+        w,
+        p_bar_dot,
+        d_hat_dot,
+    }
+}
+
+/// The later stages of RK4 and their nodes $c_s$: stage s evaluates $f$ at
+/// $(t + c_s \Delta t,\ x + c_s \Delta t\, k_{s-1})$.
+pub(super) const RK4_LATER_STAGES: [(usize, f64); 3] = [(1, 0.5), (2, 0.5), (3, 1.0)];
 
 /// One entry of an explicit step along a derivative: $x + h\,k$ (Euler with $h = \Delta t$, an
 /// RK4 stage input with $h = c_s \Delta t$).

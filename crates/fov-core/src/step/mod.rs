@@ -89,6 +89,7 @@ mod law;
 mod layout;
 mod next;
 mod nodes;
+pub(crate) mod robot;
 #[cfg(test)]
 mod tests;
 

@@ -2,6 +2,7 @@
 //! robots through the CSR adjacency, in the fixed order of the module docs, then each robot's
 //! input, leader input, faults and observer.
 
+use super::law::{ObserverRates, observer_rates};
 use super::*;
 
 /// The per-robot outputs of phase 3 for one chunk: (B ξ), (B₊ ξ), ṡ, u_ext, and the pose,
@@ -117,13 +118,14 @@ impl Dynamics {
                 let p_bar = Vector2::new(x[o + 2 * i], x[o + 2 * i + 1]);
                 let dd = o + 2 * lay.n;
                 let d_hat = Vector2::new(x[dd + 2 * i], x[dd + 2 * i + 1]);
-                let e_tilde = p_hat - p_bar - d_hat;
-                let w = (obs.f1 + obs.f2) * e_tilde;
+                let ObserverRates {
+                    w,
+                    p_bar_dot,
+                    d_hat_dot,
+                } = observer_rates(obs, &u, p_hat, p_bar, d_hat);
                 if obs.drive_with_w {
                     p_dot += w;
                 }
-                let p_bar_dot = Vector2::new(u.x, u.y) + w;
-                let d_hat_dot = -(obs.f1 * e_tilde);
                 pbar_out[2 * k] = p_bar_dot.x;
                 pbar_out[2 * k + 1] = p_bar_dot.y;
                 dhat_out[2 * k] = d_hat_dot.x;

@@ -1,0 +1,194 @@
+//! The split in one process: a world and one controller per robot that exchange their
+//! messages through in-memory queues, in lockstep.
+
+use super::{
+    BetaShare, Command, GradientTerms, Measurement, PositionBroadcast, RobotController, SplitError,
+    World, protocol,
+};
+use crate::config::SwarmConfig;
+use crate::error::ConfigError;
+use crate::graph::DiGraph;
+use nalgebra::Vector3;
+use std::collections::VecDeque;
+
+/// A message of the split, as it crosses a queue.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Message {
+    /// World → robot i.
+    Measurement(Measurement),
+    /// Robot j → the robots that see it.
+    Position(PositionBroadcast),
+    /// Robot i → world.
+    Command(Command),
+    /// Tail → head.
+    Terms(GradientTerms),
+    /// Robot j → the robots that see it.
+    Share(BetaShare),
+}
+
+/// A [`World`] and a [`RobotController`] per robot in one process, every message through a
+/// queue (one inbox per robot and one for the world), each stage in the order of
+/// [`crate::robot`]; the world waits for every command of a stage before the next (lockstep).
+/// [`LocalSplit::state`] is the state of [`Swarm::state`](crate::swarm::Swarm::state).
+#[derive(Debug, Clone)]
+pub struct LocalSplit {
+    world: World,
+    robots: Vec<RobotController>,
+    inbox: Vec<VecDeque<Message>>,
+    world_inbox: VecDeque<Message>,
+    /// The messages of the round under way, (receiver, message).
+    outbox: Vec<(usize, Message)>,
+}
+
+impl LocalSplit {
+    /// The world and the controllers of `config` over `graph` from the initial poses.
+    ///
+    /// # Errors
+    /// What [`World::new`] and [`RobotController::new`] refuse.
+    pub fn new(
+        config: SwarmConfig,
+        graph: DiGraph,
+        initial_poses: &[Vector3<f64>],
+    ) -> Result<Self, ConfigError> {
+        let mut world = World::new(config.clone(), graph.clone(), initial_poses)?;
+        let n = world.robots();
+        let robots = (0..n)
+            .map(|i| {
+                let first = world.measurement(i);
+                RobotController::new(config.clone(), graph.clone(), i, &first)
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            world,
+            robots,
+            inbox: vec![VecDeque::new(); n],
+            world_inbox: VecDeque::new(),
+            outbox: Vec::new(),
+        })
+    }
+
+    /// The world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+    /// The controllers, by robot.
+    pub fn robots(&self) -> &[RobotController] {
+        &self.robots
+    }
+
+    /// The flat state `[poses (3n) | gains (|E|, adaptive only) | p̄ (2n) | δ̂ (2n) (observer
+    /// only)]` of [`crate::step`], assembled from the world's poses and each controller's own
+    /// state (the gains of robot i's out-edges come in edge order, so robot by robot).
+    pub fn state(&self) -> Vec<f64> {
+        let mut x = self.world.poses().to_vec();
+        for r in &self.robots {
+            x.extend_from_slice(r.gains());
+        }
+        let obs: Vec<_> = self.robots.iter().filter_map(|r| r.observer()).collect();
+        x.extend(obs.iter().flat_map(|(p, _)| [p.x, p.y]));
+        x.extend(obs.iter().flat_map(|(_, d)| [d.x, d.y]));
+        x
+    }
+
+    /// Queues `msg` from robot `from` for the robots that see it, to be delivered at the
+    /// round's end.
+    fn send_to_in_neighbours(&mut self, from: usize, msg: Message) {
+        let g = self.world.dynamics().graph();
+        for t in g.in_neighbors(from) {
+            self.outbox.push((t, msg.clone()));
+        }
+    }
+
+    /// Delivers the round's messages into the inboxes.
+    fn deliver(&mut self) {
+        for (to, msg) in self.outbox.drain(..) {
+            self.inbox[to].push_back(msg);
+        }
+    }
+
+    /// One step: every stage's rounds; a round's messages reach their inboxes at its end.
+    ///
+    /// # Errors
+    /// The first error of a party (the world's, else the lowest robot's).
+    pub fn step(&mut self) -> Result<(), SplitError> {
+        let n = self.robots.len();
+        let adaptive = self.robots.first().is_some_and(RobotController::adaptive);
+        for _ in 0..self.world.stages() {
+            // 1. World → robots: the measurements.
+            for i in 0..n {
+                let m = self.world.measurement(i);
+                self.outbox.push((i, Message::Measurement(m)));
+            }
+            self.deliver();
+            // 2. Each robot takes its measurement and broadcasts its position.
+            for i in 0..n {
+                while let Some(msg) = self.inbox[i].pop_front() {
+                    let Message::Measurement(m) = msg else {
+                        return Err(unexpected(i, "its measurement", &msg));
+                    };
+                    if let Some(b) = self.robots[i].measure(m)? {
+                        self.send_to_in_neighbours(i, Message::Position(b));
+                    }
+                }
+            }
+            self.deliver();
+            // 3. Each robot takes its heads' positions and commands (and sends its terms).
+            for i in 0..n {
+                while let Some(msg) = self.inbox[i].pop_front() {
+                    let Message::Position(b) = msg else {
+                        return Err(unexpected(i, "a position", &msg));
+                    };
+                    self.robots[i].receive_position(&b)?;
+                }
+                let c = self.robots[i].command()?;
+                self.world_inbox.push_back(Message::Command(c));
+                if adaptive {
+                    for t in self.robots[i].gradient_terms()? {
+                        self.outbox.push((t.to, Message::Terms(t)));
+                    }
+                }
+            }
+            self.deliver();
+            if adaptive {
+                // 4. Each robot takes its tails' terms and broadcasts its share.
+                for i in 0..n {
+                    while let Some(msg) = self.inbox[i].pop_front() {
+                        let Message::Terms(t) = msg else {
+                            return Err(unexpected(i, "gradient terms", &msg));
+                        };
+                        self.robots[i].receive_terms(&t)?;
+                    }
+                    let s = self.robots[i].beta_share()?;
+                    self.send_to_in_neighbours(i, Message::Share(s));
+                }
+                self.deliver();
+                // 5. Each robot takes its heads' shares.
+                for i in 0..n {
+                    while let Some(msg) = self.inbox[i].pop_front() {
+                        let Message::Share(s) = msg else {
+                            return Err(unexpected(i, "a share", &msg));
+                        };
+                        self.robots[i].receive_share(&s)?;
+                    }
+                }
+            }
+            for r in &mut self.robots {
+                r.finish_stage()?;
+            }
+            // 6. The world takes every command and ends the stage.
+            while let Some(msg) = self.world_inbox.pop_front() {
+                let Message::Command(c) = msg else {
+                    return Err(protocol("world", "a command", format!("{msg:?}")));
+                };
+                self.world.command(&c)?;
+            }
+            self.world.finish_stage()?;
+        }
+        Ok(())
+    }
+}
+
+/// A message robot i did not expect at this point of the stage.
+fn unexpected(i: usize, expected: &str, msg: &Message) -> SplitError {
+    protocol(format!("robot {}", i + 1), expected, format!("{msg:?}"))
+}

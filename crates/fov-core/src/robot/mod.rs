@@ -1,0 +1,238 @@
+//! The closed loop split by robot: a [`World`] that integrates the true poses, applies the
+//! faults and renders each robot's measurements, and one [`RobotController`] per robot that
+//! computes that robot's command and the rates of its own controller state (adaptive gains
+//! of its out-edges, observer) from its measurements and its neighbours' broadcasts alone.
+//! Exchanging the messages below in the order of one stage, the split reproduces
+//! [`Swarm::step`](crate::swarm::Swarm::step) bit for bit ([`LocalSplit`] runs it in
+//! process over in-memory queues; docs/deploy.md describes the exchange).
+//!
+//! # One stage
+//!
+//! A step has one stage (Euler) or four (RK4); stage s of step k is at
+//! $t = k\,\Delta t$ (+ $c_s \Delta t$). In each stage:
+//!
+//! 1. the world sends robot i its [`Measurement`] at the stage's state;
+//! 2. with absolute sensing robot i sends its [`PositionBroadcast`] (the position its
+//!    neighbours' laws read: $\bar p_i$ with the observer, else $\hat p_i$) to the robots that
+//!    see it (its in-neighbours);
+//! 3. robot i evaluates its out-edges (the FOV mask at the first stage, frozen for the others)
+//!    and sends the world its [`Command`];
+//! 4. with adaptive gains, robot i sends each out-neighbour h its [`GradientTerms`], the terms of
+//!    $\nabla_{p_h} F$ that i's pairs contribute, and then, having its own
+//!    $\nabla_{s_i} F$ and $\deg_i$, sends its in-neighbours its [`BetaShare`]
+//!    $\beta_i / \deg_i$; with the shares of its out-neighbours it has $\dot k_e$ of its
+//!    out-edges;
+//! 5. robot i advances its own state (gains, $\bar p_i$, $\hat\delta_i$) to the next stage's
+//!    input, or at the last stage to the step's end (the gains projected onto
+//!    $[k_{min}, k_{max}]$); the world does the same with the poses once it has every command.
+//!
+//! # What the split does not carry
+//!
+//! Configurations whose law reads more than a robot and its neighbours' broadcasts are
+//! refused ([`World::new`], [`RobotController::new`]): the MATLAB switches (the lagged mask,
+//! the all-pairs spring, the leader feed-forward), the reactions to the detector's alarms
+//! (they replace a camera by a broadcast), and [`Kernel::Fast`]
+//! (whose step also zeroes subnormal state entries). The detector observes and never acts, so
+//! a configuration with one is accepted and the split's trajectory is the swarm's; the split
+//! does not run the detector itself.
+
+mod controller;
+mod local;
+mod world;
+
+pub use controller::RobotController;
+pub use local::{LocalSplit, Message};
+pub use world::World;
+
+use crate::config::{Kernel, LeaderFeedforward, MatlabCompat, StepError, SwarmConfig};
+use crate::error::ConfigError;
+use nalgebra::Vector2;
+
+/// What the world sends robot i at each stage: the stage's time and what its sensors give.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measurement {
+    /// The robot (0-based).
+    pub robot: usize,
+    /// The step k this stage belongs to.
+    pub step: u64,
+    /// The stage (0 for Euler; 0–3 for RK4).
+    pub stage: usize,
+    /// The stage's time (s).
+    pub t_s: f64,
+    /// The heading $\theta_i$ (rad).
+    pub theta_rad: f64,
+    /// The position measurement $\hat p_i = p_i + \delta^p_i(t)$ (world frame, m). The
+    /// observer reads it, or the law when there is no observer; when no robot has a sensor
+    /// fault and there is no observer it is $p_i$ itself.
+    pub position_m: Vector2<f64>,
+    /// The disturbance $\delta^u_i(t)$ the actuators add to the commanded velocity (world
+    /// frame, m/s): what odometry measures as the applied velocity minus the command. The
+    /// adaptive law's $\beta_i$ reads the applied velocity without the observer, and with it
+    /// under relative sensing.
+    pub actuator_offset_mps: Vector2<f64>,
+    /// Relative sensing with adaptive gains: the true position $p_i$ (world frame, m), the
+    /// point where the Hessian blocks of the edge model are evaluated. The law's numbers depend
+    /// on it only through rounding, but the same bits need the same point. Zero otherwise.
+    pub origin_m: Vector2<f64>,
+    /// Relative sensing: the camera's $z_{ij}$ of every out-edge (i, j) in edge order (the
+    /// tail's body frame, m), `None` where the camera sees nothing (the head outside the FOV, a
+    /// dropout). Empty with absolute sensing.
+    pub camera_m: Vec<Option<Vector2<f64>>>,
+}
+
+/// What robot j sends the robots that see it (absolute sensing), each stage: the position
+/// their laws read for j.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionBroadcast {
+    /// The sender j.
+    pub from: usize,
+    /// Step.
+    pub step: u64,
+    /// Stage.
+    pub stage: usize,
+    /// $\bar p_j$ with the observer, else $\hat p_j$ (world frame, m).
+    pub position_m: Vector2<f64>,
+}
+
+/// What robot i sends the world each stage: its commanded input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// The robot.
+    pub robot: usize,
+    /// Step.
+    pub step: u64,
+    /// Stage.
+    pub stage: usize,
+    /// The commanded planar velocity $\bar u_i$ (world frame, m/s); the world adds
+    /// $\delta^u_i$.
+    pub velocity_mps: Vector2<f64>,
+    /// The commanded yaw rate $\omega_i$ (rad/s).
+    pub yaw_rate_rps: f64,
+    /// The observer's correction $W_i$ (m/s) when the robot is driven by it (reading (a),
+    /// [`ObserverConfig::drive_with_w`](crate::swarm::ObserverConfig::drive_with_w)); the world
+    /// adds it after $\delta^u_i$.
+    pub observer_drive_mps: Option<Vector2<f64>>,
+}
+
+/// What tail i sends its out-neighbour h each stage with adaptive gains: the terms of
+/// $\nabla_{p_h} F$ from i's pairs, in the order the law adds them (for each active pair
+/// (i, l) in edge order, $-k_{ih} H_{ih}^\top \rho_{il}$, and after pair (i, h) itself
+/// $H_{ih}^\top r_{ih} - g_A$; [`crate::adaptive`]). h adds them in that order, tail by tail
+/// in ascending order with its own terms at its own place, and so gets $\nabla_{s_h} F$ bit for
+/// bit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GradientTerms {
+    /// The tail i.
+    pub from: usize,
+    /// The head h.
+    pub to: usize,
+    /// Step.
+    pub step: u64,
+    /// Stage.
+    pub stage: usize,
+    /// Whether the edge (i, h) acts (it then counts in $\deg_h$).
+    pub active: bool,
+    /// The terms ($\partial F / \partial p_h$ in the world frame, in the units of $F$ per m);
+    /// empty when the edge does not act.
+    pub terms: Vec<Vector2<f64>>,
+}
+
+/// What robot j sends the robots that see it each stage with adaptive gains: its share of the
+/// cancellation term, $\beta_j / \deg_j$, which every edge at j adds to its $c_e$.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BetaShare {
+    /// The sender j.
+    pub from: usize,
+    /// Step.
+    pub step: u64,
+    /// Stage.
+    pub stage: usize,
+    /// $\beta_j / \deg_j$ (0 when no active edge touches j; in the units of $F$ per s).
+    pub share: f64,
+}
+
+/// What can go wrong in the split: a step of the law, or a message the receiver did not
+/// expect.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SplitError {
+    /// The step failed ([`StepError`]).
+    Step(StepError),
+    /// A message out of turn, for another step or stage, or from a robot that is not a
+    /// neighbour.
+    Protocol {
+        /// Who received it.
+        receiver: String,
+        /// What it expected.
+        expected: String,
+        /// What came.
+        found: String,
+    },
+}
+
+impl std::fmt::Display for SplitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Step(e) => e.fmt(f),
+            Self::Protocol {
+                receiver,
+                expected,
+                found,
+            } => write!(f, "{receiver}: expected {expected}, found {found}"),
+        }
+    }
+}
+
+impl std::error::Error for SplitError {}
+
+impl From<StepError> for SplitError {
+    fn from(e: StepError) -> Self {
+        Self::Step(e)
+    }
+}
+
+/// A [`SplitError::Protocol`].
+fn protocol(
+    receiver: impl std::fmt::Display,
+    expected: impl std::fmt::Display,
+    found: impl std::fmt::Display,
+) -> SplitError {
+    SplitError::Protocol {
+        receiver: receiver.to_string(),
+        expected: expected.to_string(),
+        found: found.to_string(),
+    }
+}
+
+/// Refuses what the split does not carry (module docs), naming the field.
+fn check_splittable(cfg: &SwarmConfig) -> Result<(), ConfigError> {
+    let refuse = |field: &str, found: &str| {
+        Err(ConfigError::new(
+            field,
+            "its default in a split run (the law of one robot reads only its measurements and its neighbours' broadcasts)",
+            found,
+        ))
+    };
+    let c = &cfg.compat;
+    if c.lagged_mask_and_spring {
+        return refuse("compat.lagged_mask_and_spring", "on");
+    }
+    if c.spring_rest_length_m.is_some() {
+        return refuse("compat.spring_rest_length_m", "a rest length");
+    }
+    if c.leader_feedforward != LeaderFeedforward::Off {
+        return refuse("compat.leader_feedforward", "a leader feed-forward");
+    }
+    debug_assert!(
+        MatlabCompat {
+            leader_feedforward: LeaderFeedforward::Off,
+            ..*c
+        } == MatlabCompat::default()
+    );
+    if cfg.reaction.is_some() {
+        return refuse("reaction", "reactions to the detector's alarms");
+    }
+    if cfg.kernel == Kernel::Fast {
+        return refuse("kernel", "\"fast\"");
+    }
+    Ok(())
+}
