@@ -39,6 +39,7 @@
 mod controller;
 mod local;
 mod world;
+pub mod wire;
 
 pub use controller::RobotController;
 pub use local::{LocalSplit, Message};
