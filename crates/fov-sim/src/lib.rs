@@ -5,6 +5,8 @@
 
 pub mod agents;
 pub mod campaign;
+#[cfg(feature = "deploy")]
+pub mod deploy;
 pub mod design;
 pub mod detect;
 pub mod env;

@@ -38,8 +38,8 @@
 
 mod controller;
 mod local;
-mod world;
 pub mod wire;
+mod world;
 
 pub use controller::RobotController;
 pub use local::{LocalSplit, Message};
@@ -48,6 +48,11 @@ pub use world::World;
 use crate::config::{Kernel, LeaderFeedforward, MatlabCompat, StepError, SwarmConfig};
 use crate::error::ConfigError;
 use nalgebra::Vector2;
+
+/// The stages of a step of `integrator`: 1 for Euler, 4 for RK4.
+pub fn stage_count(integrator: crate::config::Integrator) -> usize {
+    crate::step::robot::stage_count(integrator)
+}
 
 /// What the world sends robot i at each stage: the stage's time and what its sensors give.
 #[derive(Debug, Clone, PartialEq)]

@@ -175,7 +175,8 @@ impl Writer {
     }
     fn id(&mut self, v: usize) {
         // Robot numbers, stages and list lengths of a split stay far below 2^32.
-        self.0.extend_from_slice(&u32::try_from(v).unwrap_or(u32::MAX).to_le_bytes());
+        self.0
+            .extend_from_slice(&u32::try_from(v).unwrap_or(u32::MAX).to_le_bytes());
     }
     fn u64(&mut self, v: u64) {
         self.0.extend_from_slice(&v.to_le_bytes());
@@ -277,7 +278,14 @@ mod tests {
                 position_m: v(f64::MIN_POSITIVE / 4.0, -1.55),
                 actuator_offset_mps: v(f64::NAN, f64::INFINITY),
                 origin_m: v(1e300, -1e-300),
-                camera_m: vec![Some(v(3.0, 1.0)), None, None, None, Some(v(-0.0, 0.0)), None],
+                camera_m: vec![
+                    Some(v(3.0, 1.0)),
+                    None,
+                    None,
+                    None,
+                    Some(v(-0.0, 0.0)),
+                    None,
+                ],
             }),
             Message::Position(PositionBroadcast {
                 from: 0,
@@ -351,10 +359,16 @@ mod tests {
             let mut longer = bytes.clone();
             longer.push(0);
             let err = decode(&longer).unwrap_err();
-            assert_eq!((err.expected.as_str(), err.at), ("the message's end", bytes.len()));
+            assert_eq!(
+                (err.expected.as_str(), err.at),
+                ("the message's end", bytes.len())
+            );
         }
         let err = decode(&[9, 0, 0]).unwrap_err();
-        assert!(err.to_string().contains("a tag between 1 and 5 at byte 0"), "{err}");
+        assert!(
+            err.to_string().contains("a tag between 1 and 5 at byte 0"),
+            "{err}"
+        );
         // A terms message whose length asks for far more than it holds.
         let mut bytes = encode(&samples()[4]);
         let at = 1 + 4 + 4 + 8 + 4 + 1;
