@@ -514,8 +514,12 @@ fn the_formation_tasks_environment_step_allocates_nothing() {
     };
     let d = FormationTask::obs_len(&initial);
     let mut batch = FormationBatch::new(task, initial, 3).unwrap();
-    let (mut obs, mut reward, mut error, mut lost) =
-        (vec![0.0f32; 6 * d], vec![0.0; 6], vec![0.0; 6], vec![0u32; 6]);
+    let (mut obs, mut reward, mut error, mut lost) = (
+        vec![0.0f32; 6 * d],
+        vec![0.0; 6],
+        vec![0.0; 6],
+        vec![0u32; 6],
+    );
     let mut out = AgentOutputs {
         obs: &mut obs,
         reward: &mut reward,
@@ -529,7 +533,9 @@ fn the_formation_tasks_environment_step_allocates_nothing() {
     }
     let before = count();
     for k in 0..40 {
-        let a: Vec<f64> = (0..18).map(|c| 0.1 * f64::from((c + k) % 5) - 0.2).collect();
+        let a: Vec<f64> = (0..18)
+            .map(|c| 0.1 * f64::from((c + k) % 5) - 0.2)
+            .collect();
         let base = count();
         for env in envs.iter_mut() {
             let r = FormationBatch::step_env(task, initial, env, &a, &mut out, &never).unwrap();

@@ -219,3 +219,51 @@ fn what_the_split_does_not_carry_is_refused_naming_the_field() {
         assert!(err.to_string().contains(field), "{name}: {err}");
     }
 }
+
+#[test]
+fn messages_out_of_turn_are_refused_naming_what_was_expected() {
+    use fov_core::robot::{Command, RobotController, SplitError, World};
+    let b = Scenario::builtin("paper").unwrap().build().unwrap();
+    let mut world = World::new(b.config.clone(), b.graph.clone(), &b.poses).unwrap();
+    let m0 = world.measurement(0);
+    // A controller from another robot's first measurement.
+    let err = RobotController::new(b.config.clone(), b.graph.clone(), 1, &m0).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("robot 2's measurement of step 0 stage 0"),
+        "{err}"
+    );
+    let mut c0 = RobotController::new(b.config.clone(), b.graph.clone(), 0, &m0).unwrap();
+    // A command before the measurement.
+    let err = c0.command().unwrap_err();
+    assert!(matches!(err, SplitError::Protocol { .. }), "{err}");
+    // Robot 1 sees robot 2: no command before robot 2's position.
+    c0.measure(m0.clone()).unwrap();
+    let err = c0.command().unwrap_err();
+    assert!(err.to_string().contains("robot 2's position"), "{err}");
+    // The same measurement twice.
+    let err = c0.measure(m0).unwrap_err().to_string();
+    let want = "robot 1: expected what its command (its heads' positions) of step 0 stage 0 takes, found a measurement of step 0 stage 0";
+    assert_eq!(err, want);
+    // The world: a command of another stage, twice the same robot, a stage's end too early.
+    let cmd = |robot, step| Command {
+        robot,
+        step,
+        stage: 0,
+        velocity_mps: nalgebra::Vector2::zeros(),
+        yaw_rate_rps: 0.0,
+        observer_drive_mps: None,
+    };
+    let err = world.command(&cmd(0, 3)).unwrap_err();
+    assert!(
+        err.to_string().contains("commands of step 0 stage 0"),
+        "{err}"
+    );
+    world.command(&cmd(0, 0)).unwrap();
+    let err = world.command(&cmd(0, 0)).unwrap_err();
+    assert!(err.to_string().contains("a command of robot 1"), "{err}");
+    let err = world.command(&cmd(6, 0)).unwrap_err();
+    assert!(err.to_string().contains("robots 1 to 6"), "{err}");
+    let err = world.finish_stage().unwrap_err();
+    assert!(err.to_string().contains("none from robot 2"), "{err}");
+}

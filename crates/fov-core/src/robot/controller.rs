@@ -32,6 +32,19 @@ enum Phase {
     Finish,
 }
 
+impl Phase {
+    /// The phase in words, for errors.
+    fn name(self) -> &'static str {
+        match self {
+            Self::Measure => "measurement",
+            Self::Command => "command (its heads' positions)",
+            Self::Terms => "gradient terms",
+            Self::Share => "share (its tails' gradient terms)",
+            Self::Finish => "stage's end (its heads' shares)",
+        }
+    }
+}
+
 /// Robot i's controller: the paper's law over its out-edges, its adaptive gains $k_e$ of
 /// those edges and its observer $(\bar p_i, \hat\delta_i)$, from its [`Measurement`]s and its
 /// neighbours' broadcasts alone, with the functions of [`crate::step`] the swarm's step runs.
@@ -228,10 +241,12 @@ impl RobotController {
             return Err(protocol(
                 format!("robot {}", self.id + 1),
                 format!(
-                    "{what} of step {} stage {} ({:?})",
-                    self.step, self.stage, self.phase
+                    "what its {} of step {} stage {} takes",
+                    self.phase.name(),
+                    self.step,
+                    self.stage
                 ),
-                format!("one of step {step} stage {stage} ({phase:?} expected)"),
+                format!("{what} of step {step} stage {stage}"),
             ));
         }
         Ok(())
@@ -315,8 +330,8 @@ impl RobotController {
         let Some(m) = self.meas.as_ref().filter(|_| self.phase == Phase::Command) else {
             return Err(protocol(
                 format!("robot {}", self.id + 1),
-                "a measurement before the command",
-                format!("{:?}", self.phase),
+                format!("what its {} takes", self.phase.name()),
+                "a request for the command",
             ));
         };
         if self.reads_positions()
