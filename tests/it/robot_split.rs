@@ -42,9 +42,8 @@ fn first_difference(
     None
 }
 
-/// Steps compared per scenario: 80 s of the paper's 250 s, into the leader's first turn (60 s to
-/// 100 s), so that every pose entry moves.
-const STEPS: u64 = 8_000;
+/// Steps compared per scenario: the paper's whole run of 250 s (both of the leader's turns).
+const STEPS: u64 = 25_000;
 
 #[test]
 fn the_split_of_paper_nominal_is_the_swarm_bit_for_bit() {

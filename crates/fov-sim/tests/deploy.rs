@@ -70,3 +70,11 @@ fn paper_over_zenoh_in_lockstep_is_the_swarm_bit_for_bit() {
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&got), bits(&want));
 }
+
+#[test]
+fn paper_relative_over_zenoh_in_lockstep_is_the_swarm_bit_for_bit() {
+    // The law reads the cameras' z_ij, which the world's measurements carry.
+    let (got, want) = deployed("paper-relative", 200);
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&got), bits(&want));
+}
