@@ -21,7 +21,7 @@ use fov_core::robot::{Message, RobotController, World, wire};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
 use std::time::{Duration, Instant};
 use zenoh::qos::CongestionControl;
-use zenoh::{Session, Wait};
+use zenoh::{Session as Peer, Wait};
 
 /// The network of one split run.
 #[derive(Debug, Clone)]
@@ -42,9 +42,9 @@ impl Net {
     }
 }
 
-/// Party `party`'s session: peer mode, multicast scouting off, listening on its port and
+/// Party `party`'s Zenoh peer: peer mode, multicast scouting off, listening on its port and
 /// connecting to the ports of the parties before it.
-fn open(net: &Net, party: usize) -> Result<Session> {
+fn open(net: &Net, party: usize) -> Result<Peer> {
     let endpoint = |p: u16| format!("\"tcp/127.0.0.1:{p}\"");
     let port = *net
         .ports
@@ -66,23 +66,21 @@ fn open(net: &Net, party: usize) -> Result<Session> {
     )?;
     zenoh::open(c)
         .wait()
-        .map_err(|e| anyhow!("opening the zenoh session of party {party}: {e}"))
+        .map_err(|e| anyhow!("opening party {party}'s Zenoh peer: {e}"))
 }
 
 /// Publishes `bytes` on `key`, blocking rather than dropping under congestion.
-fn put(session: &Session, key: &str, bytes: Vec<u8>) -> Result<()> {
-    session
-        .put(key, bytes)
+fn put(peer: &Peer, key: &str, bytes: Vec<u8>) -> Result<()> {
+    peer.put(key, bytes)
         .congestion_control(CongestionControl::Block)
         .wait()
         .map_err(|e| anyhow!("publishing on {key}: {e}"))
 }
 
 /// Subscribes to `key`, every sample's payload into `tx`.
-fn subscribe(session: &Session, key: &str, tx: &Sender<Vec<u8>>) -> Result<()> {
+fn subscribe(peer: &Peer, key: &str, tx: &Sender<Vec<u8>>) -> Result<()> {
     let tx = tx.clone();
-    session
-        .declare_subscriber(key)
+    peer.declare_subscriber(key)
         .callback(move |sample| {
             // A receiver gone means the party is stopping: nothing more to deliver.
             let _ = tx.send(sample.payload().to_bytes().into_owned());
@@ -120,7 +118,7 @@ impl Inbox {
                 Err(RecvTimeoutError::Timeout) => {
                     bail!("no {what} within {:?}", self.timeout)
                 }
-                Err(RecvTimeoutError::Disconnected) => bail!("the session closed before {what}"),
+                Err(RecvTimeoutError::Disconnected) => bail!("the Zenoh peer closed before {what}"),
             }
         }
     }
@@ -129,7 +127,7 @@ impl Inbox {
 /// The start (module docs): announces `party` until `started` says so, and returns once it
 /// holds what `done` asks of the parties' phases (`heard[p]`: the highest phase heard of p).
 fn barrier(
-    session: &Session,
+    peer: &Peer,
     net: &Net,
     party: usize,
     ready: &Receiver<Vec<u8>>,
@@ -143,7 +141,7 @@ fn barrier(
     loop {
         let all = heard.iter().all(|&h| h > 0);
         let phase = if all { 2 } else { 1 };
-        put(session, &net.key(&format!("ready/{party}")), vec![phase])?;
+        put(peer, &net.key(&format!("ready/{party}")), vec![phase])?;
         let tick = Instant::now() + Duration::from_millis(20);
         while let Ok(bytes) = ready.recv_timeout(tick.saturating_duration_since(Instant::now())) {
             if let [p0, p1, p2, p3, ph] = bytes[..] {
@@ -167,11 +165,10 @@ fn barrier(
 }
 
 /// The ready announcements: `ready/*` as (party as u32 LE, phase).
-fn subscribe_ready(session: &Session, net: &Net) -> Result<Receiver<Vec<u8>>> {
+fn subscribe_ready(peer: &Peer, net: &Net) -> Result<Receiver<Vec<u8>>> {
     let (tx, rx) = channel();
     let prefix = net.key("ready/");
-    session
-        .declare_subscriber(net.key("ready/*"))
+    peer.declare_subscriber(net.key("ready/*"))
         .callback(move |sample| {
             let key = sample.key_expr().as_str();
             let party = key
@@ -201,12 +198,12 @@ pub fn run_world(built: &Built, net: &Net, steps: u64) -> Result<World> {
     if net.ports.len() != n + 1 {
         bail!("{} ports for a world and {n} robots", net.ports.len());
     }
-    let session = open(net, 0)?;
+    let peer = open(net, 0)?;
     let (tx, rx) = channel();
-    subscribe(&session, &net.key("command/*"), &tx)?;
-    let ready = subscribe_ready(&session, net)?;
+    subscribe(&peer, &net.key("command/*"), &tx)?;
+    let ready = subscribe_ready(&peer, net)?;
     barrier(
-        &session,
+        &peer,
         net,
         0,
         &ready,
@@ -223,7 +220,7 @@ pub fn run_world(built: &Built, net: &Net, steps: u64) -> Result<World> {
             for i in 0..n {
                 let m = world.measurement(i);
                 put(
-                    &session,
+                    &peer,
                     &net.key(&format!("measure/{i}")),
                     wire::encode(&Message::Measurement(m)),
                 )?;
@@ -243,13 +240,12 @@ pub fn run_world(built: &Built, net: &Net, steps: u64) -> Result<World> {
         }
     }
     for _ in 0..5 {
-        put(&session, &net.key("done"), vec![1])?;
+        put(&peer, &net.key("done"), vec![1])?;
         std::thread::sleep(Duration::from_millis(10));
     }
-    session
-        .close()
+    peer.close()
         .wait()
-        .map_err(|e| anyhow!("closing the world's session: {e}"))?;
+        .map_err(|e| anyhow!("closing the world's Zenoh peer: {e}"))?;
     Ok(world)
 }
 
@@ -263,18 +259,18 @@ pub fn run_robot(built: &Built, net: &Net, id: usize, steps: u64) -> Result<Robo
     if id >= n || net.ports.len() != n + 1 {
         bail!("robot {} of {n} with {} ports", id + 1, net.ports.len());
     }
-    let session = open(net, id + 1)?;
+    let peer = open(net, id + 1)?;
     let (tx, rx) = channel();
-    subscribe(&session, &net.key(&format!("measure/{id}")), &tx)?;
+    subscribe(&peer, &net.key(&format!("measure/{id}")), &tx)?;
     let heads: Vec<usize> = g.out_neighbors(id).collect();
     for &j in &heads {
-        subscribe(&session, &net.key(&format!("position/{j}")), &tx)?;
-        subscribe(&session, &net.key(&format!("share/{j}")), &tx)?;
+        subscribe(&peer, &net.key(&format!("position/{j}")), &tx)?;
+        subscribe(&peer, &net.key(&format!("share/{j}")), &tx)?;
     }
-    subscribe(&session, &net.key(&format!("terms/*/{id}")), &tx)?;
+    subscribe(&peer, &net.key(&format!("terms/*/{id}")), &tx)?;
     let (done_tx, done_rx) = channel();
-    subscribe(&session, &net.key("done"), &done_tx)?;
-    let ready = subscribe_ready(&session, net)?;
+    subscribe(&peer, &net.key("done"), &done_tx)?;
+    let ready = subscribe_ready(&peer, net)?;
     let mut inbox = Inbox {
         rx,
         held: Vec::new(),
@@ -282,7 +278,7 @@ pub fn run_robot(built: &Built, net: &Net, id: usize, steps: u64) -> Result<Robo
     };
     // Announce until the first measurement comes (it is held for the first stage).
     barrier(
-        &session,
+        &peer,
         net,
         id + 1,
         &ready,
@@ -321,7 +317,7 @@ pub fn run_robot(built: &Built, net: &Net, id: usize, steps: u64) -> Result<Robo
             };
             if let Some(b) = c.measure(m)? {
                 put(
-                    &session,
+                    &peer,
                     &net.key(&format!("position/{id}")),
                     wire::encode(&Message::Position(b)),
                 )?;
@@ -340,14 +336,14 @@ pub fn run_robot(built: &Built, net: &Net, id: usize, steps: u64) -> Result<Robo
             }
             let cmd = c.command()?;
             put(
-                &session,
+                &peer,
                 &net.key(&format!("command/{id}")),
                 wire::encode(&Message::Command(cmd)),
             )?;
             if c.adaptive() {
                 for t in c.gradient_terms()? {
                     let key = net.key(&format!("terms/{id}/{}", t.to));
-                    put(&session, &key, wire::encode(&Message::Terms(t)))?;
+                    put(&peer, &key, wire::encode(&Message::Terms(t)))?;
                 }
                 for &i in &tails {
                     let what = format!("robot {}'s gradient terms", i + 1);
@@ -361,7 +357,7 @@ pub fn run_robot(built: &Built, net: &Net, id: usize, steps: u64) -> Result<Robo
                 }
                 let share = c.beta_share()?;
                 put(
-                    &session,
+                    &peer,
                     &net.key(&format!("share/{id}")),
                     wire::encode(&Message::Share(share)),
                 )?;
@@ -382,9 +378,8 @@ pub fn run_robot(built: &Built, net: &Net, id: usize, steps: u64) -> Result<Robo
     // The world says when every command is in; a robot that leaves earlier could take its
     // last samples with it.
     let _ = done_rx.recv_timeout(net.timeout);
-    session
-        .close()
+    peer.close()
         .wait()
-        .map_err(|e| anyhow!("closing robot {}'s session: {e}", id + 1))?;
+        .map_err(|e| anyhow!("closing robot {}'s Zenoh peer: {e}", id + 1))?;
     ctl.context("no step was taken")
 }
