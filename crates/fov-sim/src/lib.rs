@@ -6,6 +6,8 @@
 pub mod agents;
 pub mod campaign;
 pub mod cli;
+#[cfg(feature = "deploy")]
+pub mod deploy;
 pub mod design;
 pub mod detect;
 pub mod env;
