@@ -34,6 +34,10 @@ RUSTDOCFLAGS="-D warnings --html-in-header $(pwd)/crates/fov-core/katex-header.h
 step "cargo test (fov-core, fov-sim, cross-crate tests, doctests, fuzz and golden digests)"
 cargo test --locked
 
+step "the split by robot over Zenoh (the deploy feature, not in the default build)"
+cargo clippy --locked -p fov-sim --features deploy --all-targets -- -D warnings
+cargo test --locked -p fov-sim --features deploy --test deploy
+
 step "benchmarks, once each in test mode"
 cargo test --locked -p fov-benches --benches
 
