@@ -48,22 +48,7 @@ impl World {
     ) -> Result<Self, ConfigError> {
         check_splittable(&config)?;
         let n = graph.robots();
-        if initial_poses.len() != n {
-            return Err(ConfigError::new(
-                "robots",
-                format!("{n} initial poses (one per robot of the graph)"),
-                initial_poses.len(),
-            ));
-        }
-        for (i, p) in initial_poses.iter().enumerate() {
-            if !p.iter().all(|v| v.is_finite()) {
-                return Err(ConfigError::new(
-                    format!("robots[{i}].pose"),
-                    "finite x, y, θ",
-                    format!("{:?}", p.as_slice()),
-                ));
-            }
-        }
+        crate::swarm::check_initial_poses(n, initial_poses)?;
         let dynamics = Dynamics::new(config, graph)?;
         let x: Vec<f64> = initial_poses.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
         let ws = dynamics.workspace();

@@ -127,22 +127,7 @@ impl Swarm {
     ) -> Result<Self, ConfigError> {
         let n = graph.robots();
         let m = graph.edge_count();
-        if initial_poses.len() != n {
-            return Err(ConfigError::new(
-                "robots",
-                format!("{n} initial poses (one per robot of the graph)"),
-                initial_poses.len(),
-            ));
-        }
-        for (i, p) in initial_poses.iter().enumerate() {
-            if !p.iter().all(|v| v.is_finite()) {
-                return Err(ConfigError::new(
-                    format!("robots[{i}].pose"),
-                    "finite x, y, θ",
-                    format!("{:?}", p.as_slice()),
-                ));
-            }
-        }
+        check_initial_poses(n, initial_poses)?;
         let dynamics = Dynamics::new(config, graph)?;
         let x = dynamics.initial_state(initial_poses);
         let threads = match dynamics.cfg.threads {
@@ -638,4 +623,29 @@ fn sample_detector(
     d.camera_offsets(times.1, ws);
     let view = closed_loop::SampledStep::new(d, (times.0.to_bits(), before), ws);
     det.sample(&view, times.0, times.1, x);
+}
+
+/// Checks `initial_poses` against a graph of `n` robots: one pose per robot, every entry
+/// finite (errors name `robots` or `robots[i].pose`).
+pub(crate) fn check_initial_poses(
+    n: usize,
+    initial_poses: &[Vector3<f64>],
+) -> Result<(), ConfigError> {
+    if initial_poses.len() != n {
+        return Err(ConfigError::new(
+            "robots",
+            format!("{n} initial poses (one per robot of the graph)"),
+            initial_poses.len(),
+        ));
+    }
+    for (i, p) in initial_poses.iter().enumerate() {
+        if !p.iter().all(|v| v.is_finite()) {
+            return Err(ConfigError::new(
+                format!("robots[{i}].pose"),
+                "finite x, y, θ",
+                format!("{:?}", p.as_slice()),
+            ));
+        }
+    }
+    Ok(())
 }
