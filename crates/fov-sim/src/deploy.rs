@@ -155,9 +155,18 @@ fn barrier(
             return Ok(());
         }
         if Instant::now() > deadline {
-            let missing: Vec<usize> = (0..parties).filter(|&p| heard[p] < 2).collect();
+            let name = |p: usize| {
+                if p == 0 {
+                    "the world".to_string()
+                } else {
+                    format!("robot {p}")
+                }
+            };
+            let missing: Vec<String> = (0..parties).filter(|&p| heard[p] < 2).map(name).collect();
             bail!(
-                "party {party}: the parties {missing:?} were not all ready within {:?}",
+                "{}: start-up timeout: {} not ready within {:?}",
+                name(party),
+                missing.join(", "),
                 net.timeout
             );
         }
@@ -193,6 +202,20 @@ fn subscribe_ready(peer: &Peer, net: &Net) -> Result<Receiver<Vec<u8>>> {
 /// # Errors
 /// A party missing beyond the timeout, a message that is not the split's, an error of the step.
 pub fn run_world(built: &Built, net: &Net, steps: u64) -> Result<World> {
+    run_world_with(built, net, steps, &mut |_| Ok(()))
+}
+
+/// [`run_world`], calling `after_step(&world)` after every step (the world's poses are then
+/// those at the step's end); an error of `after_step` stops the world.
+///
+/// # Errors
+/// As [`run_world`], and `after_step`'s.
+pub fn run_world_with(
+    built: &Built,
+    net: &Net,
+    steps: u64,
+    after_step: &mut dyn FnMut(&World) -> Result<()>,
+) -> Result<World> {
     let mut world = World::new(built.config.clone(), built.graph.clone(), &built.poses)?;
     let n = world.robots();
     if net.ports.len() != n + 1 {
@@ -238,6 +261,7 @@ pub fn run_world(built: &Built, net: &Net, steps: u64) -> Result<World> {
             }
             world.finish_stage()?;
         }
+        after_step(&world)?;
     }
     for _ in 0..5 {
         put(&peer, &net.key("done"), vec![1])?;

@@ -14,6 +14,8 @@ use std::ffi::OsString;
 use std::io::Write;
 
 mod campaign;
+#[cfg(feature = "deploy")]
+mod deploy;
 mod design;
 mod graph;
 mod progress;
@@ -92,6 +94,16 @@ enum Command {
     /// Make the temporary file a killed run left (`.<name>.<random>.part`) into the complete
     /// MCAP log or CSV it stands for.
     Recover(recover::RecoverArgs),
+    /// The world of the split by robot as a Zenoh peer, in lockstep with `fov robot` processes;
+    /// writes `fov run`'s outputs (cargo feature `deploy`).
+    #[cfg(feature = "deploy")]
+    World(deploy::WorldArgs),
+    /// Robot I's controller as a Zenoh peer, in lockstep with `fov world` (feature `deploy`).
+    #[cfg(feature = "deploy")]
+    Robot(deploy::RobotArgs),
+    /// Start one `fov world` and n `fov robot` processes and wait for them (feature `deploy`).
+    #[cfg(feature = "deploy")]
+    Deploy(deploy::DeployArgs),
 }
 
 /// The arguments of `fov campaign` (implemented in [`campaign`]).
@@ -278,5 +290,11 @@ fn dispatch(cmd: Command) -> Result<Status> {
         Command::Campaigns => scenarios::list_campaigns(),
         Command::ShowCampaign { name } => scenarios::show_campaign(&name),
         Command::Recover(args) => recover::command(&args),
+        #[cfg(feature = "deploy")]
+        Command::World(args) => deploy::world(args),
+        #[cfg(feature = "deploy")]
+        Command::Robot(args) => deploy::robot(args),
+        #[cfg(feature = "deploy")]
+        Command::Deploy(args) => deploy::deploy(args),
     }
 }

@@ -398,7 +398,7 @@ fn fixed(v: f64, decimals: usize) -> String {
     }
 }
 
-fn print_summary(s: &Summary) {
+pub(super) fn print_summary(s: &Summary) {
     println!(
         "scenario {}: {}, {}",
         s.scenario,
