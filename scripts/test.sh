@@ -37,6 +37,7 @@ cargo test --locked
 step "the split by robot over Zenoh (the deploy feature, not in the default build)"
 cargo clippy --locked -p fov-sim --features deploy --all-targets -- -D warnings
 cargo test --locked -p fov-sim --features deploy --test deploy
+cargo test --locked -p fov-sim --features deploy --test deploy_cli
 
 step "benchmarks, once each in test mode"
 cargo test --locked -p fov-benches --benches

@@ -95,6 +95,13 @@ fn load(scenario: &str) -> Result<Built> {
     Ok(built)
 }
 
+fn check_timeout(timeout_s: f64) -> Result<()> {
+    if !(timeout_s.is_finite() && timeout_s > 0.0 && timeout_s <= 86_400.0) {
+        bail!("--timeout-s: expected seconds in (0, 86400], found {timeout_s}");
+    }
+    Ok(())
+}
+
 fn net(args: &NetArgs, robots: usize) -> Result<Net> {
     if args.ports.len() != robots + 1 {
         bail!(
@@ -103,12 +110,7 @@ fn net(args: &NetArgs, robots: usize) -> Result<Net> {
             args.ports.len()
         );
     }
-    if !(args.timeout_s.is_finite() && args.timeout_s > 0.0 && args.timeout_s <= 86_400.0) {
-        bail!(
-            "--timeout-s: expected seconds in (0, 86400], found {}",
-            args.timeout_s
-        );
-    }
+    check_timeout(args.timeout_s)?;
     if args.run.is_empty() || args.run.contains(['/', '*', '$', '?', '#']) {
         bail!(
             "--run: expected a name without `/`, `*`, `$`, `?`, `#`, found `{}`",
@@ -234,6 +236,7 @@ pub fn deploy(args: DeployArgs) -> Result<Status> {
             "--lockstep: expected it (the only mode of `fov deploy` so far), found no --lockstep"
         );
     }
+    check_timeout(args.timeout_s)?;
     let built = load(&args.scenario)?;
     let n = built.graph.robots();
     let ports = free_ports(n + 1)?;

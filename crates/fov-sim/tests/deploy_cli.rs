@@ -1,0 +1,138 @@
+//! `fov deploy --lockstep`, `fov world` and `fov robot` end to end (`--features deploy`): one
+//! process per party writes `fov run`'s CSV and summary, and bad input gets a one-line error.
+#![cfg(feature = "deploy")]
+
+mod common;
+
+use common::{fov_in, json};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// The built-in `name` with `t_final_s = t_final_s` (and `extra` appended) as a file in `dir`.
+fn short(dir: &Path, name: &str, t_final_s: f64, extra: &str) -> String {
+    let (code, toml, err) = fov_in(dir, &["show", name]);
+    assert_eq!(code, 0, "{err}");
+    assert!(toml.contains("t_final_s = 250.0\n"), "{toml}");
+    let toml = toml.replace(
+        "t_final_s = 250.0\n",
+        &format!("t_final_s = {t_final_s:?}\n{extra}"),
+    );
+    let path = dir.join(format!("{name}-short.toml"));
+    std::fs::write(&path, toml).unwrap();
+    path.display().to_string()
+}
+
+/// The summary without what differs between two runs of the same trajectory.
+fn comparable(mut v: serde_json::Value) -> serde_json::Value {
+    let o = v.as_object_mut().unwrap();
+    o.remove("wall_s").unwrap();
+    o.remove("outputs").unwrap();
+    v
+}
+
+/// `fov deploy SCENARIO --lockstep --csv A --json` and `fov run SCENARIO --csv B --json`
+/// write the same CSV, byte for byte, and the same summary.
+fn deploy_is_run(name: &str, t_final_s: f64) {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short(dir.path(), name, t_final_s, "");
+    let (code, deployed, err) = fov_in(
+        dir.path(),
+        &["deploy", &sc, "--lockstep", "--csv", "A.csv", "--json"],
+    );
+    assert_eq!(code, 0, "{err}");
+    let (code, ran, err) = fov_in(
+        dir.path(),
+        &["run", &sc, "--no-log", "--csv", "B.csv", "--json"],
+    );
+    assert_eq!(code, 0, "{err}");
+    let a = std::fs::read(dir.path().join("A.csv")).unwrap();
+    let b = std::fs::read(dir.path().join("B.csv")).unwrap();
+    let rows = (t_final_s / 0.01).round() as usize + 2; // header, t = 0, every step
+    assert_eq!(a.iter().filter(|&&c| c == b'\n').count(), rows);
+    assert!(a == b, "the CSVs of fov deploy and fov run differ");
+    let (d, r) = (json(&deployed), json(&ran));
+    assert_eq!(d["outputs"]["csv"], "A.csv");
+    assert_eq!(comparable(d), comparable(r));
+}
+
+#[test]
+fn deploy_paper_nominal_writes_fov_runs_csv_and_summary() {
+    deploy_is_run("paper-nominal", 2.0);
+}
+
+#[test]
+fn deploy_paper_writes_fov_runs_csv_and_summary() {
+    // Adaptive gains, the observer, a sensor attack, actuator faults: five rounds a stage.
+    deploy_is_run("paper", 1.0);
+}
+
+/// A one-line error on stderr with exit status 1, holding every one of `needles`.
+fn one_line_error(code: i32, err: &str, needles: &[&str]) {
+    assert_eq!(code, 1, "{err}");
+    let lines: Vec<&str> = err.lines().filter(|l| !l.starts_with("warning:")).collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(lines[0].starts_with("error: "), "{err}");
+    for n in needles {
+        assert!(lines[0].contains(n), "no `{n}` in {err}");
+    }
+}
+
+#[test]
+fn robot_refuses_an_id_outside_one_to_n() {
+    let dir = tempfile::tempdir().unwrap();
+    for id in ["0", "7"] {
+        let (code, _, err) = fov_in(
+            dir.path(),
+            &[
+                "robot",
+                "paper-nominal",
+                "--id",
+                id,
+                "--ports",
+                "1,2,3,4,5,6,7",
+            ],
+        );
+        one_line_error(
+            code,
+            &err,
+            &["--id", "between 1 and 6", &format!("found {id}")],
+        );
+    }
+}
+
+#[test]
+fn deploy_refuses_what_the_split_does_not_carry_naming_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, _, err) = fov_in(dir.path(), &["deploy", "matlab-n5", "--lockstep"]);
+    one_line_error(code, &err, &["compat.lagged_mask_and_spring"]);
+    let fast = short(dir.path(), "paper-nominal", 1.0, "kernel = \"fast\"\n");
+    let (code, _, err) = fov_in(dir.path(), &["deploy", &fast, "--lockstep"]);
+    one_line_error(code, &err, &["kernel", "fast"]);
+    let (code, _, err) = fov_in(dir.path(), &["deploy", "paper-nominal"]);
+    one_line_error(code, &err, &["--lockstep"]);
+}
+
+#[test]
+fn a_world_without_robots_stops_at_its_start_up_timeout() {
+    let dir = tempfile::tempdir().unwrap();
+    let ports: Vec<String> = (0..7)
+        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap())
+        .collect::<Vec<_>>()
+        .iter()
+        .map(|l| l.local_addr().unwrap().port().to_string())
+        .collect();
+    let t0 = Instant::now();
+    let (code, _, err) = fov_in(
+        dir.path(),
+        &[
+            "world",
+            "paper-nominal",
+            "--ports",
+            &ports.join(","),
+            "--timeout-s",
+            "1",
+        ],
+    );
+    assert!(t0.elapsed() < Duration::from_secs(20));
+    one_line_error(code, &err, &["start-up timeout", "robot 1", "robot 6"]);
+}
