@@ -33,6 +33,27 @@ pub struct NetArgs {
     /// stops with an error.
     #[arg(long, value_name = "S", default_value_t = 30.0)]
     pub timeout_s: f64,
+    /// Exit (status 1) as soon as this process's parent is no longer the process PID: `fov
+    /// deploy` passes its own, so that its children end when it dies, even by SIGKILL.
+    #[arg(long, value_name = "PID", hide = true)]
+    pub exit_with_parent: Option<u32>,
+}
+
+/// With `--exit-with-parent PID`, a thread that ends the process once its parent is no longer
+/// PID (the parent died and the process was reparented), checked every 100 ms.
+fn watch_parent(args: &NetArgs, who: String) {
+    let Some(pid) = args.exit_with_parent else {
+        return;
+    };
+    std::thread::spawn(move || {
+        loop {
+            if std::os::unix::process::parent_id() != pid {
+                eprintln!("error: {who}: its parent `fov deploy` (process {pid}) is gone");
+                std::process::exit(1);
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    });
 }
 
 /// The flags of `fov world`.
@@ -129,6 +150,7 @@ pub fn world(args: WorldArgs) -> Result<Status> {
     let mut built = load(&args.scenario)?;
     let n = built.graph.robots();
     let net = net(&args.net, n)?;
+    watch_parent(&args.net, "the world".into());
     if let Some(w) = built.first_step_warning() {
         built.warnings.push(w);
     }
@@ -211,6 +233,7 @@ pub fn robot(args: RobotArgs) -> Result<Status> {
         );
     }
     let net = net(&args.net, n)?;
+    watch_parent(&args.net, format!("robot {}", args.id));
     run_robot(&built, &net, (args.id - 1) as usize, built.steps)?;
     Ok(0)
 }
@@ -250,6 +273,7 @@ pub fn deploy(args: DeployArgs) -> Result<Status> {
     let interrupt = crate::interrupt::cooperative()
         .context("cannot install the SIGINT/SIGTERM/SIGHUP handlers")?;
     let timeout = args.timeout_s.to_string();
+    let parent = std::process::id().to_string();
     let spawn = |sub: &[String], stdout: Stdio| -> Result<Child> {
         use std::os::unix::process::CommandExt;
         Command::new(&exe)
@@ -261,6 +285,8 @@ pub fn deploy(args: DeployArgs) -> Result<Status> {
                 &run,
                 "--timeout-s",
                 &timeout,
+                "--exit-with-parent",
+                &parent,
             ])
             .stdout(stdout)
             .process_group(0)
