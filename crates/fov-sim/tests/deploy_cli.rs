@@ -136,3 +136,84 @@ fn a_world_without_robots_stops_at_its_start_up_timeout() {
     assert!(t0.elapsed() < Duration::from_secs(20));
     one_line_error(code, &err, &["start-up timeout", "robot 1", "robot 6"]);
 }
+
+/// The processes whose parent is `pid` (from /proc).
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(child) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid ...: the command name may hold spaces, so after the last `)`.
+        let rest = &stat[stat.rfind(')').unwrap() + 2..];
+        let ppid: u32 = rest.split(' ').nth(1).unwrap().parse().unwrap();
+        if ppid == pid {
+            out.push(child);
+        }
+    }
+    out
+}
+
+/// Whether process `pid` still runs (a zombie does not).
+fn running(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| !s[s.rfind(')').unwrap() + 2..].starts_with('Z'))
+        .unwrap_or(false)
+}
+
+/// Starts `fov deploy paper-nominal --lockstep` (250 s: long enough) and returns it once its
+/// world and six robots run, with their process ids.
+fn deploy_running(dir: &Path) -> (std::process::Child, Vec<u32>) {
+    let parent = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
+        .current_dir(dir)
+        .args(["deploy", "paper-nominal", "--lockstep"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    loop {
+        let kids = children_of(parent.id());
+        if kids.len() == 7 {
+            std::thread::sleep(Duration::from_millis(500));
+            return (parent, kids);
+        }
+        assert!(t0.elapsed() < Duration::from_secs(20), "{kids:?}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn sigint_to_deploy_stops_every_child_with_status_130() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut parent, kids) = deploy_running(dir.path());
+    let sent = std::process::Command::new("kill")
+        .args(["-INT", &parent.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let status = parent.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    for k in kids {
+        assert!(!running(k), "child {k} still runs");
+    }
+}
+
+#[test]
+fn the_children_of_a_killed_deploy_exit() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut parent, kids) = deploy_running(dir.path());
+    parent.kill().unwrap();
+    parent.wait().unwrap();
+    let t0 = Instant::now();
+    while kids.iter().any(|&k| running(k)) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "children still running after their parent's SIGKILL"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
