@@ -165,9 +165,10 @@ fn running(pid: u32) -> bool {
 }
 
 /// Starts `fov deploy paper-nominal --lockstep` (250 s: long enough) and returns it once its
-/// world and six robots run, with their process ids.
+/// world and six robots run, with their process ids. The caller waits for it.
+#[allow(clippy::zombie_processes)]
 fn deploy_running(dir: &Path) -> (std::process::Child, Vec<u32>) {
-    let parent = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
+    let mut parent = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
         .current_dir(dir)
         .args(["deploy", "paper-nominal", "--lockstep"])
         .stdout(std::process::Stdio::null())
@@ -181,7 +182,11 @@ fn deploy_running(dir: &Path) -> (std::process::Child, Vec<u32>) {
             std::thread::sleep(Duration::from_millis(500));
             return (parent, kids);
         }
-        assert!(t0.elapsed() < Duration::from_secs(20), "{kids:?}");
+        if t0.elapsed() > Duration::from_secs(20) {
+            let _ = parent.kill();
+            let _ = parent.wait();
+            panic!("fov deploy did not start its 7 children within 20 s: {kids:?}");
+        }
         std::thread::sleep(Duration::from_millis(50));
     }
 }
