@@ -249,14 +249,24 @@ pub fn run_world_with(
                 )?;
             }
             let (step, stage) = (world.steps(), world.stage());
+            let mut commanded = vec![false; n];
             for _ in 0..n {
                 let what = format!("command of step {step} stage {stage}");
-                let msg = inbox.wait(
-                    &what,
-                    |m| matches!(m, Message::Command(c) if (c.step, c.stage) == (step, stage)),
-                )?;
+                let msg = inbox
+                    .wait(
+                        &what,
+                        |m| matches!(m, Message::Command(c) if (c.step, c.stage) == (step, stage)),
+                    )
+                    .with_context(|| {
+                        let missing: Vec<String> = (0..n)
+                            .filter(|&i| !commanded[i])
+                            .map(|i| format!("robot {}", i + 1))
+                            .collect();
+                        format!("the world: waiting for {}", missing.join(", "))
+                    })?;
                 if let Message::Command(c) = msg {
                     world.command(&c)?;
+                    commanded[c.robot] = true;
                 }
             }
             world.finish_stage()?;
