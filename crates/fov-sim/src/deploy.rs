@@ -34,6 +34,18 @@ pub struct Net {
     /// How long a party waits for one message (or, at the start, for every party) before it
     /// gives up.
     pub timeout: Duration,
+    /// This party's own Zenoh endpoints (`tcp/HOST:PORT`, ...), replacing those derived from
+    /// [`Net::ports`] when given; `ports` then only counts the parties (its values unused).
+    pub endpoints: Option<Endpoints>,
+}
+
+/// A party's Zenoh endpoints.
+#[derive(Debug, Clone, Default)]
+pub struct Endpoints {
+    /// To listen on.
+    pub listen: Vec<String>,
+    /// To connect to.
+    pub connect: Vec<String>,
 }
 
 impl Net {
@@ -43,14 +55,24 @@ impl Net {
 }
 
 /// Party `party`'s Zenoh peer: peer mode, multicast scouting off, listening on its port and
-/// connecting to the ports of the parties before it.
+/// connecting to the ports of the parties before it (or on and to [`Net::endpoints`]).
 fn open(net: &Net, party: usize) -> Result<Peer> {
     let endpoint = |p: u16| format!("\"tcp/127.0.0.1:{p}\"");
     let port = *net
         .ports
         .get(party)
         .with_context(|| format!("no port for party {party} ({} given)", net.ports.len()))?;
-    let connect: Vec<String> = net.ports[..party].iter().map(|&p| endpoint(p)).collect();
+    let quote = |e: &String| format!("{e:?}");
+    let (listen, connect): (Vec<String>, Vec<String>) = match &net.endpoints {
+        Some(e) => (
+            e.listen.iter().map(quote).collect(),
+            e.connect.iter().map(quote).collect(),
+        ),
+        None => (
+            vec![endpoint(port)],
+            net.ports[..party].iter().map(|&p| endpoint(p)).collect(),
+        ),
+    };
     let mut c = zenoh::Config::default();
     let set = |c: &mut zenoh::Config, key: &str, value: &str| {
         c.insert_json5(key, value)
@@ -58,7 +80,11 @@ fn open(net: &Net, party: usize) -> Result<Peer> {
     };
     set(&mut c, "mode", "\"peer\"")?;
     set(&mut c, "scouting/multicast/enabled", "false")?;
-    set(&mut c, "listen/endpoints", &format!("[{}]", endpoint(port)))?;
+    set(
+        &mut c,
+        "listen/endpoints",
+        &format!("[{}]", listen.join(",")),
+    )?;
     set(
         &mut c,
         "connect/endpoints",

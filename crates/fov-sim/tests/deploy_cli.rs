@@ -222,3 +222,56 @@ fn the_children_of_a_killed_deploy_exit() {
         std::thread::sleep(Duration::from_millis(50));
     }
 }
+
+#[test]
+fn world_and_robots_on_explicit_endpoints_write_fov_runs_csv() {
+    // The world listens on an endpoint; each robot listens on its own and connects to the
+    // world's only (Zenoh's gossip introduces the robots to each other).
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short(dir.path(), "paper-nominal", 1.0, "");
+    let ports: Vec<u16> = (0..7)
+        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap())
+        .collect::<Vec<_>>()
+        .iter()
+        .map(|l| l.local_addr().unwrap().port())
+        .collect();
+    let at = |p: u16| format!("tcp/127.0.0.1:{p}");
+    let fov = env!("CARGO_BIN_EXE_fov");
+    let robots: Vec<_> = (1..=6)
+        .map(|i| {
+            std::process::Command::new(fov)
+                .current_dir(dir.path())
+                .args(["robot", &sc, "--id", &i.to_string(), "--timeout-s", "20"])
+                .args(["--listen", &at(ports[i]), "--connect", &at(ports[0])])
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    let (code, _, err) = fov_in(
+        dir.path(),
+        &[
+            "world",
+            &sc,
+            "--listen",
+            &at(ports[0]),
+            "--csv",
+            "E.csv",
+            "--timeout-s",
+            "20",
+        ],
+    );
+    for mut r in robots {
+        assert!(r.wait().unwrap().success());
+    }
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = fov_in(dir.path(), &["run", &sc, "--no-log", "--csv", "B.csv"]);
+    assert_eq!(code, 0, "{err}");
+    let e = std::fs::read(dir.path().join("E.csv")).unwrap();
+    assert_eq!(e.iter().filter(|&&c| c == b'\n').count(), 102);
+    assert!(e == std::fs::read(dir.path().join("B.csv")).unwrap());
+    // Not a TCP endpoint: refused, naming the flag.
+    let (code, _, err) = fov_in(dir.path(), &["world", &sc, "--listen", "udp/x:1"]);
+    one_line_error(code, &err, &["--listen/--connect", "udp/x:1"]);
+}

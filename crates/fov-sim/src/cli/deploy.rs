@@ -24,8 +24,14 @@ use std::time::Duration;
 pub struct NetArgs {
     /// The loopback TCP ports of the parties: the world's, then robot 1's, ..., robot n's
     /// (n + 1 ports).
-    #[arg(long, value_name = "P0,P1,...", value_delimiter = ',', required = true)]
+    #[arg(long, value_name = "P0,P1,...", value_delimiter = ',', required_unless_present_any = ["listen", "connect"], conflicts_with_all = ["listen", "connect"])]
     pub ports: Vec<u16>,
+    /// Instead of --ports: a Zenoh endpoint this party listens on (`tcp/HOST:PORT`; repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Instead of --ports: a Zenoh endpoint of another party to connect to (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
     /// The run's name in every Zenoh key (`fov/<run>/...`).
     #[arg(long, value_name = "NAME", default_value = "fov")]
     pub run: String,
@@ -124,7 +130,14 @@ fn check_timeout(timeout_s: f64) -> Result<()> {
 }
 
 fn net(args: &NetArgs, robots: usize) -> Result<Net> {
-    if args.ports.len() != robots + 1 {
+    let explicit = !(args.listen.is_empty() && args.connect.is_empty());
+    if explicit {
+        for e in args.listen.iter().chain(&args.connect) {
+            if !e.starts_with("tcp/") || e.contains('"') {
+                bail!("--listen/--connect: expected a TCP endpoint tcp/HOST:PORT, found `{e}`");
+            }
+        }
+    } else if args.ports.len() != robots + 1 {
         bail!(
             "--ports: expected {} ports (the world's and one per robot), found {}",
             robots + 1,
@@ -140,8 +153,16 @@ fn net(args: &NetArgs, robots: usize) -> Result<Net> {
     }
     Ok(Net {
         run: args.run.clone(),
-        ports: args.ports.clone(),
+        ports: if explicit {
+            vec![0; robots + 1]
+        } else {
+            args.ports.clone()
+        },
         timeout: Duration::from_secs_f64(args.timeout_s),
+        endpoints: explicit.then(|| crate::deploy::Endpoints {
+            listen: args.listen.clone(),
+            connect: args.connect.clone(),
+        }),
     })
 }
 
