@@ -34,6 +34,18 @@ pub struct Net {
     /// How long a party waits for one message (or, at the start, for every party) before it
     /// gives up.
     pub timeout: Duration,
+    /// This party's own Zenoh endpoints (`tcp/HOST:PORT`, ...), replacing those derived from
+    /// [`Net::ports`] when given; `ports` then only counts the parties (its values unused).
+    pub endpoints: Option<Endpoints>,
+}
+
+/// A party's Zenoh endpoints.
+#[derive(Debug, Clone, Default)]
+pub struct Endpoints {
+    /// To listen on.
+    pub listen: Vec<String>,
+    /// To connect to.
+    pub connect: Vec<String>,
 }
 
 impl Net {
@@ -43,14 +55,24 @@ impl Net {
 }
 
 /// Party `party`'s Zenoh peer: peer mode, multicast scouting off, listening on its port and
-/// connecting to the ports of the parties before it.
+/// connecting to the ports of the parties before it (or on and to [`Net::endpoints`]).
 fn open(net: &Net, party: usize) -> Result<Peer> {
     let endpoint = |p: u16| format!("\"tcp/127.0.0.1:{p}\"");
     let port = *net
         .ports
         .get(party)
         .with_context(|| format!("no port for party {party} ({} given)", net.ports.len()))?;
-    let connect: Vec<String> = net.ports[..party].iter().map(|&p| endpoint(p)).collect();
+    let quote = |e: &String| format!("{e:?}");
+    let (listen, connect): (Vec<String>, Vec<String>) = match &net.endpoints {
+        Some(e) => (
+            e.listen.iter().map(quote).collect(),
+            e.connect.iter().map(quote).collect(),
+        ),
+        None => (
+            vec![endpoint(port)],
+            net.ports[..party].iter().map(|&p| endpoint(p)).collect(),
+        ),
+    };
     let mut c = zenoh::Config::default();
     let set = |c: &mut zenoh::Config, key: &str, value: &str| {
         c.insert_json5(key, value)
@@ -58,7 +80,11 @@ fn open(net: &Net, party: usize) -> Result<Peer> {
     };
     set(&mut c, "mode", "\"peer\"")?;
     set(&mut c, "scouting/multicast/enabled", "false")?;
-    set(&mut c, "listen/endpoints", &format!("[{}]", endpoint(port)))?;
+    set(
+        &mut c,
+        "listen/endpoints",
+        &format!("[{}]", listen.join(",")),
+    )?;
     set(
         &mut c,
         "connect/endpoints",
@@ -155,9 +181,18 @@ fn barrier(
             return Ok(());
         }
         if Instant::now() > deadline {
-            let missing: Vec<usize> = (0..parties).filter(|&p| heard[p] < 2).collect();
+            let name = |p: usize| {
+                if p == 0 {
+                    "the world".to_string()
+                } else {
+                    format!("robot {p}")
+                }
+            };
+            let missing: Vec<String> = (0..parties).filter(|&p| heard[p] < 2).map(name).collect();
             bail!(
-                "party {party}: the parties {missing:?} were not all ready within {:?}",
+                "{}: start-up timeout: {} not ready within {:?}",
+                name(party),
+                missing.join(", "),
                 net.timeout
             );
         }
@@ -193,6 +228,20 @@ fn subscribe_ready(peer: &Peer, net: &Net) -> Result<Receiver<Vec<u8>>> {
 /// # Errors
 /// A party missing beyond the timeout, a message that is not the split's, an error of the step.
 pub fn run_world(built: &Built, net: &Net, steps: u64) -> Result<World> {
+    run_world_with(built, net, steps, &mut |_| Ok(()))
+}
+
+/// [`run_world`], calling `after_step(&world)` after every step (the world's poses are then
+/// those at the step's end); an error of `after_step` stops the world.
+///
+/// # Errors
+/// As [`run_world`], and `after_step`'s.
+pub fn run_world_with(
+    built: &Built,
+    net: &Net,
+    steps: u64,
+    after_step: &mut dyn FnMut(&World) -> Result<()>,
+) -> Result<World> {
     let mut world = World::new(built.config.clone(), built.graph.clone(), &built.poses)?;
     let n = world.robots();
     if net.ports.len() != n + 1 {
@@ -226,18 +275,29 @@ pub fn run_world(built: &Built, net: &Net, steps: u64) -> Result<World> {
                 )?;
             }
             let (step, stage) = (world.steps(), world.stage());
+            let mut commanded = vec![false; n];
             for _ in 0..n {
                 let what = format!("command of step {step} stage {stage}");
-                let msg = inbox.wait(
-                    &what,
-                    |m| matches!(m, Message::Command(c) if (c.step, c.stage) == (step, stage)),
-                )?;
+                let msg = inbox
+                    .wait(
+                        &what,
+                        |m| matches!(m, Message::Command(c) if (c.step, c.stage) == (step, stage)),
+                    )
+                    .with_context(|| {
+                        let missing: Vec<String> = (0..n)
+                            .filter(|&i| !commanded[i])
+                            .map(|i| format!("robot {}", i + 1))
+                            .collect();
+                        format!("the world: waiting for {}", missing.join(", "))
+                    })?;
                 if let Message::Command(c) = msg {
                     world.command(&c)?;
+                    commanded[c.robot] = true;
                 }
             }
             world.finish_stage()?;
         }
+        after_step(&world)?;
     }
     for _ in 0..5 {
         put(&peer, &net.key("done"), vec![1])?;
