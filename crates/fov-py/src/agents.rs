@@ -7,7 +7,9 @@
 
 use crate::args::float_text;
 use crate::errors::guard;
-use crate::gym::{config_err, initial_run, not_started, reset_all, slice_mut, step_all, step_one};
+use crate::gym::{
+    actions_of, config_err, initial_run, not_started, reset_all, slice_mut, step_all, step_one,
+};
 use crate::sim::Runner;
 use fov_sim::agents::{
     FormationBatch as Batch, FormationEpisode, FormationRecord, FormationTask as Task,
@@ -30,25 +32,23 @@ fn info(r: &FormationRecord) -> Info {
     (r.t_s, r.edges_inside, r.edges_lost, r.formation_error_m)
 }
 
-/// `actions`, `rows` × `robots` × 3 numbers, finite; the message names the first that is not
-/// (`actions[k][i][c]` in a batch, `actions[i][c]` for one swarm).
-fn finite_actions(py: Python<'_>, actions: &[f64], robots: usize, batched: bool) -> PyResult<()> {
+/// `actions` of a batch, swarms × `robots` × 3 numbers, finite; the message names the first
+/// that is not (`actions[k][i][c]`).
+fn finite_actions(py: Python<'_>, actions: &[f64], robots: usize) -> PyResult<()> {
     let Some(k) = actions.iter().position(|a| !a.is_finite()) else {
         return Ok(());
     };
     let (env, rest) = (k / (3 * robots), k % (3 * robots));
-    let at = if batched {
-        format!("actions[{env}][{}][{}]", rest / 3, rest % 3)
-    } else {
-        format!("actions[{}][{}]", rest / 3, rest % 3)
-    };
     Err(err(format!(
-        "{at}: expected a finite number, found {}",
+        "actions[{env}][{}][{}]: expected a finite number, found {}",
+        rest / 3,
+        rest % 3,
         float_text(py, actions[k])
     )))
 }
 
-/// `actions` of the expected `shape`, C-contiguous, as a slice.
+/// `actions` of the expected `shape`, C-contiguous, as a slice (a batch's three axes; one
+/// swarm's two are `crate::gym::actions_of`'s).
 fn action_slice<'a, D: numpy::ndarray::Dimension>(
     actions: &'a numpy::PyReadonlyArray<'_, f64, D>,
     shape: &[usize],
@@ -167,8 +167,7 @@ impl FormationTask {
                 return Err(not_started());
             }
             let n = self.robots;
-            let actions = action_slice(&actions, &[n, 3])?;
-            finite_actions(py, actions, n, false)?;
+            let actions = actions_of(py, &actions, n, 3)?;
             let mut sim = sim.borrow_mut();
             let runner = sim.runner_mut()?;
             let mut obs = vec![0.0f32; n * self.obs_len];
@@ -383,7 +382,7 @@ impl FormationBatch {
             }
             let (n, r) = (self.batch.envs().len(), self.robots);
             let actions = action_slice(&actions, &[n, r, 3])?;
-            finite_actions(py, actions, r, true)?;
+            finite_actions(py, actions, r)?;
             let arrays = PyOutputs {
                 obs,
                 reward,

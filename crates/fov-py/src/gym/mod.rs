@@ -101,7 +101,7 @@ fn common<'a>(
 }
 
 /// The rows of `actions`, (n, width) finite numbers (clipped by the task).
-fn actions_of<'a>(
+pub(crate) fn actions_of<'a>(
     py: Python<'_>,
     actions: &'a PyReadonlyArray2<'_, f64>,
     n: usize,
