@@ -29,6 +29,12 @@ pub struct AlarmRecord {
     /// Sensor: estimated offset of the robot's measurement (world, m); camera: mean edge
     /// residual (tail's body frame, m); actuator: mean motion innovation (world, m).
     pub residual_m: [f64; 2],
+    /// `silent` alarms of a deployment: the robot that raised it (1-based).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub by: Option<usize>,
+    /// `silent` alarms of a deployment: when the robot was heard again (s), if it was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub t_end_s: Option<f64>,
 }
 
 /// One reaction in the run summary.
@@ -163,6 +169,8 @@ pub fn alarm_records_from(det: &Detector, built: &Built, first: usize) -> Vec<Al
                 statistic: a.statistic,
                 threshold: a.threshold,
                 residual_m: [a.residual_m.x, a.residual_m.y],
+                by: None,
+                t_end_s: None,
             }
         })
         .collect()

@@ -27,6 +27,9 @@ fn comparable(mut v: serde_json::Value) -> serde_json::Value {
     let o = v.as_object_mut().unwrap();
     o.remove("wall_s").unwrap();
     o.remove("outputs").unwrap();
+    // What only a deployment reports (checked in the tests of the deployment's own figures).
+    o.remove("command_age_s");
+    o.remove("deploy");
     v
 }
 
@@ -109,7 +112,11 @@ fn deploy_refuses_what_the_split_does_not_carry_naming_the_field() {
     let (code, _, err) = fov_in(dir.path(), &["deploy", &fast, "--lockstep"]);
     one_line_error(code, &err, &["kernel", "fast"]);
     let (code, _, err) = fov_in(dir.path(), &["deploy", "paper-nominal"]);
-    one_line_error(code, &err, &["--lockstep"]);
+    assert_eq!(code, 2, "a usage error: {err}");
+    assert!(
+        err.contains("--lockstep") && err.contains("--realtime"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -88,6 +88,9 @@ pub struct RobotController {
     /// Own share and the out-neighbours' shares (per out-edge).
     own_share: f64,
     head_share: Vec<Option<f64>>,
+    /// Real time ([`RobotController::join`]): the controller acts on the newest data it has, so
+    /// its measurements may skip steps and its neighbours' messages may be of earlier steps.
+    realtime: bool,
 }
 
 /// What robot i's tail pass hands over ([`SumSink`]): its own terms of $\nabla_{s_i} F$ in
@@ -190,9 +193,44 @@ impl RobotController {
             in_terms: vec![None; in_deg],
             own_share: 0.0,
             head_share: vec![None; deg],
+            realtime: false,
             out,
             dynamics,
         })
+    }
+
+    /// Robot `id`'s controller joining a run in real time at the step of `first` (its first
+    /// measurement, of any step, stage 0): its state starts as [`RobotController::new`]'s,
+    /// from `first`. In real time the controller acts on the newest data it has: a
+    /// measurement may be of any later step than the last (the controller's own state then
+    /// advances by one step of `dt_s` for each measurement it acts on, not for the steps it
+    /// missed), and its neighbours' positions, terms and shares may be of earlier steps (the
+    /// newest each has sent). Only Euler is accepted (a stage of RK4 needs the world's state
+    /// in mid-step).
+    ///
+    /// # Errors
+    /// As [`RobotController::new`]; an integrator other than Euler.
+    pub fn join(
+        config: SwarmConfig,
+        graph: DiGraph,
+        id: usize,
+        first: &Measurement,
+    ) -> Result<Self, ConfigError> {
+        if stage_count(config.integrator) != 1 {
+            return Err(ConfigError::new(
+                "integrator",
+                "\"euler\" for a robot in real time (an RK4 stage needs the world's state in mid-step)",
+                "rk4",
+            ));
+        }
+        let at_zero = Measurement {
+            step: 0,
+            ..first.clone()
+        };
+        let mut c = Self::new(config, graph, id, &at_zero)?;
+        c.step = first.step;
+        c.realtime = true;
+        Ok(c)
     }
 
     /// The robot (0-based).
@@ -237,7 +275,13 @@ impl RobotController {
     }
 
     fn expect(&self, phase: Phase, what: &str, step: u64, stage: usize) -> Result<(), SplitError> {
-        if self.phase != phase || (step, stage) != (self.step, self.stage) {
+        // In real time a neighbour's message may be of any step; the measurement of a later one.
+        let in_turn = if self.realtime {
+            phase != Phase::Measure || (step >= self.step && stage == 0)
+        } else {
+            (step, stage) == (self.step, self.stage)
+        };
+        if self.phase != phase || !in_turn {
             return Err(protocol(
                 format!("robot {}", self.id + 1),
                 format!(
@@ -259,6 +303,7 @@ impl RobotController {
     /// [`SplitError::Protocol`] for another robot's measurement or one out of turn.
     pub fn measure(&mut self, m: Measurement) -> Result<Option<PositionBroadcast>, SplitError> {
         self.expect(Phase::Measure, "a measurement", m.step, m.stage)?;
+        self.step = m.step;
         if m.robot != self.id
             || (self.dynamics.reads_cameras() && m.camera_m.len() != self.out.len())
         {

@@ -175,6 +175,28 @@ impl World {
         Ok(())
     }
 
+    /// Holds robot `i` still for the current stage, in place of its command: its poses' rate
+    /// is zero, whatever its actuators' disturbance (a deployment does this for a robot whose
+    /// process has died or gone silent).
+    ///
+    /// # Errors
+    /// [`SplitError::Protocol`] as [`World::command`].
+    pub fn hold(&mut self, i: usize) -> Result<(), SplitError> {
+        let n = self.robots();
+        if i >= n || self.commanded[i] || !self.rendered {
+            return Err(protocol(
+                "world",
+                format!(
+                    "one command or hold of each of robots 1 to {n} after the stage's measurements"
+                ),
+                format!("a hold of robot {}", i + 1),
+            ));
+        }
+        self.k[self.stage][3 * i..3 * i + 3].fill(0.0);
+        self.commanded[i] = true;
+        Ok(())
+    }
+
     /// Ends the current stage once every robot's command is in: the poses at the next stage's
     /// input, or at the last stage the step's end (the next step then begins).
     ///

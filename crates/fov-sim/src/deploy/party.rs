@@ -1,0 +1,338 @@
+//! One party of a deployment (the world, or a robot process) as a Zenoh peer: what it sends,
+//! sealed in an envelope; what it receives, through its [`Gate`]; its liveliness token and
+//! the others'; and the start-up barrier.
+
+use super::envelope::{Body, Control, Envelope, Gate, Ignored, Refusal, seal};
+use super::{Net, Peer, open, put};
+use anyhow::{Result, anyhow, bail};
+use fov_core::robot::Message;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use zenoh::Wait;
+use zenoh::sample::SampleKind;
+
+/// Nanoseconds since the Unix epoch.
+pub(crate) fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// What comes in.
+pub(crate) enum Event {
+    /// A sample on a key only party `allowed` may send on (`None`: any party).
+    Sample {
+        allowed: Option<u32>,
+        bytes: Vec<u8>,
+    },
+    /// A party's liveliness token appeared (`true`) or was lost.
+    Alive { party: u32, alive: bool },
+}
+
+/// An admitted message.
+pub(crate) enum Incoming {
+    Split(Message),
+    Control(Envelope, Control),
+    Alive { party: u32, alive: bool },
+}
+
+/// The process-wide part of a party, shared by the robots a process hosts.
+pub(crate) struct Shared {
+    pub peer: Peer,
+    pub net: Net,
+    pub party: u32,
+    pub scenario: u64,
+    epoch: u64,
+    seq: AtomicU64,
+    /// The liveliness token, kept for the party's life.
+    _token: zenoh::liveliness::LivelinessToken,
+    /// Everything that failed to send is an error of the party.
+    sent: AtomicU64,
+    /// Ignored samples of this process's gates, added when each robot ends.
+    pub ignored: Mutex<Ignored>,
+}
+
+impl Shared {
+    /// Opens party `party`'s peer and declares its liveliness token `alive/<party>`.
+    pub fn open(net: &Net, party: u32, scenario: u64) -> Result<Arc<Self>> {
+        let peer = open(net, party as usize)?;
+        let token = peer
+            .liveliness()
+            .declare_token(net.key(&format!("alive/{party}")))
+            .wait()
+            .map_err(|e| anyhow!("declaring party {party}'s liveliness token: {e}"))?;
+        Ok(Arc::new(Self {
+            peer,
+            net: net.clone(),
+            party,
+            scenario,
+            epoch: now_ns().max(1),
+            seq: AtomicU64::new(0),
+            _token: token,
+            sent: AtomicU64::new(0),
+            ignored: Mutex::new(Ignored::default()),
+        }))
+    }
+
+    /// Sends `body` on `fov/<run>/<rest>`.
+    pub fn send(&self, rest: &str, body: &Body) -> Result<()> {
+        let env = Envelope {
+            scenario: self.scenario,
+            sender: self.party,
+            epoch: self.epoch,
+            seq: self.seq.fetch_add(1, Ordering::SeqCst) + 1,
+            sent_ns: now_ns(),
+        };
+        self.sent.fetch_add(1, Ordering::Relaxed);
+        put(&self.peer, &self.net.key(rest), seal(&env, body))
+    }
+
+    /// Sends one of the split's messages.
+    pub fn send_split(&self, rest: &str, m: Message) -> Result<()> {
+        self.send(rest, &Body::Split(m))
+    }
+
+    /// Closes the peer.
+    pub fn close(&self, who: &str) -> Result<()> {
+        self.peer
+            .close()
+            .wait()
+            .map_err(|e| anyhow!("closing {who}'s Zenoh peer: {e}"))
+    }
+}
+
+/// The party whose samples speak for `robot` (0-based).
+pub(crate) fn party_of(net: &Net, robot: usize) -> u32 {
+    1 + (robot / net.robots_per_party.max(1)) as u32
+}
+
+/// The speaker of the world's and the processes' own samples.
+const PROCESS: u32 = u32::MAX;
+
+/// The party a body names as its sender (if it names one), and the robot it speaks for.
+fn claimed(net: &Net, body: &Body) -> (Option<u32>, u32) {
+    let robot = |r: usize| (Some(party_of(net, r)), r as u32);
+    match body {
+        Body::Split(m) => match m {
+            Message::Measurement(_) => (Some(0), PROCESS),
+            Message::Position(b) => robot(b.from),
+            Message::Command(c) => robot(c.robot),
+            Message::Terms(t) => robot(t.from),
+            Message::Share(s) => robot(s.from),
+        },
+        Body::Control(c) => match c {
+            Control::Silent { by, .. } => robot(*by as usize),
+            Control::Report { robot: r, .. } => robot(*r as usize),
+            Control::Done { .. } => (Some(0), PROCESS),
+            Control::Ready { .. } => (None, PROCESS),
+        },
+    }
+}
+
+/// One receiver's subscriptions (a robot's, or the world's), its gate and what it holds.
+pub(crate) struct Inbox {
+    pub shared: Arc<Shared>,
+    tx: Sender<Event>,
+    rx: Receiver<Event>,
+    pub gate: Gate,
+    /// Split messages that came before their turn.
+    pub held: Vec<Message>,
+    /// Control messages and liveliness events not yet looked at.
+    pub events: Vec<Incoming>,
+}
+
+impl Inbox {
+    pub fn new(shared: Arc<Shared>, parties: usize) -> Self {
+        let (tx, rx) = channel();
+        let gate = Gate::new(shared.scenario, parties);
+        Self {
+            shared,
+            tx,
+            rx,
+            gate,
+            held: Vec::new(),
+            events: Vec::new(),
+        }
+    }
+
+    /// Subscribes to `fov/<run>/<rest>`, a key only party `allowed` may send on (`None`: any).
+    pub fn listen(&self, rest: &str, allowed: Option<u32>) -> Result<()> {
+        let tx = self.tx.clone();
+        let key = self.shared.net.key(rest);
+        self.shared
+            .peer
+            .declare_subscriber(&key)
+            .callback(move |sample| {
+                // A receiver gone means the party is stopping: nothing more to deliver.
+                let _ = tx.send(Event::Sample {
+                    allowed,
+                    bytes: sample.payload().to_bytes().into_owned(),
+                });
+            })
+            .background()
+            .wait()
+            .map_err(|e| anyhow!("subscribing to {key}: {e}"))
+    }
+
+    /// Follows the parties' liveliness tokens (with those already declared).
+    pub fn watch_liveliness(&self) -> Result<()> {
+        let tx = self.tx.clone();
+        let prefix = self.shared.net.key("alive/");
+        self.shared
+            .peer
+            .liveliness()
+            .declare_subscriber(self.shared.net.key("alive/*"))
+            .history(true)
+            .callback(move |sample| {
+                let party = sample
+                    .key_expr()
+                    .as_str()
+                    .strip_prefix(&prefix)
+                    .and_then(|p| p.parse::<u32>().ok());
+                if let Some(party) = party {
+                    let alive = sample.kind() == SampleKind::Put;
+                    let _ = tx.send(Event::Alive { party, alive });
+                }
+            })
+            .background()
+            .wait()
+            .map_err(|e| anyhow!("following the parties' liveliness: {e}"))
+    }
+
+    /// Passes an event through the gate: `Ok(None)` when it was ignored (and counted).
+    /// A ready announcement of another scenario is an error (a party was given another
+    /// scenario).
+    fn admit(&mut self, ev: Event) -> Result<Option<Incoming>> {
+        match ev {
+            Event::Alive { party, alive } => Ok(Some(Incoming::Alive { party, alive })),
+            Event::Sample { allowed, bytes } => {
+                let net = &self.shared.net;
+                match self.gate.admit(&bytes, allowed, |b| claimed(net, b)) {
+                    Ok((_, Body::Split(m))) => Ok(Some(Incoming::Split(m))),
+                    Ok((env, Body::Control(c))) => Ok(Some(Incoming::Control(env, c))),
+                    Err(Refusal::Scenario(found)) if is_ready(&bytes) => {
+                        let party = super::envelope::unseal(&bytes).map_or(0, |(e, _)| e.sender);
+                        bail!(
+                            "{} runs another scenario than this one (its hash {found:016x}, this one's {:016x}): give every process of a deployment the same scenario",
+                            party_name(&self.shared.net, party),
+                            self.shared.scenario
+                        )
+                    }
+                    Err(_) => Ok(None),
+                }
+            }
+        }
+    }
+
+    /// Everything that has come, admitted, without waiting: split messages into `held`,
+    /// the rest into `events`.
+    pub fn drain(&mut self) -> Result<()> {
+        while let Ok(ev) = self.rx.try_recv() {
+            self.file(ev)?;
+        }
+        Ok(())
+    }
+
+    fn file(&mut self, ev: Event) -> Result<()> {
+        match self.admit(ev)? {
+            Some(Incoming::Split(m)) => self.held.push(m),
+            Some(other) => self.events.push(other),
+            None => {}
+        }
+        Ok(())
+    }
+
+    /// Waits until `until` for one more event, filing it; `false` when none came.
+    pub fn wait_until(&mut self, until: Instant) -> Result<bool> {
+        let left = until.saturating_duration_since(Instant::now());
+        match self.rx.recv_timeout(left) {
+            Ok(ev) => {
+                self.file(ev)?;
+                Ok(true)
+            }
+            Err(RecvTimeoutError::Timeout) => Ok(false),
+            Err(RecvTimeoutError::Disconnected) => bail!("the Zenoh peer closed"),
+        }
+    }
+
+    /// Takes the first control message or liveliness event `want` accepts, if one has come.
+    pub fn take_event(&mut self, want: impl Fn(&Incoming) -> bool) -> Option<Incoming> {
+        let k = self.events.iter().position(want)?;
+        Some(self.events.remove(k))
+    }
+
+    /// Adds this inbox's ignored counts to the process's.
+    pub fn settle(&self) {
+        if let Ok(mut i) = self.shared.ignored.lock() {
+            i.add(&self.gate.ignored);
+        }
+    }
+}
+
+fn is_ready(bytes: &[u8]) -> bool {
+    matches!(
+        super::envelope::unseal(bytes),
+        Ok((_, Body::Control(Control::Ready { .. })))
+    )
+}
+
+/// A party in words: "the world", "robot 3" (one robot a process) or "robot process 3".
+pub(crate) fn party_name(net: &Net, party: u32) -> String {
+    if party == 0 {
+        "the world".into()
+    } else if net.robots_per_party <= 1 {
+        format!("robot {party}")
+    } else {
+        format!("robot process {party}")
+    }
+}
+
+/// The start: announces the party (`ready/<party>`, phase 1 until it has heard every other
+/// party, 2 after) every 20 ms until `started()` or `done(heard)` says so (`heard[p]`: the
+/// highest phase heard of party p); gives up after the net's timeout naming the parties
+/// missing.
+pub(crate) fn barrier(
+    inbox: &mut Inbox,
+    parties: usize,
+    mut started: impl FnMut(&mut Inbox) -> Result<bool>,
+    done: impl Fn(&[u8]) -> bool,
+) -> Result<()> {
+    let shared = Arc::clone(&inbox.shared);
+    let me = shared.party as usize;
+    let mut heard = vec![0u8; parties];
+    heard[me] = 2;
+    let timeout = shared.net.timeout;
+    let deadline = Instant::now() + timeout;
+    loop {
+        let phase = if heard.iter().all(|&h| h > 0) { 2 } else { 1 };
+        shared.send(
+            &format!("ready/{me}"),
+            &Body::Control(Control::Ready { phase }),
+        )?;
+        let tick = Instant::now() + Duration::from_millis(20);
+        while inbox.wait_until(tick)? {}
+        while let Some(Incoming::Control(env, Control::Ready { phase })) =
+            inbox.take_event(|e| matches!(e, Incoming::Control(_, Control::Ready { .. })))
+        {
+            if let Some(h) = heard.get_mut(env.sender as usize) {
+                *h = (*h).max(phase);
+            }
+        }
+        if done(&heard) || started(inbox)? {
+            return Ok(());
+        }
+        if Instant::now() > deadline {
+            let missing: Vec<String> = (0..parties)
+                .filter(|&p| heard[p] < 2)
+                .map(|p| party_name(&shared.net, p as u32))
+                .collect();
+            bail!(
+                "{}: start-up timeout: {} not ready within {timeout:?} (not started, or not reachable at the endpoints given)",
+                party_name(&shared.net, me as u32),
+                missing.join(", "),
+            );
+        }
+    }
+}

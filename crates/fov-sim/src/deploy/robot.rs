@@ -1,0 +1,559 @@
+//! A robot process as a party: the controllers of the robots it hosts (one by default), each
+//! on its own thread with its own subscriptions, in lockstep or acting on the newest data.
+
+use super::envelope::{Body, Control};
+use super::party::{Inbox, Incoming, Shared, barrier, party_of};
+use super::{Mode, Net};
+use crate::scenario::Built;
+use anyhow::{Context, Result, bail};
+use fov_core::robot::{
+    BetaShare, GradientTerms, Measurement, Message, PositionBroadcast, RobotController,
+};
+use std::collections::BTreeSet;
+use std::time::{Duration, Instant};
+
+/// The robots robot process `party` (1-based) hosts: `K = net.robots_per_party` consecutive
+/// robots from `(party − 1)·K` (0-based).
+pub fn hosted(net: &Net, robots: usize, party: u32) -> std::ops::Range<usize> {
+    let k = net.robots_per_party.max(1);
+    let first = (party as usize - 1) * k;
+    first.min(robots)..(first + k).min(robots)
+}
+
+/// Robot process `party`'s controllers of `built` for `steps` steps over `net`, in `mode`;
+/// returns them at the end (robots that took no step are left out).
+///
+/// # Errors
+/// A party missing at the start beyond the timeout, a party of another scenario, a message
+/// missing beyond the timeout (lockstep), an error of the step.
+pub fn run_robots(
+    built: &Built,
+    net: &Net,
+    party: u32,
+    steps: u64,
+    mode: Mode,
+) -> Result<Vec<RobotController>> {
+    let n = built.graph.robots();
+    let parties = net.parties(n);
+    if party == 0 || party as usize >= parties || net.ports.len() != parties {
+        bail!(
+            "robot process {party} of {} with {} ports",
+            parties - 1,
+            net.ports.len()
+        );
+    }
+    let shared = Shared::open(
+        net,
+        party,
+        super::envelope::run_hash(built, mode, net.robots_per_party),
+    )?;
+    let ids = hosted(net, n, party);
+    let mut inboxes = Vec::new();
+    for id in ids.clone() {
+        let inbox = Inbox::new(shared.clone(), parties);
+        subscribe_robot(&inbox, built, id)?;
+        inboxes.push(inbox);
+    }
+    let mut ready = Inbox::new(shared.clone(), parties);
+    ready.listen("ready/*", None)?;
+    // Announce until the first measurement comes (it is held for the first stage).
+    barrier(
+        &mut ready,
+        parties,
+        |_| {
+            for b in &mut inboxes {
+                b.drain()?;
+            }
+            Ok(inboxes
+                .iter()
+                .any(|b| b.held.iter().any(|m| matches!(m, Message::Measurement(_)))))
+        },
+        |_| false,
+    )?;
+    drop(ready);
+    let results: Vec<Result<Option<RobotController>>> = std::thread::scope(|s| {
+        let handles: Vec<_> = ids
+            .clone()
+            .zip(inboxes)
+            .map(|(id, inbox)| s.spawn(move || robot_loop(built, inbox, id, steps, mode)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| bail!("a robot's thread panicked"))
+            })
+            .collect()
+    });
+    let mut out = Vec::new();
+    for (id, r) in ids.zip(results) {
+        if let Some(c) = r.with_context(|| format!("robot {}", id + 1))? {
+            out.push(c);
+        }
+    }
+    shared.close(&format!("robot process {party}"))?;
+    Ok(out)
+}
+
+fn subscribe_robot(inbox: &Inbox, built: &Built, id: usize) -> Result<()> {
+    let g = &built.graph;
+    let net = &inbox.shared.net;
+    inbox.listen(&format!("measure/{id}"), Some(0))?;
+    let heads: BTreeSet<usize> = g.out_neighbors(id).collect();
+    for &j in &heads {
+        let p = Some(party_of(net, j));
+        inbox.listen(&format!("position/{j}"), p)?;
+        inbox.listen(&format!("share/{j}"), p)?;
+    }
+    inbox.listen(&format!("terms/*/{id}"), None)?;
+    inbox.listen("done", Some(0))?;
+    inbox.watch_liveliness()
+}
+
+/// The robot's neighbours (in and out) and what it knows of their being alive.
+struct Neighbours {
+    /// Each neighbour, with when it was last heard from and whether an alarm stands.
+    list: Vec<(usize, Instant, bool)>,
+    /// Parties whose liveliness token was lost.
+    lost: BTreeSet<u32>,
+    silent_after: Option<Duration>,
+    /// The neighbours that send this robot messages (so whose silence shows).
+    talkers: BTreeSet<usize>,
+}
+
+struct Robot<'a> {
+    built: &'a Built,
+    inbox: Inbox,
+    id: usize,
+    heads: Vec<usize>,
+    tails: Vec<usize>,
+    nb: Neighbours,
+    /// The stage time of the newest measurement.
+    t_s: f64,
+    /// The world's `done`: the steps it took.
+    done: Option<u64>,
+    /// Lockstep: the step under way (its round's messages are still owed when the world has
+    /// taken it).
+    step: u64,
+    realtime: bool,
+}
+
+impl Robot<'_> {
+    /// Whether to stop waiting: the world is done, and (lockstep) did not take the step under
+    /// way, whose messages would otherwise still come.
+    fn over(&self) -> bool {
+        self.done.is_some_and(|s| self.realtime || self.step >= s)
+    }
+}
+
+/// Robot `id`'s loop; `None` when the world ended before its first step.
+fn robot_loop(
+    built: &Built,
+    inbox: Inbox,
+    id: usize,
+    steps: u64,
+    mode: Mode,
+) -> Result<Option<RobotController>> {
+    let g = &built.graph;
+    let heads: Vec<usize> = g.out_neighbors(id).collect();
+    let tails: Vec<usize> = g.in_neighbors(id).collect();
+    let all: BTreeSet<usize> = heads.iter().chain(&tails).copied().collect();
+    let now = Instant::now();
+    let adaptive = built.config.adaptive.is_some();
+    let relative = matches!(
+        built.config.sensing,
+        fov_core::swarm::Sensing::Relative { .. }
+    );
+    let mut talkers = BTreeSet::new();
+    if !relative {
+        talkers.extend(heads.iter().copied());
+    }
+    if adaptive {
+        talkers.extend(heads.iter().chain(&tails).copied());
+    }
+    let mut r = Robot {
+        built,
+        inbox,
+        id,
+        heads,
+        tails,
+        nb: Neighbours {
+            list: all.into_iter().map(|j| (j, now, false)).collect(),
+            lost: BTreeSet::new(),
+            silent_after: match mode {
+                Mode::Realtime { silent_after } => Some(silent_after),
+                Mode::Lockstep => None,
+            },
+            talkers,
+        },
+        t_s: 0.0,
+        done: None,
+        step: 0,
+        realtime: matches!(mode, Mode::Realtime { .. }),
+    };
+    let ctl = match mode {
+        Mode::Lockstep => r.lockstep(steps)?,
+        Mode::Realtime { .. } => r.realtime()?,
+    };
+    // The world says when every command is in; a robot that leaves earlier could take its
+    // last samples with it. Then the report.
+    let deadline = Instant::now() + r.inbox.shared.net.timeout;
+    while r.done.is_none() && Instant::now() < deadline {
+        r.inbox.wait_until(deadline)?;
+        r.events()?;
+    }
+    let report = Control::Report {
+        robot: id as u32,
+        steps: ctl.as_ref().map_or(0, RobotController::steps),
+        gains: ctl.as_ref().map_or_else(Vec::new, |c| c.gains().to_vec()),
+        received: r.inbox.gate.received,
+        ignored: r.inbox.gate.ignored,
+    };
+    r.inbox
+        .shared
+        .send(&format!("report/{id}"), &Body::Control(report))?;
+    r.inbox.settle();
+    Ok(ctl)
+}
+
+impl Robot<'_> {
+    fn send(&self, rest: String, m: Message) -> Result<()> {
+        self.inbox.shared.send_split(&rest, m)
+    }
+
+    /// Files liveliness events and `done`; raises and clears `silent` alarms.
+    fn events(&mut self) -> Result<()> {
+        let net = self.inbox.shared.net.clone();
+        for ev in std::mem::take(&mut self.inbox.events) {
+            match ev {
+                Incoming::Control(_, Control::Done { steps }) => self.done = Some(steps),
+                Incoming::Alive {
+                    party: 0,
+                    alive: false,
+                } if self.done.is_none() => {
+                    bail!("the world's process was lost before the end of the run")
+                }
+                Incoming::Alive { party, alive } => {
+                    if alive {
+                        self.nb.lost.remove(&party);
+                    } else {
+                        self.nb.lost.insert(party);
+                    }
+                    let now = Instant::now();
+                    for (j, heard, _) in &mut self.nb.list {
+                        if alive && party_of(&net, *j) == party {
+                            *heard = now;
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+        let now = Instant::now();
+        let mut alarms = Vec::new();
+        for (j, heard, standing) in &mut self.nb.list {
+            let gone = self.nb.lost.contains(&party_of(&net, *j));
+            let quiet = now.duration_since(*heard);
+            let mute =
+                self.nb.talkers.contains(j) && self.nb.silent_after.is_some_and(|s| quiet > s);
+            let silent = gone || mute;
+            if silent != *standing {
+                *standing = silent;
+                alarms.push(Control::Silent {
+                    robot: *j as u32,
+                    by: self.id as u32,
+                    t_s: self.t_s,
+                    silent_for_s: if gone { 0.0 } else { quiet.as_secs_f64() },
+                    cause: u8::from(!gone),
+                    back: !silent,
+                });
+            }
+        }
+        for a in alarms {
+            self.inbox
+                .shared
+                .send(&format!("alarm/{}", self.id), &Body::Control(a))?;
+        }
+        Ok(())
+    }
+
+    /// Notes when each neighbour was last heard from, for the messages held.
+    fn heard_from(&mut self) {
+        let now = Instant::now();
+        for m in &self.inbox.held {
+            let from = match m {
+                Message::Position(b) => b.from,
+                Message::Terms(t) => t.from,
+                Message::Share(s) => s.from,
+                _ => continue,
+            };
+            if let Some(e) = self.nb.list.iter_mut().find(|e| e.0 == from) {
+                e.1 = now;
+            }
+        }
+    }
+
+    /// The first held or coming message `want` accepts, or `None` once the world is done;
+    /// `what` names it in the error after the timeout.
+    fn wait(&mut self, what: &str, want: impl Fn(&Message) -> bool) -> Result<Option<Message>> {
+        let timeout = self.inbox.shared.net.timeout;
+        let deadline = Instant::now() + timeout;
+        loop {
+            self.heard_from();
+            if let Some(k) = self.inbox.held.iter().position(&want) {
+                return Ok(Some(self.inbox.held.remove(k)));
+            }
+            self.events()?;
+            if self.over() {
+                return Ok(None);
+            }
+            let tick = (Instant::now() + Duration::from_millis(50)).min(deadline);
+            if !self.inbox.wait_until(tick)? && Instant::now() >= deadline {
+                bail!("no {what} within {timeout:?}")
+            }
+        }
+    }
+
+    fn lockstep(&mut self, steps: u64) -> Result<Option<RobotController>> {
+        let g = &self.built.graph;
+        let id = self.id;
+        let mut ctl: Option<RobotController> = None;
+        let stages = fov_core::robot::stage_count(self.built.config.integrator);
+        for step in 0..steps {
+            self.step = step;
+            for stage in 0..stages {
+                let at = move |s: u64, t: usize| (s, t) == (step, stage);
+                let Some(Message::Measurement(m)) = self.wait(
+                    "measurement",
+                    |m| matches!(m, Message::Measurement(x) if at(x.step, x.stage)),
+                )?
+                else {
+                    return Ok(ctl);
+                };
+                self.t_s = m.t_s;
+                let c = match &mut ctl {
+                    Some(c) => c,
+                    None => ctl.insert(RobotController::new(
+                        self.built.config.clone(),
+                        g.clone(),
+                        id,
+                        &m,
+                    )?),
+                };
+                if let Some(b) = c.measure(m)? {
+                    self.send(format!("position/{id}"), Message::Position(b))?;
+                }
+                if c.reads_positions() {
+                    for j in self.heads.clone() {
+                        let what = format!("robot {}'s position", j + 1);
+                        let Some(Message::Position(b)) = self.wait(
+                            &what,
+                            |m| matches!(m, Message::Position(b) if b.from == j && at(b.step, b.stage)),
+                        )?
+                        else {
+                            return Ok(ctl);
+                        };
+                        c.receive_position(&b)?;
+                    }
+                }
+                let cmd = c.command()?;
+                self.send(format!("command/{id}"), Message::Command(cmd))?;
+                if c.adaptive() {
+                    for t in c.gradient_terms()? {
+                        self.send(format!("terms/{id}/{}", t.to), Message::Terms(t))?;
+                    }
+                    for i in self.tails.clone() {
+                        let what = format!("robot {}'s gradient terms", i + 1);
+                        let Some(Message::Terms(t)) = self.wait(
+                            &what,
+                            |m| matches!(m, Message::Terms(t) if t.from == i && at(t.step, t.stage)),
+                        )?
+                        else {
+                            return Ok(ctl);
+                        };
+                        c.receive_terms(&t)?;
+                    }
+                    let share = c.beta_share()?;
+                    self.send(format!("share/{id}"), Message::Share(share))?;
+                    for j in self.heads.clone() {
+                        let what = format!("robot {}'s share", j + 1);
+                        let Some(Message::Share(s)) = self.wait(
+                            &what,
+                            |m| matches!(m, Message::Share(s) if s.from == j && at(s.step, s.stage)),
+                        )?
+                        else {
+                            return Ok(ctl);
+                        };
+                        c.receive_share(&s)?;
+                    }
+                }
+                c.finish_stage()?;
+                self.events()?;
+            }
+        }
+        Ok(ctl)
+    }
+
+    /// Real time: acts on each newest measurement with the newest positions, terms and shares
+    /// it holds from each neighbour (waiting only for a neighbour's first).
+    fn realtime(&mut self) -> Result<Option<RobotController>> {
+        let id = self.id;
+        let mut ctl: Option<RobotController> = None;
+        let mut positions: Vec<Option<PositionBroadcast>> = vec![None; self.heads.len()];
+        let mut shares: Vec<Option<BetaShare>> = vec![None; self.heads.len()];
+        let mut terms: Vec<Option<GradientTerms>> = vec![None; self.tails.len()];
+        let mut next_step = 0u64;
+        loop {
+            // The newest measurement of a step not yet acted on.
+            let Some(m) = self.newest_measurement(next_step)? else {
+                return Ok(ctl);
+            };
+            next_step = m.step + 1;
+            self.t_s = m.t_s;
+            let c = match &mut ctl {
+                Some(c) => c,
+                None => ctl.insert(RobotController::join(
+                    self.built.config.clone(),
+                    self.built.graph.clone(),
+                    id,
+                    &m,
+                )?),
+            };
+            if let Some(b) = c.measure(m)? {
+                self.send(format!("position/{id}"), Message::Position(b))?;
+            }
+            if c.reads_positions() {
+                for (slot, j) in self.heads.clone().into_iter().enumerate() {
+                    let Some(b) =
+                        self.newest(&mut positions, slot, j, "position", |m| match m {
+                            Message::Position(b) => Some((b.from, b.step, *b)),
+                            _ => None,
+                        })?
+                    else {
+                        return Ok(ctl);
+                    };
+                    c.receive_position(&b)?;
+                }
+            }
+            let cmd = c.command()?;
+            self.send(format!("command/{id}"), Message::Command(cmd))?;
+            if c.adaptive() {
+                for t in c.gradient_terms()? {
+                    self.send(format!("terms/{id}/{}", t.to), Message::Terms(t))?;
+                }
+                for (slot, i) in self.tails.clone().into_iter().enumerate() {
+                    let Some(t) =
+                        self.newest(&mut terms, slot, i, "gradient terms", |m| match m {
+                            Message::Terms(t) => Some((t.from, t.step, t.clone())),
+                            _ => None,
+                        })?
+                    else {
+                        return Ok(ctl);
+                    };
+                    c.receive_terms(&t)?;
+                }
+                let share = c.beta_share()?;
+                self.send(format!("share/{id}"), Message::Share(share))?;
+                for (slot, j) in self.heads.clone().into_iter().enumerate() {
+                    let Some(s) = self.newest(&mut shares, slot, j, "share", |m| match m {
+                        Message::Share(s) => Some((s.from, s.step, *s)),
+                        _ => None,
+                    })?
+                    else {
+                        return Ok(ctl);
+                    };
+                    c.receive_share(&s)?;
+                }
+            }
+            c.finish_stage()?;
+            self.events()?;
+        }
+    }
+
+    /// The newest held measurement of step `from` or later (older ones dropped), waiting for
+    /// one; `None` once the world is done.
+    fn newest_measurement(&mut self, from: u64) -> Result<Option<Measurement>> {
+        let timeout = self.inbox.shared.net.timeout;
+        let deadline = Instant::now() + timeout;
+        loop {
+            self.inbox.drain()?;
+            self.heard_from();
+            let mut best: Option<Measurement> = None;
+            self.inbox.held.retain(|m| match m {
+                Message::Measurement(x) => {
+                    if x.step >= from && best.as_ref().is_none_or(|b| x.step > b.step) {
+                        best = Some(x.clone());
+                    }
+                    false
+                }
+                _ => true,
+            });
+            if best.is_some() {
+                return Ok(best);
+            }
+            self.events()?;
+            if self.over() {
+                return Ok(None);
+            }
+            let tick = (Instant::now() + Duration::from_millis(50)).min(deadline);
+            if !self.inbox.wait_until(tick)? && Instant::now() >= deadline {
+                bail!("no measurement within {timeout:?}")
+            }
+        }
+    }
+
+    /// Neighbour `j`'s newest message of a kind (`pick` gives its sender, step and value),
+    /// kept in `cache[slot]`: the held ones are folded in, and only a neighbour never heard
+    /// from is waited for; `None` once the world is done.
+    fn newest<T: Clone>(
+        &mut self,
+        cache: &mut [Option<T>],
+        slot: usize,
+        j: usize,
+        what: &str,
+        pick: impl Fn(&Message) -> Option<(usize, u64, T)>,
+    ) -> Result<Option<T>> {
+        let timeout = self.inbox.shared.net.timeout;
+        let deadline = Instant::now() + timeout;
+        loop {
+            self.inbox.drain()?;
+            self.heard_from();
+            let mut newest: Option<(u64, T)> = None;
+            self.inbox.held.retain(|m| match pick(m) {
+                Some((from, step, v)) if from == j => {
+                    if newest.as_ref().is_none_or(|(s, _)| step >= *s) {
+                        newest = Some((step, v));
+                    }
+                    false
+                }
+                _ => true,
+            });
+            if let Some((_, v)) = newest {
+                cache[slot] = Some(v);
+            }
+            if let Some(v) = &cache[slot] {
+                return Ok(Some(v.clone()));
+            }
+            self.events()?;
+            if self.over() {
+                return Ok(None);
+            }
+            let tick = (Instant::now() + Duration::from_millis(50)).min(deadline);
+            if !self.inbox.wait_until(tick)? && Instant::now() >= deadline {
+                bail!("no {what} of robot {} within {timeout:?}", j + 1)
+            }
+        }
+    }
+}
+
+/// The party of robot `id`, which must be the only robot of its process.
+pub(super) fn party_of_checked(net: &Net, robots: usize, id: usize) -> Result<u32> {
+    if id >= robots || net.robots_per_party != 1 {
+        bail!(
+            "robot {} of {robots} alone in its process, with {} robots a process",
+            id + 1,
+            net.robots_per_party
+        );
+    }
+    Ok(party_of(net, id))
+}

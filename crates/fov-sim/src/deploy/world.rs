@@ -1,0 +1,355 @@
+//! The world as a party: each stage's measurements out, the robots' commands in, the poses
+//! integrated, in lockstep or on the wall clock.
+
+use super::ages::Ages;
+use super::envelope::{Body, Control, Ignored};
+use super::party::{Inbox, Incoming, Shared, barrier, party_of};
+use super::{Mode, Net, Silence};
+use crate::scenario::Built;
+use anyhow::{Context, Result, bail};
+use fov_core::robot::{Command, Message, World};
+use std::time::{Duration, Instant};
+
+/// Robot `robot`'s account at the end ([`Control::Report`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotReport {
+    /// Steps it acted on.
+    pub steps: u64,
+    /// Its gains at the end (out-edges in edge order).
+    pub gains: Vec<f64>,
+    /// Samples it admitted.
+    pub received: u64,
+    /// Samples it ignored.
+    pub ignored: Ignored,
+}
+
+/// What the world ends with.
+#[derive(Debug)]
+pub struct WorldRun {
+    /// The world at the end.
+    pub world: World,
+    /// The ages of the commands the world integrated with.
+    pub ages: Ages,
+    /// Per robot, its report, if it sent one.
+    pub reports: Vec<Option<RobotReport>>,
+    /// The `silent` alarms the robots raised and cleared, in the order they came.
+    pub silences: Vec<Silence>,
+    /// Per robot: steps the world held it still (no command it could use).
+    pub held_steps: Vec<u64>,
+    /// Robots whose process's liveliness token was lost during the run.
+    pub lost: Vec<usize>,
+    /// Why the run ended before its last step (lockstep: a robot's process was lost).
+    pub stopped: Option<String>,
+    /// Real time: steps whose tick the world itself reached late (more than a step behind).
+    pub late_steps: u64,
+    /// What the world's gate ignored.
+    pub ignored: Ignored,
+    /// Samples the world admitted.
+    pub received: u64,
+}
+
+/// The world of `built` for `steps` steps over `net`, in `mode`, calling `after_step(&world)`
+/// after every step (the world's poses are then those at the step's end): `Ok(false)` ends
+/// the run there (an interrupt: [`WorldRun::stopped`] says so), an error stops the world.
+///
+/// # Errors
+/// A party missing at the start beyond the timeout, a party of another scenario, an error of
+/// the step, or (lockstep) a command missing beyond the timeout.
+pub fn run_world_with(
+    built: &Built,
+    net: &Net,
+    steps: u64,
+    mode: Mode,
+    after_step: &mut dyn FnMut(&World) -> Result<bool>,
+) -> Result<WorldRun> {
+    let mut world = World::new(built.config.clone(), built.graph.clone(), &built.poses)?;
+    let n = world.robots();
+    let parties = net.parties(n);
+    if net.ports.len() != parties {
+        bail!(
+            "{} ports for a world and {} robot processes",
+            net.ports.len(),
+            parties - 1
+        );
+    }
+    if matches!(mode, Mode::Realtime { .. }) && world.stages() != 1 {
+        bail!(
+            "--realtime: expected a scenario with integrator = \"euler\", found \"rk4\" (a stage of RK4 needs the world's state in mid-step)"
+        );
+    }
+    let shared = Shared::open(
+        net,
+        0,
+        super::envelope::run_hash(built, mode, net.robots_per_party),
+    )?;
+    let mut inbox = Inbox::new(shared.clone(), parties);
+    inbox.listen("command/*", None)?;
+    inbox.listen("alarm/*", None)?;
+    inbox.listen("report/*", None)?;
+    inbox.listen("ready/*", None)?;
+    inbox.watch_liveliness()?;
+    barrier(
+        &mut inbox,
+        parties,
+        |_| Ok(false),
+        |h| h.iter().all(|&p| p == 2),
+    )?;
+    let mut run = WorldRun {
+        world: World::new(built.config.clone(), built.graph.clone(), &built.poses)?,
+        ages: Ages::default(),
+        reports: vec![None; n],
+        silences: Vec::new(),
+        held_steps: vec![0; n],
+        lost: Vec::new(),
+        stopped: None,
+        late_steps: 0,
+        ignored: Ignored::default(),
+        received: 0,
+    };
+    let mut alive = vec![true; parties];
+    match mode {
+        Mode::Lockstep => lockstep(
+            &mut world, &mut inbox, &mut run, &mut alive, steps, after_step,
+        )?,
+        Mode::Realtime { silent_after } => realtime(
+            &mut world,
+            &mut inbox,
+            &mut run,
+            &mut alive,
+            steps,
+            silent_after,
+            after_step,
+        )?,
+    }
+    // The end: `done` until every living robot process has reported (or the timeout).
+    let deadline = Instant::now() + net.timeout.min(Duration::from_secs(10));
+    loop {
+        shared.send(
+            "done",
+            &Body::Control(Control::Done {
+                steps: world.steps(),
+            }),
+        )?;
+        let tick = Instant::now() + Duration::from_millis(20);
+        while inbox.wait_until(tick)? {}
+        file_events(&mut inbox, &mut run, &mut alive, net);
+        let waiting = (0..n).any(|i| run.reports[i].is_none() && alive[party_of(net, i) as usize]);
+        if !waiting || Instant::now() > deadline {
+            break;
+        }
+    }
+    run.ignored = inbox.gate.ignored;
+    run.received = inbox.gate.received;
+    shared.close("the world")?;
+    run.world = world;
+    Ok(run)
+}
+
+/// Files the control messages and liveliness events that came: reports, silences, lost
+/// processes.
+fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &Net) {
+    let n = run.reports.len();
+    for ev in std::mem::take(&mut inbox.events) {
+        match ev {
+            Incoming::Control(
+                _,
+                Control::Report {
+                    robot,
+                    steps,
+                    gains,
+                    received,
+                    ignored,
+                },
+            ) => {
+                if let Some(r) = run.reports.get_mut(robot as usize) {
+                    *r = Some(RobotReport {
+                        steps,
+                        gains,
+                        received,
+                        ignored,
+                    });
+                }
+            }
+            Incoming::Control(
+                _,
+                Control::Silent {
+                    robot,
+                    by,
+                    t_s,
+                    silent_for_s,
+                    cause,
+                    back,
+                },
+            ) => run.silences.push(Silence {
+                robot: robot as usize,
+                by: by as usize,
+                t_s,
+                silent_for_s,
+                cause: if cause == 0 { "liveliness" } else { "messages" },
+                back,
+            }),
+            Incoming::Alive { party, alive: a } => {
+                if let Some(slot) = alive.get_mut(party as usize) {
+                    if *slot && !a {
+                        run.lost
+                            .extend((0..n).filter(|&i| party_of(net, i) == party));
+                    }
+                    *slot = a;
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+fn publish_measurements(world: &mut World, inbox: &Inbox) -> Result<()> {
+    for i in 0..world.robots() {
+        let m = world.measurement(i);
+        inbox
+            .shared
+            .send_split(&format!("measure/{i}"), Message::Measurement(m))?;
+    }
+    Ok(())
+}
+
+fn lockstep(
+    world: &mut World,
+    inbox: &mut Inbox,
+    run: &mut WorldRun,
+    alive: &mut [bool],
+    steps: u64,
+    after_step: &mut dyn FnMut(&World) -> Result<bool>,
+) -> Result<()> {
+    let n = world.robots();
+    let net = inbox.shared.net.clone();
+    let timeout = net.timeout;
+    'steps: for _ in 0..steps {
+        for _ in 0..world.stages() {
+            let sent = Instant::now();
+            publish_measurements(world, inbox)?;
+            let (step, stage) = (world.steps(), world.stage());
+            let mut commanded = vec![false; n];
+            let deadline = Instant::now() + timeout;
+            while commanded.iter().any(|c| !c) {
+                let this = |m: &Message| matches!(m, Message::Command(c) if (c.step, c.stage) == (step, stage));
+                if let Some(k) = inbox.held.iter().position(this) {
+                    if let Message::Command(c) = inbox.held.remove(k) {
+                        if commanded[c.robot] {
+                            continue;
+                        }
+                        world.command(&c)?;
+                        commanded[c.robot] = true;
+                    }
+                    continue;
+                }
+                file_events(inbox, run, alive, &net);
+                if let Some(&i) = run.lost.iter().find(|&&i| !commanded[i]) {
+                    run.stopped = Some(format!(
+                        "robot {}'s process was lost at step {step} (t = {} s); lockstep cannot go on without its command",
+                        i + 1,
+                        world.stage_t_s()
+                    ));
+                    break 'steps;
+                }
+                if !inbox.wait_until(deadline)? && Instant::now() >= deadline {
+                    let missing: Vec<String> = (0..n)
+                        .filter(|&i| !commanded[i])
+                        .map(|i| format!("robot {}", i + 1))
+                        .collect();
+                    bail!(
+                        "the world: waiting for {}: no command of step {step} stage {stage} within {timeout:?}",
+                        missing.join(", ")
+                    );
+                }
+            }
+            let age = sent.elapsed().as_secs_f64();
+            for _ in 0..n {
+                run.ages.add(age);
+            }
+            world.finish_stage()?;
+        }
+        if !after_step(world)? {
+            run.stopped = Some(format!("interrupted at t = {} s", world.t_s()));
+            break;
+        }
+    }
+    Ok(())
+}
+
+fn realtime(
+    world: &mut World,
+    inbox: &mut Inbox,
+    run: &mut WorldRun,
+    alive: &mut [bool],
+    steps: u64,
+    silent_after: Duration,
+    after_step: &mut dyn FnMut(&World) -> Result<bool>,
+) -> Result<()> {
+    let n = world.robots();
+    let net = inbox.shared.net.clone();
+    let dt = Duration::from_secs_f64(world.dynamics().config().dt_s);
+    // When the measurement of each step went out, and the newest command of each robot with
+    // when it came.
+    let mut sent_at: Vec<Instant> = Vec::with_capacity(steps as usize);
+    let mut newest: Vec<Option<(Command, Instant)>> = vec![None; n];
+    let start = Instant::now();
+    for k in 0..steps {
+        let tick = start + dt * (k as u32);
+        let now = Instant::now();
+        if now < tick {
+            std::thread::sleep(tick - now);
+        } else if now > tick + dt {
+            run.late_steps += 1;
+        }
+        sent_at.push(Instant::now());
+        publish_measurements(world, inbox)?;
+        let end = tick + dt;
+        loop {
+            for m in std::mem::take(&mut inbox.held) {
+                if let Message::Command(c) = m
+                    && c.robot < n
+                    && c.step <= k
+                    && newest[c.robot]
+                        .as_ref()
+                        .is_none_or(|(h, _)| c.step > h.step)
+                {
+                    newest[c.robot] = Some((c, Instant::now()));
+                }
+            }
+            if !inbox.wait_until(end)? && Instant::now() >= end {
+                break;
+            }
+        }
+        file_events(inbox, run, alive, &net);
+        let now = Instant::now();
+        for i in 0..n {
+            let usable = alive[party_of(&net, i) as usize]
+                && newest[i]
+                    .as_ref()
+                    .is_some_and(|(_, came)| now.duration_since(*came) <= silent_after);
+            match &newest[i] {
+                Some((c, _)) if usable => {
+                    let c = Command {
+                        step: k,
+                        stage: 0,
+                        ..*c
+                    };
+                    let answered = newest[i].as_ref().map_or(k, |(c, _)| c.step) as usize;
+                    run.ages
+                        .add(now.duration_since(sent_at[answered]).as_secs_f64());
+                    world.command(&c).context("the world")?;
+                }
+                _ => {
+                    world.hold(i)?;
+                    run.held_steps[i] += 1;
+                }
+            }
+        }
+        world.finish_stage()?;
+        if !after_step(world)? {
+            run.stopped = Some(format!("interrupted at t = {} s", world.t_s()));
+            break;
+        }
+    }
+    Ok(())
+}
