@@ -80,3 +80,79 @@ fn paper_relative_over_zenoh_in_lockstep_is_the_swarm_bit_for_bit() {
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&got), bits(&want));
 }
+
+#[test]
+fn forged_replayed_and_foreign_samples_are_ignored_counted_and_change_nothing() {
+    use fov_sim::deploy::{Mode, run_world_with};
+    use zenoh::Wait;
+    let name = "paper-nominal";
+    let steps = 300;
+    let built = Scenario::builtin(name).unwrap().build().unwrap();
+    let n = built.graph.robots();
+    let net = Net {
+        run: format!("test-{}-intruder", std::process::id()),
+        ports: free_ports(n + 1),
+        timeout: Duration::from_secs(20),
+        endpoints: None,
+        robots_per_party: 1,
+    };
+    // An intruder connected to the world: it replays every command of robot 1 as it came, a
+    // copy claiming another sender, a copy of another scenario, and bytes that are no sample.
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"peer\"").unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    c.insert_json5("listen/endpoints", "[]").unwrap();
+    let world_at = format!("[\"tcp/127.0.0.1:{}\"]", net.ports[0]);
+    c.insert_json5("connect/endpoints", &world_at).unwrap();
+    let intruder = zenoh::open(c).wait().unwrap();
+    let key = format!("fov/{}/command/0", net.run);
+    let (tx, rx) = std::sync::mpsc::channel::<Vec<u8>>();
+    let _sub = intruder
+        .declare_subscriber(&key)
+        .callback(move |s| {
+            let _ = tx.send(s.payload().to_bytes().into_owned());
+        })
+        .wait()
+        .unwrap();
+    let forger = {
+        let (intruder, key) = (intruder.clone(), key.clone());
+        std::thread::spawn(move || {
+            let mut forged = 0;
+            while let Ok(bytes) = rx.recv_timeout(Duration::from_secs(5)) {
+                let mut other_sender = bytes.clone();
+                other_sender[10..14].copy_from_slice(&3u32.to_le_bytes());
+                let mut other_scenario = bytes.clone();
+                other_scenario[2] ^= 0xff;
+                for b in [bytes, other_sender, other_scenario, b"hello".to_vec()] {
+                    intruder.put(&key, b).wait().unwrap();
+                }
+                forged += 1;
+            }
+            forged
+        })
+    };
+    let robots: Vec<_> = (0..n)
+        .map(|i| {
+            let (b, net) = (built.clone(), net.clone());
+            std::thread::spawn(move || run_robot(&b, &net, i, steps))
+        })
+        .collect();
+    let run = run_world_with(&built, &net, steps, Mode::Lockstep, &mut |_| Ok(true)).unwrap();
+    for r in robots {
+        r.join().unwrap().unwrap();
+    }
+    let forged = forger.join().unwrap();
+    assert!(forged > 10, "the intruder saw {forged} commands");
+    let i = run.ignored;
+    assert!(
+        i.sequence > 0 && i.sender > 0 && i.scenario > 0 && i.malformed > 0,
+        "{i:?}"
+    );
+    let mut swarm = Swarm::new(built.config, built.graph, &built.poses).unwrap();
+    for _ in 0..steps {
+        swarm.step().unwrap();
+    }
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(run.world.poses()), bits(&swarm.state()[..3 * n]));
+}

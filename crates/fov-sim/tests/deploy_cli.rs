@@ -282,3 +282,204 @@ fn world_and_robots_on_explicit_endpoints_write_fov_runs_csv() {
     let (code, _, err) = fov_in(dir.path(), &["world", &sc, "--listen", "udp/x:1"]);
     one_line_error(code, &err, &["--listen/--connect", "udp/x:1"]);
 }
+
+/// Robot `id`'s process among `kids` (its command line holds `--id ID`).
+fn robot_process(kids: &[u32], id: usize) -> u32 {
+    let want = format!("\0--id\0{id}\0");
+    *kids
+        .iter()
+        .find(|&&k| {
+            std::fs::read(format!("/proc/{k}/cmdline"))
+                .map(|c| String::from_utf8_lossy(&c).contains(&want))
+                .unwrap_or(false)
+        })
+        .unwrap_or_else(|| panic!("no process of robot {id} among {kids:?}"))
+}
+
+/// The CSV's rows as numbers (the header skipped).
+fn rows(path: &Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+#[test]
+fn realtime_paper_keeps_its_p99_command_age_within_two_steps() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short(dir.path(), "paper", 3.0, "");
+    let (code, out, err) = fov_in(
+        dir.path(),
+        &["deploy", &sc, "--realtime", "--csv", "R.csv", "--json"],
+    );
+    assert_eq!(code, 0, "{err}");
+    let s = json(&out);
+    let dt = s["dt_s"].as_f64().unwrap();
+    assert_eq!(s["steps"], 300);
+    assert_eq!(s["deploy"]["mode"], "realtime");
+    let age = &s["command_age_s"];
+    // A robot's first command needs its neighbours' first messages: the world holds it still
+    // for the first few steps, and counts an age for every other robot-step.
+    let held: u64 = s["deploy"]["held_steps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|h| h.as_u64().unwrap())
+        .sum();
+    assert!(held <= 6 * 10, "{s}");
+    assert_eq!(age["count"].as_u64().unwrap() + held, 6 * 300, "{s}");
+    // The world integrates at the end of each step's tick, so an age is at least dt; at most
+    // one step late at the 99th percentile.
+    let p99 = age["p99"].as_f64().unwrap();
+    assert!(p99 <= 2.0 * dt, "p99 command age {p99} s > 2 dt: {s}");
+    assert!(age["p50"].as_f64().unwrap() >= dt * 0.99, "{s}");
+    assert_eq!(s["alarms"], serde_json::json!([]), "{s}");
+    assert_eq!(s["deploy"]["lost_robots"], serde_json::json!([]));
+    assert_eq!(s["edges_kept"], true, "{s}");
+    // Five adaptive gains, reported by the robots; every robot's samples admitted.
+    assert_eq!(s["gains_final"].as_array().unwrap().len(), 5, "{s}");
+    assert_eq!(s["deploy"]["unreported_robots"], serde_json::json!([]));
+    assert_eq!(s["deploy"]["messages_ignored"]["sequence"], 0);
+    let r = rows(&dir.path().join("R.csv"));
+    assert_eq!(r.len(), 301);
+    // The leader (robot 4) moves forward at 0.1 m/s: about 0.3 m in 3 s.
+    let dx = r[300][1 + 3 * 3] - r[0][1 + 3 * 3];
+    assert!((dx - 0.3).abs() < 0.05, "leader moved {dx} m");
+    // The MCAP log is lockstep's only.
+    let (code, _, err) = fov_in(
+        dir.path(),
+        &["deploy", &sc, "--realtime", "--out", "x.mcap"],
+    );
+    one_line_error(code, &err, &["--out", "lockstep"]);
+}
+
+#[test]
+fn a_robot_killed_in_real_time_is_silent_held_still_and_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short(dir.path(), "paper-nominal", 5.0, "");
+    let mut parent = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
+        .current_dir(dir.path())
+        .args(["deploy", &sc, "--realtime", "--csv", "K.csv", "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let kids = loop {
+        let kids = children_of(parent.id());
+        if kids.len() == 7 {
+            break kids;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(20), "{kids:?}");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    // Into the run (the world's start waits for every robot), then SIGKILL robot 3.
+    std::thread::sleep(Duration::from_millis(2500));
+    let victim = robot_process(&kids, 3);
+    let sent = std::process::Command::new("kill")
+        .args(["-KILL", &victim.to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = parent.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(4), "a robot died: {err}");
+    assert!(err.contains("robot 3"), "{err}");
+    for k in kids {
+        assert!(!running(k), "child {k} still runs");
+    }
+    let s = json(&String::from_utf8_lossy(&out.stdout));
+    assert_eq!(s["steps"], 500, "the run went on to its end: {s}");
+    assert_eq!(s["deploy"]["lost_robots"], serde_json::json!([3]), "{s}");
+    assert_eq!(
+        s["deploy"]["unreported_robots"],
+        serde_json::json!([3]),
+        "{s}"
+    );
+    // Robot 3's neighbours (2 sees it, it sees 4) raised `silent` alarms about it.
+    let alarms = s["alarms"].as_array().unwrap();
+    let by: Vec<u64> = alarms
+        .iter()
+        .filter(|a| a["kind"] == "silent" && a["robot"] == 3)
+        .map(|a| a["by"].as_u64().unwrap())
+        .collect();
+    assert!(by.contains(&2) && by.contains(&4), "{alarms:?}");
+    assert!(alarms.iter().all(|a| a["robot"] == 3), "{alarms:?}");
+    // The world held robot 3 still from its death to the end; the CSV is complete.
+    let r = rows(&dir.path().join("K.csv"));
+    assert_eq!(r.len(), 501);
+    let held = s["deploy"]["held_steps"][2].as_u64().unwrap();
+    assert!(held > 50 && held < 450, "{s}");
+    let x3 = |row: &Vec<f64>| (row[7], row[8], row[9]);
+    let still_from = 500 - held as usize;
+    assert!(r[still_from..].iter().all(|row| x3(row) == x3(&r[500])));
+    // Every alarm came within half a second of simulated time of the robot's last move.
+    let last_move_t = r[still_from][0];
+    for a in alarms {
+        let t = a["t_s"].as_f64().unwrap();
+        assert!(
+            (t - last_move_t).abs() < 0.6,
+            "alarm at {t} s, last move {last_move_t} s"
+        );
+    }
+}
+
+#[test]
+fn a_robot_given_another_scenario_than_the_worlds_stops_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = short(dir.path(), "paper-nominal", 2.0, "");
+    let b = dir.path().join("other.toml");
+    std::fs::write(
+        &b,
+        std::fs::read_to_string(dir.path().join(&a))
+            .unwrap()
+            .replace("t_final_s = 2.0", "t_final_s = 3.0"),
+    )
+    .unwrap();
+    let ports: Vec<String> = (0..7)
+        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap())
+        .collect::<Vec<_>>()
+        .iter()
+        .map(|l| l.local_addr().unwrap().port().to_string())
+        .collect();
+    let ports = ports.join(",");
+    let mut world = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
+        .current_dir(dir.path())
+        .args(["world", &a, "--ports", &ports, "--timeout-s", "30"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let (code, _, err) = fov_in(
+        dir.path(),
+        &[
+            "robot",
+            "other.toml",
+            "--id",
+            "1",
+            "--ports",
+            &ports,
+            "--timeout-s",
+            "30",
+        ],
+    );
+    let _ = world.kill();
+    let _ = world.wait();
+    assert!(t0.elapsed() < Duration::from_secs(15), "not at the timeout");
+    one_line_error(code, &err, &["the world", "another scenario"]);
+    // A port in use is named.
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let p = taken.local_addr().unwrap().port();
+    let (code, _, err) = fov_in(
+        dir.path(),
+        &["world", &a, "--ports", &format!("{p},1,2,3,4,5,6")],
+    );
+    one_line_error(
+        code,
+        &err,
+        &["--ports", &format!("port {p}"), "the world's"],
+    );
+}

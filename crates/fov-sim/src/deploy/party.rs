@@ -141,6 +141,8 @@ pub(crate) struct Inbox {
     pub held: Vec<Message>,
     /// Control messages and liveliness events not yet looked at.
     pub events: Vec<Incoming>,
+    /// The error for a party heard announcing another run (scenario, mode or K).
+    pub foreign: Option<String>,
 }
 
 impl Inbox {
@@ -154,6 +156,7 @@ impl Inbox {
             gate,
             held: Vec::new(),
             events: Vec::new(),
+            foreign: None,
         }
     }
 
@@ -201,9 +204,8 @@ impl Inbox {
             .map_err(|e| anyhow!("following the parties' liveliness: {e}"))
     }
 
-    /// Passes an event through the gate: `Ok(None)` when it was ignored (and counted).
-    /// A ready announcement of another scenario is an error (a party was given another
-    /// scenario).
+    /// Passes an event through the gate: `Ok(None)` when it was ignored (and counted). A
+    /// ready announcement of another run also sets [`Inbox::foreign`].
     fn admit(&mut self, ev: Event) -> Result<Option<Incoming>> {
         match ev {
             Event::Alive { party, alive } => Ok(Some(Incoming::Alive { party, alive })),
@@ -214,11 +216,14 @@ impl Inbox {
                     Ok((env, Body::Control(c))) => Ok(Some(Incoming::Control(env, c))),
                     Err(Refusal::Scenario(found)) if is_ready(&bytes) => {
                         let party = super::envelope::unseal(&bytes).map_or(0, |(e, _)| e.sender);
-                        bail!(
-                            "{} runs another scenario than this one (its hash {found:016x}, this one's {:016x}): give every process of a deployment the same scenario",
-                            party_name(&self.shared.net, party),
-                            self.shared.scenario
-                        )
+                        self.foreign.get_or_insert_with(|| {
+                            format!(
+                                "{} runs another scenario than this one (its hash {found:016x}, this one's {:016x}): give every process of a deployment the same scenario, mode and --robots-per-process",
+                                party_name(net, party),
+                                self.shared.scenario
+                            )
+                        });
+                        Ok(None)
                     }
                     Err(_) => Ok(None),
                 }
@@ -305,6 +310,7 @@ pub(crate) fn barrier(
     heard[me] = 2;
     let timeout = shared.net.timeout;
     let deadline = Instant::now() + timeout;
+    let mut foreign_since: Option<Instant> = None;
     loop {
         let phase = if heard.iter().all(|&h| h > 0) { 2 } else { 1 };
         shared.send(
@@ -319,6 +325,15 @@ pub(crate) fn barrier(
             if let Some(h) = heard.get_mut(env.sender as usize) {
                 *h = (*h).max(phase);
             }
+        }
+        // Another run's announcement: go on announcing a moment, so that the other party
+        // hears this one and says so too, then stop.
+        if let Some(e) = &inbox.foreign {
+            let since = *foreign_since.get_or_insert_with(Instant::now);
+            if since.elapsed() > Duration::from_millis(1000) {
+                bail!("{e}");
+            }
+            continue;
         }
         if done(&heard) || started(inbox)? {
             return Ok(());

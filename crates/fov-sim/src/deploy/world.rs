@@ -190,9 +190,12 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
             }),
             Incoming::Alive { party, alive: a } => {
                 if let Some(slot) = alive.get_mut(party as usize) {
+                    // A process that reported is done: its token goes with it.
                     if *slot && !a {
                         run.lost
-                            .extend((0..n).filter(|&i| party_of(net, i) == party));
+                            .extend((0..n).filter(|&i| {
+                                party_of(net, i) == party && run.reports[i].is_none()
+                            }));
                     }
                     *slot = a;
                 }
