@@ -22,7 +22,6 @@
 //! network ($w = 0$) this is the detector without a network, bit for bit.
 
 use super::{Broadcast, ClosedLoop, Detector, NoiseEstimate};
-use crate::body;
 use crate::error::ConfigError;
 use crate::graph::DiGraph;
 use crate::network::{History, Link, Network};
@@ -290,7 +289,7 @@ impl Detector {
                 sent_s: got.send_step as f64 * dt,
             });
             if let Some(z) = own.z {
-                let r = z - body::body_from_world(own.heading, pay.p_hat_m - own.p_hat_m);
+                let r = super::edge_residual(z, own.heading, own.p_hat_m, pay.p_hat_m);
                 // Consecutive messages are consecutive samples of the residual.
                 self.add_edge_sample::<false>(e, r, got.seq);
             }

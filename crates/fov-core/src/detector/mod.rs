@@ -231,6 +231,22 @@ pub struct Broadcast {
     pub sent_s: f64,
 }
 
+/// One edge's closed window as its tail holds it: what the head's sensor isolation reads of
+/// the tests its in-neighbours ran.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct EdgeRecord {
+    /// Samples in the window (0: the tail did not see its head).
+    pub samples: u32,
+    /// Whether the test fired.
+    pub fired: bool,
+    /// The χ² statistic $S$.
+    pub statistic: f64,
+    /// Its threshold (0 without samples).
+    pub threshold: f64,
+    /// $\sum_k r_{ij,k}$ over the window (body frame of the tail, m).
+    pub residual_sum_m: Vector2<f64>,
+}
+
 impl Detector {
     /// A detector for the system `d` at the state `x` (its first sample).
     pub fn new<L: ClosedLoop + ?Sized>(
@@ -240,8 +256,27 @@ impl Detector {
         x: &[f64],
     ) -> Result<Self, ConfigError> {
         let dt = d.dt_s();
+        let mut det = Self::build(cfg, d.graph(), dt, d.network())?;
+        if let Some(nc) = d.network() {
+            det.exchange = Some(Box::new(Exchange::new(nc, dt, d.graph(), det.window_steps)?));
+            det.keep_broadcasts = true;
+        }
+        det.reset(d, t_s, x);
+        Ok(det)
+    }
+
+    /// The detector's state for the graph `g` at the step `dt_s` (the edge residuals'
+    /// estimates sampled once per message of `network`, if any), every residual at zero and no
+    /// exchange yet: [`Detector::new`] resets it to a state, the split's robot starts its own
+    /// entries ([`Detector::start_robot`]).
+    fn build(
+        cfg: DetectorConfig,
+        g: &DiGraph,
+        dt: f64,
+        network: Option<NetworkConfig>,
+    ) -> Result<Self, ConfigError> {
         cfg.validate(dt).map_err(|e| e.within("detector"))?;
-        let (n, m) = (d.graph().robots(), d.graph().edge_count());
+        let (n, m) = (g.robots(), g.edge_count());
         let window_steps = ((cfg.window_s / dt).round() as u64).max(1);
         let gain = (dt / cfg.motion_time_constant_s).min(1.0);
         let sp2 = cfg.sensor_sigma_m * cfg.sensor_sigma_m;
@@ -255,7 +290,7 @@ impl Detector {
         let var_motion = 2.0 * sp2 / (2.0 - gain);
         let estimated = cfg.noise == DetectorNoise::Estimated;
         // Over a network the edge residuals are sampled once per message.
-        let edge_period = match d.network() {
+        let edge_period = match network {
             Some(nc) => nc.period_steps(dt).max(1.0),
             None => 1.0,
         };
@@ -264,7 +299,7 @@ impl Detector {
             let e = NoiseEstimate::new(var.sqrt(), dt * period, window, p_test);
             vec![e; if estimated { count } else { 0 }]
         };
-        let mut det = Self {
+        Ok(Self {
             cfg,
             window_steps,
             gain,
@@ -301,16 +336,62 @@ impl Detector {
             p_hat_sent: vec![Vector2::zeros(); n],
             p_hat_now: vec![Vector2::zeros(); n],
             u_sent: vec![Vector2::zeros(); n],
-            sent_s: t_s,
+            sent_s: 0.0,
             thr_by_count: vec![f64::NAN; (window_steps as usize).min(THRESHOLD_CACHE)],
             exchange: None,
-        };
-        if let Some(nc) = d.network() {
-            det.exchange = Some(Box::new(Exchange::new(nc, dt, d.graph(), window_steps)?));
-            det.keep_broadcasts = true;
-        }
-        det.reset(d, t_s, x);
+        })
+    }
+
+    /// Robot `i`'s part of the detector of a closed loop over `g` at the step `dt_s`, over the
+    /// ideal exchange, from its absolute measurement $\hat p_i$ at the start (`p_hat_m`, world,
+    /// m): the state of every residual and decision is kept for the whole graph (as the
+    /// swarm's detector keeps it), of which the robot writes only its own motion residual and
+    /// its out-edges' residuals, and the tests and decisions its neighbours send
+    /// ([`Detector::set_edge_record`], [`Detector::set_sensor_standing`]).
+    pub(crate) fn for_robot(
+        cfg: DetectorConfig,
+        g: &DiGraph,
+        dt_s: f64,
+        i: usize,
+        p_hat_m: Vector2<f64>,
+    ) -> Result<Self, ConfigError> {
+        let mut det = Self::build(cfg, g, dt_s, None)?;
+        // As `reset` starts every robot.
+        det.x_hat[i] = p_hat_m;
+        det.p_hat_sent[i] = p_hat_m;
         Ok(det)
+    }
+
+    /// Robot j's absolute measurement $\hat p_j$ of the sample being taken (world, m), as its
+    /// broadcast gives it, for the edge residuals of the edges into j.
+    pub(crate) fn set_p_hat(&mut self, j: usize, p_hat_m: Vector2<f64>) {
+        self.p_hat_now[j] = p_hat_m;
+    }
+
+    /// Edge `e`'s window as its tail closes it ([`Detector::test_edge`]): what the head needs
+    /// of it for its own decisions.
+    pub(crate) fn edge_record(&self, e: usize) -> EdgeRecord {
+        EdgeRecord {
+            samples: self.e_count[e],
+            fired: self.e_fired[e],
+            statistic: self.e_stat[e],
+            threshold: self.e_thr[e],
+            residual_sum_m: self.e_sum[e],
+        }
+    }
+
+    /// Edge `e`'s window as its tail sent it ([`Detector::edge_record`]).
+    pub(crate) fn set_edge_record(&mut self, e: usize, r: &EdgeRecord) {
+        self.e_count[e] = r.samples;
+        self.e_fired[e] = r.fired;
+        self.e_stat[e] = r.statistic;
+        self.e_thr[e] = r.threshold;
+        self.e_sum[e] = r.residual_sum_m;
+    }
+
+    /// Robot k's sensor decision of the window as k sent it.
+    pub(crate) fn set_sensor_standing(&mut self, k: usize, on: bool) {
+        self.sensor_on[k] = on;
     }
 
     /// Restarts the detector at the state `x` (no alarms, empty windows).
@@ -491,41 +572,17 @@ impl Detector {
         t_s: f64,
         x: &[f64],
     ) {
-        let integrator = d.integrator();
         let dt = t_s - t_prev_s;
         let n = self.x_hat.len();
-        self.samples += 1;
-        let gain = self.gain.max(1.0 / (self.samples + 1) as f64);
+        let gain = self.begin_sample();
         // Motion residuals: the commanded displacement is the true one less what the actuator
         // faults added, integrated by the same scheme.
         for i in 0..n {
             let p = Vector2::new(x[3 * i], x[3 * i + 1]);
-            let fault_disp = match integrator {
-                Integrator::Euler => d.actuator_offset_mps(i, t_prev_s) * dt,
-                Integrator::Rk4 => {
-                    (d.actuator_offset_mps(i, t_prev_s)
-                        + d.actuator_offset_mps(i, t_prev_s + 0.5 * dt) * 4.0
-                        + d.actuator_offset_mps(i, t_s))
-                        * (dt / 6.0)
-                }
-            };
-            let commanded = p - self.p_prev[i] - fault_disp;
+            let commanded = commanded_displacement(d, i, p, self.p_prev[i], t_prev_s, t_s);
             self.p_prev[i] = p;
-            let predicted = self.x_hat[i] + commanded;
             let p_hat = p + d.sensor_offset_m(i, t_s);
-            self.p_hat_now[i] = p_hat;
-            let nu = p_hat - predicted;
-            self.x_hat[i] = predicted + nu * gain;
-            if !PLAIN && self.keep_broadcasts {
-                self.p_hat_sent[i] = p_hat;
-                self.u_sent[i] = commanded / dt;
-            }
-            self.m_sq[i] += nu.norm_squared();
-            self.m_sum[i] += nu;
-            self.m_count[i] += 1;
-            if !PLAIN && let Some(est) = self.m_est.get_mut(i) {
-                est.push(nu, true);
-            }
+            self.sample_motion::<PLAIN>(i, commanded, p_hat, gain, dt);
         }
         if !PLAIN && self.exchange.is_some() {
             self.sample_edges_over_network(d, t_s, x);
@@ -533,20 +590,79 @@ impl Detector {
         }
         // Edge residuals, where the tail sees its head.
         for (e, edge) in d.graph().edges().iter().enumerate() {
-            let (i, j) = (edge.tail, edge.head);
-            let h = d.heading(i, x);
+            let h = d.heading(edge.tail, x);
             if let Some(z) = d.measurement(e, t_s, x, h) {
                 // p̂ of both ends, as the motion residuals computed them just above.
-                let (pi, pj) = (self.p_hat_now[i], self.p_hat_now[j]);
-                let r = z - body::body_from_world(h, pj - pi);
-                self.add_edge_sample::<PLAIN>(e, r, self.samples);
+                self.sample_edge::<PLAIN>(edge.tail, edge.head, e, z, h);
             }
         }
-        self.sent_s = t_s;
-        self.in_window += 1;
-        if self.in_window >= self.window_steps {
+        if self.end_sample(t_s) {
             self.close_window(d.graph(), t_s, x);
         }
+    }
+
+    /// Counts a new sample and returns the motion filter's gain for it, $\max(L, 1/(k + 1))$
+    /// at the k-th sample (module docs).
+    #[inline(always)]
+    pub(crate) fn begin_sample(&mut self) -> f64 {
+        self.samples += 1;
+        self.gain.max(1.0 / (self.samples + 1) as f64)
+    }
+
+    /// One sample of robot i's motion residual: the filter's prediction from the commanded
+    /// displacement `commanded` (world, m) over the step of `dt` s, the innovation
+    /// $\nu = \hat p_i - \hat x^-$ against its measurement `p_hat` $= \hat p_i$ (world, m), the
+    /// update with `gain` ([`Detector::begin_sample`]) and ν into the window; `p_hat` is kept
+    /// for the edge residuals of the sample.
+    #[inline(always)]
+    pub(crate) fn sample_motion<const PLAIN: bool>(
+        &mut self,
+        i: usize,
+        commanded: Vector2<f64>,
+        p_hat: Vector2<f64>,
+        gain: f64,
+        dt: f64,
+    ) {
+        let predicted = self.x_hat[i] + commanded;
+        self.p_hat_now[i] = p_hat;
+        let nu = p_hat - predicted;
+        self.x_hat[i] = predicted + nu * gain;
+        if !PLAIN && self.keep_broadcasts {
+            self.p_hat_sent[i] = p_hat;
+            self.u_sent[i] = commanded / dt;
+        }
+        self.m_sq[i] += nu.norm_squared();
+        self.m_sum[i] += nu;
+        self.m_count[i] += 1;
+        if !PLAIN && let Some(est) = self.m_est.get_mut(i) {
+            est.push(nu, true);
+        }
+    }
+
+    /// One sample of the residual of edge `e` (tail i, head j) from the camera's `z`
+    /// $= z_{ij}$ (body frame of i, m) at the tail heading `h` (world unit vector), with the
+    /// $\hat p_i, \hat p_j$ of the sample ([`Detector::sample_motion`], or
+    /// [`Detector::set_p_hat`] for a head whose broadcast a robot holds):
+    /// $r_{ij} = z_{ij} - R(\theta_i)^\top(\hat p_j - \hat p_i)$.
+    #[inline(always)]
+    pub(crate) fn sample_edge<const PLAIN: bool>(
+        &mut self,
+        i: usize,
+        j: usize,
+        e: usize,
+        z: Vector2<f64>,
+        h: Vector2<f64>,
+    ) {
+        let r = edge_residual(z, h, self.p_hat_now[i], self.p_hat_now[j]);
+        self.add_edge_sample::<PLAIN>(e, r, self.samples);
+    }
+
+    /// Ends the sample taken at `t_s`; whether it filled the window (which then closes).
+    #[inline(always)]
+    pub(crate) fn end_sample(&mut self, t_s: f64) -> bool {
+        self.sent_s = t_s;
+        self.in_window += 1;
+        self.in_window >= self.window_steps
     }
 
     /// Adds the residual `r` of edge `e` to its window and, unless `PLAIN`, to its noise
@@ -563,4 +679,43 @@ impl Detector {
             est.push(r, follows);
         }
     }
+}
+
+/// The commanded displacement of robot i over the step from `t_prev_s` to `t_s`, as the motion
+/// residual reads it: the true displacement $p_i(t) - p_i(t_{prev})$ (`p`, `p_prev`, world, m)
+/// less what the actuator faults added, $\int \delta^u_i\,dt$ by the loop's integration
+/// scheme (Euler: $\delta^u_i(t_{prev})\,\Delta t$; RK4: Simpson's rule over the step), m.
+#[inline(always)]
+pub(crate) fn commanded_displacement<L: ClosedLoop + ?Sized>(
+    d: &L,
+    i: usize,
+    p: Vector2<f64>,
+    p_prev: Vector2<f64>,
+    t_prev_s: f64,
+    t_s: f64,
+) -> Vector2<f64> {
+    let dt = t_s - t_prev_s;
+    let fault_disp = match d.integrator() {
+        Integrator::Euler => d.actuator_offset_mps(i, t_prev_s) * dt,
+        Integrator::Rk4 => {
+            (d.actuator_offset_mps(i, t_prev_s)
+                + d.actuator_offset_mps(i, t_prev_s + 0.5 * dt) * 4.0
+                + d.actuator_offset_mps(i, t_s))
+                * (dt / 6.0)
+        }
+    };
+    p - p_prev - fault_disp
+}
+
+/// The edge residual $r_{ij} = z_{ij} - R(\theta_i)^\top(\hat p_j - \hat p_i)$ (body frame of
+/// i, m) from the camera's $z_{ij}$, the tail's heading `h` (world unit vector) and the two
+/// absolute measurements (world, m).
+#[inline(always)]
+pub(crate) fn edge_residual(
+    z: Vector2<f64>,
+    h: Vector2<f64>,
+    p_hat_tail: Vector2<f64>,
+    p_hat_head: Vector2<f64>,
+) -> Vector2<f64> {
+    z - body::body_from_world(h, p_hat_head - p_hat_tail)
 }
