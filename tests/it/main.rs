@@ -11,6 +11,7 @@ mod observer;
 mod resilience;
 mod reuse;
 mod robot_split;
+mod robot_split_detector;
 mod threads;
 
 /// Every leader of `f` driven at 0.1 m/s along +x, turning at `yaw_rate_rps`.

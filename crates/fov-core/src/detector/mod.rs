@@ -258,7 +258,12 @@ impl Detector {
         let dt = d.dt_s();
         let mut det = Self::build(cfg, d.graph(), dt, d.network())?;
         if let Some(nc) = d.network() {
-            det.exchange = Some(Box::new(Exchange::new(nc, dt, d.graph(), det.window_steps)?));
+            det.exchange = Some(Box::new(Exchange::new(
+                nc,
+                dt,
+                d.graph(),
+                det.window_steps,
+            )?));
             det.keep_broadcasts = true;
         }
         det.reset(d, t_s, x);

@@ -2,7 +2,7 @@
 
 use super::world::stage_time;
 use super::{
-    BetaShare, Command, GradientTerms, Measurement, PositionBroadcast, SplitError,
+    BetaShare, Command, GradientTerms, Measurement, PositionBroadcast, RobotDetector, SplitError,
     check_splittable, protocol,
 };
 use crate::adaptive::{
@@ -88,6 +88,8 @@ pub struct RobotController {
     /// Own share and the out-neighbours' shares (per out-edge).
     own_share: f64,
     head_share: Vec<Option<f64>>,
+    /// Robot i's part of the detector, if the configuration has one.
+    detector: Option<RobotDetector>,
 }
 
 /// What robot i's tail pass hands over ([`SumSink`]): its own terms of $\nabla_{s_i} F$ in
@@ -169,8 +171,16 @@ impl RobotController {
         let deg = out.len();
         let in_deg = g.in_edges(id).len();
         let ws = dynamics.workspace();
+        let detector = match cfg.detector {
+            Some(dc) => {
+                let p_hat = dynamics.detector_position(first.position_m);
+                Some(RobotDetector::new(dc, g.clone(), cfg.dt_s, id, p_hat)?)
+            }
+            None => None,
+        };
         Ok(Self {
             id,
+            detector,
             ws,
             mask: vec![false; m],
             gains: vec![0.0; m],
@@ -226,6 +236,18 @@ impl RobotController {
                 Vector2::new(self.x[o + 2], self.x[o + 3]),
             )
         })
+    }
+    /// Robot i's part of the detector, if the configuration has one.
+    pub fn detector(&self) -> Option<&RobotDetector> {
+        self.detector.as_ref()
+    }
+    /// [`RobotController::detector`], to hand it the step's end's messages.
+    pub fn detector_mut(&mut self) -> Option<&mut RobotDetector> {
+        self.detector.as_mut()
+    }
+    /// The alarms robot i's detector raised (none without a detector).
+    pub fn alarms(&self) -> &[crate::detector::Alarm] {
+        self.detector.as_ref().map_or(&[], RobotDetector::alarms)
     }
     /// Whether each out-edge acted in the last stage evaluated (edge order).
     pub fn acting(&self) -> &[bool] {

@@ -2,10 +2,11 @@
 //! messages through in-memory queues, in lockstep.
 
 use super::{
-    BetaShare, Command, GradientTerms, Measurement, PositionBroadcast, RobotController, SplitError,
-    World, protocol,
+    BetaShare, Command, DetectorPosition, DetectorSample, EdgeTest, GradientTerms, Measurement,
+    PositionBroadcast, RobotController, RobotDetector, SensorDecision, SplitError, World, protocol,
 };
 use crate::config::SwarmConfig;
+use crate::detector::{Alarm, AlarmKind};
 use crate::error::ConfigError;
 use crate::graph::DiGraph;
 use nalgebra::Vector3;
@@ -24,6 +25,14 @@ pub enum Message {
     Terms(GradientTerms),
     /// Robot j → the robots that see it.
     Share(BetaShare),
+    /// World → robot i, at a step's end (detector).
+    DetectorSample(DetectorSample),
+    /// Robot j → the robots that see it, at a step's end (detector).
+    DetectorPosition(DetectorPosition),
+    /// Tail → head, at a window's end (detector).
+    EdgeTest(EdgeTest),
+    /// Head → tail, at a window's end (detector).
+    SensorDecision(SensorDecision),
 }
 
 /// A [`World`] and a [`RobotController`] per robot in one process, every message through a
@@ -184,8 +193,107 @@ impl LocalSplit {
             }
             self.world.finish_stage()?;
         }
+        if self.robots.iter().any(|r| r.detector().is_some()) {
+            self.detector_step()?;
+        }
         Ok(())
     }
+
+    /// The detector's rounds at a step's end (docs/deploy.md, "The detector"): the world's
+    /// samples, the robots' positions, and at a window's end their edge tests and sensor
+    /// decisions.
+    fn detector_step(&mut self) -> Result<(), SplitError> {
+        let n = self.robots.len();
+        for i in 0..n {
+            if let Some(s) = self.world.detector_sample(i) {
+                self.outbox.push((i, Message::DetectorSample(s)));
+            }
+        }
+        self.deliver();
+        for i in 0..n {
+            while let Some(msg) = self.inbox[i].pop_front() {
+                let Message::DetectorSample(s) = msg else {
+                    return Err(unexpected(i, "its detector sample", &msg));
+                };
+                let b = detector(&mut self.robots[i])?.sample(&s)?;
+                self.send_to_in_neighbours(i, Message::DetectorPosition(b));
+            }
+        }
+        self.deliver();
+        for i in 0..n {
+            let det = detector(&mut self.robots[i])?;
+            while let Some(msg) = self.inbox[i].pop_front() {
+                let Message::DetectorPosition(b) = msg else {
+                    return Err(unexpected(i, "a detector position", &msg));
+                };
+                det.receive_position(&b)?;
+            }
+            for t in det.edge_tests()? {
+                self.outbox.push((t.to, Message::EdgeTest(t)));
+            }
+        }
+        self.deliver();
+        if !self
+            .robots
+            .iter()
+            .any(|r| r.detector().is_some_and(RobotDetector::closing))
+        {
+            return Ok(());
+        }
+        for i in 0..n {
+            let det = detector(&mut self.robots[i])?;
+            while let Some(msg) = self.inbox[i].pop_front() {
+                let Message::EdgeTest(t) = msg else {
+                    return Err(unexpected(i, "an edge test", &msg));
+                };
+                det.receive_test(&t)?;
+            }
+            for d in det.sensor_decisions()? {
+                self.outbox.push((d.to, Message::SensorDecision(d)));
+            }
+        }
+        self.deliver();
+        for i in 0..n {
+            let det = detector(&mut self.robots[i])?;
+            while let Some(msg) = self.inbox[i].pop_front() {
+                let Message::SensorDecision(d) = msg else {
+                    return Err(unexpected(i, "a sensor decision", &msg));
+                };
+                det.receive_decision(&d)?;
+            }
+            det.finish_window()?;
+        }
+        Ok(())
+    }
+
+    /// Every robot's alarms in the order the swarm's detector raises them: by window, then
+    /// the sensor alarms by robot, the camera alarms by edge, the actuator alarms by robot.
+    pub fn alarms(&self) -> Vec<Alarm> {
+        let mut all: Vec<Alarm> = self
+            .robots
+            .iter()
+            .flat_map(|r| r.alarms().iter().copied())
+            .collect();
+        let rank = |a: &Alarm| match a.kind {
+            AlarmKind::Sensor => (0, a.robot),
+            AlarmKind::Camera => (1, a.edge.unwrap_or(0)),
+            AlarmKind::Actuator => (2, a.robot),
+        };
+        all.sort_by(|a, b| a.t_s.total_cmp(&b.t_s).then(rank(a).cmp(&rank(b))));
+        all
+    }
+}
+
+/// Robot i's detector (every robot has one when any has).
+fn detector(r: &mut RobotController) -> Result<&mut RobotDetector, SplitError> {
+    let id = r.id();
+    r.detector_mut().ok_or_else(|| {
+        protocol(
+            format!("robot {}", id + 1),
+            "no detector messages",
+            "a detector message",
+        )
+    })
 }
 
 /// A message robot i did not expect at this point of the stage.

@@ -37,11 +37,13 @@
 //! does not run the detector itself.
 
 mod controller;
+mod detector;
 mod local;
 pub mod wire;
 mod world;
 
 pub use controller::RobotController;
+pub use detector::RobotDetector;
 pub use local::{LocalSplit, Message};
 pub use world::World;
 
@@ -157,6 +159,86 @@ pub struct BetaShare {
     pub share: f64,
 }
 
+/// What the world sends robot i at the end of every step when a detector runs: what the
+/// detector's sample of that instant reads of robot i (docs/deploy.md, "The detector").
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectorSample {
+    /// The robot (0-based).
+    pub robot: usize,
+    /// The step k that ended (the sample is at its end).
+    pub step: u64,
+    /// The step's end $(k + 1)\,\Delta t$ (s).
+    pub t_s: f64,
+    /// The heading $\theta_i$ at the step's end (rad).
+    pub theta_rad: f64,
+    /// The absolute measurement $\hat p_i = p_i + \delta^p_i(t)$ at the step's end (world
+    /// frame, m), as the detector reads it (with the sensor faults' sum added even when it is
+    /// zero).
+    pub position_m: Vector2<f64>,
+    /// The commanded displacement of the step: the true displacement
+    /// $p_i(t) - p_i(t - \Delta t)$ less what the actuator faults added,
+    /// $\int\delta^u_i\,dt$ by the integrator's rule (world frame, m). A robot would have it
+    /// from its commands; the world computes it as the detector does, for the same bits.
+    pub displacement_m: Vector2<f64>,
+    /// The camera's $z_{ij}$ of every out-edge (i, j) in edge order at the step's end (the
+    /// tail's body frame, m), camera faults applied, `None` where the camera sees nothing; in
+    /// both sensing models.
+    pub camera_m: Vec<Option<Vector2<f64>>>,
+}
+
+/// What robot j sends the robots that see it at every step's end when a detector runs: the
+/// absolute measurement their edge residuals compare with their cameras.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectorPosition {
+    /// The sender j.
+    pub from: usize,
+    /// The step whose end it is.
+    pub step: u64,
+    /// $\hat p_j = p_j + \delta^p_j(t)$ (world frame, m).
+    pub position_m: Vector2<f64>,
+}
+
+/// What tail i sends its out-neighbour h when a detector window closes: the test of the edge
+/// (i, h) over the window, for h's sensor isolation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeTest {
+    /// The tail i.
+    pub from: usize,
+    /// The head h.
+    pub to: usize,
+    /// The step at whose end the window closed.
+    pub step: u64,
+    /// The tail's heading $\theta_i$ at the window's end (rad): h turns the mean residual
+    /// into its offset estimate's world frame with it.
+    pub theta_rad: f64,
+    /// Samples of the residual in the window (0 when i did not see h).
+    pub samples: u32,
+    /// Whether the test fired.
+    pub fired: bool,
+    /// The χ² statistic $S = \sum \lVert r\rVert^2/\sigma^2$ (dimensionless).
+    pub statistic: f64,
+    /// Its threshold (0 without samples).
+    pub threshold: f64,
+    /// $\sum r_{ih}$ over the window (the tail's body frame, m).
+    pub residual_sum_m: Vector2<f64>,
+}
+
+/// What head h sends each robot i that sees it when a detector window closes, after its
+/// sensor isolation: what i's camera isolation of the edge (i, h) reads of h.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorDecision {
+    /// The head h.
+    pub from: usize,
+    /// The tail i.
+    pub to: usize,
+    /// The step at whose end the window closed.
+    pub step: u64,
+    /// Whether a sensor alarm stands on h after this window.
+    pub sensor_alarm: bool,
+    /// Whether h has a measured edge other than (i, h) whose test did not fire.
+    pub quiet_other: bool,
+}
+
 /// What can go wrong in the split: a step of the law, or a message the receiver did not
 /// expect.
 #[derive(Debug, Clone, PartialEq)]
@@ -239,6 +321,14 @@ fn check_splittable(cfg: &SwarmConfig) -> Result<(), ConfigError> {
     }
     if cfg.kernel == Kernel::Fast {
         return refuse("kernel", "\"fast\"");
+    }
+    if cfg.detector.is_some() && cfg.network.is_some() {
+        // The split's detector runs over the ideal exchange only.
+        return Err(ConfigError::new(
+            "network",
+            "no [network] section in a split run with a detector (its messages cross the ideal exchange)",
+            "a network model",
+        ));
     }
     Ok(())
 }

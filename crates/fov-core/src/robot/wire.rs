@@ -1,13 +1,17 @@
 //! The split's messages as bytes, for a transport: every number as its IEEE 754 bits, so that a
 //! decoded message is the encoded one bit for bit.
 //!
-//! A message is a tag byte (1 measurement, 2 position, 3 command, 4 gradient terms, 5 share)
+//! A message is a tag byte (1 measurement, 2 position, 3 command, 4 gradient terms, 5 share,
+//! 6 detector sample, 7 detector position, 8 edge test, 9 sensor decision)
 //! and its fields in their order of declaration: robot numbers and stages as `u32`, steps as
 //! `u64`, reals as `f64` bits, all little-endian; a vector as its x then y; an optional vector
 //! as a byte 0 (none) or 1 (some) before it; a list as its `u32` length before its items; a flag
 //! as a byte 0 or 1.
 
-use super::{BetaShare, Command, GradientTerms, Measurement, Message, PositionBroadcast};
+use super::{
+    BetaShare, Command, DetectorPosition, DetectorSample, EdgeTest, GradientTerms, Measurement,
+    Message, PositionBroadcast, SensorDecision,
+};
 use nalgebra::Vector2;
 
 /// Bytes that are not a message of the split.
@@ -87,6 +91,45 @@ pub fn encode(msg: &Message) -> Vec<u8> {
             w.id(s.stage);
             w.f64(s.share);
         }
+        Message::DetectorSample(s) => {
+            w.u8(6);
+            w.id(s.robot);
+            w.u64(s.step);
+            w.f64(s.t_s);
+            w.f64(s.theta_rad);
+            w.vec2(s.position_m);
+            w.vec2(s.displacement_m);
+            w.id(s.camera_m.len());
+            for z in &s.camera_m {
+                w.opt_vec2(*z);
+            }
+        }
+        Message::DetectorPosition(b) => {
+            w.u8(7);
+            w.id(b.from);
+            w.u64(b.step);
+            w.vec2(b.position_m);
+        }
+        Message::EdgeTest(t) => {
+            w.u8(8);
+            w.id(t.from);
+            w.id(t.to);
+            w.u64(t.step);
+            w.f64(t.theta_rad);
+            w.id(t.samples as usize);
+            w.u8(u8::from(t.fired));
+            w.f64(t.statistic);
+            w.f64(t.threshold);
+            w.vec2(t.residual_sum_m);
+        }
+        Message::SensorDecision(d) => {
+            w.u8(9);
+            w.id(d.from);
+            w.id(d.to);
+            w.u64(d.step);
+            w.u8(u8::from(d.sensor_alarm));
+            w.u8(u8::from(d.quiet_other));
+        }
     }
     w.0
 }
@@ -159,7 +202,49 @@ pub fn decode(bytes: &[u8]) -> Result<Message, WireError> {
             stage: r.id()?,
             share: r.f64()?,
         }),
-        _ => return Err(r.error("a tag between 1 and 5", 1)),
+        6 => {
+            let robot = r.id()?;
+            let step = r.u64()?;
+            let t_s = r.f64()?;
+            let theta_rad = r.f64()?;
+            let position_m = r.vec2()?;
+            let displacement_m = r.vec2()?;
+            let count = r.len(1)?;
+            let camera_m = (0..count).map(|_| r.opt_vec2()).collect::<Result<_, _>>()?;
+            Message::DetectorSample(DetectorSample {
+                robot,
+                step,
+                t_s,
+                theta_rad,
+                position_m,
+                displacement_m,
+                camera_m,
+            })
+        }
+        7 => Message::DetectorPosition(DetectorPosition {
+            from: r.id()?,
+            step: r.u64()?,
+            position_m: r.vec2()?,
+        }),
+        8 => Message::EdgeTest(EdgeTest {
+            from: r.id()?,
+            to: r.id()?,
+            step: r.u64()?,
+            theta_rad: r.f64()?,
+            samples: r.id()? as u32,
+            fired: r.flag()?,
+            statistic: r.f64()?,
+            threshold: r.f64()?,
+            residual_sum_m: r.vec2()?,
+        }),
+        9 => Message::SensorDecision(SensorDecision {
+            from: r.id()?,
+            to: r.id()?,
+            step: r.u64()?,
+            sensor_alarm: r.flag()?,
+            quiet_other: r.flag()?,
+        }),
+        _ => return Err(r.error("a tag between 1 and 9", 1)),
     };
     if r.at != bytes.len() {
         return Err(r.error("the message's end", 0));
@@ -331,6 +416,65 @@ mod tests {
                 stage: 0,
                 share: -7.25e-3,
             }),
+            Message::DetectorSample(DetectorSample {
+                robot: 2,
+                step: 99,
+                t_s: 1.0000000000000002,
+                theta_rad: -0.0,
+                position_m: v(-1.55, 1e-310),
+                displacement_m: v(-0.0, 2.5e-4),
+                camera_m: vec![Some(v(3.85, -0.01)), None],
+            }),
+            Message::DetectorSample(DetectorSample {
+                robot: 5,
+                step: 0,
+                t_s: 0.01,
+                theta_rad: 0.0,
+                position_m: v(0.0, 0.0),
+                displacement_m: v(0.0, 0.0),
+                camera_m: vec![],
+            }),
+            Message::DetectorPosition(DetectorPosition {
+                from: 4,
+                step: 12,
+                position_m: v(f64::MAX, -f64::MIN_POSITIVE),
+            }),
+            Message::EdgeTest(EdgeTest {
+                from: 1,
+                to: 2,
+                step: 199,
+                theta_rad: 0.3,
+                samples: 100,
+                fired: true,
+                statistic: 1234.5,
+                threshold: 271.8,
+                residual_sum_m: v(0.2, -0.0),
+            }),
+            Message::EdgeTest(EdgeTest {
+                from: 0,
+                to: 1,
+                step: 99,
+                theta_rad: 0.0,
+                samples: 0,
+                fired: false,
+                statistic: 0.0,
+                threshold: 0.0,
+                residual_sum_m: v(0.0, 0.0),
+            }),
+            Message::SensorDecision(SensorDecision {
+                from: 2,
+                to: 1,
+                step: 199,
+                sensor_alarm: true,
+                quiet_other: false,
+            }),
+            Message::SensorDecision(SensorDecision {
+                from: 2,
+                to: 1,
+                step: 199,
+                sensor_alarm: false,
+                quiet_other: true,
+            }),
         ]
     }
 
@@ -366,7 +510,7 @@ mod tests {
         }
         let err = decode(&[9, 0, 0]).unwrap_err();
         assert!(
-            err.to_string().contains("a tag between 1 and 5 at byte 0"),
+            err.to_string().contains("a tag between 1 and 9 at byte 0"),
             "{err}"
         );
         // A terms message whose length asks for far more than it holds.
@@ -375,5 +519,17 @@ mod tests {
         bytes[at..at + 4].copy_from_slice(&u32::MAX.to_le_bytes());
         let err = decode(&bytes).unwrap_err();
         assert_eq!(err.at, at, "{err}");
+        // Flags of the detector's messages that are neither 0 nor 1.
+        let edge_test = encode(&samples()[10]);
+        let flag = 1 + 4 + 4 + 8 + 8 + 4;
+        let mut bad = edge_test.clone();
+        bad[flag] = 2;
+        let err = decode(&bad).unwrap_err();
+        assert_eq!((err.expected.as_str(), err.at), ("a flag 0 or 1", flag));
+        let mut bad = encode(&samples()[12]);
+        let last = bad.len() - 1;
+        bad[last] = 7;
+        let err = decode(&bad).unwrap_err();
+        assert_eq!((err.expected.as_str(), err.at), ("a flag 0 or 1", last));
     }
 }

@@ -1,8 +1,9 @@
 //! The world of the split: the true poses, the faults, the robots' measurements and the
 //! integration of the poses from the robots' commands.
 
-use super::{Command, Measurement, SplitError, check_splittable, protocol};
+use super::{Command, DetectorSample, Measurement, SplitError, check_splittable, protocol};
 use crate::config::{StepError, SwarmConfig};
+use crate::detector::{ClosedLoop, commanded_displacement};
 use crate::error::ConfigError;
 use crate::graph::DiGraph;
 use crate::step::robot::{advance_part, rk4_node, stage_count};
@@ -25,6 +26,8 @@ pub struct World {
     x: Vec<f64>,
     /// The poses at the stage's input (3n).
     y: Vec<f64>,
+    /// With a detector: the poses at the start of the step before (3n; empty without one).
+    x_prev: Vec<f64>,
     /// The stages' pose rates.
     k: [Vec<f64>; 4],
     step: u64,
@@ -52,8 +55,14 @@ impl World {
         let dynamics = Dynamics::new(config, graph)?;
         let x: Vec<f64> = initial_poses.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
         let ws = dynamics.workspace();
+        let x_prev = if dynamics.config().detector.is_some() {
+            x.clone()
+        } else {
+            Vec::new()
+        };
         Ok(Self {
             y: x.clone(),
+            x_prev,
             k: std::array::from_fn(|_| vec![0.0; 3 * n]),
             x,
             ws,
@@ -144,6 +153,40 @@ impl World {
         }
     }
 
+    /// With a detector, robot i's [`DetectorSample`] of the step that just ended (between the
+    /// last stage of a step and the first of the next): its heading, its absolute measurement,
+    /// its commanded displacement and its camera at the step's end, each as the swarm's
+    /// detector computes it ([`crate::detector::ClosedLoop`] of [`Dynamics`]). `None` without
+    /// a detector, before the first step or within a step.
+    ///
+    /// # Panics
+    /// If `i` is not a robot of the graph.
+    pub fn detector_sample(&self, i: usize) -> Option<DetectorSample> {
+        if self.x_prev.is_empty() || self.step == 0 || self.stage != 0 {
+            return None;
+        }
+        let d = &self.dynamics;
+        let dt = d.config().dt_s;
+        let (t_prev_s, t_s) = ((self.step - 1) as f64 * dt, self.step as f64 * dt);
+        let x = &self.x;
+        let p = Vector2::new(x[3 * i], x[3 * i + 1]);
+        let p_prev = Vector2::new(self.x_prev[3 * i], self.x_prev[3 * i + 1]);
+        let camera_m = d
+            .graph()
+            .out_edges(i)
+            .map(|e| d.measurement(e, t_s, x, ClosedLoop::heading(d, i, x)))
+            .collect();
+        Some(DetectorSample {
+            robot: i,
+            step: self.step - 1,
+            t_s,
+            theta_rad: x[3 * i + 2],
+            position_m: p + ClosedLoop::sensor_offset_m(d, i, t_s),
+            displacement_m: commanded_displacement(d, i, p, p_prev, t_prev_s, t_s),
+            camera_m,
+        })
+    }
+
     /// Takes robot `c.robot`'s command of the current stage: its poses' rate.
     ///
     /// # Errors
@@ -213,6 +256,9 @@ impl World {
                     return Err(StepError::NonFinite { t_s }.into());
                 }
                 std::mem::swap(&mut self.x, &mut self.y);
+                if !self.x_prev.is_empty() {
+                    self.x_prev.copy_from_slice(&self.y);
+                }
                 self.y.copy_from_slice(&self.x);
                 self.step += 1;
                 self.stage = 0;

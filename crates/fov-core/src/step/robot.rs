@@ -37,6 +37,18 @@ impl Dynamics {
         self.camera_offsets(t_s, ws);
     }
 
+    /// The detector's $\hat p_i = p_i + \delta^p_i(t)$ from the position measurement
+    /// [`Dynamics::world_measured_position`] rendered: the same, or with the (zero) sensor
+    /// faults' sum added when the world handed over $p_i$ itself, so that a $-0$ coordinate
+    /// becomes $+0$ as in the detector's own sum.
+    pub(crate) fn detector_position(&self, measured: Vector2<f64>) -> Vector2<f64> {
+        if self.layout.observer.is_some() || self.has_sensor_faults {
+            measured
+        } else {
+            measured + Vector2::zeros()
+        }
+    }
+
     /// Robot i's position measurement $\hat p_i = p_i + \delta^p_i(t)$ as the reader of the
     /// configuration takes it, from the poses `x` and the stage's fault values in `ws`: the
     /// observer reads $p_i + \delta^p_i$ always; the law without observer reads $p_i$ itself
