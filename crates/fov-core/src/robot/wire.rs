@@ -508,7 +508,7 @@ mod tests {
                 ("the message's end", bytes.len())
             );
         }
-        let err = decode(&[9, 0, 0]).unwrap_err();
+        let err = decode(&[10, 0, 0]).unwrap_err();
         assert!(
             err.to_string().contains("a tag between 1 and 9 at byte 0"),
             "{err}"
