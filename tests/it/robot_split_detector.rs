@@ -8,32 +8,19 @@ use fov_core::robot::{LocalSplit, SplitError, World};
 use fov_core::swarm::{Integrator, Swarm, SwarmConfig};
 use fov_sim::scenario::Scenario;
 
-/// Every field of an alarm, the reals as their bits.
-fn bits(
-    a: &Alarm,
-) -> (
-    u64,
-    usize,
-    &'static str,
-    Option<usize>,
-    bool,
-    [u64; 4],
-    usize,
-    u64,
-    bool,
-) {
-    (
+/// Every field of an alarm, the reals as their bits (hexadecimal).
+fn bits(a: &Alarm) -> String {
+    format!(
+        "t {:x} robot {} {} edge {:?} isolated {} S {:x} thr {:x} r ({:x}, {:x}) fired {} mask {:b} motion {}",
         a.t_s.to_bits(),
         a.robot,
         a.kind.name(),
         a.edge,
         a.isolated,
-        [
-            a.statistic.to_bits(),
-            a.threshold.to_bits(),
-            a.residual_m.x.to_bits(),
-            a.residual_m.y.to_bits(),
-        ],
+        a.statistic.to_bits(),
+        a.threshold.to_bits(),
+        a.residual_m.x.to_bits(),
+        a.residual_m.y.to_bits(),
         a.edges_fired,
         a.incident_fired,
         a.motion_fired,
