@@ -70,8 +70,8 @@ fn the_split_of_paper_relative_is_the_swarm_bit_for_bit() {
 
 #[test]
 fn the_split_of_paper_detector_and_of_paper_with_rk4_is_the_swarm_bit_for_bit() {
-    // The detector observes and never acts: the split (which does not run it) keeps the
-    // trajectory.
+    // The detector observes and never acts: the split runs it and keeps the trajectory
+    // (its alarms: robot_split_detector.rs).
     assert_eq!(first_difference("paper-detector", 2_000, |_| {}), None);
     let rk4 = |c: &mut SwarmConfig| c.integrator = Integrator::Rk4;
     assert_eq!(first_difference("paper", 2_000, rk4), None);

@@ -32,9 +32,16 @@
 //! refused ([`World::new`], [`RobotController::new`]): the MATLAB switches (the lagged mask,
 //! the all-pairs spring, the leader feed-forward), the reactions to the detector's alarms
 //! (they replace a camera by a broadcast), and [`Kernel::Fast`]
-//! (whose step also zeroes subnormal state entries). The detector observes and never acts, so
-//! a configuration with one is accepted and the split's trajectory is the swarm's; the split
-//! does not run the detector itself.
+//! (whose step also zeroes subnormal state entries).
+//!
+//! # The detector
+//!
+//! With a detector, each controller runs robot i's part of it ([`RobotDetector`]) at every
+//! step's end: the world's [`DetectorSample`], the heads' [`DetectorPosition`]s, and at a
+//! window's end the tails' [`EdgeTest`]s and the heads' [`SensorDecision`]s. The robots'
+//! alarms together are the swarm's [`Detector::alarms`](crate::detector::Detector::alarms)
+//! bit for bit ([`LocalSplit::alarms`]). Its messages cross the ideal network only: a
+//! `[network]` model with a detector is refused.
 
 mod controller;
 mod detector;
