@@ -177,7 +177,8 @@ impl RobotDetector {
             ));
         }
         let gain = self.det.begin_sample();
-        let dt = self.dt_s;
+        // The step's length as the swarm's sample takes it, t − t_prev.
+        let dt = s.t_s - self.step as f64 * self.dt_s;
         self.det
             .sample_motion::<false>(self.id, s.displacement_m, s.position_m, gain, dt);
         self.camera.copy_from_slice(&s.camera_m);
