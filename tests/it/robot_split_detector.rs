@@ -5,7 +5,7 @@
 
 use fov_core::detector::{Alarm, AlarmKind};
 use fov_core::robot::{LocalSplit, SplitError, World};
-use fov_core::swarm::{Integrator, Swarm, SwarmConfig};
+use fov_core::swarm::{Integrator, Reaction, ReactionKind, Swarm, SwarmConfig};
 use fov_sim::scenario::Scenario;
 
 /// Every field of an alarm, the reals as their bits (hexadecimal).
@@ -64,7 +64,37 @@ fn same_alarms(name: &str, steps: u64, edit: impl Fn(&mut SwarmConfig)) -> Vec<A
     for r in split.robots() {
         assert!(r.alarms().iter().all(|a| a.robot == r.id()));
     }
+    if let Some(reactions) = swarm.reactions() {
+        let record = |r: &Reaction| {
+            format!(
+                "robot {} edge {:?} {} from {:x} to {:?}",
+                r.robot,
+                r.edge,
+                r.kind.name(),
+                r.t_start_s.to_bits(),
+                r.t_end_s.map(f64::to_bits)
+            )
+        };
+        let ours: Vec<_> = split.reactions().iter().map(record).collect();
+        let theirs: Vec<_> = reactions.records().iter().map(record).collect();
+        assert_eq!(ours, theirs, "the reactions");
+    }
     theirs.to_vec()
+}
+
+/// The swarm's reactions after `steps` of `name` (after [`same_alarms`] checked the split's
+/// trajectory, alarms and reactions against them).
+fn same_reactions(name: &str, steps: u64) -> Vec<Reaction> {
+    same_alarms(name, steps, |_| {});
+    let b = Scenario::from_toml_str(name, "test")
+        .unwrap()
+        .build()
+        .unwrap();
+    let mut swarm = Swarm::new(b.config, b.graph, &b.poses).unwrap();
+    for _ in 0..steps {
+        swarm.step().unwrap();
+    }
+    swarm.reactions().unwrap().records().to_vec()
 }
 
 fn kinds(alarms: &[Alarm]) -> Vec<&'static str> {
@@ -248,7 +278,45 @@ fn the_split_detector_of_a_lattice_isolates_as_the_swarm_does() {
 }
 
 #[test]
-fn the_split_refuses_a_detector_over_a_network_naming_the_field() {
+fn the_split_reacts_to_the_alarms_as_the_swarm_does() {
+    // A spoofed first edge (2-3) read in its broadcast form from about 11 s on, which changes
+    // the trajectory; a camera offset on 5-1 whose reaction ends after its hold.
+    let spoof = format!("{}\n[reaction]\nhold_s = 4.0\n", relative("given", [2, 3]));
+    let r = same_reactions(&spoof, 6_000);
+    let on = |e: usize| r.iter().find(|x| x.edge == Some(e)).copied();
+    let (a, b) = (on(1).unwrap(), on(3).unwrap());
+    assert_eq!(
+        (a.robot, a.kind, a.t_end_s),
+        (1, ReactionKind::Broadcast, None),
+        "{r:?}"
+    );
+    assert_eq!((b.robot, b.kind), (4, ReactionKind::Broadcast), "{r:?}");
+    assert!(
+        b.t_end_s.is_some(),
+        "the offset ends at 20 s, its reaction after: {r:?}"
+    );
+    // The spoofed leaf edge 6-5, with estimated noise.
+    let leaf = format!("{}\n[reaction]\n", relative("estimated", [6, 5]));
+    let r = same_reactions(&leaf, 4_000);
+    assert!(r.iter().any(|x| x.edge == Some(4)), "{r:?}");
+    // A sensor fault (robot 5 of the lattice): nobody uses its broadcasts; a camera fault
+    // elsewhere read in its broadcast form.
+    let lattice = format!("{}\n[reaction]\n", lattice("relative"));
+    let r = same_reactions(&lattice, 2_500);
+    assert!(
+        r.iter()
+            .any(|x| x.kind == ReactionKind::Distrust && x.robot == 4),
+        "{r:?}"
+    );
+    assert!(
+        r.iter()
+            .any(|x| x.kind == ReactionKind::Broadcast && x.robot == 3),
+        "{r:?}"
+    );
+}
+
+#[test]
+fn the_split_refuses_a_detector_over_a_network_and_reactions_without_one_naming_the_field() {
     let mut b = Scenario::builtin("paper-detector")
         .unwrap()
         .build()
@@ -256,6 +324,14 @@ fn the_split_refuses_a_detector_over_a_network_naming_the_field() {
     b.config.network = Some(fov_core::swarm::NetworkConfig::ideal(b.config.dt_s));
     let err = LocalSplit::new(b.config, b.graph, &b.poses).unwrap_err();
     assert_eq!(err.field, "network", "{err}");
+    // Reactions without a detector, as the swarm refuses them.
+    let mut b = Scenario::builtin("paper-relative")
+        .unwrap()
+        .build()
+        .unwrap();
+    b.config.reaction = Some(fov_core::swarm::ReactionConfig::default());
+    let err = LocalSplit::new(b.config, b.graph, &b.poses).unwrap_err();
+    assert_eq!(err.field, "reaction", "{err}");
 }
 
 #[test]

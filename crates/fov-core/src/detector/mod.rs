@@ -367,10 +367,15 @@ impl Detector {
         Ok(det)
     }
 
-    /// Robot j's absolute measurement $\hat p_j$ of the sample being taken (world, m), as its
-    /// broadcast gives it, for the edge residuals of the edges into j.
-    pub(crate) fn set_p_hat(&mut self, j: usize, p_hat_m: Vector2<f64>) {
+    /// Robot j's broadcast of the sample being taken: its absolute measurement $\hat p_j$
+    /// (world, m), for the edge residuals of the edges into j, and its commanded velocity over
+    /// the step (world, m/s), kept with it for the reactions ([`Detector::keep_broadcasts`]).
+    pub(crate) fn set_broadcast(&mut self, j: usize, p_hat_m: Vector2<f64>, u_mps: Vector2<f64>) {
         self.p_hat_now[j] = p_hat_m;
+        if self.keep_broadcasts {
+            self.p_hat_sent[j] = p_hat_m;
+            self.u_sent[j] = u_mps;
+        }
     }
 
     /// Edge `e`'s window as its tail closes it ([`Detector::test_edge`]): what the head needs
@@ -647,7 +652,7 @@ impl Detector {
     /// One sample of the residual of edge `e` (tail i, head j) from the camera's `z`
     /// $= z_{ij}$ (body frame of i, m) at the tail heading `h` (world unit vector), with the
     /// $\hat p_i, \hat p_j$ of the sample ([`Detector::sample_motion`], or
-    /// [`Detector::set_p_hat`] for a head whose broadcast a robot holds):
+    /// [`Detector::set_broadcast`] for a head whose broadcast a robot holds):
     /// $r_{ij} = z_{ij} - R(\theta_i)^\top(\hat p_j - \hat p_i)$.
     #[inline(always)]
     pub(crate) fn sample_edge<const PLAIN: bool>(

@@ -14,6 +14,7 @@ use crate::error::ConfigError;
 use crate::graph::DiGraph;
 use crate::step::robot::{RobotRates, advance_part, stage_count};
 use crate::step::{Dynamics, Mask, Workspace};
+use crate::swarm::Reactions;
 use nalgebra::{Vector2, Vector3};
 use std::ops::Range;
 
@@ -90,6 +91,10 @@ pub struct RobotController {
     head_share: Vec<Option<f64>>,
     /// Robot i's part of the detector, if the configuration has one.
     detector: Option<RobotDetector>,
+    /// Robot i's view of the reactions to the alarms, if the configuration has them, and the
+    /// steps whose end they have taken.
+    reactions: Option<Reactions>,
+    reacted: u64,
 }
 
 /// What robot i's tail pass hands over ([`SumSink`]): its own terms of $\nabla_{s_i} F$ in
@@ -174,13 +179,31 @@ impl RobotController {
         let detector = match cfg.detector {
             Some(dc) => {
                 let p_hat = dynamics.detector_position(first.position_m);
-                Some(RobotDetector::new(dc, g.clone(), cfg.dt_s, id, p_hat)?)
+                let keep = cfg.reaction.is_some();
+                Some(RobotDetector::new(
+                    dc,
+                    g.clone(),
+                    cfg.dt_s,
+                    id,
+                    p_hat,
+                    keep,
+                )?)
             }
             None => None,
+        };
+        let reactions = match (cfg.reaction, &detector) {
+            (Some(rc), Some(det)) => {
+                rc.validate().map_err(|e| e.within("reaction"))?;
+                let window_s = det.detector().window_steps() as f64 * cfg.dt_s;
+                Some(Reactions::new(rc, cfg.sensing, n, m, window_s))
+            }
+            _ => None,
         };
         Ok(Self {
             id,
             detector,
+            reactions,
+            reacted: 0,
             ws,
             mask: vec![false; m],
             gains: vec![0.0; m],
@@ -245,6 +268,11 @@ impl RobotController {
     pub fn detector_mut(&mut self) -> Option<&mut RobotDetector> {
         self.detector.as_mut()
     }
+    /// Robot i's view of the reactions, if the configuration has them: the distrust of its
+    /// own broadcasts and of its heads', the broadcast form of its out-edges.
+    pub fn reactions(&self) -> Option<&Reactions> {
+        self.reactions.as_ref()
+    }
     /// The alarms robot i's detector raised (none without a detector).
     pub fn alarms(&self) -> &[crate::detector::Alarm] {
         self.detector.as_ref().map_or(&[], RobotDetector::alarms)
@@ -290,6 +318,15 @@ impl RobotController {
                 format!("robot {}'s with {}", m.robot + 1, m.camera_m.len()),
             ));
         }
+        if m.stage == 0 && m.step > self.reacted {
+            self.react(m.step)?;
+        }
+        let mut m = m;
+        if self.dynamics.reads_cameras() {
+            // A reacting edge's law reads the broadcast form instead of the camera.
+            let d = &self.dynamics;
+            d.robot_camera(self.id, m.t_s, m.theta_rad, m.position_m, &mut m.camera_m);
+        }
         let law_pos = match self.observer_at_stage() {
             Some((p_bar, _)) => p_bar,
             None => m.position_m,
@@ -310,6 +347,28 @@ impl RobotController {
         self.meas = Some(m);
         self.phase = Phase::Command;
         Ok(reply)
+    }
+
+    /// With reactions, before the first stage of step `step`: the reactions' update after the
+    /// detector's end of the step before (as the swarm's after its step), which the detector
+    /// must have done.
+    fn react(&mut self, step: u64) -> Result<(), SplitError> {
+        let (Some(r), Some(det)) = (&mut self.reactions, &self.detector) else {
+            return Ok(());
+        };
+        if det.completed_steps() != Some(step) {
+            return Err(protocol(
+                format!("robot {}", self.id + 1),
+                format!(
+                    "its detector's end of step {} before the measurement of step {step} (the reactions act on the law)",
+                    step - 1
+                ),
+                "the measurement",
+            ));
+        }
+        r.update(det.detector(), &mut self.dynamics, det.t_s());
+        self.reacted = step;
+        Ok(())
     }
 
     /// $(\bar p_i, \hat\delta_i)$ at the stage's input.

@@ -78,15 +78,20 @@ pub struct RobotDetector {
 
 impl RobotDetector {
     /// Robot `id`'s detector of `cfg` over `graph` at the step `dt_s`, from its absolute
-    /// measurement at the start $\hat p_i(0)$ (`p_hat_m`, world, m).
+    /// measurement at the start $\hat p_i(0)$ (`p_hat_m`, world, m); `keep_broadcasts` for the
+    /// reactions, which read the heads' last broadcasts.
     pub(crate) fn new(
         cfg: DetectorConfig,
         graph: DiGraph,
         dt_s: f64,
         id: usize,
         p_hat_m: Vector2<f64>,
+        keep_broadcasts: bool,
     ) -> Result<Self, ConfigError> {
-        let det = Detector::for_robot(cfg, &graph, dt_s, id, p_hat_m)?;
+        let mut det = Detector::for_robot(cfg, &graph, dt_s, id, p_hat_m)?;
+        if keep_broadcasts {
+            det.keep_broadcasts();
+        }
         let out = graph.out_edges(id);
         let (deg, in_deg) = (out.len(), graph.in_edges(id).len());
         Ok(Self {
@@ -120,6 +125,22 @@ impl RobotDetector {
     /// Completed windows.
     pub fn windows(&self) -> u64 {
         self.det.windows()
+    }
+
+    /// The detector's state (for the reactions).
+    pub(crate) fn detector(&self) -> &Detector {
+        &self.det
+    }
+
+    /// The steps whose end this robot's detector is done with (it waits for the sample of the
+    /// next one), or `None` in the middle of a step's end.
+    pub fn completed_steps(&self) -> Option<u64> {
+        (self.phase == Phase::Sample).then_some(self.step)
+    }
+
+    /// The time of the last sample (s).
+    pub(crate) fn t_s(&self) -> f64 {
+        self.t_s
     }
 
     /// Whether a window closed at the step's end being processed (its tests and decisions
@@ -190,6 +211,7 @@ impl RobotDetector {
             from: self.id,
             step: self.step,
             position_m: s.position_m,
+            velocity_mps: s.displacement_m / dt,
         })
     }
 
@@ -200,7 +222,7 @@ impl RobotDetector {
     pub fn receive_position(&mut self, b: &DetectorPosition) -> Result<(), SplitError> {
         self.expect(Phase::Positions, "a neighbour's detector position", b.step)?;
         if let Some(slot) = self.out_slot(b.from) {
-            self.det.set_p_hat(b.from, b.position_m);
+            self.det.set_broadcast(b.from, b.position_m, b.velocity_mps);
             self.heard_out[slot] = true;
         }
         Ok(())

@@ -9,6 +9,7 @@ use crate::config::SwarmConfig;
 use crate::detector::{Alarm, AlarmKind};
 use crate::error::ConfigError;
 use crate::graph::DiGraph;
+use crate::swarm::{Reaction, ReactionKind};
 use nalgebra::Vector3;
 use std::collections::VecDeque;
 
@@ -280,6 +281,32 @@ impl LocalSplit {
             AlarmKind::Actuator => (2, a.robot),
         };
         all.sort_by(|a, b| a.t_s.total_cmp(&b.t_s).then(rank(a).cmp(&rank(b))));
+        all
+    }
+}
+
+impl LocalSplit {
+    /// Every reaction in the order the swarm's [`Reactions::records`](crate::swarm::Reactions::records)
+    /// lists them: by start, then the distrust of a robot's broadcasts by robot, the broadcast
+    /// form of an edge by edge. Each is taken from the robot it names (the robot whose
+    /// broadcasts are distrusted, as its own sensor alarm decides; the tail of the edge).
+    pub fn reactions(&self) -> Vec<Reaction> {
+        let mut all: Vec<Reaction> = self
+            .robots
+            .iter()
+            .filter_map(|r| r.reactions().map(|x| (r.id(), x)))
+            .flat_map(|(id, x)| x.records().iter().filter(move |rec| rec.robot == id))
+            .copied()
+            .collect();
+        let rank = |r: &Reaction| match r.kind {
+            ReactionKind::Distrust => (0, r.robot),
+            ReactionKind::Broadcast => (1, r.edge.unwrap_or(0)),
+        };
+        all.sort_by(|a, b| {
+            a.t_start_s
+                .total_cmp(&b.t_start_s)
+                .then(rank(a).cmp(&rank(b)))
+        });
         all
     }
 }

@@ -203,6 +203,10 @@ pub struct DetectorPosition {
     pub step: u64,
     /// $\hat p_j = p_j + \delta^p_j(t)$ (world frame, m).
     pub position_m: Vector2<f64>,
+    /// The commanded planar velocity of the step, its commanded displacement over the step's
+    /// length (world frame, m/s): with the position, the broadcast form a reacting tail's law
+    /// reads in place of its camera.
+    pub velocity_mps: Vector2<f64>,
 }
 
 /// What tail i sends its out-neighbour h when a detector window closes: the test of the edge
@@ -323,8 +327,13 @@ fn check_splittable(cfg: &SwarmConfig) -> Result<(), ConfigError> {
             ..*c
         } == MatlabCompat::default()
     );
-    if cfg.reaction.is_some() {
-        return refuse("reaction", "reactions to the detector's alarms");
+    if cfg.reaction.is_some() && cfg.detector.is_none() {
+        // As `Swarm::new` refuses it.
+        return Err(ConfigError::new(
+            "reaction",
+            "a detector (the reactions answer its alarms)",
+            "reactions without a detector",
+        ));
     }
     if cfg.kernel == Kernel::Fast {
         return refuse("kernel", "\"fast\"");

@@ -109,6 +109,7 @@ pub fn encode(msg: &Message) -> Vec<u8> {
             w.id(b.from);
             w.u64(b.step);
             w.vec2(b.position_m);
+            w.vec2(b.velocity_mps);
         }
         Message::EdgeTest(t) => {
             w.u8(8);
@@ -225,6 +226,7 @@ pub fn decode(bytes: &[u8]) -> Result<Message, WireError> {
             from: r.id()?,
             step: r.u64()?,
             position_m: r.vec2()?,
+            velocity_mps: r.vec2()?,
         }),
         8 => Message::EdgeTest(EdgeTest {
             from: r.id()?,
@@ -438,6 +440,7 @@ mod tests {
                 from: 4,
                 step: 12,
                 position_m: v(f64::MAX, -f64::MIN_POSITIVE),
+                velocity_mps: v(0.1, -0.0),
             }),
             Message::EdgeTest(EdgeTest {
                 from: 1,

@@ -608,9 +608,7 @@ impl Dynamics {
         {
             let i = self.tail[e];
             let own = Vector2::new(x[3 * i], x[3 * i + 1]) + self.sensor_total(i, t_s);
-            let head = s.head_m + s.head_mps * (t_s - s.sent_s);
-            let z = body::body_from_world(h, head - own);
-            return body::strictly_inside(&self.cfg.potentials.fov, &z).then_some(z);
+            return self.substitute_form(s, t_s, own, h);
         }
         self.measurement_with(e, t_s, x, h, offsets)
     }

@@ -236,6 +236,49 @@ impl Dynamics {
         }
     }
 
+    /// The broadcast form of a [`Substitute`] at `t_s` for a tail whose absolute measurement is
+    /// `own` $= \hat p_i(t)$ (world, m) and heading `h` (world unit vector):
+    /// $R(\theta_i)^\top(\hat p_j + (t - t_s)\hat u_j - \hat p_i)$ (body frame, m), `None`
+    /// outside the FOV. The swarm's law reads it for a reacting edge, and so does the split's
+    /// robot in place of its camera ([`Dynamics::robot_camera`]).
+    #[inline]
+    pub(crate) fn substitute_form(
+        &self,
+        s: &Substitute,
+        t_s: f64,
+        own: Vector2<f64>,
+        h: Vector2<f64>,
+    ) -> Option<Vector2<f64>> {
+        let head = s.head_m + s.head_mps * (t_s - s.sent_s);
+        let z = body::body_from_world(h, head - own);
+        body::strictly_inside(&self.cfg.potentials.fov, &z).then_some(z)
+    }
+
+    /// What robot i's law reads of its out-edges at a stage (relative sensing), into `camera`
+    /// (one entry per out-edge, the camera's $z_{ij}$ as the world rendered them): the camera,
+    /// or for a reacting edge the broadcast form of its substitute ([`Dynamics::substitute_form`])
+    /// from the measured position `measured` ([`Dynamics::world_measured_position`]), the
+    /// heading $\theta_i$ (rad) and the stage's time.
+    pub(crate) fn robot_camera(
+        &self,
+        i: usize,
+        t_s: f64,
+        theta_rad: f64,
+        measured: Vector2<f64>,
+        camera: &mut [Option<Vector2<f64>>],
+    ) {
+        if self.substitutes_on == 0 {
+            return;
+        }
+        let own = self.detector_position(measured);
+        let h = self.unit_heading(theta_rad);
+        for (z, e) in camera.iter_mut().zip(self.graph.out_edges(i)) {
+            if let Some(s) = &self.substitute[e] {
+                *z = self.substitute_form(s, t_s, own, h);
+            }
+        }
+    }
+
     /// Whether the law reads the camera's $z_{ij}$ (relative sensing).
     pub(crate) fn reads_cameras(&self) -> bool {
         self.relative
