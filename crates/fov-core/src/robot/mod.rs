@@ -30,9 +30,8 @@
 //!
 //! Configurations whose law reads more than a robot and its neighbours' broadcasts are
 //! refused ([`World::new`], [`RobotController::new`]): the MATLAB switches (the lagged mask,
-//! the all-pairs spring, the leader feed-forward), the reactions to the detector's alarms
-//! (they replace a camera by a broadcast), and [`Kernel::Fast`]
-//! (whose step also zeroes subnormal state entries).
+//! the all-pairs spring, the leader feed-forward) and [`Kernel::Fast`] (whose step also zeroes
+//! subnormal state entries).
 //!
 //! # The detector
 //!
@@ -41,7 +40,9 @@
 //! window's end the tails' [`EdgeTest`]s and the heads' [`SensorDecision`]s. The robots'
 //! alarms together are the swarm's [`Detector::alarms`](crate::detector::Detector::alarms)
 //! bit for bit ([`LocalSplit::alarms`]). Its messages cross the ideal network only: a
-//! `[network]` model with a detector is refused.
+//! `[network]` model with a detector is refused. With reactions, each robot keeps its view of
+//! them over its detector, and a reacting out-edge's law reads the broadcast form of the head's
+//! last [`DetectorPosition`] instead of the camera ([`LocalSplit::reactions`]).
 
 mod controller;
 mod detector;
