@@ -115,11 +115,21 @@ fn forged_replayed_and_foreign_samples_are_ignored_counted_and_change_nothing() 
         })
         .wait()
         .unwrap();
+    let hash = fov_sim::deploy::envelope::run_hash(&built, Mode::Lockstep, 1);
     let forger = {
         let (intruder, key) = (intruder.clone(), key.clone());
         std::thread::spawn(move || {
             let mut forged = 0;
+            let mut seen = std::collections::BTreeSet::new();
             while let Ok(bytes) = rx.recv_timeout(Duration::from_secs(5)) {
+                // Robot 1's own samples only (not the intruder's, which it hears too).
+                let genuine = bytes.len() > 40
+                    && bytes[2..10] == hash.to_le_bytes()
+                    && bytes[10..14] == 1u32.to_le_bytes();
+                // Each once: the intruder hears its own replay too.
+                if !genuine || !seen.insert(bytes[22..30].to_vec()) {
+                    continue;
+                }
                 let mut other_sender = bytes.clone();
                 other_sender[10..14].copy_from_slice(&3u32.to_le_bytes());
                 let mut other_scenario = bytes.clone();

@@ -6,7 +6,16 @@ mod common;
 
 use common::{fov_in, json};
 use std::path::Path;
+use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
+
+/// One deployment at a time: each is seven processes, and the real-time ones measure how late
+/// the robots answer on this machine.
+fn serial() -> MutexGuard<'static, ()> {
+    static ONE: Mutex<()> = Mutex::new(());
+    ONE.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
 
 /// The built-in `name` with `t_final_s = t_final_s` (and `extra` appended) as a file in `dir`.
 fn short(dir: &Path, name: &str, t_final_s: f64, extra: &str) -> String {
@@ -35,7 +44,7 @@ fn comparable(mut v: serde_json::Value) -> serde_json::Value {
 
 /// `fov deploy SCENARIO --lockstep --csv A --json` and `fov run SCENARIO --csv B --json`
 /// write the same CSV, byte for byte, and the same summary.
-fn deploy_is_run(name: &str, t_final_s: f64) {
+fn deploy_is_run(name: &str, t_final_s: f64) -> usize {
     let dir = tempfile::tempdir().unwrap();
     let sc = short(dir.path(), name, t_final_s, "");
     let (code, deployed, err) = fov_in(
@@ -55,18 +64,32 @@ fn deploy_is_run(name: &str, t_final_s: f64) {
     assert!(a == b, "the CSVs of fov deploy and fov run differ");
     let (d, r) = (json(&deployed), json(&ran));
     assert_eq!(d["outputs"]["csv"], "A.csv");
+    assert_eq!(d["deploy"]["unreported_robots"], serde_json::json!([]));
+    let alarms = d["alarms"].as_array().unwrap().len();
     assert_eq!(comparable(d), comparable(r));
+    alarms
 }
 
 #[test]
 fn deploy_paper_nominal_writes_fov_runs_csv_and_summary() {
-    deploy_is_run("paper-nominal", 2.0);
+    let _one = serial();
+    assert_eq!(deploy_is_run("paper-nominal", 2.0), 0);
+}
+
+#[test]
+fn deploy_paper_detector_raises_fov_runs_alarms_in_the_robots() {
+    let _one = serial();
+    // Each robot runs its part of the detector (its samples, its neighbours' detector
+    // positions, the edge tests and sensor decisions at a window's end); the world checks
+    // that the robots raised as many alarms as the simulator, and the summary's are these.
+    assert_eq!(deploy_is_run("paper-detector", 1.5), 5);
 }
 
 #[test]
 fn deploy_paper_writes_fov_runs_csv_and_summary() {
+    let _one = serial();
     // Adaptive gains, the observer, a sensor attack, actuator faults: five rounds a stage.
-    deploy_is_run("paper", 1.0);
+    assert_eq!(deploy_is_run("paper", 1.0), 0);
 }
 
 /// A one-line error on stderr with exit status 1, holding every one of `needles`.
@@ -82,6 +105,7 @@ fn one_line_error(code: i32, err: &str, needles: &[&str]) {
 
 #[test]
 fn robot_refuses_an_id_outside_one_to_n() {
+    let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     for id in ["0", "7"] {
         let (code, _, err) = fov_in(
@@ -105,6 +129,7 @@ fn robot_refuses_an_id_outside_one_to_n() {
 
 #[test]
 fn deploy_refuses_what_the_split_does_not_carry_naming_the_field() {
+    let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let (code, _, err) = fov_in(dir.path(), &["deploy", "matlab-n5", "--lockstep"]);
     one_line_error(code, &err, &["compat.lagged_mask_and_spring"]);
@@ -121,6 +146,7 @@ fn deploy_refuses_what_the_split_does_not_carry_naming_the_field() {
 
 #[test]
 fn a_world_without_robots_stops_at_its_start_up_timeout() {
+    let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let ports: Vec<String> = (0..7)
         .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap())
@@ -200,6 +226,7 @@ fn deploy_running(dir: &Path) -> (std::process::Child, Vec<u32>) {
 
 #[test]
 fn sigint_to_deploy_stops_every_child_with_status_130() {
+    let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let (mut parent, kids) = deploy_running(dir.path());
     let sent = std::process::Command::new("kill")
@@ -216,6 +243,7 @@ fn sigint_to_deploy_stops_every_child_with_status_130() {
 
 #[test]
 fn the_children_of_a_killed_deploy_exit() {
+    let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let (mut parent, kids) = deploy_running(dir.path());
     parent.kill().unwrap();
@@ -232,6 +260,7 @@ fn the_children_of_a_killed_deploy_exit() {
 
 #[test]
 fn world_and_robots_on_explicit_endpoints_write_fov_runs_csv() {
+    let _one = serial();
     // The world listens on an endpoint; each robot listens on its own and connects to the
     // world's only (Zenoh's gossip introduces the robots to each other).
     let dir = tempfile::tempdir().unwrap();
@@ -308,6 +337,7 @@ fn rows(path: &Path) -> Vec<Vec<f64>> {
 
 #[test]
 fn realtime_paper_keeps_its_p99_command_age_within_two_steps() {
+    let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let sc = short(dir.path(), "paper", 3.0, "");
     let (code, out, err) = fov_in(
@@ -357,9 +387,10 @@ fn realtime_paper_keeps_its_p99_command_age_within_two_steps() {
 
 #[test]
 fn a_robot_killed_in_real_time_is_silent_held_still_and_reported() {
+    let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let sc = short(dir.path(), "paper-nominal", 5.0, "");
-    let mut parent = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
+    let parent = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
         .current_dir(dir.path())
         .args(["deploy", &sc, "--realtime", "--csv", "K.csv", "--json"])
         .stdout(std::process::Stdio::piped())
@@ -413,8 +444,13 @@ fn a_robot_killed_in_real_time_is_silent_held_still_and_reported() {
     let held = s["deploy"]["held_steps"][2].as_u64().unwrap();
     assert!(held > 50 && held < 450, "{s}");
     let x3 = |row: &Vec<f64>| (row[7], row[8], row[9]);
-    let still_from = 500 - held as usize;
-    assert!(r[still_from..].iter().all(|row| x3(row) == x3(&r[500])));
+    let still_from = (1..=500)
+        .rev()
+        .find(|&k| x3(&r[k]) != x3(&r[k - 1]))
+        .unwrap();
+    let still = (500 - still_from) as u64;
+    // Held from its death to the end, and for its first few steps (before its first command).
+    assert!(still <= held && held - still <= 10, "{still} {held}");
     // Every alarm came within half a second of simulated time of the robot's last move.
     let last_move_t = r[still_from][0];
     for a in alarms {
@@ -428,6 +464,7 @@ fn a_robot_killed_in_real_time_is_silent_held_still_and_reported() {
 
 #[test]
 fn a_robot_given_another_scenario_than_the_worlds_stops_naming_it() {
+    let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let a = short(dir.path(), "paper-nominal", 2.0, "");
     let b = dir.path().join("other.toml");

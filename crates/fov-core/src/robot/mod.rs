@@ -30,18 +30,28 @@
 //!
 //! Configurations whose law reads more than a robot and its neighbours' broadcasts are
 //! refused ([`World::new`], [`RobotController::new`]): the MATLAB switches (the lagged mask,
-//! the all-pairs spring, the leader feed-forward), the reactions to the detector's alarms
-//! (they replace a camera by a broadcast), and [`Kernel::Fast`]
-//! (whose step also zeroes subnormal state entries). The detector observes and never acts, so
-//! a configuration with one is accepted and the split's trajectory is the swarm's; the split
-//! does not run the detector itself.
+//! the all-pairs spring, the leader feed-forward) and [`Kernel::Fast`] (whose step also zeroes
+//! subnormal state entries).
+//!
+//! # The detector
+//!
+//! With a detector, each controller runs robot i's part of it ([`RobotDetector`]) at every
+//! step's end: the world's [`DetectorSample`], the heads' [`DetectorPosition`]s, and at a
+//! window's end the tails' [`EdgeTest`]s and the heads' [`SensorDecision`]s. The robots'
+//! alarms together are the swarm's [`Detector::alarms`](crate::detector::Detector::alarms)
+//! bit for bit ([`LocalSplit::alarms`]). Its messages cross the ideal network only: a
+//! `[network]` model with a detector is refused. With reactions, each robot keeps its view of
+//! them over its detector, and a reacting out-edge's law reads the broadcast form of the head's
+//! last [`DetectorPosition`] instead of the camera ([`LocalSplit::reactions`]).
 
 mod controller;
+mod detector;
 mod local;
 pub mod wire;
 mod world;
 
 pub use controller::RobotController;
+pub use detector::RobotDetector;
 pub use local::{LocalSplit, Message};
 pub use world::World;
 
@@ -157,6 +167,90 @@ pub struct BetaShare {
     pub share: f64,
 }
 
+/// What the world sends robot i at the end of every step when a detector runs: what the
+/// detector's sample of that instant reads of robot i (docs/deploy.md, "The detector").
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectorSample {
+    /// The robot (0-based).
+    pub robot: usize,
+    /// The step k that ended (the sample is at its end).
+    pub step: u64,
+    /// The step's end $(k + 1)\,\Delta t$ (s).
+    pub t_s: f64,
+    /// The heading $\theta_i$ at the step's end (rad).
+    pub theta_rad: f64,
+    /// The absolute measurement $\hat p_i = p_i + \delta^p_i(t)$ at the step's end (world
+    /// frame, m), as the detector reads it (with the sensor faults' sum added even when it is
+    /// zero).
+    pub position_m: Vector2<f64>,
+    /// The commanded displacement of the step: the true displacement
+    /// $p_i(t) - p_i(t - \Delta t)$ less what the actuator faults added,
+    /// $\int\delta^u_i\,dt$ by the integrator's rule (world frame, m). A robot would have it
+    /// from its commands; the world computes it as the detector does, for the same bits.
+    pub displacement_m: Vector2<f64>,
+    /// The camera's $z_{ij}$ of every out-edge (i, j) in edge order at the step's end (the
+    /// tail's body frame, m), camera faults applied, `None` where the camera sees nothing; in
+    /// both sensing models.
+    pub camera_m: Vec<Option<Vector2<f64>>>,
+}
+
+/// What robot j sends the robots that see it at every step's end when a detector runs: the
+/// absolute measurement their edge residuals compare with their cameras.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectorPosition {
+    /// The sender j.
+    pub from: usize,
+    /// The step whose end it is.
+    pub step: u64,
+    /// $\hat p_j = p_j + \delta^p_j(t)$ (world frame, m).
+    pub position_m: Vector2<f64>,
+    /// The commanded planar velocity of the step, its commanded displacement over the step's
+    /// length (world frame, m/s): with the position, the broadcast form a reacting tail's law
+    /// reads in place of its camera.
+    pub velocity_mps: Vector2<f64>,
+}
+
+/// What tail i sends its out-neighbour h when a detector window closes: the test of the edge
+/// (i, h) over the window, for h's sensor isolation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeTest {
+    /// The tail i.
+    pub from: usize,
+    /// The head h.
+    pub to: usize,
+    /// The step at whose end the window closed.
+    pub step: u64,
+    /// The tail's heading $\theta_i$ at the window's end (rad): h turns the mean residual
+    /// into its offset estimate's world frame with it.
+    pub theta_rad: f64,
+    /// Samples of the residual in the window (0 when i did not see h).
+    pub samples: u32,
+    /// Whether the test fired.
+    pub fired: bool,
+    /// The χ² statistic $S = \sum \lVert r\rVert^2/\sigma^2$ (dimensionless).
+    pub statistic: f64,
+    /// Its threshold (0 without samples).
+    pub threshold: f64,
+    /// $\sum r_{ih}$ over the window (the tail's body frame, m).
+    pub residual_sum_m: Vector2<f64>,
+}
+
+/// What head h sends each robot i that sees it when a detector window closes, after its
+/// sensor isolation: what i's camera isolation of the edge (i, h) reads of h.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorDecision {
+    /// The head h.
+    pub from: usize,
+    /// The tail i.
+    pub to: usize,
+    /// The step at whose end the window closed.
+    pub step: u64,
+    /// Whether a sensor alarm stands on h after this window.
+    pub sensor_alarm: bool,
+    /// Whether h has a measured edge other than (i, h) whose test did not fire.
+    pub quiet_other: bool,
+}
+
 /// What can go wrong in the split: a step of the law, or a message the receiver did not
 /// expect.
 #[derive(Debug, Clone, PartialEq)]
@@ -234,11 +328,24 @@ fn check_splittable(cfg: &SwarmConfig) -> Result<(), ConfigError> {
             ..*c
         } == MatlabCompat::default()
     );
-    if cfg.reaction.is_some() {
-        return refuse("reaction", "reactions to the detector's alarms");
+    if cfg.reaction.is_some() && cfg.detector.is_none() {
+        // As `Swarm::new` refuses it.
+        return Err(ConfigError::new(
+            "reaction",
+            "a detector (the reactions answer its alarms)",
+            "reactions without a detector",
+        ));
     }
     if cfg.kernel == Kernel::Fast {
         return refuse("kernel", "\"fast\"");
+    }
+    if cfg.detector.is_some() && cfg.network.is_some() {
+        // The split's detector runs over the ideal exchange only.
+        return Err(ConfigError::new(
+            "network",
+            "no [network] section in a split run with a detector (its messages cross the ideal exchange)",
+            "a network model",
+        ));
     }
     Ok(())
 }

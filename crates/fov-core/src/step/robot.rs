@@ -37,6 +37,18 @@ impl Dynamics {
         self.camera_offsets(t_s, ws);
     }
 
+    /// The detector's $\hat p_i = p_i + \delta^p_i(t)$ from the position measurement
+    /// [`Dynamics::world_measured_position`] rendered: the same, or with the (zero) sensor
+    /// faults' sum added when the world handed over $p_i$ itself, so that a $-0$ coordinate
+    /// becomes $+0$ as in the detector's own sum.
+    pub(crate) fn detector_position(&self, measured: Vector2<f64>) -> Vector2<f64> {
+        if self.layout.observer.is_some() || self.has_sensor_faults {
+            measured
+        } else {
+            measured + Vector2::zeros()
+        }
+    }
+
     /// Robot i's position measurement $\hat p_i = p_i + \delta^p_i(t)$ as the reader of the
     /// configuration takes it, from the poses `x` and the stage's fault values in `ws`: the
     /// observer reads $p_i + \delta^p_i$ always; the law without observer reads $p_i$ itself
@@ -221,6 +233,49 @@ impl Dynamics {
             s_dot: Vector3::new(law_rate.x, law_rate.y, u.z),
             drive_w,
             observer,
+        }
+    }
+
+    /// The broadcast form of a [`Substitute`] at `t_s` for a tail whose absolute measurement is
+    /// `own` $= \hat p_i(t)$ (world, m) and heading `h` (world unit vector):
+    /// $R(\theta_i)^\top(\hat p_j + (t - t_s)\hat u_j - \hat p_i)$ (body frame, m), `None`
+    /// outside the FOV. The swarm's law reads it for a reacting edge, and so does the split's
+    /// robot in place of its camera ([`Dynamics::robot_camera`]).
+    #[inline]
+    pub(crate) fn substitute_form(
+        &self,
+        s: &Substitute,
+        t_s: f64,
+        own: Vector2<f64>,
+        h: Vector2<f64>,
+    ) -> Option<Vector2<f64>> {
+        let head = s.head_m + s.head_mps * (t_s - s.sent_s);
+        let z = body::body_from_world(h, head - own);
+        body::strictly_inside(&self.cfg.potentials.fov, &z).then_some(z)
+    }
+
+    /// What robot i's law reads of its out-edges at a stage (relative sensing), into `camera`
+    /// (one entry per out-edge, the camera's $z_{ij}$ as the world rendered them): the camera,
+    /// or for a reacting edge the broadcast form of its substitute ([`Dynamics::substitute_form`])
+    /// from the measured position `measured` ([`Dynamics::world_measured_position`]), the
+    /// heading $\theta_i$ (rad) and the stage's time.
+    pub(crate) fn robot_camera(
+        &self,
+        i: usize,
+        t_s: f64,
+        theta_rad: f64,
+        measured: Vector2<f64>,
+        camera: &mut [Option<Vector2<f64>>],
+    ) {
+        if self.substitutes_on == 0 {
+            return;
+        }
+        let own = self.detector_position(measured);
+        let h = self.unit_heading(theta_rad);
+        for (z, e) in camera.iter_mut().zip(self.graph.out_edges(i)) {
+            if let Some(s) = &self.substitute[e] {
+                *z = self.substitute_form(s, t_s, own, h);
+            }
         }
     }
 

@@ -187,6 +187,11 @@ fn mode_of(realtime: bool, silent_after_s: f64, built: &Built) -> Result<Mode> {
     if !realtime {
         return Ok(Mode::Lockstep);
     }
+    if built.config.detector.is_some() {
+        bail!(
+            "--realtime: the detector (`[detector]`) runs in lockstep only (its windows need every neighbour's sample of the same step); use --lockstep"
+        );
+    }
     if fov_core::robot::stage_count(built.config.integrator) != 1 {
         bail!(
             "--realtime: expected a scenario with integrator = \"euler\", found \"rk4\" (a stage of RK4 needs the world's state in mid-step)"
@@ -379,6 +384,16 @@ fn world_lockstep(
     })?;
     let result = runner.finish(&mut sinks).map_err(|e| anyhow!("{e}"))?;
     let mut s = result.summary;
+    // The robots' detectors raise the simulator's alarms, each robot its own.
+    if run.stopped.is_none() && run.reports.iter().all(Option::is_some) {
+        let raised: u64 = run.reports.iter().flatten().map(|r| r.alarms).sum();
+        if raised != s.alarms.len() as u64 {
+            bail!(
+                "the robots' detectors raised {raised} alarms, the simulator's {}",
+                s.alarms.len()
+            );
+        }
+    }
     s.alarms.extend(silent_alarms(&run.silences, 0.0));
     let status = u8::from(s.stopped.is_some()) * 3;
     #[derive(serde::Serialize)]

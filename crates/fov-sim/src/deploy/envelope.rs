@@ -65,6 +65,8 @@ pub enum Control {
         received: u64,
         /// Samples it ignored.
         ignored: Ignored,
+        /// Alarms its detector raised.
+        alarms: u64,
     },
     /// The world's end after `steps` steps: every command of them is in.
     Done {
@@ -224,6 +226,7 @@ fn encode_control(c: &Control, b: &mut Vec<u8>) {
             gains,
             received,
             ignored,
+            alarms,
         } => {
             b.push(3);
             b.extend_from_slice(&robot.to_le_bytes());
@@ -238,6 +241,7 @@ fn encode_control(c: &Control, b: &mut Vec<u8>) {
                 ignored.sender,
                 ignored.sequence,
                 ignored.malformed,
+                *alarms,
             ] {
                 b.extend_from_slice(&v.to_le_bytes());
             }
@@ -323,6 +327,7 @@ fn decode_control(b: &[u8]) -> Result<Control, Malformed> {
                 gains,
                 received,
                 ignored,
+                alarms: c.u64("a count")?,
             }
         }
         4 => Control::Done {
@@ -467,6 +472,7 @@ mod tests {
                     sequence: 3,
                     malformed: 4,
                 },
+                alarms: 2,
             }),
             Body::Control(Control::Done { steps: 12 }),
         ]

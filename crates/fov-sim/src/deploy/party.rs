@@ -121,6 +121,10 @@ fn claimed(net: &Net, body: &Body) -> (Option<u32>, u32) {
             Message::Command(c) => robot(c.robot),
             Message::Terms(t) => robot(t.from),
             Message::Share(s) => robot(s.from),
+            Message::DetectorSample(_) => (Some(0), PROCESS),
+            Message::DetectorPosition(b) => robot(b.from),
+            Message::EdgeTest(t) => robot(t.from),
+            Message::SensorDecision(d) => robot(d.from),
         },
         Body::Control(c) => match c {
             Control::Silent { by, .. } => robot(*by as usize),

@@ -106,6 +106,15 @@ fn subscribe_robot(inbox: &Inbox, built: &Built, id: usize) -> Result<()> {
         inbox.listen(&format!("share/{j}"), p)?;
     }
     inbox.listen(&format!("terms/*/{id}"), None)?;
+    if built.config.detector.is_some() {
+        inbox.listen(&format!("sample/{id}"), Some(0))?;
+        for &j in &heads {
+            let p = Some(party_of(net, j));
+            inbox.listen(&format!("detpos/{j}"), p)?;
+            inbox.listen(&format!("decision/{j}/{id}"), p)?;
+        }
+        inbox.listen(&format!("test/*/{id}"), None)?;
+    }
     inbox.listen("done", Some(0))?;
     inbox.watch_liveliness()
 }
@@ -208,6 +217,7 @@ fn robot_loop(
         gains: ctl.as_ref().map_or_else(Vec::new, |c| c.gains().to_vec()),
         received: r.inbox.gate.received,
         ignored: r.inbox.gate.ignored,
+        alarms: ctl.as_ref().map_or(0, |c| c.alarms().len() as u64),
     };
     r.inbox
         .shared
@@ -390,8 +400,84 @@ impl Robot<'_> {
                 c.finish_stage()?;
                 self.events()?;
             }
+            if ctl.as_ref().is_some_and(|c| c.detector().is_some()) {
+                let c = ctl.as_mut().expect("checked above");
+                if !self.detector_round(c)? {
+                    return Ok(ctl);
+                }
+            }
         }
         Ok(ctl)
+    }
+
+    /// The detector's rounds at the end of a step (docs/deploy.md, "The detector"): the
+    /// world's sample, the heads' detector positions, and at a window's end the tails' edge
+    /// tests and the heads' sensor decisions. `false` once the world is done.
+    fn detector_round(&mut self, c: &mut RobotController) -> Result<bool> {
+        let id = self.id;
+        let Some(Message::DetectorSample(s)) = self.wait("detector sample", |m| {
+            matches!(m, Message::DetectorSample(_))
+        })?
+        else {
+            return Ok(false);
+        };
+        let det = c.detector_mut().context("no detector")?;
+        let b = det.sample(&s)?;
+        self.send(format!("detpos/{id}"), Message::DetectorPosition(b))?;
+        for j in self.heads.clone() {
+            let what = format!("robot {}'s detector position", j + 1);
+            let Some(Message::DetectorPosition(b)) = self.wait(
+                &what,
+                |m| matches!(m, Message::DetectorPosition(b) if b.from == j),
+            )?
+            else {
+                return Ok(false);
+            };
+            c.detector_mut()
+                .context("no detector")?
+                .receive_position(&b)?;
+        }
+        let det = c.detector_mut().context("no detector")?;
+        for t in det.edge_tests()? {
+            self.send(format!("test/{id}/{}", t.to), Message::EdgeTest(t))?;
+        }
+        if !c
+            .detector()
+            .is_some_and(fov_core::robot::RobotDetector::closing)
+        {
+            return Ok(true);
+        }
+        for i in self.tails.clone() {
+            let what = format!("robot {}'s edge test", i + 1);
+            let Some(Message::EdgeTest(t)) =
+                self.wait(&what, |m| matches!(m, Message::EdgeTest(t) if t.from == i))?
+            else {
+                return Ok(false);
+            };
+            c.detector_mut().context("no detector")?.receive_test(&t)?;
+        }
+        let det = c.detector_mut().context("no detector")?;
+        for d in det.sensor_decisions()? {
+            self.send(
+                format!("decision/{id}/{}", d.to),
+                Message::SensorDecision(d),
+            )?;
+        }
+        for j in self.heads.clone() {
+            let what = format!("robot {}'s sensor decision", j + 1);
+            let Some(Message::SensorDecision(d)) = self.wait(
+                &what,
+                |m| matches!(m, Message::SensorDecision(d) if d.from == j),
+            )?
+            else {
+                return Ok(false);
+            };
+            c.detector_mut()
+                .context("no detector")?
+                .receive_decision(&d)?;
+        }
+        c.detector_mut().context("no detector")?.finish_window()?;
+        Ok(true)
     }
 
     /// Real time: acts on each newest measurement with the newest positions, terms and shares

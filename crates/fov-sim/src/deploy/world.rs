@@ -21,6 +21,8 @@ pub struct RobotReport {
     pub received: u64,
     /// Samples it ignored.
     pub ignored: Ignored,
+    /// Alarms its detector raised.
+    pub alarms: u64,
 }
 
 /// What the world ends with.
@@ -159,6 +161,7 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
                     gains,
                     received,
                     ignored,
+                    alarms,
                 },
             ) => {
                 if let Some(r) = run.reports.get_mut(robot as usize) {
@@ -167,6 +170,7 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
                         gains,
                         received,
                         ignored,
+                        alarms,
                     });
                 }
             }
@@ -270,6 +274,14 @@ fn lockstep(
                 run.ages.add(age);
             }
             world.finish_stage()?;
+        }
+        // The detector's sample of the step's end, for each robot's detector.
+        for i in 0..n {
+            if let Some(s) = world.detector_sample(i) {
+                inbox
+                    .shared
+                    .send_split(&format!("sample/{i}"), Message::DetectorSample(s))?;
+            }
         }
         if !after_step(world)? {
             run.stopped = Some(format!("interrupted at t = {} s", world.t_s()));
