@@ -38,6 +38,7 @@ step "the split by robot over Zenoh (the deploy feature, not in the default buil
 cargo clippy --locked -p fov-sim --features deploy --all-targets -- -D warnings
 cargo test --locked -p fov-sim --features deploy --test deploy
 cargo test --locked -p fov-sim --features deploy --test deploy_cli
+cargo test --locked -p fov-sim --features deploy --test deploy_auth
 
 step "benchmarks, once each in test mode"
 cargo test --locked -p fov-benches --benches

@@ -23,6 +23,9 @@ use std::time::{Duration, Instant};
 use zenoh::qos::CongestionControl;
 use zenoh::{Session as Peer, Wait};
 
+mod auth;
+pub use auth::Auth;
+
 /// The network of one split run.
 #[derive(Debug, Clone)]
 pub struct Net {
@@ -37,6 +40,10 @@ pub struct Net {
     /// This party's own Zenoh endpoints (`tcp/HOST:PORT`, ...), replacing those derived from
     /// [`Net::ports`] when given; `ports` then only counts the parties (its values unused).
     pub endpoints: Option<Endpoints>,
+    /// User/password authentication of every link of this party (docs/deploy.md, "Who may
+    /// talk to a robot"); `None`: none, any process that reaches the endpoints may connect
+    /// and publish.
+    pub auth: Option<Auth>,
 }
 
 /// A party's Zenoh endpoints.
@@ -55,7 +62,8 @@ impl Net {
 }
 
 /// Party `party`'s Zenoh peer: peer mode, multicast scouting off, listening on its port and
-/// connecting to the ports of the parties before it (or on and to [`Net::endpoints`]).
+/// connecting to the ports of the parties before it (or on and to [`Net::endpoints`]), every
+/// link authenticated with [`Net::auth`] when given.
 fn open(net: &Net, party: usize) -> Result<Peer> {
     let endpoint = |p: u16| format!("\"tcp/127.0.0.1:{p}\"");
     let port = *net
@@ -90,6 +98,9 @@ fn open(net: &Net, party: usize) -> Result<Peer> {
         "connect/endpoints",
         &format!("[{}]", connect.join(",")),
     )?;
+    if let Some(auth) = &net.auth {
+        auth.configure(&mut c)?;
+    }
     zenoh::open(c)
         .wait()
         .map_err(|e| anyhow!("opening party {party}'s Zenoh peer: {e}"))

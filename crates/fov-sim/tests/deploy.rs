@@ -28,6 +28,7 @@ fn deployed(name: &str, steps: u64) -> (Vec<f64>, Vec<f64>) {
         ports: free_ports(n + 1),
         timeout: Duration::from_secs(20),
         endpoints: None,
+        auth: None,
     };
     let robots: Vec<_> = (0..n)
         .map(|i| {

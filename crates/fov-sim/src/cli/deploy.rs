@@ -39,6 +39,12 @@ pub struct NetArgs {
     /// stops with an error.
     #[arg(long, value_name = "S", default_value_t = 30.0)]
     pub timeout_s: f64,
+    /// Authenticate every Zenoh link with this TOML file: `user`, `password` (this party's)
+    /// and `dictionary_file` (the users it accepts, one `user:password` a line). Without it any
+    /// process that reaches the endpoints may connect and publish (docs/deploy.md, "Who may
+    /// talk to a robot").
+    #[arg(long, value_name = "FILE")]
+    pub auth: Option<PathBuf>,
     /// Exit (status 1) as soon as this process's parent is no longer the process PID: `fov
     /// deploy` passes its own, so that its children end when it dies, even by SIGKILL.
     #[arg(long, value_name = "PID", hide = true)]
@@ -107,6 +113,12 @@ pub struct DeployArgs {
     /// Seconds a party waits for every other at the start, and for any one message.
     #[arg(long, value_name = "S", default_value_t = 30.0)]
     pub timeout_s: f64,
+    /// Pass `--auth FILE` on to the world and every robot, so that every link between them is
+    /// authenticated. Without it the exchange on loopback is unauthenticated: any process of
+    /// this machine that finds the ports may connect, read every message and publish commands
+    /// and measurements.
+    #[arg(long, value_name = "FILE")]
+    pub auth: Option<PathBuf>,
 }
 
 /// The scenario, built, and refused with the field's name if the split does not carry it.
@@ -145,6 +157,7 @@ fn net(args: &NetArgs, robots: usize) -> Result<Net> {
         );
     }
     check_timeout(args.timeout_s)?;
+    let auth = auth_file(args.auth.as_deref())?;
     if args.run.is_empty() || args.run.contains(['/', '*', '$', '?', '#']) {
         bail!(
             "--run: expected a name without `/`, `*`, `$`, `?`, `#`, found `{}`",
@@ -163,7 +176,14 @@ fn net(args: &NetArgs, robots: usize) -> Result<Net> {
             listen: args.listen.clone(),
             connect: args.connect.clone(),
         }),
+        auth,
     })
+}
+
+/// The auth file of `--auth`, read and checked.
+fn auth_file(path: Option<&std::path::Path>) -> Result<Option<crate::deploy::Auth>> {
+    path.map(|p| crate::deploy::Auth::from_file(p).map_err(|e| anyhow!("--auth {e:#}")))
+        .transpose()
 }
 
 /// `fov world`: the world over Zenoh, its outputs those of `fov run`.
@@ -281,6 +301,7 @@ pub fn deploy(args: DeployArgs) -> Result<Status> {
         );
     }
     check_timeout(args.timeout_s)?;
+    auth_file(args.auth.as_deref())?;
     let built = load(&args.scenario)?;
     let n = built.graph.robots();
     let ports = free_ports(n + 1)?;
@@ -295,10 +316,15 @@ pub fn deploy(args: DeployArgs) -> Result<Status> {
         .context("cannot install the SIGINT/SIGTERM/SIGHUP handlers")?;
     let timeout = args.timeout_s.to_string();
     let parent = std::process::id().to_string();
+    let auth: Vec<std::ffi::OsString> = match &args.auth {
+        Some(p) => vec!["--auth".into(), p.clone().into_os_string()],
+        None => Vec::new(),
+    };
     let spawn = |sub: &[String], stdout: Stdio| -> Result<Child> {
         use std::os::unix::process::CommandExt;
         Command::new(&exe)
             .args(sub)
+            .args(&auth)
             .args([
                 "--ports",
                 &ports_arg,
