@@ -395,3 +395,86 @@ fn deploy_with_auth_passes_it_on_and_writes_fov_runs_csv_and_says_loopback_is_un
     assert!(help.contains("--auth <FILE>"), "{help}");
     assert!(help.contains("unauthenticated"), "{help}");
 }
+
+/// Starts `fov ARGS` in `dir`, its output collected.
+fn spawn(dir: &Path, args: &[String]) -> std::process::Child {
+    std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
+        .current_dir(dir)
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// docs/deploy.md's two-machine commands on one machine: `fov world --listen ... --auth
+/// world.toml` and six `fov robot --listen ... --connect WORLD --auth ROBOT_AUTH`, robot 6 with
+/// `robot6_auth`; (the world's status, its stderr).
+fn two_machine_commands(dir: &Path, sc: &str, robot6_auth: &str, timeout_s: &str) -> (i32, String) {
+    let ports = free_ports(7);
+    let ep = |k: usize| format!("tcp/127.0.0.1:{}", ports[k]);
+    let common = |auth: &str| -> Vec<String> {
+        ["--auth", auth, "--run", "lab", "--timeout-s", timeout_s]
+            .map(String::from)
+            .to_vec()
+    };
+    let mut world: Vec<String> = ["world", sc, "--listen", &ep(0), "--csv", "A.csv"]
+        .map(String::from)
+        .to_vec();
+    world.extend(common("world.toml"));
+    let world = spawn(dir, &world);
+    let robots: Vec<_> = (1..=6)
+        .map(|i| {
+            let id = i.to_string();
+            let mut args: Vec<String> = ["robot", sc, "--id", &id, "--listen", &ep(i)]
+                .map(String::from)
+                .to_vec();
+            args.extend(["--connect".to_string(), ep(0)]);
+            args.extend(common(if i == 6 { robot6_auth } else { "robots.toml" }));
+            spawn(dir, &args)
+        })
+        .collect();
+    let out = world.wait_with_output().unwrap();
+    for mut r in robots {
+        if out.status.success() {
+            assert!(r.wait().unwrap().success());
+        } else {
+            let _ = r.kill();
+            let _ = r.wait();
+        }
+    }
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+#[test]
+fn the_two_machine_commands_run_with_auth_and_keep_out_a_robot_with_a_wrong_password() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    auth_files(d);
+    std::fs::write(
+        d.join("wrong.toml"),
+        "user = \"robots\"\npassword = \"not-the-password\"\ndictionary_file = \"swarm.users\"\n",
+    )
+    .unwrap();
+    let (code, toml, err) = fov_in(d, &["show", "paper-nominal"]);
+    assert_eq!(code, 0, "{err}");
+    let short = toml.replace("t_final_s = 250.0\n", "t_final_s = 0.5\n");
+    std::fs::write(d.join("short.toml"), short).unwrap();
+    let (code, err) = two_machine_commands(d, "short.toml", "robots.toml", "20");
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = fov_in(d, &["run", "short.toml", "--no-log", "--csv", "B.csv"]);
+    assert_eq!(code, 0, "{err}");
+    let a = std::fs::read(d.join("A.csv")).unwrap();
+    assert_eq!(a.iter().filter(|&&c| c == b'\n').count(), 52);
+    assert!(a == std::fs::read(d.join("B.csv")).unwrap());
+    // Robot 6 with a wrong password gets no link: the world never hears it.
+    let (code, err) = two_machine_commands(d, "short.toml", "wrong.toml", "3");
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("start-up timeout") && err.contains("robot 6"),
+        "{err}"
+    );
+}
