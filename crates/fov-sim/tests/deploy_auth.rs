@@ -130,7 +130,7 @@ struct Outcome {
 /// Runs `paper-nominal` for `steps` steps over loopback, every party with `auth` (the world with
 /// `world.toml`, the robots with `robots.toml` of `dir`) or none; after the first step (every
 /// party then listens) the world opens one foreign peer per entry of `intruders`, waits until
-/// each is connected to every party or 1.5 s have passed, and lets them publish for the rest.
+/// each is connected to every party or 3 s have passed, and lets them publish for the rest.
 fn run_with_intruders(
     dir: Option<&Path>,
     steps: u64,
@@ -173,7 +173,7 @@ fn run_with_intruders(
                 publishers.push(std::thread::spawn(move || {
                     let cred = cred.as_ref().map(|(u, p)| (u.as_str(), p.as_str()));
                     let f = Foreign::open(&run, &ports, cred);
-                    let k = f.connected(ports.len(), Duration::from_millis(1500));
+                    let k = f.connected(ports.len(), Duration::from_secs(3));
                     tx.send(()).unwrap();
                     f.publish_until(&run, ports.len() - 1, &stop);
                     let heard = f.heard.load(Ordering::SeqCst);
