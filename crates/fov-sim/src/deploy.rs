@@ -100,6 +100,15 @@ fn open(net: &Net, party: usize) -> Result<Peer> {
     )?;
     if let Some(auth) = &net.auth {
         auth.configure(&mut c)?;
+        // Of two peers that gossip introduces, only the one of the greater Zenoh id opens the
+        // link. With the default (both open), authenticated robots meeting through gossip
+        // missed each other in about half of the starts (docs/deploy.md's two-machine commands
+        // on loopback); with this, in none of 20.
+        set(
+            &mut c,
+            "scouting/gossip/autoconnect_strategy",
+            "\"greater-zid\"",
+        )?;
     }
     zenoh::open(c)
         .wait()
