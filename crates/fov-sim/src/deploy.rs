@@ -72,6 +72,8 @@ pub struct Silence {
     /// The robot is heard again: the alarm ends.
     pub back: bool,
 }
+mod auth;
+pub use auth::Auth;
 
 /// The network of one split run.
 #[derive(Debug, Clone)]
@@ -90,6 +92,10 @@ pub struct Net {
     /// Robots a robot process hosts (K ≥ 1): process p hosts robots (p − 1)·K to p·K − 1
     /// (0-based).
     pub robots_per_party: usize,
+    /// User/password authentication of every link of this party (docs/deploy.md, "Who may
+    /// talk to a robot"); `None`: none, any process that reaches the endpoints may connect
+    /// and publish.
+    pub auth: Option<Auth>,
 }
 
 /// A party's Zenoh endpoints.
@@ -112,7 +118,8 @@ impl Net {
 }
 
 /// Party `party`'s Zenoh peer: peer mode, multicast scouting off, listening on its port and
-/// connecting to the ports of the parties before it (or on and to [`Net::endpoints`]).
+/// connecting to the ports of the parties before it (or on and to [`Net::endpoints`]), every
+/// link authenticated with [`Net::auth`] when given.
 fn open(net: &Net, party: usize) -> Result<Peer> {
     let endpoint = |p: u16| format!("\"tcp/127.0.0.1:{p}\"");
     let port = *net
@@ -147,6 +154,18 @@ fn open(net: &Net, party: usize) -> Result<Peer> {
         "connect/endpoints",
         &format!("[{}]", connect.join(",")),
     )?;
+    if let Some(auth) = &net.auth {
+        auth.configure(&mut c)?;
+        // Of two peers that gossip introduces, only the one of the greater Zenoh id opens the
+        // link. With the default (both open), authenticated robots meeting through gossip
+        // missed each other in about half of the starts (docs/deploy.md's two-machine commands
+        // on loopback); with this, in none of 20.
+        set(
+            &mut c,
+            "scouting/gossip/autoconnect_strategy",
+            "\"greater-zid\"",
+        )?;
+    }
     zenoh::open(c)
         .wait()
         .map_err(|e| anyhow!("opening party {party}'s Zenoh peer: {e}"))

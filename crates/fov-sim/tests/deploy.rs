@@ -29,6 +29,7 @@ fn deployed(name: &str, steps: u64) -> (Vec<f64>, Vec<f64>) {
         timeout: Duration::from_secs(20),
         endpoints: None,
         robots_per_party: 1,
+        auth: None,
     };
     let robots: Vec<_> = (0..n)
         .map(|i| {
@@ -95,6 +96,7 @@ fn forged_replayed_and_foreign_samples_are_ignored_counted_and_change_nothing() 
         timeout: Duration::from_secs(20),
         endpoints: None,
         robots_per_party: 1,
+        auth: None,
     };
     // An intruder connected to the world: it replays every command of robot 1 as it came, a
     // copy claiming another sender, a copy of another scenario, and bytes that are no sample.

@@ -56,6 +56,12 @@ pub struct NetArgs {
     /// before it counts as silent.
     #[arg(long, value_name = "S", default_value_t = 0.5)]
     pub silent_after_s: f64,
+    /// Authenticate every Zenoh link with this TOML file: `user`, `password` (this party's)
+    /// and `dictionary_file` (the users it accepts, one `user:password` a line). Without it any
+    /// process that reaches the endpoints may connect and publish (docs/deploy.md, "Who may
+    /// talk to a robot").
+    #[arg(long, value_name = "FILE")]
+    pub auth: Option<PathBuf>,
     /// Exit (status 1) as soon as this process's parent is no longer the process PID: `fov
     /// deploy` passes its own, so that its children end when it dies, even by SIGKILL.
     #[arg(long, value_name = "PID", hide = true)]
@@ -161,6 +167,12 @@ pub struct DeployArgs {
     /// Seconds a party waits for every other at the start, and for any one message.
     #[arg(long, value_name = "S", default_value_t = 30.0)]
     pub timeout_s: f64,
+    /// Pass `--auth FILE` on to the world and every robot, so that every link between them is
+    /// authenticated. Without it the exchange on loopback is unauthenticated: any process of
+    /// this machine that finds the ports may connect, read every message and publish commands
+    /// and measurements.
+    #[arg(long, value_name = "FILE")]
+    pub auth: Option<PathBuf>,
 }
 
 /// The scenario, built, and refused with the field's name if the split does not carry it.
@@ -237,6 +249,7 @@ fn net(args: &NetArgs, robots: usize, party: usize) -> Result<Net> {
         }
     }
     let timeout = seconds("--timeout-s", args.timeout_s)?;
+    let auth = auth_file(args.auth.as_deref())?;
     if args.run.is_empty() || args.run.contains(['/', '*', '$', '?', '#']) {
         bail!(
             "--run: expected a name without `/`, `*`, `$`, `?`, `#`, found `{}`",
@@ -256,7 +269,14 @@ fn net(args: &NetArgs, robots: usize, party: usize) -> Result<Net> {
             connect: args.connect.clone(),
         }),
         robots_per_party: args.robots_per_process,
+        auth,
     })
+}
+
+/// The auth file of `--auth`, read and checked.
+fn auth_file(path: Option<&std::path::Path>) -> Result<Option<crate::deploy::Auth>> {
+    path.map(|p| crate::deploy::Auth::from_file(p).map_err(|e| anyhow!("--auth {e:#}")))
+        .transpose()
 }
 
 /// `fov world`: the world over Zenoh.
@@ -594,6 +614,7 @@ fn stop_on_stdin_close(args: &NetArgs, interrupt: &crate::interrupt::Interrupt) 
 /// robot; SIGINT/SIGTERM/SIGHUP asks the world to finish its outputs and stops the robots.
 pub fn deploy(args: DeployArgs) -> Result<Status> {
     let timeout = seconds("--timeout-s", args.timeout_s)?;
+    auth_file(args.auth.as_deref())?;
     let built = load(&args.scenario)?;
     let n = built.graph.robots();
     let k = args.robots_per_process;
@@ -619,7 +640,11 @@ pub fn deploy(args: DeployArgs) -> Result<Status> {
     let interrupt = crate::interrupt::cooperative()
         .context("cannot install the SIGINT/SIGTERM/SIGHUP handlers")?;
     let parent = std::process::id().to_string();
-    let mut common = vec![
+    let mut common: Vec<std::ffi::OsString> = Vec::new();
+    if let Some(p) = &args.auth {
+        common.extend(["--auth".into(), p.clone().into_os_string()]);
+    }
+    let fixed = [
         "--ports".to_string(),
         ports_arg,
         "--run".into(),
@@ -631,11 +656,12 @@ pub fn deploy(args: DeployArgs) -> Result<Status> {
         "--exit-with-parent".into(),
         parent,
     ];
+    common.extend(fixed.into_iter().map(Into::into));
     if args.realtime {
         common.extend([
-            "--realtime".to_string(),
+            "--realtime".into(),
             "--silent-after-s".into(),
-            args.silent_after_s.to_string(),
+            args.silent_after_s.to_string().into(),
         ]);
     }
     let spawn = |sub: &[String], stdin: Stdio, stdout: Stdio| -> Result<Child> {
