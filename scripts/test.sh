@@ -36,9 +36,8 @@ cargo test --locked
 
 step "the split by robot over Zenoh (the deploy feature, not in the default build)"
 cargo clippy --locked -p fov-sim --features deploy --all-targets -- -D warnings
-cargo test --locked -p fov-sim --features deploy --test deploy
-cargo test --locked -p fov-sim --features deploy --test deploy_cli
-cargo test --locked -p fov-sim --features deploy --test deploy_auth
+# In release: the real-time tests measure how late the robots answer (p99 command age <= 2 dt).
+cargo test --release --locked -p fov-sim --features deploy --test deploy --test deploy_cli --test deploy_auth
 
 step "benchmarks, once each in test mode"
 cargo test --locked -p fov-benches --benches

@@ -243,14 +243,16 @@ fn with_auth_no_foreign_peer_reaches_the_swarm_and_the_run_is_the_swarms_bit_for
 }
 
 #[test]
-fn without_auth_the_same_foreign_peer_connects_hears_the_run_and_stops_it() {
+fn without_auth_the_same_foreign_peer_connects_and_hears_the_run() {
     // The control of the test above: what keeps the foreign peers out there is the auth.
+    // Without it the peer gets a link to every party and hears the run; its bytes, which are
+    // no samples, are ignored by the gates (counted as malformed) and change nothing.
     let out = run_with_intruders(None, 300, Duration::from_secs(5), &[None]);
     let (connected, heard) = out.foreign[0];
     assert_eq!(connected, 7, "connected to the world and the six robots");
     assert!(heard > 0);
-    let err = out.result.expect_err("the foreign bytes stop the run");
-    assert!(err.contains("a message of the split of 7 bytes"), "{err}");
+    let got = out.result.expect("the gates ignore what is no sample");
+    assert_eq!(bits(&got), bits(&out.want[..got.len()]));
 }
 
 /// A one-line error on stderr with exit status 1, holding every one of `needles`.
