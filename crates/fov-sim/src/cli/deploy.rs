@@ -560,7 +560,7 @@ pub fn robot(args: RobotArgs) -> Result<Status> {
     let n = built.graph.robots();
     let k = args.net.robots_per_process;
     check_k(k, n)?;
-    if args.id < 1 || args.id > n as u64 || (args.id - 1) % k as u64 != 0 {
+    if args.id < 1 || args.id > n as u64 || !(args.id - 1).is_multiple_of(k as u64) {
         let expected = if k == 1 {
             format!("a robot of {} between 1 and {n}", args.scenario)
         } else {

@@ -169,10 +169,7 @@ fn robot_loop(
     let all: BTreeSet<usize> = heads.iter().chain(&tails).copied().collect();
     let now = Instant::now();
     let adaptive = built.config.adaptive.is_some();
-    let relative = matches!(
-        built.config.sensing,
-        fov_core::swarm::Sensing::Relative { .. }
-    );
+    let relative = matches!(built.config.sensing, fov_core::swarm::Sensing::Relative);
     let mut talkers = BTreeSet::new();
     if !relative {
         talkers.extend(heads.iter().copied());

@@ -158,7 +158,9 @@ impl PoseMonitor {
             let d = self.fov.side_distances_at_heading(&p_i, h_i, &p_j);
             let side = d[0].min(d[1]).min(d[2]);
             self.min_side_distance_m = self.min_side_distance_m.min(side);
-            if !(side > 0.0) && self.edges_kept {
+            // NaN (a pose gone bad) counts as lost.
+            let inside = side > 0.0;
+            if !inside && self.edges_kept {
                 self.edges_kept = false;
                 self.first_edge_loss = Some(EdgeLoss {
                     edge: [i + 1, j + 1],
