@@ -520,3 +520,124 @@ fn a_robot_given_another_scenario_than_the_worlds_stops_naming_it() {
         &["--ports", &format!("port {p}"), "the world's"],
     );
 }
+
+#[test]
+fn a_killed_robot_started_again_rejoins_in_real_time() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short(dir.path(), "paper-nominal", 7.0, "");
+    let ports: Vec<String> = (0..7)
+        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap())
+        .collect::<Vec<_>>()
+        .iter()
+        .map(|l| l.local_addr().unwrap().port().to_string())
+        .collect();
+    let ports = ports.join(",");
+    let fov = env!("CARGO_BIN_EXE_fov");
+    let start = |args: &[&str]| {
+        std::process::Command::new(fov)
+            .current_dir(dir.path())
+            .args(args)
+            .args(["--realtime", "--ports", &ports, "--timeout-s", "20"])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let world = start(&["world", &sc, "--json"]);
+    let mut robots: Vec<_> = (1..=6)
+        .map(|i| start(&["robot", &sc, "--id", &i.to_string()]))
+        .collect();
+    std::thread::sleep(Duration::from_millis(2500));
+    robots[2].kill().unwrap();
+    robots[2].wait().unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    robots[2] = start(&["robot", &sc, "--id", "3"]);
+    let out = world.wait_with_output().unwrap();
+    for mut r in robots {
+        assert!(r.wait().unwrap().success());
+    }
+    assert_eq!(out.status.code(), Some(4), "a robot died");
+    let s = json(&String::from_utf8_lossy(&out.stdout));
+    assert_eq!(s["steps"], 700);
+    // Held still from its death until the new process's first command: about 1.5 s, not the
+    // 4.5 s to the end; its report came from the new process.
+    let held = s["deploy"]["held_steps"][2].as_u64().unwrap();
+    assert!((100..=350).contains(&held), "{s}");
+    assert_eq!(
+        s["deploy"]["unreported_robots"],
+        serde_json::json!([]),
+        "{s}"
+    );
+    // Its neighbours raised `silent` and cleared it when they heard it again.
+    let alarms = s["alarms"].as_array().unwrap();
+    let cleared: Vec<u64> = alarms
+        .iter()
+        .filter(|a| a["robot"] == 3 && a["t_end_s"].as_f64().is_some())
+        .map(|a| a["by"].as_u64().unwrap())
+        .collect();
+    assert!(cleared.contains(&2) && cleared.contains(&4), "{alarms:?}");
+}
+
+#[test]
+fn robots_grouped_in_processes_give_fov_runs_csv() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short(dir.path(), "paper", 1.0, "");
+    // Robots 1–4 in one process, 5–6 in another: three processes in all.
+    let (code, out, err) = fov_in(
+        dir.path(),
+        &[
+            "deploy",
+            &sc,
+            "--lockstep",
+            "--robots-per-process",
+            "4",
+            "--csv",
+            "G.csv",
+            "--json",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    let s = json(&out);
+    assert_eq!(s["deploy"]["processes"], 2);
+    assert_eq!(s["deploy"]["robots_per_process"], 4);
+    let (code, _, err) = fov_in(dir.path(), &["run", &sc, "--no-log", "--csv", "B.csv"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        std::fs::read(dir.path().join("G.csv")).unwrap()
+            == std::fs::read(dir.path().join("B.csv")).unwrap()
+    );
+    // A process starts at the first of its robots.
+    let (code, _, err) = fov_in(
+        dir.path(),
+        &[
+            "robot",
+            &sc,
+            "--id",
+            "2",
+            "--robots-per-process",
+            "4",
+            "--ports",
+            "1,2,3",
+        ],
+    );
+    one_line_error(
+        code,
+        &err,
+        &["--id", "the first robot of a process of 4", "found 2"],
+    );
+    let (code, _, err) = fov_in(
+        dir.path(),
+        &["deploy", &sc, "--lockstep", "--robots-per-process", "7"],
+    );
+    one_line_error(
+        code,
+        &err,
+        &[
+            "--robots-per-process",
+            "between 1 and the 6 robots",
+            "found 7",
+        ],
+    );
+}

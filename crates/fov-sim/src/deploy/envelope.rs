@@ -15,7 +15,7 @@ use fov_core::robot::{Message, wire};
 /// The envelope's fields.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Envelope {
-    /// FNV-1a hash of the scenario's TOML ([`scenario_hash`]).
+    /// FNV-1a hash of the run: the scenario's TOML, the mode and K ([`run_hash`]).
     pub scenario: u64,
     /// The sending party (0 the world, p ≥ 1 the p-th robot process).
     pub sender: u32,
