@@ -37,6 +37,7 @@ cargo test --locked
 step "the split by robot over Zenoh (the deploy feature, not in the default build)"
 cargo clippy --locked -p fov-sim --features deploy --all-targets -- -D warnings
 # In release: the real-time tests measure how late the robots answer (p99 command age <= 2 dt).
+cargo test --release --locked -p fov-sim --features deploy --lib deploy::
 cargo test --release --locked -p fov-sim --features deploy --test deploy --test deploy_cli --test deploy_auth
 
 step "benchmarks, once each in test mode"

@@ -641,3 +641,31 @@ fn robots_grouped_in_processes_give_fov_runs_csv() {
         ],
     );
 }
+
+#[test]
+fn realtime_injects_the_scenarios_network_on_the_robots_messages() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    // The law's messages between the robots, delayed 50 ms (+ up to 20 ms) and lost at 30 %.
+    let net = "\n[network]\ndelay_s = 0.05\njitter_s = 0.02\nloss = 0.3\nseed = 7\n";
+    let sc = short(dir.path(), "paper-nominal", 3.0, "");
+    std::fs::write(&sc, std::fs::read_to_string(&sc).unwrap() + net).unwrap();
+    let (code, out, err) = fov_in(dir.path(), &["deploy", &sc, "--realtime", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let s = json(&out);
+    let inj = &s["deploy"]["injected"];
+    let (seen, lost) = (
+        inj["messages"].as_f64().unwrap(),
+        inj["lost"].as_f64().unwrap(),
+    );
+    // Five robots read a head's position every step: about 5 × 300 messages.
+    assert!(seen > 1000.0, "{s}");
+    let p = lost / seen;
+    assert!((p - 0.3).abs() < 0.05, "lost {lost} of {seen}: {s}");
+    assert_eq!(s["edges_kept"], true, "{s}");
+    // Without the section nothing is injected.
+    let plain = short(dir.path(), "paper-nominal", 1.0, "");
+    let (code, out, err) = fov_in(dir.path(), &["deploy", &plain, "--realtime", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(json(&out)["deploy"]["injected"], serde_json::Value::Null);
+}

@@ -426,7 +426,7 @@ fn world_lockstep(
     let full = Lockstep {
         summary: &s,
         command_age_s: run.ages.summary(),
-        deploy: section(&run, Mode::Lockstep, net.robots_per_party),
+        deploy: section(&run, Mode::Lockstep, net.robots_per_party, false),
     };
     if o.json {
         print_json(&full, o)?;

@@ -67,6 +67,9 @@ pub enum Control {
         ignored: Ignored,
         /// Alarms its detector raised.
         alarms: u64,
+        /// Real time with `[network]`: its neighbours' messages seen, and lost by the injected
+        /// loss.
+        injected: [u64; 2],
     },
     /// The world's end after `steps` steps: every command of them is in.
     Done {
@@ -227,6 +230,7 @@ fn encode_control(c: &Control, b: &mut Vec<u8>) {
             received,
             ignored,
             alarms,
+            injected,
         } => {
             b.push(3);
             b.extend_from_slice(&robot.to_le_bytes());
@@ -242,6 +246,8 @@ fn encode_control(c: &Control, b: &mut Vec<u8>) {
                 ignored.sequence,
                 ignored.malformed,
                 *alarms,
+                injected[0],
+                injected[1],
             ] {
                 b.extend_from_slice(&v.to_le_bytes());
             }
@@ -328,6 +334,7 @@ fn decode_control(b: &[u8]) -> Result<Control, Malformed> {
                 received,
                 ignored,
                 alarms: c.u64("a count")?,
+                injected: [c.u64("a count")?, c.u64("a count")?],
             }
         }
         4 => Control::Done {
@@ -473,6 +480,7 @@ mod tests {
                     malformed: 4,
                 },
                 alarms: 2,
+                injected: [7, 1],
             }),
             Body::Control(Control::Done { steps: 12 }),
         ]

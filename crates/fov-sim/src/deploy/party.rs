@@ -147,6 +147,65 @@ pub(crate) struct Inbox {
     pub events: Vec<Incoming>,
     /// The error for a party heard announcing another run (scenario, mode or K).
     pub foreign: Option<String>,
+    /// Real time with a `[network]` section: the delay, jitter and loss injected on the
+    /// neighbours' messages this inbox receives.
+    pub model: Option<Injected>,
+}
+
+/// Delay, jitter and loss injected on a robot's incoming neighbour messages (positions, terms,
+/// shares), per link, from the scenario's `[network]` section.
+pub(crate) struct Injected {
+    delay: Duration,
+    jitter_s: f64,
+    loss: f64,
+    rng: rand_chacha::ChaCha8Rng,
+    /// Messages on their way, with when they arrive.
+    pending: Vec<(Instant, Message)>,
+    /// Neighbour messages seen and lost.
+    pub seen: u64,
+    pub lost: u64,
+}
+
+impl Injected {
+    /// The model of `cfg` for the inbox of robot `robot` (its own stream of draws).
+    pub fn new(cfg: &fov_core::swarm::NetworkConfig, robot: usize) -> Self {
+        use rand::SeedableRng;
+        let stream = (robot as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        Self {
+            delay: Duration::from_secs_f64(cfg.delay_s),
+            jitter_s: cfg.jitter_s,
+            loss: cfg.loss,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ stream),
+            pending: Vec::new(),
+            seen: 0,
+            lost: 0,
+        }
+    }
+
+    /// Takes a neighbour's message: lost with probability `loss`, else due after the delay and
+    /// a uniform jitter.
+    fn take(&mut self, m: Message) {
+        use rand::RngExt;
+        self.seen += 1;
+        if self.loss > 0.0 && self.rng.random::<f64>() < self.loss {
+            self.lost += 1;
+            return;
+        }
+        let jitter = Duration::from_secs_f64(self.jitter_s * self.rng.random::<f64>());
+        self.pending.push((Instant::now() + self.delay + jitter, m));
+    }
+
+    /// The messages due by now, in the order they are due.
+    fn due(&mut self, held: &mut Vec<Message>) {
+        let now = Instant::now();
+        self.pending.sort_by_key(|(t, _)| *t);
+        let k = self.pending.partition_point(|(t, _)| *t <= now);
+        held.extend(self.pending.drain(..k).map(|(_, m)| m));
+    }
+
+    fn next_due(&self) -> Option<Instant> {
+        self.pending.iter().map(|(t, _)| *t).min()
+    }
 }
 
 impl Inbox {
@@ -161,6 +220,7 @@ impl Inbox {
             held: Vec::new(),
             events: Vec::new(),
             foreign: None,
+            model: None,
         }
     }
 
@@ -241,11 +301,21 @@ impl Inbox {
         while let Ok(ev) = self.rx.try_recv() {
             self.file(ev)?;
         }
+        if let Some(model) = &mut self.model {
+            model.due(&mut self.held);
+        }
         Ok(())
     }
 
     fn file(&mut self, ev: Event) -> Result<()> {
         match self.admit(ev)? {
+            Some(Incoming::Split(
+                m @ (Message::Position(_) | Message::Terms(_) | Message::Share(_)),
+            )) if self.model.is_some() => {
+                if let Some(model) = &mut self.model {
+                    model.take(m);
+                }
+            }
             Some(Incoming::Split(m)) => self.held.push(m),
             Some(other) => self.events.push(other),
             None => {}
@@ -255,10 +325,17 @@ impl Inbox {
 
     /// Waits until `until` for one more event, filing it; `false` when none came.
     pub fn wait_until(&mut self, until: Instant) -> Result<bool> {
-        let left = until.saturating_duration_since(Instant::now());
+        // With an injected delay, a held-back message coming due is an event too.
+        let due = self.model.as_ref().and_then(Injected::next_due);
+        let wake = due.map_or(until, |d| d.min(until));
+        let left = wake.saturating_duration_since(Instant::now());
         match self.rx.recv_timeout(left) {
             Ok(ev) => {
                 self.file(ev)?;
+                Ok(true)
+            }
+            Err(RecvTimeoutError::Timeout) if due.is_some_and(|d| d <= Instant::now()) => {
+                self.drain()?;
                 Ok(true)
             }
             Err(RecvTimeoutError::Timeout) => Ok(false),

@@ -50,7 +50,10 @@ pub fn run_robots(
     let ids = hosted(net, n, party);
     let mut inboxes = Vec::new();
     for id in ids.clone() {
-        let inbox = Inbox::new(shared.clone(), parties);
+        let mut inbox = Inbox::new(shared.clone(), parties);
+        if let (Mode::Realtime { .. }, Some(cfg)) = (mode, &built.config.network) {
+            inbox.model = Some(super::party::Injected::new(cfg, id));
+        }
         subscribe_robot(&inbox, built, id)?;
         inboxes.push(inbox);
     }
@@ -215,6 +218,7 @@ fn robot_loop(
         received: r.inbox.gate.received,
         ignored: r.inbox.gate.ignored,
         alarms: ctl.as_ref().map_or(0, |c| c.alarms().len() as u64),
+        injected: r.inbox.model.as_ref().map_or([0, 0], |m| [m.seen, m.lost]),
     };
     r.inbox
         .shared

@@ -36,12 +36,29 @@ pub struct DeploySection {
     pub messages_ignored: Ignored,
     /// Robots that sent no report at the end (1-based): their counts are missing above.
     pub unreported_robots: Vec<usize>,
+    /// Real time with a `[network]` section: the neighbour messages the robots received, and
+    /// those the injected loss dropped (`null` otherwise).
+    pub injected: Option<InjectedCounts>,
     /// Why the run ended before its last step, if it did.
     pub stopped: Option<String>,
 }
 
-/// The `deploy` section of `run`.
-pub fn section(run: &WorldRun, mode: Mode, robots_per_process: usize) -> DeploySection {
+/// The injected network's counts.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct InjectedCounts {
+    /// Neighbour messages the robots received.
+    pub messages: u64,
+    /// Of them, dropped by the injected loss.
+    pub lost: u64,
+}
+
+/// The `deploy` section of `run` (`network`: whether the scenario has a `[network]` section).
+pub fn section(
+    run: &WorldRun,
+    mode: Mode,
+    robots_per_process: usize,
+    network: bool,
+) -> DeploySection {
     let n = run.reports.len();
     let mut ignored = run.ignored;
     let mut received = run.received;
@@ -73,6 +90,13 @@ pub fn section(run: &WorldRun, mode: Mode, robots_per_process: usize) -> DeployS
             .map(|i| i + 1)
             .collect(),
         stopped: run.stopped.clone(),
+        injected: (network && matches!(mode, Mode::Realtime { .. })).then(|| {
+            let r = run.reports.iter().flatten();
+            InjectedCounts {
+                messages: r.clone().map(|r| r.injected[0]).sum(),
+                lost: r.map(|r| r.injected[1]).sum(),
+            }
+        }),
     }
 }
 
@@ -246,7 +270,12 @@ pub fn realtime_summary(
         gains_final,
         alarms: silent_alarms(&run.silences, silent_after_s),
         command_age_s: run.ages.summary(),
-        deploy: section(run, mode, robots_per_process),
+        deploy: section(
+            run,
+            mode,
+            robots_per_process,
+            built.config.network.is_some(),
+        ),
         wall_s,
     }
 }

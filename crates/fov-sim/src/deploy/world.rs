@@ -23,6 +23,8 @@ pub struct RobotReport {
     pub ignored: Ignored,
     /// Alarms its detector raised.
     pub alarms: u64,
+    /// Real time with `[network]`: its neighbours' messages seen, and lost by the injected loss.
+    pub injected: [u64; 2],
 }
 
 /// What the world ends with.
@@ -162,6 +164,7 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
                     received,
                     ignored,
                     alarms,
+                    injected,
                 },
             ) => {
                 if let Some(r) = run.reports.get_mut(robot as usize) {
@@ -171,6 +174,7 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
                         received,
                         ignored,
                         alarms,
+                        injected,
                     });
                 }
             }
