@@ -669,3 +669,42 @@ fn realtime_injects_the_scenarios_network_on_the_robots_messages() {
     assert_eq!(code, 0, "{err}");
     assert_eq!(json(&out)["deploy"]["injected"], serde_json::Value::Null);
 }
+
+#[test]
+fn robots_stop_when_the_world_dies() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short(dir.path(), "paper-nominal", 30.0, "");
+    let ports: Vec<String> = (0..7)
+        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap())
+        .collect::<Vec<_>>()
+        .iter()
+        .map(|l| l.local_addr().unwrap().port().to_string())
+        .collect();
+    let ports = ports.join(",");
+    let start = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
+            .current_dir(dir.path())
+            .args(args)
+            .args(["--realtime", "--ports", &ports, "--timeout-s", "20"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let mut world = start(&["world", &sc]);
+    let robots: Vec<_> = (1..=6)
+        .map(|i| start(&["robot", &sc, "--id", &i.to_string()]))
+        .collect();
+    std::thread::sleep(Duration::from_millis(2000));
+    world.kill().unwrap();
+    world.wait().unwrap();
+    let t0 = Instant::now();
+    for r in robots {
+        let out = r.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        assert!(err.contains("the world's process was lost"), "{err}");
+    }
+    assert!(t0.elapsed() < Duration::from_secs(10), "not at a timeout");
+}
