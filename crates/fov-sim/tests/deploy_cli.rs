@@ -86,6 +86,38 @@ fn deploy_paper_detector_raises_fov_runs_alarms_in_the_robots() {
 }
 
 #[test]
+fn deploy_with_reactions_acts_on_the_alarms_as_fov_run_does() {
+    let _one = serial();
+    // paper-detector with the default reactions: the sensor alarm on robot 3 at 1 s makes
+    // every robot distrust its broadcasts from then on, in each robot's own process.
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short(dir.path(), "paper-detector", 3.0, "");
+    std::fs::write(
+        &sc,
+        std::fs::read_to_string(&sc).unwrap() + "\n[reaction]\n",
+    )
+    .unwrap();
+    let (code, deployed, err) = fov_in(
+        dir.path(),
+        &["deploy", &sc, "--lockstep", "--csv", "A.csv", "--json"],
+    );
+    assert_eq!(code, 0, "{err}");
+    let (code, ran, err) = fov_in(
+        dir.path(),
+        &["run", &sc, "--no-log", "--csv", "B.csv", "--json"],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        std::fs::read(dir.path().join("A.csv")).unwrap()
+            == std::fs::read(dir.path().join("B.csv")).unwrap()
+    );
+    let (d, r) = (json(&deployed), json(&ran));
+    assert_eq!(d["reactions"].as_array().unwrap().len(), 1, "{d}");
+    assert_eq!(d["reactions"][0]["kind"], "distrust");
+    assert_eq!(comparable(d), comparable(r));
+}
+
+#[test]
 fn deploy_paper_writes_fov_runs_csv_and_summary() {
     let _one = serial();
     // Adaptive gains, the observer, a sensor attack, actuator faults: five rounds a stage.
