@@ -17,6 +17,17 @@ fn serial() -> MutexGuard<'static, ()> {
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
+/// `count` loopback ports free at the time of asking.
+fn free_ports(count: usize) -> Vec<String> {
+    let listeners: Vec<_> = (0..count)
+        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap())
+        .collect();
+    listeners
+        .iter()
+        .map(|l| l.local_addr().unwrap().port().to_string())
+        .collect()
+}
+
 /// The built-in `name` with `t_final_s = t_final_s` (and `extra` appended) as a file in `dir`.
 fn short(dir: &Path, name: &str, t_final_s: f64, extra: &str) -> String {
     let (code, toml, err) = fov_in(dir, &["show", name]);
@@ -180,12 +191,7 @@ fn deploy_refuses_what_the_split_does_not_carry_naming_the_field() {
 fn a_world_without_robots_stops_at_its_start_up_timeout() {
     let _one = serial();
     let dir = tempfile::tempdir().unwrap();
-    let ports: Vec<String> = (0..7)
-        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap())
-        .collect::<Vec<_>>()
-        .iter()
-        .map(|l| l.local_addr().unwrap().port().to_string())
-        .collect();
+    let ports = free_ports(7);
     let t0 = Instant::now();
     let (code, _, err) = fov_in(
         dir.path(),
@@ -507,13 +513,7 @@ fn a_robot_given_another_scenario_than_the_worlds_stops_naming_it() {
             .replace("t_final_s = 2.0", "t_final_s = 3.0"),
     )
     .unwrap();
-    let ports: Vec<String> = (0..7)
-        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap())
-        .collect::<Vec<_>>()
-        .iter()
-        .map(|l| l.local_addr().unwrap().port().to_string())
-        .collect();
-    let ports = ports.join(",");
+    let ports = free_ports(7).join(",");
     let mut world = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
         .current_dir(dir.path())
         .args(["world", &a, "--ports", &ports, "--timeout-s", "30"])
@@ -558,13 +558,7 @@ fn a_killed_robot_started_again_rejoins_in_real_time() {
     let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let sc = short(dir.path(), "paper-nominal", 7.0, "");
-    let ports: Vec<String> = (0..7)
-        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap())
-        .collect::<Vec<_>>()
-        .iter()
-        .map(|l| l.local_addr().unwrap().port().to_string())
-        .collect();
-    let ports = ports.join(",");
+    let ports = free_ports(7).join(",");
     let fov = env!("CARGO_BIN_EXE_fov");
     let start = |args: &[&str]| {
         std::process::Command::new(fov)
@@ -707,13 +701,7 @@ fn robots_stop_when_the_world_dies() {
     let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let sc = short(dir.path(), "paper-nominal", 30.0, "");
-    let ports: Vec<String> = (0..7)
-        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap())
-        .collect::<Vec<_>>()
-        .iter()
-        .map(|l| l.local_addr().unwrap().port().to_string())
-        .collect();
-    let ports = ports.join(",");
+    let ports = free_ports(7).join(",");
     let start = |args: &[&str]| {
         std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
             .current_dir(dir.path())
