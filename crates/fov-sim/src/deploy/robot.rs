@@ -325,6 +325,26 @@ impl Robot<'_> {
         }
     }
 
+    /// One message from each robot of `from`, in that order: the first of the kind `pick`
+    /// takes (it gives the sender and the value) from each, handed to `take` as it comes;
+    /// `false` once the world is done. `kind` names the message in the error after the timeout.
+    fn one_from_each<T>(
+        &mut self,
+        from: &[usize],
+        kind: &str,
+        pick: impl Fn(&Message) -> Option<(usize, T)>,
+        mut take: impl FnMut(T) -> Result<()>,
+    ) -> Result<bool> {
+        for &j in from {
+            let what = format!("robot {}'s {kind}", j + 1);
+            let Some(m) = self.wait(&what, |m| pick(m).is_some_and(|(s, _)| s == j))? else {
+                return Ok(false);
+            };
+            take(pick(&m).expect("accepted by the wait").1)?;
+        }
+        Ok(true)
+    }
+
     fn lockstep(&mut self, steps: u64) -> Result<Option<RobotController>> {
         let g = &self.built.graph;
         let id = self.id;
@@ -354,18 +374,19 @@ impl Robot<'_> {
                 if let Some(b) = c.measure(m)? {
                     self.send(format!("position/{id}"), Message::Position(b))?;
                 }
-                if c.reads_positions() {
-                    for j in self.heads.clone() {
-                        let what = format!("robot {}'s position", j + 1);
-                        let Some(Message::Position(b)) = self.wait(
-                            &what,
-                            |m| matches!(m, Message::Position(b) if b.from == j && at(b.step, b.stage)),
-                        )?
-                        else {
-                            return Ok(ctl);
-                        };
-                        c.receive_position(&b)?;
-                    }
+                let (heads, tails) = (self.heads.clone(), self.tails.clone());
+                if c.reads_positions()
+                    && !self.one_from_each(
+                        &heads,
+                        "position",
+                        |m| match m {
+                            Message::Position(b) if at(b.step, b.stage) => Some((b.from, *b)),
+                            _ => None,
+                        },
+                        |b| Ok(c.receive_position(&b)?),
+                    )?
+                {
+                    return Ok(ctl);
                 }
                 let cmd = c.command()?;
                 self.send(format!("command/{id}"), Message::Command(cmd))?;
@@ -373,29 +394,23 @@ impl Robot<'_> {
                     for t in c.gradient_terms()? {
                         self.send(format!("terms/{id}/{}", t.to), Message::Terms(t))?;
                     }
-                    for i in self.tails.clone() {
-                        let what = format!("robot {}'s gradient terms", i + 1);
-                        let Some(Message::Terms(t)) = self.wait(
-                            &what,
-                            |m| matches!(m, Message::Terms(t) if t.from == i && at(t.step, t.stage)),
-                        )?
-                        else {
-                            return Ok(ctl);
-                        };
-                        c.receive_terms(&t)?;
+                    let terms = |m: &Message| match m {
+                        Message::Terms(t) if at(t.step, t.stage) => Some((t.from, t.clone())),
+                        _ => None,
+                    };
+                    if !self.one_from_each(&tails, "gradient terms", terms, |t| {
+                        Ok(c.receive_terms(&t)?)
+                    })? {
+                        return Ok(ctl);
                     }
                     let share = c.beta_share()?;
                     self.send(format!("share/{id}"), Message::Share(share))?;
-                    for j in self.heads.clone() {
-                        let what = format!("robot {}'s share", j + 1);
-                        let Some(Message::Share(s)) = self.wait(
-                            &what,
-                            |m| matches!(m, Message::Share(s) if s.from == j && at(s.step, s.stage)),
-                        )?
-                        else {
-                            return Ok(ctl);
-                        };
-                        c.receive_share(&s)?;
+                    let shares = |m: &Message| match m {
+                        Message::Share(s) if at(s.step, s.stage) => Some((s.from, *s)),
+                        _ => None,
+                    };
+                    if !self.one_from_each(&heads, "share", shares, |s| Ok(c.receive_share(&s)?))? {
+                        return Ok(ctl);
                     }
                 }
                 c.finish_stage()?;
@@ -425,18 +440,17 @@ impl Robot<'_> {
         let det = c.detector_mut().context("no detector")?;
         let b = det.sample(&s)?;
         self.send(format!("detpos/{id}"), Message::DetectorPosition(b))?;
-        for j in self.heads.clone() {
-            let what = format!("robot {}'s detector position", j + 1);
-            let Some(Message::DetectorPosition(b)) = self.wait(
-                &what,
-                |m| matches!(m, Message::DetectorPosition(b) if b.from == j),
-            )?
-            else {
-                return Ok(false);
-            };
-            c.detector_mut()
+        let (heads, tails) = (self.heads.clone(), self.tails.clone());
+        let positions = |m: &Message| match m {
+            Message::DetectorPosition(b) => Some((b.from, *b)),
+            _ => None,
+        };
+        if !self.one_from_each(&heads, "detector position", positions, |b| {
+            Ok(c.detector_mut()
                 .context("no detector")?
-                .receive_position(&b)?;
+                .receive_position(&b)?)
+        })? {
+            return Ok(false);
         }
         let det = c.detector_mut().context("no detector")?;
         for t in det.edge_tests()? {
@@ -448,14 +462,14 @@ impl Robot<'_> {
         {
             return Ok(true);
         }
-        for i in self.tails.clone() {
-            let what = format!("robot {}'s edge test", i + 1);
-            let Some(Message::EdgeTest(t)) =
-                self.wait(&what, |m| matches!(m, Message::EdgeTest(t) if t.from == i))?
-            else {
-                return Ok(false);
-            };
-            c.detector_mut().context("no detector")?.receive_test(&t)?;
+        let tests = |m: &Message| match m {
+            Message::EdgeTest(t) => Some((t.from, *t)),
+            _ => None,
+        };
+        if !self.one_from_each(&tails, "edge test", tests, |t| {
+            Ok(c.detector_mut().context("no detector")?.receive_test(&t)?)
+        })? {
+            return Ok(false);
         }
         let det = c.detector_mut().context("no detector")?;
         for d in det.sensor_decisions()? {
@@ -464,18 +478,16 @@ impl Robot<'_> {
                 Message::SensorDecision(d),
             )?;
         }
-        for j in self.heads.clone() {
-            let what = format!("robot {}'s sensor decision", j + 1);
-            let Some(Message::SensorDecision(d)) = self.wait(
-                &what,
-                |m| matches!(m, Message::SensorDecision(d) if d.from == j),
-            )?
-            else {
-                return Ok(false);
-            };
-            c.detector_mut()
+        let decisions = |m: &Message| match m {
+            Message::SensorDecision(d) => Some((d.from, *d)),
+            _ => None,
+        };
+        if !self.one_from_each(&heads, "sensor decision", decisions, |d| {
+            Ok(c.detector_mut()
                 .context("no detector")?
-                .receive_decision(&d)?;
+                .receive_decision(&d)?)
+        })? {
+            return Ok(false);
         }
         c.detector_mut().context("no detector")?.finish_window()?;
         Ok(true)
