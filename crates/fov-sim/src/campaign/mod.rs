@@ -222,6 +222,8 @@ pub use exec::{
 };
 pub use merge::{merge, merge_csv};
 pub use plan::RunInputs;
+#[cfg(feature = "deploy")]
+pub(crate) use spec::fnv1a;
 pub use spec::{
     CampaignOptions, CampaignSpec, Case, GridFactor, INLINE_BASE, Normal, RandomFactor, Uniform,
     max_threads, parse_shard,

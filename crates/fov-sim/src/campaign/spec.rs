@@ -462,7 +462,8 @@ pub(super) fn validate(s: &Scenario) -> Result<(), String> {
     s.build().map(|_| ()).map_err(|e| scenario_text(&e))
 }
 
-fn fnv1a(bytes: &[u8]) -> u64 {
+/// FNV-1a (64 bits) of `bytes`: the campaign's spec hash and a deployment's run hash.
+pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for &b in bytes {
         h ^= u64::from(b);

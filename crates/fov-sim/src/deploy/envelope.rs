@@ -115,16 +115,6 @@ impl Ignored {
     }
 }
 
-/// FNV-1a (64 bits) of `bytes`.
-pub fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
 /// The hash every sample of a run carries: FNV-1a of the scenario as TOML (its values, not the
 /// formatting of the file it came from), the mode and the robots a process hosts, so that
 /// parties that would not understand each other refuse each other.
@@ -137,7 +127,7 @@ pub fn run_hash(built: &crate::scenario::Built, mode: super::Mode, robots_per_pa
         "{}\n# deploy: {mode}, {robots_per_party} robots a process\n",
         built.scenario.to_toml()
     );
-    fnv1a(text.as_bytes())
+    crate::campaign::fnv1a(text.as_bytes())
 }
 
 const MAGIC: u8 = 0xF5;
