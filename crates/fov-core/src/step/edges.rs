@@ -211,14 +211,14 @@ impl Dynamics {
         let pos = law_positions(self.reads_true_positions(), x, &ws.px, &ws.py);
         let heads = (&ws.hc[..], &ws.hs[..]);
         let out = (&mut ws.acting[..], &mut ws.models[..], ws.terms.view_mut());
-        self.hessian_range(0..m, pos, heads, mask, out);
+        self.hessian_range(0..m, pos, heads, mask, out, &mut ws.hessian_lanes);
     }
 
     /// [`Dynamics::edges_hessian`] for the edges of `range` (every edge, or one robot's
     /// out-edges): lane groups from `range.start` on, the mask computed into [`Mask::Update`]'s
     /// slice (the range's entries) or read from [`Mask::Frozen`]'s (the whole mask); `pos` gives
     /// the position the law reads, `heads` the (cos, sin) of every tail of the range; `out` the
-    /// acting flags, edge models and edge terms, indexed by edge. A lane's numbers do not depend
+    /// acting flags, edge models and edge terms, indexed by edge; `scratch` the lanes' buffers. A lane's numbers do not depend
     /// on its group ([`lanes`]), so an edge gets the same numbers in either call.
     pub(super) fn hessian_range(
         &self,
@@ -227,6 +227,7 @@ impl Dynamics {
         heads: (&[f64], &[f64]),
         mut mask: Mask<'_>,
         out: (&mut [bool], &mut [EdgeModel], EdgeTerms<&mut [f64]>),
+        scratch: &mut lanes::HessianLanes,
     ) {
         let (acting, models, mut terms) = out;
         let pp = &self.cfg.potentials;
@@ -238,7 +239,7 @@ impl Dynamics {
             let ne = lanes::LANES.min(end - s0);
             let ends = |l: usize| self.ends(s0 + l.min(ne - 1));
             let lin = Self::lane_input(ends, |i| (heads.0[i], heads.1[i]), pos);
-            let k = lanes::hessian(pp, &lin, ne);
+            let k = lanes::hessian(pp, &lin, ne, scratch);
             for l in 0..ne {
                 let e = s0 + l;
                 let seen = mask_at(&mut mask, start, e - start, &k.grad.side(l), margin);

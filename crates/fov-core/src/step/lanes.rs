@@ -227,21 +227,63 @@ pub(super) struct LanesHessian {
     pub(super) hess_ptheta: [Vector2<f64>; LANES],
 }
 
+/// The buffers of [`hessian`]: its result and the lanes' values before the exponential. Every
+/// entry of every lane is written by each call before it is read, so the buffers are kept in the
+/// workspace from call to call and never cleared (clearing and returning them cost about 220
+/// instructions per lane group in `memset` and `memcpy`).
+#[derive(Clone, Copy)]
+pub(crate) struct HessianLanes {
+    /// The last call's result.
+    pub(super) out: LanesHessian,
+    pre: LanesBeforeExp,
+    /// $\nabla^2_{p_i p_i}\Phi$ (column-major), $\partial_\theta\nabla_{p_i}\Phi$ and
+    /// $\partial^2_\theta\Phi$ before the exponential, per lane.
+    hpp: [[f64; LANES]; 4],
+    hpt: [[f64; LANES]; 2],
+    htt: [f64; LANES],
+}
+
+impl HessianLanes {
+    /// Zeros (overwritten by the first call).
+    pub(crate) fn new() -> Self {
+        Self {
+            out: LanesHessian {
+                grad: LanesGradient::new(),
+                hess_pp: [Matrix2::zeros(); LANES],
+                hess_ptheta: [Vector2::zeros(); LANES],
+            },
+            pre: LanesBeforeExp::new(),
+            hpp: [[0.0; LANES]; 4],
+            hpt: [[0.0; LANES]; 2],
+            htt: [0.0; LANES],
+        }
+    }
+}
+
+impl std::fmt::Debug for HessianLanes {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("HessianLanes { .. }")
+    }
+}
+
 /// [`PotentialParams::evaluate_at_heading`] of every lane, in the three loops of [`gradient`]:
 /// the same scalar functions per lane, so the same numbers (the first `live` lanes, as
-/// [`gradient`]'s).
+/// [`gradient`]'s). Writes every entry of `s` for every lane and returns its result.
 #[inline(always)]
-pub(super) fn hessian(pp: &PotentialParams, inp: &LaneInput, live: usize) -> LanesHessian {
+pub(super) fn hessian<'a>(
+    pp: &PotentialParams,
+    inp: &LaneInput,
+    live: usize,
+    s: &'a mut HessianLanes,
+) -> &'a LanesHessian {
+    let HessianLanes {
+        out: o,
+        pre,
+        hpp,
+        hpt,
+        htt,
+    } = s;
     // The part before the exponential, stored lane by lane.
-    let mut o = LanesHessian {
-        grad: LanesGradient::new(),
-        hess_pp: [Matrix2::zeros(); LANES],
-        hess_ptheta: [Vector2::zeros(); LANES],
-    };
-    let mut pre = LanesBeforeExp::new();
-    let mut hpp = [[0.0; LANES]; 4];
-    let mut hpt = [[0.0; LANES]; 2];
-    let mut htt = [0.0; LANES];
     for l in 0..LANES {
         let f = pp.frame(Vector2::new(inp.hx[l], inp.hy[l]));
         let r = Vector2::new(inp.rx[l], inp.ry[l]);

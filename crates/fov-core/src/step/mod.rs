@@ -224,6 +224,8 @@ pub struct Workspace {
     /// leaves them there and does not write these).
     terms: EdgeTerms<Vec<f64>>,
     models: Vec<EdgeModel>,
+    /// The buffers of the Hessian lane kernel ([`lanes::HessianLanes`]), kept between calls.
+    hessian_lanes: lanes::HessianLanes,
     // Per robot results of the gather.
     /// (B ξ)_v in xy, (B₊ ξ)_v in θ.
     node_b: Vec<Vector3<f64>>,
@@ -381,6 +383,7 @@ impl Dynamics {
             state_extremes: None,
             terms: EdgeTerms::zeros(m, true),
             models: vec![EdgeModel::default(); m],
+            hessian_lanes: lanes::HessianLanes::new(),
             node_b: vec![Vector3::zeros(); n],
             node_bp: vec![Vector3::zeros(); n],
             s_dot: vec![Vector3::zeros(); n],

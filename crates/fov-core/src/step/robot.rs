@@ -176,7 +176,7 @@ impl Dynamics {
             }
         } else if adaptive {
             let out = (&mut ws.acting[..], &mut ws.models[..], ws.terms.view_mut());
-            self.hessian_range(range, at, heads, mask, out);
+            self.hessian_range(range, at, heads, mask, out, &mut ws.hessian_lanes);
         } else {
             let (start, len) = (range.start, range.len());
             let terms = ws.terms.view_mut().split(start).1.split(len).0;
