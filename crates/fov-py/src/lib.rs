@@ -6,6 +6,7 @@
 
 mod agents;
 mod args;
+mod batch;
 mod cli;
 mod convert;
 mod errors;
@@ -737,7 +738,7 @@ fn _fov(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(campaign_merge, m)?)?;
     m.add_function(wrap_pyfunction!(campaign_check, m)?)?;
     m.add_class::<sim::Runner>()?;
-    m.add_function(wrap_pyfunction!(sim::advance_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::advance_batch, m)?)?;
     m.add_class::<gym::LeaderTask>()?;
     m.add_class::<gym::LeaderBatch>()?;
     m.add_class::<gym::AttackTask>()?;

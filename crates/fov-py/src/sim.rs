@@ -1,6 +1,6 @@
 //! Runs stepped on demand (`fov.Sim`, the Gymnasium environments) over the same
-//! [`fov_sim::run::Runner`] that `fov.simulate` drives to the horizon, and batches of them
-//! advanced in parallel on a thread pool (`fov.gym`'s vector environments).
+//! [`fov_sim::run::Runner`] that `fov.simulate` drives to the horizon (batches of them are
+//! advanced in parallel by [`crate::batch`]).
 //!
 //! Arrays cross the boundary as numpy arrays that own the Rust buffers they were built from:
 //! the recorded series are handed over without a copy, the current state is gathered from the
@@ -20,15 +20,13 @@ use fov_sim::scenario::Built;
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
-use rayon::prelude::*;
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// Steps advanced between two looks at the interrupt flag (the run loop itself only polls the
 /// flag it was built with, which a step-by-step run does not have).
 const CHUNK: u64 = 256;
 
-fn err(e: impl std::fmt::Display) -> PyErr {
+pub(crate) fn err(e: impl std::fmt::Display) -> PyErr {
     errors::fov(e)
 }
 
@@ -59,7 +57,7 @@ pub fn trajectory_arrays<'py>(py: Python<'py>, tr: Trajectory) -> PyResult<Bound
 
 /// Advances `runner` by up to `n` steps in chunks, stopping early when `interrupt` is raised;
 /// the recorded rows go to the live view, if there is one.
-fn advance_chunked(
+pub(crate) fn advance_chunked(
     runner: &mut SimRunner,
     n: u64,
     interrupt: &Interrupt,
@@ -122,11 +120,11 @@ pub struct Runner {
     built: Built,
     opts: RunOptions,
     /// `None` while a batch holds it (on a worker thread, the GIL released).
-    inner: Option<SimRunner>,
+    pub(crate) inner: Option<SimRunner>,
     /// The swarm at the current state with its monitor evaluated there (cached per state).
-    view: Option<Swarm>,
+    pub(crate) view: Option<Swarm>,
     /// The live view, fed the recorded rows as the run is stepped.
-    live: Option<LiveSink>,
+    pub(crate) live: Option<LiveSink>,
 }
 
 impl Runner {
@@ -211,7 +209,7 @@ impl Runner {
     }
 }
 
-fn busy() -> PyErr {
+pub(crate) fn busy() -> PyErr {
     err("this Sim is being stepped by another thread (fov.gym's vector step holds it)")
 }
 
@@ -745,89 +743,4 @@ fn wait_while(py: Python<'_>, seconds: f64, busy: impl Fn() -> bool) -> PyResult
         py.detach(|| std::thread::sleep(Duration::from_millis(20)));
     }
     Ok(())
-}
-
-/// A thread pool of `threads` threads, built once per size and kept (a vector environment asks
-/// for one at every step).
-pub(crate) fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, String> {
-    static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
-    let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some((_, p)) = pools.iter().find(|(t, _)| *t == threads) {
-        return Ok(Arc::clone(p));
-    }
-    let p = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .thread_name(|k| format!("fov.advance_batch-{k}"))
-        .build()
-        .map(Arc::new)
-        .map_err(|e| format!("cannot start {threads} threads: {e}"))?;
-    pools.push((threads, Arc::clone(&p)));
-    Ok(p)
-}
-
-/// Advances every runner by up to `n` steps in parallel on `threads` threads (default: one per
-/// core) without the GIL; returns the steps each took. Ctrl-C stops them all.
-#[pyfunction]
-#[pyo3(signature = (runners, n, threads = None))]
-pub fn advance_batch(
-    py: Python<'_>,
-    runners: Vec<Bound<'_, Runner>>,
-    n: &Bound<'_, PyAny>,
-    threads: Option<&Bound<'_, PyAny>>,
-) -> PyResult<Vec<u64>> {
-    guard("advance_batch", || {
-        let n = arg::<Count>(n, "n")?.0;
-        let threads = args::optional::<crate::Threads>(threads, "threads")?
-            .map(|t| usize::try_from(t.0).unwrap_or(usize::MAX));
-        // Take every runner out of its Python object for the time of the batch.
-        let mut taken: Vec<(SimRunner, Option<LiveSink>)> = Vec::with_capacity(runners.len());
-        let mut failed = None;
-        for (k, r) in runners.iter().enumerate() {
-            let mut r = r.try_borrow_mut().map_err(|_| busy())?;
-            r.view = None;
-            match r.inner.take() {
-                Some(inner) => {
-                    let live = r.live.take();
-                    taken.push((inner, live));
-                }
-                None => {
-                    failed = Some(err(format!(
-                        "runners[{k}]: the same Sim twice in one batch, or busy"
-                    )));
-                    break;
-                }
-            }
-        }
-        let out = match failed {
-            Some(e) => Err(e),
-            None => run_interruptible(py, "advance_batch", |interrupt| {
-                let work = |pool_runners: &mut Vec<(SimRunner, Option<LiveSink>)>| {
-                    pool_runners
-                        .par_iter_mut()
-                        .map(|(r, live)| advance_chunked(r, n, &interrupt, live.as_mut()))
-                        .collect::<Result<Vec<u64>, String>>()
-                };
-                match threads {
-                    Some(t) => pool(t).and_then(|pool| pool.install(|| work(&mut taken))),
-                    None => work(&mut taken),
-                }
-            })
-            .and_then(|r| r.map_err(err)),
-        };
-        // Give them back, whatever happened.
-        let mut back = taken.into_iter();
-        for r in &runners {
-            let mut r = r.borrow_mut();
-            if r.inner.is_none() {
-                match back.next() {
-                    Some((inner, live)) => {
-                        r.inner = Some(inner);
-                        r.live = live;
-                    }
-                    None => break,
-                }
-            }
-        }
-        out
-    })
 }

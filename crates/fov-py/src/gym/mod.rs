@@ -15,9 +15,9 @@ pub use attack::{AttackBatch, AttackTask};
 pub use leader::{LeaderBatch, LeaderTask};
 
 use crate::args::float_text;
+use crate::batch::pool;
 use crate::errors;
 use crate::interruptible::run_interruptible;
-use crate::sim::pool;
 use fov_core::error::ConfigError;
 use fov_sim::env::{Batch, Task};
 use fov_sim::interrupt::Interrupt;
