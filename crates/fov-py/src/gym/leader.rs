@@ -2,8 +2,8 @@
 //! and `LeaderBatch`, many environments stepped together.
 
 use super::{
-    Common, actions_of, check_action, common, config_err, err, initial_run, not_started, reset_all,
-    slice_mut, step_all, step_one,
+    Common, actions_of, common, config_err, err, initial_run, not_started, reset_all, slice_mut,
+    start_env, step_all, step_env,
 };
 use crate::args::float_text;
 use crate::errors::guard;
@@ -89,12 +89,11 @@ impl LeaderTask {
         goal: [f64; 2],
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, Info)> {
         guard("LeaderTask.start", || {
-            let sim = sim.borrow();
-            let mut obs = vec![0.0f32; self.obs_len];
-            let r = self
-                .task
-                .start(&mut self.episode, sim.runner()?, goal, &mut obs);
-            Ok((PyArray1::from_vec(py, obs), info(&r)))
+            let (task, episode) = (&self.task, &mut self.episode);
+            let (obs, r) = start_env(py, sim, self.obs_len, |runner, obs| {
+                task.start(episode, runner, goal, obs)
+            })?;
+            Ok((obs, info(&r)))
         })
     }
 
@@ -108,21 +107,10 @@ impl LeaderTask {
         action: [f64; 3],
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Info)> {
         guard("LeaderTask.step", || {
-            if !self.episode.started() {
-                return Err(not_started());
-            }
-            check_action(py, &action)?;
-            let mut sim = sim.borrow_mut();
-            let runner = sim.runner_mut()?;
-            let mut obs = vec![0.0f32; self.obs_len];
-            let r = step_one(py, &self.task, &mut self.episode, runner, &action, &mut obs)?;
-            Ok((
-                PyArray1::from_vec(py, obs),
-                r.reward,
-                r.terminated,
-                r.truncated,
-                info(&r),
-            ))
+            let started = self.episode.started();
+            let (task, episode, len) = (&self.task, &mut self.episode, self.obs_len);
+            let (obs, r) = step_env(py, task, episode, started, sim, &action, len)?;
+            Ok((obs, r.reward, r.terminated, r.truncated, info(&r)))
         })
     }
 

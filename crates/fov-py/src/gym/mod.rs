@@ -18,11 +18,14 @@ use crate::args::float_text;
 use crate::batch::pool;
 use crate::errors;
 use crate::interruptible::run_interruptible;
+use crate::sim::Runner;
 use fov_core::error::ConfigError;
 use fov_sim::env::{Batch, Task};
 use fov_sim::interrupt::Interrupt;
 use fov_sim::run::{RunOptions, Runner as SimRunner};
-use numpy::{PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
+use numpy::{
+    PyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 use pyo3::types::PyString;
 use rayon::prelude::*;
@@ -160,6 +163,45 @@ pub(crate) fn step_one<T: Task>(
     .map_err(|e| config_err(&e))?;
     // Cut short only by Ctrl-C, which run_interruptible has raised.
     r.ok_or_else(not_started)
+}
+
+/// `start` of a one-environment task class (`LeaderTask`, `AttackTask`) on `sim`'s run:
+/// `start(runner, obs)` starts the episode and writes its first observation of `obs_len`
+/// numbers, returned as a numpy array with the record.
+pub(crate) fn start_env<'py, R>(
+    py: Python<'py>,
+    sim: &Bound<'py, Runner>,
+    obs_len: usize,
+    start: impl FnOnce(&SimRunner, &mut [f32]) -> R,
+) -> PyResult<(Bound<'py, PyArray1<f32>>, R)> {
+    let sim = sim.borrow();
+    let mut obs = vec![0.0f32; obs_len];
+    let r = start(sim.runner()?, &mut obs);
+    Ok((PyArray1::from_vec(py, obs), r))
+}
+
+/// `step` of a one-environment task class on `sim`'s run: refused before the episode has
+/// `started`, the `action` checked finite, then [`step_one`]; the observation of `obs_len`
+/// numbers as a numpy array and the record.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn step_env<'py, T: Task<Action = [f64; A]>, const A: usize>(
+    py: Python<'py>,
+    task: &T,
+    episode: &mut T::Episode,
+    started: bool,
+    sim: &Bound<'py, Runner>,
+    action: &[f64; A],
+    obs_len: usize,
+) -> PyResult<(Bound<'py, PyArray1<f32>>, T::Record)> {
+    if !started {
+        return Err(not_started());
+    }
+    check_action(py, action)?;
+    let mut sim = sim.borrow_mut();
+    let runner = sim.runner_mut()?;
+    let mut obs = vec![0.0f32; obs_len];
+    let r = step_one(py, task, episode, runner, action, &mut obs)?;
+    Ok((PyArray1::from_vec(py, obs), r))
 }
 
 /// Runs `work` on `threads` threads (None: rayon's global pool, one per core).
