@@ -33,7 +33,7 @@ pub mod summary;
 mod world;
 
 pub use robot::{hosted, run_robots};
-pub use world::{RobotReport, WorldRun, run_world_with};
+pub use world::{Integrated, RobotReport, Tick, WorldRun, run_world_observed, run_world_with};
 
 use crate::scenario::Built;
 use fov_core::robot::{RobotController, World};

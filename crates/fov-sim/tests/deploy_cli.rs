@@ -415,12 +415,206 @@ fn realtime_paper_keeps_its_p99_command_age_within_two_steps() {
     // The leader (robot 4) moves forward at 0.1 m/s: about 0.3 m in 3 s.
     let dx = r[300][1 + 3 * 3] - r[0][1 + 3 * 3];
     assert!((dx - 0.3).abs() < 0.05, "leader moved {dx} m");
-    // The MCAP log is lockstep's only.
-    let (code, _, err) = fov_in(
+}
+
+/// The messages of the MCAP log `path` by topic (JSON payloads, in the file's order), after
+/// checking that the log is complete (summary section and footer) and no `.part` is left
+/// beside it.
+fn log_topics(path: &Path) -> std::collections::BTreeMap<String, Vec<serde_json::Value>> {
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a finished log has a summary section");
+    let dir = path.parent().unwrap();
+    for e in std::fs::read_dir(dir).unwrap().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        assert!(!name.ends_with(".part"), "{name} left beside the log");
+    }
+    let mut out: std::collections::BTreeMap<String, Vec<serde_json::Value>> = Default::default();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        // Every message at 1 s + its `t`, as in `fov run`'s log.
+        if let Some(t) = v["t"].as_f64() {
+            assert_eq!(m.log_time, 1_000_000_000 + (t * 1e9).round() as u64);
+        }
+        out.entry(m.channel.topic.clone()).or_default().push(v);
+    }
+    let stats = summary.stats.unwrap();
+    let total: usize = out.values().map(Vec::len).sum();
+    assert_eq!(stats.message_count, total as u64);
+    out
+}
+
+/// Every `/deploy/poses` message's poses equal the CSV's row of the same index, bit for bit
+/// after parsing, and its time the row's.
+fn poses_are_the_csvs(poses: &[serde_json::Value], csv: &[Vec<f64>]) {
+    assert_eq!(poses.len(), csv.len());
+    for (p, row) in poses.iter().zip(csv) {
+        assert_eq!(p["t"].as_f64().unwrap().to_bits(), row[0].to_bits());
+        let flat: Vec<f64> = p["pose"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|xyz| xyz.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()))
+            .collect();
+        assert_eq!(flat.len(), row.len() - 1);
+        for (a, b) in flat.iter().zip(&row[1..]) {
+            assert_eq!(a.to_bits(), b.to_bits(), "{p} vs {row:?}");
+        }
+    }
+}
+
+#[test]
+fn realtime_out_writes_the_worlds_log_of_what_it_holds() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short(dir.path(), "paper", 2.0, "");
+    let (code, out, err) = fov_in(
         dir.path(),
-        &["deploy", &sc, "--realtime", "--out", "x.mcap"],
+        &[
+            "deploy",
+            &sc,
+            "--realtime",
+            "--csv",
+            "R.csv",
+            "--out",
+            "R.mcap",
+            "--json",
+        ],
     );
-    one_line_error(code, &err, &["--out", "lockstep"]);
+    assert_eq!(code, 0, "{err}");
+    let s = json(&out);
+    assert_eq!(s["outputs"]["log"], "R.mcap");
+    let steps = s["steps"].as_u64().unwrap() as usize;
+    assert_eq!(steps, 200);
+    let log = log_topics(&dir.path().join("R.mcap"));
+    let topics: Vec<&str> = log.keys().map(String::as_str).collect();
+    assert_eq!(
+        topics,
+        [
+            "/deploy/commands",
+            "/deploy/edges",
+            "/deploy/measurements",
+            "/deploy/poses",
+            "/scene",
+            "/summary"
+        ],
+        "no event in a run without faults"
+    );
+    for t in [
+        "/scene",
+        "/deploy/measurements",
+        "/deploy/edges",
+        "/deploy/commands",
+    ] {
+        assert_eq!(log[t].len(), steps, "{t}");
+    }
+    poses_are_the_csvs(&log["/deploy/poses"], &rows(&dir.path().join("R.csv")));
+    // The summary message is the --json object.
+    assert_eq!(log["/summary"].len(), 1);
+    let mut logged = log["/summary"][0].clone();
+    let mut printed = s.clone();
+    assert_eq!(logged["outputs"], printed["outputs"]);
+    // The wall time is measured before the log closes and printed after; the rest is equal.
+    logged.as_object_mut().unwrap().remove("wall_s");
+    printed.as_object_mut().unwrap().remove("wall_s");
+    assert_eq!(logged, printed);
+    // The commands: held robots as the summary counts them; one age a robot-step not held,
+    // the largest the summary's (exact) maximum.
+    let mut held = [0u64; 6];
+    let mut ages = 0u64;
+    let mut age_max = 0.0f64;
+    for (k, c) in log["/deploy/commands"].iter().enumerate() {
+        assert_eq!(c["step"], k);
+        for r in c["robots"].as_array().unwrap() {
+            let i = r["robot"].as_u64().unwrap() as usize - 1;
+            if r["held"].is_null() {
+                ages += 1;
+                let age = r["age_s"].as_f64().unwrap();
+                assert!(age > 0.0, "{c}");
+                age_max = age_max.max(age);
+                assert!(r["answered_step"].as_u64().unwrap() <= k as u64, "{c}");
+            } else {
+                assert_eq!(r["held"], "no command", "{c}");
+                held[i] += 1;
+            }
+        }
+    }
+    assert_eq!(serde_json::json!(held), s["deploy"]["held_steps"]);
+    assert_eq!(ages, s["command_age_s"]["count"].as_u64().unwrap());
+    assert_eq!(age_max, s["command_age_s"]["max"].as_f64().unwrap());
+    // The edges: the FOV test at the true poses; all inside (edges_kept), as the scene shows.
+    for (e, sc) in log["/deploy/edges"].iter().zip(&log["/scene"]) {
+        assert_eq!(e["inside_count"], 5, "{e}");
+        let entities = sc["entities"].as_array().unwrap();
+        assert_eq!(entities.len(), 7);
+        assert_eq!(entities[6]["id"], "edges");
+        assert_eq!(
+            entities[6]["lines"][0]["points"].as_array().unwrap().len(),
+            10
+        );
+    }
+    // The measurements: absolute sensing, six positions, no camera.
+    let m0 = &log["/deploy/measurements"][0];
+    assert_eq!(m0["position_m"].as_array().unwrap().len(), 6);
+    assert!(m0.get("camera_m").is_none());
+    // The log's per-step topics are at t_k, the poses at t_0..t_S.
+    assert_eq!(
+        log["/deploy/commands"][steps - 1]["t"],
+        log["/deploy/poses"][steps - 1]["t"]
+    );
+}
+
+#[test]
+fn sigterm_to_a_realtime_deploy_finishes_its_log_and_csv() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short(dir.path(), "paper-nominal", 60.0, "");
+    let mut parent = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
+        .current_dir(dir.path())
+        .args([
+            "deploy",
+            &sc,
+            "--realtime",
+            "--csv",
+            "I.csv",
+            "--out",
+            "I.mcap",
+            "--json",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while children_of(parent.id()).len() < 7 {
+        assert!(t0.elapsed() < Duration::from_secs(20));
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(2500));
+    let sent = std::process::Command::new("kill")
+        .args(["-TERM", &parent.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let mut stdout = String::new();
+    std::io::Read::read_to_string(parent.stdout.as_mut().unwrap(), &mut stdout).unwrap();
+    assert_eq!(parent.wait().unwrap().code(), Some(143));
+    let s = json(&stdout);
+    let steps = s["steps"].as_u64().unwrap() as usize;
+    assert!(steps > 50 && steps < 6000, "{s}");
+    assert!(
+        s["deploy"]["stopped"]
+            .as_str()
+            .unwrap()
+            .starts_with("interrupted"),
+        "{s}"
+    );
+    let log = log_topics(&dir.path().join("I.mcap"));
+    assert_eq!(log["/deploy/commands"].len(), steps);
+    assert_eq!(log["/summary"][0]["steps"], steps);
+    poses_are_the_csvs(&log["/deploy/poses"], &rows(&dir.path().join("I.csv")));
 }
 
 #[test]
@@ -430,7 +624,16 @@ fn a_robot_killed_in_real_time_is_silent_held_still_and_reported() {
     let sc = short(dir.path(), "paper-nominal", 5.0, "");
     let parent = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
         .current_dir(dir.path())
-        .args(["deploy", &sc, "--realtime", "--csv", "K.csv", "--json"])
+        .args([
+            "deploy",
+            &sc,
+            "--realtime",
+            "--csv",
+            "K.csv",
+            "--out",
+            "K.mcap",
+            "--json",
+        ])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -498,6 +701,25 @@ fn a_robot_killed_in_real_time_is_silent_held_still_and_reported() {
             "alarm at {t} s, last move {last_move_t} s"
         );
     }
+    // The log is complete and holds what the summary says: the poses of the CSV, robot 3's
+    // loss and its neighbours' `silent` alarms as events, robot 3 held `lost` to the end.
+    let log = log_topics(&dir.path().join("K.mcap"));
+    poses_are_the_csvs(&log["/deploy/poses"], &r);
+    let events = &log["/deploy/events"];
+    let lost: Vec<&serde_json::Value> = events.iter().filter(|e| e["kind"] == "lost").collect();
+    assert_eq!(lost.len(), 1, "{events:?}");
+    assert_eq!(lost[0]["robot"], 3);
+    let silent = events.iter().filter(|e| e["kind"] == "silent").count();
+    assert_eq!(silent, alarms.len(), "{events:?}");
+    let commands = &log["/deploy/commands"];
+    assert_eq!(commands.len(), 500);
+    assert_eq!(commands[499]["robots"][2]["held"], "lost");
+    assert_eq!(commands[499]["held"], serde_json::json!([3]));
+    let held_in_log = commands
+        .iter()
+        .filter(|c| !c["robots"][2]["held"].is_null())
+        .count() as u64;
+    assert_eq!(held_in_log, held);
 }
 
 #[test]
@@ -694,6 +916,51 @@ fn realtime_injects_the_scenarios_network_on_the_robots_messages() {
     let (code, out, err) = fov_in(dir.path(), &["deploy", &plain, "--realtime", "--json"]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(json(&out)["deploy"]["injected"], serde_json::Value::Null);
+}
+
+#[test]
+fn realtime_robots_broadcast_at_the_networks_rate() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    // 10 Hz at dt = 0.01 s: a broadcast every 10th step (fov_core::network's k_s = 10 s).
+    let net = "\n[network]\nrate_hz = 10.0\n";
+    let sc = short(dir.path(), "paper-nominal", 3.0, "");
+    std::fs::write(&sc, std::fs::read_to_string(&sc).unwrap() + net).unwrap();
+    let (code, out, err) = fov_in(dir.path(), &["deploy", &sc, "--realtime", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let s = json(&out);
+    let inj = &s["deploy"]["injected"];
+    let count = |k: &str| inj[k].as_u64().unwrap();
+    // Each robot acts on about 300 steps and broadcasts its position at about 30 of them:
+    // steps 0, 10, ..., 290 (or the first it acts on after each), so 30 ± 2 per robot.
+    let broadcasts = count("broadcasts");
+    assert!((6 * 28..=6 * 31).contains(&broadcasts), "{s}");
+    // Every other step's position is not sent (a robot's first steps may pass unacted).
+    let unsent = count("unsent");
+    assert!((6 * 260..=6 * 272).contains(&unsent), "{s}");
+    // Robot i receives the broadcasts of its one head (robot 4, the leader, sees none): about
+    // rate_hz × 3 s = 30 each, a couple fewer for those still on their way at the end.
+    let by_robot: Vec<u64> = inj["messages_by_robot"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    for (i, &m) in by_robot.iter().enumerate() {
+        if i == 3 {
+            assert_eq!(m, 0, "{s}");
+        } else {
+            assert!(
+                (27..=31).contains(&m),
+                "robot {}: {m} broadcasts received: {s}",
+                i + 1
+            );
+        }
+    }
+    assert_eq!(count("messages"), by_robot.iter().sum::<u64>());
+    assert_eq!(count("lost"), 0);
+    // The robots act on the newest position they hold: the chain stays inside its FOVs.
+    assert_eq!(s["edges_kept"], true, "{s}");
 }
 
 #[test]

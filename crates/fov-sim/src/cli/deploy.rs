@@ -6,19 +6,19 @@
 //! world process feeds an in-process [`Runner`] of the same scenario, step by step, as its
 //! recorder, and after every step compares the Runner's poses with the deployed world's in
 //! every bit; a difference stops the world with an error naming the step and the robot. In
-//! real time the trajectory is the deployment's own: the world writes its poses and a summary
-//! of what it can know ([`crate::deploy::summary::RealtimeSummary`]).
+//! real time the trajectory is the deployment's own: the world writes its poses, its own log
+//! ([`crate::log::DeployLog`]) and a summary of what it can know
+//! ([`crate::deploy::summary::RealtimeSummary`]).
 
 use super::Status;
 use crate::deploy::summary::{PoseMonitor, realtime_summary, section, silent_alarms};
-use crate::deploy::{Mode, Net, WorldRun, hosted, run_robots, run_world_with};
-use crate::log::{LogOptions, McapSink};
+use crate::deploy::{Mode, Net, WorldRun, hosted, run_robots, run_world_observed, run_world_with};
+use crate::log::{DeployLog, LogOptions, McapSink};
 use crate::output::{CsvKind, CsvSink};
 use crate::run::{RowSink, RunOptions, Runner};
 use crate::scenario::{Built, Scenario};
 use anyhow::{Context, Result, anyhow, bail};
 use fov_core::robot::World;
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -88,8 +88,8 @@ fn watch_parent(args: &NetArgs, who: String) {
 /// The output flags of `fov world` and `fov deploy`.
 #[derive(clap::Args, Clone)]
 pub struct OutArgs {
-    /// Lockstep: write the MCAP log (as `fov run --out`) to this file; without it no log is
-    /// written.
+    /// Write the MCAP log to this file: in lockstep `fov run --out`'s, in real time the
+    /// world's own (docs/deploy.md, "The real-time log"); without it no log is written.
     #[arg(long, value_name = "FILE.mcap", conflicts_with = "no_log")]
     pub out: Option<PathBuf>,
     /// Write no MCAP log (the default of a deployment; accepted for `fov run`'s flags).
@@ -460,7 +460,8 @@ fn print_outputs(o: &OutArgs) {
     }
 }
 
-/// The real-time world: its own poses to the CSV, and the summary of what it can know.
+/// The real-time world: its own poses to the CSV (through `fov run`'s [`CsvSink`]), its log
+/// ([`DeployLog`]), and the summary of what it can know.
 fn world_realtime(
     built: &Built,
     net: &Net,
@@ -468,58 +469,65 @@ fn world_realtime(
     o: &OutArgs,
     interrupt: &crate::interrupt::Interrupt,
 ) -> Result<(WorldRun, Status)> {
-    if let Some(p) = &o.out {
-        bail!(
-            "--out {}: the MCAP log of a deployment is written in lockstep only (in real time the world holds the poses alone)",
-            p.display()
-        );
-    }
     let n = built.graph.robots();
     let mut csv = o
         .csv
         .as_ref()
         .map(|p| {
-            std::fs::File::create(p)
-                .map(std::io::BufWriter::new)
+            CsvSink::create(p, CsvKind::Poses, n)
                 .with_context(|| format!("--csv {}: cannot create the CSV file", p.display()))
         })
         .transpose()?;
-    let row = |w: &mut std::io::BufWriter<std::fs::File>, t: f64, poses: &[f64]| {
-        let mut line = format!("{t:?}");
-        for v in poses {
-            line.push_str(&format!(",{v:?}"));
-        }
-        writeln!(w, "{line}")
+    let silent_after_s = match mode {
+        Mode::Realtime { silent_after } => silent_after.as_secs_f64(),
+        Mode::Lockstep => 0.0,
     };
-    if let Some(w) = csv.as_mut() {
-        let mut head = "t".to_string();
-        for i in 1..=n {
-            head.push_str(&format!(",x{i},y{i},th{i}"));
-        }
-        writeln!(w, "{head}")?;
-        let x0: Vec<f64> = built.poses.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
-        row(w, 0.0, &x0)?;
-    }
+    let mut log = o
+        .out
+        .as_ref()
+        .map(|p| {
+            let about = [
+                ("mode", "realtime".to_string()),
+                ("robots_per_process", net.robots_per_party.to_string()),
+                ("silent_after_s", format!("{silent_after_s:?}")),
+            ];
+            DeployLog::create(p, built, &LogOptions::default(), &about)
+                .with_context(|| format!("--out {}", p.display()))
+        })
+        .transpose()?;
+    let mut row = crate::run::Trajectory::new(n, built.graph.edge_count());
+    let mut write_row = |csv: &mut CsvSink, t_s: f64, poses: &[f64]| {
+        row.clear();
+        row.t_s.push(t_s);
+        row.pose.extend_from_slice(poses);
+        csv.row(&row).map_err(|e| anyhow!("{e}"))
+    };
     let mut monitor = PoseMonitor::new(built);
     let x0: Vec<f64> = built.poses.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
     monitor.observe(0.0, &x0);
+    if let Some(c) = csv.as_mut() {
+        write_row(c, 0.0, &x0)?;
+    }
     let started = Instant::now();
-    let mut io_error = None;
-    let run = run_world_with(built, net, built.steps, mode, &mut |w| {
+    let run = run_world_observed(built, net, built.steps, mode, &mut |w, tick, run| {
         monitor.observe(w.t_s(), w.poses());
-        if let Some(c) = csv.as_mut()
-            && io_error.is_none()
-            && let Err(e) = row(c, w.t_s(), w.poses())
-        {
-            io_error = Some(e);
+        if let Some(c) = csv.as_mut() {
+            write_row(c, w.t_s(), w.poses())?;
+        }
+        if let Some(l) = log.as_mut() {
+            l.step(w.poses(), tick, run)?;
         }
         Ok(interrupt.requested().is_none())
     })?;
     if let Some(c) = csv.as_mut() {
-        c.flush()?;
-    }
-    if let Some(e) = io_error {
-        bail!("--csv: writing the poses: {e}");
+        c.close().with_context(|| {
+            format!(
+                "--csv {}: writing the poses",
+                o.csv
+                    .as_ref()
+                    .map_or(String::new(), |p| p.display().to_string())
+            )
+        })?;
     }
     let s = realtime_summary(
         built,
@@ -529,6 +537,15 @@ fn world_realtime(
         net.robots_per_party,
         started.elapsed().as_secs_f64(),
     );
+    if let Some(l) = log.as_mut() {
+        l.close(
+            &run,
+            &WithOutputs {
+                summary: &s,
+                outputs: outputs_of(o),
+            },
+        )?;
+    }
     if o.json {
         print_json(&s, o)?;
     } else {
@@ -620,14 +637,6 @@ pub fn deploy(args: DeployArgs) -> Result<Status> {
     let k = args.robots_per_process;
     check_k(k, n)?;
     mode_of(args.realtime, args.silent_after_s, &built)?;
-    if args.realtime
-        && let Some(p) = &args.outputs.out
-    {
-        bail!(
-            "--out {}: the MCAP log of a deployment is written in lockstep only (in real time the world holds the poses alone)",
-            p.display()
-        );
-    }
     let processes = n.div_ceil(k);
     let ports = free_ports(processes + 1)?;
     let ports_arg = ports

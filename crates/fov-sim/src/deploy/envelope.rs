@@ -67,9 +67,9 @@ pub enum Control {
         ignored: Ignored,
         /// Alarms its detector raised.
         alarms: u64,
-        /// Real time with `[network]`: its neighbours' messages seen, and lost by the injected
-        /// loss.
-        injected: [u64; 2],
+        /// Real time with `[network]`: its neighbours' messages seen, lost by the injected
+        /// loss, its broadcasts at `rate_hz`, and its messages the rate kept back.
+        injected: [u64; 4],
     },
     /// The world's end after `steps` steps: every command of them is in.
     Done {
@@ -238,6 +238,8 @@ fn encode_control(c: &Control, b: &mut Vec<u8>) {
                 *alarms,
                 injected[0],
                 injected[1],
+                injected[2],
+                injected[3],
             ] {
                 b.extend_from_slice(&v.to_le_bytes());
             }
@@ -324,7 +326,12 @@ fn decode_control(b: &[u8]) -> Result<Control, Malformed> {
                 received,
                 ignored,
                 alarms: c.u64("a count")?,
-                injected: [c.u64("a count")?, c.u64("a count")?],
+                injected: [
+                    c.u64("a count")?,
+                    c.u64("a count")?,
+                    c.u64("a count")?,
+                    c.u64("a count")?,
+                ],
             }
         }
         4 => Control::Done {
@@ -470,7 +477,7 @@ mod tests {
                     malformed: 4,
                 },
                 alarms: 2,
-                injected: [7, 1],
+                injected: [7, 1, 30, 270],
             }),
             Body::Control(Control::Done { steps: 12 }),
         ]

@@ -152,9 +152,12 @@ pub(crate) struct Inbox {
     pub model: Option<Injected>,
 }
 
-/// Delay, jitter and loss injected on a robot's incoming neighbour messages (positions, terms,
-/// shares), per link, from the scenario's `[network]` section.
+/// The scenario's `[network]` section on one robot in real time: the broadcast rate of its own
+/// law messages ([`Rate`]), and the delay, jitter and loss injected on its incoming neighbour
+/// messages (positions, terms, shares), per link.
 pub(crate) struct Injected {
+    /// The rate at which this robot broadcasts.
+    pub rate: Rate,
     delay: Duration,
     jitter_s: f64,
     loss: f64,
@@ -167,11 +170,17 @@ pub(crate) struct Injected {
 }
 
 impl Injected {
-    /// The model of `cfg` for the inbox of robot `robot` (its own stream of draws).
-    pub fn new(cfg: &fov_core::swarm::NetworkConfig, robot: usize) -> Self {
+    /// The model of `cfg` at the step `dt_s` for the inbox of robot `robot` (its own stream of
+    /// draws).
+    ///
+    /// # Errors
+    /// A network `fov_core::network::Network::new` refuses (the scenario's checks refuse it
+    /// first).
+    pub fn new(cfg: &fov_core::swarm::NetworkConfig, dt_s: f64, robot: usize) -> Result<Self> {
         use rand::SeedableRng;
         let stream = (robot as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-        Self {
+        Ok(Self {
+            rate: Rate::new(fov_core::network::Network::new(*cfg, dt_s)?),
             delay: Duration::from_secs_f64(cfg.delay_s),
             jitter_s: cfg.jitter_s,
             loss: cfg.loss,
@@ -179,7 +188,13 @@ impl Injected {
             pending: Vec::new(),
             seen: 0,
             lost: 0,
-        }
+        })
+    }
+
+    /// The counts a robot reports: neighbour messages seen, lost by the injected loss, its
+    /// broadcasts, and its messages the rate kept back.
+    pub fn counts(&self) -> [u64; 4] {
+        [self.seen, self.lost, self.rate.broadcasts, self.rate.unsent]
     }
 
     /// Takes a neighbour's message: lost with probability `loss`, else due after the delay and
@@ -208,7 +223,76 @@ impl Injected {
     }
 }
 
+/// The broadcast rate of a robot's law messages in real time, as the network model of
+/// `fov_core::network` samples a sender's messages: with $p = 1/(\text{rate\_hz}\,\Delta t)$
+/// steps per message, broadcast s is due at step $k_s = \lceil s p - \varepsilon \rceil$
+/// (`Network::send_step`). A real-time robot acts on the newest measurement and may skip
+/// steps, so its broadcast goes out at the first step it acts on at or after $k_s$, and the
+/// next one due is then the first whose $k_s$ is after that step. A robot that acts on every
+/// step broadcasts at the steps of `Network::sent_at`, once every p steps. A broadcast is
+/// every position, gradient terms and share the robot sends at that step; at other steps it
+/// sends none of them (its neighbours act on the newest they hold).
+pub(crate) struct Rate {
+    network: fov_core::network::Network,
+    /// The number s of the next broadcast.
+    next: u64,
+    /// The last step decided, and whether it broadcasts.
+    decided: Option<(u64, bool)>,
+    /// Steps at which the robot broadcast.
+    pub broadcasts: u64,
+    /// Messages (positions, terms, shares) not sent: their step was no broadcast's.
+    pub unsent: u64,
+}
+
+impl Rate {
+    fn new(network: fov_core::network::Network) -> Self {
+        Self {
+            network,
+            next: 0,
+            decided: None,
+            broadcasts: 0,
+            unsent: 0,
+        }
+    }
+
+    /// Whether the robot broadcasts at `step` (the same answer for every message of a step).
+    fn due(&mut self, step: u64) -> bool {
+        if let Some((k, due)) = self.decided
+            && k == step
+        {
+            return due;
+        }
+        let due = self.network.send_step(self.next) <= step;
+        if due {
+            self.next = self.network.newest_sent_by(step) + 1;
+            self.broadcasts += 1;
+        }
+        self.decided = Some((step, due));
+        due
+    }
+}
+
 impl Inbox {
+    /// Sends one of the split's messages for this inbox's robot; with a network model, a
+    /// position, gradient terms or share only at a broadcast step ([`Rate`]).
+    pub fn send_split(&mut self, rest: &str, m: Message) -> Result<()> {
+        if let Some(model) = &mut self.model {
+            let step = match &m {
+                Message::Position(b) => Some(b.step),
+                Message::Terms(t) => Some(t.step),
+                Message::Share(s) => Some(s.step),
+                _ => None,
+            };
+            if let Some(k) = step
+                && !model.rate.due(k)
+            {
+                model.rate.unsent += 1;
+                return Ok(());
+            }
+        }
+        self.shared.send_split(rest, m)
+    }
+
     pub fn new(shared: Arc<Shared>, parties: usize) -> Self {
         let (tx, rx) = channel();
         let gate = Gate::new(shared.scenario, parties);

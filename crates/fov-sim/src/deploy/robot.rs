@@ -52,7 +52,7 @@ pub fn run_robots(
     for id in ids.clone() {
         let mut inbox = Inbox::new(shared.clone(), parties);
         if let (Mode::Realtime { .. }, Some(cfg)) = (mode, &built.config.network) {
-            inbox.model = Some(super::party::Injected::new(cfg, id));
+            inbox.model = Some(super::party::Injected::new(cfg, built.config.dt_s, id)?);
         }
         subscribe_robot(&inbox, built, id)?;
         inboxes.push(inbox);
@@ -218,7 +218,11 @@ fn robot_loop(
         received: r.inbox.gate.received,
         ignored: r.inbox.gate.ignored,
         alarms: ctl.as_ref().map_or(0, |c| c.alarms().len() as u64),
-        injected: r.inbox.model.as_ref().map_or([0, 0], |m| [m.seen, m.lost]),
+        injected: r
+            .inbox
+            .model
+            .as_ref()
+            .map_or([0; 4], super::party::Injected::counts),
     };
     r.inbox
         .shared
@@ -228,8 +232,8 @@ fn robot_loop(
 }
 
 impl Robot<'_> {
-    fn send(&self, rest: String, m: Message) -> Result<()> {
-        self.inbox.shared.send_split(&rest, m)
+    fn send(&mut self, rest: String, m: Message) -> Result<()> {
+        self.inbox.send_split(&rest, m)
     }
 
     /// Files liveliness events and `done`; raises and clears `silent` alarms.

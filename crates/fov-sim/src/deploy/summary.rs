@@ -36,20 +36,28 @@ pub struct DeploySection {
     pub messages_ignored: Ignored,
     /// Robots that sent no report at the end (1-based): their counts are missing above.
     pub unreported_robots: Vec<usize>,
-    /// Real time with a `[network]` section: the neighbour messages the robots received, and
-    /// those the injected loss dropped (`null` otherwise).
+    /// Real time with a `[network]` section: the neighbour messages the robots received, those
+    /// the injected loss dropped, and the robots' broadcasts at `rate_hz` (`null` otherwise).
     pub injected: Option<InjectedCounts>,
     /// Why the run ended before its last step, if it did.
     pub stopped: Option<String>,
 }
 
 /// The injected network's counts.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct InjectedCounts {
     /// Neighbour messages the robots received.
     pub messages: u64,
     /// Of them, dropped by the injected loss.
     pub lost: u64,
+    /// Steps at which a robot broadcast its law messages (positions, gradient terms, shares):
+    /// about `rate_hz` × the run's duration per robot.
+    pub broadcasts: u64,
+    /// Law messages the robots did not send: their step was not a broadcast's.
+    pub unsent: u64,
+    /// Per robot (index 0 = robot 1): the neighbour messages it received (0 for a robot that
+    /// sent no report).
+    pub messages_by_robot: Vec<u64>,
 }
 
 /// The `deploy` section of `run` (`network`: whether the scenario has a `[network]` section).
@@ -92,9 +100,17 @@ pub fn section(
         stopped: run.stopped.clone(),
         injected: (network && matches!(mode, Mode::Realtime { .. })).then(|| {
             let r = run.reports.iter().flatten();
+            let sum = |k: usize| r.clone().map(|r| r.injected[k]).sum();
             InjectedCounts {
-                messages: r.clone().map(|r| r.injected[0]).sum(),
-                lost: r.map(|r| r.injected[1]).sum(),
+                messages: sum(0),
+                lost: sum(1),
+                broadcasts: sum(2),
+                unsent: sum(3),
+                messages_by_robot: run
+                    .reports
+                    .iter()
+                    .map(|r| r.as_ref().map_or(0, |r| r.injected[0]))
+                    .collect(),
             }
         }),
     }

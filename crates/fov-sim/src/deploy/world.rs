@@ -8,7 +8,52 @@ use super::{Mode, Net, Silence};
 use crate::scenario::Built;
 use anyhow::{Context, Result, bail};
 use fov_core::robot::{Command, Message, World};
+use nalgebra::Vector2;
 use std::time::{Duration, Instant};
+
+/// What the world did in one real-time step k, handed to the observer of
+/// [`run_world_observed`] after the step (in lockstep only `step` is set).
+#[derive(Debug, Clone, Default)]
+pub struct Tick {
+    /// The step k: its measurements went out at $t_k = k\,\Delta t$, its commands were
+    /// integrated to $t_{k+1}$.
+    pub step: u64,
+    /// Per robot, the position measurement $\hat p_i$ it sent (m, world).
+    pub measured_m: Vec<Vector2<f64>>,
+    /// Per robot, the actuators' disturbance $\delta^u_i$ it sent (m/s, world).
+    pub actuator_offset_mps: Vec<Vector2<f64>>,
+    /// Per robot, the camera's $z_{ij}$ of each out-edge in edge order (body frame of i, m;
+    /// `None`: the camera saw nothing); empty with absolute sensing.
+    pub camera_m: Vec<Vec<Option<Vector2<f64>>>>,
+    /// Per robot, what the world integrated it with.
+    pub integrated: Vec<Integrated>,
+}
+
+/// What the world integrated a robot with over one real-time step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Integrated {
+    /// Its newest command, which answered the measurement of step `answered`, `age_s` after
+    /// that measurement went out (the age counted in `command_age_s`).
+    Command {
+        /// The command (its `step` is the step it answered).
+        command: Command,
+        /// Seconds from the answered measurement's sending to the integration.
+        age_s: f64,
+    },
+    /// Held still: no command yet.
+    HeldNoCommand,
+    /// Held still: its process's liveliness token is lost.
+    HeldLost,
+    /// Held still: its newest command came longer than `--silent-after-s` ago.
+    HeldStale,
+}
+
+impl Integrated {
+    /// Whether the robot was held still.
+    pub fn held(&self) -> bool {
+        !matches!(self, Self::Command { .. })
+    }
+}
 
 /// Robot `robot`'s account at the end ([`Control::Report`]).
 #[derive(Debug, Clone, PartialEq)]
@@ -23,8 +68,9 @@ pub struct RobotReport {
     pub ignored: Ignored,
     /// Alarms its detector raised.
     pub alarms: u64,
-    /// Real time with `[network]`: its neighbours' messages seen, and lost by the injected loss.
-    pub injected: [u64; 2],
+    /// Real time with `[network]`: its neighbours' messages seen, lost by the injected loss,
+    /// its broadcasts at `rate_hz`, and its messages the rate kept back.
+    pub injected: [u64; 4],
 }
 
 /// What the world ends with.
@@ -65,6 +111,21 @@ pub fn run_world_with(
     steps: u64,
     mode: Mode,
     after_step: &mut dyn FnMut(&World) -> Result<bool>,
+) -> Result<WorldRun> {
+    run_world_observed(built, net, steps, mode, &mut |w, _, _| after_step(w))
+}
+
+/// [`run_world_with`] with an observer that is also handed, after every step, what the world
+/// did in it ([`Tick`], real time) and the run so far (its `silences`, `lost`, `held_steps`).
+///
+/// # Errors
+/// As [`run_world_with`].
+pub fn run_world_observed(
+    built: &Built,
+    net: &Net,
+    steps: u64,
+    mode: Mode,
+    after_step: &mut dyn FnMut(&World, &Tick, &WorldRun) -> Result<bool>,
 ) -> Result<WorldRun> {
     let mut world = World::new(built.config.clone(), built.graph.clone(), &built.poses)?;
     let n = world.robots();
@@ -213,9 +274,21 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
     }
 }
 
-fn publish_measurements(world: &mut World, inbox: &Inbox) -> Result<()> {
+/// Sends every robot its measurement of the stage; with `tick`, keeps what was sent.
+fn publish_measurements(
+    world: &mut World,
+    inbox: &Inbox,
+    mut tick: Option<&mut Tick>,
+) -> Result<()> {
     for i in 0..world.robots() {
         let m = world.measurement(i);
+        if let Some(t) = tick.as_deref_mut() {
+            t.measured_m.push(m.position_m);
+            t.actuator_offset_mps.push(m.actuator_offset_mps);
+            if !m.camera_m.is_empty() {
+                t.camera_m.push(m.camera_m.clone());
+            }
+        }
         inbox
             .shared
             .send_split(&format!("measure/{i}"), Message::Measurement(m))?;
@@ -229,15 +302,16 @@ fn lockstep(
     run: &mut WorldRun,
     alive: &mut [bool],
     steps: u64,
-    after_step: &mut dyn FnMut(&World) -> Result<bool>,
+    after_step: &mut dyn FnMut(&World, &Tick, &WorldRun) -> Result<bool>,
 ) -> Result<()> {
     let n = world.robots();
     let net = inbox.shared.net.clone();
     let timeout = net.timeout;
+    let mut tick = Tick::default();
     'steps: for _ in 0..steps {
         for _ in 0..world.stages() {
             let sent = Instant::now();
-            publish_measurements(world, inbox)?;
+            publish_measurements(world, inbox, None)?;
             let (step, stage) = (world.steps(), world.stage());
             let mut commanded = vec![false; n];
             let deadline = Instant::now() + timeout;
@@ -287,7 +361,8 @@ fn lockstep(
                     .send_split(&format!("sample/{i}"), Message::DetectorSample(s))?;
             }
         }
-        if !after_step(world)? {
+        tick.step = world.steps() - 1;
+        if !after_step(world, &tick, run)? {
             run.stopped = Some(format!("interrupted at t = {} s", world.t_s()));
             break;
         }
@@ -302,7 +377,7 @@ fn realtime(
     alive: &mut [bool],
     steps: u64,
     silent_after: Duration,
-    after_step: &mut dyn FnMut(&World) -> Result<bool>,
+    after_step: &mut dyn FnMut(&World, &Tick, &WorldRun) -> Result<bool>,
 ) -> Result<()> {
     let n = world.robots();
     let net = inbox.shared.net.clone();
@@ -312,6 +387,7 @@ fn realtime(
     let mut sent_at: Vec<Instant> = Vec::with_capacity(steps as usize);
     let mut newest: Vec<Option<(Command, Instant)>> = vec![None; n];
     let start = Instant::now();
+    let mut record = Tick::default();
     for k in 0..steps {
         let tick = start + dt * (k as u32);
         let now = Instant::now();
@@ -321,7 +397,12 @@ fn realtime(
             run.late_steps += 1;
         }
         sent_at.push(Instant::now());
-        publish_measurements(world, inbox)?;
+        record.step = k;
+        record.measured_m.clear();
+        record.actuator_offset_mps.clear();
+        record.camera_m.clear();
+        record.integrated.clear();
+        publish_measurements(world, inbox, Some(&mut record))?;
         let end = tick + dt;
         loop {
             for m in std::mem::take(&mut inbox.held) {
@@ -342,30 +423,43 @@ fn realtime(
         file_events(inbox, run, alive, &net);
         let now = Instant::now();
         for i in 0..n {
-            let usable = alive[party_of(&net, i) as usize]
-                && newest[i]
-                    .as_ref()
-                    .is_some_and(|(_, came)| now.duration_since(*came) <= silent_after);
+            let living = alive[party_of(&net, i) as usize];
+            let fresh = newest[i]
+                .as_ref()
+                .is_some_and(|(_, came)| now.duration_since(*came) <= silent_after);
             match &newest[i] {
-                Some((c, _)) if usable => {
+                Some((c, _)) if living && fresh => {
+                    let answered = *c;
                     let c = Command {
                         step: k,
                         stage: 0,
-                        ..*c
+                        ..answered
                     };
-                    let answered = newest[i].as_ref().map_or(k, |(c, _)| c.step) as usize;
-                    run.ages
-                        .add(now.duration_since(sent_at[answered]).as_secs_f64());
+                    let age_s = now
+                        .duration_since(sent_at[answered.step as usize])
+                        .as_secs_f64();
+                    run.ages.add(age_s);
                     world.command(&c).context("the world")?;
+                    record.integrated.push(Integrated::Command {
+                        command: answered,
+                        age_s,
+                    });
                 }
-                _ => {
+                held => {
                     world.hold(i)?;
                     run.held_steps[i] += 1;
+                    record.integrated.push(if !living {
+                        Integrated::HeldLost
+                    } else if held.is_none() {
+                        Integrated::HeldNoCommand
+                    } else {
+                        Integrated::HeldStale
+                    });
                 }
             }
         }
         world.finish_stage()?;
-        if !after_step(world)? {
+        if !after_step(world, &record, run)? {
             run.stopped = Some(format!("interrupted at t = {} s", world.t_s()));
             break;
         }

@@ -32,11 +32,18 @@
 //! [`LiveSink`] serves the same channels, schemas and messages (from the same encoders) to the
 //! Foxglove app over the Foxglove WebSocket protocol while the run goes.
 
+#[cfg(feature = "deploy")]
+mod deploy;
 mod encode;
 mod foxglove;
 mod live;
 mod recover;
 
+#[cfg(feature = "deploy")]
+pub use deploy::{
+    DEPLOY_TOPICS, DeployLog, TOPIC_DEPLOY_COMMANDS, TOPIC_DEPLOY_EDGES, TOPIC_DEPLOY_EVENTS,
+    TOPIC_DEPLOY_MEASUREMENTS, TOPIC_DEPLOY_POSES,
+};
 pub use live::{LIVE_HOST, LiveError, LiveOptions, LiveSink};
 pub(crate) use recover::describe_start;
 pub use recover::{McapRecovery, RecoverError, recover_mcap};
@@ -245,30 +252,11 @@ pub struct McapSink {
 impl McapSink {
     /// Creates the temporary file beside `path` and writes the header, metadata and channels.
     pub fn create(path: &Path, built: &Built, opts: &LogOptions) -> Result<Self, LogError> {
-        let place = crate::output::Where::Beside;
-        let (file, pending) =
-            crate::output::open_output(path, place).map_err(|cause| LogError::Create {
-                path: path.to_path_buf(),
-                cause,
-            })?;
+        let (mut writer, pending) = open_writer(path, built, opts)?;
         let mcap_err = |cause: McapError| LogError::Mcap {
             path: path.to_path_buf(),
             cause,
         };
-        let mut writer = WriteOptions::new()
-            .profile("")
-            .library(format!(
-                "fov/{}; {}",
-                env!("CARGO_PKG_VERSION"),
-                mcap::LIBRARY_IDENTIFIER
-            ))
-            .compression(Some(Compression::Zstd))
-            .chunk_size(Some(opts.chunk_size.max(1)))
-            .use_chunks(true)
-            .compression_threads(opts.compression_threads)
-            .create(BufWriter::new(file))
-            .map_err(mcap_err)?;
-        write_metadata(&mut writer, &built.scenario).map_err(mcap_err)?;
         let channels =
             Channels::add(&mut writer, built.config.detector.is_some()).map_err(mcap_err)?;
         Ok(Self {
@@ -476,6 +464,40 @@ pub fn seed_text(scenario: &Scenario) -> String {
 }
 
 type McapWriter = Writer<BufWriter<File>>;
+
+/// The temporary file beside `path` with the MCAP header and the metadata records of `built`
+/// written (every log of `fov` starts so).
+fn open_writer(
+    path: &Path,
+    built: &Built,
+    opts: &LogOptions,
+) -> Result<(McapWriter, crate::output::Pending), LogError> {
+    let place = crate::output::Where::Beside;
+    let (file, pending) =
+        crate::output::open_output(path, place).map_err(|cause| LogError::Create {
+            path: path.to_path_buf(),
+            cause,
+        })?;
+    let mcap_err = |cause: McapError| LogError::Mcap {
+        path: path.to_path_buf(),
+        cause,
+    };
+    let mut writer = WriteOptions::new()
+        .profile("")
+        .library(format!(
+            "fov/{}; {}",
+            env!("CARGO_PKG_VERSION"),
+            mcap::LIBRARY_IDENTIFIER
+        ))
+        .compression(Some(Compression::Zstd))
+        .chunk_size(Some(opts.chunk_size.max(1)))
+        .use_chunks(true)
+        .compression_threads(opts.compression_threads)
+        .create(BufWriter::new(file))
+        .map_err(mcap_err)?;
+    write_metadata(&mut writer, &built.scenario).map_err(mcap_err)?;
+    Ok((writer, pending))
+}
 
 fn write_metadata(w: &mut McapWriter, scenario: &Scenario) -> Result<(), McapError> {
     let record = |name: &str, pairs: &[(&str, String)]| Metadata {
