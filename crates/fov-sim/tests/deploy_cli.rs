@@ -935,9 +935,11 @@ fn realtime_robots_broadcast_at_the_networks_rate() {
     // steps 0, 10, ..., 290 (or the first it acts on after each), so 30 ± 2 per robot.
     let broadcasts = count("broadcasts");
     assert!((6 * 28..=6 * 31).contains(&broadcasts), "{s}");
-    // Every other step's position is not sent (a robot's first steps may pass unacted).
+    // The position of every other step a robot acts on is not sent: one message a step, so
+    // broadcasts + unsent are the robot-steps acted on, at most 6 × 300 (a loaded machine
+    // makes a robot skip steps: it acts on the newest measurement).
     let unsent = count("unsent");
-    assert!((6 * 260..=6 * 272).contains(&unsent), "{s}");
+    assert!(unsent + broadcasts <= 6 * 300 && unsent >= 6 * 150, "{s}");
     // Robot i receives the broadcasts of its one head (robot 4, the leader, sees none): about
     // rate_hz × 3 s = 30 each, a couple fewer for those still on their way at the end.
     let by_robot: Vec<u64> = inj["messages_by_robot"]

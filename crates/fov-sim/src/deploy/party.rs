@@ -516,3 +516,50 @@ pub(crate) fn barrier(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Rate;
+    use fov_core::network::Network;
+    use fov_core::swarm::NetworkConfig;
+
+    fn rate(rate_hz: f64, dt_s: f64) -> (Rate, Network) {
+        let cfg = NetworkConfig {
+            rate_hz,
+            ..NetworkConfig::ideal(dt_s)
+        };
+        let net = Network::new(cfg, dt_s).unwrap();
+        (Rate::new(net.clone()), net)
+    }
+
+    #[test]
+    fn a_robot_acting_on_every_step_broadcasts_at_the_network_models_send_steps() {
+        // A whole period (10 steps) and a fractional one (1/(30 Hz · 0.01 s) = 3.33 steps).
+        for hz in [10.0, 30.0, 100.0] {
+            let (mut r, net) = rate(hz, 0.01);
+            for k in 0..1000 {
+                let due = r.due(k);
+                assert_eq!(due, net.sent_at(k).is_some(), "{hz} Hz, step {k}");
+                // Every message of a step gets the same answer.
+                assert_eq!(r.due(k), due);
+            }
+            let expected = net.newest_sent_by(999) + 1;
+            assert_eq!(r.broadcasts, expected, "{hz} Hz");
+        }
+    }
+
+    #[test]
+    fn a_robot_that_skips_steps_broadcasts_at_the_first_it_acts_on_once_a_period() {
+        let (mut r, _) = rate(10.0, 0.01);
+        // Acting on every third step: due at the first step at or after 0, 10, 20, ...
+        let due: Vec<u64> = (0..40).step_by(3).filter(|&k| r.due(k)).collect();
+        assert_eq!(due, [0, 12, 21, 30]);
+        // A gap longer than a period: one broadcast for the messages missed, then on time.
+        let (mut r, _) = rate(10.0, 0.01);
+        let due: Vec<u64> = [0, 1, 35, 36, 40, 41]
+            .into_iter()
+            .filter(|&k| r.due(k))
+            .collect();
+        assert_eq!(due, [0, 35, 40]);
+    }
+}

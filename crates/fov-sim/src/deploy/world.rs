@@ -32,8 +32,8 @@ pub struct Tick {
 /// What the world integrated a robot with over one real-time step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Integrated {
-    /// Its newest command, which answered the measurement of step `answered`, `age_s` after
-    /// that measurement went out (the age counted in `command_age_s`).
+    /// Its newest command, which answered the measurement of step `command.step`, `age_s`
+    /// after that measurement went out (the age counted in `command_age_s`).
     Command {
         /// The command (its `step` is the step it answered).
         command: Command,
