@@ -963,6 +963,8 @@ fn realtime_robots_broadcast_at_the_networks_rate() {
     assert_eq!(count("lost"), 0);
     // The robots act on the newest position they hold: the chain stays inside its FOVs.
     assert_eq!(s["edges_kept"], true, "{s}");
+    // The section acts here: no warning that it has no effect without a detector.
+    assert!(!err.contains("[network]"), "{err}");
 }
 
 #[test]

@@ -289,6 +289,12 @@ pub fn world(args: WorldArgs) -> Result<Status> {
     if let Some(w) = built.first_step_warning() {
         built.warnings.push(w);
     }
+    if matches!(mode, Mode::Realtime { .. }) {
+        // In real time the deployment puts `[network]` on the robots' law messages.
+        built
+            .warnings
+            .retain(|w| w.code != "network-without-detector");
+    }
     for w in &built.warnings {
         eprintln!("warning: {}: {w}", args.scenario);
     }
