@@ -130,12 +130,18 @@ pub fn alarm_records(det: &Detector, built: &Built) -> Vec<AlarmRecord> {
 
 /// [`alarm_records`] from the `first`-th alarm on.
 pub fn alarm_records_from(det: &Detector, built: &Built, first: usize) -> Vec<AlarmRecord> {
+    records_of(&det.alarms()[first.min(det.alarms().len())..], built)
+}
+
+/// The records of `alarms` (of `built`'s graph) with robot numbers from 1 and the residuals
+/// named.
+pub fn records_of(alarms: &[Alarm], built: &Built) -> Vec<AlarmRecord> {
     let g = &built.graph;
     let edge_name = |e: usize| {
         let ed = g.edges()[e];
         format!("z[{}-{}]", ed.tail + 1, ed.head + 1)
     };
-    det.alarms()[first.min(det.alarms().len())..]
+    alarms
         .iter()
         .map(|a: &Alarm| {
             let mut residuals = Vec::new();

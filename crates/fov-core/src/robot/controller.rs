@@ -401,7 +401,9 @@ impl RobotController {
         let (Some(r), Some(det)) = (&mut self.reactions, &self.detector) else {
             return Ok(());
         };
-        if det.completed_steps() != Some(step) {
+        // In real time the detector runs behind the law and never holds it up: the reactions
+        // act on what it has decided so far.
+        if !self.realtime && det.completed_steps() != Some(step) {
             return Err(protocol(
                 format!("robot {}", self.id + 1),
                 format!(

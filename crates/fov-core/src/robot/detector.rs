@@ -11,6 +11,9 @@ use crate::graph::DiGraph;
 use nalgebra::Vector2;
 use std::ops::Range;
 
+mod realtime;
+pub use realtime::{RealtimeCounts, RealtimeOut};
+
 /// Where in a step's end the detector of a robot is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Phase {
@@ -74,6 +77,9 @@ pub struct RobotDetector {
     head_quiet: Vec<bool>,
     /// Per in-edge: whether the tail's test arrived.
     heard_in: Vec<bool>,
+    /// In real time ([`RobotDetector::start_realtime`]): the samples and messages held until
+    /// their window can be decided.
+    rt: Option<Box<realtime::Realtime>>,
 }
 
 impl RobotDetector {
@@ -107,6 +113,7 @@ impl RobotDetector {
             heard_out: vec![false; deg],
             head_quiet: vec![false; deg],
             heard_in: vec![false; in_deg],
+            rt: None,
             graph,
         })
     }

@@ -51,7 +51,7 @@ pub mod wire;
 mod world;
 
 pub use controller::RobotController;
-pub use detector::RobotDetector;
+pub use detector::{RealtimeCounts, RealtimeOut, RobotDetector};
 pub use local::{LocalSplit, Message};
 pub use world::World;
 

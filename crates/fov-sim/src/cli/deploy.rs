@@ -199,11 +199,6 @@ fn mode_of(realtime: bool, silent_after_s: f64, built: &Built) -> Result<Mode> {
     if !realtime {
         return Ok(Mode::Lockstep);
     }
-    if built.config.detector.is_some() {
-        bail!(
-            "--realtime: the detector (`[detector]`) runs in lockstep only (its windows need every neighbour's sample of the same step); use --lockstep"
-        );
-    }
     if fov_core::robot::stage_count(built.config.integrator) != 1 {
         bail!(
             "--realtime: expected a scenario with integrator = \"euler\", found \"rk4\" (a stage of RK4 needs the world's state in mid-step)"
@@ -541,11 +536,33 @@ fn world_realtime(
             s.edges_kept, s.min_side_distance_m, s.max_formation_error_m
         );
         for a in &s.alarms {
+            match a.by {
+                Some(by) => println!(
+                    "  alarm {}: robot {} (raised by robot {by}) at t = {} s",
+                    a.kind, a.robot, a.t_s
+                ),
+                None => println!(
+                    "  alarm {}: robot {}{} at t = {} s (isolated: {})",
+                    a.kind,
+                    a.robot,
+                    a.edge
+                        .map_or(String::new(), |e| format!(", edge {}->{}", e[0], e[1])),
+                    a.t_s,
+                    a.isolated
+                ),
+            }
+        }
+        if let Some(d) = &s.deploy.detector {
             println!(
-                "  alarm silent: robot {} (raised by robot {}) at t = {} s",
-                a.robot,
-                a.by.unwrap_or(0),
-                a.t_s
+                "  detector: {} windows decided ({} partial, {} skipped), {} edge samples matched, {} unmatched, {} messages missing at the deadline of {} steps, {} late",
+                d.windows_decided,
+                d.windows_partial,
+                d.windows_skipped,
+                d.samples_matched,
+                d.samples_unmatched,
+                d.messages_missing,
+                d.wait_steps,
+                d.messages_late
             );
         }
         print_deploy(&s.command_age_s, &s.deploy);

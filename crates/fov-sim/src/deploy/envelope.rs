@@ -10,6 +10,7 @@
 //! time (`u64`, ns since the Unix epoch), then the body: a byte 0 and a split message, or a
 //! byte 1 and a [`Control`] message.
 
+use fov_core::detector::{Alarm, AlarmKind};
 use fov_core::robot::{Message, wire};
 
 /// The envelope's fields.
@@ -70,6 +71,16 @@ pub enum Control {
         /// Real time with `[network]`: its neighbours' messages seen, and lost by the injected
         /// loss.
         injected: [u64; 2],
+        /// Real time with a detector: its counts ([`fov_core::robot::RealtimeCounts`] in
+        /// field order; zeros otherwise).
+        detector: [u64; 7],
+    },
+    /// Real time: an alarm robot `by`'s detector raised, as it is raised.
+    Detected {
+        /// The robot whose detector raised it (0-based).
+        by: u32,
+        /// The alarm.
+        alarm: Alarm,
     },
     /// The world's end after `steps` steps: every command of them is in.
     Done {
@@ -221,6 +232,7 @@ fn encode_control(c: &Control, b: &mut Vec<u8>) {
             ignored,
             alarms,
             injected,
+            detector,
         } => {
             b.push(3);
             b.extend_from_slice(&robot.to_le_bytes());
@@ -238,9 +250,35 @@ fn encode_control(c: &Control, b: &mut Vec<u8>) {
                 *alarms,
                 injected[0],
                 injected[1],
-            ] {
+            ]
+            .iter()
+            .chain(detector)
+            {
                 b.extend_from_slice(&v.to_le_bytes());
             }
+        }
+        Control::Detected { by, alarm: a } => {
+            b.push(5);
+            b.extend_from_slice(&by.to_le_bytes());
+            b.extend_from_slice(&(a.robot as u32).to_le_bytes());
+            b.push(match a.kind {
+                AlarmKind::Sensor => 0,
+                AlarmKind::Actuator => 1,
+                AlarmKind::Camera => 2,
+            });
+            b.extend_from_slice(&a.edge.map_or(u32::MAX, |e| e as u32).to_le_bytes());
+            b.extend_from_slice(&[u8::from(a.isolated), u8::from(a.motion_fired)]);
+            for v in [
+                a.t_s,
+                a.statistic,
+                a.threshold,
+                a.residual_m.x,
+                a.residual_m.y,
+            ] {
+                b.extend_from_slice(&v.to_bits().to_le_bytes());
+            }
+            b.extend_from_slice(&(a.edges_fired as u32).to_le_bytes());
+            b.extend_from_slice(&a.incident_fired.to_le_bytes());
         }
         Control::Done { steps } => {
             b.push(4);
@@ -325,12 +363,52 @@ fn decode_control(b: &[u8]) -> Result<Control, Malformed> {
                 ignored,
                 alarms: c.u64("a count")?,
                 injected: [c.u64("a count")?, c.u64("a count")?],
+                detector: {
+                    let mut d = [0u64; 7];
+                    for v in &mut d {
+                        *v = c.u64("a count")?;
+                    }
+                    d
+                },
+            }
+        }
+        5 => {
+            let by = c.u32("a robot")?;
+            let robot = c.u32("a robot")? as usize;
+            let kind = match c.u8("an alarm kind")? {
+                0 => AlarmKind::Sensor,
+                1 => AlarmKind::Actuator,
+                2 => AlarmKind::Camera,
+                k => return Err(Malformed(format!("an alarm kind 0 to 2, found {k}"))),
+            };
+            let edge = Some(c.u32("an edge")?).filter(|&e| e != u32::MAX);
+            let isolated = c.u8("a flag")? == 1;
+            let motion_fired = c.u8("a flag")? == 1;
+            let t_s = c.f64("a time")?;
+            let statistic = c.f64("a statistic")?;
+            let threshold = c.f64("a threshold")?;
+            let residual_m = nalgebra::Vector2::new(c.f64("a residual")?, c.f64("a residual")?);
+            Control::Detected {
+                by,
+                alarm: Alarm {
+                    t_s,
+                    robot,
+                    kind,
+                    edge: edge.map(|e| e as usize),
+                    isolated,
+                    statistic,
+                    threshold,
+                    residual_m,
+                    edges_fired: c.u32("a count")? as usize,
+                    incident_fired: c.u64("a mask")?,
+                    motion_fired,
+                },
             }
         }
         4 => Control::Done {
             steps: c.u64("a step count")?,
         },
-        t => return Err(Malformed(format!("a control tag 1 to 4, found {t}"))),
+        t => return Err(Malformed(format!("a control tag 1 to 5, found {t}"))),
     };
     if c.at != b.len() {
         return Err(Malformed(format!(
@@ -471,6 +549,23 @@ mod tests {
                 },
                 alarms: 2,
                 injected: [7, 1],
+                detector: [1, 2, 3, 4, 5, 6, 7],
+            }),
+            Body::Control(Control::Detected {
+                by: 2,
+                alarm: Alarm {
+                    t_s: 1.0 + 0.01,
+                    robot: 2,
+                    kind: AlarmKind::Camera,
+                    edge: Some(1),
+                    isolated: true,
+                    statistic: 31.5,
+                    threshold: 30.0 + 1e-9,
+                    residual_m: nalgebra::Vector2::new(0.25, -f64::MIN_POSITIVE),
+                    edges_fired: 1,
+                    incident_fired: 1 << 40,
+                    motion_fired: false,
+                },
             }),
             Body::Control(Control::Done { steps: 12 }),
         ]

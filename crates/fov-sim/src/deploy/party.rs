@@ -129,6 +129,7 @@ fn claimed(net: &Net, body: &Body) -> (Option<u32>, u32) {
         Body::Control(c) => match c {
             Control::Silent { by, .. } => robot(*by as usize),
             Control::Report { robot: r, .. } => robot(*r as usize),
+            Control::Detected { by, .. } => robot(*by as usize),
             Control::Done { .. } => (Some(0), PROCESS),
             Control::Ready { .. } => (None, PROCESS),
         },

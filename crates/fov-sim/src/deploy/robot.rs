@@ -7,7 +7,8 @@ use super::{Mode, Net};
 use crate::scenario::Built;
 use anyhow::{Context, Result, bail};
 use fov_core::robot::{
-    BetaShare, GradientTerms, Measurement, Message, PositionBroadcast, RobotController,
+    BetaShare, DetectorSample, GradientTerms, Measurement, Message, PositionBroadcast,
+    RobotController, RobotDetector,
 };
 use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
@@ -219,6 +220,21 @@ fn robot_loop(
         ignored: r.inbox.gate.ignored,
         alarms: ctl.as_ref().map_or(0, |c| c.alarms().len() as u64),
         injected: r.inbox.model.as_ref().map_or([0, 0], |m| [m.seen, m.lost]),
+        detector: ctl
+            .as_ref()
+            .and_then(RobotController::detector)
+            .and_then(RobotDetector::realtime_counts)
+            .map_or([0; 7], |c| {
+                [
+                    c.windows_decided,
+                    c.windows_partial,
+                    c.windows_skipped,
+                    c.samples_matched,
+                    c.samples_unmatched,
+                    c.messages_missing,
+                    c.messages_late,
+                ]
+            }),
     };
     r.inbox
         .shared
@@ -502,6 +518,9 @@ impl Robot<'_> {
         let mut shares: Vec<Option<BetaShare>> = vec![None; self.heads.len()];
         let mut terms: Vec<Option<GradientTerms>> = vec![None; self.tails.len()];
         let mut next_step = 0u64;
+        // The detector's first step and the alarms sent so far.
+        let mut first_step = 0u64;
+        let mut alarms_sent = 0usize;
         loop {
             // The newest measurement of a step not yet acted on.
             let Some(m) = self.newest_measurement(next_step)? else {
@@ -511,12 +530,24 @@ impl Robot<'_> {
             self.t_s = m.t_s;
             let c = match &mut ctl {
                 Some(c) => c,
-                None => ctl.insert(RobotController::join(
-                    self.built.config.clone(),
-                    self.built.graph.clone(),
-                    id,
-                    &m,
-                )?),
+                None => {
+                    let mut c = RobotController::join(
+                        self.built.config.clone(),
+                        self.built.graph.clone(),
+                        id,
+                        &m,
+                    )?;
+                    first_step = m.step;
+                    if let (Some(d), Some(silent_after)) = (c.detector_mut(), self.nb.silent_after)
+                    {
+                        let wait = super::summary::detector_wait_steps(
+                            silent_after,
+                            self.built.config.dt_s,
+                        );
+                        d.start_realtime(wait, first_step);
+                    }
+                    ctl.insert(c)
+                }
             };
             if let Some(b) = c.measure(m)? {
                 self.send(format!("position/{id}"), Message::Position(b))?;
@@ -566,7 +597,78 @@ impl Robot<'_> {
             }
             c.finish_stage()?;
             self.events()?;
+            // The command is out: the detector takes what has come, never waiting.
+            if let Some(det) = c.detector_mut() {
+                self.detector_realtime(det, first_step, &mut alarms_sent)?;
+            }
         }
+    }
+
+    /// Real time: hands the detector the samples and neighbours' messages held (the world's
+    /// samples of the ticks since the last call folded into one: the ticks this robot
+    /// processed), sends what it has to send and the alarms it raised
+    /// (docs/deploy.md, "The detector in real time").
+    fn detector_realtime(
+        &mut self,
+        det: &mut RobotDetector,
+        first_step: u64,
+        alarms_sent: &mut usize,
+    ) -> Result<()> {
+        let id = self.id;
+        self.inbox.drain()?;
+        let mut own: Option<DetectorSample> = None;
+        let mut others = Vec::new();
+        self.inbox.held.retain(|m| match m {
+            Message::DetectorSample(s) => {
+                if s.step >= first_step {
+                    own = Some(match own.take() {
+                        Some(o) if o.step < s.step => fold(o, s),
+                        Some(o) => fold(s.clone(), &o),
+                        None => s.clone(),
+                    });
+                }
+                false
+            }
+            Message::DetectorPosition(_) | Message::EdgeTest(_) | Message::SensorDecision(_) => {
+                others.push(m.clone());
+                false
+            }
+            _ => true,
+        });
+        if let Some(s) = own
+            && let Some(b) = det.realtime_sample(&s)?
+        {
+            self.send(format!("detpos/{id}"), Message::DetectorPosition(b))?;
+        }
+        for m in others {
+            match m {
+                Message::DetectorPosition(b) => det.realtime_position(&b)?,
+                Message::EdgeTest(t) => det.realtime_test(&t)?,
+                Message::SensorDecision(d) => det.realtime_decision(&d)?,
+                _ => {}
+            }
+        }
+        let out = det.realtime_advance()?;
+        for t in out.tests {
+            self.send(format!("test/{id}/{}", t.to), Message::EdgeTest(t))?;
+        }
+        for d in out.decisions {
+            self.send(
+                format!("decision/{id}/{}", d.to),
+                Message::SensorDecision(d),
+            )?;
+        }
+        for a in &det.alarms()[(*alarms_sent).min(det.alarms().len())..] {
+            self.inbox.shared.send(
+                &format!("alarm/{id}"),
+                &Body::Control(Control::Detected {
+                    by: id as u32,
+                    alarm: *a,
+                }),
+            )?;
+        }
+        *alarms_sent = det.alarms().len();
+        Ok(())
     }
 
     /// The newest held measurement of step `from` or later (older ones dropped), waiting for
@@ -642,6 +744,15 @@ impl Robot<'_> {
                 bail!("no {what} of robot {} within {timeout:?}", j + 1)
             }
         }
+    }
+}
+
+/// The sample `later` with the displacement of `earlier` added: the two steps as one, from
+/// the start of `earlier`'s to the end of `later`'s.
+fn fold(earlier: DetectorSample, later: &DetectorSample) -> DetectorSample {
+    DetectorSample {
+        displacement_m: earlier.displacement_m + later.displacement_m,
+        ..later.clone()
     }
 }
 

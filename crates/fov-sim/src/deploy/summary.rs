@@ -41,6 +41,63 @@ pub struct DeploySection {
     pub injected: Option<InjectedCounts>,
     /// Why the run ended before its last step, if it did.
     pub stopped: Option<String>,
+    /// Real time with a `[detector]` section: the robots' detectors' counts, summed over the
+    /// robots that reported (absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detector: Option<DetectorCounts>,
+}
+
+/// The real-time detectors' counts (docs/deploy.md, "The detector in real time"), summed over
+/// the robots: each robot decides the windows of its own residuals, so a run of n robots and
+/// T/T_w windows decides up to n·T/T_w.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct DetectorCounts {
+    /// Windows decided.
+    pub windows_decided: u64,
+    /// Of them, decided on less than a full window (an own step not taken, an edge sample
+    /// without the head's position of its step, a neighbour's test or decision missing at the
+    /// deadline).
+    pub windows_partial: u64,
+    /// Windows of which a robot took no sample (not decided).
+    pub windows_skipped: u64,
+    /// Edge samples matched with the head's position of the same step.
+    pub samples_matched: u64,
+    /// Edge samples left out: the head's position of their step did not come by the deadline.
+    pub samples_unmatched: u64,
+    /// Tests and decisions missing at their deadline.
+    pub messages_missing: u64,
+    /// Tests and decisions that came after their window was decided.
+    pub messages_late: u64,
+    /// How many of its own steps a robot waits for a neighbour's detector message:
+    /// ⌈silent_after_s / dt_s⌉.
+    pub wait_steps: u64,
+}
+
+impl DetectorCounts {
+    /// The sum of the robots' counts in `run`, with the wait of `wait_steps`.
+    pub fn of(run: &WorldRun, wait_steps: u64) -> Self {
+        let mut c = Self {
+            wait_steps,
+            ..Self::default()
+        };
+        for r in run.reports.iter().flatten() {
+            let d = &r.detector;
+            c.windows_decided += d.windows_decided;
+            c.windows_partial += d.windows_partial;
+            c.windows_skipped += d.windows_skipped;
+            c.samples_matched += d.samples_matched;
+            c.samples_unmatched += d.samples_unmatched;
+            c.messages_missing += d.messages_missing;
+            c.messages_late += d.messages_late;
+        }
+        c
+    }
+}
+
+/// How many of its own steps a real-time robot's detector waits for a neighbour's message:
+/// ⌈silent_after / dt_s⌉ (a neighbour that has sent nothing for that long is silent anyway).
+pub fn detector_wait_steps(silent_after: std::time::Duration, dt_s: f64) -> u64 {
+    (silent_after.as_secs_f64() / dt_s).ceil().max(1.0) as u64
 }
 
 /// The injected network's counts.
@@ -90,6 +147,7 @@ pub fn section(
             .map(|i| i + 1)
             .collect(),
         stopped: run.stopped.clone(),
+        detector: None,
         injected: (network && matches!(mode, Mode::Realtime { .. })).then(|| {
             let r = run.reports.iter().flatten();
             InjectedCounts {
@@ -223,7 +281,7 @@ pub struct RealtimeSummary {
     /// `[i, j, k_ij]` at the end, as the robots reported them (adaptive runs; robots that sent
     /// no report are missing).
     pub gains_final: Vec<(usize, usize, f64)>,
-    /// The `silent` alarms.
+    /// The alarms the robots' detectors raised (by time), then the `silent` alarms.
     pub alarms: Vec<AlarmRecord>,
     /// The ages of the commands the world integrated with.
     pub command_age_s: AgeSummary,
@@ -256,6 +314,24 @@ pub fn realtime_summary(
         Mode::Lockstep => 0.0,
     };
     let steps = run.world.steps();
+    let mut detected = run.detected.clone();
+    detected.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    let mut alarms = crate::detect::records_of(&detected, built);
+    alarms.extend(silent_alarms(&run.silences, silent_after_s));
+    let mut deploy = section(
+        run,
+        mode,
+        robots_per_process,
+        built.config.network.is_some(),
+    );
+    if built.config.detector.is_some()
+        && let Mode::Realtime { silent_after } = mode
+    {
+        deploy.detector = Some(DetectorCounts::of(
+            run,
+            detector_wait_steps(silent_after, built.config.dt_s),
+        ));
+    }
     RealtimeSummary {
         scenario: built.name.clone(),
         robots: g.robots(),
@@ -268,14 +344,9 @@ pub fn realtime_summary(
         min_side_distance_m: monitor.min_side_distance_m,
         max_formation_error_m: monitor.max_formation_error_m,
         gains_final,
-        alarms: silent_alarms(&run.silences, silent_after_s),
+        alarms,
         command_age_s: run.ages.summary(),
-        deploy: section(
-            run,
-            mode,
-            robots_per_process,
-            built.config.network.is_some(),
-        ),
+        deploy,
         wall_s,
     }
 }

@@ -25,6 +25,8 @@ pub struct RobotReport {
     pub alarms: u64,
     /// Real time with `[network]`: its neighbours' messages seen, and lost by the injected loss.
     pub injected: [u64; 2],
+    /// Real time with a detector: its detector's counts.
+    pub detector: fov_core::robot::RealtimeCounts,
 }
 
 /// What the world ends with.
@@ -38,6 +40,8 @@ pub struct WorldRun {
     pub reports: Vec<Option<RobotReport>>,
     /// The `silent` alarms the robots raised and cleared, in the order they came.
     pub silences: Vec<Silence>,
+    /// Real time: the alarms the robots' detectors raised, in the order they came.
+    pub detected: Vec<fov_core::detector::Alarm>,
     /// Per robot: steps the world held it still (no command it could use).
     pub held_steps: Vec<u64>,
     /// Robots whose process's liveliness token was lost during the run.
@@ -103,6 +107,7 @@ pub fn run_world_with(
         ages: Ages::default(),
         reports: vec![None; n],
         silences: Vec::new(),
+        detected: Vec::new(),
         held_steps: vec![0; n],
         lost: Vec::new(),
         stopped: None,
@@ -165,6 +170,7 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
                     ignored,
                     alarms,
                     injected,
+                    detector: d,
                 },
             ) => {
                 if let Some(r) = run.reports.get_mut(robot as usize) {
@@ -175,6 +181,15 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
                         ignored,
                         alarms,
                         injected,
+                        detector: fov_core::robot::RealtimeCounts {
+                            windows_decided: d[0],
+                            windows_partial: d[1],
+                            windows_skipped: d[2],
+                            samples_matched: d[3],
+                            samples_unmatched: d[4],
+                            messages_missing: d[5],
+                            messages_late: d[6],
+                        },
                     });
                 }
             }
@@ -196,6 +211,7 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
                 cause: if cause == 0 { "liveliness" } else { "messages" },
                 back,
             }),
+            Incoming::Control(_, Control::Detected { alarm, .. }) => run.detected.push(alarm),
             Incoming::Alive { party, alive: a } => {
                 if let Some(slot) = alive.get_mut(party as usize) {
                     // A process that reported is done: its token goes with it.
@@ -219,6 +235,18 @@ fn publish_measurements(world: &mut World, inbox: &Inbox) -> Result<()> {
         inbox
             .shared
             .send_split(&format!("measure/{i}"), Message::Measurement(m))?;
+    }
+    Ok(())
+}
+
+/// The detector's sample of the step's end, for each robot's detector (none without one).
+fn publish_detector_samples(world: &World, inbox: &Inbox) -> Result<()> {
+    for i in 0..world.robots() {
+        if let Some(s) = world.detector_sample(i) {
+            inbox
+                .shared
+                .send_split(&format!("sample/{i}"), Message::DetectorSample(s))?;
+        }
     }
     Ok(())
 }
@@ -279,14 +307,7 @@ fn lockstep(
             }
             world.finish_stage()?;
         }
-        // The detector's sample of the step's end, for each robot's detector.
-        for i in 0..n {
-            if let Some(s) = world.detector_sample(i) {
-                inbox
-                    .shared
-                    .send_split(&format!("sample/{i}"), Message::DetectorSample(s))?;
-            }
-        }
+        publish_detector_samples(world, inbox)?;
         if !after_step(world)? {
             run.stopped = Some(format!("interrupted at t = {} s", world.t_s()));
             break;
@@ -365,6 +386,7 @@ fn realtime(
             }
         }
         world.finish_stage()?;
+        publish_detector_samples(world, inbox)?;
         if !after_step(world)? {
             run.stopped = Some(format!("interrupted at t = {} s", world.t_s()));
             break;
