@@ -56,8 +56,16 @@ pub struct ReactionRecord {
 
 /// The reactions of a run with robot numbers from 1.
 pub fn reaction_records(r: &Reactions, built: &Built) -> Vec<ReactionRecord> {
+    reaction_records_of(r.records(), built)
+}
+
+/// The records of `reactions` (of `built`'s graph) with robot numbers from 1.
+pub fn reaction_records_of(
+    reactions: &[fov_core::swarm::Reaction],
+    built: &Built,
+) -> Vec<ReactionRecord> {
     let g = &built.graph;
-    r.records()
+    reactions
         .iter()
         .map(|x| ReactionRecord {
             robot: x.robot + 1,

@@ -728,3 +728,100 @@ fn robots_stop_when_the_world_dies() {
     }
     assert!(t0.elapsed() < Duration::from_secs(10), "not at a timeout");
 }
+
+/// The detector's alarms of a summary (`silent` ones left out), as (kind, robot, edge) with
+/// the time of the first of each.
+fn named(s: &serde_json::Value) -> std::collections::BTreeMap<(String, u64, String), f64> {
+    let mut out = std::collections::BTreeMap::new();
+    for a in s["alarms"].as_array().unwrap() {
+        if a["kind"] == "silent" {
+            continue;
+        }
+        let key = (
+            a["kind"].as_str().unwrap().to_string(),
+            a["robot"].as_u64().unwrap(),
+            a["edge"].to_string(),
+        );
+        out.entry(key).or_insert(a["t_s"].as_f64().unwrap());
+    }
+    out
+}
+
+#[test]
+fn realtime_detector_names_the_faults_fov_run_names() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    // paper-detector for 4 s (four 1 s windows): `fov run` names the sensor attack on robot 3
+    // and the actuator faults on robots 1, 2, 5 and 6 at the end of the first window.
+    let sc = short(dir.path(), "paper-detector", 4.0, "");
+    let (code, ran, err) = fov_in(dir.path(), &["run", &sc, "--no-log", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let want = named(&json(&ran));
+    assert_eq!(want.len(), 5, "{ran}");
+    let (code, out, err) = fov_in(dir.path(), &["deploy", &sc, "--realtime", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let s = json(&out);
+    let got = named(&s);
+    // The same kinds on the same robots; each first raised within one window of fov run's.
+    assert_eq!(
+        got.keys().collect::<Vec<_>>(),
+        want.keys().collect::<Vec<_>>(),
+        "{s}"
+    );
+    for (k, t) in &got {
+        assert!((t - want[k]).abs() <= 1.0 + 1e-9, "{k:?} at {t} s: {s}");
+    }
+    let d = &s["deploy"]["detector"];
+    let count = |k: &str| d[k].as_u64().unwrap();
+    assert_eq!(count("wait_steps"), 50, "{s}");
+    // Six robots, four windows each; the last may be open when the world stops.
+    assert!(count("windows_decided") >= 6 * 3, "{s}");
+    assert!(count("windows_partial") <= count("windows_decided"), "{s}");
+    // Five edges, up to 400 camera samples each, nearly all matched on loopback.
+    let (matched, unmatched) = (count("samples_matched"), count("samples_unmatched"));
+    assert!(matched + unmatched <= 5 * 400, "{s}");
+    assert!(matched >= 5 * 300 && unmatched * 20 <= matched, "{s}");
+    // With reactions: the sensor alarm on robot 3 makes its neighbours distrust it.
+    std::fs::write(
+        &sc,
+        std::fs::read_to_string(&sc).unwrap() + "\n[reaction]\n",
+    )
+    .unwrap();
+    let (code, out, err) = fov_in(dir.path(), &["deploy", &sc, "--realtime", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let s = json(&out);
+    let r = s["reactions"].as_array().unwrap();
+    assert_eq!(r.len(), 1, "{s}");
+    assert_eq!(
+        (&r[0]["kind"], &r[0]["robot"]),
+        (&"distrust".into(), &3.into())
+    );
+    assert!(r[0]["t_start_s"].as_f64().unwrap() <= 2.0 + 1e-9, "{s}");
+}
+
+#[test]
+fn realtime_detector_raises_no_false_alarm_without_faults() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    // paper-detector without its faults, relative sensing, 1 cm white noise on every position
+    // and camera (the noise the thresholds assume), 10 s: at 0.01 false alarms an hour by
+    // design, none is expected in 60 robot-windows.
+    let base =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns/scenarios/relative-noise.toml");
+    let toml = std::fs::read_to_string(base).unwrap();
+    assert!(toml.contains("t_final_s = 120.0\n"));
+    let sc = dir.path().join("quiet.toml");
+    std::fs::write(
+        &sc,
+        toml.replace("t_final_s = 120.0\n", "t_final_s = 10.0\n"),
+    )
+    .unwrap();
+    let sc = sc.display().to_string();
+    let (code, out, err) = fov_in(dir.path(), &["deploy", &sc, "--realtime", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let s = json(&out);
+    assert_eq!(named(&s).len(), 0, "{s}");
+    let d = &s["deploy"]["detector"];
+    assert!(d["windows_decided"].as_u64().unwrap() >= 6 * 8, "{s}");
+    assert!(d["samples_matched"].as_u64().unwrap() >= 5 * 800, "{s}");
+}

@@ -12,6 +12,7 @@
 
 use fov_core::detector::{Alarm, AlarmKind};
 use fov_core::robot::{Message, wire};
+use fov_core::swarm::{Reaction, ReactionKind};
 
 /// The envelope's fields.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -74,6 +75,8 @@ pub enum Control {
         /// Real time with a detector: its counts ([`fov_core::robot::RealtimeCounts`] in
         /// field order; zeros otherwise).
         detector: [u64; 7],
+        /// With reactions: those its own view of the alarms started (its controller's).
+        reactions: Vec<Reaction>,
     },
     /// Real time: an alarm robot `by`'s detector raised, as it is raised.
     Detected {
@@ -233,6 +236,7 @@ fn encode_control(c: &Control, b: &mut Vec<u8>) {
             alarms,
             injected,
             detector,
+            reactions,
         } => {
             b.push(3);
             b.extend_from_slice(&robot.to_le_bytes());
@@ -255,6 +259,18 @@ fn encode_control(c: &Control, b: &mut Vec<u8>) {
             .chain(detector)
             {
                 b.extend_from_slice(&v.to_le_bytes());
+            }
+            b.extend_from_slice(&(reactions.len() as u32).to_le_bytes());
+            for r in reactions {
+                b.extend_from_slice(&(r.robot as u32).to_le_bytes());
+                b.extend_from_slice(&r.edge.map_or(u32::MAX, |e| e as u32).to_le_bytes());
+                b.push(match r.kind {
+                    ReactionKind::Broadcast => 0,
+                    ReactionKind::Distrust => 1,
+                });
+                b.extend_from_slice(&r.t_start_s.to_bits().to_le_bytes());
+                b.push(u8::from(r.t_end_s.is_some()));
+                b.extend_from_slice(&r.t_end_s.unwrap_or(0.0).to_bits().to_le_bytes());
             }
         }
         Control::Detected { by, alarm: a } => {
@@ -369,6 +385,40 @@ fn decode_control(b: &[u8]) -> Result<Control, Malformed> {
                         *v = c.u64("a count")?;
                     }
                     d
+                },
+                reactions: {
+                    let len = c.u32("a reaction count")? as usize;
+                    if len > b.len() / 22 {
+                        return Err(Malformed(format!(
+                            "a report of {len} reactions in {} bytes",
+                            b.len()
+                        )));
+                    }
+                    let mut v = Vec::with_capacity(len);
+                    for _ in 0..len {
+                        let robot = c.u32("a robot")? as usize;
+                        let edge = Some(c.u32("an edge")?).filter(|&e| e != u32::MAX);
+                        let kind = match c.u8("a reaction kind")? {
+                            0 => ReactionKind::Broadcast,
+                            1 => ReactionKind::Distrust,
+                            k => {
+                                return Err(Malformed(format!(
+                                    "a reaction kind 0 or 1, found {k}"
+                                )));
+                            }
+                        };
+                        let t_start_s = c.f64("a time")?;
+                        let ended = c.u8("a flag")? == 1;
+                        let t_end = c.f64("a time")?;
+                        v.push(Reaction {
+                            robot,
+                            edge: edge.map(|e| e as usize),
+                            kind,
+                            t_start_s,
+                            t_end_s: ended.then_some(t_end),
+                        });
+                    }
+                    v
                 },
             }
         }
@@ -550,6 +600,22 @@ mod tests {
                 alarms: 2,
                 injected: [7, 1],
                 detector: [1, 2, 3, 4, 5, 6, 7],
+                reactions: vec![
+                    Reaction {
+                        robot: 2,
+                        edge: None,
+                        kind: ReactionKind::Distrust,
+                        t_start_s: 1.0,
+                        t_end_s: None,
+                    },
+                    Reaction {
+                        robot: 0,
+                        edge: Some(4),
+                        kind: ReactionKind::Broadcast,
+                        t_start_s: 2.0,
+                        t_end_s: Some(3.5),
+                    },
+                ],
             }),
             Body::Control(Control::Detected {
                 by: 2,

@@ -235,6 +235,13 @@ fn robot_loop(
                     c.messages_late,
                 ]
             }),
+        reactions: if r.realtime {
+            ctl.as_ref()
+                .and_then(RobotController::reactions)
+                .map_or_else(Vec::new, |x| x.records().to_vec())
+        } else {
+            Vec::new()
+        },
     };
     r.inbox
         .shared

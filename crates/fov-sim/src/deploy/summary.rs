@@ -283,12 +283,48 @@ pub struct RealtimeSummary {
     pub gains_final: Vec<(usize, usize, f64)>,
     /// The alarms the robots' detectors raised (by time), then the `silent` alarms.
     pub alarms: Vec<AlarmRecord>,
+    /// With a `[reaction]` section: the reactions the robots' own views of the alarms started,
+    /// as the robots reported them at the end, by start (several robots' records of one
+    /// reaction as one; its start is the earliest, the detector time at which a robot first
+    /// acted on the alarm, which is later than the window's end by the detector's lag).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reactions: Option<Vec<crate::detect::ReactionRecord>>,
     /// The ages of the commands the world integrated with.
     pub command_age_s: AgeSummary,
     /// The deployment.
     pub deploy: DeploySection,
     /// Wall-clock seconds of the run.
     pub wall_s: f64,
+}
+
+/// The reactions the robots reported, by start: the records of the same robot, edge and kind
+/// whose times overlap (several robots' views of one reaction) as one, from the earliest start
+/// to the latest end (standing if one stands).
+fn reactions_of(run: &WorldRun, built: &Built) -> Vec<crate::detect::ReactionRecord> {
+    let mut all: Vec<fov_core::swarm::Reaction> = run
+        .reports
+        .iter()
+        .flatten()
+        .flat_map(|r| r.reactions.iter().copied())
+        .collect();
+    all.sort_by(|a, b| a.t_start_s.total_cmp(&b.t_start_s));
+    let mut merged: Vec<fov_core::swarm::Reaction> = Vec::new();
+    for x in all {
+        let open = merged.iter_mut().rev().find(|y| {
+            (y.robot, y.edge, y.kind) == (x.robot, x.edge, x.kind)
+                && y.t_end_s.is_none_or(|e| x.t_start_s <= e)
+        });
+        match open {
+            Some(y) => {
+                y.t_end_s = match (y.t_end_s, x.t_end_s) {
+                    (Some(a), Some(b)) => Some(a.max(b)),
+                    _ => None,
+                }
+            }
+            None => merged.push(x),
+        }
+    }
+    crate::detect::reaction_records_of(&merged, built)
 }
 
 /// The real-time summary of `run`.
@@ -345,6 +381,11 @@ pub fn realtime_summary(
         max_formation_error_m: monitor.max_formation_error_m,
         gains_final,
         alarms,
+        reactions: built
+            .config
+            .reaction
+            .is_some()
+            .then(|| reactions_of(run, built)),
         command_age_s: run.ages.summary(),
         deploy,
         wall_s,

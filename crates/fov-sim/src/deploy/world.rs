@@ -27,6 +27,8 @@ pub struct RobotReport {
     pub injected: [u64; 2],
     /// Real time with a detector: its detector's counts.
     pub detector: fov_core::robot::RealtimeCounts,
+    /// Real time with reactions: those its own view of the alarms started.
+    pub reactions: Vec<fov_core::swarm::Reaction>,
 }
 
 /// What the world ends with.
@@ -171,6 +173,7 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
                     alarms,
                     injected,
                     detector: d,
+                    reactions,
                 },
             ) => {
                 if let Some(r) = run.reports.get_mut(robot as usize) {
@@ -190,6 +193,7 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
                             messages_missing: d[5],
                             messages_late: d[6],
                         },
+                        reactions,
                     });
                 }
             }
