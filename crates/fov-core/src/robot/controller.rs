@@ -396,7 +396,7 @@ impl RobotController {
 
     /// With reactions, before the first stage of step `step`: the reactions' update after the
     /// detector's end of the step before (as the swarm's after its step), which the detector
-    /// must have done.
+    /// must have done in lockstep; in real time, on what the detector has decided so far.
     fn react(&mut self, step: u64) -> Result<(), SplitError> {
         let (Some(r), Some(det)) = (&mut self.reactions, &self.detector) else {
             return Ok(());

@@ -178,3 +178,88 @@ fn windows_without_own_samples_are_skipped_and_a_partial_one_is_tested_on_its_co
     assert!(d.realtime_sample(&sample(35)).is_err());
     assert!(d.realtime_sample(&sample(20)).is_err());
 }
+
+/// Robot 2 (0-based 1), the head of the edges 1 → 2 and 3 → 2, still at the origin.
+fn head_of_two() -> RobotDetector {
+    let g = DiGraph::new(3, &[(0, 1), (2, 1)]).unwrap();
+    let cfg = DetectorConfig {
+        window_s: W as f64 * DT,
+        ..DetectorConfig::default()
+    };
+    let mut d = RobotDetector::new(cfg, g, DT, 1, Vector2::zeros(), false).unwrap();
+    d.start_realtime(WAIT, 0);
+    d
+}
+
+/// Tail `from`'s fired test of its edge into robot 2 over window 0.
+fn fired(from: usize) -> crate::robot::EdgeTest {
+    crate::robot::EdgeTest {
+        from,
+        to: 1,
+        step: W - 1,
+        theta_rad: 0.0,
+        samples: W as u32,
+        fired: true,
+        statistic: 100.0,
+        threshold: 30.0,
+        residual_sum_m: Vector2::new(0.1 * W as f64, 0.0),
+    }
+}
+
+fn own_sample(k: u64) -> DetectorSample {
+    DetectorSample {
+        robot: 1,
+        camera_m: Vec::new(),
+        ..sample(k)
+    }
+}
+
+#[test]
+fn the_sensor_decision_waits_for_the_tails_tests_up_to_its_deadline_then_uses_what_came() {
+    // Both tails' tests fired: a sensor alarm on robot 2 from two edges.
+    let mut d = head_of_two();
+    for k in 0..W {
+        d.realtime_sample(&own_sample(k)).unwrap();
+        assert!(d.realtime_advance().unwrap().decisions.is_empty());
+    }
+    d.realtime_test(&fired(0)).unwrap();
+    // One test in: still waiting (no decision before the deadline).
+    assert!(d.realtime_advance().unwrap().decisions.is_empty());
+    d.realtime_test(&fired(2)).unwrap();
+    let out = d.realtime_advance().unwrap();
+    assert_eq!(out.decisions.len(), 2);
+    assert!(
+        out.decisions
+            .iter()
+            .all(|x| x.sensor_alarm && x.step == W - 1)
+    );
+    assert_eq!(d.alarms().len(), 1);
+    assert_eq!((d.alarms()[0].robot, d.alarms()[0].edges_fired), (1, 2));
+    assert_eq!(d.realtime_counts().unwrap().messages_missing, 0);
+
+    // Only one tail's test by the deadline: decided on it alone, one measured edge that fired
+    // and a quiet motion residual is no sensor fault; the other test, later, is dropped.
+    let mut d = head_of_two();
+    for k in 0..W {
+        d.realtime_sample(&own_sample(k)).unwrap();
+        d.realtime_advance().unwrap();
+    }
+    d.realtime_test(&fired(0)).unwrap();
+    for k in W..W + WAIT - 1 {
+        d.realtime_sample(&own_sample(k)).unwrap();
+        assert!(
+            d.realtime_advance().unwrap().decisions.is_empty(),
+            "step {k}"
+        );
+    }
+    d.realtime_sample(&own_sample(W + WAIT - 1)).unwrap();
+    let out = d.realtime_advance().unwrap();
+    assert_eq!(out.decisions.len(), 2);
+    assert!(out.decisions.iter().all(|x| !x.sensor_alarm));
+    assert!(d.alarms().is_empty());
+    d.realtime_test(&fired(2)).unwrap();
+    let c = d.realtime_counts().unwrap();
+    assert_eq!((c.messages_missing, c.messages_late), (1, 1));
+    // No heads: the window ends with the sensor decision.
+    assert_eq!((c.windows_decided, c.windows_partial), (1, 1));
+}
