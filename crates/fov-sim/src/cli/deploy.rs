@@ -535,36 +535,7 @@ fn world_realtime(
             "  edges kept: {}; min side distance {:.4} m; max formation error {:.4} m",
             s.edges_kept, s.min_side_distance_m, s.max_formation_error_m
         );
-        for a in &s.alarms {
-            match a.by {
-                Some(by) => println!(
-                    "  alarm {}: robot {} (raised by robot {by}) at t = {} s",
-                    a.kind, a.robot, a.t_s
-                ),
-                None => println!(
-                    "  alarm {}: robot {}{} at t = {} s (isolated: {})",
-                    a.kind,
-                    a.robot,
-                    a.edge
-                        .map_or(String::new(), |e| format!(", edge {}->{}", e[0], e[1])),
-                    a.t_s,
-                    a.isolated
-                ),
-            }
-        }
-        if let Some(d) = &s.deploy.detector {
-            println!(
-                "  detector: {} windows decided ({} partial, {} skipped), {} edge samples matched, {} unmatched, {} messages missing at the deadline of {} steps, {} late",
-                d.windows_decided,
-                d.windows_partial,
-                d.windows_skipped,
-                d.samples_matched,
-                d.samples_unmatched,
-                d.messages_missing,
-                d.wait_steps,
-                d.messages_late
-            );
-        }
+        s.print_alarms();
         print_deploy(&s.command_age_s, &s.deploy);
         print_outputs(o);
     }

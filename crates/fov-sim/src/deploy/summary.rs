@@ -297,6 +297,43 @@ pub struct RealtimeSummary {
     pub wall_s: f64,
 }
 
+impl RealtimeSummary {
+    /// Prints the alarms, one a line, and the detector's counts (the text output of `fov
+    /// deploy --realtime`).
+    pub fn print_alarms(&self) {
+        for a in &self.alarms {
+            match a.by {
+                Some(by) => println!(
+                    "  alarm {}: robot {} (raised by robot {by}) at t = {} s",
+                    a.kind, a.robot, a.t_s
+                ),
+                None => println!(
+                    "  alarm {}: robot {}{} at t = {} s (isolated: {})",
+                    a.kind,
+                    a.robot,
+                    a.edge
+                        .map_or(String::new(), |e| format!(", edge {}->{}", e[0], e[1])),
+                    a.t_s,
+                    a.isolated
+                ),
+            }
+        }
+        if let Some(d) = &self.deploy.detector {
+            println!(
+                "  detector: {} windows decided ({} partial, {} skipped), {} edge samples matched, {} unmatched, {} messages missing at the deadline of {} steps, {} late",
+                d.windows_decided,
+                d.windows_partial,
+                d.windows_skipped,
+                d.samples_matched,
+                d.samples_unmatched,
+                d.messages_missing,
+                d.wait_steps,
+                d.messages_late
+            );
+        }
+    }
+}
+
 /// The reactions the robots reported, by start: the records of the same robot, edge and kind
 /// whose times overlap (several robots' views of one reaction) as one, from the earliest start
 /// to the latest end (standing if one stands).
