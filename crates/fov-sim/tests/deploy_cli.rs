@@ -825,3 +825,51 @@ fn realtime_detector_raises_no_false_alarm_without_faults() {
     assert!(d["windows_decided"].as_u64().unwrap() >= 6 * 8, "{s}");
     assert!(d["samples_matched"].as_u64().unwrap() >= 5 * 800, "{s}");
 }
+
+#[test]
+fn a_robot_killed_while_the_detector_runs_leaves_partial_windows_and_no_false_alarm() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short(dir.path(), "paper-detector", 6.0, "");
+    let parent = std::process::Command::new(env!("CARGO_BIN_EXE_fov"))
+        .current_dir(dir.path())
+        .args(["deploy", &sc, "--realtime", "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let kids = loop {
+        let kids = children_of(parent.id());
+        if kids.len() == 7 {
+            break kids;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(20), "{kids:?}");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    // Past the first window's alarms, then SIGKILL robot 2 (it sees 3, 1 sees it).
+    std::thread::sleep(Duration::from_millis(3000));
+    let sent = std::process::Command::new("kill")
+        .args(["-KILL", &robot_process(&kids, 2).to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = parent.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(4), "a robot died: {err}");
+    let s = json(&String::from_utf8_lossy(&out.stdout));
+    assert_eq!(s["deploy"]["lost_robots"], serde_json::json!([2]), "{s}");
+    // Its neighbours decide their windows without its messages once the deadline passes: the
+    // detector's alarms are still fov run's five of the first window, and no other.
+    let got = named(&s);
+    assert_eq!(got.len(), 5, "{s}");
+    assert!(got.values().all(|&t| t <= 2.0 + 1e-9), "{s}");
+    let d = &s["deploy"]["detector"];
+    let count = |k: &str| d[k].as_u64().unwrap();
+    // Robot 1's camera samples of robot 2 went unmatched from its death on (about 3 s).
+    assert!(count("samples_unmatched") >= 100, "{s}");
+    assert!(count("messages_missing") >= 1, "{s}");
+    assert!(count("windows_partial") >= 2, "{s}");
+    // The five others went on deciding their windows.
+    assert!(count("windows_decided") >= 5 * 4, "{s}");
+}
