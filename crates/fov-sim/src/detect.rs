@@ -56,8 +56,16 @@ pub struct ReactionRecord {
 
 /// The reactions of a run with robot numbers from 1.
 pub fn reaction_records(r: &Reactions, built: &Built) -> Vec<ReactionRecord> {
+    reaction_records_of(r.records(), built)
+}
+
+/// The records of `reactions` (of `built`'s graph) with robot numbers from 1.
+pub fn reaction_records_of(
+    reactions: &[fov_core::swarm::Reaction],
+    built: &Built,
+) -> Vec<ReactionRecord> {
     let g = &built.graph;
-    r.records()
+    reactions
         .iter()
         .map(|x| ReactionRecord {
             robot: x.robot + 1,
@@ -130,12 +138,18 @@ pub fn alarm_records(det: &Detector, built: &Built) -> Vec<AlarmRecord> {
 
 /// [`alarm_records`] from the `first`-th alarm on.
 pub fn alarm_records_from(det: &Detector, built: &Built, first: usize) -> Vec<AlarmRecord> {
+    records_of(&det.alarms()[first.min(det.alarms().len())..], built)
+}
+
+/// The records of `alarms` (of `built`'s graph) with robot numbers from 1 and the residuals
+/// named.
+pub fn records_of(alarms: &[Alarm], built: &Built) -> Vec<AlarmRecord> {
     let g = &built.graph;
     let edge_name = |e: usize| {
         let ed = g.edges()[e];
         format!("z[{}-{}]", ed.tail + 1, ed.head + 1)
     };
-    det.alarms()[first.min(det.alarms().len())..]
+    alarms
         .iter()
         .map(|a: &Alarm| {
             let mut residuals = Vec::new();

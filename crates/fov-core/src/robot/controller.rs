@@ -396,12 +396,14 @@ impl RobotController {
 
     /// With reactions, before the first stage of step `step`: the reactions' update after the
     /// detector's end of the step before (as the swarm's after its step), which the detector
-    /// must have done.
+    /// must have done in lockstep; in real time, on what the detector has decided so far.
     fn react(&mut self, step: u64) -> Result<(), SplitError> {
         let (Some(r), Some(det)) = (&mut self.reactions, &self.detector) else {
             return Ok(());
         };
-        if det.completed_steps() != Some(step) {
+        // In real time the detector runs behind the law and never holds it up: the reactions
+        // act on what it has decided so far.
+        if !self.realtime && det.completed_steps() != Some(step) {
             return Err(protocol(
                 format!("robot {}", self.id + 1),
                 format!(

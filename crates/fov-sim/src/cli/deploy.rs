@@ -199,11 +199,6 @@ fn mode_of(realtime: bool, silent_after_s: f64, built: &Built) -> Result<Mode> {
     if !realtime {
         return Ok(Mode::Lockstep);
     }
-    if built.config.detector.is_some() {
-        bail!(
-            "--realtime: the detector (`[detector]`) runs in lockstep only (its windows need every neighbour's sample of the same step); use --lockstep"
-        );
-    }
     if fov_core::robot::stage_count(built.config.integrator) != 1 {
         bail!(
             "--realtime: expected a scenario with integrator = \"euler\", found \"rk4\" (a stage of RK4 needs the world's state in mid-step)"
@@ -563,14 +558,7 @@ fn world_realtime(
             "  edges kept: {}; min side distance {:.4} m; max formation error {:.4} m",
             s.edges_kept, s.min_side_distance_m, s.max_formation_error_m
         );
-        for a in &s.alarms {
-            println!(
-                "  alarm silent: robot {} (raised by robot {}) at t = {} s",
-                a.robot,
-                a.by.unwrap_or(0),
-                a.t_s
-            );
-        }
+        s.print_alarms();
         print_deploy(&s.command_age_s, &s.deploy);
         print_outputs(o);
     }

@@ -10,7 +10,9 @@
 //! time (`u64`, ns since the Unix epoch), then the body: a byte 0 and a split message, or a
 //! byte 1 and a [`Control`] message.
 
+use fov_core::detector::{Alarm, AlarmKind};
 use fov_core::robot::{Message, wire};
+use fov_core::swarm::{Reaction, ReactionKind};
 
 /// The envelope's fields.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,6 +72,18 @@ pub enum Control {
         /// Real time with `[network]`: its neighbours' messages seen, lost by the injected
         /// loss, its broadcasts at `rate_hz`, and its messages the rate kept back.
         injected: [u64; 4],
+        /// Real time with a detector: its counts ([`fov_core::robot::RealtimeCounts`] in
+        /// field order; zeros otherwise).
+        detector: [u64; 7],
+        /// With reactions: those its own view of the alarms started (its controller's).
+        reactions: Vec<Reaction>,
+    },
+    /// Real time: an alarm robot `by`'s detector raised, as it is raised.
+    Detected {
+        /// The robot whose detector raised it (0-based).
+        by: u32,
+        /// The alarm.
+        alarm: Alarm,
     },
     /// The world's end after `steps` steps: every command of them is in.
     Done {
@@ -221,6 +235,8 @@ fn encode_control(c: &Control, b: &mut Vec<u8>) {
             ignored,
             alarms,
             injected,
+            detector,
+            reactions,
         } => {
             b.push(3);
             b.extend_from_slice(&robot.to_le_bytes());
@@ -240,9 +256,47 @@ fn encode_control(c: &Control, b: &mut Vec<u8>) {
                 injected[1],
                 injected[2],
                 injected[3],
-            ] {
+            ]
+            .iter()
+            .chain(detector)
+            {
                 b.extend_from_slice(&v.to_le_bytes());
             }
+            b.extend_from_slice(&(reactions.len() as u32).to_le_bytes());
+            for r in reactions {
+                b.extend_from_slice(&(r.robot as u32).to_le_bytes());
+                b.extend_from_slice(&r.edge.map_or(u32::MAX, |e| e as u32).to_le_bytes());
+                b.push(match r.kind {
+                    ReactionKind::Broadcast => 0,
+                    ReactionKind::Distrust => 1,
+                });
+                b.extend_from_slice(&r.t_start_s.to_bits().to_le_bytes());
+                b.push(u8::from(r.t_end_s.is_some()));
+                b.extend_from_slice(&r.t_end_s.unwrap_or(0.0).to_bits().to_le_bytes());
+            }
+        }
+        Control::Detected { by, alarm: a } => {
+            b.push(5);
+            b.extend_from_slice(&by.to_le_bytes());
+            b.extend_from_slice(&(a.robot as u32).to_le_bytes());
+            b.push(match a.kind {
+                AlarmKind::Sensor => 0,
+                AlarmKind::Actuator => 1,
+                AlarmKind::Camera => 2,
+            });
+            b.extend_from_slice(&a.edge.map_or(u32::MAX, |e| e as u32).to_le_bytes());
+            b.extend_from_slice(&[u8::from(a.isolated), u8::from(a.motion_fired)]);
+            for v in [
+                a.t_s,
+                a.statistic,
+                a.threshold,
+                a.residual_m.x,
+                a.residual_m.y,
+            ] {
+                b.extend_from_slice(&v.to_bits().to_le_bytes());
+            }
+            b.extend_from_slice(&(a.edges_fired as u32).to_le_bytes());
+            b.extend_from_slice(&a.incident_fired.to_le_bytes());
         }
         Control::Done { steps } => {
             b.push(4);
@@ -332,12 +386,86 @@ fn decode_control(b: &[u8]) -> Result<Control, Malformed> {
                     c.u64("a count")?,
                     c.u64("a count")?,
                 ],
+                detector: {
+                    let mut d = [0u64; 7];
+                    for v in &mut d {
+                        *v = c.u64("a count")?;
+                    }
+                    d
+                },
+                reactions: {
+                    let len = c.u32("a reaction count")? as usize;
+                    if len > b.len() / 22 {
+                        return Err(Malformed(format!(
+                            "a report of {len} reactions in {} bytes",
+                            b.len()
+                        )));
+                    }
+                    let mut v = Vec::with_capacity(len);
+                    for _ in 0..len {
+                        let robot = c.u32("a robot")? as usize;
+                        let edge = Some(c.u32("an edge")?).filter(|&e| e != u32::MAX);
+                        let kind = match c.u8("a reaction kind")? {
+                            0 => ReactionKind::Broadcast,
+                            1 => ReactionKind::Distrust,
+                            k => {
+                                return Err(Malformed(format!(
+                                    "a reaction kind 0 or 1, found {k}"
+                                )));
+                            }
+                        };
+                        let t_start_s = c.f64("a time")?;
+                        let ended = c.u8("a flag")? == 1;
+                        let t_end = c.f64("a time")?;
+                        v.push(Reaction {
+                            robot,
+                            edge: edge.map(|e| e as usize),
+                            kind,
+                            t_start_s,
+                            t_end_s: ended.then_some(t_end),
+                        });
+                    }
+                    v
+                },
+            }
+        }
+        5 => {
+            let by = c.u32("a robot")?;
+            let robot = c.u32("a robot")? as usize;
+            let kind = match c.u8("an alarm kind")? {
+                0 => AlarmKind::Sensor,
+                1 => AlarmKind::Actuator,
+                2 => AlarmKind::Camera,
+                k => return Err(Malformed(format!("an alarm kind 0 to 2, found {k}"))),
+            };
+            let edge = Some(c.u32("an edge")?).filter(|&e| e != u32::MAX);
+            let isolated = c.u8("a flag")? == 1;
+            let motion_fired = c.u8("a flag")? == 1;
+            let t_s = c.f64("a time")?;
+            let statistic = c.f64("a statistic")?;
+            let threshold = c.f64("a threshold")?;
+            let residual_m = nalgebra::Vector2::new(c.f64("a residual")?, c.f64("a residual")?);
+            Control::Detected {
+                by,
+                alarm: Alarm {
+                    t_s,
+                    robot,
+                    kind,
+                    edge: edge.map(|e| e as usize),
+                    isolated,
+                    statistic,
+                    threshold,
+                    residual_m,
+                    edges_fired: c.u32("a count")? as usize,
+                    incident_fired: c.u64("a mask")?,
+                    motion_fired,
+                },
             }
         }
         4 => Control::Done {
             steps: c.u64("a step count")?,
         },
-        t => return Err(Malformed(format!("a control tag 1 to 4, found {t}"))),
+        t => return Err(Malformed(format!("a control tag 1 to 5, found {t}"))),
     };
     if c.at != b.len() {
         return Err(Malformed(format!(
@@ -478,6 +606,39 @@ mod tests {
                 },
                 alarms: 2,
                 injected: [7, 1, 30, 270],
+                detector: [1, 2, 3, 4, 5, 6, 7],
+                reactions: vec![
+                    Reaction {
+                        robot: 2,
+                        edge: None,
+                        kind: ReactionKind::Distrust,
+                        t_start_s: 1.0,
+                        t_end_s: None,
+                    },
+                    Reaction {
+                        robot: 0,
+                        edge: Some(4),
+                        kind: ReactionKind::Broadcast,
+                        t_start_s: 2.0,
+                        t_end_s: Some(3.5),
+                    },
+                ],
+            }),
+            Body::Control(Control::Detected {
+                by: 2,
+                alarm: Alarm {
+                    t_s: 1.0 + 0.01,
+                    robot: 2,
+                    kind: AlarmKind::Camera,
+                    edge: Some(1),
+                    isolated: true,
+                    statistic: 31.5,
+                    threshold: 30.0 + 1e-9,
+                    residual_m: nalgebra::Vector2::new(0.25, -f64::MIN_POSITIVE),
+                    edges_fired: 1,
+                    incident_fired: 1 << 40,
+                    motion_fired: false,
+                },
             }),
             Body::Control(Control::Done { steps: 12 }),
         ]

@@ -41,6 +41,63 @@ pub struct DeploySection {
     pub injected: Option<InjectedCounts>,
     /// Why the run ended before its last step, if it did.
     pub stopped: Option<String>,
+    /// Real time with a `[detector]` section: the robots' detectors' counts, summed over the
+    /// robots that reported (absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detector: Option<DetectorCounts>,
+}
+
+/// The real-time detectors' counts (docs/deploy.md, "The detector in real time"), summed over
+/// the robots: each robot decides the windows of its own residuals, so a run of n robots and
+/// T/T_w windows decides up to n·T/T_w.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct DetectorCounts {
+    /// Windows decided.
+    pub windows_decided: u64,
+    /// Of them, decided on less than a full window (an own step not taken, an edge sample
+    /// without the head's position of its step, a neighbour's test or decision missing at the
+    /// deadline).
+    pub windows_partial: u64,
+    /// Windows of which a robot took no sample (not decided).
+    pub windows_skipped: u64,
+    /// Edge samples matched with the head's position of the same step.
+    pub samples_matched: u64,
+    /// Edge samples left out: the head's position of their step did not come by the deadline.
+    pub samples_unmatched: u64,
+    /// Tests and decisions missing at their deadline.
+    pub messages_missing: u64,
+    /// Tests and decisions that came after their window was decided.
+    pub messages_late: u64,
+    /// How many of its own steps a robot waits for a neighbour's detector message:
+    /// ⌈silent_after_s / dt_s⌉.
+    pub wait_steps: u64,
+}
+
+impl DetectorCounts {
+    /// The sum of the robots' counts in `run`, with the wait of `wait_steps`.
+    pub fn of(run: &WorldRun, wait_steps: u64) -> Self {
+        let mut c = Self {
+            wait_steps,
+            ..Self::default()
+        };
+        for r in run.reports.iter().flatten() {
+            let d = &r.detector;
+            c.windows_decided += d.windows_decided;
+            c.windows_partial += d.windows_partial;
+            c.windows_skipped += d.windows_skipped;
+            c.samples_matched += d.samples_matched;
+            c.samples_unmatched += d.samples_unmatched;
+            c.messages_missing += d.messages_missing;
+            c.messages_late += d.messages_late;
+        }
+        c
+    }
+}
+
+/// How many of its own steps a real-time robot's detector waits for a neighbour's message:
+/// ⌈silent_after / dt_s⌉ (a neighbour that has sent nothing for that long is silent anyway).
+pub fn detector_wait_steps(silent_after: std::time::Duration, dt_s: f64) -> u64 {
+    (silent_after.as_secs_f64() / dt_s).ceil().max(1.0) as u64
 }
 
 /// The injected network's counts.
@@ -98,6 +155,7 @@ pub fn section(
             .map(|i| i + 1)
             .collect(),
         stopped: run.stopped.clone(),
+        detector: None,
         injected: (network && matches!(mode, Mode::Realtime { .. })).then(|| {
             let r = run.reports.iter().flatten();
             let sum = |k: usize| r.clone().map(|r| r.injected[k]).sum();
@@ -239,14 +297,87 @@ pub struct RealtimeSummary {
     /// `[i, j, k_ij]` at the end, as the robots reported them (adaptive runs; robots that sent
     /// no report are missing).
     pub gains_final: Vec<(usize, usize, f64)>,
-    /// The `silent` alarms.
+    /// The alarms the robots' detectors raised (by time), then the `silent` alarms.
     pub alarms: Vec<AlarmRecord>,
+    /// With a `[reaction]` section: the reactions the robots' own views of the alarms started,
+    /// as the robots reported them at the end, by start (several robots' records of one
+    /// reaction as one; its start is the earliest, the detector time at which a robot first
+    /// acted on the alarm, which is later than the window's end by the detector's lag).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reactions: Option<Vec<crate::detect::ReactionRecord>>,
     /// The ages of the commands the world integrated with.
     pub command_age_s: AgeSummary,
     /// The deployment.
     pub deploy: DeploySection,
     /// Wall-clock seconds of the run.
     pub wall_s: f64,
+}
+
+impl RealtimeSummary {
+    /// Prints the alarms, one a line, and the detector's counts (the text output of `fov
+    /// deploy --realtime`).
+    pub fn print_alarms(&self) {
+        for a in &self.alarms {
+            match a.by {
+                Some(by) => println!(
+                    "  alarm {}: robot {} (raised by robot {by}) at t = {} s",
+                    a.kind, a.robot, a.t_s
+                ),
+                None => println!(
+                    "  alarm {}: robot {}{} at t = {} s (isolated: {})",
+                    a.kind,
+                    a.robot,
+                    a.edge
+                        .map_or(String::new(), |e| format!(", edge {}->{}", e[0], e[1])),
+                    a.t_s,
+                    a.isolated
+                ),
+            }
+        }
+        if let Some(d) = &self.deploy.detector {
+            println!(
+                "  detector: {} windows decided ({} partial, {} skipped), {} edge samples matched, {} unmatched, {} messages missing at the deadline of {} steps, {} late",
+                d.windows_decided,
+                d.windows_partial,
+                d.windows_skipped,
+                d.samples_matched,
+                d.samples_unmatched,
+                d.messages_missing,
+                d.wait_steps,
+                d.messages_late
+            );
+        }
+    }
+}
+
+/// The reactions the robots reported, by start: the records of the same robot, edge and kind
+/// whose times overlap (several robots' views of one reaction) as one, from the earliest start
+/// to the latest end (standing if one stands).
+fn reactions_of(run: &WorldRun, built: &Built) -> Vec<crate::detect::ReactionRecord> {
+    let mut all: Vec<fov_core::swarm::Reaction> = run
+        .reports
+        .iter()
+        .flatten()
+        .flat_map(|r| r.reactions.iter().copied())
+        .collect();
+    all.sort_by(|a, b| a.t_start_s.total_cmp(&b.t_start_s));
+    let mut merged: Vec<fov_core::swarm::Reaction> = Vec::new();
+    for x in all {
+        let open = merged.iter_mut().rev().find(|y| {
+            (y.robot, y.edge, y.kind) == (x.robot, x.edge, x.kind)
+                && y.t_end_s.is_none_or(|e| x.t_start_s <= e)
+        });
+        match open {
+            Some(y) => {
+                y.t_end_s = match (y.t_end_s, x.t_end_s) {
+                    (Some(a), Some(b)) => Some(a.max(b)),
+                    _ => None,
+                }
+            }
+            None => merged.push(x),
+        }
+    }
+    crate::detect::reaction_records_of(&merged, built)
 }
 
 /// The real-time summary of `run`.
@@ -272,6 +403,24 @@ pub fn realtime_summary(
         Mode::Lockstep => 0.0,
     };
     let steps = run.world.steps();
+    let mut detected = run.detected.clone();
+    detected.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    let mut alarms = crate::detect::records_of(&detected, built);
+    alarms.extend(silent_alarms(&run.silences, silent_after_s));
+    let mut deploy = section(
+        run,
+        mode,
+        robots_per_process,
+        built.config.network.is_some(),
+    );
+    if built.config.detector.is_some()
+        && let Mode::Realtime { silent_after } = mode
+    {
+        deploy.detector = Some(DetectorCounts::of(
+            run,
+            detector_wait_steps(silent_after, built.config.dt_s),
+        ));
+    }
     RealtimeSummary {
         scenario: built.name.clone(),
         robots: g.robots(),
@@ -284,14 +433,14 @@ pub fn realtime_summary(
         min_side_distance_m: monitor.min_side_distance_m,
         max_formation_error_m: monitor.max_formation_error_m,
         gains_final,
-        alarms: silent_alarms(&run.silences, silent_after_s),
+        alarms,
+        reactions: built
+            .config
+            .reaction
+            .is_some()
+            .then(|| reactions_of(run, built)),
         command_age_s: run.ages.summary(),
-        deploy: section(
-            run,
-            mode,
-            robots_per_process,
-            built.config.network.is_some(),
-        ),
+        deploy,
         wall_s,
     }
 }

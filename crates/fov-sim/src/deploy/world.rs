@@ -71,6 +71,10 @@ pub struct RobotReport {
     /// Real time with `[network]`: its neighbours' messages seen, lost by the injected loss,
     /// its broadcasts at `rate_hz`, and its messages the rate kept back.
     pub injected: [u64; 4],
+    /// Real time with a detector: its detector's counts.
+    pub detector: fov_core::robot::RealtimeCounts,
+    /// Real time with reactions: those its own view of the alarms started.
+    pub reactions: Vec<fov_core::swarm::Reaction>,
 }
 
 /// What the world ends with.
@@ -84,6 +88,8 @@ pub struct WorldRun {
     pub reports: Vec<Option<RobotReport>>,
     /// The `silent` alarms the robots raised and cleared, in the order they came.
     pub silences: Vec<Silence>,
+    /// Real time: the alarms the robots' detectors raised, in the order they came.
+    pub detected: Vec<fov_core::detector::Alarm>,
     /// Per robot: steps the world held it still (no command it could use).
     pub held_steps: Vec<u64>,
     /// Robots whose process's liveliness token was lost during the run.
@@ -164,6 +170,7 @@ pub fn run_world_observed(
         ages: Ages::default(),
         reports: vec![None; n],
         silences: Vec::new(),
+        detected: Vec::new(),
         held_steps: vec![0; n],
         lost: Vec::new(),
         stopped: None,
@@ -226,6 +233,8 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
                     ignored,
                     alarms,
                     injected,
+                    detector: d,
+                    reactions,
                 },
             ) => {
                 if let Some(r) = run.reports.get_mut(robot as usize) {
@@ -236,6 +245,16 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
                         ignored,
                         alarms,
                         injected,
+                        detector: fov_core::robot::RealtimeCounts {
+                            windows_decided: d[0],
+                            windows_partial: d[1],
+                            windows_skipped: d[2],
+                            samples_matched: d[3],
+                            samples_unmatched: d[4],
+                            messages_missing: d[5],
+                            messages_late: d[6],
+                        },
+                        reactions,
                     });
                 }
             }
@@ -257,6 +276,7 @@ fn file_events(inbox: &mut Inbox, run: &mut WorldRun, alive: &mut [bool], net: &
                 cause: if cause == 0 { "liveliness" } else { "messages" },
                 back,
             }),
+            Incoming::Control(_, Control::Detected { alarm, .. }) => run.detected.push(alarm),
             Incoming::Alive { party, alive: a } => {
                 if let Some(slot) = alive.get_mut(party as usize) {
                     // A process that reported is done: its token goes with it.
@@ -292,6 +312,18 @@ fn publish_measurements(
         inbox
             .shared
             .send_split(&format!("measure/{i}"), Message::Measurement(m))?;
+    }
+    Ok(())
+}
+
+/// The detector's sample of the step's end, for each robot's detector (none without one).
+fn publish_detector_samples(world: &World, inbox: &Inbox) -> Result<()> {
+    for i in 0..world.robots() {
+        if let Some(s) = world.detector_sample(i) {
+            inbox
+                .shared
+                .send_split(&format!("sample/{i}"), Message::DetectorSample(s))?;
+        }
     }
     Ok(())
 }
@@ -353,14 +385,7 @@ fn lockstep(
             }
             world.finish_stage()?;
         }
-        // The detector's sample of the step's end, for each robot's detector.
-        for i in 0..n {
-            if let Some(s) = world.detector_sample(i) {
-                inbox
-                    .shared
-                    .send_split(&format!("sample/{i}"), Message::DetectorSample(s))?;
-            }
-        }
+        publish_detector_samples(world, inbox)?;
         tick.step = world.steps() - 1;
         if !after_step(world, &tick, run)? {
             run.stopped = Some(format!("interrupted at t = {} s", world.t_s()));
@@ -459,6 +484,7 @@ fn realtime(
             }
         }
         world.finish_stage()?;
+        publish_detector_samples(world, inbox)?;
         if !after_step(world, &record, run)? {
             run.stopped = Some(format!("interrupted at t = {} s", world.t_s()));
             break;
