@@ -144,7 +144,11 @@ pub fn alarm_records_from(det: &Detector, built: &Built, first: usize) -> Vec<Al
 /// The records of `alarms` (of `built`'s graph) with robot numbers from 1 and the residuals
 /// named.
 pub fn records_of(alarms: &[Alarm], built: &Built) -> Vec<AlarmRecord> {
-    let g = &built.graph;
+    records_in(alarms, &built.graph)
+}
+
+/// [`records_of`] with the scenario's graph `g` alone.
+pub fn records_in(alarms: &[Alarm], g: &fov_core::DiGraph) -> Vec<AlarmRecord> {
     let edge_name = |e: usize| {
         let ed = g.edges()[e];
         format!("z[{}-{}]", ed.tail + 1, ed.head + 1)

@@ -1029,10 +1029,40 @@ fn realtime_detector_names_the_faults_fov_run_names() {
     assert_eq!(code, 0, "{err}");
     let want = named(&json(&ran));
     assert_eq!(want.len(), 5, "{ran}");
-    let (code, out, err) = fov_in(dir.path(), &["deploy", &sc, "--realtime", "--json"]);
+    let log = dir.path().join("rt.mcap");
+    let log_arg = log.to_str().unwrap();
+    let (code, out, err) = fov_in(
+        dir.path(),
+        &["deploy", &sc, "--realtime", "--json", "--out", log_arg],
+    );
     assert_eq!(code, 0, "{err}");
     let s = json(&out);
     let got = named(&s);
+    // The log's `/deploy/events` hold the detectors' alarms: the summary's records.
+    let events = log_topics(&log)
+        .remove("/deploy/events")
+        .unwrap_or_default();
+    let logged: Vec<&serde_json::Value> = events
+        .iter()
+        .filter(|e| e["kind"] == "alarm")
+        .map(|e| &e["alarm"])
+        .collect();
+    let summarized: Vec<&serde_json::Value> = s["alarms"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|a| a["kind"] != "silent")
+        .collect();
+    let key = |a: &&serde_json::Value| format!("{} {}", a["kind"], a["robot"]);
+    assert_eq!(logged.len(), summarized.len(), "{events:?}");
+    assert_eq!(
+        logged
+            .iter()
+            .map(key)
+            .collect::<std::collections::BTreeSet<_>>(),
+        summarized.iter().map(key).collect(),
+        "{events:?}"
+    );
     // The same kinds on the same robots; each first raised within one window of fov run's.
     assert_eq!(
         got.keys().collect::<Vec<_>>(),

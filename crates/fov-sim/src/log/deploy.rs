@@ -37,7 +37,8 @@ pub const TOPIC_DEPLOY_EDGES: &str = "/deploy/edges";
 /// Topic of the commands the world integrated, and the robots it held, at every step
 /// (schemaless JSON).
 pub const TOPIC_DEPLOY_COMMANDS: &str = "/deploy/commands";
-/// Topic of the `silent` alarms and the robots' processes lost (schemaless JSON).
+/// Topic of the `silent` alarms, the robots' processes lost and the detectors' alarms
+/// (schemaless JSON).
 pub const TOPIC_DEPLOY_EVENTS: &str = "/deploy/events";
 /// Every topic of the real-time log, in the order the channels are declared.
 pub const DEPLOY_TOPICS: [&str; 7] = [
@@ -77,9 +78,13 @@ pub struct DeployLog {
     poses: Vec<f64>,
     t_s: f64,
     dt_s: f64,
-    /// Silences and lost robots of the run already written to `/deploy/events`.
+    /// Silences, lost robots and the detectors' alarms of the run already written to
+    /// `/deploy/events`.
     silences_written: usize,
     lost_written: usize,
+    alarms_written: usize,
+    /// The scenario's graph (the alarms' records name its edges).
+    graph: fov_core::DiGraph,
     buf: Vec<u8>,
     flush_interval: Option<std::time::Duration>,
     last_flush: std::time::Instant,
@@ -152,6 +157,8 @@ impl DeployLog {
             dt_s: built.config.dt_s,
             silences_written: 0,
             lost_written: 0,
+            alarms_written: 0,
+            graph: g.clone(),
             buf: Vec::with_capacity(16 * 1024),
             flush_interval: opts.flush_interval,
             last_flush: std::time::Instant::now(),
@@ -444,6 +451,25 @@ impl DeployLog {
             self.put_json(5, t_lost_s, &ev)?;
         }
         self.lost_written = run.lost.len();
+        // The detectors' alarms, as the robots raised them (the summary's records).
+        #[derive(Serialize)]
+        struct AlarmEvent<'a> {
+            t: f64,
+            kind: &'static str,
+            robot: usize,
+            alarm: &'a crate::detect::AlarmRecord,
+        }
+        let new_alarms = run.detected.get(self.alarms_written..).unwrap_or_default();
+        for rec in crate::detect::records_in(new_alarms, &self.graph) {
+            let ev = AlarmEvent {
+                t: rec.t_s,
+                kind: "alarm",
+                robot: rec.robot,
+                alarm: &rec,
+            };
+            self.put_json(5, rec.t_s, &ev)?;
+        }
+        self.alarms_written = run.detected.len();
         Ok(())
     }
 
