@@ -135,6 +135,13 @@ fn deploy_paper_writes_fov_runs_csv_and_summary() {
     assert_eq!(deploy_is_run("paper", 1.0), 0);
 }
 
+#[test]
+fn deploy_paper_relative_writes_fov_runs_csv_and_summary() {
+    let _one = serial();
+    // Relative sensing: each robot's law reads its camera's z_ij, which the world renders.
+    assert_eq!(deploy_is_run("paper-relative", 1.0), 0);
+}
+
 /// A one-line error on stderr with exit status 1, holding every one of `needles`.
 fn one_line_error(code: i32, err: &str, needles: &[&str]) {
     assert_eq!(code, 1, "{err}");
