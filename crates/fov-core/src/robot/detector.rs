@@ -379,6 +379,23 @@ impl RobotDetector {
         }
     }
 
+    /// The window's end once the out-neighbours' decisions are in `head_quiet` (lockstep and
+    /// real time): the camera isolation of the out-edges, the actuator isolation of this robot,
+    /// the noise estimates' windows and the detector's window end.
+    fn decide_own_window(&mut self) {
+        let g = &self.graph;
+        for (slot, e) in self.out.clone().enumerate() {
+            let quiet = self.head_quiet[slot];
+            self.det.decide_camera(g, e, self.t_s, |_| quiet);
+        }
+        self.det.decide_actuator(g, self.id, self.t_s);
+        for e in self.out.clone() {
+            self.det.learn_noise_edge(g, e);
+        }
+        self.det.learn_noise_motion(self.id);
+        self.det.end_window();
+    }
+
     /// Step 4: with every out-neighbour's decision, the camera isolation of the out-edges,
     /// the actuator isolation of this robot and the noise estimates' windows; the step's end
     /// is done.
@@ -396,16 +413,7 @@ impl RobotDetector {
                 "none",
             ));
         }
-        for (slot, e) in self.out.clone().enumerate() {
-            let quiet = self.head_quiet[slot];
-            self.det.decide_camera(g, e, self.t_s, |_| quiet);
-        }
-        self.det.decide_actuator(g, self.id, self.t_s);
-        for e in self.out.clone() {
-            self.det.learn_noise_edge(g, e);
-        }
-        self.det.learn_noise_motion(self.id);
-        self.det.end_window();
+        self.decide_own_window();
         self.step += 1;
         self.phase = Phase::Sample;
         Ok(())

@@ -491,17 +491,7 @@ impl RobotDetector {
                 }
             };
         }
-        let g = &self.graph;
-        for (slot, e) in self.out.clone().enumerate() {
-            let quiet = self.head_quiet[slot];
-            self.det.decide_camera(g, e, self.t_s, |_| quiet);
-        }
-        self.det.decide_actuator(g, self.id, self.t_s);
-        for e in self.out.clone() {
-            self.det.learn_noise_edge(g, e);
-        }
-        self.det.learn_noise_motion(self.id);
-        self.det.end_window();
+        self.decide_own_window();
         rt.counts.windows_decided += 1;
         rt.counts.windows_partial += u64::from(rt.partial);
         rt.finished = Some(w);
