@@ -1,11 +1,15 @@
 //! Prints the nominal step rate (robot-steps/s) of the chain benchmark, for `compare_numpy.py`.
 //!
-//! `step-rate ROBOTS STEPS [monitor|no-monitor] [THREADS] [turning] [fast] [full] [outside]`
+//! `step-rate ROBOTS STEPS [monitor|no-monitor] [THREADS] [turning] [fast] [full] [outside]
+//! [dump=FILE]`
 //!
 //! `full`: the full step of [`fov_benches::full_swarm`] (adaptive gains, observer, faults) instead
 //! (with `no-monitor`, without the monitor).
 //! The steps run in [`fov_core::swarm::Swarm::in_pool`] (as `fov run` takes them); `outside`:
 //! each step is called from the main thread instead.
+//! `dump=FILE`: after the steps, the swarm's whole state vector
+//! `[poses (3n) | gains (|E|) | p̄ (2n) | δ̂ (2n)]` (what the configuration has of it) is written
+//! to FILE as little-endian IEEE 754 doubles, for `compare_full.py` to read.
 
 use std::time::Instant;
 
@@ -54,6 +58,10 @@ fn main() {
         for v in [p.x, p.y, p.z] {
             digest = digest.wrapping_mul(31) ^ v.to_bits();
         }
+    }
+    if let Some(path) = args.iter().skip(5).find_map(|a| a.strip_prefix("dump=")) {
+        let bytes: Vec<u8> = s.state().iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(path, bytes).expect("write the state dump");
     }
     println!(
         "robots={robots} steps={steps} monitor={monitor} kernel={kernel:?} threads={} robot_steps_per_s={:.4e} digest={digest:x}",
