@@ -151,7 +151,9 @@ class FullSwarm:
         self.n, self.m = n, m
         assert np.all(np.diff(self.tail * (n + 1) + self.head) > 0), "edges sorted by (tail, head)"
         self.leader = leader
-        self.actuator, self.sensor = actuator, sensor
+        # Fault groups' robots as slices where they are runs (every follower, every 10th robot).
+        self.actuator = [(_as_slice(np.asarray(r)), f) for r, f in actuator]
+        self.sensor = [(_as_slice(np.asarray(r)), f) for r, f in sensor]
         self.k_step, self.lost = 0, 0
         self.gain = np.full(m, K_INITIAL)
         e = lambda: np.empty(m)  # noqa: E731
@@ -403,17 +405,20 @@ class FullSwarm:
             t1 -= t2
             t1 *= gs
             pty += t1
-        # The edge models, and zeros on the edges that do not act.
+        # The edge models, and zeros on the edges that do not act (when there are any).
         inact = self.inact
+        some_inactive = self.some_inactive = bool(inact.any())
         for src, dst in ((gx, self.mx), (gy, self.my), (h00, self.D00), (h01, self.D01),
                          (h11, self.D11), (ptx, self.tx), (pty, self.ty), (rx, self.qmx),
                          (ry, self.qmy)):
             np.negative(src, out=dst)
             if KP != 1.0 and dst is not self.qmx and dst is not self.qmy:
                 dst *= KP
-            np.copyto(dst, 0.0, where=inact)
-        for a in (gx, gy, gth, self.vbar):
-            np.copyto(a, 0.0, where=inact)
+            if some_inactive:
+                np.copyto(dst, 0.0, where=inact)
+        if some_inactive:
+            for a in (gx, gy, gth, self.vbar):
+                np.copyto(a, 0.0, where=inact)
 
     def _sum_tails(self, w, out):
         out[:] = np.bincount(self.tail, w, minlength=self.n)
@@ -620,11 +625,14 @@ class FullSwarm:
         t2 += t1                                # den
         with np.errstate(divide="ignore", invalid="ignore"):
             np.divide(t3, t2, out=kdot)
-        np.greater(t2, 0.0, out=self.b1)
-        np.copyto(kdot, 0.0, where=~self.b1)
+        np.greater(t2, 0.0, out=self.b1)        # w = 0 where not den > 0
+        np.logical_not(self.b1, out=self.b1)
+        if self.b1.any():
+            np.copyto(kdot, 0.0, where=self.b1)
         np.clip(kdot, -W_MAX, W_MAX, out=kdot)
         kdot -= df                              # -dF/dk + w
-        np.copyto(kdot, 0.0, where=self.inact)
+        if self.some_inactive:
+            np.copyto(kdot, 0.0, where=self.inact)
 
     def _update(self):
         """Euler on the whole state; the gains projected; the new headings; the FOV test of the
