@@ -12,15 +12,21 @@ First the agreement, after CHECK_STEPS steps:
 * `lattice`: a 10-row platoon with cross links (`[formation] kind = "lattice"`, spacing 4 m;
   1.9 out-edges per robot, so the pairs of out-edges of one tail enter the law) behind a leader
   at 0.1 m/s, with the same faults, against `fov run FILE --csv` (the final poses) and its
-  summary's `gains_final`.
+  summary's `gains_final`;
+* the same lattice of 1000 robots with a constant sensor offset of 3 m on both axes of every
+  7th robot, so that the estimates p_bar(0) = p(0) + delta^p(0) put some heads outside their
+  tails' FOV: edges that do not act in the law, and edges lost (the largest number of edges
+  not acting in a step is printed).
 
 The maximum difference of each part is printed; nothing is timed unless every part agrees
 within 1e-12 (m, rad, or gain).
 
-Then the timing of the chain, as ratios of interleaved measurements: each round times
-`step-rate 10000 STEPS no-monitor 1 full` and the NumPy step once each, back to back (the order
-reversed every other round), and the ratio is taken within the round; the median over the
-rounds is reported with the smallest and largest ratio.
+Then the timing, as ratios of interleaved measurements: each round times the Rust step and
+the NumPy step once each, back to back (the order reversed every other round), and the ratio is
+taken within the round; the median over the rounds is reported with the smallest and largest
+ratio. The Rust rate of the chain is `step-rate 10000 STEPS no-monitor 1 full` (the steps on the
+swarm's pool, as `fov run` takes them); that of the lattice is `wall_s` of
+`fov run FILE --no-log --json --threads 1` (monitor off), the stepping time of a whole run.
 
     python3 benches/compare_full.py [ROUNDS] [SECONDS]
 
@@ -50,31 +56,51 @@ N = 10_000
 CHECK_STEPS = 1000
 TOL = 1e-12
 LATTICE_ROWS, SPACING_M = 10, 4.0
+# The `offsets` variant of the lattice: robots and the constant sensor offset (m) that puts
+# their estimates p_bar(0) = p(0) + delta^p(0) off the formation, so that some edges do not act
+# in the law (heads outside the FOV by the estimates) and some are lost.
+OFFSET_ROBOTS, OFFSET_M = 1000, 3.0
 
 
 def chain():
     return numpy_full.full_chain(N)
 
 
-def lattice():
-    """The lattice of `numpy_step.lattice` with the faults and the leader of the chain."""
-    poses, edges, _ = numpy_step.lattice(N, LATTICE_ROWS, SPACING_M, numpy_step.Leader(N - 1))
-    _, _, leader, actuator, sensor = numpy_full.full_chain(N)
+def offset_robots(n):
+    """The robots of the `offsets` variant: every 7th from robot 3 on (not the leader)."""
+    return list(range(3, n - 1, 7))
+
+
+def lattice(n=None, offsets=False):
+    """The lattice of `numpy_step.lattice` with the faults and the leader of the chain; with
+    `offsets`, also a constant sensor offset of OFFSET_M on both axes of `offset_robots`."""
+    n = n or N
+    poses, edges, _ = numpy_step.lattice(n, LATTICE_ROWS, SPACING_M, numpy_step.Leader(n - 1))
+    _, _, leader, actuator, sensor = numpy_full.full_chain(n)
+    if offsets:
+        sensor = sensor + [(np.array(offset_robots(n)), numpy_full.Constant(OFFSET_M))]
     return poses, edges, leader, actuator, sensor
 
 
-def scenario(steps):
-    """The `fov run` scenario of the lattice, `steps` steps, monitor off (robots numbered from 1)."""
-    followers = ", ".join(str(i + 1) for i in range(N - 1))
-    tenth = ", ".join(str(i + 1) for i in range(0, N - 1, 10))
-    return (f'name = "full-lattice"\nsteps = {steps}\nt_final_s = {steps * numpy_full.DT}\n'
-            f'monitor = false\n[formation]\nkind = "lattice"\nrobots = {N}\n'
+def scenario(steps, n=None, offsets=False):
+    """The `fov run` scenario of `lattice(n, offsets)`, `steps` steps, monitor off (robots
+    numbered from 1)."""
+    n = n or N
+    followers = ", ".join(str(i + 1) for i in range(n - 1))
+    tenth = ", ".join(str(i + 1) for i in range(0, n - 1, 10))
+    text = (f'name = "full-lattice"\nsteps = {steps}\nt_final_s = {steps * numpy_full.DT}\n'
+            f'monitor = false\n[formation]\nkind = "lattice"\nrobots = {n}\n'
             f"spacing_m = {SPACING_M}\nrows = {LATTICE_ROWS}\ncross_links = true\n"
-            f'[[leaders]]\nrobot = {N}\nmotion = "velocity"\nvelocity = [0.1, 0.0, 0.0]\n'
+            f'[[leaders]]\nrobot = {n}\nmotion = "velocity"\nvelocity = [0.1, 0.0, 0.0]\n'
             f'[[faults]]\ntarget = "actuator"\nrobots = [{followers}]\nsignal = "sine"\n'
             f"amplitude = 1.5\nfrequency_hz = 1.0\n"
             f'[[faults]]\ntarget = "sensor"\nrobots = [{tenth}]\nsignal = "ramp"\n'
-            f'slope_per_s = 0.2\n[adaptive]\nmode = "regularized"\n[observer]\n')
+            f"slope_per_s = 0.2\n")
+    if offsets:
+        robots = ", ".join(str(i + 1) for i in offset_robots(n))
+        text += (f'[[faults]]\ntarget = "sensor"\nrobots = [{robots}]\nsignal = "constant"\n'
+                 f"value = {OFFSET_M}\n")
+    return text + '[adaptive]\nmode = "regularized"\n[observer]\n'
 
 
 def step_rate(steps, dump=None):
@@ -117,32 +143,44 @@ def check():
             ok &= report(name, got[s], ref[s])
         print(f"  edges lost (true positions): {sw.lost}")
 
-        f = pathlib.Path(d) / "lattice.toml"
-        f.write_text(scenario(CHECK_STEPS))
-        csv = pathlib.Path(d) / "lattice.csv"
-        out = subprocess.run([str(ROOT / "target/release/fov"), "run", str(f), "--no-log", "--json",
-                              "--threads", "1", "--csv", str(csv), "--log-every",
-                              str(CHECK_STEPS)], check=True, capture_output=True, text=True).stdout
-        summary = json.loads(out)
-        rows = csv.read_text().splitlines()
-        init = np.array([float(v) for v in rows[1].split(",")[1:]])
-        poses = np.array([float(v) for v in rows[-1].split(",")[1:]])
-        assert float(rows[-1].split(",")[0]) == CHECK_STEPS * numpy_full.DT
-        sw = numpy_full.FullSwarm(*lattice())
-        if not np.array_equal(sw.state()[:3 * n], init):
-            print("lattice: the peer's initial poses differ from fov's")
-            ok = False
-        sw.run(CHECK_STEPS)
-        got = sw.state()
-        gains = {(t - 1, h - 1): k for t, h, k in summary["gains_final"]}
-        ref_k = np.array([gains[(int(t), int(h))] for t, h in zip(sw.tail, sw.head)])
-        print(f"lattice, {n} robots, {sw.m} edges, after {CHECK_STEPS} steps (fov run --csv):")
-        ok &= report("poses (x, y, theta)", got[:3 * n], poses)
-        ok &= report("gains k", got[3 * n:3 * n + sw.m], ref_k)
-        rust_lost = summary["first_edge_loss"] is not None
-        print(f"  edges lost (true positions): {sw.lost}, fov: {'some' if rust_lost else 'none'}")
-        ok &= (sw.lost > 0) == rust_lost
+        for n, offsets in ((N, False), (OFFSET_ROBOTS, True)):
+            ok &= check_lattice(d, n, offsets)
     return ok
+
+
+def check_lattice(d, n, offsets):
+    """The lattice of `lattice(n, offsets)` against `fov run`: final poses and gains."""
+    f = pathlib.Path(d) / "lattice.toml"
+    f.write_text(scenario(CHECK_STEPS, n, offsets))
+    csv = pathlib.Path(d) / "lattice.csv"
+    out = subprocess.run([str(ROOT / "target/release/fov"), "run", str(f), "--no-log", "--json",
+                          "--threads", "1", "--csv", str(csv), "--log-every", str(CHECK_STEPS)],
+                         check=True, capture_output=True, text=True).stdout
+    summary = json.loads(out)
+    rows = csv.read_text().splitlines()
+    init = np.array([float(v) for v in rows[1].split(",")[1:]])
+    poses = np.array([float(v) for v in rows[-1].split(",")[1:]])
+    assert float(rows[-1].split(",")[0]) == CHECK_STEPS * numpy_full.DT
+    sw = numpy_full.FullSwarm(*lattice(n, offsets))
+    ok = True
+    if not np.array_equal(sw.state()[:3 * n], init):
+        print("lattice: the peer's initial poses differ from fov's")
+        ok = False
+    idle = 0
+    for _ in range(CHECK_STEPS):
+        sw.step()
+        idle = max(idle, int(np.count_nonzero(sw.inact)))
+    got = sw.state()
+    gains = {(t - 1, h - 1): k for t, h, k in summary["gains_final"]}
+    ref_k = np.array([gains[(int(t), int(h))] for t, h in zip(sw.tail, sw.head)])
+    what = f", offset estimates on {len(offset_robots(n))} robots" if offsets else ""
+    print(f"lattice, {n} robots, {sw.m} edges{what}, after {CHECK_STEPS} steps (fov run --csv):")
+    ok &= report("poses (x, y, theta)", got[:3 * n], poses)
+    ok &= report("gains k", got[3 * n:3 * n + sw.m], ref_k)
+    rust_lost = summary["first_edge_loss"] is not None
+    print(f"  edges not acting in the law: at most {idle} in a step; edges lost (true"
+          f" positions): {sw.lost}, fov: {'some' if rust_lost else 'none'}")
+    return ok and (sw.lost > 0) == rust_lost
 
 
 def main():
@@ -160,26 +198,39 @@ def main():
     if rounds == 0:
         return
     # Steps per measurement for about `seconds` each, from rough rates (robot-steps/s).
-    steps = {"rust": max(50, int(seconds * 5e6 / N)), "numpy": max(20, int(seconds * 3e6 / N))}
+    rough = {"chain": {"rust": 8e6, "numpy": 4e6}, "lattice": {"rust": 4e6, "numpy": 1.5e6}}
+    with tempfile.TemporaryDirectory() as d:
+        for kind, make in (("chain", chain), ("lattice", lattice)):
+            steps = {k: max(20, int(seconds * r / N)) for k, r in rough[kind].items()}
+            f = pathlib.Path(d) / "lattice.toml"
+            f.write_text(scenario(steps["rust"]))
 
-    def numpy_rate():
-        sw = numpy_full.FullSwarm(*chain()).run(5)
-        t0 = time.perf_counter()
-        sw.run(steps["numpy"])
-        return N * steps["numpy"] / (time.perf_counter() - t0)
+            def rust(kind=kind, steps=steps, f=f):
+                if kind == "chain":
+                    return step_rate(steps["rust"])
+                out = subprocess.run([str(ROOT / "target/release/fov"), "run", str(f), "--no-log",
+                                      "--json", "--threads", "1"], check=True,
+                                     capture_output=True, text=True).stdout
+                return N * steps["rust"] / json.loads(out)["wall_s"]
 
-    variants = {"rust": lambda: step_rate(steps["rust"]), "numpy": numpy_rate}
-    rates = {k: [] for k in variants}
-    for r in range(rounds):
-        for k in (list(variants) if r % 2 == 0 else list(reversed(variants))):
-            rates[k].append(variants[k]())
-    print(f"\nchain, full step: robot-steps/s, median of {rounds} rounds [smallest, largest]")
-    for k, v in rates.items():
-        print(f"  {k:6} {statistics.median(v):.3e} [{min(v):.2e}, {max(v):.2e}]")
-    q = [a / b for a, b in zip(rates["rust"], rates["numpy"])]
-    print(f"ratio within each round, Rust 1 thread / NumPy: {statistics.median(q):.2f}"
-          f" [{min(q):.2f}, {max(q):.2f}]")
+            def numpy_rate(make=make, steps=steps):
+                sw = numpy_full.FullSwarm(*make()).run(5)
+                t0 = time.perf_counter()
+                sw.run(steps["numpy"])
+                return N * steps["numpy"] / (time.perf_counter() - t0)
 
+            variants = {"rust": rust, "numpy": numpy_rate}
+            rates = {k: [] for k in variants}
+            for r in range(rounds):
+                for k in (list(variants) if r % 2 == 0 else list(reversed(variants))):
+                    rates[k].append(variants[k]())
+            print(f"\n{kind}, full step: robot-steps/s, median of {rounds} rounds"
+                  " [smallest, largest]")
+            for k, v in rates.items():
+                print(f"  {k:6} {statistics.median(v):.3e} [{min(v):.2e}, {max(v):.2e}]")
+            q = [a / b for a, b in zip(rates["rust"], rates["numpy"])]
+            print(f"{kind}: ratio within each round, Rust 1 thread / NumPy:"
+                  f" {statistics.median(q):.2f} [{min(q):.2f}, {max(q):.2f}]")
 
 if __name__ == "__main__":
     main()

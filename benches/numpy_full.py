@@ -99,6 +99,16 @@ class Ramp:
         return self.slope * t_s
 
 
+class Constant:
+    """delta(t) = value on both axes."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def __call__(self, t_s):
+        return self.value
+
+
 def full_chain(n, spacing=4.0):
     """Poses, edges, leader velocity (robot, vx, vy, yaw rate) and faults of `full_swarm_with`:
     faults as (robots, signal) groups, actuator and sensor; a robot's faults of one kind add up
@@ -215,7 +225,8 @@ class FullSwarm:
             b[pos_pair] = self.ph
             self.pair_seq = [OrderedSum(b, {"self": _as_slice(pos_self),
                                             "pair": _as_slice(pos_pair)}, m) for _ in range(3)]
-            self.pairs = {nm: np.empty(p) for nm in ("tx", "ty", "tt", "df", "w1", "w2")}
+            self.pairs = {nm: np.empty(p) for nm in ("tx", "ty", "tt", "df", "w1", "w2", "rhx",
+                                                      "rhy", "kj", "a", "b")}
         # The observer's gains F1 + F2 and F1 (diagonal here: their zeros add nothing).
         self.fs, self.f1 = F1 + F2, F1
         self.diag = not (self.fs[0, 1] or self.fs[1, 0] or self.f1[0, 1] or self.f1[1, 0])
@@ -229,7 +240,7 @@ class FullSwarm:
 
     # -- helpers -------------------------------------------------------------------------------
 
-    def _edge_pair(self, a, out_t, out_h, tmp):
+    def _edge_pair(self, a, out_t, out_h):
         """a[tail] into out_t and a[head] into out_h (views of `a` for the chain)."""
         if self.slices:
             ts, hs = self.slices
@@ -561,24 +572,34 @@ class FullSwarm:
             np.negative(tpx, out=tpx)
             np.negative(tpy, out=tpy)
         else:
+            # Every pair (h, j) of out-edges of one tail: rho of h, the model and gain of j.
             ph, pj, P = self.ph, self.pj, self.pairs
-            w1, w2 = P["w1"], P["w2"]
-            rho_hx, rho_hy = rhox[ph], rhoy[ph]
-            kj = k[pj]
-            np.multiply(D00[pj], rho_hx, out=P["tx"])
-            np.multiply(D01[pj], rho_hy, out=w1)
+            w1, w2, ga, gb = P["w1"], P["w2"], P["a"], P["b"]
+            rho_hx, rho_hy, kj = P["rhx"], P["rhy"], P["kj"]
+            np.take(rhox, ph, out=rho_hx)
+            np.take(rhoy, ph, out=rho_hy)
+            np.take(k, pj, out=kj)
+            np.take(D00, pj, out=ga)
+            np.take(D01, pj, out=gb)
+            np.multiply(ga, rho_hx, out=P["tx"])
+            np.multiply(gb, rho_hy, out=w1)
             P["tx"] += w1
             P["tx"] *= kj
-            np.multiply(D01[pj], rho_hx, out=P["ty"])
-            np.multiply(D11[pj], rho_hy, out=w1)
+            np.take(D11, pj, out=ga)
+            np.multiply(gb, rho_hx, out=P["ty"])
+            np.multiply(ga, rho_hy, out=w1)
             P["ty"] += w1
             P["ty"] *= kj
-            np.multiply(rho_hx, mx[pj], out=P["df"])
-            np.multiply(rho_hy, my[pj], out=w1)
+            np.take(mx, pj, out=ga)
+            np.take(my, pj, out=gb)
+            np.multiply(rho_hx, ga, out=P["df"])
+            np.multiply(rho_hy, gb, out=w1)
             P["df"] += w1
             df[:] = np.bincount(pj, P["df"], minlength=m)
-            np.multiply(tx[pj], rho_hx, out=w1)
-            np.multiply(ty[pj], rho_hy, out=w2)
+            np.take(tx, pj, out=ga)
+            np.take(ty, pj, out=gb)
+            np.multiply(ga, rho_hx, out=w1)
+            np.multiply(gb, rho_hy, out=w2)
             w1 += w2
             np.multiply(kj, w1, out=P["tt"])
             for seq, own, pair in zip(self.pair_seq, (gpx, gpy, gth0), ("tx", "ty", "tt")):
@@ -610,7 +631,7 @@ class FullSwarm:
         np.negative(beta, out=beta)
         with np.errstate(divide="ignore", invalid="ignore"):
             beta /= self.deg                    # beta_v / deg_v (unused where deg_v = 0)
-        bt, bh = self._edge_pair(beta, t1, t2, None)
+        bt, bh = self._edge_pair(beta, t1, t2)
         # alpha, gamma, c, w, k_dot per edge.
         alpha, kdot, vbar = self.alpha, self.kdot, self.vbar
         np.add(vbar, df, out=alpha)
