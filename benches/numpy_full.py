@@ -357,7 +357,8 @@ class FullSwarm:
                 np.multiply(ny, ny, out=t2)
                 t2 *= t1
                 h11 += t2
-                # H_ptheta += n (-(s6 dd)) + (J n) w: x -= n_x s6 dd + n_y w, y += n_x w - n_y s6 dd.
+                # H_ptheta += n (-(s6 dd)) + (J n) w:
+                # x -= n_x s6 dd + n_y w, y += n_x w - n_y s6 dd.
                 t1 *= d                            # s6 dd
                 np.multiply(nx, t1, out=t2)
                 np.multiply(ny, t3, out=t4)
@@ -456,7 +457,8 @@ class FullSwarm:
         self.ey -= self.dhy
         fs, f1 = self.fs, self.f1
         if self.diag:
-            for a, b, e, j in ((self.pbdx, self.dhdx, self.ex, 0), (self.pbdy, self.dhdy, self.ey, 1)):
+            for a, b, e, j in ((self.pbdx, self.dhdx, self.ex, 0),
+                               (self.pbdy, self.dhdy, self.ey, 1)):
                 if fs[j, j] == 0.0:
                     np.copyto(a, self.ux if j == 0 else self.uy)
                 else:
@@ -465,7 +467,8 @@ class FullSwarm:
                 np.multiply(e, -f1[j, j], out=b)
         else:
             t = self.rv
-            for a, b, j, u in ((self.pbdx, self.dhdx, 0, self.ux), (self.pbdy, self.dhdy, 1, self.uy)):
+            for a, b, j, u in ((self.pbdx, self.dhdx, 0, self.ux),
+                               (self.pbdy, self.dhdy, 1, self.uy)):
                 np.multiply(self.ex, fs[j, 0], out=a)
                 np.multiply(self.ey, fs[j, 1], out=t)
                 a += t
