@@ -8,7 +8,9 @@ fault 1.5 sin(2 pi t) on both axes of every follower and a sensor ramp 0.2 t on 
 every 10th robot; the resilient observer with F1 = -F2 = -2 I (reading (b): the robot is driven
 by u_bar); adaptive gains in the regularized mode (k(0) = 1, eps_alpha = 1e-10, w_max = 100,
 projected onto [0.05, 20] after each step); explicit Euler, dt = 0.01 s. Any graph whose edges
-are sorted by (tail, head) runs (`FullSwarm`), with any out-degrees.
+are sorted by (tail, head) runs (`FullSwarm`), with any out-degrees, one velocity leader and
+faults of the signals `Sine`, `Ramp` and `Constant`. F1 and F2 are 2x2 matrices; the diagonal
+ones (the default) are what `compare_full.py` checks against Rust.
 
 The state is s_v = (x_v, y_v, theta_v) per robot, k_e per edge, and the observer's p_bar_v and
 delta_hat_v per robot. One step at t = k dt, on whole preallocated arrays (`out=`, in-place):
