@@ -17,55 +17,64 @@ impl Dynamics {
     pub fn monitor(&self, t_s: f64, x: &[f64], x_dot: &[f64], ws: &Workspace, mon: &mut Monitor) {
         let lay = self.layout;
         let (n, m) = (lay.n, self.graph.edge_count());
-        let adaptive = self.cfg.adaptive.is_some();
-        let gains = lay.gains.map(|o| &x[o..o + m]);
-        let mut v_hat = 0.0;
-        for e in 0..m {
-            if ws.acting[e] {
-                let k = gains.map_or(1.0, |g| g[e]);
-                v_hat += k * ws.terms.value[e];
-            }
-        }
+        // Cut to their lengths once: the loops below zip them, with no index to check.
+        let (acting, value) = (&ws.acting[..m], &ws.terms.value[..m]);
+        let robots = ws.node_b[..n]
+            .iter()
+            .zip(&ws.node_bp[..n])
+            .zip(ws.s_dot[..n].iter().zip(&ws.u_ext[..n]));
         let mut v_dot = 0.0;
         let mut p_ext = 0.0;
         let mut diss = 0.0;
-        for v in 0..n {
-            let mut grad = ws.node_b[v];
-            if adaptive {
-                grad += ws.adaptive.grad_s_f[v];
-            }
-            let [vd, pe, di] =
-                robot_monitor_terms(grad, ws.node_b[v], ws.node_bp[v], ws.s_dot[v], ws.u_ext[v]);
+        let mut add = |grad, b, bp, s_dot, u_ext| {
+            let [vd, pe, di] = robot_monitor_terms(grad, b, bp, s_dot, u_ext);
             v_dot += vd;
             p_ext += pe;
             diss += di;
+        };
+        if self.cfg.adaptive.is_some() {
+            for (((&b, &bp), (&sd, &ue)), &gf) in robots.zip(&ws.adaptive.grad_s_f[..n]) {
+                add(b + gf, b, bp, sd, ue);
+            }
+        } else {
+            for ((&b, &bp), (&sd, &ue)) in robots {
+                add(b, b, bp, sd, ue);
+            }
         }
-        let mut v_total = v_hat;
+        let mut v_hat = 0.0;
         if let (Some(st), Some(o)) = (ws.adaptive_stats, lay.gains) {
+            // One pass over the edges for V̂, the gains' terms of V̇, |∇_k F|² and Σ|c_e|, each
+            // its own sum in edge order (Σ|c_e| from −0, as `Iterator::sum` starts).
+            let (k, k_dot) = (&x[o..o + m], &x_dot[o..o + m]);
+            let (df_dk, c) = (&ws.adaptive.df_dk[..m], &ws.adaptive.c[..m]);
             let mut gk2 = 0.0;
-            for (e, &acting) in ws.acting.iter().enumerate() {
-                if acting {
-                    let kd = x_dot[o + e];
-                    v_dot += (ws.terms.value[e] + ws.adaptive.df_dk[e]) * kd;
-                    gk2 += ws.adaptive.df_dk[e] * ws.adaptive.df_dk[e];
+            let mut c_abs = -0.0;
+            let edges = acting.iter().zip(value).zip(k.iter().zip(k_dot));
+            for (((&a, &ve), (&ke, &kd)), (&df, &ce)) in edges.zip(df_dk.iter().zip(c)) {
+                if a {
+                    v_hat += ke * ve;
+                    v_dot += (ve + df) * kd;
+                    gk2 += df * df;
+                    c_abs += ce.abs();
                 }
             }
             mon.grad_k_f_sq = gk2;
-            mon.cancellation_scale = ws
-                .acting
-                .iter()
-                .zip(&ws.adaptive.c)
-                .filter(|(a, _)| **a)
-                .map(|(_, c)| c.abs())
-                .sum();
-            v_total += st.cost_f;
+            mon.cancellation_scale = c_abs;
             mon.cost_f = st.cost_f;
             mon.cost_f_reducible = st.cost_f_reducible;
             mon.cancellation_residual = st.cancellation_residual;
             mon.w_clamped = st.clamped;
+            mon.v = v_hat + st.cost_f;
+        } else {
+            let k = lay.gains.map(|o| &x[o..o + m]);
+            for (e, (&a, &ve)) in acting.iter().zip(value).enumerate() {
+                if a {
+                    v_hat += k.map_or(1.0, |g| g[e]) * ve;
+                }
+            }
+            mon.v = v_hat;
         }
         mon.t_s = t_s;
-        mon.v = v_total;
         mon.v_dot = v_dot;
         mon.p_ext = p_ext;
         mon.dissipation = diss;
@@ -159,15 +168,27 @@ impl Dynamics {
             }
         };
         after_first(self, &stages.k[0], ws);
-        match self.cfg.integrator {
+        // Whether every entry of `x_next` is below the limit, folded into the pass that writes
+        // it (`&` of every entry's test, so in any order and split).
+        let all = &|a: bool, b: bool| a & b;
+        let finite = match self.cfg.integrator {
             Integrator::Euler => {
                 let k1 = &stages.k[0];
-                for_chunks(par, len, &mut x_next[..], &|s, y: &mut [f64]| {
-                    let (x, k1) = (&x[s..s + y.len()], &k1[s..s + y.len()]);
-                    for ((y, &x), &k) in y.iter_mut().zip(x).zip(k1) {
-                        *y = advance(x, dt, k);
-                    }
-                });
+                map_chunks(
+                    par,
+                    len,
+                    &mut x_next[..],
+                    &|s, y: &mut [f64]| {
+                        let (x, k1) = (&x[s..s + y.len()], &k1[s..s + y.len()]);
+                        let mut below = true;
+                        for ((y, &x), &k) in y.iter_mut().zip(x).zip(k1) {
+                            *y = advance(x, dt, k);
+                            below = below_state_limit(below, y);
+                        }
+                        below
+                    },
+                    all,
+                )
             }
             Integrator::Rk4 => {
                 for (stage, c) in RK4_LATER_STAGES {
@@ -193,22 +214,22 @@ impl Dynamics {
                 }
                 let s = &stages.k;
                 let dt6 = dt / 6.0;
-                for_chunks(par, len, &mut x_next[..], &|o, y: &mut [f64]| {
-                    for (q, y) in y.iter_mut().enumerate() {
-                        let i = o + q;
-                        *y = rk4_combine(x[i], dt6, s[0][i], s[1][i], s[2][i], s[3][i]);
-                    }
-                });
+                map_chunks(
+                    par,
+                    len,
+                    &mut x_next[..],
+                    &|o, y: &mut [f64]| {
+                        let mut below = true;
+                        for (q, y) in y.iter_mut().enumerate() {
+                            let i = o + q;
+                            *y = rk4_combine(x[i], dt6, s[0][i], s[1][i], s[2][i], s[3][i]);
+                            below = below_state_limit(below, y);
+                        }
+                        below
+                    },
+                    all,
+                )
             }
-        }
-        let finite = if par {
-            use rayon::prelude::*;
-            x_next
-                .par_iter()
-                .fold(|| true, below_state_limit)
-                .reduce(|| true, |a, b| a & b)
-        } else {
-            x_next.iter().fold(true, below_state_limit)
         };
         if !finite {
             return Err(StepError::NonFinite { t_s });
@@ -230,42 +251,62 @@ impl Dynamics {
         ws: &mut Workspace,
         inside: &mut [bool],
     ) -> (usize, Option<usize>) {
+        let keep = self.cfg.monitor;
+        let t = if keep {
+            self.inside_tests::<true>(x, ws, inside)
+        } else {
+            self.inside_tests::<false>(x, ws, inside)
+        };
+        ws.state_extremes = keep.then_some(t.extremes);
+        (t.lost, t.first)
+    }
+
+    /// [`Dynamics::update_inside`] with `KEEP` = whether the monitor's extremes are folded.
+    #[inline(always)]
+    fn inside_tests<const KEEP: bool>(
+        &self,
+        x: &[f64],
+        ws: &Workspace,
+        inside: &mut [bool],
+    ) -> InsideTest {
         let fov = &self.cfg.potentials.fov;
         let margin = self.cfg.edge_margin_m;
         let ld = self.cfg.potentials.lookahead_m;
-        let keep = self.cfg.monitor;
-        let lay = self.layout;
-        let (hc, hs) = (&ws.hc[..], &ws.hs[..]);
+        let n = self.layout.n;
+        // Cut to the robots once: one index check reaches a robot's cos and sin.
+        let (hc, hs) = (&ws.hc[..n], &ws.hs[..n]);
+        let pos = |i: usize| {
+            let p = &x[3 * i..3 * i + 2];
+            Vector2::new(p[0], p[1])
+        };
         let check = |start: usize, ins: &mut [bool]| {
             let mut t = InsideTest::default();
-            for (k, slot) in ins.iter_mut().enumerate() {
-                let e = start + k;
-                let (i, j) = (self.tail[e], self.head[e]);
+            let end = start + ins.len();
+            let pairs = self.tail[start..end].iter().zip(&self.head[start..end]);
+            for (k, (slot, (&i, &j))) in ins.iter_mut().zip(pairs).enumerate() {
                 let h = Vector2::new(hc[i], hs[i]);
-                let (p_i, p_j) = (lay.pos(x, i), lay.pos(x, j));
+                let (p_i, p_j) = (pos(i), pos(j));
                 let dist = fov.side_distances_at_heading(&p_i, h, &p_j);
                 let now = inside_by_margin(&dist, margin);
-                if keep {
+                if KEEP {
                     t.extremes.add(&dist, formation_error_m(&p_i, h, &p_j, ld));
                 }
                 if *slot && !now {
                     t.lost += 1;
-                    t.first.get_or_insert(e);
+                    t.first.get_or_insert(start + k);
                 }
                 *slot = now;
             }
             t
         };
         let m = self.graph.edge_count();
-        let t = map_chunks(
+        map_chunks(
             ws.parallel && m > CHUNK,
             m,
             inside,
             &check,
             &InsideTest::join,
-        );
-        ws.state_extremes = keep.then_some(t.extremes);
-        (t.lost, t.first)
+        )
     }
 
     /// The lagged MATLAB mask: edges whose head is inside the tail's FOV at the poses

@@ -770,12 +770,9 @@ impl Dynamics {
                         StepError::AdaptiveSingular { t_s, edge, alpha }
                     }
                 })?;
-            for e in 0..m {
-                gain_out[e] = if ws.acting[e] {
-                    ws.adaptive.k_dot[e]
-                } else {
-                    0.0
-                };
+            let k_dot = ws.acting[..m].iter().zip(&ws.adaptive.k_dot[..m]);
+            for (out, (&acting, &kd)) in gain_out[..m].iter_mut().zip(k_dot) {
+                *out = if acting { kd } else { 0.0 };
             }
             ws.adaptive_stats = Some(st);
         }

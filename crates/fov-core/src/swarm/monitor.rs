@@ -48,13 +48,19 @@ pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], ws: &Workspace, mon: &mut M
     mon.min_side_distance_m = ext.min_side_distance_m;
     mon.max_formation_error_m = ext.max_formation_error_m;
     let (mut et, mut ee) = (0.0f64, 0.0f64);
-    if lay.observer.is_some() {
-        for i in 0..lay.n {
-            let measured = lay.pos(x, i) + d.sensor_total_of_stage(i, ws);
-            let p_bar = lay.p_bar(x, i).unwrap_or(measured);
-            let d_hat = lay.delta_hat(x, i).unwrap_or_else(Vector2::zeros);
+    if let Some(o) = lay.observer {
+        // The poses, p̄ and δ̂ of the state cut once, walked robot by robot.
+        let n = lay.n;
+        let poses = x[..3 * n].chunks_exact(3);
+        let (p_bar, d_hat) = x[o..o + 4 * n].split_at(2 * n);
+        let robots = poses.zip(p_bar.chunks_exact(2).zip(d_hat.chunks_exact(2)));
+        for (i, (s, (pb, dh))) in robots.enumerate() {
+            let p = Vector2::new(s[0], s[1]);
+            let measured = p + d.sensor_total_of_stage(i, ws);
+            let p_bar = Vector2::new(pb[0], pb[1]);
+            let d_hat = Vector2::new(dh[0], dh[1]);
             et = et.max((measured - p_bar - d_hat).norm());
-            ee = ee.max((lay.pos(x, i) - p_bar).norm());
+            ee = ee.max((p - p_bar).norm());
         }
     }
     mon.max_e_tilde_m = et;
