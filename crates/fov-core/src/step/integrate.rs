@@ -219,10 +219,14 @@ impl Dynamics {
                     len,
                     &mut x_next[..],
                     &|o, y: &mut [f64]| {
+                        // The part's entries of x and of the four stages, zipped.
+                        let r = o..o + y.len();
+                        let (k1, k2) = (&s[0][r.clone()], &s[1][r.clone()]);
+                        let (k3, k4) = (&s[2][r.clone()], &s[3][r.clone()]);
+                        let stages = k1.iter().zip(k2).zip(k3.iter().zip(k4));
                         let mut below = true;
-                        for (q, y) in y.iter_mut().enumerate() {
-                            let i = o + q;
-                            *y = rk4_combine(x[i], dt6, s[0][i], s[1][i], s[2][i], s[3][i]);
+                        for ((y, &x), ((&a, &b), (&c, &d))) in y.iter_mut().zip(&x[r]).zip(stages) {
+                            *y = rk4_combine(x, dt6, a, b, c, d);
                             below = below_state_limit(below, y);
                         }
                         below
@@ -313,8 +317,8 @@ impl Dynamics {
     /// `prev_pose` of the step before.
     pub(crate) fn lagged_mask(&self, prev_pose: &[f64], mask: &mut [bool]) {
         let fov = &self.cfg.potentials.fov;
-        for (e, slot) in mask.iter_mut().enumerate() {
-            let (i, j) = (self.tail[e], self.head[e]);
+        let pairs = self.tail.iter().zip(&self.head);
+        for (slot, (&i, &j)) in mask.iter_mut().zip(pairs) {
             let p = prev_pose;
             *slot = fov.contains(
                 &Vector2::new(p[3 * i], p[3 * i + 1]),
