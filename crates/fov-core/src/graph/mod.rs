@@ -200,6 +200,18 @@ impl DiGraph {
         &self.in_edge[self.in_start[v]..self.in_start[v + 1]]
     }
 
+    /// Every in-edge index grouped by head: robot v's [`DiGraph::in_edges`] are
+    /// `in_edge_list()[in_range(v)]`.
+    #[inline]
+    pub(crate) fn in_edge_list(&self) -> &[usize] {
+        &self.in_edge
+    }
+
+    /// Where robot v's in-edges lie in [`DiGraph::in_edge_list`].
+    pub(crate) fn in_range(&self, v: usize) -> std::ops::Range<usize> {
+        self.in_start[v]..self.in_start[v + 1]
+    }
+
     /// Out-neighbours N_v⁺ = {j : (v, j) ∈ E}, ascending.
     pub fn out_neighbors(&self, v: usize) -> impl Iterator<Item = usize> + '_ {
         self.edges[self.out_edges(v)].iter().map(|e| e.head)

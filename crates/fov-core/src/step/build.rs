@@ -129,10 +129,12 @@ impl Dynamics {
             Some(lag) if lag + fused::BLOCK_ROBOTS <= MON_RING => MON_RING - 1,
             _ => usize::MAX,
         };
-        let in_before_out = (0..n)
+        let gather_ranges = (0..n)
             .map(|v| {
-                let start = graph.out_edges(v).start;
-                graph.in_edges(v).partition_point(|&e| e < start)
+                let out = graph.out_edges(v);
+                let ins = graph.in_range(v);
+                let before = graph.in_edges(v).partition_point(|&e| e < out.start);
+                [out.start, out.end, ins.start, ins.start + before, ins.end]
             })
             .collect();
         let d = Self {
@@ -154,7 +156,7 @@ impl Dynamics {
             ready_edge,
             mon_ready,
             mon_slot_mask,
-            in_before_out,
+            gather_ranges,
             substitute: vec![None; m],
             substitutes_on: 0,
         };

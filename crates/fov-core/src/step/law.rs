@@ -60,14 +60,6 @@ impl<T: AsRef<[f64]>> EdgeTerms<T> {
     }
 }
 
-impl EdgeTerms<&[f64]> {
-    /// The gradient of edge e, $(\partial_x \bar V_e, \partial_y \bar V_e, \partial_\theta \bar V_e)$.
-    #[inline(always)]
-    pub(super) fn grad(&self, e: usize) -> Vector3<f64> {
-        Vector3::new(self.gx[e], self.gy[e], self.gth[e])
-    }
-}
-
 impl Split for EdgeTerms<&mut [f64]> {
     #[inline]
     fn split_at(self, mid: usize) -> (Self, Self) {
@@ -152,12 +144,64 @@ pub(super) fn edge_model(
     }
 }
 
-/// The k-weighted tail gradient $\xi_e = k_e \nabla_{s_{tail}} \bar V_e$ (gain 1 without
-/// adaptive gains).
-#[inline(always)]
-fn xi(terms: &EdgeTerms<&[f64]>, gains: Option<&[f64]>, e: usize) -> Vector3<f64> {
-    let k = gains.map_or(1.0, |g| g[e]);
-    terms.grad(e) * k
+/// The per-edge arrays the gather reads: whether each edge acts, its gradient and its gain.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct GatherView<'a> {
+    acting: &'a [bool],
+    gx: &'a [f64],
+    gy: &'a [f64],
+    gth: &'a [f64],
+    gains: Option<&'a [f64]>,
+}
+
+impl<'a> GatherView<'a> {
+    /// The arrays as they are (each index checked against each array).
+    #[inline(always)]
+    pub(super) fn new(
+        acting: &'a [bool],
+        terms: &EdgeTerms<&'a [f64]>,
+        gains: Option<&'a [f64]>,
+    ) -> Self {
+        Self {
+            acting,
+            gx: terms.gx,
+            gy: terms.gy,
+            gth: terms.gth,
+            gains,
+        }
+    }
+
+    /// The arrays cut to the length of `acting` (the edge count), so that one bounds check of
+    /// an edge index covers all of them; for a pass over many robots.
+    ///
+    /// # Panics
+    /// If an array is shorter than `acting`.
+    #[inline(always)]
+    pub(super) fn cut(
+        acting: &'a [bool],
+        terms: &EdgeTerms<&'a [f64]>,
+        gains: Option<&'a [f64]>,
+    ) -> Self {
+        let m = acting.len();
+        Self {
+            acting,
+            gx: &terms.gx[..m],
+            gy: &terms.gy[..m],
+            gth: &terms.gth[..m],
+            gains: gains.map(|g| &g[..m]),
+        }
+    }
+
+    /// The k-weighted tail gradient $\xi_e = k_e \nabla_{s_{tail}} \bar V_e$ of edge e (gain 1
+    /// without adaptive gains), `None` when the edge does not act.
+    #[inline(always)]
+    fn xi(&self, e: usize) -> Option<Vector3<f64>> {
+        if !self.acting[e] {
+            return None;
+        }
+        let k = self.gains.map_or(1.0, |g| g[e]);
+        Some(Vector3::new(self.gx[e], self.gy[e], self.gth[e]) * k)
+    }
 }
 
 /// Adds out-edge e's $\xi_e$ to its tail's $(B_+\xi)$ (or $(B\xi)$).
@@ -184,21 +228,31 @@ impl Dynamics {
         gains: Option<&[f64]>,
         v: usize,
     ) -> (Vector3<f64>, Vector3<f64>) {
+        self.gather_view::<B>(&GatherView::new(acting, terms, gains), v)
+    }
+
+    /// [`Dynamics::gather`] from a [`GatherView`].
+    #[inline(always)]
+    pub(super) fn gather_view<const B: bool>(
+        &self,
+        edges: &GatherView<'_>,
+        v: usize,
+    ) -> (Vector3<f64>, Vector3<f64>) {
         let g = &self.graph;
         let mut b = Vector3::zeros();
         let mut bp = Vector3::zeros();
-        let out_e = g.out_edges(v);
-        let (before, after) = g.in_edges(v).split_at(self.in_before_out[v]);
+        let [o0, o1, i0, i1, i2] = self.gather_ranges[v];
+        let ins = g.in_edge_list();
+        let (before, after) = (&ins[i0..i1], &ins[i1..i2]);
         if B {
             for &e in before {
-                if acting[e] {
-                    gather_in(&mut b, xi(terms, gains, e));
+                if let Some(xi) = edges.xi(e) {
+                    gather_in(&mut b, xi);
                 }
             }
         }
-        for e in out_e {
-            if acting[e] {
-                let xi = xi(terms, gains, e);
+        for e in o0..o1 {
+            if let Some(xi) = edges.xi(e) {
                 gather_out(&mut bp, xi);
                 if B {
                     gather_out(&mut b, xi);
@@ -207,8 +261,8 @@ impl Dynamics {
         }
         if B {
             for &e in after {
-                if acting[e] {
-                    gather_in(&mut b, xi(terms, gains, e));
+                if let Some(xi) = edges.xi(e) {
+                    gather_in(&mut b, xi);
                 }
             }
         }

@@ -109,7 +109,8 @@ impl FaultIndex {
         if self.fault.is_empty() {
             return v;
         }
-        for &k in &self.fault[self.start[i]..self.start[i + 1]] {
+        let range = &self.start[i..i + 2];
+        for &k in &self.fault[range[0]..range[1]] {
             v += values[k];
         }
         v

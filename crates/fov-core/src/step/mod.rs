@@ -168,9 +168,10 @@ pub struct Dynamics {
     /// the cache when every robot's terms are due within `MON_RING - 8` robots of it, else
     /// `usize::MAX` (every robot its own slot).
     mon_slot_mask: usize,
-    /// `in_before_out[v]`: how many in-edges of v come before its out-edges in the sorted edge
-    /// order (those with a tail below v), for the gather's fixed order.
-    in_before_out: Vec<usize>,
+    /// For the gather's fixed order, robot v's edges in one place: `[o0, o1, i0, i1, i2]`, its
+    /// out-edges `o0..o1` and its in-edges `graph.in_edge_list()[i0..i2]`, of which those at
+    /// `i0..i1` come before its out-edges in the sorted edge order (a tail below v).
+    gather_ranges: Vec<[usize; 5]>,
     /// Per edge: the broadcast form the law reads instead of the camera under a reaction
     /// ([`Dynamics::set_substitute`]), and how many edges have one.
     substitute: Vec<Option<Substitute>>,
@@ -629,14 +630,17 @@ impl Dynamics {
     /// Unit headings $h_i = (\cos\theta_i, \sin\theta_i)$ of the state `x` into the workspace.
     pub(crate) fn headings(&self, x: &[f64], ws: &mut Workspace) {
         let n = self.layout.n;
+        let (poses, _) = x[..3 * n].as_chunks::<3>();
         let data = (&mut ws.hc[..], &mut ws.hs[..]);
         for_chunks(ws.parallel, n, data, &|start,
                                            (hc, hs): (
             &mut [f64],
             &mut [f64],
         )| {
-            for k in 0..hc.len() {
-                let h = self.unit_heading(x[3 * (start + k) + 2]);
+            let poses = &poses[start..start + hc.len()];
+            let hs = &mut hs[..hc.len()];
+            for (k, pose) in poses.iter().enumerate() {
+                let h = self.unit_heading(pose[2]);
                 hc[k] = h.x;
                 hs[k] = h.y;
             }
@@ -653,20 +657,35 @@ impl Dynamics {
             return;
         }
         let fault_v = &ws.fault_v[..];
+        let (poses, _) = x[..3 * n].as_chunks::<3>();
+        // The observer's estimates p̄ when it runs, else the measured positions.
+        let p_bar = self
+            .layout
+            .observer
+            .map(|o| x[o..o + 2 * n].as_chunks::<2>().0);
         let data = (&mut ws.px[..], &mut ws.py[..]);
         for_chunks(ws.parallel, n, data, &|start,
                                            (px, py): (
             &mut [f64],
             &mut [f64],
         )| {
-            for k in 0..px.len() {
-                let i = start + k;
-                let p = match self.layout.p_bar(x, i) {
-                    Some(p) => p,
-                    None => self.layout.pos(x, i) + self.sensor.total_from(fault_v, i),
-                };
-                px[k] = p.x;
-                py[k] = p.y;
+            let len = px.len();
+            let py = &mut py[..len];
+            match p_bar {
+                Some(p_bar) => {
+                    for (k, p) in p_bar[start..start + len].iter().enumerate() {
+                        px[k] = p[0];
+                        py[k] = p[1];
+                    }
+                }
+                None => {
+                    for (k, pose) in poses[start..start + len].iter().enumerate() {
+                        let p = Vector2::new(pose[0], pose[1])
+                            + self.sensor.total_from(fault_v, start + k);
+                        px[k] = p.x;
+                        py[k] = p.y;
+                    }
+                }
             }
         });
     }

@@ -2,7 +2,7 @@
 //! robots through the CSR adjacency, in the fixed order of the module docs, then each robot's
 //! input, leader input, faults and observer.
 
-use super::law::{ObserverRates, observer_rates};
+use super::law::{GatherView, ObserverRates, observer_rates};
 use super::*;
 
 /// The per-robot outputs of phase 3 for one chunk: (B ξ), (B₊ ξ), ṡ, u_ext, and the pose,
@@ -56,23 +56,58 @@ impl Dynamics {
         d: NodeOut<'_>,
     ) {
         let (node_b, node_bp, s_dot, u_ext_out, pose_out, pbar_out, dhat_out) = d;
-        let (pose_out, pbar_out, dhat_out) = (pose_out.0, pbar_out.0, dhat_out.0);
         let cfg = &self.cfg;
         let lay = self.layout;
         let g = &self.graph;
-        let terms = ws.terms.view();
-        for k in 0..node_b.len() {
+        let len = node_b.len();
+        let robots = start..start + len;
+        // Every per-robot slice cut to the chunk's `len` robots (and every per-edge one to the
+        // edge count), so that the loop's indices need no bounds checks.
+        let (poses, _) = x[..3 * lay.n].as_chunks::<3>();
+        let poses = &poses[robots.clone()];
+        let (pose_out, _) = pose_out.0.as_chunks_mut::<3>();
+        let pose_out = &mut pose_out[..len];
+        let leader_of = &self.leader_of[robots.clone()];
+        let (hc, hs) = (&ws.hc[robots.clone()], &ws.hs[robots]);
+        let (node_b, node_bp, s_dot, u_ext_out) = if KEEP {
+            (
+                &mut node_b[..len],
+                &mut node_bp[..len],
+                &mut s_dot[..len],
+                &mut u_ext_out[..len],
+            )
+        } else {
+            (&mut [][..], &mut [][..], &mut [][..], &mut [][..])
+        };
+        // The observer's state (p̄, δ̂) of the chunk's robots and their rates.
+        let mut obs_parts = None;
+        if OBSERVER && let (Some(obs), Some(o)) = (&cfg.observer, lay.observer) {
+            let n = lay.n;
+            let (p_bar, _) = x[o..o + 2 * n].as_chunks::<2>();
+            let (d_hat, _) = x[o + 2 * n..o + 4 * n].as_chunks::<2>();
+            let (pbar_out, _) = pbar_out.0.as_chunks_mut::<2>();
+            let (dhat_out, _) = dhat_out.0.as_chunks_mut::<2>();
+            obs_parts = Some((
+                obs,
+                &p_bar[start..start + len],
+                &d_hat[start..start + len],
+                &mut pbar_out[..len],
+                &mut dhat_out[..len],
+            ));
+        }
+        let edges = GatherView::cut(&ws.acting, &ws.terms.view(), gains);
+        for k in 0..len {
             let i = start + k;
             // Gather in the sorted edge order (module docs): (B ξ) too only with `KEEP`.
-            let (b, bp) = self.gather::<KEEP>(&ws.acting, &terms, gains, i);
+            let (b, bp) = self.gather_view::<KEEP>(&edges, i);
             if KEEP {
                 node_b[k] = b;
                 node_bp[k] = bp;
             }
 
             // Commanded input: ū_i (translation), ω_i.
-            let heading = || Vector2::new(ws.hc[i], ws.hs[i]);
-            let leader = self.leader_input(self.leader_of[i], t_s, heading);
+            let heading = || Vector2::new(hc[k], hs[k]);
+            let leader = self.leader_input(leader_of[k], t_s, heading);
             let mut u = self.commanded_input(bp, leader);
             if leader.is_some() {
                 let ins = g.in_edges(i);
@@ -112,33 +147,26 @@ impl Dynamics {
             // Applied velocity: commanded + actuator fault (+ W under reading (a)).
             let mut p_dot = self.applied_velocity(&u, &ws.fault_v, i);
             let mut law_rate = p_dot;
-            if OBSERVER && let (Some(obs), Some(o)) = (&cfg.observer, lay.observer) {
-                let p = lay.pos(x, i);
-                let p_hat = p + self.sensor.total_from(&ws.fault_v, i);
-                let p_bar = Vector2::new(x[o + 2 * i], x[o + 2 * i + 1]);
-                let dd = o + 2 * lay.n;
-                let d_hat = Vector2::new(x[dd + 2 * i], x[dd + 2 * i + 1]);
+            if OBSERVER && let Some((obs, p_bar, d_hat, pbar_out, dhat_out)) = &mut obs_parts {
+                let [px, py, _] = poses[k];
+                let p_hat = Vector2::new(px, py) + self.sensor.total_from(&ws.fault_v, i);
                 let ObserverRates {
                     w,
                     p_bar_dot,
                     d_hat_dot,
-                } = observer_rates(obs, &u, p_hat, p_bar, d_hat);
+                } = observer_rates(obs, &u, p_hat, p_bar[k].into(), d_hat[k].into());
                 if obs.drive_with_w {
                     p_dot += w;
                 }
-                pbar_out[2 * k] = p_bar_dot.x;
-                pbar_out[2 * k + 1] = p_bar_dot.y;
-                dhat_out[2 * k] = d_hat_dot.x;
-                dhat_out[2 * k + 1] = d_hat_dot.y;
+                pbar_out[k] = [p_bar_dot.x, p_bar_dot.y];
+                dhat_out[k] = [d_hat_dot.x, d_hat_dot.y];
                 // The law reads p̄ with absolute sensing; with relative sensing it reads the
                 // true relative positions, whose rate is the applied velocity.
                 if !self.relative {
                     law_rate = p_bar_dot;
                 }
             }
-            pose_out[3 * k] = p_dot.x;
-            pose_out[3 * k + 1] = p_dot.y;
-            pose_out[3 * k + 2] = u.z;
+            pose_out[k] = [p_dot.x, p_dot.y, u.z];
             if KEEP {
                 s_dot[k] = Vector3::new(law_rate.x, law_rate.y, u.z);
             }
