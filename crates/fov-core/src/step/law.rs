@@ -228,21 +228,24 @@ impl Dynamics {
         gains: Option<&[f64]>,
         v: usize,
     ) -> (Vector3<f64>, Vector3<f64>) {
-        self.gather_view::<B>(&GatherView::new(acting, terms, gains), v)
+        self.gather_view::<B>(
+            &GatherView::new(acting, terms, gains),
+            self.gather_ranges[v],
+        )
     }
 
-    /// [`Dynamics::gather`] from a [`GatherView`].
+    /// [`Dynamics::gather`] from a [`GatherView`], for the robot whose edges are `ranges`
+    /// (its entry of `gather_ranges`).
     #[inline(always)]
     pub(super) fn gather_view<const B: bool>(
         &self,
         edges: &GatherView<'_>,
-        v: usize,
+        ranges: [usize; 5],
     ) -> (Vector3<f64>, Vector3<f64>) {
-        let g = &self.graph;
         let mut b = Vector3::zeros();
         let mut bp = Vector3::zeros();
-        let [o0, o1, i0, i1, i2] = self.gather_ranges[v];
-        let ins = g.in_edge_list();
+        let [o0, o1, i0, i1, i2] = ranges;
+        let ins = self.graph.in_edge_list();
         let (before, after) = (&ins[i0..i1], &ins[i1..i2]);
         if B {
             for &e in before {

@@ -58,10 +58,11 @@ impl Layout {
     }
 }
 
-/// Faults of one target grouped by robot (CSR), in the order of the configuration.
+/// Faults of one target grouped by robot (CSR), in the order of the configuration: robot
+/// i's are `fault[a..b]` for `[a, b] = range[i]`.
 #[derive(Debug, Clone)]
 pub(super) struct FaultIndex {
-    start: Vec<usize>,
+    range: Vec<[usize; 2]>,
     fault: Vec<usize>,
 }
 
@@ -82,7 +83,8 @@ impl FaultIndex {
                 fill[f.robot] += 1;
             }
         }
-        Self { start, fault }
+        let range = start.windows(2).map(|w| [w[0], w[1]]).collect();
+        Self { range, fault }
     }
 
     /// $\sum_f \delta_f(t)$ over the faults of robot i, in configuration order (the same sum
@@ -93,7 +95,8 @@ impl FaultIndex {
         if self.fault.is_empty() {
             return v;
         }
-        for &k in &self.fault[self.start[i]..self.start[i + 1]] {
+        let [a, b] = self.range[i];
+        for &k in &self.fault[a..b] {
             v += faults[k].value(t_s);
         }
         v
@@ -105,16 +108,55 @@ impl FaultIndex {
     /// [`Dynamics::eval_faults`]: super::Dynamics::eval_faults
     #[inline(always)]
     pub(super) fn total_from(&self, values: &[Vector2<f64>], i: usize) -> Vector2<f64> {
-        let mut v = Vector2::zeros();
-        if self.fault.is_empty() {
-            return v;
-        }
-        let range = &self.start[i..i + 2];
-        for &k in &self.fault[range[0]..range[1]] {
-            v += values[k];
-        }
-        v
+        sum_of(&self.fault, &self.range, i, values)
     }
+
+    /// The faults of robots `start..start + len`, for a pass over them.
+    ///
+    /// # Panics
+    /// If a robot is out of range.
+    #[inline(always)]
+    pub(super) fn chunk(&self, start: usize, len: usize) -> FaultChunk<'_> {
+        FaultChunk {
+            range: &self.range[start..start + len],
+            fault: &self.fault,
+        }
+    }
+}
+
+/// The faults of a chunk of robots ([`FaultIndex::chunk`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct FaultChunk<'a> {
+    range: &'a [[usize; 2]],
+    fault: &'a [usize],
+}
+
+impl FaultChunk<'_> {
+    /// [`FaultIndex::total_from`] of the chunk's robot `k`: the same sum of the same numbers.
+    #[inline(always)]
+    pub(super) fn total_from(&self, values: &[Vector2<f64>], k: usize) -> Vector2<f64> {
+        sum_of(self.fault, self.range, k, values)
+    }
+}
+
+/// $\sum_f$ `values[f]` over the faults `fault[a..b]`, `[a, b] = range[k]`, in their order
+/// (zero without faults, before reading `range`).
+#[inline(always)]
+fn sum_of(
+    fault: &[usize],
+    range: &[[usize; 2]],
+    k: usize,
+    values: &[Vector2<f64>],
+) -> Vector2<f64> {
+    let mut v = Vector2::zeros();
+    if fault.is_empty() {
+        return v;
+    }
+    let [a, b] = range[k];
+    for &f in &fault[a..b] {
+        v += values[f];
+    }
+    v
 }
 
 /// A number no other list of faults of this process has: [`super::Dynamics`] takes one when

@@ -679,9 +679,9 @@ impl Dynamics {
                     }
                 }
                 None => {
+                    let sensor = self.sensor.chunk(start, len);
                     for (k, pose) in poses[start..start + len].iter().enumerate() {
-                        let p = Vector2::new(pose[0], pose[1])
-                            + self.sensor.total_from(fault_v, start + k);
+                        let p = Vector2::new(pose[0], pose[1]) + sensor.total_from(fault_v, k);
                         px[k] = p.x;
                         py[k] = p.y;
                     }

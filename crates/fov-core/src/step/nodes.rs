@@ -2,7 +2,7 @@
 //! robots through the CSR adjacency, in the fixed order of the module docs, then each robot's
 //! input, leader input, faults and observer.
 
-use super::law::{GatherView, ObserverRates, observer_rates};
+use super::law::{GatherView, ObserverRates, applied_velocity_with, observer_rates};
 use super::*;
 
 /// The per-robot outputs of phase 3 for one chunk: (B ξ), (B₊ ξ), ṡ, u_ext, and the pose,
@@ -68,6 +68,11 @@ impl Dynamics {
         let (pose_out, _) = pose_out.0.as_chunks_mut::<3>();
         let pose_out = &mut pose_out[..len];
         let leader_of = &self.leader_of[robots.clone()];
+        let gather_ranges = &self.gather_ranges[robots.clone()];
+        let (actuator, sensor) = (
+            self.actuator.chunk(start, len),
+            self.sensor.chunk(start, len),
+        );
         let (hc, hs) = (&ws.hc[robots.clone()], &ws.hs[robots]);
         let (node_b, node_bp, s_dot, u_ext_out) = if KEEP {
             (
@@ -99,7 +104,7 @@ impl Dynamics {
         for k in 0..len {
             let i = start + k;
             // Gather in the sorted edge order (module docs): (B ξ) too only with `KEEP`.
-            let (b, bp) = self.gather_view::<KEEP>(&edges, i);
+            let (b, bp) = self.gather_view::<KEEP>(&edges, gather_ranges[k]);
             if KEEP {
                 node_b[k] = b;
                 node_bp[k] = bp;
@@ -145,11 +150,11 @@ impl Dynamics {
                 }
             }
             // Applied velocity: commanded + actuator fault (+ W under reading (a)).
-            let mut p_dot = self.applied_velocity(&u, &ws.fault_v, i);
+            let mut p_dot = applied_velocity_with(&u, actuator.total_from(&ws.fault_v, k));
             let mut law_rate = p_dot;
             if OBSERVER && let Some((obs, p_bar, d_hat, pbar_out, dhat_out)) = &mut obs_parts {
                 let [px, py, _] = poses[k];
-                let p_hat = Vector2::new(px, py) + self.sensor.total_from(&ws.fault_v, i);
+                let p_hat = Vector2::new(px, py) + sensor.total_from(&ws.fault_v, k);
                 let ObserverRates {
                     w,
                     p_bar_dot,
