@@ -45,7 +45,7 @@
 //!
 //! # Files
 //!
-//! This file holds [`Dynamics`], [`Workspace`], [`Stages`] and phases 0, 1 and 4;
+//! This file holds [`Dynamics`], [`Workspace`], [`Stages`] and phases 0 and 4; `frame.rs` phase 1;
 //! `law.rs` the law once, as both evaluation orders call it (the per-edge terms and whether an
 //! edge acts, the gather, the commanded input and applied velocity, the integrators' updates);
 //! `build.rs` the validation of a configuration and the indices built from it (and the
@@ -82,6 +82,7 @@ use nalgebra::{Vector2, Vector3};
 mod build;
 mod chunks;
 mod edges;
+mod frame;
 mod fused;
 mod integrate;
 mod lanes;
@@ -627,69 +628,6 @@ impl Dynamics {
         }
     }
 
-    /// Unit headings $h_i = (\cos\theta_i, \sin\theta_i)$ of the state `x` into the workspace.
-    pub(crate) fn headings(&self, x: &[f64], ws: &mut Workspace) {
-        let n = self.layout.n;
-        let (poses, _) = x[..3 * n].as_chunks::<3>();
-        let data = (&mut ws.hc[..], &mut ws.hs[..]);
-        for_chunks(ws.parallel, n, data, &|start,
-                                           (hc, hs): (
-            &mut [f64],
-            &mut [f64],
-        )| {
-            let poses = &poses[start..start + hc.len()];
-            let hs = &mut hs[..hc.len()];
-            for (k, pose) in poses.iter().enumerate() {
-                let h = self.unit_heading(pose[2]);
-                hc[k] = h.x;
-                hs[k] = h.y;
-            }
-        });
-    }
-
-    /// Phase 1: law positions (and, unless `headings_fresh`, headings) of every robot.
-    fn frame(&self, x: &[f64], headings_fresh: bool, ws: &mut Workspace) {
-        if !headings_fresh {
-            self.headings(x, ws);
-        }
-        let n = self.layout.n;
-        if self.reads_true_positions() {
-            return;
-        }
-        let fault_v = &ws.fault_v[..];
-        let (poses, _) = x[..3 * n].as_chunks::<3>();
-        // The observer's estimates p̄ when it runs, else the measured positions.
-        let p_bar = self
-            .layout
-            .observer
-            .map(|o| x[o..o + 2 * n].as_chunks::<2>().0);
-        let data = (&mut ws.px[..], &mut ws.py[..]);
-        for_chunks(ws.parallel, n, data, &|start,
-                                           (px, py): (
-            &mut [f64],
-            &mut [f64],
-        )| {
-            let len = px.len();
-            let py = &mut py[..len];
-            match p_bar {
-                Some(p_bar) => {
-                    for (k, p) in p_bar[start..start + len].iter().enumerate() {
-                        px[k] = p[0];
-                        py[k] = p[1];
-                    }
-                }
-                None => {
-                    let sensor = self.sensor.chunk(start, len);
-                    for (k, pose) in poses[start..start + len].iter().enumerate() {
-                        let p = Vector2::new(pose[0], pose[1]) + sensor.total_from(fault_v, k);
-                        px[k] = p.x;
-                        py[k] = p.y;
-                    }
-                }
-            }
-        });
-    }
-
     /// Evaluates the vector field $\dot x = f(t, x)$ into `out` (module docs give the phases).
     ///
     /// `prev_pose` is the pose part of the state one step earlier, read only by the MATLAB
@@ -789,12 +727,9 @@ impl Dynamics {
                         StepError::AdaptiveSingular { t_s, edge, alpha }
                     }
                 })?;
-            for e in 0..m {
-                gain_out[e] = if ws.acting[e] {
-                    ws.adaptive.k_dot[e]
-                } else {
-                    0.0
-                };
+            let k_dot = &ws.adaptive.k_dot[..m];
+            for ((out, &acting), &k_dot) in gain_out.iter_mut().zip(&ws.acting[..m]).zip(k_dot) {
+                *out = if acting { k_dot } else { 0.0 };
             }
             ws.adaptive_stats = Some(st);
         }
