@@ -45,7 +45,7 @@
 //!
 //! # Files
 //!
-//! This file holds [`Dynamics`], [`Workspace`], [`Stages`] and phases 0, 1 and 4;
+//! This file holds [`Dynamics`], [`Workspace`], [`Stages`] and phases 0 and 4; `frame.rs` phase 1;
 //! `law.rs` the law once, as both evaluation orders call it (the per-edge terms and whether an
 //! edge acts, the gather, the commanded input and applied velocity, the integrators' updates);
 //! `build.rs` the validation of a configuration and the indices built from it (and the
@@ -82,6 +82,7 @@ use nalgebra::{Vector2, Vector3};
 mod build;
 mod chunks;
 mod edges;
+mod frame;
 mod fused;
 mod integrate;
 mod lanes;
@@ -168,9 +169,10 @@ pub struct Dynamics {
     /// the cache when every robot's terms are due within `MON_RING - 8` robots of it, else
     /// `usize::MAX` (every robot its own slot).
     mon_slot_mask: usize,
-    /// `in_before_out[v]`: how many in-edges of v come before its out-edges in the sorted edge
-    /// order (those with a tail below v), for the gather's fixed order.
-    in_before_out: Vec<usize>,
+    /// For the gather's fixed order, robot v's edges in one place: `[o0, o1, i0, i1, i2]`, its
+    /// out-edges `o0..o1` and its in-edges `graph.in_edge_list()[i0..i2]`, of which those at
+    /// `i0..i1` come before its out-edges in the sorted edge order (a tail below v).
+    gather_ranges: Vec<[usize; 5]>,
     /// Per edge: the broadcast form the law reads instead of the camera under a reaction
     /// ([`Dynamics::set_substitute`]), and how many edges have one.
     substitute: Vec<Option<Substitute>>,
@@ -624,51 +626,6 @@ impl Dynamics {
             Kernel::Exact => unit_heading(theta),
             Kernel::Fast => heading_fast(theta),
         }
-    }
-
-    /// Unit headings $h_i = (\cos\theta_i, \sin\theta_i)$ of the state `x` into the workspace.
-    pub(crate) fn headings(&self, x: &[f64], ws: &mut Workspace) {
-        let n = self.layout.n;
-        let data = (&mut ws.hc[..], &mut ws.hs[..]);
-        for_chunks(ws.parallel, n, data, &|start,
-                                           (hc, hs): (
-            &mut [f64],
-            &mut [f64],
-        )| {
-            for k in 0..hc.len() {
-                let h = self.unit_heading(x[3 * (start + k) + 2]);
-                hc[k] = h.x;
-                hs[k] = h.y;
-            }
-        });
-    }
-
-    /// Phase 1: law positions (and, unless `headings_fresh`, headings) of every robot.
-    fn frame(&self, x: &[f64], headings_fresh: bool, ws: &mut Workspace) {
-        if !headings_fresh {
-            self.headings(x, ws);
-        }
-        let n = self.layout.n;
-        if self.reads_true_positions() {
-            return;
-        }
-        let fault_v = &ws.fault_v[..];
-        let data = (&mut ws.px[..], &mut ws.py[..]);
-        for_chunks(ws.parallel, n, data, &|start,
-                                           (px, py): (
-            &mut [f64],
-            &mut [f64],
-        )| {
-            for k in 0..px.len() {
-                let i = start + k;
-                let p = match self.layout.p_bar(x, i) {
-                    Some(p) => p,
-                    None => self.layout.pos(x, i) + self.sensor.total_from(fault_v, i),
-                };
-                px[k] = p.x;
-                py[k] = p.y;
-            }
-        });
     }
 
     /// Evaluates the vector field $\dot x = f(t, x)$ into `out` (module docs give the phases).
