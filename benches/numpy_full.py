@@ -70,10 +70,9 @@ import time
 
 import numpy as np
 
-RANGE_M, ALPHA = 10.0, math.pi / 4
+from numpy_step import side_distances
+
 LD, S2, DT, MARGIN, KP, KTH = 5.0, 5.0, 0.01, 1e-6, 1.0, 1.0
-SA, CA = math.sin(ALPHA), math.cos(ALPHA)
-DEPTH = RANGE_M * CA
 Q_NORM_MIN_M = 1e-9
 # The default `AdaptiveConfig` (mode "regularized") and `ObserverConfig` (F1 = -F2 = -2 I).
 K_MIN, K_MAX, K_INITIAL, EPS_ALPHA, W_MAX = 0.05, 20.0, 1.0, 1e-10, 100.0
@@ -281,25 +280,8 @@ class FullSwarm:
             np.take(py, self.head, out=self.ry)
             np.take(py, self.tail, out=t1)
             self.ry -= t1
-        rx, ry = self.rx, self.ry
-        n1x, n1y, n2x, n2y = self.n1x, self.n1y, self.n2x, self.n2y
-        np.multiply(hx, SA, out=t1)
-        np.multiply(hy, CA, out=t2)
-        np.subtract(t1, t2, out=n1x)
-        np.add(t1, t2, out=n2x)
-        np.multiply(hy, SA, out=t1)
-        np.multiply(hx, CA, out=t2)
-        np.add(t1, t2, out=n1y)
-        np.subtract(t1, t2, out=n2y)
-        for nx, ny, d in ((n1x, n1y, d1), (n2x, n2y, d2)):
-            np.multiply(nx, rx, out=d)
-            np.multiply(ny, ry, out=t1)
-            d += t1
-        # delta_3 = (-h) . r + R cos a = R cos a - h . r.
-        np.multiply(hx, rx, out=d3)
-        np.multiply(hy, ry, out=t1)
-        d3 += t1
-        np.subtract(DEPTH, d3, out=d3)
+        normals = (self.n1x, self.n1y, self.n2x, self.n2y)
+        side_distances(hx, hy, self.rx, self.ry, (t1, t2), normals, (d1, d2, d3))
         return hx, hy
 
     def _inside_by_margin(self, d1, d2, d3, out):

@@ -37,6 +37,32 @@ SA, CA = math.sin(ALPHA), math.cos(ALPHA)
 DEPTH = RANGE_M * CA
 
 
+def side_distances(hx, hy, rx, ry, scratch, normals, out):
+    """The FOV's side normals and side distances of edges with tail headings (hx, hy) and
+    r = p_head - p_tail = (rx, ry), in the operations of `potentials.rs`: n1 = sa h + ca Jh,
+    n2 = sa h - ca Jh (Jh = (-h_y, h_x)) into `normals` = (n1x, n1y, n2x, n2y); delta_k = n_k . r
+    for k = 1, 2 and delta_3 = R ca - h . r into `out` = (d1, d2, d3); `scratch` = (t1, t2)."""
+    t1, t2 = scratch
+    n1x, n1y, n2x, n2y = normals
+    d1, d2, d3 = out
+    np.multiply(hx, SA, out=t1)
+    np.multiply(hy, CA, out=t2)
+    np.subtract(t1, t2, out=n1x)
+    np.add(t1, t2, out=n2x)
+    np.multiply(hy, SA, out=t1)
+    np.multiply(hx, CA, out=t2)
+    np.add(t1, t2, out=n1y)
+    np.subtract(t1, t2, out=n2y)
+    for nx, ny, d in ((n1x, n1y, d1), (n2x, n2y, d2)):
+        np.multiply(nx, rx, out=d)
+        np.multiply(ny, ry, out=t1)
+        d += t1
+    np.multiply(hx, rx, out=d3)
+    np.multiply(hy, ry, out=t1)
+    d3 += t1
+    np.subtract(DEPTH, d3, out=d3)
+
+
 class Leader:
     """A leader: `velocity` (vx, vy, yaw rate) or `unicycle` (speed along the heading, turns
     [(start_s, end_s, yaw_rate)] active on start <= t < end)."""
@@ -141,24 +167,9 @@ class Swarm:
             np.take(self.y, self.head, out=ry)
             np.take(self.y, self.tail, out=t1)
             ry -= t1
-        # n1 = sa h + ca Jh, n2 = sa h - ca Jh (Jh = (-s, c)); delta_k = n_k . r (+ R ca for n3 = -h).
-        n1x, n1y, n2x, n2y, d1, d2, d3 = self.n1x, self.n1y, self.n2x, self.n2y, self.d1, self.d2, self.d3
-        np.multiply(ct, SA, out=t1)
-        np.multiply(st, CA, out=t2)
-        np.subtract(t1, t2, out=n1x)
-        np.add(t1, t2, out=n2x)
-        np.multiply(st, SA, out=t1)
-        np.multiply(ct, CA, out=t2)
-        np.add(t1, t2, out=n1y)
-        np.subtract(t1, t2, out=n2y)
-        for nx, ny, d in ((n1x, n1y, d1), (n2x, n2y, d2)):
-            np.multiply(nx, rx, out=d)
-            np.multiply(ny, ry, out=t1)
-            d += t1
-        np.multiply(ct, rx, out=d3)
-        np.multiply(st, ry, out=t1)
-        d3 += t1
-        np.subtract(DEPTH, d3, out=d3)
+        d1, d2, d3 = self.d1, self.d2, self.d3
+        normals = (self.n1x, self.n1y, self.n2x, self.n2y)
+        side_distances(ct, st, rx, ry, (t1, t2), normals, (d1, d2, d3))
         act, b1 = self.act, self.b1
         np.greater_equal(d1, MARGIN, out=act)
         np.greater_equal(d2, MARGIN, out=b1)
