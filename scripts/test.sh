@@ -72,12 +72,15 @@ wheel="${wheels[0]}"
 echo "wheel: $wheel"
 unpacked="$(mktemp -d)"
 .venv-build/bin/python -m zipfile -e "$wheel" "$unpacked"
-ldd "$unpacked/fov/_fov.abi3.so"
-if ldd "$unpacked/fov/_fov.abi3.so" | grep -E "not found|libopenblas.* => /(usr|lib)"; then
+# ldd's output is read once into a variable: `ldd | grep -q` under pipefail fails whenever grep
+# exits at its first match before ldd has finished writing (SIGPIPE).
+libs="$(ldd "$unpacked/fov/_fov.abi3.so")"
+echo "$libs"
+if grep -E "not found|libopenblas.* => /(usr|lib)" <<<"$libs"; then
   echo "the extension in $wheel needs a system library (OpenBLAS not bundled?)" >&2
   exit 1
 fi
-ldd "$unpacked/fov/_fov.abi3.so" | grep -q "libopenblas.*fov.libs" || {
+grep -q "libopenblas.*fov.libs" <<<"$libs" || {
   echo "the extension in $wheel does not load the bundled OpenBLAS" >&2
   exit 1
 }
