@@ -114,7 +114,7 @@ outside="$(mktemp -d)"
   cd "$outside"
   set -x
   fov --version
-  fov campaigns | grep -q "^leader-speed "
+  grep -q "^leader-speed " <<<"$(fov campaigns)"
   fov campaign leader-speed --runs 2 --threads 2 --out leader-speed-out
   test "$(tail -n +2 leader-speed-out/runs.csv | wc -l)" -eq 8
   fov show-campaign sensor-noise > sensor-noise.toml
