@@ -43,7 +43,7 @@ cargo test --release --locked -p fov-sim --features deploy --test deploy --test 
 step "benchmarks, once each in test mode"
 cargo test --locked -p fov-benches --benches
 
-step "Python package: the release wheel (abi3, manylinux, OpenBLAS bundled)"
+step "Python package: the release wheel (abi3, manylinux, OpenBLAS inside)"
 # Debian's own python3 keeps venv in a separate package.
 if ! python3 -c "import venv, ensurepip" 2>/dev/null; then
   $SUDO apt-get install -y -qq python3-venv
@@ -54,9 +54,11 @@ python3 -m venv .venv-build
 .venv-build/bin/python -m pip install --quiet "maturin>=1.9.4,<2" "auditwheel>=6" patchelf
 rm -rf target/wheels/raw
 rm -f target/wheels/fov-*.whl
-# The plain wheel links Debian's libopenblas; auditwheel copies it (and libgfortran, libquadmath)
+# The plain wheel holds OpenBLAS linked statically (fov-core's build script links Debian's
+# libopenblas.a) and still needs the shared libgfortran and libquadmath; auditwheel copies those
 # into fov.libs/ and points the extension's RPATH there, so the repaired wheel needs no system
-# OpenBLAS. (auditwheel works on a copy; maturin's own repair patches the cached build in place.)
+# Fortran runtime. (auditwheel works on a copy; maturin's own repair patches the cached build in
+# place.)
 .venv-build/bin/maturin build --release --locked --auditwheel skip --out target/wheels/raw
 PATH="$(pwd)/.venv-build/bin:$PATH" \
   .venv-build/bin/auditwheel repair --wheel-dir target/wheels target/wheels/raw/fov-*.whl
@@ -76,14 +78,15 @@ unpacked="$(mktemp -d)"
 # exits at its first match before ldd has finished writing (SIGPIPE).
 libs="$(ldd "$unpacked/fov/_fov.abi3.so")"
 echo "$libs"
-if grep -E "not found|libopenblas.* => /(usr|lib)" <<<"$libs"; then
-  echo "the extension in $wheel needs a system library (OpenBLAS not bundled?)" >&2
+if grep -E "not found|lib(openblas|gfortran|quadmath)[^ ]* => /(usr|lib)" <<<"$libs"; then
+  echo "the extension in $wheel needs a system library (OpenBLAS or its Fortran runtime)" >&2
   exit 1
 fi
-grep -q "libopenblas.*fov.libs" <<<"$libs" || {
-  echo "the extension in $wheel does not load the bundled OpenBLAS" >&2
+# OpenBLAS is either inside the extension (static) or loaded from the wheel's own fov.libs/.
+if ! grep -q "libopenblas.*fov.libs" <<<"$libs" && ! grep -qa "OpenBLAS" "$unpacked/fov/_fov.abi3.so"; then
+  echo "the extension in $wheel neither contains OpenBLAS nor loads a bundled one" >&2
   exit 1
-}
+fi
 rm -rf "$unpacked"
 
 step "Python package: the wheel in a fresh venv, pytest, mypy --strict and stubtest"
