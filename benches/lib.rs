@@ -60,7 +60,13 @@ pub fn full_swarm(n: usize) -> Swarm {
 
 /// [`full_swarm`] with the Lyapunov monitor on or off.
 pub fn full_swarm_with(n: usize, monitor: bool) -> Swarm {
-    let mut s = chain_swarm(n, monitor, 1);
+    full_swarm_on(n, monitor, 1)
+}
+
+/// [`full_swarm_with`] stepped on `threads` threads (`0`: all cores); the same states bit for bit
+/// on any number.
+pub fn full_swarm_on(n: usize, monitor: bool, threads: usize) -> Swarm {
+    let mut s = chain_swarm(n, monitor, threads);
     let mut config = s.config().clone();
     let mut faults = Vec::new();
     for robot in 0..n - 1 {

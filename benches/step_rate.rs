@@ -27,7 +27,7 @@ fn main() {
     };
     let full = args.iter().skip(5).any(|a| a == "full");
     let mut s = if full {
-        fov_benches::full_swarm_with(robots, monitor)
+        fov_benches::full_swarm_on(robots, monitor, threads)
     } else if turning {
         fov_benches::turning_chain_swarm_with(robots, monitor, threads, kernel)
     } else {
