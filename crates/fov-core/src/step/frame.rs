@@ -5,23 +5,33 @@ use super::*;
 
 impl Dynamics {
     /// Unit headings $h_i = (\cos\theta_i, \sin\theta_i)$ of the state `x` into the workspace.
+    ///
+    /// A heading whose $\theta_i$ has the same bits as the one the workspace's $h_i$ was
+    /// computed from is kept: the same function of the same bits, so the same numbers, without
+    /// the sine and cosine (a straight chain's headings never change).
     pub(crate) fn headings(&self, x: &[f64], ws: &mut Workspace) {
         let n = self.layout.n;
         let (poses, _) = x[..3 * n].as_chunks::<3>();
-        let data = (&mut ws.hc[..], &mut ws.hs[..]);
+        let known = ws.heads_known;
+        let data = (&mut ws.hc[..], &mut ws.hs[..], &mut ws.heads_of[..]);
         for_chunks(ws.parallel, n, data, &|start,
-                                           (hc, hs): (
+                                           (hc, hs, of): (
+            &mut [f64],
             &mut [f64],
             &mut [f64],
         )| {
             let poses = &poses[start..start + hc.len()];
-            let hs = &mut hs[..hc.len()];
-            for (k, pose) in poses.iter().enumerate() {
-                let h = self.unit_heading(pose[2]);
-                hc[k] = h.x;
-                hs[k] = h.y;
+            let heads = hc.iter_mut().zip(hs.iter_mut()).zip(of.iter_mut());
+            for (pose, ((c, s), of)) in poses.iter().zip(heads) {
+                let theta = pose[2];
+                if known && theta.to_bits() == of.to_bits() {
+                    continue;
+                }
+                let h = self.unit_heading(theta);
+                (*c, *s, *of) = (h.x, h.y, theta);
             }
         });
+        ws.heads_known = true;
     }
 
     /// Phase 1: law positions (and, unless `headings_fresh`, headings) of every robot.

@@ -206,6 +206,10 @@ pub struct Workspace {
     py: Vec<f64>,
     hc: Vec<f64>,
     hs: Vec<f64>,
+    /// The θ_i each (hc_i, hs_i) was computed from, when `heads_known` (so that
+    /// [`Dynamics::headings`] evaluates only the headings that changed).
+    heads_of: Vec<f64>,
+    heads_known: bool,
     /// Headings of the next state, written by the fused step and swapped in when it commits.
     hc_next: Vec<f64>,
     hs_next: Vec<f64>,
@@ -374,6 +378,8 @@ impl Dynamics {
             py: vec![0.0; n],
             hc: vec![0.0; n],
             hs: vec![0.0; n],
+            heads_of: vec![0.0; n],
+            heads_known: false,
             hc_next: vec![0.0; n],
             hs_next: vec![0.0; n],
             deferred: vec![false; m],

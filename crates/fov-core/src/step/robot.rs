@@ -115,6 +115,7 @@ impl Dynamics {
         let h = self.unit_heading(theta_rad);
         ws.hc[i] = h.x;
         ws.hs[i] = h.y;
+        ws.heads_of[i] = theta_rad;
         ws.px[i] = law_pos.x;
         ws.py[i] = law_pos.y;
     }

@@ -528,3 +528,42 @@ fn set_flags_lists_the_true_entries_in_order() {
         }
     }
 }
+
+/// `headings` evaluates only the headings whose θ changed since the workspace's were computed:
+/// an unchanged θ keeps its entry (a planted value survives), a changed one is evaluated, and
+/// without a record every heading is; sequential and in parallel chunks alike. (That the
+/// reuse changes no number: the golden digests and the fused-against-phased tests.)
+#[test]
+fn headings_are_evaluated_only_where_theta_changed() {
+    for parallel in [false, true] {
+        let (cfg, f) = chain_config(2 * CHUNK + 5, Integrator::Euler);
+        let d = Dynamics::new(cfg, f.graph()).unwrap();
+        let n = d.layout.n;
+        let mut x = d.initial_state(&f.poses);
+        let mut ws = d.workspace();
+        ws.set_parallel(parallel);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let exact = |x: &[f64], i: usize| d.unit_heading(x[3 * i + 2]);
+        pool.install(|| d.headings(&x, &mut ws));
+        for i in 0..n {
+            assert_eq!(ws.heading(i), exact(&x, i), "robot {i}");
+        }
+        // Plant a value in an unchanged robot's entry and change another robot's θ.
+        let (kept, moved) = (3, CHUNK + 1);
+        ws.hc[kept] = 7.0;
+        x[3 * moved + 2] += 0.25;
+        pool.install(|| d.headings(&x, &mut ws));
+        assert_eq!(ws.hc[kept], 7.0, "an unchanged θ is not evaluated again");
+        assert_eq!(ws.heading(moved), exact(&x, moved));
+        assert_ne!(ws.heading(moved), d.unit_heading(f.poses[moved].z));
+        // Without a record (a new workspace, or after the fused step's pass wrote the
+        // headings itself) every heading is evaluated.
+        ws.hc[kept] = 7.0;
+        ws.heads_known = false;
+        pool.install(|| d.headings(&x, &mut ws));
+        assert_eq!(ws.heading(kept), exact(&x, kept));
+    }
+}

@@ -469,6 +469,8 @@ impl Dynamics {
         ws.edges_now = 1 - ws.edges_now;
         std::mem::swap(&mut ws.hc, &mut ws.hc_next);
         std::mem::swap(&mut ws.hs, &mut ws.hs_next);
+        // Headings written by the pass, not by `headings`: their θ are not recorded.
+        ws.heads_known = false;
         Ok((result.next.lost, result.next.first_lost))
     }
 
