@@ -14,8 +14,19 @@ ir() {
   valgrind --tool=callgrind --callgrind-out-file=/dev/null "$@" 2>&1 >/dev/null |
     awk '/Collected/ {print $4}'
 }
+# The targets the figures are measured against (docs/performance.md).
+target_of() {
+  case "$1" in
+    paper) echo 150e6 ;;
+    paper-nominal) echo 90e6 ;;
+    paper-relative) echo 170e6 ;;
+    paper-detector) echo 200e6 ;;
+  esac
+}
 for n in paper paper-nominal paper-relative paper-detector; do
-  printf 'fov run %s --no-log --json\t%s instructions\n' "$n" "$(ir "$bin/fov" run "$n" --no-log --json)"
+  count=$(ir "$bin/fov" run "$n" --no-log --json)
+  printf 'fov run %s --no-log --json\t%s instructions\t%s\n' "$n" "$count" \
+    "$(python3 -c "print(f'{$count / 1e6:.1f} M, target <= {$(target_of "$n") / 1e6:.0f} M')")"
 done
 # step-rate ROBOTS STEPS ... adds STEPS/10 warm-up steps: 20 and 10 steps differ by 11 steps.
 per() {
@@ -27,7 +38,7 @@ per() {
 }
 printf 'step-rate 10000, nominal, monitor off\t%s per robot-step\n' "$(per 10000 no-monitor 1)"
 printf 'step-rate 10000, nominal, monitor on\t%s per robot-step\n' "$(per 10000 monitor 1)"
-printf 'step-rate 10000, full step, monitor on\t%s per robot-step\n' "$(per 10000 monitor 1 full)"
+printf 'step-rate 10000, full step, monitor on\t%s per robot-step\ttarget <= 800\n' "$(per 10000 monitor 1 full)"
 printf 'step-rate 6, nominal, monitor off\t%s per robot-step\n' "$(per 6 no-monitor 1)"
 if [ "${1:-}" = "--campaign" ]; then
   out=$(mktemp -d)
