@@ -3,8 +3,11 @@
 //! OpenBLAS is found with pkg-config. Where its static archive sits beside the shared library
 //! (Debian's `libopenblas-dev` ships both), the archive is linked: a dynamically linked OpenBLAS
 //! makes the loader resolve about 14 000 symbol relocations at every process start, some 8 M
-//! instructions, a twentieth of a whole `fov run paper-nominal`. `FOV_OPENBLAS=dynamic` links the
-//! shared library instead; `FOV_OPENBLAS=static` fails the build when no archive is found.
+//! instructions, a twentieth of a whole `fov run paper-nominal`. The archive's own dependencies
+//! are those of `pkg-config --static` (libgfortran; libgomp for an OpenMP build), linked shared.
+//! `FOV_OPENBLAS=dynamic` links the shared library instead; `FOV_OPENBLAS=static` fails the build
+//! when no archive, or one of its dependencies, is found; otherwise a missing one falls back to
+//! the shared library with a warning.
 
 use std::env;
 use std::path::PathBuf;
@@ -19,12 +22,26 @@ fn main() {
     if !matches!(mode.as_str(), "" | "static" | "dynamic") {
         panic!("FOV_OPENBLAS: expected `static` or `dynamic`, found `{mode}`");
     }
+    // `--static`: the libraries the archive itself needs come with it (Libs.private).
     let found = pkg_config::Config::new()
         .cargo_metadata(false)
+        .statik(true)
         .probe("openblas");
-    let dirs: Vec<PathBuf> = match &found {
-        Ok(lib) => lib.link_paths.clone(),
-        Err(_) => Vec::new(),
+    let (dirs, private): (Vec<PathBuf>, Vec<String>) = match &found {
+        Ok(lib) => {
+            let mut private: Vec<String> = Vec::new();
+            for name in &lib.libs {
+                if name != "openblas" && !private.contains(name) {
+                    private.push(name.clone());
+                }
+            }
+            if private.is_empty() {
+                // A .pc file without Libs.private: what OpenBLAS's own build needs.
+                private = ["m", "pthread", "gfortran"].map(String::from).to_vec();
+            }
+            (lib.link_paths.clone(), private)
+        }
+        Err(_) => (Vec::new(), Vec::new()),
     };
     let archive_dir = dirs.iter().find(|d| d.join("libopenblas.a").is_file());
     let archive_dir = match (mode.as_str(), archive_dir) {
@@ -35,34 +52,56 @@ fn main() {
         ),
         (_, found) => found,
     };
-    // The archive's own dependencies (its LAPACK is Fortran): libgfortran, which distributions
-    // often install as `libgfortran.so.5` alone (the unversioned name comes with the compiler).
-    let gfortran = archive_dir.and_then(|_| shared_library("gfortran", &dirs));
-    let (Some(dir), Some(gfortran)) = (archive_dir, gfortran) else {
-        if archive_dir.is_some() {
-            if mode == "static" {
-                panic!("FOV_OPENBLAS=static: libopenblas.a needs libgfortran, which was not found");
+    // The archive's own dependencies, linked shared: its LAPACK is Fortran (libgfortran, which
+    // distributions often install as `libgfortran.so.5` alone: the unversioned name comes with
+    // the compiler), an OpenMP build needs libgomp. The C library's own (libm, libpthread) are
+    // left to the linker.
+    let mut missing = None;
+    let mut links = Vec::new();
+    if archive_dir.is_some() {
+        for name in &private {
+            if matches!(name.as_str(), "m" | "pthread" | "dl" | "rt" | "c") {
+                links.push((None, format!("={name}")));
+            } else if let Some((dir, tail)) = shared_library(name, &dirs) {
+                links.push((Some(dir), tail));
+            } else {
+                missing = Some(name.clone());
+                break;
             }
-            println!("cargo:warning=libgfortran not found: linking the shared OpenBLAS");
         }
-        if found.is_err() {
-            println!(
-                "cargo:warning=pkg-config found no openblas; linking -lopenblas from the default path"
-            );
+    }
+    let dir = match (archive_dir, &missing) {
+        (Some(dir), None) => dir,
+        _ => {
+            if let Some(name) = &missing {
+                if mode == "static" {
+                    panic!(
+                        "FOV_OPENBLAS=static: libopenblas.a needs lib{name}, which was not found"
+                    );
+                }
+                println!("cargo:warning=lib{name} not found: linking the shared OpenBLAS");
+            }
+            if found.is_err() {
+                println!(
+                    "cargo:warning=pkg-config found no openblas; linking -lopenblas from the default path"
+                );
+            }
+            for d in &dirs {
+                println!("cargo:rustc-link-search=native={}", d.display());
+            }
+            println!("cargo:rustc-link-lib=dylib=openblas");
+            return;
         }
-        for d in &dirs {
-            println!("cargo:rustc-link-search=native={}", d.display());
-        }
-        println!("cargo:rustc-link-lib=dylib=openblas");
-        return;
     };
     println!("cargo:rustc-link-search=native={}", dir.display());
     // Not bundled into this crate's rlib: the archive is read at the final link.
     println!("cargo:rustc-link-lib=static:-bundle=openblas");
-    println!("cargo:rustc-link-search=native={}", gfortran.0.display());
-    println!("cargo:rustc-link-lib=dylib{}", gfortran.1);
-    println!("cargo:rustc-link-lib=dylib=pthread");
-    println!("cargo:rustc-link-lib=dylib=m");
+    for (dir, tail) in links {
+        if let Some(dir) = dir {
+            println!("cargo:rustc-link-search=native={}", dir.display());
+        }
+        println!("cargo:rustc-link-lib=dylib{tail}");
+    }
 }
 
 /// The directory holding the shared library `lib{name}.so` or, failing that, a versioned
