@@ -14,7 +14,6 @@ use std::path::PathBuf;
 
 fn main() {
     println!("cargo:rerun-if-env-changed=FOV_OPENBLAS");
-    println!("cargo:rerun-if-env-changed=PKG_CONFIG_PATH");
     if env::var_os("CARGO_FEATURE_SDP").is_none() || env::var_os("DOCS_RS").is_some() {
         return;
     }

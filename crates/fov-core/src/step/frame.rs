@@ -46,10 +46,7 @@ impl Dynamics {
         let fault_v = &ws.fault_v[..];
         let (poses, _) = x[..3 * n].as_chunks::<3>();
         // The observer's estimates p̄ when it runs, else the measured positions.
-        let p_bar = self
-            .layout
-            .observer
-            .map(|o| x[o..o + 2 * n].as_chunks::<2>().0);
+        let p_bar = self.layout.observer_states(x).map(|(p_bar, _)| p_bar);
         let data = (&mut ws.px[..], &mut ws.py[..]);
         for_chunks(ws.parallel, n, data, &|start,
                                            (px, py): (

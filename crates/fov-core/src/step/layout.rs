@@ -7,6 +7,9 @@ use crate::faults::{CameraFault, Fault, FaultTarget};
 use crate::graph::DiGraph;
 use nalgebra::Vector2;
 
+/// One (x, y) pair per robot, cut from the flat state vector.
+pub(crate) type Pairs<'x> = &'x [[f64; 2]];
+
 /// Index layout of the flat state vector.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Layout {
@@ -43,6 +46,19 @@ impl Layout {
     #[inline]
     pub(crate) fn theta(&self, x: &[f64], i: usize) -> f64 {
         x[3 * i + 2]
+    }
+    /// The observer's estimates p̄ and δ̂ of every robot, as (x, y) pairs: the blocks
+    /// `x[o..o + 2n]` and `x[o + 2n..o + 4n]` of the state; `None` without an observer.
+    #[inline]
+    pub(crate) fn observer_states<'x>(
+        &self,
+        x: &'x [f64],
+    ) -> Option<(Pairs<'x>, Pairs<'x>)> {
+        self.observer.map(|o| {
+            let n = self.n;
+            let (p_bar, d_hat) = x[o..o + 4 * n].split_at(2 * n);
+            (p_bar.as_chunks::<2>().0, d_hat.as_chunks::<2>().0)
+        })
     }
     #[inline]
     pub(crate) fn p_bar(&self, x: &[f64], i: usize) -> Option<Vector2<f64>> {

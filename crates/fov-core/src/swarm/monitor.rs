@@ -48,12 +48,10 @@ pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], ws: &Workspace, mon: &mut M
     mon.min_side_distance_m = ext.min_side_distance_m;
     mon.max_formation_error_m = ext.max_formation_error_m;
     let (mut et, mut ee) = (0.0f64, 0.0f64);
-    if let Some(o) = lay.observer {
+    if let Some((p_bar, d_hat)) = lay.observer_states(x) {
         // The poses, p̄ and δ̂ of the state cut once, walked robot by robot.
-        let n = lay.n;
-        let poses = x[..3 * n].chunks_exact(3);
-        let (p_bar, d_hat) = x[o..o + 4 * n].split_at(2 * n);
-        let robots = poses.zip(p_bar.chunks_exact(2).zip(d_hat.chunks_exact(2)));
+        let poses = x[..3 * lay.n].chunks_exact(3);
+        let robots = poses.zip(p_bar.iter().zip(d_hat));
         for (i, (s, (pb, dh))) in robots.enumerate() {
             let p = Vector2::new(s[0], s[1]);
             let measured = p + d.sensor_total_of_stage(i, ws);
