@@ -50,10 +50,7 @@ impl Layout {
     /// The observer's estimates p̄ and δ̂ of every robot, as (x, y) pairs: the blocks
     /// `x[o..o + 2n]` and `x[o + 2n..o + 4n]` of the state; `None` without an observer.
     #[inline]
-    pub(crate) fn observer_states<'x>(
-        &self,
-        x: &'x [f64],
-    ) -> Option<(Pairs<'x>, Pairs<'x>)> {
+    pub(crate) fn observer_states<'x>(&self, x: &'x [f64]) -> Option<(Pairs<'x>, Pairs<'x>)> {
         self.observer.map(|o| {
             let n = self.n;
             let (p_bar, d_hat) = x[o..o + 4 * n].split_at(2 * n);
