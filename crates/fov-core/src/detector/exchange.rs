@@ -291,7 +291,7 @@ impl Detector {
             if let Some(z) = own.z {
                 let r = super::edge_residual(z, own.heading, own.p_hat_m, pay.p_hat_m);
                 // Consecutive messages are consecutive samples of the residual.
-                self.add_edge_sample::<false>(e, r, got.seq);
+                self.add_edge_sample(e, r, got.seq);
             }
         }
         self.sent_s = t_s;

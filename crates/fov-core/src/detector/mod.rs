@@ -565,23 +565,20 @@ impl Detector {
             && self.exchange.is_none()
             && self.e_est.is_empty()
             && self.m_est.is_empty();
-        if plain {
-            self.sample_with::<true, L>(d, t_prev_s, t_s, x);
-        } else {
-            self.sample_with::<false, L>(d, t_prev_s, t_s, x);
+        if !plain {
+            self.sample_full(d, t_prev_s, t_s, x);
+            return;
+        }
+        self.sample_plain(d, (t_prev_s, t_s), x);
+        if self.end_sample(t_s) {
+            self.close_window(d.graph(), t_s, x);
         }
     }
 
-    /// [`Detector::sample`]; `PLAIN` when nothing but the stated test runs (no broadcasts kept,
-    /// no network, no noise estimates).
+    /// [`Detector::sample`] with broadcasts kept, over a network or with noise estimates (the
+    /// network's edge residuals close the sample themselves).
     #[inline(never)]
-    fn sample_with<const PLAIN: bool, L: ClosedLoop + ?Sized>(
-        &mut self,
-        d: &L,
-        t_prev_s: f64,
-        t_s: f64,
-        x: &[f64],
-    ) {
+    fn sample_full<L: ClosedLoop + ?Sized>(&mut self, d: &L, t_prev_s: f64, t_s: f64, x: &[f64]) {
         let dt = t_s - t_prev_s;
         let n = self.x_hat.len();
         let gain = self.begin_sample();
@@ -592,9 +589,9 @@ impl Detector {
             let commanded = commanded_displacement(d, i, p, self.p_prev[i], t_prev_s, t_s);
             self.p_prev[i] = p;
             let p_hat = p + d.sensor_offset_m(i, t_s);
-            self.sample_motion::<PLAIN>(i, commanded, p_hat, gain, dt);
+            self.sample_motion(i, commanded, p_hat, gain, dt);
         }
-        if !PLAIN && self.exchange.is_some() {
+        if self.exchange.is_some() {
             self.sample_edges_over_network(d, t_s, x);
             return;
         }
@@ -603,11 +600,54 @@ impl Detector {
             let h = d.heading(edge.tail, x);
             if let Some(z) = d.measurement(e, t_s, x, h) {
                 // p̂ of both ends, as the motion residuals computed them just above.
-                self.sample_edge::<PLAIN>(edge.tail, edge.head, e, z, h);
+                self.sample_edge(edge.tail, edge.head, e, z, h);
             }
         }
         if self.end_sample(t_s) {
             self.close_window(d.graph(), t_s, x);
+        }
+    }
+
+    /// [`Detector::sample`] of the stated test alone (no broadcasts kept, no network, no noise
+    /// estimates): the updates of [`Detector::sample_motion`] and [`Detector::sample_edge`]
+    /// without the others, on every robot and edge over slices cut once.
+    #[inline(never)]
+    fn sample_plain<L: ClosedLoop + ?Sized>(
+        &mut self,
+        d: &L,
+        (t_prev_s, t_s): (f64, f64),
+        x: &[f64],
+    ) {
+        let gain = self.begin_sample();
+        let n = self.x_hat.len();
+        let (poses, _) = x[..3 * n].as_chunks::<3>();
+        let filter = self.x_hat[..n].iter_mut().zip(&mut self.p_prev[..n]);
+        let window = (self.m_sq[..n].iter_mut())
+            .zip(&mut self.m_sum[..n])
+            .zip(&mut self.m_count[..n]);
+        let robots = filter.zip(&mut self.p_hat_now[..n]).zip(window);
+        for (i, ((((x_hat, p_prev), p_hat_out), ((sq, sum), count)), s)) in
+            robots.zip(poses).enumerate()
+        {
+            let p = Vector2::new(s[0], s[1]);
+            let commanded = commanded_displacement(d, i, p, *p_prev, t_prev_s, t_s);
+            *p_prev = p;
+            let p_hat = p + d.sensor_offset_m(i, t_s);
+            *p_hat_out = p_hat;
+            let nu = filter_update(x_hat, commanded, p_hat, gain);
+            add_to_window(sq, sum, count, nu);
+        }
+        let m = d.graph().edge_count();
+        let p_hat = &self.p_hat_now[..n];
+        let window = (self.e_sq[..m].iter_mut())
+            .zip(&mut self.e_sum[..m])
+            .zip(&mut self.e_count[..m]);
+        for (e, (edge, ((sq, sum), count))) in d.graph().edges().iter().zip(window).enumerate() {
+            let h = d.heading(edge.tail, x);
+            if let Some(z) = d.measurement(e, t_s, x, h) {
+                let r = edge_residual(z, h, p_hat[edge.tail], p_hat[edge.head]);
+                add_to_window(sq, sum, count, r);
+            }
         }
     }
 
@@ -625,7 +665,7 @@ impl Detector {
     /// update with `gain` ([`Detector::begin_sample`]) and ν into the window; `p_hat` is kept
     /// for the edge residuals of the sample.
     #[inline(always)]
-    pub(crate) fn sample_motion<const PLAIN: bool>(
+    pub(crate) fn sample_motion(
         &mut self,
         i: usize,
         commanded: Vector2<f64>,
@@ -633,18 +673,19 @@ impl Detector {
         gain: f64,
         dt: f64,
     ) {
-        let predicted = self.x_hat[i] + commanded;
         self.p_hat_now[i] = p_hat;
-        let nu = p_hat - predicted;
-        self.x_hat[i] = predicted + nu * gain;
-        if !PLAIN && self.keep_broadcasts {
+        let nu = filter_update(&mut self.x_hat[i], commanded, p_hat, gain);
+        if self.keep_broadcasts {
             self.p_hat_sent[i] = p_hat;
             self.u_sent[i] = commanded / dt;
         }
-        self.m_sq[i] += nu.norm_squared();
-        self.m_sum[i] += nu;
-        self.m_count[i] += 1;
-        if !PLAIN && let Some(est) = self.m_est.get_mut(i) {
+        add_to_window(
+            &mut self.m_sq[i],
+            &mut self.m_sum[i],
+            &mut self.m_count[i],
+            nu,
+        );
+        if let Some(est) = self.m_est.get_mut(i) {
             est.push(nu, true);
         }
     }
@@ -655,7 +696,7 @@ impl Detector {
     /// [`Detector::set_broadcast`] for a head whose broadcast a robot holds):
     /// $r_{ij} = z_{ij} - R(\theta_i)^\top(\hat p_j - \hat p_i)$.
     #[inline(always)]
-    pub(crate) fn sample_edge<const PLAIN: bool>(
+    pub(crate) fn sample_edge(
         &mut self,
         i: usize,
         j: usize,
@@ -664,7 +705,7 @@ impl Detector {
         h: Vector2<f64>,
     ) {
         let r = edge_residual(z, h, self.p_hat_now[i], self.p_hat_now[j]);
-        self.add_edge_sample::<PLAIN>(e, r, self.samples);
+        self.add_edge_sample(e, r, self.samples);
     }
 
     /// Ends the sample taken at `t_s`; whether it filled the window (which then closes).
@@ -675,15 +716,18 @@ impl Detector {
         self.in_window >= self.window_steps
     }
 
-    /// Adds the residual `r` of edge `e` to its window and, unless `PLAIN`, to its noise
-    /// estimate; `index` numbers the edge's samples (the step, or the message over a network),
+    /// Adds the residual `r` of edge `e` to its window and to its noise estimate, if it has
+    /// one; `index` numbers the edge's samples (the step, or the message over a network),
     /// so that the estimate sees which samples follow each other.
     #[inline(always)]
-    fn add_edge_sample<const PLAIN: bool>(&mut self, e: usize, r: Vector2<f64>, index: u64) {
-        self.e_sq[e] += r.norm_squared();
-        self.e_sum[e] += r;
-        self.e_count[e] += 1;
-        if !PLAIN && let Some(est) = self.e_est.get_mut(e) {
+    fn add_edge_sample(&mut self, e: usize, r: Vector2<f64>, index: u64) {
+        add_to_window(
+            &mut self.e_sq[e],
+            &mut self.e_sum[e],
+            &mut self.e_count[e],
+            r,
+        );
+        if let Some(est) = self.e_est.get_mut(e) {
             let follows = self.e_last[e].wrapping_add(1) == index;
             self.e_last[e] = index;
             est.push(r, follows);
@@ -715,6 +759,32 @@ pub(crate) fn commanded_displacement<L: ClosedLoop + ?Sized>(
         }
     };
     p - p_prev - fault_disp
+}
+
+/// The motion filter's step for one robot: the prediction $\hat x^- = \hat x + \Delta p_{cmd}$
+/// from the commanded displacement `commanded` (world, m), the innovation
+/// $\nu = \hat p - \hat x^-$ against the measurement `p_hat` (world, m), and the update
+/// $\hat x \leftarrow \hat x^- + L\,\nu$ with `gain` $= L$; returns ν.
+#[inline(always)]
+fn filter_update(
+    x_hat: &mut Vector2<f64>,
+    commanded: Vector2<f64>,
+    p_hat: Vector2<f64>,
+    gain: f64,
+) -> Vector2<f64> {
+    let predicted = *x_hat + commanded;
+    let nu = p_hat - predicted;
+    *x_hat = predicted + nu * gain;
+    nu
+}
+
+/// A residual `r` into its window's sums: $\sum \lVert r\rVert^2$ (`sq`), $\sum r$ (`sum`) and the
+/// sample count.
+#[inline(always)]
+fn add_to_window(sq: &mut f64, sum: &mut Vector2<f64>, count: &mut u32, r: Vector2<f64>) {
+    *sq += r.norm_squared();
+    *sum += r;
+    *count += 1;
 }
 
 /// The edge residual $r_{ij} = z_{ij} - R(\theta_i)^\top(\hat p_j - \hat p_i)$ (body frame of

@@ -208,7 +208,7 @@ impl RobotDetector {
         // The step's length as the swarm's sample takes it, t − t_prev.
         let dt = s.t_s - self.step as f64 * self.dt_s;
         self.det
-            .sample_motion::<false>(self.id, s.displacement_m, s.position_m, gain, dt);
+            .sample_motion(self.id, s.displacement_m, s.position_m, gain, dt);
         self.camera.copy_from_slice(&s.camera_m);
         self.theta[self.id] = s.theta_rad;
         self.t_s = s.t_s;
@@ -255,7 +255,7 @@ impl RobotDetector {
         for (slot, e) in self.out.clone().enumerate() {
             if let Some(z) = self.camera[slot] {
                 let head = self.graph.edges()[e].head;
-                self.det.sample_edge::<false>(self.id, head, e, z, h);
+                self.det.sample_edge(self.id, head, e, z, h);
             }
         }
         if !self.det.end_sample(self.t_s) {

@@ -559,7 +559,7 @@ impl Dynamics {
 
     /// [`Dynamics::measurement`] with the camera faults' offsets at `t_s` given
     /// ([`Dynamics::camera_offsets`]; `None`: evaluated here): the same numbers.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn measurement_with(
         &self,
         e: usize,

@@ -352,7 +352,7 @@ impl RobotDetector {
         let Some(o) = rt.own.pop_front() else { return };
         let gain = self.det.begin_sample();
         self.det
-            .sample_motion::<false>(self.id, o.displacement_m, o.position_m, gain, o.dt_s);
+            .sample_motion(self.id, o.displacement_m, o.position_m, gain, o.dt_s);
         self.theta[self.id] = o.theta_rad;
         self.t_s = o.t_s;
         let h = crate::geometry::heading(o.theta_rad);
@@ -371,7 +371,7 @@ impl RobotDetector {
             }
             match (o.camera_m[slot], b) {
                 (Some(z), Some(_)) => {
-                    self.det.sample_edge::<false>(self.id, head, e, z, h);
+                    self.det.sample_edge(self.id, head, e, z, h);
                     rt.counts.samples_matched += 1;
                 }
                 (Some(_), None) => {
