@@ -2,7 +2,7 @@
 
 use fov_core::Fov;
 use fov_core::body;
-use fov_core::detector::AlarmKind;
+use fov_core::detector::{AlarmKind, Detector};
 use fov_core::faults::{Axes, CameraEffect, CameraFault, Fault, FaultTarget, Signal};
 use fov_core::formation;
 use fov_core::geometry::heading;
@@ -312,4 +312,58 @@ fn relative_sensing_trajectory_does_not_depend_on_the_observer() {
     let none = run(None);
     assert_eq!(run(Some("gains = \"fixed\"\nf = 2.0")), none);
     assert_eq!(run(Some("gains = \"hinf\"")), none);
+}
+
+/// The detector's sample of the stated test alone (the swarm's own detector: no broadcasts
+/// kept, sampled from the step's held fault values) and its full sample (broadcasts kept,
+/// sampled from the dynamics directly) update the same windows: over the paper's faulted run
+/// both raise the same alarms and close the same tests, bit for bit.
+#[test]
+fn the_plain_and_the_full_sample_agree() {
+    let b = Scenario::builtin("paper-detector")
+        .unwrap()
+        .build()
+        .unwrap();
+    let dc = b
+        .config
+        .detector
+        .clone()
+        .expect("paper-detector has a detector");
+    let mut swarm = Swarm::new(b.config, b.graph, &b.poses).unwrap();
+    let mut full = Detector::new(dc, swarm.dynamics(), 0.0, swarm.state()).unwrap();
+    full.keep_broadcasts();
+    let (n, m) = (swarm.graph().robots(), swarm.graph().edge_count());
+    let bits = |t: (bool, f64)| (t.0, t.1.to_bits());
+    for _ in 0..1_050 {
+        let t_prev = swarm.t_s();
+        swarm.step().unwrap();
+        full.sample(swarm.dynamics(), t_prev, swarm.t_s(), swarm.state());
+        let plain = swarm.detector().unwrap();
+        assert_eq!(plain.windows(), full.windows());
+        for e in 0..m {
+            assert_eq!(
+                bits(plain.edge_test(e)),
+                bits(full.edge_test(e)),
+                "edge {e}"
+            );
+        }
+        for i in 0..n {
+            assert_eq!(
+                bits(plain.motion_test(i)),
+                bits(full.motion_test(i)),
+                "robot {i}"
+            );
+        }
+        assert_eq!(plain.alarms(), full.alarms());
+    }
+    let plain = swarm.detector().unwrap();
+    assert_eq!(plain.windows(), 10, "ten one-second windows closed");
+    assert!(
+        !plain.alarms().is_empty(),
+        "the paper's faults raise alarms"
+    );
+    assert!(
+        full.received(0, swarm.graph()).is_some(),
+        "the full sample kept broadcasts"
+    );
 }
