@@ -324,11 +324,7 @@ fn the_plain_and_the_full_sample_agree() {
         .unwrap()
         .build()
         .unwrap();
-    let dc = b
-        .config
-        .detector
-        .clone()
-        .expect("paper-detector has a detector");
+    let dc = b.config.detector.expect("paper-detector has a detector");
     let mut swarm = Swarm::new(b.config, b.graph, &b.poses).unwrap();
     let mut full = Detector::new(dc, swarm.dynamics(), 0.0, swarm.state()).unwrap();
     full.keep_broadcasts();
