@@ -300,22 +300,11 @@ impl Dynamics {
         }
         u
     }
-
-    /// The applied velocity of robot i, $\dot p_i = \bar u_i + \delta^u_i(t)$: the commanded
-    /// translation plus its actuator faults (values of the stage, [`Dynamics::eval_faults`]).
-    #[inline(always)]
-    pub(super) fn applied_velocity(
-        &self,
-        u: &Vector3<f64>,
-        fault_v: &[Vector2<f64>],
-        i: usize,
-    ) -> Vector2<f64> {
-        applied_velocity_with(u, self.actuator.total_from(fault_v, i))
-    }
 }
 
 /// The applied velocity $\dot p_i = \bar u_i + \delta^u_i$ from the commanded input `u` and the
-/// sum `delta_u_mps` of the robot's actuator faults ([`Dynamics::applied_velocity`]).
+/// sum `delta_u_mps` of the robot's actuator faults at the stage's time (both evaluation orders
+/// read it from the stage's fault values through the chunk of the fault index).
 #[inline(always)]
 pub(super) fn applied_velocity_with(u: &Vector3<f64>, delta_u_mps: Vector2<f64>) -> Vector2<f64> {
     Vector2::new(u.x, u.y) + delta_u_mps

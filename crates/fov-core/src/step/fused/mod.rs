@@ -8,7 +8,10 @@
 
 use super::chunks::split_per;
 use super::lanes;
-use super::law::{EdgeTerms, advance, below_state_limit, edge_acts, gather_out, rk4_combine};
+use super::law::{
+    EdgeTerms, advance, applied_velocity_with, below_state_limit, edge_acts, gather_out,
+    rk4_combine,
+};
 use super::next::{CachedEdges, EdgeCache, NextEdges, NextTest, lane_groups, set_flags};
 use super::*;
 
