@@ -177,14 +177,14 @@ impl Dynamics {
             let xb = &x[3 * rb..3 * (rb + nb)];
             let yb = &mut out.y_next[3 * b0..3 * (b0 + nb)];
             let robots_b = xb.chunks_exact(3).zip(yb.chunks_exact_mut(3));
-            let actuator = self.actuator.chunk(rb, nb);
             for (q, ((xs, yn), &leader)) in robots_b.zip(&self.leader_of[rb..rb + nb]).enumerate() {
                 let k = b0 + q;
                 let i = rb + q;
                 let bp = bp[q];
                 let leader = self.leader_input(leader, inp.t_s, || heading(y[3 * i + 2]));
                 let u = self.commanded_input(bp, leader);
-                let p_dot = applied_velocity_with(&u, actuator.total_from(inp.fault_v, q));
+                let p_dot =
+                    applied_velocity_with(&u, self.actuator.total_from_starts(inp.fault_v, i));
                 if KEEP {
                     let k = k & slot_mask;
                     out.node_bp[k] = bp;
