@@ -304,7 +304,8 @@ impl Dynamics {
 
 /// The applied velocity $\dot p_i = \bar u_i + \delta^u_i$ from the commanded input `u` and the
 /// sum `delta_u_mps` of the robot's actuator faults at the stage's time (both evaluation orders
-/// read it from the stage's fault values through the chunk of the fault index).
+/// sum it from the stage's fault values through the fault index: phase 3 through its chunk,
+/// the fused pass through its CSR starts).
 #[inline(always)]
 pub(super) fn applied_velocity_with(u: &Vector3<f64>, delta_u_mps: Vector2<f64>) -> Vector2<f64> {
     Vector2::new(u.x, u.y) + delta_u_mps
