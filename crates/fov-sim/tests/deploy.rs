@@ -98,15 +98,27 @@ fn forged_replayed_and_foreign_samples_are_ignored_counted_and_change_nothing() 
         robots_per_party: 1,
         auth: None,
     };
-    // An intruder connected to the world: it replays every command of robot 1 as it came, a
+    // An intruder connected to every party: it replays every command of robot 1 as it came, a
     // copy claiming another sender, a copy of another scenario, and bytes that are no sample.
+    // It opens before the parties listen, so it retries its links every 50 ms (Zenoh's default
+    // backs off to 4 s, and a loaded machine once ran the whole run before the first link).
     let mut c = zenoh::Config::default();
     c.insert_json5("mode", "\"peer\"").unwrap();
     c.insert_json5("scouting/multicast/enabled", "false")
         .unwrap();
     c.insert_json5("listen/endpoints", "[]").unwrap();
-    let world_at = format!("[\"tcp/127.0.0.1:{}\"]", net.ports[0]);
-    c.insert_json5("connect/endpoints", &world_at).unwrap();
+    let parties: Vec<String> = net
+        .ports
+        .iter()
+        .map(|p| format!("\"tcp/127.0.0.1:{p}\""))
+        .collect();
+    c.insert_json5("connect/endpoints", &format!("[{}]", parties.join(",")))
+        .unwrap();
+    c.insert_json5(
+        "connect/retry",
+        "{ period_init_ms: 50, period_max_ms: 50, period_increase_factor: 1.0 }",
+    )
+    .unwrap();
     let intruder = zenoh::open(c).wait().unwrap();
     let key = format!("fov/{}/command/0", net.run);
     let (tx, rx) = std::sync::mpsc::channel::<Vec<u8>>();
@@ -118,8 +130,10 @@ fn forged_replayed_and_foreign_samples_are_ignored_counted_and_change_nothing() 
         .wait()
         .unwrap();
     let hash = fov_sim::deploy::envelope::run_hash(&built, Mode::Lockstep, 1);
+    let forged_so_far = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
     let forger = {
         let (intruder, key) = (intruder.clone(), key.clone());
+        let forged_so_far = forged_so_far.clone();
         std::thread::spawn(move || {
             let mut forged = 0;
             let mut seen = std::collections::BTreeSet::new();
@@ -140,6 +154,7 @@ fn forged_replayed_and_foreign_samples_are_ignored_counted_and_change_nothing() 
                     intruder.put(&key, b).wait().unwrap();
                 }
                 forged += 1;
+                forged_so_far.store(forged, std::sync::atomic::Ordering::SeqCst);
             }
             forged
         })
@@ -150,7 +165,18 @@ fn forged_replayed_and_foreign_samples_are_ignored_counted_and_change_nothing() 
             std::thread::spawn(move || run_robot(&b, &net, i, steps))
         })
         .collect();
-    let run = run_world_with(&built, &net, steps, Mode::Lockstep, &mut |_| Ok(true)).unwrap();
+    // The world holds each step 20 ms until the intruder has replayed a dozen commands (for
+    // at most 20 s in all), so that its links, not the machine's load, decide what it hears.
+    let started = std::time::Instant::now();
+    let mut pace = |_: &_| {
+        if forged_so_far.load(std::sync::atomic::Ordering::SeqCst) < 12
+            && started.elapsed() < Duration::from_secs(20)
+        {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        Ok(true)
+    };
+    let run = run_world_with(&built, &net, steps, Mode::Lockstep, &mut pace).unwrap();
     for r in robots {
         r.join().unwrap().unwrap();
     }
