@@ -10,7 +10,7 @@ use fov_core::robot::{
     BetaShare, DetectorSample, GradientTerms, Measurement, Message, PositionBroadcast,
     RobotController, RobotDetector,
 };
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::time::{Duration, Instant};
 
 /// The robots robot process `party` (1-based) hosts: `K = net.robots_per_party` consecutive
@@ -127,8 +127,10 @@ fn subscribe_robot(inbox: &Inbox, built: &Built, id: usize) -> Result<()> {
 struct Neighbours {
     /// Each neighbour, with when it was last heard from and whether an alarm stands.
     list: Vec<(usize, Instant, bool)>,
-    /// Parties whose liveliness token was lost.
-    lost: BTreeSet<u32>,
+    /// Parties whose liveliness token was lost, with the step under way when it was (lockstep
+    /// counts a loss from the next step on: a neighbour that leaves during the last step has
+    /// done its part).
+    lost: BTreeMap<u32, u64>,
     silent_after: Option<Duration>,
     /// The neighbours that send this robot messages (so whose silence shows).
     talkers: BTreeSet<usize>,
@@ -149,6 +151,9 @@ struct Robot<'a> {
     /// taken it).
     step: u64,
     realtime: bool,
+    /// The robot has taken its last step (real time: its loop has ended at `done`): neighbours
+    /// leave from then on, and their liveliness tokens go with them.
+    ended: bool,
 }
 
 impl Robot<'_> {
@@ -189,7 +194,7 @@ fn robot_loop(
         tails,
         nb: Neighbours {
             list: all.into_iter().map(|j| (j, now, false)).collect(),
-            lost: BTreeSet::new(),
+            lost: BTreeMap::new(),
             silent_after: match mode {
                 Mode::Realtime { silent_after } => Some(silent_after),
                 Mode::Lockstep => None,
@@ -200,11 +205,15 @@ fn robot_loop(
         done: None,
         step: 0,
         realtime: matches!(mode, Mode::Realtime { .. }),
+        ended: false,
     };
     let ctl = match mode {
         Mode::Lockstep => r.lockstep(steps)?,
         Mode::Realtime { .. } => r.realtime()?,
     };
+    // Lockstep: ended when every step was taken (a world that stopped early, at a lost robot,
+    // sends `done` before that, and its neighbours' silences are real).
+    r.ended = r.realtime || ctl.as_ref().is_some_and(|c| c.steps() == steps);
     // The world says when every command is in; a robot that leaves earlier could take its
     // last samples with it. Then the report.
     let deadline = Instant::now() + r.inbox.shared.net.timeout;
@@ -259,7 +268,9 @@ impl Robot<'_> {
         self.inbox.send_split(&rest, m)
     }
 
-    /// Files liveliness events and `done`; raises and clears `silent` alarms.
+    /// Files liveliness events and `done`; raises and clears `silent` alarms until the run's
+    /// end (this robot's last step in lockstep, the world's `done` in real time): a neighbour
+    /// that leaves then has done its part, and its token's withdrawal is no silence.
     fn events(&mut self) -> Result<()> {
         let net = self.inbox.shared.net.clone();
         for ev in std::mem::take(&mut self.inbox.events) {
@@ -275,7 +286,7 @@ impl Robot<'_> {
                     if alive {
                         self.nb.lost.remove(&party);
                     } else {
-                        self.nb.lost.insert(party);
+                        self.nb.lost.entry(party).or_insert(self.step);
                     }
                     let now = Instant::now();
                     for (j, heard, _) in &mut self.nb.list {
@@ -287,10 +298,17 @@ impl Robot<'_> {
                 _ => {}
             }
         }
+        if self.ended || (self.realtime && self.done.is_some()) {
+            return Ok(());
+        }
         let now = Instant::now();
         let mut alarms = Vec::new();
         for (j, heard, standing) in &mut self.nb.list {
-            let gone = self.nb.lost.contains(&party_of(&net, *j));
+            let gone = self
+                .nb
+                .lost
+                .get(&party_of(&net, *j))
+                .is_some_and(|&at| self.realtime || self.step > at);
             let quiet = now.duration_since(*heard);
             let mute =
                 self.nb.talkers.contains(j) && self.nb.silent_after.is_some_and(|s| quiet > s);
