@@ -29,6 +29,7 @@ pub mod ages;
 pub mod envelope;
 mod party;
 mod robot;
+mod silence;
 pub mod summary;
 mod world;
 
