@@ -227,7 +227,15 @@ fn signal_planar(
     key: u64,
     t_s: f64,
 ) -> Vector2<f64> {
-    if matches!(signal, Signal::Noise { .. } | Signal::GaussMarkov { .. }) {
+    if let Signal::Noise {
+        std_dev,
+        seed,
+        period_s,
+    } = *signal
+    {
+        return noise_planar((std_dev, seed, period_s), axes, window, key, t_s);
+    }
+    if matches!(signal, Signal::GaussMarkov { .. }) {
         return Vector2::new(
             signal_on_axis(signal, axes, window, key, t_s, 0),
             signal_on_axis(signal, axes, window, key, t_s, 1),
@@ -273,20 +281,50 @@ fn signal_on_axis(
             std_dev,
             seed,
             period_s,
-        } => {
-            // A tiny guard so that t = k·period lands in sample k despite rounding.
-            let sample = ((tau / period_s) + 1e-9).floor() as u64;
-            std_dev * gaussian(seed, key, axis as u64, sample)
-        }
+        } => std_dev * gaussian(seed, key, axis as u64, sample_index(tau, period_s)),
         Signal::GaussMarkov {
             std_dev,
             tau_s,
             seed,
             period_s,
         } => {
-            let sample = ((tau / period_s) + 1e-9).floor() as u64;
+            let sample = sample_index(tau, period_s);
             std_dev * gauss_markov(seed, key, axis as u64, period_s / tau_s, sample)
         }
+    }
+}
+
+/// The index $\lfloor \tau / T + 10^{-9} \rfloor$ of the noise sample that holds at $\tau$ s
+/// into the window, for samples of `period_s` $= T$ s; the tiny guard puts $\tau = kT$ in sample k
+/// despite rounding. The conversion truncates, which is the floor for every non-negative value
+/// and, like the floor's conversion, saturates to 0 below 0 (and for NaN) and to `u64::MAX`
+/// above its range: the same index for every input, without a call to `floor`.
+#[inline(always)]
+fn sample_index(tau_s: f64, period_s: f64) -> u64 {
+    ((tau_s / period_s) + 1e-9) as u64
+}
+
+/// [`signal_planar`] of white noise (`(std_dev, seed, period_s)`): the window test, the sample
+/// index and the stream's prefix of [`gaussian`] (seed and key) once for both axes, then each
+/// axis's draw, the same numbers as [`signal_on_axis`] on each axis.
+#[inline]
+fn noise_planar(
+    (std_dev, seed, period_s): (f64, u64, f64),
+    axes: Axes,
+    (start_s, end_s): (f64, f64),
+    key: u64,
+    t_s: f64,
+) -> Vector2<f64> {
+    if t_s < start_s || t_s >= end_s {
+        return Vector2::zeros();
+    }
+    let sample = sample_index(t_s - start_s, period_s);
+    let prefix = stream_prefix(seed, key);
+    let draw = |axis: u64| std_dev * gaussian_from(stream_key(prefix, axis), sample);
+    match axes {
+        Axes::X => Vector2::new(draw(0), 0.0),
+        Axes::Y => Vector2::new(0.0, draw(1)),
+        Axes::Both => Vector2::new(draw(0), draw(1)),
     }
 }
 
@@ -503,8 +541,25 @@ pub(crate) fn unit(bits: u64) -> f64 {
 /// hashed uniforms.
 #[inline]
 pub fn gaussian(seed: u64, robot: u64, axis: u64, sample: u64) -> f64 {
-    let key = mix(mix(mix(seed) ^ robot) ^ (axis << 32)) ^ sample;
-    let a = mix(key);
+    gaussian_from(stream_key(stream_prefix(seed, robot), axis), sample)
+}
+
+/// The part of [`gaussian`]'s key that depends on the seed and the robot (or edge) alone.
+#[inline(always)]
+fn stream_prefix(seed: u64, robot: u64) -> u64 {
+    mix(mix(seed) ^ robot)
+}
+
+/// [`gaussian`]'s stream of one axis from its [`stream_prefix`].
+#[inline(always)]
+fn stream_key(prefix: u64, axis: u64) -> u64 {
+    mix(prefix ^ (axis << 32))
+}
+
+/// [`gaussian`]'s draw of `sample` in the stream `stream` ([`stream_key`]).
+#[inline(always)]
+fn gaussian_from(stream: u64, sample: u64) -> f64 {
+    let a = mix(stream ^ sample);
     let b = mix(a ^ 0xD6E8_FEB8_6659_FD93);
     let (u1, u2) = (unit(a), unit(b));
     (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
@@ -664,6 +719,108 @@ mod tests {
         });
         assert_eq!(f.value_on_axis(1.21, 0), f.value_on_axis(1.29, 0));
         assert_ne!(f.value_on_axis(1.21, 0), f.value_on_axis(1.31, 0));
+    }
+
+    /// The index of the sample in force is the floor of the guarded ratio, converted, for
+    /// every input: ordinary times, exact multiples of the period, negative ratios, NaN,
+    /// infinities and ratios beyond `u64`.
+    #[test]
+    fn the_sample_index_is_the_floor_of_the_guarded_ratio() {
+        let floor_index = |tau: f64, p: f64| ((tau / p) + 1e-9).floor() as u64;
+        let mut cases = vec![
+            (0.0, 0.01),
+            (-0.0, 0.01),
+            (0.3, 0.1),
+            (0.7, 0.1),
+            (-0.25, 0.1),
+            (-1e-12, 0.01),
+            (f64::NAN, 0.01),
+            (0.5, f64::NAN),
+            (f64::INFINITY, 0.01),
+            (f64::NEG_INFINITY, 0.01),
+            (1e30, 1e-6),
+            (1.8446744073709552e19, 1.0),
+            (0.5, -0.01),
+        ];
+        let mut z = 1u64;
+        for _ in 0..2000 {
+            z = mix(z);
+            let tau = unit(z) * 500.0;
+            z = mix(z);
+            let p = [0.01, 0.02, 0.05, 0.1, 1.0 / 3.0][(z % 5) as usize];
+            cases.push((tau, p));
+            // t = k·period, where the guard matters.
+            cases.push(((z % 10_000) as f64 * p, p));
+        }
+        for (tau, p) in cases {
+            assert_eq!(
+                sample_index(tau, p),
+                floor_index(tau, p),
+                "tau = {tau}, period = {p}"
+            );
+        }
+    }
+
+    /// The planar value of white noise (one window test, one sample index and one stream prefix
+    /// for both axes) is each axis's value drawn alone, bit for bit, for robot and camera faults
+    /// on every choice of axes, inside and outside the window and at its ends; and the draws are
+    /// those of the stream's definition, $\mathrm{mix}(\mathrm{mix}(\mathrm{mix}(\mathrm{mix}(s)
+    /// \oplus r) \oplus a 2^{32}) \oplus k)$ and its successor, through Box–Muller.
+    #[test]
+    fn planar_noise_is_each_axis_drawn_alone() {
+        let defined = |seed: u64, robot: u64, axis: u64, sample: u64| {
+            let a = mix(mix(mix(mix(seed) ^ robot) ^ (axis << 32)) ^ sample);
+            let b = mix(a ^ 0xD6E8_FEB8_6659_FD93);
+            (-2.0 * unit(a).ln()).sqrt() * (2.0 * std::f64::consts::PI * unit(b)).cos()
+        };
+        for (seed, robot, axis, sample) in [(7, 2, 0, 5), (0, 0, 1, 0), (u64::MAX, 9, 1, 1 << 40)] {
+            let g = gaussian(seed, robot, axis, sample);
+            assert_eq!(g.to_bits(), defined(seed, robot, axis, sample).to_bits());
+        }
+        let bits = |v: Vector2<f64>| [v.x.to_bits(), v.y.to_bits()];
+        let times = [
+            0.0,
+            0.99,
+            1.0,
+            1.005,
+            1.01,
+            1.3,
+            2.0,
+            2.999,
+            3.0,
+            3.5,
+            f64::NAN,
+        ];
+        for axes in [Axes::X, Axes::Y, Axes::Both] {
+            for (seed, period_s) in [(3, 0.01), (11, 0.1), (0, 0.7)] {
+                let signal = Signal::Noise {
+                    std_dev: 0.4,
+                    seed,
+                    period_s,
+                };
+                let f = Fault {
+                    axes,
+                    robot: 4,
+                    ..fault(signal)
+                };
+                let c = CameraFault {
+                    tail: 2,
+                    head: 5,
+                    axes,
+                    effect: CameraEffect::Offset(signal),
+                    start_s: 1.0,
+                    end_s: 3.0,
+                };
+                for t in times {
+                    let alone = Vector2::new(f.value_on_axis(t, 0), f.value_on_axis(t, 1));
+                    assert_eq!(bits(f.value(t)), bits(alone), "{axes:?}, t = {t}");
+                    let on_axis =
+                        |axis: usize| signal_on_axis(&signal, axes, (1.0, 3.0), c.key(), t, axis);
+                    let alone = Vector2::new(on_axis(0), on_axis(1));
+                    assert_eq!(bits(c.offset(t)), bits(alone), "camera, {axes:?}, t = {t}");
+                }
+            }
+        }
     }
 
     #[test]
