@@ -182,6 +182,24 @@ impl Fault {
         )
     }
 
+    /// [`Fault::value`] with the fault's noise streams given (its entry of a
+    /// [`NoiseStreams`] of the list it is in): the same numbers.
+    #[inline]
+    pub(crate) fn value_in(&self, t_s: f64, streams: [u64; 2]) -> Vector2<f64> {
+        match self.signal {
+            Signal::Noise {
+                std_dev, period_s, ..
+            } => noise_planar(
+                (std_dev, period_s),
+                self.axes,
+                (self.start_s, self.end_s),
+                streams,
+                t_s,
+            ),
+            _ => self.value(t_s),
+        }
+    }
+
     /// A key that two faults share exactly when they have the same value at every time: the
     /// same signal, axes and window, bit for bit. `None` for noise (white or Gauss–Markov), whose
     /// stream depends on the robot. The kernel evaluates the signal of faults with one key once per stage.
@@ -233,7 +251,8 @@ fn signal_planar(
         period_s,
     } = *signal
     {
-        return noise_planar((std_dev, seed, period_s), axes, window, key, t_s);
+        let streams = noise_streams(seed, key);
+        return noise_planar((std_dev, period_s), axes, window, streams, t_s);
     }
     if matches!(signal, Signal::GaussMarkov { .. }) {
         return Vector2::new(
@@ -304,27 +323,81 @@ fn sample_index(tau_s: f64, period_s: f64) -> u64 {
     ((tau_s / period_s) + 1e-9) as u64
 }
 
-/// [`signal_planar`] of white noise (`(std_dev, seed, period_s)`): the window test, the sample
-/// index and the stream's prefix of [`gaussian`] (seed and key) once for both axes, then each
-/// axis's draw, the same numbers as [`signal_on_axis`] on each axis.
+/// [`signal_planar`] of white noise (`(std_dev, period_s)`) whose two axes draw from the
+/// streams `streams` ([`noise_streams`] of its seed and key): the window test and the sample
+/// index once for both axes, then each axis's draw, the same numbers as [`signal_on_axis`] on
+/// each axis.
 #[inline]
 fn noise_planar(
-    (std_dev, seed, period_s): (f64, u64, f64),
+    (std_dev, period_s): (f64, f64),
     axes: Axes,
     (start_s, end_s): (f64, f64),
-    key: u64,
+    streams: [u64; 2],
     t_s: f64,
 ) -> Vector2<f64> {
     if t_s < start_s || t_s >= end_s {
         return Vector2::zeros();
     }
     let sample = sample_index(t_s - start_s, period_s);
-    let prefix = stream_prefix(seed, key);
-    let draw = |axis: u64| std_dev * gaussian_from(stream_key(prefix, axis), sample);
+    let draw = |axis: usize| std_dev * gaussian_from(streams[axis], sample);
     match axes {
         Axes::X => Vector2::new(draw(0), 0.0),
         Axes::Y => Vector2::new(0.0, draw(1)),
         Axes::Both => Vector2::new(draw(0), draw(1)),
+    }
+}
+
+/// The streams of [`gaussian`] for the axes x and y of the white noise with seed `seed` on the
+/// robot (or edge) `key`: what a draw's hash takes from all but the sample index, so that a
+/// planar value computes it once per evaluation, or once per run ([`NoiseStreams`]).
+#[inline]
+fn noise_streams(seed: u64, key: u64) -> [u64; 2] {
+    let prefix = stream_prefix(seed, key);
+    [stream_key(prefix, 0), stream_key(prefix, 1)]
+}
+
+/// The noise streams ([`noise_streams`]) of every fault of a list, computed once when the list
+/// is installed, so that each draw of a run hashes only its sample index; zero for a fault whose
+/// signal is not white noise (not read).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct NoiseStreams(Vec<[u64; 2]>);
+
+impl NoiseStreams {
+    /// The streams of the robot faults `faults`.
+    pub(crate) fn of_faults(faults: &[Fault]) -> Self {
+        Self(
+            faults
+                .iter()
+                .map(|f| streams_of(&f.signal, f.robot as u64))
+                .collect(),
+        )
+    }
+
+    /// The streams of the camera faults `faults` (an offset's signal, keyed by its edge).
+    pub(crate) fn of_cameras(faults: &[CameraFault]) -> Self {
+        Self(
+            faults
+                .iter()
+                .map(|f| match &f.effect {
+                    CameraEffect::Offset(signal) => streams_of(signal, f.key()),
+                    _ => [0; 2],
+                })
+                .collect(),
+        )
+    }
+
+    /// The streams of fault `k` of the list.
+    #[inline(always)]
+    pub(crate) fn get(&self, k: usize) -> [u64; 2] {
+        self.0[k]
+    }
+}
+
+/// [`noise_streams`] of `signal` on `key` when it is white noise, else zero.
+fn streams_of(signal: &Signal, key: u64) -> [u64; 2] {
+    match *signal {
+        Signal::Noise { seed, .. } => noise_streams(seed, key),
+        _ => [0; 2],
     }
 }
 
@@ -480,6 +553,24 @@ impl CameraFault {
                 t_s,
             ),
             _ => Vector2::zeros(),
+        }
+    }
+
+    /// [`CameraFault::offset`] with the fault's noise streams given (its entry of a
+    /// [`NoiseStreams`] of the list it is in): the same numbers.
+    #[inline]
+    pub(crate) fn offset_in(&self, t_s: f64, streams: [u64; 2]) -> Vector2<f64> {
+        match self.effect {
+            CameraEffect::Offset(Signal::Noise {
+                std_dev, period_s, ..
+            }) => noise_planar(
+                (std_dev, period_s),
+                self.axes,
+                (self.start_s, self.end_s),
+                streams,
+                t_s,
+            ),
+            _ => self.offset(t_s),
         }
     }
 

@@ -115,6 +115,8 @@ impl Dynamics {
         let sensor = FaultIndex::new(&config.faults, FaultTarget::Sensor, n);
         let actuator = FaultIndex::new(&config.faults, FaultTarget::Actuator, n);
         let fault_twin = fault_twins(&config.faults);
+        let fault_streams = NoiseStreams::of_faults(&config.faults);
+        let camera_streams = NoiseStreams::of_cameras(&config.camera_faults);
         let tail = graph.edges().iter().map(|e| e.tail).collect();
         let head = graph.edges().iter().map(|e| e.head).collect();
         let (ready_start, ready_edge) = ready_lists(&graph);
@@ -146,6 +148,8 @@ impl Dynamics {
             sensor,
             actuator,
             fault_twin,
+            fault_streams,
+            camera_streams,
             faults_id: layout::next_faults_id(),
             camera_id: layout::next_faults_id(),
             camera,
@@ -235,6 +239,7 @@ impl Dynamics {
         self.sensor = FaultIndex::new(&faults, FaultTarget::Sensor, n);
         self.actuator = FaultIndex::new(&faults, FaultTarget::Actuator, n);
         self.fault_twin = fault_twins(&faults);
+        self.fault_streams = NoiseStreams::of_faults(&faults);
         self.faults_id = layout::next_faults_id();
         self.cfg.faults = faults;
         Ok(())
@@ -244,6 +249,7 @@ impl Dynamics {
     /// changes.
     pub fn set_camera_faults(&mut self, faults: Vec<CameraFault>) -> Result<(), ConfigError> {
         self.camera = CameraIndex::new(&faults, &self.graph)?;
+        self.camera_streams = NoiseStreams::of_cameras(&faults);
         self.camera_id = layout::next_faults_id();
         self.cfg.camera_faults = faults;
         Ok(())

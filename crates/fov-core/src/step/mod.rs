@@ -74,7 +74,7 @@ use crate::config::{
     SwarmConfig,
 };
 use crate::error::{ConfigError, non_negative, positive};
-use crate::faults::{CameraEffect, CameraFault, Fault, FaultTarget};
+use crate::faults::{CameraEffect, CameraFault, Fault, FaultTarget, NoiseStreams};
 use crate::geometry::inside_by_margin;
 use crate::graph::DiGraph;
 use nalgebra::{Vector2, Vector3};
@@ -145,6 +145,9 @@ pub struct Dynamics {
     actuator: FaultIndex,
     /// [`fault_twins`] of `cfg.faults`.
     fault_twin: Vec<Option<usize>>,
+    /// The noise streams of `cfg.faults` and of `cfg.camera_faults`.
+    fault_streams: NoiseStreams,
+    camera_streams: NoiseStreams,
     /// This list of faults' number ([`layout::next_faults_id`]).
     faults_id: u64,
     /// This list of camera faults' number, as `faults_id`.
@@ -459,8 +462,8 @@ impl Dynamics {
         let key = Some((t_s.to_bits(), self.camera_id));
         if ws.camera_key != key || ws.camera_v.len() != faults.len() {
             ws.camera_v.resize(faults.len(), Vector2::zeros());
-            for (v, f) in ws.camera_v.iter_mut().zip(faults) {
-                *v = f.offset(t_s);
+            for (k, (v, f)) in ws.camera_v.iter_mut().zip(faults).enumerate() {
+                *v = f.offset_in(t_s, self.camera_streams.get(k));
             }
             ws.camera_key = key;
         }
@@ -496,7 +499,7 @@ impl Dynamics {
         for (k, f) in faults.iter().enumerate() {
             values[k] = match self.fault_twin[k] {
                 Some(k0) => values[k0],
-                None => f.value(t_s),
+                None => f.value_in(t_s, self.fault_streams.get(k)),
             };
         }
     }

@@ -567,3 +567,103 @@ fn headings_are_evaluated_only_where_theta_changed() {
         assert_eq!(ws.heading(kept), exact(&x, kept));
     }
 }
+
+/// The faults' values and the camera offsets of a stage, drawn from the noise streams computed
+/// when the lists were installed, are each fault's own value bit for bit: white noise on every
+/// choice of axes and seeds beside other signals, before and after the lists are replaced (so
+/// that no stream of the old list is read).
+#[test]
+fn noise_drawn_from_the_installed_streams_is_each_faults_own_value() {
+    use crate::faults::{Axes, CameraEffect, Signal};
+    let (cfg, f) = chain_config(6, Integrator::Euler);
+    let noise = |seed: u64, period_s: f64| Signal::Noise {
+        std_dev: 0.3,
+        seed,
+        period_s,
+    };
+    let robot = |robot: usize, axes: Axes, signal: Signal| Fault {
+        target: if robot.is_multiple_of(2) {
+            FaultTarget::Sensor
+        } else {
+            FaultTarget::Actuator
+        },
+        robot,
+        axes,
+        signal,
+        start_s: 0.5,
+        end_s: 4.0,
+    };
+    let camera = |tail: usize, axes: Axes, signal: Signal| CameraFault {
+        tail,
+        head: tail + 1,
+        axes,
+        effect: CameraEffect::Offset(signal),
+        start_s: 0.25,
+        end_s: f64::INFINITY,
+    };
+    let lists = |seed: u64| {
+        let robots = vec![
+            robot(0, Axes::Both, noise(seed, 0.01)),
+            robot(1, Axes::X, noise(seed + 1, 0.05)),
+            robot(2, Axes::Y, noise(seed, 0.01)),
+            robot(3, Axes::Both, Signal::Ramp { slope_per_s: 0.2 }),
+            robot(4, Axes::Both, noise(seed, 0.1)),
+        ];
+        let cameras = vec![
+            camera(0, Axes::Both, noise(seed, 0.01)),
+            camera(1, Axes::Y, noise(seed + 7, 0.02)),
+            camera(2, Axes::Both, Signal::Constant { value: 0.5 }),
+            camera(3, Axes::X, noise(seed, 0.01)),
+        ];
+        (robots, cameras)
+    };
+    let (robots, cameras) = lists(11);
+    let mut d = Dynamics::new(
+        SwarmConfig {
+            faults: robots,
+            camera_faults: cameras,
+            ..cfg
+        },
+        f.graph(),
+    )
+    .unwrap();
+    let bits = |v: &Vector2<f64>| [v.x.to_bits(), v.y.to_bits()];
+    for seed in [11, 12, 13] {
+        if seed != 11 {
+            let (robots, cameras) = lists(seed);
+            d.set_faults(robots).unwrap();
+            d.set_camera_faults(cameras).unwrap();
+        }
+        let mut ws = d.workspace();
+        let mut values = Vec::new();
+        for t_s in [0.0, 0.25, 0.5, 0.51, 1.0, 2.345, 3.99, 4.0, 9.0] {
+            d.fault_values(t_s, &mut values);
+            let own: Vec<_> = d.config().faults.iter().map(|f| f.value(t_s)).collect();
+            assert_eq!(
+                values.iter().map(bits).collect::<Vec<_>>(),
+                own.iter().map(bits).collect::<Vec<_>>(),
+                "seed {seed}, t = {t_s}"
+            );
+            d.camera_offsets(t_s, &mut ws);
+            let (_, offsets) = ws.held_camera_offsets().unwrap();
+            let own: Vec<_> = d
+                .config()
+                .camera_faults
+                .iter()
+                .map(|f| f.offset(t_s))
+                .collect();
+            assert_eq!(
+                offsets.iter().map(bits).collect::<Vec<_>>(),
+                own.iter().map(bits).collect::<Vec<_>>(),
+                "cameras, seed {seed}, t = {t_s}"
+            );
+            if t_s > 0.5 && t_s < 4.0 {
+                assert_ne!(
+                    values[0],
+                    Vector2::zeros(),
+                    "the noise is drawn in its window"
+                );
+            }
+        }
+    }
+}
