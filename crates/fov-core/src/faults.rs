@@ -186,17 +186,13 @@ impl Fault {
     /// [`NoiseStreams`] of the list it is in): the same numbers.
     #[inline]
     pub(crate) fn value_in(&self, t_s: f64, streams: [u64; 2]) -> Vector2<f64> {
+        let window = (self.start_s, self.end_s);
         match self.signal {
             Signal::Noise {
                 std_dev, period_s, ..
-            } => noise_planar(
-                (std_dev, period_s),
-                self.axes,
-                (self.start_s, self.end_s),
-                streams,
-                t_s,
-            ),
-            _ => self.value(t_s),
+            } => noise_planar((std_dev, period_s), self.axes, window, streams, t_s),
+            Signal::GaussMarkov { .. } => self.value(t_s),
+            _ => steady_planar(&self.signal, self.axes, window, self.robot as u64, t_s),
         }
     }
 
@@ -260,6 +256,18 @@ fn signal_planar(
             signal_on_axis(signal, axes, window, key, t_s, 1),
         );
     }
+    steady_planar(signal, axes, window, key, t_s)
+}
+
+/// [`signal_planar`] of a signal other than noise: evaluated once, on the fault's axes.
+#[inline(always)]
+fn steady_planar(
+    signal: &Signal,
+    axes: Axes,
+    window: (f64, f64),
+    key: u64,
+    t_s: f64,
+) -> Vector2<f64> {
     let v = signal_on_axis(signal, Axes::Both, window, key, t_s, 0);
     match axes {
         Axes::X => Vector2::new(v, 0.0),
