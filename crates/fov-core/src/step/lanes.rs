@@ -236,11 +236,11 @@ pub(crate) struct HessianLanes {
     /// The last call's result.
     pub(super) out: LanesHessian,
     pre: LanesBeforeExp,
-    /// $\nabla^2_{p_i p_i}\Phi$ (column-major), $\partial_\theta\nabla_{p_i}\Phi$ and
-    /// $\partial^2_\theta\Phi$ before the exponential, per lane.
+    /// $\nabla^2_{p_i p_i}\Phi$ (column-major) and $\partial_\theta\nabla_{p_i}\Phi$ before the
+    /// exponential, per lane. ($\partial^2_\theta\Phi$ is not kept: no caller reads
+    /// $\partial^2_\theta \bar V$, and not storing it lets the compiler skip computing it.)
     hpp: [[f64; LANES]; 4],
     hpt: [[f64; LANES]; 2],
-    htt: [f64; LANES],
 }
 
 impl HessianLanes {
@@ -255,7 +255,6 @@ impl HessianLanes {
             pre: LanesBeforeExp::new(),
             hpp: [[0.0; LANES]; 4],
             hpt: [[0.0; LANES]; 2],
-            htt: [0.0; LANES],
         }
     }
 }
@@ -281,7 +280,6 @@ pub(super) fn hessian<'a>(
         pre,
         hpp,
         hpt,
-        htt,
     } = s;
     // The part before the exponential, stored lane by lane.
     for l in 0..LANES {
@@ -298,7 +296,6 @@ pub(super) fn hessian<'a>(
         }
         hpt[0][l] = h.hess_ptheta.x;
         hpt[1][l] = h.hess_ptheta.y;
-        htt[l] = h.hess_tt;
     }
     let g = exp_lanes(Kernel::Exact, &pre.arg, live);
     for l in 0..LANES {
@@ -307,7 +304,8 @@ pub(super) fn hessian<'a>(
             grad: pre.get(l, o.grad.side(l)),
             hess_pp: Matrix2::new(hpp[0][l], hpp[2][l], hpp[1][l], hpp[3][l]),
             hess_ptheta: Vector2::new(hpt[0][l], hpt[1][l]),
-            hess_tt: htt[l],
+            // Not kept (above); it enters only the result's ∂²V̄/∂θ², which is dropped.
+            hess_tt: 0.0,
         };
         let (gr, hess) = pp.hessian_after_exp(&f, &h, g[l]);
         o.grad.set(l, &gr);
