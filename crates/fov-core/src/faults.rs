@@ -192,7 +192,13 @@ impl Fault {
                 std_dev, period_s, ..
             } => noise_planar((std_dev, period_s), self.axes, window, streams, t_s),
             Signal::GaussMarkov { .. } => self.value(t_s),
-            _ => steady_planar(&self.signal, self.axes, window, self.robot as u64, t_s),
+            _ => {
+                let key = self.robot as u64;
+                on_axes(
+                    self.axes,
+                    signal_on_axis(&self.signal, Axes::Both, window, key, t_s, 0),
+                )
+            }
         }
     }
 
@@ -256,19 +262,15 @@ fn signal_planar(
             signal_on_axis(signal, axes, window, key, t_s, 1),
         );
     }
-    steady_planar(signal, axes, window, key, t_s)
+    on_axes(
+        axes,
+        signal_on_axis(signal, Axes::Both, window, key, t_s, 0),
+    )
 }
 
-/// [`signal_planar`] of a signal other than noise: evaluated once, on the fault's axes.
+/// The planar value of a signal other than noise whose value is `v`: `v` on the fault's axes.
 #[inline(always)]
-fn steady_planar(
-    signal: &Signal,
-    axes: Axes,
-    window: (f64, f64),
-    key: u64,
-    t_s: f64,
-) -> Vector2<f64> {
-    let v = signal_on_axis(signal, Axes::Both, window, key, t_s, 0);
+fn on_axes(axes: Axes, v: f64) -> Vector2<f64> {
     match axes {
         Axes::X => Vector2::new(v, 0.0),
         Axes::Y => Vector2::new(0.0, v),
