@@ -225,6 +225,44 @@ impl Dynamics {
         range: std::ops::Range<usize>,
         pos: impl Fn(usize) -> Vector2<f64> + Copy,
         heads: (&[f64], &[f64]),
+        mask: Mask<'_>,
+        out: (&mut [bool], &mut [EdgeModel], EdgeTerms<&mut [f64]>),
+        scratch: &mut lanes::HessianLanes,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") && !super::fused::generic_only() {
+            // SAFETY: the processor has AVX2 (checked just above), the one requirement of
+            // calling a `target_feature` function; the function itself is safe code.
+            #[allow(unsafe_code)]
+            return unsafe { self.hessian_range_avx2(range, pos, heads, mask, out, scratch) };
+        }
+        self.hessian_range_any(range, pos, heads, mask, out, scratch)
+    }
+
+    /// [`Dynamics::hessian_range`] compiled for AVX2, as the fused pass is: no multiplication
+    /// and addition is contracted, every operation is IEEE-exact per lane, so the numbers are
+    /// those of the generic build bit for bit.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn hessian_range_avx2(
+        &self,
+        range: std::ops::Range<usize>,
+        pos: impl Fn(usize) -> Vector2<f64> + Copy,
+        heads: (&[f64], &[f64]),
+        mask: Mask<'_>,
+        out: (&mut [bool], &mut [EdgeModel], EdgeTerms<&mut [f64]>),
+        scratch: &mut lanes::HessianLanes,
+    ) {
+        self.hessian_range_any(range, pos, heads, mask, out, scratch)
+    }
+
+    /// [`Dynamics::hessian_range`] for any processor.
+    #[inline(always)]
+    fn hessian_range_any(
+        &self,
+        range: std::ops::Range<usize>,
+        pos: impl Fn(usize) -> Vector2<f64> + Copy,
+        heads: (&[f64], &[f64]),
         mut mask: Mask<'_>,
         out: (&mut [bool], &mut [EdgeModel], EdgeTerms<&mut [f64]>),
         scratch: &mut lanes::HessianLanes,

@@ -315,6 +315,62 @@ fn the_avx2_build_of_the_fused_step_equals_the_generic_one() {
     }
 }
 
+/// The AVX2 build of the phased step's parts that have one (the adaptive gains' edge phase)
+/// gives the generic build's trajectory, gains and monitor bit for bit: adaptive gains with and
+/// without the observer and a sensor fault, both integrators, on a tree whose headings change
+/// and whose last lane group is partial (on a processor without AVX2 both runs take the generic
+/// build and the test holds trivially).
+#[test]
+fn the_avx2_build_of_the_phased_step_equals_the_generic_one() {
+    use crate::adaptive::AdaptiveConfig;
+    use crate::faults::{Axes, Signal};
+    use crate::swarm::ObserverConfig;
+    let fov = Fov::default();
+    let mut f = formation::tree(61, 3, 3.0, &fov, 0.5).unwrap();
+    for (k, p) in f.poses.iter_mut().enumerate() {
+        p.z += 0.05 * (k as f64).sin();
+    }
+    let ramp = Fault {
+        target: FaultTarget::Sensor,
+        robot: 4,
+        axes: Axes::Both,
+        signal: Signal::Ramp { slope_per_s: 0.2 },
+        start_s: 0.0,
+        end_s: f64::INFINITY,
+    };
+    for observer in [None, Some(ObserverConfig::default())] {
+        for integrator in [Integrator::Euler, Integrator::Rk4] {
+            let cfg = SwarmConfig {
+                integrator,
+                threads: 1,
+                adaptive: Some(AdaptiveConfig::default()),
+                observer,
+                faults: vec![ramp],
+                leaders: velocity_leaders(&f, 0.1, 0.0, 0.1),
+                ..SwarmConfig::default()
+            };
+            let run = |generic: bool| {
+                super::fused::GENERIC_ONLY.with(|g| g.set(generic));
+                let mut s = Swarm::new(cfg.clone(), f.graph(), &f.poses).unwrap();
+                let mut trace = Vec::new();
+                for _ in 0..60 {
+                    s.step().unwrap();
+                    trace.extend(s.state().iter().map(|v| v.to_bits()));
+                    trace.push(s.monitor().v.to_bits());
+                    trace.push(s.monitor().v_dot.to_bits());
+                }
+                super::fused::GENERIC_ONLY.with(|g| g.set(false));
+                trace
+            };
+            let observed = cfg.observer.is_some();
+            assert!(
+                run(false) == run(true),
+                "observer {observed}, {integrator:?}"
+            );
+        }
+    }
+}
+
 /// The position of robot `v` that the law reads: the true one from `x`, or the workspace's.
 fn law_pos(d: &Dynamics, x: &[f64], ws: &Workspace, v: usize) -> Vector2<f64> {
     edges::law_positions(d.reads_true_positions(), x, &ws.px, &ws.py)(v)

@@ -45,14 +45,16 @@ pub(super) fn ready_lists(g: &DiGraph) -> (Vec<usize>, Vec<usize>) {
 
 #[cfg(test)]
 thread_local! {
-    /// Tests only: the fused step of this thread takes the generic build even where the
-    /// processor has AVX2, to compare the two.
+    /// Tests only: the fused step of this thread, and the parts of the phased step that have
+    /// an AVX2 build, take the generic build even where the processor has AVX2, to compare the
+    /// two.
     pub(super) static GENERIC_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
-/// Whether this thread's fused step must take the generic build (tests only).
+/// Whether this thread's fused step (and the phased step's AVX2 parts) must take the generic
+/// build (tests only).
 #[inline(always)]
-fn generic_only() -> bool {
+pub(super) fn generic_only() -> bool {
     #[cfg(test)]
     return GENERIC_ONLY.with(|g| g.get());
     #[cfg(not(test))]
