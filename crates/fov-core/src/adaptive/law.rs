@@ -276,6 +276,42 @@ impl AdaptiveWorkspace {
         k: &[f64],
         s_dot: &[Vector3<f64>],
     ) -> Result<AdaptiveStats, AdaptiveError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") && !crate::step::generic_only() {
+            // SAFETY: the processor has AVX2 (checked just above), the one requirement of
+            // calling a `target_feature` function; the function itself is safe code.
+            #[allow(unsafe_code)]
+            return unsafe { self.evaluate_avx2(cfg, graph, edges, k, s_dot) };
+        }
+        self.evaluate_any(cfg, graph, edges, k, s_dot)
+    }
+
+    /// [`AdaptiveWorkspace::evaluate`] compiled for AVX2 (as the step's fused pass is): no
+    /// multiplication and addition is contracted and every operation is IEEE-exact, so the
+    /// numbers are those of the generic build bit for bit.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn evaluate_avx2(
+        &mut self,
+        cfg: &AdaptiveConfig,
+        graph: &DiGraph,
+        edges: &[EdgeModel],
+        k: &[f64],
+        s_dot: &[Vector3<f64>],
+    ) -> Result<AdaptiveStats, AdaptiveError> {
+        self.evaluate_any(cfg, graph, edges, k, s_dot)
+    }
+
+    /// [`AdaptiveWorkspace::evaluate`] for any processor.
+    #[inline(always)]
+    fn evaluate_any(
+        &mut self,
+        cfg: &AdaptiveConfig,
+        graph: &DiGraph,
+        edges: &[EdgeModel],
+        k: &[f64],
+        s_dot: &[Vector3<f64>],
+    ) -> Result<AdaptiveStats, AdaptiveError> {
         let (n, m) = (graph.robots(), graph.edge_count());
         assert_eq!(edges.len(), m, "one edge model per edge");
         assert_eq!(k.len(), m, "one gain per edge");

@@ -64,7 +64,29 @@ impl Detector {
     /// estimates): the updates of [`Detector::sample_motion`] and [`Detector::sample_edge`]
     /// without the others, on every robot and edge over slices cut once.
     #[inline(never)]
-    fn sample_plain<L: ClosedLoop + ?Sized>(
+    fn sample_plain<L: ClosedLoop + ?Sized>(&mut self, d: &L, times: (f64, f64), x: &[f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") && !crate::step::generic_only() {
+            // SAFETY: the processor has AVX2 (checked just above), the one requirement of
+            // calling a `target_feature` function; the function itself is safe code.
+            #[allow(unsafe_code)]
+            return unsafe { self.sample_plain_avx2(d, times, x) };
+        }
+        self.sample_plain_any(d, times, x)
+    }
+
+    /// [`Detector::sample_plain`] compiled for AVX2, as the step's fused pass is: no
+    /// multiplication and addition is contracted, every operation is IEEE-exact, so the numbers
+    /// are those of the generic build bit for bit.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn sample_plain_avx2<L: ClosedLoop + ?Sized>(&mut self, d: &L, times: (f64, f64), x: &[f64]) {
+        self.sample_plain_any(d, times, x)
+    }
+
+    /// [`Detector::sample_plain`] for any processor.
+    #[inline(always)]
+    fn sample_plain_any<L: ClosedLoop + ?Sized>(
         &mut self,
         d: &L,
         (t_prev_s, t_s): (f64, f64),

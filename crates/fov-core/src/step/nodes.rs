@@ -33,6 +33,50 @@ impl Dynamics {
         start: usize,
         d: NodeOut<'_>,
     ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") && !generic_only() {
+            // SAFETY: the processor has AVX2 (checked just above), the one requirement of
+            // calling a `target_feature` function; the function itself is safe code.
+            #[allow(unsafe_code)]
+            return unsafe { self.nodes_avx2(t_s, x, prev_pose, gains, ws, keep, start, d) };
+        }
+        self.nodes_any(t_s, x, prev_pose, gains, ws, keep, start, d)
+    }
+
+    /// [`Dynamics::nodes`] compiled for AVX2, as the fused pass is: no multiplication and
+    /// addition is contracted, every operation is IEEE-exact, so the numbers are those of the
+    /// generic build bit for bit.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    fn nodes_avx2(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        prev_pose: &[f64],
+        gains: Option<&[f64]>,
+        ws: &Workspace,
+        keep: bool,
+        start: usize,
+        d: NodeOut<'_>,
+    ) {
+        self.nodes_any(t_s, x, prev_pose, gains, ws, keep, start, d)
+    }
+
+    /// [`Dynamics::nodes`] for any processor.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn nodes_any(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        prev_pose: &[f64],
+        gains: Option<&[f64]>,
+        ws: &Workspace,
+        keep: bool,
+        start: usize,
+        d: NodeOut<'_>,
+    ) {
         let observer = self.cfg.observer.is_some() && self.layout.observer.is_some();
         match (keep, observer) {
             (true, true) => self.nodes_as::<true, true>(t_s, x, prev_pose, gains, ws, start, d),

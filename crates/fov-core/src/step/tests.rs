@@ -315,11 +315,13 @@ fn the_avx2_build_of_the_fused_step_equals_the_generic_one() {
     }
 }
 
-/// The AVX2 build of the phased step's parts that have one (the adaptive gains' edge phase)
-/// gives the generic build's trajectory, gains and monitor bit for bit: adaptive gains with and
-/// without the observer and a sensor fault, both integrators, on a tree whose headings change
-/// and whose last lane group is partial (on a processor without AVX2 both runs take the generic
-/// build and the test holds trivially).
+/// The AVX2 build of the phased step's parts that have one (the adaptive gains' edge phase and
+/// law, the per-robot phase) gives the generic build's trajectory, gains and monitor bit for
+/// bit: adaptive gains with and without the observer and a sensor fault, in absolute and in
+/// relative sensing, both integrators, on a tree whose headings change and whose last lane
+/// group is partial (on a processor without AVX2 both runs take the generic build and the test
+/// holds trivially). The detector's sample has an AVX2 build too; `tests/it/resilience.rs`
+/// compares it with the full sample, which has none.
 #[test]
 fn the_avx2_build_of_the_phased_step_equals_the_generic_one() {
     use crate::adaptive::AdaptiveConfig;
@@ -338,10 +340,14 @@ fn the_avx2_build_of_the_phased_step_equals_the_generic_one() {
         start_s: 0.0,
         end_s: f64::INFINITY,
     };
-    for observer in [None, Some(ObserverConfig::default())] {
+    let cases = [Sensing::Absolute, Sensing::Relative]
+        .into_iter()
+        .flat_map(|s| [None, Some(ObserverConfig::default())].map(|o| (s, o)));
+    for (sensing, observer) in cases {
         for integrator in [Integrator::Euler, Integrator::Rk4] {
             let cfg = SwarmConfig {
                 integrator,
+                sensing,
                 threads: 1,
                 adaptive: Some(AdaptiveConfig::default()),
                 observer,
@@ -365,7 +371,7 @@ fn the_avx2_build_of_the_phased_step_equals_the_generic_one() {
             let observed = cfg.observer.is_some();
             assert!(
                 run(false) == run(true),
-                "observer {observed}, {integrator:?}"
+                "{sensing:?}, observer {observed}, {integrator:?}"
             );
         }
     }

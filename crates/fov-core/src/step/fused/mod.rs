@@ -54,7 +54,7 @@ thread_local! {
 /// Whether this thread's fused step (and the phased step's AVX2 parts) must take the generic
 /// build (tests only).
 #[inline(always)]
-pub(super) fn generic_only() -> bool {
+pub(crate) fn generic_only() -> bool {
     #[cfg(test)]
     return GENERIC_ONLY.with(|g| g.get());
     #[cfg(not(test))]
