@@ -19,7 +19,8 @@
 //! The modules form floors, bottom first; a module imports only from the floors below its own
 //! (tests excepted), so no two modules import each other:
 //!
-//! 1. [`error`]: the error types; imports nothing of the crate.
+//! 1. [`error`]: the error types, and `isa` (private): which build of a hot loop this thread
+//!    takes (AVX2 or generic); both import nothing of the crate.
 //! 2. [`geometry`], [`faults`], [`graph`], [`hinf`]: plain math over floor 1.
 //! 3. [`potentials`]: $\Phi$, $\Psi$ and their derivatives, over the triangle of [`geometry`].
 //! 4. [`body`], [`formation`], [`adaptive`]: the body frame, formation generators, the
@@ -68,6 +69,7 @@ pub mod formation;
 pub mod geometry;
 pub mod graph;
 pub mod hinf;
+mod isa;
 pub mod network;
 pub mod potentials;
 pub mod robot;

@@ -277,7 +277,7 @@ impl AdaptiveWorkspace {
         s_dot: &[Vector3<f64>],
     ) -> Result<AdaptiveStats, AdaptiveError> {
         #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") && !crate::step::generic_only() {
+        if std::is_x86_feature_detected!("avx2") && !crate::isa::generic_only() {
             // SAFETY: the processor has AVX2 (checked just above), the one requirement of
             // calling a `target_feature` function; the function itself is safe code.
             #[allow(unsafe_code)]

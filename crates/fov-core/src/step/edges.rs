@@ -230,7 +230,7 @@ impl Dynamics {
         scratch: &mut lanes::HessianLanes,
     ) {
         #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") && !super::fused::generic_only() {
+        if std::is_x86_feature_detected!("avx2") && !generic_only() {
             // SAFETY: the processor has AVX2 (checked just above), the one requirement of
             // calling a `target_feature` function; the function itself is safe code.
             #[allow(unsafe_code)]

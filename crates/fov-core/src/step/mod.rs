@@ -101,7 +101,7 @@ use layout::{CameraIndex, FaultIndex, Layout, fault_twins};
 pub use build::{FusedObstacle, fast_kernel_refused, fused_obstacle};
 pub use lanes::{exp_fast, heading_fast};
 
-pub(crate) use fused::generic_only;
+use crate::isa::generic_only;
 use fused::ready_lists;
 pub(crate) use fused::{FoldedMonitor, FusedStepIn, FusedStepOut};
 pub(crate) use integrate::{EdgeExtremes, LaneExtremes, formation_error_m};

@@ -298,7 +298,7 @@ fn the_avx2_build_of_the_fused_step_equals_the_generic_one() {
                 ..SwarmConfig::default()
             };
             let run = |generic: bool| {
-                super::fused::GENERIC_ONLY.with(|g| g.set(generic));
+                crate::isa::GENERIC_ONLY.with(|g| g.set(generic));
                 let mut s = Swarm::new(cfg.clone(), f.graph(), &f.poses).unwrap();
                 let mut trace = Vec::new();
                 for _ in 0..100 {
@@ -307,7 +307,7 @@ fn the_avx2_build_of_the_fused_step_equals_the_generic_one() {
                     trace.push(s.monitor().v.to_bits());
                     trace.push(s.monitor().v_dot.to_bits());
                 }
-                super::fused::GENERIC_ONLY.with(|g| g.set(false));
+                crate::isa::GENERIC_ONLY.with(|g| g.set(false));
                 trace
             };
             assert!(run(false) == run(true), "{kernel:?} {integrator:?}");
@@ -356,7 +356,7 @@ fn the_avx2_build_of_the_phased_step_equals_the_generic_one() {
                 ..SwarmConfig::default()
             };
             let run = |generic: bool| {
-                super::fused::GENERIC_ONLY.with(|g| g.set(generic));
+                crate::isa::GENERIC_ONLY.with(|g| g.set(generic));
                 let mut s = Swarm::new(cfg.clone(), f.graph(), &f.poses).unwrap();
                 let mut trace = Vec::new();
                 for _ in 0..60 {
@@ -365,7 +365,7 @@ fn the_avx2_build_of_the_phased_step_equals_the_generic_one() {
                     trace.push(s.monitor().v.to_bits());
                     trace.push(s.monitor().v_dot.to_bits());
                 }
-                super::fused::GENERIC_ONLY.with(|g| g.set(false));
+                crate::isa::GENERIC_ONLY.with(|g| g.set(false));
                 trace
             };
             let observed = cfg.observer.is_some();

@@ -43,23 +43,7 @@ pub(super) fn ready_lists(g: &DiGraph) -> (Vec<usize>, Vec<usize>) {
     (start, edge)
 }
 
-#[cfg(test)]
-thread_local! {
-    /// Tests only: the fused step of this thread, and the parts of the phased step that have
-    /// an AVX2 build, take the generic build even where the processor has AVX2, to compare the
-    /// two.
-    pub(super) static GENERIC_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-
-/// Whether this thread's fused step (and the phased step's AVX2 parts) must take the generic
-/// build (tests only).
-#[inline(always)]
-pub(crate) fn generic_only() -> bool {
-    #[cfg(test)]
-    return GENERIC_ONLY.with(|g| g.get());
-    #[cfg(not(test))]
-    false
-}
+use crate::isa::generic_only;
 
 /// What one pass of the fused step writes per robot besides $f$.
 #[derive(Clone, Copy)]
