@@ -277,6 +277,27 @@ fn parallel_rhs_equals_sequential() {
     assert_eq!(bp_seq, ws.node_bp);
 }
 
+/// The bits of every state entry and of the monitor's V and V̇ over `steps` steps of `cfg` on
+/// `f`, in the generic build (`generic`) or the build the processor takes.
+fn trace_in_build(
+    cfg: &SwarmConfig,
+    f: &formation::Formation,
+    steps: usize,
+    generic: bool,
+) -> Vec<u64> {
+    crate::isa::GENERIC_ONLY.with(|g| g.set(generic));
+    let mut s = Swarm::new(cfg.clone(), f.graph(), &f.poses).unwrap();
+    let mut trace = Vec::new();
+    for _ in 0..steps {
+        s.step().unwrap();
+        trace.extend(s.state().iter().map(|v| v.to_bits()));
+        trace.push(s.monitor().v.to_bits());
+        trace.push(s.monitor().v_dot.to_bits());
+    }
+    crate::isa::GENERIC_ONLY.with(|g| g.set(false));
+    trace
+}
+
 /// The AVX2 build of the fused step gives the generic build's trajectory bit for bit, with
 /// both kernels, both integrators and the monitor (on a processor without AVX2 both runs take
 /// the generic build and the test holds trivially).
@@ -297,19 +318,7 @@ fn the_avx2_build_of_the_fused_step_equals_the_generic_one() {
                 leaders: velocity_leaders(&f, 0.1, 0.0, 0.1),
                 ..SwarmConfig::default()
             };
-            let run = |generic: bool| {
-                crate::isa::GENERIC_ONLY.with(|g| g.set(generic));
-                let mut s = Swarm::new(cfg.clone(), f.graph(), &f.poses).unwrap();
-                let mut trace = Vec::new();
-                for _ in 0..100 {
-                    s.step().unwrap();
-                    trace.extend(s.state().iter().map(|v| v.to_bits()));
-                    trace.push(s.monitor().v.to_bits());
-                    trace.push(s.monitor().v_dot.to_bits());
-                }
-                crate::isa::GENERIC_ONLY.with(|g| g.set(false));
-                trace
-            };
+            let run = |generic: bool| trace_in_build(&cfg, &f, 100, generic);
             assert!(run(false) == run(true), "{kernel:?} {integrator:?}");
         }
     }
@@ -355,19 +364,7 @@ fn the_avx2_build_of_the_phased_step_equals_the_generic_one() {
                 leaders: velocity_leaders(&f, 0.1, 0.0, 0.1),
                 ..SwarmConfig::default()
             };
-            let run = |generic: bool| {
-                crate::isa::GENERIC_ONLY.with(|g| g.set(generic));
-                let mut s = Swarm::new(cfg.clone(), f.graph(), &f.poses).unwrap();
-                let mut trace = Vec::new();
-                for _ in 0..60 {
-                    s.step().unwrap();
-                    trace.extend(s.state().iter().map(|v| v.to_bits()));
-                    trace.push(s.monitor().v.to_bits());
-                    trace.push(s.monitor().v_dot.to_bits());
-                }
-                crate::isa::GENERIC_ONLY.with(|g| g.set(false));
-                trace
-            };
+            let run = |generic: bool| trace_in_build(&cfg, &f, 60, generic);
             let observed = cfg.observer.is_some();
             assert!(
                 run(false) == run(true),
