@@ -187,19 +187,14 @@ impl Fault {
     #[inline]
     pub(crate) fn value_in(&self, t_s: f64, streams: [u64; 2]) -> Vector2<f64> {
         let window = (self.start_s, self.end_s);
-        match self.signal {
-            Signal::Noise {
-                std_dev, period_s, ..
-            } => noise_planar((std_dev, period_s), self.axes, window, streams, t_s),
-            Signal::GaussMarkov { .. } => self.value(t_s),
-            _ => {
-                let key = self.robot as u64;
-                on_axes(
-                    self.axes,
-                    signal_on_axis(&self.signal, Axes::Both, window, key, t_s, 0),
-                )
-            }
-        }
+        planar(
+            &self.signal,
+            self.axes,
+            window,
+            self.robot as u64,
+            t_s,
+            || streams,
+        )
     }
 
     /// A key that two faults share exactly when they have the same value at every time: the
@@ -247,25 +242,35 @@ fn signal_planar(
     key: u64,
     t_s: f64,
 ) -> Vector2<f64> {
-    if let Signal::Noise {
-        std_dev,
-        seed,
-        period_s,
-    } = *signal
-    {
-        let streams = noise_streams(seed, key);
-        return noise_planar((std_dev, period_s), axes, window, streams, t_s);
-    }
-    if matches!(signal, Signal::GaussMarkov { .. }) {
-        return Vector2::new(
+    planar(signal, axes, window, key, t_s, || streams_of(signal, key))
+}
+
+/// [`signal_planar`] with white noise drawn from the streams `streams()` gives (its
+/// [`noise_streams`], called for white noise only): a signal other than noise once, white noise
+/// with one window test and one sample index for both axes ([`noise_planar`]), Gauss–Markov
+/// noise axis by axis.
+#[inline]
+fn planar(
+    signal: &Signal,
+    axes: Axes,
+    window: (f64, f64),
+    key: u64,
+    t_s: f64,
+    streams: impl FnOnce() -> [u64; 2],
+) -> Vector2<f64> {
+    match *signal {
+        Signal::Noise {
+            std_dev, period_s, ..
+        } => noise_planar((std_dev, period_s), axes, window, streams(), t_s),
+        Signal::GaussMarkov { .. } => Vector2::new(
             signal_on_axis(signal, axes, window, key, t_s, 0),
             signal_on_axis(signal, axes, window, key, t_s, 1),
-        );
+        ),
+        _ => on_axes(
+            axes,
+            signal_on_axis(signal, Axes::Both, window, key, t_s, 0),
+        ),
     }
-    on_axes(
-        axes,
-        signal_on_axis(signal, Axes::Both, window, key, t_s, 0),
-    )
 }
 
 /// The planar value of a signal other than noise whose value is `v`: `v` on the fault's axes.
@@ -570,17 +575,12 @@ impl CameraFault {
     /// [`NoiseStreams`] of the list it is in): the same numbers.
     #[inline]
     pub(crate) fn offset_in(&self, t_s: f64, streams: [u64; 2]) -> Vector2<f64> {
-        match self.effect {
-            CameraEffect::Offset(Signal::Noise {
-                std_dev, period_s, ..
-            }) => noise_planar(
-                (std_dev, period_s),
-                self.axes,
-                (self.start_s, self.end_s),
-                streams,
-                t_s,
-            ),
-            _ => self.offset(t_s),
+        match &self.effect {
+            CameraEffect::Offset(signal) => {
+                let window = (self.start_s, self.end_s);
+                planar(signal, self.axes, window, self.key(), t_s, || streams)
+            }
+            _ => Vector2::zeros(),
         }
     }
 
