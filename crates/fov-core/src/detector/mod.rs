@@ -274,7 +274,7 @@ impl Detector {
     /// The detector's state for the graph `g` at the step `dt_s` (the edge residuals'
     /// estimates sampled once per message of `network`, if any), every residual at zero and no
     /// exchange yet: [`Detector::new`] resets it to a state, the split's robot starts its own
-    /// entries ([`Detector::start_robot`]).
+    /// entries ([`Detector::for_robot`]).
     fn build(
         cfg: DetectorConfig,
         g: &DiGraph,

@@ -1,5 +1,6 @@
 //! Statistics of the Gauss–Markov signal against its closed forms.
 
+use super::noise::GAUSS_MARKOV_STREAM;
 use super::*;
 
 /// Mean, variance and lag-d correlations of the first `n` samples (unit σ) for `ratio` = T/τ.

@@ -311,7 +311,7 @@ pub(super) fn applied_velocity_with(u: &Vector3<f64>, delta_u_mps: Vector2<f64>)
     Vector2::new(u.x, u.y) + delta_u_mps
 }
 
-/// The resilient observer's terms of one robot (paper `eq:new_dyn`, [`ObserverConfig`]).
+/// The resilient observer's terms of one robot (paper `eq:new_dyn`, [`ObserverConfig`](crate::swarm::ObserverConfig)).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct ObserverRates {
     /// $W = (F_1 + F_2)\tilde e$ (m/s).

@@ -228,7 +228,7 @@ pub struct Workspace {
     edges_now: usize,
     /// The state monitor's extremes over the edges at the swarm's state, found by the phased
     /// step's FOV test at its end ([`Dynamics::update_inside`]) and read by the next monitor
-    /// ([`crate::swarm::state_monitor`]) instead of being computed again; `None` when not known.
+    /// (`swarm::state_monitor`) instead of being computed again; `None` when not known.
     pub(crate) state_extremes: Option<EdgeExtremes>,
     /// The gradients and $\bar V_e$ of the acting edges (a fused step that reads the edge cache
     /// leaves them there and does not write these).
