@@ -262,6 +262,8 @@ impl Dynamics {
             self.inside_tests::<false>(x, ws, inside)
         };
         ws.state_extremes = keep.then_some(t.extremes);
+        // The observer's extremes were those of the step's start.
+        ws.observer_extremes = None;
         (t.lost, t.first)
     }
 
@@ -411,6 +413,35 @@ impl EdgeExtremes {
                 self.max_formation_error_m,
                 later.max_formation_error_m,
             ),
+        }
+    }
+}
+
+/// The state monitor's observer extremes over a set of robots: the largest residual
+/// $\max_i \lVert \tilde e_i \rVert = \max_i \lVert \hat p_i - \bar p_i - \hat\delta_i \rVert$
+/// and the largest estimate error $\max_i \lVert p_i - \bar p_i \rVert$, from 0, folded by
+/// `f64::max`. That fold ignores NaN and is commutative and associative on the other values
+/// (every norm is +0 or more), so the fold over a set equals the [`ObserverExtremes::join`] of
+/// the folds over its parts, in any order and for any split.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct ObserverExtremes {
+    pub(crate) max_e_tilde_m: f64,
+    pub(crate) max_estimate_error_m: f64,
+}
+
+impl ObserverExtremes {
+    /// Adds one robot's residual $\tilde e_i$ and estimate error $p_i - \bar p_i$.
+    #[inline(always)]
+    pub(crate) fn add(&mut self, e_tilde_m: Vector2<f64>, estimate_error_m: Vector2<f64>) {
+        self.max_e_tilde_m = self.max_e_tilde_m.max(e_tilde_m.norm());
+        self.max_estimate_error_m = self.max_estimate_error_m.max(estimate_error_m.norm());
+    }
+
+    /// The extremes of two sets of robots.
+    pub(crate) fn join(self, other: Self) -> Self {
+        Self {
+            max_e_tilde_m: self.max_e_tilde_m.max(other.max_e_tilde_m),
+            max_estimate_error_m: self.max_estimate_error_m.max(other.max_estimate_error_m),
         }
     }
 }

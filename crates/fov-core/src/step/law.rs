@@ -314,6 +314,8 @@ pub(super) fn applied_velocity_with(u: &Vector3<f64>, delta_u_mps: Vector2<f64>)
 /// The resilient observer's terms of one robot (paper `eq:new_dyn`, [`ObserverConfig`](crate::swarm::ObserverConfig)).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct ObserverRates {
+    /// $\tilde e = \hat p - \bar p - \hat\delta$ (m).
+    pub(super) e_tilde: Vector2<f64>,
     /// $W = (F_1 + F_2)\tilde e$ (m/s).
     pub(super) w: Vector2<f64>,
     /// $\dot{\bar p} = \bar u + W$ (m/s).
@@ -338,6 +340,7 @@ pub(super) fn observer_rates(
     let p_bar_dot = Vector2::new(u.x, u.y) + w;
     let d_hat_dot = -(obs.f1 * e_tilde);
     ObserverRates {
+        e_tilde,
         w,
         p_bar_dot,
         d_hat_dot,

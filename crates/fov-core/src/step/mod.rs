@@ -104,7 +104,7 @@ pub use lanes::{exp_fast, heading_fast};
 use crate::isa::generic_only;
 use fused::ready_lists;
 pub(crate) use fused::{FoldedMonitor, FusedStepIn, FusedStepOut};
-pub(crate) use integrate::{EdgeExtremes, LaneExtremes, formation_error_m};
+pub(crate) use integrate::{EdgeExtremes, LaneExtremes, ObserverExtremes, formation_error_m};
 
 /// Robots (or edges) per parallel chunk.
 const CHUNK: usize = 2048;
@@ -230,6 +230,11 @@ pub struct Workspace {
     /// step's FOV test at its end ([`Dynamics::update_inside`]) and read by the next monitor
     /// (`swarm::state_monitor`) instead of being computed again; `None` when not known.
     pub(crate) state_extremes: Option<EdgeExtremes>,
+    /// The state monitor's observer extremes at the state of the last evaluation that kept the
+    /// monitor's intermediates, found by its per-robot phase (`nodes`) and read by the monitor
+    /// after that first stage (`swarm::state_monitor`); `None` without an observer or after an
+    /// evaluation that did not keep them.
+    pub(crate) observer_extremes: Option<ObserverExtremes>,
     /// The gradients and $\bar V_e$ of the acting edges (a fused step that reads the edge cache
     /// leaves them there and does not write these).
     terms: EdgeTerms<Vec<f64>>,
@@ -393,6 +398,7 @@ impl Dynamics {
             }))),
             edges_now: 0,
             state_extremes: None,
+            observer_extremes: None,
             terms: EdgeTerms::zeros(m, true),
             models: vec![EdgeModel::default(); m],
             hessian_lanes: lanes::HessianLanes::new(),
@@ -717,9 +723,16 @@ impl Dynamics {
                 Strided::<2>(pbar_out),
                 Strided::<2>(dhat_out),
             );
-            for_chunks(ro.parallel, n, data, &|start, d| {
-                self.nodes(t_s, x, prev_pose, gains, ro, keep, start, d)
-            });
+            let observer_extremes = map_chunks(
+                ro.parallel,
+                n,
+                data,
+                &|start, d| self.nodes(t_s, x, prev_pose, gains, ro, keep, start, d),
+                &ObserverExtremes::join,
+            );
+            // Known only where the phase computed them (the state monitor reads them next).
+            let observer_ran = self.cfg.observer.is_some() && lay.observer.is_some();
+            ws.observer_extremes = (keep && observer_ran).then_some(observer_extremes);
             ws.node_b = node_b;
             ws.node_bp = node_bp;
             ws.s_dot = s_dot;

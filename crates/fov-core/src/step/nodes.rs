@@ -1,6 +1,7 @@
 //! Phase 3 of an evaluation ([`Dynamics::rhs`]): the gather of the edge gradients into the
 //! robots through the CSR adjacency, in the fixed order of the module docs, then each robot's
-//! input, leader input, faults and observer.
+//! input, leader input, faults and observer; when it keeps the monitor's intermediates, also
+//! the state monitor's observer extremes ([`ObserverExtremes`]).
 
 use super::law::{GatherView, ObserverRates, applied_velocity_with, observer_rates};
 use super::*;
@@ -20,7 +21,8 @@ pub(super) type NodeOut<'a> = (
 impl Dynamics {
     /// Phase 3 for the robots `start..start + len` of the chunk: [`Dynamics::nodes_as`]
     /// compiled for `keep` and for whether there is an observer, so that neither is tested
-    /// per robot.
+    /// per robot. Returns the chunk's observer extremes with `keep` and an observer (else the
+    /// extremes over no robot).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn nodes(
         &self,
@@ -32,7 +34,7 @@ impl Dynamics {
         keep: bool,
         start: usize,
         d: NodeOut<'_>,
-    ) {
+    ) -> ObserverExtremes {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") && !generic_only() {
             // SAFETY: the processor has AVX2 (checked just above), the one requirement of
@@ -59,7 +61,7 @@ impl Dynamics {
         keep: bool,
         start: usize,
         d: NodeOut<'_>,
-    ) {
+    ) -> ObserverExtremes {
         self.nodes_any(t_s, x, prev_pose, gains, ws, keep, start, d)
     }
 
@@ -76,7 +78,7 @@ impl Dynamics {
         keep: bool,
         start: usize,
         d: NodeOut<'_>,
-    ) {
+    ) -> ObserverExtremes {
         let observer = self.cfg.observer.is_some() && self.layout.observer.is_some();
         match (keep, observer) {
             (true, true) => self.nodes_as::<true, true>(t_s, x, prev_pose, gains, ws, start, d),
@@ -98,7 +100,7 @@ impl Dynamics {
         ws: &Workspace,
         start: usize,
         d: NodeOut<'_>,
-    ) {
+    ) -> ObserverExtremes {
         let (node_b, node_bp, s_dot, u_ext_out, pose_out, pbar_out, dhat_out) = d;
         let cfg = &self.cfg;
         let lay = self.layout;
@@ -145,6 +147,7 @@ impl Dynamics {
             ));
         }
         let edges = GatherView::cut(&ws.acting, &ws.terms.view(), gains);
+        let mut extremes = ObserverExtremes::default();
         for k in 0..len {
             let i = start + k;
             // Gather in the sorted edge order (module docs): (B ξ) too only with `KEEP`.
@@ -200,10 +203,15 @@ impl Dynamics {
                 let [px, py, _] = poses[k];
                 let p_hat = Vector2::new(px, py) + sensor.total_from(&ws.fault_v, k);
                 let ObserverRates {
+                    e_tilde,
                     w,
                     p_bar_dot,
                     d_hat_dot,
                 } = observer_rates(obs, &u, p_hat, p_bar[k].into(), d_hat[k].into());
+                if KEEP {
+                    // The state monitor's terms (`swarm::state_monitor`), from the same numbers.
+                    extremes.add(e_tilde, Vector2::new(px, py) - Vector2::from(p_bar[k]));
+                }
                 if obs.drive_with_w {
                     p_dot += w;
                 }
@@ -220,6 +228,7 @@ impl Dynamics {
                 s_dot[k] = Vector3::new(law_rate.x, law_rate.y, u.z);
             }
         }
+        extremes
     }
 
     #[inline]

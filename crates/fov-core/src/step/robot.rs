@@ -219,6 +219,7 @@ impl Dynamics {
                 w,
                 p_bar_dot,
                 d_hat_dot,
+                ..
             } = observer_rates(obs, u, p_hat, p_bar, d_hat);
             if obs.drive_with_w {
                 drive_w = Some(w);

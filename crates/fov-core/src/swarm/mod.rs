@@ -489,6 +489,7 @@ impl Swarm {
         let t = self.t_s();
         // What a phased step's FOV test kept describes the state only until this step moves it.
         self.ws.state_extremes = None;
+        self.ws.observer_extremes = None;
         let Self {
             dynamics,
             x,

@@ -4,7 +4,7 @@
 //! [`Dynamics::monitor`].
 
 use crate::config::Monitor;
-use crate::step::{Dynamics, EdgeExtremes, Workspace, formation_error_m};
+use crate::step::{Dynamics, EdgeExtremes, ObserverExtremes, Workspace, formation_error_m};
 use nalgebra::Vector2;
 
 /// [`Dynamics::monitor`] and [`state_monitor`] after the first stage of a step. On a parallel
@@ -39,15 +39,27 @@ pub(super) fn both_monitors(
 ///
 /// `ws` holds the headings of `x` and the fault values at its time: the first stage of the step
 /// has just been evaluated. The edges' extremes come from the workspace when the FOV test that
-/// ended the last step found them ([`Workspace::state_extremes`]).
+/// ended the last step found them ([`Workspace::state_extremes`]), the observer's from the
+/// workspace when that first stage found them ([`Workspace::observer_extremes`]).
 pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], ws: &Workspace, mon: &mut Monitor) {
-    let lay = d.layout;
     let ext = ws
         .state_extremes
         .unwrap_or_else(|| edge_extremes(d, x, |i| ws.heading(i)));
     mon.min_side_distance_m = ext.min_side_distance_m;
     mon.max_formation_error_m = ext.max_formation_error_m;
-    let (mut et, mut ee) = (0.0f64, 0.0f64);
+    let obs = ws
+        .observer_extremes
+        .unwrap_or_else(|| observer_extremes(d, x, ws));
+    mon.max_e_tilde_m = obs.max_e_tilde_m;
+    mon.max_estimate_error_m = obs.max_estimate_error_m;
+}
+
+/// The observer's extremes of the state `x` ([`ObserverExtremes`]; zero without an observer),
+/// with the sensor faults' values of `ws`: $\tilde e_i = \hat p_i - \bar p_i - \hat\delta_i$
+/// with $\hat p_i = p_i + \delta^p_i$, as the per-robot phase computes them.
+fn observer_extremes(d: &Dynamics, x: &[f64], ws: &Workspace) -> ObserverExtremes {
+    let lay = d.layout;
+    let mut ext = ObserverExtremes::default();
     if let Some((p_bar, d_hat)) = lay.observer_states(x) {
         // The poses, p̄ and δ̂ of the state cut once, walked robot by robot.
         let poses = x[..3 * lay.n].chunks_exact(3);
@@ -57,12 +69,10 @@ pub(crate) fn state_monitor(d: &Dynamics, x: &[f64], ws: &Workspace, mon: &mut M
             let measured = p + d.sensor_total_of_stage(i, ws);
             let p_bar = Vector2::new(pb[0], pb[1]);
             let d_hat = Vector2::new(dh[0], dh[1]);
-            et = et.max((measured - p_bar - d_hat).norm());
-            ee = ee.max((p - p_bar).norm());
+            ext.add(measured - p_bar - d_hat, p - p_bar);
         }
     }
-    mon.max_e_tilde_m = et;
-    mon.max_estimate_error_m = ee;
+    ext
 }
 
 /// The edges' extremes of the state `x` (true positions), the desired edges folded in index
@@ -147,6 +157,82 @@ mod tests {
         assert_eq!(found[0], found[1], "one thread and three");
         // The leader comes back toward its follower, whose formation error grows every step.
         assert!(found[0].windows(2).all(|w| w[0] < w[1]), "{:?}", found[0]);
+    }
+
+    /// The observer's extremes the per-robot phase finds in the first stage of a step are the
+    /// ones the state monitor computes from the state itself, bit for bit, on one and on three
+    /// threads, Euler and RK4: a chain long enough to be split, sensor ramps of different
+    /// slopes on every 7th robot (the residuals grow apart) and constant actuator faults on
+    /// every 5th (the true positions leave the estimates). They are not kept past the step.
+    #[test]
+    fn the_kept_observer_extremes_are_the_computed_ones() {
+        use crate::faults::{Axes, Fault, FaultTarget, Signal};
+        use crate::swarm::Integrator;
+        let n = 5000;
+        let f = formation::chain(n, 3.9, &Fov::default(), 0.5).unwrap();
+        let faults: Vec<Fault> = (0..n)
+            .step_by(7)
+            .map(|robot| Fault {
+                target: FaultTarget::Sensor,
+                robot,
+                axes: Axes::Both,
+                signal: Signal::Ramp {
+                    slope_per_s: 0.01 * (1 + robot % 13) as f64,
+                },
+                start_s: 0.0,
+                end_s: f64::INFINITY,
+            })
+            .chain((0..n).step_by(5).map(|robot| Fault {
+                target: FaultTarget::Actuator,
+                robot,
+                axes: Axes::X,
+                signal: Signal::Constant {
+                    value: 0.02 * (1 + robot % 11) as f64,
+                },
+                start_s: 0.0,
+                end_s: f64::INFINITY,
+            }))
+            .collect();
+        let mut found = Vec::new();
+        for integrator in [Integrator::Euler, Integrator::Rk4] {
+            for threads in [1, 3] {
+                let cfg = SwarmConfig {
+                    threads,
+                    integrator,
+                    observer: Some(ObserverConfig::default()),
+                    faults: faults.clone(),
+                    monitor: true,
+                    ..SwarmConfig::default()
+                };
+                let mut swarm = Swarm::new(cfg, f.graph(), &f.poses).unwrap();
+                let mut per_step = Vec::new();
+                for _ in 0..4 {
+                    // The state and fault values of the step's first stage.
+                    let mut start = swarm.clone();
+                    start.evaluate_monitor().unwrap();
+                    let computed = super::observer_extremes(&start.dynamics, &start.x, &start.ws);
+                    swarm.step().unwrap();
+                    assert_eq!(swarm.ws.observer_extremes, None, "not kept past the step");
+                    let m = swarm.monitor();
+                    assert_eq!(m.max_e_tilde_m.to_bits(), computed.max_e_tilde_m.to_bits());
+                    assert_eq!(
+                        m.max_estimate_error_m.to_bits(),
+                        computed.max_estimate_error_m.to_bits()
+                    );
+                    per_step.push((m.max_e_tilde_m, m.max_estimate_error_m));
+                }
+                // From the second step on the faults have moved the measurements off p̄ + δ̂ and
+                // the true positions off p̄.
+                let later = &per_step[1..];
+                assert!(
+                    later.iter().all(|&(e, d)| e > 0.0 && d > 0.0),
+                    "{per_step:?}"
+                );
+                found.push(per_step);
+            }
+        }
+        assert_eq!(found[0], found[1], "Euler: one thread and three");
+        assert_eq!(found[2], found[3], "RK4: one thread and three");
     }
 
     /// `Swarm::min_side_distance_m` is the monitor's value at the current state, bit for bit:

@@ -43,7 +43,6 @@ pub(super) fn ready_lists(g: &DiGraph) -> (Vec<usize>, Vec<usize>) {
     (start, edge)
 }
 
-
 /// What one pass of the fused step writes per robot besides $f$.
 #[derive(Clone, Copy)]
 enum Pass<'a> {
