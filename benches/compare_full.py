@@ -124,7 +124,12 @@ def report(name, got, ref):
 
 def check():
     """The NumPy full step against Rust on the chain and the lattice; False if any part
-    disagrees."""
+    disagrees (with the C library's exp where NumPy's differs: `numpy_step.EXP`)."""
+    return numpy_step.with_libm_exp_where_needed(check_with_exp)
+
+
+def check_with_exp():
+    """`check` with the exponential `numpy_step.EXP`."""
     ok = True
     n, m = N, N - 1
     with tempfile.TemporaryDirectory() as d:

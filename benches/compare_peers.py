@@ -11,8 +11,10 @@ step of `numba_step.py` on one and two threads, on three swarms of 10^4 robots:
 
 First the agreement: each peer's trajectory against the Rust one, bit for bit or within
 1e-12 m (rad) after 1000 steps (`fov run FILE --csv` on a `[formation]` scenario for the chain
-and the lattice, with the max difference printed; the final-pose digest of `step-rate` for the
-turning chain, which only `step-rate` builds). Nothing is timed if a peer disagrees.
+and the lattice, with the max difference printed; the final poses of `step-rate` for the
+chain and the turning chain, which only `step-rate` builds, by digest and max difference), with
+the C library's exp in the NumPy step where NumPy's own differs (processors with AVX-512; the
+timings keep NumPy's). Nothing is timed if a peer disagrees.
 
 Then the timing, as ratios of interleaved measurements: each round times every variant once,
 back to back (the order reversed every other round), and each ratio is taken within a round;
@@ -96,11 +98,12 @@ def fov_run(kind, steps, threads, csv=None):
     return summary["wall_s"], summary
 
 
-def step_rate(steps, threads, turning):
-    """`step-rate`: (robot-steps/s, digest of the final poses)."""
+def step_rate(steps, threads, turning, dump=None):
+    """`step-rate`: (robot-steps/s, digest of the final poses); with `dump`, the final state
+    written to that file (little-endian doubles, x, y, theta per robot)."""
     cmd = [str(ROOT / "target/release/step-rate"), str(N), str(steps), "no-monitor", str(threads)]
-    out = subprocess.run(cmd + (["turning"] if turning else []), check=True,
-                         capture_output=True, text=True).stdout
+    cmd += (["turning"] if turning else []) + ([f"dump={dump}"] if dump else [])
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     return (float(re.search(r"robot_steps_per_s=(\S+)", out).group(1)),
             re.search(r"digest=(\S+)", out).group(1))
 
@@ -127,7 +130,13 @@ def scatter(kind):
 
 
 def check():
-    """Every peer against Rust after CHECK_STEPS steps; False if any disagrees."""
+    """Every peer against Rust after CHECK_STEPS steps; False if any disagrees (NumPy's with
+    the C library's exp where NumPy's differs: `numpy_step.EXP`)."""
+    return numpy_step.with_libm_exp_where_needed(check_with_exp)
+
+
+def check_with_exp():
+    """`check` with the exponential `numpy_step.EXP`."""
     ok = True
     with tempfile.TemporaryDirectory() as d:
         for kind in ("chain", "lattice"):
@@ -156,12 +165,21 @@ def check():
     steps = 1000
     total = steps + math.ceil(steps / 10)
     for kind in ("chain", "turning"):
-        _, rust = step_rate(steps, 1, kind == "turning")
+        with tempfile.TemporaryDirectory() as d:
+            dump = pathlib.Path(d) / "state.bin"
+            _, rust = step_rate(steps, 1, kind == "turning", dump)
+            ref = np.fromfile(dump, dtype="<f8").reshape(-1, 3)
         for name, make in PEERS.items():
-            got = digest(make(kind).run(total).poses())
-            ok &= got == rust
+            poses = make(kind).run(total).poses()
+            got = digest(poses)
+            # Bit for bit where the peer's library functions are the C library's; within TOL
+            # where they are not (NumPy's own exp on processors with AVX-512).
+            diff = float(np.abs(np.asarray(poses, dtype=float) - ref).max())
+            good = got == rust or diff <= TOL
+            ok &= good
             print(f"  {kind:8} {name:9} after {total} steps: digest {got}, step-rate {rust}"
-                  f" ({'the same' if got == rust else 'DIFFERENT'})")
+                  f" ({'the same' if got == rust else f'different, max |difference| = {diff:.3g}'})"
+                  f"{'' if good else '  DISAGREES'}")
     return ok
 
 

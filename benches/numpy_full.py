@@ -58,7 +58,8 @@ Every sum runs in the order the Rust law takes it: the sums into robots of terms
 edges (u_bar, grad_s F, dF/dk) are np.bincount over a sequence of terms laid out once in the
 order of the Rust loops, so that each bin adds its terms in that order starting from 0. Each
 product and sum is the Rust one (a - b for a + (-b), (-a) b for -(a b), which IEEE 754 makes
-equal), so the trajectory agrees with the Rust step bit for bit (`compare_full.py` checks it).
+equal), so the trajectory agrees with the Rust step bit for bit with the C library's exp
+(`compare_full.py` checks it, substituting that exp where NumPy's differs: `numpy_step.EXP`).
 The Lyapunov monitor is not computed (the Rust step runs with `no-monitor`).
 
     python3 benches/numpy_full.py [ROBOTS] [STEPS]
@@ -70,6 +71,7 @@ import time
 
 import numpy as np
 
+import numpy_step
 from numpy_step import side_distances
 
 LD, S2, DT, MARGIN, KP, KTH = 5.0, 5.0, 0.01, 1e-6, 1.0, 1.0
@@ -362,7 +364,7 @@ class FullSwarm:
             np.multiply(qy, qy, out=t2)
             t1 += t2
             np.divide(t1, -2.0 * S2, out=t1)
-            np.exp(t1, out=t1)                     # G
+            numpy_step.EXP(t1, out=t1)             # G
             np.subtract(1.0, t1, out=t2)
             np.add(phi, t2, out=self.vbar)         # V_bar = Phi + (1 - G)
             np.divide(t1, S2, out=gs)

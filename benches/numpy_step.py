@@ -15,7 +15,8 @@ a plain scatter are the measured alternatives: `--scatter`), the leaders' inputs
 update. Where the tails and the heads are each a run of consecutive robots (the chain), the
 edges read the robots' arrays through views instead of gathering them with np.take (`--gather`
 keeps the gathers). Each operation is the one of `crates/fov-core/src/potentials.rs`, in the same order, so
-the trajectory is the Rust one bit for bit (`compare_peers.py` checks it).
+the trajectory is the Rust one bit for bit where NumPy's exp is the C library's
+(`compare_peers.py` checks it, with the C library's exp where it is not: `EXP`).
 
 The FOV test after a step (edge losses, by true positions) is the mask of the next step at the
 same state: it is computed once, at the start of each step, and counted there for the step
@@ -35,6 +36,42 @@ RANGE_M, ALPHA = 10.0, math.pi / 4
 LD, S2, DT, MARGIN, KP, KTH = 5.0, 5.0, 0.01, 1e-6, 1.0, 1.0
 SA, CA = math.sin(ALPHA), math.cos(ALPHA)
 DEPTH = RANGE_M * CA
+
+# The exponential of the Gaussian term, `EXP(x, out=y)`: NumPy's. On processors with AVX-512
+# NumPy computes exp with kernels of its own that differ from the C library's in the last bit
+# for some arguments (Rust and Numba call the C library), so the checks against Rust set this to
+# `libm_exp` there and the timings keep NumPy's.
+EXP = np.exp
+_MATH_EXP = np.frompyfunc(math.exp, 1, 1)
+
+
+def libm_exp(x, out):
+    """exp of every entry of `x` by the C library (Python's `math.exp`), into `out`."""
+    out[...] = _MATH_EXP(x)
+    return out
+
+
+def numpy_exp_differences():
+    """How many of 20 001 arguments in [-40, 0] (the Gaussian's) NumPy's exp gives other
+    results for than the C library's: 0 where NumPy calls it or agrees with it."""
+    probe = np.linspace(-40.0, 0.0, 20_001)
+    return int(np.count_nonzero(np.exp(probe) != libm_exp(probe, np.empty_like(probe))))
+
+
+def with_libm_exp_where_needed(check):
+    """`check()` with `EXP` the C library's exp where NumPy's differs (saying so), then NumPy's
+    again: a check against Rust compares the same functions, a timing after it NumPy's own."""
+    global EXP
+    differ = numpy_exp_differences()
+    if differ:
+        print(f"  NumPy's exp gives other last bits than the C library's on this processor"
+              f" ({differ} of 20 001 probes): the check runs the NumPy step with the C"
+              f" library's exp, the timings with NumPy's")
+        EXP = libm_exp
+    try:
+        return check()
+    finally:
+        EXP = np.exp
 
 
 def side_distances(hx, hy, rx, ry, scratch, normals, out):
@@ -221,7 +258,7 @@ class Swarm:
         np.multiply(qy, qy, out=t1)
         gs += t1
         np.divide(gs, -2.0 * S2, out=gs)
-        np.exp(gs, out=gs)
+        EXP(gs, out=gs)
         gs /= S2
         np.multiply(ct, qy, out=t1)
         np.multiply(st, qx, out=t2)
