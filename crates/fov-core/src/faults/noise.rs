@@ -17,7 +17,8 @@ pub(super) fn sample_index(tau_s: f64, period_s: f64) -> u64 {
 
 /// The streams of [`gaussian`] for the axes x and y of the white noise with seed `seed` on the
 /// robot (or edge) `key`: what a draw's hash takes from all but the sample index, so that a
-/// planar value computes it once per evaluation, or once per run ([`NoiseStreams`](super::NoiseStreams)).
+/// planar value computes it once per evaluation, or once per run
+/// ([`NoiseStreams`](super::NoiseStreams)).
 #[inline]
 pub(super) fn noise_streams(seed: u64, key: u64) -> [u64; 2] {
     let prefix = stream_prefix(seed, key);
@@ -114,13 +115,13 @@ pub fn gaussian(seed: u64, robot: u64, axis: u64, sample: u64) -> f64 {
 
 /// The part of [`gaussian`]'s key that depends on the seed and the robot (or edge) alone.
 #[inline(always)]
-pub(super) fn stream_prefix(seed: u64, robot: u64) -> u64 {
+fn stream_prefix(seed: u64, robot: u64) -> u64 {
     mix(mix(seed) ^ robot)
 }
 
 /// [`gaussian`]'s stream of one axis from its [`stream_prefix`].
 #[inline(always)]
-pub(super) fn stream_key(prefix: u64, axis: u64) -> u64 {
+fn stream_key(prefix: u64, axis: u64) -> u64 {
     mix(prefix ^ (axis << 32))
 }
 

@@ -311,7 +311,8 @@ pub(super) fn applied_velocity_with(u: &Vector3<f64>, delta_u_mps: Vector2<f64>)
     Vector2::new(u.x, u.y) + delta_u_mps
 }
 
-/// The resilient observer's terms of one robot (paper `eq:new_dyn`, [`ObserverConfig`](crate::swarm::ObserverConfig)).
+/// The resilient observer's terms of one robot (paper `eq:new_dyn`,
+/// [`ObserverConfig`](crate::swarm::ObserverConfig)).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct ObserverRates {
     /// $\tilde e = \hat p - \bar p - \hat\delta$ (m).

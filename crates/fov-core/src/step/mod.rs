@@ -539,6 +539,13 @@ impl Dynamics {
         }
     }
 
+    /// Whether the resilient observer runs in the per-robot phase: configured, and its state
+    /// (p̄, δ̂) laid out in the state vector.
+    #[inline]
+    fn observer_runs(&self) -> bool {
+        self.cfg.observer.is_some() && self.layout.observer.is_some()
+    }
+
     /// Whether the positions the law reads are the true ones of the state, so that phase 1
     /// computes none: no observer and no sensor faults, or relative sensing (whose
     /// measurements are computed from the true positions).
@@ -731,8 +738,7 @@ impl Dynamics {
                 &ObserverExtremes::join,
             );
             // Known only where the phase computed them (the state monitor reads them next).
-            let observer_ran = self.cfg.observer.is_some() && lay.observer.is_some();
-            ws.observer_extremes = (keep && observer_ran).then_some(observer_extremes);
+            ws.observer_extremes = (keep && self.observer_runs()).then_some(observer_extremes);
             ws.node_b = node_b;
             ws.node_bp = node_bp;
             ws.s_dot = s_dot;

@@ -79,8 +79,7 @@ impl Dynamics {
         start: usize,
         d: NodeOut<'_>,
     ) -> ObserverExtremes {
-        let observer = self.cfg.observer.is_some() && self.layout.observer.is_some();
-        match (keep, observer) {
+        match (keep, self.observer_runs()) {
             (true, true) => self.nodes_as::<true, true>(t_s, x, prev_pose, gains, ws, start, d),
             (true, false) => self.nodes_as::<true, false>(t_s, x, prev_pose, gains, ws, start, d),
             (false, true) => self.nodes_as::<false, true>(t_s, x, prev_pose, gains, ws, start, d),
