@@ -9,7 +9,9 @@
 //! Both builds give the same numbers bit for bit: Rust never contracts a multiplication and an
 //! addition into a fused multiply-add (AVX2 does not enable FMA), and every operation is
 //! IEEE-exact in either encoding, so a 4-wide AVX2 operation on lanes gives each lane what the
-//! generic build gives it.
+//! generic build gives it. The one place that does use FMA, the exponential on lanes
+//! ([`crate::libm_lanes`]), reproduces the C library's own fused operations, and the generic
+//! build (which calls the library) gives the same bits.
 
 #[cfg(test)]
 thread_local! {

@@ -70,6 +70,7 @@ pub mod geometry;
 pub mod graph;
 pub mod hinf;
 mod isa;
+mod libm_lanes;
 pub mod network;
 pub mod potentials;
 pub mod robot;

@@ -315,31 +315,21 @@ pub(super) fn hessian<'a>(
     o
 }
 
-/// $\exp$ of the lanes, with the C library's `exp` ([`Kernel::Exact`], one call per lane, so
-/// for the first `live` lanes only, the rest 0) or with [`exp_fast`] (every lane at once, in
-/// vector registers).
+/// $\exp$ of the lanes: the C library's ([`Kernel::Exact`]: for the first `live` lanes only,
+/// the rest 0; on vector lanes where that gives its bits, [`crate::libm_lanes`]) or
+/// [`exp_fast`] (every lane at once, in vector registers).
 #[inline(always)]
 fn exp_lanes(kernel: Kernel, a: &[f64; LANES], live: usize) -> [f64; LANES] {
-    let mut g = [0.0; LANES];
     match kernel {
-        // A full group as a loop of fixed length (unrolled), a short one up to `live`.
-        Kernel::Exact if live >= LANES => {
-            for l in 0..LANES {
-                g[l] = a[l].exp();
-            }
-        }
-        Kernel::Exact => {
-            for (g, a) in g.iter_mut().zip(a).take(live) {
-                *g = a.exp();
-            }
-        }
+        Kernel::Exact => crate::libm_lanes::exp_lanes(a, live),
         Kernel::Fast => {
+            let mut g = [0.0; LANES];
             for l in 0..LANES {
                 g[l] = exp_fast(a[l]);
             }
+            g
         }
     }
-    g
 }
 
 /// Sets every subnormal entry (0 < |v| < 2.2e-308) to zero ([`Kernel::Fast`] on every state it

@@ -299,8 +299,10 @@ fn trace_in_build(
 }
 
 /// The AVX2 build of the fused step gives the generic build's trajectory bit for bit, with
-/// both kernels, both integrators and the monitor (on a processor without AVX2 both runs take
-/// the generic build and the test holds trivially).
+/// both kernels, both integrators and the monitor; the generic build also calls the C library's
+/// `exp` per lane where the AVX2 one runs it on vector lanes (`libm_lanes`), so this compares
+/// those too (on a processor without AVX2 both runs take the generic build and the test holds
+/// trivially).
 #[test]
 fn the_avx2_build_of_the_fused_step_equals_the_generic_one() {
     use crate::swarm::Kernel;
