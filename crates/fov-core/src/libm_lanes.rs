@@ -171,7 +171,9 @@ const TABLE: [u64; 256] = [
 ];
 
 /// $e^x$ of the first `live` lanes of `x`, the C library's number bit for bit (module docs);
-/// the other lanes 0.
+/// the other lanes 0. The step's callers fill a short group's dead lanes with a copy of a live
+/// lane; any other values give the same results, at the library's cost when they are outside
+/// the table's range.
 #[inline(always)]
 pub(crate) fn exp_lanes<const N: usize>(x: &[f64; N], live: usize) -> [f64; N] {
     #[cfg(all(target_arch = "x86_64", target_os = "linux", target_env = "gnu"))]
@@ -232,10 +234,12 @@ fn exp_in_range(x: f64) -> f64 {
 #[target_feature(enable = "avx2,fma")]
 fn exp_lanes_fma<const N: usize>(x: &[f64; N], live: usize) -> [f64; N] {
     let mut g = [0.0; N];
+    // Tested on every lane (vector compares): the callers' dead lanes repeat a live one, so
+    // they send a group to the library's path only when a live lane would.
     let mut outside = false;
     for l in 0..N {
         g[l] = exp_in_range(x[l]);
-        outside |= (l < live) & outside_range(x[l]);
+        outside |= outside_range(x[l]);
     }
     if outside {
         for l in 0..live.min(N) {
