@@ -96,6 +96,22 @@ pub struct BodyGradient {
     pub grad_z: Vector2<f64>,
 }
 
+/// [`PotentialParams::body_gradient`] up to the exponential
+/// ([`PotentialParams::body_gradient_before_exp`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BodyBeforeExp {
+    /// Side distances (m).
+    pub delta_m: [f64; 3],
+    /// $\Phi = \sum_k \delta_k^{-2}$.
+    pub phi: f64,
+    /// $\nabla_z \Phi$.
+    pub grad_phi: Vector2<f64>,
+    /// $w = L_d e_x - z$.
+    pub w: Vector2<f64>,
+    /// $-\lVert w\rVert^2 / 2\sigma^2$.
+    pub exp_arg: f64,
+}
+
 impl BodyGradient {
     /// Smallest side distance (m).
     #[inline]
@@ -123,6 +139,17 @@ impl PotentialParams {
     /// structure the body-frame law relies on); scenarios refuse the combination.
     #[inline]
     pub fn body_gradient(&self, z: &Vector2<f64>) -> BodyGradient {
+        let pre = self.body_gradient_before_exp(z);
+        self.body_gradient_after_exp(&pre, pre.exp_arg.exp())
+    }
+
+    /// The part of [`PotentialParams::body_gradient`] before the exponential: the barrier
+    /// terms $\Phi$, $\nabla_z\Phi = -\sum_k 2\delta_k^{-3} n_k$, the side distances, $w = L_d
+    /// e_x - z$ and the exponent $-\lVert w\rVert^2 / 2\sigma^2$. Split there so that a caller
+    /// can evaluate many edges' exponentials at once; with
+    /// [`PotentialParams::body_gradient_after_exp`] the same operations in the same order.
+    #[inline(always)]
+    pub fn body_gradient_before_exp(&self, z: &Vector2<f64>) -> BodyBeforeExp {
         let n = body_normals(&self.fov);
         let c = self.fov.offsets();
         let mut delta = [0.0; 3];
@@ -137,13 +164,23 @@ impl PotentialParams {
             grad -= n[k] * (2.0 * inv2 * inv);
         }
         let w = Vector2::new(self.lookahead_m - z.x, -z.y);
-        let g = (-w.norm_squared() / (2.0 * self.sigma_sq_m2)).exp();
-        value += 1.0 - g;
-        grad -= w * (g / self.sigma_sq_m2);
-        BodyGradient {
+        BodyBeforeExp {
             delta_m: delta,
-            value,
-            grad_z: grad,
+            phi: value,
+            grad_phi: grad,
+            w,
+            exp_arg: -w.norm_squared() / (2.0 * self.sigma_sq_m2),
+        }
+    }
+
+    /// The rest of [`PotentialParams::body_gradient`] from $G = \exp$(`pre.exp_arg`):
+    /// $\bar V = \Phi + 1 - G$ and $\nabla_z \bar V = \nabla_z\Phi - w\,G/\sigma^2$.
+    #[inline(always)]
+    pub fn body_gradient_after_exp(&self, pre: &BodyBeforeExp, g: f64) -> BodyGradient {
+        BodyGradient {
+            delta_m: pre.delta_m,
+            value: pre.phi + (1.0 - g),
+            grad_z: pre.grad_phi - pre.w * (g / self.sigma_sq_m2),
         }
     }
 

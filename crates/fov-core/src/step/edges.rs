@@ -1,16 +1,26 @@
 //! Phase 2 of an evaluation, per edge (parent module docs): the FOV mask and the edge kernel,
-//! on lanes of 8 edges in absolute sensing ([`super::lanes`]) and edge by edge, from the
-//! measurement, in relative sensing.
+//! on lanes of 8 edges ([`super::lanes`]): from the positions in absolute sensing, from the
+//! measurement in relative sensing ([`Dynamics::relative_range`]; [`Dynamics::relative_edge`]
+//! is the same kernel for one edge, for the split by robot).
 
 use super::law::{edge_acts, edge_model};
 use super::*;
 
+/// Phase 2's outputs in relative sensing for a range of edges: acting flags, edge terms and
+/// edge models (adaptive gains), indexed from the range's start.
+type RelativeOut<'a> = (
+    &'a mut [bool],
+    EdgeTerms<&'a mut [f64]>,
+    &'a mut [EdgeModel],
+);
+
 impl Dynamics {
     /// Phase 2: per edge, the mask (with [`Mask::Update`]) and the edge kernel.
     ///
-    /// In absolute sensing on lanes of edges ([`Dynamics::edges_gradient`], and
-    /// [`Dynamics::edges_hessian`] with adaptive gains); in relative sensing edge by edge, from
-    /// the measurement $z_{ij}$ (which reads the true positions from `x`). $\bar V_e$ is stored
+    /// On lanes of edges: in absolute sensing [`Dynamics::edges_gradient`], and
+    /// [`Dynamics::edges_hessian`] with adaptive gains; in relative sensing
+    /// [`Dynamics::relative_range`], from the measurement $z_{ij}$ (which reads the true
+    /// positions from `x`). $\bar V_e$ is stored
     /// only with `keep` (the monitor's V) or adaptive gains.
     pub(super) fn edges(
         &self,
@@ -31,49 +41,204 @@ impl Dynamics {
         let m = self.graph.edge_count();
         // The camera faults' offsets at this stage's time, once for every edge.
         self.camera_offsets(t_s, ws);
-        let offsets = Some(&ws.camera_v[..]);
-        let (hc, hs) = (&ws.hc[..], &ws.hs[..]);
-        let out = (&mut ws.acting[..], ws.terms.view_mut(), &mut ws.models[..]);
-        type Out<'a> = (
-            &'a mut [bool],
-            EdgeTerms<&'a mut [f64]>,
-            &'a mut [EdgeModel],
-        );
-        // One edge: its outputs ([`Dynamics::relative_edge`]).
-        let par = ws.parallel && !adaptive;
-        let kernel = |e: usize, k: usize, update: Option<&mut bool>, o: &mut Out<'_>| {
-            let i = self.tail[e];
-            let p_i = Vector2::new(x[3 * i], x[3 * i + 1]);
-            let h = Vector2::new(hc[i], hs[i]);
-            let z = self.law_measurement(e, t_s, x, h, offsets);
-            self.relative_edge(z, p_i, h, k, update, keep, o);
-        };
+        let Workspace {
+            camera_v,
+            hc,
+            hs,
+            acting,
+            terms,
+            models,
+            hessian_lanes,
+            parallel,
+            ..
+        } = ws;
+        let offsets = Some(&camera_v[..]);
+        let heads = (&hc[..], &hs[..]);
+        let mut out = (&mut acting[..], terms.view_mut(), &mut models[..]);
+        if adaptive {
+            // On one thread, with the lanes' Hessian buffers of the workspace.
+            let scratch = Some(hessian_lanes);
+            self.relative_range(t_s, x, heads, offsets, 0, mask, keep, &mut out, scratch);
+            return;
+        }
         match mask {
             Mask::Update(mk) => {
                 let data = (mk, out.0, out.1, out.2);
-                for_chunks(par, m, data, &|start, d| {
-                    let (mk, a, t, md) = d;
+                for_chunks(*parallel, m, data, &|start, (mk, a, t, md)| {
+                    let mask = Mask::Update(mk);
                     let mut o = (a, t, md);
-                    for k in 0..mk.len() {
-                        kernel(start + k, k, Some(&mut mk[k]), &mut o);
-                    }
+                    self.relative_range(t_s, x, heads, offsets, start, mask, keep, &mut o, None);
                 });
             }
             Mask::Frozen(mk) => {
-                for_chunks(par, m, out, &|start, mut o: Out<'_>| {
-                    for k in 0..o.0.len() {
-                        let e = start + k;
-                        if mk[e] {
-                            kernel(e, k, None, &mut o);
-                        } else {
-                            o.0[k] = false;
-                            if adaptive {
-                                o.2[k].active = false;
-                            }
-                        }
-                    }
+                for_chunks(*parallel, m, out, &|start, mut o: RelativeOut<'_>| {
+                    let mask = Mask::Frozen(mk);
+                    self.relative_range(t_s, x, heads, offsets, start, mask, keep, &mut o, None);
                 });
             }
+        }
+    }
+
+    /// Phase 2 in relative sensing for the edges `start..start + o.0.len()`, on lane groups of
+    /// [`lanes::LANES`] edges: per edge the numbers of [`Dynamics::relative_edge`] (its
+    /// measurement, the mask computed into [`Mask::Update`]'s slice of this range or read from
+    /// [`Mask::Frozen`]'s whole one, [`crate::potentials::PotentialParams::body_gradient`] split around the
+    /// exponential, and with adaptive gains the Hessian blocks of
+    /// [`crate::potentials::PotentialParams::evaluate_at_heading`] by [`lanes::hessian`]), with the exponentials of
+    /// a group at once. Lanes without a measurement repeat one that has it and are dropped.
+    /// `scratch`: the Hessian lanes' buffers (adaptive gains only).
+    #[allow(clippy::too_many_arguments)]
+    fn relative_range(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        heads: (&[f64], &[f64]),
+        offsets: Option<&[Vector2<f64>]>,
+        start: usize,
+        mask: Mask<'_>,
+        keep: bool,
+        o: &mut RelativeOut<'_>,
+        scratch: Option<&mut lanes::HessianLanes>,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") && !generic_only() {
+            // SAFETY: the processor has AVX2 (checked just above), the one requirement of
+            // calling a `target_feature` function; the function itself is safe code.
+            #[allow(unsafe_code)]
+            return unsafe {
+                self.relative_range_avx2(t_s, x, heads, offsets, start, mask, keep, o, scratch)
+            };
+        }
+        self.relative_range_any(t_s, x, heads, offsets, start, mask, keep, o, scratch)
+    }
+
+    /// [`Dynamics::relative_range`] compiled for AVX2, as the fused pass is: the same numbers.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    fn relative_range_avx2(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        heads: (&[f64], &[f64]),
+        offsets: Option<&[Vector2<f64>]>,
+        start: usize,
+        mask: Mask<'_>,
+        keep: bool,
+        o: &mut RelativeOut<'_>,
+        scratch: Option<&mut lanes::HessianLanes>,
+    ) {
+        self.relative_range_any(t_s, x, heads, offsets, start, mask, keep, o, scratch)
+    }
+
+    /// [`Dynamics::relative_range`] for any processor.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn relative_range_any(
+        &self,
+        t_s: f64,
+        x: &[f64],
+        heads: (&[f64], &[f64]),
+        offsets: Option<&[Vector2<f64>]>,
+        start: usize,
+        mut mask: Mask<'_>,
+        keep: bool,
+        o: &mut RelativeOut<'_>,
+        mut scratch: Option<&mut lanes::HessianLanes>,
+    ) {
+        use lanes::LANES;
+        let pp = &self.cfg.potentials;
+        let adaptive = self.cfg.adaptive.is_some();
+        let margin = self.cfg.edge_margin_m;
+        let len = o.0.len();
+        let mut s0 = 0;
+        while s0 < len {
+            let ne = LANES.min(len - s0);
+            let mut z = [Vector2::zeros(); LANES];
+            let mut p_i = [Vector2::zeros(); LANES];
+            let mut h = [Vector2::zeros(); LANES];
+            let mut seen = [false; LANES];
+            let mut first = None;
+            for l in 0..ne {
+                let k = s0 + l;
+                let e = start + k;
+                o.0[k] = false;
+                if adaptive {
+                    o.2[k].active = false;
+                }
+                if let Mask::Frozen(mk) = mask
+                    && !mk[e]
+                {
+                    continue;
+                }
+                let i = self.tail[e];
+                let hi = Vector2::new(heads.0[i], heads.1[i]);
+                // Everything from the measurement z_ij (module docs); no measurement, no action.
+                let zi = self.law_measurement(e, t_s, x, hi, offsets);
+                if let Mask::Update(mk) = &mut mask {
+                    mk[k] = zi.is_some_and(|z| body::contains(&pp.fov, &z, margin));
+                    if !mk[k] {
+                        continue;
+                    }
+                }
+                let Some(zi) = zi else { continue };
+                (z[l], p_i[l], h[l], seen[l]) =
+                    (zi, Vector2::new(x[3 * i], x[3 * i + 1]), hi, true);
+                first.get_or_insert(l);
+            }
+            let Some(f) = first else {
+                s0 += ne;
+                continue;
+            };
+            for l in 0..LANES {
+                if !seen[l] {
+                    (z[l], p_i[l], h[l]) = (z[f], p_i[f], h[f]);
+                }
+            }
+            // ∇_z V̄ and V̄ of every lane, the exponentials at once.
+            let mut pre = [body::BodyBeforeExp::default(); LANES];
+            let mut arg = [0.0; LANES];
+            for l in 0..LANES {
+                pre[l] = pp.body_gradient_before_exp(&z[l]);
+                arg[l] = pre[l].exp_arg;
+            }
+            let g = crate::libm_lanes::exp_lanes(&arg, LANES);
+            // The head as the law perceives it, in the world frame: V̄ at (p_i, θ_i, p̃_j) is
+            // V̄(z), and its p_i-derivatives with p̃_j held are those of V̄(z(p_i)).
+            let mut head = [Vector2::zeros(); LANES];
+            let hess = match scratch.as_deref_mut() {
+                Some(s) if adaptive => {
+                    let mut lin = lanes::LaneInput::default();
+                    for l in 0..LANES {
+                        head[l] = p_i[l] + body::world_from_body(h[l], z[l]);
+                        (lin.hx[l], lin.hy[l]) = (h[l].x, h[l].y);
+                        lin.rx[l] = head[l].x - p_i[l].x;
+                        lin.ry[l] = head[l].y - p_i[l].y;
+                    }
+                    Some(lanes::hessian(pp, &lin, LANES, s))
+                }
+                _ => None,
+            };
+            for l in 0..ne {
+                if !seen[l] {
+                    continue;
+                }
+                let k = s0 + l;
+                // ∇_{p_i}V̄ (world frame), ∂V̄/∂θ_i, V̄ and the smallest side distance.
+                let bg = pp.body_gradient_after_exp(&pre[l], g[l]);
+                let (gp, dtheta, value) = (bg.grad_p_world(h[l]), bg.dtheta(&z[l]), bg.value);
+                // Inside a stage the head may cross a side: that edge then stops acting.
+                if !edge_acts(true, bg.min_delta_m()) {
+                    continue;
+                }
+                o.0[k] = true;
+                o.1.set(k, Vector3::new(gp.x, gp.y, dtheta), value, keep || adaptive);
+                if let Some(hs) = hess {
+                    let (hpp, hpt) = (hs.hess_pp[l], hs.hess_ptheta[l]);
+                    o.2[k] = edge_model(self.cfg.k_p, gp, hpp, hpt, p_i[l] - head[l], value);
+                }
+            }
+            s0 += ne;
         }
     }
 
