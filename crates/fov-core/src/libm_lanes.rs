@@ -248,8 +248,13 @@ fn exp_lanes_fma<const N: usize>(x: &[f64; N], live: usize) -> [f64; N] {
             }
         }
     }
-    for v in g.iter_mut().skip(live) {
-        *v = 0.0;
+    if live < N {
+        // A loop of fixed length (no call of the C library's `memset` for a short group).
+        for (l, v) in g.iter_mut().enumerate() {
+            if l >= live {
+                *v = 0.0;
+            }
+        }
     }
     g
 }
