@@ -1,11 +1,11 @@
 //! The instruction set a hot loop runs in: the AVX2 build where the processor has it, else the
-//! generic x86-64 build, chosen at run time by the loop itself (`is_x86_feature_detected!`,
-//! cached by the standard library): the fused pass, and in the phased step the adaptive gains'
-//! edge lanes, the relative-sensing edge lanes, the adaptive law, the per-robot phase and the
-//! detector's plain sample. Each has
-//! the same three parts: the entry that chooses, a `#[target_feature(enable = "avx2")]` twin and
-//! the `#[inline(always)]` body both compile. (A closure handed to one generic AVX2 trampoline
-//! is not inlined into it: that form measured slower than the generic build.)
+//! generic x86-64 build, chosen at run time by the loop itself (`is_x86_feature_detected!`, cached
+//! by the standard library): the fused pass, and in the phased step the adaptive gains' edge lanes,
+//! the relative-sensing edge lanes, the adaptive law, the per-robot phase and the detector's plain
+//! sample. Each has the same three parts: the entry that chooses, a
+//! `#[target_feature(enable = "avx2")]` twin and the `#[inline(always)]` body both compile. (A
+//! closure handed to one generic AVX2 trampoline is not inlined into it: that form measured slower
+//! than the generic build.)
 //!
 //! Both builds give the same numbers bit for bit: Rust never contracts a multiplication and an
 //! addition into a fused multiply-add (AVX2 does not enable FMA), and every operation is

@@ -5,6 +5,7 @@
 
 use super::law::{edge_acts, edge_model};
 use super::*;
+use nalgebra::Matrix2;
 
 /// Phase 2's outputs in relative sensing for a range of edges: acting flags, edge terms and
 /// edge models (adaptive gains), indexed from the range's start.
@@ -82,11 +83,13 @@ impl Dynamics {
     /// Phase 2 in relative sensing for the edges `start..start + o.0.len()`, on lane groups of
     /// [`lanes::LANES`] edges: per edge the numbers of [`Dynamics::relative_edge`] (its
     /// measurement, the mask computed into [`Mask::Update`]'s slice of this range or read from
-    /// [`Mask::Frozen`]'s whole one, [`crate::potentials::PotentialParams::body_gradient`] split around the
+    /// [`Mask::Frozen`]'s whole one,
+    /// [`body_gradient`](crate::potentials::PotentialParams::body_gradient) split around the
     /// exponential, and with adaptive gains the Hessian blocks of
-    /// [`crate::potentials::PotentialParams::evaluate_at_heading`] by [`lanes::hessian`]), with the exponentials of
-    /// a group at once. Lanes without a measurement repeat one that has it and are dropped.
-    /// `scratch`: the Hessian lanes' buffers (adaptive gains only).
+    /// [`evaluate_at_heading`](crate::potentials::PotentialParams::evaluate_at_heading) by
+    /// [`lanes::hessian`]), with the exponentials of a group at once. Lanes without a measurement
+    /// repeat one that has it and are dropped. `scratch`: the Hessian lanes' buffers (adaptive
+    /// gains only).
     #[allow(clippy::too_many_arguments)]
     fn relative_range(
         &self,
@@ -149,7 +152,6 @@ impl Dynamics {
         use lanes::LANES;
         let pp = &self.cfg.potentials;
         let adaptive = self.cfg.adaptive.is_some();
-        let margin = self.cfg.edge_margin_m;
         let len = o.0.len();
         let mut s0 = 0;
         while s0 < len {
@@ -173,15 +175,14 @@ impl Dynamics {
                 }
                 let i = self.tail[e];
                 let hi = Vector2::new(heads.0[i], heads.1[i]);
-                // Everything from the measurement z_ij (module docs); no measurement, no action.
                 let zi = self.law_measurement(e, t_s, x, hi, offsets);
-                if let Mask::Update(mk) = &mut mask {
-                    mk[k] = zi.is_some_and(|z| body::contains(&pp.fov, &z, margin));
-                    if !mk[k] {
-                        continue;
-                    }
-                }
-                let Some(zi) = zi else { continue };
+                let update = match &mut mask {
+                    Mask::Update(mk) => Some(&mut mk[k]),
+                    Mask::Frozen(_) => None,
+                };
+                let Some(zi) = self.relative_seen(zi, update) else {
+                    continue;
+                };
                 (z[l], p_i[l], h[l], seen[l]) =
                     (zi, Vector2::new(x[3 * i], x[3 * i + 1]), hi, true);
                 first.get_or_insert(l);
@@ -220,22 +221,12 @@ impl Dynamics {
                 _ => None,
             };
             for l in 0..ne {
-                if !seen[l] {
-                    continue;
-                }
-                let k = s0 + l;
-                // ∇_{p_i}V̄ (world frame), ∂V̄/∂θ_i, V̄ and the smallest side distance.
-                let bg = pp.body_gradient_after_exp(&pre[l], g[l]);
-                let (gp, dtheta, value) = (bg.grad_p_world(h[l]), bg.dtheta(&z[l]), bg.value);
-                // Inside a stage the head may cross a side: that edge then stops acting.
-                if !edge_acts(true, bg.min_delta_m()) {
-                    continue;
-                }
-                o.0[k] = true;
-                o.1.set(k, Vector3::new(gp.x, gp.y, dtheta), value, keep || adaptive);
-                if let Some(hs) = hess {
-                    let (hpp, hpt) = (hs.hess_pp[l], hs.hess_ptheta[l]);
-                    o.2[k] = edge_model(self.cfg.k_p, gp, hpp, hpt, p_i[l] - head[l], value);
+                if seen[l] {
+                    let bg = pp.body_gradient_after_exp(&pre[l], g[l]);
+                    self.relative_outputs(&bg, z[l], h[l], s0 + l, keep, o, || {
+                        let hs = hess.expect("adaptive gains come with the Hessian lanes");
+                        (hs.hess_pp[l], hs.hess_ptheta[l], p_i[l] - head[l])
+                    });
                 }
             }
             s0 += ne;
@@ -248,7 +239,6 @@ impl Dynamics {
     /// (acting flag, edge terms, and with adaptive gains the edge model) and, with `update`, the
     /// mask's entry ($z$ inside the FOV by the margin).
     #[inline(always)]
-    #[allow(clippy::type_complexity)]
     pub(super) fn relative_edge(
         &self,
         z: Option<Vector2<f64>>,
@@ -257,47 +247,75 @@ impl Dynamics {
         k: usize,
         update: Option<&mut bool>,
         keep: bool,
-        o: &mut (&mut [bool], EdgeTerms<&mut [f64]>, &mut [EdgeModel]),
+        o: &mut RelativeOut<'_>,
     ) {
-        let adaptive = self.cfg.adaptive.is_some();
-        let pp = &self.cfg.potentials;
         o.0[k] = false;
-        if adaptive {
+        if self.cfg.adaptive.is_some() {
             o.2[k].active = false;
         }
-        // Everything from the measurement z_ij (module docs); no measurement, no action.
-        let Some(z) = z else {
-            if let Some(slot) = update {
-                *slot = false;
-            }
+        let Some(z) = self.relative_seen(z, update) else {
             return;
         };
-        if let Some(slot) = update {
-            *slot = body::contains(&pp.fov, &z, self.cfg.edge_margin_m);
-            if !*slot {
-                return;
-            }
-        }
-        // ∇_{p_i}V̄ (world frame), ∂V̄/∂θ_i, V̄ and the smallest side distance.
-        let g = pp.body_gradient(&z);
-        let (gp, dtheta, value) = (g.grad_p_world(h), g.dtheta(&z), g.value);
+        let bg = self.cfg.potentials.body_gradient(&z);
+        self.relative_outputs(&bg, z, h, k, keep, o, || {
+            // The head as the law perceives it, in the world frame: V̄ at (p_i, θ_i, p̃_j)
+            // is V̄(z), and its p_i-derivatives with p̃_j held are those of V̄(z(p_i)).
+            let head = p_i + body::world_from_body(h, z);
+            let hess = self.cfg.potentials.evaluate_at_heading(&p_i, h, &head).1;
+            (hess.hess_pp, hess.hess_ptheta, p_i - head)
+        });
+    }
+
+    /// The measurement an edge's law acts on in relative sensing: everything comes from $z_{ij}$
+    /// (module docs), so no measurement, no action; with `update`, also $z$ inside the FOV by the
+    /// margin, written to the mask's entry.
+    #[inline(always)]
+    fn relative_seen(
+        &self,
+        z: Option<Vector2<f64>>,
+        update: Option<&mut bool>,
+    ) -> Option<Vector2<f64>> {
+        let Some(slot) = update else {
+            return z;
+        };
+        let fov = &self.cfg.potentials.fov;
+        *slot = z.is_some_and(|z| body::contains(fov, &z, self.cfg.edge_margin_m));
+        if *slot { z } else { None }
+    }
+
+    /// Entry `k` of `o` in relative sensing from the edge's body-frame gradient `bg` at the
+    /// measurement `z` and the tail's heading `h`: $\nabla_{p_i}\bar V$ (world frame),
+    /// $\partial\bar V/\partial\theta_i$ and $\bar V$ when the edge acts, and with adaptive gains
+    /// the edge model from `hessian()` $= (\nabla^2_{p_i p_i}\bar V,\ \partial_\theta
+    /// \nabla_{p_i}\bar V,\ p_i - \tilde p_j)$ at the perceived head $\tilde p_j$.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn relative_outputs(
+        &self,
+        bg: &body::BodyGradient,
+        z: Vector2<f64>,
+        h: Vector2<f64>,
+        k: usize,
+        keep: bool,
+        o: &mut RelativeOut<'_>,
+        hessian: impl FnOnce() -> (Matrix2<f64>, Vector2<f64>, Vector2<f64>),
+    ) {
+        let adaptive = self.cfg.adaptive.is_some();
+        let (gp, dtheta, value) = (bg.grad_p_world(h), bg.dtheta(&z), bg.value);
         // Inside a stage the head may cross a side: that edge then stops acting.
-        if !edge_acts(true, g.min_delta_m()) {
+        if !edge_acts(true, bg.min_delta_m()) {
             return;
         }
         o.0[k] = true;
         o.1.set(k, Vector3::new(gp.x, gp.y, dtheta), value, keep || adaptive);
         if adaptive {
-            // The head as the law perceives it, in the world frame: V̄ at (p_i, θ_i, p̃_j)
-            // is V̄(z), and its p_i-derivatives with p̃_j held are those of V̄(z(p_i)).
-            let head = p_i + body::world_from_body(h, z);
-            let hess = pp.evaluate_at_heading(&p_i, h, &head).1;
+            let (hess_pp, hess_ptheta, tail_minus_head) = hessian();
             o.2[k] = edge_model(
                 self.cfg.k_p,
                 gp,
-                hess.hess_pp,
-                hess.hess_ptheta,
-                p_i - head,
+                hess_pp,
+                hess_ptheta,
+                tail_minus_head,
                 value,
             );
         }
@@ -379,12 +397,12 @@ impl Dynamics {
         self.hessian_range(0..m, pos, heads, mask, out, &mut ws.hessian_lanes);
     }
 
-    /// [`Dynamics::edges_hessian`] for the edges of `range` (every edge, or one robot's
-    /// out-edges): lane groups from `range.start` on, the mask computed into [`Mask::Update`]'s
-    /// slice (the range's entries) or read from [`Mask::Frozen`]'s (the whole mask); `pos` gives
-    /// the position the law reads, `heads` the (cos, sin) of every tail of the range; `out` the
-    /// acting flags, edge models and edge terms, indexed by edge; `scratch` the lanes' buffers. A lane's numbers do not depend
-    /// on its group ([`lanes`]), so an edge gets the same numbers in either call.
+    /// [`Dynamics::edges_hessian`] for the edges of `range` (every edge, or one robot's out-edges):
+    /// lane groups from `range.start` on, the mask computed into [`Mask::Update`]'s slice (the
+    /// range's entries) or read from [`Mask::Frozen`]'s (the whole mask); `pos` gives the position
+    /// the law reads, `heads` the (cos, sin) of every tail of the range; `out` the acting flags,
+    /// edge models and edge terms, indexed by edge; `scratch` the lanes' buffers. A lane's numbers
+    /// do not depend on its group ([`lanes`]), so an edge gets the same numbers in either call.
     pub(super) fn hessian_range(
         &self,
         range: std::ops::Range<usize>,

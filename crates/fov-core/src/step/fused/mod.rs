@@ -326,21 +326,22 @@ impl PassResult {
 /// # The fused step
 ///
 /// For the plain law (absolute sensing of the true positions: no observer, no sensor faults, no
-/// adaptive gains, no MATLAB switch) one stage of a step is a single pass over the robots in
-/// index order: for robot i the frame of its heading once
-/// ([`PotentialParams::frame`](crate::potentials::PotentialParams::frame)), then its out-edges
-/// in ascending order (FOV mask, side distances shared with the gradient,
+/// adaptive gains, no MATLAB switch) one stage of a step is a single pass over the robots in index
+/// order: for robot i the frame of its heading once
+/// ([`PotentialParams::frame`](crate::potentials::PotentialParams::frame)), then its out-edges in
+/// ascending order (FOV mask, side distances shared with the gradient,
 /// [`PotentialParams::gradient_in_frame`](crate::potentials::PotentialParams::gradient_in_frame)),
-/// the sum $(B_+\xi)_i$, the input and the integrator's update of the robot's entries. On the pass that produces the next state the robot's next
-/// heading follows (the heading of the step's start when θ keeps its bits), and every edge whose
-/// two robots are done is tested against the FOV (in parallel, each part tests the edges it
-/// holds both robots of, and the edges between parts follow). That test is the next step's mask:
-/// the same side distances at the same state. So the edge kernel of the next step's first stage
-/// is evaluated there, with it, and kept per edge (`EdgeCache`, in `next.rs`); the next step's
-/// first stage reads it (when nothing changed the swarm in between) instead of evaluating its
-/// edges. On one thread the monitor's sums are folded into the first pass in their sequential
-/// orders; in parallel the parts fold the edges' extremes and each robot's terms are computed in
-/// parallel after the pass, then summed in the same orders. Each value is computed by the same operations in the same order as in the phases above, so the
+/// the sum $(B_+\xi)_i$, the input and the integrator's update of the robot's entries. On the pass
+/// that produces the next state the robot's next heading follows (the heading of the step's start
+/// when θ keeps its bits), and every edge whose two robots are done is tested against the FOV (in
+/// parallel, each part tests the edges it holds both robots of, and the edges between parts
+/// follow). That test is the next step's mask: the same side distances at the same state. So the
+/// edge kernel of the next step's first stage is evaluated there, with it, and kept per edge
+/// (`EdgeCache`, in `next.rs`); the next step's first stage reads it (when nothing changed the
+/// swarm in between) instead of evaluating its edges. On one thread the monitor's sums are folded
+/// into the first pass in their sequential orders; in parallel the parts fold the edges' extremes
+/// and each robot's terms are computed in parallel after the pass, then summed in the same orders.
+/// Each value is computed by the same operations in the same order as in the phases above, so the
 /// trajectory, the masks, the FOV tests and the monitor are the same bit for bit.
 impl Dynamics {
     /// Whether [`Swarm::step`](crate::swarm::Swarm::step) takes the fused step: absolute
